@@ -1,0 +1,184 @@
+"""Picking and dragging the landmark spheres.
+
+A left press on a landmark sphere begins a drag (and is kept from the camera); every mouse
+move stores only the newest cursor position, and a zero-delay timer casts one ray under it
+onto the scan's triangles and sends ``session.move_landmark(name, hit, internal=True,
+drag_id=...)``, so a burst of mouse events costs one recompute.  The release ends the drag:
+one drag is one undo step (the session merges moves with the same ``drag_id``).  A press off
+every sphere is left to the camera and moves nothing.
+
+The observers call the same entry points tests and scripts can call: ``landmark_at``,
+``begin_drag``, ``drag_to_display`` / ``drag_to``, ``end_drag``.
+"""
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+import vtk
+from PySide6.QtCore import QObject, QTimer, Signal
+
+from . import one_line
+
+
+class LandmarkHandles(QObject):
+    """Drag landmarks of ``viewport.session`` with the mouse; errors go to ``on_error``."""
+
+    drag_started = Signal(str)
+    drag_finished = Signal(str)
+
+    PRIORITY = 10.0              # above the interactor style's observers
+
+    def __init__(self, viewport, on_error: Callable[[str], None]) -> None:
+        super().__init__(viewport)
+        self.viewport = viewport
+        self.on_error = on_error
+        self.dragging: str | None = None
+        self.drag_id: int | None = None
+        self.moves_sent = 0
+        self._pending: tuple[float, float] | None = None
+        self._timer = QTimer(self)
+        self._timer.setSingleShot(True)
+        self._timer.setInterval(0)
+        self._timer.timeout.connect(self.flush)
+        self._handle_picker = vtk.vtkCellPicker()
+        self._handle_picker.PickFromListOn()
+        self._handle_picker.SetTolerance(0.0)
+        self._surface_picker = vtk.vtkCellPicker()
+        self._surface_picker.PickFromListOn()
+        self._surface_picker.SetTolerance(0.0)
+        self._locator_for = None
+        iren = viewport.plotter.iren.interactor
+        self._tags = {ev: iren.AddObserver(ev, getattr(self, f"_on_{ev}"), self.PRIORITY)
+                      for ev in ("LeftButtonPressEvent", "MouseMoveEvent",
+                                 "LeftButtonReleaseEvent")}
+
+    # -- picking -------------------------------------------------------------------------------
+    def _renderer(self):
+        return self.viewport.plotter.renderer
+
+    def _sync_pickers(self) -> bool:
+        """Point the pickers at the current actors; False when there is nothing to pick."""
+        vp = self.viewport
+        if vp.session is None or "scan" not in vp.actors:
+            return False
+        scan, handles = vp.scan_actor, vp.handle_actor
+        if self._locator_for is not scan:
+            for picker in (self._handle_picker, self._surface_picker):
+                picker.InitializePickList()
+                picker.RemoveAllLocators()
+            self._handle_picker.AddPickList(scan)
+            self._handle_picker.AddPickList(handles)
+            self._surface_picker.AddPickList(scan)
+            locator = vtk.vtkStaticCellLocator()
+            locator.SetDataSet(vp.meshes["scan"])
+            locator.BuildLocator()
+            self._surface_picker.AddLocator(locator)
+            self._locator_for = scan
+        return True
+
+    def landmark_at(self, x: float, y: float) -> str | None:
+        """The landmark whose sphere is the nearest thing under display point (x, y)."""
+        vp = self.viewport
+        if not self._sync_pickers() or not vp.visible["landmarks"]:
+            return None
+        if not self._handle_picker.Pick(x, y, 0.0, self._renderer()):
+            return None
+        if self._handle_picker.GetActor() is not vp.handle_actor:
+            return None                      # the scan is in front of every sphere there
+        cell = self._handle_picker.GetCellId()
+        index = np.asarray(vp.meshes["landmarks"].cell_data["index"])
+        if not 0 <= cell < len(index):
+            return None
+        return vp.landmark_names[int(index[cell])]
+
+    def surface_at(self, x: float, y: float) -> np.ndarray | None:
+        """(3,) internal-frame point of the scan's triangle exactly under (x, y), or None."""
+        if not self._sync_pickers():
+            return None
+        if not self._surface_picker.Pick(x, y, 0.0, self._renderer()):
+            return None
+        if self._surface_picker.GetActor() is not self.viewport.scan_actor:
+            return None
+        return np.array(self._surface_picker.GetPickPosition(), float)
+
+    # -- drag entry points ---------------------------------------------------------------------
+    def begin_drag(self, name: str) -> int:
+        """Start dragging landmark ``name``; returns the session's drag id."""
+        self.end_drag()
+        self.dragging = name
+        self.drag_id = self.viewport.session.new_drag_id()
+        self.viewport.select_landmark(name, centre=False)
+        self.drag_started.emit(name)
+        return self.drag_id
+
+    def drag_to_display(self, x: float, y: float) -> None:
+        """Ask for the dragged landmark to go under display point (x, y) (coalesced)."""
+        if self.dragging is None:
+            return
+        self._pending = (x, y)
+        if not self._timer.isActive():
+            self._timer.start()
+
+    def flush(self) -> None:
+        """Send the newest pending position (if any) to the session."""
+        self._timer.stop()
+        pending, self._pending = self._pending, None
+        if pending is None or self.dragging is None:
+            return
+        hit = self.surface_at(*pending)
+        if hit is not None:
+            self.drag_to(hit)
+
+    def drag_to(self, point: np.ndarray) -> None:
+        """Move the dragged landmark to internal-frame ``point`` (the session snaps it)."""
+        if self.dragging is None:
+            return
+        try:
+            self.viewport.session.move_landmark(self.dragging, np.asarray(point, float),
+                                                internal=True, drag_id=self.drag_id)
+            self.moves_sent += 1
+        except Exception as exc:  # noqa: BLE001 - the window shows it and lives on
+            name = self.dragging
+            self.dragging, self.drag_id, self._pending = None, None, None
+            self.on_error(f"moving {name} failed: {one_line(exc)}")
+
+    def end_drag(self) -> None:
+        """Finish the drag in progress (sending its last position first)."""
+        if self.dragging is None:
+            return
+        self.flush()
+        name = self.dragging
+        self.dragging, self.drag_id = None, None
+        if name is not None:
+            self.drag_finished.emit(name)
+
+    # -- VTK observers -------------------------------------------------------------------------
+    def _abort(self, obj, event: str) -> None:
+        obj.GetCommand(self._tags[event]).SetAbortFlag(1)
+
+    def _on_LeftButtonPressEvent(self, obj, event) -> None:
+        name = self.landmark_at(*obj.GetEventPosition())
+        if name is None:
+            return                           # camera interaction
+        self.begin_drag(name)
+        self._abort(obj, event)
+
+    def _on_MouseMoveEvent(self, obj, event) -> None:
+        if self.dragging is None:
+            return
+        self.drag_to_display(*obj.GetEventPosition())
+        self._abort(obj, event)
+
+    def _on_LeftButtonReleaseEvent(self, obj, event) -> None:
+        if self.dragging is None:
+            return
+        self.drag_to_display(*obj.GetEventPosition())
+        self.end_drag()
+        self._abort(obj, event)
+
+    def detach(self) -> None:
+        iren = self.viewport.plotter.iren.interactor
+        for tag in self._tags.values():
+            iren.RemoveObserver(tag)
+        self._timer.stop()

@@ -1,0 +1,395 @@
+"""The 3D view: the rig session drawn as layers in a pyvistaqt QtInteractor.
+
+The viewport observes a ``RigSession``: every change notice only marks layers dirty, and one
+single-shot timer redraws the dirty layers in dependency order, updating the existing meshes
+in place (their actors stay).  Everything is drawn in the session's internal frame (metres,
++Y up, subject facing +Z).
+
+Layers (``LAYERS``, drawing order): ``scan`` (surface coloured by region), ``planes``
+(separating planes as translucent discs coloured by kind), ``axes`` (medial axes),
+``skeleton`` (bones and joints, drawn over the body) and ``landmarks`` (spheres on the
+surface: auto, manual and low-confidence ones look different).
+"""
+from __future__ import annotations
+
+import numpy as np
+import pyvista as pv
+import vtk
+from pyvistaqt import QtInteractor
+from PySide6.QtCore import QTimer, Signal
+from PySide6.QtWidgets import QVBoxLayout, QWidget
+
+from scanrig.skeleton_def import BONE_TAIL, JOINT_NAMES, JOINT_PARENT_INDEX
+
+LAYERS: tuple[str, ...] = ("scan", "planes", "axes", "skeleton", "landmarks")
+LAYER_TITLES: dict[str, str] = {"scan": "Scan and regions", "planes": "Separating planes",
+                                "axes": "Medial axes", "skeleton": "Skeleton",
+                                "landmarks": "Landmarks"}
+
+#: (19, 3) uint8, one colour per region (JOINT_NAMES order); left side cool, right side warm
+REGION_COLOURS = np.array([
+    (205, 140, 85), (232, 185, 120), (240, 215, 160), (180, 160, 205), (245, 200, 180),
+    (140, 200, 235), (70, 135, 215), (95, 200, 175), (35, 115, 120),
+    (245, 160, 160), (215, 75, 85), (245, 140, 60), (150, 55, 70),
+    (110, 180, 85), (185, 225, 120), (60, 115, 55),
+    (160, 110, 200), (210, 175, 235), (105, 65, 150),
+], dtype=np.uint8)
+DROPPED_COLOUR = np.array((150, 150, 150), np.uint8)
+
+PLANE_COLOURS: dict[str, tuple[int, int, int]] = {
+    "bisector": (30, 80, 255), "shoulder": (255, 0, 200), "three_fifths": (255, 150, 0)}
+PLANE_OPACITY = 0.45
+
+LANDMARK_COLOURS: dict[str, tuple[int, int, int]] = {
+    "auto": (255, 255, 255), "manual": (0, 225, 255), "low": (255, 25, 25),
+    "selected": (255, 255, 0)}
+LOW_CONFIDENCE = 0.5
+LANDMARK_RADIUS = 0.016          # metres, at a body height of 1.75 m
+JOINT_RADIUS = 0.011
+BONE_RADIUS = 0.005
+
+#: disc radius (metres, for a 1.75 m body) of the separating plane at each joint
+_PLANE_RADIUS = {"hips": 0.2, "lowertrunk": 0.2, "uppertrunk": 0.22, "neck": 0.1, "head": 0.12,
+                 "shoulder": 0.13, "upperarm": 0.1, "lowerarm": 0.07, "hand": 0.06,
+                 "thigh": 0.15, "calf": 0.09, "foot": 0.08}
+
+
+def plane_radius(joint: str, scale: float = 1.0) -> float:
+    """Disc radius for the plane at ``joint`` (metres), scaled by body height / 1.75 m."""
+    return scale * _PLANE_RADIUS.get(joint.split("_", 1)[-1], 0.1)
+
+
+_SPHERE = pv.Sphere(radius=1.0, theta_resolution=14, phi_resolution=10)
+
+
+def spheres(centres: np.ndarray, radii: np.ndarray) -> pv.PolyData:
+    """One mesh of ``k`` spheres; cell array ``index`` (k,) says which sphere a cell is in.
+
+    centres : (k, 3) float64, radii : (k,) float64
+    """
+    centres = np.asarray(centres, float).reshape(-1, 3)
+    radii = np.broadcast_to(np.asarray(radii, float), (len(centres),))
+    tp, tf = np.asarray(_SPHERE.points), _SPHERE.regular_faces
+    pts = (tp[None] * radii[:, None, None] + centres[:, None]).reshape(-1, 3)
+    faces = (tf[None] + (np.arange(len(centres)) * len(tp))[:, None, None]).reshape(-1, 3)
+    mesh = pv.PolyData.from_regular_faces(pts, faces) if len(centres) else pv.PolyData()
+    mesh.cell_data["index"] = np.repeat(np.arange(len(centres)), len(tf))
+    return mesh
+
+
+def polylines(lines: list[np.ndarray]) -> pv.PolyData:
+    """One mesh of polylines; lines : list of (k_i, 3) float64."""
+    lines = [np.asarray(p, float).reshape(-1, 3) for p in lines if len(p) >= 2]
+    if not lines:
+        return pv.PolyData()
+    pts = np.concatenate(lines)
+    cells, start = [], 0
+    for p in lines:
+        cells += [len(p), *range(start, start + len(p))]
+        start += len(p)
+    return pv.PolyData(pts, lines=np.array(cells))
+
+
+def discs(planes, scale: float) -> pv.PolyData:
+    """One mesh of discs, one per ``scanrig.rig.Plane``; cell array ``rgb`` (m, 3) uint8."""
+    meshes = []
+    for plane in planes:
+        d = pv.Disc(center=plane.origin, inner=0.0, outer=plane_radius(plane.joint, scale),
+                    normal=plane.normal, r_res=1, c_res=36)
+        d.cell_data["rgb"] = np.tile(np.array(PLANE_COLOURS.get(plane.kind, (128, 128, 128)),
+                                              np.uint8), (d.n_cells, 1))
+        meshes.append(d)
+    return pv.merge(meshes) if meshes else pv.PolyData()
+
+
+def region_colours(region: np.ndarray) -> np.ndarray:
+    """region : (n,) int16 -> (n, 3) uint8 vertex colours (grey where -1)."""
+    region = np.asarray(region)
+    out = np.empty((len(region), 3), np.uint8)
+    ok = (region >= 0) & (region < len(REGION_COLOURS))
+    out[ok] = REGION_COLOURS[region[ok]]
+    out[~ok] = DROPPED_COLOUR
+    return out
+
+
+def landmark_style(info, selected: bool) -> tuple[tuple[int, int, int], float]:
+    """Colour and radius factor of one ``scanrig.rig.Landmark``."""
+    if selected:
+        return LANDMARK_COLOURS["selected"], 1.35
+    if info.source == "manual":
+        return LANDMARK_COLOURS["manual"], 1.0
+    if info.confidence < LOW_CONFIDENCE:
+        return LANDMARK_COLOURS["low"], 1.6
+    return LANDMARK_COLOURS["auto"], 1.0
+
+
+class Viewport(QWidget):
+    """The rig drawn as togglable layers; redraws dirty layers on one single-shot timer."""
+
+    redrawn = Signal(frozenset)        # the layers just redrawn
+
+    REDRAW_MS = 20
+
+    def __init__(self, parent: QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.plotter = QtInteractor(self, auto_update=False, multi_samples=0)
+        self.plotter.set_background((0.16, 0.17, 0.2), top=(0.36, 0.38, 0.43))
+        self.plotter.enable_trackball_style()
+        # pyvista's and VTK's single-key shortcuts ('q' closes the view, 'w' wireframe...)
+        # have no place in an editor: keep only 'r', reset the view.
+        self.plotter.iren.clear_key_event_callbacks()
+        self.plotter.add_key_event("r", self.reset_camera)
+        iren = self.plotter.iren.interactor
+        self._char_tag = iren.AddObserver("CharEvent", self._swallow_char, 100.0)
+        layout = QVBoxLayout(self)
+        layout.setContentsMargins(0, 0, 0, 0)
+        layout.addWidget(self.plotter.interactor)
+
+        # skeleton and medial axes lie inside the body: draw them in an overlay renderer
+        # that shares the camera, so they show through the opaque scan.
+        self.overlay = vtk.vtkRenderer()
+        self.overlay.SetLayer(1)
+        self.overlay.InteractiveOff()
+        rw = self.plotter.render_window
+        rw.SetNumberOfLayers(2)
+        rw.AddRenderer(self.overlay)
+
+        self.session = None
+        self.selected: str | None = None
+        self.landmark_names: list[str] = []
+        self.meshes: dict[str, pv.PolyData] = {}
+        self.actors: dict[str, list] = {}
+        self.visible: dict[str, bool] = {name: True for name in LAYERS}
+        self._dirty: set[str] = set()
+        self._timer = QTimer(self)
+        self._timer.setSingleShot(True)
+        self._timer.setInterval(self.REDRAW_MS)
+        self._timer.timeout.connect(self.redraw)
+        self._legend = self.plotter.add_text(
+            "planes: blue bisector, magenta shoulder, orange 3/5\n"
+            "landmarks: white auto, cyan manual, red low confidence",
+            position="lower_left", font_size=9, color="white")
+
+    # -- session -------------------------------------------------------------------------------
+    def set_session(self, session) -> None:
+        """Show ``session`` (or nothing for None): rebuild every layer and frame the body."""
+        if self.session is not None:
+            self.session.unsubscribe(self.on_change)
+        self.session = session
+        self.selected = None
+        self._timer.stop()
+        self._dirty.clear()
+        for actors in self.actors.values():
+            for actor, renderer in actors:
+                renderer.RemoveActor(actor)
+        self.actors.clear()
+        self.meshes.clear()
+        if session is None:
+            self.render()
+            return
+        session.subscribe(self.on_change)
+        self._build_actors()
+        self.reset_camera()
+
+    @property
+    def body_scale(self) -> float:
+        """Body height / 1.75 m (sizes of spheres and discs follow it)."""
+        v = self.session.rig.vertices[self.session.rig.kept]
+        if len(v) == 0:
+            return 1.0
+        return float(np.clip((v[:, 1].max() - v[:, 1].min()) / 1.75, 0.3, 3.0))
+
+    def on_change(self, change) -> None:
+        """Session change notice: mark the layers it touches dirty and start the timer."""
+        if change.landmarks:
+            self._dirty.add("landmarks")
+        if change.joints or change.landmarks:
+            self._dirty.update(("skeleton", "planes"))
+        if getattr(change, "regions_changed", False):
+            self._dirty.add("scan")
+        self.mark_dirty()
+
+    def mark_dirty(self, *layers: str) -> None:
+        self._dirty.update(layers)
+        if self._dirty and not self._timer.isActive():
+            self._timer.start()
+
+    def redraw(self) -> frozenset:
+        """Redraw the dirty layers (in LAYERS order) and render once."""
+        self._timer.stop()
+        dirty, self._dirty = frozenset(self._dirty), set()
+        if self.session is None or not dirty:
+            return frozenset()
+        for name in LAYERS:
+            if name in dirty:
+                mesh = self.meshes.get(name)
+                if mesh is not None:
+                    self._update_mesh(name, mesh)
+        self.render()
+        self.redrawn.emit(dirty)
+        return dirty
+
+    # -- layers --------------------------------------------------------------------------------
+    def _build_actors(self) -> None:
+        rig = self.session.rig
+        scan = pv.PolyData.from_regular_faces(np.asarray(rig.vertices), np.asarray(rig.faces))
+        scan.point_data["rgb"] = region_colours(rig.skin.region)
+        self.meshes["scan"] = scan
+        self._add("scan", scan, self.plotter.renderer, scalars="rgb", rgb=True,
+                  smooth_shading=True, ambient=0.25, diffuse=0.8, specular=0.1)
+        for name in ("planes", "axes", "skeleton", "landmarks"):
+            mesh = pv.PolyData()
+            self._update_mesh(name, mesh)
+            self.meshes[name] = mesh
+        self._add("planes", self.meshes["planes"], self.plotter.renderer, scalars="rgb",
+                  rgb=True, opacity=PLANE_OPACITY, lighting=False)
+        self._add("axes", self.meshes["axes"], self.overlay, color=(120, 255, 0), line_width=2)
+        self._add("skeleton", self.meshes["skeleton"], self.overlay, scalars="rgb", rgb=True)
+        self._add("landmarks", self.meshes["landmarks"], self.plotter.renderer, scalars="rgb",
+                  rgb=True, smooth_shading=True, ambient=0.3)
+        self.handle_actor = self.actors["landmarks"][0][0]
+        self.scan_actor = self.actors["scan"][0][0]
+
+    def _add(self, layer: str, mesh: pv.PolyData, renderer, **kw) -> None:
+        actor = pv.Actor(mapper=pv.DataSetMapper(mesh))
+        scalars = kw.pop("scalars", None)
+        if scalars is not None:
+            actor.mapper.scalar_visibility = True
+            actor.mapper.SetColorModeToDirectScalars()
+            if scalars in mesh.cell_data:
+                actor.mapper.SetScalarModeToUseCellFieldData()
+            else:
+                actor.mapper.SetScalarModeToUsePointFieldData()
+            actor.mapper.SelectColorArray(scalars)
+        else:
+            actor.mapper.scalar_visibility = False
+        kw.pop("rgb", None)
+        prop = actor.prop
+        if "color" in kw:
+            prop.color = tuple(c / 255 for c in kw.pop("color"))
+        if "line_width" in kw:
+            prop.line_width = kw.pop("line_width")
+        if "opacity" in kw:
+            prop.opacity = kw.pop("opacity")
+        if kw.pop("smooth_shading", False):
+            prop.interpolation = "gouraud"
+            if isinstance(mesh, pv.PolyData) and mesh.n_cells and layer == "scan":
+                mesh.point_data["Normals"] = mesh.point_normals
+                mesh.GetPointData().SetActiveNormals("Normals")
+        if kw.pop("lighting", True) is False:
+            prop.lighting = False
+        for key in ("ambient", "diffuse", "specular"):
+            if key in kw:
+                setattr(prop, key, kw.pop(key))
+        actor.visibility = self.visible[layer]
+        renderer.AddActor(actor)
+        self.actors.setdefault(layer, []).append((actor, renderer))
+
+    def _update_mesh(self, name: str, mesh: pv.PolyData) -> None:
+        """Rebuild layer ``name`` from the session into ``mesh`` in place."""
+        rig = self.session.rig
+        if name == "scan":
+            mesh.point_data["rgb"] = region_colours(rig.skin.region)
+            mesh.Modified()
+            return
+        if name == "planes":
+            new = discs(rig.planes, self.body_scale)
+        elif name == "axes":
+            new = polylines(list(getattr(self.session, "medial_axes", {}).values()))
+        elif name == "skeleton":
+            new = self._skeleton_mesh(rig)
+        else:
+            new = self._landmark_mesh()
+        mesh.copy_from(new, deep=True)
+        mesh.Modified()
+
+    def _skeleton_mesh(self, rig) -> pv.PolyData:
+        joints = np.asarray(rig.joints)
+        segs = [(joints[p], joints[i]) for i, p in enumerate(JOINT_PARENT_INDEX) if p >= 0]
+        children = {p for p in JOINT_PARENT_INDEX if p >= 0}
+        tails = np.asarray(rig.tails)
+        for i, name in enumerate(JOINT_NAMES):
+            if i not in children and BONE_TAIL.get(name) and not np.allclose(tails[i], joints[i]):
+                segs.append((joints[i], tails[i]))
+        s = self.body_scale
+        bones = polylines([np.array(seg) for seg in segs]).tube(radius=BONE_RADIUS * s,
+                                                                  n_sides=8)
+        bones.cell_data["rgb"] = np.tile(np.array((25, 25, 25), np.uint8), (bones.n_cells, 1))
+        balls = spheres(joints, JOINT_RADIUS * s)
+        balls.cell_data["rgb"] = np.tile(np.array((250, 250, 250), np.uint8), (balls.n_cells, 1))
+        del balls.cell_data["index"]
+        return pv.merge([bones, balls])
+
+    def _landmark_mesh(self) -> pv.PolyData:
+        info = self.session.landmark_info
+        self.landmark_names = list(info)
+        styles = [landmark_style(info[n], n == self.selected) for n in self.landmark_names]
+        centres = np.array([info[n].position for n in self.landmark_names]).reshape(-1, 3)
+        radii = np.array([f for _, f in styles]) * LANDMARK_RADIUS * self.body_scale
+        mesh = spheres(centres, radii)
+        colours = np.array([c for c, _ in styles], np.uint8).reshape(-1, 3)
+        mesh.cell_data["rgb"] = colours[np.asarray(mesh.cell_data["index"])]
+        return mesh
+
+    # -- view ----------------------------------------------------------------------------------
+    def set_layer_visible(self, layer: str, visible: bool) -> None:
+        self.visible[layer] = bool(visible)
+        for actor, _ in self.actors.get(layer, []):
+            actor.visibility = bool(visible)
+        self.render()
+
+    def select_landmark(self, name: str | None, *, centre: bool = True) -> None:
+        """Highlight landmark ``name`` and (optionally) turn the camera's focus onto it."""
+        self.selected = name
+        if self.session is None:
+            return
+        if centre and name in self.session.landmark_info:
+            p = np.asarray(self.session.landmark_info[name].position)
+            cam = self.plotter.camera
+            shift = p - np.asarray(cam.focal_point)
+            cam.focal_point = tuple(p)
+            cam.position = tuple(np.asarray(cam.position) + shift)
+            self.plotter.renderer.ResetCameraClippingRange()
+        self.mark_dirty("landmarks")
+
+    def reset_camera(self) -> None:
+        """Front view (camera on +Z, +Y up) framing the whole body."""
+        if self.session is None:
+            return
+        v = np.asarray(self.session.rig.vertices)[np.asarray(self.session.rig.kept)]
+        if len(v) == 0:
+            v = np.asarray(self.session.rig.vertices)
+        lo, hi = v.min(0), v.max(0)
+        centre = (lo + hi) / 2
+        height = max(hi[1] - lo[1], hi[0] - lo[0], 1e-3)
+        cam = self.plotter.camera
+        cam.view_angle = 30.0
+        distance = 1.12 * height / 2 / np.tan(np.radians(15.0))
+        cam.focal_point = tuple(centre)
+        cam.position = tuple(centre + np.array([0.0, 0.0, distance]))
+        cam.up = (0.0, 1.0, 0.0)
+        self.plotter.renderer.ResetCameraClippingRange()
+        self.render()
+
+    def render(self) -> None:
+        self.overlay.SetActiveCamera(self.plotter.renderer.GetActiveCamera())
+        self.plotter.render()
+
+    def world_to_display(self, point: np.ndarray) -> tuple[float, float]:
+        """(3,) internal-frame point -> VTK display coordinates (pixels, origin bottom left)."""
+        ren = self.plotter.renderer
+        ren.SetWorldPoint(*np.asarray(point, float), 1.0)
+        ren.WorldToDisplay()
+        x, y, _ = ren.GetDisplayPoint()
+        return x, y
+
+    def _swallow_char(self, obj, event) -> None:
+        obj.GetCommand(self._char_tag).SetAbortFlag(1)
+
+    def close_view(self) -> None:
+        """Release the session and the VTK window (call once, when the window closes)."""
+        if self.session is not None:
+            self.session.unsubscribe(self.on_change)
+        self.session = None
+        self._timer.stop()
+        self.plotter.close()
