@@ -12,12 +12,14 @@ import json
 import sys
 import traceback
 
-import numpy
+import bpy
 
-numpy.bool = bool          # Blender 3.4's glTF importer still uses numpy.bool (numpy >= 1.24)
 
-import bpy                 # noqa: E402  (after the workaround)
-from mathutils import Vector  # noqa: E402
+def _numpy_workaround():
+    """Blender 3.4's glTF importer still uses numpy.bool, gone from numpy >= 1.24."""
+    import numpy  # raises here, inside the report, if Blender's Python has no numpy
+    if not hasattr(numpy, "bool"):
+        numpy.bool = bool
 
 
 def _bone_world_heads(arm, names):
@@ -34,6 +36,7 @@ def _evaluated_vertices(obj):
 
 
 def check(glb_path):
+    _numpy_workaround()
     bpy.ops.wm.read_factory_settings(use_empty=True)
     bpy.ops.import_scene.gltf(filepath=glb_path)
     scene = bpy.context.scene

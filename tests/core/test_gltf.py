@@ -1,0 +1,455 @@
+"""glTF 2.0 binary export: our own parse of the file, then Khronos glTF-Validator and Blender.
+
+The client checks run when their tools are installed (CI installs them):
+    npm install --prefix tests/tools                      (gltf-validator, pinned)
+    apt-get install -y --no-install-recommends blender python3-numpy
+"""
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import shutil
+import struct
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from rigs_for_tests import (SHARED_SCANS, FakeAnimation, mannequin_rig, truth_rig,  # noqa: E402
+                            walk_animation)
+
+from scanrig.errors import ExportError  # noqa: E402
+from scanrig.gltf import limit_influences, write_glb  # noqa: E402
+from scanrig.rig import Skin  # noqa: E402
+from scanrig.skeleton_def import JOINT_NAMES, JOINT_PARENT_INDEX  # noqa: E402
+
+TOOLS = Path(__file__).resolve().parents[1] / "tools"
+_DTYPE = {5126: np.float32, 5125: np.uint32, 5123: np.uint16, 5121: np.uint8}
+_WIDTH = {"SCALAR": 1, "VEC3": 3, "VEC4": 4, "MAT4": 16}
+
+
+# ---- a small, strict GLB reader -------------------------------------------------------
+
+class Glb:
+    def __init__(self, path: Path) -> None:
+        data = Path(path).read_bytes()
+        magic, version, total = struct.unpack_from("<III", data, 0)
+        assert magic == 0x46546C67 and version == 2 and total == len(data)
+        jlen, jtype = struct.unpack_from("<II", data, 12)
+        assert jtype == 0x4E4F534A and jlen % 4 == 0
+        text = data[20:20 + jlen]
+        self.json = json.loads(text.decode("utf-8"))
+        assert len(text) - len(text.rstrip(b" ")) < 4          # padded with at most 3 spaces
+        blen, btype = struct.unpack_from("<II", data, 20 + jlen)
+        assert btype == 0x004E4942 and blen % 4 == 0
+        assert 28 + jlen + blen == total
+        self.bin = data[28 + jlen:28 + jlen + blen]
+        assert self.json["buffers"][0]["byteLength"] <= blen <= self.json["buffers"][0][
+            "byteLength"] + 3
+        assert self.bin[self.json["buffers"][0]["byteLength"]:].strip(b"\0") == b""
+
+    def accessor(self, index: int) -> np.ndarray:
+        acc = self.json["accessors"][index]
+        view = self.json["bufferViews"][acc["bufferView"]]
+        width = _WIDTH[acc["type"]]
+        dtype = np.dtype(_DTYPE[acc["componentType"]])
+        start = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
+        assert start % dtype.itemsize == 0 and view.get("byteOffset", 0) % 4 == 0
+        stride = view.get("byteStride", width * dtype.itemsize)
+        assert stride == width * dtype.itemsize            # we write tightly packed views
+        end = start + acc["count"] * stride
+        assert end <= view.get("byteOffset", 0) + view["byteLength"]
+        a = np.frombuffer(self.bin, dtype=dtype, count=acc["count"] * width, offset=start)
+        return a.reshape(acc["count"], width) if width > 1 else a
+
+    def primitive(self, mesh: int = 0) -> dict:
+        return self.json["meshes"][mesh]["primitives"][0]
+
+    def attribute(self, name: str, mesh: int = 0) -> np.ndarray:
+        return self.accessor(self.primitive(mesh)["attributes"][name])
+
+
+def _expected_body(rig):
+    kept = rig.kept
+    faces = rig.faces[kept[rig.faces].all(axis=1)]
+    return int(kept.sum()), len(faces), -float(rig.vertices[kept][:, 1].min())
+
+
+def _check_skin(glb: Glb, mesh: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    joints = glb.attribute("JOINTS_0", mesh)
+    weights = glb.attribute("WEIGHTS_0", mesh).astype(np.float64)
+    assert joints.dtype == np.uint16 and weights.shape[1] == 4
+    assert np.abs(weights.sum(axis=1) - 1.0).max() < 1e-6
+    assert (weights >= 0).all() and (weights.max(axis=1) > 0).all()   # no unweighted vertex
+    assert (joints < len(JOINT_NAMES)).all()
+    assert ((weights > 0).sum(axis=1) <= 4).all()
+    return joints, weights
+
+
+# ---- fixtures --------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def lifted_rig():
+    return mannequin_rig(lift=0.1)                      # feet 10 cm above the floor
+
+
+@pytest.fixture(scope="module")
+def animated_glb(tmp_path_factory, lifted_rig):
+    path = tmp_path_factory.mktemp("glb") / "walk.glb"
+    write_glb(path, lifted_rig, animation=walk_animation(lifted_rig), lod_triangles=300)
+    return path
+
+
+@pytest.fixture(scope="module")
+def truth_glb(tmp_path_factory):
+    if not (SHARED_SCANS / "adult_male.truth.json").exists():
+        pytest.skip(f"shared scans not found at {SHARED_SCANS} (../shared is absent)")
+    rig = truth_rig()
+    path = tmp_path_factory.mktemp("glb") / "truth.glb"
+    write_glb(path, rig, animation=walk_animation(rig), lod_triangles=500)
+    return path
+
+
+# ---- our own parse ---------------------------------------------------------------------
+
+def test_file_structure_and_body(tmp_path: Path, lifted_rig) -> None:
+    path = write_glb(tmp_path / "static.glb", lifted_rig)
+    assert path == tmp_path / "static.glb"
+    glb = Glb(path)
+    doc = glb.json
+    assert doc["asset"]["version"] == "2.0"
+    n_kept, n_faces, lift = _expected_body(lifted_rig)
+    assert n_kept < len(lifted_rig.vertices) and n_faces < len(lifted_rig.faces)
+    prim = glb.primitive()
+    pos = glb.attribute("POSITION")
+    acc = doc["accessors"][prim["attributes"]["POSITION"]]
+    assert acc["count"] == n_kept and pos.shape == (n_kept, 3)
+    assert acc["min"] == pos.min(axis=0).tolist() and acc["max"] == pos.max(axis=0).tolist()
+    assert acc["min"][1] == 0.0                                        # feet on y = 0
+    expected = (lifted_rig.vertices[lifted_rig.kept] + (0, lift, 0)).astype(np.float32)
+    np.testing.assert_array_equal(pos, expected)
+    idx = glb.accessor(prim["indices"])
+    assert idx.dtype == np.uint32 and len(idx) == 3 * n_faces and idx.max() < n_kept
+    normals = glb.attribute("NORMAL")
+    np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-6)
+    _check_skin(glb)
+    for view in doc["bufferViews"]:
+        assert view["byteOffset"] % 4 == 0
+        assert view.get("byteStride", 4) % 4 == 0
+
+
+def test_normals_point_outwards_on_a_tube(tmp_path: Path) -> None:
+    rig = mannequin_rig(floor=False)
+    glb = Glb(write_glb(tmp_path / "n.glb", rig))
+    pos, nrm = glb.attribute("POSITION").astype(float), glb.attribute("NORMAL").astype(float)
+    j = JOINT_NAMES.index("left_calf")                  # a vertical tube: normals radial
+    on = (rig.skin.region[rig.kept] == j) & (rig.skin.u[rig.kept] > 0.2) & (
+        rig.skin.u[rig.kept] < 0.8)
+    lift = -rig.vertices[:, 1].min()
+    head, tail = rig.joints[j] + (0, lift, 0), rig.tails[j] + (0, lift, 0)
+    d = (tail - head) / np.linalg.norm(tail - head)
+    radial = pos[on] - head
+    radial -= (radial @ d)[:, None] * d
+    radial /= np.linalg.norm(radial, axis=1, keepdims=True)
+    assert np.einsum("ij,ij->i", radial, nrm[on]).min() > 0.9
+
+
+def test_skeleton_nodes_skin_and_scene(tmp_path: Path, lifted_rig) -> None:
+    glb = Glb(write_glb(tmp_path / "s.glb", lifted_rig))
+    doc = glb.json
+    _, _, lift = _expected_body(lifted_rig)
+    nodes = doc["nodes"]
+    assert [n["name"] for n in nodes[:19]] == list(JOINT_NAMES)
+    for j, p in enumerate(JOINT_PARENT_INDEX):
+        if p >= 0:
+            assert j in nodes[p]["children"]
+        assert "rotation" not in nodes[j] and "mesh" not in nodes[j]
+    world = np.zeros((19, 3))
+    for j, p in enumerate(JOINT_PARENT_INDEX):           # parents come first
+        world[j] = np.asarray(nodes[j]["translation"]) + (world[p] if p >= 0 else 0.0)
+    np.testing.assert_allclose(world, lifted_rig.joints + (0, lift, 0), atol=1e-12)
+    (skin,) = doc["skins"]
+    assert skin["joints"] == list(range(19)) and skin["skeleton"] == 0
+    ibm = glb.accessor(skin["inverseBindMatrices"]).reshape(19, 4, 4).transpose(0, 2, 1)
+    for j in range(19):                                   # translation(-joint), column-major
+        expect = np.eye(4)
+        expect[:3, 3] = -world[j]
+        np.testing.assert_allclose(ibm[j], expect, atol=1e-6)
+    body = nodes[19]
+    assert body["mesh"] == 0 and body["skin"] == 0 and "translation" not in body
+    assert doc["scenes"][doc["scene"]]["nodes"] == [0, 19]
+
+
+def test_animation_channels(animated_glb: Path, lifted_rig) -> None:
+    glb = Glb(animated_glb)
+    anim = walk_animation(lifted_rig)
+    _, _, lift = _expected_body(lifted_rig)
+    (a,) = glb.json["animations"]
+    assert len(a["channels"]) == 20
+    rot = {c["target"]["node"]: a["samplers"][c["sampler"]] for c in a["channels"]
+           if c["target"]["path"] == "rotation"}
+    trans = [(c["target"]["node"], a["samplers"][c["sampler"]]) for c in a["channels"]
+             if c["target"]["path"] == "translation"]
+    assert sorted(rot) == list(range(19)) and [n for n, _ in trans] == [0]
+    for sampler in list(rot.values()) + [trans[0][1]]:
+        assert sampler["interpolation"] == "LINEAR"
+        times_acc = glb.json["accessors"][sampler["input"]]
+        assert times_acc["min"] == [0.0] and times_acc["max"] == [float(np.float32(anim.times[-1]))]
+    np.testing.assert_allclose(glb.accessor(rot[0]["input"]), anim.times, atol=1e-6)
+    thigh = JOINT_NAMES.index("left_thigh")
+    q = glb.accessor(rot[thigh]["output"])
+    np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-6)
+    np.testing.assert_allclose(q, anim.rotations[:, thigh], atol=1e-6)
+    hips = glb.accessor(trans[0][1]["output"])
+    np.testing.assert_allclose(hips, anim.root_translation + (0, lift, 0), atol=1e-6)
+
+
+def test_quaternions_kept_on_one_hemisphere(tmp_path: Path, lifted_rig) -> None:
+    anim = walk_animation(lifted_rig)
+    rot = anim.rotations.copy()
+    rot[1::2] *= -1.0                                     # the same rotations, signs flipped
+    glb = Glb(write_glb(tmp_path / "h.glb", lifted_rig, animation=FakeAnimation(
+        anim.times, rot, anim.root_translation)))
+    a = glb.json["animations"][0]
+    for c in a["channels"][:19]:
+        q = glb.accessor(a["samplers"][c["sampler"]]["output"]).astype(float)
+        assert (np.einsum("ij,ij->i", q[1:], q[:-1]) > 0).all()
+
+
+@pytest.mark.parametrize("change, match", [
+    (lambda a: FakeAnimation(a.times[::-1], a.rotations, a.root_translation),
+     r"increase strictly"),
+    (lambda a: FakeAnimation(a.times - 1.0, a.rotations, a.root_translation), r"start at >= 0"),
+    (lambda a: FakeAnimation(a.times, a.rotations[:, :18], a.root_translation),
+     r"rotations \(F, 19, 4\)"),
+    (lambda a: FakeAnimation(a.times, a.rotations * 0, a.root_translation), r"are zero"),
+    (lambda a: FakeAnimation(a.times, a.rotations, a.root_translation * np.nan), r"finite"),
+    (lambda a: object(), r"must have numeric times"),
+])
+def test_bad_animation_raises(tmp_path: Path, lifted_rig, change, match) -> None:
+    path = tmp_path / "bad.glb"
+    with pytest.raises(ExportError, match=match):
+        write_glb(path, lifted_rig, animation=change(walk_animation(lifted_rig)))
+    assert not path.exists()
+
+
+def _with_skin(rig, **changes):
+    fields = {k: getattr(rig.skin, k) for k in ("region", "bones", "weights", "u", "r", "theta")}
+    fields.update(changes)
+    from dataclasses import replace
+    return replace(rig, skin=Skin(**fields))
+
+
+def test_unweighted_kept_vertex_is_refused(tmp_path: Path, lifted_rig) -> None:
+    w = lifted_rig.skin.weights.copy()
+    w[5] = 0.0
+    with pytest.raises(ExportError, match=r"1 of \d+ vertices have all-zero weights"):
+        write_glb(tmp_path / "z.glb", _with_skin(lifted_rig, weights=w))
+
+
+def test_rig_with_nothing_kept_is_refused(tmp_path: Path, lifted_rig) -> None:
+    from dataclasses import replace
+    rig = replace(lifted_rig, kept=np.zeros(len(lifted_rig.vertices), dtype=bool))
+    with pytest.raises(ExportError, match=r"no kept vertices"):
+        write_glb(tmp_path / "e.glb", rig)
+
+
+def test_more_than_four_influences_trimmed_smoothly() -> None:
+    bones = np.array([[1, 2, 3, 4, 5, 6], [7, 7, 0, 0, 0, 0], [3, 0, 0, 0, 0, 0]])
+    weights = np.array([[0.05, 0.3, 0.1, 0.2, 0.25, 0.1], [0.25, 0.25, 0, 0, 0, 0],
+                        [0.0, 0.0, 0, 0, 0, 0.0]])
+    weights[2, 0] = 2.0
+    b, w = limit_influences(bones, weights)
+    assert b.shape == w.shape == (3, 4) and b.dtype == np.uint16 and w.dtype == np.float32
+    assert b[0].tolist() == [2, 5, 4, 3]                  # the 4 largest, largest first
+    np.testing.assert_allclose(w[0], np.array([0.3, 0.25, 0.2, 0.1]) / 0.85, rtol=1e-6)
+    assert b[1].tolist() == [7, 0, 0, 0] and w[1].tolist() == [1.0, 0, 0, 0]  # repeats merged
+    assert b[2].tolist() == [3, 0, 0, 0] and w[2, 0] == 1.0
+
+
+@settings(max_examples=200, deadline=None)
+@given(k=st.integers(1, 8), data=st.data())
+def test_limit_influences_property(k: int, data) -> None:
+    n = data.draw(st.integers(1, 20))
+    bones = data.draw(arrays(np.int64, (n, k), elements=st.integers(0, 18)))
+    weights = data.draw(arrays(np.float64, (n, k), elements=st.floats(0, 1)))
+    weights[:, 0] += 1e-3                                 # every vertex has some weight
+    b, w = limit_influences(bones, weights)
+    assert np.abs(w.astype(np.float64).sum(axis=1) - 1.0).max() < 1e-6
+    assert (w >= 0).all() and (b < 19).all()
+    dense = np.zeros((n, 19))
+    np.add.at(dense, (np.repeat(np.arange(n), k), bones.ravel()), weights.ravel())
+    top = -np.sort(-dense, axis=1)[:, :4]                 # what a smooth trim keeps
+    np.testing.assert_allclose(w, top / top.sum(axis=1, keepdims=True), rtol=1e-5, atol=1e-6)
+    for i in range(n):                                     # the bones kept carry those weights
+        used = w[i] > 0
+        assert len(set(b[i][used].tolist())) == used.sum()
+        np.testing.assert_allclose(dense[i, b[i][used]] / top[i].sum(), w[i][used], rtol=1e-5)
+
+
+def test_limit_influences_refuses_bad_weights() -> None:
+    with pytest.raises(ExportError, match=r"finite and non-negative"):
+        limit_influences(np.zeros((2, 4)), np.array([[1.0, -0.5, 0, 0], [1, 0, 0, 0]]))
+    with pytest.raises(ExportError, match=r"2 of 2 vertices have all-zero weights"):
+        limit_influences(np.zeros((2, 4)), np.zeros((2, 4)))
+
+
+# ---- level of detail -------------------------------------------------------------------
+
+@pytest.mark.parametrize("target", [300, 1000])
+def test_lod_mesh_keeps_every_bone(tmp_path: Path, target: int) -> None:
+    rig = mannequin_rig(rings=12, segments=16)
+    glb = Glb(write_glb(tmp_path / "lod.glb", rig, lod_triangles=target))
+    assert [m["name"] for m in glb.json["meshes"]] == ["body", "body_lod"]
+    lod_node = glb.json["nodes"][20]
+    assert lod_node["mesh"] == 1 and lod_node["skin"] == 0
+    assert glb.json["scenes"][0]["nodes"] == [0, 19, 20]
+    tris = len(glb.accessor(glb.primitive(1)["indices"])) // 3
+    assert 0.7 * target <= tris <= 1.05 * target
+    joints, weights = _check_skin(glb, mesh=1)
+    assert set(joints[weights > 0].tolist()) == set(range(19))
+    # each simplified vertex carries the weights of the nearest full-resolution vertex
+    full = glb.attribute("POSITION").astype(float)
+    lod = glb.attribute("POSITION", mesh=1).astype(float)
+    nearest = np.argmin(((lod[:, None, :] - full[None]) ** 2).sum(axis=2), axis=1)
+    full_w = glb.attribute("WEIGHTS_0")
+    np.testing.assert_array_equal(weights.astype(np.float32), full_w[nearest])
+
+
+def test_lod_on_truth_joints_keeps_every_bone(truth_glb: Path) -> None:
+    glb = Glb(truth_glb)
+    joints, weights = _check_skin(glb, mesh=1)
+    assert set(joints[weights > 0].tolist()) == set(range(19))
+
+
+def test_lod_too_small_is_refused(tmp_path: Path, lifted_rig) -> None:
+    with pytest.raises(ExportError, match=r"at least 4 triangles: got lod_triangles=2"):
+        write_glb(tmp_path / "tiny.glb", lifted_rig, lod_triangles=2)
+
+
+# ---- real clients ----------------------------------------------------------------------
+
+def _validate(path: Path) -> dict:
+    if shutil.which("node") is None:
+        pytest.skip("node is not installed (CI installs it): glTF-Validator not run")
+    if not (TOOLS / "node_modules" / "gltf-validator").is_dir():
+        pytest.skip("gltf-validator is not installed: run `npm install --prefix tests/tools`")
+    run = subprocess.run(["node", str(TOOLS / "validate_gltf.js"), str(path)],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    return json.loads(run.stdout)
+
+
+def _assert_valid(report: dict) -> None:
+    errors = [m for m in report["issues"]["messages"] if m["severity"] == 0]
+    assert report["issues"]["numErrors"] == 0, errors[:10]
+
+
+def test_khronos_validator_static(tmp_path: Path, lifted_rig) -> None:
+    report = _validate(write_glb(tmp_path / "static.glb", lifted_rig))
+    _assert_valid(report)
+    assert report["issues"]["numWarnings"] == 0, report["issues"]["messages"][:10]
+    assert report["info"]["hasSkins"] and report["info"]["animationCount"] == 0
+
+
+def test_khronos_validator_animated_with_lod(animated_glb: Path) -> None:
+    report = _validate(animated_glb)
+    _assert_valid(report)
+    assert report["issues"]["numWarnings"] == 0, report["issues"]["messages"][:10]
+    assert report["info"]["animationCount"] == 1 and report["info"]["drawCallCount"] == 2
+
+
+def test_khronos_validator_truth_rig(truth_glb: Path) -> None:
+    _assert_valid(_validate(truth_glb))
+
+
+def _blender(path: Path, tmp_path: Path) -> dict:
+    exe = shutil.which("blender")
+    if exe is None:
+        pytest.skip("blender is not installed (CI: apt-get install blender python3-numpy)")
+    out = tmp_path / f"{path.stem}.blender.json"
+    # Blender's embedded Python finds its standard library from the first python3 on PATH:
+    # with a pyenv or venv python first it loads that one's (and no numpy), so give it the
+    # system's PATH and none of the Python environment variables.
+    env = {k: v for k, v in os.environ.items()
+           if not k.startswith(("PYENV", "PYTHON", "VIRTUAL_ENV", "CONDA"))}
+    env["PATH"] = os.pathsep.join([os.path.dirname(exe), "/usr/bin", "/bin"])
+    run = subprocess.run([exe, "-b", "--factory-startup", "--python",
+                          str(TOOLS / "blender_check.py"), "--", str(path), str(out)],
+                         capture_output=True, text=True, timeout=600, env=env)
+    assert out.exists(), f"blender_check.py wrote nothing: {run.stdout[-2000:]}"
+    report = json.loads(out.read_text())
+    assert run.returncode == 0 and "error" not in report, (report.get("error"), run.stderr[-2000:])
+    return report
+
+
+def test_blender_imports_rig_and_motion(animated_glb: Path, lifted_rig, tmp_path: Path) -> None:
+    report = _blender(animated_glb, tmp_path)
+    assert report["armature_count"] == 1
+    assert sorted(report["bone_names"]) == sorted(JOINT_NAMES)
+    assert report["mesh_count"] == 2
+    body = next(m for m in report["meshes"] if m["name"] == "body")
+    assert body["vertex_count"] == int(lifted_rig.kept.sum())
+    for mesh in report["meshes"]:
+        assert mesh["unweighted_vertices"] == 0 and mesh["armature_modifier"]
+        assert set(mesh["vertex_groups"]) <= set(JOINT_NAMES)
+    assert report["action_count"] >= 1
+    assert report["action"]["frame_end"] > report["action"]["frame_start"]
+    moved = report["joint_max_displacement_m"]
+    assert moved["hips"] == pytest.approx(0.4, abs=0.01)   # walk_animation: 0.4 m forward
+    assert moved["left_foot"] > 0.2 and moved["right_foot"] > 0.2
+    assert min(report["mesh_max_displacement_mid_m"].values()) > 0.1
+
+
+def test_blender_imports_truth_rig(truth_glb: Path, tmp_path: Path) -> None:
+    report = _blender(truth_glb, tmp_path)
+    assert report["armature_count"] == 1 and sorted(report["bone_names"]) == sorted(JOINT_NAMES)
+    assert all(m["unweighted_vertices"] == 0 for m in report["meshes"])
+
+
+# ---- real scans through the pipeline (once it exists) ----------------------------------
+
+REAL_SCANS = ["adult_male", "male_floor_outliers_yaw30"]
+
+
+@pytest.fixture(scope="module", params=REAL_SCANS)
+def real_glb(request, tmp_path_factory):
+    if importlib.util.find_spec("scanrig.pipeline") is None:
+        pytest.skip("scanrig.pipeline is not written yet: real-scan export not tested")
+    scan = SHARED_SCANS / f"{request.param}.ply"
+    if not scan.exists():
+        pytest.skip(f"shared scans not found at {SHARED_SCANS} (../shared is absent)")
+    from scanrig.pipeline import rig_scan
+    rig = rig_scan(scan)
+    path = tmp_path_factory.mktemp("real") / f"{request.param}.glb"
+    write_glb(path, rig, animation=walk_animation(rig), lod_triangles=2000)
+    return rig, path
+
+
+def test_real_scan_glb(real_glb) -> None:
+    rig, path = real_glb
+    glb = Glb(path)
+    n_kept, n_faces, _ = _expected_body(rig)
+    assert len(glb.attribute("POSITION")) == n_kept
+    assert len(glb.accessor(glb.primitive()["indices"])) == 3 * n_faces
+    assert glb.json["accessors"][glb.primitive()["attributes"]["POSITION"]]["min"][1] == 0.0
+    _check_skin(glb)
+    joints, weights = _check_skin(glb, mesh=1)
+    assert set(joints[weights > 0].tolist()) == set(range(19))
+
+
+def test_real_scan_validator(real_glb) -> None:
+    _assert_valid(_validate(real_glb[1]))
+
+
+def test_real_scan_blender(real_glb, tmp_path: Path) -> None:
+    report = _blender(real_glb[1], tmp_path)
+    assert report["armature_count"] == 1 and sorted(report["bone_names"]) == sorted(JOINT_NAMES)
+    assert all(m["unweighted_vertices"] == 0 for m in report["meshes"])
