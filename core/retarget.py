@@ -1,0 +1,574 @@
+"""Retarget BVH motion capture onto the rig's 19-joint skeleton.
+
+Method (direction transfer with initial-pose matching, after Oliveira et al. 2003):
+
+1. **Joint map.**  Each rig joint is matched to a BVH joint through a name scheme (CMU 3ds Max,
+   CMU MotionBuilder, ASF, Poser/BioVision, Mixamo; the scheme mapping most rig joints wins,
+   names compared case-insensitively with any ``namespace:`` prefix dropped) or a user map.
+2. **Axes and scale from the rest offsets.**  The BVH rest pose (every rotation zero) gives the
+   subject's left (left hip/shoulder minus right), up (hips to head) and so its facing
+   (left x up); these define the rotation into the internal frame (+X left, +Y up, +Z
+   facing).  Lengths scale by rig leg / mocap leg (thigh + shin).
+3. **Initial-pose matching.**  For every rig bone, ``A`` is the shortest-arc rotation taking the
+   mocap's rest bone direction onto the scan's rest bone direction.  The mocap's bone for a rig
+   bone runs from the BVH joint mapped to the rig joint to the BVH joint mapped to the rig's
+   next mapped joint down the chain (several BVH spine joints may collapse into one rig bone).
+4. **Per frame**, a bone's world rotation relative to the rig's rest is
+   ``Q = S @ G @ inverse(A)``: ``G`` is the world rotation (relative to the BVH rest) of the
+   last BVH joint on that mocap bone, which carries the twist; ``S`` is the small swing that
+   makes the bone point exactly along the animated mocap bone, so the world-space bone
+   directions of the mocap skeleton are transferred.  Leaf bones (head, hands, feet) take
+   ``G @ inverse(A)`` of their own BVH joint; the hips take the BVH root's rotation with ``A``
+   matched on the hip line and spine together.  A rig joint with no BVH counterpart keeps its
+   parent's rotation (local identity).  Local rotations are ``inverse(Q_parent) @ Q``.
+5. **Root.**  The hips follow the BVH root scaled by the leg ratio: horizontally from the
+   rig's rest position (the motion's first frame starts there); vertically the hip joints
+   ride as high above the rig's rest ankles as the BVH's hip joints ride above its standing
+   ankle height (5th percentile over frames), so the feet stay on the floor whatever the two
+   pelvises look like.
+"""
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Mapping, Sequence
+
+import numpy as np
+
+from . import quaternion as quat
+from .bvh import BVHMotion
+from .errors import MotionError, ScanFileNotFound
+from .skeleton_def import BONE_TAIL, JOINT_NAMES, JOINT_PARENT_INDEX
+
+
+def _readonly(a, dtype=np.float64) -> np.ndarray:
+    out = np.array(a, dtype=dtype, copy=True)
+    out.setflags(write=False)
+    return out
+
+
+_J = {n: i for i, n in enumerate(JOINT_NAMES)}
+
+
+# ============================================================================ values
+@dataclass(frozen=True)
+class RestSkeleton:
+    """The rig's rest skeleton, internal frame.
+
+    joints : (19, 3) float64   joint positions, JOINT_NAMES order
+    tails  : (19, 3) float64   each bone's end (child joint, or head_top / fingertip / toe)
+    """
+    joints: np.ndarray
+    tails: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name in ("joints", "tails"):
+            a = np.asarray(getattr(self, name), dtype=np.float64)
+            if a.shape != (len(JOINT_NAMES), 3) or not np.all(np.isfinite(a)):
+                raise MotionError(f"a rest skeleton needs {name} of shape (19, 3) with finite "
+                                  f"values, got shape {a.shape}")
+            object.__setattr__(self, name, _readonly(a))
+
+    @classmethod
+    def from_rig(cls, rig) -> "RestSkeleton":
+        """From anything with ``joints`` and ``tails`` (a :class:`scanrig.rig.Rig`)."""
+        return cls(joints=rig.joints, tails=rig.tails)
+
+    @classmethod
+    def from_positions(cls, positions: Mapping[str, Sequence[float]], *,
+                       hand_length: float = 0.18) -> "RestSkeleton":
+        """From named internal-frame positions: the 19 joints plus ``head_top``,
+        ``left_toe`` and ``right_toe``; a ``*_fingertip`` if given, else the hand's tail
+        continues the forearm by ``hand_length`` metres.  Other bones end at their child."""
+        missing = [n for n in JOINT_NAMES + ("head_top", "left_toe", "right_toe")
+                   if n not in positions]
+        if missing:
+            raise MotionError(f"a rest skeleton needs positions of {', '.join(missing)}")
+        joints = np.array([positions[n] for n in JOINT_NAMES], dtype=np.float64)
+        tails = np.empty_like(joints)
+        for i, n in enumerate(JOINT_NAMES):
+            t = BONE_TAIL[n]
+            if t in positions:
+                tails[i] = positions[t]
+            elif t.endswith("_fingertip"):
+                side = t.split("_")[0]
+                fore = joints[i] - joints[_J[f"{side}_lowerarm"]]
+                tails[i] = joints[i] + hand_length * fore / max(np.linalg.norm(fore), 1e-12)
+            else:
+                raise MotionError(f"a rest skeleton needs the position of {t}")
+        return cls(joints=joints, tails=tails)
+
+
+@dataclass(frozen=True)
+class Animation:
+    """Motion on the rig's skeleton.
+
+    times            : (F,) float64        seconds, increasing, starting at 0
+    rotations        : (F, 19, 4) float64  unit quaternions (x, y, z, w): each joint's local
+                                           rotation relative to the rig's rest pose, in its
+                                           parent's rest frame (rest frames are world-aligned)
+    root_translation : (F, 3) float64      hips joint position, metres, internal frame
+    joint_names      : the 19 JOINT_NAMES the second axis of ``rotations`` follows
+    """
+    times: np.ndarray
+    rotations: np.ndarray
+    root_translation: np.ndarray
+    joint_names: tuple = field(default=JOINT_NAMES)
+
+    def __post_init__(self) -> None:
+        t = np.asarray(self.times, dtype=np.float64).reshape(-1)
+        r = np.asarray(self.rotations, dtype=np.float64)
+        p = np.asarray(self.root_translation, dtype=np.float64)
+        f = len(t)
+        if r.shape != (f, len(self.joint_names), 4) or p.shape != (f, 3):
+            raise MotionError(f"an animation of {f} frames needs rotations ({f}, "
+                              f"{len(self.joint_names)}, 4) and root_translation ({f}, 3), "
+                              f"got {r.shape} and {p.shape}")
+        if f > 1 and not np.all(np.diff(t) > 0):
+            raise MotionError("animation times must increase strictly")
+        object.__setattr__(self, "times", _readonly(t))
+        object.__setattr__(self, "rotations", _readonly(quat.normalize(r)))
+        object.__setattr__(self, "root_translation", _readonly(p))
+        object.__setattr__(self, "joint_names", tuple(self.joint_names))
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.times)
+
+    @property
+    def duration(self) -> float:
+        return float(self.times[-1] - self.times[0]) if len(self.times) else 0.0
+
+    @property
+    def fps(self) -> float:
+        """Frames per second (from the median frame step; 0 for a single frame)."""
+        return float(1.0 / np.median(np.diff(self.times))) if len(self.times) > 1 else 0.0
+
+
+# ======================================================================= name schemes
+def _sided(table: Mapping[str, Sequence[str]]) -> dict[str, tuple[str, ...]]:
+    """Expand '{L}' / '{Side}' / '{s}' templates into left and right entries."""
+    out: dict[str, tuple[str, ...]] = {}
+    for rig, names in table.items():
+        if "{side}" not in rig:
+            out[rig] = tuple(names)
+            continue
+        for side, word, letter in (("left", "Left", "l"), ("right", "Right", "r")):
+            out[rig.format(side=side)] = tuple(
+                n.format(Side=word, s=letter, S=letter.upper()) for n in names)
+    return out
+
+
+#: scheme name -> rig joint -> BVH joint names to try, first found wins
+SCHEMES: dict[str, dict[str, tuple[str, ...]]] = {
+    # CMU, 3ds Max release (cgspeed): Hips, LHipJoint, LeftHip, LeftKnee, LeftAnkle, lowerback,
+    # Chest, Chest2, lowerneck, Neck, Head, LeftCollar, LeftShoulder, LeftElbow, LeftWrist
+    # (older releases: LowerBack, Spine, Spine1, Neck, Neck1, Head, LeftArm, LeftForeArm)
+    "cmu_3dsmax": _sided({
+        "hips": ["Hips"], "lowertrunk": ["Chest", "Spine"], "uppertrunk": ["Chest2", "Spine1"],
+        "neck": ["Neck1", "Neck"], "head": ["Head"],
+        "{side}_shoulder": ["{Side}Collar", "{Side}Shoulder"],
+        "{side}_upperarm": ["{Side}Arm", "{Side}Shoulder"],
+        "{side}_lowerarm": ["{Side}ForeArm", "{Side}Elbow"],
+        "{side}_hand": ["{Side}Wrist", "{Side}Hand"],
+        "{side}_thigh": ["{Side}Hip"], "{side}_calf": ["{Side}Knee"],
+        "{side}_foot": ["{Side}Ankle"]}),
+    # CMU, MotionBuilder release: Hips, LHipJoint, LeftUpLeg, LeftLeg, LeftFoot, LowerBack,
+    # Spine, Spine1, Neck, Neck1, Head, LeftShoulder, LeftArm, LeftForeArm, LeftHand
+    "cmu_motionbuilder": _sided({
+        "hips": ["Hips"], "lowertrunk": ["Spine"], "uppertrunk": ["Spine1"],
+        "neck": ["Neck1", "Neck"], "head": ["Head"],
+        "{side}_shoulder": ["{Side}Shoulder"], "{side}_upperarm": ["{Side}Arm"],
+        "{side}_lowerarm": ["{Side}ForeArm"], "{side}_hand": ["{Side}Hand"],
+        "{side}_thigh": ["{Side}UpLeg"], "{side}_calf": ["{Side}Leg"],
+        "{side}_foot": ["{Side}Foot"]}),
+    # ASF (Acclaim) names as CMU's and ACCAD's converters write them
+    "asf": _sided({
+        "hips": ["root", "hip", "hips"], "lowertrunk": ["upperback", "lowerback"],
+        "uppertrunk": ["thorax"], "neck": ["lowerneck", "neck"], "head": ["head"],
+        "{side}_shoulder": ["{s}clavicle", "{s}shoulderjoint", "{s}shoulder"],
+        "{side}_upperarm": ["{s}humerus"], "{side}_lowerarm": ["{s}radius"],
+        "{side}_hand": ["{s}wrist", "{s}hand"],
+        "{side}_thigh": ["{s}femur"], "{side}_calf": ["{s}tibia"], "{side}_foot": ["{s}foot"]}),
+    # Poser / BioVision
+    "poser": _sided({
+        "hips": ["hip"], "lowertrunk": ["abdomen"], "uppertrunk": ["chest"],
+        "neck": ["neck"], "head": ["head"],
+        "{side}_shoulder": ["{s}Collar"], "{side}_upperarm": ["{s}Shldr"],
+        "{side}_lowerarm": ["{s}ForeArm"], "{side}_hand": ["{s}Hand"],
+        "{side}_thigh": ["{s}Thigh"], "{side}_calf": ["{s}Shin"], "{side}_foot": ["{s}Foot"]}),
+    # Mixamo: mixamorig:Hips, Spine, Spine1, Spine2, Neck, Head, LeftShoulder, LeftArm, ...
+    "mixamo": _sided({
+        "hips": ["mixamorig:Hips"], "lowertrunk": ["mixamorig:Spine1", "mixamorig:Spine"],
+        "uppertrunk": ["mixamorig:Spine2"], "neck": ["mixamorig:Neck"],
+        "head": ["mixamorig:Head"],
+        "{side}_shoulder": ["mixamorig:{Side}Shoulder"], "{side}_upperarm": ["mixamorig:{Side}Arm"],
+        "{side}_lowerarm": ["mixamorig:{Side}ForeArm"], "{side}_hand": ["mixamorig:{Side}Hand"],
+        "{side}_thigh": ["mixamorig:{Side}UpLeg"], "{side}_calf": ["mixamorig:{Side}Leg"],
+        "{side}_foot": ["mixamorig:{Side}Foot"]}),
+}
+
+#: rig joints the retargeter cannot do without; the others follow their parent if unmapped
+REQUIRED_JOINTS: tuple[str, ...] = tuple(
+    n for n in JOINT_NAMES if n not in ("lowertrunk", "uppertrunk", "neck", "left_shoulder",
+                                        "right_shoulder", "left_hand", "right_hand"))
+
+
+def _key(name: str) -> str:
+    return name.rsplit(":", 1)[-1].strip().lower()
+
+
+@dataclass(frozen=True)
+class JointMatch:
+    """Which BVH joint drives each rig joint.
+
+    scheme  : the name scheme used ("user" if a user map decided every joint)
+    mapping : rig joint name -> BVH joint index, only for mapped rig joints
+    """
+    scheme: str
+    mapping: dict
+
+    def bvh_name(self, motion: BVHMotion, rig_joint: str) -> str | None:
+        i = self.mapping.get(rig_joint)
+        return None if i is None else motion.names[i]
+
+
+def _apply_scheme(names: Sequence[str], table: Mapping[str, Sequence[str]]
+                  ) -> tuple[dict[str, int], int]:
+    by_key: dict[str, int] = {}
+    for i, n in enumerate(names):
+        by_key.setdefault(_key(n), i)
+    exact = {n: i for i, n in enumerate(names)}
+    used: set[int] = set()
+    out: dict[str, int] = {}
+    n_exact = 0
+    for rig in JOINT_NAMES:
+        for cand in table.get(rig, ()):
+            i = exact.get(cand, by_key.get(_key(cand)))
+            if i is not None and i not in used:
+                out[rig] = i
+                used.add(i)
+                n_exact += cand in exact
+                break
+    return out, n_exact
+
+
+def load_joint_map(path: str | os.PathLike) -> dict[str, str | None]:
+    """Read a user joint map: JSON ``{rig_joint: bvh_joint}`` (``null`` to leave a rig joint
+    unmapped).  Raises MotionError if it is not such an object."""
+    p = Path(path)
+    if not p.is_file():
+        raise ScanFileNotFound(f"joint map file not found: {p}")
+    try:
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise MotionError(f"{p.name}: expected a JSON object {{rig_joint: bvh_joint}}, "
+                          f"got invalid JSON ({exc})") from None
+    if not isinstance(data, dict) or not all(
+            isinstance(k, str) and (v is None or isinstance(v, str)) for k, v in data.items()):
+        raise MotionError(f"{p.name}: expected a JSON object mapping rig joint names to BVH "
+                          "joint names (strings or null)")
+    return data
+
+
+def match_joints(motion: BVHMotion, *, joint_map: Mapping[str, str | None] | None = None
+                 ) -> JointMatch:
+    """Map rig joints onto the BVH's joints.
+
+    joint_map : optional user map rig joint -> BVH joint name (or None: leave unmapped); its
+                entries win, the best name scheme fills in the rest.
+    Raises MotionError naming the rig joints of REQUIRED_JOINTS that could not be mapped, or
+    a user entry naming a rig or BVH joint that does not exist.
+    """
+    best_name, best, best_score = "none", {}, (-1, -1)
+    for name, table in SCHEMES.items():
+        mapping, n_exact = _apply_scheme(motion.names, table)
+        score = (len(mapping), n_exact)
+        if score > best_score:
+            best_name, best, best_score = name, mapping, score
+    mapping = dict(best)
+    scheme = best_name
+    if joint_map:
+        unknown = [k for k in joint_map if k not in _J]
+        if unknown:
+            raise MotionError(f"joint map names unknown rig joints {', '.join(unknown)}: rig "
+                              f"joints are {', '.join(JOINT_NAMES)}")
+        for rig, bvh_name in joint_map.items():
+            mapping.pop(rig, None)
+            if bvh_name is not None:
+                if bvh_name not in motion.names:
+                    raise MotionError(f"joint map sends {rig} to {bvh_name!r}, which the BVH "
+                                      f"does not have; its joints are {', '.join(motion.names)}")
+                i = motion.names.index(bvh_name)
+                for other in [k for k, v in mapping.items() if v == i]:
+                    del mapping[other]          # the user's word wins over the scheme's
+                mapping[rig] = i
+        scheme = "user" if all(j in joint_map for j in JOINT_NAMES) else f"user+{best_name}"
+    missing = [j for j in REQUIRED_JOINTS if j not in mapping]
+    if missing:
+        raise MotionError(
+            f"cannot map rig joints {', '.join(missing)} onto the BVH skeleton (best name "
+            f"scheme: {best_name}); its joints are {', '.join(motion.names)}; give a joint "
+            "map file {rig_joint: bvh_joint}")
+    return JointMatch(scheme=scheme, mapping=mapping)
+
+
+# ========================================================================= geometry
+def _unit(v: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    return v / np.where(n > 1e-12, n, 1.0)
+
+
+def _triad(primary: np.ndarray, secondary: np.ndarray) -> np.ndarray:
+    """(3, 3) rotation whose columns are x along ``primary`` and y along the part of
+    ``secondary`` perpendicular to it."""
+    x = _unit(primary)
+    y = _unit(secondary - np.dot(secondary, x) * x)
+    return np.stack([x, y, np.cross(x, y)], axis=1)
+
+
+def _snap(v: np.ndarray) -> np.ndarray:
+    """The signed coordinate axis nearest to direction v: (3,) float64."""
+    out = np.zeros(3)
+    i = int(np.argmax(np.abs(v)))
+    out[i] = np.sign(v[i])
+    return out
+
+
+def mocap_axes(motion: BVHMotion, match: JointMatch) -> np.ndarray:
+    """(3, 3) float64 rotation taking the BVH's axes to the internal frame (+X the subject's
+    left, +Y up, +Z facing), read from the rest offsets: up is the file axis nearest the
+    hips-to-head direction, left the horizontal file axis nearest the left-minus-right hip
+    and shoulder joints (a file's floor is level in its own axes, so both snap to axes; a
+    subject leaning or turned in the rest pose is taken care of bone by bone)."""
+    _, rest, _ = motion.forward_kinematics(rest=True)
+    p = rest[0]
+    m = match.mapping
+    left = np.zeros(3)
+    for a, b in (("left_thigh", "right_thigh"), ("left_upperarm", "right_upperarm")):
+        left += _unit(p[m[a]] - p[m[b]])
+    up = p[m["head"]] - p[m["hips"]]
+    if np.linalg.norm(up) < 1e-9 or np.linalg.norm(left) < 1e-9:
+        raise MotionError("the BVH rest pose is degenerate: its head is at its hips or its "
+                          "left and right joints coincide")
+    up = _snap(up)
+    left = left - np.dot(left, up) * up
+    if np.linalg.norm(left) < 1e-9:
+        raise MotionError("the BVH rest pose has its left-right line along its spine")
+    left = _snap(left)
+    return np.stack([left, up, np.cross(left, up)])
+
+
+def _leg_length(points: np.ndarray, index: Callable[[str], int]) -> float:
+    total = 0.0
+    for side in ("left", "right"):
+        t, c, f = (points[index(f"{side}_{b}")] for b in ("thigh", "calf", "foot"))
+        total += np.linalg.norm(c - t) + np.linalg.norm(f - c)
+    return total / 2.0
+
+
+def _is_descendant(parents: np.ndarray, node: int, ancestor: int) -> bool:
+    while node >= 0:
+        if node == ancestor:
+            return True
+        node = int(parents[node])
+    return False
+
+
+def _mapped_tail(rig_joint: str, mapping: Mapping[str, int]) -> str | None:
+    """The first mapped rig joint down the chain of BONE_TAILs from ``rig_joint``."""
+    t = BONE_TAIL[rig_joint]
+    while t in _J:
+        if t in mapping:
+            return t
+        t = BONE_TAIL[t]
+    return None
+
+
+def _tip_points(motion: BVHMotion, joint: int, eps: float) -> tuple[list[int], list[int]]:
+    """Joints and end sites nearest ``joint`` down each branch that lie off it: the points
+    that fix a leaf bone's direction (ignoring zero-length helper joints)."""
+    joints: list[int] = []
+    ends: list[int] = []
+    stack = [joint]
+    while stack:
+        j = stack.pop()
+        for c in motion.children(j):
+            (joints.append(c) if np.linalg.norm(motion.offsets[c]) > eps else stack.append(c))
+        for e in np.flatnonzero(motion.end_site_parents == j):
+            if np.linalg.norm(motion.end_site_offsets[e]) > eps:
+                ends.append(int(e))
+    return joints, ends
+
+
+# ========================================================================= retarget
+def retarget(motion: BVHMotion, skeleton, *, joint_map: Mapping[str, str | None] | None = None,
+             fps: float | None = None) -> Animation:
+    """Retarget ``motion`` onto the rig's rest skeleton (see the module docstring).
+
+    motion    : BVHMotion in any axes and units
+    skeleton  : RestSkeleton, or anything with ``joints`` and ``tails`` (19, 3) (a Rig)
+    joint_map : optional rig joint -> BVH joint name overrides (see :func:`match_joints`)
+    fps       : resample to this frame rate (slerp / linear); None keeps the BVH's frames
+    Returns an Animation.  Raises MotionError if the skeleton cannot be mapped.
+    """
+    rest = skeleton if isinstance(skeleton, RestSkeleton) else RestSkeleton.from_rig(skeleton)
+    if motion.n_frames == 0:
+        raise MotionError("the BVH has no frames: expected at least one frame to retarget")
+    match = match_joints(motion, joint_map=joint_map)
+    m = match.mapping
+    axes = mocap_axes(motion, match)
+    q_axes = quat.from_matrix(axes)
+
+    _, rest_pos, rest_ends = motion.forward_kinematics(rest=True)
+    rot, pos, ends = motion.forward_kinematics()
+    mocap_leg = _leg_length(rest_pos[0], lambda n: m[n])
+    rig_leg = _leg_length(rest.joints, lambda n: _J[n])
+    if mocap_leg < 1e-9:
+        raise MotionError("the BVH legs have zero length: cannot scale the motion")
+    scale = rig_leg / mocap_leg
+
+    # into the internal frame (scaled); world rotations relative to the BVH rest, conjugated
+    rest_pos = scale * (rest_pos[0] @ axes.T)
+    rest_ends = scale * (rest_ends[0] @ axes.T)
+    pos = scale * (pos @ axes.T)
+    ends = scale * (ends @ axes.T)
+    g = quat.multiply(quat.multiply(q_axes, rot), quat.conjugate(q_axes))   # (F, J, 4)
+    f = motion.n_frames
+    eps = 1e-6 * mocap_leg * scale
+
+    world = np.empty((f, len(JOINT_NAMES), 4))
+    for k, name in enumerate(JOINT_NAMES):
+        parent = JOINT_PARENT_INDEX[k]
+        if name not in m:
+            world[:, k] = world[:, parent] if parent >= 0 else quat.IDENTITY
+            continue
+        a = m[name]
+        r_dir = rest.tails[k] - rest.joints[k]
+        if parent < 0:
+            world[:, k] = _root_rotation(g[:, a], rest, rest_pos, m)
+            continue
+        tail = _mapped_tail(name, m)
+        b = m[tail] if tail is not None else None
+        if b is not None and _is_descendant(motion.parents, b, a) and \
+                np.linalg.norm(rest_pos[b] - rest_pos[a]) > eps:
+            # a bone between two mapped joints: exact direction, twist from its last joint
+            twist = int(motion.parents[b])
+            r_dir = rest.joints[_J[tail]] - rest.joints[k]
+            c_dir = rest_pos[b] - rest_pos[a]
+            align_inv = quat.conjugate(quat.between(c_dir, r_dir))
+            q = quat.multiply(g[:, twist], align_inv)
+            swing = quat.between(quat.rotate(g[:, twist], c_dir), pos[:, b] - pos[:, a])
+            world[:, k] = quat.multiply(swing, q)
+            continue
+        # a leaf bone (or one whose tail is not in the BVH): the joint's own rotation
+        tip_j, tip_e = _tip_points(motion, a, eps / scale)
+        pts = [rest_pos[i] for i in tip_j] + [rest_ends[e] for e in tip_e]
+        if pts:
+            c_dir = np.mean(pts, axis=0) - rest_pos[a]
+        else:                        # zero-length end site: continue the parent bone
+            up = m.get(JOINT_NAMES[parent]) if JOINT_NAMES[parent] in m else None
+            c_dir = rest_pos[a] - rest_pos[up] if up is not None else r_dir
+        if np.linalg.norm(c_dir) < eps:
+            c_dir = r_dir
+        world[:, k] = quat.multiply(g[:, a], quat.conjugate(quat.between(c_dir, r_dir)))
+
+    local = np.empty_like(world)
+    for k, parent in enumerate(JOINT_PARENT_INDEX):
+        local[:, k] = world[:, k] if parent < 0 else quat.multiply(
+            quat.conjugate(world[:, parent]), world[:, k])
+
+    root = _root_path(pos, world[:, 0], rest, m)
+    anim = Animation(times=np.arange(f) * motion.frame_time, rotations=local,
+                     root_translation=root)
+    return resample(anim, fps) if fps is not None else anim
+
+
+def _root_rotation(g_root: np.ndarray, rest: RestSkeleton, rest_pos: np.ndarray,
+                   m: Mapping[str, int]) -> np.ndarray:
+    """World rotation of the rig's hips: the BVH root's rotation after matching the pelvis
+    frame (hip line first, then the spine's up) of the two rest poses."""
+    spine_rig = next((n for n in ("lowertrunk", "uppertrunk", "neck", "head") if n in m))
+    rig_frame = _triad(rest.joints[_J["left_thigh"]] - rest.joints[_J["right_thigh"]],
+                       rest.joints[_J[spine_rig]] - rest.joints[_J["hips"]])
+    mocap_frame = _triad(rest_pos[m["left_thigh"]] - rest_pos[m["right_thigh"]],
+                         rest_pos[m[spine_rig]] - rest_pos[m["hips"]])
+    align_inv = quat.from_matrix(mocap_frame @ rig_frame.T)   # rig rest -> mocap rest
+    return quat.multiply(g_root, align_inv)
+
+
+def _root_path(pos: np.ndarray, hips_world: np.ndarray, rest: RestSkeleton,
+               m: Mapping[str, int]) -> np.ndarray:
+    """(F, 3) hips positions.
+
+    Horizontally the scaled BVH root travel, starting at the rig's rest hips.  Vertically the
+    legs decide: the mid-point of the two hip joints rides at its BVH height above the BVH's
+    standing ankle height (5th percentile over frames of the lower ankle), scaled, above the
+    rig's rest ankle height; the hips sit where the rig's own pelvis puts them.
+    """
+    hips = pos[:, m["hips"]]
+    mid = (pos[:, m["left_thigh"]] + pos[:, m["right_thigh"]]) / 2.0
+    ankle_m = np.minimum(pos[:, m["left_foot"], 1], pos[:, m["right_foot"], 1])
+    floor_m = float(np.percentile(ankle_m, 5.0))
+    rig_ankle = float(rest.joints[[_J["left_foot"], _J["right_foot"]], 1].mean())
+    rig_mid = (rest.joints[_J["left_thigh"]] + rest.joints[_J["right_thigh"]]) / 2.0
+    to_mid = quat.rotate(hips_world, rig_mid - rest.joints[_J["hips"]])
+    out = np.empty_like(hips)
+    out[:, [0, 2]] = rest.joints[_J["hips"], [0, 2]] + hips[:, [0, 2]] - hips[0, [0, 2]]
+    out[:, 1] = rig_ankle + (mid[:, 1] - floor_m) - to_mid[:, 1]
+    return out
+
+
+# ========================================================================= resample
+def resample(animation: Animation, fps: float) -> Animation:
+    """The animation at ``fps`` frames per second over the same duration: rotations by
+    quaternion slerp between the neighbouring frames (the shorter arc), the root linearly.
+
+    fps : > 0.  Returns a new Animation whose times are 0, 1/fps, ... <= the last time.
+    """
+    if not (np.isfinite(fps) and fps > 0):
+        raise MotionError(f"frame rate must be a positive number of frames per second, "
+                          f"got {fps}")
+    t = animation.times
+    if len(t) < 2:
+        return animation
+    new_t = t[0] + np.arange(int(np.floor((t[-1] - t[0]) * fps + 1e-9)) + 1) / fps
+    i = np.clip(np.searchsorted(t, new_t, side="right") - 1, 0, len(t) - 2)
+    u = np.clip((new_t - t[i]) / (t[i + 1] - t[i]), 0.0, 1.0)
+    rot = quat.slerp(animation.rotations[i], animation.rotations[i + 1], u[:, None])
+    root = animation.root_translation[i] * (1 - u[:, None]) + \
+        animation.root_translation[i + 1] * u[:, None]
+    return Animation(times=new_t - t[0], rotations=rot, root_translation=root,
+                     joint_names=animation.joint_names)
+
+
+# ==================================================================== forward kinematics
+def pose_joints(animation: Animation, skeleton) -> np.ndarray:
+    """World joint positions of the animated rig: (F, 19, 3) float64, internal frame."""
+    rest = skeleton if isinstance(skeleton, RestSkeleton) else RestSkeleton.from_rig(skeleton)
+    world, pos = _fk(animation, rest)
+    return pos
+
+
+def pose_tails(animation: Animation, skeleton) -> np.ndarray:
+    """World bone-tail positions of the animated rig: (F, 19, 3) float64, internal frame."""
+    rest = skeleton if isinstance(skeleton, RestSkeleton) else RestSkeleton.from_rig(skeleton)
+    world, pos = _fk(animation, rest)
+    return pos + quat.rotate(world, rest.tails - rest.joints)
+
+
+def _fk(animation: Animation, rest: RestSkeleton) -> tuple[np.ndarray, np.ndarray]:
+    f = animation.n_frames
+    world = np.empty((f, len(JOINT_NAMES), 4))
+    pos = np.empty((f, len(JOINT_NAMES), 3))
+    for k, parent in enumerate(JOINT_PARENT_INDEX):
+        if parent < 0:
+            world[:, k] = animation.rotations[:, k]
+            pos[:, k] = animation.root_translation
+        else:
+            world[:, k] = quat.multiply(world[:, parent], animation.rotations[:, k])
+            pos[:, k] = pos[:, parent] + quat.rotate(
+                world[:, parent], rest.joints[k] - rest.joints[parent])
+    return world, pos
