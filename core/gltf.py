@@ -46,7 +46,8 @@ def limit_influences(bones: np.ndarray, weights: np.ndarray, *,
     bones   : (n, k) int      bone indices (a bone listed twice has its weights added)
     weights : (n, k) float    non-negative weights
     Returns bones (n, max_influences) uint16, largest weight first, 0 in unused slots, and
-    weights (n, max_influences) float32 summing to 1 per vertex up to float32 rounding.
+    weights (n, max_influences) float32 summing to 1 per vertex up to float32 rounding
+    (a weight below 1e-7 of its vertex's total is dropped: it could not change the sum).
     Raises ExportError for a negative or non-finite weight, or a vertex whose weights are all
     zero (it would not move with any bone).
     """
@@ -78,7 +79,9 @@ def limit_influences(bones: np.ndarray, weights: np.ndarray, *,
     if len(empty):
         raise ExportError(f"every written vertex needs a bone weight: {len(empty)} of {len(w)} "
                           f"vertices have all-zero weights (first: vertex {empty[0]})")
-    w = (w / total[:, None]).astype(np.float32)
+    w = w / total[:, None]
+    w[w < 1e-7] = 0.0                        # below float32 resolution of the sum: no influence
+    w = (w / w.sum(axis=1, keepdims=True)).astype(np.float32)
     rest = w[:, 1:].astype(np.float64).sum(axis=1)          # make the float32 sum exact-ish
     w[:, 0] = (1.0 - rest).astype(np.float32)
     b[w == 0] = 0
@@ -209,7 +212,8 @@ def _skeleton_nodes(rig: Rig, joints: np.ndarray) -> list[dict]:
     return nodes
 
 
-def _animation(buf: _Buffer, animation: Any, n_joints: int, lift: float) -> dict:
+def _animation(buf: _Buffer, animation: Any, joint_names: tuple, lift: float) -> dict:
+    n_joints = len(joint_names)
     try:
         times = np.asarray(animation.times, dtype=np.float64)
         rotations = np.asarray(animation.rotations, dtype=np.float64)
@@ -217,6 +221,12 @@ def _animation(buf: _Buffer, animation: Any, n_joints: int, lift: float) -> dict
     except (AttributeError, TypeError, ValueError) as exc:
         raise ExportError(f"animation must have numeric times, rotations and root_translation: "
                           f"{exc}") from None
+    names = tuple(getattr(animation, "joint_names", joint_names))
+    if names != joint_names:                  # same joints in another order: follow the rig's
+        if sorted(names) != sorted(joint_names) or rotations.ndim != 3:
+            raise ExportError(f"animation joints must be the rig's {n_joints} joints: got "
+                              f"{len(names)} joints, e.g. {sorted(set(names) - set(joint_names))[:3]}")
+        rotations = rotations[:, [names.index(n) for n in joint_names]]
     f = len(times) if times.ndim == 1 else -1
     if f < 1 or rotations.shape != (f, n_joints, 4) or root.shape != (f, 3):
         raise ExportError(f"animation needs times (F,), rotations (F, {n_joints}, 4) and "
@@ -319,7 +329,7 @@ def write_glb(path: str | os.PathLike, rig: Rig, *, animation: Any = None,
                    "inverseBindMatrices": ibm_acc}],
     }
     if animation is not None:
-        document["animations"] = [_animation(buf, animation, n_joints, lift)]
+        document["animations"] = [_animation(buf, animation, tuple(rig.joint_names), lift)]
     binary = buf.data()
     document["accessors"] = buf.accessors
     document["bufferViews"] = buf.views

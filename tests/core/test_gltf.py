@@ -13,6 +13,7 @@ import shutil
 import struct
 import subprocess
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -240,6 +241,31 @@ def test_bad_animation_raises(tmp_path: Path, lifted_rig, change, match) -> None
     assert not path.exists()
 
 
+def test_retarget_animation_type_and_joint_order(tmp_path: Path, lifted_rig) -> None:
+    retarget = pytest.importorskip("scanrig.retarget")
+    walk = walk_animation(lifted_rig)
+    anim = retarget.Animation(times=walk.times, rotations=walk.rotations,
+                              root_translation=walk.root_translation)
+    plain = Glb(write_glb(tmp_path / "a.glb", lifted_rig, animation=anim))
+    order = list(reversed(range(19)))                     # the same motion, joints reversed
+
+    @dataclass(frozen=True)
+    class Reordered:
+        times: np.ndarray
+        rotations: np.ndarray
+        root_translation: np.ndarray
+        joint_names: tuple
+
+    shuffled = Reordered(walk.times, walk.rotations[:, order], walk.root_translation,
+                         tuple(JOINT_NAMES[i] for i in order))
+    again = Glb(write_glb(tmp_path / "b.glb", lifted_rig, animation=shuffled))
+    assert plain.bin == again.bin
+    bad = Reordered(walk.times, walk.rotations, walk.root_translation,
+                    ("pelvis",) + JOINT_NAMES[1:])
+    with pytest.raises(ExportError, match=r"rig's 19 joints.*'pelvis'"):
+        write_glb(tmp_path / "c.glb", lifted_rig, animation=bad)
+
+
 def _with_skin(rig, **changes):
     fields = {k: getattr(rig.skin, k) for k in ("region", "bones", "weights", "u", "r", "theta")}
     fields.update(changes)
@@ -291,7 +317,9 @@ def test_limit_influences_property(k: int, data) -> None:
     for i in range(n):                                     # the bones kept carry those weights
         used = w[i] > 0
         assert len(set(b[i][used].tolist())) == used.sum()
-        np.testing.assert_allclose(dense[i, b[i][used]] / top[i].sum(), w[i][used], rtol=1e-5)
+        np.testing.assert_allclose(dense[i, b[i][used]] / top[i].sum(), w[i][used], rtol=1e-5,
+                                   atol=1e-6)
+        assert (w[i][used] >= 1e-7).all()
 
 
 def test_limit_influences_refuses_bad_weights() -> None:
@@ -350,6 +378,21 @@ def _validate(path: Path) -> dict:
 def _assert_valid(report: dict) -> None:
     errors = [m for m in report["issues"]["messages"] if m["severity"] == 0]
     assert report["issues"]["numErrors"] == 0, errors[:10]
+
+
+def test_khronos_validator_catches_a_broken_file(tmp_path: Path, lifted_rig) -> None:
+    path = write_glb(tmp_path / "good.glb", lifted_rig)
+    glb = Glb(path)
+    acc = glb.json["accessors"][glb.primitive()["attributes"]["WEIGHTS_0"]]
+    data = bytearray(path.read_bytes())
+    jlen = struct.unpack_from("<I", data, 12)[0]
+    at = 28 + jlen + glb.json["bufferViews"][acc["bufferView"]]["byteOffset"]
+    struct.pack_into("<f", data, at, 3.0)                 # first vertex's weights sum to > 1
+    broken = tmp_path / "broken.glb"
+    broken.write_bytes(bytes(data))
+    report = _validate(broken)
+    assert report["issues"]["numErrors"] > 0
+    assert any(m["code"] == "ACCESSOR_WEIGHTS_NON_NORMALIZED" for m in report["issues"]["messages"])
 
 
 def test_khronos_validator_static(tmp_path: Path, lifted_rig) -> None:
