@@ -1,0 +1,263 @@
+"""Landmarks: primary ones where the slices branch or end, secondary ones searched near them.
+
+Primary: head_top, neck, armpits, crotch, fingertips (ends of the arms), toes (ends of the
+legs).  Secondary: acromion, elbow, wrist, chest, waist, hip, knee, ankle.  Every landmark is
+a point of the scan's surface with a confidence in [0, 1].
+
+Where the surface gives no sharp cue (knee, ankle, elbow along a straight limb), the search
+window along the limb is centred by the classic anthropometric segment proportions of
+Drillis and Contini (in Winter, *Biomechanics and Motor Control of Human Movement*):
+knee at 0.285 H, ankle at 0.039 H, and the local shape picks the point inside the window.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+from scipy.ndimage import uniform_filter1d
+from scipy.spatial import cKDTree
+
+from .errors import LandmarkError, ScanError
+from .medial_axis import MedialAxes, point_at_height, smooth_polyline
+from .rig import Landmark, readonly
+from .segmentation import (SIDES, Segmentation, find_arm_tips, find_legs, find_trunk,
+                           trace_limb)
+from .slicing import slice_mesh
+
+# Drillis & Contini segment proportions, fractions of stature
+KNEE_HEIGHT = 0.285
+ANKLE_HEIGHT = 0.039
+# neck base and skull base along crotch -> head top (from the same tables: shoulder 0.818 H,
+# chin 0.870 H, crotch ~0.47 H; expressed on the trunk so that it follows the body's own
+# crotch and head top)
+NECK_ON_TRUNK = 0.72
+HEAD_ON_TRUNK = 0.83
+#: ball-joint centres sit about this far inside the shoulder cap (fraction of stature)
+SHOULDER_CAP_TOP = 0.036
+SHOULDER_CAP_SIDE = 0.031
+#: the hip joint sits this far above the crotch (fraction of stature; trochanter 0.53 H)
+HIP_ABOVE_CROTCH = 0.055
+
+
+@dataclass(frozen=True)
+class BodyAnalysis:
+    """Everything found from the scan alone (a scan product: computed once per scan).
+
+    height     : float metres
+    crotch_y   : float
+    armpit_y   : side -> float
+    tpose      : bool
+    axes       : MedialAxes
+    landmarks  : name -> Landmark (the automatic positions)
+    joint_offsets : joint -> (3,) float64, for ball joints not on the medial axis
+                 (shoulder and hip): the joint is its landmark plus this offset
+    """
+    height: float
+    crotch_y: float
+    armpit_y: dict
+    tpose: bool
+    axes: MedialAxes
+    landmarks: dict
+    joint_offsets: dict
+    segmentation: Segmentation = field(repr=False)
+
+
+def _surface_extreme(points: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """The point of ``points`` farthest along ``direction``."""
+    return points[int(np.argmax(points @ np.asarray(direction, float)))]
+
+
+def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, height: float, *,
+                 progress: Callable[[float, str], None] | None = None) -> BodyAnalysis:
+    """Segment the body, build its medial axes and detect every landmark.
+
+    vertices : (n, 3) float64 internal frame; edges : (e, 2) int64 of the body's faces;
+    kept : (n,) bool body vertices; height : metres.
+    """
+    H = float(height)
+    sc = H / 1.7
+    V = np.asarray(vertices, dtype=np.float64)
+    Vk = V[kept]
+    tree = cKDTree(Vk)
+    s = slice_mesh(V, edges, spacing=0.005 * sc, min_points=5)
+    legs, crotch_y = find_legs(s, H)
+    trunk = find_trunk(s, H, crotch_y)
+    hanging = find_arm_tips(s, trunk, crotch_y, H, legs)
+    tpose = not hanging
+    top_y = float(Vk[:, 1].max())
+    lm: dict[str, Landmark] = {}
+    offsets: dict[str, np.ndarray] = {}
+    arm_axes: dict[str, np.ndarray] = {}
+    arm_traces = {}
+    armpit_y: dict[str, float] = {}
+    for sign, side in ((1.0, "left"), (-1.0, "right")):
+        if not tpose:
+            k, tr = hanging[side]
+            armpit_y[side] = float(s.origin + k * s.spacing)
+            low = s.points[np.isin(s.piece, tr.pieces[-4:])]
+            tip = low[int(np.argmin(low[:, 1]))]
+            d0 = tr.centers[0] - tr.centers[-1]
+            stop_y = armpit_y[side]
+            lt = trace_limb(Vk, tree, tip, d0, step=0.01 * sc, slab=0.006 * sc,
+                            reach=0.15 * sc, merge_ratio=2.2,
+                            stop=lambda c, y=stop_y: c[1] >= y)
+        else:
+            upper = Vk[Vk[:, 1] > crotch_y + 0.2 * H]
+            tip = _surface_extreme(upper, (sign, 0.0, 0.0))
+            lt = trace_limb(Vk, tree, tip, np.array([-sign, 0.0, 0.0]), step=0.01 * sc,
+                            slab=0.006 * sc, reach=0.15 * sc, merge_ratio=2.0)
+            if lt.centers.shape[0] < 10:
+                raise LandmarkError(f"no {side} arm found: place {side}_fingertip and "
+                                    f"{side}_armpit with --landmarks")
+            armpit_y[side] = float(lt.centers[-1, 1])
+        if lt.centers.shape[0] < 10:
+            raise LandmarkError(f"no {side} arm found below the armpit: arm touches the "
+                                f"torso? place {side}_armpit with --landmarks")
+        arm_traces[side] = lt
+        lm[f"{side}_fingertip"] = Landmark(tip, "auto", 0.9)
+    # ---- trunk axis (head top -> crotch) ---------------------------------------------
+    trunk_axis = smooth_polyline(trunk.centers, 5)
+    head_top = Vk[int(np.argmax(Vk[:, 1]))]
+    lm["head_top"] = Landmark(head_top, "auto", 0.9)
+    # crotch: lowest point of the pelvis between the legs at the crotch plane
+    near_c = Vk[(np.abs(Vk[:, 1] - crotch_y) < 0.02 * sc)]
+    mid_x = 0.5 * (legs["left"].centers[-1, 0] + legs["right"].centers[-1, 0])
+    crotch_pt = near_c[int(np.argmin(np.abs(near_c[:, 0] - mid_x) + 3 * np.abs(near_c[:, 1] - crotch_y)))]
+    lm["crotch"] = Landmark(crotch_pt, "auto", 0.9)
+    neck_y = crotch_y + NECK_ON_TRUNK * (top_y - crotch_y)
+    lm["neck"] = Landmark(_front_point(Vk, trunk_axis, neck_y, sc), "auto", 0.7)
+    # waist: narrowest trunk width between crotch and armpits; chest: nipple height
+    ap = min(armpit_y.values())
+    tw = trunk.extents.max(axis=1)
+    ty = trunk.centers[:, 1]
+    win = (ty > crotch_y + 0.25 * (ap - crotch_y)) & (ty < crotch_y + 0.8 * (ap - crotch_y))
+    if win.any():
+        sm = uniform_filter1d(tw, 5)
+        waist_y = float(ty[win][np.argmin(sm[win])])
+        wconf = 0.7
+    else:
+        waist_y, wconf = crotch_y + 0.5 * (ap - crotch_y), 0.3
+    lm["waist"] = Landmark(_front_point(Vk, trunk_axis, waist_y, sc), "auto", wconf)
+    chest_y = ap + 0.03 * sc
+    lm["chest"] = Landmark(_front_point(Vk, trunk_axis, chest_y, sc), "auto", 0.6)
+    # ---- arms --------------------------------------------------------------------------
+    for sign, side in ((1.0, "left"), (-1.0, "right")):
+        lt = arm_traces[side]
+        C = smooth_polyline(lt.centers, 3)
+        seg = np.linalg.norm(np.diff(C, axis=0), axis=1)
+        cum = np.concatenate([[0.0], np.cumsum(seg)])
+        L = cum[-1]
+        sizes = uniform_filter1d(lt.sizes, 5)
+        # wrist: the narrowest cross-section in the distal part (hand is wider, forearm thicker)
+        win = (cum > 0.18 * L) & (cum < 0.5 * L)
+        iw = int(np.flatnonzero(win)[np.argmin(sizes[win])]) if win.any() else int(0.33 * len(C))
+        # armpit landmark: the top of the gap, on the arm's inner side at the armpit
+        if not tpose:
+            k, tr = hanging[side]
+            piece_pts = s.points[s.piece == tr.pieces[0]]
+            trunk_piece = trunk.pieces[np.argmin(np.abs(trunk.planes - k))]
+            tp = s.points[s.piece == trunk_piece]
+            dd, _ = cKDTree(tp).query(piece_pts)
+            armpit = piece_pts[int(np.argmin(dd))]
+        else:
+            q = lt.points[-1]
+            armpit = q[int(np.argmin(q[:, 1]))]
+        lm[f"{side}_armpit"] = Landmark(armpit, "auto", 0.8)
+        # shoulder joint and acromion
+        if not tpose:
+            c0 = C[-1]
+            jx, jz = c0[0], c0[2]
+            jy = armpit_y[side] + 0.06 * sc
+            for _ in range(4):
+                col = Vk[(np.abs(Vk[:, 0] - jx) < 0.012 * sc) & (np.abs(Vk[:, 2] - jz) < 0.04 * sc)
+                         & (Vk[:, 1] > armpit_y[side])]
+                top = float(col[:, 1].max()) if len(col) else jy + SHOULDER_CAP_TOP * H
+                jy = top - SHOULDER_CAP_TOP * H
+                band = Vk[(np.abs(Vk[:, 1] - jy) < 0.006 * sc) & (np.abs(Vk[:, 2] - jz) < 0.08 * sc)]
+                outer = float((sign * band[:, 0]).max()) if len(band) else sign * jx
+                jx = sign * (outer - SHOULDER_CAP_SIDE * H)
+            joint = np.array([jx, jy, jz])
+            acromion = np.array([jx, top, jz])
+        else:
+            # T-pose: the joint is on the arm axis above the armpit
+            joint = C[-1] + np.array([0.0, 0.0, 0.0])
+            up = Vk[(np.abs(Vk[:, 0] - joint[0]) < 0.012 * sc) & (np.abs(Vk[:, 2] - joint[2]) < 0.04 * sc)]
+            top = float(up[:, 1].max()) if len(up) else joint[1] + SHOULDER_CAP_TOP * H
+            acromion = np.array([joint[0], top, joint[2]])
+        acromion = _snap(tree, Vk, acromion)
+        lm[f"{side}_acromion"] = Landmark(acromion, "auto", 0.6)
+        offsets[f"{side}_upperarm"] = joint - acromion
+        # elbow: midway (by arc length) between wrist and shoulder joint along the arm
+        arm = np.concatenate([C, joint[None]])      # tip ... armpit, shoulder joint
+        seg = np.linalg.norm(np.diff(arm, axis=0), axis=1)
+        cum = np.concatenate([[0.0], np.cumsum(seg)])
+        s_el = 0.5 * (cum[iw] + cum[-1])
+        ie = int(np.searchsorted(cum, s_el))
+        ie = min(max(ie, iw + 1), len(C) - 1)
+        lm[f"{side}_wrist"] = Landmark(_section_point(lt, iw, (0, 0, 1)), "auto", 0.6)
+        lm[f"{side}_elbow"] = Landmark(_section_point(lt, ie, (0, 0, -1)), "auto", 0.5)
+        arm_axes[side] = arm[::-1].copy()             # shoulder -> tip
+    # ---- legs --------------------------------------------------------------------------
+    leg_axes = {}
+    for sign, side in ((1.0, "left"), (-1.0, "right")):
+        t = legs[side]
+        A = smooth_polyline(t.centers, 5)
+        # hip joint: above the crotch, on the thigh's axis extended up
+        hy = crotch_y + HIP_ABOVE_CROTCH * H
+        thigh = A[(A[:, 1] > 0.6 * crotch_y) & (A[:, 1] < 0.92 * crotch_y)]
+        if len(thigh) < 3:
+            raise LandmarkError(f"{side} thigh too short to find the hip: place {side}_hip")
+        fit = np.polyfit(thigh[:, 1], thigh[:, [0, 2]], 1)
+        hx, hz = np.polyval(fit[:, 0], hy), np.polyval(fit[:, 1], hy)
+        joint = np.array([hx, hy, hz - 0.016 * H])
+        band = Vk[np.abs(Vk[:, 1] - hy) < 0.006 * sc]
+        hip_lm = _surface_extreme(band, (sign, 0.0, 0.0))
+        lm[f"{side}_hip"] = Landmark(hip_lm, "auto", 0.6)
+        offsets[f"{side}_thigh"] = joint - hip_lm
+        ky, ay = KNEE_HEIGHT * H, ANKLE_HEIGHT * H
+        lm[f"{side}_knee"] = Landmark(_front_point(Vk, A, ky, sc, near_axis=True), "auto", 0.5)
+        lm[f"{side}_ankle"] = Landmark(_side_point(Vk, A, ay, sc, sign), "auto", 0.5)
+        foot = Vk[(Vk[:, 1] < 0.06 * H) & (sign * Vk[:, 0] > 0)]
+        lm[f"{side}_toe"] = Landmark(_surface_extreme(foot, (0.0, 0.0, 1.0)), "auto", 0.8)
+        leg_axes[side] = np.concatenate([joint[None], A[A[:, 1] < hy][::-1]])
+    axes = MedialAxes(trunk=trunk_axis, left_arm=arm_axes["left"], right_arm=arm_axes["right"],
+                      left_leg=leg_axes["left"], right_leg=leg_axes["right"])
+    seg_obj = Segmentation(height=H, crotch_y=crotch_y, armpit_y=armpit_y, legs=legs,
+                           trunk=trunk, arms=arm_traces, tpose=tpose, slices=s)
+    return BodyAnalysis(height=H, crotch_y=crotch_y, armpit_y=armpit_y, tpose=tpose, axes=axes,
+                        landmarks=lm, joint_offsets={k: readonly(v) for k, v in offsets.items()},
+                        segmentation=seg_obj)
+
+
+def _snap(tree: cKDTree, pts: np.ndarray, x: np.ndarray) -> np.ndarray:
+    _, i = tree.query(x)
+    return pts[int(i)].copy()
+
+
+def _front_point(Vk: np.ndarray, axis: np.ndarray, y: float, sc: float, *,
+                 near_axis: bool = False) -> np.ndarray:
+    """The most forward (+Z) surface point at height ``y`` near the axis."""
+    c = point_at_height(axis, y)
+    m = np.abs(Vk[:, 1] - y) < 0.006 * sc
+    m &= np.abs(Vk[:, 0] - c[0]) < (0.06 if near_axis else 0.1) * sc
+    q = Vk[m]
+    if len(q) == 0:
+        return c
+    return q[int(np.argmax(q[:, 2]))]
+
+
+def _side_point(Vk: np.ndarray, axis: np.ndarray, y: float, sc: float, sign: float) -> np.ndarray:
+    """The outermost (lateral) surface point at height ``y`` near the axis."""
+    c = point_at_height(axis, y)
+    m = (np.abs(Vk[:, 1] - y) < 0.006 * sc) & (np.linalg.norm((Vk - c)[:, [0, 2]], axis=1) < 0.1 * sc)
+    q = Vk[m]
+    if len(q) == 0:
+        return c
+    return q[int(np.argmax(sign * q[:, 0]))]
+
+
+def _section_point(trace, i: int, direction) -> np.ndarray:
+    """A surface point of cross-section ``i`` of a limb trace, towards ``direction``."""
+    q = trace.points[i]
+    return q[int(np.argmax(q @ np.asarray(direction, float)))]

@@ -1,0 +1,94 @@
+"""Approximate medial axes: per body part, the polyline through its cross-section centres."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .rig import readonly
+
+PARTS: tuple[str, ...] = ("trunk", "left_arm", "right_arm", "left_leg", "right_leg")
+
+
+@dataclass(frozen=True)
+class MedialAxes:
+    """part -> (k, 3) float64 polyline; trunk runs head top -> crotch, limbs body -> tip."""
+    trunk: np.ndarray
+    left_arm: np.ndarray
+    right_arm: np.ndarray
+    left_leg: np.ndarray
+    right_leg: np.ndarray
+
+    def __post_init__(self) -> None:
+        for p in PARTS:
+            object.__setattr__(self, p, readonly(np.asarray(getattr(self, p)).reshape(-1, 3),
+                                                 np.float64))
+
+    def __getitem__(self, part: str) -> np.ndarray:
+        if part not in PARTS:
+            raise KeyError(part)
+        return getattr(self, part)
+
+    def as_dict(self) -> dict[str, np.ndarray]:
+        return {p: getattr(self, p) for p in PARTS}
+
+
+def closest_point_on_polyline(polyline: np.ndarray, point: np.ndarray
+                              ) -> tuple[np.ndarray, float]:
+    """Closest point of a polyline to ``point``.
+
+    polyline : (k, 3) float64 (k >= 1); point : (3,) float64.
+    Returns (the point (3,), its arc-length parameter along the polyline).
+    """
+    p = np.asarray(polyline, dtype=np.float64)
+    x = np.asarray(point, dtype=np.float64)
+    if len(p) == 1:
+        return p[0].copy(), 0.0
+    a, b = p[:-1], p[1:]
+    ab = b - a
+    ll = np.einsum("ij,ij->i", ab, ab)
+    t = np.clip(np.einsum("ij,ij->i", x - a, ab) / np.where(ll > 0, ll, 1.0), 0.0, 1.0)
+    q = a + ab * t[:, None]
+    d = np.einsum("ij,ij->i", q - x, q - x)
+    i = int(np.argmin(d))
+    seg = np.sqrt(ll)
+    s = float(seg[:i].sum() + t[i] * seg[i])
+    return q[i], s
+
+
+def point_at_height(polyline: np.ndarray, y: float) -> np.ndarray:
+    """(3,) point of a polyline at height ``y`` (linear interpolation on the first crossing;
+    the nearest end if ``y`` is outside its range)."""
+    p = np.asarray(polyline, dtype=np.float64)
+    ys = p[:, 1]
+    order = np.argsort(ys, kind="stable")
+    ys_s, p_s = ys[order], p[order]
+    if y <= ys_s[0]:
+        return p_s[0].copy()
+    if y >= ys_s[-1]:
+        return p_s[-1].copy()
+    return np.array([np.interp(y, ys_s, p_s[:, i]) for i in range(3)])
+
+
+def point_at_arclength(polyline: np.ndarray, s: float) -> np.ndarray:
+    """(3,) point at arc length ``s`` from the polyline's start (clamped)."""
+    p = np.asarray(polyline, dtype=np.float64)
+    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    return np.array([np.interp(s, cum, p[:, i]) for i in range(3)])
+
+
+def arclength(polyline: np.ndarray) -> float:
+    p = np.asarray(polyline, dtype=np.float64)
+    return float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum()) if len(p) > 1 else 0.0
+
+
+def smooth_polyline(polyline: np.ndarray, window: int = 5) -> np.ndarray:
+    """Moving-average smoothing that keeps the end points."""
+    p = np.asarray(polyline, dtype=np.float64)
+    if len(p) <= window:
+        return p.copy()
+    k = np.ones(window) / window
+    pad = window // 2
+    padded = np.concatenate([np.repeat(p[:1], pad, 0), p, np.repeat(p[-1:], pad, 0)])
+    return np.stack([np.convolve(padded[:, i], k, mode="valid") for i in range(3)], 1)

@@ -1,0 +1,249 @@
+"""Normalise a raw scan: find the body, its units, its up axis and which way it faces.
+
+The result maps the scan into the internal frame (metres, +Y up, subject facing +Z, the
+subject's left along +X, feet on y = 0) and says what was dropped (floor plate, stray specks).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from .errors import ScanError
+from .frame import UNIT_METRES, Frame
+from .rig import readonly
+
+#: plausible standing heights of a person, metres
+MIN_HEIGHT_M, MAX_HEIGHT_M = 0.5, 2.6
+_AXES = "xyz"
+
+
+@dataclass(frozen=True)
+class NormalizedScan:
+    """A scan in the internal frame.
+
+    frame     : Frame                source -> internal
+    vertices  : (n, 3) float64       every source vertex, internal frame
+    faces     : (m, 3) int64         the source's faces
+    kept      : (n,) bool            vertices of the body
+    component : (n,) int64           connected-component index per vertex (0 = the largest)
+    height    : float                body height in metres
+    dropped   : dict                 what was dropped: {"floor": n_vertices, "specks": n, ...}
+    """
+    frame: Frame
+    vertices: np.ndarray
+    faces: np.ndarray
+    kept: np.ndarray
+    component: np.ndarray
+    height: float
+    dropped: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "vertices", readonly(self.vertices, np.float64))
+        object.__setattr__(self, "faces", readonly(self.faces, np.int64))
+        object.__setattr__(self, "kept", readonly(self.kept, bool))
+        object.__setattr__(self, "component", readonly(self.component, np.int64))
+
+
+def mesh_components(n_vertices: int, faces: np.ndarray) -> np.ndarray:
+    """Connected components of a triangle mesh, largest first.
+
+    faces : (m, 3) int64.  Returns (n,) int64 labels; 0 is the component with most vertices.
+    Vertices used by no face get their own components.
+    """
+    f = np.asarray(faces, dtype=np.int64)
+    rows = f.ravel()
+    cols = np.roll(f, 1, axis=1).ravel()
+    adj = sp.coo_matrix((np.ones(rows.size, dtype=np.int8), (rows, cols)),
+                        shape=(n_vertices, n_vertices)).tocsr()
+    _, labels = connected_components(adj, directed=False)
+    counts = np.bincount(labels)
+    rank = np.empty_like(counts)
+    rank[np.argsort(-counts, kind="stable")] = np.arange(counts.size)
+    return rank[labels].astype(np.int64)
+
+
+def _axis_spread(points: np.ndarray, axis: int) -> float:
+    """How spread out the surface is along ``axis``: the share of points *outside* the
+    central 30 % of the extent.  Along a standing body's up axis it is large (legs, trunk
+    and head all along it); along a T-pose's arm span it is small (only the arms)."""
+    c = points[:, axis]
+    lo, hi = c.min(), c.max()
+    mid = 0.5 * (lo + hi)
+    return float(np.mean(np.abs(c - mid) > 0.15 * (hi - lo)))
+
+
+def _end_area(points: np.ndarray, axis: int, end: int, frac: float = 0.03) -> float:
+    """Horizontal bounding-box area of the ``frac`` end band of the extent along ``axis``
+    (end=+1 the top, -1 the bottom)."""
+    c = points[:, axis]
+    lo, hi = c.min(), c.max()
+    band = c > hi - frac * (hi - lo) if end > 0 else c < lo + frac * (hi - lo)
+    other = [a for a in range(3) if a != axis]
+    q = points[band][:, other]
+    if len(q) < 3:
+        return 0.0
+    ext = np.percentile(q, 98, axis=0) - np.percentile(q, 2, axis=0)
+    return float(ext[0] * ext[1])
+
+
+def detect_up(points: np.ndarray) -> tuple[int, int]:
+    """(axis, sign) of the up direction of a standing person.
+
+    points : (n, 3) float64 in any units.  Candidates are the axes whose extent is at least
+    60 % of the largest; of those the one with the widest spread of surface along it; the
+    sign puts the smaller end (the head, not the two feet) on top.
+    """
+    ext = np.ptp(points, axis=0)
+    cand = [a for a in range(3) if ext[a] >= 0.6 * ext.max()]
+    axis = max(cand, key=lambda a: _axis_spread(points, a))
+    sign = 1 if _end_area(points, axis, +1) < _end_area(points, axis, -1) else -1
+    return axis, sign
+
+
+def detect_units(height: float) -> str:
+    """Units whose conversion makes ``height`` a plausible standing person."""
+    for units, m in (("mm", 1e-3), ("cm", 1e-2), ("m", 1.0)):
+        if MIN_HEIGHT_M <= height * m <= MAX_HEIGHT_M:
+            return units
+    raise ScanError(
+        f"scan is {height:.4g} units tall: not a person in mm, cm or m "
+        f"(expected {MIN_HEIGHT_M}-{MAX_HEIGHT_M} m); pass --units if it is one")
+
+
+def _up_rotation(axis: int, sign: int) -> np.ndarray:
+    """A proper rotation taking source ``sign * axis`` to +Y (rows: internal X, Y, Z in
+    source axes).  Forward starts as the scanners' convention (-Y for Z up, +Z for Y up);
+    the yaw is fixed afterwards from the feet."""
+    up = np.zeros(3)
+    up[axis] = sign
+    fwd = {2: np.array([0.0, -sign, 0.0]), 1: np.array([0.0, 0.0, sign]),
+           0: np.array([0.0, 0.0, 1.0])}[axis]
+    return np.stack([np.cross(up, fwd), up, fwd])
+
+
+def _rot_y(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def detect_forward(points: np.ndarray, height: float) -> np.ndarray:
+    """Unit horizontal (x, 0, z) direction the subject faces, from the feet.
+
+    points : (n, 3) float64 body vertices, Y up, metres, feet near y = min.
+    The lateral axis is the principal horizontal direction of the trunk-and-arms part; the
+    toes point forward: each foot's front is farther from its shin than its heel is.
+    """
+    y = points[:, 1] - points[:, 1].min()
+    upper = points[(y > 0.45 * height) & (y < 0.85 * height)][:, [0, 2]]
+    cov = np.cov((upper - upper.mean(0)).T)
+    w, vecs = np.linalg.eigh(cov)
+    lateral = vecs[:, 1]
+    depth = np.array([-lateral[1], lateral[0]])
+    feet = points[y < 0.04 * height][:, [0, 2]]
+    shins = points[(y > 0.12 * height) & (y < 0.2 * height)][:, [0, 2]]
+    if len(feet) < 10 or len(shins) < 10:
+        raise ScanError("no feet found at the bottom of the scan: is it a standing person?")
+    # split feet and shins left/right along the lateral axis
+    score = 0.0
+    for side in (-1, 1):
+        fs = feet[np.sign((feet - feet.mean(0)) @ lateral) == side]
+        ss = shins[np.sign((shins - shins.mean(0)) @ lateral) == side]
+        if len(fs) < 5 or len(ss) < 5:
+            continue
+        d = (fs - ss.mean(0)) @ depth
+        # the toes stick out farther in front than the heel behind
+        score += np.percentile(d, 99) + np.percentile(d, 1)
+    f2 = depth if score >= 0 else -depth
+    return np.array([f2[0], 0.0, f2[1]])
+
+
+def normalize_scan(vertices: np.ndarray, faces: np.ndarray, *, units: str | None = None,
+                   up: str | None = None,
+                   progress: Callable[[float, str], None] | None = None) -> NormalizedScan:
+    """Find the body in a raw scan and map it into the internal frame.
+
+    vertices : (n, 3) float64 source coordinates; faces : (m, 3) int64.
+    units    : "mm" | "cm" | "m" or None to detect from the body's height.
+    up       : "x" | "y" | "z" (optionally "-x" ...) or None to detect.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    comp = mesh_components(len(v), f)
+    main = comp == 0
+    if main.sum() < 500:
+        raise ScanError(f"largest connected piece of the scan has {int(main.sum())} vertices: "
+                        "too small for a body scan")
+    body = v[main]
+    if up is None:
+        axis, sign = detect_up(body)
+    else:
+        u = up.strip().lower()
+        if u.lstrip("+-") not in _AXES:
+            raise ScanError(f"--up must be x, y or z (optionally with a sign), got {up!r}")
+        axis, sign = _AXES.index(u.lstrip("+-")), (-1 if u.startswith("-") else 1)
+    h_src = float(np.ptp(body[:, axis]))
+    if units is None:
+        units = detect_units(h_src)
+    elif units not in UNIT_METRES:
+        raise ScanError(f"--units must be mm, cm or m, got {units!r}")
+    scale = UNIT_METRES[units]
+    height = h_src * scale
+    if not (MIN_HEIGHT_M <= height <= MAX_HEIGHT_M):
+        raise ScanError(f"body is {height:.3g} m tall in {units}: expected a person of "
+                        f"{MIN_HEIGHT_M}-{MAX_HEIGHT_M} m; check --units")
+
+    r_up = _up_rotation(axis, sign)
+    p = scale * (v @ r_up.T)
+    p_body = p[main]
+
+    # two bodies side by side: a second piece as large as the first
+    counts = np.bincount(comp)
+    if counts.size > 1 and counts[1] > 0.3 * counts[0]:
+        raise ScanError(f"scan holds two large separate pieces ({counts[0]} and {counts[1]} "
+                        "vertices): two people? scan one person at a time")
+
+    # drop floor plates: pieces flat in y at the bottom, wide horizontally
+    y0 = p_body[:, 1].min()
+    kept = main.copy()
+    dropped = {"floor": 0, "specks": 0}
+    if counts.size > 1:
+        tree = cKDTree(p_body[:: max(1, len(p_body) // 20000)])
+        order = np.argsort(comp, kind="stable")
+        splits = np.searchsorted(comp[order], np.arange(counts.size + 1))
+        for c in range(1, counts.size):
+            idx = order[splits[c]:splits[c + 1]]
+            q = p[idx]
+            ext = np.ptp(q, axis=0)
+            if ext[1] < 0.02 * height and max(ext[0], ext[2]) > 0.15 * height and \
+                    q[:, 1].mean() < y0 + 0.03 * height:
+                dropped["floor"] += len(idx)
+                continue
+            dist, _ = tree.query(q, k=1, distance_upper_bound=0.05)
+            if np.all(np.isinf(dist)):
+                dropped["specks"] += len(idx)
+            else:
+                kept[idx] = True
+    # also a floor fused to the feet: a thin wide layer below the ankles (rare)
+    pk = p[kept]
+    # yaw: the subject faces +Z
+    fwd = detect_forward(pk, height)
+    ang = np.arctan2(fwd[0], fwd[2])          # rotate fwd onto +Z
+    r_yaw = _rot_y(-ang)
+    rot = r_yaw @ r_up
+    p = scale * (v @ rot.T)
+    pk = p[kept]
+    offset = np.array([-np.median(pk[:, 0]), -pk[:, 1].min(), -np.median(pk[:, 2])])
+    # centre on the trunk, not on the arms: the mean of the mid-height band
+    yk = pk[:, 1] - pk[:, 1].min()
+    band = (yk > 0.5 * height) & (yk < 0.6 * height)
+    if band.sum() > 10:
+        offset[[0, 2]] = -0.5 * (pk[band][:, [0, 2]].min(0) + pk[band][:, [0, 2]].max(0))
+    frame = Frame(rotation=rot, scale=scale, offset=offset, units=units,
+                  up=("" if sign > 0 else "-") + _AXES[axis])
+    return NormalizedScan(frame=frame, vertices=p + offset, faces=f, kept=kept, component=comp,
+                          height=height, dropped=dropped)

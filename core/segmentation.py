@@ -1,0 +1,312 @@
+"""Split a body into head-and-torso, two arms and two legs from where its slices branch.
+
+Horizontal slices (:mod:`scanrig.slicing`) are walked from the floor up for the legs (two
+pieces that become one at the crotch) and from the top of the head down for the trunk (one
+piece that becomes three below the armpits: torso and arms).  An arm that is nearly
+horizontal (a T-pose) is cut along its length by horizontal slices, so it is traced again
+with slices across its own axis (:func:`trace_limb`), which is how its medial axis and
+armpit are found.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import ndimage
+from scipy.spatial import cKDTree
+
+from .errors import LandmarkError, ScanError
+from .slicing import Slices, plane_basis, slice_mesh
+
+SIDES = ("left", "right")
+
+
+@dataclass(frozen=True)
+class Track:
+    """A chain of slice pieces followed through consecutive planes.
+
+    pieces  : (k,) int64 piece index per plane (-1 where the plane had none: a seam gap)
+    planes  : (k,) int64 plane indices
+    centers : (k, 3) float64 piece centres (bounding-box centre on the plane)
+    extents : (k, 2) float64 in-plane bounding-box sizes
+    counts  : (k,) int64 points per piece
+    """
+    pieces: np.ndarray
+    planes: np.ndarray
+    centers: np.ndarray
+    extents: np.ndarray
+    counts: np.ndarray
+
+
+@dataclass(frozen=True)
+class LimbTrace:
+    """A limb traced from its tip with slices across its own axis.
+
+    centers : (k, 3) float64 cross-section centres, tip first
+    normals : (k, 3) float64 slice normals (local axis direction, pointing to the body)
+    sizes   : (k,) float64 cross-section size (mean of the two in-plane extents)
+    points  : list of (j, 3) float64 cross-section points (for landmark searches)
+    merged_at : int   index of the first cross-section that joined the trunk (armpit), or k
+    """
+    centers: np.ndarray
+    normals: np.ndarray
+    sizes: np.ndarray
+    points: list = field(repr=False)
+    merged_at: int
+
+
+@dataclass(frozen=True)
+class Segmentation:
+    """Body parts found by slicing.
+
+    height   : float metres
+    crotch_y, armpit_y (per side) : float heights where the legs / arms join the trunk
+    legs     : side -> Track (floor up to the crotch)
+    trunk    : Track (top of the head down to the crotch)
+    arms     : side -> LimbTrace (fingertip up to the armpit and a little beyond)
+    tpose    : bool  arms were traced across their axis because they are near horizontal
+    """
+    height: float
+    crotch_y: float
+    armpit_y: dict
+    legs: dict
+    trunk: Track
+    arms: dict
+    tpose: bool
+    slices: Slices = field(repr=False)
+
+
+def _track(s: Slices, start_plane: int, start_center: np.ndarray, step: int, stop_plane: int,
+           radius: float, *, max_gap: int = 4, exclude=None) -> Track:
+    """Follow the piece nearest to the running centre from ``start_plane`` towards
+    ``stop_plane`` (inclusive), stepping ``step`` (+1 up, -1 down).  Planes with no piece
+    within ``radius`` are gaps (seams); after ``max_gap`` of them in a row the track ends."""
+    by_plane = _pieces_by_plane(s)
+    c = np.asarray(start_center, dtype=np.float64)
+    rows = []
+    gap = 0
+    for k in range(start_plane, stop_plane + step, step):
+        cand = by_plane.get(k)
+        best = -1
+        if cand is not None and cand.size:
+            if exclude is not None:
+                cand = cand[~np.isin(cand, exclude)]
+            if cand.size:
+                d = np.linalg.norm((s.piece_center[cand] - c)[:, [0, 2]], axis=1)
+                j = int(np.argmin(d))
+                if d[j] <= radius:
+                    best = int(cand[j])
+        if best < 0:
+            gap += 1
+            if gap > max_gap:
+                break
+            continue
+        gap = 0
+        c = s.piece_center[best]
+        rows.append((best, k))
+    if not rows:
+        z = np.zeros((0,))
+        return Track(z.astype(np.int64), z.astype(np.int64), np.zeros((0, 3)), np.zeros((0, 2)),
+                     z.astype(np.int64))
+    p = np.array([r[0] for r in rows])
+    return Track(pieces=p, planes=np.array([r[1] for r in rows]), centers=s.piece_center[p],
+                 extents=s.piece_extent[p], counts=s.piece_count[p])
+
+
+def _pieces_by_plane(s: Slices) -> dict[int, np.ndarray]:
+    order = np.argsort(s.piece_plane, kind="stable")
+    planes, starts = np.unique(s.piece_plane[order], return_index=True)
+    ends = np.append(starts[1:], order.size)
+    return {int(k): order[a:b] for k, a, b in zip(planes, starts, ends)}
+
+
+def find_legs(s: Slices, height: float) -> tuple[dict, float]:
+    """Track both legs from the floor up to the crotch.
+
+    Returns (side -> Track, crotch height).  Raises ScanError when the floor does not show
+    exactly two feet.
+    """
+    by_plane = _pieces_by_plane(s)
+    k0 = min(by_plane)
+    # the two biggest pieces a little above the floor (the soles are holes)
+    probe = k0 + max(1, int(round(0.03 * height / s.spacing)))
+    cand = by_plane.get(probe, np.zeros(0, np.int64))
+    big = cand[s.piece_count[cand] >= 0.2 * s.piece_count[cand].max()] if cand.size else cand
+    if big.size != 2:
+        what = "nothing" if big.size == 0 else f"{big.size} separate pieces"
+        raise ScanError(f"expected two feet on the floor, found {what} at "
+                        f"{probe * s.spacing:.2f} m: is this one standing person?")
+    a, b = big[np.argsort(-s.piece_center[big, 0])]        # left (+x) first
+    top = max(by_plane)
+    radius = 0.12 * height / 1.7
+    centers = {"left": s.piece_center[a].copy(), "right": s.piece_center[b].copy()}
+    rows: dict = {"left": [], "right": []}
+    gaps = {"left": 0, "right": 0}
+    crotch_k = None
+    for k in range(probe, top + 1):
+        cand = by_plane.get(k, np.zeros(0, np.int64))
+        if cand.size:
+            # a piece whose in-plane box holds both legs' running centres: the crotch
+            lo = s.piece_center[cand] - 0.5 * _extent3(s, cand) - 0.02
+            hi = s.piece_center[cand] + 0.5 * _extent3(s, cand) + 0.02
+            both = np.ones(cand.size, bool)
+            for c in centers.values():
+                both &= np.all((c[[0, 2]] >= lo[:, [0, 2]]) & (c[[0, 2]] <= hi[:, [0, 2]]), 1)
+            both &= s.piece_count[cand] >= 10
+            if both.any():
+                crotch_k = k
+                break
+        for side in SIDES:
+            if not cand.size:
+                gaps[side] += 1
+                continue
+            d = np.linalg.norm((s.piece_center[cand] - centers[side])[:, [0, 2]], axis=1)
+            j = int(np.argmin(d))
+            if d[j] <= radius:
+                centers[side] = s.piece_center[cand[j]].copy()
+                rows[side].append((int(cand[j]), k))
+                gaps[side] = 0
+            else:
+                gaps[side] += 1
+        if max(gaps.values()) > 8:
+            break
+    if crotch_k is None:
+        raise ScanError("the two legs never join: no crotch found; is this one person?")
+    legs = {}
+    for side in SIDES:
+        p = np.array([r[0] for r in rows[side]], dtype=np.int64)
+        legs[side] = Track(p, np.array([r[1] for r in rows[side]], dtype=np.int64),
+                           s.piece_center[p], s.piece_extent[p], s.piece_count[p])
+    crotch_y = s.origin + (crotch_k - 0.5) * s.spacing
+    if not (0.3 * height < crotch_y < 0.65 * height):
+        raise ScanError(f"legs join at {crotch_y / height:.0%} of the height, expected "
+                        "30-65 %: not a standing person?")
+    return legs, crotch_y
+
+
+def _extent3(s: Slices, pieces: np.ndarray) -> np.ndarray:
+    """(j, 3) axis-aligned extents of horizontal pieces (y extent 0)."""
+    e = np.abs(s.piece_extent[pieces][:, :, None] * s.basis[None]).sum(axis=1)
+    return e
+
+
+def find_trunk(s: Slices, height: float, crotch_y: float) -> Track:
+    """Track the trunk from the top of the head down to the crotch (the widest-spread
+    piece when several remain: torso, not arm)."""
+    by_plane = _pieces_by_plane(s)
+    top = max(by_plane)
+    kc = int(round((crotch_y - s.origin) / s.spacing))
+    cand = by_plane[top]
+    start = cand[np.argmax(s.piece_count[cand])]
+    return _track(s, top, s.piece_center[start], -1, kc, 0.12 * height / 1.7, max_gap=6)
+
+
+def find_arm_tips(s: Slices, trunk: Track, crotch_y: float, height: float,
+                  legs: dict | None = None) -> dict:
+    """Arms hanging down (scanner stance, A-pose): below the armpit the trunk's slice
+    splits off one piece per side.  Returns side -> (armpit plane, Track of the arm going
+    down to the fingertip), or {} when no hanging arms are found (a T-pose)."""
+    by_plane = _pieces_by_plane(s)
+    kc = int(round((crotch_y - s.origin) / s.spacing))
+    out = {}
+    trunk_at = dict(zip(trunk.planes.tolist(), trunk.pieces.tolist()))
+    for sign, side in ((1, "left"), (-1, "right")):
+        # walk down the trunk; the first plane with a piece beside the trunk piece on this
+        # side that then continues down for a while is the armpit
+        for k in sorted(trunk_at, reverse=True):
+            if k < kc:
+                break
+            tp = trunk_at[k]
+            cand = by_plane[k]
+            cand = cand[cand != tp]
+            if not cand.size:
+                continue
+            t_c = s.piece_center[tp]
+            t_half = 0.5 * s.piece_extent[tp].max()
+            side_ok = sign * (s.piece_center[cand, 0] - t_c[0]) > 0.3 * t_half
+            cand = cand[side_ok & (s.piece_count[cand] >= 8)]
+            if not cand.size:
+                continue
+            # the candidate nearest the trunk (an arm hangs right beside it)
+            p = cand[np.argmin(np.abs(s.piece_center[cand, 0] - t_c[0]))]
+            if s.origin + k * s.spacing < crotch_y + 0.15 * height:
+                break
+            excl = [trunk.pieces] + ([t.pieces for t in legs.values()] if legs else [])
+            tr = _track(s, k, s.piece_center[p], -1, 0, 0.08 * height / 1.7,
+                        exclude=np.concatenate(excl))
+            if tr.planes.size and (tr.planes[0] - tr.planes[-1]) * s.spacing > 0.18 * height:
+                out[side] = (k, tr)
+                break
+    return out if len(out) == 2 else {}
+
+
+def trace_limb(vertices: np.ndarray, tree: cKDTree, tip: np.ndarray, direction: np.ndarray, *,
+               step: float, slab: float, reach: float, cell: float = 0.012,
+               max_steps: int = 400, merge_ratio: float = 2.2,
+               min_steps_before_merge: int = 8, stop=None) -> LimbTrace:
+    """Trace a limb from its tip with slices across its own, updated, axis.
+
+    vertices : (n, 3) float64; tree : cKDTree over them.
+    tip : (3,) start point; direction : (3,) initial axis direction towards the body.
+    step : distance between slices; slab : half thickness of the vertex slab per slice;
+    reach : radius of the neighbourhood looked at per slice.
+    The trace stops when the cross-section grows to ``merge_ratio`` times the running
+    median size (it has reached the trunk: the armpit), when ``stop(center)`` is true (the
+    centre is kept), or when it finds nothing.
+    """
+    c = np.asarray(tip, dtype=np.float64)
+    d = np.asarray(direction, dtype=np.float64)
+    d = d / np.linalg.norm(d)
+    centers, normals, sizes, pts_out = [], [], [], []
+    merged_at = None
+    for i in range(max_steps):
+        idx = tree.query_ball_point(c, reach)
+        if not idx:
+            break
+        q = vertices[idx]
+        h = (q - c) @ d
+        q = q[np.abs(h) <= slab]
+        if len(q) < 4:
+            if i < 3:
+                c = c + step * d
+                continue
+            break
+        basis = plane_basis(d)
+        uv = (q - c) @ basis.T
+        ij = np.floor(uv / cell).astype(np.int64)
+        ij -= ij.min(axis=0)
+        occ = np.zeros(tuple(ij.max(axis=0) + 1), dtype=bool)
+        occ[ij[:, 0], ij[:, 1]] = True
+        lab, n = ndimage.label(ndimage.binary_dilation(occ), structure=np.ones((3, 3), bool))
+        pl = lab[ij[:, 0], ij[:, 1]]
+        # the piece nearest the running centre
+        dist = np.linalg.norm(uv, axis=1)
+        mine = pl == pl[np.argmin(dist)]
+        qm, uvm = q[mine], uv[mine]
+        lo, hi = uvm.min(axis=0), uvm.max(axis=0)
+        size = float(np.mean(hi - lo))
+        center = c + (0.5 * (lo + hi)) @ basis
+        if len(sizes) >= min_steps_before_merge:
+            ref = float(np.median(sizes[-12:]))
+            if size > merge_ratio * ref or np.max(hi - lo) > 1.8 * merge_ratio * ref:
+                merged_at = len(centers)
+                break
+        centers.append(center)
+        normals.append(d.copy())
+        sizes.append(size)
+        pts_out.append(qm)
+        if stop is not None and stop(center):
+            break
+        # new axis: from the centre a few slices back to this one
+        if len(centers) >= 4:
+            nd = centers[-1] - centers[max(0, len(centers) - 8)]
+            if np.linalg.norm(nd) > 1e-6:
+                nd /= np.linalg.norm(nd)
+                d = 0.6 * d + 0.4 * nd
+                d /= np.linalg.norm(d)
+        c = center + step * d
+    k = len(centers)
+    return LimbTrace(centers=np.array(centers).reshape(-1, 3),
+                     normals=np.array(normals).reshape(-1, 3),
+                     sizes=np.array(sizes), points=pts_out,
+                     merged_at=k if merged_at is None else merged_at)

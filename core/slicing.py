@@ -1,0 +1,180 @@
+"""Parallel slices of a triangle mesh, split into the separate pieces each slice cuts.
+
+A slice is the set of points where mesh edges cross a plane; the points of one plane are
+clustered in the plane (a fine occupancy grid, 8-connected), so a slice through the thighs
+gives two pieces and one through the chest gives three (torso and two arms).  Pieces in
+neighbouring planes that overlap are linked, which is what body segmentation walks.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from .rig import readonly
+
+
+@dataclass(frozen=True)
+class Slices:
+    """Slices of a mesh along ``direction``.
+
+    direction : (3,) float64 unit normal of the planes
+    basis     : (2, 3) float64 in-plane axes (u, v)
+    spacing   : float distance between planes; plane k is at ``origin + k * spacing``
+    origin    : float
+    points    : (p, 3) float64 edge-plane crossings
+    plane     : (p,) int64 plane index of each point
+    piece     : (p,) int64 piece index of each point
+    piece_plane    : (c,) int64 plane of each piece
+    piece_count    : (c,) int64 number of points
+    piece_centroid : (c, 3) float64 mean of its points
+    piece_center   : (c, 3) float64 centre of its in-plane bounding box, on the plane
+    piece_extent   : (c, 2) float64 in-plane bounding-box size along (u, v)
+    links     : (l, 2) int64 pairs (piece in plane k, piece in plane k + 1) that overlap
+    """
+    direction: np.ndarray
+    basis: np.ndarray
+    spacing: float
+    origin: float
+    points: np.ndarray
+    plane: np.ndarray
+    piece: np.ndarray
+    piece_plane: np.ndarray
+    piece_count: np.ndarray
+    piece_centroid: np.ndarray
+    piece_center: np.ndarray
+    piece_extent: np.ndarray
+    links: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name in ("direction", "basis", "points", "piece_centroid", "piece_center",
+                     "piece_extent"):
+            object.__setattr__(self, name, readonly(getattr(self, name), np.float64))
+        for name in ("plane", "piece", "piece_plane", "piece_count", "links"):
+            object.__setattr__(self, name, readonly(getattr(self, name), np.int64))
+
+    @property
+    def n_planes(self) -> int:
+        return int(self.piece_plane.max()) + 1 if self.piece_plane.size else 0
+
+    def pieces_in(self, k: int) -> np.ndarray:
+        """(j,) int64 pieces of plane ``k``."""
+        return np.flatnonzero(self.piece_plane == k)
+
+    def successors(self, piece: int) -> np.ndarray:
+        return self.links[self.links[:, 0] == piece, 1]
+
+    def predecessors(self, piece: int) -> np.ndarray:
+        return self.links[self.links[:, 1] == piece, 0]
+
+
+def unique_edges(faces: np.ndarray) -> np.ndarray:
+    """faces : (m, 3) int64 -> (e, 2) int64 unique undirected edges (a < b)."""
+    f = np.asarray(faces, dtype=np.int64)
+    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    e.sort(axis=1)
+    n = int(f.max()) + 1 if f.size else 1
+    key = np.unique(e[:, 0] * n + e[:, 1])
+    return np.stack([key // n, key % n], axis=1)
+
+
+def plane_basis(direction: np.ndarray) -> np.ndarray:
+    """(2, 3) orthonormal in-plane axes for a plane with unit normal ``direction``."""
+    d = np.asarray(direction, dtype=np.float64)
+    d = d / np.linalg.norm(d)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(d[0]) < 0.9 else np.array([0.0, 0.0, 1.0])
+    u = np.cross(helper, d)
+    u /= np.linalg.norm(u)
+    v = np.cross(d, u)
+    return np.stack([u, v])
+
+
+def edge_crossings(vertices: np.ndarray, edges: np.ndarray, direction: np.ndarray,
+                   spacing: float, origin: float | None = None
+                   ) -> tuple[np.ndarray, np.ndarray, float]:
+    """Points where edges cross the planes ``x . direction = origin + k * spacing``.
+
+    vertices : (n, 3) float64, edges : (e, 2) int64.
+    Returns points (p, 3) float64, plane index (p,) int64, and the origin used.
+    """
+    h = vertices @ np.asarray(direction, dtype=np.float64)
+    if origin is None:
+        origin = float(h.min())
+    ha, hb = h[edges[:, 0]] - origin, h[edges[:, 1]] - origin
+    lo, hi = np.minimum(ha, hb), np.maximum(ha, hb)
+    k0 = np.ceil(lo / spacing).astype(np.int64)
+    k1 = np.floor(hi / spacing).astype(np.int64)
+    n = np.where(hi > lo, np.maximum(k1 - k0 + 1, 0), 0)
+    k0 = np.maximum(k0, 0)
+    ei = np.repeat(np.arange(len(edges)), n)
+    first = np.repeat(np.cumsum(n) - n, n)
+    k = np.repeat(k0, n) + (np.arange(ei.size) - first)
+    t = (k * spacing - ha[ei]) / (hb[ei] - ha[ei])
+    a, b = vertices[edges[ei, 0]], vertices[edges[ei, 1]]
+    return a + (b - a) * t[:, None], k, origin
+
+
+def slice_mesh(vertices: np.ndarray, edges: np.ndarray, *, direction=(0.0, 1.0, 0.0),
+               spacing: float = 0.01, cell: float = 0.012, origin: float | None = None,
+               min_points: int = 1) -> Slices:
+    """Slice a mesh with parallel planes and split each slice into pieces.
+
+    vertices : (n, 3) float64, edges : (e, 2) int64 (see :func:`unique_edges`).
+    direction : plane normal; spacing : distance between planes (metres);
+    cell      : in-plane grid cell: points closer than about ``cell`` join one piece.
+    min_points: pieces with fewer points are dropped (noise).
+    """
+    d = np.asarray(direction, dtype=np.float64)
+    d = d / np.linalg.norm(d)
+    basis = plane_basis(d)
+    pts, k, origin = edge_crossings(vertices, edges, d, spacing, origin)
+    if pts.size == 0:
+        empty = np.zeros((0, 3))
+        return Slices(d, basis, spacing, origin, empty, np.zeros(0), np.zeros(0), np.zeros(0),
+                      np.zeros(0), empty, empty, np.zeros((0, 2)), np.zeros((0, 2)))
+    uv = pts @ basis.T
+    lo = uv.min(axis=0)
+    ij = np.floor((uv - lo) / cell).astype(np.int64)
+    shape = (int(k.max()) + 1, int(ij[:, 0].max()) + 1, int(ij[:, 1].max()) + 1)
+    occ = np.zeros(shape, dtype=bool)
+    occ[k, ij[:, 0], ij[:, 1]] = True
+    st = np.zeros((3, 3, 3), dtype=bool)
+    st[1] = True
+    lab, _ = ndimage.label(occ, structure=st)
+    raw = lab[k, ij[:, 0], ij[:, 1]] - 1
+    counts = np.bincount(raw)
+    keep_piece = counts >= min_points
+    remap = np.full(counts.size, -1, dtype=np.int64)
+    remap[keep_piece] = np.arange(int(keep_piece.sum()))
+    piece = remap[raw]
+    ok = piece >= 0
+    pts, k, uv, ij, piece = pts[ok], k[ok], uv[ok], ij[ok], piece[ok]
+    c = int(keep_piece.sum())
+    cnt = np.bincount(piece, minlength=c)
+    centroid = np.stack([np.bincount(piece, pts[:, i], minlength=c) for i in range(3)], 1)
+    centroid /= cnt[:, None]
+    pplane = np.zeros(c, dtype=np.int64)
+    pplane[piece] = k
+    umin = np.full((c, 2), np.inf)
+    umax = np.full((c, 2), -np.inf)
+    np.minimum.at(umin, piece, uv)
+    np.maximum.at(umax, piece, uv)
+    mid = 0.5 * (umin + umax)
+    center = (origin + pplane * spacing)[:, None] * d + mid @ basis
+    # links: a piece's cells (dilated by one) overlapping the next plane's cells
+    grid = np.full(shape, -1, dtype=np.int64)
+    grid[k, ij[:, 0], ij[:, 1]] = piece
+    pairs = []
+    for di in (-1, 0, 1):
+        for dj in (-1, 0, 1):
+            a = grid[:-1, max(0, -di):shape[1] - max(0, di), max(0, -dj):shape[2] - max(0, dj)]
+            b = grid[1:, max(0, di):shape[1] - max(0, -di) or None,
+                     max(0, dj):shape[2] - max(0, -dj) or None]
+            both = (a >= 0) & (b >= 0)
+            pairs.append(np.stack([a[both], b[both]], 1))
+    links = np.unique(np.concatenate(pairs), axis=0) if pairs else np.zeros((0, 2), np.int64)
+    return Slices(direction=d, basis=basis, spacing=spacing, origin=origin, points=pts,
+                  plane=k, piece=piece, piece_plane=pplane, piece_count=cnt,
+                  piece_centroid=centroid, piece_center=center, piece_extent=umax - umin,
+                  links=links)
