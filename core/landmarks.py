@@ -33,9 +33,11 @@ ANKLE_HEIGHT = 0.039
 # crotch and head top)
 NECK_ON_TRUNK = 0.72
 HEAD_ON_TRUNK = 0.83
-#: ball-joint centres sit about this far inside the shoulder cap (fraction of stature)
-SHOULDER_CAP_TOP = 0.036
-SHOULDER_CAP_SIDE = 0.031
+#: the shoulder's ball-joint centre sits this far (metres) under the top and inside the side
+#: of the shoulder cap (humeral head radius plus deltoid thickness; these grow much less
+#: than stature, hence the weak scaling in :func:`_cap`)
+SHOULDER_CAP_TOP = 0.060
+SHOULDER_CAP_SIDE = 0.053
 #: the hip joint sits this far above the crotch (fraction of stature; trochanter 0.53 H)
 HIP_ABOVE_CROTCH = 0.055
 
@@ -105,8 +107,10 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
         else:
             upper = Vk[Vk[:, 1] > crotch_y + 0.2 * H]
             tip = _surface_extreme(upper, (sign, 0.0, 0.0))
+            half = _trunk_half_width(s, trunk, tip[1] - 0.2 * sc, sign)
             lt = trace_limb(Vk, tree, tip, np.array([-sign, 0.0, 0.0]), step=0.01 * sc,
-                            slab=0.006 * sc, reach=0.15 * sc, merge_ratio=2.0)
+                            slab=0.006 * sc, reach=0.15 * sc, merge_ratio=4.0,
+                            stop=lambda c, h=half, g=sign: g * c[0] < h + 0.06 * sc)
             if lt.centers.shape[0] < 10:
                 raise LandmarkError(f"no {side} arm found: place {side}_fingertip and "
                                     f"{side}_armpit with --landmarks")
@@ -172,19 +176,21 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
             for _ in range(4):
                 col = Vk[(np.abs(Vk[:, 0] - jx) < 0.012 * sc) & (np.abs(Vk[:, 2] - jz) < 0.04 * sc)
                          & (Vk[:, 1] > armpit_y[side])]
-                top = float(col[:, 1].max()) if len(col) else jy + SHOULDER_CAP_TOP * H
-                jy = top - SHOULDER_CAP_TOP * H
+                top = float(col[:, 1].max()) if len(col) else jy + _cap(SHOULDER_CAP_TOP, H)
+                jy = top - _cap(SHOULDER_CAP_TOP, H)
                 band = Vk[(np.abs(Vk[:, 1] - jy) < 0.006 * sc) & (np.abs(Vk[:, 2] - jz) < 0.08 * sc)]
                 outer = float((sign * band[:, 0]).max()) if len(band) else sign * jx
-                jx = sign * (outer - SHOULDER_CAP_SIDE * H)
+                jx = sign * (outer - _cap(SHOULDER_CAP_SIDE, H))
             joint = np.array([jx, jy, jz])
             acromion = np.array([jx, top, jz])
         else:
-            # T-pose: the joint is on the arm axis above the armpit
-            joint = C[-1] + np.array([0.0, 0.0, 0.0])
-            up = Vk[(np.abs(Vk[:, 0] - joint[0]) < 0.012 * sc) & (np.abs(Vk[:, 2] - joint[2]) < 0.04 * sc)]
-            top = float(up[:, 1].max()) if len(up) else joint[1] + SHOULDER_CAP_TOP * H
-            acromion = np.array([joint[0], top, joint[2]])
+            # T-pose: the joint is a cap depth outside the trunk's side, under the top
+            half = _trunk_half_width(s, trunk, C[0, 1] - 0.2 * sc, sign)
+            jx, jz = sign * (half + _cap(SHOULDER_CAP_SIDE, H)), C[-1, 2]
+            up = Vk[(np.abs(Vk[:, 0] - jx) < 0.012 * sc) & (np.abs(Vk[:, 2] - jz) < 0.04 * sc)]
+            top = float(up[:, 1].max()) if len(up) else C[-1, 1] + _cap(SHOULDER_CAP_TOP, H)
+            joint = np.array([jx, top - _cap(SHOULDER_CAP_TOP, H), jz])
+            acromion = np.array([jx, top, jz])
         acromion = _snap(tree, Vk, acromion)
         lm[f"{side}_acromion"] = Landmark(acromion, "auto", 0.6)
         offsets[f"{side}_upperarm"] = joint - acromion
@@ -230,9 +236,21 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
                         segmentation=seg_obj)
 
 
+def _cap(depth: float, height: float) -> float:
+    """A soft-tissue depth scaled weakly with stature (bones grow less than the body)."""
+    return depth * (height / 1.7) ** 0.3
+
+
 def _snap(tree: cKDTree, pts: np.ndarray, x: np.ndarray) -> np.ndarray:
     _, i = tree.query(x)
     return pts[int(i)].copy()
+
+
+def _trunk_half_width(s, trunk, y: float, sign: float) -> float:
+    """Half width of the trunk's slice at height ``y`` on one side of its centre."""
+    i = int(np.argmin(np.abs(trunk.centers[:, 1] - y)))
+    pts = s.points[s.piece == trunk.pieces[i]]
+    return float(np.max(sign * (pts[:, 0] - trunk.centers[i, 0])))
 
 
 def _front_point(Vk: np.ndarray, axis: np.ndarray, y: float, sc: float, *,
