@@ -47,7 +47,9 @@ def simplify_skinned(vertices: np.ndarray, faces: np.ndarray, bones: np.ndarray,
     target_triangles            wanted triangle count (>= 4); a mesh already that small is
                                 returned as it is, without unreferenced vertices
     Returns a SkinnedMesh whose vertex i has the bones and weights of the full-resolution
-    vertex nearest to it; vertices no triangle uses are dropped.
+    vertex nearest to it, except that every bone with weight on the full mesh keeps weight on
+    at least one simplified vertex (see ``_keep_every_bone``); vertices no triangle uses are
+    dropped.
     """
     import fast_simplification  # a project dependency; imported here to keep import light
 
@@ -70,7 +72,45 @@ def simplify_skinned(vertices: np.ndarray, faces: np.ndarray, bones: np.ndarray,
     remap = np.full(len(points), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
     points, tris = points[used], remap[tris]
+    bones, weights = np.asarray(bones), np.asarray(weights)
     source = np.unique(faces)                 # transfer only from vertices on the surface
     _, nearest = cKDTree(vertices[source]).query(points)
-    nearest = source[nearest]
-    return SkinnedMesh(points, tris, np.asarray(bones)[nearest], np.asarray(weights)[nearest])
+    nearest = _keep_every_bone(points, vertices, bones, weights, source[nearest])
+    return SkinnedMesh(points, tris, bones[nearest], weights[nearest])
+
+
+def _keep_every_bone(points: np.ndarray, vertices: np.ndarray, bones: np.ndarray,
+                     weights: np.ndarray, nearest: np.ndarray) -> np.ndarray:
+    """Make every bone that moves the full mesh also move the simplified one.
+
+    A small region (a clavicle) can lose all its simplified vertices to its neighbours.  For
+    each such bone, the simplified vertex closest to one of that bone's full-resolution
+    vertices takes that vertex's weights instead of its nearest one's, unless it is the last
+    simplified vertex of a bone of its own.  Returns the source vertex per simplified vertex.
+    """
+    nearest = nearest.copy()
+    n_bones = int(bones.max()) + 1 if bones.size else 0
+
+    def carriers(rows: np.ndarray) -> np.ndarray:         # simplified vertices per bone
+        used = weights[rows] > 0
+        return np.bincount(bones[rows][used].ravel(), minlength=n_bones)
+
+    full = np.flatnonzero(np.bincount(bones[weights > 0].ravel(), minlength=n_bones))
+    count = carriers(nearest)
+    tree = cKDTree(points)
+    for bone in full[count[full] == 0]:
+        owners = np.flatnonzero(((bones == bone) & (weights > 0)).any(axis=1))
+        main = owners[bones[owners, 0] == bone]           # prefer vertices it dominates
+        owners = main if len(main) else owners
+        near = min(len(points), 16)                       # a few candidates per owner
+        dist, lod_vertex = tree.query(vertices[owners], k=near)
+        dist, lod_vertex = dist.reshape(len(owners), near), lod_vertex.reshape(len(owners), near)
+        for flat in np.argsort(dist, axis=None, kind="stable"):
+            owner, i = owners[flat // near], lod_vertex.flat[flat]
+            own = bones[nearest[i]][weights[nearest[i]] > 0]
+            if (count[own] > 1).all():
+                count[own] -= 1
+                nearest[i] = owner
+                count += carriers(nearest[i:i + 1])
+                break
+    return nearest

@@ -348,7 +348,46 @@ def test_lod_mesh_keeps_every_bone(tmp_path: Path, target: int) -> None:
     lod = glb.attribute("POSITION", mesh=1).astype(float)
     nearest = np.argmin(((lod[:, None, :] - full[None]) ** 2).sum(axis=2), axis=1)
     full_w = glb.attribute("WEIGHTS_0")
-    np.testing.assert_array_equal(weights.astype(np.float32), full_w[nearest])
+    same = (weights.astype(np.float32) == full_w[nearest]).all(axis=1)
+    assert (~same).sum() <= 19                            # but for the keep-every-bone repair
+
+
+def test_lod_repair_gives_a_lost_bone_a_vertex() -> None:
+    from scanrig.lod import _keep_every_bone
+    full = np.array([[0.0, 0, 0], [0.1, 0, 0], [1.0, 0, 0], [1.1, 0, 0]])
+    bones = np.array([[0, 0], [1, 0], [2, 0], [0, 0]])
+    weights = np.array([[1.0, 0], [1.0, 0], [1.0, 0], [1.0, 0]])
+    lod = np.array([[0.0, 0, 0], [0.04, 0, 0], [1.0, 0, 0]])
+    nearest = np.array([0, 0, 2])                         # bone 1 has no simplified vertex
+    assert _keep_every_bone(lod, full, bones, weights, nearest).tolist() == [0, 1, 2]
+    # the closest simplified vertex is the only one of bone 0: the next closest gives way
+    lod = np.array([[0.0, 0, 0], [0.6, 0, 0], [1.0, 0, 0]])
+    nearest = np.array([0, 2, 2])
+    assert _keep_every_bone(lod, full, bones, weights, nearest).tolist() == [0, 1, 2]
+
+
+def test_lod_keeps_small_regions_of_a_hard_labelled_scan() -> None:
+    meshio = pytest.importorskip("scanrig.meshio")
+    from scanrig.gltf import limit_influences
+    from scanrig.lod import simplify_skinned
+    scan = SHARED_SCANS / "adult_male.ply"
+    if not scan.exists():
+        pytest.skip(f"shared scans not found at {SHARED_SCANS} (../shared is absent)")
+    vertices, faces = meshio.load_mesh(scan)
+    truth = json.loads((SHARED_SCANS / "adult_male.truth.json").read_text())
+    rename = {"torso_upper": "uppertrunk", "torso_lower": "lowertrunk", "pelvis": "hips"}
+    bone_of = np.array([JOINT_NAMES.index(rename.get(r, r)) for r in truth["regions"]])
+    labels = np.load(SHARED_SCANS / "adult_male.labels.npy")
+    kept = labels >= 0
+    remap = np.full(len(vertices), -1)
+    remap[kept] = np.arange(kept.sum())
+    faces = remap[faces[kept[faces].all(axis=1)]]
+    bones, weights = limit_influences(bone_of[labels[kept]][:, None], np.ones((kept.sum(), 1)))
+    for target in (300, 500):                  # one bone per vertex: clavicles get lost first
+        lod = simplify_skinned(vertices[kept] / 1000.0, faces, bones, weights,
+                               target_triangles=target)
+        assert set(lod.bones[lod.weights > 0].tolist()) == set(range(19))
+        assert abs(len(lod.faces) - target) <= 0.05 * target
 
 
 def test_lod_on_truth_joints_keeps_every_bone(truth_glb: Path) -> None:
