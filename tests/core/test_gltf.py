@@ -83,6 +83,64 @@ def _expected_body(rig):
     return int(kept.sum()), len(faces), -float(rig.vertices[kept][:, 1].min())
 
 
+def _quat_matrix(q: np.ndarray) -> np.ndarray:
+    x, y, z, w = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def _sample(times: np.ndarray, values: np.ndarray, t: float, rotation: bool) -> np.ndarray:
+    """glTF LINEAR sampling at time t (slerp for rotations)."""
+    i = int(np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 1))
+    if i == len(times) - 1 or t <= times[0]:
+        return values[i if t > times[0] else 0]
+    a, b = values[i], values[i + 1]
+    s = (t - times[i]) / (times[i + 1] - times[i])
+    if not rotation:
+        return (1 - s) * a + s * b
+    dot = float(np.dot(a, b))
+    if dot < 0:
+        b, dot = -b, -dot
+    if dot > 0.9995:
+        q = (1 - s) * a + s * b
+    else:
+        th = np.arccos(dot)
+        q = (np.sin((1 - s) * th) * a + np.sin(s * th) * b) / np.sin(th)
+    return q / np.linalg.norm(q)
+
+
+def gltf_skinned_positions(glb: Glb, t: float, mesh: int = 0) -> np.ndarray:
+    """The mesh's vertices as a glTF viewer poses them at time t (spec semantics, LBS)."""
+    doc = glb.json
+    nodes = doc["nodes"]
+    skin = doc["skins"][0]
+    trs = {j: [np.asarray(nodes[j].get("translation", [0, 0, 0]), float),
+               np.asarray(nodes[j].get("rotation", [0, 0, 0, 1]), float)] for j in skin["joints"]}
+    for anim in doc.get("animations", [])[:1]:
+        for c in anim["channels"]:
+            smp = anim["samplers"][c["sampler"]]
+            rotation = c["target"]["path"] == "rotation"
+            value = _sample(glb.accessor(smp["input"]).astype(float),
+                            glb.accessor(smp["output"]).astype(float), t, rotation)
+            trs[c["target"]["node"]][1 if rotation else 0] = value
+    world = {}
+    for j in skin["joints"]:                                # parents come first
+        local = np.eye(4)
+        local[:3, :3] = _quat_matrix(trs[j][1])
+        local[:3, 3] = trs[j][0]
+        parent = next((p for p in skin["joints"] if j in nodes[p].get("children", [])), None)
+        world[j] = (world[parent] if parent is not None else np.eye(4)) @ local
+    ibm = glb.accessor(skin["inverseBindMatrices"]).astype(float).reshape(-1, 4, 4)
+    joint_mats = np.stack([world[j] @ ibm[k].T for k, j in enumerate(skin["joints"])])
+    pos = glb.attribute("POSITION", mesh).astype(float)
+    bones = glb.attribute("JOINTS_0", mesh).astype(int)
+    weights = glb.attribute("WEIGHTS_0", mesh).astype(float)
+    homog = np.column_stack([pos, np.ones(len(pos))])
+    mats = np.einsum("vk,vkab->vab", weights, joint_mats[bones])
+    return np.einsum("vab,vb->va", mats, homog)[:, :3]
+
+
 def _check_skin(glb: Glb, mesh: int = 0) -> tuple[np.ndarray, np.ndarray]:
     joints = glb.attribute("JOINTS_0", mesh)
     weights = glb.attribute("WEIGHTS_0", mesh).astype(np.float64)
@@ -488,6 +546,16 @@ def test_blender_imports_rig_and_motion(animated_glb: Path, lifted_rig, tmp_path
     assert moved["hips"] == pytest.approx(0.4, abs=0.01)   # walk_animation: 0.4 m forward
     assert moved["left_foot"] > 0.2 and moved["right_foot"] > 0.2
     assert min(report["mesh_max_displacement_mid_m"].values()) > 0.1
+    # Blender poses the mesh as glTF's rules say it should be posed
+    glb = Glb(animated_glb)
+    mid = report["mid_frame"]
+    for m, name in enumerate(("body", "body_lod")):
+        sample = mid["meshes"][name]
+        expect = gltf_skinned_positions(glb, mid["time_s"], mesh=m)[sample["indices"]]
+        got = np.asarray(sample["positions"])
+        assert np.abs(got - expect).max() < 1e-3, name
+        rest = glb.attribute("POSITION", m)[sample["indices"]]
+        assert np.abs(got - rest).max() > 0.1               # and it did move
 
 
 def test_blender_imports_truth_rig(truth_glb: Path, tmp_path: Path) -> None:

@@ -5,7 +5,8 @@ Run headless:
 
 OUT.json holds: armature count, bone names, mesh count and vertex counts, vertices with no
 vertex-group weight, and for an animated file the action's frame range, how far the hips
-and feet joints move (metres, world space) and how far the skinned mesh moves.
+and feet joints move (metres, world space), how far the skinned mesh moves, and at the
+middle frame the skinned positions of about 200 vertices per mesh (in glTF's axes).
 Any failure is written as {"error": "..."} and Blender exits 1.
 """
 import json
@@ -78,13 +79,21 @@ def check(glb_path):
             scene.frame_set(frame)
             for n, p in _bone_world_heads(arm, watched).items():
                 moved[n] = max(moved[n], (p - first[n]).length)
-        scene.frame_set((start + end) // 2)
+        mid = (start + end) // 2
+        scene.frame_set(mid)
+        sample = {}
         for o in meshes:
             now = _evaluated_vertices(o)
             mesh_moved[o.name] = max(((a - b).length for a, b in zip(now, first_mesh[o.name])),
                                      default=0.0)
+            step = max(1, len(now) // 200)
+            # Blender is Z up: glTF (x, y, z) = Blender (x, z, -y)
+            sample[o.name] = {"indices": list(range(0, len(now), step)),
+                              "positions": [[now[i].x, now[i].z, -now[i].y]
+                                            for i in range(0, len(now), step)]}
         out["joint_max_displacement_m"] = moved
         out["mesh_max_displacement_mid_m"] = mesh_moved
+        out["mid_frame"] = {"frame": mid, "time_s": mid / scene.render.fps, "meshes": sample}
     return out
 
 
