@@ -270,6 +270,23 @@ def test_animation_channels(animated_glb: Path, lifted_rig) -> None:
     np.testing.assert_allclose(hips, anim.root_translation + (0, lift, 0), atol=1e-6)
 
 
+def test_file_poses_like_scanrig_skinning(animated_glb: Path, lifted_rig) -> None:
+    """A glTF viewer and scanrig.skinning (the contract's LBS) pose the rig alike."""
+    skinning = pytest.importorskip("scanrig.skinning")
+    glb = Glb(animated_glb)
+    anim = walk_animation(lifted_rig)
+    kept = lifted_rig.kept
+    _, _, lift = _expected_body(lifted_rig)
+    matrices = skinning.global_transforms(lifted_rig.joints, JOINT_PARENT_INDEX,
+                                          anim.rotations, anim.root_translation)
+    normals = glb.attribute("NORMAL").astype(float)
+    for f in (0, 7, len(anim.times) - 1):
+        ours, _ = skinning.skin_lbs(lifted_rig.vertices[kept], normals, lifted_rig.skin.bones[kept],
+                                    lifted_rig.skin.weights[kept], matrices[f])
+        viewer = gltf_skinned_positions(glb, float(np.float32(anim.times[f])))
+        assert np.abs(viewer - (np.asarray(ours, float) + (0, lift, 0))).max() < 1e-4
+
+
 def test_quaternions_kept_on_one_hemisphere(tmp_path: Path, lifted_rig) -> None:
     anim = walk_animation(lifted_rig)
     rot = anim.rotations.copy()
