@@ -184,7 +184,15 @@ def _body(rig: Rig) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, flo
     faces = remap[faces[kept[faces].all(axis=1)]]
     if len(faces) == 0:
         raise ExportError("rig has no triangle made only of kept vertices: nothing to export")
+    zero = np.flatnonzero(kept & ~(np.asarray(skin.weights) > 0).any(axis=1))
+    if len(zero):
+        raise ExportError(f"every kept vertex needs a bone weight: {len(zero)} of "
+                          f"{int(kept.sum())} kept vertices have all-zero weights (first: rig "
+                          f"vertex {zero[0]}); mark them dropped or weight them")
     vertices = rig.vertices[kept]
+    if not np.isfinite(vertices).all():
+        raise ExportError(f"kept vertices must be finite: "
+                          f"{int((~np.isfinite(vertices)).any(axis=1).sum())} have NaN or infinity")
     lift = -float(vertices[:, 1].min())
     vertices = vertices + (0.0, lift, 0.0)
     bones, weights = limit_influences(skin.bones[kept], skin.weights[kept])

@@ -351,8 +351,17 @@ def _with_skin(rig, **changes):
 def test_unweighted_kept_vertex_is_refused(tmp_path: Path, lifted_rig) -> None:
     w = lifted_rig.skin.weights.copy()
     w[5] = 0.0
-    with pytest.raises(ExportError, match=r"1 of \d+ vertices have all-zero weights"):
+    with pytest.raises(ExportError, match=r"1 of \d+ kept vertices have all-zero weights "
+                                          r"\(first: rig vertex 5\)"):
         write_glb(tmp_path / "z.glb", _with_skin(lifted_rig, weights=w))
+
+
+def test_non_finite_vertex_is_refused(tmp_path: Path, lifted_rig) -> None:
+    from dataclasses import replace
+    v = lifted_rig.vertices.copy()
+    v[3, 1] = np.nan
+    with pytest.raises(ExportError, match=r"1 have NaN or infinity"):
+        write_glb(tmp_path / "nan.glb", replace(lifted_rig, vertices=v))
 
 
 def test_rig_with_nothing_kept_is_refused(tmp_path: Path, lifted_rig) -> None:
