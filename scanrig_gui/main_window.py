@@ -34,39 +34,34 @@ def settings() -> QSettings:
     return QSettings(QSettings.IniFormat, QSettings.UserScope, "scanrig", "scanrig-gui")
 
 
-def read_landmark_file(path) -> dict[str, np.ndarray]:
+def read_landmark_file(path, *, units: str | None = None) -> dict[str, np.ndarray]:
     """Landmarks from a Slicer ``.mrk.json`` or a landmark JSON, name -> (3,) in scan units.
 
-    A landmark JSON is ``{name: [x, y, z]}`` or ``{"landmarks": {name: [x, y, z]}}``.
+    A landmark JSON is ``{name: [x, y, z]}`` or ``{"landmarks": {name: [x, y, z]}}``; a
+    ``.mrk.json`` goes through ``scanrig.markups.read_markups`` (refusing other ``units``).
     """
     path = Path(path)
     if path.name.endswith(".mrk.json"):
-        try:
-            from scanrig.markups import read_markups
-        except ImportError:
-            read_markups = None
-        if read_markups is not None:
-            found = read_markups(path)
-            found = getattr(found, "landmarks", found)
-            return {str(k): np.asarray(v, float) for k, v in dict(found).items()}
+        from scanrig.markups import read_markups
+
+        return read_markups(path, expect_units=units)
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
         raise RigFileError(f"cannot read landmarks from {path.name}: {exc}") from None
-    if isinstance(data, dict) and isinstance(data.get("markups"), list):     # Slicer, by hand
-        points = data["markups"][0].get("controlPoints", []) if data["markups"] else []
-        data = {p.get("label"): p.get("position") for p in points}
-    elif isinstance(data, dict) and isinstance(data.get("landmarks"), dict):
+    if isinstance(data, dict) and isinstance(data.get("landmarks"), dict):
         data = data["landmarks"]
     out = {}
-    if isinstance(data, dict):
-        for name, xyz in data.items():
-            xyz = np.asarray(getattr(xyz, "position", xyz), float) if xyz is not None else None
-            if xyz is not None and xyz.shape == (3,):
-                out[str(name)] = xyz
+    for name, xyz in (data.items() if isinstance(data, dict) else ()):
+        try:
+            xyz = np.asarray(xyz, float)
+        except (TypeError, ValueError):
+            continue
+        if xyz.shape == (3,) and np.all(np.isfinite(xyz)):
+            out[str(name)] = xyz
     if not out:
-        raise RigFileError(f"no landmarks in {path.name}: expected {{name: [x, y, z]}} or a "
-                           "Slicer .mrk.json with labelled control points")
+        raise RigFileError(f"no landmarks in {path.name}: expected {{name: [x, y, z]}} or "
+                           '{"landmarks": {name: [x, y, z]}}')
     return out
 
 
@@ -99,12 +94,15 @@ class MainWindow(QMainWindow):
         self.landmark_panel.reset_requested.connect(self.reset_landmark)
         self.handles.drag_started.connect(self.landmark_panel.select)
         self.qa_panel = QAPanel(self)
-        for title, panel, area in (("Landmarks", self.landmark_panel, Qt.RightDockWidgetArea),
-                                   ("QA", self.qa_panel, Qt.RightDockWidgetArea)):
+        self.docks = []
+        for title, panel in (("Landmarks", self.landmark_panel), ("QA", self.qa_panel)):
             dock = QDockWidget(title, self)
             dock.setObjectName(title)
             dock.setWidget(panel)
-            self.addDockWidget(area, dock)
+            self.addDockWidget(Qt.RightDockWidgetArea, dock)
+            self.docks.append(dock)
+        self.resizeDocks(self.docks, [500, 500], Qt.Horizontal)
+        self.resizeDocks(self.docks, [560, 340], Qt.Vertical)
         self.loader = SessionLoader(opener, self)
         self.loader.loaded.connect(self._on_loaded)
         self.loader.failed.connect(self._on_open_failed)
@@ -354,7 +352,7 @@ class MainWindow(QMainWindow):
         """Move the session's landmarks to those in ``path``; returns how many moved."""
         if self.session is None:
             return 0
-        found = self._call(read_landmark_file, path)
+        found = self._call(read_landmark_file, path, units=self.session.units)
         if not found:
             return 0
         known = [n for n in found if n in self.session.landmark_info]

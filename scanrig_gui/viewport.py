@@ -45,7 +45,7 @@ LANDMARK_COLOURS: dict[str, tuple[int, int, int]] = {
     "selected": (255, 255, 0)}
 LOW_CONFIDENCE = 0.5
 LANDMARK_RADIUS = 0.016          # metres, at a body height of 1.75 m
-JOINT_RADIUS = 0.011
+JOINT_RADIUS = 0.012
 BONE_RADIUS = 0.005
 
 #: disc radius (metres, for a 1.75 m body) of the separating plane at each joint
@@ -167,7 +167,7 @@ class Viewport(QWidget):
         self._timer.timeout.connect(self.redraw)
         self._legend = self.plotter.add_text(
             "planes: blue bisector, magenta shoulder, orange 3/5\n"
-            "landmarks: white auto, cyan manual, red low confidence",
+            "landmarks: white auto, cyan manual, red low confidence; skeleton black",
             position="lower_left", font_size=9, color="white")
 
     # -- session -------------------------------------------------------------------------------
@@ -316,7 +316,7 @@ class Viewport(QWidget):
                                                                   n_sides=8)
         bones.cell_data["rgb"] = np.tile(np.array((25, 25, 25), np.uint8), (bones.n_cells, 1))
         balls = spheres(joints, JOINT_RADIUS * s)
-        balls.cell_data["rgb"] = np.tile(np.array((250, 250, 250), np.uint8), (balls.n_cells, 1))
+        balls.cell_data["rgb"] = np.tile(np.array((15, 15, 15), np.uint8), (balls.n_cells, 1))
         del balls.cell_data["index"]
         return pv.merge([bones, balls])
 

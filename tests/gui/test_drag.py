@@ -1,0 +1,96 @@
+"""Dragging landmark spheres through the VTK interactor's mouse events."""
+from __future__ import annotations
+
+import numpy as np
+
+from gui_helpers import (drag, drag_target, grabbable_landmark, joints_array, landmark_display,
+                         landmarks_array, mouse)
+
+
+def test_drag_moves_the_landmark_under_the_cursor_in_one_undo_step(qtbot, window):
+    s = window.session
+    name = grabbable_landmark(window)
+    start = landmark_display(window, name)
+    x, y, hit = drag_target(window, name)
+    joints0, lms0 = joints_array(s), landmarks_array(s)
+    regions0 = np.array(s.vertex_regions, copy=True)
+    camera0 = window.viewport.plotter.camera.position
+    redraws = []
+    window.viewport.redrawn.connect(redraws.append)
+
+    drag(qtbot, window, start, (x, y))
+
+    moved = np.asarray(s.landmark_info[name].position)
+    assert s.landmark_info[name].source == "manual"
+    assert np.linalg.norm(moved - hit) < 0.01, "the landmark lands under the cursor"
+    assert np.linalg.norm(moved - s.closest_surface_point(moved)) < 1e-6, "on the surface"
+    assert not np.allclose(joints_array(s), joints0), "joints follow the landmark"
+    assert not np.array_equal(np.asarray(s.vertex_regions), regions0), "regions follow"
+    others = [n for n in sorted(s.landmarks) if n != name]
+    assert np.allclose([s.landmarks[n] for n in others],
+                       [lms0[sorted(s.landmarks).index(n)] for n in others])
+    assert window.viewport.plotter.camera.position == camera0, "the camera did not turn"
+    assert any("landmarks" in r for r in redraws) and any("scan" in r for r in redraws)
+    shown = window.viewport.meshes["landmarks"]
+    idx = window.viewport.landmark_names.index(name)
+    sphere = np.asarray(shown.points).reshape(len(window.viewport.landmark_names), -1, 3)[idx]
+    assert np.linalg.norm(sphere.mean(0) - moved) < 2e-3, "the sphere was redrawn there"
+
+    # one drag is one undo step, bound to Ctrl+Z
+    assert s.can_undo
+    window.undo_action.trigger()
+    assert np.allclose(landmarks_array(s), lms0) and np.allclose(joints_array(s), joints0)
+    assert np.array_equal(np.asarray(s.vertex_regions), regions0)
+    assert not s.can_undo
+    window.redo_action.trigger()
+    assert np.linalg.norm(np.asarray(s.landmark_info[name].position) - moved) < 1e-9
+
+
+def test_camera_drag_moves_no_landmark(qtbot, window):
+    s = window.session
+    lms0, joints0 = landmarks_array(s), joints_array(s)
+    camera0 = window.viewport.plotter.camera.position
+    w, h = window.viewport.plotter.window_size
+    # on the background, then on the body away from every sphere
+    name = grabbable_landmark(window)
+    x, y, _ = drag_target(window, name, offset=(0.0, 0.0, 0.0))
+    body = None
+    for dy in range(-40, 41, 8):
+        if (window.handles.surface_at(x, y + dy) is not None
+                and window.handles.landmark_at(x, y + dy) is None):
+            body = (x, y + dy)
+            break
+    assert body is not None
+    for start in ((w * 0.05, h * 0.5), body):
+        drag(qtbot, window, start, (start[0] + 120, start[1] + 40))
+    assert window.viewport.plotter.camera.position != camera0, "the camera turned"
+    assert np.array_equal(landmarks_array(s), lms0)
+    assert np.array_equal(joints_array(s), joints0)
+    assert not s.can_undo and window.handles.moves_sent == 0
+
+
+def test_a_burst_of_drag_events_makes_one_edit(qtbot, window):
+    s = window.session
+    name = grabbable_landmark(window)
+    start = landmark_display(window, name)
+    x, y, _ = drag_target(window, name)
+    calls = []
+    s.subscribe(calls.append)
+    mouse(window, "LeftButtonPressEvent", *start)
+    for t in np.linspace(0, 1, 40):
+        mouse(window, "MouseMoveEvent", start[0] + t * (x - start[0]), start[1] + t * (y - start[1]))
+    assert calls == [], "nothing recomputed inside the burst"
+    qtbot.waitUntil(lambda: len(calls) >= 1, timeout=5000)
+    qtbot.wait(50)
+    assert len(calls) == 1
+    mouse(window, "LeftButtonReleaseEvent", x, y)
+    assert window.handles.dragging is None
+
+
+def test_hidden_landmarks_cannot_be_grabbed(qtbot, window):
+    name = grabbable_landmark(window)
+    window.layer_actions["landmarks"].trigger()
+    assert not window.viewport.visible["landmarks"]
+    assert window.handles.landmark_at(*landmark_display(window, name)) is None
+    window.layer_actions["landmarks"].trigger()
+    assert window.handles.landmark_at(*landmark_display(window, name)) == name
