@@ -605,7 +605,7 @@ def real_glb(request, tmp_path_factory):
     from scanrig.pipeline import rig_scan
     rig = rig_scan(scan)
     path = tmp_path_factory.mktemp("real") / f"{request.param}.glb"
-    write_glb(path, rig, animation=walk_animation(rig), lod_triangles=2000)
+    write_glb(path, rig, animation=walk_animation(rig), lod_triangles=300)
     return rig, path
 
 
@@ -626,6 +626,13 @@ def test_real_scan_validator(real_glb) -> None:
 
 
 def test_real_scan_blender(real_glb, tmp_path: Path) -> None:
-    report = _blender(real_glb[1], tmp_path)
+    rig, path = real_glb
+    report = _blender(path, tmp_path)
     assert report["armature_count"] == 1 and sorted(report["bone_names"]) == sorted(JOINT_NAMES)
     assert all(m["unweighted_vertices"] == 0 for m in report["meshes"])
+    body = next(m for m in report["meshes"] if m["name"] == "body")
+    assert body["vertex_count"] == int(rig.kept.sum())
+    glb = Glb(path)
+    sample = report["mid_frame"]["meshes"]["body"]
+    expect = gltf_skinned_positions(glb, report["mid_frame"]["time_s"])[sample["indices"]]
+    assert np.abs(np.asarray(sample["positions"]) - expect).max() < 1e-3
