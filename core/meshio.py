@@ -12,8 +12,8 @@ Every way a file can be bad ends in a one-line :class:`~scanrig.errors.ScanError
 to do; no numpy, struct or zlib error leaks out.
 
 The binary readers never loop in Python per record: a uniform face list is one
-``np.frombuffer`` with a structured dtype; a list of mixed polygon sizes is walked with pointer
-doubling over every candidate record start (``O(N log m)`` numpy work for ``N`` bytes).
+``np.frombuffer`` with a structured dtype; a list of mixed polygon sizes is walked by up to 4096
+walkers in lockstep, one numpy step moving them all (see ``_walk``).
 """
 from __future__ import annotations
 
@@ -225,27 +225,109 @@ def _as_indices(values: np.ndarray, name: str, fmt: str) -> np.ndarray:
 # walking variable-length records without a Python loop per record
 
 
-def _walk(count: int, ends: np.ndarray) -> tuple[np.ndarray, int]:
+Step = Callable[[np.ndarray], np.ndarray]
+
+
+def _walk(count: int, limit: int, step: Step) -> tuple[np.ndarray, int]:
     """Record starts of ``count`` back-to-back variable-length records from position 0.
 
-    ends : (limit,) int   where a record starting at each position would end (a value out of
-                          (p, limit] where position p cannot start a record)
+    step(positions) : (k,) int64 -> (k,) int64 where a record starting at each position would
+                      end; any value outside (p, limit] where p cannot start a record
     Returns (starts (count,) int64, end of the last record), or raises IndexError when the
     records do not fit in ``limit`` units.
 
-    Every position is a candidate, so this is list ranking on the graph p -> ends[p]. First
-    the positions no chain reaches are pruned (the set {0} U ends(S) shrinks to little more
-    than the true record starts within a few rounds, since wrong chains die or merge into the
-    true one), then pointer doubling over the survivors: O(limit + count log count).
+    No Python loop per record: the span is cut into up to 4096 chunks and one walker per chunk
+    steps through its chunk, all walkers in lockstep (one numpy step moves every walker). A
+    walker starts at its chunk's most plausible record start (the one whose chain of record
+    sizes looks most like the first records'); the true chain, which begins at 0, is then
+    stitched from chunk to chunk, checking that it meets each walker's path. Chunks where it
+    does not are walked from the true entry until they meet; if many do not, every position
+    is a candidate and pointer doubling finds the chain (:func:`_walk_every`).
     """
-    limit = len(ends)
     if count == 0:
         return np.zeros(0, dtype=np.int64), 0
     if count > limit:
         raise IndexError("records do not fit")
-    position = np.arange(limit, dtype=np.int64)
-    jump = np.where((ends > limit) | (ends <= position), limit + 1, ends).astype(np.int64)
-    jump = np.concatenate([jump, [limit, limit + 1]])     # two sinks: exact end, overrun
+
+    def advance(p: np.ndarray) -> np.ndarray:
+        e = np.asarray(step(p), dtype=np.int64)
+        return np.where((e > limit) | (e <= p), limit + 1, e)
+
+    chunks = int(np.clip(count // 128, 1, 4096))
+    bounds = (np.arange(chunks + 1, dtype=np.int64) * limit) // chunks
+    stop = bounds[1:]
+    first = [0]                                   # the first records, walked one by one
+    for _ in range(min(count, 32)):
+        nxt = int(advance(np.array([first[-1]]))[0])
+        if nxt > limit:
+            raise IndexError("records do not fit")
+        first.append(nxt)
+    sizes = np.unique(np.diff(first))
+    pos = _plausible_starts(bounds, sizes, limit, advance)
+    pos[0] = 0
+    history = [pos.copy()]
+    active = pos < stop
+    while active.any():
+        moving = np.flatnonzero(active)
+        nxt = advance(pos[moving])
+        pos[moving] = nxt
+        active[moving] = nxt < stop[moving]
+        history.append(pos.copy())
+    walked = np.stack(history)                              # (steps, chunks)
+    lengths = np.argmax(walked >= stop, axis=0) + 1         # each path ends past its chunk
+    parts: list[np.ndarray] = []
+    total, entry, lone_steps = 0, 0, 0
+    while total < count and entry < limit:
+        i = int(np.searchsorted(bounds, entry, side="right")) - 1
+        path = walked[:lengths[i], i]
+        prefix: list[int] = []
+        p = entry
+        j = int(np.searchsorted(path, p))
+        while not (j < len(path) and path[j] == p) and p < stop[i]:
+            prefix.append(p)
+            lone_steps += 1
+            if lone_steps > 4096:
+                return _walk_every(count, limit, advance)
+            p = int(advance(np.array([p]))[0])
+            j = int(np.searchsorted(path, p))
+        if p >= stop[i]:
+            within, entry = np.array(prefix, dtype=np.int64), p
+        else:
+            within, entry = np.concatenate([np.array(prefix, dtype=np.int64), path[j:-1]]), int(path[-1])
+        parts.append(within)
+        total += len(within)
+    starts = np.concatenate(parts)[:count] if parts else np.zeros(0, dtype=np.int64)
+    if len(starts) < count:
+        raise IndexError("records do not fit")
+    end = int(advance(starts[-1:])[0])
+    if end > limit:
+        raise IndexError("records do not fit")
+    return starts, end
+
+
+def _plausible_starts(bounds: np.ndarray, sizes: np.ndarray, limit: int,
+                      advance: Step) -> np.ndarray:
+    """For each chunk, the position in its first 32 units whose next 6 record sizes are
+    most often ones seen among the first records."""
+    chunks = len(bounds) - 1
+    window = int(min(32, max(1, limit // chunks)))
+    cand = np.minimum(bounds[:-1, None] + np.arange(window), limit - 1).reshape(-1)
+    score = np.zeros(len(cand), dtype=np.int64)
+    alive = np.ones(len(cand), dtype=bool)
+    p = cand.copy()
+    for _ in range(6):
+        nxt = advance(p)
+        alive &= nxt <= limit
+        score += alive & np.isin(nxt - p, sizes)
+        p = np.where(alive, nxt, p)
+    best = np.argmax(score.reshape(chunks, window), axis=1)
+    return cand.reshape(chunks, window)[np.arange(chunks), best]
+
+
+def _walk_every(count: int, limit: int, advance: Step) -> tuple[np.ndarray, int]:
+    """:func:`_walk` by brute force: prune the positions no chain reaches, then pointer
+    doubling over the survivors. O(limit) memory and a few passes over it."""
+    jump = np.concatenate([advance(np.arange(limit, dtype=np.int64)), [limit, limit + 1]])
     alive = np.arange(limit + 2, dtype=np.int64)
     for _ in range(200):
         mark = np.zeros(limit + 2, dtype=bool)
@@ -256,12 +338,10 @@ def _walk(count: int, ends: np.ndarray) -> tuple[np.ndarray, int]:
         alive = survivors
         if not shrunk:
             break
-    # compress the survivors (closed under jump) and double over them
     index = np.full(limit + 2, -1, dtype=np.int64)
     index[alive] = np.arange(len(alive))
-    local = index[jump[alive]]
-    starts = np.zeros(1, dtype=np.int64)                 # local index of position 0
-    far = local
+    far = index[jump[alive]]                   # survivors are closed under jump
+    starts = np.zeros(1, dtype=np.int64)       # local index of position 0
     while starts.size < count:
         starts = np.concatenate([starts, far[starts]])
         if starts.size < count:
@@ -381,22 +461,7 @@ class _BinaryUnits:
         safe = np.where(ok, offsets, 0)
         if width == 1:
             return self.buf[safe].view(dt), ok
-        out = np.zeros(len(safe), dtype=dt)
-        for shift in range(width):                  # one aligned view per byte residue
-            view = np.frombuffer(self.body, dtype=dt, count=max(0, (self.size - shift) // width),
-                                 offset=min(shift, self.size))
-            pick = ok & (safe % width == shift)
-            out[pick] = view[safe[pick] // width]
-        return out, ok
-
-    def every(self, start: int, n: int, dt: np.dtype) -> tuple[np.ndarray, np.ndarray]:
-        """Values of type ``dt`` at each byte offset start .. start+n-1 (an unaligned view)."""
-        dt = self.dtype(dt)
-        fit = max(0, min(n, self.size - start - dt.itemsize + 1))
-        out = np.zeros(n, dtype=np.float64)
-        out[:fit] = np.ndarray((fit,), dtype=dt, buffer=self.body, offset=start, strides=(1,))
-        ok = np.arange(n) < fit
-        return out, ok
+        return self.buf[safe[:, None] + np.arange(width)].view(dt).reshape(-1), ok
 
     def uniform(self, pos: int, count: int, elem: _PlyElement, lens: Sequence[int]
                 ) -> dict[str, np.ndarray] | None:
@@ -434,12 +499,6 @@ class _AsciiUnits:
         ok = (offsets >= 0) & (offsets < self.size)
         vals = self.values[np.where(ok, offsets, 0)] if self.size else np.zeros(len(offsets))
         return vals, ok
-
-    def every(self, start: int, n: int, dt: np.dtype) -> tuple[np.ndarray, np.ndarray]:
-        fit = max(0, min(n, self.size - start))
-        out = np.zeros(n, dtype=np.float64)
-        out[:fit] = self.values[start:start + fit]
-        return out, np.arange(n) < fit
 
     def uniform(self, pos: int, count: int, elem: _PlyElement, lens: Sequence[int]
                 ) -> dict[str, np.ndarray] | None:
@@ -494,22 +553,6 @@ def _ply_record_ends(units, elem: _PlyElement, starts: np.ndarray,
     return ends, found
 
 
-def _ply_all_ends(units, elem: _PlyElement, pos: int, limit: int) -> np.ndarray:
-    """Where a record starting at each of pos .. pos+limit-1 would end, relative to pos."""
-    lists = [i for i, p in enumerate(elem.properties) if p.count_dtype is not None]
-    if len(lists) != 1:
-        return _ply_record_ends(units, elem, np.arange(limit) + pos)[0] - pos
-    i = lists[0]
-    prop = elem.properties[i]
-    before = sum(units.width(p.dtype) for p in elem.properties[:i])
-    after = sum(units.width(p.dtype) for p in elem.properties[i + 1:])
-    counts, ok = units.every(pos + before, limit, prop.count_dtype)
-    ok &= (counts >= 0) & (counts <= limit) & (counts == np.floor(counts))
-    size = before + units.width(prop.count_dtype) + after
-    rel = np.arange(limit) + size + np.where(ok, counts, 0).astype(np.int64) * units.width(prop.dtype)
-    return np.where(ok, rel, limit + 1)
-
-
 def _ply_element(units, pos: int, elem: _PlyElement, name: str) -> tuple[dict, int]:
     """Read one element starting at unit ``pos``; returns (property data, end position).
 
@@ -535,7 +578,8 @@ def _ply_element(units, pos: int, elem: _PlyElement, name: str) -> tuple[dict, i
         raise _truncated(name, "PLY", f"{count} {elem.name} records")
     limit = units.size - pos
     try:
-        rel, end = _walk(count, _ply_all_ends(units, elem, pos, limit))
+        rel, end = _walk(count, limit,
+                         lambda p: _ply_record_ends(units, elem, p + pos)[0] - pos)
     except IndexError:
         raise _truncated(name, "PLY", f"{count} {elem.name} records") from None
     _, found = _ply_record_ends(units, elem, rel + pos, keep=True)
