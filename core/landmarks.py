@@ -19,7 +19,7 @@ from scipy.ndimage import uniform_filter1d
 from scipy.spatial import cKDTree
 
 from .errors import LandmarkError, ScanError
-from .medial_axis import MedialAxes, point_at_height, smooth_polyline
+from .medial_axis import PARTS, MedialAxes, point_at_height, smooth_polyline
 from .rig import Landmark, readonly
 from .segmentation import (SIDES, Segmentation, find_arm_tips, find_legs, find_trunk,
                            trace_limb)
@@ -54,6 +54,8 @@ class BodyAnalysis:
     landmarks  : name -> Landmark (the automatic positions)
     joint_offsets : joint -> (3,) float64, for ball joints not on the medial axis
                  (shoulder and hip): the joint is its landmark plus this offset
+    part_points : (p, 3) float64 slice points whose body part is certain
+    part_labels : (p,) int8 their part: index into medial_axis.PARTS
     """
     height: float
     crotch_y: float
@@ -62,7 +64,9 @@ class BodyAnalysis:
     axes: MedialAxes
     landmarks: dict
     joint_offsets: dict
-    segmentation: Segmentation = field(repr=False)
+    part_points: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 3)))
+    part_labels: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0, np.int8))
+    segmentation: Segmentation = field(repr=False, default=None)
 
 
 def _surface_extreme(points: np.ndarray, direction: np.ndarray) -> np.ndarray:
@@ -229,11 +233,28 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
         leg_axes[side] = np.concatenate([joint[None], A[A[:, 1] < hy][::-1]])
     axes = MedialAxes(trunk=trunk_axis, left_arm=arm_axes["left"], right_arm=arm_axes["right"],
                       left_leg=leg_axes["left"], right_leg=leg_axes["right"])
+    # body-part evidence: slice pieces that certainly belong to one part
+    pp, pl = [], []
+    below = trunk.pieces[trunk.centers[:, 1] < min(armpit_y.values())]
+    for part, pieces in (("trunk", below), ("left_leg", legs["left"].pieces),
+                         ("right_leg", legs["right"].pieces)):
+        m = np.isin(s.piece, pieces)
+        pp.append(s.points[m])
+        pl.append(np.full(int(m.sum()), PARTS.index(part), np.int8))
+    for side in SIDES:
+        if not tpose:
+            m = np.isin(s.piece, hanging[side][1].pieces)
+            pts = s.points[m]
+        else:
+            pts = np.concatenate(arm_traces[side].points) if arm_traces[side].points else np.zeros((0, 3))
+        pp.append(pts)
+        pl.append(np.full(len(pts), PARTS.index(f"{side}_arm"), np.int8))
     seg_obj = Segmentation(height=H, crotch_y=crotch_y, armpit_y=armpit_y, legs=legs,
                            trunk=trunk, arms=arm_traces, tpose=tpose, slices=s)
     return BodyAnalysis(height=H, crotch_y=crotch_y, armpit_y=armpit_y, tpose=tpose, axes=axes,
                         landmarks=lm, joint_offsets={k: readonly(v) for k, v in offsets.items()},
-                        segmentation=seg_obj)
+                        part_points=readonly(np.concatenate(pp)),
+                        part_labels=readonly(np.concatenate(pl)), segmentation=seg_obj)
 
 
 def _cap(depth: float, height: float) -> float:

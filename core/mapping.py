@@ -1,0 +1,243 @@
+"""Mapping the surface onto the skeleton: separating planes, region growing, (u, r, theta).
+
+Planes (the paper's section 6):
+- ``bisector``: at a two-link joint, the plane through the joint whose normal bisects the
+  parent and child bone directions;
+- ``shoulder``: at the shoulder, the plane through the armpit landmark and the acromion,
+  facing along the upper arm;
+- ``three_fifths``: between the chest and each shoulder, at 3/5 of the way from the chest
+  (upper trunk joint) to the shoulder joint, normal along that line.
+
+Regions are grown over the simplified mesh's connectivity from the hands and feet upward;
+a region never crosses the plane that bounds it towards its parent.
+"""
+from __future__ import annotations
+
+from typing import Mapping
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from .rig import Plane
+from .skeleton_def import JOINT_NAMES, JOINT_PARENT
+
+IDX = {n: i for i, n in enumerate(JOINT_NAMES)}
+
+#: region (bone) -> the joint whose plane bounds it towards the parent region
+PROXIMAL_PLANE: dict[str, str] = {
+    "left_hand": "left_hand", "left_lowerarm": "left_lowerarm",
+    "left_upperarm": "left_upperarm", "left_shoulder": "left_shoulder",
+    "right_hand": "right_hand", "right_lowerarm": "right_lowerarm",
+    "right_upperarm": "right_upperarm", "right_shoulder": "right_shoulder",
+    "left_foot": "left_foot", "left_calf": "left_calf", "left_thigh": "left_thigh",
+    "right_foot": "right_foot", "right_calf": "right_calf", "right_thigh": "right_thigh",
+    "head": "head", "neck": "neck", "uppertrunk": "uppertrunk", "lowertrunk": "lowertrunk",
+}
+#: growing order: hands and feet first, then up the limbs, then head, neck, trunk; hips last
+GROW_ORDER: tuple[str, ...] = (
+    "left_hand", "right_hand", "left_foot", "right_foot",
+    "left_lowerarm", "right_lowerarm", "left_calf", "right_calf",
+    "left_upperarm", "right_upperarm", "left_thigh", "right_thigh",
+    "head", "neck", "left_shoulder", "right_shoulder", "uppertrunk", "lowertrunk", "hips")
+#: plane (by joint) -> the regions it bounds (regrown when the plane moves)
+PLANE_REGIONS: dict[str, tuple[str, ...]] = {}
+for _r, _p in PROXIMAL_PLANE.items():
+    PLANE_REGIONS.setdefault(_p, ())
+    PLANE_REGIONS[_p] += (_r,) + ((JOINT_PARENT[_r],) if JOINT_PARENT[_r] else ())
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(v)
+    return v / n if n > 1e-12 else v
+
+
+def plane_for(joint: str, joints: np.ndarray, tails: np.ndarray,
+              landmarks: Mapping[str, np.ndarray]) -> Plane:
+    """The separating plane at ``joint`` (see the module docstring for the kinds).
+
+    joints, tails : (19, 3) float64; landmarks : name -> (3,) internal.
+    The normal points towards the distal (child) region.
+    """
+    j = IDX[joint]
+    p = joints[j]
+    child_dir = _unit(tails[j] - p)
+    if joint.endswith("_upperarm"):
+        side = joint.split("_")[0]
+        armpit = np.asarray(landmarks[f"{side}_armpit"], float)
+        acro = np.asarray(landmarks[f"{side}_acromion"], float)
+        in_plane = _unit(acro - armpit)
+        n = child_dir - in_plane * (child_dir @ in_plane)
+        sign = 1.0 if side == "left" else -1.0
+        if np.linalg.norm(n) < 1e-6:
+            n = np.array([sign, 0.0, 0.0])
+        return Plane(joint, "shoulder", 0.5 * (armpit + acro), _unit(n))
+    if joint.endswith("_shoulder"):
+        chest = joints[IDX["uppertrunk"]]
+        ua = joints[IDX[joint.replace("shoulder", "upperarm")]]
+        d = _unit(ua - chest)
+        return Plane(joint, "three_fifths", chest + 0.6 * (ua - chest), d)
+    parent = JOINT_PARENT[joint]
+    parent_dir = _unit(p - joints[IDX[parent]]) if parent else child_dir
+    if joint.endswith("_thigh"):
+        # the pelvis "bone" runs sideways; the hip's cut is the bisector of the thigh
+        # and the trunk's downward direction, kept to its own side by the midline plane
+        parent_dir = _unit(joints[IDX["hips"]] - joints[IDX["uppertrunk"]])
+    n = _unit(parent_dir + child_dir)
+    if np.linalg.norm(n) < 1e-6:
+        n = child_dir
+    return Plane(joint, "bisector", p, n)
+
+
+def midline_plane(side: str, joints: np.ndarray) -> Plane:
+    """The body's mid-sagittal plane through the hips joint, facing ``side``'s leg."""
+    sign = 1.0 if side == "left" else -1.0
+    return Plane(f"{side}_thigh", "midline", joints[IDX["hips"]], np.array([sign, 0.0, 0.0]))
+
+
+def all_planes(joints: np.ndarray, tails: np.ndarray,
+               landmarks: Mapping[str, np.ndarray]) -> dict[str, Plane]:
+    """joint -> Plane for every joint that bounds a region, plus ``"left_midline"`` and
+    ``"right_midline"`` that keep each thigh on its own side."""
+    out = {j: plane_for(j, joints, tails, landmarks) for j in PROXIMAL_PLANE}
+    for side in ("left", "right"):
+        out[f"{side}_midline"] = midline_plane(side, joints)
+    return out
+
+
+def vertex_adjacency(n_vertices: int, faces: np.ndarray) -> sp.csr_matrix:
+    """(n, n) symmetric boolean adjacency of a triangle mesh."""
+    f = np.asarray(faces, dtype=np.int64)
+    r = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
+    c = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
+    a = sp.coo_matrix((np.ones(r.size, dtype=bool), (r, c)), shape=(n_vertices, n_vertices))
+    return a.tocsr()
+
+
+def main_component(adjacency: sp.csr_matrix) -> np.ndarray:
+    """(n,) bool vertices of the largest connected piece (seeds go there, not onto loose
+    fragments such as the inside of the mouth)."""
+    _, comp = connected_components(adjacency, directed=False)
+    return comp == np.argmax(np.bincount(comp))
+
+
+def region_seeds(vertices: np.ndarray, joints: np.ndarray, tails: np.ndarray,
+                 allowed: np.ndarray | None = None) -> np.ndarray:
+    """(19,) int64 seed vertex per region: the vertex nearest to the bone's middle
+    (for hands, feet and head: nearest to 3/4 of the way to the tail), among ``allowed``
+    vertices ((n,) bool, e.g. :func:`main_component`)."""
+    cand = np.arange(len(vertices)) if allowed is None else np.flatnonzero(allowed)
+    tree = cKDTree(vertices[cand])
+    frac = np.full(len(JOINT_NAMES), 0.5)
+    for n in ("left_hand", "right_hand", "left_foot", "right_foot", "head"):
+        frac[IDX[n]] = 0.75
+    pts = joints + (tails - joints) * frac[:, None]
+    _, i = tree.query(pts)
+    return cand[np.asarray(i, dtype=np.int64)]
+
+
+def forbidden_masks(vertex_parts: np.ndarray) -> dict[str, np.ndarray]:
+    """Region -> (n,) bool vertices it may not take, from the segmentation's body parts.
+
+    vertex_parts : (n,) int8 index into medial_axis.PARTS, -1 where the slices did not
+    decide (around the joints that join parts).  A limb region never takes a vertex that the
+    slices put on the trunk, another limb or the other side.
+    """
+    from .medial_axis import PARTS
+    out = {}
+    for r in GROW_ORDER:
+        if r.startswith(("left_", "right_")):
+            side = r.split("_")[0]
+            limb = "arm" if r.split("_", 1)[1] in ("hand", "lowerarm", "upperarm", "shoulder") else "leg"
+            allowed = {PARTS.index(f"{side}_{limb}")}
+            if limb == "leg":
+                allowed.add(PARTS.index("trunk"))
+            out[r] = (vertex_parts >= 0) & ~np.isin(vertex_parts, list(allowed))
+    return out
+
+
+def grow_regions(vertices: np.ndarray, adjacency: sp.csr_matrix, planes: Mapping[str, Plane],
+                 seeds: np.ndarray, *, regions: tuple[str, ...] = GROW_ORDER,
+                 labels: np.ndarray | None = None,
+                 forbidden: Mapping[str, np.ndarray] | None = None,
+                 main: np.ndarray | None = None) -> np.ndarray:
+    """Label every vertex with the region that reaches it first, never across a plane.
+
+    vertices  : (n, 3) float64 (the simplified mesh); adjacency : (n, n) csr.
+    planes    : joint -> Plane; seeds : (19,) int64 seed vertex per region.
+    regions   : which regions to (re)grow, in GROW_ORDER; the others keep ``labels``.
+    labels    : (n,) int16 current labels (needed when regrowing a subset).
+    forbidden : region -> (n,) bool vertices it may not take (see :func:`forbidden_masks`).
+    main      : (n,) bool vertices a seed may sit on (see :func:`main_component`).
+    Returns (n,) int16 labels; every vertex connected to a seed gets a region, the rest
+    (loose pieces) go to the region of the nearest labelled vertex.
+    """
+    V = np.asarray(vertices, dtype=np.float64)
+    n = len(V)
+    lab = np.full(n, -1, dtype=np.int16) if labels is None else labels.astype(np.int16).copy()
+    todo = [r for r in GROW_ORDER if r in regions]
+    for r in todo:
+        lab[lab == IDX[r]] = -1
+    for r in todo:
+        free = lab < 0
+        if r in PROXIMAL_PLANE:
+            pl = planes[PROXIMAL_PLANE[r]]
+            free &= (V - pl.origin) @ pl.normal >= 0.0
+        if forbidden is not None and r in forbidden:
+            free &= ~forbidden[r]
+        if r.endswith("_thigh"):
+            pl = planes[r.replace("thigh", "midline")]
+            free &= (V - pl.origin) @ pl.normal >= 0.0
+        seed = int(seeds[IDX[r]])
+        if main is not None:
+            free_seed = free & main
+        else:
+            free_seed = free
+        if not free_seed[seed]:
+            # the seed was claimed or is on the wrong side: nearest free vertex to it
+            cand = np.flatnonzero(free_seed)
+            if cand.size == 0:
+                continue
+            seed = int(cand[np.argmin(np.linalg.norm(V[cand] - V[seed], axis=1))])
+        idx = np.flatnonzero(free)
+        sub = adjacency[idx][:, idx]
+        _, comp = connected_components(sub, directed=False)
+        pos = int(np.searchsorted(idx, seed))
+        lab[idx[comp == comp[pos]]] = IDX[r]
+    rest = lab < 0
+    if rest.any() and (~rest).any():
+        tree = cKDTree(V[~rest])
+        _, i = tree.query(V[rest])
+        lab[rest] = lab[~rest][i]
+    return lab
+
+
+def bone_coordinates(vertices: np.ndarray, region: np.ndarray, joints: np.ndarray,
+                     tails: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(u, r, theta) of each vertex about its region's bone.
+
+    vertices : (n, 3) float64; region : (n,) int (-1 for none: zeros).
+    u : position along the bone (0 at the joint, 1 at the tail); r : distance from the bone
+    line; theta : angle about the bone from the reference direction (the +Z (forward)
+    axis made perpendicular to the bone, or +Y for bones along Z).
+    """
+    reg = np.where(region >= 0, region, 0)
+    a = joints[reg]
+    ab = tails[reg] - a
+    ll = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12)
+    rel = vertices - a
+    u = np.einsum("ij,ij->i", rel, ab) / ll
+    radial = rel - ab * u[:, None]
+    r = np.linalg.norm(radial, axis=1)
+    axis = ab / np.sqrt(ll)[:, None]
+    ref = np.tile([0.0, 0.0, 1.0], (len(axis), 1))
+    along_z = np.abs(axis[:, 2]) > 0.9
+    ref[along_z] = [0.0, 1.0, 0.0]
+    ref -= axis * np.einsum("ij,ij->i", ref, axis)[:, None]
+    ref /= np.linalg.norm(ref, axis=1, keepdims=True)
+    other = np.cross(axis, ref)
+    theta = np.arctan2(np.einsum("ij,ij->i", radial, other), np.einsum("ij,ij->i", radial, ref))
+    none = region < 0
+    u[none] = r[none] = theta[none] = 0.0
+    return u, r, theta

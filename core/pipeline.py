@@ -1,0 +1,356 @@
+"""The auto-rig pipeline, split the libigl way: a slow precompute once per scan
+(:func:`build_scan_model`) and a fast solve per set of landmarks (:func:`solve_rig`).
+"""
+from __future__ import annotations
+
+import hashlib
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Mapping
+
+import fast_simplification
+import numpy as np
+import scipy.sparse as sp
+from scipy.spatial import cKDTree
+
+from .errors import LandmarkError, ScanError
+from .frame import Frame
+from .landmarks import BodyAnalysis, analyse_body
+from .mapping import (GROW_ORDER, PLANE_REGIONS, all_planes, bone_coordinates, forbidden_masks,
+                      grow_regions, main_component,
+                      region_seeds, vertex_adjacency)
+from .normalize import NormalizedScan, normalize_scan
+from .rig import Landmark, Plane, Rig, Skin, readonly
+from .skeleton import JOINT_LANDMARKS, bone_tails, joints_using, place_joints
+from .skeleton_def import JOINT_NAMES, LANDMARK_NAMES
+from .slicing import unique_edges
+from .weights import blend_weights
+
+Progress = Callable[[float, str], None] | None
+DEFAULT_TRIANGLES = 5000
+
+#: products computed once per scan
+SCAN_PRODUCTS: frozenset[str] = frozenset({
+    "mesh", "frame", "body", "slices", "segmentation", "medial_axes", "auto_landmarks",
+    "simplified", "adjacency", "surface_index"})
+#: products that depend on landmarks, in dependency order
+LANDMARK_PRODUCTS: tuple[str, ...] = ("landmarks", "joints", "planes", "regions", "weights")
+
+
+def _report(progress: Progress, f: float, text: str) -> None:
+    if progress is not None:
+        progress(f, text)
+
+
+@dataclass(frozen=True)
+class ScanModel:
+    """Everything that depends on the scan alone.
+
+    scan      : NormalizedScan (vertices in the internal frame, kept mask, frame)
+    edges     : (e, 2) int64 unique edges of the body's faces
+    analysis  : BodyAnalysis (segmentation, medial axes, automatic landmarks)
+    simp_vertices : (k, 3) float64, simp_faces : (m, 3) int64 the simplified body
+    adjacency : (k, k) csr vertex adjacency of the simplified body
+    full_to_simp : (n,) int64 nearest simplified vertex of each source vertex (-1: dropped)
+    source_file, sha256 : str
+    """
+    scan: NormalizedScan
+    edges: np.ndarray
+    analysis: BodyAnalysis
+    simp_vertices: np.ndarray
+    simp_faces: np.ndarray
+    adjacency: sp.csr_matrix = field(repr=False)
+    full_to_simp: np.ndarray = field(repr=False)
+    vertex_tree: cKDTree = field(repr=False)
+    kept_index: np.ndarray = field(repr=False)
+    vertex_faces: sp.csr_matrix = field(repr=False)
+    body_faces: np.ndarray = field(repr=False)
+    simp_parts: np.ndarray = field(repr=False, default=None)
+    forbidden: dict = field(repr=False, default_factory=dict)
+    simp_main: np.ndarray = field(repr=False, default=None)
+    source_file: str = ""
+    sha256: str = ""
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def frame(self) -> Frame:
+        return self.scan.frame
+
+    def closest_surface_point(self, point: np.ndarray) -> np.ndarray:
+        """(3,) exact closest point on the body's triangles to ``point`` (internal)."""
+        x = np.asarray(point, dtype=np.float64)
+        _, vi = self.vertex_tree.query(x, k=min(8, len(self.kept_index)))
+        verts = self.kept_index[np.atleast_1d(vi)]
+        faces = np.unique(self.vertex_faces[verts].indices)
+        if faces.size == 0:
+            return self.scan.vertices[verts[0]].copy()
+        tri = self.scan.vertices[self.body_faces[faces]]
+        q = closest_points_on_triangles(x, tri)
+        d = np.linalg.norm(q - x, axis=1)
+        return q[int(np.argmin(d))]
+
+
+def closest_points_on_triangles(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """Closest point to ``p`` (3,) on each triangle ``tri`` (m, 3, 3) -> (m, 3).
+    (Ericson, Real-Time Collision Detection, 5.1.5, vectorised.)"""
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    ab, ac, ap = b - a, c - a, p - a
+    d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
+    bp = p - b
+    d3, d4 = np.einsum("ij,ij->i", ab, bp), np.einsum("ij,ij->i", ac, bp)
+    cp = p - c
+    d5, d6 = np.einsum("ij,ij->i", ab, cp), np.einsum("ij,ij->i", ac, cp)
+    va = d3 * d6 - d5 * d4
+    vb = d5 * d2 - d1 * d6
+    vc = d1 * d4 - d3 * d2
+    denom = va + vb + vc
+    denom = np.where(np.abs(denom) > 1e-30, denom, 1e-30)
+    v = vb / denom
+    w = vc / denom
+    out = a + ab * v[:, None] + ac * w[:, None]           # inside the face
+    # edges
+    def seg(x0, x1):
+        e = x1 - x0
+        t = np.clip(np.einsum("ij,ij->i", p - x0, e) / np.maximum(np.einsum("ij,ij->i", e, e), 1e-30), 0, 1)
+        return x0 + e * t[:, None]
+    on_ab = (vc <= 0) & (d1 >= 0) & (d3 <= 0)
+    on_ac = (vb <= 0) & (d2 >= 0) & (d6 <= 0)
+    on_bc = (va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0)
+    out = np.where(on_ab[:, None], seg(a, b), out)
+    out = np.where(on_ac[:, None], seg(a, c), out)
+    out = np.where(on_bc[:, None], seg(b, c), out)
+    out = np.where(((d1 <= 0) & (d2 <= 0))[:, None], a, out)
+    out = np.where(((d3 >= 0) & (d4 <= d3))[:, None], b, out)
+    out = np.where(((d6 >= 0) & (d5 <= d6))[:, None], c, out)
+    return out
+
+
+def file_sha256(path: str | Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def build_scan_model(vertices: np.ndarray, faces: np.ndarray, *, units: str | None = None,
+                     up: str | None = None, target_triangles: int = DEFAULT_TRIANGLES,
+                     source_file: str = "", sha256: str = "",
+                     progress: Progress = None) -> ScanModel:
+    """The once-per-scan precompute: normalise, slice, segment, detect landmarks, simplify.
+
+    vertices : (n, 3) float64 source frame; faces : (m, 3) int64.
+    """
+    t = {}
+    t0 = time.perf_counter()
+    _report(progress, 0.05, "normalising")
+    ns = normalize_scan(vertices, faces, units=units, up=up)
+    t["normalise"] = time.perf_counter() - t0
+    V = ns.vertices
+    body_faces = ns.faces[ns.kept[ns.faces].all(axis=1)]
+    if len(body_faces) < 100:
+        raise ScanError(f"body has only {len(body_faces)} triangles: not a body scan")
+    t1 = time.perf_counter()
+    edges = unique_edges(body_faces)
+    _report(progress, 0.25, "slicing and finding landmarks")
+    analysis = analyse_body(V, edges, ns.kept, ns.height)
+    t["landmarks"] = time.perf_counter() - t1
+    t2 = time.perf_counter()
+    _report(progress, 0.6, "simplifying")
+    kept_index = np.flatnonzero(ns.kept)
+    remap = np.full(len(V), -1, dtype=np.int64)
+    remap[kept_index] = np.arange(kept_index.size)
+    local_faces = remap[body_faces]
+    if len(local_faces) > target_triangles * 1.2:
+        sv, sf = fast_simplification.simplify(V[kept_index], local_faces.astype(np.int32),
+                                              target_count=int(target_triangles))
+    else:
+        sv, sf = V[kept_index].copy(), local_faces
+    sv = np.asarray(sv, dtype=np.float64)
+    sf = np.asarray(sf, dtype=np.int64)
+    used = np.unique(sf)
+    if used.size < len(sv):                        # drop unreferenced vertices
+        m = np.full(len(sv), -1, dtype=np.int64)
+        m[used] = np.arange(used.size)
+        sv, sf = sv[used], m[sf]
+    adjacency = vertex_adjacency(len(sv), sf)
+    parts = np.full(len(sv), -1, dtype=np.int8)
+    if len(analysis.part_points):
+        d, i = cKDTree(analysis.part_points).query(sv, distance_upper_bound=0.015 * ns.height / 1.7)
+        ok = np.isfinite(d)
+        parts[ok] = analysis.part_labels[i[ok]]
+    forbidden = forbidden_masks(parts)
+    simp_main = main_component(adjacency)
+    simp_tree = cKDTree(sv)
+    _, nearest = simp_tree.query(V[kept_index])
+    full_to_simp = np.full(len(V), -1, dtype=np.int64)
+    full_to_simp[kept_index] = nearest
+    vertex_tree = cKDTree(V[kept_index])
+    nf = len(body_faces)
+    vf = sp.csr_matrix((np.ones(3 * nf, dtype=np.int8),
+                        (body_faces.ravel(), np.repeat(np.arange(nf), 3))), shape=(len(V), nf))
+    t["simplify"] = time.perf_counter() - t2
+    return ScanModel(scan=ns, edges=edges, analysis=analysis, simp_vertices=readonly(sv),
+                     simp_faces=readonly(sf), adjacency=adjacency, full_to_simp=full_to_simp,
+                     vertex_tree=vertex_tree, kept_index=kept_index, vertex_faces=vf,
+                     simp_parts=readonly(parts), forbidden=forbidden, simp_main=simp_main,
+                     body_faces=body_faces, source_file=source_file, sha256=sha256, timings=t)
+
+
+@dataclass(frozen=True)
+class RigState:
+    """Everything that depends on the landmarks (internal frame).
+
+    landmarks : name -> Landmark; joints, tails : (19, 3); planes : joint -> Plane;
+    simp_regions : (k,) int16 labels on the simplified mesh; skin : Skin (per source vertex)
+    """
+    landmarks: dict
+    joints: np.ndarray
+    tails: np.ndarray
+    planes: dict
+    simp_regions: np.ndarray
+    skin: Skin
+
+
+def landmarks_from_model(model: ScanModel, given: Mapping[str, np.ndarray] | None = None
+                         ) -> dict[str, Landmark]:
+    """The automatic landmarks, with ``given`` ones (internal frame) snapped onto the
+    surface and marked manual."""
+    out = dict(model.analysis.landmarks)
+    for name, pos in (given or {}).items():
+        if name not in LANDMARK_NAMES:
+            raise LandmarkError(f"unknown landmark {name!r}: expected one of "
+                                f"{', '.join(LANDMARK_NAMES)}")
+        p = np.asarray(pos, dtype=np.float64)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise LandmarkError(f"landmark {name!r} must be 3 finite numbers, got {pos!r}")
+        out[name] = Landmark(model.closest_surface_point(p), "manual", 1.0)
+    return out
+
+
+def solve_rig(model: ScanModel, landmarks: Mapping[str, Landmark], *,
+              previous: RigState | None = None,
+              changed: frozenset[str] | None = None) -> tuple[RigState, frozenset[str], frozenset[str]]:
+    """Joints, planes, regions and weights from landmarks.
+
+    With ``previous`` and ``changed`` (names of landmarks that moved), only the joints that
+    use those landmarks are re-snapped, only their planes rebuilt and only the regions those
+    planes bound regrown.  Returns (state, products recomputed, joints that moved).
+    """
+    pos = {k: v.position for k, v in landmarks.items()}
+    an = model.analysis
+    if previous is None or changed is None:
+        joints = place_joints(pos, an)
+        moved = frozenset(JOINT_NAMES)
+    else:
+        need = set()
+        for lm in changed:
+            need |= joints_using(lm)
+        # joints computed from other joints follow them
+        grow = True
+        while grow:
+            grow = False
+            for j, deps in (("hips", ("left_thigh", "right_thigh")),
+                            ("lowertrunk", ("hips",)),
+                            ("left_shoulder", ("left_upperarm", "neck")),
+                            ("right_shoulder", ("right_upperarm", "neck")),
+                            ("head", ("neck",))):
+                if j not in need and any(d in need for d in deps):
+                    need.add(j)
+                    grow = True
+        joints = place_joints(pos, an, only=frozenset(need), previous=previous.joints)
+        moved = frozenset(n for i, n in enumerate(JOINT_NAMES)
+                          if not np.array_equal(joints[i], previous.joints[i]))
+    tails = bone_tails(joints, pos)
+    new_planes = all_planes(joints, tails, pos)
+    if previous is None or changed is None:
+        regrow = GROW_ORDER
+        planes = new_planes
+    else:
+        planes = dict(previous.planes)
+        regrow_set: set[str] = set()
+        for key, pl in new_planes.items():
+            old = previous.planes.get(key)
+            if old is None or not (np.array_equal(old.origin, pl.origin) and
+                                   np.array_equal(old.normal, pl.normal)):
+                planes[key] = pl
+                base = key.replace("midline", "thigh")
+                regrow_set.update(PLANE_REGIONS.get(base, ()))
+        # a region whose bone moved needs its seed and u recomputed too
+        regrow = tuple(r for r in GROW_ORDER if r in regrow_set)
+    recomputed = {"landmarks", "joints"}
+    seeds = region_seeds(model.simp_vertices, joints, tails, model.simp_main)
+    if previous is None or changed is None:
+        simp = grow_regions(model.simp_vertices, model.adjacency, planes, seeds,
+                            forbidden=model.forbidden, main=model.simp_main)
+        recomputed |= {"planes", "regions"}
+    elif regrow:
+        simp = grow_regions(model.simp_vertices, model.adjacency, planes, seeds,
+                            regions=regrow, labels=previous.simp_regions,
+                            forbidden=model.forbidden, main=model.simp_main)
+        recomputed |= {"planes", "regions"}
+    else:
+        simp = previous.simp_regions
+        if moved:
+            recomputed.add("planes")
+    skin = compute_skin(model, simp, joints, tails)
+    recomputed.add("weights")
+    state = RigState(landmarks=dict(landmarks), joints=readonly(joints), tails=readonly(tails),
+                     planes=planes, simp_regions=readonly(simp), skin=skin)
+    return state, frozenset(recomputed), moved
+
+
+def compute_skin(model: ScanModel, simp_regions: np.ndarray, joints: np.ndarray,
+                 tails: np.ndarray) -> Skin:
+    """Carry simplified-mesh regions to every source vertex and compute (u, r, theta) and
+    blending weights there."""
+    V = model.scan.vertices
+    f2s = model.full_to_simp
+    region = np.where(f2s >= 0, simp_regions[np.maximum(f2s, 0)], -1).astype(np.int16)
+    u, r, theta = bone_coordinates(V, region, joints, tails)
+    bones, weights = blend_weights(V, region, u, joints, tails)
+    return Skin(region=region, bones=bones, weights=weights, u=u, r=r, theta=theta)
+
+
+def make_rig(model: ScanModel, state: RigState) -> Rig:
+    """The Rig value of a model and its current state."""
+    order = {n: i for i, n in enumerate(JOINT_NAMES)}
+    planes = tuple(state.planes[k] for k in sorted(state.planes, key=lambda k: (
+        order.get(k, 99), k)))
+    return Rig(frame=model.frame, vertices=model.scan.vertices, faces=model.scan.faces,
+               kept=model.scan.kept, joints=state.joints, tails=state.tails,
+               landmarks=dict(state.landmarks), planes=planes, skin=state.skin,
+               source_file=model.source_file, source_sha256=model.sha256)
+
+
+def rig_scan(path: str | Path, *, units: str | None = None, up: str | None = None,
+             landmarks: Mapping[str, np.ndarray] | None = None,
+             landmarks_frame: str = "source", progress: Progress = None,
+             target_triangles: int = DEFAULT_TRIANGLES) -> Rig:
+    """Rig a scan file end to end.
+
+    landmarks : name -> (3,) given landmark positions (the manual fallback), in the scan's
+                own frame and units (``landmarks_frame="source"``) or the internal frame.
+    """
+    from .meshio import load_mesh
+    model = open_scan(path, units=units, up=up, progress=progress,
+                      target_triangles=target_triangles)
+    given = None
+    if landmarks:
+        given = {k: (model.frame.to_internal(np.asarray(v, float)) if landmarks_frame == "source"
+                     else np.asarray(v, float)) for k, v in landmarks.items()}
+    state, _, _ = solve_rig(model, landmarks_from_model(model, given))
+    _report(progress, 1.0, "done")
+    return make_rig(model, state)
+
+
+def open_scan(path: str | Path, *, units: str | None = None, up: str | None = None,
+              progress: Progress = None, target_triangles: int = DEFAULT_TRIANGLES) -> ScanModel:
+    """Load a scan file and build its ScanModel."""
+    from .meshio import load_mesh
+    path = Path(path)
+    _report(progress, 0.0, f"reading {path.name}")
+    v, f = load_mesh(path)
+    return build_scan_model(v, f, units=units, up=up, target_triangles=target_triangles,
+                            source_file=str(path), sha256=file_sha256(path), progress=progress)
