@@ -176,6 +176,15 @@ def truth_glb(tmp_path_factory):
     return path
 
 
+def test_export_modules_import_no_gui() -> None:
+    code = ("import sys, scanrig.gltf, scanrig.markups, scanrig.lod; "
+            "bad = [m for m in ('PySide6', 'pyvista', 'pyvistaqt', 'vtk') if m in sys.modules]; "
+            "print(','.join(bad))")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.strip() == ""
+
+
 # ---- our own parse ---------------------------------------------------------------------
 
 def test_file_structure_and_body(tmp_path: Path, lifted_rig) -> None:

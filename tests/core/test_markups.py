@@ -199,6 +199,25 @@ def test_write_refuses_bad_input(tmp_path: Path, landmarks: dict, kwargs: dict, 
     assert not path.exists()
 
 
+def test_real_scan_landmarks_round_trip_in_the_scans_frame(tmp_path: Path) -> None:
+    """The workflow: a rig's landmarks go out in the scan's own frame and units, and back."""
+    import importlib.util
+    if importlib.util.find_spec("scanrig.pipeline") is None:
+        pytest.skip("scanrig.pipeline is not written yet: real-scan landmarks not tested")
+    scan = Path(__file__).resolve().parents[2].parent / "shared" / "scans" / "adult_male.ply"
+    if not scan.exists():
+        pytest.skip(f"shared scans not found at {scan.parent} (../shared is absent)")
+    from scanrig.pipeline import rig_scan
+    rig = rig_scan(scan)
+    assert set(LANDMARK_NAMES) <= set(rig.landmarks)
+    own = {n: rig.frame.to_source(lm.position) for n, lm in rig.landmarks.items()}
+    path = write_markups(tmp_path / "adult_male.mrk.json", own, units=rig.frame.units)
+    back = read_markups(path, expect_units=rig.frame.units)
+    assert _same(own, back)
+    for n, lm in rig.landmarks.items():
+        np.testing.assert_allclose(rig.frame.to_internal(back[n]), lm.position, atol=1e-9)
+
+
 # ---- fuzz: mutate a valid file; only a result or RigFileError may come out ----
 
 json_values = st.recursive(
