@@ -401,10 +401,24 @@ def parse_bvh(text: str, *, name: str = "<string>") -> BVHMotion:
                      frame_time=frame_time, frames=frames)
 
 
-def _next_content(lines: list[str], i: int) -> int:
+def _motion_header(lines: list[str], i: int, pattern: re.Pattern, expected: str,
+                   convert, valid, what: str, err) -> tuple[float, int]:
+    """Parse one ``Frames:`` / ``Frame Time:`` line at or after line index ``i`` (blank lines
+    skipped).  Returns (value, its line index)."""
     while i < len(lines) and not lines[i].strip():
         i += 1
-    return i
+    if i >= len(lines):
+        raise err(len(lines), f"unexpected end of file: expected {expected}")
+    m = pattern.match(lines[i])
+    if not m:
+        raise err(i + 1, f"expected {expected}, got {lines[i].strip()!r}")
+    try:
+        value = convert(m.group(1))
+    except ValueError:
+        value = None
+    if value is None or not valid(value):
+        raise err(i + 1, f"expected {what}, got {m.group(1)!r}")
+    return value, i
 
 
 def _parse_motion(lines: list[str], i: int, h: _Hierarchy, name: str
@@ -415,32 +429,12 @@ def _parse_motion(lines: list[str], i: int, h: _Hierarchy, name: str
     n_channels = sum(len(ch) for ch in h.channels)
     if n_channels == 0:
         raise err(i, "the hierarchy declares no channels: expected CHANNELS in the joints")
-    i = _next_content(lines, i)
-    if i >= len(lines):
-        raise err(len(lines), "unexpected end of file: expected 'Frames: N' after MOTION")
-    m = _FRAMES.match(lines[i])
-    if not m:
-        raise err(i + 1, f"expected 'Frames: N', got {lines[i].strip()!r}")
-    try:
-        n_frames = int(m.group(1))
-    except ValueError:
-        n_frames = -1
-    if n_frames < 0:
-        raise err(i + 1, f"expected a whole number of frames after 'Frames:', "
-                         f"got {m.group(1)!r}")
+    n_frames, i = _motion_header(lines, i, _FRAMES, "'Frames: N'", int, lambda v: v >= 0,
+                                 "a whole number of frames after 'Frames:'", err)
     frames_line = i + 1
-    i = _next_content(lines, i + 1)
-    if i >= len(lines):
-        raise err(len(lines), "unexpected end of file: expected 'Frame Time: seconds'")
-    m = _FRAME_TIME.match(lines[i])
-    if not m:
-        raise err(i + 1, f"expected 'Frame Time: seconds', got {lines[i].strip()!r}")
-    try:
-        frame_time = float(m.group(1))
-    except ValueError:
-        frame_time = float("nan")
-    if not (np.isfinite(frame_time) and frame_time > 0):
-        raise err(i + 1, f"expected a positive frame time in seconds, got {m.group(1)!r}")
+    frame_time, i = _motion_header(lines, i + 1, _FRAME_TIME, "'Frame Time: seconds'", float,
+                                   lambda v: bool(np.isfinite(v) and v > 0),
+                                   "a positive frame time in seconds", err)
     numbers = [k for k in range(i + 1, len(lines)) if lines[k].strip()]
     rows = [lines[k].split() for k in numbers]
     for k, row in zip(numbers, rows):
