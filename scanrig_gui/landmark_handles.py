@@ -74,6 +74,7 @@ class LandmarkHandles(QObject):
             locator.SetDataSet(vp.meshes["scan"])
             locator.BuildLocator()
             self._surface_picker.AddLocator(locator)
+            self._handle_picker.AddLocator(locator)
             self._locator_for = scan
         return True
 

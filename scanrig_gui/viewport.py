@@ -90,16 +90,38 @@ def polylines(lines: list[np.ndarray]) -> pv.PolyData:
     return pv.PolyData(pts, lines=np.array(cells))
 
 
+_DISC_SIDES = 36
+
+
 def discs(planes, scale: float) -> pv.PolyData:
-    """One mesh of discs, one per ``scanrig.rig.Plane``; cell array ``rgb`` (m, 3) uint8."""
-    meshes = []
-    for plane in planes:
-        d = pv.Disc(center=plane.origin, inner=0.0, outer=plane_radius(plane.joint, scale),
-                    normal=plane.normal, r_res=1, c_res=36)
-        d.cell_data["rgb"] = np.tile(np.array(PLANE_COLOURS.get(plane.kind, (128, 128, 128)),
-                                              np.uint8), (d.n_cells, 1))
-        meshes.append(d)
-    return pv.merge(meshes) if meshes else pv.PolyData()
+    """One mesh of discs (triangle fans), one per ``scanrig.rig.Plane``.
+
+    Cell array ``rgb`` (m, 3) uint8 colours each disc by its plane's kind.
+    """
+    planes = list(planes)
+    if not planes:
+        return pv.PolyData()
+    angle = np.linspace(0.0, 2 * np.pi, _DISC_SIDES, endpoint=False)
+    ring = np.stack([np.cos(angle), np.sin(angle)], axis=1)              # (s, 2)
+    points, faces, colours = [], [], []
+    for k, plane in enumerate(planes):
+        n = np.asarray(plane.normal, float)
+        n = n / (np.linalg.norm(n) or 1.0)
+        a = np.cross(n, (1.0, 0.0, 0.0) if abs(n[0]) < 0.9 else (0.0, 1.0, 0.0))
+        a /= np.linalg.norm(a)
+        b = np.cross(n, a)
+        r = plane_radius(plane.joint, scale)
+        rim = np.asarray(plane.origin, float) + r * (ring[:, :1] * a + ring[:, 1:] * b)
+        base = k * (_DISC_SIDES + 1)
+        points += [np.asarray(plane.origin, float)[None], rim]
+        i = np.arange(_DISC_SIDES)
+        faces.append(np.stack([np.full(_DISC_SIDES, base), base + 1 + i,
+                               base + 1 + (i + 1) % _DISC_SIDES], axis=1))
+        colours.append(np.tile(np.array(PLANE_COLOURS.get(plane.kind, (128, 128, 128)),
+                                        np.uint8), (_DISC_SIDES, 1)))
+    mesh = pv.PolyData.from_regular_faces(np.concatenate(points), np.concatenate(faces))
+    mesh.cell_data["rgb"] = np.concatenate(colours)
+    return mesh
 
 
 def region_colours(region: np.ndarray) -> np.ndarray:
@@ -288,9 +310,9 @@ class Viewport(QWidget):
     def _update_mesh(self, name: str, mesh: pv.PolyData) -> None:
         """Rebuild layer ``name`` from the session into ``mesh`` in place."""
         rig = self.session.rig
-        if name == "scan":
-            mesh.point_data["rgb"] = region_colours(rig.skin.region)
-            mesh.Modified()
+        if name == "scan":                  # only the colours change: upload only them
+            mesh.point_data["rgb"][:] = region_colours(rig.skin.region)
+            mesh.GetPointData().GetArray("rgb").Modified()
             return
         if name == "planes":
             new = discs(rig.planes, self.body_scale)

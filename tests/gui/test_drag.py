@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from scanrig_gui.viewport import region_colours
+
 from gui_helpers import (drag, drag_target, grabbable_landmark, joints_array, landmark_display,
                          landmarks_array, mouse)
 
@@ -31,6 +33,8 @@ def test_drag_moves_the_landmark_under_the_cursor_in_one_undo_step(qtbot, window
                        [lms0[sorted(s.landmarks).index(n)] for n in others])
     assert window.viewport.plotter.camera.position == camera0, "the camera did not turn"
     assert any("landmarks" in r for r in redraws) and any("scan" in r for r in redraws)
+    np.testing.assert_array_equal(window.viewport.meshes["scan"].point_data["rgb"],
+                                  region_colours(s.vertex_regions))
     shown = window.viewport.meshes["landmarks"]
     idx = window.viewport.landmark_names.index(name)
     sphere = np.asarray(shown.points).reshape(len(window.viewport.landmark_names), -1, 3)[idx]
