@@ -1,0 +1,179 @@
+"""Skinning: transforms, LBS against hand-computed values, DQS on a twisted cylinder, volumes."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from scanrig import quaternion as quat
+from scanrig.skinning import (SkinBinding, SkinningError, benchmark_skinning, closed_volume,
+                              global_transforms, limb_volume_change, skin_dqs, skin_lbs)
+
+
+def _translation(t) -> np.ndarray:
+    m = np.eye(4)
+    m[:3, 3] = t
+    return m
+
+
+def _rotation_z90() -> np.ndarray:
+    m = np.eye(4)
+    m[:3, :3] = [[0, -1, 0], [1, 0, 0], [0, 0, 1]]
+    return m
+
+
+# ------------------------------------------------------------------ global transforms
+def test_global_transforms_of_a_two_joint_chain() -> None:
+    rest = np.array([[0.0, 0, 0], [1.0, 0, 0]])
+    rot = np.array([[quat.from_axis_angle([0, 0, 1], np.pi / 2), quat.IDENTITY]])
+    m = global_transforms(rest, [-1, 0], rot, np.array([[0.0, 0.0, 0.0]]))
+    assert m.shape == (1, 2, 4, 4)
+    # a vertex at x = 2 bound to the child turns with the root about the origin
+    np.testing.assert_allclose(m[0, 1] @ [2, 0, 0, 1], [0, 2, 0, 1], atol=1e-12)
+    # identity pose with the root moved: pure translation by (root - rest root)
+    m2 = global_transforms(rest, [-1, 0], np.tile(quat.IDENTITY, (2, 1)), np.array([0, 5.0, 0]))
+    np.testing.assert_allclose(m2[1], _translation([0, 5, 0]), atol=1e-12)
+
+
+def test_global_transforms_refuse_bad_shapes() -> None:
+    with pytest.raises(SkinningError, match="rotations"):
+        global_transforms(np.zeros((2, 3)), [-1, 0], np.zeros((1, 3, 4)), np.zeros((1, 3)))
+
+
+# ------------------------------------------------------------------------------ LBS
+def test_lbs_one_vertex_two_bones_by_hand() -> None:
+    mats = np.stack([_translation([0, 1, 0]), _rotation_z90()])
+    v, n = skin_lbs(np.array([[1.0, 0, 0]]), np.array([[1.0, 0, 0]]),
+                    np.array([[0, 1]]), np.array([[0.25, 0.75]]), mats)
+    # 0.25 * (1, 1, 0) + 0.75 * (0, 1, 0)
+    np.testing.assert_allclose(v, [[0.25, 1.0, 0.0]], atol=1e-6)
+    expected = np.array([0.25, 0.75, 0.0]) / np.linalg.norm([0.25, 0.75, 0.0])
+    np.testing.assert_allclose(n, [expected], atol=1e-6)
+    assert v.dtype == np.float32 and n.dtype == np.float32
+
+
+def test_lbs_and_dqs_agree_on_rigid_vertices_and_keep_order() -> None:
+    rng = np.random.default_rng(3)
+    n = 500
+    verts = rng.normal(size=(n, 3))
+    normals = verts / np.linalg.norm(verts, axis=1, keepdims=True)
+    bones = rng.integers(0, 5, size=(n, 1))
+    mats = np.stack([np.eye(4)] * 5)
+    for j in range(5):
+        mats[j, :3, :3] = quat.to_matrix(quat.normalize(rng.normal(size=4)))
+        mats[j, :3, 3] = rng.normal(size=3)
+    expected = np.einsum("nab,nb->na", mats[bones[:, 0], :3, :3], verts) + mats[bones[:, 0], :3, 3]
+    for skin in (skin_lbs, skin_dqs):
+        v, nn = skin(verts, normals, bones, np.ones((n, 1)), mats)
+        np.testing.assert_allclose(v, expected, atol=1e-5)
+        np.testing.assert_allclose(np.linalg.norm(nn, axis=1), 1.0, atol=1e-5)
+
+
+def test_binding_ignores_influence_order_and_zero_weights() -> None:
+    mats = np.stack([_translation([0, 1, 0]), _rotation_z90(), _translation([5, 0, 0])])
+    v = np.array([[1.0, 0, 0], [1.0, 0, 0]])
+    a = SkinBinding.build(v, v, np.array([[0, 1, 2], [1, 2, 0]]),
+                          np.array([[0.25, 0.75, 0.0], [0.75, 0.0, 0.25]]), n_joints=3)
+    pos, _ = a.lbs(mats)
+    np.testing.assert_allclose(pos, [[0.25, 1, 0], [0.25, 1, 0]], atol=1e-6)
+
+
+def test_skinning_refuses_bad_bones() -> None:
+    with pytest.raises(SkinningError, match="bone indices"):
+        skin_lbs(np.zeros((1, 3)), np.zeros((1, 3)), np.array([[7]]), np.ones((1, 1)),
+                 np.stack([np.eye(4)] * 2))
+    with pytest.raises(SkinningError, match="non-negative"):
+        skin_lbs(np.zeros((1, 3)), np.zeros((1, 3)), np.array([[0]]), -np.ones((1, 1)),
+                 np.stack([np.eye(4)] * 2))
+
+
+# ---------------------------------------------------------------- twisted cylinder
+def _cylinder(length=2.0, radius=0.2, rings=81, segments=48):
+    """A closed cylinder along X from -length/2 to +length/2, outward faces."""
+    x = np.linspace(-length / 2, length / 2, rings)
+    a = np.linspace(0, 2 * np.pi, segments, endpoint=False)
+    ring = np.stack([np.zeros_like(a), radius * np.cos(a), radius * np.sin(a)], axis=1)
+    verts = np.concatenate([ring + [xi, 0, 0] for xi in x] +
+                           [[[x[0], 0, 0]], [[x[-1], 0, 0]]])
+    faces = []
+    for r in range(rings - 1):
+        for s in range(segments):
+            a0, a1 = r * segments + s, r * segments + (s + 1) % segments
+            b0, b1 = a0 + segments, a1 + segments
+            faces += [[a0, a1, b1], [a0, b1, b0]]
+    c0, c1 = rings * segments, rings * segments + 1
+    last = (rings - 1) * segments
+    for s in range(segments):
+        faces.append([c0, (s + 1) % segments, s])
+        faces.append([c1, last + s, last + (s + 1) % segments])
+    faces = np.array(faces)
+    normals = verts * [0, 1, 1]
+    normals[np.linalg.norm(normals, axis=1) < 1e-9] = [1, 0, 0]
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    return verts, faces, normals
+
+
+def _twist(angle_deg: float):
+    verts, faces, normals = _cylinder()
+    t = np.clip((verts[:, 0] + 0.4) / 0.8, 0, 1)
+    w1 = t * t * (3 - 2 * t)                       # smooth blend over the middle 0.8
+    bones = np.tile([0, 1], (len(verts), 1))
+    weights = np.stack([1 - w1, w1], axis=1)
+    rest = np.array([[-1.0, 0, 0], [0.0, 0, 0]])
+    rot = np.array([[quat.IDENTITY, quat.from_axis_angle([1, 0, 0], np.radians(angle_deg))]])
+    mats = global_transforms(rest, [-1, 0], rot, np.array([[-1.0, 0, 0]]))[0]
+    return verts, faces, normals, bones, weights, mats
+
+
+def test_closed_cylinder_volume_is_its_formula() -> None:
+    verts, faces, _ = _cylinder(segments=256)
+    assert closed_volume(verts, faces) == pytest.approx(np.pi * 0.2 ** 2 * 2.0, rel=1e-3)
+
+
+@pytest.mark.parametrize("angle", [90.0, 135.0, 180.0])
+def test_dqs_keeps_a_twisted_cylinders_volume_where_lbs_loses_it(angle: float) -> None:
+    verts, faces, normals, bones, weights, mats = _twist(angle)
+    rest_volume = closed_volume(verts, faces)
+    lbs, _ = skin_lbs(verts, normals, bones, weights, mats)
+    dqs, _ = skin_dqs(verts, normals, bones, weights, mats)
+    lbs_change = closed_volume(lbs, faces) / rest_volume - 1
+    dqs_change = closed_volume(dqs, faces) / rest_volume - 1
+    assert abs(dqs_change) < 0.05
+    assert lbs_change < -0.05 and abs(lbs_change) > 2 * abs(dqs_change)
+
+
+def test_dqs_twist_keeps_the_radius_in_the_middle() -> None:
+    verts, faces, normals, bones, weights, mats = _twist(180.0)
+    mid = np.abs(verts[:, 0]) < 1e-9
+    lbs, _ = skin_lbs(verts, normals, bones, weights, mats)
+    dqs, _ = skin_dqs(verts, normals, bones, weights, mats)
+    radius = lambda v: np.linalg.norm(v[mid][:, 1:], axis=1)   # noqa: E731
+    np.testing.assert_allclose(radius(dqs), 0.2, atol=1e-5)    # a pure rotation about x
+    assert radius(lbs).max() < 0.02                            # LBS: the candy wrapper
+
+
+# -------------------------------------------------------------------- limb volumes
+def test_limb_volume_change_zero_at_rest_and_follows_a_collapse() -> None:
+    verts, faces, normals, bones, weights, mats = _twist(180.0)
+    region = np.where(verts[:, 0] < 0, 0, 1)
+    lbs, _ = skin_lbs(verts, normals, bones, weights, mats)
+    changes = limb_volume_change(verts, [verts, lbs], faces, region, names=("a", "b"))
+    assert set(changes) == {"a", "b"}
+    np.testing.assert_allclose([changes["a"][0], changes["b"][0]], 0.0, atol=1e-12)
+    assert changes["a"][1] < -0.03 and changes["b"][1] < -0.03
+    # each half closed up at the cut has about half the cylinder's volume
+    half = limb_volume_change(verts, [verts * [1, 2, 2]], faces, region, names=("a", "b"))
+    np.testing.assert_allclose([half["a"][0], half["b"][0]], 3.0, rtol=1e-9)
+
+
+def test_limb_volume_change_is_translation_invariant() -> None:
+    verts, faces, _ = _cylinder(rings=11, segments=12)
+    region = np.where(verts[:, 0] < 0.3, 0, 1)
+    ch = limb_volume_change(verts, [verts + [3, -2, 7]], faces, region, names=("a", "b"))
+    np.testing.assert_allclose([ch["a"][0], ch["b"][0]], 0.0, atol=1e-9)
+
+
+def test_benchmark_reports_rates() -> None:
+    r = benchmark_skinning(n_vertices=2000, n_frames=3)
+    for key in ("lbs_ms", "dqs_ms", "lbs_vertices_per_s", "dqs_vertices_per_s"):
+        assert r[key] > 0
+    assert r["lbs_vertices_per_s"] == pytest.approx(2000 / (r["lbs_ms"] / 1e3))
