@@ -23,7 +23,7 @@ from .mapping import (GROW_ORDER, PLANE_REGIONS, all_planes, bone_coordinates, f
 from .normalize import NormalizedScan, normalize_scan
 from .rig import Landmark, Plane, Rig, Skin, readonly
 from .skeleton import JOINT_LANDMARKS, bone_tails, joints_using, place_joints
-from .skeleton_def import JOINT_NAMES, LANDMARK_NAMES
+from .skeleton_def import JOINT_NAMES, JOINT_PARENT, LANDMARK_NAMES
 from .slicing import unique_edges
 from .weights import blend_weights
 
@@ -294,7 +294,20 @@ def solve_rig(model: ScanModel, landmarks: Mapping[str, Landmark], *,
         simp = previous.simp_regions
         if moved:
             recomputed.add("planes")
-    skin = compute_skin(model, simp, joints, tails)
+    if previous is None or changed is None:
+        skin = compute_skin(model, simp, joints, tails)
+    else:
+        moved_bones = {n for i, n in enumerate(JOINT_NAMES)
+                       if not (np.array_equal(joints[i], previous.joints[i]) and
+                               np.array_equal(tails[i], previous.tails[i]))}
+        affected = set(moved_bones) | set(regrow)
+        for b in list(affected):
+            # blending reads the neighbours' geometry (multi-link) or index (two-link)
+            affected.update(c for c in JOINT_NAMES if JOINT_PARENT[c] == b)
+            if JOINT_PARENT[b]:
+                affected.add(JOINT_PARENT[b])
+        skin = compute_skin(model, simp, joints, tails, previous=previous.skin,
+                            affected=frozenset(affected))
     recomputed.add("weights")
     state = RigState(landmarks=dict(landmarks), joints=readonly(joints), tails=readonly(tails),
                      planes=planes, simp_regions=readonly(simp), skin=skin)
@@ -302,14 +315,27 @@ def solve_rig(model: ScanModel, landmarks: Mapping[str, Landmark], *,
 
 
 def compute_skin(model: ScanModel, simp_regions: np.ndarray, joints: np.ndarray,
-                 tails: np.ndarray) -> Skin:
+                 tails: np.ndarray, *, previous: Skin | None = None,
+                 affected: frozenset[str] | None = None) -> Skin:
     """Carry simplified-mesh regions to every source vertex and compute (u, r, theta) and
-    blending weights there."""
+    blending weights there.  With ``previous`` and ``affected`` (region names), only the
+    vertices in those regions (before or after) are recomputed."""
     V = model.scan.vertices
     f2s = model.full_to_simp
     region = np.where(f2s >= 0, simp_regions[np.maximum(f2s, 0)], -1).astype(np.int16)
-    u, r, theta = bone_coordinates(V, region, joints, tails)
-    bones, weights = blend_weights(V, region, u, joints, tails)
+    if previous is None or affected is None:
+        u, r, theta = bone_coordinates(V, region, joints, tails)
+        bones, weights = blend_weights(V, region, u, joints, tails)
+        return Skin(region=region, bones=bones, weights=weights, u=u, r=r, theta=theta)
+    ids = [JOINT_NAMES.index(a) for a in affected]
+    sel = np.flatnonzero(np.isin(region, ids) | np.isin(previous.region, ids))
+    u, r, theta = (np.array(a, dtype=np.float32) for a in (previous.u, previous.r, previous.theta))
+    bones, weights = np.array(previous.bones), np.array(previous.weights)
+    if sel.size:
+        su, sr, st = bone_coordinates(V[sel], region[sel], joints, tails)
+        sb, sw = blend_weights(V[sel], region[sel], su, joints, tails)
+        u[sel], r[sel], theta[sel] = su, sr, st
+        bones[sel], weights[sel] = sb, sw
     return Skin(region=region, bones=bones, weights=weights, u=u, r=r, theta=theta)
 
 

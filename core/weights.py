@@ -42,53 +42,54 @@ def blend_weights(vertices: np.ndarray, region: np.ndarray, u: np.ndarray, joint
     Returns bones (n, 4) int16 and weights (n, 4) float32 (sorted by weight, zero-padded).
     """
     n = len(vertices)
-    nb = len(JOINT_NAMES)
-    W = np.zeros((n, nb), dtype=np.float64)
-    rows = np.arange(n)
+    B = np.zeros((n, N_INFLUENCES), dtype=np.int64)     # candidate bones per vertex
+    W = np.zeros((n, N_INFLUENCES), dtype=np.float64)
     kept = region >= 0
     reg = np.where(kept, region, 0)
-    # two-link blending by u
     parent_idx = np.array([IDX[JOINT_PARENT[j]] if JOINT_PARENT[j] else -1 for j in JOINT_NAMES])
     child_idx = np.array([IDX[TAIL_CHILD[j]] if TAIL_CHILD[j] else -1 for j in JOINT_NAMES])
     multi = np.isin(reg, [IDX[m] for m in MULTI_LINK]) & kept
     two = kept & ~multi
     uu = np.clip(u, 0.0, 1.0)
-    w_self = np.ones(n)
-    # proximal band: blend with the parent (not into a multi-link parent's own weighting
-    # rule: that side handles itself, but the weight still goes to the parent bone)
+    # two-link: 1.0 inside the bone, falling to 0.5 at a joint across the band; the rest
+    # goes to the neighbouring bone (parent at the proximal end, child at the distal end)
+    w_self = np.where(two, 1.0, 0.0)
     p = parent_idx[reg]
     prox = two & (uu < band) & (p >= 0)
     w_self[prox] = 0.5 + 0.5 * uu[prox] / band
-    W[rows[prox], p[prox]] += 1.0 - w_self[prox]
+    B[:, 1] = np.maximum(p, 0)
+    W[prox, 1] = 1.0 - w_self[prox]
     c = child_idx[reg]
     dist = two & (uu > 1.0 - band) & (c >= 0)
     w_tail = 0.5 + 0.5 * (1.0 - uu[dist]) / band
-    W[rows[dist], c[dist]] += w_self[dist] - w_self[dist] * w_tail
+    B[:, 2] = np.maximum(c, 0)
+    W[dist, 2] = w_self[dist] * (1.0 - w_tail)
     w_self[dist] *= w_tail
-    W[rows[two], reg[two]] += w_self[two]
+    B[:, 0] = reg
+    W[:, 0] = w_self
     # multi-link: inverse-square distance to the two nearest of the bones meeting there
-    if multi.any():
-        mi = np.flatnonzero(multi)
-        cand_names = {m: tuple({m, *CHILDREN[m], *([JOINT_PARENT[m]] if JOINT_PARENT[m] else [])})
-                      for m in MULTI_LINK}
-        for m, names in cand_names.items():
-            sel = mi[reg[mi] == IDX[m]]
-            if sel.size == 0:
-                continue
-            ids = np.array([IDX[x] for x in names])
-            P = vertices[sel]
-            d = np.stack([_segment_distance(P, np.broadcast_to(joints[i], P.shape),
-                                            np.broadcast_to(tails[i], P.shape)) for i in ids], 1)
-            d = np.maximum(d, 1e-4)
-            two_near = np.argsort(d, axis=1)[:, :2]
-            dd = np.take_along_axis(d, two_near, 1)
-            w = 1.0 / dd ** 2
-            w /= w.sum(axis=1, keepdims=True)
-            for k in range(2):
-                W[sel, ids[two_near[:, k]]] += w[:, k]
-    order = np.argsort(-W, axis=1)[:, :N_INFLUENCES]
+    for m in MULTI_LINK:
+        sel = np.flatnonzero(multi & (reg == IDX[m]))
+        if sel.size == 0:
+            continue
+        names = sorted({m, *CHILDREN[m], *([JOINT_PARENT[m]] if JOINT_PARENT[m] else [])})
+        ids = np.array([IDX[x] for x in names])
+        P = vertices[sel]
+        d = np.stack([_segment_distance(P, np.broadcast_to(joints[i], P.shape),
+                                        np.broadcast_to(tails[i], P.shape)) for i in ids], 1)
+        d = np.maximum(d, 1e-4)
+        near = np.argsort(d, axis=1)[:, :2]
+        dd = np.take_along_axis(d, near, 1)
+        w = 1.0 / dd ** 2
+        w /= w.sum(axis=1, keepdims=True)
+        B[sel, :2] = ids[near]
+        W[sel, :2] = w
+        B[sel, 2:] = 0
+        W[sel, 2:] = 0.0
+    order = np.argsort(-W, axis=1, kind="stable")
     wt = np.take_along_axis(W, order, 1)
+    bones = np.take_along_axis(B, order, 1)
     s = wt.sum(axis=1, keepdims=True)
     wt = np.where(s > 0, wt / np.where(s > 0, s, 1.0), 0.0)
-    bones = np.where(wt > 0, order, 0).astype(np.int16)
+    bones = np.where(wt > 0, bones, 0).astype(np.int16)
     return bones, wt.astype(np.float32)

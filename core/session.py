@@ -1,0 +1,345 @@
+"""The rig session: one stateful object that holds a scan, its landmarks and its rig, knows
+what each edit makes stale, and keeps the undo stack.  Plain Python: the GUI and scripts
+drive it the same way.
+"""
+from __future__ import annotations
+
+import itertools
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Mapping
+
+import numpy as np
+
+from .commands import SetLandmarks, UndoStack
+from .errors import LandmarkError, ScanRigError
+from .pipeline import (LANDMARK_PRODUCTS, SCAN_PRODUCTS, RigState, ScanModel,
+                       landmarks_from_model, make_rig, open_scan, solve_rig)
+from .rig import Landmark, Rig
+from .rigfile import read_rig_document, save_rig, scan_path_of, scan_stem
+from .skeleton_def import JOINT_NAMES, LANDMARK_NAMES
+
+Progress = Callable[[float, str], None] | None
+
+
+@dataclass(frozen=True)
+class Change:
+    """What one edit did.
+
+    recomputed : products recomputed (never anything in SCAN_PRODUCTS for a landmark edit)
+    landmarks  : landmarks whose position or source changed
+    joints     : joints that moved
+    regions_changed : whether any vertex changed region
+    seconds    : wall time of the recompute
+    """
+    recomputed: frozenset
+    landmarks: frozenset
+    joints: frozenset
+    regions_changed: bool
+    seconds: float
+
+
+class RigSession:
+    """A scan being rigged.  See docs/CONTRACTS.md for the API."""
+
+    SCAN_PRODUCTS = SCAN_PRODUCTS
+    LANDMARK_PRODUCTS = LANDMARK_PRODUCTS
+
+    def __init__(self, model: ScanModel, landmarks: Mapping[str, Landmark], *,
+                 scan_path: Path, rig_path: Path | None = None) -> None:
+        self._model = model
+        self._state, _, _ = solve_rig(model, landmarks)
+        self._rig = make_rig(model, self._state)
+        self.scan_path = Path(scan_path)
+        self.rig_path = rig_path
+        self._stack = UndoStack()
+        self._listeners: list[Callable[[Change], None]] = []
+        self._clean_depth = 0
+        self._dirty = False
+        self._drag_ids = itertools.count(1)
+
+    # ------------------------------------------------------------------ opening
+    @classmethod
+    def open(cls, path: str | Path, *, units: str | None = None, up: str | None = None,
+             landmarks: Mapping[str, np.ndarray] | None = None,
+             progress: Progress = None) -> "RigSession":
+        """Open a scan (auto-rig it) or a saved NAME.rig.json (exactly as it was saved).
+
+        landmarks : given landmarks (the manual fallback) in the scan's frame and units.
+        """
+        path = Path(path)
+        if path.name.endswith(".rig.json"):
+            doc = read_rig_document(path)
+            scan = scan_path_of(path, doc)
+            model = open_scan(scan, units=doc["units"],
+                              up=doc["source"].get("up") or None, progress=progress)
+            lms = dict(model.analysis.landmarks)
+            for n, (p, src, conf) in doc["landmarks"].items():
+                lms[n] = Landmark(model.frame.to_internal(p), src, conf)
+            return cls(model, lms, scan_path=scan, rig_path=path)
+        model = open_scan(path, units=units, up=up, progress=progress)
+        given = None
+        if landmarks:
+            given = {k: model.frame.to_internal(np.asarray(v, float)) for k, v in landmarks.items()}
+        return cls(model, landmarks_from_model(model, given), scan_path=path)
+
+    # ------------------------------------------------------------------ read-outs
+    @property
+    def model(self) -> ScanModel:
+        return self._model
+
+    @property
+    def rig(self) -> Rig:
+        """The current rig, internal frame."""
+        return self._rig
+
+    @property
+    def frame(self):
+        return self._model.frame
+
+    @property
+    def units(self) -> str:
+        return self._model.frame.units
+
+    @property
+    def landmark_info(self) -> dict[str, Landmark]:
+        return dict(self._state.landmarks)
+
+    @property
+    def landmarks(self) -> dict[str, np.ndarray]:
+        """name -> (3,) in the scan's frame and units."""
+        f = self._model.frame
+        return {n: f.to_source(l.position) for n, l in self._state.landmarks.items()}
+
+    @property
+    def joints(self) -> dict[str, np.ndarray]:
+        f = self._model.frame
+        return {n: f.to_source(self._state.joints[i]) for i, n in enumerate(JOINT_NAMES)}
+
+    @property
+    def region_names(self) -> tuple[str, ...]:
+        return JOINT_NAMES
+
+    @property
+    def vertex_regions(self) -> np.ndarray:
+        return self._state.skin.region
+
+    @property
+    def region_counts(self) -> dict[str, int]:
+        r = self._state.skin.region
+        c = np.bincount(r[r >= 0], minlength=len(JOINT_NAMES))
+        return {n: int(c[i]) for i, n in enumerate(JOINT_NAMES)}
+
+    @property
+    def medial_axes(self) -> dict[str, np.ndarray]:
+        return self._model.analysis.axes.as_dict()
+
+    @property
+    def simplified(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._model.simp_vertices, self._model.simp_faces
+
+    @property
+    def planes(self):
+        return self._rig.planes
+
+    @property
+    def warnings(self) -> list[str]:
+        out = []
+        for name, c in self.region_counts.items():
+            if c == 0:
+                out.append(f"region {name} has no vertices")
+        J = self._state.joints
+        ix = {n: i for i, n in enumerate(JOINT_NAMES)}
+        for limb, chain in (("arm", ("upperarm", "lowerarm", "hand")),
+                            ("leg", ("thigh", "calf", "foot"))):
+            lens = {}
+            for side in ("left", "right"):
+                pts = [J[ix[f"{side}_{c}"]] for c in chain]
+                lens[side] = sum(float(np.linalg.norm(b - a)) for a, b in zip(pts, pts[1:]))
+            lo, hi = sorted(lens.values())
+            if hi > 0 and (hi - lo) / hi > 0.10:
+                out.append(f"left and right {limb} lengths differ by {(hi - lo) / hi:.0%} "
+                           f"({lens['left']:.3f} m vs {lens['right']:.3f} m)")
+        for n, l in self._state.landmarks.items():
+            if l.confidence < 0.5 and l.source == "auto":
+                out.append(f"{n} has low confidence ({l.confidence:.2f}): check it")
+        return out
+
+    @property
+    def can_undo(self) -> bool:
+        return self._stack.can_undo
+
+    @property
+    def can_redo(self) -> bool:
+        return self._stack.can_redo
+
+    @property
+    def dirty(self) -> bool:
+        return self._dirty
+
+    def closest_surface_point(self, xyz_internal) -> np.ndarray:
+        return self._model.closest_surface_point(np.asarray(xyz_internal, float))
+
+    # ------------------------------------------------------------------ observers
+    def subscribe(self, callback: Callable[[Change], None]) -> None:
+        if callback not in self._listeners:
+            self._listeners.append(callback)
+
+    def unsubscribe(self, callback: Callable[[Change], None]) -> None:
+        if callback in self._listeners:
+            self._listeners.remove(callback)
+
+    def _emit(self, change: Change) -> None:
+        for cb in list(self._listeners):
+            cb(change)
+
+    # ------------------------------------------------------------------ edits
+    def new_drag_id(self) -> int:
+        return next(self._drag_ids)
+
+    def _check_name(self, name: str) -> None:
+        if name not in LANDMARK_NAMES:
+            raise LandmarkError(f"unknown landmark {name!r}: expected one of "
+                                f"{', '.join(LANDMARK_NAMES)}")
+
+    def move_landmark(self, name: str, xyz, *, internal: bool = False,
+                      drag_id: int | None = None) -> Change:
+        """Move a landmark (snapped onto the surface); one undo step per drag."""
+        self._check_name(name)
+        p = np.asarray(xyz, dtype=np.float64)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise LandmarkError(f"landmark position must be 3 finite numbers, got {xyz!r}")
+        if not internal:
+            p = self._model.frame.to_internal(p)
+        new = Landmark(self._model.closest_surface_point(p), "manual", 1.0)
+        old = self._state.landmarks[name]
+        cmd = SetLandmarks(old=((name, old),), new=((name, new),), drag_id=drag_id)
+        return self._do(cmd)
+
+    def reset_landmark(self, name: str) -> Change:
+        """Back to the automatic position (one undo step)."""
+        self._check_name(name)
+        auto = self._model.analysis.landmarks[name]
+        cmd = SetLandmarks(old=((name, self._state.landmarks[name]),), new=((name, auto),),
+                           label="reset landmark")
+        return self._do(cmd)
+
+    def set_landmarks(self, positions: Mapping[str, np.ndarray], *, internal: bool = False
+                      ) -> Change:
+        """Set several landmarks as manual, in one undo step (e.g. imported from a file)."""
+        new, old = [], []
+        for name, xyz in positions.items():
+            self._check_name(name)
+            p = np.asarray(xyz, dtype=np.float64)
+            if not internal:
+                p = self._model.frame.to_internal(p)
+            new.append((name, Landmark(self._model.closest_surface_point(p), "manual", 1.0)))
+            old.append((name, self._state.landmarks[name]))
+        return self._do(SetLandmarks(old=tuple(old), new=tuple(new), label="set landmarks"))
+
+    def _do(self, cmd) -> Change:
+        change = cmd.apply(self)            # raises before touching the state on failure
+        self._stack.push(cmd)
+        self._dirty = True
+        self._emit(change)
+        return change
+
+    def undo(self) -> Change | None:
+        cmd = self._stack.pop_undo()
+        if cmd is None:
+            return None
+        try:
+            change = cmd.revert(self)
+        except ScanRigError:
+            self._stack.restore_undo(cmd)
+            raise
+        self._dirty = True
+        self._emit(change)
+        return change
+
+    def redo(self) -> Change | None:
+        cmd = self._stack.pop_redo()
+        if cmd is None:
+            return None
+        try:
+            change = cmd.apply(self)
+        except ScanRigError:
+            self._stack.restore_redo(cmd)
+            raise
+        self._dirty = True
+        self._emit(change)
+        return change
+
+    def _set_landmarks(self, lms: Mapping[str, Landmark]) -> Change:
+        """Recompute what depends on these landmarks; the state changes only on success."""
+        t0 = time.perf_counter()
+        changed = frozenset(n for n, l in lms.items()
+                            if not (np.array_equal(l.position, self._state.landmarks[n].position)
+                                    and l.source == self._state.landmarks[n].source))
+        merged = dict(self._state.landmarks)
+        merged.update(lms)
+        try:
+            state, recomputed, moved = solve_rig(self._model, merged, previous=self._state,
+                                                 changed=changed)
+        except ScanRigError:
+            raise
+        except (ValueError, IndexError, FloatingPointError, np.linalg.LinAlgError) as e:
+            raise ScanRigError(f"recomputing the rig failed ({e.__class__.__name__}: {e}); "
+                               "the last good rig is kept") from e
+        regions_changed = not np.array_equal(state.simp_regions, self._state.simp_regions)
+        self._state = state
+        self._rig = make_rig(self._model, state)
+        return Change(recomputed=recomputed, landmarks=changed, joints=moved,
+                      regions_changed=regions_changed, seconds=time.perf_counter() - t0)
+
+    # ------------------------------------------------------------------ autosave, save
+    def edits(self) -> dict:
+        """The manual landmarks as a JSON-able dict (scan frame), for autosave."""
+        f = self._model.frame
+        return {"scan": str(self.scan_path), "sha256": self._model.sha256,
+                "landmarks": {n: {"position": [float(x) for x in f.to_source(l.position)]}
+                              for n, l in self._state.landmarks.items() if l.source == "manual"}}
+
+    def apply_edits(self, edits: Mapping) -> Change:
+        """Restore an autosave made by :meth:`edits` (one undo step)."""
+        lms = edits.get("landmarks", {}) if isinstance(edits, Mapping) else {}
+        pos = {}
+        for n, v in lms.items():
+            self._check_name(n)
+            p = v.get("position") if isinstance(v, Mapping) else None
+            if not (isinstance(p, (list, tuple)) and len(p) == 3):
+                raise LandmarkError(f"autosave landmark {n!r} has no position")
+            pos[n] = np.asarray(p, dtype=np.float64)
+        return self.set_landmarks(pos)
+
+    def save(self, out_dir: str | Path | None = None) -> dict[str, Path]:
+        """Write the same files as ``scanrig rig`` (atomically) into ``out_dir`` (default:
+        beside the scan)."""
+        out = Path(out_dir) if out_dir is not None else self.scan_path.parent
+        paths = save_outputs(self._rig, out, name=scan_stem(self.scan_path))
+        self.rig_path = paths["rig"]
+        self._dirty = False
+        return paths
+
+
+def save_outputs(rig: Rig, out_dir: Path, *, name: str) -> dict[str, Path]:
+    """rig.json + skin.npz, and the interchange files where their writers are present:
+    NAME.glb (glTF), NAME.mrk.json (3D Slicer landmarks)."""
+    paths = save_rig(rig, out_dir, name=name)
+    try:
+        from .gltf import write_glb
+    except ImportError:
+        write_glb = None
+    if write_glb is not None:
+        paths["glb"] = Path(write_glb(Path(out_dir) / f"{name}.glb", rig))
+    try:
+        from .markups import write_markups
+    except ImportError:
+        write_markups = None
+    if write_markups is not None:
+        f = rig.frame
+        paths["markups"] = Path(out_dir) / f"{name}.mrk.json"
+        write_markups(paths["markups"], {n: f.to_source(l.position)
+                                         for n, l in rig.landmarks.items()}, units=f.units)
+    return paths
