@@ -105,7 +105,9 @@ def read_mesh_bytes(data: bytes, *, name: str = "scan.ply") -> tuple[np.ndarray,
     fmt = _detect_format(data, name)
     reader = _READERS[fmt]
     try:
-        vertices, faces = reader(data, name)
+        with np.errstate(all="ignore"):             # overflowing casts become inf: refused below
+            vertices, faces = reader(data, name)
+            return _checked(vertices, faces, name)
     except ScanError:
         raise
     except (ValueError, IndexError, KeyError, TypeError, OverflowError, struct.error,
@@ -114,7 +116,6 @@ def read_mesh_bytes(data: bytes, *, name: str = "scan.ply") -> tuple[np.ndarray,
         detail = " ".join(str(exc).split())[:120] or type(exc).__name__
         raise ScanError(f"cannot read {name!r} as {fmt}: the file is malformed ({detail}); "
                         "re-export it from the scanning software") from None
-    return _checked(vertices, faces, name)
 
 
 # --------------------------------------------------------------------------------------------
@@ -932,6 +933,8 @@ def _read_vtk(data: bytes, name: str) -> tuple[np.ndarray, np.ndarray]:
         if words is None:
             break
         key = words[0].upper()
+        if key in _VTK_ARITY and len(words) < _VTK_ARITY[key]:
+            raise _truncated(name, "legacy VTK", f"a complete {key.decode()} line")
         if key == b"POINTS":
             n = _vtk_count(words, 1, name)
             vertices = cur.numbers(3 * n, words[2], "POINTS").reshape(n, 3)
