@@ -1,0 +1,268 @@
+"""``scanrig bench``: time per stage and per whole process, peak memory, joint accuracy
+against the reference joints, edit latency and skinning speed."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .skeleton_def import JOINT_NAMES
+
+#: the joints the accuracy goals are stated for
+EVAL_JOINTS: tuple[str, ...] = tuple(
+    f"{s}_{p}" for s in ("left", "right")
+    for p in ("upperarm", "lowerarm", "hand", "thigh", "calf", "foot")) + ("hips", "neck", "head")
+#: landmarks placed by hand in the manual-landmark check, and the joint each marks
+MANUAL_CHECK: dict[str, str] = {f"{s}_{lm}": f"{s}_{j}" for s in ("left", "right")
+                                for lm, j in (("elbow", "lowerarm"), ("wrist", "hand"),
+                                              ("knee", "calf"), ("ankle", "foot"))}
+
+
+def repo_root() -> Path:
+    return Path(__file__).resolve().parent.parent
+
+
+def bench_scans() -> list[Path]:
+    """The bundled sample and, when present, ../shared/scans/*.ply."""
+    root = repo_root()
+    out = sorted((root / "resources").glob("*.ply"))
+    shared = root.parent / "shared" / "scans"
+    if shared.is_dir():
+        out += sorted(shared.glob("*.ply"))
+    return out
+
+
+def truth_of(scan: Path) -> dict | None:
+    t = scan.with_name(scan.stem + ".truth.json")
+    return json.loads(t.read_text()) if t.exists() else None
+
+
+_LAUNCH = """
+import sys
+from scanrig.cli import main
+try:
+    rc = main(sys.argv[2:])
+finally:
+    for line in open('/proc/self/status'):
+        if line.startswith('VmHWM:'):
+            open(sys.argv[1], 'w').write(line.split()[1])
+sys.exit(rc)
+"""
+
+
+def time_process(cli_args: list[str]) -> tuple[float, float, int]:
+    """Run ``scanrig CLI_ARGS`` as a new process; (wall seconds, peak RSS MB, exit status).
+
+    The peak is the process's own high-water mark (VmHWM), which, unlike the rusage of a
+    child, does not count the pages of the forking parent."""
+    with tempfile.NamedTemporaryFile(suffix=".hwm", delete=False) as fh:
+        hwm = fh.name
+    try:
+        t0 = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-c", _LAUNCH, hwm, *cli_args],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        wall = time.perf_counter() - t0
+        text = Path(hwm).read_text().strip()
+        peak = float(text) / 1024.0 if text else float("nan")
+    finally:
+        os.unlink(hwm)
+    return wall, peak, proc.returncode
+
+
+def joint_errors(rig, truth: dict) -> dict[str, float]:
+    """Joint -> distance (mm) to the reference, measured in the scan's own frame."""
+    scale_mm = {"mm": 1.0, "cm": 10.0, "m": 1000.0}[truth["units"]]
+    out = {}
+    for i, n in enumerate(JOINT_NAMES):
+        if n in truth["joints"]:
+            p = rig.frame.to_source(rig.joints[i])
+            out[n] = float(np.linalg.norm(p - np.asarray(truth["joints"][n])) * scale_mm)
+    return out
+
+
+def stage_times(scan: Path) -> tuple[dict, object, object]:
+    """In-process stage timings of one scan; returns (timings, model, rig)."""
+    from .meshio import load_mesh
+    from .pipeline import (build_scan_model, file_sha256, landmarks_from_model, make_rig,
+                           solve_rig)
+    from .rigfile import rig_to_dict, skin_bytes
+    t = {}
+    t0 = time.perf_counter()
+    v, f = load_mesh(scan)
+    t["load"] = time.perf_counter() - t0
+    model = build_scan_model(v, f, source_file=str(scan), sha256=file_sha256(scan))
+    t.update(model.timings)
+    t1 = time.perf_counter()
+    state, _, _ = solve_rig(model, landmarks_from_model(model))
+    rig = make_rig(model, state)
+    t["joints+regions+weights"] = time.perf_counter() - t1
+    t2 = time.perf_counter()
+    skin_bytes(rig.skin)
+    json.dumps(rig_to_dict(rig, skin_name="x.skin.npz"))
+    t["encode outputs"] = time.perf_counter() - t2
+    return t, model, rig
+
+
+def edit_latency(scan: Path, landmark: str = "left_elbow", n: int = 25, seed: int = 0) -> dict:
+    """p50/p95 milliseconds of ``n`` random moves of one landmark through the session."""
+    from .session import RigSession
+    s = RigSession.open(scan)
+    rng = np.random.default_rng(seed)
+    base = s.landmark_info[landmark].position
+    times = []
+    for _ in range(n):
+        ch = s.move_landmark(landmark, base + rng.normal(0.0, 0.03, 3), internal=True)
+        times.append(ch.seconds * 1000.0)
+    return {"scan": scan.name, "landmark": landmark, "n": n,
+            "p50_ms": float(np.percentile(times, 50)), "p95_ms": float(np.percentile(times, 95))}
+
+
+def manual_accuracy(model, truth: dict) -> dict[str, float]:
+    """Joint error (mm) when elbows, wrists, knees and ankles are given by hand: each
+    landmark is put on the surface next to its reference joint (the closest surface point
+    in front of it for knees, the outside for the others)."""
+    from .pipeline import landmarks_from_model, make_rig, solve_rig
+    f = model.frame
+    given = {}
+    for lm, joint in MANUAL_CHECK.items():
+        j = f.to_internal(np.asarray(truth["joints"][joint], float))
+        side = 1.0 if lm.startswith("left") else -1.0
+        out = np.array([0.0, 0.0, 0.15]) if "knee" in lm else np.array([side * 0.15, 0.0, 0.0])
+        # the surface point hit walking outwards from the joint
+        given[lm] = model.closest_surface_point(j + out * 0.5)
+    state, _, _ = solve_rig(model, landmarks_from_model(model, given))
+    rig = make_rig(model, state)
+    errs = joint_errors(rig, truth)
+    return {MANUAL_CHECK[k]: errs[MANUAL_CHECK[k]] for k in MANUAL_CHECK}
+
+
+def make_large_scan(path: Path, source: Path, target_triangles: int = 2_000_000) -> int:
+    """Write a scan of about ``target_triangles`` triangles: ``source`` subdivided 1-to-4
+    until it is at least a quarter of the target, then a centroid split of enough faces."""
+    from .meshio import load_mesh, write_ply
+    v, f = load_mesh(source)
+    while len(f) * 4 <= target_triangles:
+        e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+        e.sort(axis=1)
+        key = e[:, 0] * len(v) + e[:, 1]
+        uniq, inv = np.unique(key, return_inverse=True)
+        mids = 0.5 * (v[uniq // len(v)] + v[uniq % len(v)])
+        m = inv.reshape(3, -1).T + len(v)
+        v = np.concatenate([v, mids])
+        a, b, c = f[:, 0], f[:, 1], f[:, 2]
+        ab, bc, ca = m[:, 0], m[:, 1], m[:, 2]
+        f = np.concatenate([np.stack([a, ab, ca], 1), np.stack([ab, b, bc], 1),
+                            np.stack([ca, bc, c], 1), np.stack([ab, bc, ca], 1)])
+    extra = max(0, (target_triangles - len(f)) // 2)
+    if extra:
+        sel = f[:extra]
+        cen = v[sel].mean(axis=1)
+        ci = np.arange(len(v), len(v) + extra)
+        v = np.concatenate([v, cen])
+        f = np.concatenate([f[extra:], np.stack([sel[:, 0], sel[:, 1], ci], 1),
+                            np.stack([sel[:, 1], sel[:, 2], ci], 1),
+                            np.stack([sel[:, 2], sel[:, 0], ci], 1)])
+    write_ply(path, v, f)
+    return len(f)
+
+
+def _fmt_table(rows: list[list], header: list[str]) -> str:
+    cols = [header] + [[str(c) for c in r] for r in rows]
+    w = [max(len(r[i]) for r in cols) for i in range(len(header))]
+    line = lambda r: "| " + " | ".join(c.ljust(w[i]) for i, c in enumerate(r)) + " |"
+    return "\n".join([line(header), "|" + "|".join("-" * (x + 2) for x in w) + "|"] +
+                     [line(r) for r in cols[1:]])
+
+
+def run_bench(*, json_out: bool = False, quick: bool = False, large: bool = False) -> int:
+    scans = bench_scans()
+    if quick:
+        scans = scans[:1]
+    report: dict = {"scans": [], "machine": {"cpus": os.cpu_count()}}
+    all_err: list[float] = []
+    manual_err: list[float] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for scan in scans:
+            wall, rss, status = time_process(["rig", str(scan), "-o", tmp])
+            stages, model, rig = stage_times(scan)
+            row = {"scan": scan.name, "triangles": int(len(rig.faces)), "process_s": wall,
+                   "peak_rss_mb": rss, "exit": status, "stages_s": stages}
+            truth = truth_of(scan)
+            if truth is not None:
+                errs = joint_errors(rig, truth)
+                ev = [errs[j] for j in EVAL_JOINTS]
+                all_err += ev
+                row["joint_error_mm"] = errs
+                row["eval_median_mm"] = float(np.median(ev))
+                row["eval_max_mm"] = float(np.max(ev))
+                row["eval_worst"] = max(EVAL_JOINTS, key=lambda j: errs[j])
+                m = manual_accuracy(model, truth)
+                manual_err += list(m.values())
+                row["manual_median_mm"] = float(np.median(list(m.values())))
+            report["scans"].append(row)
+            if not json_out:
+                print(f"  {scan.name}: {wall:.2f} s, {rss:.0f} MB"
+                      + (f", median {row['eval_median_mm']:.1f} mm, max {row['eval_max_mm']:.1f}"
+                         f" mm ({row['eval_worst']})" if truth else ""), file=sys.stderr)
+        if all_err:
+            a = np.array(all_err)
+            report["accuracy"] = {"joints": list(EVAL_JOINTS), "n": int(a.size),
+                                  "median_mm": float(np.median(a)),
+                                  "p95_mm": float(np.percentile(a, 95)),
+                                  "max_mm": float(a.max()),
+                                  "manual_median_mm": float(np.median(manual_err))}
+        edit_scan = next((s for s in scans if s.name == "adult_male.ply"), scans[0])
+        report["edit_latency"] = edit_latency(edit_scan)
+        try:
+            from .skinning import benchmark_skinning
+            report["skinning"] = benchmark_skinning()
+        except ImportError:
+            pass
+        if large:
+            dense = next((s for s in scans if "dense" in s.name), scans[0])
+            big = Path(tmp) / "large_2m.ply"
+            n = make_large_scan(big, dense)
+            wall, rss, status = time_process(["rig", str(big), "-o", tmp])
+            report["large"] = {"triangles": n, "process_s": wall, "peak_rss_mb": rss,
+                               "exit": status}
+    if json_out:
+        print(json.dumps(report, indent=1))
+        return 0
+    rows = []
+    for r in report["scans"]:
+        st = r["stages_s"]
+        rows.append([r["scan"], r["triangles"], f"{r['process_s']:.2f}", f"{r['peak_rss_mb']:.0f}",
+                     f"{st.get('load', 0):.2f}", f"{st.get('normalise', 0):.2f}",
+                     f"{st.get('landmarks', 0):.2f}", f"{st.get('simplify', 0):.2f}",
+                     f"{st.get('joints+regions+weights', 0):.2f}",
+                     f"{r.get('eval_median_mm', float('nan')):.1f}",
+                     f"{r.get('eval_max_mm', float('nan')):.1f}",
+                     f"{r.get('manual_median_mm', float('nan')):.1f}"])
+    print(_fmt_table(rows, ["scan", "triangles", "process s", "peak MB", "load", "normalise",
+                            "slices+landmarks", "simplify", "solve", "median mm", "max mm",
+                            "manual median mm"]))
+    if "accuracy" in report:
+        a = report["accuracy"]
+        print(f"\njoint accuracy over {a['n']} joints ({', '.join(EVAL_JOINTS)}): median "
+              f"{a['median_mm']:.1f} mm, p95 {a['p95_mm']:.1f} mm, max {a['max_mm']:.1f} mm; "
+              f"with elbows/wrists/knees/ankles given by hand: median {a['manual_median_mm']:.1f} mm")
+        per = {j: [r["joint_error_mm"][j] for r in report["scans"] if "joint_error_mm" in r]
+               for j in EVAL_JOINTS}
+        print("\n" + _fmt_table([[j, f"{np.median(v):.1f}", f"{np.max(v):.1f}"]
+                                 for j, v in per.items()], ["joint", "median mm", "max mm"]))
+    e = report["edit_latency"]
+    print(f"\nedit latency ({e['n']} moves of {e['landmark']} on {e['scan']}): "
+          f"p50 {e['p50_ms']:.1f} ms, p95 {e['p95_ms']:.1f} ms")
+    if "skinning" in report:
+        print(f"skinning: {json.dumps(report['skinning'])}")
+    if "large" in report:
+        lg = report["large"]
+        print(f"large scan ({lg['triangles']} triangles): {lg['process_s']:.1f} s, "
+              f"peak {lg['peak_rss_mb']:.0f} MB, exit {lg['exit']}")
+    return 0
