@@ -5,10 +5,11 @@ Method (direction transfer with initial-pose matching, after Oliveira et al. 200
 1. **Joint map.**  Each rig joint is matched to a BVH joint through a name scheme (CMU 3ds Max,
    CMU MotionBuilder, ASF, Poser/BioVision, Mixamo; the scheme mapping most rig joints wins,
    names compared case-insensitively with any ``namespace:`` prefix dropped) or a user map.
-2. **Axes and scale from the rest offsets.**  The BVH rest pose (every rotation zero) gives the
-   subject's left (left hip/shoulder minus right), up (hips to head) and so its facing
-   (left x up); these define the rotation into the internal frame (+X left, +Y up, +Z
-   facing).  Lengths scale by rig leg / mocap leg (thigh + shin).
+2. **Axes and scale from the rest offsets, never assumed.**  The BVH rest pose (every rotation
+   zero) gives the subject's up (hips to head) and left (left hip and shoulder minus right),
+   each snapped to the nearest signed file axis (a file's floor is level in its own axes),
+   and so its facing (left x up); these define the rotation into the internal frame (+X
+   left, +Y up, +Z facing).  Lengths scale by rig leg / mocap leg (thigh + shin).
 3. **Initial-pose matching.**  For every rig bone, ``A`` is the shortest-arc rotation taking the
    mocap's rest bone direction onto the scan's rest bone direction.  The mocap's bone for a rig
    bone runs from the BVH joint mapped to the rig joint to the BVH joint mapped to the rig's
@@ -149,7 +150,8 @@ class Animation:
 
 # ======================================================================= name schemes
 def _sided(table: Mapping[str, Sequence[str]]) -> dict[str, tuple[str, ...]]:
-    """Expand '{L}' / '{Side}' / '{s}' templates into left and right entries."""
+    """Expand '{side}' rig names into left and right entries; in the BVH names '{Side}' becomes
+    Left / Right, '{s}' l / r."""
     out: dict[str, tuple[str, ...]] = {}
     for rig, names in table.items():
         if "{side}" not in rig:
@@ -157,7 +159,7 @@ def _sided(table: Mapping[str, Sequence[str]]) -> dict[str, tuple[str, ...]]:
             continue
         for side, word, letter in (("left", "Left", "l"), ("right", "Right", "r")):
             out[rig.format(side=side)] = tuple(
-                n.format(Side=word, s=letter, S=letter.upper()) for n in names)
+                n.format(Side=word, s=letter) for n in names)
     return out
 
 
@@ -469,7 +471,7 @@ def retarget(motion: BVHMotion, skeleton, *, joint_map: Mapping[str, str | None]
         if pts:
             c_dir = np.mean(pts, axis=0) - rest_pos[a]
         else:                        # zero-length end site: continue the parent bone
-            up = m.get(JOINT_NAMES[parent]) if JOINT_NAMES[parent] in m else None
+            up = m.get(JOINT_NAMES[parent])
             c_dir = rest_pos[a] - rest_pos[up] if up is not None else r_dir
         if np.linalg.norm(c_dir) < eps:
             c_dir = r_dir
@@ -548,8 +550,7 @@ def resample(animation: Animation, fps: float) -> Animation:
 def pose_joints(animation: Animation, skeleton) -> np.ndarray:
     """World joint positions of the animated rig: (F, 19, 3) float64, internal frame."""
     rest = skeleton if isinstance(skeleton, RestSkeleton) else RestSkeleton.from_rig(skeleton)
-    world, pos = _fk(animation, rest)
-    return pos
+    return _fk(animation, rest)[1]
 
 
 def pose_tails(animation: Animation, skeleton) -> np.ndarray:
