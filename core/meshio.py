@@ -669,10 +669,12 @@ def _read_obj(data: bytes, name: str) -> tuple[np.ndarray, np.ndarray]:
             fbase.append(len(vlines))
     if vlines:
         try:
-            coords = np.array([line.split()[1:4] for line in vlines])
-            if coords.ndim != 2 or coords.shape[1] != 3:
-                raise ValueError
-            vertices = coords.astype(np.float64)
+            text = b"\n".join(line[2:] for line in vlines)
+            per_line = _tokens_per_line(text, len(vlines))
+            if (per_line < 3).any():
+                raise ValueError("a vertex line with fewer than 3 numbers")
+            values = _numbers(text, int(per_line.sum()))
+            vertices = values[(np.cumsum(per_line) - per_line)[:, None] + np.arange(3)]
         except ValueError:
             bad = next((i for i, line in enumerate(vlines) if not _obj_vertex_ok(line)), 0)
             raise ScanError(f"{name!r} has a bad OBJ vertex line {vlines[bad][:60]!r}: expected "
@@ -749,14 +751,14 @@ def _read_stl(data: bytes, name: str) -> tuple[np.ndarray, np.ndarray]:
         rec = np.dtype([("normal", "<f4", 3), ("corners", "<f4", (3, 3)), ("attr", "<u2")])
         corners = np.frombuffer(data, dtype=rec, count=n, offset=84)["corners"].reshape(-1, 3)
     elif data.lstrip().startswith(b"solid"):
-        tokens = np.array(data.split())
-        at = np.flatnonzero(tokens == b"vertex")
-        if at.size % 3 or (at.size and at[-1] + 3 >= tokens.size):
+        found = re.findall(rb"vertex[ \t]+(\S+[ \t]+\S+[ \t]+\S+)", data)
+        promised = data.count(b"vertex")
+        if len(found) != promised or promised % 3:
             raise ScanError(f"{name!r} is a truncated or malformed ascii STL: expected three "
-                            f"'vertex x y z' lines per facet, got {at.size} vertex lines; "
-                            "re-export the scan")
+                            f"'vertex x y z' lines per facet, got {promised} vertex lines, "
+                            f"{len(found)} of them complete; re-export the scan")
         try:
-            corners = tokens[at[:, None] + np.arange(1, 4)].astype(np.float32)
+            corners = _numbers(b" ".join(found), 3 * len(found)).astype(np.float32)
         except ValueError:
             raise ScanError(f"{name!r} is a malformed ascii STL: a 'vertex' line without three "
                             "numbers; re-export the scan") from None
@@ -772,13 +774,20 @@ def _read_stl(data: bytes, name: str) -> tuple[np.ndarray, np.ndarray]:
 
 def _weld(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(3t, 3) triangle corners -> (unique vertices, (t, 3) faces) by exact equality."""
-    corners = np.ascontiguousarray(corners) + 0.0          # -0.0 and 0.0 become one vertex
-    if corners.size == 0:
+    corners = np.ascontiguousarray(corners, dtype=np.float32).reshape(-1, 3) + np.float32(0)
+    if corners.size == 0:                                  # (+ 0: -0.0 and 0.0 become one)
         return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
-    rows = corners.view(np.dtype((np.void, corners.dtype.itemsize * 3))).reshape(-1)
-    _, first, inverse = np.unique(rows, return_index=True, return_inverse=True)
-    vertices = corners[first].astype(np.float64)
-    return vertices, inverse.reshape(-1, 3).astype(np.int64)
+    bits = corners.view(np.uint32).astype(np.uint64)
+    _, xy = np.unique((bits[:, 0] << np.uint64(32)) | bits[:, 1], return_inverse=True)
+    key = (xy.reshape(-1).astype(np.uint64) << np.uint64(32)) | bits[:, 2]
+    order = np.argsort(key, kind="stable")
+    ordered = key[order]
+    new = np.empty(len(key), dtype=bool)
+    new[0] = True
+    new[1:] = ordered[1:] != ordered[:-1]
+    inverse = np.empty(len(key), dtype=np.int64)
+    inverse[order] = np.cumsum(new) - 1
+    return corners[order[new]].astype(np.float64), inverse.reshape(-1, 3)
 
 
 # --------------------------------------------------------------------------------------------
@@ -1102,8 +1111,8 @@ class _VtpContext:
         dt = np.dtype(_VTP_TYPES[type_name]).newbyteorder(self.order)
         fmt = node.get("format", "ascii")
         if fmt == "ascii":
-            tokens = (node.text or "").split()
-            values = np.array(tokens[:count]).astype(dt) if count else np.zeros(0, dt)
+            text = (node.text or "").encode("ascii")
+            values = _numbers(text, len(_token_starts(text)))[:count].astype(dt)
         elif fmt == "binary":
             raw = self._decode_inline((node.text or "").strip().encode("ascii"))
             values = self._values(raw, dt, count, what)
