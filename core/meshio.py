@@ -36,6 +36,7 @@ from .errors import ScanError, ScanFileNotFound
 __all__ = [
     "SUPPORTED_FORMATS",
     "load_mesh",
+    "read_mesh_bytes",
     "write_ply",
     "write_obj",
     "write_stl",

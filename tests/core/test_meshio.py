@@ -204,6 +204,31 @@ def test_large_mixed_binary_ply_is_walked_correctly(tmp_path):
         read_mesh_bytes(b"".join(chunks) + bytes(record[:-3]), name="mixed.ply")
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_record_walkers_agree(seed):
+    """The lockstep walker and the brute-force pointer doubling find the same record starts
+    among garbage candidates, and both notice when the records do not fit."""
+    from scanrig import meshio
+
+    rng = np.random.default_rng(seed)
+    sizes = rng.choice([13, 17, 21, 1, 2], 5000, p=[0.5, 0.3, 0.1, 0.05, 0.05])
+    total = int(sizes.sum())
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    size_at = rng.integers(1, 60, total + 40)            # garbage at every other position
+    size_at[starts] = sizes
+
+    def walk_every(count, limit, step):
+        return meshio._walk_every(count, limit, lambda p: np.minimum(step(p), limit + 1))
+
+    for walk in (meshio._walk, walk_every):
+        for limit in (total, total + int(rng.integers(1, 40))):
+            found, end = walk(len(sizes), limit, lambda p: p + size_at[p])
+            np.testing.assert_array_equal(found, starts)
+            assert end == total
+        with pytest.raises(IndexError):                  # one unit short
+            walk(len(sizes), total - 1, lambda p: p + size_at[p])
+
+
 # --------------------------------------------------------------------------------------------
 # OBJ, STL, OFF
 
@@ -238,17 +263,14 @@ l 1 2
     np.testing.assert_array_equal(f, fan([list(q) for q in CUBE_QUADS]))
 
 
-@pytest.mark.parametrize("text, match", [
+BAD_OBJ = [
     ("v 0 0 0\nv 1 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\n", "OBJ vertex line"),
     ("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 x\nf 1 2 4\n", "not a vertex index"),
     ("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 0 1 2\nf 1 2 4\n", "index 0"),
     ("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 9\nf 1 2 4\n", "out of range"),
     ("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf -1 -2 -9\nf 1 2 4\n", "out of range"),
     ("# nothing\nvn 0 0 1\n", "expected 'v x y z'"),
-])
-def test_bad_obj(tmp_path, text, match):
-    with pytest.raises(ScanError, match=match):
-        load(tmp_path, "bad.obj", text)
+]
 
 
 def test_ascii_stl_with_odd_spacing_and_binary_stl_whose_header_says_solid(tmp_path):
@@ -295,17 +317,14 @@ def test_off_forms(tmp_path, text):
     np.testing.assert_array_equal(faces, fan(polys))
 
 
-@pytest.mark.parametrize("text, match", [
+BAD_OFF = [
     ("OFF\n8 6 0\n0 0 0\n", "truncated"),
     ("OFF\n4 2 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 1 2\n4 0 1 2\n", "count does not match"),
     ("OFF\nfour two\n", "count line"),
     ("OFF BINARY\n", "count line"),
     ("nothing\n", "not an ascii 3D OFF"),
     ("OFF\n4 2 0\n0 0 0\n1 0 0\n0 1 0\n0 0\n3 0 1 2\n3 0 1 3\n", "fewer than 3"),
-])
-def test_bad_off(tmp_path, text, match):
-    with pytest.raises(ScanError, match=match):
-        load(tmp_path, "bad.off", text)
+]
 
 
 # --------------------------------------------------------------------------------------------
@@ -368,7 +387,7 @@ def test_legacy_vtk_triangle_strips(tmp_path):
     np.testing.assert_array_equal(f, [[0, 1, 2], [1, 3, 2], [2, 3, 4], [3, 5, 4]])
 
 
-@pytest.mark.parametrize("text, match", [
+BAD_LEGACY_VTK = [
     ("# vtk DataFile Version 3.0\nx\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS 0 float\n",
      "POLYDATA"),
     ("# vtk DataFile Version 3.0\nx\nHEX\nDATASET POLYDATA\n", "'ASCII' or 'BINARY'"),
@@ -378,10 +397,7 @@ def test_legacy_vtk_triangle_strips(tmp_path):
      "data type"),
     ("# vtk DataFile Version 3.0\nx\nASCII\nDATASET POLYDATA\nPOINTS 4 float\n"
      "0 0 0 1 0 0 0 1 0 0 0 1\nPOLYGONS 2 8\n3 0 1 2\n9 0 1 3\n", "malformed VTK POLYGONS"),
-])
-def test_bad_legacy_vtk(tmp_path, text, match):
-    with pytest.raises(ScanError, match=match):
-        load(tmp_path, "bad.vtk", text)
+]
 
 
 # --------------------------------------------------------------------------------------------
@@ -498,6 +514,15 @@ def test_vtk_library_files(tmp_path):
         v, f = load_mesh(path)
         np.testing.assert_array_equal(v, vertices * 3.25 + 0.125, err_msg=path.name)
         np.testing.assert_array_equal(f, faces, err_msg=path.name)
+
+
+@pytest.mark.parametrize("name, text, match",
+                         [("bad.obj", *case) for case in BAD_OBJ]
+                         + [("bad.off", *case) for case in BAD_OFF]
+                         + [("bad.vtk", *case) for case in BAD_LEGACY_VTK])
+def test_bad_text_files(tmp_path, name, text, match):
+    with pytest.raises(ScanError, match=match):
+        load(tmp_path, name, text)
 
 
 # --------------------------------------------------------------------------------------------
