@@ -124,18 +124,25 @@ def edit_latency(scan: Path, landmark: str = "left_elbow", n: int = 25, seed: in
 
 
 def manual_accuracy(model, truth: dict) -> dict[str, float]:
-    """Joint error (mm) when elbows, wrists, knees and ankles are given by hand: each
-    landmark is put on the surface next to its reference joint (the closest surface point
-    in front of it for knees, the outside for the others)."""
-    from .pipeline import landmarks_from_model, make_rig, solve_rig
+    """Joint error (mm) when elbows, wrists, knees and ankles are given by hand, as an
+    operator clicks them: on the surface next to the reference joint, where a ray from the
+    joint square to the limb (forwards for knees, outwards for the others) leaves the body."""
+    from .pipeline import landmarks_from_model, make_rig, ray_surface_hit, solve_rig
+    from .skeleton_def import JOINT_PARENT
     f = model.frame
     given = {}
+    child_of = {"lowerarm": "hand", "hand": None, "calf": "foot", "foot": None}
     for lm, joint in MANUAL_CHECK.items():
+        side, part = joint.split("_", 1)
         j = f.to_internal(np.asarray(truth["joints"][joint], float))
-        side = 1.0 if lm.startswith("left") else -1.0
-        out = np.array([0.0, 0.0, 0.15]) if "knee" in lm else np.array([side * 0.15, 0.0, 0.0])
-        # the surface point hit walking outwards from the joint
-        given[lm] = model.closest_surface_point(j + out * 0.5)
+        parent = f.to_internal(np.asarray(truth["joints"][JOINT_PARENT[joint]], float))
+        axis = j - parent
+        axis /= np.linalg.norm(axis)
+        sign = 1.0 if side == "left" else -1.0
+        out = np.array([0.0, 0.0, 1.0]) if part == "calf" else np.array([sign, 0.0, 0.0])
+        out = out - axis * (out @ axis)
+        hit = ray_surface_hit(model, j, out)
+        given[lm] = hit if hit is not None else model.closest_surface_point(j + 0.1 * out)
     state, _, _ = solve_rig(model, landmarks_from_model(model, given))
     rig = make_rig(model, state)
     errs = joint_errors(rig, truth)

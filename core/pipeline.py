@@ -91,6 +91,30 @@ class ScanModel:
         return q[int(np.argmin(d))]
 
 
+def ray_surface_hit(model: "ScanModel", origin: np.ndarray, direction: np.ndarray
+                    ) -> np.ndarray | None:
+    """First point where the ray ``origin + t * direction`` (t > 0) meets the body's
+    triangles (Moller-Trumbore, vectorised over all of them), or None."""
+    o = np.asarray(origin, dtype=np.float64)
+    d = np.asarray(direction, dtype=np.float64)
+    d = d / np.linalg.norm(d)
+    tri = model.scan.vertices[model.body_faces]
+    e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    pv = np.cross(d, e2)
+    det = np.einsum("ij,ij->i", e1, pv)
+    ok = np.abs(det) > 1e-15
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    tv = o - tri[:, 0]
+    u = np.einsum("ij,ij->i", tv, pv) * inv
+    qv = np.cross(tv, e1)
+    v = (qv @ d) * inv
+    t = np.einsum("ij,ij->i", e2, qv) * inv
+    hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 1e-9)
+    if not hit.any():
+        return None
+    return o + d * float(t[hit].min())
+
+
 def closest_points_on_triangles(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
     """Closest point to ``p`` (3,) on each triangle ``tri`` (m, 3, 3) -> (m, 3).
     (Ericson, Real-Time Collision Detection, 5.1.5, vectorised.)"""

@@ -1,0 +1,113 @@
+"""The whole pipeline on the bundled sample and on the reference scans in ../shared."""
+import numpy as np
+import pytest
+
+from helpers import SAMPLE, needs_shared, shared_scan_paths, truth_for
+from scanrig.bench import EVAL_JOINTS, joint_errors, manual_accuracy
+from scanrig.frame import Frame
+from scanrig.normalize import normalize_scan
+from scanrig.pipeline import landmarks_from_model, make_rig, open_scan, solve_rig
+from scanrig.skeleton_def import JOINT_NAMES, JOINT_PARENT_INDEX, LANDMARK_NAMES
+
+
+def check_rig_invariants(rig):
+    kept = rig.kept
+    assert np.all(rig.skin.region[kept] >= 0), "a kept body vertex has no region"
+    np.testing.assert_allclose(rig.skin.weights[kept].sum(axis=1), 1.0, atol=1e-5)
+    assert np.all(rig.skin.weights >= 0)
+    assert np.all(rig.skin.weights[~kept] == 0)
+    counts = np.bincount(rig.skin.region[kept], minlength=19)
+    assert np.all(counts > 0), f"empty regions: {[JOINT_NAMES[i] for i in np.flatnonzero(counts == 0)]}"
+    assert set(rig.landmarks) == set(LANDMARK_NAMES)
+    for n, lm in rig.landmarks.items():
+        assert 0.0 <= lm.confidence <= 1.0, n
+    assert np.all(np.isfinite(rig.joints))
+    assert JOINT_PARENT_INDEX[0] == -1 and all(p < i for i, p in enumerate(JOINT_PARENT_INDEX))
+
+
+def test_sample_rigs_with_every_invariant(sample_rig):
+    check_rig_invariants(sample_rig)
+    # the landmarks lie on the surface: within a few mm of a scan vertex
+    from scipy.spatial import cKDTree
+    tree = cKDTree(sample_rig.vertices[sample_rig.kept])
+    d, _ = tree.query(np.stack([l.position for l in sample_rig.landmarks.values()]))
+    assert d.max() < 0.02
+
+
+def test_sample_joints_near_its_reference(sample_rig):
+    truth = truth_for(SAMPLE)
+    errs = joint_errors(sample_rig, truth)
+    ev = [errs[j] for j in EVAL_JOINTS]
+    assert np.median(ev) <= 25.0 and max(ev) <= 50.0, errs
+
+
+def test_left_is_the_subjects_left_and_feet_on_the_floor(sample_rig):
+    j = {n: sample_rig.joints[i] for i, n in enumerate(JOINT_NAMES)}
+    assert j["left_hand"][0] > 0 > j["right_hand"][0]
+    assert j["left_foot"][1] < j["left_calf"][1] < j["left_thigh"][1] < j["neck"][1]
+    assert abs(sample_rig.vertices[sample_rig.kept, 1].min()) < 1e-9
+    # toes point forward (+Z)
+    assert sample_rig.landmarks["left_toe"].position[2] > j["left_foot"][2]
+
+
+@needs_shared
+@pytest.mark.parametrize("scan", shared_scan_paths(), ids=lambda p: p.stem)
+def test_reference_scan_accuracy(scan):
+    truth = truth_for(scan)
+    model = open_scan(scan)
+    state, _, _ = solve_rig(model, landmarks_from_model(model))
+    rig = make_rig(model, state)
+    check_rig_invariants(rig)
+    errs = joint_errors(rig, truth)
+    ev = {j: errs[j] for j in EVAL_JOINTS}
+    assert max(ev.values()) <= 50.0, f"joints beyond 50 mm: { {k: round(v) for k, v in ev.items() if v > 50} }"
+    assert np.median(list(ev.values())) <= 25.0
+    # the frame found matches the file's: units and up axis
+    assert model.frame.units == truth["units"]
+    assert model.frame.up.lstrip("-") == truth["up"]
+
+
+@needs_shared
+def test_manual_landmarks_pull_the_joints_to_the_reference():
+    errs = []
+    for scan in shared_scan_paths()[:4]:
+        model = open_scan(scan)
+        errs += list(manual_accuracy(model, truth_for(scan)).values())
+    assert np.median(errs) <= 15.0, errs
+
+
+def _procedural_person_frame(v, rot, scale, offset):
+    return (v @ rot.T) * scale + offset
+
+
+@pytest.mark.parametrize("up,units,yaw", [("z", "mm", 0.0), ("y", "m", 40.0), ("-z", "cm", 200.0),
+                                          ("x", "mm", 90.0)])
+def test_normalisation_recovers_units_up_and_facing(sample_rig, up, units, yaw):
+    """The sample, re-exported in another frame, normalises back to the same internal frame."""
+    V = sample_rig.vertices             # internal: metres, Y up, facing +Z
+    a = np.radians(yaw)
+    ry = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+    to_up = {"y": np.eye(3), "z": np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]]),
+             "-z": np.array([[1, 0, 0], [0, 0, 1], [0, -1, 0]]),
+             "x": np.array([[0, 1, 0], [-1, 0, 0], [0, 0, 1]])}[up]
+    scale = {"mm": 1000.0, "cm": 100.0, "m": 1.0}[units]
+    src = ((V @ ry.T) @ to_up.T) * scale + np.array([123.0, -45.0, 6.0])
+    ns = normalize_scan(src, sample_rig.faces)
+    assert ns.frame.units == units
+    assert ns.frame.up == up
+    back = ns.vertices[ns.kept]
+    ref = V[sample_rig.kept]
+    # same body up to a horizontal shift: compare centred coordinates
+    np.testing.assert_allclose(back - back.mean(0), ref - ref.mean(0), atol=2e-3)
+
+
+def test_frame_round_trip_is_exact():
+    rng = np.random.default_rng(1)
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    if np.linalg.det(q) < 0:
+        q[:, 0] *= -1
+    f = Frame(rotation=q, scale=0.001, offset=rng.normal(size=3), units="mm", up="z")
+    p = rng.normal(size=(50, 3)) * 1000
+    np.testing.assert_allclose(f.to_source(f.to_internal(p)), p, atol=1e-9)
+    g = Frame.from_dict(f.to_dict())
+    np.testing.assert_allclose(g.to_internal(p), f.to_internal(p))

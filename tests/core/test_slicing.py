@@ -1,0 +1,54 @@
+"""Slicing on procedural meshes with exact answers."""
+import numpy as np
+import pytest
+
+from helpers import cylinder
+from scanrig.slicing import edge_crossings, plane_basis, slice_mesh, unique_edges
+
+
+def test_unique_edges_of_a_tetrahedron():
+    f = np.array([[0, 1, 2], [0, 3, 1], [1, 3, 2], [2, 3, 0]])
+    e = unique_edges(f)
+    assert e.tolist() == [[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3]]
+
+
+def test_edge_crossings_are_exact():
+    v = np.array([[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 0.25, 0.0]])
+    e = np.array([[0, 1], [0, 2]])
+    pts, k, origin = edge_crossings(v, e, np.array([0.0, 1.0, 0.0]), 0.1, origin=0.0)
+    # edge 0-1 crosses planes 0..10, edge 0-2 planes 0..2 (plane 0 at their shared vertex)
+    assert sorted(k[pts[:, 0] == 0].tolist()) == [0] + list(range(11))
+    on02 = pts[pts[:, 0] > 0]
+    np.testing.assert_allclose(np.sort(on02[:, 0]), [0.4, 0.8], atol=1e-12)
+    np.testing.assert_allclose(pts[:, 1], k * 0.1, atol=1e-12)
+
+
+def test_one_cylinder_gives_one_centred_piece_per_plane():
+    v, f = cylinder(0.05, 0.0, 1.0, center=(0.2, -0.1), capped=False)
+    s = slice_mesh(v, unique_edges(f), spacing=0.05, origin=0.01)
+    counts = np.bincount(s.piece_plane)
+    assert np.all(counts == 1)
+    np.testing.assert_allclose(s.piece_center[:, [0, 2]], np.tile([0.2, -0.1], (len(counts), 1)),
+                               atol=0.002)
+    np.testing.assert_allclose(s.piece_extent, 0.1, atol=0.002)
+    # consecutive pieces overlap, so each links to the next
+    assert len(s.links) == len(counts) - 1
+
+
+def test_two_legs_give_two_pieces_and_no_links_between_them():
+    a = cylinder(0.06, 0.0, 0.8, center=(-0.1, 0.0), capped=False)
+    b = cylinder(0.06, 0.0, 0.8, center=(0.1, 0.0), capped=False)
+    v = np.concatenate([a[0], b[0]])
+    f = np.concatenate([a[1], b[1] + len(a[0])])
+    s = slice_mesh(v, unique_edges(f), spacing=0.02, origin=0.01)
+    assert np.all(np.bincount(s.piece_plane) == 2)
+    side = np.sign(s.piece_center[:, 0])
+    assert np.all(side[s.links[:, 0]] == side[s.links[:, 1]])
+
+
+def test_plane_basis_is_orthonormal():
+    for d in ([0, 1, 0], [1, 0, 0], [0.3, 0.4, 0.866]):
+        d = np.asarray(d, float) / np.linalg.norm(d)
+        b = plane_basis(d)
+        m = np.vstack([b, d])
+        np.testing.assert_allclose(m @ m.T, np.eye(3), atol=1e-12)

@@ -1,0 +1,50 @@
+"""Procedural meshes and paths shared by the tests (imported as ``helpers``)."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared"
+SHARED_SCANS = SHARED / "scans"
+SAMPLE = ROOT / "resources" / "sample_scan.ply"
+
+needs_shared = pytest.mark.skipif(
+    not SHARED_SCANS.is_dir(),
+    reason=f"the reference scans are not here ({SHARED_SCANS}): clone beside ../shared to run")
+
+
+def shared_scan_paths() -> list[Path]:
+    return sorted(SHARED_SCANS.glob("*.ply")) if SHARED_SCANS.is_dir() else []
+
+
+def truth_for(scan: Path) -> dict:
+    return json.loads(scan.with_name(scan.stem + ".truth.json").read_text())
+
+
+def cylinder(radius: float, y0: float, y1: float, *, center=(0.0, 0.0), n_around: int = 32,
+             n_along: int = 40, capped: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """A closed triangulated cylinder along +Y (metres)."""
+    t = np.linspace(0, 2 * np.pi, n_around, endpoint=False)
+    ys = np.linspace(y0, y1, n_along)
+    ring = np.stack([center[0] + radius * np.cos(t), np.zeros_like(t),
+                     center[1] + radius * np.sin(t)], 1)
+    V = np.concatenate([ring + [0, y, 0] for y in ys])
+    F = []
+    for k in range(n_along - 1):
+        a = k * n_around + np.arange(n_around)
+        b = k * n_around + (np.arange(n_around) + 1) % n_around
+        F += [np.stack([a, b, a + n_around], 1), np.stack([b, b + n_around, a + n_around], 1)]
+    F = np.concatenate(F)
+    if capped:
+        c0, c1 = len(V), len(V) + 1
+        V = np.concatenate([V, [[center[0], y0, center[1]], [center[0], y1, center[1]]]])
+        a = np.arange(n_around)
+        b = (a + 1) % n_around
+        top = (n_along - 1) * n_around
+        F = np.concatenate([F, np.stack([b, a, np.full(n_around, c0)], 1),
+                            np.stack([top + a, top + b, np.full(n_around, c1)], 1)])
+    return V, F.astype(np.int64)
