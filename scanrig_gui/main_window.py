@@ -65,6 +65,12 @@ def read_landmark_file(path, *, units: str | None = None) -> dict[str, np.ndarra
     return out
 
 
+def edit_count(edits: dict) -> int:
+    """How many landmarks an autosave (``RigSession.edits()``) holds."""
+    landmarks = edits.get("landmarks", edits) if isinstance(edits, dict) else ()
+    return len(landmarks) if isinstance(landmarks, dict) else 0
+
+
 class MainWindow(QMainWindow):
     """scanrig's landmark-correction window."""
 
@@ -302,8 +308,10 @@ class MainWindow(QMainWindow):
         edits = self.autosave.read()
         if not edits:
             return
-        count = len(edits.get("manual", edits)) if isinstance(edits, dict) else 0
-        if self.ask_restore(count):
+        count = edit_count(edits)
+        if count == 0:
+            self.autosave.discard()
+        elif self.ask_restore(count):
             self._call(self.session.apply_edits, edits)
         else:
             self.autosave.discard()
@@ -360,11 +368,16 @@ class MainWindow(QMainWindow):
             self.show_error(f"no known landmark names in {Path(path).name}: got "
                             f"{', '.join(sorted(found)[:5])}")
             return 0
-        moved = 0
-        for name in known:
-            if self._call(self.session.move_landmark, name, found[name]) is None:
-                break
-            moved += 1
+        positions = {n: found[n] for n in known}
+        set_many = getattr(self.session, "set_landmarks", None)     # one undo step
+        if set_many is not None:
+            moved = len(known) if self._call(set_many, positions) is not None else 0
+        else:
+            moved = 0
+            for name, xyz in positions.items():
+                if self._call(self.session.move_landmark, name, xyz) is None:
+                    break
+                moved += 1
         self.statusBar().showMessage(f"Imported {moved} landmark(s) from {Path(path).name}", 5000)
         return moved
 

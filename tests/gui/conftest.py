@@ -19,20 +19,12 @@ from PySide6.QtCore import QSettings, QStandardPaths  # noqa: E402
 ROOT = Path(__file__).resolve().parents[2]
 SHARED_SCAN = ROOT.parent / "shared" / "scans" / "adult_male.ply"
 
-try:
-    import scanrig.session  # noqa: F401
-    OPENER = None                                   # the real RigSession.open
-except ImportError:                                 # until core/session.py lands
-    from _standin import StandInSession
-    OPENER = StandInSession.open
-
 
 def source_scan() -> Path:
-    """The scan the tests open: the bundled sample (real session) or the shared adult_male."""
-    if OPENER is None:
-        samples = sorted((ROOT / "resources").glob("*.ply"))
-        if samples:
-            return samples[0]
+    """The scan the tests open: the bundled sample, else the shared adult_male."""
+    samples = sorted((ROOT / "resources").glob("*.ply"))
+    if samples:
+        return samples[0]
     if not SHARED_SCAN.exists():
         pytest.skip(f"no scan to open: neither resources/*.ply nor {SHARED_SCAN} is there")
     return SHARED_SCAN
@@ -50,10 +42,9 @@ def _isolated_settings(tmp_path_factory, monkeypatch):
 
 @pytest.fixture
 def scan_path(tmp_path) -> Path:
-    """A private copy of the scan (saving writes beside it), with its truth files if any."""
+    """A private copy of the scan: saving writes beside it."""
     src = source_scan()
-    for f in src.parent.glob(src.name[:-4] + ".*"):
-        shutil.copy(f, tmp_path / f.name)
+    shutil.copy(src, tmp_path / src.name)
     return tmp_path / src.name
 
 
@@ -63,7 +54,7 @@ def make_window(qtbot, monkeypatch):
     monkeypatch.setattr(MainWindow, "MESSAGES_BLOCK", False)
     monkeypatch.setattr(MainWindow, "ask_restore", lambda self, n: True)
     monkeypatch.setattr(MainWindow, "ask_save_changes", lambda self: "discard")
-    window = MainWindow(opener=OPENER)
+    window = MainWindow()
     window.resize(1100, 800)
     qtbot.addWidget(window)
     window.show()

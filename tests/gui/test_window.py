@@ -169,6 +169,8 @@ def test_import_landmark_json(qtbot, window, tmp_path):
     f.write_text(json.dumps({"landmarks": {name: target.tolist(), "not_a_landmark": [0, 0, 0]}}))
     assert window.import_landmarks(f) == 1
     assert s.landmark_info[name].source == "manual"
+    window.undo()
+    assert s.landmark_info[name].source == "auto" and not s.can_undo, "one undo step"
     (tmp_path / "junk.json").write_text("[1, 2]")
     assert window.import_landmarks(tmp_path / "junk.json") == 0
     assert "no landmarks" in window.last_error
