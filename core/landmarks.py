@@ -90,6 +90,12 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
     legs, crotch_y = find_legs(s, H)
     trunk = find_trunk(s, H, crotch_y)
     hanging = find_arm_tips(s, trunk, crotch_y, H, legs)
+    if len(hanging) == 1:
+        missing = next(side for side in SIDES if side not in hanging)
+        raise LandmarkError(
+            f"no {missing} arm found: the {missing} arm is missing from the scan, raised or "
+            f"touching the torso; rigging needs both arms (found only the "
+            f"{next(iter(hanging))} one)")
     tpose = not hanging
     top_y = float(Vk[:, 1].max())
     lm: dict[str, Landmark] = {}

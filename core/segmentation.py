@@ -205,7 +205,8 @@ def find_arm_tips(s: Slices, trunk: Track, crotch_y: float, height: float,
                   legs: dict | None = None) -> dict:
     """Arms hanging down (scanner stance, A-pose): below the armpit the trunk's slice
     splits off one piece per side.  Returns side -> (armpit plane, Track of the arm going
-    down to the fingertip), or {} when no hanging arms are found (a T-pose)."""
+    down to the fingertip) for each side where a hanging arm is found: both for scanner
+    stance and A-pose, none for a T-pose, one if an arm is missing or raised."""
     by_plane = _pieces_by_plane(s)
     kc = int(round((crotch_y - s.origin) / s.spacing))
     out = {}
@@ -237,7 +238,7 @@ def find_arm_tips(s: Slices, trunk: Track, crotch_y: float, height: float,
             if tr.planes.size and (tr.planes[0] - tr.planes[-1]) * s.spacing > 0.18 * height:
                 out[side] = (k, tr)
                 break
-    return out if len(out) == 2 else {}
+    return out
 
 
 def trace_limb(vertices: np.ndarray, tree: cKDTree, tip: np.ndarray, direction: np.ndarray, *,

@@ -1,0 +1,126 @@
+"""The scanrig command as a user runs it: exit codes, one-line errors, nothing half-written."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from corpus import BAD_INPUTS, GOOD_INPUTS, make_corpus
+from helpers import SAMPLE, needs_shared, shared_scan_paths
+
+
+def run(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "scanrig", *map(str, args)],
+                          capture_output=True, text=True, cwd=cwd, timeout=300)
+
+
+@pytest.fixture(scope="module")
+def corpus(tmp_path_factory):
+    return make_corpus(tmp_path_factory.mktemp("corpus"))
+
+
+@pytest.mark.parametrize("name", sorted(BAD_INPUTS))
+def test_bad_input_exit_2_one_line_no_output(corpus, tmp_path, name):
+    out = tmp_path / "out"
+    r = run("rig", corpus[name], "-o", out)
+    assert r.returncode == 2, r.stderr
+    lines = [l for l in r.stderr.splitlines() if l.strip()]
+    assert len(lines) == 1, r.stderr
+    assert "Traceback" not in r.stderr
+    import re
+    assert re.search(BAD_INPUTS[name], lines[0]), lines[0]
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_missing_file(tmp_path):
+    r = run("rig", tmp_path / "nope.ply", "-o", tmp_path / "out")
+    assert r.returncode == 2 and "not found" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("name", GOOD_INPUTS)
+def test_inputs_that_must_still_rig(corpus, tmp_path, name):
+    r = run("rig", corpus[name], "-o", tmp_path)
+    assert r.returncode == 0, r.stderr
+    doc = json.loads((tmp_path / f"{Path(name).stem}.rig.json").read_text())
+    assert sum(doc["regions"].values()) > 1000
+
+
+def test_rig_writes_every_file_in_the_scans_frame(sample_copy, tmp_path):
+    r = run("rig", sample_copy, "-o", tmp_path)
+    assert r.returncode == 0, r.stderr
+    doc = json.loads((tmp_path / "sample_scan.rig.json").read_text())
+    assert doc["format"] == "scanrig.rig" and doc["version"] == 1
+    assert doc["units"] == "mm" and doc["source"]["up"] == "z"
+    assert len(doc["source"]["sha256"]) == 64
+    assert len(doc["joints"]) == 19 and doc["joints"]["hips"]["parent"] is None
+    # positions are in the scan's own millimetres: the head is about 1.5-1.7 m up in z
+    assert 1400 < doc["joints"]["head"]["position"][2] < 1800
+    assert {p["kind"] for p in doc["planes"]} >= {"bisector", "shoulder", "three_fifths"}
+    skin = np.load(tmp_path / doc["skin"])
+    n = len(skin["region"])
+    assert skin["weights"].shape == (n, 4) and skin["bones"].shape == (n, 4)
+    for f in ("sample_scan.glb", "sample_scan.mrk.json"):
+        assert (tmp_path / f).stat().st_size > 0
+    # no temporary files left behind
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_default_output_is_beside_the_scan_and_never_overwrites_it(sample_copy):
+    before = sample_copy.read_bytes()
+    r = run("rig", sample_copy)
+    assert r.returncode == 0, r.stderr
+    assert (sample_copy.parent / "sample_scan.rig.json").exists()
+    assert sample_copy.read_bytes() == before
+
+
+def test_many_scans_one_bad_others_rigged(corpus, sample_copy, tmp_path):
+    r = run("rig", sample_copy, corpus["empty.ply"], "-j", "2", "-o", tmp_path)
+    assert r.returncode == 2
+    assert (tmp_path / "sample_scan.rig.json").exists()
+    assert not (tmp_path / "empty.rig.json").exists()
+    assert "1 of 2 scans rigged" in r.stdout
+
+
+def test_landmarks_file_is_used_as_given(sample_copy, tmp_path):
+    r = run("rig", sample_copy, "-o", tmp_path / "a")
+    doc = json.loads((tmp_path / "a" / "sample_scan.rig.json").read_text())
+    elbow = np.array(doc["landmarks"]["left_elbow"]["position"])
+    moved = (elbow + [0, 0, 60.0]).tolist()            # 6 cm up the arm (Z up, mm)
+    lm = tmp_path / "lm.json"
+    lm.write_text(json.dumps({"landmarks": {"left_elbow": {"position": moved}}}))
+    r = run("rig", sample_copy, "-o", tmp_path / "b", "--landmarks", lm)
+    assert r.returncode == 0, r.stderr
+    doc2 = json.loads((tmp_path / "b" / "sample_scan.rig.json").read_text())
+    assert doc2["landmarks"]["left_elbow"]["source"] == "manual"
+    assert doc2["landmarks"]["right_elbow"]["source"] == "auto"
+    j1 = np.array(doc["joints"]["left_lowerarm"]["position"])
+    j2 = np.array(doc2["joints"]["left_lowerarm"]["position"])
+    assert j2[2] - j1[2] > 30                           # the elbow joint followed it up
+    assert doc2["joints"]["right_lowerarm"] == doc["joints"]["right_lowerarm"]
+    # a rig.json works as a landmark file too, and reproduces that rig
+    r = run("rig", sample_copy, "-o", tmp_path / "c", "--landmarks",
+            tmp_path / "b" / "sample_scan.rig.json")
+    doc3 = json.loads((tmp_path / "c" / "sample_scan.rig.json").read_text())
+    for n in doc2["joints"]:
+        np.testing.assert_allclose(doc3["joints"][n]["position"], doc2["joints"][n]["position"],
+                                   atol=0.5)
+
+
+def test_bad_landmarks_file(sample_copy, tmp_path):
+    lm = tmp_path / "lm.json"
+    lm.write_text('{"landmarks": {"left_elbo": {"position": [0, 0, 0]}}}')
+    r = run("rig", sample_copy, "-o", tmp_path / "o", "--landmarks", lm)
+    assert r.returncode == 2 and "left_elbo" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()
+
+
+@needs_shared
+def test_every_reference_scan_rigs_with_exit_0(tmp_path):
+    scans = shared_scan_paths()
+    r = run("rig", *scans, "-j", "2", "-o", tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert len(list(tmp_path.glob("*.rig.json"))) == len(scans)

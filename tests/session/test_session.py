@@ -1,0 +1,150 @@
+"""RigSession: what an edit recomputes, undo/redo, drag merging, save and reopen."""
+import json
+
+import numpy as np
+import pytest
+
+from helpers import SAMPLE
+from scanrig.errors import LandmarkError, RigFileError, ScanRigError
+from scanrig.session import RigSession
+from scanrig.skeleton_def import JOINT_NAMES
+
+LEG_REGIONS = [JOINT_NAMES.index(n) for n in JOINT_NAMES if n.endswith(("thigh", "calf", "foot"))]
+
+
+@pytest.fixture(scope="module")
+def opened(tmp_path_factory):
+    d = tmp_path_factory.mktemp("scan")
+    p = d / SAMPLE.name
+    p.write_bytes(SAMPLE.read_bytes())
+    return RigSession.open(p)
+
+
+@pytest.fixture
+def session(opened):
+    """The module's session, with every edit undone afterwards."""
+    yield opened
+    while opened.can_undo:
+        opened.undo()
+
+
+def test_moving_the_left_elbow_recomputes_only_what_depends_on_it(session):
+    r0 = session.vertex_regions.copy()
+    j0 = session.joints
+    elbow = session.landmark_info["left_elbow"].position
+    ch = session.move_landmark("left_elbow", elbow + [0, 0.04, 0.01], internal=True)
+    assert not (ch.recomputed & RigSession.SCAN_PRODUCTS)
+    assert {"joints", "regions", "weights"} <= ch.recomputed
+    assert ch.landmarks == {"left_elbow"}
+    assert "left_lowerarm" in ch.joints
+    assert not ({"right_lowerarm", "left_calf", "hips", "neck"} & ch.joints)
+    legs = np.isin(r0, LEG_REGIONS)
+    assert np.array_equal(session.vertex_regions[legs], r0[legs])
+    assert np.array_equal(session.vertex_regions[np.isin(r0, LEG_REGIONS)], r0[legs])
+    j1 = session.joints
+    assert not np.allclose(j1["left_lowerarm"], j0["left_lowerarm"])
+    np.testing.assert_array_equal(j1["right_lowerarm"], j0["right_lowerarm"])
+    # the landmark is on the surface, marked manual
+    info = session.landmark_info["left_elbow"]
+    assert info.source == "manual"
+    assert np.linalg.norm(session.closest_surface_point(info.position) - info.position) < 1e-9
+
+
+def test_incremental_result_equals_a_full_recompute(session):
+    from scanrig.pipeline import solve_rig
+    elbow = session.landmark_info["left_knee"].position
+    session.move_landmark("left_knee", elbow + [0.0, 0.05, 0.0], internal=True)
+    full, _, _ = solve_rig(session.model, session.landmark_info)
+    np.testing.assert_allclose(full.joints, session.rig.joints)
+    assert np.array_equal(full.skin.region, session.rig.skin.region)
+    np.testing.assert_allclose(full.skin.weights, session.rig.skin.weights, atol=1e-6)
+
+
+def test_25_moves_then_25_undos_restore_exactly(session):
+    rng = np.random.default_rng(3)
+    j0 = session.rig.joints.copy()
+    r0 = session.vertex_regions.copy()
+    w0 = session.rig.skin.weights.copy()
+    base = session.landmark_info["left_elbow"].position
+    for _ in range(25):
+        session.move_landmark("left_elbow", base + rng.normal(0, 0.03, 3), internal=True)
+    for _ in range(25):
+        assert session.undo() is not None
+    assert session.undo() is None
+    np.testing.assert_array_equal(session.rig.joints, j0)
+    np.testing.assert_array_equal(session.vertex_regions, r0)
+    np.testing.assert_array_equal(session.rig.skin.weights, w0)
+    # redo is the identity after undo
+    for _ in range(25):
+        session.redo()
+    assert not session.can_redo
+
+
+def test_one_drag_is_one_undo_step(session):
+    base = session.landmark_info["right_wrist"].position
+    j0 = session.rig.joints.copy()
+    drag = session.new_drag_id()
+    for k in range(10):
+        session.move_landmark("right_wrist", base + [0, 0.003 * k, 0], internal=True, drag_id=drag)
+    session.undo()
+    np.testing.assert_array_equal(session.rig.joints, j0)
+    assert not session.can_undo
+
+
+def test_reset_and_observers(session):
+    seen = []
+    session.subscribe(seen.append)
+    try:
+        auto = session.landmark_info["left_knee"].position.copy()
+        session.move_landmark("left_knee", auto + [0, 0.03, 0], internal=True)
+        session.reset_landmark("left_knee")
+        assert session.landmark_info["left_knee"].source == "auto"
+        np.testing.assert_array_equal(session.landmark_info["left_knee"].position, auto)
+        assert len(seen) == 2 and all(c.seconds >= 0 for c in seen)
+    finally:
+        session.unsubscribe(seen.append)
+
+
+def test_bad_edits_leave_the_session_as_it_was(session):
+    j0 = session.rig.joints.copy()
+    with pytest.raises(LandmarkError, match="unknown landmark"):
+        session.move_landmark("left_elbo", [0, 0, 0])
+    with pytest.raises(LandmarkError, match="finite"):
+        session.move_landmark("left_elbow", [np.nan, 0, 0])
+    np.testing.assert_array_equal(session.rig.joints, j0)
+    assert not session.can_undo
+
+
+def test_save_then_reopen_restores_landmarks_and_joints(session, tmp_path):
+    base = session.landmark_info["left_elbow"].position
+    session.move_landmark("left_elbow", base + [0, 0.02, 0], internal=True)
+    assert session.dirty
+    paths = session.save(tmp_path)
+    assert not session.dirty
+    # the rig.json names its scan: copy the scan beside it, as a user would
+    (tmp_path / session.scan_path.name).write_bytes(session.scan_path.read_bytes())
+    again = RigSession.open(paths["rig"])
+    for n, p in session.landmarks.items():
+        np.testing.assert_allclose(again.landmarks[n], p, atol=1e-6)
+    for n, p in session.joints.items():
+        np.testing.assert_allclose(again.joints[n], p, atol=1e-6)
+    assert again.landmark_info["left_elbow"].source == "manual"
+
+
+def test_autosave_edits_round_trip(session):
+    base = session.landmark_info["left_ankle"].position
+    session.move_landmark("left_ankle", base + [0, 0.02, 0], internal=True)
+    edits = json.loads(json.dumps(session.edits()))
+    target = session.rig.joints.copy()
+    session.undo()
+    session.apply_edits(edits)
+    np.testing.assert_allclose(session.rig.joints, target, atol=1e-9)
+
+
+def test_warnings_flag_asymmetric_limbs(session):
+    assert not any("lengths differ" in w for w in session.warnings)
+    wrist = session.landmark_info["left_wrist"].position
+    fingertip = session.landmark_info["left_fingertip"].position
+    # drag the left wrist down to the fingertip: the left arm gets much longer
+    session.move_landmark("left_wrist", fingertip + 0.3 * (wrist - fingertip), internal=True)
+    assert any("arm lengths differ" in w for w in session.warnings)
