@@ -14,14 +14,25 @@ Method (direction transfer with initial-pose matching, after Oliveira et al. 200
    mocap's rest bone direction onto the scan's rest bone direction.  The mocap's bone for a rig
    bone runs from the BVH joint mapped to the rig joint to the BVH joint mapped to the rig's
    next mapped joint down the chain (several BVH spine joints may collapse into one rig bone).
-4. **Per frame**, a bone's world rotation relative to the rig's rest is
-   ``Q = S @ G @ inverse(A)``: ``G`` is the world rotation (relative to the BVH rest) of the
-   last BVH joint on that mocap bone, which carries the twist; ``S`` is the small swing that
-   makes the bone point exactly along the animated mocap bone, so the world-space bone
-   directions of the mocap skeleton are transferred.  Leaf bones (head, hands, feet) take
-   ``G @ inverse(A)`` of their own BVH joint; the hips take the BVH root's rotation with ``A``
-   matched on the hip line and spine together.  A rig joint with no BVH counterpart keeps its
-   parent's rotation (local identity).  Local rotations are ``inverse(Q_parent) @ Q``.
+4. **Per frame**, each mocap bone's world rotation relative to the BVH rest is
+   ``W = S @ G``: ``G`` is the world rotation of the last BVH joint on that bone, which
+   carries the twist, and ``S`` the small swing that makes the bone point exactly along the
+   animated mocap bone (leaf bones: ``W = G`` of their own joint).  Then, relative to the
+   rig's rest:
+
+   - limbs and spine (ABSOLUTE_JOINTS: upper and lower arms, thighs, shins, lower and upper
+     trunk, neck) take ``Q = W @ inverse(A)``: the world-space bone direction of the mocap
+     is transferred, twist included (the paper's initial-pose matching);
+   - the hips take the BVH root's ``W`` with ``A`` matched on the hip line and spine
+     together;
+   - head, hands and feet take the mocap's joint angle relative to their parent bone,
+     ``Q = Q_parent @ inverse(W_parent) @ W``, so where a skeleton puts its wrist, toe or
+     skull point does not bend the scan;
+   - clavicles (SWING_ONLY_JOINTS) take the minimal rotation of the mocap clavicle relative
+     to its parent bone, without twist;
+   - a rig joint with no BVH counterpart keeps its parent's rotation (local identity).
+
+   Local rotations are ``inverse(Q_parent) @ Q``.
 5. **Root.**  The hips follow the BVH root scaled by the leg ratio: horizontally from the
    rig's rest position (the motion's first frame starts there); vertically the hip joints
    ride as high above the rig's rest ankles as the BVH's hip joints ride above its standing
@@ -211,6 +222,19 @@ SCHEMES: dict[str, dict[str, tuple[str, ...]]] = {
         "{side}_thigh": ["mixamorig:{Side}UpLeg"], "{side}_calf": ["mixamorig:{Side}Leg"],
         "{side}_foot": ["mixamorig:{Side}Foot"]}),
 }
+
+#: rig bones that take the mocap's world direction (initial-pose matching: an A-pose scan's
+#: arms go horizontal on a T-pose frame); the other bones take the mocap's joint angle
+#: relative to their parent bone, so definitional differences between skeletons (where a
+#: skeleton puts its clavicle, neck, wrist or toe point) do not bend the scan
+ABSOLUTE_JOINTS: tuple[str, ...] = tuple(
+    f"{side}_{bone}" for side in ("left", "right")
+    for bone in ("upperarm", "lowerarm", "thigh", "calf")) + ("lowertrunk", "uppertrunk", "neck")
+
+#: rig bones that take only the swing of the mocap bone relative to its parent bone, no twist:
+#: clavicles barely twist, and some skeletons (ACCAD's) reach their rest arm through a half
+#: turn of the shoulder joint that would wring the scan's shoulder
+SWING_ONLY_JOINTS: tuple[str, ...] = ("left_shoulder", "right_shoulder")
 
 #: rig joints the retargeter cannot do without; the others follow their parent if unmapped
 REQUIRED_JOINTS: tuple[str, ...] = tuple(
@@ -441,41 +465,54 @@ def retarget(motion: BVHMotion, skeleton, *, joint_map: Mapping[str, str | None]
     f = motion.n_frames
     eps = 1e-6 * mocap_leg * scale
 
+    # each mapped bone's world rotation in the mocap, relative to the mocap's rest (W), and
+    # the rotation taking the scan's rest bone onto the mocap's rest bone (A^-1)
+    moved: dict[str, np.ndarray] = {}
+    align_inv: dict[str, np.ndarray] = {}
+    directions: dict[str, tuple[np.ndarray, np.ndarray]] = {}   # rest (3,), animated (F, 3)
+    for k, name in enumerate(JOINT_NAMES):
+        if name not in m:
+            continue
+        a = m[name]
+        r_dir = rest.tails[k] - rest.joints[k]
+        tail = _mapped_tail(name, m)
+        b = m[tail] if tail is not None else None
+        if JOINT_PARENT_INDEX[k] < 0:
+            moved[name] = g[:, a]
+            align_inv[name] = _root_alignment(rest, rest_pos, m)
+        elif b is not None and _is_descendant(motion.parents, b, a) and \
+                np.linalg.norm(rest_pos[b] - rest_pos[a]) > eps:
+            # a bone between two mapped joints: twist from its last BVH joint, then the swing
+            # that points it exactly along the animated mocap bone
+            twist = int(motion.parents[b])
+            r_dir = rest.joints[_J[tail]] - rest.joints[k]
+            c_dir = rest_pos[b] - rest_pos[a]
+            swing = quat.between(quat.rotate(g[:, twist], c_dir), pos[:, b] - pos[:, a])
+            moved[name] = quat.multiply(swing, g[:, twist])
+            align_inv[name] = quat.conjugate(quat.between(c_dir, r_dir))
+            directions[name] = (c_dir, pos[:, b] - pos[:, a])
+        else:
+            # a leaf bone (or one whose tail is not in the BVH): the joint's own rotation
+            moved[name] = g[:, a]
+            align_inv[name] = quat.conjugate(quat.between(
+                _leaf_direction(motion, a, k, m, rest_pos, rest_ends, eps, scale), r_dir))
+
     world = np.empty((f, len(JOINT_NAMES), 4))
     for k, name in enumerate(JOINT_NAMES):
         parent = JOINT_PARENT_INDEX[k]
         if name not in m:
             world[:, k] = world[:, parent] if parent >= 0 else quat.IDENTITY
-            continue
-        a = m[name]
-        r_dir = rest.tails[k] - rest.joints[k]
-        if parent < 0:
-            world[:, k] = _root_rotation(g[:, a], rest, rest_pos, m)
-            continue
-        tail = _mapped_tail(name, m)
-        b = m[tail] if tail is not None else None
-        if b is not None and _is_descendant(motion.parents, b, a) and \
-                np.linalg.norm(rest_pos[b] - rest_pos[a]) > eps:
-            # a bone between two mapped joints: exact direction, twist from its last joint
-            twist = int(motion.parents[b])
-            r_dir = rest.joints[_J[tail]] - rest.joints[k]
-            c_dir = rest_pos[b] - rest_pos[a]
-            align_inv = quat.conjugate(quat.between(c_dir, r_dir))
-            q = quat.multiply(g[:, twist], align_inv)
-            swing = quat.between(quat.rotate(g[:, twist], c_dir), pos[:, b] - pos[:, a])
-            world[:, k] = quat.multiply(swing, q)
-            continue
-        # a leaf bone (or one whose tail is not in the BVH): the joint's own rotation
-        tip_j, tip_e = _tip_points(motion, a, eps / scale)
-        pts = [rest_pos[i] for i in tip_j] + [rest_ends[e] for e in tip_e]
-        if pts:
-            c_dir = np.mean(pts, axis=0) - rest_pos[a]
-        else:                        # zero-length end site: continue the parent bone
-            up = m.get(JOINT_NAMES[parent])
-            c_dir = rest_pos[a] - rest_pos[up] if up is not None else r_dir
-        if np.linalg.norm(c_dir) < eps:
-            c_dir = r_dir
-        world[:, k] = quat.multiply(g[:, a], quat.conjugate(quat.between(c_dir, r_dir)))
+        elif parent < 0 or name in ABSOLUTE_JOINTS:
+            world[:, k] = quat.multiply(moved[name], align_inv[name])
+        else:
+            up = _mapped_ancestor(k, m)
+            up_moved = quat.conjugate(moved[JOINT_NAMES[up]])
+            if name in SWING_ONLY_JOINTS and name in directions:
+                rest_dir, now = directions[name]
+                local = quat.between(rest_dir, quat.rotate(up_moved, now))
+            else:
+                local = quat.multiply(up_moved, moved[name])
+            world[:, k] = quat.multiply(world[:, up], local)
 
     local = np.empty_like(world)
     for k, parent in enumerate(JOINT_PARENT_INDEX):
@@ -488,17 +525,39 @@ def retarget(motion: BVHMotion, skeleton, *, joint_map: Mapping[str, str | None]
     return resample(anim, fps) if fps is not None else anim
 
 
-def _root_rotation(g_root: np.ndarray, rest: RestSkeleton, rest_pos: np.ndarray,
-                   m: Mapping[str, int]) -> np.ndarray:
-    """World rotation of the rig's hips: the BVH root's rotation after matching the pelvis
-    frame (hip line first, then the spine's up) of the two rest poses."""
+def _root_alignment(rest: RestSkeleton, rest_pos: np.ndarray, m: Mapping[str, int]
+                    ) -> np.ndarray:
+    """(4,) rotation taking the rig's rest pelvis frame onto the mocap's (hip line first,
+    then the spine's up)."""
     spine_rig = next((n for n in ("lowertrunk", "uppertrunk", "neck", "head") if n in m))
     rig_frame = _triad(rest.joints[_J["left_thigh"]] - rest.joints[_J["right_thigh"]],
                        rest.joints[_J[spine_rig]] - rest.joints[_J["hips"]])
     mocap_frame = _triad(rest_pos[m["left_thigh"]] - rest_pos[m["right_thigh"]],
                          rest_pos[m[spine_rig]] - rest_pos[m["hips"]])
-    align_inv = quat.from_matrix(mocap_frame @ rig_frame.T)   # rig rest -> mocap rest
-    return quat.multiply(g_root, align_inv)
+    return quat.from_matrix(mocap_frame @ rig_frame.T)
+
+
+def _leaf_direction(motion: BVHMotion, a: int, k: int, m: Mapping[str, int],
+                    rest_pos: np.ndarray, rest_ends: np.ndarray, eps: float,
+                    scale: float) -> np.ndarray:
+    """Rest direction of the mocap bone at BVH joint ``a`` that has no mapped tail: towards
+    the mean of its nearest off-joint descendants and end sites, or (all at the joint)
+    continuing its parent bone."""
+    tip_j, tip_e = _tip_points(motion, a, eps / scale)
+    pts = [rest_pos[i] for i in tip_j] + [rest_ends[e] for e in tip_e]
+    if pts:
+        c_dir = np.mean(pts, axis=0) - rest_pos[a]
+    else:
+        up = m.get(JOINT_NAMES[JOINT_PARENT_INDEX[k]])
+        c_dir = rest_pos[a] - rest_pos[up] if up is not None else np.zeros(3)
+    return c_dir if np.linalg.norm(c_dir) > eps else np.array([0.0, 1.0, 0.0])
+
+
+def _mapped_ancestor(k: int, m: Mapping[str, int]) -> int:
+    p = JOINT_PARENT_INDEX[k]
+    while JOINT_NAMES[p] not in m:
+        p = JOINT_PARENT_INDEX[p]
+    return p
 
 
 def _root_path(pos: np.ndarray, hips_world: np.ndarray, rest: RestSkeleton,

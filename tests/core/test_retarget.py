@@ -306,8 +306,13 @@ def test_real_motion_on_truth_skeletons(scan: str, motion: str) -> None:
     feet = [J["left_foot"], J["right_foot"]]
     lowest = np.minimum(joints[:, feet, 1].min(axis=1), tails[:, feet, 1].min(axis=1))
     assert -0.05 < np.median(lowest) < 0.07            # feet near the floor (y = 0)
-    top = tails[0, J["head"], 1] / skeleton.tails[J["head"], 1]
-    assert abs(top - 1) < 0.03                          # frame 0 stands: height kept
+    # height kept in a standing frame: the CMU files start standing; the ACCAD walk never
+    # stops, so take the frame where the mocap's own head is highest
+    _, mocap_pos, _ = m.forward_kinematics()
+    head = match_joints(m).mapping["head"]
+    standing = 0 if motion.startswith("cmu") else int(np.argmax(mocap_pos[:, head, 1]))
+    top = tails[standing, J["head"], 1] / skeleton.tails[J["head"], 1]
+    assert abs(top - 1) < 0.03
     # bone lengths are the rig's
     for k, p in enumerate(JOINT_PARENT_INDEX):
         if p >= 0:
