@@ -22,6 +22,8 @@ from PySide6.QtWidgets import QVBoxLayout, QWidget
 from scanrig.skeleton_def import BONE_TAIL, JOINT_NAMES, JOINT_PARENT_INDEX
 
 LAYERS: tuple[str, ...] = ("scan", "planes", "axes", "skeleton", "landmarks")
+#: the meshes each layer draws (the planes' rims go over the body, their fill under it)
+LAYER_PARTS: dict[str, tuple[str, ...]] = {"planes": ("planes", "plane_rims")}
 LAYER_TITLES: dict[str, str] = {"scan": "Scan and regions", "planes": "Separating planes",
                                 "axes": "Medial axes", "skeleton": "Skeleton",
                                 "landmarks": "Landmarks"}
@@ -37,7 +39,8 @@ REGION_COLOURS = np.array([
 DROPPED_COLOUR = np.array((150, 150, 150), np.uint8)
 
 PLANE_COLOURS: dict[str, tuple[int, int, int]] = {
-    "bisector": (30, 80, 255), "shoulder": (255, 0, 200), "three_fifths": (255, 150, 0)}
+    "bisector": (40, 90, 255), "shoulder": (255, 0, 200), "three_fifths": (255, 150, 0)}
+OTHER_PLANE_COLOUR = (235, 235, 235)     # any other kind (e.g. the legs' midline)
 PLANE_OPACITY = 0.45
 
 LANDMARK_COLOURS: dict[str, tuple[int, int, int]] = {
@@ -93,34 +96,50 @@ def polylines(lines: list[np.ndarray]) -> pv.PolyData:
 _DISC_SIDES = 36
 
 
-def discs(planes, scale: float) -> pv.PolyData:
-    """One mesh of discs (triangle fans), one per ``scanrig.rig.Plane``.
-
-    Cell array ``rgb`` (m, 3) uint8 colours each disc by its plane's kind.
-    """
-    planes = list(planes)
-    if not planes:
-        return pv.PolyData()
+def _disc_rims(planes, scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """The rim of each plane's disc: (k, s, 3) float64 points and (k, 3) uint8 colours."""
     angle = np.linspace(0.0, 2 * np.pi, _DISC_SIDES, endpoint=False)
     ring = np.stack([np.cos(angle), np.sin(angle)], axis=1)              # (s, 2)
-    points, faces, colours = [], [], []
-    for k, plane in enumerate(planes):
+    rims, colours = [], []
+    for plane in planes:
         n = np.asarray(plane.normal, float)
         n = n / (np.linalg.norm(n) or 1.0)
         a = np.cross(n, (1.0, 0.0, 0.0) if abs(n[0]) < 0.9 else (0.0, 1.0, 0.0))
         a /= np.linalg.norm(a)
         b = np.cross(n, a)
         r = plane_radius(plane.joint, scale)
-        rim = np.asarray(plane.origin, float) + r * (ring[:, :1] * a + ring[:, 1:] * b)
-        base = k * (_DISC_SIDES + 1)
-        points += [np.asarray(plane.origin, float)[None], rim]
-        i = np.arange(_DISC_SIDES)
-        faces.append(np.stack([np.full(_DISC_SIDES, base), base + 1 + i,
-                               base + 1 + (i + 1) % _DISC_SIDES], axis=1))
-        colours.append(np.tile(np.array(PLANE_COLOURS.get(plane.kind, (128, 128, 128)),
-                                        np.uint8), (_DISC_SIDES, 1)))
-    mesh = pv.PolyData.from_regular_faces(np.concatenate(points), np.concatenate(faces))
-    mesh.cell_data["rgb"] = np.concatenate(colours)
+        rims.append(np.asarray(plane.origin, float) + r * (ring[:, :1] * a + ring[:, 1:] * b))
+        colours.append(PLANE_COLOURS.get(plane.kind, OTHER_PLANE_COLOUR))
+    return (np.array(rims).reshape(-1, _DISC_SIDES, 3),
+            np.array(colours, np.uint8).reshape(-1, 3))
+
+
+def discs(planes, scale: float) -> pv.PolyData:
+    """One mesh of discs (triangle fans), one per ``scanrig.rig.Plane``.
+
+    Cell array ``rgb`` (m, 3) uint8 colours each disc by its plane's kind.
+    """
+    rims, colours = _disc_rims(planes, scale)
+    if not len(rims):
+        return pv.PolyData()
+    k, sides = len(rims), _DISC_SIDES
+    centres = np.array([p.origin for p in planes], float).reshape(k, 1, 3)
+    points = np.concatenate([centres, rims], axis=1).reshape(-1, 3)      # centre, then rim
+    base = (np.arange(k) * (sides + 1))[:, None]
+    i = np.arange(sides)[None]
+    faces = np.stack([np.broadcast_to(base, (k, sides)), base + 1 + i,
+                      base + 1 + (i + 1) % sides], axis=2).reshape(-1, 3)
+    mesh = pv.PolyData.from_regular_faces(points, faces)
+    mesh.cell_data["rgb"] = np.repeat(colours, sides, axis=0)
+    return mesh
+
+
+def disc_rims(planes, scale: float) -> pv.PolyData:
+    """The discs' rims as closed polylines, coloured by kind (cell array ``rgb``)."""
+    rims, colours = _disc_rims(planes, scale)
+    mesh = polylines([np.concatenate([r, r[:1]]) for r in rims])
+    if len(rims):
+        mesh.cell_data["rgb"] = colours
     return mesh
 
 
@@ -188,7 +207,7 @@ class Viewport(QWidget):
         self._timer.setInterval(self.REDRAW_MS)
         self._timer.timeout.connect(self.redraw)
         self._legend = self.plotter.add_text(
-            "planes: blue bisector, magenta shoulder, orange 3/5\n"
+            "planes: blue bisector, magenta shoulder, orange 3/5, white other\n"
             "landmarks: white auto, cyan manual, red low confidence; skeleton black",
             position="lower_left", font_size=9, color="white")
 
@@ -242,11 +261,11 @@ class Viewport(QWidget):
         dirty, self._dirty = frozenset(self._dirty), set()
         if self.session is None or not dirty:
             return frozenset()
-        for name in LAYERS:
-            if name in dirty:
-                mesh = self.meshes.get(name)
-                if mesh is not None:
-                    self._update_mesh(name, mesh)
+        for layer in LAYERS:
+            if layer in dirty:
+                for part in LAYER_PARTS.get(layer, (layer,)):
+                    if part in self.meshes:
+                        self._update_mesh(part, self.meshes[part])
         self.render()
         self.redrawn.emit(dirty)
         return dirty
@@ -259,12 +278,14 @@ class Viewport(QWidget):
         self.meshes["scan"] = scan
         self._add("scan", scan, self.plotter.renderer, scalars="rgb", rgb=True,
                   smooth_shading=True, ambient=0.25, diffuse=0.8, specular=0.1)
-        for name in ("planes", "axes", "skeleton", "landmarks"):
+        for name in ("planes", "plane_rims", "axes", "skeleton", "landmarks"):
             mesh = pv.PolyData()
             self._update_mesh(name, mesh)
             self.meshes[name] = mesh
         self._add("planes", self.meshes["planes"], self.plotter.renderer, scalars="rgb",
                   rgb=True, opacity=PLANE_OPACITY, lighting=False)
+        self._add("planes", self.meshes["plane_rims"], self.overlay, scalars="rgb", rgb=True,
+                  line_width=2, lighting=False)
         self._add("axes", self.meshes["axes"], self.overlay, color=(120, 255, 0), line_width=2)
         self._add("skeleton", self.meshes["skeleton"], self.overlay, scalars="rgb", rgb=True)
         self._add("landmarks", self.meshes["landmarks"], self.plotter.renderer, scalars="rgb",
@@ -316,6 +337,8 @@ class Viewport(QWidget):
             return
         if name == "planes":
             new = discs(rig.planes, self.body_scale)
+        elif name == "plane_rims":
+            new = disc_rims(rig.planes, self.body_scale)
         elif name == "axes":
             new = polylines(list(getattr(self.session, "medial_axes", {}).values()))
         elif name == "skeleton":
