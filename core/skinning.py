@@ -20,6 +20,7 @@ from typing import Sequence
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
+from scipy.spatial import ConvexHull, QhullError
 
 from . import quaternion as quat
 from .errors import ScanRigError
@@ -359,7 +360,8 @@ def _close_region(faces: np.ndarray, n_vertices: int) -> _ClosedRegion:
 
 def limb_volume_change(rest_vertices: np.ndarray, posed_vertices, faces: np.ndarray,
                        region: np.ndarray, *, names: Sequence[str] = JOINT_NAMES,
-                       regions: Sequence[str] | None = None) -> dict[str, np.ndarray]:
+                       regions: Sequence[str] | None = None,
+                       min_fill: float = 0.05) -> dict[str, np.ndarray]:
     """Relative volume change of each region over a motion.
 
     A region's surface is the faces whose three vertices all carry its label; every boundary
@@ -367,12 +369,15 @@ def limb_volume_change(rest_vertices: np.ndarray, posed_vertices, faces: np.ndar
     loop's centroid, and the closed surface's signed volume (divergence theorem) is taken.
     This follows the limb's real shape (a bent knee does not inflate it the way a convex hull
     would) and the same closing is used in every frame, so the change is the skinning's.
+    A region too open to have a volume (a patch, or a band so narrow that its cuts touch:
+    closed rest volume below ``min_fill`` times its vertices' convex hull volume) gets NaN.
 
     rest_vertices  : (n, 3) float       rest positions
     posed_vertices : (F, n, 3) float, or an iterable of (n, 3) frames
     faces          : (m, 3) int
     region         : (n,) int           index into ``names`` per vertex, -1 for none
     regions        : names to report (default: every region that has faces)
+    min_fill       : see above
     Returns name -> (F,) float64: ``volume(frame) / volume(rest) - 1`` (0 = unchanged).
     """
     rest = np.asarray(rest_vertices, dtype=np.float64)
@@ -396,9 +401,17 @@ def limb_volume_change(rest_vertices: np.ndarray, posed_vertices, faces: np.ndar
                 for nm, c in closed.items()}
 
     base = volumes(rest)
+    for nm, c in closed.items():
+        pts = rest[np.unique(c.faces[c.faces < n])]
+        try:
+            hull = ConvexHull(pts).volume
+        except QhullError:
+            hull = 0.0
+        if not abs(base[nm]) > min_fill * hull:
+            base[nm] = np.nan
     series: dict[str, list[float]] = {nm: [] for nm in closed}
     for frame in posed_vertices:
         vol = volumes(np.asarray(frame, dtype=np.float64))
         for nm in closed:
-            series[nm].append(vol[nm] / base[nm] - 1.0 if base[nm] != 0 else np.nan)
+            series[nm].append(vol[nm] / base[nm] - 1.0)
     return {nm: _readonly(s, np.float64) for nm, s in series.items()}

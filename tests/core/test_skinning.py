@@ -177,3 +177,13 @@ def test_benchmark_reports_rates() -> None:
     for key in ("lbs_ms", "dqs_ms", "lbs_vertices_per_s", "dqs_vertices_per_s"):
         assert r[key] > 0
     assert r["lbs_vertices_per_s"] == pytest.approx(2000 / (r["lbs_ms"] / 1e3))
+
+
+def test_limb_volume_change_is_nan_for_a_region_without_volume() -> None:
+    """An open flat patch has no volume to change: NaN, not a huge ratio."""
+    verts, faces, _ = _cylinder(rings=11, segments=12)
+    region = np.zeros(len(verts), dtype=int)
+    region[np.isclose(verts[:, 0], verts[:, 0].min())] = 1   # the flat end disc
+    ch = limb_volume_change(verts, [verts * 1.1], faces, region, names=("body", "patch"))
+    assert np.isnan(ch["patch"][0])
+    assert ch["body"][0] == pytest.approx(1.1 ** 3 - 1, rel=0.05)
