@@ -407,7 +407,7 @@ def limb_volume_change(rest_vertices: np.ndarray, posed_vertices, faces: np.ndar
             hull = ConvexHull(pts).volume
         except QhullError:
             hull = 0.0
-        if not abs(base[nm]) > min_fill * hull:
+        if hull <= 0 or abs(base[nm]) < min_fill * hull:
             base[nm] = np.nan
     series: dict[str, list[float]] = {nm: [] for nm in closed}
     for frame in posed_vertices:
