@@ -164,13 +164,18 @@ class SkinBinding:
         b = np.take_along_axis(b, slot, axis=1)
         w = np.take_along_axis(w, slot, axis=1)
         b = np.where(w > 0, b, b[:, :1])
-        keys, group = np.unique(b, axis=0, return_inverse=True)
+        k = b.shape[1]
+        if float(n_joints) ** k < 2.0 ** 62:      # one integer per bone set: a fast unique
+            code = b @ (n_joints ** np.arange(k, dtype=np.int64))
+            _, first, group = np.unique(code, return_index=True, return_inverse=True)
+            keys = b[first]
+        else:
+            keys, group = np.unique(b, axis=0, return_inverse=True)
         group = group.reshape(-1)
         order = np.argsort(group, kind="stable").astype(np.int64)
         inverse = np.empty_like(order)
         inverse[order] = np.arange(n)
         bounds = np.searchsorted(group[order], np.arange(len(keys) + 1)).astype(np.int64)
-        k = b.shape[1]
         wo, vo, no = w[order], v[order], nrm[order]
         vh = np.concatenate([vo, np.ones((n, 1), np.float32)], axis=1)
         pos_terms = (wo[:, :, None] * vh[:, None, :]).reshape(n, 4 * k)
@@ -284,7 +289,9 @@ def benchmark_skinning(n_vertices: int = 200_000, *, n_influences: int = 4,
                        n_frames: int = 30, seed: int = 0) -> dict:
     """Time LBS and DQS of one frame on a synthetic mesh bound to the 19-joint skeleton.
 
-    Returns a dict: ``n_vertices``, ``n_influences``, ``lbs_ms`` and ``dqs_ms`` (median
+    Each vertex has ``n_influences`` bones as on a real rig: a main bone and its skeleton
+    neighbours (parent, children, grandparent), 4 such sets per joint (76 groups at most).
+    Returns a dict: ``n_vertices``, ``n_influences``, ``n_groups``, ``lbs_ms`` and ``dqs_ms`` (median
     milliseconds per frame with a prebuilt :class:`SkinBinding`), ``lbs_vertices_per_s``,
     ``dqs_vertices_per_s``, ``bind_ms`` (building the binding once) and
     ``lbs_oneshot_ms`` (:func:`skin_lbs`, binding included).
@@ -293,8 +300,7 @@ def benchmark_skinning(n_vertices: int = 200_000, *, n_influences: int = 4,
     n_joints = len(JOINT_NAMES)
     v = rng.normal(size=(n_vertices, 3)).astype(np.float32)
     nrm = v / np.linalg.norm(v, axis=1, keepdims=True)
-    bones = np.stack([rng.permutation(n_joints)[:n_influences] for _ in range(256)])
-    bones = bones[rng.integers(0, 256, n_vertices)]
+    bones = _skeleton_bone_sets(n_influences, rng)[rng.integers(0, 4 * n_joints, n_vertices)]
     w = rng.random((n_vertices, n_influences)).astype(np.float32)
     rest = rng.normal(size=(n_joints, 3))
     rot = quat.normalize(rng.normal(size=(n_frames, n_joints, 4)))
@@ -317,9 +323,25 @@ def benchmark_skinning(n_vertices: int = 200_000, *, n_influences: int = 4,
     skin_lbs(v, nrm, bones, w, mats[0])
     oneshot_ms = 1e3 * (time.perf_counter() - t0)
     return {"n_vertices": int(n_vertices), "n_influences": int(n_influences),
+            "n_groups": len(binding.group_bones),
             "lbs_ms": lbs_ms, "lbs_vertices_per_s": n_vertices / (lbs_ms / 1e3),
             "dqs_ms": dqs_ms, "dqs_vertices_per_s": n_vertices / (dqs_ms / 1e3),
             "bind_ms": bind_ms, "lbs_oneshot_ms": oneshot_ms}
+
+
+def _skeleton_bone_sets(k: int, rng: np.random.Generator) -> np.ndarray:
+    """(4 * 19, k) int64: per joint, 4 sets of k bones made of the joint and random picks
+    among its skeleton neighbours (repeating the joint where it has too few)."""
+    parents = JOINT_PARENT_INDEX
+    sets = []
+    for j, p in enumerate(parents):
+        near = [c for c, q in enumerate(parents) if q == j]
+        if p >= 0:
+            near += [p] + ([parents[p]] if parents[p] >= 0 else [])
+        for _ in range(4):
+            pick = list(rng.permutation(near))[:k - 1] if near else []
+            sets.append([j] + pick + [j] * (k - 1 - len(pick)))
+    return np.array(sets, dtype=np.int64)
 
 
 # ============================================================================ volume
