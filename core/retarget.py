@@ -583,9 +583,33 @@ def _root_path(pos: np.ndarray, hips_world: np.ndarray, rest: RestSkeleton,
 
 
 # ========================================================================= resample
+def sample(animation: Animation, times) -> tuple[np.ndarray, np.ndarray]:
+    """The pose at any times (playback between frames): rotations by quaternion slerp between
+    the neighbouring frames (the shorter arc), the root linearly; times outside the
+    animation hold its first or last frame.
+
+    times : (T,) float seconds (or a scalar)
+    Returns rotations (T, 19, 4) float64 and root_translation (T, 3) float64 (without the
+    leading axis for a scalar time).
+    """
+    scalar = np.ndim(times) == 0
+    when = np.atleast_1d(np.asarray(times, dtype=np.float64))
+    t = animation.times
+    if len(t) < 2:
+        rot = np.repeat(animation.rotations[:1], len(when), axis=0)
+        root = np.repeat(animation.root_translation[:1], len(when), axis=0)
+    else:
+        i = np.clip(np.searchsorted(t, when, side="right") - 1, 0, len(t) - 2)
+        u = np.clip((when - t[i]) / (t[i + 1] - t[i]), 0.0, 1.0)
+        rot = quat.slerp(animation.rotations[i], animation.rotations[i + 1], u[:, None])
+        root = animation.root_translation[i] * (1 - u[:, None]) + \
+            animation.root_translation[i + 1] * u[:, None]
+    return (rot[0], root[0]) if scalar else (rot, root)
+
+
 def resample(animation: Animation, fps: float) -> Animation:
-    """The animation at ``fps`` frames per second over the same duration: rotations by
-    quaternion slerp between the neighbouring frames (the shorter arc), the root linearly.
+    """The animation at ``fps`` frames per second over the same duration (see
+    :func:`sample`: slerp for rotations, linear for the root).
 
     fps : > 0.  Returns a new Animation whose times are 0, 1/fps, ... <= the last time.
     """
@@ -596,11 +620,7 @@ def resample(animation: Animation, fps: float) -> Animation:
     if len(t) < 2:
         return animation
     new_t = t[0] + np.arange(int(np.floor((t[-1] - t[0]) * fps + 1e-9)) + 1) / fps
-    i = np.clip(np.searchsorted(t, new_t, side="right") - 1, 0, len(t) - 2)
-    u = np.clip((new_t - t[i]) / (t[i + 1] - t[i]), 0.0, 1.0)
-    rot = quat.slerp(animation.rotations[i], animation.rotations[i + 1], u[:, None])
-    root = animation.root_translation[i] * (1 - u[:, None]) + \
-        animation.root_translation[i + 1] * u[:, None]
+    rot, root = sample(animation, new_t)
     return Animation(times=new_t - t[0], rotations=rot, root_translation=root,
                      joint_names=animation.joint_names)
 

@@ -12,7 +12,8 @@ from scanrig import quaternion as quat
 from scanrig.bvh import BVHMotion, read_bvh
 from scanrig.errors import MotionError
 from scanrig.retarget import (SCHEMES, Animation, RestSkeleton, load_joint_map, match_joints,
-                              mocap_axes, pose_joints, pose_tails, resample, retarget)
+                              mocap_axes, pose_joints, pose_tails, resample, retarget,
+                              sample)
 from scanrig.skeleton_def import JOINT_NAMES, JOINT_PARENT_INDEX
 
 SHARED = Path(__file__).resolve().parents[2].parent / "shared"
@@ -384,3 +385,14 @@ def test_retarget_resamples_when_asked() -> None:
     m = synthetic_bvh("poser", frames=2)                 # 30 fps: 1/30 s long
     anim = retarget(m, MANNEQUIN, fps=60.0)
     assert anim.n_frames == 3 and anim.fps == pytest.approx(60.0)
+
+
+def test_sample_between_frames_and_beyond_the_ends() -> None:
+    anim = _two_frame_animation()
+    rot, root = sample(anim, 0.5)
+    assert rot.shape == (19, 4) and root.shape == (3,)
+    assert np.degrees(quat.angle(rot[J["left_calf"]])) == pytest.approx(45.0)
+    np.testing.assert_allclose(root, [0.5, 1.0, 1.0])
+    rot, root = sample(anim, [-1.0, 5.0])
+    np.testing.assert_allclose(root, [[0, 1, 0], [1, 1, 2]])
+    assert np.degrees(quat.angle(rot[1, J["left_calf"]])) == pytest.approx(90.0)
