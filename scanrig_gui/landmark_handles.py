@@ -15,8 +15,9 @@ from __future__ import annotations
 from typing import Callable
 
 import numpy as np
-import vtk
 from PySide6.QtCore import QObject, QTimer, Signal
+from vtkmodules.vtkCommonDataModel import vtkStaticCellLocator
+from vtkmodules.vtkRenderingCore import vtkCellPicker
 
 from . import one_line
 
@@ -41,10 +42,10 @@ class LandmarkHandles(QObject):
         self._timer.setSingleShot(True)
         self._timer.setInterval(0)
         self._timer.timeout.connect(self.flush)
-        self._handle_picker = vtk.vtkCellPicker()
+        self._handle_picker = vtkCellPicker()
         self._handle_picker.PickFromListOn()
         self._handle_picker.SetTolerance(0.0)
-        self._surface_picker = vtk.vtkCellPicker()
+        self._surface_picker = vtkCellPicker()
         self._surface_picker.PickFromListOn()
         self._surface_picker.SetTolerance(0.0)
         self._locator_for = None
@@ -70,7 +71,7 @@ class LandmarkHandles(QObject):
             self._handle_picker.AddPickList(scan)
             self._handle_picker.AddPickList(handles)
             self._surface_picker.AddPickList(scan)
-            locator = vtk.vtkStaticCellLocator()
+            locator = vtkStaticCellLocator()
             locator.SetDataSet(vp.meshes["scan"])
             locator.BuildLocator()
             self._surface_picker.AddLocator(locator)

@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 import pyvista as pv
-import vtk
 from pyvistaqt import QtInteractor
+from vtkmodules.vtkRenderingCore import vtkRenderer
 from PySide6.QtCore import QTimer, Signal
 from PySide6.QtWidgets import QVBoxLayout, QWidget
 
@@ -42,6 +42,7 @@ PLANE_COLOURS: dict[str, tuple[int, int, int]] = {
     "bisector": (40, 90, 255), "shoulder": (255, 0, 200), "three_fifths": (255, 150, 0)}
 OTHER_PLANE_COLOUR = (235, 235, 235)     # any other kind (e.g. the legs' midline)
 PLANE_OPACITY = 0.45
+AXIS_COLOUR = (0.47, 1.0, 0.0)
 
 LANDMARK_COLOURS: dict[str, tuple[int, int, int]] = {
     "auto": (255, 255, 255), "manual": (0, 225, 255), "low": (255, 25, 25),
@@ -188,7 +189,7 @@ class Viewport(QWidget):
 
         # skeleton and medial axes lie inside the body: draw them in an overlay renderer
         # that shares the camera, so they show through the opaque scan.
-        self.overlay = vtk.vtkRenderer()
+        self.overlay = vtkRenderer()
         self.overlay.SetLayer(1)
         self.overlay.InteractiveOff()
         rw = self.plotter.render_window
@@ -275,58 +276,52 @@ class Viewport(QWidget):
         rig = self.session.rig
         scan = pv.PolyData.from_regular_faces(np.asarray(rig.vertices), np.asarray(rig.faces))
         scan.point_data["rgb"] = region_colours(rig.skin.region)
+        scan.point_data["Normals"] = scan.point_normals
+        scan.GetPointData().SetActiveNormals("Normals")
         self.meshes["scan"] = scan
-        self._add("scan", scan, self.plotter.renderer, scalars="rgb", rgb=True,
-                  smooth_shading=True, ambient=0.25, diffuse=0.8, specular=0.1)
         for name in ("planes", "plane_rims", "axes", "skeleton", "landmarks"):
-            mesh = pv.PolyData()
-            self._update_mesh(name, mesh)
-            self.meshes[name] = mesh
-        self._add("planes", self.meshes["planes"], self.plotter.renderer, scalars="rgb",
-                  rgb=True, opacity=PLANE_OPACITY, lighting=False)
-        self._add("planes", self.meshes["plane_rims"], self.overlay, scalars="rgb", rgb=True,
-                  line_width=2, lighting=False)
-        self._add("axes", self.meshes["axes"], self.overlay, color=(120, 255, 0), line_width=2)
-        self._add("skeleton", self.meshes["skeleton"], self.overlay, scalars="rgb", rgb=True)
-        self._add("landmarks", self.meshes["landmarks"], self.plotter.renderer, scalars="rgb",
-                  rgb=True, smooth_shading=True, ambient=0.3)
+            self.meshes[name] = pv.PolyData()
+            self._update_mesh(name, self.meshes[name])
+        main, over = self.plotter.renderer, self.overlay
+        self._add("scan", "scan", main, colours="point", smooth=True, ambient=0.25,
+                  diffuse=0.8, specular=0.1)
+        self._add("planes", "planes", main, opacity=PLANE_OPACITY, lit=False)
+        self._add("planes", "plane_rims", over, line_width=2, lit=False)
+        self._add("axes", "axes", over, colours=None, colour=AXIS_COLOUR, line_width=2)
+        self._add("skeleton", "skeleton", over)
+        self._add("landmarks", "landmarks", main, smooth=True, ambient=0.3)
         self.handle_actor = self.actors["landmarks"][0][0]
         self.scan_actor = self.actors["scan"][0][0]
 
-    def _add(self, layer: str, mesh: pv.PolyData, renderer, **kw) -> None:
-        actor = pv.Actor(mapper=pv.DataSetMapper(mesh))
-        scalars = kw.pop("scalars", None)
-        if scalars is not None:
-            actor.mapper.scalar_visibility = True
-            actor.mapper.SetColorModeToDirectScalars()
-            if scalars in mesh.cell_data:
-                actor.mapper.SetScalarModeToUseCellFieldData()
+    def _add(self, layer: str, part: str, renderer, *, colours: str | None = "cell",
+             colour: tuple[float, float, float] = (1.0, 1.0, 1.0), opacity: float = 1.0, line_width: float | None = None, lit: bool = True,
+             smooth: bool = False, **lighting: float) -> pv.Actor:
+        """An actor for mesh ``part`` of ``layer``, coloured by its ``rgb`` array (per cell or
+        per point) or, with ``colours=None``, all in ``colour``."""
+        actor = pv.Actor(mapper=pv.DataSetMapper(self.meshes[part]))
+        mapper = actor.mapper
+        mapper.scalar_visibility = colours is not None
+        if colours is not None:
+            mapper.SetColorModeToDirectScalars()
+            if colours == "cell":
+                mapper.SetScalarModeToUseCellFieldData()
             else:
-                actor.mapper.SetScalarModeToUsePointFieldData()
-            actor.mapper.SelectColorArray(scalars)
-        else:
-            actor.mapper.scalar_visibility = False
-        kw.pop("rgb", None)
+                mapper.SetScalarModeToUsePointFieldData()
+            mapper.SelectColorArray("rgb")
         prop = actor.prop
-        if "color" in kw:
-            prop.color = tuple(c / 255 for c in kw.pop("color"))
-        if "line_width" in kw:
-            prop.line_width = kw.pop("line_width")
-        if "opacity" in kw:
-            prop.opacity = kw.pop("opacity")
-        if kw.pop("smooth_shading", False):
+        prop.color = colour
+        prop.opacity = opacity
+        prop.lighting = lit
+        if line_width is not None:
+            prop.line_width = line_width
+        if smooth:
             prop.interpolation = "gouraud"
-            if isinstance(mesh, pv.PolyData) and mesh.n_cells and layer == "scan":
-                mesh.point_data["Normals"] = mesh.point_normals
-                mesh.GetPointData().SetActiveNormals("Normals")
-        if kw.pop("lighting", True) is False:
-            prop.lighting = False
-        for key in ("ambient", "diffuse", "specular"):
-            if key in kw:
-                setattr(prop, key, kw.pop(key))
+        for key, value in lighting.items():
+            setattr(prop, key, value)
         actor.visibility = self.visible[layer]
         renderer.AddActor(actor)
         self.actors.setdefault(layer, []).append((actor, renderer))
+        return actor
 
     def _update_mesh(self, name: str, mesh: pv.PolyData) -> None:
         """Rebuild layer ``name`` from the session into ``mesh`` in place."""
