@@ -149,6 +149,28 @@ def manual_accuracy(model, truth: dict) -> dict[str, float]:
     return {MANUAL_CHECK[k]: errs[MANUAL_CHECK[k]] for k in MANUAL_CHECK}
 
 
+def paper_snap_errors(model, rig, truth: dict) -> dict[str, float]:
+    """Error (mm) of the ball joints had they been placed by the paper's rule, the medial-axis
+    point nearest their landmark (the shoulder from the acromion on the arm's axis, the hip
+    from the hip landmark on the leg's axis): the baseline the cap and crotch placement
+    is measured against."""
+    from .medial_axis import closest_point_on_polyline
+    f = model.frame
+    scale_mm = {"mm": 1.0, "cm": 10.0, "m": 1000.0}[truth["units"]]
+    out = {}
+    ax = model.analysis.axes
+    for side in ("left", "right"):
+        # the slice-centroid axes end at the armpit and the crotch
+        arm = ax[f"{side}_arm"][1:]
+        leg = ax[f"{side}_leg"][1:]
+        for joint, axis, lm in ((f"{side}_upperarm", arm, f"{side}_acromion"),
+                                (f"{side}_thigh", leg, f"{side}_hip")):
+            q, _ = closest_point_on_polyline(axis, rig.landmarks[lm].position)
+            out[joint] = float(np.linalg.norm(f.to_source(q) - np.asarray(truth["joints"][joint]))
+                               * scale_mm)
+    return out
+
+
 def make_large_scan(path: Path, source: Path, target_triangles: int = 2_000_000) -> int:
     """Write a scan of about ``target_triangles`` triangles: ``source`` subdivided 1-to-4
     until it is at least a quarter of the target, then a centroid split of enough faces."""
@@ -211,6 +233,7 @@ def run_bench(*, json_out: bool = False, quick: bool = False, large: bool = Fals
                 row["eval_worst"] = max(EVAL_JOINTS, key=lambda j: errs[j])
                 m = manual_accuracy(model, truth)
                 manual_err += list(m.values())
+                row["paper_snap_mm"] = paper_snap_errors(model, rig, truth)
                 row["manual_median_mm"] = float(np.median(list(m.values())))
             report["scans"].append(row)
             if not json_out:
@@ -261,8 +284,13 @@ def run_bench(*, json_out: bool = False, quick: bool = False, large: bool = Fals
               f"with elbows/wrists/knees/ankles given by hand: median {a['manual_median_mm']:.1f} mm")
         per = {j: [r["joint_error_mm"][j] for r in report["scans"] if "joint_error_mm" in r]
                for j in EVAL_JOINTS}
-        print("\n" + _fmt_table([[j, f"{np.median(v):.1f}", f"{np.max(v):.1f}"]
-                                 for j, v in per.items()], ["joint", "median mm", "max mm"]))
+        paper = {j: [r["paper_snap_mm"][j] for r in report["scans"] if "paper_snap_mm" in r]
+                 for j in per if j in report["scans"][0].get("paper_snap_mm", {})}
+        print("\n" + _fmt_table(
+            [[j, f"{np.median(v):.1f}", f"{np.max(v):.1f}",
+              f"{np.median(paper[j]):.1f} / {np.max(paper[j]):.1f}" if j in paper else ""]
+             for j, v in per.items()],
+            ["joint", "median mm", "max mm", "paper's nearest-axis snap: median / max mm"]))
     e = report["edit_latency"]
     print(f"\nedit latency ({e['n']} moves of {e['landmark']} on {e['scan']}): "
           f"p50 {e['p50_ms']:.1f} ms, p95 {e['p95_ms']:.1f} ms")
