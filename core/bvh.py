@@ -496,7 +496,7 @@ def format_bvh(motion: BVHMotion) -> str:
     order: list[int] = []
 
     def fmt3(v) -> str:
-        return " ".join(f"{x:.6f}" for x in v)
+        return " ".join(f"{x:.6f}" for x in np.round(v, 6) + 0.0)     # + 0.0: no "-0.000000"
 
     def write(j: int, depth: int) -> None:
         pad = "\t" * depth
@@ -520,7 +520,7 @@ def format_bvh(motion: BVHMotion) -> str:
     start = motion.channel_start
     cols = np.concatenate([np.arange(start[j], start[j] + len(motion.channels[j]))
                            for j in order]).astype(np.int64)
-    data = motion.frames[:, cols]
+    data = np.round(motion.frames[:, cols], 6) + 0.0
     out += ["MOTION", f"Frames: {motion.n_frames}", f"Frame Time: {motion.frame_time:.9g}"]
     body = "\n".join(" ".join(row) for row in np.char.mod("%.6f", data).tolist())
     return "\n".join(out) + "\n" + (body + "\n" if body else "")
