@@ -148,13 +148,18 @@ def test_tiny_round_trip_through_text() -> None:
     assert back.channels == m.channels
 
 
-def test_write_is_atomic_and_keeps_old_file_on_error(tmp_path: Path) -> None:
+def test_write_goes_through_the_atomic_writer(tmp_path: Path, monkeypatch) -> None:
+    import scanrig.bvh as bvh_module
+    calls = []
+    real = bvh_module.atomic_write_text
+    monkeypatch.setattr(bvh_module, "atomic_write_text",
+                        lambda path, text: (calls.append(Path(path)), real(path, text)))
     target = tmp_path / "m.bvh"
     target.write_text("old")
-    with pytest.raises(AttributeError):
-        write_bvh(target, object())            # type: ignore[arg-type]
-    assert target.read_text() == "old"
-    assert [p.name for p in tmp_path.iterdir()] == ["m.bvh"]
+    write_bvh(target, parse_bvh(TINY))
+    assert calls == [target]
+    assert parse_bvh(target.read_text()).n_frames == 3
+    assert [p.name for p in tmp_path.iterdir()] == ["m.bvh"]     # no temporary file left
 
 
 def test_missing_file() -> None:
