@@ -62,6 +62,11 @@ NAMES = {  # scheme -> role -> name ({Side}: Left/Right, {s}: l/r)
                        clav="{Side}Collar", arm="{Side}Shoulder", fore="{Side}Elbow",
                        hand="{Side}Wrist", up="{Side}Hip", leg="{Side}Knee",
                        foot="{Side}Ankle", toe="{Side}Toe"),
+    # the older 3ds Max release: MotionBuilder's spine and arms, 3ds Max's legs
+    "cmu_3dsmax#spine": dict(hips="Hips", spine1="Spine", spine2="Spine1", neck="Neck1",
+                             head="Head", clav="{Side}Shoulder", arm="{Side}Arm",
+                             fore="{Side}ForeArm", hand="{Side}Hand", up="{Side}Hip",
+                             leg="{Side}Knee", foot="{Side}Ankle", toe="{Side}Toe"),
     "cmu_motionbuilder": dict(hips="Hips", spine1="Spine", spine2="Spine1", neck="Neck1",
                               head="Head", clav="{Side}Shoulder", arm="{Side}Arm",
                               fore="{Side}ForeArm", hand="{Side}Hand", up="{Side}UpLeg",
@@ -161,7 +166,7 @@ MANNEQUIN = RestSkeleton.from_positions({
 def test_each_name_scheme_maps_all_19_joints(scheme: str) -> None:
     m = synthetic_bvh(scheme)
     match = match_joints(m)
-    assert match.scheme == scheme
+    assert match.scheme == scheme.split("#")[0]
     assert set(match.mapping) == set(JOINT_NAMES)
     for role, rig in _RIG_OF_ROLE.items():
         for side in (("l_", "left_"), ("r_", "right_")) if role in (
