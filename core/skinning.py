@@ -5,11 +5,12 @@ skinning (DQS, Kavan et al. 2007) blends unit dual quaternions, which keeps a tw
 volume where LBS collapses it ("candy wrapper").
 
 Speed comes from a binding built once per mesh (:class:`SkinBinding`, libigl's
-precompute/solve split): the k influences per vertex are spread into a dense float32 weight
-matrix ``(n, 19)`` so one frame's blend is a single BLAS matrix product ``(n, 19) @ (19, 12)``
-(LBS) or one product per group of vertices sharing a main bone (DQS, whose sign fix depends
-on that bone).  The contract functions :func:`skin_lbs` / :func:`skin_dqs` build the binding
-and use it once.
+precompute/solve split): vertices are grouped by their set of influencing bones (a rig has a
+few dozen such sets), and each vertex stores ``weight * (x, y, z, 1)`` per influence, so a
+frame's LBS is one small float32 matrix product per group, ``(n_g, 4k) @ (4k, 3)``, writing
+the blended positions directly; DQS blends the group's sign-fixed dual quaternions with one
+``(8, k) @ (k, n_g)`` product per group and finishes with column-wise numpy.  The contract
+functions :func:`skin_lbs` / :func:`skin_dqs` build the binding and use it once.
 """
 from __future__ import annotations
 
