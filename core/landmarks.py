@@ -15,7 +15,8 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
-from scipy.ndimage import uniform_filter1d
+import scipy.sparse as sp
+from scipy.ndimage import median_filter, uniform_filter1d
 from scipy.spatial import cKDTree
 
 from .errors import LandmarkError, ScanError
@@ -86,9 +87,17 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
     V = np.asarray(vertices, dtype=np.float64)
     Vk = V[kept]
     tree = cKDTree(Vk)
+    local = np.full(len(V), -1, dtype=np.int64)
+    local[np.flatnonzero(kept)] = np.arange(int(np.count_nonzero(kept)))
+    e_local = local[np.asarray(edges, dtype=np.int64)]
+    e_local = e_local[(e_local >= 0).all(axis=1)]
+    ne = len(e_local)
+    v_edges = sp.csr_matrix((np.ones(2 * ne, dtype=np.int8),
+                             (e_local.ravel(), np.repeat(np.arange(ne), 2))),
+                            shape=(len(Vk), ne))
     s = slice_mesh(V, edges, spacing=0.005 * sc, min_points=5)
     legs, crotch_y = find_legs(s, H)
-    trunk = find_trunk(s, H, crotch_y)
+    trunk = find_trunk(s, H, crotch_y, legs)
     hanging = find_arm_tips(s, trunk, crotch_y, H, legs)
     if len(hanging) == 1:
         missing = next(side for side in SIDES if side not in hanging)
@@ -113,14 +122,16 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
             stop_y = armpit_y[side]
             lt = trace_limb(Vk, tree, tip, d0, step=0.01 * sc, slab=0.006 * sc,
                             reach=0.15 * sc, merge_ratio=2.2,
-                            stop=lambda c, y=stop_y: c[1] >= y)
+                            stop=lambda c, y=stop_y: c[1] >= y,
+                            edges=e_local, vertex_edges=v_edges)
         else:
             upper = Vk[Vk[:, 1] > crotch_y + 0.2 * H]
             tip = _surface_extreme(upper, (sign, 0.0, 0.0))
             half = _trunk_half_width(s, trunk, tip[1] - 0.2 * sc, sign)
             lt = trace_limb(Vk, tree, tip, np.array([-sign, 0.0, 0.0]), step=0.01 * sc,
                             slab=0.006 * sc, reach=0.15 * sc, merge_ratio=4.0,
-                            stop=lambda c, h=half, g=sign: g * c[0] < h + 0.06 * sc)
+                            stop=lambda c, h=half, g=sign: g * c[0] < h + 0.06 * sc,
+                            edges=e_local, vertex_edges=v_edges)
             if lt.centers.shape[0] < 10:
                 raise LandmarkError(f"no {side} arm found: place {side}_fingertip and "
                                     f"{side}_armpit with --landmarks")
@@ -162,9 +173,12 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
         seg = np.linalg.norm(np.diff(C, axis=0), axis=1)
         cum = np.concatenate([[0.0], np.cumsum(seg)])
         L = cum[-1]
-        sizes = uniform_filter1d(lt.sizes, 5)
-        # wrist: the narrowest cross-section in the distal part (hand is wider, forearm thicker)
-        win = (cum > 0.18 * L) & (cum < 0.5 * L)
+        sizes = median_filter(lt.sizes, size=5, mode="nearest")
+        # wrist: the narrowest cross-section just above the hand's widest one (the hand is
+        # wider, the forearm thicker); a median filter drops one-slice dips at scan holes
+        hand = cum < 0.32 * L
+        ip = int(np.argmax(np.where(hand, sizes, -np.inf)))
+        win = (cum > cum[ip]) & (cum <= cum[ip] + 0.25 * L) & (cum < 0.55 * L)
         iw = int(np.flatnonzero(win)[np.argmin(sizes[win])]) if win.any() else int(0.33 * len(C))
         # armpit landmark: the top of the gap, on the arm's inner side at the armpit
         if not tpose:

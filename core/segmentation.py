@@ -77,13 +77,18 @@ class Segmentation:
 
 
 def _track(s: Slices, start_plane: int, start_center: np.ndarray, step: int, stop_plane: int,
-           radius: float, *, max_gap: int = 4, exclude=None) -> Track:
+           radius: float, *, max_gap: int = 4, exclude=None, steady: bool = False) -> Track:
     """Follow the piece nearest to the running centre from ``start_plane`` towards
     ``stop_plane`` (inclusive), stepping ``step`` (+1 up, -1 down).  Planes with no piece
-    within ``radius`` are gaps (seams); after ``max_gap`` of them in a row the track ends."""
+    within ``radius`` are gaps (seams); after ``max_gap`` of them in a row the track ends.
+
+    steady : a piece much wider than the recent ones (the trunk where horizontal arms join
+    it) does not move the running centre, and the track records the running centre there.
+    """
     by_plane = _pieces_by_plane(s)
     c = np.asarray(start_center, dtype=np.float64)
     rows = []
+    widths: list[float] = []
     gap = 0
     for k in range(start_plane, stop_plane + step, step):
         cand = by_plane.get(k)
@@ -102,14 +107,22 @@ def _track(s: Slices, start_plane: int, start_center: np.ndarray, step: int, sto
                 break
             continue
         gap = 0
-        c = s.piece_center[best]
-        rows.append((best, k))
+        w = float(s.piece_extent[best].max())
+        ref = float(np.median(widths[-20:])) if len(widths) >= 5 else np.inf
+        if steady and w > 1.8 * ref:
+            center = np.array([c[0], s.piece_center[best, 1], c[2]])
+        else:
+            center = s.piece_center[best].copy()
+            widths.append(w)
+        c = center
+        rows.append((best, k, center))
     if not rows:
         z = np.zeros((0,))
         return Track(z.astype(np.int64), z.astype(np.int64), np.zeros((0, 3)), np.zeros((0, 2)),
                      z.astype(np.int64))
     p = np.array([r[0] for r in rows])
-    return Track(pieces=p, planes=np.array([r[1] for r in rows]), centers=s.piece_center[p],
+    return Track(pieces=p, planes=np.array([r[1] for r in rows]),
+                 centers=np.array([r[2] for r in rows]),
                  extents=s.piece_extent[p], counts=s.piece_count[p])
 
 
@@ -190,15 +203,33 @@ def _extent3(s: Slices, pieces: np.ndarray) -> np.ndarray:
     return e
 
 
-def find_trunk(s: Slices, height: float, crotch_y: float) -> Track:
-    """Track the trunk from the top of the head down to the crotch (the widest-spread
-    piece when several remain: torso, not arm)."""
+def find_trunk(s: Slices, height: float, crotch_y: float, legs: dict | None = None) -> Track:
+    """Track the trunk between the crotch and the top of the head; returned top first.
+
+    The walk goes up from the crotch, where the trunk is the one piece holding both legs,
+    following the piece nearest the running centre: beside the arms (scanner stance) that is
+    the torso, and where horizontal arms join it (a T-pose) the joined piece is still
+    centred on the body.  Gaps (seams, holes) of a few planes are stepped over.
+    """
     by_plane = _pieces_by_plane(s)
     top = max(by_plane)
     kc = int(round((crotch_y - s.origin) / s.spacing))
-    cand = by_plane[top]
-    start = cand[np.argmax(s.piece_count[cand])]
-    return _track(s, top, s.piece_center[start], -1, kc, 0.12 * height / 1.7, max_gap=6)
+    if legs:
+        start_c = 0.5 * (legs["left"].centers[-1] + legs["right"].centers[-1])
+    else:
+        start_c = np.array([0.0, crotch_y, 0.0])
+    k0 = min((k for k in by_plane if k >= kc), default=kc)
+    up = _track(s, k0, start_c, +1, top, 0.12 * height / 1.7, max_gap=12, steady=True)
+    if up.planes.size == 0 or up.planes[-1] < top - int(0.05 * height / s.spacing):
+        # fall back to walking down from the head
+        cand = by_plane[top]
+        start = cand[np.argmax(s.piece_count[cand])]
+        down = _track(s, top, s.piece_center[start], -1, kc, 0.12 * height / 1.7, max_gap=12,
+                      steady=True)
+        if down.planes.size > up.planes.size:
+            return down
+    r = slice(None, None, -1)
+    return Track(up.pieces[r], up.planes[r], up.centers[r], up.extents[r], up.counts[r])
 
 
 def find_arm_tips(s: Slices, trunk: Track, crotch_y: float, height: float,
@@ -244,13 +275,17 @@ def find_arm_tips(s: Slices, trunk: Track, crotch_y: float, height: float,
 def trace_limb(vertices: np.ndarray, tree: cKDTree, tip: np.ndarray, direction: np.ndarray, *,
                step: float, slab: float, reach: float, cell: float = 0.012,
                max_steps: int = 400, merge_ratio: float = 2.2,
-               min_steps_before_merge: int = 8, stop=None) -> LimbTrace:
+               min_steps_before_merge: int = 8, stop=None,
+               edges: np.ndarray | None = None, vertex_edges=None) -> LimbTrace:
     """Trace a limb from its tip with slices across its own, updated, axis.
 
     vertices : (n, 3) float64; tree : cKDTree over them.
     tip : (3,) start point; direction : (3,) initial axis direction towards the body.
     step : distance between slices; slab : half thickness of the vertex slab per slice;
     reach : radius of the neighbourhood looked at per slice.
+    edges, vertex_edges : (e, 2) int64 mesh edges over ``vertices`` and the (n, e) sparse
+    vertex-edge incidence; with them each cross-section is the exact contour where edges
+    cross the plane (dense, so near-touching pieces stay apart), else the vertices of a slab.
     The trace stops when the cross-section grows to ``merge_ratio`` times the running
     median size (it has reached the trunk: the armpit), when ``stop(center)`` is true (the
     centre is kept), or when it finds nothing.
@@ -264,9 +299,17 @@ def trace_limb(vertices: np.ndarray, tree: cKDTree, tip: np.ndarray, direction: 
         idx = tree.query_ball_point(c, reach)
         if not idx:
             break
-        q = vertices[idx]
-        h = (q - c) @ d
-        q = q[np.abs(h) <= slab]
+        if edges is not None:
+            eid = np.unique(vertex_edges[idx].indices)
+            a, b = vertices[edges[eid, 0]], vertices[edges[eid, 1]]
+            ha, hb = (a - c) @ d, (b - c) @ d
+            x = (ha * hb < 0) | ((ha == 0) & (hb != 0))
+            t = ha[x] / (ha[x] - hb[x])
+            q = a[x] + (b[x] - a[x]) * t[:, None]
+        else:
+            q = vertices[idx]
+            h = (q - c) @ d
+            q = q[np.abs(h) <= slab]
         if len(q) < 4:
             if i < 3:
                 c = c + step * d
@@ -278,7 +321,9 @@ def trace_limb(vertices: np.ndarray, tree: cKDTree, tip: np.ndarray, direction: 
         ij -= ij.min(axis=0)
         occ = np.zeros(tuple(ij.max(axis=0) + 1), dtype=bool)
         occ[ij[:, 0], ij[:, 1]] = True
-        lab, n = ndimage.label(ndimage.binary_dilation(occ), structure=np.ones((3, 3), bool))
+        if edges is None:
+            occ = ndimage.binary_dilation(occ)
+        lab, n = ndimage.label(occ, structure=np.ones((3, 3), bool))
         pl = lab[ij[:, 0], ij[:, 1]]
         # the piece nearest the running centre
         dist = np.linalg.norm(uv, axis=1)
