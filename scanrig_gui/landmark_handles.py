@@ -82,8 +82,8 @@ class LandmarkHandles(QObject):
     def landmark_at(self, x: float, y: float) -> str | None:
         """The landmark whose sphere is the nearest thing under display point (x, y)."""
         vp = self.viewport
-        if not self._sync_pickers() or not vp.visible["landmarks"]:
-            return None
+        if vp.pose is not None or not vp.visible["landmarks"] or not self._sync_pickers():
+            return None                      # hidden, or a motion frame is shown
         if not self._handle_picker.Pick(x, y, 0.0, self._renderer()):
             return None
         if self._handle_picker.GetActor() is not vp.handle_actor:
@@ -96,7 +96,7 @@ class LandmarkHandles(QObject):
 
     def surface_at(self, x: float, y: float) -> np.ndarray | None:
         """(3,) internal-frame point of the scan's triangle exactly under (x, y), or None."""
-        if not self._sync_pickers():
+        if self.viewport.pose is not None or not self._sync_pickers():
             return None
         if not self._surface_picker.Pick(x, y, 0.0, self._renderer()):
             return None

@@ -22,6 +22,7 @@ from . import one_line
 from .autosave import Autosave
 from .landmark_handles import LandmarkHandles
 from .panels import LandmarkPanel, QAPanel
+from .playback import PlaybackPanel
 from .viewport import LAYER_TITLES, LAYERS, Viewport
 from .worker import SessionLoader
 
@@ -100,15 +101,17 @@ class MainWindow(QMainWindow):
         self.landmark_panel.reset_requested.connect(self.reset_landmark)
         self.handles.drag_started.connect(self.landmark_panel.select)
         self.qa_panel = QAPanel(self)
+        self.playback = PlaybackPanel(self.viewport, self.show_error, self)
         self.docks = []
-        for title, panel in (("Landmarks", self.landmark_panel), ("QA", self.qa_panel)):
+        for title, panel in (("Landmarks", self.landmark_panel), ("QA", self.qa_panel),
+                             ("Motion", self.playback)):
             dock = QDockWidget(title, self)
             dock.setObjectName(title)
             dock.setWidget(panel)
             self.addDockWidget(Qt.RightDockWidgetArea, dock)
             self.docks.append(dock)
-        self.resizeDocks(self.docks, [500, 500], Qt.Horizontal)
-        self.resizeDocks(self.docks, [560, 340], Qt.Vertical)
+        self.resizeDocks(self.docks, [500, 500, 500], Qt.Horizontal)
+        self.resizeDocks(self.docks, [560, 300, 80], Qt.Vertical)
         self.loader = SessionLoader(opener, self)
         self.loader.loaded.connect(self._on_loaded)
         self.loader.failed.connect(self._on_open_failed)
@@ -297,6 +300,7 @@ class MainWindow(QMainWindow):
         session.subscribe(self._on_change)
         self.landmark_panel.set_session(session)
         self.qa_panel.set_session(session)
+        self.playback.rig_changed()
         self.autosave = self._call(Autosave, session)
         self._update_actions()
         self.session_changed.emit(session)
@@ -318,6 +322,7 @@ class MainWindow(QMainWindow):
 
     # -- edits ---------------------------------------------------------------------------------
     def _on_change(self, change) -> None:
+        self.playback.rig_changed()
         self.landmark_panel.update_from(change)
         self.qa_panel.update_from(change)
         self._update_actions()
@@ -438,6 +443,7 @@ class MainWindow(QMainWindow):
         self.loader.wait(60000)
         if self.session is not None:
             self.session.unsubscribe(self._on_change)
+        self.playback.pause()
         self.handles.detach()
         self.viewport.close_view()
         self._close_progress()

@@ -22,6 +22,8 @@ from PySide6.QtWidgets import QVBoxLayout, QWidget
 from scanrig.skeleton_def import BONE_TAIL, JOINT_NAMES, JOINT_PARENT_INDEX
 
 LAYERS: tuple[str, ...] = ("scan", "planes", "axes", "skeleton", "landmarks")
+#: layers drawn only in the rest pose (they are not skinned when a motion frame is shown)
+POSED_HIDDEN: frozenset[str] = frozenset({"planes", "axes", "landmarks"})
 #: the meshes each layer draws (the planes' rims go over the body, their fill under it)
 LAYER_PARTS: dict[str, tuple[str, ...]] = {"planes": ("planes", "plane_rims")}
 LAYER_TITLES: dict[str, str] = {"scan": "Scan and regions", "planes": "Separating planes",
@@ -197,6 +199,8 @@ class Viewport(QWidget):
         rw.AddRenderer(self.overlay)
 
         self.session = None
+        self.pose: tuple[np.ndarray, np.ndarray] | None = None    # (joints, tails) posed
+        self.rest_normals: np.ndarray | None = None               # (n, 3) of the rest scan
         self.selected: str | None = None
         self.landmark_names: list[str] = []
         self.meshes: dict[str, pv.PolyData] = {}
@@ -219,6 +223,7 @@ class Viewport(QWidget):
             self.session.unsubscribe(self.on_change)
         self.session = session
         self.selected = None
+        self.pose = None
         self._timer.stop()
         self._dirty.clear()
         for actors in self.actors.values():
@@ -274,10 +279,14 @@ class Viewport(QWidget):
     # -- layers --------------------------------------------------------------------------------
     def _build_actors(self) -> None:
         rig = self.session.rig
-        scan = pv.PolyData.from_regular_faces(np.asarray(rig.vertices), np.asarray(rig.faces))
+        # own copies: pyvista may wrap an array without copying, and posing the scan writes
+        # into these points (the session's rig must stay as it is)
+        scan = pv.PolyData.from_regular_faces(np.array(rig.vertices, np.float64),
+                                              np.array(rig.faces, np.int64))
         scan.point_data["rgb"] = region_colours(rig.skin.region)
         scan.point_data["Normals"] = scan.point_normals
         scan.GetPointData().SetActiveNormals("Normals")
+        self.rest_normals = np.array(scan.point_data["Normals"])
         self.meshes["scan"] = scan
         for name in ("planes", "plane_rims", "axes", "skeleton", "landmarks"):
             self.meshes[name] = pv.PolyData()
@@ -318,7 +327,7 @@ class Viewport(QWidget):
             prop.interpolation = "gouraud"
         for key, value in lighting.items():
             setattr(prop, key, value)
-        actor.visibility = self.visible[layer]
+        actor.visibility = self._shown(layer)
         renderer.AddActor(actor)
         self.actors.setdefault(layer, []).append((actor, renderer))
         return actor
@@ -344,10 +353,10 @@ class Viewport(QWidget):
         mesh.Modified()
 
     def _skeleton_mesh(self, rig) -> pv.PolyData:
-        joints = np.asarray(rig.joints)
+        joints, tails = (rig.joints, rig.tails) if self.pose is None else self.pose
+        joints, tails = np.asarray(joints), np.asarray(tails)
         segs = [(joints[p], joints[i]) for i, p in enumerate(JOINT_PARENT_INDEX) if p >= 0]
         children = {p for p in JOINT_PARENT_INDEX if p >= 0}
-        tails = np.asarray(rig.tails)
         for i, name in enumerate(JOINT_NAMES):
             if i not in children and BONE_TAIL.get(name) and not np.allclose(tails[i], joints[i]):
                 segs.append((joints[i], tails[i]))
@@ -374,9 +383,47 @@ class Viewport(QWidget):
     # -- view ----------------------------------------------------------------------------------
     def set_layer_visible(self, layer: str, visible: bool) -> None:
         self.visible[layer] = bool(visible)
-        for actor, _ in self.actors.get(layer, []):
-            actor.visibility = bool(visible)
+        self._apply_visibility()
         self.render()
+
+    def _shown(self, layer: str) -> bool:
+        return self.visible[layer] and not (self.pose is not None and layer in POSED_HIDDEN)
+
+    def _apply_visibility(self) -> None:
+        for layer, actors in self.actors.items():
+            for actor, _ in actors:
+                actor.visibility = self._shown(layer)
+
+    # -- motion --------------------------------------------------------------------------------
+    def show_pose(self, vertices: np.ndarray, normals: np.ndarray, joints: np.ndarray,
+                  tails: np.ndarray) -> None:
+        """Show one posed frame: vertices, normals (n, 3); joints, tails (19, 3) internal."""
+        if "scan" not in self.meshes:
+            return
+        first = self.pose is None
+        self.pose = (np.asarray(joints, float), np.asarray(tails, float))
+        self._set_scan_geometry(vertices, normals)
+        if first:
+            self._apply_visibility()
+        self.mark_dirty("skeleton")
+
+    def show_rest(self) -> None:
+        """Back to the scanned (rest) pose, with every layer as the View menu says."""
+        if self.pose is None or "scan" not in self.meshes:
+            self.pose = None
+            return
+        self.pose = None
+        self._set_scan_geometry(self.session.rig.vertices, self.rest_normals)
+        self._apply_visibility()
+        self.mark_dirty("skeleton")
+
+    def _set_scan_geometry(self, vertices: np.ndarray, normals: np.ndarray) -> None:
+        """Move the scan's points and normals in place (same mesh, same actor)."""
+        scan = self.meshes["scan"]
+        np.copyto(scan.points, np.asarray(vertices), casting="same_kind")
+        scan.GetPoints().Modified()
+        np.copyto(scan.point_data["Normals"], np.asarray(normals), casting="same_kind")
+        scan.GetPointData().GetArray("Normals").Modified()
 
     def select_landmark(self, name: str | None, *, centre: bool = True) -> None:
         """Highlight landmark ``name`` and (optionally) turn the camera's focus onto it."""

@@ -1,0 +1,200 @@
+"""Play a motion capture file (BVH) on the rig shown, to judge the rig by moving it.
+
+Loading retargets the BVH onto the current rig (``scanrig.retarget``) and binds the scan to
+its skin weights once (``scanrig.skinning.SkinBinding``); each frame then costs one LBS or
+DQS solve and an in-place update of the viewport's scan points.  Any edit of the rig stops
+playback and drops the motion's binding (the rig it was made for is gone); press Play to
+retarget again.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from PySide6.QtCore import Qt, QTimer, Signal
+from PySide6.QtWidgets import (QComboBox, QFileDialog, QHBoxLayout, QLabel, QPushButton,
+                               QSlider, QVBoxLayout, QWidget)
+
+from . import one_line
+
+PLAYBACK_FPS = 30.0
+
+
+@dataclass(frozen=True)
+class PosedMotion:
+    """A motion retargeted onto one rig, ready to play.
+
+    rig      : the scanrig.rig.Rig it was made for
+    matrices : (F, 19, 4, 4) float64 skinning matrices per frame
+    joints, tails : (F, 19, 3) float64 posed joint and bone-tail positions, internal frame
+    binding  : scanrig.skinning.SkinBinding of the rig's vertices
+    fps      : frames per second
+    """
+    path: Path
+    rig: object
+    matrices: np.ndarray
+    joints: np.ndarray
+    tails: np.ndarray
+    binding: object
+    fps: float
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.matrices)
+
+
+def pose_motion(path, rig, rest_normals: np.ndarray, *, fps: float = PLAYBACK_FPS) -> PosedMotion:
+    """Read the BVH at ``path`` and retarget it onto ``rig`` (resampled to ``fps``)."""
+    from scanrig.bvh import read_bvh
+    from scanrig.retarget import pose_joints, pose_tails, retarget
+    from scanrig.skinning import SkinBinding, animation_transforms
+
+    animation = retarget(read_bvh(path), rig, fps=fps)
+    binding = SkinBinding.build(rig.vertices, rest_normals, rig.skin.bones, rig.skin.weights)
+    return PosedMotion(Path(path), rig, animation_transforms(animation, rig.joints),
+                       pose_joints(animation, rig), pose_tails(animation, rig), binding,
+                       animation.fps or fps)
+
+
+class PlaybackPanel(QWidget):
+    """Load motion, play / pause, scrub, LBS or DQS."""
+
+    frame_shown = Signal(int)
+
+    def __init__(self, viewport, on_error, parent: QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.viewport, self.on_error = viewport, on_error
+        self.motion: PosedMotion | None = None
+        self.motion_path: Path | None = None
+        self.frame = 0
+        self._started = 0.0
+        self._start_frame = 0
+        self._timer = QTimer(self)
+        self._timer.setInterval(int(1000 / PLAYBACK_FPS))
+        self._timer.timeout.connect(self._tick)
+        self.load_button = QPushButton("Load motion...", self)
+        self.load_button.clicked.connect(self.load_dialog)
+        self.play_button = QPushButton("Play", self)
+        self.play_button.clicked.connect(self.toggle)
+        self.stop_button = QPushButton("Rest pose", self)
+        self.stop_button.clicked.connect(self.stop)
+        self.method = QComboBox(self)
+        self.method.addItems(("LBS", "DQS"))
+        self.method.setToolTip("linear blend or dual-quaternion skinning")
+        self.method.currentIndexChanged.connect(lambda _: self._show_frame(self.frame))
+        self.slider = QSlider(Qt.Horizontal, self)
+        self.slider.valueChanged.connect(self._on_slider)
+        self.label = QLabel("No motion", self)
+        row = QHBoxLayout()
+        for w in (self.load_button, self.play_button, self.stop_button, self.method):
+            row.addWidget(w)
+        layout = QVBoxLayout(self)
+        layout.setContentsMargins(2, 2, 2, 2)
+        layout.addLayout(row)
+        layout.addWidget(self.slider)
+        layout.addWidget(self.label)
+        self._update_controls()
+
+    @property
+    def playing(self) -> bool:
+        return self._timer.isActive()
+
+    def _update_controls(self) -> None:
+        has = self.motion_path is not None and self.viewport.session is not None
+        self.play_button.setEnabled(has)
+        self.stop_button.setEnabled(self.viewport.pose is not None)
+        self.slider.setEnabled(self.motion is not None)
+        self.play_button.setText("Pause" if self.playing else "Play")
+
+    # -- loading -------------------------------------------------------------------------------
+    def load_dialog(self) -> None:
+        path, _ = QFileDialog.getOpenFileName(self, "Load motion", "",
+                                              "BVH motion (*.bvh);;All files (*)")
+        if path:
+            self.load(path)
+
+    def load(self, path) -> bool:
+        """Retarget the BVH at ``path`` onto the current rig; True on success."""
+        session = self.viewport.session
+        if session is None:
+            return False
+        try:
+            motion = pose_motion(path, session.rig, self.viewport.rest_normals)
+        except Exception as exc:  # noqa: BLE001 - shown, the rig stays as it was
+            self.on_error(f"cannot play {Path(path).name}: {one_line(exc)}")
+            return False
+        self.stop()
+        self.motion, self.motion_path = motion, Path(path)
+        self.slider.blockSignals(True)
+        self.slider.setRange(0, motion.n_frames - 1)
+        self.slider.setValue(0)
+        self.slider.blockSignals(False)
+        self.label.setText(f"{self.motion_path.name}: {motion.n_frames} frames at "
+                           f"{motion.fps:.0f} fps")
+        self._update_controls()
+        return True
+
+    # -- playing -------------------------------------------------------------------------------
+    def toggle(self) -> None:
+        if self.playing:
+            self.pause()
+        else:
+            self.play()
+
+    def play(self) -> None:
+        session = self.viewport.session
+        if session is None or self.motion_path is None:
+            return
+        if self.motion is None or self.motion.rig is not session.rig:
+            if not self.load(self.motion_path):          # the rig changed: retarget again
+                return
+        self._started, self._start_frame = time.perf_counter(), self.frame
+        self._timer.start()
+        self._update_controls()
+
+    def pause(self) -> None:
+        self._timer.stop()
+        self._update_controls()
+
+    def stop(self) -> None:
+        """Stop and put the rig back in its rest (scanned) pose."""
+        self._timer.stop()
+        self.frame = 0
+        self.viewport.show_rest()
+        self._update_controls()
+
+    def rig_changed(self, *_) -> None:
+        """The rig was edited or replaced: the posed motion no longer fits it."""
+        if self.motion is not None or self.viewport.pose is not None:
+            self.stop()
+        self.motion = None
+        self._update_controls()
+
+    def _tick(self) -> None:
+        m = self.motion
+        if m is None:
+            self._timer.stop()
+            return
+        elapsed = time.perf_counter() - self._started     # real time: frames drop, not slow
+        self._show_frame(int(self._start_frame + elapsed * m.fps) % m.n_frames)
+
+    def _on_slider(self, value: int) -> None:
+        if self.motion is not None and value != self.frame:
+            self._started, self._start_frame = time.perf_counter(), value
+            self._show_frame(value)
+
+    def _show_frame(self, frame: int) -> None:
+        m = self.motion
+        if m is None or self.viewport.session is None:
+            return
+        self.frame = frame
+        skin = m.binding.dqs if self.method.currentText() == "DQS" else m.binding.lbs
+        vertices, normals = skin(m.matrices[frame])
+        self.viewport.show_pose(vertices, normals, m.joints[frame], m.tails[frame])
+        self.slider.blockSignals(True)
+        self.slider.setValue(frame)
+        self.slider.blockSignals(False)
+        self.stop_button.setEnabled(True)
+        self.frame_shown.emit(frame)

@@ -1,0 +1,76 @@
+"""Playing a BVH on the rig: the scan is skinned in place and goes back to rest on stop."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gui_helpers import drag, drag_target, grabbable_landmark, landmark_display
+
+MOTION = Path(__file__).resolve().parents[3] / "shared" / "motion" / "cmu_131_01_walk.bvh"
+
+
+@pytest.fixture
+def motion_path():
+    if not MOTION.exists():
+        pytest.skip(f"no motion file: {MOTION} is not there")
+    return MOTION
+
+
+def test_play_a_walk_then_rest(qtbot, window, motion_path):
+    vp, panel = window.viewport, window.playback
+    rest = np.array(vp.meshes["scan"].points)
+    rig_vertices = np.array(window.session.rig.vertices)
+    name = grabbable_landmark(window)
+    assert panel.load(motion_path)
+    assert panel.motion.n_frames > 10
+    frames = []
+    panel.frame_shown.connect(frames.append)
+    panel.play()
+    qtbot.waitUntil(lambda: len(set(frames)) >= 3, timeout=10000)
+    panel.pause()
+    qtbot.waitUntil(lambda: not vp._timer.isActive(), timeout=5000)
+    skinned = np.array(vp.meshes["scan"].points)
+    assert np.abs(skinned - rest).max() > 0.02, "the body moved"
+    np.testing.assert_array_equal(window.session.rig.vertices, rig_vertices,
+                                  err_msg="posing the view leaves the session's rig alone")
+    assert vp.pose is not None and not np.allclose(vp.pose[0], window.session.rig.joints)
+    drawn = np.array(vp.meshes["skeleton"].points)
+    posed = np.concatenate(vp.pose)
+    assert np.abs(drawn.min(0) - posed.min(0)).max() < 0.05, "the skeleton drawn is posed"
+    assert np.abs(drawn.max(0) - posed.max(0)).max() < 0.05
+    assert not any(a.visibility for a, _ in vp.actors["landmarks"])
+    assert window.handles.landmark_at(*landmark_display(window, name)) is None, \
+        "no landmark drag on a posed body"
+
+    panel.method.setCurrentText("DQS")
+    assert np.abs(np.array(vp.meshes["scan"].points) - skinned).max() > 0
+
+    panel.stop()
+    qtbot.waitUntil(lambda: not vp._timer.isActive(), timeout=5000)
+    np.testing.assert_allclose(np.array(vp.meshes["scan"].points), rest)
+    assert all(a.visibility for a, _ in vp.actors["landmarks"])
+    assert window.handles.landmark_at(*landmark_display(window, name)) == name
+
+
+def test_an_edit_stops_playback_and_the_next_play_fits_the_new_rig(qtbot, window, motion_path):
+    panel = window.playback
+    assert panel.load(motion_path)
+    old = panel.motion
+    name = grabbable_landmark(window)
+    x, y, _ = drag_target(window, name)
+    drag(qtbot, window, landmark_display(window, name), (x, y))
+    assert panel.motion is None and not panel.playing
+    panel.play()
+    assert panel.playing and panel.motion is not old
+    assert panel.motion.rig is window.session.rig
+    panel.stop()
+
+
+def test_a_bad_motion_file_is_an_error(window, tmp_path):
+    bad = tmp_path / "bad.bvh"
+    bad.write_text("HIERARCHY\nROOT\n")
+    assert not window.playback.load(bad)
+    assert "bad.bvh" in window.last_error
+    assert window.viewport.pose is None
