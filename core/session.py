@@ -323,23 +323,29 @@ class RigSession:
         return paths
 
 
+def rest_pose_bvh(rig: Rig):
+    """The rig's skeleton as a BVHMotion with one rest frame, offsets in the scan's units
+    (axes: +Y up, facing +Z, as BVH files usually are)."""
+    from .animation import animation_to_bvh
+    from .retarget import Animation
+    q = np.zeros((1, len(JOINT_NAMES), 4))
+    q[..., 3] = 1.0
+    rest = Animation(times=np.zeros(1), rotations=q, root_translation=rig.joints[:1].copy())
+    return animation_to_bvh(rest, rig, units_per_metre=1.0 / rig.frame.scale)
+
+
 def save_outputs(rig: Rig, out_dir: Path, *, name: str) -> dict[str, Path]:
-    """rig.json + skin.npz, and the interchange files where their writers are present:
-    NAME.glb (glTF), NAME.mrk.json (3D Slicer landmarks)."""
+    """rig.json + skin.npz, and the interchange files: NAME.glb (glTF 2.0 with skin),
+    NAME.bvh (the skeleton with one rest frame), NAME.mrk.json (3D Slicer landmarks)."""
+    from .bvh import write_bvh
+    from .gltf import write_glb
+    from .markups import write_markups
     paths = save_rig(rig, out_dir, name=name)
-    try:
-        from .gltf import write_glb
-    except ImportError:
-        write_glb = None
-    if write_glb is not None:
-        paths["glb"] = Path(write_glb(Path(out_dir) / f"{name}.glb", rig))
-    try:
-        from .markups import write_markups
-    except ImportError:
-        write_markups = None
-    if write_markups is not None:
-        f = rig.frame
-        paths["markups"] = Path(out_dir) / f"{name}.mrk.json"
-        write_markups(paths["markups"], {n: f.to_source(l.position)
-                                         for n, l in rig.landmarks.items()}, units=f.units)
+    paths["glb"] = Path(write_glb(Path(out_dir) / f"{name}.glb", rig))
+    paths["bvh"] = Path(write_bvh(Path(out_dir) / f"{name}.bvh", rest_pose_bvh(rig)))
+    f = rig.frame
+    paths["markups"] = Path(out_dir) / f"{name}.mrk.json"
+    write_markups(paths["markups"], {n: f.to_source(l.position) for n, l in rig.landmarks.items()},
+                  units=f.units)
     return paths
+
