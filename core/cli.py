@@ -15,15 +15,31 @@ from pathlib import Path
 from .errors import ScanRigError
 
 
+def _stage_bar(name: str):
+    """A progress callback drawing one line per scan on a terminal (None elsewhere)."""
+    if not sys.stderr.isatty():
+        return None
+
+    def show(fraction: float, text: str) -> None:
+        width = 30
+        fill = int(width * max(0.0, min(1.0, fraction)))
+        sys.stderr.write(f"\r{name[:30]:<30} [{'#' * fill}{'.' * (width - fill)}] {text[:30]:<30}")
+        sys.stderr.flush()
+    return show
+
+
 def _rig_one(scan: str, out_dir: str | None, landmarks_file: str | None, units: str | None,
-             up: str | None, lod: int | None) -> tuple[str, int, str]:
+             up: str | None, lod: int | None, show_stages: bool = False) -> tuple[str, int, str]:
     """Rig one scan; returns (scan, status, message)."""
     from .pipeline import rig_scan
     from .rigfile import read_landmark_file, scan_stem
     from .session import save_outputs
     try:
         given = read_landmark_file(landmarks_file) if landmarks_file else None
-        rig = rig_scan(scan, units=units, up=up, landmarks=given)
+        progress = _stage_bar(Path(scan).name) if show_stages else None
+        rig = rig_scan(scan, units=units, up=up, landmarks=given, progress=progress)
+        if progress:
+            progress(0.95, "writing")
         out = Path(out_dir) if out_dir else Path(scan).parent
         paths = save_outputs(rig, out, name=scan_stem(scan))
         if lod:
@@ -59,9 +75,12 @@ def cmd_rig(args: argparse.Namespace) -> int:
                 _bar(i, len(scans), Path(results[-1][0]).name)
     else:
         for i, s in enumerate(scans, 1):
-            _bar(i - 1, len(scans), Path(s).name)
-            results.append(_rig_one(s, args.output, args.landmarks, args.units, args.up, args.lod))
-            _bar(i, len(scans), Path(s).name)
+            if len(scans) > 1:
+                _bar(i - 1, len(scans), Path(s).name)
+            results.append(_rig_one(s, args.output, args.landmarks, args.units, args.up, args.lod,
+                                    show_stages=len(scans) == 1))
+            if len(scans) > 1:
+                _bar(i, len(scans), Path(s).name)
     if sys.stderr.isatty():
         sys.stderr.write("\n")
     for scan, status, msg in results:

@@ -390,8 +390,9 @@ def rig_scan(path: str | Path, *, units: str | None = None, up: str | None = Non
     if landmarks:
         given = {k: (model.frame.to_internal(np.asarray(v, float)) if landmarks_frame == "source"
                      else np.asarray(v, float)) for k, v in landmarks.items()}
+    _report(progress, 0.8, "joints, regions, weights")
     state, _, _ = solve_rig(model, landmarks_from_model(model, given))
-    _report(progress, 1.0, "done")
+    _report(progress, 0.9, "rigged")
     return make_rig(model, state)
 
 
