@@ -6,7 +6,6 @@ drags into session calls, and any error from them (or from opening a file) goes 
 """
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Callable
 
@@ -16,7 +15,8 @@ from PySide6.QtGui import QAction, QKeySequence
 from PySide6.QtWidgets import (QDockWidget, QFileDialog, QMainWindow, QMessageBox,
                                QProgressDialog, QWidget)
 
-from scanrig.errors import RigFileError
+from scanrig.markups import read_markups
+from scanrig.rigfile import read_landmark_file
 
 from . import one_line
 from .autosave import Autosave
@@ -35,35 +35,13 @@ def settings() -> QSettings:
     return QSettings(QSettings.IniFormat, QSettings.UserScope, "scanrig", "scanrig-gui")
 
 
-def read_landmark_file(path, *, units: str | None = None) -> dict[str, np.ndarray]:
-    """Landmarks from a Slicer ``.mrk.json`` or a landmark JSON, name -> (3,) in scan units.
-
-    A landmark JSON is ``{name: [x, y, z]}`` or ``{"landmarks": {name: [x, y, z]}}``; a
-    ``.mrk.json`` goes through ``scanrig.markups.read_markups`` (refusing other ``units``).
-    """
+def read_landmarks(path, *, units: str | None = None) -> dict[str, np.ndarray]:
+    """Landmarks from a file, name -> (3,) in the scan's frame and units: what
+    ``scanrig rig --landmarks`` reads, a Slicer ``.mrk.json`` refused unless in ``units``."""
     path = Path(path)
     if path.name.endswith(".mrk.json"):
-        from scanrig.markups import read_markups
-
         return read_markups(path, expect_units=units)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise RigFileError(f"cannot read landmarks from {path.name}: {exc}") from None
-    if isinstance(data, dict) and isinstance(data.get("landmarks"), dict):
-        data = data["landmarks"]
-    out = {}
-    for name, xyz in (data.items() if isinstance(data, dict) else ()):
-        try:
-            xyz = np.asarray(xyz, float)
-        except (TypeError, ValueError):
-            continue
-        if xyz.shape == (3,) and np.all(np.isfinite(xyz)):
-            out[str(name)] = xyz
-    if not out:
-        raise RigFileError(f"no landmarks in {path.name}: expected {{name: [x, y, z]}} or "
-                           '{"landmarks": {name: [x, y, z]}}')
-    return out
+    return read_landmark_file(path)
 
 
 def edit_count(edits: dict) -> int:
@@ -365,7 +343,7 @@ class MainWindow(QMainWindow):
         """Move the session's landmarks to those in ``path``; returns how many moved."""
         if self.session is None:
             return 0
-        found = self._call(read_landmark_file, path, units=self.session.units)
+        found = self._call(read_landmarks, path, units=self.session.units)
         if not found:
             return 0
         known = [n for n in found if n in self.session.landmark_info]
@@ -391,11 +369,9 @@ class MainWindow(QMainWindow):
         """Save beside the scan (or into ``out_dir``); True on success."""
         if self.session is None:
             return False
-        paths = self._call(self.session.save, out_dir)
-        if paths is None:
+        if self._call(self.session.save, out_dir) is None:
             return False
-        rig_path = getattr(self.session, "rig_path", None) or next(
-            (p for p in paths.values() if str(p).endswith(".rig.json")), None)
+        rig_path = self.session.rig_path
         if rig_path is not None:
             self._remember(rig_path)
         if self.autosave is not None:

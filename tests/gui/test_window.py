@@ -166,14 +166,18 @@ def test_import_landmark_json(qtbot, window, tmp_path):
     name = "left_elbow" if "left_elbow" in s.landmarks else sorted(s.landmarks)[0]
     target = np.asarray(s.landmarks[name]) + np.array([0.0, 0.0, 1.0]) * (30 if s.units == "mm" else 0.03)
     f = tmp_path / "lm.json"
-    f.write_text(json.dumps({"landmarks": {name: target.tolist(), "not_a_landmark": [0, 0, 0]}}))
-    assert window.import_landmarks(f) == 1
-    assert s.landmark_info[name].source == "manual"
+    other = "right_knee" if name != "right_knee" else "left_knee"
+    f.write_text(json.dumps({"landmarks": {name: {"position": target.tolist()},
+                                           other: s.landmarks[other].tolist()}}))
+    assert window.import_landmarks(f) == 2
+    assert s.landmark_info[name].source == "manual" == s.landmark_info[other].source
     window.undo()
     assert s.landmark_info[name].source == "auto" and not s.can_undo, "one undo step"
     (tmp_path / "junk.json").write_text("[1, 2]")
     assert window.import_landmarks(tmp_path / "junk.json") == 0
-    assert "no landmarks" in window.last_error
+    assert "junk.json" in window.last_error
+    f.write_text(json.dumps({"landmarks": {"not_a_landmark": [0, 0, 0]}}))
+    assert window.import_landmarks(f) == 0 and "not_a_landmark" in window.last_error
 
 
 def test_layer_toggles(window):
