@@ -45,8 +45,12 @@ def _rig_one(scan: str, out_dir: str | None, landmarks_file: str | None, units: 
         if lod:
             from .gltf import write_glb
             write_glb(paths["glb"], rig, lod_triangles=lod)
-        missing = [n for n, l in rig.landmarks.items() if l.confidence < 0.3]
-        note = f" (check: {', '.join(missing)})" if missing else ""
+        what = {"floor": "floor-plate", "specks": "stray-speck"}
+        notes = [f"dropped {v} {what.get(k, k)} vertices" for k, v in rig.dropped.items() if v]
+        low = [n for n, l in rig.landmarks.items() if l.confidence < 0.5 and l.source == "auto"]
+        if low:
+            notes.append(f"check {', '.join(low)} (low confidence)")
+        note = f" ({'; '.join(notes)})" if notes else ""
         return scan, 0, f"{paths['rig']}{note}"
     except ScanRigError as e:
         return scan, 2, f"{Path(scan).name}: {e}"

@@ -241,8 +241,9 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
         fit = np.polyfit(thigh[:, 1], thigh[:, [0, 2]], 1)
         hx, hz = np.polyval(fit[:, 0], hy), np.polyval(fit[:, 1], hy)
         joint = np.array([hx, hy, hz - 0.016 * H])
-        band = Vk[np.abs(Vk[:, 1] - hy) < 0.006 * sc]
-        hip_lm = _surface_extreme(band, (sign, 0.0, 0.0))
+        # the outside of the pelvis at the joint's height: the trunk's own slice (not the
+        # hand hanging beside it)
+        hip_lm = _surface_extreme(_trunk_points_at(s, trunk, hy), (sign, 0.0, 0.0))
         lm[f"{side}_hip"] = Landmark(hip_lm, "auto", 0.6)
         offsets[f"{side}_thigh"] = joint - hip_lm
         ky, ay = KNEE_HEIGHT * H, ANKLE_HEIGHT * H
@@ -287,6 +288,12 @@ def _snap(tree: cKDTree, pts: np.ndarray, x: np.ndarray) -> np.ndarray:
     return pts[int(i)].copy()
 
 
+def _trunk_points_at(s, trunk, y: float) -> np.ndarray:
+    """(p, 3) slice points of the trunk's piece nearest height ``y``."""
+    i = int(np.argmin(np.abs(trunk.centers[:, 1] - y)))
+    return s.points[s.piece == trunk.pieces[i]]
+
+
 def _trunk_half_width(s, trunk, y: float, sign: float) -> float:
     """Half width of the trunk's slice at height ``y`` on one side of its centre."""
     i = int(np.argmin(np.abs(trunk.centers[:, 1] - y)))
@@ -294,12 +301,13 @@ def _trunk_half_width(s, trunk, y: float, sign: float) -> float:
     return float(np.max(sign * (pts[:, 0] - trunk.centers[i, 0])))
 
 
+
 def _front_point(Vk: np.ndarray, axis: np.ndarray, y: float, sc: float, *,
                  near_axis: bool = False) -> np.ndarray:
     """The most forward (+Z) surface point at height ``y`` near the axis."""
     c = point_at_height(axis, y)
     m = np.abs(Vk[:, 1] - y) < 0.006 * sc
-    m &= np.abs(Vk[:, 0] - c[0]) < (0.06 if near_axis else 0.1) * sc
+    m &= np.abs(Vk[:, 0] - c[0]) < (0.06 if near_axis else 0.03) * sc
     q = Vk[m]
     if len(q) == 0:
         return c

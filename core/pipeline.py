@@ -371,7 +371,8 @@ def make_rig(model: ScanModel, state: RigState) -> Rig:
     return Rig(frame=model.frame, vertices=model.scan.vertices, faces=model.scan.faces,
                kept=model.scan.kept, joints=state.joints, tails=state.tails,
                landmarks=dict(state.landmarks), planes=planes, skin=state.skin,
-               source_file=model.source_file, source_sha256=model.sha256)
+               source_file=model.source_file, source_sha256=model.sha256,
+               dropped=dict(model.scan.dropped))
 
 
 def rig_scan(path: str | Path, *, units: str | None = None, up: str | None = None,

@@ -94,6 +94,7 @@ class Rig:
     planes    : tuple of Plane
     skin      : Skin
     source_file, source_sha256 : str
+    dropped   : what normalisation left out, {"floor": n_vertices, "specks": n_vertices}
     """
     frame: Frame
     vertices: np.ndarray
@@ -106,6 +107,7 @@ class Rig:
     skin: Skin
     source_file: str = ""
     source_sha256: str = ""
+    dropped: dict = field(default_factory=dict)
     joint_names: tuple = field(default=JOINT_NAMES)
     parents: tuple = field(default=JOINT_PARENT_INDEX)
 

@@ -69,6 +69,7 @@ def rig_to_dict(rig: Rig, *, skin_name: str, scan_path: Path | None = None,
                     "normal": _r(_unit(f.directions_to_source(p.normal)), 9)}
                    for p in rig.planes],
         "regions": {n: int(counts[i]) for i, n in enumerate(JOINT_NAMES)},
+        "dropped": {k: int(v) for k, v in rig.dropped.items()},
         "skin": skin_name,
     }
 

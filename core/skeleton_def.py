@@ -47,18 +47,18 @@ LANDMARK_NAMES: tuple[str, ...] = ("head_top", "neck", "chest", "waist", "crotch
 LANDMARK_DESCRIPTIONS: dict[str, str] = {
     "head_top": "top of the skull (vertex), the highest point of the head",
     "neck": "front of the neck at its base, where neck meets the chest",
-    "chest": "front of the chest at nipple height",
-    "waist": "front of the abdomen at the narrowest height of the trunk",
+    "chest": "front of the chest on the midline (sternum), just below the armpits",
+    "waist": "front of the abdomen on the midline, at the narrowest height of the trunk",
     "crotch": "the highest point between the legs, where the two legs separate",
 }
 for _side in ("left", "right"):
     LANDMARK_DESCRIPTIONS.update({
         f"{_side}_armpit": f"{_side} armpit: the highest point of the gap between arm and torso",
         f"{_side}_acromion": f"{_side} shoulder tip: the outer top of the shoulder, above the joint",
-        f"{_side}_elbow": f"{_side} elbow: outside of the elbow joint, where the arm bends",
-        f"{_side}_wrist": f"{_side} wrist: the narrowest point between forearm and hand",
+        f"{_side}_elbow": f"{_side} elbow: back of the elbow (olecranon), where the arm bends",
+        f"{_side}_wrist": f"{_side} wrist: front of the wrist, its narrowest point above the hand",
         f"{_side}_fingertip": f"{_side} hand's end: the tip of the middle finger",
-        f"{_side}_hip": f"{_side} hip: outside of the hip at the height of the hip joint",
+        f"{_side}_hip": f"{_side} hip: outside of the pelvis at the height of the hip joint",
         f"{_side}_knee": f"{_side} knee: front of the knee at the joint line",
         f"{_side}_ankle": f"{_side} ankle: at the ankle bones, where leg meets foot",
         f"{_side}_toe": f"{_side} toe: the front end of the foot",
