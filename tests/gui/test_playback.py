@@ -8,14 +8,18 @@ import pytest
 
 from gui_helpers import drag, drag_target, grabbable_landmark, landmark_display
 
-MOTION = Path(__file__).resolve().parents[3] / "shared" / "motion" / "cmu_131_01_walk.bvh"
+ROOT = Path(__file__).resolve().parents[2]
+#: a real walk when ../shared is there, else the project's own 4-frame test motion
+MOTIONS = (ROOT.parent / "shared" / "motion" / "cmu_131_01_walk.bvh",
+           ROOT / "tests" / "data" / "motion" / "tiny_poser.bvh")
 
 
 @pytest.fixture
 def motion_path():
-    if not MOTION.exists():
-        pytest.skip(f"no motion file: {MOTION} is not there")
-    return MOTION
+    for path in MOTIONS:
+        if path.exists():
+            return path
+    pytest.skip(f"no motion file: none of {', '.join(map(str, MOTIONS))} is there")
 
 
 def test_play_a_walk_then_rest(qtbot, window, motion_path):
@@ -24,7 +28,7 @@ def test_play_a_walk_then_rest(qtbot, window, motion_path):
     rig_vertices = np.array(window.session.rig.vertices)
     name = grabbable_landmark(window)
     assert panel.load(motion_path)
-    assert panel.motion.n_frames > 10
+    assert panel.motion.n_frames >= 3
     frames = []
     panel.frame_shown.connect(frames.append)
     panel.play()
