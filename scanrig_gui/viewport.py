@@ -180,9 +180,8 @@ class Viewport(QWidget):
         self.plotter.set_background((0.16, 0.17, 0.2), top=(0.36, 0.38, 0.43))
         self.plotter.enable_trackball_style()
         # pyvista's and VTK's single-key shortcuts ('q' closes the view, 'w' wireframe...)
-        # have no place in an editor: keep only 'r', reset the view.
+        # have no place in an editor (the window's View menu has "Reset view", R)
         self.plotter.iren.clear_key_event_callbacks()
-        self.plotter.add_key_event("r", self.reset_camera)
         iren = self.plotter.iren.interactor
         self._char_tag = iren.AddObserver("CharEvent", self._swallow_char, 100.0)
         layout = QVBoxLayout(self)

@@ -124,9 +124,8 @@ def test_undo_redo_keys(qtbot, window):
 def test_autosave_is_offered_at_the_next_open(qtbot, window, new_window, scan_path):
     name = _drag_one(qtbot, window)
     pos = np.asarray(window.session.landmark_info[name].position)
-    window.write_autosave()
     autosave = window.autosave.path
-    assert autosave.exists()
+    qtbot.waitUntil(autosave.exists, timeout=5000)     # written on its own after the edit
     assert json.loads(autosave.read_text())["edits"]
 
     other = new_window()          # as if the first window had been killed
@@ -202,3 +201,18 @@ def test_import_slicer_markups(qtbot, window, tmp_path):
     other = "cm" if s.units != "cm" else "mm"
     write_markups(f, {name: target}, units=other)
     assert window.import_landmarks(f) == 0 and other in window.last_error
+
+
+def test_vtk_single_keys_do_nothing_and_r_resets_the_view(qtbot, window):
+    vp = window.viewport
+    target = vp.plotter.interactor
+    camera0 = vp.plotter.camera.position
+    vp.plotter.camera.azimuth = 40
+    window.activateWindow()
+    qtbot.waitUntil(lambda: QApplication.activeWindow() is window, timeout=5000)
+    for key in (Qt.Key_Q, Qt.Key_W, Qt.Key_E, Qt.Key_3):
+        qtbot.keyClick(target, key)
+    assert window.isVisible() and vp.plotter.render_window is not None
+    assert all(a.prop.GetRepresentation() == 2 for a, _ in vp.actors["scan"]), "no wireframe"
+    qtbot.keyClick(target, Qt.Key_R)
+    np.testing.assert_allclose(vp.plotter.camera.position, camera0, atol=1e-9)
