@@ -39,6 +39,10 @@ HEAD_ON_TRUNK = 0.83
 #: than stature, hence the weak scaling in :func:`_cap`)
 SHOULDER_CAP_TOP = 0.060
 SHOULDER_CAP_SIDE = 0.053
+#: beyond this elevation of the upper arm from vertical, the shoulder's side is the arm
+ABDUCTED_DEG = 45.0
+#: a raised arm's joint centre sits this far outside the chest's side (metres)
+RAISED_SIDE = 0.040
 #: the hip joint sits this far above the crotch (fraction of stature; trochanter 0.53 H)
 HIP_ABOVE_CROTCH = 0.055
 
@@ -193,26 +197,45 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
             armpit = q[int(np.argmin(q[:, 1]))]
         lm[f"{side}_armpit"] = Landmark(armpit, "auto", 0.8)
         # shoulder joint and acromion
-        if not tpose:
+        # the upper arm's axis: a line through the proximal quarter of the trace
+        ua = C[cum >= 0.72 * L] if np.count_nonzero(cum >= 0.72 * L) >= 3 else C[-3:]
+        u_dir = ua[-1] - ua[0]
+        u_dir /= max(np.linalg.norm(u_dir), 1e-9)
+        elevation = float(np.degrees(np.arccos(np.clip(u_dir[1], -1.0, 1.0))))
+        if not tpose and elevation <= ABDUCTED_DEG:
             c0 = C[-1]
             jx, jz = c0[0], c0[2]
             jy = armpit_y[side] + 0.06 * sc
             for _ in range(4):
-                col = Vk[(np.abs(Vk[:, 0] - jx) < 0.012 * sc) & (np.abs(Vk[:, 2] - jz) < 0.04 * sc)
-                         & (Vk[:, 1] > armpit_y[side])]
-                top = float(col[:, 1].max()) if len(col) else jy + _cap(SHOULDER_CAP_TOP, H)
+                top = _top_above(Vk, jx, jz, armpit_y[side], sc, jy + _cap(SHOULDER_CAP_TOP, H))
                 jy = top - _cap(SHOULDER_CAP_TOP, H)
                 band = Vk[(np.abs(Vk[:, 1] - jy) < 0.006 * sc) & (np.abs(Vk[:, 2] - jz) < 0.08 * sc)]
                 outer = float((sign * band[:, 0]).max()) if len(band) else sign * jx
                 jx = sign * (outer - _cap(SHOULDER_CAP_SIDE, H))
             joint = np.array([jx, jy, jz])
             acromion = np.array([jx, top, jz])
+        elif not tpose:
+            # a raised arm: the side of the shoulder is the arm itself, so the joint is put on
+            # the upper arm's axis, a cap depth under the shoulder's top and just outside the
+            # chest's side (least squares along the axis: the better-posed constraint wins)
+            half = _trunk_half_width(s, trunk, armpit_y[side] - 0.1 * sc, sign)
+            x_target = sign * (half + _cap(RAISED_SIDE, H))
+            p0 = C[-1]
+            t = 0.0
+            for _ in range(5):
+                p = p0 + u_dir * t
+                top = _top_above(Vk, p[0], p[2], armpit_y[side], sc, p[1] + _cap(SHOULDER_CAP_TOP, H))
+                y_target = top - _cap(SHOULDER_CAP_TOP, H)
+                a = u_dir[[0, 1]]
+                r = np.array([x_target - p0[0], y_target - p0[1]])
+                t = float(np.clip((a @ r) / max(a @ a, 1e-9), 0.0, 0.3 * sc))
+            joint = p0 + u_dir * t
+            acromion = np.array([joint[0], top, joint[2]])
         else:
             # T-pose: the joint is a cap depth outside the trunk's side, under the top
             half = _trunk_half_width(s, trunk, C[0, 1] - 0.2 * sc, sign)
             jx, jz = sign * (half + _cap(SHOULDER_CAP_SIDE, H)), C[-1, 2]
-            up = Vk[(np.abs(Vk[:, 0] - jx) < 0.012 * sc) & (np.abs(Vk[:, 2] - jz) < 0.04 * sc)]
-            top = float(up[:, 1].max()) if len(up) else C[-1, 1] + _cap(SHOULDER_CAP_TOP, H)
+            top = _top_above(Vk, jx, jz, -np.inf, sc, C[-1, 1] + _cap(SHOULDER_CAP_TOP, H))
             joint = np.array([jx, top - _cap(SHOULDER_CAP_TOP, H), jz])
             acromion = np.array([jx, top, jz])
         acromion = _snap(tree, Vk, acromion)
@@ -276,6 +299,14 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
                         landmarks=lm, joint_offsets={k: readonly(v) for k, v in offsets.items()},
                         part_points=readonly(np.concatenate(pp)),
                         part_labels=readonly(np.concatenate(pl)), segmentation=seg_obj)
+
+
+def _top_above(Vk: np.ndarray, x: float, z: float, above: float, sc: float,
+               default: float) -> float:
+    """Height of the highest surface point in a thin vertical column at (x, z)."""
+    col = Vk[(np.abs(Vk[:, 0] - x) < 0.012 * sc) & (np.abs(Vk[:, 2] - z) < 0.04 * sc)
+             & (Vk[:, 1] > above)]
+    return float(col[:, 1].max()) if len(col) else default
 
 
 def _cap(depth: float, height: float) -> float:

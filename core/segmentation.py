@@ -98,6 +98,12 @@ def _track(s: Slices, start_plane: int, start_center: np.ndarray, step: int, sto
                 cand = cand[~np.isin(cand, exclude)]
             if cand.size:
                 d = np.linalg.norm((s.piece_center[cand] - c)[:, [0, 2]], axis=1)
+                if steady:
+                    # a piece whose box holds the running centre is the trunk, even when
+                    # an arm joined to it pulls its centre aside
+                    half = 0.5 * _extent3(s, cand)[:, [0, 2]]
+                    inside = np.all(np.abs((s.piece_center[cand] - c)[:, [0, 2]]) <= half, 1)
+                    d = np.where(inside, 0.0, d)
                 j = int(np.argmin(d))
                 if d[j] <= radius:
                     best = int(cand[j])
@@ -266,7 +272,11 @@ def find_arm_tips(s: Slices, trunk: Track, crotch_y: float, height: float,
             excl = [trunk.pieces] + ([t.pieces for t in legs.values()] if legs else [])
             tr = _track(s, k, s.piece_center[p], -1, 0, 0.08 * height / 1.7,
                         exclude=np.concatenate(excl))
-            if tr.planes.size and (tr.planes[0] - tr.planes[-1]) * s.spacing > 0.18 * height:
+            path = float(np.linalg.norm(np.diff(tr.centers, axis=0), axis=1).sum()) \
+                if tr.planes.size > 1 else 0.0
+            drop = (tr.planes[0] - tr.planes[-1]) * s.spacing if tr.planes.size else 0.0
+            # along the arm, whatever its angle, and going down (not a T-pose arm's underside)
+            if path > 0.18 * height and drop > 0.07 * height:
                 out[side] = (k, tr)
                 break
     return out
