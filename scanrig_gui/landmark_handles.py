@@ -29,6 +29,7 @@ class LandmarkHandles(QObject):
     drag_finished = Signal(str)
 
     PRIORITY = 10.0              # above the interactor style's observers
+    DRAG_THRESHOLD = 3.0         # pixels the cursor must travel before a press becomes a drag
 
     def __init__(self, viewport, on_error: Callable[[str], None]) -> None:
         super().__init__(viewport)
@@ -38,6 +39,7 @@ class LandmarkHandles(QObject):
         self.drag_id: int | None = None
         self.moves_sent = 0
         self._pending: tuple[float, float] | None = None
+        self._press: tuple[float, float] | None = None     # where a still-unmoved drag began
         self._timer = QTimer(self)
         self._timer.setSingleShot(True)
         self._timer.setInterval(0)
@@ -105,9 +107,12 @@ class LandmarkHandles(QObject):
         return np.array(self._surface_picker.GetPickPosition(), float)
 
     # -- drag entry points ---------------------------------------------------------------------
-    def begin_drag(self, name: str) -> int:
-        """Start dragging landmark ``name``; returns the session's drag id."""
+    def begin_drag(self, name: str, at: tuple[float, float] | None = None) -> int:
+        """Start dragging landmark ``name`` (pressed at display point ``at``, if known: the
+        landmark then stays put until the cursor has left that point by DRAG_THRESHOLD, so a
+        click only selects it); returns the session's drag id."""
         self.end_drag()
+        self._press = at
         self.dragging = name
         self.drag_id = self.viewport.session.new_drag_id()
         self.viewport.select_landmark(name, centre=False)
@@ -118,6 +123,10 @@ class LandmarkHandles(QObject):
         """Ask for the dragged landmark to go under display point (x, y) (coalesced)."""
         if self.dragging is None:
             return
+        if self._press is not None:
+            if np.hypot(x - self._press[0], y - self._press[1]) < self.DRAG_THRESHOLD:
+                return                       # still a click
+            self._press = None
         self._pending = (x, y)
         if not self._timer.isActive():
             self._timer.start()
@@ -151,7 +160,7 @@ class LandmarkHandles(QObject):
             return
         self.flush()
         name = self.dragging
-        self.dragging, self.drag_id = None, None
+        self.dragging, self.drag_id, self._press = None, None, None
         if name is not None:
             self.drag_finished.emit(name)
 
@@ -160,10 +169,11 @@ class LandmarkHandles(QObject):
         obj.GetCommand(self._tags[event]).SetAbortFlag(1)
 
     def _on_LeftButtonPressEvent(self, obj, event) -> None:
-        name = self.landmark_at(*obj.GetEventPosition())
+        at = obj.GetEventPosition()
+        name = self.landmark_at(*at)
         if name is None:
             return                           # camera interaction
-        self.begin_drag(name)
+        self.begin_drag(name, at)
         self._abort(obj, event)
 
     def _on_MouseMoveEvent(self, obj, event) -> None:

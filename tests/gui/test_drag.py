@@ -98,3 +98,19 @@ def test_hidden_landmarks_cannot_be_grabbed(qtbot, window):
     assert window.handles.landmark_at(*landmark_display(window, name)) is None
     window.layer_actions["landmarks"].trigger()
     assert window.handles.landmark_at(*landmark_display(window, name)) == name
+
+
+def test_a_click_on_a_sphere_selects_without_moving(qtbot, window):
+    s = window.session
+    name = grabbable_landmark(window)
+    lms0 = landmarks_array(s)
+    x, y = landmark_display(window, name)
+    mouse(window, "LeftButtonPressEvent", x, y)
+    mouse(window, "MouseMoveEvent", x + 1, y + 1)          # a hand's tremor, under threshold
+    mouse(window, "LeftButtonReleaseEvent", x + 1, y + 1)
+    qtbot.wait(50)
+    assert np.array_equal(landmarks_array(s), lms0) and not s.can_undo
+    assert s.landmark_info[name].source == "auto"
+    assert window.viewport.selected == name
+    rows = window.landmark_panel.table.selectionModel().selectedRows()
+    assert [r.row() for r in rows] == [window.landmark_panel.rows[name]]
