@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
-from PySide6.QtCore import QMimeData, QPoint, Qt, QUrl
+from PySide6.QtCore import QMimeData, QPoint, Qt, QTimer, QUrl
 from PySide6.QtGui import QDropEvent
 from PySide6.QtWidgets import QApplication
 
@@ -216,3 +216,25 @@ def test_vtk_single_keys_do_nothing_and_r_resets_the_view(qtbot, window):
     assert all(a.prop.GetRepresentation() == 2 for a, _ in vp.actors["scan"]), "no wireframe"
     qtbot.keyClick(target, Qt.Key_R)
     np.testing.assert_allclose(vp.plotter.camera.position, camera0, atol=1e-9)
+
+
+def test_the_window_stays_responsive_while_opening(qtbot, window, scan_path):
+    ticks = []
+    timer = QTimer()
+    timer.timeout.connect(lambda: ticks.append(1))
+    timer.start(20)
+    with qtbot.waitSignal(window.session_changed, timeout=120000):
+        window.open_path(scan_path)
+    timer.stop()
+    assert len(ticks) >= 5, "the event loop ran while the scan was rigged"
+
+
+def test_a_newer_open_wins_over_an_older_one(qtbot, window, scan_path, tmp_path):
+    shown = window.session
+    bad = tmp_path / "empty.ply"
+    bad.write_bytes(b"")
+    with qtbot.waitSignal(window.loader.dropped, timeout=120000):
+        window.open_path(scan_path)               # slow: rigs the scan
+        window.open_path(bad)                     # fast: fails at once
+    assert "empty.ply" in window.last_error
+    assert window.session is shown, "the older request's result was dropped"
