@@ -137,8 +137,7 @@ class QAPanel(QWidget):
 
     def update_from(self, change) -> None:
         self.last_edit.setText(f"Last edit: {1000 * change.seconds:.0f} ms")
-        if change.regions_changed or change.joints:
-            self.refresh()
+        self.refresh()          # warnings may follow landmarks alone (a low-confidence one)
 
     def refresh(self) -> None:
         if self.session is None:
