@@ -238,3 +238,10 @@ def test_a_newer_open_wins_over_an_older_one(qtbot, window, scan_path, tmp_path)
         window.open_path(bad)                     # fast: fails at once
     assert "empty.ply" in window.last_error
     assert window.session is shown, "the older request's result was dropped"
+
+
+def test_qa_panel_shows_the_sessions_warnings(qtbot, window, monkeypatch):
+    warning = "left and right arm lengths differ by 12% (0.61 m vs 0.54 m)"
+    monkeypatch.setattr(type(window.session), "warnings", property(lambda self: [warning]))
+    _drag_one(qtbot, window)
+    assert warning in window.qa_panel.warnings.text()
