@@ -201,6 +201,7 @@ class Viewport(QWidget):
         self.pose: tuple[np.ndarray, np.ndarray] | None = None    # (joints, tails) posed
         self.rest_normals: np.ndarray | None = None               # (n, 3) of the rest scan
         self.selected: str | None = None
+        self.body_scale = 1.0
         self.landmark_names: list[str] = []
         self.meshes: dict[str, pv.PolyData] = {}
         self.actors: dict[str, list] = {}
@@ -234,16 +235,15 @@ class Viewport(QWidget):
             self.render()
             return
         session.subscribe(self.on_change)
+        self.body_scale = self._body_scale(session.rig)    # the scan is fixed per session
         self._build_actors()
         self.reset_camera()
 
-    @property
-    def body_scale(self) -> float:
+    @staticmethod
+    def _body_scale(rig) -> float:
         """Body height / 1.75 m (sizes of spheres and discs follow it)."""
-        v = self.session.rig.vertices[self.session.rig.kept]
-        if len(v) == 0:
-            return 1.0
-        return float(np.clip((v[:, 1].max() - v[:, 1].min()) / 1.75, 0.3, 3.0))
+        y = np.asarray(rig.vertices)[np.asarray(rig.kept), 1]
+        return float(np.clip((y.max() - y.min()) / 1.75, 0.3, 3.0)) if len(y) else 1.0
 
     def on_change(self, change) -> None:
         """Session change notice: mark the layers it touches dirty and start the timer."""
@@ -251,7 +251,7 @@ class Viewport(QWidget):
             self._dirty.add("landmarks")
         if change.joints or change.landmarks:
             self._dirty.update(("skeleton", "planes"))
-        if getattr(change, "regions_changed", False):
+        if change.regions_changed:
             self._dirty.add("scan")
         self.mark_dirty()
 
