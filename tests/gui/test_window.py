@@ -245,3 +245,25 @@ def test_qa_panel_shows_the_sessions_warnings(qtbot, window, monkeypatch):
     monkeypatch.setattr(type(window.session), "warnings", property(lambda self: [warning]))
     _drag_one(qtbot, window)
     assert warning in window.qa_panel.warnings.text()
+
+
+def test_ctrl_s_saves_beside_the_scan_and_save_as_into_a_folder(qtbot, window, tmp_path,
+                                                                  monkeypatch):
+    from PySide6.QtWidgets import QFileDialog
+
+    _drag_one(qtbot, window)
+    window.activateWindow()
+    qtbot.waitUntil(lambda: QApplication.activeWindow() is window, timeout=5000)
+    qtbot.keyClick(window.viewport.plotter.interactor, Qt.Key_S, Qt.ControlModifier)
+    scan = window.session.scan_path
+    assert window.session.rig_path.parent == scan.parent and window.session.rig_path.exists()
+    assert not window.session.dirty
+    folder = tmp_path / "elsewhere"
+    folder.mkdir()
+    monkeypatch.setattr(QFileDialog, "getExistingDirectory", lambda *a, **k: str(folder))
+    window.save_as_action.trigger()
+    assert window.session.rig_path.parent == folder and window.session.rig_path.exists()
+    landmarks = window.session.landmarks
+    s2 = open_and_wait(qtbot, window, window.session.rig_path)   # a rig away from its scan
+    for n in landmarks:
+        np.testing.assert_allclose(s2.landmarks[n], landmarks[n], atol=1e-6)
