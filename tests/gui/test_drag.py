@@ -114,3 +114,26 @@ def test_a_click_on_a_sphere_selects_without_moving(qtbot, window):
     assert window.viewport.selected == name
     rows = window.landmark_panel.table.selectionModel().selectedRows()
     assert [r.row() for r in rows] == [window.landmark_panel.rows[name]]
+
+
+def test_manual_and_low_confidence_landmarks_look_different(qtbot, window):
+    from scanrig.rig import Landmark
+    from scanrig_gui.viewport import LANDMARK_COLOURS, landmark_style
+
+    auto, manual = landmark_style(Landmark(np.zeros(3), "auto", 0.9), False), \
+        landmark_style(Landmark(np.zeros(3), "manual", 1.0), False)
+    low = landmark_style(Landmark(np.zeros(3), "auto", 0.2), False)
+    assert len({auto[0], manual[0], low[0]}) == 3 and low[1] > auto[1]
+
+    name = grabbable_landmark(window)
+    x, y, _ = drag_target(window, name)
+    drag(qtbot, window, landmark_display(window, name), (x, y))
+    window.viewport.select_landmark(None)
+    window.viewport.redraw()
+    mesh = window.viewport.meshes["landmarks"]
+    index = np.asarray(mesh.cell_data["index"])
+    colours = np.asarray(mesh.cell_data["rgb"])
+    me = window.viewport.landmark_names.index(name)
+    assert (colours[index == me] == LANDMARK_COLOURS["manual"]).all()
+    others = {tuple(c) for c in colours[index != me]}
+    assert tuple(LANDMARK_COLOURS["manual"]) not in others
