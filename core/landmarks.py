@@ -45,6 +45,11 @@ ABDUCTED_DEG = 45.0
 RAISED_SIDE = 0.040
 #: the hip joint sits this far above the crotch (fraction of stature; trochanter 0.53 H)
 HIP_ABOVE_CROTCH = 0.055
+#: and this far lateral / posterior of the upper thigh's axis (fractions of its width, depth)
+HIP_LATERAL = 0.10
+HIP_POSTERIOR = 0.27
+#: the cervical spine lies behind the neck's cross-section centre (fraction of its depth)
+NECK_POSTERIOR = 0.17
 
 
 @dataclass(frozen=True)
@@ -59,6 +64,8 @@ class BodyAnalysis:
     landmarks  : name -> Landmark (the automatic positions)
     joint_offsets : joint -> (3,) float64, for ball joints not on the medial axis
                  (shoulder and hip): the joint is its landmark plus this offset
+    trunk_depth : (k,) float64 front-to-back size of the trunk's slice at each point of
+                  ``axes.trunk``
     part_points : (p, 3) float64 slice points whose body part is certain
     part_labels : (p,) int8 their part: index into medial_axis.PARTS
     """
@@ -69,9 +76,16 @@ class BodyAnalysis:
     axes: MedialAxes
     landmarks: dict
     joint_offsets: dict
+    trunk_depth: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
     part_points: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 3)))
     part_labels: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0, np.int8))
     segmentation: Segmentation = field(repr=False, default=None)
+
+    def trunk_depth_at(self, y: float) -> float:
+        """Front-to-back size of the trunk at height ``y``."""
+        ys = self.axes.trunk[:, 1]
+        order = np.argsort(ys)
+        return float(np.interp(y, ys[order], self.trunk_depth[order]))
 
 
 def _surface_extreme(points: np.ndarray, direction: np.ndarray) -> np.ndarray:
@@ -263,7 +277,11 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
             raise LandmarkError(f"{side} thigh too short to find the hip: place {side}_hip")
         fit = np.polyfit(thigh[:, 1], thigh[:, [0, 2]], 1)
         hx, hz = np.polyval(fit[:, 0], hy), np.polyval(fit[:, 1], hy)
-        joint = np.array([hx, hy, hz - 0.016 * H])
+        # the femoral head sits lateral and posterior to the thigh's cross-section centre
+        # (the thigh's flesh is mostly in front and inside): offsets in thigh sizes
+        upper = (t.centers[:, 1] > 0.6 * crotch_y) & (t.centers[:, 1] < 0.92 * crotch_y)
+        depth, width = np.median(t.extents[upper], axis=0)     # (z, x) for horizontal slices
+        joint = np.array([hx + sign * HIP_LATERAL * width, hy, hz - HIP_POSTERIOR * depth])
         # the outside of the pelvis at the joint's height: the trunk's own slice (not the
         # hand hanging beside it)
         hip_lm = _surface_extreme(_trunk_points_at(s, trunk, hy), (sign, 0.0, 0.0))
@@ -297,6 +315,8 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
                            trunk=trunk, arms=arm_traces, tpose=tpose, slices=s)
     return BodyAnalysis(height=H, crotch_y=crotch_y, armpit_y=armpit_y, tpose=tpose, axes=axes,
                         landmarks=lm, joint_offsets={k: readonly(v) for k, v in offsets.items()},
+                        trunk_depth=readonly(median_filter(trunk.extents[:, 0], size=5,
+                                                           mode="nearest")),
                         part_points=readonly(np.concatenate(pp)),
                         part_labels=readonly(np.concatenate(pl)), segmentation=seg_obj)
 
