@@ -26,6 +26,7 @@ import numpy as np
 
 from .atomic import atomic_write_bytes
 from .errors import ExportError
+from .geometry import vertex_normals
 from .lod import simplify_skinned
 from .rig import Rig
 
@@ -88,20 +89,6 @@ def limit_influences(bones: np.ndarray, weights: np.ndarray, *,
     return b.astype(np.uint16), w
 
 
-def _vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Area-weighted unit vertex normals: (n, 3) float64; +Y where no face gives a direction."""
-    v0, v1, v2 = (vertices[faces[:, i]] for i in range(3))
-    face_n = np.cross(v1 - v0, v2 - v0)                   # length = twice the area
-    n = np.stack([np.bincount(faces.ravel(), weights=np.repeat(face_n[:, c], 3),
-                              minlength=len(vertices)) for c in range(3)], axis=1)
-    length = np.linalg.norm(n, axis=1)
-    good = length > 1e-300
-    out = np.zeros_like(n)
-    out[:, 1] = 1.0
-    out[good] = n[good] / length[good, None]
-    return out
-
-
 class _Buffer:
     """The BIN chunk being built, with its bufferViews and accessors."""
 
@@ -150,7 +137,7 @@ class _Buffer:
 
 def _primitive(buf: _Buffer, vertices: np.ndarray, faces: np.ndarray, bones: np.ndarray,
                weights: np.ndarray) -> dict:
-    normals = _vertex_normals(vertices, faces)
+    normals = vertex_normals(vertices, faces)
     attrs = {
         "POSITION": buf.accessor(vertices.astype(np.float32), _FLOAT, bounds=True,
                                  target=_ARRAY_BUFFER, stride=True),

@@ -16,6 +16,7 @@ from scipy.spatial import cKDTree
 
 from .errors import LandmarkError, ScanError
 from .frame import Frame
+from .geometry import closest_points_on_triangles, ray_triangles_hit
 from .landmarks import BodyAnalysis, analyse_body
 from .mapping import (GROW_ORDER, PLANE_REGIONS, all_planes, bone_coordinates, forbidden_masks,
                       grow_regions, main_component,
@@ -93,61 +94,8 @@ class ScanModel:
 
 def ray_surface_hit(model: "ScanModel", origin: np.ndarray, direction: np.ndarray
                     ) -> np.ndarray | None:
-    """First point where the ray ``origin + t * direction`` (t > 0) meets the body's
-    triangles (Moller-Trumbore, vectorised over all of them), or None."""
-    o = np.asarray(origin, dtype=np.float64)
-    d = np.asarray(direction, dtype=np.float64)
-    d = d / np.linalg.norm(d)
-    tri = model.scan.vertices[model.body_faces]
-    e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
-    pv = np.cross(d, e2)
-    det = np.einsum("ij,ij->i", e1, pv)
-    ok = np.abs(det) > 1e-15
-    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
-    tv = o - tri[:, 0]
-    u = np.einsum("ij,ij->i", tv, pv) * inv
-    qv = np.cross(tv, e1)
-    v = (qv @ d) * inv
-    t = np.einsum("ij,ij->i", e2, qv) * inv
-    hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 1e-9)
-    if not hit.any():
-        return None
-    return o + d * float(t[hit].min())
-
-
-def closest_points_on_triangles(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
-    """Closest point to ``p`` (3,) on each triangle ``tri`` (m, 3, 3) -> (m, 3).
-    (Ericson, Real-Time Collision Detection, 5.1.5, vectorised.)"""
-    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
-    ab, ac, ap = b - a, c - a, p - a
-    d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
-    bp = p - b
-    d3, d4 = np.einsum("ij,ij->i", ab, bp), np.einsum("ij,ij->i", ac, bp)
-    cp = p - c
-    d5, d6 = np.einsum("ij,ij->i", ab, cp), np.einsum("ij,ij->i", ac, cp)
-    va = d3 * d6 - d5 * d4
-    vb = d5 * d2 - d1 * d6
-    vc = d1 * d4 - d3 * d2
-    denom = va + vb + vc
-    denom = np.where(np.abs(denom) > 1e-30, denom, 1e-30)
-    v = vb / denom
-    w = vc / denom
-    out = a + ab * v[:, None] + ac * w[:, None]           # inside the face
-    # edges
-    def seg(x0, x1):
-        e = x1 - x0
-        t = np.clip(np.einsum("ij,ij->i", p - x0, e) / np.maximum(np.einsum("ij,ij->i", e, e), 1e-30), 0, 1)
-        return x0 + e * t[:, None]
-    on_ab = (vc <= 0) & (d1 >= 0) & (d3 <= 0)
-    on_ac = (vb <= 0) & (d2 >= 0) & (d6 <= 0)
-    on_bc = (va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0)
-    out = np.where(on_ab[:, None], seg(a, b), out)
-    out = np.where(on_ac[:, None], seg(a, c), out)
-    out = np.where(on_bc[:, None], seg(b, c), out)
-    out = np.where(((d1 <= 0) & (d2 <= 0))[:, None], a, out)
-    out = np.where(((d3 >= 0) & (d4 <= d3))[:, None], b, out)
-    out = np.where(((d6 >= 0) & (d5 <= d6))[:, None], c, out)
-    return out
+    """First point where the ray ``origin + t * direction`` (t > 0) meets the body."""
+    return ray_triangles_hit(model.scan.vertices[model.body_faces], origin, direction)
 
 
 def file_sha256(path: str | Path) -> str:

@@ -1,0 +1,30 @@
+import numpy as np
+
+from scanrig.geometry import closest_points_on_triangles, ray_triangles_hit, vertex_normals
+
+TRI = np.array([[[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]])
+
+
+def test_closest_point_in_each_voronoi_region():
+    cases = {(0.2, 0.2, 1.0): (0.2, 0.2, 0), (-1, -1, 0): (0, 0, 0), (2, -0.5, 0): (1, 0, 0),
+             (0.5, -1, 3): (0.5, 0, 0), (-1, 0.5, 0): (0, 0.5, 0), (1, 1, 0): (0.5, 0.5, 0),
+             (-0.5, 3, 0): (0, 1, 0)}
+    for p, q in cases.items():
+        np.testing.assert_allclose(closest_points_on_triangles(np.array(p, float), TRI)[0], q,
+                                   atol=1e-12)
+
+
+def test_ray_hits_and_misses():
+    np.testing.assert_allclose(ray_triangles_hit(TRI, [0.25, 0.25, 2.0], [0, 0, -1]),
+                               [0.25, 0.25, 0])
+    assert ray_triangles_hit(TRI, [0.25, 0.25, 2.0], [0, 0, 1]) is None
+    assert ray_triangles_hit(TRI, [2.0, 2.0, 2.0], [0, 0, -1]) is None
+
+
+def test_normals_of_a_tetrahedron_point_outwards():
+    v = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    f = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    n = vertex_normals(v, f)
+    np.testing.assert_allclose(np.linalg.norm(n, axis=1), 1.0)
+    centre = v.mean(0)
+    assert np.all(np.einsum("ij,ij->i", n, v - centre) > 0)
