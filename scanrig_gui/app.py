@@ -10,8 +10,6 @@ import importlib.resources
 import sys
 from pathlib import Path
 
-from . import one_line  # noqa: F401  (sets QT_API before pyvistaqt is imported)
-
 RESOURCE_DIRS = (Path(__file__).resolve().parents[1] / "resources",)
 
 

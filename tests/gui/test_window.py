@@ -8,8 +8,8 @@ from PySide6.QtCore import QMimeData, QPoint, Qt, QTimer, QUrl
 from PySide6.QtGui import QDropEvent
 from PySide6.QtWidgets import QApplication
 
-from gui_helpers import (drag, drag_target, grabbable_landmark, joints_array, landmark_display,
-                         landmarks_array, open_and_wait)
+from gui_helpers import (drag, drag_target, grabbable_landmark, landmark_display, landmarks_array,
+                         open_and_wait)
 
 
 def _drag_one(qtbot, window):
