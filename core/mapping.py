@@ -122,11 +122,20 @@ def main_component(adjacency: sp.csr_matrix) -> np.ndarray:
     return comp == np.argmax(np.bincount(comp))
 
 
+#: trunk regions also grow from the front and the back of the body at their bone's middle:
+#: the clavicle regions can cut the chest's front from its back
+TRUNK_REGIONS: tuple[str, ...] = ("hips", "lowertrunk", "uppertrunk", "neck")
+
+
 def region_seeds(vertices: np.ndarray, joints: np.ndarray, tails: np.ndarray,
                  allowed: np.ndarray | None = None) -> np.ndarray:
-    """(19,) int64 seed vertex per region: the vertex nearest to the bone's middle
-    (for hands, feet and head: nearest to 3/4 of the way to the tail), among ``allowed``
-    vertices ((n,) bool, e.g. :func:`main_component`)."""
+    """(19, 3) int64 seed vertices per region, -1 where there is none.
+
+    Column 0: the vertex nearest to the bone's middle (for hands, feet and head: nearest to
+    3/4 of the way to the tail); for TRUNK_REGIONS, columns 1 and 2 are the front-most and
+    back-most midline vertices at the bone's middle.  Only ``allowed`` vertices ((n,) bool,
+    e.g. :func:`main_component`) are used.
+    """
     cand = np.arange(len(vertices)) if allowed is None else np.flatnonzero(allowed)
     tree = cKDTree(vertices[cand])
     frac = np.full(len(JOINT_NAMES), 0.5)
@@ -134,7 +143,18 @@ def region_seeds(vertices: np.ndarray, joints: np.ndarray, tails: np.ndarray,
         frac[IDX[n]] = 0.75
     pts = joints + (tails - joints) * frac[:, None]
     _, i = tree.query(pts)
-    return cand[np.asarray(i, dtype=np.int64)]
+    out = np.full((len(JOINT_NAMES), 3), -1, dtype=np.int64)
+    out[:, 0] = cand[np.asarray(i, dtype=np.int64)]
+    V = vertices[cand]
+    for r in TRUNK_REGIONS:
+        j = IDX[r]
+        mid = pts[j]
+        half = 0.25 * max(float(np.linalg.norm(tails[j] - joints[j])), 0.02)
+        near = np.flatnonzero((np.abs(V[:, 1] - mid[1]) < half) & (np.abs(V[:, 0] - mid[0]) < 0.04))
+        if near.size:
+            out[j, 1] = cand[near[np.argmax(V[near, 2])]]
+            out[j, 2] = cand[near[np.argmin(V[near, 2])]]
+    return out
 
 
 def forbidden_masks(vertex_parts: np.ndarray) -> dict[str, np.ndarray]:
@@ -165,7 +185,9 @@ def grow_regions(vertices: np.ndarray, adjacency: sp.csr_matrix, planes: Mapping
     """Label every vertex with the region that reaches it first, never across a plane.
 
     vertices  : (n, 3) float64 (the simplified mesh); adjacency : (n, n) csr.
-    planes    : joint -> Plane; seeds : (19,) int64 seed vertex per region.
+    planes    : joint -> Plane; seeds : (19,) or (19, k) int64 seed vertices per region
+                (see :func:`region_seeds`; -1 for none): a region takes the pieces of its free
+                vertices that hold its seeds.
     regions   : which regions to (re)grow, in GROW_ORDER; the others keep ``labels``.
     labels    : (n,) int16 current labels (needed when regrowing a subset).
     forbidden : region -> (n,) bool vertices it may not take (see :func:`forbidden_masks`).
@@ -189,22 +211,21 @@ def grow_regions(vertices: np.ndarray, adjacency: sp.csr_matrix, planes: Mapping
         if r.endswith("_thigh"):
             pl = planes[r.replace("thigh", "midline")]
             free &= (V - pl.origin) @ pl.normal >= 0.0
-        seed = int(seeds[IDX[r]])
-        if main is not None:
-            free_seed = free & main
-        else:
-            free_seed = free
+        row = np.atleast_1d(np.asarray(seeds)[IDX[r]])
+        free_seed = free & main if main is not None else free
+        seed = int(row[0])
         if not free_seed[seed]:
             # the seed was claimed or is on the wrong side: nearest free vertex to it
             cand = np.flatnonzero(free_seed)
             if cand.size == 0:
                 continue
             seed = int(cand[np.argmin(np.linalg.norm(V[cand] - V[seed], axis=1))])
+        extra = [int(s) for s in row[1:] if s >= 0 and free_seed[s]]
         idx = np.flatnonzero(free)
         sub = adjacency[idx][:, idx]
         _, comp = connected_components(sub, directed=False)
-        pos = int(np.searchsorted(idx, seed))
-        lab[idx[comp == comp[pos]]] = IDX[r]
+        pos = np.searchsorted(idx, [seed] + extra)
+        lab[idx[np.isin(comp, comp[pos])]] = IDX[r]
     rest = lab < 0
     if rest.any() and (~rest).any():
         tree = cKDTree(V[~rest])
