@@ -32,12 +32,11 @@ def _rig_one(scan: str, out_dir: str | None, landmarks_file: str | None, units: 
              up: str | None, lod: int | None, show_stages: bool = False) -> tuple[str, int, str]:
     """Rig one scan; returns (scan, status, message)."""
     from .pipeline import rig_scan
-    from .rigfile import read_landmark_file, scan_stem
+    from .rigfile import scan_stem
     from .session import save_outputs
     try:
-        given = read_landmark_file(landmarks_file) if landmarks_file else None
         progress = _stage_bar(Path(scan).name) if show_stages else None
-        rig = rig_scan(scan, units=units, up=up, landmarks=given, progress=progress)
+        rig = rig_scan(scan, units=units, up=up, landmarks=landmarks_file, progress=progress)
         if progress:
             progress(0.95, "writing")
         out = Path(out_dir) if out_dir else Path(scan).parent

@@ -80,6 +80,11 @@ class UndoStack:
         self._undone.append(command)
 
     @property
+    def top(self):
+        """The last command done (None at the start): marks a saved state."""
+        return self._done[-1] if self._done else None
+
+    @property
     def can_undo(self) -> bool:
         return bool(self._done)
 

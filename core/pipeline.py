@@ -324,18 +324,22 @@ def make_rig(model: ScanModel, state: RigState) -> Rig:
 
 
 def rig_scan(path: str | Path, *, units: str | None = None, up: str | None = None,
-             landmarks: Mapping[str, np.ndarray] | None = None,
+             landmarks: Mapping[str, np.ndarray] | str | Path | None = None,
              landmarks_frame: str = "source", progress: Progress = None,
              target_triangles: int = DEFAULT_TRIANGLES) -> Rig:
     """Rig a scan file end to end.
 
     landmarks : name -> (3,) given landmark positions (the manual fallback), in the scan's
-                own frame and units (``landmarks_frame="source"``) or the internal frame.
+                own frame and units (``landmarks_frame="source"``) or the internal frame; or
+                the path of a landmark file (read once the scan's units are known).
     """
     from .meshio import load_mesh
     model = open_scan(path, units=units, up=up, progress=progress,
                       target_triangles=target_triangles)
     given = None
+    if isinstance(landmarks, (str, Path)):
+        from .rigfile import read_landmark_file
+        landmarks = read_landmark_file(landmarks, expect_units=model.frame.units)
     if landmarks:
         given = {k: (model.frame.to_internal(np.asarray(v, float)) if landmarks_frame == "source"
                      else np.asarray(v, float)) for k, v in landmarks.items()}

@@ -269,15 +269,20 @@ def load_rig(path: str | Path) -> Rig:
                source_sha256=doc["source"].get("sha256", "") or file_sha256(scan))
 
 
-def read_landmark_file(path: str | Path) -> dict[str, np.ndarray]:
+def read_landmark_file(path: str | Path, *, expect_units: str | None = None
+                       ) -> dict[str, np.ndarray]:
     """Landmarks given by hand: ``{"landmarks": {name: {"position": [x, y, z]}}}`` (a rig.json
-    works too) or a 3D Slicer ``.mrk.json``; positions in the scan's own frame and units."""
+    works too) or a 3D Slicer ``.mrk.json``; positions in the scan's own frame and units.
+
+    expect_units : the scan's units; a file that states other units (a .mrk.json's
+    ``coordinateUnits``, a rig.json's ``units``) is refused rather than misread.
+    """
     path = Path(path)
     if not path.exists():
         raise ScanFileNotFound(f"landmark file not found: {path}")
     if path.name.endswith(".mrk.json"):
         from .markups import read_markups
-        got = read_markups(path)
+        got = read_markups(path, expect_units=expect_units)
     else:
         try:
             doc = json.loads(path.read_text(encoding="utf-8"))
@@ -285,6 +290,10 @@ def read_landmark_file(path: str | Path) -> dict[str, np.ndarray]:
             raise _fail(path, f"not valid JSON ({e.__class__.__name__})") from None
         if not isinstance(doc, dict) or not isinstance(doc.get("landmarks"), dict):
             raise _fail(path, 'expected {"landmarks": {name: {"position": [x, y, z]}}}')
+        units = doc.get("units")
+        if expect_units and isinstance(units, str) and units != expect_units:
+            raise _fail(path, f"landmarks are in {units} but the scan is in {expect_units}: "
+                              "give them in the scan's units")
         got = {}
         for n, v in doc["landmarks"].items():
             pos = v.get("position") if isinstance(v, dict) else v

@@ -55,8 +55,7 @@ class RigSession:
         self.rig_path = rig_path
         self._stack = UndoStack()
         self._listeners: list[Callable[[Change], None]] = []
-        self._clean_depth = 0
-        self._dirty = False
+        self._clean_top = None              # the undo stack's top when last saved/opened
         self._drag_ids = itertools.count(1)
 
     # ------------------------------------------------------------------ opening
@@ -176,7 +175,8 @@ class RigSession:
 
     @property
     def dirty(self) -> bool:
-        return self._dirty
+        """Edits since the last open or save (undoing back to that state makes it clean)."""
+        return self._stack.top is not self._clean_top
 
     def closest_surface_point(self, xyz_internal) -> np.ndarray:
         return self._model.closest_surface_point(np.asarray(xyz_internal, float))
@@ -241,7 +241,6 @@ class RigSession:
     def _do(self, cmd) -> Change:
         change = cmd.apply(self)            # raises before touching the state on failure
         self._stack.push(cmd)
-        self._dirty = True
         self._emit(change)
         return change
 
@@ -254,7 +253,6 @@ class RigSession:
         except ScanRigError:
             self._stack.restore_undo(cmd)
             raise
-        self._dirty = True
         self._emit(change)
         return change
 
@@ -267,7 +265,6 @@ class RigSession:
         except ScanRigError:
             self._stack.restore_redo(cmd)
             raise
-        self._dirty = True
         self._emit(change)
         return change
 
@@ -319,7 +316,7 @@ class RigSession:
         out = Path(out_dir) if out_dir is not None else self.scan_path.parent
         paths = save_outputs(self._rig, out, name=scan_stem(self.scan_path))
         self.rig_path = paths["rig"]
-        self._dirty = False
+        self._clean_top = self._stack.top
         return paths
 
 

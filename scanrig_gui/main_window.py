@@ -15,7 +15,6 @@ from PySide6.QtGui import QAction, QKeySequence
 from PySide6.QtWidgets import (QDockWidget, QFileDialog, QMainWindow, QMessageBox,
                                QProgressDialog, QWidget)
 
-from scanrig.markups import read_markups
 from scanrig.rigfile import read_landmark_file
 
 from . import one_line
@@ -37,11 +36,8 @@ def settings() -> QSettings:
 
 def read_landmarks(path, *, units: str | None = None) -> dict[str, np.ndarray]:
     """Landmarks from a file, name -> (3,) in the scan's frame and units: what
-    ``scanrig rig --landmarks`` reads, a Slicer ``.mrk.json`` refused unless in ``units``."""
-    path = Path(path)
-    if path.name.endswith(".mrk.json"):
-        return read_markups(path, expect_units=units)
-    return read_landmark_file(path)
+    ``scanrig rig --landmarks`` reads, a file in other ``units`` refused."""
+    return read_landmark_file(Path(path), expect_units=units)
 
 
 def edit_count(edits: dict) -> int:

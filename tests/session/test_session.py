@@ -121,6 +121,10 @@ def test_save_then_reopen_restores_landmarks_and_joints(session, tmp_path):
     assert session.dirty
     paths = session.save(tmp_path)
     assert not session.dirty
+    session.move_landmark("left_elbow", base + [0, 0.03, 0], internal=True)
+    assert session.dirty
+    session.undo()                      # back to the saved state: clean again
+    assert not session.dirty
     # the rig.json names its scan: copy the scan beside it, as a user would
     (tmp_path / session.scan_path.name).write_bytes(session.scan_path.read_bytes())
     again = RigSession.open(paths["rig"])
