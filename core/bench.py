@@ -171,6 +171,36 @@ def paper_snap_errors(model, rig, truth: dict) -> dict[str, float]:
     return out
 
 
+LIMB_REGIONS = tuple(f"{s}_{p}" for s in ("left", "right")
+                     for p in ("upperarm", "lowerarm", "thigh", "calf"))
+
+
+def walk_volume_change(rig, motion_path: Path, *, frames: int = 60) -> dict:
+    """Largest relative volume change of each limb region over a walk, LBS and DQS."""
+    from .bvh import read_bvh
+    from .geometry import vertex_normals
+    from .retarget import retarget
+    from .skinning import SkinBinding, animation_transforms, limb_volume_change
+    kept = rig.kept
+    remap = np.full(len(kept), -1, dtype=np.int64)
+    remap[np.flatnonzero(kept)] = np.arange(int(kept.sum()))
+    faces = remap[rig.faces]
+    faces = faces[(faces >= 0).all(axis=1)]
+    V = rig.vertices[kept]
+    bind = SkinBinding.build(V, vertex_normals(rig.vertices, rig.faces)[kept],
+                             rig.skin.bones[kept], rig.skin.weights[kept])
+    anim = retarget(read_bvh(motion_path), rig)
+    mats = animation_transforms(anim, rig.joints)
+    pick = np.linspace(0, len(mats) - 1, min(frames, len(mats))).astype(int)
+    out = {}
+    for method in ("lbs", "dqs"):
+        posed = np.stack([getattr(bind, method)(mats[f])[0] for f in pick])
+        ch = limb_volume_change(V, posed, faces, rig.skin.region[kept], regions=LIMB_REGIONS)
+        out[method] = {k: float(np.nanmax(np.abs(v))) for k, v in ch.items()}
+    out["motion"] = motion_path.name
+    return out
+
+
 def make_large_scan(path: Path, source: Path, target_triangles: int = 2_000_000) -> int:
     """Write a scan of about ``target_triangles`` triangles: ``source`` subdivided 1-to-4
     until it is at least a quarter of the target, then a centroid split of enough faces."""
@@ -249,11 +279,12 @@ def run_bench(*, json_out: bool = False, quick: bool = False, large: bool = Fals
                                   "manual_median_mm": float(np.median(manual_err))}
         edit_scan = next((s for s in scans if s.name == "adult_male.ply"), scans[0])
         report["edit_latency"] = edit_latency(edit_scan)
-        try:
-            from .skinning import benchmark_skinning
-            report["skinning"] = benchmark_skinning()
-        except ImportError:
-            pass
+        from .skinning import benchmark_skinning
+        report["skinning"] = benchmark_skinning()
+        walk = repo_root().parent / "shared" / "motion" / "cmu_131_01_walk.bvh"
+        if walk.exists():
+            _, _, sample_rig = stage_times(scans[0])
+            report["walk_volume"] = walk_volume_change(sample_rig, walk)
         if large:
             dense = next((s for s in scans if "dense" in s.name), scans[0])
             big = Path(tmp) / "large_2m.ply"
@@ -294,8 +325,15 @@ def run_bench(*, json_out: bool = False, quick: bool = False, large: bool = Fals
     e = report["edit_latency"]
     print(f"\nedit latency ({e['n']} moves of {e['landmark']} on {e['scan']}): "
           f"p50 {e['p50_ms']:.1f} ms, p95 {e['p95_ms']:.1f} ms")
-    if "skinning" in report:
-        print(f"skinning: {json.dumps(report['skinning'])}")
+    sk = report["skinning"]
+    print(f"skinning {sk['n_vertices']} vertices, {sk['n_influences']} influences: LBS "
+          f"{sk['lbs_ms']:.1f} ms/frame ({sk['lbs_vertices_per_s'] / 1e6:.1f} M vertices/s), "
+          f"DQS {sk['dqs_ms']:.1f} ms/frame ({sk['dqs_vertices_per_s'] / 1e6:.1f} M vertices/s)")
+    if "walk_volume" in report:
+        wv = report["walk_volume"]
+        print(f"\nlargest volume change of each limb over {wv['motion']} (sampled frames):")
+        print(_fmt_table([[r, f"{100 * wv['lbs'][r]:.1f} %", f"{100 * wv['dqs'][r]:.1f} %"]
+                          for r in LIMB_REGIONS], ["region", "LBS", "DQS"]))
     if "large" in report:
         lg = report["large"]
         print(f"large scan ({lg['triangles']} triangles): {lg['process_s']:.1f} s, "
