@@ -1,7 +1,8 @@
 """``scanrig-gui [SCAN | NAME.rig.json]``: the landmark-correction window.
 
 With no argument it opens the bundled sample scan (the first ``*.ply`` in the repository's
-``resources/`` folder, or in the installed package's ``resources``).
+``resources/`` folder, in the installed ``share/scanrig/resources``, or in the installed
+package's ``resources``).
 """
 from __future__ import annotations
 
@@ -10,7 +11,11 @@ import importlib.resources
 import sys
 from pathlib import Path
 
-RESOURCE_DIRS = (Path(__file__).resolve().parents[1] / "resources",)
+#: where the sample can be: the repository (editable install or source tree), the data
+#: files a wheel installs (``share/scanrig/resources``), the current folder's resources/
+RESOURCE_DIRS = (Path(__file__).resolve().parents[1] / "resources",
+                 Path(sys.prefix) / "share" / "scanrig" / "resources",
+                 Path.cwd() / "resources")
 
 
 def bundled_sample() -> Path | None:
