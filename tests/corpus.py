@@ -72,6 +72,11 @@ def body_scan() -> tuple[np.ndarray, np.ndarray, np.ndarray | None, list[str] | 
     bundled = sorted((ROOT / "resources").glob("*.ply"))
     if bundled:
         vertices, faces = load_mesh(bundled[0])
+        labels_path = bundled[0].with_suffix(".labels.npy")
+        truth_path = bundled[0].with_suffix(".truth.json")
+        if labels_path.is_file() and truth_path.is_file():
+            regions = json.loads(truth_path.read_text())["regions"]
+            return vertices, faces, np.load(labels_path), regions
         return vertices, faces, None, None
     vertices, faces = mannequin_mesh()
     return vertices, faces, None, None
