@@ -131,7 +131,6 @@ def manual_accuracy(model, truth: dict) -> dict[str, float]:
     from .skeleton_def import JOINT_PARENT
     f = model.frame
     given = {}
-    child_of = {"lowerarm": "hand", "hand": None, "calf": "foot", "foot": None}
     for lm, joint in MANUAL_CHECK.items():
         side, part = joint.split("_", 1)
         j = f.to_internal(np.asarray(truth["joints"][joint], float))

@@ -6,9 +6,7 @@ Exit status: 0 all good, 2 bad input (one line on stderr, nothing written for th
 from __future__ import annotations
 
 import argparse
-import os
 import sys
-import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 

@@ -6,7 +6,6 @@ from typing import TYPE_CHECKING, Protocol
 
 if TYPE_CHECKING:
     from .session import Change, RigSession
-    from .rig import Landmark
 
 
 class Command(Protocol):

@@ -19,7 +19,7 @@ import scipy.sparse as sp
 from scipy.ndimage import median_filter, uniform_filter1d
 from scipy.spatial import cKDTree
 
-from .errors import LandmarkError, ScanError
+from .errors import LandmarkError
 from .medial_axis import PARTS, MedialAxes, point_at_height, smooth_polyline
 from .rig import Landmark, readonly
 from .segmentation import (SIDES, Segmentation, find_arm_tips, find_legs, find_trunk,

@@ -228,7 +228,6 @@ def normalize_scan(vertices: np.ndarray, faces: np.ndarray, *, units: str | None
                 dropped["specks"] += len(idx)
             else:
                 kept[idx] = True
-    # also a floor fused to the feet: a thin wide layer below the ankles (rare)
     pk = p[kept]
     # yaw: the subject faces +Z
     fwd = detect_forward(pk, height)
@@ -238,7 +237,7 @@ def normalize_scan(vertices: np.ndarray, faces: np.ndarray, *, units: str | None
     p = scale * (v @ rot.T)
     pk = p[kept]
     offset = np.array([-np.median(pk[:, 0]), -pk[:, 1].min(), -np.median(pk[:, 2])])
-    # centre on the trunk, not on the arms: the mean of the mid-height band
+    # centre on the trunk, not on the arms: the box of the mid-height band
     yk = pk[:, 1] - pk[:, 1].min()
     band = (yk > 0.5 * height) & (yk < 0.6 * height)
     if band.sum() > 10:

@@ -22,8 +22,8 @@ from .mapping import (GROW_ORDER, PLANE_REGIONS, all_planes, bone_coordinates, f
                       grow_regions, main_component,
                       region_seeds, vertex_adjacency)
 from .normalize import NormalizedScan, normalize_scan
-from .rig import Landmark, Plane, Rig, Skin, readonly
-from .skeleton import JOINT_LANDMARKS, bone_tails, joints_using, place_joints
+from .rig import Landmark, Rig, Skin, readonly
+from .skeleton import bone_tails, joints_using, place_joints
 from .skeleton_def import JOINT_NAMES, JOINT_PARENT, LANDMARK_NAMES
 from .slicing import unique_edges
 from .weights import blend_weights
@@ -333,7 +333,6 @@ def rig_scan(path: str | Path, *, units: str | None = None, up: str | None = Non
                 own frame and units (``landmarks_frame="source"``) or the internal frame; or
                 the path of a landmark file (read once the scan's units are known).
     """
-    from .meshio import load_mesh
     model = open_scan(path, units=units, up=up, progress=progress,
                       target_triangles=target_triangles)
     given = None

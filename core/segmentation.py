@@ -15,8 +15,8 @@ import numpy as np
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
-from .errors import LandmarkError, ScanError
-from .slicing import Slices, plane_basis, slice_mesh
+from .errors import ScanError
+from .slicing import Slices, plane_basis
 
 SIDES = ("left", "right")
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from .commands import SetLandmarks, UndoStack
 from .errors import LandmarkError, ScanRigError
-from .pipeline import (LANDMARK_PRODUCTS, SCAN_PRODUCTS, RigState, ScanModel,
+from .pipeline import (LANDMARK_PRODUCTS, SCAN_PRODUCTS, ScanModel,
                        landmarks_from_model, make_rig, open_scan, solve_rig)
 from .rig import Landmark, Rig
 from .rigfile import read_rig_document, save_rig, scan_path_of, scan_stem
@@ -280,7 +280,7 @@ class RigSession:
             state, recomputed, moved = solve_rig(self._model, merged, previous=self._state,
                                                  changed=changed)
         except ScanRigError:
-            raise
+            raise                            # already one line for the user
         except (ValueError, IndexError, FloatingPointError, np.linalg.LinAlgError) as e:
             raise ScanRigError(f"recomputing the rig failed ({e.__class__.__name__}: {e}); "
                                "the last good rig is kept") from e
