@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from corpus import BAD_INPUTS, GOOD_INPUTS, make_corpus
-from helpers import SAMPLE, needs_shared, shared_scan_paths
+from helpers import needs_shared, shared_scan_paths
 
 
 def run(*args, cwd=None):

@@ -1,6 +1,5 @@
 """Region growing and blending weights on procedural meshes with exact answers."""
 import numpy as np
-import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 

@@ -1,6 +1,5 @@
 """rig.json and landmark files: versions, structure checks, fuzzing, atomic saves."""
 import json
-import os
 import signal
 import subprocess
 import sys

@@ -1,6 +1,5 @@
 """Slicing on procedural meshes with exact answers."""
 import numpy as np
-import pytest
 
 from helpers import cylinder
 from scanrig.slicing import edge_crossings, plane_basis, slice_mesh, unique_edges

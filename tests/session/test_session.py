@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from helpers import SAMPLE
-from scanrig.errors import LandmarkError, RigFileError, ScanRigError
+from scanrig.errors import LandmarkError
 from scanrig.session import RigSession
 from scanrig.skeleton_def import JOINT_NAMES
 
