@@ -162,6 +162,34 @@ def detect_forward(points: np.ndarray, height: float) -> np.ndarray:
     return np.array([f2[0], 0.0, f2[1]])
 
 
+def _bbox_area(q: np.ndarray) -> float:
+    if len(q) < 3:
+        return 0.0
+    e = np.ptp(q[:, [0, 2]], axis=0)
+    return float(e[0] * e[1])
+
+
+def _fused_floor_top(points: np.ndarray, height: float) -> float | None:
+    """Height below which a floor plate joined to the feet lies, or None if there is none.
+
+    points : (n, 3) float64 body vertices, Y up, metres.  A plate is a bottom layer whose
+    horizontal box is over four times that of the ankles (3-5 % of the height up); it ends
+    where the layers shrink to twice the ankles' box.
+    """
+    y = points[:, 1]
+    y0 = float(y.min())
+    ankles = _bbox_area(points[(y > y0 + 0.03 * height) & (y < y0 + 0.05 * height)])
+    step = 0.002
+    first = _bbox_area(points[y < y0 + step])
+    if ankles <= 0 or first < 4.0 * ankles:
+        return None
+    for t in np.arange(step, 0.03 * height, step):
+        band = points[(y >= y0 + t) & (y < y0 + t + step)]
+        if _bbox_area(band) < 2.0 * ankles:
+            return y0 + t
+    return None
+
+
 def normalize_scan(vertices: np.ndarray, faces: np.ndarray, *, units: str | None = None,
                    up: str | None = None,
                    progress: Callable[[float, str], None] | None = None) -> NormalizedScan:
@@ -228,6 +256,13 @@ def normalize_scan(vertices: np.ndarray, faces: np.ndarray, *, units: str | None
                 dropped["specks"] += len(idx)
             else:
                 kept[idx] = True
+    # a floor plate fused to the feet (one piece with the body): a thin layer at the bottom
+    # far wider than the ankles above it
+    cut = _fused_floor_top(p[kept], height)
+    if cut is not None:
+        plate = kept & (p[:, 1] < cut)
+        dropped["floor"] += int(plate.sum())
+        kept &= ~plate
     pk = p[kept]
     # yaw: the subject faces +Z
     fwd = detect_forward(pk, height)

@@ -111,3 +111,25 @@ def test_frame_round_trip_is_exact():
     np.testing.assert_allclose(f.to_source(f.to_internal(p)), p, atol=1e-9)
     g = Frame.from_dict(f.to_dict())
     np.testing.assert_allclose(g.to_internal(p), f.to_internal(p))
+
+
+@needs_shared
+def test_floor_plate_joined_to_the_feet_is_dropped():
+    """The floor plate of the yaw-30 scan welded to a foot by one triangle: one piece with
+    the body, still found as the thin wide layer under the ankles and dropped."""
+    from scanrig.meshio import load_mesh
+    from scanrig.normalize import mesh_components
+    from scanrig.pipeline import build_scan_model
+    scan = shared_scan_paths()[[p.stem for p in shared_scan_paths()].index("male_floor_outliers_yaw30")]
+    v, f = load_mesh(scan)
+    comp = mesh_components(len(v), f)
+    plate, body = np.flatnonzero(comp == 1), np.flatnonzero(comp == 0)
+    low = body[np.argmin(v[body, 2])]
+    a, b = plate[np.argsort(np.linalg.norm(v[plate] - v[low], axis=1))[:2]]
+    fused = np.vstack([f, [[low, a, b]]])
+    assert np.bincount(mesh_components(len(v), fused))[0] == len(body) + len(plate)
+    model = build_scan_model(v, fused)
+    assert abs(model.scan.dropped["floor"] - len(plate)) <= 0.05 * len(plate)
+    state, _, _ = solve_rig(model, landmarks_from_model(model))
+    errs = joint_errors(make_rig(model, state), truth_for(scan))
+    assert max(errs[j] for j in EVAL_JOINTS) <= 50.0
