@@ -245,25 +245,21 @@ class RigSession:
         return change
 
     def undo(self) -> Change | None:
-        cmd = self._stack.pop_undo()
-        if cmd is None:
-            return None
-        try:
-            change = cmd.revert(self)
-        except ScanRigError:
-            self._stack.restore_undo(cmd)
-            raise
-        self._emit(change)
-        return change
+        """Revert the last edit (None when there is none)."""
+        return self._replay(self._stack.pop_undo, "revert", self._stack.restore_undo)
 
     def redo(self) -> Change | None:
-        cmd = self._stack.pop_redo()
+        """Apply the last undone edit again (None when there is none)."""
+        return self._replay(self._stack.pop_redo, "apply", self._stack.restore_redo)
+
+    def _replay(self, pop, method: str, restore) -> Change | None:
+        cmd = pop()
         if cmd is None:
             return None
         try:
-            change = cmd.apply(self)
+            change = getattr(cmd, method)(self)
         except ScanRigError:
-            self._stack.restore_redo(cmd)
+            restore(cmd)                     # the stack stays as it was, like the state
             raise
         self._emit(change)
         return change
