@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from helpers import SAMPLE
-from scanrig.errors import LandmarkError
+from scanrig.errors import LandmarkError, ScanRigError
 from scanrig.session import RigSession
 from scanrig.skeleton_def import JOINT_NAMES
 
@@ -152,3 +152,25 @@ def test_warnings_flag_asymmetric_limbs(session):
     # drag the left wrist down to the fingertip: the left arm gets much longer
     session.move_landmark("left_wrist", fingertip + 0.3 * (wrist - fingertip), internal=True)
     assert any("arm lengths differ" in w for w in session.warnings)
+
+
+def test_a_failing_recompute_keeps_the_last_good_rig(session, monkeypatch):
+    import scanrig.session as sess
+    j0 = session.rig.joints.copy()
+    base = session.landmark_info["left_elbow"].position
+
+    def broken(*a, **k):
+        raise FloatingPointError("simulated")
+    monkeypatch.setattr(sess, "solve_rig", broken)
+    with pytest.raises(ScanRigError, match="last good rig is kept"):
+        session.move_landmark("left_elbow", base + [0, 0.02, 0], internal=True)
+    np.testing.assert_array_equal(session.rig.joints, j0)
+    assert not session.can_undo
+    monkeypatch.undo()
+    session.move_landmark("left_elbow", base + [0, 0.02, 0], internal=True)
+    monkeypatch.setattr(sess, "solve_rig", broken)
+    j1 = session.rig.joints.copy()
+    with pytest.raises(ScanRigError):
+        session.undo()
+    np.testing.assert_array_equal(session.rig.joints, j1)
+    assert session.can_undo                       # the edit is still there to undo later
