@@ -263,7 +263,10 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
         ie = int(np.searchsorted(cum, s_el))
         ie = min(max(ie, iw + 1), len(C) - 1)
         lm[f"{side}_wrist"] = Landmark(_section_point(lt, iw, (0, 0, 1)), "auto", 0.6)
-        lm[f"{side}_elbow"] = Landmark(_section_point(lt, ie, (0, 0, -1)), "auto", 0.5)
+        # the outside of the elbow (seen from the front), square to the arm's axis there
+        out_dir = np.array([sign, 0.0, 0.0])
+        out_dir -= lt.normals[ie] * (out_dir @ lt.normals[ie])
+        lm[f"{side}_elbow"] = Landmark(_section_point(lt, ie, out_dir), "auto", 0.5)
         arm_axes[side] = arm[::-1].copy()             # shoulder -> tip
     # ---- legs --------------------------------------------------------------------------
     leg_axes = {}

@@ -55,7 +55,7 @@ for _side in ("left", "right"):
     LANDMARK_DESCRIPTIONS.update({
         f"{_side}_armpit": f"{_side} armpit: the highest point of the gap between arm and torso",
         f"{_side}_acromion": f"{_side} shoulder tip: the outer top of the shoulder, above the joint",
-        f"{_side}_elbow": f"{_side} elbow: back of the elbow (olecranon), where the arm bends",
+        f"{_side}_elbow": f"{_side} elbow: outside of the elbow at the joint, where the arm bends",
         f"{_side}_wrist": f"{_side} wrist: front of the wrist, its narrowest point above the hand",
         f"{_side}_fingertip": f"{_side} hand's end: the tip of the middle finger",
         f"{_side}_hip": f"{_side} hip: outside of the pelvis at the height of the hip joint",
