@@ -100,10 +100,11 @@ def _track(s: Slices, start_plane: int, start_center: np.ndarray, step: int, sto
                 d = np.linalg.norm((s.piece_center[cand] - c)[:, [0, 2]], axis=1)
                 if steady:
                     # a piece whose box holds the running centre is the trunk, even when
-                    # an arm joined to it pulls its centre aside
+                    # an arm joined to it pulls its centre aside; one that does not must be
+                    # close (no jumping sideways onto an arm)
                     half = 0.5 * _extent3(s, cand)[:, [0, 2]]
                     inside = np.all(np.abs((s.piece_center[cand] - c)[:, [0, 2]]) <= half, 1)
-                    d = np.where(inside, 0.0, d)
+                    d = np.where(inside, 0.0, np.where(d <= 0.5 * radius, d, np.inf))
                 j = int(np.argmin(d))
                 if d[j] <= radius:
                     best = int(cand[j])
@@ -225,17 +226,25 @@ def find_trunk(s: Slices, height: float, crotch_y: float, legs: dict | None = No
     else:
         start_c = np.array([0.0, crotch_y, 0.0])
     k0 = min((k for k in by_plane if k >= kc), default=kc)
-    up = _track(s, k0, start_c, +1, top, 0.12 * height / 1.7, max_gap=12, steady=True)
-    if up.planes.size == 0 or up.planes[-1] < top - int(0.05 * height / s.spacing):
-        # fall back to walking down from the head
-        cand = by_plane[top]
-        start = cand[np.argmax(s.piece_count[cand])]
-        down = _track(s, top, s.piece_center[start], -1, kc, 0.12 * height / 1.7, max_gap=12,
-                      steady=True)
-        if down.planes.size > up.planes.size:
-            return down
+    radius = 0.12 * height / 1.7
+    up = _track(s, k0, start_c, +1, top, radius, max_gap=12, steady=True)
     r = slice(None, None, -1)
-    return Track(up.pieces[r], up.planes[r], up.centers[r], up.extents[r], up.counts[r])
+    up = Track(up.pieces[r], up.planes[r], up.centers[r], up.extents[r], up.counts[r])
+    if up.planes.size and up.planes[0] >= top - int(0.05 * height / s.spacing):
+        return up
+    # the walk up lost the trunk (arms joined to it, a hole): walk down from the head
+    # and keep its part above where the walk up ended
+    cand = by_plane[top]
+    start = cand[np.argmax(s.piece_count[cand])]
+    down = _track(s, top, s.piece_center[start], -1, kc, radius, max_gap=12, steady=True)
+    if not up.planes.size:
+        return down
+    above = down.planes > up.planes[0]
+    return Track(np.concatenate([down.pieces[above], up.pieces]),
+                 np.concatenate([down.planes[above], up.planes]),
+                 np.concatenate([down.centers[above], up.centers]),
+                 np.concatenate([down.extents[above], up.extents]),
+                 np.concatenate([down.counts[above], up.counts]))
 
 
 def find_arm_tips(s: Slices, trunk: Track, crotch_y: float, height: float,
@@ -272,11 +281,13 @@ def find_arm_tips(s: Slices, trunk: Track, crotch_y: float, height: float,
             excl = [trunk.pieces] + ([t.pieces for t in legs.values()] if legs else [])
             tr = _track(s, k, s.piece_center[p], -1, 0, 0.08 * height / 1.7,
                         exclude=np.concatenate(excl))
-            path = float(np.linalg.norm(np.diff(tr.centers, axis=0), axis=1).sum()) \
+            reach = float(np.linalg.norm(tr.centers[-1] - tr.centers[0])) \
                 if tr.planes.size > 1 else 0.0
             drop = (tr.planes[0] - tr.planes[-1]) * s.spacing if tr.planes.size else 0.0
-            # along the arm, whatever its angle, and going down (not a T-pose arm's underside)
-            if path > 0.18 * height and drop > 0.07 * height:
+            # as long as an arm, whatever its angle (the straight distance: a jittery
+            # track's path is longer than it reaches), and going down (not a T-pose arm's
+            # underside)
+            if reach > 0.18 * height and drop > 0.07 * height:
                 out[side] = (k, tr)
                 break
     return out
