@@ -46,8 +46,8 @@ RAISED_SIDE = 0.040
 #: the hip joint sits this far above the crotch (fraction of stature; trochanter 0.53 H)
 HIP_ABOVE_CROTCH = 0.055
 #: and this far lateral / posterior of the upper thigh's axis (fractions of its width, depth)
-HIP_LATERAL = 0.10
-HIP_POSTERIOR = 0.27
+HIP_LATERAL = 0.13
+HIP_POSTERIOR = 0.34
 #: the cervical spine lies behind the neck's cross-section centre (fraction of its depth)
 NECK_POSTERIOR = 0.17
 
