@@ -48,8 +48,10 @@ HIP_ABOVE_CROTCH = 0.055
 #: and this far lateral / posterior of the upper thigh's axis (fractions of its width, depth)
 HIP_LATERAL = 0.13
 HIP_POSTERIOR = 0.34
-#: the cervical spine lies behind the neck's cross-section centre (fraction of its depth)
-NECK_POSTERIOR = 0.17
+#: the cervical spine lies behind the neck's cross-section centre (fractions of its depth:
+#: the mean measured over the reference scans at the neck base and at the skull base)
+NECK_POSTERIOR = 0.16
+HEAD_POSTERIOR = 0.12
 
 
 @dataclass(frozen=True)

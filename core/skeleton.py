@@ -12,7 +12,8 @@ from typing import Mapping
 
 import numpy as np
 
-from .landmarks import HEAD_ON_TRUNK, NECK_ON_TRUNK, NECK_POSTERIOR, BodyAnalysis
+from .landmarks import (HEAD_ON_TRUNK, HEAD_POSTERIOR, NECK_ON_TRUNK, NECK_POSTERIOR,
+                        BodyAnalysis)
 from .medial_axis import MedialAxes, closest_point_on_polyline, point_at_height
 from .skeleton_def import BONE_TAIL, JOINT_NAMES
 
@@ -77,19 +78,19 @@ def place_joints(landmarks: Mapping[str, np.ndarray], analysis: BodyAnalysis, *,
         put("hips", 0.5 * (lt + rt))
     hips = out[idx["hips"]]
     trunk = ax.trunk
-    def spine(y: float) -> np.ndarray:
+    def spine(y: float, posterior: float) -> np.ndarray:
         # the spine runs behind the centre of the neck's cross-section
         c = point_at_height(trunk, y)
-        c[2] -= NECK_POSTERIOR * analysis.trunk_depth_at(y)
+        c[2] -= posterior * analysis.trunk_depth_at(y)
         return c
 
     if "neck" in todo:
-        put("neck", spine(L["neck"][1]))
+        put("neck", spine(L["neck"][1], NECK_POSTERIOR))
     neck = out[idx["neck"]]
     if "head" in todo:
         top = L["head_top"][1]
         frac = (HEAD_ON_TRUNK - NECK_ON_TRUNK) / (1.0 - NECK_ON_TRUNK)
-        put("head", spine(neck[1] + frac * (top - neck[1])))
+        put("head", spine(neck[1] + frac * (top - neck[1]), HEAD_POSTERIOR))
     if "lowertrunk" in todo:
         c = point_at_height(trunk, L["waist"][1])
         put("lowertrunk", np.array([hips[0], c[1], 0.5 * (c[2] + hips[2])]))
