@@ -2,7 +2,8 @@
 
 Each joint depends on named landmarks only (``JOINT_LANDMARKS``), so a landmark edit re-snaps
 just the joints that use it.  Hinge joints (elbow, wrist, knee, ankle, neck, spine) are the
-medial-axis point nearest their landmark, as in the paper.  Ball joints (shoulder, hip) are
+medial-axis point nearest their landmark, as in the paper (the knee: the axis point at its
+landmark's height, since the kneecap is in front of the bend).  Ball joints (shoulder, hip) are
 not on a slice centroid: their centre sits inside the shoulder cap or above the crotch, so
 they are their landmark plus the offset measured when the scan was analysed.
 """
@@ -70,7 +71,9 @@ def place_joints(landmarks: Mapping[str, np.ndarray], analysis: BodyAnalysis, *,
         if f"{side}_thigh" in todo:
             put(f"{side}_thigh", L[f"{side}_hip"] + analysis.joint_offsets[f"{side}_thigh"])
         if f"{side}_calf" in todo:
-            put(f"{side}_calf", closest_point_on_polyline(leg, L[f"{side}_knee"])[0])
+            # the kneecap sits in front of the bend of the leg's axis, where the nearest
+            # axis point slides up the thigh: the knee is the axis at the landmark's height
+            put(f"{side}_calf", point_at_height(leg, L[f"{side}_knee"][1]))
         if f"{side}_foot" in todo:
             put(f"{side}_foot", closest_point_on_polyline(leg, L[f"{side}_ankle"])[0])
     lt, rt = out[idx["left_thigh"]], out[idx["right_thigh"]]
