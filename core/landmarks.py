@@ -52,6 +52,11 @@ HIP_POSTERIOR = 0.34
 #: the mean measured over the reference scans at the neck base and at the skull base)
 NECK_POSTERIOR = 0.16
 HEAD_POSTERIOR = 0.12
+#: hinge joints sit behind the limb's cross-section centre by these fractions of its depth
+#: (mean measured over the reference scans; the knee's is about zero)
+ELBOW_POSTERIOR = 0.20
+WRIST_POSTERIOR = 0.17
+ANKLE_POSTERIOR = 0.10
 
 
 @dataclass(frozen=True)
@@ -68,6 +73,8 @@ class BodyAnalysis:
                  (shoulder and hip): the joint is its landmark plus this offset
     trunk_depth : (k,) float64 front-to-back size of the trunk's slice at each point of
                   ``axes.trunk``
+    limb_depth  : part -> (k,) float64 front-to-back size of the limb's cross-section at each
+                  point of that part's medial axis
     part_points : (p, 3) float64 slice points whose body part is certain
     part_labels : (p,) int8 their part: index into medial_axis.PARTS
     """
@@ -79,9 +86,16 @@ class BodyAnalysis:
     landmarks: dict
     joint_offsets: dict
     trunk_depth: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+    limb_depth: dict = field(repr=False, default_factory=dict)
     part_points: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 3)))
     part_labels: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0, np.int8))
     segmentation: Segmentation = field(repr=False, default=None)
+
+    def limb_depth_at(self, part: str, s: float) -> float:
+        """Front-to-back size of a limb at arc length ``s`` along its medial axis."""
+        ax = self.axes[part]
+        cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(ax, axis=0), axis=1))])
+        return float(np.interp(s, cum, self.limb_depth[part]))
 
     def trunk_depth_at(self, y: float) -> float:
         """Front-to-back size of the trunk at height ``y``."""
@@ -130,6 +144,7 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
     lm: dict[str, Landmark] = {}
     offsets: dict[str, np.ndarray] = {}
     arm_axes: dict[str, np.ndarray] = {}
+    axis_depth: dict[str, np.ndarray] = {}
     arm_traces = {}
     armpit_y: dict[str, float] = {}
     for sign, side in ((1.0, "left"), (-1.0, "right")):
@@ -270,6 +285,10 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
         out_dir -= lt.normals[ie] * (out_dir @ lt.normals[ie])
         lm[f"{side}_elbow"] = Landmark(_section_point(lt, ie, out_dir), "auto", 0.5)
         arm_axes[side] = arm[::-1].copy()             # shoulder -> tip
+        depth = np.array([np.ptp(q[:, 2]) if len(q) else np.nan for q in lt.points])
+        depth = median_filter(np.nan_to_num(depth, nan=float(np.nanmedian(depth))), size=5,
+                              mode="nearest")
+        axis_depth[f"{side}_arm"] = np.concatenate([depth[-1:], depth])[::-1].copy()
     # ---- legs --------------------------------------------------------------------------
     leg_axes = {}
     for sign, side in ((1.0, "left"), (-1.0, "right")):
@@ -298,6 +317,8 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
         foot = Vk[(Vk[:, 1] < 0.06 * H) & (sign * Vk[:, 0] > 0)]
         lm[f"{side}_toe"] = Landmark(_surface_extreme(foot, (0.0, 0.0, 1.0)), "auto", 0.8)
         leg_axes[side] = np.concatenate([joint[None], A[A[:, 1] < hy][::-1]])
+        d_leg = median_filter(t.extents[:, 0], size=5, mode="nearest")[A[:, 1] < hy][::-1]
+        axis_depth[f"{side}_leg"] = np.concatenate([d_leg[:1], d_leg])
     axes = MedialAxes(trunk=trunk_axis, left_arm=arm_axes["left"], right_arm=arm_axes["right"],
                       left_leg=leg_axes["left"], right_leg=leg_axes["right"])
     # body-part evidence: slice pieces that certainly belong to one part
@@ -322,6 +343,7 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
                         landmarks=lm, joint_offsets={k: readonly(v) for k, v in offsets.items()},
                         trunk_depth=readonly(median_filter(trunk.extents[:, 0], size=5,
                                                            mode="nearest")),
+                        limb_depth={k: readonly(v) for k, v in axis_depth.items()},
                         part_points=readonly(np.concatenate(pp)),
                         part_labels=readonly(np.concatenate(pl)), segmentation=seg_obj)
 

@@ -13,8 +13,8 @@ from typing import Mapping
 
 import numpy as np
 
-from .landmarks import (HEAD_ON_TRUNK, HEAD_POSTERIOR, NECK_ON_TRUNK, NECK_POSTERIOR,
-                        BodyAnalysis)
+from .landmarks import (ANKLE_POSTERIOR, ELBOW_POSTERIOR, HEAD_ON_TRUNK, HEAD_POSTERIOR,
+                        NECK_ON_TRUNK, NECK_POSTERIOR, WRIST_POSTERIOR, BodyAnalysis)
 from .medial_axis import MedialAxes, closest_point_on_polyline, point_at_height
 from .skeleton_def import BONE_TAIL, JOINT_NAMES
 
@@ -60,14 +60,21 @@ def place_joints(landmarks: Mapping[str, np.ndarray], analysis: BodyAnalysis, *,
     def put(name: str, value: np.ndarray) -> None:
         out[idx[name]] = value
 
+    def hinge(part: str, landmark: np.ndarray, posterior: float) -> np.ndarray:
+        # the nearest medial-axis point, moved back by a fraction of the limb's depth there
+        # (the hinge's axis runs behind the cross-section's centre)
+        q, s = closest_point_on_polyline(ax[part], landmark)
+        q[2] -= posterior * analysis.limb_depth_at(part, s)
+        return q
+
     for side in ("left", "right"):
         arm, leg = ax[f"{side}_arm"], ax[f"{side}_leg"]
         if f"{side}_upperarm" in todo:
             put(f"{side}_upperarm", L[f"{side}_acromion"] + analysis.joint_offsets[f"{side}_upperarm"])
         if f"{side}_lowerarm" in todo:
-            put(f"{side}_lowerarm", closest_point_on_polyline(arm, L[f"{side}_elbow"])[0])
+            put(f"{side}_lowerarm", hinge(f"{side}_arm", L[f"{side}_elbow"], ELBOW_POSTERIOR))
         if f"{side}_hand" in todo:
-            put(f"{side}_hand", closest_point_on_polyline(arm, L[f"{side}_wrist"])[0])
+            put(f"{side}_hand", hinge(f"{side}_arm", L[f"{side}_wrist"], WRIST_POSTERIOR))
         if f"{side}_thigh" in todo:
             put(f"{side}_thigh", L[f"{side}_hip"] + analysis.joint_offsets[f"{side}_thigh"])
         if f"{side}_calf" in todo:
@@ -75,7 +82,7 @@ def place_joints(landmarks: Mapping[str, np.ndarray], analysis: BodyAnalysis, *,
             # axis point slides up the thigh: the knee is the axis at the landmark's height
             put(f"{side}_calf", point_at_height(leg, L[f"{side}_knee"][1]))
         if f"{side}_foot" in todo:
-            put(f"{side}_foot", closest_point_on_polyline(leg, L[f"{side}_ankle"])[0])
+            put(f"{side}_foot", hinge(f"{side}_leg", L[f"{side}_ankle"], ANKLE_POSTERIOR))
     lt, rt = out[idx["left_thigh"]], out[idx["right_thigh"]]
     if "hips" in todo:
         put("hips", 0.5 * (lt + rt))
