@@ -68,7 +68,7 @@ def place_joints(landmarks: Mapping[str, np.ndarray], analysis: BodyAnalysis, *,
         return q
 
     for side in ("left", "right"):
-        arm, leg = ax[f"{side}_arm"], ax[f"{side}_leg"]
+        leg = ax[f"{side}_leg"]
         if f"{side}_upperarm" in todo:
             put(f"{side}_upperarm", L[f"{side}_acromion"] + analysis.joint_offsets[f"{side}_upperarm"])
         if f"{side}_lowerarm" in todo:
