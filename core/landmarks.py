@@ -57,6 +57,9 @@ HEAD_POSTERIOR = 0.12
 ELBOW_POSTERIOR = 0.20
 WRIST_POSTERIOR = 0.17
 ANKLE_POSTERIOR = 0.10
+#: the pelvis (root) joint above / in front of the hip joints' midpoint (fractions of stature)
+PELVIS_UP = 0.0058
+PELVIS_FORWARD = 0.0046
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,8 @@ from typing import Mapping
 import numpy as np
 
 from .landmarks import (ANKLE_POSTERIOR, ELBOW_POSTERIOR, HEAD_ON_TRUNK, HEAD_POSTERIOR,
-                        NECK_ON_TRUNK, NECK_POSTERIOR, WRIST_POSTERIOR, BodyAnalysis)
+                        NECK_ON_TRUNK, NECK_POSTERIOR, PELVIS_FORWARD, PELVIS_UP, WRIST_POSTERIOR,
+                        BodyAnalysis)
 from .medial_axis import MedialAxes, closest_point_on_polyline, point_at_height
 from .skeleton_def import BONE_TAIL, JOINT_NAMES
 
@@ -85,7 +86,8 @@ def place_joints(landmarks: Mapping[str, np.ndarray], analysis: BodyAnalysis, *,
             put(f"{side}_foot", hinge(f"{side}_leg", L[f"{side}_ankle"], ANKLE_POSTERIOR))
     lt, rt = out[idx["left_thigh"]], out[idx["right_thigh"]]
     if "hips" in todo:
-        put("hips", 0.5 * (lt + rt))
+        # the pelvis joint sits a little above and in front of the hip joints' midpoint
+        put("hips", 0.5 * (lt + rt) + analysis.height * np.array([0.0, PELVIS_UP, PELVIS_FORWARD]))
     hips = out[idx["hips"]]
     trunk = ax.trunk
     def spine(y: float, posterior: float) -> np.ndarray:
