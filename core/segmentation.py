@@ -284,10 +284,10 @@ def find_arm_tips(s: Slices, trunk: Track, crotch_y: float, height: float,
             reach = float(np.linalg.norm(tr.centers[-1] - tr.centers[0])) \
                 if tr.planes.size > 1 else 0.0
             drop = (tr.planes[0] - tr.planes[-1]) * s.spacing if tr.planes.size else 0.0
-            # as long as an arm, whatever its angle (the straight distance: a jittery
-            # track's path is longer than it reaches), and going down (not a T-pose arm's
-            # underside)
-            if reach > 0.18 * height and drop > 0.07 * height:
+            # as long as an arm (the straight distance: a jittery track's path is longer
+            # than it reaches), and going down at up to 70 degrees from vertical (not a
+            # T-pose arm's underside wandering sideways)
+            if reach > 0.18 * height and drop > max(0.1 * height, 0.34 * reach):
                 out[side] = (k, tr)
                 break
     return out
