@@ -121,6 +121,7 @@ class MainWindow(QMainWindow):
                                            QKeySequence("Ctrl+Shift+S"))
         self.import_action = self._action(file_menu, "&Import landmarks...",
                                           self.import_dialog)
+        self._action(file_menu, "Load &motion (BVH)...", lambda: self.playback.load_dialog())
         file_menu.addSeparator()
         self._action(file_menu, "&Quit", self.close, QKeySequence.Quit)
         edit_menu = bar.addMenu("&Edit")
@@ -395,7 +396,17 @@ class MainWindow(QMainWindow):
         urls = event.mimeData().urls()
         if urls and urls[0].isLocalFile():
             event.acceptProposedAction()
-            self.open_path(urls[0].toLocalFile())
+            self.open_dropped(urls[0].toLocalFile())
+
+    def open_dropped(self, path) -> None:
+        """A dropped file: a BVH plays on the rig shown, anything else is opened."""
+        if str(path).lower().endswith(".bvh"):
+            if self.session is None:
+                self.show_error("open a scan before playing a motion on it")
+            else:
+                self.playback.load(path)
+        else:
+            self.open_path(path)
 
     # -- closing -------------------------------------------------------------------------------
     def closeEvent(self, event) -> None:

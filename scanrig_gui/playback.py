@@ -14,12 +14,13 @@ from pathlib import Path
 
 import numpy as np
 from PySide6.QtCore import Qt, QTimer, Signal
-from PySide6.QtWidgets import (QComboBox, QFileDialog, QHBoxLayout, QLabel, QPushButton,
-                               QSlider, QVBoxLayout, QWidget)
+from PySide6.QtWidgets import (QCheckBox, QComboBox, QFileDialog, QHBoxLayout, QLabel,
+                               QPushButton, QSlider, QVBoxLayout, QWidget)
 
 from . import one_line
 
 PLAYBACK_FPS = 30.0
+SPEEDS = (0.25, 0.5, 1.0, 2.0)
 
 
 @dataclass(frozen=True)
@@ -59,7 +60,7 @@ def pose_motion(path, rig, rest_normals: np.ndarray, *, fps: float = PLAYBACK_FP
 
 
 class PlaybackPanel(QWidget):
-    """Load motion, play / pause, scrub, LBS or DQS."""
+    """Load motion, play / pause, scrub, loop, speed, LBS or DQS."""
 
     frame_shown = Signal(int)
 
@@ -84,11 +85,19 @@ class PlaybackPanel(QWidget):
         self.method.addItems(("LBS", "DQS"))
         self.method.setToolTip("linear blend or dual-quaternion skinning")
         self.method.currentIndexChanged.connect(lambda _: self._show_frame(self.frame))
+        self.speed = QComboBox(self)
+        self.speed.addItems([f"{s:g}x" for s in SPEEDS])
+        self.speed.setCurrentIndex(SPEEDS.index(1.0))
+        self.speed.setToolTip("playback speed")
+        self.speed.currentIndexChanged.connect(self._restart_clock)
+        self.loop = QCheckBox("Loop", self)
+        self.loop.setChecked(True)
         self.slider = QSlider(Qt.Horizontal, self)
         self.slider.valueChanged.connect(self._on_slider)
         self.label = QLabel("No motion", self)
         row = QHBoxLayout()
-        for w in (self.load_button, self.play_button, self.stop_button, self.method):
+        for w in (self.load_button, self.play_button, self.stop_button, self.method, self.speed,
+                  self.loop):
             row.addWidget(w)
         layout = QVBoxLayout(self)
         layout.setContentsMargins(2, 2, 2, 2)
@@ -172,13 +181,25 @@ class PlaybackPanel(QWidget):
         self.motion = None
         self._update_controls()
 
+    @property
+    def speed_factor(self) -> float:
+        return SPEEDS[self.speed.currentIndex()]
+
+    def _restart_clock(self, *_) -> None:
+        self._started, self._start_frame = time.perf_counter(), self.frame
+
     def _tick(self) -> None:
         m = self.motion
         if m is None:
             self._timer.stop()
             return
         elapsed = time.perf_counter() - self._started     # real time: frames drop, not slow
-        self._show_frame(int(self._start_frame + elapsed * m.fps) % m.n_frames)
+        frame = int(self._start_frame + elapsed * m.fps * self.speed_factor)
+        if frame >= m.n_frames and not self.loop.isChecked():
+            self._show_frame(m.n_frames - 1)
+            self.pause()
+            return
+        self._show_frame(frame % m.n_frames)
 
     def _on_slider(self, value: int) -> None:
         if self.motion is not None and value != self.frame:

@@ -78,3 +78,27 @@ def test_a_bad_motion_file_is_an_error(window, tmp_path):
     assert not window.playback.load(bad)
     assert "bad.bvh" in window.last_error
     assert window.viewport.pose is None
+
+
+def test_speed_loop_and_a_dropped_bvh(qtbot, window, motion_path):
+    panel = window.playback
+    window.open_dropped(str(motion_path))               # what a drop of the file does
+    assert panel.motion is not None and panel.motion_path == motion_path
+    n = panel.motion.n_frames
+    # without loop, playing from near the end stops on the last frame
+    panel.loop.setChecked(False)
+    panel.speed.setCurrentText("2x")
+    assert panel.speed_factor == 2.0
+    panel.slider.setValue(max(0, n - 3))
+    panel.play()
+    qtbot.waitUntil(lambda: not panel.playing, timeout=10000)
+    assert panel.frame == n - 1
+    # with loop it wraps around and keeps playing
+    panel.loop.setChecked(True)
+    frames = []
+    panel.frame_shown.connect(frames.append)
+    panel.slider.setValue(max(0, n - 3))
+    panel.play()
+    qtbot.waitUntil(lambda: any(f < n - 3 for f in frames), timeout=10000)
+    assert panel.playing
+    panel.stop()
