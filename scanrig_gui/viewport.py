@@ -404,7 +404,21 @@ class Viewport(QWidget):
         self._set_scan_geometry(vertices, normals)
         if first:
             self._apply_visibility()
+            cam = self.plotter.camera
+            self._rest_camera = (np.asarray(cam.focal_point), np.asarray(cam.position))
+        self._follow(self.pose[0][0] - np.asarray(self.session.rig.joints[0]))
         self.mark_dirty("skeleton")
+
+    def _follow(self, shift: np.ndarray) -> None:
+        """Keep a travelling body in view: the camera moves with the hips' horizontal travel."""
+        if getattr(self, "_rest_camera", None) is None:
+            return
+        focal, position = self._rest_camera
+        move = np.array([shift[0], 0.0, shift[2]])
+        cam = self.plotter.camera
+        cam.focal_point = tuple(focal + move)
+        cam.position = tuple(position + move)
+        self.plotter.renderer.ResetCameraClippingRange()
 
     def show_rest(self) -> None:
         """Back to the scanned (rest) pose, with every layer as the View menu says."""
@@ -412,6 +426,8 @@ class Viewport(QWidget):
             self.pose = None
             return
         self.pose = None
+        self._follow(np.zeros(3))                       # the camera back where it was
+        self._rest_camera = None
         self._set_scan_geometry(self.session.rig.vertices, self.rest_normals)
         self._apply_visibility()
         self.mark_dirty("skeleton")

@@ -2,9 +2,10 @@
 
     xvfb-run -a -s "-screen 0 1600x1200x24" python scripts/screenshots.py [SCAN] [--out DIR]
 
-writes DIR/window.png (the bundled sample rigged: regions, landmarks, skeleton, planes) and
+writes DIR/window.png (the bundled sample rigged: regions, landmarks, skeleton, planes),
 DIR/after_drag.png (the same after a landmark was dragged through the VTK interactor's mouse
-events, as a user would).  DIR defaults to docs/screenshots.  Needs an X server (Xvfb).
+events, as a user would) and, when ../shared/motion is there, DIR/playback.png (the rig
+walking the CMU walk).  DIR defaults to docs/screenshots.  Needs an X server (Xvfb).
 """
 from __future__ import annotations
 
@@ -80,6 +81,15 @@ def render_screenshots(app, window, out_dir: Path) -> dict[str, Path]:
     window.viewport.select_landmark(None)            # the sphere in its "manual" colour
     _wait(app, window)
     window.grab().save(str(paths["after_drag"]))
+    motion = ROOT.parent / "shared" / "motion" / "cmu_131_01_walk.bvh"
+    if motion.exists() and window.playback.load(motion):
+        # the rig walking: a frame mid-stride, the camera following the hips
+        window.playback._show_frame(window.playback.motion.n_frames * 3 // 5)
+        _wait(app, window)
+        window.viewport.render()
+        paths["playback"] = out_dir / "playback.png"
+        window.grab().save(str(paths["playback"]))
+        window.playback.stop()
     return paths
 
 
