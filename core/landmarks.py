@@ -231,47 +231,8 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
             armpit = q[int(np.argmin(q[:, 1]))]
         lm[f"{side}_armpit"] = Landmark(armpit, "auto", 0.8)
         # shoulder joint and acromion
-        # the upper arm's axis: a line through the proximal quarter of the trace
-        ua = C[cum >= 0.72 * L] if np.count_nonzero(cum >= 0.72 * L) >= 3 else C[-3:]
-        u_dir = ua[-1] - ua[0]
-        u_dir /= max(np.linalg.norm(u_dir), 1e-9)
-        elevation = float(np.degrees(np.arccos(np.clip(u_dir[1], -1.0, 1.0))))
-        if not tpose and elevation <= ABDUCTED_DEG:
-            c0 = C[-1]
-            jx, jz = c0[0], c0[2]
-            jy = armpit_y[side] + 0.06 * sc
-            for _ in range(4):
-                top = _top_above(Vk, jx, jz, armpit_y[side], sc, jy + _cap(SHOULDER_CAP_TOP, H))
-                jy = top - _cap(SHOULDER_CAP_TOP, H)
-                band = Vk[(np.abs(Vk[:, 1] - jy) < 0.006 * sc) & (np.abs(Vk[:, 2] - jz) < 0.08 * sc)]
-                outer = float((sign * band[:, 0]).max()) if len(band) else sign * jx
-                jx = sign * (outer - _cap(SHOULDER_CAP_SIDE, H))
-            joint = np.array([jx, jy, jz])
-            acromion = np.array([jx, top, jz])
-        elif not tpose:
-            # a raised arm: the side of the shoulder is the arm itself, so the joint is put on
-            # the upper arm's axis, a cap depth under the shoulder's top and just outside the
-            # chest's side (least squares along the axis: the better-posed constraint wins)
-            half = _trunk_half_width(s, trunk, armpit_y[side] - 0.1 * sc, sign)
-            x_target = sign * (half + _cap(RAISED_SIDE, H))
-            p0 = C[-1]
-            t = 0.0
-            for _ in range(5):
-                p = p0 + u_dir * t
-                top = _top_above(Vk, p[0], p[2], armpit_y[side], sc, p[1] + _cap(SHOULDER_CAP_TOP, H))
-                y_target = top - _cap(SHOULDER_CAP_TOP, H)
-                a = u_dir[[0, 1]]
-                r = np.array([x_target - p0[0], y_target - p0[1]])
-                t = float(np.clip((a @ r) / max(a @ a, 1e-9), 0.0, 0.3 * sc))
-            joint = p0 + u_dir * t
-            acromion = np.array([joint[0], top, joint[2]])
-        else:
-            # T-pose: the joint is a cap depth outside the trunk's side, under the top
-            half = _trunk_half_width(s, trunk, C[0, 1] - 0.2 * sc, sign)
-            jx, jz = sign * (half + _cap(SHOULDER_CAP_SIDE, H)), C[-1, 2]
-            top = _top_above(Vk, jx, jz, -np.inf, sc, C[-1, 1] + _cap(SHOULDER_CAP_TOP, H))
-            joint = np.array([jx, top - _cap(SHOULDER_CAP_TOP, H), jz])
-            acromion = np.array([jx, top, jz])
+        joint, acromion = _shoulder_joint(Vk, s, trunk, C, cum, L, sign, armpit_y[side],
+                                          tpose, H)
         acromion = _snap(tree, Vk, acromion)
         lm[f"{side}_acromion"] = Landmark(acromion, "auto", 0.6)
         offsets[f"{side}_upperarm"] = joint - acromion
@@ -349,6 +310,55 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
                         limb_depth={k: readonly(v) for k, v in axis_depth.items()},
                         part_points=readonly(np.concatenate(pp)),
                         part_labels=readonly(np.concatenate(pl)), segmentation=seg_obj)
+
+
+def _shoulder_joint(Vk: np.ndarray, s, trunk, C: np.ndarray, cum: np.ndarray, L: float,
+                    sign: float, armpit_y: float, tpose: bool, H: float
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """The shoulder's ball-joint centre and the acromion above it (not yet on the surface).
+
+    Vk : (n, 3) body vertices; C : (k, 3) the arm's trace centres, fingertip first, with arc
+    lengths ``cum`` (k,) of total ``L``; sign : +1 left, -1 right; H : stature.
+    Scanner stance and A-pose (upper arm within ABDUCTED_DEG of vertical): a cap depth under
+    the shoulder's top and inside its side.  A raised arm: on the upper arm's axis, a cap
+    depth under the top and just outside the chest (least squares along the axis, so the
+    better-posed constraint wins).  A T-pose: a cap depth outside the trunk's side, under
+    the top.
+    """
+    sc = H / 1.7
+    # the upper arm's axis: a line through the proximal quarter of the trace
+    ua = C[cum >= 0.72 * L] if np.count_nonzero(cum >= 0.72 * L) >= 3 else C[-3:]
+    u_dir = ua[-1] - ua[0]
+    u_dir /= max(np.linalg.norm(u_dir), 1e-9)
+    elevation = float(np.degrees(np.arccos(np.clip(u_dir[1], -1.0, 1.0))))
+    top_cap, side_cap = _cap(SHOULDER_CAP_TOP, H), _cap(SHOULDER_CAP_SIDE, H)
+    if not tpose and elevation <= ABDUCTED_DEG:
+        jx, jz = C[-1, 0], C[-1, 2]
+        jy = armpit_y + 0.06 * sc
+        for _ in range(4):
+            top = _top_above(Vk, jx, jz, armpit_y, sc, jy + top_cap)
+            jy = top - top_cap
+            band = Vk[(np.abs(Vk[:, 1] - jy) < 0.006 * sc) & (np.abs(Vk[:, 2] - jz) < 0.08 * sc)]
+            outer = float((sign * band[:, 0]).max()) if len(band) else sign * jx
+            jx = sign * (outer - side_cap)
+        return np.array([jx, jy, jz]), np.array([jx, top, jz])
+    if not tpose:
+        half = _trunk_half_width(s, trunk, armpit_y - 0.1 * sc, sign)
+        x_target = sign * (half + _cap(RAISED_SIDE, H))
+        p0 = C[-1]
+        t = 0.0
+        for _ in range(5):
+            p = p0 + u_dir * t
+            top = _top_above(Vk, p[0], p[2], armpit_y, sc, p[1] + top_cap)
+            a = u_dir[[0, 1]]
+            r = np.array([x_target - p0[0], top - top_cap - p0[1]])
+            t = float(np.clip((a @ r) / max(a @ a, 1e-9), 0.0, 0.3 * sc))
+        joint = p0 + u_dir * t
+        return joint, np.array([joint[0], top, joint[2]])
+    half = _trunk_half_width(s, trunk, C[0, 1] - 0.2 * sc, sign)
+    jx, jz = sign * (half + side_cap), C[-1, 2]
+    top = _top_above(Vk, jx, jz, -np.inf, sc, C[-1, 1] + top_cap)
+    return np.array([jx, top - top_cap, jz]), np.array([jx, top, jz])
 
 
 def _top_above(Vk: np.ndarray, x: float, z: float, above: float, sc: float,
