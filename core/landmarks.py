@@ -41,6 +41,8 @@ SHOULDER_CAP_TOP = 0.060
 SHOULDER_CAP_SIDE = 0.053
 #: beyond this elevation of the upper arm from vertical, the shoulder's side is the arm
 ABDUCTED_DEG = 45.0
+#: an arm this far from vertical or more is a T-pose arm for the shoulder's placement
+HORIZONTAL_DEG = 80.0
 #: a raised arm's joint centre sits this far outside the chest's side (metres)
 RAISED_SIDE = 0.040
 #: the hip joint sits this far above the crotch (fraction of stature; trochanter 0.53 H)
@@ -215,7 +217,9 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
         # wrist: the narrowest cross-section just above the hand's widest one (the hand is
         # wider, the forearm thicker); a median filter drops one-slice dips at scan holes
         hand = cum < 0.32 * L
-        ip = int(np.argmax(np.where(hand, sizes, -np.inf)))
+        peak = np.where(hand, sizes, -np.inf)
+        # the hand's widest section nearest the wrist (palm and thumb base can both be wide)
+        ip = int(np.flatnonzero(peak >= 0.9 * peak.max())[-1])
         win = (cum > cum[ip]) & (cum <= cum[ip] + 0.25 * L) & (cum < 0.55 * L)
         iw = int(np.flatnonzero(win)[np.argmin(sizes[win])]) if win.any() else int(0.33 * len(C))
         # armpit landmark: the top of the gap, on the arm's inner side at the armpit
@@ -342,7 +346,7 @@ def _shoulder_joint(Vk: np.ndarray, s, trunk, C: np.ndarray, cum: np.ndarray, L:
             outer = float((sign * band[:, 0]).max()) if len(band) else sign * jx
             jx = sign * (outer - side_cap)
         return np.array([jx, jy, jz]), np.array([jx, top, jz])
-    if not tpose:
+    if not tpose or elevation < HORIZONTAL_DEG:
         half = _trunk_half_width(s, trunk, armpit_y - 0.1 * sc, sign)
         x_target = sign * (half + _cap(RAISED_SIDE, H))
         p0 = C[-1]
@@ -354,6 +358,7 @@ def _shoulder_joint(Vk: np.ndarray, s, trunk, C: np.ndarray, cum: np.ndarray, L:
             r = np.array([x_target - p0[0], top - top_cap - p0[1]])
             t = float(np.clip((a @ r) / max(a @ a, 1e-9), 0.0, 0.3 * sc))
         joint = p0 + u_dir * t
+        joint[2] = p0[2]            # front-to-back, the joint stays level with the armpit's arm
         return joint, np.array([joint[0], top, joint[2]])
     half = _trunk_half_width(s, trunk, C[0, 1] - 0.2 * sc, sign)
     jx, jz = sign * (half + side_cap), C[-1, 2]
@@ -416,6 +421,15 @@ def _side_point(Vk: np.ndarray, axis: np.ndarray, y: float, sc: float, sign: flo
 
 
 def _section_point(trace, i: int, direction) -> np.ndarray:
-    """A surface point of cross-section ``i`` of a limb trace, towards ``direction``."""
+    """The surface point of cross-section ``i`` of a limb trace seen from its centre in
+    ``direction``: the point at the smallest angle from it, among the points not far out
+    (a slice that also grazes the hand or the other arm has points well beyond the limb's
+    own radius)."""
     q = trace.points[i]
-    return q[int(np.argmax(q @ np.asarray(direction, float)))]
+    rel = q - trace.centers[i]
+    r = np.linalg.norm(rel, axis=1)
+    near = r <= 1.3 * np.median(r)
+    d = np.asarray(direction, float)
+    d = d / np.linalg.norm(d)
+    cos = (rel @ d) / np.maximum(r, 1e-12)
+    return q[int(np.argmax(np.where(near, cos, -np.inf)))]
