@@ -133,3 +133,39 @@ def test_floor_plate_joined_to_the_feet_is_dropped():
     state, _, _ = solve_rig(model, landmarks_from_model(model))
     errs = joint_errors(make_rig(model, state), truth_for(scan))
     assert max(errs[j] for j in EVAL_JOINTS) <= 50.0
+
+
+@pytest.mark.parametrize("degrees", [-10.0, 20.0, 35.0])
+def test_arms_reposed_by_the_rig_itself_still_rig_accurately(sample_rig, degrees):
+    """The sample with both upper arms turned about the forward axis by its own rig (LBS),
+    from 15 to 60 degrees off vertical: the re-rigged joints stay near the re-posed
+    reference joints."""
+    from scanrig.geometry import vertex_normals
+    from scanrig.pipeline import build_scan_model
+    from scanrig.quaternion import from_axis_angle
+    from scanrig.skinning import SkinBinding, global_transforms
+    rig = sample_rig
+    truth = truth_for(SAMPLE)
+    ref = {n: rig.frame.to_internal(np.asarray(p, float)) for n, p in truth["joints"].items()}
+    k = rig.kept
+    bind = SkinBinding.build(rig.vertices[k], vertex_normals(rig.vertices, rig.faces)[k],
+                             rig.skin.bones[k], rig.skin.weights[k])
+    q = np.zeros((1, 19, 4))
+    q[..., 3] = 1.0
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        q[0, JOINT_NAMES.index(f"{side}_upperarm")] = from_axis_angle(
+            np.array([0.0, 0.0, 1.0]), np.radians(degrees) * sign)
+    mats = global_transforms(rig.joints, np.array(JOINT_PARENT_INDEX), q, rig.joints[:1])[0]
+    posed = bind.lbs(mats)[0]
+    for side in ("left", "right"):
+        m = mats[JOINT_NAMES.index(f"{side}_upperarm")]
+        for j in (f"{side}_lowerarm", f"{side}_hand"):
+            ref[j] = (m @ np.r_[ref[j], 1.0])[:3]
+    faces = np.searchsorted(np.flatnonzero(k), rig.faces[k[rig.faces].all(axis=1)])
+    model = build_scan_model(posed, faces)          # already metres, Y up
+    state, _, _ = solve_rig(model, landmarks_from_model(model))
+    got = make_rig(model, state)
+    errs = {j: 1000 * np.linalg.norm(got.frame.to_source(got.joints[JOINT_NAMES.index(j)]) - ref[j])
+            for j in EVAL_JOINTS}
+    assert max(errs.values()) <= 50.0, {j: round(e) for j, e in errs.items() if e > 50}
+    assert np.median(list(errs.values())) <= 25.0
