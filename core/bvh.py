@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from . import quaternion as quat
+from .arrays import readonly
 from .atomic import atomic_write_text
 from .errors import MotionError, ScanFileNotFound
 
@@ -29,12 +30,6 @@ CHANNEL_NAMES: tuple[str, ...] = ("Xposition", "Yposition", "Zposition",
                                   "Xrotation", "Yrotation", "Zrotation")
 _CANONICAL = {c.lower(): c for c in CHANNEL_NAMES}
 _MAX_DEPTH = 256
-
-
-def _readonly(a, dtype) -> np.ndarray:
-    out = np.array(a, dtype=dtype, copy=True)
-    out.setflags(write=False)
-    return out
 
 
 @dataclass(frozen=True)
@@ -64,16 +59,16 @@ class BVHMotion:
         object.__setattr__(self, "names", tuple(str(n) for n in self.names))
         object.__setattr__(self, "channels", tuple(tuple(_canonical_channel(c) for c in ch)
                                                    for ch in self.channels))
-        object.__setattr__(self, "parents", _readonly(self.parents, np.int64).reshape(-1))
-        object.__setattr__(self, "offsets", _readonly(self.offsets, np.float64).reshape(-1, 3))
+        object.__setattr__(self, "parents", readonly(self.parents, np.int64).reshape(-1))
+        object.__setattr__(self, "offsets", readonly(self.offsets, np.float64).reshape(-1, 3))
         object.__setattr__(self, "end_site_parents",
-                           _readonly(self.end_site_parents, np.int64).reshape(-1))
+                           readonly(self.end_site_parents, np.int64).reshape(-1))
         object.__setattr__(self, "end_site_offsets",
-                           _readonly(self.end_site_offsets, np.float64).reshape(-1, 3))
+                           readonly(self.end_site_offsets, np.float64).reshape(-1, 3))
         object.__setattr__(self, "frame_time", float(self.frame_time))
         n = len(self.names)
         c = sum(len(ch) for ch in self.channels)
-        object.__setattr__(self, "frames", _readonly(self.frames, np.float64).reshape(-1, c))
+        object.__setattr__(self, "frames", readonly(self.frames, np.float64).reshape(-1, c))
         if not (len(self.parents) == len(self.offsets) == len(self.channels) == n) or n == 0:
             raise MotionError(f"a BVH motion needs one parent, offset and channel list per "
                               f"joint: got {n} names, {len(self.parents)} parents, "

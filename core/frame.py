@@ -7,13 +7,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .arrays import readonly
+
 UNIT_METRES: dict[str, float] = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
-
-
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a = np.array(a, dtype=np.float64, copy=True)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True)
@@ -33,8 +29,8 @@ class Frame:
     up: str = "y"
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "rotation", _readonly(self.rotation))
-        object.__setattr__(self, "offset", _readonly(self.offset))
+        object.__setattr__(self, "rotation", readonly(self.rotation, np.float64))
+        object.__setattr__(self, "offset", readonly(self.offset, np.float64))
 
     def to_internal(self, points: np.ndarray) -> np.ndarray:
         """points : (..., 3) in source units and axes -> (..., 3) float64 internal."""

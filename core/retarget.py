@@ -50,15 +50,10 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from . import quaternion as quat
+from .arrays import readonly
 from .bvh import BVHMotion
 from .errors import MotionError, ScanFileNotFound
 from .skeleton_def import BONE_TAIL, JOINT_NAMES, JOINT_PARENT_INDEX
-
-
-def _readonly(a, dtype=np.float64) -> np.ndarray:
-    out = np.array(a, dtype=dtype, copy=True)
-    out.setflags(write=False)
-    return out
 
 
 _J = {n: i for i, n in enumerate(JOINT_NAMES)}
@@ -81,7 +76,7 @@ class RestSkeleton:
             if a.shape != (len(JOINT_NAMES), 3) or not np.all(np.isfinite(a)):
                 raise MotionError(f"a rest skeleton needs {name} of shape (19, 3) with finite "
                                   f"values, got shape {a.shape}")
-            object.__setattr__(self, name, _readonly(a))
+            object.__setattr__(self, name, readonly(a, np.float64))
 
     @classmethod
     def from_rig(cls, rig) -> "RestSkeleton":
@@ -140,9 +135,9 @@ class Animation:
                               f"got {r.shape} and {p.shape}")
         if f > 1 and not np.all(np.diff(t) > 0):
             raise MotionError("animation times must increase strictly")
-        object.__setattr__(self, "times", _readonly(t))
-        object.__setattr__(self, "rotations", _readonly(quat.normalize(r)))
-        object.__setattr__(self, "root_translation", _readonly(p))
+        object.__setattr__(self, "times", readonly(t, np.float64))
+        object.__setattr__(self, "rotations", readonly(quat.normalize(r), np.float64))
+        object.__setattr__(self, "root_translation", readonly(p, np.float64))
         object.__setattr__(self, "joint_names", tuple(self.joint_names))
 
     @property

@@ -9,15 +9,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .arrays import readonly
 from .frame import Frame
 from .skeleton_def import JOINT_NAMES, JOINT_PARENT_INDEX
-
-
-def readonly(a, dtype=None) -> np.ndarray:
-    """A read-only copy of ``a`` (optionally cast to ``dtype``)."""
-    out = np.array(a, dtype=dtype, copy=True)
-    out.setflags(write=False)
-    return out
 
 
 @dataclass(frozen=True)

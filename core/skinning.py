@@ -24,18 +24,13 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import ConvexHull, QhullError
 
 from . import quaternion as quat
+from .arrays import readonly
 from .errors import ScanRigError
 from .skeleton_def import JOINT_NAMES, JOINT_PARENT_INDEX
 
 
 class SkinningError(ScanRigError, ValueError):
     """Skinning input of the wrong shape or out of range."""
-
-
-def _readonly(a, dtype) -> np.ndarray:
-    out = np.array(a, dtype=dtype, copy=True)
-    out.setflags(write=False)
-    return out
 
 
 # ======================================================================= transforms
@@ -181,12 +176,12 @@ class SkinBinding:
         vh = np.concatenate([vo, np.ones((n, 1), np.float32)], axis=1)
         pos_terms = (wo[:, :, None] * vh[:, None, :]).reshape(n, 4 * k)
         normal_terms = (wo[:, :, None] * no[:, None, :]).reshape(n, 3 * k)
-        return cls(order=_readonly(order, np.int64), inverse=_readonly(inverse, np.int64),
-                   bounds=_readonly(bounds, np.int64), group_bones=_readonly(keys, np.int64),
-                   pos_terms=_readonly(pos_terms, np.float32),
-                   normal_terms=_readonly(normal_terms, np.float32),
-                   weights_t=_readonly(wo.T, np.float32), vertices_t=_readonly(vo.T, np.float32),
-                   normals_t=_readonly(no.T, np.float32), n_joints=int(n_joints))
+        return cls(order=readonly(order, np.int64), inverse=readonly(inverse, np.int64),
+                   bounds=readonly(bounds, np.int64), group_bones=readonly(keys, np.int64),
+                   pos_terms=readonly(pos_terms, np.float32),
+                   normal_terms=readonly(normal_terms, np.float32),
+                   weights_t=readonly(wo.T, np.float32), vertices_t=readonly(vo.T, np.float32),
+                   normals_t=readonly(no.T, np.float32), n_joints=int(n_joints))
 
     @property
     def n_vertices(self) -> int:
@@ -437,4 +432,4 @@ def limb_volume_change(rest_vertices: np.ndarray, posed_vertices, faces: np.ndar
         vol = volumes(np.asarray(frame, dtype=np.float64))
         for nm in closed:
             series[nm].append(vol[nm] / base[nm] - 1.0)
-    return {nm: _readonly(s, np.float64) for nm, s in series.items()}
+    return {nm: readonly(s, np.float64) for nm, s in series.items()}
