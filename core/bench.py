@@ -249,6 +249,8 @@ def run_bench(*, json_out: bool = False, quick: bool = False, large: bool = Fals
         for scan in scans:
             wall, rss, status = time_process(["rig", str(scan), "-o", tmp])
             stages, model, rig = stage_times(scan)
+            if scan == scans[0]:
+                first_rig = rig                 # the sample, reused for the walk below
             row = {"scan": scan.name, "triangles": int(len(rig.faces)), "process_s": wall,
                    "peak_rss_mb": rss, "exit": status, "stages_s": stages}
             truth = truth_of(scan)
@@ -282,8 +284,7 @@ def run_bench(*, json_out: bool = False, quick: bool = False, large: bool = Fals
         report["skinning"] = benchmark_skinning()
         walk = repo_root().parent / "shared" / "motion" / "cmu_131_01_walk.bvh"
         if walk.exists():
-            _, _, sample_rig = stage_times(scans[0])
-            report["walk_volume"] = walk_volume_change(sample_rig, walk)
+            report["walk_volume"] = walk_volume_change(first_rig, walk)
         if large:
             dense = next((s for s in scans if "dense" in s.name), scans[0])
             big = Path(tmp) / "large_2m.ply"
