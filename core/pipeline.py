@@ -216,21 +216,11 @@ def solve_rig(model: ScanModel, landmarks: Mapping[str, Landmark], *,
         joints = place_joints(pos, an)
         moved = frozenset(JOINT_NAMES)
     else:
+        # JOINT_LANDMARKS lists for each joint every landmark it depends on, also through
+        # the joints it is computed from, so this set is already complete
         need = set()
         for lm in changed:
             need |= joints_using(lm)
-        # joints computed from other joints follow them
-        grow = True
-        while grow:
-            grow = False
-            for j, deps in (("hips", ("left_thigh", "right_thigh")),
-                            ("lowertrunk", ("hips",)),
-                            ("left_shoulder", ("left_upperarm", "neck")),
-                            ("right_shoulder", ("right_upperarm", "neck")),
-                            ("head", ("neck",))):
-                if j not in need and any(d in need for d in deps):
-                    need.add(j)
-                    grow = True
         joints = place_joints(pos, an, only=frozenset(need), previous=previous.joints)
         moved = frozenset(n for i, n in enumerate(JOINT_NAMES)
                           if not np.array_equal(joints[i], previous.joints[i]))

@@ -174,3 +174,15 @@ def test_a_failing_recompute_keeps_the_last_good_rig(session, monkeypatch):
         session.undo()
     np.testing.assert_array_equal(session.rig.joints, j1)
     assert session.can_undo                       # the edit is still there to undo later
+
+
+def test_every_landmark_edit_equals_a_full_recompute(session):
+    """Moving any one landmark re-snaps exactly the joints a full recompute would change."""
+    from scanrig.pipeline import solve_rig
+    from scanrig.skeleton_def import LANDMARK_NAMES
+    for name in LANDMARK_NAMES:
+        p = session.landmark_info[name].position
+        session.move_landmark(name, p + [0.004, 0.03, 0.004], internal=True)
+        full, _, _ = solve_rig(session.model, session.landmark_info)
+        np.testing.assert_allclose(full.joints, session.rig.joints, atol=1e-12, err_msg=name)
+        session.undo()
