@@ -1,8 +1,8 @@
 """``scanrig-gui [SCAN | NAME.rig.json]``: the landmark-correction window.
 
-With no argument it opens the bundled sample scan (the first ``*.ply`` in the repository's
-``resources/`` folder, in the installed ``share/scanrig/resources``, or in the installed
-package's ``resources``).
+With no argument it opens the bundled sample scan (``sample_person.ply``, else the first
+``*.ply``, in the repository's ``resources/`` folder, in the installed
+``share/scanrig/resources``, or in the installed package's ``resources``).
 """
 from __future__ import annotations
 
@@ -16,6 +16,8 @@ from pathlib import Path
 RESOURCE_DIRS = (Path(__file__).resolve().parents[1] / "resources",
                  Path(sys.prefix) / "share" / "scanrig" / "resources",
                  Path.cwd() / "resources")
+#: the bundled sample's file name (a body of its own, not one of the reference scans)
+SAMPLE_NAME = "sample_person.ply"
 
 
 def bundled_sample() -> Path | None:
@@ -28,6 +30,8 @@ def bundled_sample() -> Path | None:
             continue
         candidates.append(Path(str(root)))
     for folder in candidates:
+        if (folder / SAMPLE_NAME).is_file():
+            return folder / SAMPLE_NAME
         if folder.is_dir():
             scans = sorted(folder.glob("*.ply"))
             if scans:

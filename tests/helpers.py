@@ -10,7 +10,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
 SHARED_SCANS = SHARED / "scans"
-SAMPLE = ROOT / "resources" / "sample_scan.ply"
+SAMPLE = ROOT / "resources" / "sample_person.ply"
 
 needs_shared = pytest.mark.skipif(
     not SHARED_SCANS.is_dir(),

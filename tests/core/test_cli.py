@@ -51,7 +51,7 @@ def test_inputs_that_must_still_rig(corpus, tmp_path, name):
 def test_rig_writes_every_file_in_the_scans_frame(sample_copy, tmp_path):
     r = run("rig", sample_copy, "-o", tmp_path)
     assert r.returncode == 0, r.stderr
-    doc = json.loads((tmp_path / "sample_scan.rig.json").read_text())
+    doc = json.loads((tmp_path / "sample_person.rig.json").read_text())
     assert doc["format"] == "scanrig.rig" and doc["version"] == 1
     assert doc["units"] == "mm" and doc["source"]["up"] == "z"
     assert len(doc["source"]["sha256"]) == 64
@@ -62,7 +62,7 @@ def test_rig_writes_every_file_in_the_scans_frame(sample_copy, tmp_path):
     skin = np.load(tmp_path / doc["skin"])
     n = len(skin["region"])
     assert skin["weights"].shape == (n, 4) and skin["bones"].shape == (n, 4)
-    for f in ("sample_scan.glb", "sample_scan.mrk.json"):
+    for f in ("sample_person.glb", "sample_person.mrk.json"):
         assert (tmp_path / f).stat().st_size > 0
     # no temporary files left behind
     assert not list(tmp_path.glob(".*.tmp"))
@@ -72,28 +72,28 @@ def test_default_output_is_beside_the_scan_and_never_overwrites_it(sample_copy):
     before = sample_copy.read_bytes()
     r = run("rig", sample_copy)
     assert r.returncode == 0, r.stderr
-    assert (sample_copy.parent / "sample_scan.rig.json").exists()
+    assert (sample_copy.parent / "sample_person.rig.json").exists()
     assert sample_copy.read_bytes() == before
 
 
 def test_many_scans_one_bad_others_rigged(corpus, sample_copy, tmp_path):
     r = run("rig", sample_copy, corpus["empty.ply"], "-j", "2", "-o", tmp_path)
     assert r.returncode == 2
-    assert (tmp_path / "sample_scan.rig.json").exists()
+    assert (tmp_path / "sample_person.rig.json").exists()
     assert not (tmp_path / "empty.rig.json").exists()
     assert "1 of 2 scans rigged" in r.stdout
 
 
 def test_landmarks_file_is_used_as_given(sample_copy, tmp_path):
     r = run("rig", sample_copy, "-o", tmp_path / "a")
-    doc = json.loads((tmp_path / "a" / "sample_scan.rig.json").read_text())
+    doc = json.loads((tmp_path / "a" / "sample_person.rig.json").read_text())
     elbow = np.array(doc["landmarks"]["left_elbow"]["position"])
     moved = (elbow + [0, 0, 60.0]).tolist()            # 6 cm up the arm (Z up, mm)
     lm = tmp_path / "lm.json"
     lm.write_text(json.dumps({"landmarks": {"left_elbow": {"position": moved}}}))
     r = run("rig", sample_copy, "-o", tmp_path / "b", "--landmarks", lm)
     assert r.returncode == 0, r.stderr
-    doc2 = json.loads((tmp_path / "b" / "sample_scan.rig.json").read_text())
+    doc2 = json.loads((tmp_path / "b" / "sample_person.rig.json").read_text())
     assert doc2["landmarks"]["left_elbow"]["source"] == "manual"
     assert doc2["landmarks"]["right_elbow"]["source"] == "auto"
     j1 = np.array(doc["joints"]["left_lowerarm"]["position"])
@@ -102,8 +102,8 @@ def test_landmarks_file_is_used_as_given(sample_copy, tmp_path):
     assert doc2["joints"]["right_lowerarm"] == doc["joints"]["right_lowerarm"]
     # a rig.json works as a landmark file too, and reproduces that rig
     r = run("rig", sample_copy, "-o", tmp_path / "c", "--landmarks",
-            tmp_path / "b" / "sample_scan.rig.json")
-    doc3 = json.loads((tmp_path / "c" / "sample_scan.rig.json").read_text())
+            tmp_path / "b" / "sample_person.rig.json")
+    doc3 = json.loads((tmp_path / "c" / "sample_person.rig.json").read_text())
     for n in doc2["joints"]:
         np.testing.assert_allclose(doc3["joints"][n]["position"], doc2["joints"][n]["position"],
                                    atol=0.5)

@@ -31,9 +31,9 @@ def rigged_sample(tmp_path_factory):
 
 def test_markups_read_back_with_landmarks_give_the_same_rig(rigged_sample, tmp_path):
     d, scan = rigged_sample
-    first = json.loads((d / "sample_scan.rig.json").read_text())
-    run("rig", scan, "-o", tmp_path, "--landmarks", d / "sample_scan.mrk.json")
-    second = json.loads((tmp_path / "sample_scan.rig.json").read_text())
+    first = json.loads((d / "sample_person.rig.json").read_text())
+    run("rig", scan, "-o", tmp_path, "--landmarks", d / "sample_person.mrk.json")
+    second = json.loads((tmp_path / "sample_person.rig.json").read_text())
     assert all(l["source"] == "manual" for l in second["landmarks"].values())
     for n in JOINT_NAMES:
         np.testing.assert_allclose(second["joints"][n]["position"],
@@ -43,9 +43,9 @@ def test_markups_read_back_with_landmarks_give_the_same_rig(rigged_sample, tmp_p
 
 def test_rest_bvh_has_the_skeleton_in_the_scans_units(rigged_sample):
     d, _ = rigged_sample
-    m = read_bvh(d / "sample_scan.bvh")
+    m = read_bvh(d / "sample_person.bvh")
     assert list(m.names) == list(JOINT_NAMES) and m.n_frames == 1
-    doc = json.loads((d / "sample_scan.rig.json").read_text())
+    doc = json.loads((d / "sample_person.rig.json").read_text())
     # the calf bone's length in the file equals the rig's knee-to-ankle distance (mm)
     calf = np.linalg.norm(m.offsets[m.index("left_foot")])
     j = {n: np.array(v["position"]) for n, v in doc["joints"].items()}
@@ -54,7 +54,7 @@ def test_rest_bvh_has_the_skeleton_in_the_scans_units(rigged_sample):
 
 def test_static_glb_passes_the_khronos_validator(rigged_sample):
     d, _ = rigged_sample
-    report = _validate(d / "sample_scan.glb")
+    report = _validate(d / "sample_person.glb")
     assert report["issues"]["numErrors"] == 0
     assert report["info"]["hasSkins"]
 

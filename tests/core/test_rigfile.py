@@ -17,7 +17,7 @@ from scanrig.rigfile import load_rig, read_landmark_file, read_rig_document, sav
 @pytest.fixture(scope="module")
 def saved(tmp_path_factory, sample_rig):
     d = tmp_path_factory.mktemp("rig")
-    paths = save_rig(sample_rig, d, name="sample_scan")
+    paths = save_rig(sample_rig, d, name="sample_person")
     return paths, json.loads(paths["rig"].read_text())
 
 
