@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import ScanFileNotFound
 from .skeleton_def import JOINT_NAMES
 
 #: the joints the accuracy goals are stated for
@@ -24,18 +25,61 @@ MANUAL_CHECK: dict[str, str] = {f"{s}_{lm}": f"{s}_{j}" for s in ("left", "right
                                               ("knee", "calf"), ("ankle", "foot"))}
 
 
-def repo_root() -> Path:
-    return Path(__file__).resolve().parent.parent
+#: the bundled sample scan's file name in ``resources/``
+SAMPLE_NAME = "sample_person.ply"
+#: the walk the volume check plays: ../shared's CMU walk, else the bundled clip cut from it
+SHARED_WALK = Path("motion") / "cmu_131_01_walk.bvh"
+BUNDLED_WALK = Path("motion") / "cmu_131_01_walk_clip.bvh"
+
+
+def repo_root() -> Path | None:
+    """The source checkout this module runs from (an editable install), or None when it
+    runs from an installed copy (site-packages)."""
+    root = Path(__file__).resolve().parent.parent
+    return root if (root / "pyproject.toml").is_file() and (root / "core").is_dir() else None
+
+
+def resource_dirs() -> list[Path]:
+    """Where the bundled resources can be: the checkout's ``resources/``, the data files a
+    wheel installs (``sys.prefix/share/scanrig/resources``), the current folder's
+    ``resources/``; only the folders that exist, in that order."""
+    root = repo_root()
+    dirs = ([root / "resources"] if root else []) + [
+        Path(sys.prefix) / "share" / "scanrig" / "resources", Path.cwd() / "resources"]
+    return [d for d in dirs if d.is_dir()]
+
+
+def shared_dir() -> Path | None:
+    """The ``shared`` folder of reference scans and motion: ``$SCANRIG_SHARED`` when set,
+    else ``../shared`` beside the current folder, else beside the checkout; None if none."""
+    env = os.environ.get("SCANRIG_SHARED")
+    root = repo_root()
+    dirs = ([Path(env)] if env else []) + [Path.cwd().parent / "shared"] + (
+        [root.parent / "shared"] if root else [])
+    return next((d for d in dirs if (d / "scans").is_dir()), None)
 
 
 def bench_scans() -> list[Path]:
-    """The bundled sample and, when present, ../shared/scans/*.ply."""
-    root = repo_root()
-    out = sorted((root / "resources").glob("*.ply"))
-    shared = root.parent / "shared" / "scans"
-    if shared.is_dir():
-        out += sorted(shared.glob("*.ply"))
-    return out
+    """The bundled sample and, when present, the shared reference scans (``scans/*.ply``).
+
+    Raises ScanFileNotFound when not even the sample is found.
+    """
+    found = [d / SAMPLE_NAME for d in resource_dirs() if (d / SAMPLE_NAME).is_file()]
+    if not found:
+        raise ScanFileNotFound(
+            f"bench needs the bundled sample {SAMPLE_NAME}: not in "
+            f"{', '.join(map(str, resource_dirs())) or 'any resources folder'}; reinstall "
+            "scanrig or run from its source folder")
+    shared = shared_dir()
+    return found[:1] + (sorted((shared / "scans").glob("*.ply")) if shared else [])
+
+
+def walk_motion() -> Path | None:
+    """The walk for the volume check: the shared CMU walk, else the bundled clip."""
+    shared = shared_dir()
+    candidates = ([shared / SHARED_WALK] if shared else []) + [
+        d / BUNDLED_WALK for d in resource_dirs()]
+    return next((p for p in candidates if p.is_file()), None)
 
 
 def truth_of(scan: Path) -> dict | None:
@@ -282,8 +326,8 @@ def run_bench(*, json_out: bool = False, quick: bool = False, large: bool = Fals
         report["edit_latency"] = edit_latency(edit_scan)
         from .skinning import benchmark_skinning
         report["skinning"] = benchmark_skinning()
-        walk = repo_root().parent / "shared" / "motion" / "cmu_131_01_walk.bvh"
-        if walk.exists():
+        walk = walk_motion()
+        if walk is not None:
             report["walk_volume"] = walk_volume_change(first_rig, walk)
         if large:
             dense = next((s for s in scans if "dense" in s.name), scans[0])
