@@ -325,7 +325,7 @@ def run_bench(*, json_out: bool = False, quick: bool = False, large: bool = Fals
         edit_scan = next((s for s in scans if s.name == "adult_male.ply"), scans[0])
         report["edit_latency"] = edit_latency(edit_scan)
         from .skinning import benchmark_skinning
-        report["skinning"] = benchmark_skinning()
+        report["skinning"] = benchmark_skinning(first_rig)   # the sample's rig, tiled
         walk = walk_motion()
         if walk is not None:
             report["walk_volume"] = walk_volume_change(first_rig, walk)
@@ -370,7 +370,8 @@ def run_bench(*, json_out: bool = False, quick: bool = False, large: bool = Fals
     print(f"\nedit latency ({e['n']} moves of {e['landmark']} on {e['scan']}): "
           f"p50 {e['p50_ms']:.1f} ms, p95 {e['p95_ms']:.1f} ms")
     sk = report["skinning"]
-    print(f"skinning {sk['n_vertices']} vertices, {sk['n_influences']} influences: LBS "
+    print(f"skinning the sample's rig tiled to {sk['n_vertices']} vertices "
+          f"({sk['mean_influences']:.2f} influences per vertex), positions and normals: LBS "
           f"{sk['lbs_ms']:.1f} ms/frame ({sk['lbs_vertices_per_s'] / 1e6:.1f} M vertices/s), "
           f"DQS {sk['dqs_ms']:.1f} ms/frame ({sk['dqs_vertices_per_s'] / 1e6:.1f} M vertices/s)")
     if "walk_volume" in report:

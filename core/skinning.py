@@ -4,18 +4,21 @@ Linear blend skinning (LBS) blends the bones' 3x4 matrices per vertex; dual-quat
 skinning (DQS, Kavan et al. 2007) blends unit dual quaternions, which keeps a twisted limb's
 volume where LBS collapses it ("candy wrapper").
 
-Speed comes from a binding built once per mesh (:class:`SkinBinding`, libigl's
-precompute/solve split): vertices are grouped by their set of influencing bones (a rig has a
-few dozen such sets), and each vertex stores ``weight * (x, y, z, 1)`` per influence, so a
-frame's LBS is one small float32 matrix product per group, ``(n_g, 4k) @ (4k, 3)``, writing
-the blended positions directly; DQS blends the group's sign-fixed dual quaternions with one
-``(8, k) @ (k, n_g)`` product per group and finishes with column-wise numpy.  The contract
-functions :func:`skin_lbs` / :func:`skin_dqs` build the binding and use it once.
+Speed comes from a plan built once per mesh (:class:`SkinningPlan`, libigl's
+precompute/solve split).  Vertices are grouped by their exact set of non-zero influences (a
+rig has a few dozen such sets, most vertices 1 or 2 bones), each group stored transposed as
+``w_s * (x, y, z, 1)`` and ``w_s * (nx, ny, nz)`` rows per influence, so a frame is one
+``(3, 4k) @ (4k, n_g)`` product for positions and one ``(3, 3k) @ (3k, n_g)`` for normals per
+group, then one flat gather back to the input vertex order into the caller's arrays.
+Normals of single-bone vertices need no renormalising when the frame's matrices are rigid.
+:class:`SkinBinding` adds DQS, which blends the group's sign-fixed dual quaternions with one
+``(8, k) @ (k, n_g)`` product per group.  The contract functions :func:`skin_lbs` /
+:func:`skin_dqs` build the binding and use it once.
 """
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
@@ -96,21 +99,254 @@ def matrices_to_dual_quaternions(matrices: np.ndarray) -> np.ndarray:
     return np.concatenate([qr, qd], axis=-1)
 
 
+# ============================================================================= plan
+#: bone-set groups smaller than this are blended vertex by vertex instead of by one matrix
+#: product: a product call costs a fixed ~5-10 us, about what blending 64 vertices one by one
+#: costs (timed with numpy 2.4 / OpenBLAS on the project machine)
+TAIL_GROUP_SIZE = 64
+#: a frame's 3x3 parts count as rotations (single-bone normals stay unit length) when
+#: |R R^T - I| stays below this: float32 rounding of a rotation is ~1e-7
+_RIGID_TOLERANCE = 1e-5
+
+
+@dataclass(frozen=True, eq=False)
+class SkinningPlan:
+    """Linear blend skinning of one mesh, precomputed: build once, pose every frame.
+
+    The stored ("plan") order puts vertices with the same set of non-zero influences next to
+    each other; groups are stored transposed, so a frame is two small matrix products per
+    group and one flat gather back to the input order, written into the caller's arrays.
+
+    order        : (n,) int64          plan column -> input vertex
+    bounds       : (G + 1,) int64      columns [bounds[g], bounds[g+1]) form group g; groups
+                                       with 1 influence first, then 2, 3, ...
+    group_bones  : tuple of G (k_g,) int64 arrays, each group's bones in index order
+    terms        : tuple of G (7 k_g, n_g) float32 arrays: rows 4s..4s+3 hold
+                   w_s * (x, y, z, 1), rows 4 k_g + 3s..+2 hold w_s * (nx, ny, nz)
+    rigid_end    : int                 columns [0, rigid_end) have a single influence
+    tail_start   : int                 columns [tail_start, n) are the vertices of groups
+                                       smaller than TAIL_GROUP_SIZE, blended one by one
+    tail_bones   : (t, K) int64        their influences (unused slots: bone 0, weight 0)
+    tail_weights : (t, K) float32
+    tail_points  : (t, 3) float32      their rest positions
+    tail_normals : (t, 3) float32      their rest unit normals
+    n_joints     : int
+
+    Scratch buffers (and the flat gather index, kept writable: numpy's ``take`` runs twice
+    as fast with a writable index) live in a private dict, so a plan poses one frame at a
+    time (one plan per thread).
+    """
+    order: np.ndarray
+    bounds: np.ndarray
+    group_bones: tuple
+    terms: tuple
+    rigid_end: int
+    tail_start: int
+    tail_bones: np.ndarray
+    tail_weights: np.ndarray
+    tail_points: np.ndarray
+    tail_normals: np.ndarray
+    n_joints: int
+    _scratch: dict = field(default_factory=dict, repr=False, compare=False)
+
+    @classmethod
+    def from_skin(cls, bones: np.ndarray, weights: np.ndarray, vertices: np.ndarray,
+                  normals: np.ndarray, *, n_joints: int = len(JOINT_NAMES)) -> "SkinningPlan":
+        """Plan LBS of a skinned mesh.
+
+        bones    : (n, k) int          joint index of each influence ((n,) for one each)
+        weights  : (n, k) float        non-negative; rows are renormalised, repeated bones
+                                       merged, zero weights dropped; an all-zero row binds
+                                       rigidly to bone 0
+        vertices : (n, 3) float        rest positions
+        normals  : (n, 3) float        rest normals (normalised here)
+        n_joints : J, the number of skinning matrices a frame has
+        """
+        b, w = _checked_influences(bones, weights, n_joints)
+        v = np.asarray(vertices, dtype=np.float64)
+        nrm = np.asarray(normals, dtype=np.float64)
+        n = len(b)
+        if v.shape != (n, 3) or nrm.shape != (n, 3):
+            raise SkinningError(f"skinning needs vertices (n, 3) and normals (n, 3) for the "
+                                f"{n} rows of bones and weights: got {v.shape}, {nrm.shape}")
+        length = np.linalg.norm(nrm, axis=1, keepdims=True)
+        nrm = nrm / np.where(length > 0, length, 1.0)
+        dense = np.bincount((np.arange(n)[:, None] * n_joints + b).reshape(-1),
+                            weights=w.reshape(-1), minlength=n * n_joints
+                            ).reshape(n, n_joints)
+        total = dense.sum(axis=1)
+        dense[total == 0, 0] = 1.0
+        dense /= dense.sum(axis=1, keepdims=True)
+        used = dense > 0
+        if n_joints <= 62:
+            code = used.astype(np.int64) @ (np.int64(1) << np.arange(n_joints, dtype=np.int64))
+            _, first, group, counts = np.unique(code, return_index=True, return_inverse=True,
+                                                return_counts=True)
+        else:
+            _, first, group, counts = np.unique(used, axis=0, return_index=True,
+                                                return_inverse=True, return_counts=True)
+        group = group.reshape(-1)
+        k_of = used[first].sum(axis=1)
+        small = counts < TAIL_GROUP_SIZE
+        rank = np.empty(len(first), dtype=np.int64)
+        rank[np.lexsort((np.arange(len(first)), k_of, small))] = np.arange(len(first))
+        order = np.argsort(rank[group], kind="stable").astype(np.int64)
+        by_rank = np.argsort(rank)                      # plan position -> unique bone set
+        bounds = np.concatenate([[0], np.cumsum(counts[by_rank])]).astype(np.int64)
+        n_big = int(np.count_nonzero(~small))
+        group_bones, terms = [], []
+        for r in range(n_big):
+            lo, hi = bounds[r], bounds[r + 1]
+            rows = order[lo:hi]
+            gb = np.flatnonzero(used[first[by_rank[r]]])
+            gw = dense[rows][:, gb]                                           # (n_g, k)
+            vh = np.concatenate([v[rows], np.ones((hi - lo, 1))], axis=1)      # (n_g, 4)
+            pos = (gw[:, :, None] * vh[:, None, :]).reshape(hi - lo, -1)
+            nor = (gw[:, :, None] * nrm[rows][:, None, :]).reshape(hi - lo, -1)
+            group_bones.append(readonly(gb, np.int64))
+            terms.append(readonly(np.concatenate([pos, nor], axis=1).T, np.float32))
+        tail_start = int(bounds[n_big])
+        tail_rows = order[tail_start:]
+        k_tail = int(k_of[small].max()) if np.any(small) else 1
+        tail_used = used[tail_rows]
+        slot = np.argsort(~tail_used, axis=1, kind="stable")[:, :k_tail]
+        tail_bones = np.where(np.take_along_axis(tail_used, slot, axis=1), slot, 0)
+        tail_weights = np.take_along_axis(dense[tail_rows], slot, axis=1)
+        multi = k_of[by_rank[:n_big]] > 1
+        rigid_end = int(bounds[np.argmax(multi)] if np.any(multi) else bounds[n_big])
+        gather = (np.arange(3)[None, :] * n + np.argsort(order)[:, None]).reshape(-1)
+        return cls(order=readonly(order, np.int64), bounds=readonly(bounds, np.int64),
+                   group_bones=tuple(group_bones), terms=tuple(terms), rigid_end=rigid_end,
+                   tail_start=tail_start, tail_bones=readonly(tail_bones, np.int64),
+                   tail_weights=readonly(tail_weights, np.float32),
+                   tail_points=readonly(v[tail_rows], np.float32),
+                   tail_normals=readonly(nrm[tail_rows], np.float32),
+                   n_joints=int(n_joints), _scratch={"gather": gather.astype(np.intp)})
+
+    @property
+    def n_vertices(self) -> int:
+        return len(self.order)
+
+    @property
+    def n_groups(self) -> int:
+        return len(self.bounds) - 1
+
+    def allocate(self) -> tuple[np.ndarray, np.ndarray]:
+        """New output arrays for :meth:`apply`: vertices and normals, (n, 3) float32 each."""
+        return (np.empty((self.n_vertices, 3), np.float32),
+                np.empty((self.n_vertices, 3), np.float32))
+
+    def _work(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The plan's scratch (planned positions, normals (3, n), squared lengths (n,)),
+        allocated on first use and reused: one plan poses one frame at a time."""
+        if "pos" not in self._scratch:
+            n = self.n_vertices
+            self._scratch.update(pos=np.empty((3, n), np.float32),
+                                 nrm=np.empty((3, n), np.float32),
+                                 sq=np.empty(n, np.float32))
+        return self._scratch["pos"], self._scratch["nrm"], self._scratch["sq"]
+
+    def _by_influences(self) -> list[tuple[int, np.ndarray, np.ndarray]]:
+        """(k, group indices, bones (G_k, k)) per influence count of the matrix groups."""
+        if "by_k" not in self._scratch:
+            ks = np.array([len(gb) for gb in self.group_bones], dtype=np.int64)
+            out = []
+            for k in np.unique(ks):
+                idx = np.flatnonzero(ks == k)
+                out.append((int(k), idx, np.stack([self.group_bones[i] for i in idx])))
+            self._scratch["by_k"] = out
+        return self._scratch["by_k"]
+
+    def apply(self, matrices: np.ndarray, *, out: tuple[np.ndarray, np.ndarray] | None = None
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """Pose the mesh by one frame of LBS.
+
+        matrices : (J, 4, 4) float   skinning matrices (:func:`global_transforms`)
+        out      : optional (vertices, normals), each a C-contiguous (n, 3) float32 array
+                   (:meth:`allocate`), written in place: playback reuses them every frame
+        Returns (vertices (n, 3) float32, normals (n, 3) float32 unit), input vertex order:
+        ``sum_s w_s M[b_s] @ (v, 1)`` and the normalised ``sum_s w_s R[b_s] @ n``.
+        """
+        m = np.asarray(matrices)
+        if m.shape != (self.n_joints, 4, 4):
+            raise SkinningError(f"expected one frame of matrices ({self.n_joints}, 4, 4), "
+                                f"got {m.shape}")
+        out_v, out_n = self.allocate() if out is None else out
+        for a in (out_v, out_n):
+            if a.shape != (self.n_vertices, 3) or a.dtype != np.float32 or \
+                    not a.flags.c_contiguous or not a.flags.writeable:
+                raise SkinningError(f"skinning output arrays must be writable C-contiguous "
+                                    f"({self.n_vertices}, 3) float32, got {a.shape} {a.dtype}")
+        full = np.ascontiguousarray(m[:, :3, :], dtype=np.float32)             # (J, 3, 4)
+        pos, nrm, sq = self._work()
+        bounds = self.bounds
+        for k, idx, bones in self._by_influences():
+            blocks = full[bones]                                               # (G, k, 3, 4)
+            mp = blocks.transpose(0, 2, 1, 3).reshape(len(idx), 3, 4 * k)
+            ml = blocks[..., :3].transpose(0, 2, 1, 3).reshape(len(idx), 3, 3 * k)
+            for i, g in enumerate(idx):
+                lo, hi = bounds[g], bounds[g + 1]
+                t = self.terms[g]
+                np.matmul(mp[i], t[:4 * k], out=pos[:, lo:hi])
+                np.matmul(ml[i], t[4 * k:], out=nrm[:, lo:hi])
+        if self.tail_start < self.n_vertices:
+            blend = np.einsum("ts,tsij->tij", self.tail_weights, full[self.tail_bones])
+            pos[:, self.tail_start:] = (np.einsum("tij,tj->it", blend[:, :, :3],
+                                                  self.tail_points) + blend[:, :, 3].T)
+            nrm[:, self.tail_start:] = np.einsum("tij,tj->it", blend[:, :, :3],
+                                                 self.tail_normals)
+        lin = full[:, :, :3]
+        rigid = np.abs(lin @ lin.transpose(0, 2, 1) - np.eye(3)).max() < _RIGID_TOLERANCE
+        a = self.rigid_end if rigid else 0
+        if a < self.n_vertices:
+            x, y, z = nrm[:, a:]
+            s = sq[a:]
+            np.multiply(x, x, out=s)
+            s += y * y
+            s += z * z
+            np.maximum(s, 1e-30, out=s)
+            np.sqrt(s, out=s)
+            np.divide(1.0, s, out=s)
+            nrm[:, a:] *= s
+        gather = self._scratch["gather"]
+        np.take(pos.reshape(-1), gather, out=out_v.reshape(-1), mode="clip")
+        np.take(nrm.reshape(-1), gather, out=out_n.reshape(-1), mode="clip")
+        return out_v, out_n
+
+
+def _checked_influences(bones: np.ndarray, weights: np.ndarray, n_joints: int
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """bones (n, k) int64 and weights (n, k) float64, checked (a 1-D pair becomes k = 1)."""
+    b = np.asarray(bones)
+    w = np.asarray(weights, dtype=np.float64)
+    if b.ndim == 1:
+        b, w = b[:, None], w.reshape(-1, 1)
+    if b.ndim != 2 or b.shape != w.shape:
+        raise SkinningError(f"skinning needs bones and weights of one shape (n, k): got "
+                            f"{b.shape} and {w.shape}")
+    if b.size and (b.min() < 0 or b.max() >= n_joints):
+        raise SkinningError(f"bone indices must lie in [0, {n_joints}), got "
+                            f"{int(b.min())}..{int(b.max())}")
+    if np.any(w < 0) or not np.all(np.isfinite(w)):
+        raise SkinningError("skinning weights must be finite and non-negative")
+    return b.astype(np.int64), w
+
+
 # ========================================================================== binding
 @dataclass(frozen=True)
 class SkinBinding:
-    """A mesh bound to a skeleton, ready to be posed many times.
+    """A mesh bound to a skeleton, ready to be posed many times by LBS or DQS.
 
-    Vertices are stored grouped by their set of influencing bones, so a frame is one small
-    matrix product per group.  Stored rows follow ``order``.
+    LBS goes through ``plan`` (:class:`SkinningPlan`).  For DQS, vertices are stored grouped
+    by their set of influence slots, so a frame is one small product per group.  Stored
+    rows follow ``order``.
 
     order        : (n,) int64         stored row -> input vertex
     inverse      : (n,) int64         input vertex -> stored row
     bounds       : (G + 1,) int64     rows [bounds[g], bounds[g+1]) form group g
     group_bones  : (G, k) int64       the group's bones in index order (unused slots repeat
                                       the first; weight 0)
-    pos_terms    : (n, 4k) float32    weight_s * (x, y, z, 1) per influence slot s
-    normal_terms : (n, 3k) float32    weight_s * (nx, ny, nz)
+    plan         : SkinningPlan       the LBS plan of the same mesh
     weights_t    : (k, n) float32     weight per slot, transposed (for DQS)
     vertices_t   : (3, n) float32     rest positions, transposed
     normals_t    : (3, n) float32     rest unit normals, transposed
@@ -120,8 +356,7 @@ class SkinBinding:
     inverse: np.ndarray
     bounds: np.ndarray
     group_bones: np.ndarray
-    pos_terms: np.ndarray
-    normal_terms: np.ndarray
+    plan: SkinningPlan
     weights_t: np.ndarray
     vertices_t: np.ndarray
     normals_t: np.ndarray
@@ -134,22 +369,14 @@ class SkinBinding:
         non-negative (rows are renormalised; an all-zero row binds rigidly to bone 0)."""
         v = np.asarray(vertices, dtype=np.float32)
         nrm = np.asarray(normals, dtype=np.float32)
-        b = np.asarray(bones)
-        w = np.asarray(weights, dtype=np.float32)
-        if b.ndim == 1:
-            b, w = b[:, None], w[:, None]
+        b, w = _checked_influences(bones, weights, n_joints)
         n = len(v)
-        if v.shape != (n, 3) or nrm.shape != (n, 3) or b.shape != w.shape or len(b) != n:
+        if v.shape != (n, 3) or nrm.shape != (n, 3) or len(b) != n:
             raise SkinningError(f"skinning needs vertices (n, 3), normals (n, 3), bones and "
                                 f"weights (n, k): got {v.shape}, {nrm.shape}, {b.shape}, "
                                 f"{w.shape}")
-        if b.size and (b.min() < 0 or b.max() >= n_joints):
-            raise SkinningError(f"bone indices must lie in [0, {n_joints}), got "
-                                f"{int(b.min())}..{int(b.max())}")
-        if np.any(w < 0) or not np.all(np.isfinite(w)):
-            raise SkinningError("skinning weights must be finite and non-negative")
-        b = b.astype(np.int64)
-        w = w.copy()
+        plan = SkinningPlan.from_skin(b, w, v, nrm, n_joints=n_joints)
+        w = w.astype(np.float32)
         total = w.sum(axis=1)
         b[total == 0, 0] = 0
         w[total == 0, 0] = 1.0
@@ -173,13 +400,9 @@ class SkinBinding:
         inverse[order] = np.arange(n)
         bounds = np.searchsorted(group[order], np.arange(len(keys) + 1)).astype(np.int64)
         wo, vo, no = w[order], v[order], nrm[order]
-        vh = np.concatenate([vo, np.ones((n, 1), np.float32)], axis=1)
-        pos_terms = (wo[:, :, None] * vh[:, None, :]).reshape(n, 4 * k)
-        normal_terms = (wo[:, :, None] * no[:, None, :]).reshape(n, 3 * k)
         return cls(order=readonly(order, np.int64), inverse=readonly(inverse, np.int64),
                    bounds=readonly(bounds, np.int64), group_bones=readonly(keys, np.int64),
-                   pos_terms=readonly(pos_terms, np.float32),
-                   normal_terms=readonly(normal_terms, np.float32),
+                   plan=plan,
                    weights_t=readonly(wo.T, np.float32), vertices_t=readonly(vo.T, np.float32),
                    normals_t=readonly(no.T, np.float32), n_joints=int(n_joints))
 
@@ -194,28 +417,16 @@ class SkinBinding:
                                 f"got {m.shape}")
         return m
 
-    def lbs(self, matrices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Linear blend skinning of one frame.
+    def lbs(self, matrices: np.ndarray, *, out: tuple[np.ndarray, np.ndarray] | None = None
+            ) -> tuple[np.ndarray, np.ndarray]:
+        """Linear blend skinning of one frame: :meth:`SkinningPlan.apply` of ``plan``.
 
         matrices : (J, 4, 4) skinning matrices (from :func:`global_transforms`)
+        out      : optional preallocated (vertices, normals) (n, 3) float32 to write into
         Returns (vertices (n, 3) float32, normals (n, 3) float32 unit), input vertex order.
         Normals are moved by the blended linear part and renormalised.
         """
-        m = self._check(matrices)
-        full = np.ascontiguousarray(m[:, :3, :].transpose(0, 2, 1), dtype=np.float32)  # (J,4,3)
-        lin = np.ascontiguousarray(full[:, :3, :])                                  # (J,3,3)
-        k = self.group_bones.shape[1]
-        g_pos = full[self.group_bones].reshape(-1, 4 * k, 3)
-        g_nrm = lin[self.group_bones].reshape(-1, 3 * k, 3)
-        n = self.n_vertices
-        pos = np.empty((n, 3), dtype=np.float32)
-        nrm = np.empty((n, 3), dtype=np.float32)
-        for g in range(len(self.group_bones)):
-            lo, hi = self.bounds[g], self.bounds[g + 1]
-            np.matmul(self.pos_terms[lo:hi], g_pos[g], out=pos[lo:hi])
-            np.matmul(self.normal_terms[lo:hi], g_nrm[g], out=nrm[lo:hi])
-        nrm *= (1.0 / np.sqrt(np.maximum(np.einsum("ij,ij->i", nrm, nrm), 1e-30)))[:, None]
-        return np.take(pos, self.inverse, axis=0), np.take(nrm, self.inverse, axis=0)
+        return self.plan.apply(matrices, out=out)
 
     def dqs(self, matrices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Dual-quaternion skinning of one frame: same arguments and result as :meth:`lbs`.
@@ -281,31 +492,54 @@ def skin_dqs(vertices: np.ndarray, normals: np.ndarray, bones: np.ndarray,
 
 
 # ========================================================================= benchmark
-def benchmark_skinning(n_vertices: int = 200_000, *, n_influences: int = 4,
-                       n_frames: int = 30, seed: int = 0) -> dict:
-    """Time LBS and DQS of one frame on a synthetic mesh bound to the 19-joint skeleton.
+def tiled_skin(rig, n_vertices: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A real rig's skin repeated to ``n_vertices`` vertices (a bigger scan with the same
+    influence structure): each copy of the kept vertices shifted by 1 mm along X.
 
-    Each vertex has ``n_influences`` bones as on a real rig: a main bone and its skeleton
-    neighbours (parent, children, grandparent), 4 such sets per joint (76 groups at most).
-    Returns a dict: ``n_vertices``, ``n_influences``, ``n_groups``, ``lbs_ms`` and ``dqs_ms`` (median
-    milliseconds per frame with a prebuilt :class:`SkinBinding`), ``lbs_vertices_per_s``,
-    ``dqs_vertices_per_s``, ``bind_ms`` (building the binding once) and
-    ``lbs_oneshot_ms`` (:func:`skin_lbs`, binding included).
+    rig : a :class:`scanrig.rig.Rig` (vertices, faces, kept, skin.bones, skin.weights)
+    Returns vertices (n_vertices, 3) float64, normals (n_vertices, 3) float64 unit, bones and
+    weights (n_vertices, k).
     """
+    from .geometry import vertex_normals
+    kept = np.asarray(rig.kept, dtype=bool)
+    v = np.asarray(rig.vertices, dtype=np.float64)[kept]
+    nrm = vertex_normals(np.asarray(rig.vertices, dtype=np.float64), rig.faces)[kept]
+    if len(v) == 0:
+        raise SkinningError("the rig has no kept vertices to skin")
+    reps = -(-int(n_vertices) // len(v))
+    shift = (1e-3 * np.arange(reps))[:, None, None] * np.array([1.0, 0.0, 0.0])
+    tile = lambda a: np.concatenate([a] * reps)[:n_vertices]          # noqa: E731
+    return ((v[None] + shift).reshape(-1, 3)[:n_vertices], tile(nrm),
+            tile(np.asarray(rig.skin.bones)[kept]), tile(np.asarray(rig.skin.weights)[kept]))
+
+
+def benchmark_skinning(rig, *, n_vertices: int = 200_000, n_frames: int = 30,
+                       seed: int = 0) -> dict:
+    """Time one frame of playback skinning on a real rig's skin tiled to ``n_vertices``.
+
+    The timed call is :meth:`SkinBinding.lbs` with preallocated outputs, i.e.
+    :meth:`SkinningPlan.apply`, the function the window's playback calls: positions and
+    normals, input vertex order.  Frames are the rig's skeleton in ``n_frames`` random
+    poses (each joint turned up to ~35 degrees, the root moved).
+    Returns a dict: ``n_vertices``, ``n_groups``, ``mean_influences`` (non-zero weights per
+    vertex), ``lbs_ms`` and ``dqs_ms`` (median milliseconds per frame), ``lbs_vertices_per_s``,
+    ``dqs_vertices_per_s``, ``bind_ms`` (building the binding once), ``lbs_oneshot_ms``
+    (:func:`skin_lbs`, binding included) and ``function`` (what was timed).
+    """
+    v, nrm, bones, weights = tiled_skin(rig, n_vertices)
     rng = np.random.default_rng(seed)
     n_joints = len(JOINT_NAMES)
-    v = rng.normal(size=(n_vertices, 3)).astype(np.float32)
-    nrm = v / np.linalg.norm(v, axis=1, keepdims=True)
-    bones = _skeleton_bone_sets(n_influences, rng)[rng.integers(0, 4 * n_joints, n_vertices)]
-    w = rng.random((n_vertices, n_influences)).astype(np.float32)
-    rest = rng.normal(size=(n_joints, 3))
-    rot = quat.normalize(rng.normal(size=(n_frames, n_joints, 4)))
-    mats = global_transforms(rest, JOINT_PARENT_INDEX, rot, rng.normal(size=(n_frames, 3)))
+    rot = quat.normalize(np.concatenate([0.3 * rng.normal(size=(n_frames, n_joints, 3)),
+                                         np.ones((n_frames, n_joints, 1))], axis=-1))
+    root = np.asarray(rig.joints[0]) + 0.1 * rng.normal(size=(n_frames, 3))
+    mats = global_transforms(rig.joints, JOINT_PARENT_INDEX, rot, root)
     t0 = time.perf_counter()
-    binding = SkinBinding.build(v, nrm, bones, w)
+    binding = SkinBinding.build(v, nrm, bones, weights)
     bind_ms = 1e3 * (time.perf_counter() - t0)
+    out = binding.plan.allocate()
 
     def median_ms(fn) -> float:
+        fn(mats[0])                                        # first use allocates scratch
         times = []
         for f in range(n_frames):
             t = time.perf_counter()
@@ -313,31 +547,19 @@ def benchmark_skinning(n_vertices: int = 200_000, *, n_influences: int = 4,
             times.append(time.perf_counter() - t)
         return 1e3 * float(np.median(times))
 
-    lbs_ms = median_ms(binding.lbs)
+    lbs_ms = median_ms(lambda m: binding.lbs(m, out=out))
     dqs_ms = median_ms(binding.dqs)
     t0 = time.perf_counter()
-    skin_lbs(v, nrm, bones, w, mats[0])
+    skin_lbs(v, nrm, bones, weights, mats[0])
     oneshot_ms = 1e3 * (time.perf_counter() - t0)
-    return {"n_vertices": int(n_vertices), "n_influences": int(n_influences),
-            "n_groups": len(binding.group_bones),
-            "lbs_ms": lbs_ms, "lbs_vertices_per_s": n_vertices / (lbs_ms / 1e3),
-            "dqs_ms": dqs_ms, "dqs_vertices_per_s": n_vertices / (dqs_ms / 1e3),
+    n = len(v)
+    return {"n_vertices": int(n), "n_groups": binding.plan.n_groups,
+            "mean_influences": float(np.mean(np.count_nonzero(np.asarray(weights) > 0, axis=1))),
+            "function": "scanrig.skinning.SkinningPlan.apply (SkinBinding.lbs), positions "
+                        "and normals into preallocated arrays",
+            "lbs_ms": lbs_ms, "lbs_vertices_per_s": n / (lbs_ms / 1e3),
+            "dqs_ms": dqs_ms, "dqs_vertices_per_s": n / (dqs_ms / 1e3),
             "bind_ms": bind_ms, "lbs_oneshot_ms": oneshot_ms}
-
-
-def _skeleton_bone_sets(k: int, rng: np.random.Generator) -> np.ndarray:
-    """(4 * 19, k) int64: per joint, 4 sets of k bones made of the joint and random picks
-    among its skeleton neighbours (repeating the joint where it has too few)."""
-    parents = JOINT_PARENT_INDEX
-    sets = []
-    for j, p in enumerate(parents):
-        near = [c for c, q in enumerate(parents) if q == j]
-        if p >= 0:
-            near += [p] + ([parents[p]] if parents[p] >= 0 else [])
-        for _ in range(4):
-            pick = list(rng.permutation(near))[:k - 1] if near else []
-            sets.append([j] + pick + [j] * (k - 1 - len(pick)))
-    return np.array(sets, dtype=np.int64)
 
 
 # ============================================================================ volume

@@ -1,12 +1,20 @@
 """Skinning: transforms, LBS against hand-computed values, DQS on a twisted cylinder, volumes."""
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from scanrig import quaternion as quat
-from scanrig.skinning import (SkinBinding, SkinningError, benchmark_skinning, closed_volume,
-                              global_transforms, limb_volume_change, skin_dqs, skin_lbs)
+from scanrig.skinning import (TAIL_GROUP_SIZE, SkinBinding, SkinningError, SkinningPlan,
+                              benchmark_skinning, closed_volume, global_transforms,
+                              limb_volume_change, skin_dqs, skin_lbs, tiled_skin)
+from scanrig.skeleton_def import JOINT_PARENT_INDEX
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from rigs_for_tests import mannequin_rig  # noqa: E402
 
 
 def _translation(t) -> np.ndarray:
@@ -172,11 +180,140 @@ def test_limb_volume_change_is_translation_invariant() -> None:
     np.testing.assert_allclose([ch["a"][0], ch["b"][0]], 0.0, atol=1e-9)
 
 
-def test_benchmark_reports_rates() -> None:
-    r = benchmark_skinning(n_vertices=2000, n_frames=3)
-    for key in ("lbs_ms", "dqs_ms", "lbs_vertices_per_s", "dqs_vertices_per_s"):
-        assert r[key] > 0
-    assert r["lbs_vertices_per_s"] == pytest.approx(2000 / (r["lbs_ms"] / 1e3))
+def test_benchmark_times_the_playback_plan_on_the_rigs_own_skin() -> None:
+    rig = mannequin_rig()
+    r = benchmark_skinning(rig, n_vertices=3000, n_frames=3)
+    kept = rig.kept
+    nonzero = np.count_nonzero(rig.skin.weights[kept] > 0, axis=1)
+    reps = -(-3000 // int(kept.sum()))
+    expected = np.concatenate([nonzero] * reps)[:3000]
+    assert r["n_vertices"] == 3000
+    assert r["mean_influences"] == pytest.approx(expected.mean())
+    sets = {tuple(sorted(b[w > 0])) for b, w in zip(rig.skin.bones[kept], rig.skin.weights[kept])}
+    assert r["n_groups"] == len(sets)          # one group per bone set of the real skin
+    assert "SkinningPlan.apply" in r["function"]
+    for key in ("lbs_ms", "dqs_ms", "bind_ms", "lbs_oneshot_ms"):
+        assert np.isfinite(r[key]) and r[key] > 0
+
+
+def test_tiled_skin_repeats_the_kept_vertices_shifted() -> None:
+    rig = mannequin_rig()
+    kept = rig.kept
+    n = int(kept.sum())
+    v, nrm, b, w = tiled_skin(rig, 2 * n + 5)
+    assert len(v) == len(nrm) == len(b) == len(w) == 2 * n + 5
+    np.testing.assert_allclose(v[:n], rig.vertices[kept])
+    np.testing.assert_allclose(v[n:2 * n], rig.vertices[kept] + [1e-3, 0, 0])
+    np.testing.assert_array_equal(b[2 * n:], rig.skin.bones[kept][:5])
+    np.testing.assert_allclose(np.linalg.norm(nrm, axis=1), 1.0, atol=1e-9)
+
+
+# ------------------------------------------------------------------- skinning plan
+def _previous_lbs(vertices, normals, bones, weights, matrices):
+    """The LBS this project shipped before SkinningPlan (kept here as the reference): every
+    vertex blends all its k slots, ``(n, 4k) @ (4k, 3)`` per bone-slot group, float32."""
+    v = np.asarray(vertices, np.float32)
+    nrm = np.asarray(normals, np.float32)
+    b = np.asarray(bones).astype(np.int64)
+    w = np.asarray(weights, np.float32).copy()
+    total = w.sum(axis=1)
+    b[total == 0, 0] = 0
+    w[total == 0, 0] = 1.0
+    w /= w.sum(axis=1, keepdims=True)
+    k = b.shape[1]
+    n = len(v)
+    full = np.ascontiguousarray(matrices[:, :3, :].transpose(0, 2, 1), dtype=np.float32)
+    vh = np.concatenate([v, np.ones((n, 1), np.float32)], axis=1)
+    pos_terms = (w[:, :, None] * vh[:, None, :]).reshape(n, 4 * k)
+    normal_terms = (w[:, :, None] * nrm[:, None, :]).reshape(n, 3 * k)
+    pos = np.einsum("nc,ncd->nd", pos_terms, full[b].reshape(n, 4 * k, 3))
+    out_n = np.einsum("nc,ncd->nd", normal_terms, full[b][:, :, :3].reshape(n, 3 * k, 3))
+    out_n /= np.sqrt(np.maximum(np.einsum("ij,ij->i", out_n, out_n), 1e-30))[:, None]
+    return pos, out_n
+
+
+def _random_skin(n: int, k: int, seed: int, n_joints: int = 19):
+    """Vertices with 1..k non-zero influences (some repeated bones, some all-zero rows) and
+    random rigid frame matrices."""
+    rng = np.random.default_rng(seed)
+    v = rng.normal(size=(n, 3))
+    nrm = rng.normal(size=(n, 3))
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    bones = rng.integers(0, n_joints, size=(n, k))
+    bones[: n // 10, 1:] = bones[: n // 10, :1]                  # the same bone twice
+    weights = rng.random((n, k)) * (rng.random((n, k)) < 0.6)
+    weights[:, 0] += 0.01
+    weights[n // 10: n // 10 + 7] = 0.0                           # bound rigidly to bone 0
+    rest = rng.normal(size=(n_joints, 3))
+    parents = [-1] + [int(rng.integers(0, j)) for j in range(1, n_joints)]
+    rot = quat.normalize(rng.normal(size=(n_joints, 4)))
+    return v, nrm, bones, weights, global_transforms(rest, parents, rot, rng.normal(size=3))
+
+
+@pytest.mark.parametrize("n, k, seed", [(5000, 4, 0), (20000, 2, 1), (300, 3, 2)])
+def test_plan_gives_the_previous_lbs_output(n: int, k: int, seed: int) -> None:
+    v, nrm, bones, weights, mats = _random_skin(n, k, seed)
+    plan = SkinningPlan.from_skin(bones, weights, v, nrm)
+    assert plan.tail_start < n or n >= 20000          # small groups are blended one by one
+    want_v, want_n = _previous_lbs(v, nrm, bones, weights, mats)
+    got_v, got_n = plan.apply(mats)
+    assert got_v.dtype == np.float32 and got_n.dtype == np.float32
+    np.testing.assert_allclose(got_v, want_v, atol=2e-5)
+    np.testing.assert_allclose(got_n, want_n, atol=2e-5)
+
+
+def test_plan_on_a_real_rigs_skin_matches_the_previous_lbs_and_reuses_buffers() -> None:
+    rig = mannequin_rig()
+    v, nrm, bones, weights = tiled_skin(rig, 20000)
+    plan = SkinningPlan.from_skin(bones, weights, v, nrm)
+    assert plan.rigid_end > 0 and plan.n_groups > 5
+    out = plan.allocate()
+    rng = np.random.default_rng(5)
+    for _ in range(3):
+        rot = quat.normalize(np.concatenate([0.4 * rng.normal(size=(19, 3)), np.ones((19, 1))],
+                                            axis=1))
+        mats = global_transforms(rig.joints, JOINT_PARENT_INDEX, rot, rig.joints[0] + [0, 0, 1])
+        got = plan.apply(mats, out=out)
+        assert got[0] is out[0] and got[1] is out[1]
+        want_v, want_n = _previous_lbs(v, nrm, bones, weights, mats)
+        np.testing.assert_allclose(out[0], want_v, atol=2e-5)
+        np.testing.assert_allclose(out[1], want_n, atol=2e-5)
+
+
+def test_plan_renormalises_single_bone_normals_when_a_matrix_scales() -> None:
+    v, nrm, bones, weights, mats = _random_skin(2000, 2, 3)
+    mats = mats.copy()
+    mats[:, :3, :3] *= 1.5                         # no longer rigid
+    got_v, got_n = SkinningPlan.from_skin(bones, weights, v, nrm).apply(mats)
+    want_v, want_n = _previous_lbs(v, nrm, bones, weights, mats)
+    np.testing.assert_allclose(got_v, want_v, atol=5e-5)
+    np.testing.assert_allclose(np.linalg.norm(got_n, axis=1), 1.0, atol=1e-5)
+    np.testing.assert_allclose(got_n, want_n, atol=2e-5)
+
+
+def test_plan_groups_by_non_zero_influences_whatever_their_order() -> None:
+    v = np.zeros((TAIL_GROUP_SIZE * 2, 3))
+    bones = np.tile([[3, 1, 7]], (len(v), 1))
+    bones[1::2] = [1, 3, 0]                        # same set {1, 3}, other order, bone 0 unused
+    weights = np.tile([[0.5, 0.5, 0.0]], (len(v), 1))
+    plan = SkinningPlan.from_skin(bones, weights, v, v + [0, 1, 0])
+    assert plan.n_groups == 1 and plan.group_bones[0].tolist() == [1, 3]
+    assert plan.rigid_end == 0 and plan.tail_start == len(v)
+
+
+def test_plan_refuses_bad_input_and_outputs() -> None:
+    v, nrm, bones, weights, mats = _random_skin(100, 2, 4)
+    plan = SkinningPlan.from_skin(bones, weights, v, nrm)
+    with pytest.raises(SkinningError, match=r"expected one frame of matrices \(19, 4, 4\)"):
+        plan.apply(mats[:5])
+    with pytest.raises(SkinningError, match="C-contiguous"):
+        plan.apply(mats, out=(np.empty((100, 3)), np.empty((100, 3))))
+    with pytest.raises(SkinningError, match="C-contiguous"):
+        plan.apply(mats, out=(np.empty((3, 100), np.float32).T, np.empty((100, 3), np.float32)))
+    with pytest.raises(SkinningError, match="vertices"):
+        SkinningPlan.from_skin(bones, weights, v[:5], nrm)
+    with pytest.raises(SkinningError, match="one shape"):
+        SkinningPlan.from_skin(bones, weights[:, :1], v, nrm)
 
 
 def test_limb_volume_change_is_nan_for_a_region_without_volume() -> None:
