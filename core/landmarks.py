@@ -19,7 +19,7 @@ import scipy.sparse as sp
 from scipy.ndimage import median_filter, uniform_filter1d
 from scipy.spatial import cKDTree
 
-from .errors import LandmarkError
+from .errors import LandmarkError, ScanRigError
 from .medial_axis import PARTS, MedialAxes, point_at_height, smooth_polyline
 from .rig import Landmark, readonly
 from .segmentation import (SIDES, Segmentation, find_arm_tips, find_legs, find_trunk,
@@ -82,6 +82,8 @@ class BodyAnalysis:
                   point of that part's medial axis
     part_points : (p, 3) float64 slice points whose body part is certain
     part_labels : (p,) int8 their part: index into medial_axis.PARTS
+    missing    : name -> reason, for each landmark detection could not place (the operator
+                 places it); those names are absent from ``landmarks``
     """
     height: float
     crotch_y: float
@@ -95,6 +97,7 @@ class BodyAnalysis:
     part_points: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 3)))
     part_labels: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0, np.int8))
     segmentation: Segmentation = field(repr=False, default=None)
+    missing: dict = field(default_factory=dict)
 
     def limb_depth_at(self, part: str, s: float) -> float:
         """Front-to-back size of a limb at arc length ``s`` along its medial axis."""
@@ -114,12 +117,28 @@ def _surface_extreme(points: np.ndarray, direction: np.ndarray) -> np.ndarray:
     return points[int(np.argmax(points @ np.asarray(direction, float)))]
 
 
+#: landmarks that each part's detection proposes (missing together when the part is not found)
+ARM_LANDMARKS = ("fingertip", "armpit", "acromion", "elbow", "wrist")
+LEG_LANDMARKS = ("hip", "knee", "ankle")
+#: crotch height when the legs cannot be tracked, only to start the trunk's walk (Drillis &
+#: Contini: crotch ~0.47 H); the crotch and leg landmarks are then reported missing
+CROTCH_FALLBACK = 0.47
+#: an upper body wider than this share of the stature holds arms stretched sideways
+TPOSE_SPAN = 0.6
+#: confidence of an arm found by mirroring the other arm (a weaker cue than the slices)
+MIRROR_CONFIDENCE = 0.3
+#: what detection can fail on, as opposed to a bug
+_DETECTION_ERRORS = (ScanRigError, ValueError, IndexError)
+
+
 def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, height: float, *,
                  progress: Callable[[float, str], None] | None = None) -> BodyAnalysis:
-    """Segment the body, build its medial axes and detect every landmark.
+    """Segment the body, build its medial axes and propose every landmark it can find.
 
     vertices : (n, 3) float64 internal frame; edges : (e, 2) int64 of the body's faces;
     kept : (n,) bool body vertices; height : metres.
+    Never raises for a body: what it cannot find goes into ``missing`` (name -> reason) and
+    the axes of parts not found are empty.
     """
     H = float(height)
     sc = H / 1.7
@@ -135,65 +154,79 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
                              (e_local.ravel(), np.repeat(np.arange(ne), 2))),
                             shape=(len(Vk), ne))
     s = slice_mesh(V, edges, spacing=0.005 * sc, min_points=5)
-    legs, crotch_y = find_legs(s, H)
-    trunk = find_trunk(s, H, crotch_y, legs)
-    hanging = find_arm_tips(s, trunk, crotch_y, H, legs)
-    if len(hanging) == 1:
-        missing = next(side for side in SIDES if side not in hanging)
-        raise LandmarkError(
-            f"no {missing} arm found: the {missing} arm is missing from the scan, raised or "
-            f"touching the torso; rigging needs both arms (found only the "
-            f"{next(iter(hanging))} one)")
-    tpose = not hanging
-    top_y = float(Vk[:, 1].max())
     lm: dict[str, Landmark] = {}
+    missing: dict[str, str] = {}
     offsets: dict[str, np.ndarray] = {}
-    arm_axes: dict[str, np.ndarray] = {}
     axis_depth: dict[str, np.ndarray] = {}
-    arm_traces = {}
-    armpit_y: dict[str, float] = {}
-    for sign, side in ((1.0, "left"), (-1.0, "right")):
-        if not tpose:
-            k, tr = hanging[side]
-            armpit_y[side] = float(s.origin + k * s.spacing)
-            low = s.points[np.isin(s.piece, tr.pieces[-4:])]
-            tip = low[int(np.argmin(low[:, 1]))]
-            d0 = tr.centers[0] - tr.centers[-1]
-            stop_y = armpit_y[side]
-            lt = trace_limb(Vk, tree, tip, d0, step=0.01 * sc, slab=0.006 * sc,
-                            reach=0.15 * sc, merge_ratio=2.2,
-                            stop=lambda c, y=stop_y: c[1] >= y,
-                            edges=e_local, vertex_edges=v_edges)
-        else:
-            upper = Vk[Vk[:, 1] > crotch_y + 0.2 * H]
-            tip = _surface_extreme(upper, (sign, 0.0, 0.0))
-            half = _trunk_half_width(s, trunk, tip[1] - 0.2 * sc, sign)
-            lt = trace_limb(Vk, tree, tip, np.array([-sign, 0.0, 0.0]), step=0.01 * sc,
-                            slab=0.006 * sc, reach=0.15 * sc, merge_ratio=4.0,
-                            stop=lambda c, h=half, g=sign: g * c[0] < h + 0.06 * sc,
-                            edges=e_local, vertex_edges=v_edges)
-            if lt.centers.shape[0] < 10:
-                raise LandmarkError(f"no {side} arm found: place {side}_fingertip and "
-                                    f"{side}_armpit with --landmarks")
-            armpit_y[side] = float(lt.centers[-1, 1])
-        if lt.centers.shape[0] < 10:
-            raise LandmarkError(f"no {side} arm found below the armpit: arm touches the "
-                                f"torso? place {side}_armpit with --landmarks")
-        arm_traces[side] = lt
-        lm[f"{side}_fingertip"] = Landmark(tip, "auto", 0.9)
-    # ---- trunk axis (head top -> crotch) ---------------------------------------------
-    trunk_axis = smooth_polyline(trunk.centers, 5)
+    top_y = float(Vk[:, 1].max())
     head_top = Vk[int(np.argmax(Vk[:, 1]))]
     lm["head_top"] = Landmark(head_top, "auto", 0.9)
-    # crotch: lowest point of the pelvis between the legs at the crotch plane
-    near_c = Vk[(np.abs(Vk[:, 1] - crotch_y) < 0.02 * sc)]
-    mid_x = 0.5 * (legs["left"].centers[-1, 0] + legs["right"].centers[-1, 0])
-    crotch_pt = near_c[int(np.argmin(np.abs(near_c[:, 0] - mid_x) + 3 * np.abs(near_c[:, 1] - crotch_y)))]
-    lm["crotch"] = Landmark(crotch_pt, "auto", 0.9)
+    for sign, side in ((1.0, "left"), (-1.0, "right")):
+        foot = Vk[(Vk[:, 1] < 0.06 * H) & (sign * (Vk[:, 0] - head_top[0]) > 0)]
+        if len(foot):
+            lm[f"{side}_toe"] = Landmark(_surface_extreme(foot, (0.0, 0.0, 1.0)), "auto", 0.8)
+        else:
+            missing[f"{side}_toe"] = f"no {side} foot at the bottom of the scan: place {side}_toe"
+    # ---- legs and crotch -----------------------------------------------------------------
+    try:
+        legs, crotch_y = find_legs(s, H)
+        crotch_conf = 0.9
+    except _DETECTION_ERRORS as exc:
+        legs, crotch_y, crotch_conf = None, CROTCH_FALLBACK * H, 0.0
+        reason = f"{exc}; place crotch, the hips, knees and ankles"
+        missing["crotch"] = reason
+        for side in SIDES:
+            for n in LEG_LANDMARKS:
+                missing[f"{side}_{n}"] = reason
+    trunk = find_trunk(s, H, crotch_y, legs)
+    if trunk.planes.size < 10:
+        reason = "the trunk's slices could not be followed from the crotch to the head"
+        for n in ("neck", "chest", "waist") + tuple(f"{sd}_{a}" for sd in SIDES
+                                                     for a in ARM_LANDMARKS):
+            missing[n] = f"{reason}: place {n}"
+        return _analysis(H, crotch_y, {}, False, lm, missing, offsets, axis_depth, s, trunk,
+                         legs, {}, {}, {}, None, {})
+    hanging = find_arm_tips(s, trunk, crotch_y, H, legs)
+    upper = Vk[Vk[:, 1] > crotch_y + 0.2 * H]
+    tpose = not hanging and float(np.ptp(upper[:, 0])) > TPOSE_SPAN * H
+    # ---- arm traces ----------------------------------------------------------------------
+    arm_traces, armpit_y, arm_conf, armpit_pts = {}, {}, {}, {}
+    mid_x = float(trunk.centers[:, 0].mean())
+    for sign, side in ((1.0, "left"), (-1.0, "right")):
+        other = "right" if side == "left" else "left"
+        found = None
+        try:
+            if side in hanging:
+                found = _hanging_arm(Vk, tree, s, trunk, hanging[side], sc, e_local, v_edges)
+            elif tpose:
+                found = _tpose_arm(Vk, tree, s, trunk, crotch_y, H, sign, e_local, v_edges)
+            elif other in hanging:
+                found = _hanging_arm(Vk, tree, s, trunk, hanging[other], sc, e_local,
+                                     v_edges, mirror_x=mid_x)
+        except _DETECTION_ERRORS:
+            found = None
+        if found is None:
+            why = (f"{side} arm touches the torso: the slices never separate it; place "
+                   f"{side}_armpit and {side}_fingertip, then the other {side} arm landmarks")
+            for a in ARM_LANDMARKS:
+                missing[f"{side}_{a}"] = why
+            continue
+        tip, lt, y_pit, pit, conf = found
+        arm_traces[side], armpit_y[side], arm_conf[side] = lt, y_pit, conf
+        armpit_pts[side] = pit
+        lm[f"{side}_fingertip"] = Landmark(tip, "auto", 0.9 * conf)
+    # ---- trunk axis, neck, waist, chest --------------------------------------------------
+    trunk_axis = smooth_polyline(trunk.centers, 5)
+    if legs is not None:
+        # the surface point nearest the middle of the trunk's slice at the crotch's height
+        cx = 0.5 * (legs["left"].centers[-1, 0] + legs["right"].centers[-1, 0])
+        ip = int(np.argmin(np.abs(trunk.centers[:, 1] - crotch_y)))
+        probe = np.array([cx, crotch_y, trunk.centers[ip, 2]])
+        crotch_pt = _snap(tree, Vk, probe)
+        lm["crotch"] = Landmark(crotch_pt, "auto", crotch_conf)
     neck_y = crotch_y + NECK_ON_TRUNK * (top_y - crotch_y)
     lm["neck"] = Landmark(_front_point(Vk, trunk_axis, neck_y, sc), "auto", 0.7)
-    # waist: narrowest trunk width between crotch and armpits; chest: nipple height
-    ap = min(armpit_y.values())
+    ap = min(armpit_y.values()) if armpit_y else crotch_y + 0.34 * H
     tw = trunk.extents.max(axis=1)
     ty = trunk.centers[:, 1]
     win = (ty > crotch_y + 0.25 * (ap - crotch_y)) & (ty < crotch_y + 0.8 * (ap - crotch_y))
@@ -205,115 +238,199 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
         waist_y, wconf = crotch_y + 0.5 * (ap - crotch_y), 0.3
     lm["waist"] = Landmark(_front_point(Vk, trunk_axis, waist_y, sc), "auto", wconf)
     chest_y = ap + 0.03 * sc
-    lm["chest"] = Landmark(_front_point(Vk, trunk_axis, chest_y, sc), "auto", 0.6)
-    # ---- arms --------------------------------------------------------------------------
+    lm["chest"] = Landmark(_front_point(Vk, trunk_axis, chest_y, sc), "auto",
+                           0.6 if armpit_y else 0.2)
+    # ---- arms ----------------------------------------------------------------------------
+    arm_axes: dict[str, np.ndarray] = {}
     for sign, side in ((1.0, "left"), (-1.0, "right")):
-        lt = arm_traces[side]
-        C = smooth_polyline(lt.centers, 3)
-        seg = np.linalg.norm(np.diff(C, axis=0), axis=1)
-        cum = np.concatenate([[0.0], np.cumsum(seg)])
-        L = cum[-1]
-        sizes = median_filter(lt.sizes, size=5, mode="nearest")
-        # wrist: the narrowest cross-section just above the hand's widest one (the hand is
-        # wider, the forearm thicker); a median filter drops one-slice dips at scan holes
-        hand = cum < 0.32 * L
-        peak = np.where(hand, sizes, -np.inf)
-        # the hand's widest section nearest the wrist (palm and thumb base can both be wide)
-        ip = int(np.flatnonzero(peak >= 0.9 * peak.max())[-1])
-        win = (cum > cum[ip]) & (cum <= cum[ip] + 0.25 * L) & (cum < 0.55 * L)
-        iw = int(np.flatnonzero(win)[np.argmin(sizes[win])]) if win.any() else int(0.33 * len(C))
-        # armpit landmark: the top of the gap, on the arm's inner side at the armpit
-        if not tpose:
-            k, tr = hanging[side]
-            piece_pts = s.points[s.piece == tr.pieces[0]]
-            trunk_piece = trunk.pieces[np.argmin(np.abs(trunk.planes - k))]
-            tp = s.points[s.piece == trunk_piece]
-            dd, _ = cKDTree(tp).query(piece_pts)
-            armpit = piece_pts[int(np.argmin(dd))]
-        else:
-            q = lt.points[-1]
-            armpit = q[int(np.argmin(q[:, 1]))]
-        lm[f"{side}_armpit"] = Landmark(armpit, "auto", 0.8)
-        # shoulder joint and acromion
-        joint, acromion = _shoulder_joint(Vk, s, trunk, C, cum, L, sign, armpit_y[side],
-                                          tpose, H)
-        acromion = _snap(tree, Vk, acromion)
-        lm[f"{side}_acromion"] = Landmark(acromion, "auto", 0.6)
-        offsets[f"{side}_upperarm"] = joint - acromion
-        # elbow: midway (by arc length) between wrist and shoulder joint along the arm
-        arm = np.concatenate([C, joint[None]])      # tip ... armpit, shoulder joint
-        seg = np.linalg.norm(np.diff(arm, axis=0), axis=1)
-        cum = np.concatenate([[0.0], np.cumsum(seg)])
-        s_el = 0.5 * (cum[iw] + cum[-1])
-        ie = int(np.searchsorted(cum, s_el))
-        ie = min(max(ie, iw + 1), len(C) - 1)
-        lm[f"{side}_wrist"] = Landmark(_section_point(lt, iw, (0, 0, 1)), "auto", 0.6)
-        # the outside of the elbow (seen from the front), square to the arm's axis there
-        out_dir = np.array([sign, 0.0, 0.0])
-        out_dir -= lt.normals[ie] * (out_dir @ lt.normals[ie])
-        lm[f"{side}_elbow"] = Landmark(_section_point(lt, ie, out_dir), "auto", 0.5)
-        arm_axes[side] = arm[::-1].copy()             # shoulder -> tip
-        depth = np.array([np.ptp(q[:, 2]) if len(q) else np.nan for q in lt.points])
-        depth = median_filter(np.nan_to_num(depth, nan=float(np.nanmedian(depth))), size=5,
-                              mode="nearest")
-        axis_depth[f"{side}_arm"] = np.concatenate([depth[-1:], depth])[::-1].copy()
-    # ---- legs --------------------------------------------------------------------------
-    leg_axes = {}
+        if side not in arm_traces:
+            continue
+        try:
+            found = _arm_landmarks(Vk, tree, s, trunk, arm_traces[side], armpit_pts[side],
+                                   armpit_y[side], sign, tpose, H)
+        except _DETECTION_ERRORS as exc:
+            for a in ARM_LANDMARKS[1:]:
+                missing[f"{side}_{a}"] = f"{side} arm traced but its joints not found ({exc})"
+            continue
+        arm_lms, joint_off, axis, depth = found
+        for a, p in arm_lms.items():
+            lm[f"{side}_{a}"] = Landmark(p, "auto", ARM_CONFIDENCE[a] * arm_conf[side] / 0.8)
+        offsets[f"{side}_upperarm"] = joint_off
+        arm_axes[side] = axis
+        axis_depth[f"{side}_arm"] = depth
+    # ---- legs ----------------------------------------------------------------------------
+    leg_axes: dict[str, np.ndarray] = {}
     for sign, side in ((1.0, "left"), (-1.0, "right")):
-        t = legs[side]
-        A = smooth_polyline(t.centers, 5)
-        # hip joint: above the crotch, on the thigh's axis extended up
-        hy = crotch_y + HIP_ABOVE_CROTCH * H
-        thigh = A[(A[:, 1] > 0.6 * crotch_y) & (A[:, 1] < 0.92 * crotch_y)]
-        if len(thigh) < 3:
-            raise LandmarkError(f"{side} thigh too short to find the hip: place {side}_hip")
-        fit = np.polyfit(thigh[:, 1], thigh[:, [0, 2]], 1)
-        hx, hz = np.polyval(fit[:, 0], hy), np.polyval(fit[:, 1], hy)
-        # the femoral head sits lateral and posterior to the thigh's cross-section centre
-        # (the thigh's flesh is mostly in front and inside): offsets in thigh sizes
-        upper = (t.centers[:, 1] > 0.6 * crotch_y) & (t.centers[:, 1] < 0.92 * crotch_y)
-        depth, width = np.median(t.extents[upper], axis=0)     # (z, x) for horizontal slices
-        joint = np.array([hx + sign * HIP_LATERAL * width, hy, hz - HIP_POSTERIOR * depth])
-        # the outside of the pelvis at the joint's height: the trunk's own slice (not the
-        # hand hanging beside it)
-        hip_lm = _surface_extreme(_trunk_points_at(s, trunk, hy), (sign, 0.0, 0.0))
-        lm[f"{side}_hip"] = Landmark(hip_lm, "auto", 0.6)
-        offsets[f"{side}_thigh"] = joint - hip_lm
-        ky, ay = KNEE_HEIGHT * H, ANKLE_HEIGHT * H
-        lm[f"{side}_knee"] = Landmark(_front_point(Vk, A, ky, sc, near_axis=True), "auto", 0.5)
-        lm[f"{side}_ankle"] = Landmark(_side_point(Vk, A, ay, sc, sign), "auto", 0.5)
-        foot = Vk[(Vk[:, 1] < 0.06 * H) & (sign * Vk[:, 0] > 0)]
-        lm[f"{side}_toe"] = Landmark(_surface_extreme(foot, (0.0, 0.0, 1.0)), "auto", 0.8)
-        leg_axes[side] = np.concatenate([joint[None], A[A[:, 1] < hy][::-1]])
-        d_leg = median_filter(t.extents[:, 0], size=5, mode="nearest")[A[:, 1] < hy][::-1]
-        axis_depth[f"{side}_leg"] = np.concatenate([d_leg[:1], d_leg])
-    axes = MedialAxes(trunk=trunk_axis, left_arm=arm_axes["left"], right_arm=arm_axes["right"],
-                      left_leg=leg_axes["left"], right_leg=leg_axes["right"])
-    # body-part evidence: slice pieces that certainly belong to one part
+        if legs is None:
+            continue
+        try:
+            leg_lms, joint_off, axis, depth = _leg_landmarks(Vk, s, trunk, legs[side],
+                                                             crotch_y, sign, H)
+        except _DETECTION_ERRORS as exc:
+            for n in LEG_LANDMARKS:
+                missing[f"{side}_{n}"] = f"{side} leg too short to follow ({exc}): place {side}_{n}"
+            continue
+        for n, (p, c) in leg_lms.items():
+            lm[f"{side}_{n}"] = Landmark(p, "auto", c)
+        offsets[f"{side}_thigh"] = joint_off
+        leg_axes[side] = axis
+        axis_depth[f"{side}_leg"] = depth
+    return _analysis(H, crotch_y, armpit_y, tpose, lm, missing, offsets, axis_depth, s, trunk,
+                     legs, arm_traces, arm_axes, leg_axes, trunk_axis, hanging)
+
+
+#: confidence of each arm landmark when the arm is found by the slices (scaled down with
+#: the arm's own confidence)
+ARM_CONFIDENCE = {"armpit": 0.8, "acromion": 0.6, "elbow": 0.5, "wrist": 0.6}
+
+
+def _analysis(H, crotch_y, armpit_y, tpose, lm, missing, offsets, axis_depth, s, trunk, legs,
+              arm_traces, arm_axes, leg_axes, trunk_axis, hanging) -> BodyAnalysis:
+    """Assemble a BodyAnalysis from what was found (empty arrays for parts not found)."""
+    empty = np.zeros((0, 3))
+    axes = MedialAxes(trunk=empty if trunk_axis is None else trunk_axis,
+                      left_arm=arm_axes.get("left", empty), right_arm=arm_axes.get("right", empty),
+                      left_leg=leg_axes.get("left", empty), right_leg=leg_axes.get("right", empty))
     pp, pl = [], []
-    below = trunk.pieces[trunk.centers[:, 1] < min(armpit_y.values())]
-    for part, pieces in (("trunk", below), ("left_leg", legs["left"].pieces),
-                         ("right_leg", legs["right"].pieces)):
+    ap = min(armpit_y.values()) if armpit_y else -np.inf
+    parts = [("trunk", trunk.pieces[trunk.centers[:, 1] < ap])] if trunk.planes.size else []
+    if legs is not None:
+        parts += [("left_leg", legs["left"].pieces), ("right_leg", legs["right"].pieces)]
+    for part, pieces in parts:
         m = np.isin(s.piece, pieces)
         pp.append(s.points[m])
         pl.append(np.full(int(m.sum()), PARTS.index(part), np.int8))
-    for side in SIDES:
-        if not tpose:
-            m = np.isin(s.piece, hanging[side][1].pieces)
-            pts = s.points[m]
+    for side, lt in arm_traces.items():
+        if side in hanging:
+            pts = s.points[np.isin(s.piece, hanging[side][1].pieces)]
         else:
-            pts = np.concatenate(arm_traces[side].points) if arm_traces[side].points else np.zeros((0, 3))
+            pts = np.concatenate(lt.points) if lt.points else np.zeros((0, 3))
         pp.append(pts)
         pl.append(np.full(len(pts), PARTS.index(f"{side}_arm"), np.int8))
-    seg_obj = Segmentation(height=H, crotch_y=crotch_y, armpit_y=armpit_y, legs=legs,
+    seg_obj = Segmentation(height=H, crotch_y=crotch_y, armpit_y=armpit_y, legs=legs or {},
                            trunk=trunk, arms=arm_traces, tpose=tpose, slices=s)
+    trunk_depth = (median_filter(trunk.extents[:, 0], size=5, mode="nearest")
+                   if trunk.planes.size else np.zeros(0))
     return BodyAnalysis(height=H, crotch_y=crotch_y, armpit_y=armpit_y, tpose=tpose, axes=axes,
                         landmarks=lm, joint_offsets={k: readonly(v) for k, v in offsets.items()},
-                        trunk_depth=readonly(median_filter(trunk.extents[:, 0], size=5,
-                                                           mode="nearest")),
+                        trunk_depth=readonly(trunk_depth),
                         limb_depth={k: readonly(v) for k, v in axis_depth.items()},
-                        part_points=readonly(np.concatenate(pp)),
-                        part_labels=readonly(np.concatenate(pl)), segmentation=seg_obj)
+                        part_points=readonly(np.concatenate(pp) if pp else np.zeros((0, 3))),
+                        part_labels=readonly(np.concatenate(pl) if pl else np.zeros(0, np.int8)),
+                        segmentation=seg_obj, missing=dict(missing))
+
+
+def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None):
+    """(tip, trace, armpit height, armpit point, confidence) of an arm hanging beside the
+    trunk: its slice track gives the tip, a trace across its axis the cross-sections.
+
+    mirror_x : for an arm lying against the trunk, the trunk's midline: ``hang`` is then the
+    OTHER arm, whose tip is mirrored about the midline and snapped to the surface, and
+    traced up across its own axis with the mesh's connectivity until it joins the trunk;
+    the armpit is the other armpit mirrored, with confidence MIRROR_CONFIDENCE (symmetry is
+    a weaker cue than the slices).
+    """
+    k, tr = hang
+    flip = np.array([1.0, 1.0, 1.0] if mirror_x is None else [-1.0, 1.0, 1.0])
+    x0 = np.array([0.0 if mirror_x is None else mirror_x, 0.0, 0.0])
+    y_pit = float(s.origin + k * s.spacing)
+    low = s.points[np.isin(s.piece, tr.pieces[-4:])]
+    tip = (low[int(np.argmin(low[:, 1]))] - x0) * flip + x0
+    if mirror_x is not None:
+        snapped = _snap(tree, Vk, tip)
+        if np.linalg.norm(snapped - tip) > 0.05 * sc:
+            return None
+        tip = snapped
+    d0 = (tr.centers[0] - tr.centers[-1]) * flip
+    lt = trace_limb(Vk, tree, tip, d0, step=0.01 * sc, slab=0.006 * sc, reach=0.15 * sc,
+                    merge_ratio=2.2, stop=lambda c, y=y_pit: c[1] >= y, edges=e_local,
+                    vertex_edges=v_edges)
+    if lt.centers.shape[0] < 10:
+        return None
+    # armpit: the top of the gap, on the arm's inner side at the armpit
+    piece_pts = s.points[s.piece == tr.pieces[0]]
+    tp = s.points[s.piece == trunk.pieces[np.argmin(np.abs(trunk.planes - k))]]
+    dd, _ = cKDTree(tp).query(piece_pts)
+    pit = (piece_pts[int(np.argmin(dd))] - x0) * flip + x0
+    if mirror_x is None:
+        return tip, lt, y_pit, pit, 0.8
+    return tip, lt, y_pit, _snap(tree, Vk, pit), MIRROR_CONFIDENCE
+
+
+def _tpose_arm(Vk, tree, s, trunk, crotch_y, H, sign, e_local, v_edges):
+    """An arm stretched sideways: traced from the body's lateral extreme inwards."""
+    sc = H / 1.7
+    upper = Vk[Vk[:, 1] > crotch_y + 0.2 * H]
+    tip = _surface_extreme(upper, (sign, 0.0, 0.0))
+    half = _trunk_half_width(s, trunk, tip[1] - 0.2 * sc, sign)
+    lt = trace_limb(Vk, tree, tip, np.array([-sign, 0.0, 0.0]), step=0.01 * sc,
+                    slab=0.006 * sc, reach=0.15 * sc, merge_ratio=4.0,
+                    stop=lambda c, h=half, g=sign: g * c[0] < h + 0.06 * sc,
+                    edges=e_local, vertex_edges=v_edges)
+    if lt.centers.shape[0] < 10:
+        return None
+    q = lt.points[-1]
+    return tip, lt, float(lt.centers[-1, 1]), q[int(np.argmin(q[:, 1]))], 0.8
+
+
+def _arm_landmarks(Vk, tree, s, trunk, lt, armpit, armpit_y, sign, tpose, H):
+    """Armpit, acromion, elbow, wrist of one traced arm, the shoulder joint's offset from
+    the acromion, the arm's medial axis (shoulder -> tip) and its depth along the axis."""
+    C = smooth_polyline(lt.centers, 3)
+    seg = np.linalg.norm(np.diff(C, axis=0), axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    L = cum[-1]
+    sizes = median_filter(lt.sizes, size=5, mode="nearest")
+    # wrist: the narrowest cross-section just above the hand's widest one (the hand is
+    # wider, the forearm thicker); a median filter drops one-slice dips at scan holes
+    hand = cum < 0.32 * L
+    peak = np.where(hand, sizes, -np.inf)
+    # the hand's widest section nearest the wrist (palm and thumb base can both be wide)
+    ip = int(np.flatnonzero(peak >= 0.9 * peak.max())[-1])
+    win = (cum > cum[ip]) & (cum <= cum[ip] + 0.25 * L) & (cum < 0.55 * L)
+    iw = int(np.flatnonzero(win)[np.argmin(sizes[win])]) if win.any() else int(0.33 * len(C))
+    joint, acromion = _shoulder_joint(Vk, s, trunk, C, cum, L, sign, armpit_y, tpose, H)
+    acromion = _snap(tree, Vk, acromion)
+    # elbow: midway (by arc length) between wrist and shoulder joint along the arm
+    arm = np.concatenate([C, joint[None]])      # tip ... armpit, shoulder joint
+    seg = np.linalg.norm(np.diff(arm, axis=0), axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    s_el = 0.5 * (cum[iw] + cum[-1])
+    ie = int(np.searchsorted(cum, s_el))
+    ie = min(max(ie, iw + 1), len(C) - 1)
+    out_dir = np.array([sign, 0.0, 0.0])
+    out_dir -= lt.normals[ie] * (out_dir @ lt.normals[ie])
+    lms = {"armpit": armpit, "acromion": acromion,
+           "wrist": _section_point(lt, iw, (0, 0, 1)),
+           "elbow": _section_point(lt, ie, out_dir)}
+    depth = np.array([np.ptp(q[:, 2]) if len(q) else np.nan for q in lt.points])
+    depth = median_filter(np.nan_to_num(depth, nan=float(np.nanmedian(depth))), size=5,
+                          mode="nearest")
+    return lms, joint - acromion, arm[::-1].copy(), np.concatenate([depth[-1:], depth])[::-1].copy()
+
+
+def _leg_landmarks(Vk, s, trunk, t, crotch_y, sign, H):
+    """Hip, knee, ankle of one leg's track: name -> (point, confidence), the hip joint's
+    offset from the hip landmark, the leg's medial axis (hip joint -> floor), its depth."""
+    sc = H / 1.7
+    A = smooth_polyline(t.centers, 5)
+    hy = crotch_y + HIP_ABOVE_CROTCH * H
+    upper = (t.centers[:, 1] > 0.6 * crotch_y) & (t.centers[:, 1] < 0.92 * crotch_y)
+    thigh = A[upper]
+    if len(thigh) < 3:
+        raise LandmarkError("thigh too short to find the hip")
+    fit = np.polyfit(thigh[:, 1], thigh[:, [0, 2]], 1)
+    hx, hz = np.polyval(fit[:, 0], hy), np.polyval(fit[:, 1], hy)
+    depth, width = np.median(t.extents[upper], axis=0)     # (z, x) for horizontal slices
+    joint = np.array([hx + sign * HIP_LATERAL * width, hy, hz - HIP_POSTERIOR * depth])
+    hip_lm = _surface_extreme(_trunk_points_at(s, trunk, hy), (sign, 0.0, 0.0))
+    ky, ay = KNEE_HEIGHT * H, ANKLE_HEIGHT * H
+    lms = {"hip": (hip_lm, 0.6),
+           "knee": (_front_point(Vk, A, ky, sc, near_axis=True), 0.5),
+           "ankle": (_side_point(Vk, A, ay, sc, sign), 0.5)}
+    axis = np.concatenate([joint[None], A[A[:, 1] < hy][::-1]])
+    d_leg = median_filter(t.extents[:, 0], size=5, mode="nearest")[A[:, 1] < hy][::-1]
+    return lms, joint - hip_lm, axis, np.concatenate([d_leg[:1], d_leg])
 
 
 def _shoulder_joint(Vk: np.ndarray, s, trunk, C: np.ndarray, cum: np.ndarray, L: float,

@@ -10,6 +10,7 @@ from typing import Callable
 
 import numpy as np
 import scipy.sparse as sp
+from scipy import ndimage
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
@@ -190,6 +191,119 @@ def _fused_floor_top(points: np.ndarray, height: float) -> float | None:
     return None
 
 
+#: a piece this close to the body (fraction of the largest piece's height) is part of it:
+#: scanner software that exports a body in parts leaves gaps of a few mm between them
+PIECE_GAP = 0.05
+#: one side of the body (hips to shoulders) reaching less than this share of the other side's
+#: reach from the head's midline is a missing arm: an arm hanging at the side adds its width
+#: (~0.1 of the stature) to a trunk half-width of ~0.1; measured on the reference scans the
+#: ratio is 0.99-1.00, and 0.48 with one arm removed (tests/corpus.py one_arm.ply)
+ARM_SIDE_RATIO = 0.75
+#: pieces smaller than this share of the largest do not count towards the stature
+PIECE_MIN_SHARE = 0.01
+
+
+def body_pieces(vertices: np.ndarray, component: np.ndarray, axis: int) -> np.ndarray:
+    """The components that make up the body: the largest, and every sizeable piece within
+    ``PIECE_GAP`` of the largest's height of it (repeatedly, so a leg joined to a trunk
+    joined to the head counts), except flat plates (a floor).
+
+    vertices : (n, 3) float64 source frame; component : (n,) int64 from
+    :func:`mesh_components` (0 the largest); axis : the up axis.
+    Returns (k,) int64 component indices, 0 first.
+    """
+    counts = np.bincount(component)
+    order = np.argsort(component, kind="stable")
+    splits = np.searchsorted(component[order], np.arange(counts.size + 1))
+    main = vertices[order[splits[0]:splits[1]]]
+    h_main = float(np.ptp(main[:, axis]))
+    gap = PIECE_GAP * h_main
+    lateral = [a for a in range(3) if a != axis]
+    cand = []
+    for c in np.flatnonzero(counts >= max(PIECE_MIN_SHARE * counts[0], 20))[1:]:
+        q = vertices[order[splits[c]:splits[c + 1]]]
+        ext = np.ptp(q, axis=0)
+        if ext[axis] < gap and ext[lateral].max() > 3.0 * gap:
+            continue                                    # a floor plate
+        cand.append((int(c), q))
+    chosen = [0]
+    body = main
+    while cand:
+        tree = cKDTree(body[:: max(1, len(body) // 20000)])
+        near = [(c, q) for c, q in cand
+                if float(tree.query(q[:: max(1, len(q) // 2000)], k=1)[0].min()) < gap]
+        if not near:
+            break
+        chosen += [c for c, _ in near]
+        body = np.concatenate([body] + [q for _, q in near])
+        taken = {c for c, _ in near}
+        cand = [(c, q) for c, q in cand if c not in taken]
+    return np.array(chosen, dtype=np.int64)
+
+
+def _band_widths(points: np.ndarray, height: float, bins: int = 100) -> np.ndarray:
+    """(bins,) float64 left-right extent (2nd-98th percentile of x) of each height band of
+    ``points`` (n, 3) internal frame, feet at y = 0; NaN where a band is empty."""
+    k = np.clip((points[:, 1] / height * bins).astype(np.int64), 0, bins - 1)
+    order = np.argsort(k, kind="stable")
+    splits = np.searchsorted(k[order], np.arange(bins + 1))
+    out = np.full(bins, np.nan)
+    for b in range(bins):
+        x = points[order[splits[b]:splits[b + 1]], 0]
+        if len(x) >= 5:
+            lo, hi = np.percentile(x, [2, 98])
+            out[b] = hi - lo
+    return out
+
+
+def check_body(scan: NormalizedScan) -> None:
+    """Refuse what is not one standing person, with one line; accept every body.
+
+    scan : a NormalizedScan.  Raises ScanError when the top of the scan has no head over a
+    narrower neck (a ball, a table, a box), when the bottom does not stand on one or two
+    feet (a table's four legs), or when the body's two sides differ as much as a missing
+    arm makes them (the rig needs both arms).  Detection's failures on a body (arms
+    against the trunk, touching thighs) are never refused here: they become missing
+    landmarks.
+    """
+    P = scan.vertices[scan.kept]
+    H = scan.height
+    w = _band_widths(P, H)
+    # the head: its widest band in the top 12 % over a neck band at least 15 % narrower
+    # (a head is ~0.6 of the shoulders' width and the neck ~0.6 of the head's)
+    head_w = np.nanmax(w[88:]) if np.isfinite(w[88:]).any() else np.nan
+    i_head = 88 + int(np.nanargmax(w[88:])) if np.isfinite(head_w) else 99
+    neck_w = np.nanmin(w[70:i_head]) if np.isfinite(w[70:i_head]).any() else np.nan
+    if not (np.isfinite(head_w) and np.isfinite(neck_w) and neck_w < 0.85 * head_w):
+        raise ScanError(f"not a standing person: no head over a narrower neck at the top of "
+                        f"the scan ({H:.2f} m tall); scan one whole standing person")
+    # the feet: one or two pieces on the floor
+    foot = P[P[:, 1] < 0.03 * H][:, [0, 2]]
+    if len(foot):
+        cell = 0.02 * H
+        ij = np.floor((foot - foot.min(axis=0)) / cell).astype(np.int64)
+        occ = np.zeros(tuple(ij.max(axis=0) + 1), dtype=bool)
+        occ[ij[:, 0], ij[:, 1]] = True
+        lab, n = ndimage.label(occ, structure=np.ones((3, 3), bool))
+        sizes = np.bincount(lab[ij[:, 0], ij[:, 1]])[1:]
+        n = int(np.count_nonzero(sizes >= 0.1 * sizes.max()))
+        if n > 2:
+            raise ScanError(f"not a standing person: {n} separate supports on the floor, "
+                            "expected one or two feet")
+    # both arms: the surface beside the trunk between the hips and the shoulders
+    mid = float(np.median(P[(P[:, 1] > 0.9 * H), 0]))
+    band = P[(P[:, 1] > 0.45 * H) & (P[:, 1] < 0.75 * H)]
+    band = band[::max(1, len(band) // 50000)]
+    left, right = band[band[:, 0] > mid, 0] - mid, mid - band[band[:, 0] < mid, 0]
+    if len(left) and len(right):
+        lw, rw = np.percentile(left, 99), np.percentile(right, 99)
+        if min(lw, rw) < ARM_SIDE_RATIO * max(lw, rw):
+            side = "left" if lw < rw else "right"
+            raise ScanError(f"no {side} arm: the body reaches {min(lw, rw) * 100:.0f} cm to "
+                            f"the {side} of its head and {max(lw, rw) * 100:.0f} cm to the "
+                            "other side; scan a person with both arms")
+
+
 def normalize_scan(vertices: np.ndarray, faces: np.ndarray, *, units: str | None = None,
                    up: str | None = None,
                    progress: Callable[[float, str], None] | None = None) -> NormalizedScan:
@@ -198,6 +312,9 @@ def normalize_scan(vertices: np.ndarray, faces: np.ndarray, *, units: str | None
     vertices : (n, 3) float64 source coordinates; faces : (m, 3) int64.
     units    : "mm" | "cm" | "m" or None to detect from the body's height.
     up       : "x" | "y" | "z" (optionally "-x" ...) or None to detect.
+    The body is the largest piece with every piece near it (:func:`body_pieces`); its
+    stature is measured over all of them.  Raises ScanError for what is not one standing
+    person (:func:`check_body`).
     """
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
@@ -206,14 +323,19 @@ def normalize_scan(vertices: np.ndarray, faces: np.ndarray, *, units: str | None
     if main.sum() < 500:
         raise ScanError(f"largest connected piece of the scan has {int(main.sum())} vertices: "
                         "too small for a body scan")
-    body = v[main]
     if up is None:
-        axis, sign = detect_up(body)
+        axis, sign = detect_up(v[main])
     else:
         u = up.strip().lower()
         if u.lstrip("+-") not in _AXES:
             raise ScanError(f"--up must be x, y or z (optionally with a sign), got {up!r}")
         axis, sign = _AXES.index(u.lstrip("+-")), (-1 if u.startswith("-") else 1)
+    # the body: the largest piece and every piece near it (a scan delivered in parts)
+    body_set = body_pieces(v, comp, axis)
+    in_body = np.isin(comp, body_set)
+    body = v[in_body]
+    if up is None and body_set.size > 1:
+        axis, sign = detect_up(body)          # the head and feet of the whole body
     h_src = float(np.ptp(body[:, axis]))
     if units is None:
         units = detect_units(h_src)
@@ -227,23 +349,28 @@ def normalize_scan(vertices: np.ndarray, faces: np.ndarray, *, units: str | None
 
     r_up = _up_rotation(axis, sign)
     p = scale * (v @ r_up.T)
-    p_body = p[main]
+    p_body = p[in_body]
 
-    # two bodies side by side: a second piece as large as the first
+    # two bodies side by side: a large piece that is not part of the body
     counts = np.bincount(comp)
-    if counts.size > 1 and counts[1] > 0.3 * counts[0]:
-        raise ScanError(f"scan holds two large separate pieces ({counts[0]} and {counts[1]} "
-                        "vertices): two people? scan one person at a time")
+    n_body = int(in_body.sum())
+    others = np.setdiff1d(np.flatnonzero(counts > 0.3 * n_body), body_set)
+    if others.size:
+        raise ScanError(f"scan holds two large separate pieces ({n_body} and "
+                        f"{int(counts[others].max())} vertices) far apart: two people? "
+                        "scan one person at a time")
 
-    # drop floor plates: pieces flat in y at the bottom, wide horizontally
+    # drop floor plates: pieces flat in y at the bottom, wide horizontally; and specks
     y0 = p_body[:, 1].min()
-    kept = main.copy()
+    kept = in_body.copy()
     dropped = {"floor": 0, "specks": 0}
     if counts.size > 1:
         tree = cKDTree(p_body[:: max(1, len(p_body) // 20000)])
         order = np.argsort(comp, kind="stable")
         splits = np.searchsorted(comp[order], np.arange(counts.size + 1))
         for c in range(1, counts.size):
+            if c in body_set:
+                continue
             idx = order[splits[c]:splits[c + 1]]
             q = p[idx]
             ext = np.ptp(q, axis=0)
@@ -279,5 +406,7 @@ def normalize_scan(vertices: np.ndarray, faces: np.ndarray, *, units: str | None
         offset[[0, 2]] = -0.5 * (pk[band][:, [0, 2]].min(0) + pk[band][:, [0, 2]].max(0))
     frame = Frame(rotation=rot, scale=scale, offset=offset, units=units,
                   up=("" if sign > 0 else "-") + _AXES[axis])
-    return NormalizedScan(frame=frame, vertices=p + offset, faces=f, kept=kept, component=comp,
+    scan = NormalizedScan(frame=frame, vertices=p + offset, faces=f, kept=kept, component=comp,
                           height=height, dropped=dropped)
+    check_body(scan)
+    return scan

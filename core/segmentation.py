@@ -197,11 +197,87 @@ def find_legs(s: Slices, height: float) -> tuple[dict, float]:
         p = np.array([r[0] for r in rows[side]], dtype=np.int64)
         legs[side] = Track(p, np.array([r[1] for r in rows[side]], dtype=np.int64),
                            s.piece_center[p], s.piece_extent[p], s.piece_count[p])
+    # touching thighs join in one piece below the crotch: the crotch is the top of the
+    # notch between them
+    xl = float(np.median(legs["left"].centers[-10:, 0])) if len(rows["left"]) else 0.05
+    xr = float(np.median(legs["right"].centers[-10:, 0])) if len(rows["right"]) else -0.05
+    crotch_k, _ = notch_top(s, crotch_k, xl, xr, height)
     crotch_y = s.origin + (crotch_k - 0.5) * s.spacing
     if not (0.3 * height < crotch_y < 0.65 * height):
         raise ScanError(f"legs join at {crotch_y / height:.0%} of the height, expected "
                         "30-65 %: not a standing person?")
     return legs, crotch_y
+
+
+#: a contour's notch (front plus back, in units of its lobes' depth) has dropped off when
+#: it is below this share of the notch's running level between the thighs
+NOTCH_DROP = 0.5
+#: the crotch is where the notch starts to drop: the last plane still above this share
+NOTCH_START = 0.9
+#: touching thighs keep a steady notch over this height (fraction of stature, ~5 cm) at
+#: least; a thigh gap closing at the crotch loses its notch within 2-3 cm (measured on
+#: adult_male and heavy_female_thighs_touch)
+NOTCH_PLATEAU = 0.03
+
+
+def contour_notch(points: np.ndarray, left_x: float, right_x: float) -> float:
+    """Depth of the re-entrant notch of a two-lobed horizontal contour (the paper's
+    criterion: a concave notch between two lobes within one contour).
+
+    points : (p, 3) float64 contour points of one plane; left_x, right_x : the lobes'
+    centres along x.  The lobes' front (max z) and back (min z) are those of the points
+    within a quarter of the lobe spacing of each centre; the notch is how far the midline's
+    front and back lie inside the lower of the lobes' fronts and the higher of their
+    backs, summed, in units of the lobes' mean depth.  Two separate lobes (nothing on the
+    midline) give +inf; one convex contour gives about 0.
+    """
+    gap = float(left_x - right_x)
+    x = points[:, 0]
+    lobes = []
+    for c in (left_x, right_x):
+        q = points[np.abs(x - c) < 0.25 * abs(gap), 2]
+        if q.size == 0:
+            return np.inf
+        lobes.append((q.max(), q.min()))
+    mid = points[np.abs(x - 0.5 * (left_x + right_x)) < 0.08 * abs(gap), 2]
+    if mid.size == 0:
+        return np.inf
+    depth = 0.5 * sum(f - b for f, b in lobes)
+    front = min(lobes[0][0], lobes[1][0]) - mid.max()
+    back = mid.min() - max(lobes[0][1], lobes[1][1])
+    return float((front + back) / max(depth, 1e-9))
+
+
+def notch_top(s: Slices, start_plane: int, left_x: float, right_x: float, height: float
+              ) -> tuple[int, float]:
+    """Walk up from ``start_plane`` (where one piece first holds both legs) while the
+    slices' contours keep a notch between the thighs; return (the last plane before the
+    notch drops off, the notch's contrast: its level below minus above that plane).
+
+    With a gap between the thighs the notch drops within a few planes of the start; with
+    touching thighs the single contour stays two-lobed up to the crotch.
+    """
+    order = np.argsort(s.plane, kind="stable")
+    planes = s.plane[order]
+    top = start_plane + int(round(0.3 * height / s.spacing))
+    bounds = np.searchsorted(planes, np.arange(start_plane, top + 2))
+    notch = np.array([contour_notch(s.points[order[a:b]], left_x, right_x) if b > a else np.inf
+                      for a, b in zip(bounds[:-1], bounds[1:])])
+    notch = np.minimum(notch, 2.0)                  # separate lobes: a notch of 2 depths
+    plateau = int(round(NOTCH_PLATEAU * height / s.spacing))
+    for i in range(2, len(notch)):
+        level = float(np.median(notch[max(0, i - 10):i]))
+        if notch[i] < NOTCH_DROP * level:
+            if i < plateau:
+                # the notch fell off right away: a gap between the thighs closing at the
+                # crotch, which is where the pieces joined
+                return start_plane, level - float(np.median(notch[i:i + 4]))
+            j = i
+            while j > 0 and notch[j - 1] < NOTCH_START * level:
+                j -= 1
+            above = float(np.median(notch[i:i + 4]))
+            return start_plane + max(j - 1, 0), level - above
+    return start_plane, 0.0
 
 
 def _extent3(s: Slices, pieces: np.ndarray) -> np.ndarray:

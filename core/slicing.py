@@ -1,7 +1,8 @@
 """Parallel slices of a triangle mesh, split into the separate pieces each slice cuts.
 
 A slice is the set of points where mesh edges cross a plane; the points of one plane are
-clustered in the plane (a fine occupancy grid, 8-connected), so a slice through the thighs
+grouped in the plane by the mesh's connectivity (crossings of edges that share a vertex)
+and by a fine occupancy grid (8-connected) that bridges scan holes, so a slice through the thighs
 gives two pieces and one through the chest gives three (torso and two arms).  Pieces in
 neighbouring planes that overlap are linked, which is what body segmentation walks.
 """
@@ -10,7 +11,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 from scipy import ndimage
+from scipy.sparse.csgraph import connected_components
 
 from .rig import readonly
 
@@ -98,6 +101,15 @@ def edge_crossings(vertices: np.ndarray, edges: np.ndarray, direction: np.ndarra
     vertices : (n, 3) float64, edges : (e, 2) int64.
     Returns points (p, 3) float64, plane index (p,) int64, and the origin used.
     """
+    pts, k, _, origin = _crossings(vertices, edges, direction, spacing, origin)
+    return pts, k, origin
+
+
+def _crossings(vertices: np.ndarray, edges: np.ndarray, direction: np.ndarray,
+               spacing: float, origin: float | None
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """As :func:`edge_crossings`, plus (p,) int64 the edge of each crossing; the crossings
+    of one edge are consecutive and in increasing plane order."""
     h = vertices @ np.asarray(direction, dtype=np.float64)
     if origin is None:
         origin = float(h.min())
@@ -112,7 +124,35 @@ def edge_crossings(vertices: np.ndarray, edges: np.ndarray, direction: np.ndarra
     k = np.repeat(k0, n) + (np.arange(ei.size) - first)
     t = (k * spacing - ha[ei]) / (hb[ei] - ha[ei])
     a, b = vertices[edges[ei, 0]], vertices[edges[ei, 1]]
-    return a + (b - a) * t[:, None], k, origin
+    return a + (b - a) * t[:, None], k, ei, origin
+
+
+def crossing_components(edge_ends: np.ndarray, plane: np.ndarray, labels: np.ndarray
+                        ) -> np.ndarray:
+    """Pieces of edge-plane crossings that follow the mesh's connectivity.
+
+    edge_ends : (p, 2) int64 the two vertices of each crossing's edge; plane : (p,) int64;
+    labels : (p,) int64 an extra grouping to merge with (e.g. a fine occupancy grid that
+    bridges scan holes), or all distinct to use connectivity alone.
+    Two crossings of one plane are in one piece when their edges share a vertex (a
+    triangle that the plane cuts has two such edges), so a contour stays one piece however
+    long its edges are.  Returns (p,) int64 piece labels 0..c-1.
+    """
+    p = len(plane)
+    if p == 0:
+        return np.zeros(0, dtype=np.int64)
+    kmax = int(plane.max()) + 1
+    keys = np.concatenate([edge_ends[:, 0] * kmax + plane, edge_ends[:, 1] * kmax + plane])
+    _, key_id = np.unique(keys, return_inverse=True)
+    nk = int(key_id.max()) + 1
+    _, lab_id = np.unique(labels, return_inverse=True)
+    rows = np.concatenate([np.arange(p), np.arange(p), np.arange(p)])
+    cols = np.concatenate([p + key_id, p + nk + lab_id])
+    g = sp.coo_matrix((np.ones(rows.size, dtype=np.int8), (rows, cols)),
+                      shape=(p + nk + int(lab_id.max()) + 1,) * 2)
+    _, comp = connected_components(g, directed=False)
+    _, piece = np.unique(comp[:p], return_inverse=True)
+    return piece.astype(np.int64)
 
 
 def slice_mesh(vertices: np.ndarray, edges: np.ndarray, *, direction=(0.0, 1.0, 0.0),
@@ -128,7 +168,7 @@ def slice_mesh(vertices: np.ndarray, edges: np.ndarray, *, direction=(0.0, 1.0, 
     d = np.asarray(direction, dtype=np.float64)
     d = d / np.linalg.norm(d)
     basis = plane_basis(d)
-    pts, k, origin = edge_crossings(vertices, edges, d, spacing, origin)
+    pts, k, ei, origin = _crossings(vertices, edges, d, spacing, origin)
     if pts.size == 0:
         empty = np.zeros((0, 3))
         return Slices(d, basis, spacing, origin, empty, np.zeros(0), np.zeros(0), np.zeros(0),
@@ -142,14 +182,16 @@ def slice_mesh(vertices: np.ndarray, edges: np.ndarray, *, direction=(0.0, 1.0, 
     st = np.zeros((3, 3, 3), dtype=bool)
     st[1] = True
     lab, _ = ndimage.label(occ, structure=st)
-    raw = lab[k, ij[:, 0], ij[:, 1]] - 1
+    # grid cells bridge scan holes narrower than a cell; the mesh's connectivity joins the
+    # crossings of long edges (a coarse mesh) that no fixed cell would
+    raw = crossing_components(np.asarray(edges)[ei], k, lab[k, ij[:, 0], ij[:, 1]])
     counts = np.bincount(raw)
     keep_piece = counts >= min_points
     remap = np.full(counts.size, -1, dtype=np.int64)
     remap[keep_piece] = np.arange(int(keep_piece.sum()))
     piece = remap[raw]
     ok = piece >= 0
-    pts, k, uv, ij, piece = pts[ok], k[ok], uv[ok], ij[ok], piece[ok]
+    pts, k, uv, ij, piece, ei = pts[ok], k[ok], uv[ok], ij[ok], piece[ok], ei[ok]
     c = int(keep_piece.sum())
     cnt = np.bincount(piece, minlength=c)
     centroid = np.stack([np.bincount(piece, pts[:, i], minlength=c) for i in range(3)], 1)
@@ -173,6 +215,10 @@ def slice_mesh(vertices: np.ndarray, edges: np.ndarray, *, direction=(0.0, 1.0, 
                      max(0, dj):shape[2] - max(0, -dj) or None]
             both = (a >= 0) & (b >= 0)
             pairs.append(np.stack([a[both], b[both]], 1))
+    # and the pieces an edge crosses in consecutive planes (crossings of one edge are
+    # consecutive in increasing plane order)
+    same = (ei[1:] == ei[:-1]) & (k[1:] == k[:-1] + 1)
+    pairs.append(np.stack([piece[:-1][same], piece[1:][same]], 1))
     links = np.unique(np.concatenate(pairs), axis=0) if pairs else np.zeros((0, 2), np.int64)
     return Slices(direction=d, basis=basis, spacing=spacing, origin=origin, points=pts,
                   plane=k, piece=piece, piece_plane=pplane, piece_count=cnt,
