@@ -89,6 +89,7 @@ class Rig:
     skin      : Skin
     source_file, source_sha256 : str
     dropped   : what normalisation left out, {"floor": n_vertices, "specks": n_vertices}
+    warnings  : tuple of scanrig.qa.QAWarning, the rig's plausibility findings
     """
     frame: Frame
     vertices: np.ndarray
@@ -104,6 +105,7 @@ class Rig:
     dropped: dict = field(default_factory=dict)
     joint_names: tuple = field(default=JOINT_NAMES)
     parents: tuple = field(default=JOINT_PARENT_INDEX)
+    warnings: tuple = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "vertices", readonly(self.vertices, np.float64))

@@ -17,6 +17,7 @@ import numpy as np
 from .atomic import atomic_write_bytes, atomic_write_text
 from .errors import RigFileError, ScanFileNotFound
 from .frame import Frame
+from .qa import QAWarning
 from .rig import Landmark, Plane, Rig, Skin
 from .skeleton import bone_tails
 from .skeleton_def import JOINT_NAMES, JOINT_PARENT, LANDMARK_NAMES
@@ -71,6 +72,7 @@ def rig_to_dict(rig: Rig, *, skin_name: str, scan_path: Path | None = None,
         "regions": {n: int(counts[i]) for i, n in enumerate(JOINT_NAMES)},
         "dropped": {k: int(v) for k, v in rig.dropped.items()},
         "skin": skin_name,
+        "warnings": [w.to_json() for w in rig.warnings],
     }
 
 
@@ -211,7 +213,26 @@ def read_rig_document(path: str | Path) -> dict:
     if not isinstance(src.get("file", ""), str):
         raise _fail(path, "source.file must be a string")
     return {"version": ver, "source": src, "units": doc["units"], "frame": frame,
-            "landmarks": lms, "joints": joints, "planes": planes, "skin": skin}
+            "landmarks": lms, "joints": joints, "planes": planes, "skin": skin,
+            "warnings": _read_warnings(path, doc.get("warnings", []))}
+
+
+def _read_warnings(path: Path, value: Any) -> tuple[QAWarning, ...]:
+    """The optional ``warnings`` list: [{"code", "message", "landmarks": [names]}]."""
+    if not isinstance(value, list):
+        raise _fail(path, f"warnings must be a list, got {type(value).__name__}")
+    out = []
+    for i, w in enumerate(value):
+        if not (isinstance(w, dict) and isinstance(w.get("code"), str) and
+                isinstance(w.get("message"), str) and isinstance(w.get("landmarks", []), list)):
+            raise _fail(path, f"warning {i} must hold a code and a message (strings) and a list "
+                              "of landmarks")
+        names = w.get("landmarks", [])
+        unknown = [n for n in names if n not in LANDMARK_NAMES]
+        if unknown:
+            raise _fail(path, f"warning {i} names unknown landmarks: {str(unknown)[:60]}")
+        out.append(QAWarning(w["code"], w["message"], tuple(names)))
+    return tuple(out)
 
 
 def scan_path_of(rig_path: str | Path, doc: Mapping) -> Path:
@@ -266,7 +287,8 @@ def load_rig(path: str | Path) -> Rig:
                    for j, k, o, n in doc["planes"])
     return Rig(frame=frame, vertices=V, faces=f, kept=skin.region >= 0, joints=J, tails=tails,
                landmarks=lms, planes=planes, skin=skin, source_file=str(scan),
-               source_sha256=doc["source"].get("sha256", "") or file_sha256(scan))
+               source_sha256=doc["source"].get("sha256", "") or file_sha256(scan),
+               warnings=doc["warnings"])
 
 
 def read_landmark_file(path: str | Path, *, expect_units: str | None = None

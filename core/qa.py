@@ -1,0 +1,578 @@
+"""Plausibility checks on a rig: findings that say where a rig is likely wrong.
+
+``check_rig`` looks at a finished :class:`~scanrig.rig.Rig` and returns one
+:class:`QAWarning` per finding, each naming the landmarks an operator should check.  The
+limits are ranges of human anatomy from the literature, never fitted to our scans:
+
+- Drillis R, Contini R (1966) *Body segment parameters*, Report 1166-03, New York University,
+  as tabulated in Winter DA (2009) *Biomechanics and Motor Control of Human Movement*, 4th ed.,
+  fig. 4.1 (segment lengths and landmark heights as fractions of the stature H);
+- Gordon CC et al. (2014) *2012 Anthropometric Survey of U.S. Army Personnel (ANSUR II)*,
+  NATICK/TR-15/007 (crotch height);
+- Auerbach BM, Ruff CB (2006) Limb bone bilateral asymmetry: variability and commonality
+  among modern humans, *J Hum Evol* 50:203-218 (left/right bone lengths);
+- Trinkaus E (1981), Holliday TW, Ruff CB (2001) *Am J Phys Anthropol* 116:26-33 (brachial
+  and crural indices across modern populations);
+- Lund CC, Browder NC (1944) The estimation of areas of burns, *Surg Gynecol Obstet*
+  79:352-358 (share of the body surface per segment, adults and children);
+- Scoliosis Research Society: a lateral curve of 10 degrees (Cobb) or more is scoliosis.
+
+Where a band is wider than the population spread, the comment says by how much and why
+(joint placement has about 10 mm of play; a scan is missing its soles and scalp).
+
+Everything runs on numpy arrays; the per-mesh products (triangle area vectors, the winding-
+number cells, a k-d tree of the kept vertices) are cached by a fingerprint of the mesh, so a
+session that calls ``check_rig`` after every edit pays for them once per scan.
+"""
+from __future__ import annotations
+
+import hashlib
+from collections import OrderedDict
+from dataclasses import dataclass, replace
+from typing import Mapping
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .rig import Rig
+from .skeleton_def import JOINT_NAMES
+
+#: every code check_rig and check_landmarks can return
+CODES: tuple[str, ...] = (
+    "asymmetric_bones",     # a left bone and its right twin differ in length
+    "crotch_height",        # the crotch outside the human range, or above the hip joints
+    "armpit_height",        # an armpit outside the human range, or above its shoulder joint
+    "joint_height",         # a joint at a height no human body has it
+    "limb_proportions",     # the crural index (shank / thigh) outside the human range
+    "spine_bent",           # the spine kinks between two of its segments
+    "joint_outside",        # a joint outside the body's surface
+    "region_size",          # a region's share of the body surface outside the human range
+    "limb_chain",           # a limb joint whose nearest surface belongs to another part
+    "low_confidence",       # a detected landmark its detector doubts
+    "missing_landmarks",    # landmarks detection could not place
+)
+
+#: landmarks an operator moves to move each joint (what a warning about the joint names)
+JOINT_MARKS: dict[str, tuple[str, ...]] = {
+    "hips": ("crotch", "left_hip", "right_hip"), "lowertrunk": ("waist",),
+    "uppertrunk": ("chest",), "neck": ("neck",), "head": ("neck", "head_top"),
+}
+for _s in ("left", "right"):
+    JOINT_MARKS.update({
+        f"{_s}_shoulder": ("neck", f"{_s}_acromion"),
+        f"{_s}_upperarm": (f"{_s}_acromion", f"{_s}_armpit"),
+        f"{_s}_lowerarm": (f"{_s}_elbow",), f"{_s}_hand": (f"{_s}_wrist",),
+        f"{_s}_thigh": (f"{_s}_hip", "crotch"), f"{_s}_calf": (f"{_s}_knee",),
+        f"{_s}_foot": (f"{_s}_ankle",),
+    })
+
+#: paired bone -> the landmarks at its ends on one side.  Lengths alone cannot tell which
+#: side is wrong, so a warning names both sides' landmarks.
+PAIRED_BONES: dict[str, tuple[str, ...]] = {
+    "shoulder": ("acromion",), "upperarm": ("acromion", "elbow"),
+    "lowerarm": ("elbow", "wrist"), "hand": ("wrist", "fingertip"), "pelvis": ("hip",),
+    "thigh": ("hip", "knee"), "calf": ("knee", "ankle"), "foot": ("ankle", "toe"),
+}
+#: Auerbach & Ruff (2006): bilateral length asymmetry of the long bones averages 1-3 % and
+#: rarely exceeds 5 %; twice that, so only a placement error can reach it
+ASYMMETRY_FRACTION = 0.10
+#: below this difference (m) no asymmetry is reported: two joints with 10 mm of play each
+ASYMMETRY_FLOOR = 0.020
+
+#: Drillis & Contini (1966) heights as fractions of the stature, with a band of +-20 % of the
+#: mean.  Such ratios vary by a few percent between adults (in ANSUR II crotch height varies
+#: by about 5 % and stature by 4 %, strongly correlated), so the band is several standard
+#: deviations wide; it also holds children from about six years old.
+HEIGHT_BAND = 0.20
+CROTCH_HEIGHT = 0.48     # ANSUR II crotch height / stature: 0.482 men, 0.478 women
+ARMPIT_HEIGHT = 0.720    # D&C chest (axilla) level
+HIP_JOINT_HEIGHT = 0.530  # D&C greater trochanter, the level of the hip joint centre
+KNEE_HEIGHT = 0.285      # D&C knee joint
+ANKLE_HEIGHT = 0.039     # D&C ankle joint; 10 mm of play is 15 % of it, so 0.5x-1.75x
+SHOULDER_JOINT_HEIGHT = 0.818 - 0.03  # D&C acromion, less the humeral head's radius (~3 % H)
+#: skull base (the head joint) below the vertex: D&C chin at 0.870 H and eye at 0.936 H put
+#: the skull base near 0.91 H, i.e. 0.09 H below the top; a child's head is up to 1.5x larger
+HEAD_DEPTH = (0.06, 0.16)
+#: base of the neck below the vertex: D&C shoulder line 0.818 H, chin 0.870 H
+NECK_DEPTH = (0.10, 0.26)
+#: the hip joint centres lie above the crotch (D&C trochanter 0.530 H, crotch 0.48 H): their
+#: height above it as a fraction of H, from level (0) to 2.4x the mean gap
+HIP_ABOVE_CROTCH = (0.0, 0.12)
+#: the shoulder joint above its armpit (D&C: 0.818 - 0.03 vs 0.720 H); a T-pose brings the
+#: armpit up to the joint, so from 0.02 H below it to twice the arms-down gap
+SHOULDER_ABOVE_ARMPIT = (-0.02, 0.16)
+
+#: crural index (shank / thigh, between joint centres): tibia / femur population means
+#: 0.79-0.88 (Trinkaus 1981; Holliday & Ruff 2001), D&C 0.246 / 0.245 = 1.0 between joint
+#: centres; the band adds 2 x 10 mm of joint play (about 8 % of a segment) on each side.
+#: (No brachial or intermembral index: the reference skeleton, MakeHuman's, puts the
+#: shoulder joint low enough that its forearm is as long as its upper arm, outside the
+#: anthropometric brachial range, so those indices would flag correct rigs.)
+CRURAL_INDEX = (0.72, 1.15)
+
+#: the spine: lateral (frontal-plane) bend between consecutive segments above the 10 degree
+#: Cobb angle that defines scoliosis, plus 5 degrees for 10 mm of joint play over a segment
+#: of 120 mm; a bend in the sagittal plane beyond the largest normal curve (thoracic
+#: kyphosis up to 45 degrees, lumbar lordosis up to 60 over five vertebrae), taken as 50
+SPINE_LATERAL_DEG = 15.0
+SPINE_SAGITTAL_DEG = 50.0
+SPINE = ("hips", "lowertrunk", "uppertrunk", "neck", "head")
+
+#: winding number at or above which a joint is inside.  Closed surface: 1 inside, 0 outside;
+#: a scan's holes (soles, scalp, armpits, crotch) take away their solid angle, and 0.5 is
+#: what is left when half of the view from the joint is open.
+INSIDE_WINDING = 0.5
+
+#: share of the body surface per region group, Lund & Browder (1944), adult percent
+#: (children: head 13 % at 5 years, 19 % at 1); band 0.4x-2.5x, wide because our region
+#: borders are planes at the joints, not the chart's lines, and scans lose soles and scalp
+SURFACE_SHARE: dict[str, float] = {
+    "head": 9.0,                          # head 7 + neck 2
+    "trunk": 32.0,                        # front 13 + back 13 + buttocks 5 + genitals 1
+    "upperarm": 4.0, "lowerarm": 3.0, "hand": 2.5,
+    "thigh": 9.5, "calf": 7.0, "foot": 3.5,
+}
+SURFACE_BAND = (0.4, 2.5)
+HEAD_SHARE_MAX = 19.0                    # Lund & Browder, age 1
+
+#: the regions each joint's nearest surface may belong to: the limb's own bones
+LIMB_CHAIN_REGIONS: dict[str, tuple[str, ...]] = {
+    "upperarm": ("shoulder", "upperarm", "lowerarm"), "lowerarm": ("upperarm", "lowerarm"),
+    "hand": ("lowerarm", "hand"), "thigh": ("thigh", "calf"), "calf": ("thigh", "calf"),
+    "foot": ("calf", "foot"),
+}
+#: the trunk regions a shoulder or hip joint's nearest surface may also belong to
+LIMB_ROOT_REGIONS: dict[str, tuple[str, ...]] = {
+    "upperarm": ("uppertrunk",), "thigh": ("hips", "lowertrunk")}
+_LIMB = {"upperarm": "arm", "lowerarm": "arm", "hand": "arm", "thigh": "leg", "calf": "leg",
+         "foot": "leg"}
+LIMB_CHAIN_NEIGHBOURS = 12
+LIMB_CHAIN_SHARE = 0.5                   # most of the nearest vertices off the limb
+
+LOW_CONFIDENCE = 0.5
+
+_IX = {n: i for i, n in enumerate(JOINT_NAMES)}
+
+
+@dataclass(frozen=True, slots=True)
+class QAWarning:
+    """One finding: a stable code, a sentence for the operator, the landmarks to check."""
+    code: str
+    message: str
+    landmarks: tuple[str, ...] = ()
+
+    def __str__(self) -> str:
+        return self.message
+
+    def to_json(self) -> dict:
+        return {"code": self.code, "message": self.message, "landmarks": list(self.landmarks)}
+
+
+def with_warnings(rig: Rig) -> Rig:
+    """The rig with its QA findings attached (``rig.warnings``)."""
+    return replace(rig, warnings=check_rig(rig))
+
+
+def check_landmarks(missing: Mapping[str, str]) -> tuple[QAWarning, ...]:
+    """A warning for an incomplete landmark set; ``missing`` is name -> reason."""
+    if not missing:
+        return ()
+    names = tuple(sorted(missing))
+    text = "; ".join(f"{n} ({missing[n]})" for n in names)
+    return (QAWarning("missing_landmarks", f"landmarks not placed: {text}", names),)
+
+
+def check_rig(rig: Rig) -> tuple[QAWarning, ...]:
+    """Every plausibility check on ``rig``: bone symmetry, heights against the stature,
+    the crural index, a straight spine, joints inside the body, region sizes, limb chains
+    on their limbs, landmark confidences.
+
+    rig : a complete Rig (joints (19, 3), tails (19, 3), landmarks, skin.region (n,))
+    Returns the findings in that order, () for a plausible rig.  The first call on a mesh
+    builds its cached products (tens of ms on 100K triangles); later calls take a few ms.
+    """
+    mesh = _mesh_products(rig)
+    out: list[QAWarning] = []
+    out += _check_symmetry(rig)
+    out += _check_heights(rig, mesh)
+    out += _check_limb_indices(rig)
+    out += _check_spine(rig)
+    out += _check_inside(rig, mesh)
+    out += _check_regions(rig, mesh)
+    out += _check_limb_chains(rig, mesh)
+    out += _check_confidence(rig)
+    return tuple(out)
+
+
+# ---------------------------------------------------------------------------- per mesh
+
+
+@dataclass(frozen=True)
+class _MeshProducts:
+    """What the checks need from the mesh alone.
+
+    floor, stature      : lowest kept y and the kept body's height (m)
+    vertex_area         : (n,) float64 a third of the area of each vertex's body triangles
+    kept_index          : (k,) int64 kept vertices, tree : cKDTree over them
+    tri                 : (m, 3, 3) float64 body triangles, tri_cell : (m,) int64 their cell
+    cell_start          : (c + 1,) int64 CSR ranges into ``tri_order``; tri_order : (m,) int64
+    cell_normal, cell_centre : (c, 3) float64 summed area vector and area-weighted centre
+    cell_radius         : (c,) float64 farthest triangle corner from the cell's centre
+    """
+    floor: float
+    stature: float
+    vertex_area: np.ndarray
+    kept_index: np.ndarray
+    tree: cKDTree
+    tri: np.ndarray
+    tri_order: np.ndarray
+    cell_start: np.ndarray
+    cell_normal: np.ndarray
+    cell_centre: np.ndarray
+    cell_radius: np.ndarray
+
+
+#: winding-number cell edge (m): about a limb's radius, so a joint's own limb is summed
+#: exactly and the rest of the body by cells
+CELL = 0.04
+_CACHE: "OrderedDict[bytes, _MeshProducts]" = OrderedDict()
+_CACHE_SIZE = 4
+
+
+def _fingerprint(rig: Rig) -> bytes:
+    V, F, K = rig.vertices, rig.faces, rig.kept
+    h = hashlib.blake2b(digest_size=16)
+    h.update(np.asarray(V.shape + F.shape, dtype=np.int64).tobytes())
+    for a in (V, F, K):
+        step = max(1, len(a) // 512)
+        h.update(np.ascontiguousarray(a[::step]).tobytes())
+    return h.digest()
+
+
+def _mesh_products(rig: Rig) -> _MeshProducts:
+    key = _fingerprint(rig)
+    got = _CACHE.get(key)
+    if got is not None:
+        _CACHE.move_to_end(key)
+        return got
+    got = _build_mesh_products(rig.vertices, rig.faces, rig.kept)
+    _CACHE[key] = got
+    while len(_CACHE) > _CACHE_SIZE:
+        _CACHE.popitem(last=False)
+    return got
+
+
+def _build_mesh_products(vertices: np.ndarray, faces: np.ndarray, kept: np.ndarray
+                         ) -> _MeshProducts:
+    V = np.asarray(vertices, dtype=np.float64)
+    F = np.asarray(faces, dtype=np.int64)
+    K = np.asarray(kept, dtype=bool)
+    kept_index = np.flatnonzero(K)
+    if kept_index.size == 0:
+        kept_index = np.arange(len(V))
+    y = V[kept_index, 1]
+    floor, top = float(y.min()), float(y.max())
+    body = F[K[F].all(axis=1)] if len(F) else F.reshape(0, 3)
+    tri = V[body]                                               # (m, 3, 3)
+    area_vec = 0.5 * np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area = np.linalg.norm(area_vec, axis=1)
+    vertex_area = np.bincount(body.ravel(), weights=np.repeat(area / 3.0, 3),
+                              minlength=len(V))
+    centre = tri.mean(axis=1)
+    cell = np.floor(centre / CELL).astype(np.int64)
+    cell -= cell.min(axis=0) if len(cell) else 0
+    dims = cell.max(axis=0) + 1 if len(cell) else np.ones(3, dtype=np.int64)
+    key = (cell[:, 0] * dims[1] + cell[:, 1]) * dims[2] + cell[:, 2]
+    order = np.argsort(key, kind="stable")
+    ks = key[order]
+    first = np.flatnonzero(np.r_[True, ks[1:] != ks[:-1]]) if len(ks) else np.zeros(0, np.int64)
+    start = np.r_[first, len(ks)].astype(np.int64)
+    if len(first):
+        cell_normal = np.add.reduceat(area_vec[order], first, axis=0)
+        w = np.add.reduceat(area[order], first)
+        cell_centre = np.add.reduceat(centre[order] * area[order, None], first, axis=0)
+        cell_centre /= np.maximum(w, 1e-300)[:, None]
+        owner = np.repeat(np.arange(len(first)), np.diff(start))
+        corner = np.linalg.norm(tri[order] - cell_centre[owner, None, :], axis=2).max(axis=1)
+        cell_radius = np.maximum.reduceat(corner, first)
+    else:
+        cell_normal = cell_centre = np.zeros((0, 3))
+        cell_radius = np.zeros(0)
+    return _MeshProducts(floor=floor, stature=max(top - floor, 1e-9), vertex_area=vertex_area,
+                         kept_index=kept_index, tree=cKDTree(V[kept_index]), tri=tri,
+                         tri_order=order, cell_start=start, cell_normal=cell_normal,
+                         cell_centre=cell_centre, cell_radius=cell_radius)
+
+
+def _winding_numbers(mesh: _MeshProducts, points: np.ndarray) -> np.ndarray:
+    """Generalised winding number of the body surface at each point (Jacobson et al. 2013):
+    the solid angle the triangles subtend, over 4 pi.  Triangles in cells near a point are
+    summed exactly (van Oosterom & Strackee 1983); a far cell counts as its area vector, a
+    dipole (Barnes-Hut, as in Barill et al. 2018).
+
+    points : (p, 3) float64 -> (p,) float64; about 1 inside a closed body, 0 outside.
+    """
+    P = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(mesh.cell_centre) == 0:
+        return np.zeros(len(P))
+    rel = mesh.cell_centre[None, :, :] - P[:, None, :]          # (p, c, 3)
+    dist = np.linalg.norm(rel, axis=2)
+    near = dist < 2.5 * np.maximum(mesh.cell_radius, CELL / 2)[None, :]
+    far_term = np.einsum("pcj,cj->pc", rel, mesh.cell_normal) / np.maximum(dist, 1e-12) ** 3
+    w = np.where(near, 0.0, far_term).sum(axis=1) / (4 * np.pi)
+    pi, ci = np.nonzero(near)
+    if pi.size:
+        counts = mesh.cell_start[ci + 1] - mesh.cell_start[ci]
+        pt = np.repeat(pi, counts)
+        offs = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+        tri = mesh.tri[mesh.tri_order[np.repeat(mesh.cell_start[ci], counts) + offs]]
+        a, b, c = (tri[:, k] - P[pt] for k in range(3))
+        la, lb, lc = (np.linalg.norm(x, axis=1) for x in (a, b, c))
+        num = np.einsum("ij,ij->i", a, np.cross(b, c))
+        den = (la * lb * lc + np.einsum("ij,ij->i", a, b) * lc
+               + np.einsum("ij,ij->i", a, c) * lb + np.einsum("ij,ij->i", b, c) * la)
+        omega = 2.0 * np.arctan2(num, den)
+        w += np.bincount(pt, weights=omega, minlength=len(P)) / (4 * np.pi)
+    return w
+
+
+def winding_numbers(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Generalised winding number of a triangle surface at each point.
+
+    vertices : (n, 3) float64, faces : (m, 3) int64, points : (p, 3) float64
+    Returns (p,) float64: 1 inside a closed outward-facing surface, 0 outside; a hole lowers
+    it by the share of the view from the point that it leaves open.
+    """
+    V = np.asarray(vertices, dtype=np.float64)
+    mesh = _build_mesh_products(V, faces, np.ones(len(V), dtype=bool))
+    return _winding_numbers(mesh, points)
+
+
+# ---------------------------------------------------------------------------- checks
+
+
+def _bone_length(rig: Rig, bone: str) -> float:
+    if bone.endswith("_pelvis"):
+        side = bone.split("_")[0]
+        return float(np.linalg.norm(rig.joints[_IX[f"{side}_thigh"]] - rig.joints[_IX["hips"]]))
+    i = _IX[bone]
+    return float(np.linalg.norm(rig.tails[i] - rig.joints[i]))
+
+
+def _check_symmetry(rig: Rig) -> list[QAWarning]:
+    out = []
+    for bone, marks in PAIRED_BONES.items():
+        left, right = _bone_length(rig, f"left_{bone}"), _bone_length(rig, f"right_{bone}")
+        diff = abs(left - right)
+        if diff <= max(ASYMMETRY_FRACTION * max(left, right), ASYMMETRY_FLOOR):
+            continue
+        names = tuple(f"{side}_{m}" for side in ("left", "right") for m in marks)
+        if bone == "shoulder":
+            names = ("neck",) + names
+        if bone == "pelvis":
+            names = names + ("crotch",)
+        out.append(QAWarning(
+            "asymmetric_bones",
+            f"left and right {bone} differ by {diff * 1000:.0f} mm ({left * 1000:.0f} vs "
+            f"{right * 1000:.0f} mm, where bones differ by under 5 %): check "
+            f"{', '.join(names)}", names))
+    return out
+
+
+def _y(rig: Rig, joint: str) -> float:
+    return float(rig.joints[_IX[joint], 1])
+
+
+def _band(mean: float, low: float = 1 - HEIGHT_BAND, high: float = 1 + HEIGHT_BAND
+          ) -> tuple[float, float]:
+    return mean * low, mean * high
+
+
+def _check_heights(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
+    H, floor = mesh.stature, mesh.floor
+    lm = rig.landmarks
+    top = floor + H
+    out: list[QAWarning] = []
+
+    def frac(y: float) -> float:
+        return (y - floor) / H
+
+    def report(code: str, what: str, value: float, band: tuple[float, float],
+               names: tuple[str, ...]) -> None:
+        if not (band[0] <= value <= band[1]):
+            out.append(QAWarning(code, f"{what} at {value:.3f} of the stature, outside the "
+                                       f"human range {band[0]:.3f}-{band[1]:.3f}: check "
+                                       f"{', '.join(names)}", names))
+
+    if "crotch" in lm:
+        cy = float(lm["crotch"].position[1])
+        report("crotch_height", "crotch", frac(cy), _band(CROTCH_HEIGHT), ("crotch",))
+        hip_y = 0.5 * (_y(rig, "left_thigh") + _y(rig, "right_thigh"))
+        gap = (hip_y - cy) / H
+        lo, hi = HIP_ABOVE_CROTCH
+        if not (lo <= gap <= hi):
+            where = "below" if gap < lo else "far above"
+            names = ("crotch", "left_hip", "right_hip")
+            out.append(QAWarning(
+                "crotch_height", f"hip joints {where} the crotch ({gap * H * 1000:+.0f} mm; "
+                                 f"anatomy puts them 0-{hi * H * 1000:.0f} mm above): check "
+                                 f"{', '.join(names)}", names))
+    for side in ("left", "right"):
+        name = f"{side}_armpit"
+        if name in lm:
+            ay = float(lm[name].position[1])
+            report("armpit_height", name.replace("_", " "), frac(ay), _band(ARMPIT_HEIGHT),
+                   (name,))
+            gap = (_y(rig, f"{side}_upperarm") - ay) / H
+            lo, hi = SHOULDER_ABOVE_ARMPIT
+            if not (lo <= gap <= hi):
+                names = (name, f"{side}_acromion")
+                out.append(QAWarning(
+                    "armpit_height", f"{side} shoulder joint {gap * H * 1000:+.0f} mm above "
+                                     f"its armpit (anatomy: {lo * H * 1000:.0f} to "
+                                     f"{hi * H * 1000:.0f} mm): check {', '.join(names)}",
+                    names))
+        for joint, mean, band in ((f"{side}_thigh", HIP_JOINT_HEIGHT, None),
+                                  (f"{side}_calf", KNEE_HEIGHT, None),
+                                  (f"{side}_foot", ANKLE_HEIGHT, (0.5, 1.75)),
+                                  (f"{side}_upperarm", SHOULDER_JOINT_HEIGHT, None)):
+            rng = _band(mean) if band is None else _band(mean, *band)
+            report("joint_height", f"{joint} joint", frac(_y(rig, joint)), rng,
+                   JOINT_MARKS[joint])
+    for joint, (lo, hi) in (("head", HEAD_DEPTH), ("neck", NECK_DEPTH)):
+        depth = (top - _y(rig, joint)) / H
+        if not (lo <= depth <= hi):
+            out.append(QAWarning(
+                "joint_height", f"{joint} joint {depth:.3f} of the stature below the top of "
+                                f"the head, outside the human range {lo:.2f}-{hi:.2f}: check "
+                                f"{', '.join(JOINT_MARKS[joint])}", JOINT_MARKS[joint]))
+    return out
+
+
+def _check_limb_indices(rig: Rig) -> list[QAWarning]:
+    out = []
+    for side in ("left", "right"):
+        value = (_bone_length(rig, f"{side}_calf") /
+                 max(_bone_length(rig, f"{side}_thigh"), 1e-9))
+        lo, hi = CRURAL_INDEX
+        if not (lo <= value <= hi):
+            names = tuple(f"{side}_{m}" for m in ("knee", "hip", "ankle"))
+            out.append(QAWarning(
+                "limb_proportions", f"{side} crural index (shank / thigh) {value:.2f}, outside "
+                                    f"the human range {lo:.2f}-{hi:.2f}: check "
+                                    f"{', '.join(names)}", names))
+    return out
+
+
+def _check_spine(rig: Rig) -> list[QAWarning]:
+    P = rig.joints[[_IX[n] for n in SPINE]]
+    seg = np.diff(P, axis=0)                                    # (4, 3)
+    # frontal plane (x, y) and sagittal plane (z, y) angles of each segment from vertical
+    lateral = np.degrees(np.arctan2(seg[:, 0], seg[:, 1]))
+    sagittal = np.degrees(np.arctan2(seg[:, 2], seg[:, 1]))
+    out = []
+    for k in range(len(seg) - 1):
+        joint = SPINE[k + 1]
+        bend_lat = abs(lateral[k + 1] - lateral[k])
+        bend_sag = abs(sagittal[k + 1] - sagittal[k])
+        upright = seg[k, 1] > 0 and seg[k + 1, 1] > 0
+        if bend_lat > SPINE_LATERAL_DEG or bend_sag > SPINE_SAGITTAL_DEG or not upright:
+            names = JOINT_MARKS[joint]
+            how = ("turns downwards" if not upright else
+                   f"bends {bend_lat:.0f} deg sideways and {bend_sag:.0f} deg front-to-back")
+            out.append(QAWarning(
+                "spine_bent", f"the spine {how} at {joint} (limits {SPINE_LATERAL_DEG:.0f} and "
+                              f"{SPINE_SAGITTAL_DEG:.0f} deg): check {', '.join(names)}", names))
+    return out
+
+
+def _check_inside(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
+    w = np.abs(_winding_numbers(mesh, rig.joints))
+    out = []
+    for i in np.flatnonzero(w < INSIDE_WINDING):
+        joint = rig.joint_names[i]
+        names = JOINT_MARKS[joint]
+        out.append(QAWarning(
+            "joint_outside", f"{joint} joint is outside the body (winding number {w[i]:.2f}): "
+                             f"check {', '.join(names)}", names))
+    return out
+
+
+#: region group -> side ("" for the midline) -> the bone regions it sums
+_REGION_GROUPS: dict[str, dict[str, tuple[int, ...]]] = {
+    "head": {"": (_IX["head"], _IX["neck"])},
+    "trunk": {"": tuple(_IX[n] for n in ("hips", "lowertrunk", "uppertrunk", "left_shoulder",
+                                         "right_shoulder"))},
+    **{part: {s: (_IX[f"{s}_{part}"],) for s in ("left", "right")}
+       for part in ("upperarm", "lowerarm", "hand", "thigh", "calf", "foot")},
+}
+
+
+_REGION_MARKS: dict[str, tuple[str, ...]] = {
+    "head": ("head_top", "neck"), "trunk": ("neck", "chest", "waist", "crotch"),
+    "upperarm": ("acromion", "armpit", "elbow"), "lowerarm": ("elbow", "wrist"),
+    "hand": ("wrist", "fingertip"), "thigh": ("hip", "knee"), "calf": ("knee", "ankle"),
+    "foot": ("ankle", "toe"),
+}
+
+
+def _check_regions(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
+    region = np.asarray(rig.skin.region)
+    ok = region >= 0
+    area = np.bincount(region[ok], weights=mesh.vertex_area[ok], minlength=len(JOINT_NAMES))
+    total = float(area.sum())
+    out = []
+    if total <= 0:
+        return [QAWarning("region_size", "no vertex belongs to any region", ())]
+    for group, sides in _REGION_GROUPS.items():
+        mean = SURFACE_SHARE[group]
+        lo, hi = mean * SURFACE_BAND[0], mean * SURFACE_BAND[1]
+        if group == "head":
+            hi = max(hi, HEAD_SHARE_MAX)
+        for side, ids in sides.items():
+            share = 100.0 * float(area[list(ids)].sum()) / total
+            if lo <= share <= hi:
+                continue
+            marks = _REGION_MARKS[group]
+            names = tuple(f"{side}_{m}" for m in marks) if side else marks
+            what = f"{side} {group}" if side else group
+            out.append(QAWarning(
+                "region_size", f"{what} region holds {share:.1f} % of the body surface, outside "
+                               f"the human range {lo:.1f}-{hi:.1f} %: check {', '.join(names)}",
+                names))
+    return out
+
+
+def _check_limb_chains(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
+    joints = [f"{s}_{p}" for s in ("left", "right") for p in LIMB_CHAIN_REGIONS]
+    P = rig.joints[[_IX[j] for j in joints]]
+    k = min(LIMB_CHAIN_NEIGHBOURS, len(mesh.kept_index))
+    _, nn = mesh.tree.query(P, k=k)
+    labels = np.asarray(rig.skin.region)[mesh.kept_index[np.asarray(nn).reshape(len(P), k)]]
+    out = []
+    for row, joint in enumerate(joints):
+        side, part = joint.split("_", 1)
+        allowed = [_IX[f"{side}_{r}"] for r in LIMB_CHAIN_REGIONS[part]]
+        allowed += [_IX[r] for r in LIMB_ROOT_REGIONS.get(part, ())]
+        share = float(np.isin(labels[row], allowed).mean())
+        if share >= LIMB_CHAIN_SHARE:
+            continue
+        where = np.bincount(labels[row][labels[row] >= 0], minlength=len(JOINT_NAMES))
+        other = JOINT_NAMES[int(np.argmax(where))] if where.any() else "no region"
+        names = JOINT_MARKS[joint]
+        out.append(QAWarning(
+            "limb_chain", f"{joint} joint is not on its limb: its nearest surface is "
+                          f"{other}, not the {side} {_LIMB[part]}: check {', '.join(names)}",
+            names))
+    return out
+
+
+def _check_confidence(rig: Rig) -> list[QAWarning]:
+    out = []
+    for name in sorted(rig.landmarks):
+        lm = rig.landmarks[name]
+        if lm.source == "auto" and lm.confidence < LOW_CONFIDENCE:
+            out.append(QAWarning(
+                "low_confidence", f"{name} was detected with low confidence "
+                                  f"({lm.confidence:.2f}): check it", (name,)))
+    return out

@@ -1,0 +1,221 @@
+"""QA checks (scanrig.qa): a correct rig passes clean, each kind of error gets its code and
+names the landmarks to check, and the warnings survive a rig.json round trip.
+
+The rigs here do not come from the pipeline: the bundled sample scan with its reference
+joints, reference regions (its labels) and landmarks on its surface, then edited.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from helpers import SAMPLE, cylinder
+from scanrig import qa
+from scanrig.errors import RigFileError
+from scanrig.frame import Frame
+from scanrig.meshio import load_mesh
+from scanrig.qa import QAWarning, check_landmarks, check_rig, winding_numbers, with_warnings
+from scanrig.rig import Landmark, Rig, Skin
+from scanrig.rigfile import load_rig, save_rig
+from scanrig.skeleton_def import BONE_TAIL, JOINT_NAMES, LANDMARK_NAMES
+
+#: the sample's truth regions -> scanrig's bone regions
+_REGION = {"torso_upper": "uppertrunk", "torso_lower": "lowertrunk", "pelvis": "hips"}
+_IX = {n: i for i, n in enumerate(JOINT_NAMES)}
+
+
+def _tails(joints: np.ndarray, landmarks: dict) -> np.ndarray:
+    pos = {n: joints[i] for i, n in enumerate(JOINT_NAMES)}
+    pos.update({n: lm.position for n, lm in landmarks.items()})
+    return np.stack([pos[BONE_TAIL[n]] for n in JOINT_NAMES])
+
+
+@pytest.fixture(scope="module")
+def reference_rig() -> Rig:
+    """The sample scan rigged on its reference joints and reference regions, with all 23
+    landmarks on its surface where an operator would put them (manual, confidence 1)."""
+    truth = json.loads(SAMPLE.with_name(SAMPLE.stem + ".truth.json").read_text())
+    assert truth["units"] == "mm" and truth["up"] == "z" and truth["spec"]["yaw_deg"] == 0
+    frame = Frame(rotation=np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]]), scale=1e-3,
+                  units="mm", up="z")                      # facing -Y, Z up -> internal
+    v, f = load_mesh(SAMPLE)
+    V = frame.to_internal(v)
+    T = {n: frame.to_internal(np.asarray(p, float)) for n, p in truth["joints"].items()}
+    H = float(V[:, 1].max() - V[:, 1].min())
+    up = np.array([0.0, 1.0, 0.0])
+
+    def near(p):
+        return V[int(np.argmin(np.linalg.norm(V - p, axis=1)))]
+
+    lm = {"head_top": near(T["head_top"]), "neck": near(T["neck"] + [0, 0, 0.1]),
+          "chest": near(T["uppertrunk"] + [0, 0, 0.2]), "waist": near(T["lowertrunk"] + [0, 0, 0.2]),
+          "crotch": near(0.5 * (T["left_thigh"] + T["right_thigh"]) - 0.06 * H * up)}
+    for s, sign in (("left", 1.0), ("right", -1.0)):
+        out = np.array([sign, 0.0, 0.0])
+        hand, elbow = T[f"{s}_hand"], T[f"{s}_lowerarm"]
+        lm.update({
+            f"{s}_armpit": near(T[f"{s}_upperarm"] - 0.07 * H * up - 0.02 * H * out),
+            f"{s}_acromion": near(T[f"{s}_upperarm"] + 0.08 * H * up),
+            f"{s}_elbow": near(elbow + 0.1 * out), f"{s}_wrist": near(hand + 0.1 * out),
+            f"{s}_fingertip": near(hand + 0.19 * (hand - elbow) / np.linalg.norm(hand - elbow)),
+            f"{s}_hip": near(T[f"{s}_thigh"] + 0.2 * out), f"{s}_knee": near(T[f"{s}_calf"] + [0, 0, 0.2]),
+            f"{s}_ankle": near(T[f"{s}_foot"] + 0.1 * out), f"{s}_toe": near(T[f"{s}_toe"])})
+    assert set(lm) == set(LANDMARK_NAMES)
+    landmarks = {n: Landmark(p, "manual", 1.0) for n, p in lm.items()}
+    J = np.stack([T[n] for n in JOINT_NAMES])
+    labels = np.load(SAMPLE.with_name(SAMPLE.stem + ".labels.npy"))
+    names = [_REGION.get(n, n) for n in truth["regions"]]
+    region = np.array([_IX[n] for n in names], dtype=np.int16)[labels]
+    n = len(V)
+    bones = np.zeros((n, 4), dtype=np.int16)
+    bones[:, 0] = region
+    weights = np.zeros((n, 4), dtype=np.float32)
+    weights[:, 0] = 1.0
+    zeros = np.zeros(n, dtype=np.float32)
+    skin = Skin(region=region, bones=bones, weights=weights, u=zeros, r=zeros, theta=zeros)
+    return Rig(frame=frame, vertices=V, faces=f, kept=np.ones(n, bool), joints=J,
+               tails=_tails(J, landmarks), landmarks=landmarks, planes=(), skin=skin,
+               source_file=str(SAMPLE), source_sha256="0" * 64)
+
+
+def _moved(rig: Rig, shifts: dict[str, np.ndarray]) -> Rig:
+    J = np.array(rig.joints)
+    for name, d in shifts.items():
+        J[_IX[name]] += d
+    return replace(rig, joints=J, tails=_tails(J, rig.landmarks))
+
+
+def _codes(warnings) -> set[str]:
+    return {w.code for w in warnings}
+
+
+def test_reference_rig_passes_clean(reference_rig):
+    assert check_rig(reference_rig) == ()
+
+
+def test_one_arm_shifted_gets_the_symmetry_warning_naming_that_arm(reference_rig):
+    # elbow and wrist slid 8 cm down the forearm: they stay inside the arm
+    J = reference_rig.joints
+    down_arm = J[_IX["left_hand"]] - J[_IX["left_lowerarm"]]
+    down_arm /= np.linalg.norm(down_arm)
+    rig = _moved(reference_rig, {"left_lowerarm": 0.08 * down_arm,
+                                 "left_hand": 0.08 * down_arm})
+    got = check_rig(rig)
+    assert _codes(got) == {"asymmetric_bones"}
+    bones = {w.message.split(" differ")[0].split()[-1] for w in got}
+    assert bones == {"upperarm", "hand"}              # the forearm moved whole: same length
+    for w in got:
+        assert {"left_elbow", "left_wrist"} & set(w.landmarks)
+        assert all(n in LANDMARK_NAMES for n in w.landmarks)
+
+
+def test_a_joint_outside_the_body_is_flagged(reference_rig):
+    rig = _moved(reference_rig, {"left_calf": np.array([0.0, 0.0, 0.12])})   # in front of the knee
+    got = check_rig(rig)
+    assert _codes(got) == {"joint_outside"}
+    assert [w.landmarks for w in got] == [("left_knee",)]
+    assert "left_calf" in got[0].message
+
+
+def test_a_bent_spine_is_flagged(reference_rig):
+    rig = _moved(reference_rig, {"uppertrunk": np.array([0.06, 0.0, 0.0])})  # 6 cm sideways
+    got = check_rig(rig)
+    assert _codes(got) == {"spine_bent"}
+    assert ("chest",) in [w.landmarks for w in got]
+
+
+def test_hip_joints_below_the_crotch_are_flagged(reference_rig):
+    down = np.array([0.0, -0.15, 0.0])          # the crotch is 0.06 H (10 cm) below them
+    rig = _moved(reference_rig, {"left_thigh": down, "right_thigh": down})
+    got = [w for w in check_rig(rig) if w.code == "crotch_height"]
+    assert len(got) == 1 and "below the crotch" in got[0].message
+    assert got[0].landmarks == ("crotch", "left_hip", "right_hip")
+
+
+def test_a_limb_joint_on_the_trunk_is_flagged(reference_rig):
+    # the left elbow pulled onto the side of the trunk: inside the body, off its limb
+    J = reference_rig.joints
+    target = J[_IX["lowertrunk"]] + np.array([0.10, 0.12, 0.0])
+    rig = _moved(reference_rig, {"left_lowerarm": target - J[_IX["left_lowerarm"]]})
+    got = check_rig(rig)
+    chain = [w for w in got if w.code == "limb_chain"]
+    assert [w.landmarks for w in chain] == [("left_elbow",)]
+
+
+def test_an_empty_region_is_flagged(reference_rig):
+    region = np.array(reference_rig.skin.region)
+    region[region == _IX["left_calf"]] = _IX["left_thigh"]
+    rig = replace(reference_rig, skin=replace(reference_rig.skin, region=region))
+    got = [w for w in check_rig(rig) if w.code == "region_size"]
+    # the calf's surface went to the thigh: the calf is empty, the thigh (16 %) still human
+    assert [w.landmarks for w in got] == [("left_knee", "left_ankle")]
+    assert "left calf region holds 0.0 %" in got[0].message
+
+
+def test_low_confidence_only_for_detected_landmarks(reference_rig):
+    lms = dict(reference_rig.landmarks)
+    lms["left_elbow"] = Landmark(lms["left_elbow"].position, "auto", 0.3)
+    lms["right_elbow"] = Landmark(lms["right_elbow"].position, "manual", 0.3)
+    lms["neck"] = Landmark(lms["neck"].position, "auto", 0.5)
+    got = check_rig(replace(reference_rig, landmarks=lms))
+    assert [(w.code, w.landmarks) for w in got] == [("low_confidence", ("left_elbow",))]
+
+
+def test_missing_landmarks():
+    assert check_landmarks({}) == ()
+    (w,) = check_landmarks({"left_fingertip": "no left arm found", "crotch": "legs join"})
+    assert w.code == "missing_landmarks"
+    assert w.landmarks == ("crotch", "left_fingertip")
+    assert "no left arm found" in str(w)
+
+
+def test_warning_value():
+    w = QAWarning("spine_bent", "the spine bends", ("chest",))
+    assert str(w) == "the spine bends"
+    assert w.to_json() == {"code": "spine_bent", "message": "the spine bends",
+                           "landmarks": ["chest"]}
+    with pytest.raises(AttributeError):
+        w.code = "x"
+    assert set(qa.CODES) >= {"asymmetric_bones", "joint_outside", "spine_bent",
+                             "missing_landmarks", "low_confidence", "region_size", "limb_chain"}
+
+
+def test_winding_number_of_a_cylinder():
+    V, F = cylinder(0.1, 0.0, 1.0, n_around=48, n_along=20)
+    pts = np.array([[0.0, 0.5, 0.0], [0.05, 0.9, 0.0], [0.3, 0.5, 0.0], [0.0, 1.2, 0.0]])
+    w = np.abs(winding_numbers(V, F, pts))          # the helper's faces point inwards
+    np.testing.assert_allclose(w, [1.0, 1.0, 0.0, 0.0], atol=0.02)
+    # open at both ends (a scan's soles and scalp): still above one half inside
+    Vo, Fo = cylinder(0.1, 0.0, 1.0, n_around=48, n_along=20, capped=False)
+    wo = np.abs(winding_numbers(Vo, Fo, pts[:2]))
+    assert np.all(wo > 0.5) and np.all(wo < 0.99)
+    # the far field by cells agrees with the exact sum (a point 3 m away sees a tiny angle)
+    assert abs(winding_numbers(V, F, [[3.0, 0.5, 0.0]])[0]) < 1e-3
+
+
+def test_warnings_round_trip_through_rig_json(reference_rig, tmp_path):
+    bent = with_warnings(_moved(reference_rig, {"uppertrunk": np.array([0.06, 0.0, 0.0])}))
+    assert bent.warnings and all(isinstance(w, QAWarning) for w in bent.warnings)
+    paths = save_rig(bent, tmp_path, name="bent")
+    doc = json.loads(paths["rig"].read_text())
+    assert doc["version"] == 1
+    assert doc["warnings"] == [w.to_json() for w in bent.warnings]
+    assert load_rig(paths["rig"]).warnings == bent.warnings
+    # a version 1 file from before warnings existed reads with none
+    del doc["warnings"]
+    paths["rig"].write_text(json.dumps(doc))
+    assert load_rig(paths["rig"]).warnings == ()
+    for bad, match in (({"code": "x"}, "warning 0 must hold"),
+                       ({"code": "x", "message": "m", "landmarks": ["elbow"]}, "unknown landmarks"),
+                       ("x", "warning 0 must hold")):
+        doc["warnings"] = [bad]
+        paths["rig"].write_text(json.dumps(doc))
+        with pytest.raises(RigFileError, match=match):
+            load_rig(paths["rig"])
+    doc["warnings"] = {"code": "x"}
+    paths["rig"].write_text(json.dumps(doc))
+    with pytest.raises(RigFileError, match="warnings must be a list"):
+        load_rig(paths["rig"])
