@@ -1,16 +1,21 @@
 """The ``scanrig`` command: ``rig``, ``animate`` and ``bench``.
 
 Exit status: 0 all good, 2 bad input (one line on stderr, nothing written for that scan),
-1 a bug (with its traceback, so it can be reported).
+1 a bug (with its traceback, so it can be reported) or a survey scan that crashed its worker,
+3 with ``rig --strict`` when every scan rigged but some rig carries QA warnings.
 """
 from __future__ import annotations
 
 import argparse
+import errno
+import os
 import sys
-from concurrent.futures import ProcessPoolExecutor, as_completed
+import traceback
 from pathlib import Path
+from typing import Callable, Sequence
 
 from .errors import ScanRigError
+from .survey import RigOptions, ScanResult
 
 
 def _stage_bar(name: str):
@@ -26,35 +31,6 @@ def _stage_bar(name: str):
     return show
 
 
-def _rig_one(scan: str, out_dir: str | None, landmarks_file: str | None, units: str | None,
-             up: str | None, lod: int | None, show_stages: bool = False) -> tuple[str, int, str]:
-    """Rig one scan; returns (scan, status, message)."""
-    from .pipeline import rig_scan
-    from .rigfile import scan_stem
-    from .session import save_outputs
-    try:
-        progress = _stage_bar(Path(scan).name) if show_stages else None
-        rig = rig_scan(scan, units=units, up=up, landmarks=landmarks_file, progress=progress)
-        if progress:
-            progress(0.95, "writing")
-        out = Path(out_dir) if out_dir else Path(scan).parent
-        paths = save_outputs(rig, out, name=scan_stem(scan))
-        if lod:
-            from .gltf import write_glb
-            write_glb(paths["glb"], rig, lod_triangles=lod)
-        what = {"floor": "floor-plate", "specks": "stray-speck"}
-        notes = [f"dropped {v} {what.get(k, k)} vertices" for k, v in rig.dropped.items() if v]
-        low = [n for n, l in rig.landmarks.items() if l.confidence < 0.5 and l.source == "auto"]
-        if low:
-            notes.append(f"check {', '.join(low)} (low confidence)")
-        note = f" ({'; '.join(notes)})" if notes else ""
-        return scan, 0, f"{paths['rig']}{note}"
-    except ScanRigError as e:
-        return scan, 2, f"{Path(scan).name}: {e}"
-    except MemoryError:
-        return scan, 2, f"{Path(scan).name}: out of memory: the scan is too large for this machine"
-
-
 def _bar(done: int, total: int, name: str) -> None:
     if not sys.stderr.isatty():
         return
@@ -64,36 +40,150 @@ def _bar(done: int, total: int, name: str) -> None:
     sys.stderr.flush()
 
 
-def cmd_rig(args: argparse.Namespace) -> int:
-    scans = args.scans
-    results = []
-    if args.jobs > 1 and len(scans) > 1:
-        with ProcessPoolExecutor(max_workers=args.jobs) as ex:
-            futs = [ex.submit(_rig_one, s, args.output, args.landmarks, args.units, args.up,
-                              args.lod) for s in scans]
-            for i, f in enumerate(as_completed(futs), 1):
-                results.append(f.result())
-                _bar(i, len(scans), Path(results[-1][0]).name)
+def _check_output_folder(out: str) -> None:
+    """Refuse an output folder that is a file or cannot be created, before any scan is rigged.
+
+    A missing folder is created to prove it can be, then removed again (the rig creates it
+    when it writes), so a refused scan still leaves nothing behind.
+    """
+    path = Path(out)
+    if path.is_dir():
+        if not os.access(path, os.W_OK | os.X_OK):
+            raise ScanRigError(f"cannot write into the output folder {out!r}: permission denied; "
+                               "pass a folder you can write to with -o")
+        return
+    if path.exists():
+        raise ScanRigError(f"the output folder {out!r} is a file; pass a folder with -o")
+    missing = []
+    p = path.absolute()
+    while not p.exists():
+        missing.append(p)
+        p = p.parent
+    try:
+        for d in reversed(missing):
+            d.mkdir()
+    except OSError as exc:
+        why = ("a file is in the way" if exc.errno in (errno.ENOTDIR, errno.EEXIST)
+               else exc.strerror or str(exc))
+        raise ScanRigError(f"cannot create the output folder {out!r}: {why}; pass a folder "
+                           "you can write to with -o") from None
+    finally:
+        for d in missing:
+            try:
+                d.rmdir()
+            except OSError:
+                pass
+
+
+class _InOrder:
+    """Per-scan lines in input order, each as soon as every scan before it is done."""
+
+    def __init__(self, emit: Callable[[ScanResult], None]) -> None:
+        self._emit = emit
+        self._waiting: dict[int, ScanResult] = {}
+        self._next = 0
+
+    def add(self, index: int, result: ScanResult) -> None:
+        self._waiting[index] = result
+        while self._next in self._waiting:
+            self._emit(self._waiting.pop(self._next))
+            self._next += 1
+
+
+def _print_result(result: ScanResult, *, newline_first: bool) -> None:
+    if newline_first:
+        sys.stderr.write("\r\033[K")
+    if result.skipped:
+        print(result.message)
+    elif result.status == "rigged":
+        print(f"rigged {result.message}")
     else:
-        for i, s in enumerate(scans, 1):
-            if len(scans) > 1:
-                _bar(i - 1, len(scans), Path(s).name)
-            results.append(_rig_one(s, args.output, args.landmarks, args.units, args.up, args.lod,
-                                    show_stages=len(scans) == 1))
-            if len(scans) > 1:
-                _bar(i, len(scans), Path(s).name)
-    if sys.stderr.isatty():
-        sys.stderr.write("\n")
-    for scan, status, msg in results:
-        if status == 0:
-            print(f"rigged {msg}")
+        print(result.message, file=sys.stderr)
+    sys.stdout.flush()
+
+
+def _bug_result(scan: str, exc: BaseException) -> ScanResult:
+    """A scan whose rig raised an unexpected exception: its traceback, then an error row."""
+    traceback.print_exception(type(exc), exc, exc.__traceback__, file=sys.stderr)
+    return ScanResult(scan, "error", f"{Path(scan).name}: {type(exc).__name__}: {exc}")
+
+
+def _rig_local(scans: Sequence[str], options: RigOptions, jobs: int,
+               on_result: Callable[[int, ScanResult], None]) -> None:
+    from .survey import rig_one
+    if jobs > 1 and len(scans) > 1:
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+        with ProcessPoolExecutor(max_workers=min(jobs, len(scans))) as ex:
+            futs = {ex.submit(rig_one, s, options): i for i, s in enumerate(scans)}
+            for f in as_completed(futs):
+                i = futs[f]
+                try:
+                    res = f.result()
+                except Exception as exc:    # a bug in one scan: report it, rig the others
+                    res = _bug_result(scans[i], exc)
+                on_result(i, res)
+        return
+    for i, s in enumerate(scans):
+        if len(scans) > 1:
+            _bar(i, len(scans), Path(s).name)
+            on_result(i, rig_one(s, options))
         else:
-            print(msg, file=sys.stderr)
-    failed = [r for r in results if r[1] != 0]
+            res = rig_one(s, options, progress=_stage_bar(Path(s).name))
+            on_result(i, res)
+
+
+def cmd_rig(args: argparse.Namespace) -> int:
+    """``scanrig rig``: exit 0 all rigged, 2 any refused, 1 any error (a bug or a crashed
+    worker), 3 with --strict when all rigged but some with QA warnings."""
+    from .survey import check_output_names, expand_inputs, parse_size, run_survey
+    if args.jobs < 1:
+        raise ScanRigError(f"-j/--jobs must be 1 or more, got {args.jobs}")
+    max_memory = parse_size(args.max_memory) if args.max_memory else None
+    if args.scheduler and not args.output:
+        raise ScanRigError("--scheduler needs -o DIR: a folder the workers can write to")
+    if args.force and not args.scheduler:
+        raise ScanRigError("--force applies to a survey (--scheduler); without it every scan "
+                           "is rigged anyway")
+    scans = expand_inputs(args.scans)
+    if args.output:
+        _check_output_folder(args.output)
+        check_output_names(scans)
+    options = RigOptions(out_dir=args.output, landmarks=args.landmarks, units=args.units,
+                         up=args.up, lod=args.lod, max_memory=max_memory)
+    results: list[ScanResult | None] = [None] * len(scans)
+    tty = sys.stderr.isatty()
+    printer = _InOrder(lambda r: _print_result(r, newline_first=tty))
+    done = 0
+
+    def on_result(i: int, res: ScanResult) -> None:
+        nonlocal done
+        done += 1
+        results[i] = res
+        printer.add(i, res)
+        if len(scans) > 1:
+            _bar(done, len(scans), res.name)
+
+    if args.scheduler:
+        run_survey(scans, options, scheduler=args.scheduler, force=args.force,
+                   on_result=on_result)
+    else:
+        _rig_local(scans, options, args.jobs, on_result)
+    if tty:
+        sys.stderr.write("\n")
+    got = [r for r in results if r is not None]
+    failed = [r for r in got if r.status != "rigged"]
     if len(scans) > 1:
-        print(f"{len(scans) - len(failed)} of {len(scans)} scans rigged"
-              + (f"; failed: {', '.join(Path(r[0]).name for r in failed)}" if failed else ""))
-    return 2 if failed else 0
+        skipped = sum(r.skipped for r in got)
+        print(f"{len(got) - len(failed)} of {len(scans)} scans rigged"
+              + (f" ({skipped} up to date, not rigged again)" if skipped else "")
+              + (f"; failed: {', '.join(r.name for r in failed)}" if failed else ""))
+    if any(r.status == "error" for r in got):
+        return 1
+    if failed or len(got) < len(scans):
+        return 2
+    if args.strict and any(r.warning_count for r in got):
+        return 3
+    return 0
 
 
 def cmd_animate(args: argparse.Namespace) -> int:
@@ -109,12 +199,36 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return run_bench(json_out=args.json, quick=args.quick, large=args.large)
 
 
+def package_version() -> str:
+    """The installed distribution's version, or ``scanrig.__version__`` from a source tree."""
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version("scanrig")
+    except PackageNotFoundError:
+        from . import __version__
+        return __version__
+
+
+class _VersionAction(argparse.Action):
+    """``--version``: reads the version only when asked (importlib.metadata is not free)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS,
+                 help="print the version and exit"):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"scanrig {package_version()}")
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="scanrig", description="Turn whole-body scans into "
                                 "animatable rigs (Oliveira et al., WSCG 2003).")
+    p.add_argument("--version", action=_VersionAction)
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("rig", help="rig one or more scans")
-    r.add_argument("scans", nargs="+", metavar="SCAN")
+    r.add_argument("scans", nargs="+", metavar="SCAN", help="scan files, folders of scans, or "
+                   "text files (.txt, .lst) listing scan paths one a line")
     r.add_argument("-o", "--output", metavar="DIR", help="output folder (default: beside each scan)")
     r.add_argument("--landmarks", metavar="FILE", help="landmarks placed by hand (JSON, rig.json "
                    "or 3D Slicer .mrk.json), in the scan's frame and units")
@@ -125,6 +239,17 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("-j", "--jobs", type=int, default=1, metavar="N", help="processes")
     r.add_argument("--lod", type=int, metavar="N", help="add a simplified mesh of about N "
                    "triangles to NAME.glb")
+    r.add_argument("--scheduler", metavar="ADDRESS", help="rig on a Dask distributed cluster "
+                   "(tcp://host:8786): the workers read the scans and write into -o DIR, which "
+                   "they must reach; writes DIR/summary.csv and skips scans already rigged "
+                   "(needs pip install \"scanrig[cluster]\")")
+    r.add_argument("--force", action="store_true", help="with --scheduler: rig again the scans "
+                   "whose outputs in DIR are complete")
+    r.add_argument("--max-memory", metavar="SIZE", help="refuse, before reading it, a scan "
+                   "whose rig would need more than SIZE (e.g. 2GB) above the process's own; "
+                   "a survey task's default is its worker's memory limit")
+    r.add_argument("--strict", action="store_true", help="exit 3 when every scan is rigged "
+                   "but some rig has QA warnings")
     r.set_defaults(func=cmd_rig)
     a = sub.add_parser("animate", help="apply BVH motion capture to a rig")
     a.add_argument("rig", metavar="NAME.rig.json")

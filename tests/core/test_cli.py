@@ -124,3 +124,82 @@ def test_every_reference_scan_rigs_with_exit_0(tmp_path):
     r = run("rig", *scans, "-j", "2", "-o", tmp_path)
     assert r.returncode == 0, r.stderr
     assert len(list(tmp_path.glob("*.rig.json"))) == len(scans)
+
+
+def _one_line(r) -> str:
+    lines = [l for l in r.stderr.splitlines() if l.strip()]
+    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    return lines[0]
+
+
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_output_that_is_a_file_is_one_line_exit_2(sample_copy, tmp_path, jobs):
+    (tmp_path / "afile").write_text("x")
+    other = tmp_path / "other.ply"
+    other.write_bytes(sample_copy.read_bytes())
+    for out, why in ((tmp_path / "afile", "is a file"),
+                     (tmp_path / "afile" / "sub", "cannot create the output folder")):
+        r = run("rig", sample_copy, other, "-j", jobs, "-o", out)
+        assert r.returncode == 2, r.stderr
+        assert why in _one_line(r)
+        assert r.stdout == ""
+    assert (tmp_path / "afile").read_text() == "x"
+
+
+def test_output_folder_that_cannot_be_created_is_one_line_exit_2(sample_copy):
+    r = run("rig", sample_copy, "-o", "/proc/scanrig-cannot-be-here/out")
+    assert r.returncode == 2
+    assert "cannot create the output folder" in _one_line(r)
+
+
+def test_zero_jobs_refused(sample_copy, tmp_path):
+    r = run("rig", sample_copy, "-j", "0", "-o", tmp_path / "o")
+    assert r.returncode == 2
+    assert "-j/--jobs must be 1 or more, got 0" in _one_line(r)
+    assert not (tmp_path / "o").exists()
+
+
+@needs_shared
+def test_batch_lines_in_input_order(sample_copy, tmp_path):
+    # the sample takes about three times as long as the 26K-triangle scan: with two processes
+    # the second finishes first, and its line must still come second
+    small = Path(shared_scan_paths()[0]).parent / "male_coarse_25k_floor.ply"
+    r = run("rig", sample_copy, small, "-j", "2", "-o", tmp_path)
+    assert r.returncode == 0, r.stderr
+    lines = [l for l in r.stdout.splitlines() if l.startswith("rigged ")]
+    assert [Path(l.split()[1]).name for l in lines] == ["sample_person.rig.json",
+                                                         "male_coarse_25k_floor.rig.json"]
+
+
+def test_folder_and_list_inputs(sample_copy, tmp_path):
+    listing = tmp_path / "scans.txt"
+    listing.write_text(f"# one scan\n{sample_copy.name}\n")
+    r = run("rig", listing, sample_copy.parent, "-o", tmp_path / "o")   # the same scan twice
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.count("rigged ") == 1
+    assert (tmp_path / "o" / "sample_person.rig.json").exists()
+
+
+def test_two_scans_with_one_name_refused(sample_copy, tmp_path):
+    (tmp_path / "b").mkdir()
+    twin = tmp_path / "b" / sample_copy.name
+    twin.write_bytes(sample_copy.read_bytes())
+    r = run("rig", sample_copy, twin, "-o", tmp_path / "o")
+    assert r.returncode == 2
+    assert "would both write sample_person.rig.json" in _one_line(r)
+
+
+def test_version():
+    from importlib.metadata import version
+    import scanrig
+    r = run("--version")
+    assert r.returncode == 0
+    assert r.stdout.strip() == f"scanrig {version('scanrig')}"
+    assert version("scanrig") == scanrig.__version__
+
+
+def test_strict_exits_3_only_when_a_rig_has_warnings(sample_copy, tmp_path):
+    from scanrig.pipeline import rig_scan
+    r = run("rig", sample_copy, "-o", tmp_path, "--strict")
+    has_warnings = bool(getattr(rig_scan(sample_copy), "warnings", ()))
+    assert r.returncode == (3 if has_warnings else 0), r.stderr
