@@ -194,21 +194,33 @@ def manual_accuracy(model, truth: dict) -> dict[str, float]:
 
 def paper_snap_errors(model, rig, truth: dict) -> dict[str, float]:
     """Error (mm) of the ball joints had they been placed by the paper's rule, the medial-axis
-    point nearest their landmark (the shoulder from the acromion on the arm's axis, the hip
-    from the hip landmark on the leg's axis): the baseline the cap and crotch placement
-    is measured against."""
+    point nearest their landmark: the shoulder from the acromion on the upper arm's axis (its
+    cross-section centres between the elbow and the armpit), the hip from the hip landmark on
+    the thigh's axis (between the knee and the crotch).  The baseline the cap and crotch
+    placement is measured against."""
     from .medial_axis import closest_point_on_polyline
+    from .skeleton import MAX_DIAMETER, thigh_axis
     f = model.frame
     scale_mm = {"mm": 1.0, "cm": 10.0, "m": 1000.0}[truth["units"]]
+    L = {n: l.position for n, l in rig.landmarks.items()}
+    body, H = model.body, model.body.height
     out = {}
-    ax = model.analysis.axes
     for side in ("left", "right"):
-        # the slice-centroid axes end at the armpit and the crotch
-        arm = ax[f"{side}_arm"][1:]
-        leg = ax[f"{side}_leg"][1:]
-        for joint, axis, lm in ((f"{side}_upperarm", arm, f"{side}_acromion"),
-                                (f"{side}_thigh", leg, f"{side}_hip")):
-            q, _ = closest_point_on_polyline(axis, rig.landmarks[lm].position)
+        elbow, pit = L[f"{side}_elbow"], L[f"{side}_armpit"]
+        centres = []
+        for t in np.linspace(0.0, 1.0, 12):
+            p = elbow + t * (pit - elbow)
+            s = body.horizontal(p[1], p, max_radius=MAX_DIAMETER["upperarm"] * H)
+            if not s.empty:
+                centres.append(s.centre)
+        at, d, _, _ = thigh_axis(body, L, side)
+        knee_y = L[f"{side}_knee"][1]
+        leg = np.stack([at + d * ((knee_y - at[1]) / max(d[1], 1e-6)), at])
+        for joint, axis, lm in ((f"{side}_upperarm", np.array(centres).reshape(-1, 3),
+                                 f"{side}_acromion"), (f"{side}_thigh", leg, f"{side}_hip")):
+            if len(axis) == 0:
+                continue
+            q, _ = closest_point_on_polyline(axis, L[lm])
             out[joint] = float(np.linalg.norm(f.to_source(q) - np.asarray(truth["joints"][joint]))
                                * scale_mm)
     return out

@@ -18,7 +18,9 @@ class Command(Protocol):
 class SetLandmarks:
     """Set some landmarks; consecutive sets in one drag merge into one undo step.
 
-    old, new : tuples of (name, Landmark) pairs; drag_id : the drag this belongs to.
+    old, new : tuples of (name, Landmark or None) pairs, None for a landmark not placed
+               (placing a missing landmark reverts to None); drag_id : the drag this belongs
+               to; label : what the edit is called in the Undo menu ("move left_knee").
     """
     old: tuple
     new: tuple
@@ -26,10 +28,10 @@ class SetLandmarks:
     label: str = "move landmark"
 
     def apply(self, session: "RigSession") -> "Change":
-        return session._set_landmarks(dict(self.new))
+        return session.apply_landmarks(dict(self.new))
 
     def revert(self, session: "RigSession") -> "Change":
-        return session._set_landmarks(dict(self.old))
+        return session.apply_landmarks(dict(self.old))
 
     def merged_with(self, later: object) -> "SetLandmarks | None":
         same_drag = (isinstance(later, SetLandmarks) and self.drag_id is not None
@@ -77,6 +79,16 @@ class UndoStack:
     def restore_redo(self, command) -> None:
         self._done.remove(command)
         self._undone.append(command)
+
+    @property
+    def next_undo(self):
+        """The command undo would revert (None when there is none)."""
+        return self._done[-1] if self._done else None
+
+    @property
+    def next_redo(self):
+        """The command redo would apply again (None when there is none)."""
+        return self._undone[-1] if self._undone else None
 
     @property
     def top(self):

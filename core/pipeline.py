@@ -12,6 +12,7 @@ from typing import Callable, Mapping
 import fast_simplification
 import numpy as np
 import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from .errors import LandmarkError, ScanError
@@ -22,21 +23,27 @@ from .mapping import (GROW_ORDER, PLANE_REGIONS, all_planes, bone_coordinates, f
                       grow_regions, main_component,
                       region_seeds, vertex_adjacency)
 from .normalize import NormalizedScan, normalize_scan
+from .parts import part_radii, vertex_parts
 from .rig import Landmark, Rig, Skin, readonly
-from .skeleton import bone_tails, joints_using, place_joints
+from .sections import BodySurface
+from .skeleton import bone_tails, joints_using, medial_axes, place_joints
 from .skeleton_def import JOINT_NAMES, JOINT_PARENT, LANDMARK_NAMES
 from .slicing import unique_edges
-from .weights import blend_weights
+from .weights import blend_weights, regions_affected_by
 
 Progress = Callable[[float, str], None] | None
 DEFAULT_TRIANGLES = 5000
 
-#: products computed once per scan
+#: products computed once per scan: they depend on the mesh only, never on detection
 SCAN_PRODUCTS: frozenset[str] = frozenset({
-    "mesh", "frame", "body", "slices", "segmentation", "medial_axes", "auto_landmarks",
-    "simplified", "adjacency", "surface_index"})
+    "mesh", "frame", "body", "sections", "auto_landmarks", "simplified", "adjacency",
+    "surface_index"})
 #: products that depend on landmarks, in dependency order
-LANDMARK_PRODUCTS: tuple[str, ...] = ("landmarks", "joints", "planes", "regions", "weights")
+LANDMARK_PRODUCTS: tuple[str, ...] = ("landmarks", "joints", "parts", "planes", "regions",
+                                      "weights")
+#: simplified-mesh pieces closer than this (fraction of stature) are joined for region
+#: growing: a scan delivered in parts (trunk, arms, legs as separate meshes) is one body
+BRIDGE_GAP = 0.02
 
 
 def _report(progress: Progress, f: float, text: str) -> None:
@@ -50,7 +57,11 @@ class ScanModel:
 
     scan      : NormalizedScan (vertices in the internal frame, kept mask, frame)
     edges     : (e, 2) int64 unique edges of the body's faces
-    analysis  : BodyAnalysis (segmentation, medial axes, automatic landmarks)
+    body      : BodySurface (cross-sections the skeleton reads)
+    auto_landmarks : name -> Landmark detection proposed; missing : name -> reason for the
+                rest (detection only proposes: the rig is built from whatever landmarks the
+                session holds)
+    analysis  : BodyAnalysis of the detection, or None where it failed outright
     simp_vertices : (k, 3) float64, simp_faces : (m, 3) int64 the simplified body
     adjacency : (k, k) csr vertex adjacency of the simplified body
     full_to_simp : (n,) int64 nearest simplified vertex of each source vertex (-1: dropped)
@@ -58,7 +69,10 @@ class ScanModel:
     """
     scan: NormalizedScan
     edges: np.ndarray
-    analysis: BodyAnalysis
+    body: BodySurface
+    auto_landmarks: dict
+    missing: dict
+    analysis: BodyAnalysis | None
     simp_vertices: np.ndarray
     simp_faces: np.ndarray
     adjacency: sp.csr_matrix = field(repr=False)
@@ -67,8 +81,6 @@ class ScanModel:
     kept_index: np.ndarray = field(repr=False)
     vertex_faces: sp.csr_matrix = field(repr=False)
     body_faces: np.ndarray = field(repr=False)
-    simp_parts: np.ndarray = field(repr=False, default=None)
-    forbidden: dict = field(repr=False, default_factory=dict)
     simp_main: np.ndarray = field(repr=False, default=None)
     source_file: str = ""
     sha256: str = ""
@@ -106,13 +118,56 @@ def file_sha256(path: str | Path) -> str:
     return h.hexdigest()
 
 
+def detect_landmarks(scan: NormalizedScan, edges: np.ndarray, *,
+                     progress: Progress = None) -> tuple[BodyAnalysis | None, dict, dict]:
+    """Run detection and split what it proposes from what it could not place.
+
+    Returns (analysis or None, name -> Landmark found, name -> reason for the rest).  A body
+    whose features detection cannot find is not an error: its landmarks are missing, and the
+    operator or a landmark file places them.
+    """
+    try:
+        analysis = analyse_body(scan.vertices, edges, scan.kept, scan.height)
+    except LandmarkError as e:
+        reason = str(e)
+        return None, {}, {n: reason for n in LANDMARK_NAMES}
+    missing = dict(getattr(analysis, "missing", None) or {})
+    found = {n: lm for n, lm in analysis.landmarks.items()
+             if n in LANDMARK_NAMES and n not in missing}
+    for n in LANDMARK_NAMES:
+        if n not in found and n not in missing:
+            missing[n] = "not found by detection"
+    return analysis, found, missing
+
+
+def bridged_adjacency(vertices: np.ndarray, faces: np.ndarray, gap: float) -> sp.csr_matrix:
+    """(k, k) vertex adjacency of a mesh, with its separate pieces joined where they come
+    within ``gap`` of each other (a scan delivered as several part meshes is one body)."""
+    adjacency = vertex_adjacency(len(vertices), faces)
+    n_comp, comp = connected_components(adjacency, directed=False)
+    if n_comp < 2:
+        return adjacency
+    pairs = cKDTree(vertices).query_pairs(gap, output_type="ndarray")
+    pairs = pairs[comp[pairs[:, 0]] != comp[pairs[:, 1]]]
+    if not len(pairs):
+        return adjacency
+    bridge = sp.coo_matrix((np.ones(2 * len(pairs), dtype=bool),
+                            (np.concatenate([pairs[:, 0], pairs[:, 1]]),
+                             np.concatenate([pairs[:, 1], pairs[:, 0]]))),
+                           shape=adjacency.shape).tocsr()
+    return (adjacency + bridge).tocsr()
+
+
 def build_scan_model(vertices: np.ndarray, faces: np.ndarray, *, units: str | None = None,
                      up: str | None = None, target_triangles: int = DEFAULT_TRIANGLES,
                      source_file: str = "", sha256: str = "",
                      progress: Progress = None) -> ScanModel:
-    """The once-per-scan precompute: normalise, slice, segment, detect landmarks, simplify.
+    """The once-per-scan precompute: normalise, cross-sections, simplification and adjacency
+    (all from the mesh alone), and the landmarks detection proposes.
 
     vertices : (n, 3) float64 source frame; faces : (m, 3) int64.
+    Raises ScanError for a mesh that is not one body; never for a body whose landmarks
+    detection cannot find (see ``ScanModel.missing``).
     """
     t = {}
     t0 = time.perf_counter()
@@ -125,8 +180,11 @@ def build_scan_model(vertices: np.ndarray, faces: np.ndarray, *, units: str | No
         raise ScanError(f"body has only {len(body_faces)} triangles: not a body scan")
     t1 = time.perf_counter()
     edges = unique_edges(body_faces)
-    _report(progress, 0.25, "slicing and finding landmarks")
-    analysis = analyse_body(V, edges, ns.kept, ns.height)
+    body = BodySurface.build(V, body_faces, edges, ns.height)
+    t["sections"] = time.perf_counter() - t1
+    t1 = time.perf_counter()
+    _report(progress, 0.25, "finding landmarks")
+    analysis, found, missing = detect_landmarks(ns, edges)
     t["landmarks"] = time.perf_counter() - t1
     t2 = time.perf_counter()
     _report(progress, 0.6, "simplifying")
@@ -146,13 +204,7 @@ def build_scan_model(vertices: np.ndarray, faces: np.ndarray, *, units: str | No
         m = np.full(len(sv), -1, dtype=np.int64)
         m[used] = np.arange(used.size)
         sv, sf = sv[used], m[sf]
-    adjacency = vertex_adjacency(len(sv), sf)
-    parts = np.full(len(sv), -1, dtype=np.int8)
-    if len(analysis.part_points):
-        d, i = cKDTree(analysis.part_points).query(sv, distance_upper_bound=0.015 * ns.height / 1.7)
-        ok = np.isfinite(d)
-        parts[ok] = analysis.part_labels[i[ok]]
-    forbidden = forbidden_masks(parts)
+    adjacency = bridged_adjacency(sv, sf, BRIDGE_GAP * ns.height)
     simp_main = main_component(adjacency)
     simp_tree = cKDTree(sv)
     _, nearest = simp_tree.query(V[kept_index])
@@ -163,11 +215,12 @@ def build_scan_model(vertices: np.ndarray, faces: np.ndarray, *, units: str | No
     vf = sp.csr_matrix((np.ones(3 * nf, dtype=np.int8),
                         (body_faces.ravel(), np.repeat(np.arange(nf), 3))), shape=(len(V), nf))
     t["simplify"] = time.perf_counter() - t2
-    return ScanModel(scan=ns, edges=edges, analysis=analysis, simp_vertices=readonly(sv),
+    return ScanModel(scan=ns, edges=edges, body=body, auto_landmarks=found, missing=missing,
+                     analysis=analysis, simp_vertices=readonly(sv),
                      simp_faces=readonly(sf), adjacency=adjacency, full_to_simp=full_to_simp,
                      vertex_tree=vertex_tree, kept_index=kept_index, vertex_faces=vf,
-                     simp_parts=readonly(parts), forbidden=forbidden, simp_main=simp_main,
-                     body_faces=body_faces, source_file=source_file, sha256=sha256, timings=t)
+                     simp_main=simp_main, body_faces=body_faces, source_file=source_file,
+                     sha256=sha256, timings=t)
 
 
 @dataclass(frozen=True)
@@ -175,7 +228,10 @@ class RigState:
     """Everything that depends on the landmarks (internal frame).
 
     landmarks : name -> Landmark; joints, tails : (19, 3); planes : joint -> Plane;
-    simp_regions : (k,) int16 labels on the simplified mesh; skin : Skin (per source vertex)
+    parts : (k,) int8 body part of each simplified vertex (-1 undecided); forbidden : region
+    -> (k,) bool; simp_regions : (k,) int16 labels on the simplified mesh; skin : Skin (per
+    source vertex); sections : joint -> what the skeleton measured there (see
+    skeleton.place_joints ``record``)
     """
     landmarks: dict
     joints: np.ndarray
@@ -183,13 +239,26 @@ class RigState:
     planes: dict
     simp_regions: np.ndarray
     skin: Skin
+    parts: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0, np.int8))
+    forbidden: dict = field(repr=False, default_factory=dict)
+    sections: dict = field(repr=False, default_factory=dict)
+
+    @property
+    def medial_axes(self) -> dict[str, np.ndarray]:
+        pos = {k: v.position for k, v in self.landmarks.items()}
+        return medial_axes(self.joints, pos)
+
+
+def missing_landmarks(landmarks: Mapping[str, Landmark]) -> tuple[str, ...]:
+    """The landmarks a full rig needs that ``landmarks`` lacks, in LANDMARK_NAMES order."""
+    return tuple(n for n in LANDMARK_NAMES if n not in landmarks)
 
 
 def landmarks_from_model(model: ScanModel, given: Mapping[str, np.ndarray] | None = None
                          ) -> dict[str, Landmark]:
     """The automatic landmarks, with ``given`` ones (internal frame) snapped onto the
-    surface and marked manual."""
-    out = dict(model.analysis.landmarks)
+    surface and marked manual.  A given landmark overrides the detected one."""
+    out = dict(model.auto_landmarks)
     for name, pos in (given or {}).items():
         if name not in LANDMARK_NAMES:
             raise LandmarkError(f"unknown landmark {name!r}: expected one of "
@@ -204,29 +273,46 @@ def landmarks_from_model(model: ScanModel, given: Mapping[str, np.ndarray] | Non
 def solve_rig(model: ScanModel, landmarks: Mapping[str, Landmark], *,
               previous: RigState | None = None,
               changed: frozenset[str] | None = None) -> tuple[RigState, frozenset[str], frozenset[str]]:
-    """Joints, planes, regions and weights from landmarks.
+    """Joints, body parts, planes, regions and weights from a complete set of landmarks.
 
     With ``previous`` and ``changed`` (names of landmarks that moved), only the joints that
     use those landmarks are re-snapped, only their planes rebuilt and only the regions those
-    planes bound regrown.  Returns (state, products recomputed, joints that moved).
+    planes (or the body parts) bound regrown.  Returns (state, products recomputed, joints
+    that moved).  Raises LandmarkError naming the landmarks still missing.
     """
+    lacking = missing_landmarks(landmarks)
+    if lacking:
+        raise LandmarkError(
+            f"cannot rig without the landmarks {', '.join(lacking)}: place them in "
+            "scanrig-gui, or give them with --landmarks FILE")
     pos = {k: v.position for k, v in landmarks.items()}
-    an = model.analysis
-    if previous is None or changed is None:
-        joints = place_joints(pos, an)
+    H = model.scan.height
+    full = previous is None or changed is None
+    record: dict = {}
+    if full:
+        joints = place_joints(pos, model.body, record=record)
         moved = frozenset(JOINT_NAMES)
+        sections = record
     else:
         # JOINT_LANDMARKS lists for each joint every landmark it depends on, also through
         # the joints it is computed from, so this set is already complete
         need = set()
         for lm in changed:
             need |= joints_using(lm)
-        joints = place_joints(pos, an, only=frozenset(need), previous=previous.joints)
+        joints = place_joints(pos, model.body, only=frozenset(need), previous=previous.joints,
+                              record=record)
         moved = frozenset(n for i, n in enumerate(JOINT_NAMES)
                           if not np.array_equal(joints[i], previous.joints[i]))
+        sections = dict(previous.sections)
+        sections.update(record)
     tails = bone_tails(joints, pos)
     new_planes = all_planes(joints, tails, pos)
-    if previous is None or changed is None:
+    if full or moved or changed:
+        parts = vertex_parts(model.simp_vertices, joints, pos, part_radii(sections, H))
+    else:
+        parts = previous.parts
+    forbidden = forbidden_masks(parts)
+    if full:
         regrow = GROW_ORDER
         planes = new_planes
     else:
@@ -239,30 +325,40 @@ def solve_rig(model: ScanModel, landmarks: Mapping[str, Landmark], *,
                 planes[key] = pl
                 base = key.replace("midline", "thigh")
                 regrow_set.update(PLANE_REGIONS.get(base, ()))
-        # a region whose bone moved needs its seed and u recomputed too
         regrow = tuple(r for r in GROW_ORDER if r in regrow_set)
-    recomputed = {"landmarks", "joints"}
+        if any(not np.array_equal(previous.forbidden.get(r), m) for r, m in forbidden.items()):
+            # the body parts moved: growing in order is exact only from scratch (a few ms
+            # on the simplified mesh)
+            regrow = GROW_ORDER
+    recomputed = {"landmarks", "joints", "parts"}
     seeds = region_seeds(model.simp_vertices, joints, tails, model.simp_main)
-    if previous is None or changed is None:
+    if full:
         simp = grow_regions(model.simp_vertices, model.adjacency, planes, seeds,
-                            forbidden=model.forbidden, main=model.simp_main)
+                            forbidden=forbidden, main=model.simp_main)
         recomputed |= {"planes", "regions"}
     elif regrow:
         simp = grow_regions(model.simp_vertices, model.adjacency, planes, seeds,
                             regions=regrow, labels=previous.simp_regions,
-                            forbidden=model.forbidden, main=model.simp_main)
+                            forbidden=forbidden, main=model.simp_main)
         recomputed |= {"planes", "regions"}
     else:
         simp = previous.simp_regions
         if moved:
             recomputed.add("planes")
-    if previous is None or changed is None:
+    if full:
         skin = compute_skin(model, simp, joints, tails)
     else:
         moved_bones = {n for i, n in enumerate(JOINT_NAMES)
                        if not (np.array_equal(joints[i], previous.joints[i]) and
                                np.array_equal(tails[i], previous.tails[i]))}
-        affected = set(moved_bones) | set(regrow)
+        relabelled = np.unique(np.concatenate([
+            simp[simp != previous.simp_regions], previous.simp_regions[simp != previous.simp_regions]]))
+        changed_planes = {k for k, pl in planes.items()
+                          if k in previous.planes and not (
+                              np.array_equal(previous.planes[k].origin, pl.origin)
+                              and np.array_equal(previous.planes[k].normal, pl.normal))}
+        affected = regions_affected_by(moved_bones | changed_planes)
+        affected |= {JOINT_NAMES[i] for i in relabelled if i >= 0}
         for b in list(affected):
             # blending reads the neighbours' geometry (multi-link) or index (two-link)
             affected.update(c for c in JOINT_NAMES if JOINT_PARENT[c] == b)
@@ -272,7 +368,8 @@ def solve_rig(model: ScanModel, landmarks: Mapping[str, Landmark], *,
                             affected=frozenset(affected))
     recomputed.add("weights")
     state = RigState(landmarks=dict(landmarks), joints=readonly(joints), tails=readonly(tails),
-                     planes=planes, simp_regions=readonly(simp), skin=skin)
+                     planes=planes, simp_regions=readonly(simp), skin=skin,
+                     parts=readonly(parts), forbidden=forbidden, sections=sections)
     return state, frozenset(recomputed), moved
 
 

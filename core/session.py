@@ -14,8 +14,8 @@ import numpy as np
 
 from .commands import SetLandmarks, UndoStack
 from .errors import LandmarkError, ScanRigError
-from .pipeline import (LANDMARK_PRODUCTS, SCAN_PRODUCTS, ScanModel,
-                       landmarks_from_model, make_rig, open_scan, solve_rig)
+from .pipeline import (LANDMARK_PRODUCTS, SCAN_PRODUCTS, ScanModel, landmarks_from_model,
+                       make_rig, missing_landmarks, open_scan, solve_rig)
 from .rig import Landmark, Rig
 from .rigfile import read_rig_document, save_rig, scan_path_of, scan_stem
 from .skeleton_def import JOINT_NAMES, LANDMARK_NAMES
@@ -40,6 +40,16 @@ class Change:
     seconds: float
 
 
+#: the order in which missing landmarks are proposed for placing: those that split the body
+#: into its parts first, then the ends of the limbs, then the joints
+PLACE_ORDER: tuple[str, ...] = (
+    "crotch", "left_armpit", "right_armpit", "head_top", "left_fingertip", "right_fingertip",
+    "left_toe", "right_toe", "left_acromion", "right_acromion", "neck", "chest", "waist",
+    "left_hip", "right_hip", "left_elbow", "right_elbow", "left_wrist", "right_wrist",
+    "left_knee", "right_knee", "left_ankle", "right_ankle")
+assert set(PLACE_ORDER) == set(LANDMARK_NAMES)
+
+
 class RigSession:
     """A scan being rigged.  See docs/CONTRACTS.md for the API."""
 
@@ -49,8 +59,12 @@ class RigSession:
     def __init__(self, model: ScanModel, landmarks: Mapping[str, Landmark], *,
                  scan_path: Path, rig_path: Path | None = None) -> None:
         self._model = model
-        self._state, _, _ = solve_rig(model, landmarks)
-        self._rig = make_rig(model, self._state)
+        self._landmarks: dict[str, Landmark] = dict(landmarks)
+        self._state = None
+        self._rig: Rig | None = None
+        if not missing_landmarks(self._landmarks):
+            self._state, _, _ = solve_rig(model, self._landmarks)
+            self._rig = make_rig(model, self._state)
         self.scan_path = Path(scan_path)
         self.rig_path = rig_path
         self._stack = UndoStack()
@@ -65,7 +79,10 @@ class RigSession:
              progress: Progress = None) -> "RigSession":
         """Open a scan (auto-rig it) or a saved NAME.rig.json (exactly as it was saved).
 
+        Any file that loads as one body opens, whatever detection finds: the landmarks it
+        could not place are in :attr:`missing`, and the rig appears once they are placed.
         landmarks : given landmarks (the manual fallback) in the scan's frame and units.
+        Raises ScanError for a mesh that is not a body (and for unreadable files).
         """
         path = Path(path)
         if path.name.endswith(".rig.json"):
@@ -73,7 +90,7 @@ class RigSession:
             scan = scan_path_of(path, doc)
             model = open_scan(scan, units=doc["units"],
                               up=doc["source"].get("up") or None, progress=progress)
-            lms = dict(model.analysis.landmarks)
+            lms = dict(model.auto_landmarks)
             for n, (p, src, conf) in doc["landmarks"].items():
                 lms[n] = Landmark(model.frame.to_internal(p), src, conf)
             return cls(model, lms, scan_path=scan, rig_path=path)
@@ -89,9 +106,33 @@ class RigSession:
         return self._model
 
     @property
-    def rig(self) -> Rig:
-        """The current rig, internal frame."""
+    def rig(self) -> Rig | None:
+        """The current rig, internal frame; None until every landmark is placed."""
         return self._rig
+
+    @property
+    def complete(self) -> bool:
+        """True once the landmarks suffice for a full rig (then :attr:`rig` exists)."""
+        return self._state is not None
+
+    @property
+    def missing(self) -> dict[str, str]:
+        """Landmark name -> why it is missing, for the landmarks not placed yet."""
+        return {n: self._model.missing.get(n, "not placed")
+                for n in missing_landmarks(self._landmarks)}
+
+    def next_missing(self) -> str | None:
+        """The missing landmark to place next: the ones that split the body first
+        (crotch, armpits, ends of the limbs), then the joints' landmarks."""
+        m = self.missing
+        return next((n for n in PLACE_ORDER if n in m), None)
+
+    @property
+    def mesh(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(vertices (n, 3) float64 internal frame, faces (m, 3) int64, kept (n,) bool):
+        the scan as loaded, available whether or not the rig is complete."""
+        sc = self._model.scan
+        return sc.vertices, sc.faces, sc.kept
 
     @property
     def frame(self):
@@ -103,16 +144,20 @@ class RigSession:
 
     @property
     def landmark_info(self) -> dict[str, Landmark]:
-        return dict(self._state.landmarks)
+        """name -> Landmark (internal frame) for every placed landmark."""
+        return dict(self._landmarks)
 
     @property
     def landmarks(self) -> dict[str, np.ndarray]:
-        """name -> (3,) in the scan's frame and units."""
+        """name -> (3,) in the scan's frame and units, for every placed landmark."""
         f = self._model.frame
-        return {n: f.to_source(l.position) for n, l in self._state.landmarks.items()}
+        return {n: f.to_source(l.position) for n, l in self._landmarks.items()}
 
     @property
     def joints(self) -> dict[str, np.ndarray]:
+        """name -> (3,) in the scan's frame and units; empty until the rig is complete."""
+        if self._state is None:
+            return {}
         f = self._model.frame
         return {n: f.to_source(self._state.joints[i]) for i, n in enumerate(JOINT_NAMES)}
 
@@ -122,17 +167,22 @@ class RigSession:
 
     @property
     def vertex_regions(self) -> np.ndarray:
+        """(n,) int16 region per source vertex (all -1 until the rig is complete)."""
+        if self._state is None:
+            return np.full(len(self._model.scan.vertices), -1, dtype=np.int16)
         return self._state.skin.region
 
     @property
     def region_counts(self) -> dict[str, int]:
-        r = self._state.skin.region
+        r = self.vertex_regions
         c = np.bincount(r[r >= 0], minlength=len(JOINT_NAMES))
         return {n: int(c[i]) for i, n in enumerate(JOINT_NAMES)}
 
     @property
     def medial_axes(self) -> dict[str, np.ndarray]:
-        return self._model.analysis.axes.as_dict()
+        """part -> (k, 3) polyline (internal frame) through the part's joints; empty until
+        the rig is complete."""
+        return {} if self._state is None else self._state.medial_axes
 
     @property
     def simplified(self) -> tuple[np.ndarray, np.ndarray]:
@@ -140,30 +190,27 @@ class RigSession:
 
     @property
     def planes(self):
-        return self._rig.planes
+        return () if self._rig is None else self._rig.planes
 
     @property
-    def warnings(self) -> list[str]:
-        out = []
-        for name, c in self.region_counts.items():
-            if c == 0:
-                out.append(f"region {name} has no vertices")
-        J = self._state.joints
-        ix = {n: i for i, n in enumerate(JOINT_NAMES)}
-        for limb, chain in (("arm", ("upperarm", "lowerarm", "hand")),
-                            ("leg", ("thigh", "calf", "foot"))):
-            lens = {}
-            for side in ("left", "right"):
-                pts = [J[ix[f"{side}_{c}"]] for c in chain]
-                lens[side] = sum(float(np.linalg.norm(b - a)) for a, b in zip(pts, pts[1:]))
-            lo, hi = sorted(lens.values())
-            if hi > 0 and (hi - lo) / hi > 0.10:
-                out.append(f"left and right {limb} lengths differ by {(hi - lo) / hi:.0%} "
-                           f"({lens['left']:.3f} m vs {lens['right']:.3f} m)")
-        for n, l in self._state.landmarks.items():
-            if l.confidence < 0.5 and l.source == "auto":
-                out.append(f"{n} has low confidence ({l.confidence:.2f}): check it")
-        return out
+    def warnings(self) -> tuple:
+        """The QA findings (scanrig.qa.QAWarning) of the current rig, or the missing
+        landmarks while it is incomplete."""
+        from .qa import check_landmarks, check_rig
+        if self._rig is None:
+            return tuple(check_landmarks(self.missing))
+        return tuple(check_rig(self._rig))
+
+    @property
+    def undo_label(self) -> str | None:
+        """What undo would revert, e.g. "move left_knee" (None when nothing)."""
+        c = self._stack.next_undo
+        return None if c is None else c.label
+
+    @property
+    def redo_label(self) -> str | None:
+        c = self._stack.next_redo
+        return None if c is None else c.label
 
     @property
     def can_undo(self) -> bool:
@@ -213,16 +260,19 @@ class RigSession:
         if not internal:
             p = self._model.frame.to_internal(p)
         new = Landmark(self._model.closest_surface_point(p), "manual", 1.0)
-        old = self._state.landmarks[name]
-        cmd = SetLandmarks(old=((name, old),), new=((name, new),), drag_id=drag_id)
+        old = self._landmarks.get(name)
+        verb = "move" if old is not None else "place"
+        cmd = SetLandmarks(old=((name, old),), new=((name, new),), drag_id=drag_id,
+                           label=f"{verb} {name}")
         return self._do(cmd)
 
     def reset_landmark(self, name: str) -> Change:
-        """Back to the automatic position (one undo step)."""
+        """Back to the automatic position (one undo step); a landmark detection never found
+        goes back to missing."""
         self._check_name(name)
-        auto = self._model.analysis.landmarks[name]
-        cmd = SetLandmarks(old=((name, self._state.landmarks[name]),), new=((name, auto),),
-                           label="reset landmark")
+        auto = self._model.auto_landmarks.get(name)
+        cmd = SetLandmarks(old=((name, self._landmarks.get(name)),), new=((name, auto),),
+                           label=f"reset {name}")
         return self._do(cmd)
 
     def set_landmarks(self, positions: Mapping[str, np.ndarray], *, internal: bool = False
@@ -235,7 +285,7 @@ class RigSession:
             if not internal:
                 p = self._model.frame.to_internal(p)
             new.append((name, Landmark(self._model.closest_surface_point(p), "manual", 1.0)))
-            old.append((name, self._state.landmarks[name]))
+            old.append((name, self._landmarks.get(name)))
         return self._do(SetLandmarks(old=tuple(old), new=tuple(new), label="set landmarks"))
 
     def _do(self, cmd) -> Change:
@@ -264,25 +314,46 @@ class RigSession:
         self._emit(change)
         return change
 
-    def _set_landmarks(self, lms: Mapping[str, Landmark]) -> Change:
-        """Recompute what depends on these landmarks; the state changes only on success."""
+    def apply_landmarks(self, lms: Mapping[str, Landmark | None]) -> Change:
+        """Set (or, with None, unplace) landmarks and recompute what depends on them; the
+        state changes only on success.  This is what the commands call; scripts use
+        :meth:`move_landmark` and :meth:`set_landmarks`, which go on the undo stack."""
         t0 = time.perf_counter()
-        changed = frozenset(n for n, l in lms.items()
-                            if not (np.array_equal(l.position, self._state.landmarks[n].position)
-                                    and l.source == self._state.landmarks[n].source))
-        merged = dict(self._state.landmarks)
-        merged.update(lms)
+        cur = self._landmarks
+
+        def same(a: Landmark | None, b: Landmark | None) -> bool:
+            if a is None or b is None:
+                return a is b
+            return np.array_equal(a.position, b.position) and a.source == b.source
+
+        changed = frozenset(n for n, l in lms.items() if not same(l, cur.get(n)))
+        merged = dict(cur)
+        for n, l in lms.items():
+            if l is None:
+                merged.pop(n, None)
+            else:
+                merged[n] = l
+        old_state = self._state
         try:
-            state, recomputed, moved = solve_rig(self._model, merged, previous=self._state,
-                                                 changed=changed)
+            if missing_landmarks(merged):
+                state, recomputed, moved = None, frozenset({"landmarks"}), frozenset()
+            elif old_state is None:
+                state, recomputed, moved = solve_rig(self._model, merged)
+            else:
+                state, recomputed, moved = solve_rig(self._model, merged, previous=old_state,
+                                                     changed=changed)
         except ScanRigError:
             raise                            # already one line for the user
         except (ValueError, IndexError, FloatingPointError, np.linalg.LinAlgError) as e:
             raise ScanRigError(f"recomputing the rig failed ({e.__class__.__name__}: {e}); "
                                "the last good rig is kept") from e
-        regions_changed = not np.array_equal(state.simp_regions, self._state.simp_regions)
+        if state is None or old_state is None:
+            regions_changed = (state is None) != (old_state is None)
+        else:
+            regions_changed = not np.array_equal(state.simp_regions, old_state.simp_regions)
+        self._landmarks = merged
         self._state = state
-        self._rig = make_rig(self._model, state)
+        self._rig = None if state is None else make_rig(self._model, state)
         return Change(recomputed=recomputed, landmarks=changed, joints=moved,
                       regions_changed=regions_changed, seconds=time.perf_counter() - t0)
 
@@ -292,7 +363,7 @@ class RigSession:
         f = self._model.frame
         return {"scan": str(self.scan_path), "sha256": self._model.sha256,
                 "landmarks": {n: {"position": [float(x) for x in f.to_source(l.position)]}
-                              for n, l in self._state.landmarks.items() if l.source == "manual"}}
+                              for n, l in self._landmarks.items() if l.source == "manual"}}
 
     def apply_edits(self, edits: Mapping) -> Change:
         """Restore an autosave made by :meth:`edits` (one undo step)."""
@@ -309,6 +380,9 @@ class RigSession:
     def save(self, out_dir: str | Path | None = None) -> dict[str, Path]:
         """Write the same files as ``scanrig rig`` (atomically) into ``out_dir`` (default:
         beside the scan)."""
+        if self._rig is None:
+            raise LandmarkError("cannot save the rig yet: place the missing landmarks "
+                                f"{', '.join(self.missing)} first")
         out = Path(out_dir) if out_dir is not None else self.scan_path.parent
         paths = save_outputs(self._rig, out, name=scan_stem(self.scan_path))
         self.rig_path = paths["rig"]

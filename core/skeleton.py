@@ -1,39 +1,116 @@
-"""The skeleton: 19 joints placed from the landmarks and the medial axes.
+"""The skeleton: 19 joints placed from the 23 landmarks and the body's own cross-sections.
 
-Each joint depends on named landmarks only (``JOINT_LANDMARKS``), so a landmark edit re-snaps
-just the joints that use it.  Hinge joints (elbow, wrist, knee, ankle, neck, spine) are the
-medial-axis point nearest their landmark, as in the paper (the knee: the axis point at its
-landmark's height, since the kneecap is in front of the bend).  Ball joints (shoulder, hip) are
-not on a slice centroid: their centre sits inside the shoulder cap or above the crotch, so
-they are their landmark plus the offset measured when the scan was analysed.
+Landmarks are the rig's input (the paper's section 4: automatic or picked by hand, they
+build the skeleton).  Every joint is computed from named landmarks (``JOINT_LANDMARKS``) and
+the scan's surface only, never from what detection found, so a hand-placed landmark
+overrides everything that would have used the detected one, and a scan whose detection
+failed is rigged as soon as its landmarks are placed.
+
+- Hinge joints (elbow, wrist, knee, ankle) and the neck are the centre of the limb's
+  cross-section through their landmark: the medial-axis point at the landmark, as in the
+  paper.  The section is horizontal for a hanging limb (the paper's own slices) and square to
+  the limb for a raised one, so clicks anywhere around a limb at one height give one joint.
+  Hinges sit a little behind that centre (fractions of the section's depth).
+- The shoulder (a ball joint) sits a cap depth under the shoulder's top and inside its side;
+  a raised arm's, on the upper arm's axis through the armpit.
+- The hip joint sits at its landmark's height, on the thigh's axis extended up, lateral and
+  posterior of it by fractions of the thigh's width and depth.
+- The spine joints are the trunk's section centres at the waist and chest landmarks; the
+  skull base lies between the neck joint and the head top.
+
+The fractions are means measured over reference scans; ``scripts/fit_joint_offsets.py``
+refits every one of them on a named subset and reports the error on the scans left out.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Mapping
 
 import numpy as np
 
-from .landmarks import (ANKLE_POSTERIOR, ELBOW_POSTERIOR, HEAD_ON_TRUNK, HEAD_POSTERIOR,
-                        NECK_ON_TRUNK, NECK_POSTERIOR, PELVIS_FORWARD, PELVIS_UP, WRIST_POSTERIOR,
-                        BodyAnalysis)
-from .medial_axis import MedialAxes, closest_point_on_polyline, point_at_height
+from .sections import BodySurface, Section
 from .skeleton_def import BONE_TAIL, JOINT_NAMES
 
+IDX: dict[str, int] = {n: i for i, n in enumerate(JOINT_NAMES)}
+
+
+#: the joint kinds that carry a fitted offset, and what scales each offset component:
+#: (lateral, up, forward) as fractions of (the section's width, the stature, the section's
+#: depth) for the kinds measured on a cross-section, of the stature for the others
+OFFSET_KINDS: tuple[str, ...] = ("shoulder", "elbow", "wrist", "hip", "knee", "ankle",
+                                 "pelvis", "lowertrunk", "uppertrunk", "neck", "head",
+                                 "clavicle")
+STATURE_SCALED: frozenset[str] = frozenset({"shoulder", "pelvis", "clavicle"})
+
+
+@dataclass(frozen=True)
+class JointConstants:
+    """The numbers the joint rules use (see the module docstring).
+
+    offsets : kind -> (lateral, up, forward) offset of the joint from the rule's base point,
+              as fractions of (width, stature, depth) of the cross-section the rule measured
+              (of the stature for the kinds in STATURE_SCALED); lateral is mirrored per side.
+              Fitted by ``scripts/fit_joint_offsets.py`` on the ten plain reference scans
+              (adult_male, adult_female, child, older_heavy_female, tall_muscular_tpose,
+              thin_female_metres_yup, male_floor_outliers_yaw30, female_arms_close,
+              adult_male_dense, male_hair_hole_seams) and checked on the other ten.
+    shoulder_cap_top, shoulder_cap_side : metres for a 1.7 m body (scaled with stature to
+              the power 0.3): the humeral head's radius plus the deltoid's thickness, under
+              the top and inside the side of the shoulder (Veeger 2000: humeral head radius
+              about 23 mm; deltoid 20-35 mm).
+    neck_above_acromion : the lowest the neck joint goes, above the acromions' mean height
+              (fraction of stature; fitted with the offsets)
+    head_on_neck_to_top : the skull base's place between the neck joint and the head top
+              (Drillis & Contini: chin 0.870 H, shoulder 0.818 H, head top 1.0 H).
+    """
+    offsets: tuple[tuple[str, tuple[float, float, float]], ...] = (
+        ("shoulder", (0.0009, -0.0017, 0.0017)), ("elbow", (0.006, 0.0007, -0.1774)),
+        ("wrist", (0.1209, -0.0018, -0.0946)), ("hip", (0.0949, 0.0131, -0.213)),
+        ("knee", (0.0973, -0.0244, -0.0327)), ("ankle", (-0.0808, 0.0007, -0.0864)),
+        ("pelvis", (0.0, 0.0069, 0.0055)), ("lowertrunk", (0.0, 0.0278, -0.2813)),
+        ("uppertrunk", (0.0, 0.0142, -0.3471)), ("neck", (0.0, -0.0054, -0.2061)),
+        ("head", (0.0, 0.0017, 0.0262)), ("clavicle", (0.0011, -0.002, 0.0069)))
+    shoulder_cap_top: float = 0.060
+    shoulder_cap_side: float = 0.053
+    head_on_neck_to_top: float = 0.393
+    neck_above_acromion: float = 0.0168
+
+    def offset(self, kind: str) -> np.ndarray:
+        return np.asarray(dict(self.offsets)[kind], dtype=np.float64)
+
+
+CONSTANTS = JointConstants()
+
+#: an upper arm farther than this from hanging straight down is cut square to its axis
+RAISED_DEG = 50.0
+#: largest cross-section diameter of each part as a fraction of stature: generous bounds
+#: (ANSUR II 99th percentiles of the circumferences over pi, divided by stature) used to cut
+#: a limb's contour back where the scan joined it to the trunk
+MAX_DIAMETER: dict[str, float] = {"elbow": 0.075, "wrist": 0.055, "knee": 0.095,
+                                  "ankle": 0.075, "thigh": 0.15, "neck": 0.11,
+                                  "head": 0.14, "upperarm": 0.09, "trunk": 0.30}
+
 #: joint -> landmarks it is computed from (joints computed from other joints list those too)
-JOINT_LANDMARKS: dict[str, tuple[str, ...]] = {
-    "left_upperarm": ("left_acromion",), "right_upperarm": ("right_acromion",),
-    "left_lowerarm": ("left_elbow",), "right_lowerarm": ("right_elbow",),
-    "left_hand": ("left_wrist",), "right_hand": ("right_wrist",),
-    "left_thigh": ("left_hip",), "right_thigh": ("right_hip",),
-    "left_calf": ("left_knee",), "right_calf": ("right_knee",),
-    "left_foot": ("left_ankle",), "right_foot": ("right_ankle",),
-    "hips": ("left_hip", "right_hip"),
-    "lowertrunk": ("waist", "left_hip", "right_hip"),
-    "uppertrunk": ("chest",),
-    "neck": ("neck",),
-    "head": ("neck", "head_top"),
-    "left_shoulder": ("neck", "left_acromion"), "right_shoulder": ("neck", "right_acromion"),
-}
+JOINT_LANDMARKS: dict[str, tuple[str, ...]] = {}
+for _s in ("left", "right"):
+    JOINT_LANDMARKS.update({
+        f"{_s}_upperarm": (f"{_s}_acromion", f"{_s}_armpit", f"{_s}_elbow"),
+        f"{_s}_lowerarm": (f"{_s}_elbow", f"{_s}_acromion", f"{_s}_wrist"),
+        f"{_s}_hand": (f"{_s}_wrist", f"{_s}_acromion", f"{_s}_elbow", f"{_s}_fingertip"),
+        f"{_s}_thigh": (f"{_s}_hip", f"{_s}_knee", "crotch"),
+        f"{_s}_calf": (f"{_s}_knee", "crotch"),
+        f"{_s}_foot": (f"{_s}_ankle", "crotch"),
+    })
+JOINT_LANDMARKS["hips"] = tuple(sorted(set(JOINT_LANDMARKS["left_thigh"]
+                                           + JOINT_LANDMARKS["right_thigh"])))
+JOINT_LANDMARKS["neck"] = ("neck", "left_acromion", "right_acromion")
+JOINT_LANDMARKS["head"] = JOINT_LANDMARKS["neck"] + ("head_top",)
+JOINT_LANDMARKS["lowertrunk"] = tuple(sorted(set(("waist", "left_armpit", "right_armpit")
+                                                 + JOINT_LANDMARKS["hips"])))
+JOINT_LANDMARKS["uppertrunk"] = ("chest", "left_armpit", "right_armpit")
+for _s in ("left", "right"):
+    JOINT_LANDMARKS[f"{_s}_shoulder"] = tuple(sorted(set(
+        JOINT_LANDMARKS["neck"] + JOINT_LANDMARKS[f"{_s}_upperarm"])))
 
 
 def joints_using(landmark: str) -> frozenset[str]:
@@ -41,86 +118,241 @@ def joints_using(landmark: str) -> frozenset[str]:
     return frozenset(j for j, lms in JOINT_LANDMARKS.items() if landmark in lms)
 
 
-def place_joints(landmarks: Mapping[str, np.ndarray], analysis: BodyAnalysis, *,
-                 only: frozenset[str] | None = None,
-                 previous: np.ndarray | None = None) -> np.ndarray:
-    """Joint positions from landmark positions.
+def _unit(v: np.ndarray) -> np.ndarray:
+    n = float(np.linalg.norm(v))
+    return v / n if n > 1e-12 else v
+
+
+def _sign(side: str) -> float:
+    return 1.0 if side == "left" else -1.0
+
+
+def arm_is_raised(landmarks: Mapping[str, np.ndarray], side: str) -> bool:
+    """Whether the upper arm (acromion -> elbow) is farther than RAISED_DEG from vertical."""
+    d = _unit(np.asarray(landmarks[f"{side}_elbow"], float)
+              - np.asarray(landmarks[f"{side}_acromion"], float))
+    return float(np.degrees(np.arccos(np.clip(-d[1], -1.0, 1.0)))) > RAISED_DEG
+
+
+def _limb_section(body: BodySurface, point: np.ndarray, axis: np.ndarray, raised: bool,
+                  max_diameter: float, *, side: tuple[float, float] | None = None) -> Section:
+    r = max_diameter * body.height
+    if raised:
+        s = body.across(point, axis, point, max_radius=r)
+    else:
+        s = body.horizontal(point[1], point, max_radius=r, side=side)
+    return s
+
+
+def _centre_or(s: Section, fallback: np.ndarray) -> tuple[np.ndarray, float, float]:
+    if s.empty or not np.all(np.isfinite(s.centre)):
+        return np.asarray(fallback, float).copy(), 0.0, 0.0
+    return np.array(s.centre), s.width, s.depth
+
+
+def shoulder_joint(body: BodySurface, landmarks: Mapping[str, np.ndarray], side: str,
+                   c: JointConstants = CONSTANTS) -> np.ndarray:
+    """The gleno-humeral joint centre from the acromion, the armpit and the elbow.
+
+    A hanging arm: a cap depth under the top of the shoulder above the acromion and a cap
+    depth inside the shoulder's side at that height.  A raised arm: the centre of the upper
+    arm's section square to its axis through the armpit, raised to a cap depth under the
+    acromion when it is lower.
+    """
+    L = {k: np.asarray(v, float) for k, v in landmarks.items()}
+    sign = _sign(side)
+    H = body.height
+    sc = H / 1.7
+    top_cap = c.shoulder_cap_top * sc ** 0.3
+    side_cap = c.shoulder_cap_side * sc ** 0.3
+    acro, pit, elbow = L[f"{side}_acromion"], L[f"{side}_armpit"], L[f"{side}_elbow"]
+    P = body.points
+    if not arm_is_raised(L, side):
+        jx, jz = acro[0], acro[2]
+        top = acro[1]
+        jy = top - top_cap
+        near = np.abs(P[:, 2] - jz) < 0.08 * sc
+        for _ in range(3):
+            col = P[(np.abs(P[:, 0] - jx) < 0.012 * sc) & (np.abs(P[:, 2] - jz) < 0.04 * sc)
+                    & (P[:, 1] > pit[1])]
+            top = float(col[:, 1].max()) if len(col) else acro[1]
+            jy = top - top_cap
+            band = P[(np.abs(P[:, 1] - jy) < 0.006 * sc) & near & (sign * P[:, 0] > sign * pit[0] - 0.02 * sc)]
+            if len(band):
+                jx = sign * (float((sign * band[:, 0]).max()) - side_cap)
+        return np.array([jx, jy, jz])
+    axis = _unit(elbow - acro)
+    s = body.across(pit, axis, pit, max_radius=MAX_DIAMETER["upperarm"] * H)
+    centre, _, _ = _centre_or(s, 0.5 * (pit + acro))
+    centre[1] = max(centre[1], acro[1] - top_cap)
+    return centre
+
+
+def thigh_axis(body: BodySurface, landmarks: Mapping[str, np.ndarray], side: str
+               ) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """The upper thigh's axis: least-squares line through its section centres between the
+    knee and just below the crotch, on its own side of the crotch.
+
+    Returns (point (3,) on the axis at the crotch's height, unit direction (3,) upward,
+    median width, median depth of those sections).
+    """
+    L = {k: np.asarray(v, float) for k, v in landmarks.items()}
+    sign = _sign(side)
+    H = body.height
+    crotch, knee = L["crotch"], L[f"{side}_knee"]
+    y_lo = knee[1] + 0.45 * (crotch[1] - knee[1])
+    y_hi = crotch[1] - 0.03 * H
+    ys = np.linspace(y_lo, max(y_hi, y_lo + 1e-3), 8)
+    centres, sizes = [], []
+    kc = body.horizontal(knee[1], knee, max_radius=MAX_DIAMETER["knee"] * H,
+                         side=(sign, crotch[0]))
+    k_centre, _, _ = _centre_or(kc, knee)
+    for y in ys:
+        guess = np.array([k_centre[0], y, k_centre[2]])
+        s = body.horizontal(y, guess, max_radius=0.5 * MAX_DIAMETER["thigh"] * H,
+                            side=(sign, crotch[0]), around=True)
+        if not s.empty:
+            centres.append(np.array(s.centre))
+            sizes.append((s.width, s.depth))
+    if len(centres) < 3:
+        return np.array([k_centre[0], crotch[1], k_centre[2]]), np.array([0.0, 1.0, 0.0]), \
+            0.1 * H, 0.1 * H
+    C = np.array(centres)
+    fit = np.polyfit(C[:, 1], C[:, [0, 2]], 1)
+    at = np.array([np.polyval(fit[:, 0], crotch[1]), crotch[1], np.polyval(fit[:, 1], crotch[1])])
+    d = _unit(np.array([fit[0, 0], 1.0, fit[0, 1]]))
+    w, dep = np.median(np.array(sizes), axis=0)
+    return at, d, float(w), float(dep)
+
+
+def hip_base(body: BodySurface, landmarks: Mapping[str, np.ndarray], side: str
+             ) -> tuple[np.ndarray, float, float]:
+    """The thigh's axis extended up to the hip landmark's height, and the thigh's width and
+    depth: the hip joint is this point plus the fitted 'hip' offset (the femoral head lies
+    lateral and behind the thigh's flesh)."""
+    L = {k: np.asarray(v, float) for k, v in landmarks.items()}
+    at, d, w, dep = thigh_axis(body, L, side)
+    hy = L[f"{side}_hip"][1]
+    return at + d * ((hy - at[1]) / max(d[1], 1e-6)), w, dep
+
+
+def _trunk_band(L: Mapping[str, np.ndarray]) -> tuple[float, float]:
+    """The x range of the trunk between the armpits (arms hang outside it)."""
+    a, b = L["left_armpit"][0], L["right_armpit"][0]
+    return (min(a, b), max(a, b))
+
+
+def place_joints(landmarks: Mapping[str, np.ndarray], body: BodySurface, *,
+                 only: frozenset[str] | None = None, previous: np.ndarray | None = None,
+                 constants: JointConstants = CONSTANTS,
+                 record: dict | None = None) -> np.ndarray:
+    """Joint positions from landmark positions and the body's surface.
 
     landmarks : name -> (3,) float64 internal frame (all of LANDMARK_NAMES)
-    analysis  : the scan's BodyAnalysis (medial axes, ball-joint offsets)
-    only      : recompute just these joints, copying the rest from ``previous``
+    body      : the scan's BodySurface (its cross-sections)
+    only      : recompute just these joints, copying the rest from ``previous`` (19, 3)
+    record    : if given, filled with joint -> (kind, base (3,), scale (3,), sign): the rule's
+                base point and offset scales (for scripts/fit_joint_offsets.py)
     Returns (19, 3) float64 in JOINT_NAMES order.
     """
-    ax: MedialAxes = analysis.axes
+    c = constants
     out = np.array(previous, dtype=np.float64, copy=True) if previous is not None \
         else np.zeros((len(JOINT_NAMES), 3))
     todo = set(JOINT_NAMES) if only is None or previous is None else set(only)
     L = {k: np.asarray(v, dtype=np.float64) for k, v in landmarks.items()}
-    idx = {n: i for i, n in enumerate(JOINT_NAMES)}
+    H = body.height
 
-    def put(name: str, value: np.ndarray) -> None:
-        out[idx[name]] = value
-
-    def hinge(part: str, landmark: np.ndarray, posterior: float) -> np.ndarray:
-        # the nearest medial-axis point, moved back by a fraction of the limb's depth there
-        # (the hinge's axis runs behind the cross-section's centre)
-        q, s = closest_point_on_polyline(ax[part], landmark)
-        q[2] -= posterior * analysis.limb_depth_at(part, s)
-        return q
+    def put(name: str, kind: str, base: np.ndarray, width: float, depth: float,
+            sign: float = 0.0) -> None:
+        scale = np.array([H, H, H]) if kind in STATURE_SCALED else np.array([width, H, depth])
+        off = c.offset(kind) * scale
+        off[0] *= sign
+        out[IDX[name]] = base + off
+        if record is not None:
+            record[name] = (kind, np.array(base), scale, sign)
 
     for side in ("left", "right"):
-        leg = ax[f"{side}_leg"]
+        sign = _sign(side)
+        raised = arm_is_raised(L, side)
+        acro, elbow, wrist = L[f"{side}_acromion"], L[f"{side}_elbow"], L[f"{side}_wrist"]
+        tip = L[f"{side}_fingertip"]
         if f"{side}_upperarm" in todo:
-            put(f"{side}_upperarm", L[f"{side}_acromion"] + analysis.joint_offsets[f"{side}_upperarm"])
+            put(f"{side}_upperarm", "shoulder", shoulder_joint(body, L, side, c), 0.0, 0.0, sign)
         if f"{side}_lowerarm" in todo:
-            put(f"{side}_lowerarm", hinge(f"{side}_arm", L[f"{side}_elbow"], ELBOW_POSTERIOR))
+            s = _limb_section(body, elbow, _unit(wrist - acro), raised, MAX_DIAMETER["elbow"])
+            put(f"{side}_lowerarm", "elbow", *_centre_or(s, elbow), sign)
         if f"{side}_hand" in todo:
-            put(f"{side}_hand", hinge(f"{side}_arm", L[f"{side}_wrist"], WRIST_POSTERIOR))
+            s = _limb_section(body, wrist, _unit(tip - elbow), raised, MAX_DIAMETER["wrist"])
+            put(f"{side}_hand", "wrist", *_centre_or(s, wrist), sign)
+        split = (sign, L["crotch"][0])
         if f"{side}_thigh" in todo:
-            put(f"{side}_thigh", L[f"{side}_hip"] + analysis.joint_offsets[f"{side}_thigh"])
+            put(f"{side}_thigh", "hip", *hip_base(body, L, side), sign)
         if f"{side}_calf" in todo:
-            # the kneecap sits in front of the bend of the leg's axis, where the nearest
-            # axis point slides up the thigh: the knee is the axis at the landmark's height
-            put(f"{side}_calf", point_at_height(leg, L[f"{side}_knee"][1]))
+            knee = L[f"{side}_knee"]
+            s = body.horizontal(knee[1], knee, max_radius=MAX_DIAMETER["knee"] * H, side=split)
+            put(f"{side}_calf", "knee", *_centre_or(s, knee), sign)
         if f"{side}_foot" in todo:
-            put(f"{side}_foot", hinge(f"{side}_leg", L[f"{side}_ankle"], ANKLE_POSTERIOR))
-    lt, rt = out[idx["left_thigh"]], out[idx["right_thigh"]]
+            ankle = L[f"{side}_ankle"]
+            s = body.horizontal(ankle[1], ankle, max_radius=MAX_DIAMETER["ankle"] * H, side=split)
+            put(f"{side}_foot", "ankle", *_centre_or(s, ankle), sign)
     if "hips" in todo:
-        # the pelvis joint sits a little above and in front of the hip joints' midpoint
-        put("hips", 0.5 * (lt + rt) + analysis.height * np.array([0.0, PELVIS_UP, PELVIS_FORWARD]))
-    hips = out[idx["hips"]]
-    trunk = ax.trunk
-    def spine(y: float, posterior: float) -> np.ndarray:
-        # the spine runs behind the centre of the neck's cross-section
-        c = point_at_height(trunk, y)
-        c[2] -= posterior * analysis.trunk_depth_at(y)
-        return c
+        put("hips", "pelvis", 0.5 * (out[IDX["left_thigh"]] + out[IDX["right_thigh"]]), 0.0, 0.0)
+    hips = out[IDX["hips"]]
+    band = _trunk_band(L)
+
+    def trunk_section(y: float, near: np.ndarray, diameter: str
+                      ) -> tuple[np.ndarray, float, float]:
+        s = body.horizontal(y, near, max_radius=MAX_DIAMETER[diameter] * H, xband=band)
+        return _centre_or(s, near)
 
     if "neck" in todo:
-        put("neck", spine(L["neck"][1], NECK_POSTERIOR))
-    neck = out[idx["neck"]]
+        # the neck's base is not below the shoulders' tops: a neck landmark clicked on the
+        # upper chest (easy on a full bust) is raised to there
+        acro_y = 0.5 * (L["left_acromion"][1] + L["right_acromion"][1])
+        y = max(L["neck"][1], acro_y + c.neck_above_acromion * H)
+        near = np.array([L["neck"][0], y, L["neck"][2]])
+        put("neck", "neck", *trunk_section(y, near, "neck"))
+    neck = out[IDX["neck"]]
     if "head" in todo:
-        top = L["head_top"][1]
-        frac = (HEAD_ON_TRUNK - NECK_ON_TRUNK) / (1.0 - NECK_ON_TRUNK)
-        put("head", spine(neck[1] + frac * (top - neck[1]), HEAD_POSTERIOR))
+        top = L["head_top"]
+        y = neck[1] + c.head_on_neck_to_top * (top[1] - neck[1])
+        near = np.array([neck[0], y, neck[2]])
+        s = body.horizontal(y, near, max_radius=0.5 * MAX_DIAMETER["head"] * H, around=True)
+        put("head", "head", *_centre_or(s, near))
     if "lowertrunk" in todo:
-        c = point_at_height(trunk, L["waist"][1])
-        put("lowertrunk", np.array([hips[0], c[1], 0.5 * (c[2] + hips[2])]))
+        q, w, d = trunk_section(L["waist"][1], L["waist"], "trunk")
+        put("lowertrunk", "lowertrunk", np.array([hips[0], q[1], q[2]]), w, d)
     if "uppertrunk" in todo:
-        put("uppertrunk", point_at_height(trunk, L["chest"][1]))
+        q, w, d = trunk_section(L["chest"][1], L["chest"], "trunk")
+        put("uppertrunk", "uppertrunk", np.array([0.5 * (band[0] + band[1]), q[1], q[2]]), w, d)
     for side in ("left", "right"):
         name = f"{side}_shoulder"
         if name in todo:
-            ua = out[idx[f"{side}_upperarm"]]
-            put(name, np.array([neck[0] + 0.12 * (ua[0] - neck[0]),
-                                neck[1] + 0.7 * (ua[1] - neck[1]), 0.5 * (neck[2] + ua[2])]))
+            ua = out[IDX[f"{side}_upperarm"]]
+            put(name, "clavicle", np.array([neck[0] + 0.12 * (ua[0] - neck[0]),
+                                            neck[1] + 0.7 * (ua[1] - neck[1]),
+                                            0.5 * (neck[2] + ua[2])]), 0.0, 0.0, _sign(side))
     return out
 
 
 def bone_tails(joints: np.ndarray, landmarks: Mapping[str, np.ndarray]) -> np.ndarray:
     """(19, 3) float64 end of each bone: its child joint, or the leaf landmark."""
-    idx = {n: i for i, n in enumerate(JOINT_NAMES)}
     tails = np.zeros_like(joints)
     for n, t in BONE_TAIL.items():
-        tails[idx[n]] = joints[idx[t]] if t in idx else np.asarray(landmarks[t], float)
+        tails[IDX[n]] = joints[IDX[t]] if t in IDX else np.asarray(landmarks[t], float)
     return tails
+
+
+def medial_axes(joints: np.ndarray, landmarks: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """part -> (k, 3) polyline through the joints of each part (head top -> crotch for the
+    trunk, body -> tip for the limbs), for display."""
+    J = {n: joints[i] for n, i in IDX.items()}
+    L = {k: np.asarray(v, float) for k, v in landmarks.items()}
+    out = {"trunk": np.stack([L["head_top"], J["head"], J["neck"], J["uppertrunk"],
+                              J["lowertrunk"], J["hips"], L["crotch"]])}
+    for s in ("left", "right"):
+        out[f"{s}_arm"] = np.stack([J[f"{s}_upperarm"], J[f"{s}_lowerarm"], J[f"{s}_hand"],
+                                    L[f"{s}_fingertip"]])
+        out[f"{s}_leg"] = np.stack([J[f"{s}_thigh"], J[f"{s}_calf"], J[f"{s}_foot"],
+                                    L[f"{s}_toe"]])
+    return out

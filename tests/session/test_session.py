@@ -146,12 +146,13 @@ def test_autosave_edits_round_trip(session):
 
 
 def test_warnings_flag_asymmetric_limbs(session):
-    assert not any("lengths differ" in w for w in session.warnings)
+    assert not any(w.code == "asymmetric_bones" for w in session.warnings)
     wrist = session.landmark_info["left_wrist"].position
     fingertip = session.landmark_info["left_fingertip"].position
     # drag the left wrist down to the fingertip: the left arm gets much longer
     session.move_landmark("left_wrist", fingertip + 0.3 * (wrist - fingertip), internal=True)
-    assert any("arm lengths differ" in w for w in session.warnings)
+    flagged = [w for w in session.warnings if w.code == "asymmetric_bones"]
+    assert flagged and any("left_wrist" in w.landmarks for w in flagged)
 
 
 def test_a_failing_recompute_keeps_the_last_good_rig(session, monkeypatch):

@@ -1,0 +1,102 @@
+"""Segmentation into head-and-trunk, arms and legs, from the skeleton the landmarks built.
+
+Each body part is a chain of bone segments with a radius at each end, measured on the
+scan's own cross-sections at the joints (:func:`part_radii`).  A vertex belongs to the part
+it is nearest to in units of that part's radius (a power diagram of capsules), and the
+decision counts only where it is clear: the nearest part is at least ``CLEAR_RATIO`` times
+nearer than the next.  Around the joints that join parts (shoulder, hip) nothing is decided
+and the separating planes and region growing settle it, as in the paper.
+
+This replaces the slices' own grouping as the evidence that keeps an arm region from
+leaking down the torso where the arm touches it, so it follows the landmarks: a hand-placed
+armpit, crotch or fingertip rescues a scan whose slices never separated the arm or the legs.
+"""
+from __future__ import annotations
+
+from typing import Mapping
+
+import numpy as np
+
+from .skeleton_def import JOINT_NAMES
+
+IDX = {n: i for i, n in enumerate(JOINT_NAMES)}
+PARTS: tuple[str, ...] = ("trunk", "left_arm", "right_arm", "left_leg", "right_leg")
+#: a vertex is given to its nearest part only when the next part is this much farther
+#: (in radii); 1.3 leaves about a radius-wide undecided band between parts that touch
+CLEAR_RATIO = 1.3
+
+
+def _chain(joints: np.ndarray, landmarks: Mapping[str, np.ndarray]
+           ) -> list[tuple[int, np.ndarray, np.ndarray, str, str]]:
+    """(part index, segment start, segment end, radius key at start, at end) per segment."""
+    J = {n: joints[i] for n, i in IDX.items()}
+    L = {k: np.asarray(v, float) for k, v in landmarks.items()}
+    segs = [(0, J["hips"], J["lowertrunk"], "waist", "waist"),
+            (0, J["lowertrunk"], J["uppertrunk"], "waist", "chest"),
+            (0, J["uppertrunk"], J["neck"], "chest", "neck"),
+            (0, J["neck"], J["head"], "neck", "neck"),
+            (0, J["head"], L["head_top"], "head", "head")]
+    for side in ("left", "right"):
+        a, g = PARTS.index(f"{side}_arm"), PARTS.index(f"{side}_leg")
+        segs += [(a, J[f"{side}_upperarm"], J[f"{side}_lowerarm"], f"{side}_upperarm",
+                  f"{side}_elbow"),
+                 (a, J[f"{side}_lowerarm"], J[f"{side}_hand"], f"{side}_elbow", f"{side}_wrist"),
+                 (a, J[f"{side}_hand"], L[f"{side}_fingertip"], f"{side}_wrist",
+                  f"{side}_wrist"),
+                 (g, J[f"{side}_thigh"], J[f"{side}_calf"], f"{side}_thigh", f"{side}_knee"),
+                 (g, J[f"{side}_calf"], J[f"{side}_foot"], f"{side}_knee", f"{side}_ankle"),
+                 (g, J[f"{side}_foot"], L[f"{side}_toe"], f"{side}_ankle", f"{side}_ankle")]
+    return segs
+
+
+def part_radii(record: Mapping[str, tuple], height: float) -> dict[str, float]:
+    """Radius per chain end from the cross-sections the skeleton measured.
+
+    record : joint -> (kind, base, scale (width, stature, depth), sign) as filled by
+             :func:`scanrig.skeleton.place_joints`; height : stature in metres.
+    Missing or degenerate sections fall back to typical fractions of stature.
+    """
+    def r(joint: str, default: float) -> float:
+        item = record.get(joint)
+        if item is None:
+            return default * height
+        scale = item[2]
+        w, d = float(scale[0]), float(scale[2])
+        if item[0] in ("shoulder", "pelvis", "clavicle") or not (w > 0 and d > 0):
+            return default * height
+        return 0.25 * (w + d)
+
+    out = {"waist": r("lowertrunk", 0.09), "chest": r("uppertrunk", 0.09),
+           "neck": r("neck", 0.035), "head": 0.06 * height}
+    for s in ("left", "right"):
+        out[f"{s}_elbow"] = r(f"{s}_lowerarm", 0.025)
+        out[f"{s}_wrist"] = r(f"{s}_hand", 0.02)
+        out[f"{s}_upperarm"] = 1.2 * out[f"{s}_elbow"]
+        out[f"{s}_thigh"] = r(f"{s}_thigh", 0.05)
+        out[f"{s}_knee"] = r(f"{s}_calf", 0.035)
+        out[f"{s}_ankle"] = r(f"{s}_foot", 0.025)
+    return out
+
+
+def vertex_parts(vertices: np.ndarray, joints: np.ndarray, landmarks: Mapping[str, np.ndarray],
+                 radii: Mapping[str, float]) -> np.ndarray:
+    """(n,) int8 body part of each vertex (index into PARTS), -1 where it is not clear.
+
+    vertices : (n, 3) float64; joints : (19, 3) float64; landmarks : name -> (3,);
+    radii : from :func:`part_radii`.
+    """
+    V = np.asarray(vertices, dtype=np.float64)
+    best = np.full((len(V), len(PARTS)), np.inf)
+    for part, a, b, ka, kb in _chain(joints, landmarks):
+        ab = b - a
+        ll = max(float(ab @ ab), 1e-12)
+        t = np.clip((V - a) @ ab / ll, 0.0, 1.0)
+        d = np.linalg.norm(V - (a + t[:, None] * ab), axis=1)
+        rad = radii[ka] + t * (radii[kb] - radii[ka])
+        best[:, part] = np.minimum(best[:, part], d / np.maximum(rad, 1e-6))
+    order = np.argsort(best, axis=1)
+    first = best[np.arange(len(V)), order[:, 0]]
+    second = best[np.arange(len(V)), order[:, 1]]
+    out = order[:, 0].astype(np.int8)
+    out[second < CLEAR_RATIO * first] = -1
+    return out

@@ -1,0 +1,325 @@
+"""Cross-sections of the body's surface, grouped by the mesh's own connectivity.
+
+Two edge crossings of a plane belong to the same contour when their edges share a face, so a
+section is split into the loops (or, across scan holes, the open arcs) the surface really
+makes there, whatever the mesh's resolution: a coarse mesh gives one piece per limb just as
+a dense one does, and two surfaces that nearly touch (an arm against the hip) stay apart
+unless they are joined by triangles.
+
+:class:`HorizontalSections` is the once-per-scan precompute (libigl's habit): horizontal
+planes every few millimetres with their pieces; a query at a height is then a lookup.
+:func:`plane_section` cuts one plane of any orientation (a raised arm's cross-section).
+:func:`section_centre` turns a piece's points into the limb's centre: the centre of its
+bounding box, or a least-squares circle where the scan saw only part of the contour (the
+inside of an arm lying against the body).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
+
+from .rig import readonly
+
+
+def face_edges(faces: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """(m, 3) int64 index into ``edges`` of each face's edges (v0v1, v1v2, v2v0).
+
+    faces : (m, 3) int64; edges : (e, 2) int64 unique sorted edges (as from
+    :func:`scanrig.slicing.unique_edges`).
+    """
+    f = np.asarray(faces, dtype=np.int64)
+    e = np.asarray(edges, dtype=np.int64)
+    n = int(max(f.max(initial=0), e.max(initial=0))) + 1
+    key = e[:, 0] * n + e[:, 1]
+    order = np.argsort(key)
+    out = np.empty(f.shape, dtype=np.int64)
+    for j, (a, b) in enumerate(((0, 1), (1, 2), (2, 0))):
+        lo, hi = np.minimum(f[:, a], f[:, b]), np.maximum(f[:, a], f[:, b])
+        pos = np.searchsorted(key, lo * n + hi, sorter=order)
+        out[:, j] = order[np.minimum(pos, len(order) - 1)]
+    return out
+
+
+def _components(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    g = sp.coo_matrix((np.ones(a.size, dtype=np.int8), (a, b)), shape=(n, n))
+    return connected_components(g, directed=False)[1]
+
+
+@dataclass(frozen=True)
+class Section:
+    """One body part's cross-section.
+
+    points : (p, 3) float64 the contour points used
+    centre : (3,) float64 the part's centre on the plane
+    width, depth : float in-plane sizes along x and z (horizontal sections) or the plane's
+                   own axes
+    coverage : float share of directions around the centre that the contour covers (1 for a
+               closed loop; about 0.5 where the scan saw only one side)
+    """
+    points: np.ndarray
+    centre: np.ndarray
+    width: float
+    depth: float
+    coverage: float
+
+    @property
+    def empty(self) -> bool:
+        return len(self.points) == 0
+
+
+EMPTY_SECTION = Section(np.zeros((0, 3)), np.full(3, np.nan), 0.0, 0.0, 0.0)
+
+
+def section_centre(points: np.ndarray, normal: np.ndarray, *, bins: int = 12
+                   ) -> tuple[np.ndarray, float, float, float]:
+    """Centre, two in-plane sizes and angular coverage of a contour's points.
+
+    points : (p, 3) float64 on one plane with unit ``normal`` (3,).
+    The centre is the in-plane bounding box's; where the contour covers less than 3/4 of the
+    directions around it (a hole on one side), the least-squares circle through the points
+    (Kasa's fit) is used instead, as long as its radius is plausible for the points' spread.
+    """
+    P = np.asarray(points, dtype=np.float64)
+    n = np.asarray(normal, dtype=np.float64)
+    if abs(n[1]) > 0.9:                       # horizontal plane: x and z
+        u, v = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])
+    else:
+        u = np.cross(n, [0.0, 1.0, 0.0])
+        u /= np.linalg.norm(u)
+        v = np.cross(n, u)
+    uv = np.stack([P @ u, P @ v], axis=1)
+    lo, hi = uv.min(axis=0), uv.max(axis=0)
+    c = 0.5 * (lo + hi)
+    rel = uv - c
+    ang = np.arctan2(rel[:, 1], rel[:, 0])
+    occupied = np.unique(np.floor((ang + np.pi) / (2 * np.pi) * bins).astype(int) % bins)
+    coverage = occupied.size / bins
+    if coverage < 0.75 and len(uv) >= 6:
+        A = np.column_stack([2 * uv, np.ones(len(uv))])
+        rhs = (uv ** 2).sum(axis=1)
+        sol, *_ = np.linalg.lstsq(A, rhs, rcond=None)
+        cc = sol[:2]
+        r = np.sqrt(max(sol[2] + cc @ cc, 0.0))
+        span = float(np.max(hi - lo))
+        if 0.3 * span < r < 1.2 * span:
+            c = cc
+    plane_off = float(P.mean(axis=0) @ n)
+    centre = c[0] * u + c[1] * v + plane_off * n
+    return centre, float(hi[0] - lo[0]), float(hi[1] - lo[1]), float(coverage)
+
+
+def _select(points: np.ndarray, piece: np.ndarray, near: np.ndarray, *, max_radius: float,
+            side: tuple[float, float] | None, xband: tuple[float, float] | None = None,
+            around: bool = False) -> np.ndarray:
+    """Indices of the points of the piece nearest ``near``, within ``max_radius`` of it, on
+    one side of a vertical plane x = side[1] (side[0] = +1 keeps x > side[1]) and with x in
+    ``xband`` = (lo, hi).  With ``around`` (``near`` is inside the part, not on its
+    surface), the piece with most points within ``max_radius`` instead."""
+    ok = np.ones(len(points), dtype=bool)
+    if side is not None:
+        ok &= side[0] * (points[:, 0] - side[1]) > 0
+    if xband is not None:
+        ok &= (points[:, 0] >= xband[0]) & (points[:, 0] <= xband[1])
+    if not ok.any():
+        return np.zeros(0, dtype=np.int64)
+    d = np.linalg.norm(points - near, axis=1)
+    if around:
+        inside = ok & (d <= max_radius)
+        if not inside.any():
+            return np.zeros(0, dtype=np.int64)
+        ids, counts = np.unique(piece[inside], return_counts=True)
+        return np.flatnonzero(inside & (piece == ids[np.argmax(counts)]))
+    d_ok = np.where(ok, d, np.inf)
+    first = int(np.argmin(d_ok))
+    sel = ok & (piece == piece[first]) & (d <= max_radius)
+    return np.flatnonzero(sel)
+
+
+@dataclass(frozen=True)
+class HorizontalSections:
+    """Horizontal planes ``y = origin + k * spacing`` through the body, with their pieces.
+
+    points : (p, 3) float64 edge crossings sorted by plane; plane : (p,) int64;
+    piece  : (p,) int64 connected contour of each point (numbered over all planes);
+    starts : (K + 1,) int64 the points of plane k are ``points[starts[k]:starts[k + 1]]``.
+    """
+    spacing: float
+    origin: float
+    points: np.ndarray = field(repr=False)
+    plane: np.ndarray = field(repr=False)
+    piece: np.ndarray = field(repr=False)
+    starts: np.ndarray = field(repr=False)
+
+    @property
+    def n_planes(self) -> int:
+        return len(self.starts) - 1
+
+    def plane_points(self, y: float) -> tuple[np.ndarray, np.ndarray, float]:
+        """(points, pieces, plane height) of the plane nearest height ``y``."""
+        k = int(np.clip(round((y - self.origin) / self.spacing), 0, self.n_planes - 1))
+        a, b = self.starts[k], self.starts[k + 1]
+        return self.points[a:b], self.piece[a:b], self.origin + k * self.spacing
+
+    def section(self, y: float, near: np.ndarray, *, max_radius: float,
+                side: tuple[float, float] | None = None,
+                xband: tuple[float, float] | None = None, around: bool = False) -> Section:
+        """The cross-section at height ``y`` of the part whose contour passes nearest
+        ``near`` (3,), keeping its points within ``max_radius`` of ``near`` (a limb merged
+        with the trunk by the scan is cut back to the limb) and, with ``side``, on one side of
+        the vertical plane x = side[1]."""
+        pts, pieces, _ = self.plane_points(y)
+        if len(pts) == 0:
+            return EMPTY_SECTION
+        sel = _select(pts, pieces, np.asarray(near, float), max_radius=max_radius, side=side,
+                      xband=xband, around=around)
+        if sel.size < 3:
+            return EMPTY_SECTION
+        q = pts[sel]
+        c, w, d, cov = section_centre(q, np.array([0.0, 1.0, 0.0]))
+        return Section(readonly(q), readonly(c), w, d, cov)
+
+
+def horizontal_sections(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray,
+                        fe: np.ndarray, *, spacing: float) -> HorizontalSections:
+    """Cut the mesh with horizontal planes every ``spacing`` metres and split each plane's
+    crossings into contours by face connectivity.
+
+    vertices : (n, 3) float64 internal frame; faces : (m, 3) int64 body faces; edges :
+    (e, 2) int64 their unique edges; fe : (m, 3) int64 from :func:`face_edges`.
+    """
+    V = np.asarray(vertices, dtype=np.float64)
+    h = V[:, 1]
+    used = np.unique(edges)
+    origin = float(h[used].min()) if used.size else 0.0
+    ha, hb = h[edges[:, 0]] - origin, h[edges[:, 1]] - origin
+    lo, hi = np.minimum(ha, hb), np.maximum(ha, hb)
+    k0 = np.ceil(lo / spacing).astype(np.int64)
+    k1 = np.floor(hi / spacing).astype(np.int64)
+    # a plane through a vertex is crossed by the edges that rise from it
+    k1 = np.where((k1 * spacing == hi) & (hi > lo), k1 - 1, k1)
+    cnt = np.where(hi > lo, np.maximum(k1 - k0 + 1, 0), 0)
+    ei = np.repeat(np.arange(len(edges)), cnt)
+    first = np.repeat(np.cumsum(cnt) - cnt, cnt)
+    k = np.repeat(k0, cnt) + (np.arange(ei.size) - first)
+    K = int(k.max()) + 1 if k.size else 1
+    t = (k * spacing - ha[ei]) / (hb[ei] - ha[ei])
+    a, b = V[edges[ei, 0]], V[edges[ei, 1]]
+    pts = a + (b - a) * t[:, None]
+    # link the crossings of one face in one plane
+    rec_key = ei * K + k                     # sorted: ei ascending, then k
+    fh = h[faces] - origin
+    flo, fhi = fh.min(axis=1), fh.max(axis=1)
+    fk0 = np.ceil(flo / spacing).astype(np.int64)
+    fk1 = np.floor(fhi / spacing).astype(np.int64)
+    fcnt = np.where(fhi > flo, np.maximum(fk1 - fk0 + 1, 0), 0)
+    fi = np.repeat(np.arange(len(faces)), fcnt)
+    ffirst = np.repeat(np.cumsum(fcnt) - fcnt, fcnt)
+    fk = np.repeat(fk0, fcnt) + (np.arange(fi.size) - ffirst)
+    found = np.full((fi.size, 3), -1, dtype=np.int64)
+    for j in range(3):
+        key = fe[fi, j] * K + fk
+        pos = np.minimum(np.searchsorted(rec_key, key), max(len(rec_key) - 1, 0))
+        hit = rec_key[pos] == key if len(rec_key) else np.zeros(key.size, bool)
+        found[hit, j] = pos[hit]
+    src, dst = [], []
+    for i, j in ((0, 1), (1, 2), (0, 2)):
+        m = (found[:, i] >= 0) & (found[:, j] >= 0)
+        src.append(found[m, i])
+        dst.append(found[m, j])
+    piece = _components(len(pts), np.concatenate(src), np.concatenate(dst)) \
+        if len(pts) else np.zeros(0, np.int64)
+    order = np.argsort(k, kind="stable")
+    starts = np.searchsorted(k[order], np.arange(K + 1))
+    return HorizontalSections(spacing=float(spacing), origin=origin,
+                              points=readonly(pts[order]), plane=readonly(k[order]),
+                              piece=readonly(piece[order].astype(np.int64)),
+                              starts=readonly(starts.astype(np.int64)))
+
+
+def plane_section(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray, fe: np.ndarray,
+                  origin: np.ndarray, normal: np.ndarray, near: np.ndarray, *,
+                  max_radius: float) -> Section:
+    """The cross-section, by the plane through ``origin`` with unit ``normal``, of the part
+    whose contour passes nearest ``near``, kept within ``max_radius`` of ``near``.
+
+    vertices : (n, 3); faces : (m, 3); edges : (e, 2); fe : (m, 3) (see
+    :func:`face_edges`).  Costs one pass over the edges: for planes that are not horizontal
+    (a raised or T-pose arm).
+    """
+    V = np.asarray(vertices, dtype=np.float64)
+    n = np.asarray(normal, dtype=np.float64)
+    n = n / np.linalg.norm(n)
+    near = np.asarray(near, dtype=np.float64)
+    # only the surface near the query point matters
+    close = np.linalg.norm(V - near, axis=1) <= 1.5 * max_radius
+    h = (V - np.asarray(origin, float)) @ n
+    ha, hb = h[edges[:, 0]], h[edges[:, 1]]
+    cross = ((ha < 0) != (hb < 0)) & (close[edges[:, 0]] | close[edges[:, 1]])
+    eid = np.flatnonzero(cross)
+    if eid.size < 3:
+        return EMPTY_SECTION
+    t = ha[eid] / (ha[eid] - hb[eid])
+    a, b = V[edges[eid, 0]], V[edges[eid, 1]]
+    pts = a + (b - a) * t[:, None]
+    rec = np.full(len(edges), -1, dtype=np.int64)
+    rec[eid] = np.arange(eid.size)
+    fr = rec[fe]
+    fr = fr[(fr >= 0).sum(axis=1) >= 2]
+    src, dst = [], []
+    for i, j in ((0, 1), (1, 2), (0, 2)):
+        m = (fr[:, i] >= 0) & (fr[:, j] >= 0)
+        src.append(fr[m, i])
+        dst.append(fr[m, j])
+    piece = _components(eid.size, np.concatenate(src), np.concatenate(dst))
+    sel = _select(pts, piece, near, max_radius=max_radius, side=None)
+    if sel.size < 3:
+        return EMPTY_SECTION
+    q = pts[sel]
+    c, w, d, cov = section_centre(q, n)
+    return Section(readonly(q), readonly(c), w, d, cov)
+
+
+@dataclass(frozen=True)
+class BodySurface:
+    """The body's surface as the skeleton and the mapping read it (a scan product).
+
+    vertices : (n, 3) float64 internal frame (all source vertices; only ``faces`` matter)
+    faces    : (m, 3) int64 the body's faces; edges : (e, 2) int64; fe : (m, 3) int64
+    sections : HorizontalSections of those faces
+    height   : float stature, metres
+    points   : (k, 3) float64 the vertices the faces use
+    """
+    vertices: np.ndarray = field(repr=False)
+    faces: np.ndarray = field(repr=False)
+    edges: np.ndarray = field(repr=False)
+    fe: np.ndarray = field(repr=False)
+    sections: HorizontalSections = field(repr=False)
+    height: float
+    points: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 3)))
+
+    @classmethod
+    def build(cls, vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray, height: float,
+              *, spacing: float | None = None) -> "BodySurface":
+        """Precompute the face-edge incidence and the horizontal sections (every 5 mm for a
+        1.7 m body, scaled with stature)."""
+        fe = face_edges(faces, edges)
+        sp_ = spacing if spacing is not None else 0.005 * height / 1.7
+        hs = horizontal_sections(vertices, faces, edges, fe, spacing=sp_)
+        return cls(vertices=vertices, faces=faces, edges=edges, fe=readonly(fe), sections=hs,
+                   height=float(height), points=readonly(vertices[np.unique(faces)]))
+
+    def horizontal(self, y: float, near: np.ndarray, *, max_radius: float,
+                   side: tuple[float, float] | None = None,
+                   xband: tuple[float, float] | None = None, around: bool = False) -> Section:
+        """See :meth:`HorizontalSections.section`."""
+        return self.sections.section(y, near, max_radius=max_radius, side=side, xband=xband,
+                                     around=around)
+
+    def across(self, origin: np.ndarray, normal: np.ndarray, near: np.ndarray, *,
+               max_radius: float) -> Section:
+        """See :func:`plane_section`."""
+        return plane_section(self.vertices, self.faces, self.edges, self.fe, origin, normal,
+                             near, max_radius=max_radius)

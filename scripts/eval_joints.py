@@ -1,0 +1,88 @@
+#!/usr/bin/env python3
+"""Joint accuracy of the landmark-driven skeleton with operator-placed landmarks.
+
+For every scan in ../shared/scans (and the sample), the 23 landmarks come from
+../shared/tools/make_landmarks.py (where an operator clicks them); the joints are placed by
+scanrig.skeleton.place_joints on the scan's own surface and compared with the reference
+joints.  Prints per-scan median / max over the evaluated joints and a per-joint summary.
+
+    python3 scripts/eval_joints.py [SCAN.ply ...]
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+SHARED = ROOT.parent / "shared"
+sys.path.insert(0, str(ROOT))
+
+from scanrig.meshio import load_mesh  # noqa: E402
+from scanrig.normalize import normalize_scan  # noqa: E402
+from scanrig.sections import BodySurface  # noqa: E402
+from scanrig.skeleton import place_joints  # noqa: E402
+from scanrig.skeleton_def import JOINT_NAMES  # noqa: E402
+from scanrig.slicing import unique_edges  # noqa: E402
+
+EVAL = tuple(f"{s}_{p}" for s in ("left", "right")
+             for p in ("upperarm", "lowerarm", "hand", "thigh", "calf", "foot")) + (
+    "hips", "neck", "head")
+TRUNK = ("lowertrunk", "uppertrunk", "left_shoulder", "right_shoulder")
+
+
+def operator_landmarks(scan: Path) -> dict:
+    with tempfile.TemporaryDirectory() as d:
+        out = Path(d) / "lm.json"
+        subprocess.run([sys.executable, str(SHARED / "tools" / "make_landmarks.py"), str(scan),
+                        str(out)], check=True, capture_output=True)
+        return {k: np.asarray(v["position"], float)
+                for k, v in json.loads(out.read_text())["landmarks"].items()}
+
+
+def evaluate(scan: Path) -> dict[str, float]:
+    truth = json.loads(scan.with_name(scan.stem + ".truth.json").read_text())
+    v, f = load_mesh(scan)
+    ns = normalize_scan(v, f, units=truth["units"], up=truth["up"])
+    faces = ns.faces[ns.kept[ns.faces].all(axis=1)]
+    body = BodySurface.build(ns.vertices, faces, unique_edges(faces), ns.height)
+    lm = {k: ns.frame.to_internal(p) for k, p in operator_landmarks(scan).items()}
+    J = place_joints(lm, body)
+    mm = {"mm": 1.0, "cm": 10.0, "m": 1000.0}[truth["units"]]
+    return {n: float(np.linalg.norm(ns.frame.to_source(J[i]) - np.asarray(truth["joints"][n]))
+                     * mm) for i, n in enumerate(JOINT_NAMES) if n in truth["joints"]}
+
+
+def main(argv: list[str]) -> None:
+    scans = [Path(a) for a in argv] or sorted((SHARED / "scans").glob("*.ply")) + [
+        SHARED / "sample" / "sample_person.ply"]
+    per_joint: dict[str, list[float]] = {}
+    allev = []
+    for scan in scans:
+        try:
+            e = evaluate(scan)
+        except Exception as exc:          # report and go on: this is a measuring script
+            print(f"{scan.stem:28s} FAILED {type(exc).__name__}: {exc}")
+            continue
+        ev = [e[j] for j in EVAL]
+        allev += ev
+        worst = max(EVAL, key=lambda j: e[j])
+        tr = [e[j] for j in TRUNK]
+        print(f"{scan.stem:28s} median {np.median(ev):6.1f}  max {max(ev):6.1f} ({worst})"
+              f"  trunk median {np.median(tr):6.1f}")
+        for j, x in e.items():
+            per_joint.setdefault(j, []).append(x)
+    print(f"\nall evaluated joints: median {np.median(allev):.1f} p95 "
+          f"{np.percentile(allev, 95):.1f} max {max(allev):.1f} mm")
+    for j in JOINT_NAMES:
+        if j in per_joint:
+            x = per_joint[j]
+            print(f"  {j:15s} median {np.median(x):6.1f}  max {max(x):6.1f}")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

@@ -1,0 +1,111 @@
+#!/usr/bin/env python3
+"""Fit the joint offsets of scanrig.skeleton (JointConstants.offsets) and report accuracy.
+
+The landmarks are where an operator clicks them (../shared/tools/make_landmarks.py); each
+joint rule gives a base point (a section centre, a thigh axis, a shoulder cap...) and the
+offset of the reference joint from it is measured in units of the section's own width,
+the stature and the section's depth (see skeleton.place_joints).  The fitted value of each
+kind is the median over the TRAIN scans (both sides pooled, lateral mirrored); joints that
+depend on other joints (pelvis, spine, clavicles) are refitted until nothing changes.
+
+    python3 scripts/fit_joint_offsets.py          # fit on TRAIN, report TRAIN and TEST
+
+It prints the offsets as a Python literal for JointConstants.offsets, then the accuracy with
+those offsets on the scans fitted on and on the scans left out.
+"""
+from __future__ import annotations
+
+import dataclasses
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from eval_joints import EVAL, SHARED, TRUNK, operator_landmarks  # noqa: E402
+import json  # noqa: E402
+
+from scanrig.meshio import load_mesh  # noqa: E402
+from scanrig.normalize import normalize_scan  # noqa: E402
+from scanrig.sections import BodySurface  # noqa: E402
+from scanrig.skeleton import CONSTANTS, OFFSET_KINDS, place_joints  # noqa: E402
+from scanrig.skeleton_def import JOINT_NAMES  # noqa: E402
+from scanrig.slicing import unique_edges  # noqa: E402
+
+#: the ten plain reference scans (../shared/README.md's first table): fitted on
+TRAIN = ("adult_male", "adult_female", "child", "older_heavy_female", "tall_muscular_tpose",
+         "thin_female_metres_yup", "male_floor_outliers_yaw30", "female_arms_close",
+         "adult_male_dense", "male_hair_hole_seams")
+
+
+def load(scan: Path):
+    truth = json.loads(scan.with_name(scan.stem + ".truth.json").read_text())
+    v, f = load_mesh(scan)
+    ns = normalize_scan(v, f, units=truth["units"], up=truth["up"])
+    faces = ns.faces[ns.kept[ns.faces].all(axis=1)]
+    body = BodySurface.build(ns.vertices, faces, unique_edges(faces), ns.height)
+    lm = {k: ns.frame.to_internal(p) for k, p in operator_landmarks(scan).items()}
+    ref = {n: ns.frame.to_internal(np.asarray(truth["joints"][n], float))
+           for n in JOINT_NAMES if n in truth["joints"]}
+    return ns, body, lm, ref
+
+
+def fit(data, constants):
+    above = [(ref["neck"][1] - 0.5 * (lm["left_acromion"][1] + lm["right_acromion"][1]))
+             / body.height for ns, body, lm, ref in data]
+    constants = dataclasses.replace(constants,
+                                    neck_above_acromion=round(float(np.median(above)), 4))
+    for _ in range(4):
+        samples: dict[str, list[np.ndarray]] = {k: [] for k in OFFSET_KINDS}
+        for ns, body, lm, ref in data:
+            rec: dict = {}
+            place_joints(lm, body, constants=constants, record=rec)
+            for name, (kind, base, scale, sign) in rec.items():
+                if name not in ref:
+                    continue
+                o = (ref[name] - base) / np.maximum(scale, 1e-9)
+                o[0] = o[0] * sign if sign else 0.0
+                samples[kind].append(o)
+        offsets = tuple((k, tuple(round(float(x), 4) for x in np.median(samples[k], axis=0)))
+                        for k in OFFSET_KINDS if samples[k])
+        constants = dataclasses.replace(constants, offsets=offsets)
+    return constants
+
+
+def report(label, data, names, constants):
+    ev_all, tr_all = [], []
+    for (ns, body, lm, ref), name in zip(data, names):
+        J = place_joints(lm, body, constants=constants)
+        mm = 1000.0
+        e = {n: float(np.linalg.norm(J[i] - ref[n]) * mm) for i, n in enumerate(JOINT_NAMES)
+             if n in ref}
+        ev = [e[j] for j in EVAL]
+        ev_all += ev
+        tr_all += [e[j] for j in TRUNK]
+        print(f"  {name:28s} median {np.median(ev):5.1f}  max {max(ev):6.1f} "
+              f"({max(EVAL, key=lambda j: e[j])})  trunk median {np.median([e[j] for j in TRUNK]):5.1f}")
+    print(f"{label}: evaluated joints median {np.median(ev_all):.1f} p95 "
+          f"{np.percentile(ev_all, 95):.1f} max {max(ev_all):.1f} mm; trunk joints median "
+          f"{np.median(tr_all):.1f} mm")
+
+
+def main() -> None:
+    scans = sorted((SHARED / "scans").glob("*.ply"))
+    train = [s for s in scans if s.stem in TRAIN]
+    test = [s for s in scans if s.stem not in TRAIN] + [SHARED / "sample" / "sample_person.ply"]
+    dtrain = [load(s) for s in train]
+    constants = fit(dtrain, CONSTANTS)
+    print(f"neck_above_acromion = {constants.neck_above_acromion}")
+    print("offsets = (")
+    for k, v in constants.offsets:
+        print(f"    ({k!r}, {v}),")
+    print(")")
+    report("TRAIN (fitted on)", dtrain, [s.stem for s in train], constants)
+    dtest = [load(s) for s in test]
+    report("TEST (left out)", dtest, [s.stem for s in test], constants)
+
+
+if __name__ == "__main__":
+    main()
