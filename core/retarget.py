@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Mapping, Sequence
@@ -276,6 +277,144 @@ def _apply_scheme(names: Sequence[str], table: Mapping[str, Sequence[str]]
     return out, n_exact
 
 
+# ===================================================================== generic names
+#: side words, as a whole name token at the start or the end (Left, L_, _L, .L, l)
+_SIDE_WORDS = {"left": "left", "right": "right", "l": "left", "r": "right"}
+_CAMEL = re.compile(r"[A-Z]+(?=[A-Z][a-z])|[A-Z]?[a-z]+|[A-Z]+|\d+")
+#: limb part words (a joint name without its side, lower case, separators dropped)
+_PART_WORDS: dict[str, frozenset[str]] = {
+    "clavicle": frozenset({"clavicle", "collar", "clav", "collarbone", "scapula"}),
+    "shoulder": frozenset({"shoulder"}),
+    "upperarm": frozenset({"upperarm", "uparm", "arm", "humerus", "shldr"}),
+    "lowerarm": frozenset({"forearm", "lowerarm", "loarm", "elbow", "radius"}),
+    "wrist": frozenset({"wrist"}),
+    "hand": frozenset({"hand"}),
+    "hip": frozenset({"hip"}),
+    "thigh": frozenset({"upleg", "upperleg", "thigh", "femur"}),
+    "leg": frozenset({"leg"}),
+    "calf": frozenset({"lowerleg", "loleg", "shin", "calf", "knee", "tibia"}),
+    "ankle": frozenset({"ankle"}),
+    "foot": frozenset({"foot"}),
+    "toe": frozenset({"toe", "toes", "toebase"}),
+}
+_ALL_PARTS = frozenset().union(*_PART_WORDS.values())
+
+
+def name_parts(name: str) -> tuple[str | None, str]:
+    """The side ("left", "right" or None) and the part word of a BVH joint name.
+
+    The name is split at separators (space _ . - |) and camel case after dropping a
+    ``namespace:`` and a 3ds Max ``Bip01`` prefix; a side word (left, right, l, r) as the first
+    or last piece is the side, the rest joined in lower case the part word: ``LeftUpLeg``,
+    ``L_UpLeg``, ``upLeg_L``, ``UpLeg.L``, ``Bip01 L UpLeg`` all give ("left", "upleg").  A name
+    in one lower-case piece starting with l or r followed by a limb part word (``lfemur``,
+    ``rShldr``) is sided too.
+    """
+    key = name.rsplit(":", 1)[-1].strip()
+    tokens = [t.lower() for chunk in re.split(r"[\s_.\-|]+", key) for t in _CAMEL.findall(chunk)]
+    if tokens[:1] == ["bip"]:
+        tokens = tokens[1:]
+        while tokens and tokens[0].isdigit():
+            tokens = tokens[1:]
+    side = None
+    if len(tokens) > 1 and tokens[0] in _SIDE_WORDS:
+        side, tokens = _SIDE_WORDS[tokens[0]], tokens[1:]
+    elif len(tokens) > 1 and tokens[-1] in _SIDE_WORDS:
+        side, tokens = _SIDE_WORDS[tokens[-1]], tokens[:-1]
+    word = "".join(tokens)
+    if side is None and word[:1] in ("l", "r") and word[1:] in _ALL_PARTS:
+        side, word = _SIDE_WORDS[word[0]], word[1:]
+    return side, word
+
+
+def _ancestors(parents: np.ndarray, j: int) -> list[int]:
+    """j, its parent, ... up to the root."""
+    out = [j]
+    while parents[out[-1]] >= 0:
+        out.append(int(parents[out[-1]]))
+    return out
+
+
+def _common_ancestor(parents: np.ndarray, joints: Sequence[int]) -> int:
+    common = set(_ancestors(parents, joints[0]))
+    for j in joints[1:]:
+        common &= set(_ancestors(parents, j))
+    return max(common)                   # hierarchy order: the deepest common ancestor
+
+
+def match_generic(motion: BVHMotion) -> dict[str, int]:
+    """Rig joints mapped by limb part words (:func:`name_parts`) and the hierarchy.
+
+    Limbs, per side: upper arm from UpperArm / Arm / Humerus / Shldr, else Shoulder; clavicle
+    from Clavicle / Collar, else Shoulder when an arm word took the upper arm; forearm from
+    ForeArm / LowerArm / Elbow / Radius; hand from Wrist, else Hand; thigh from UpLeg /
+    UpperLeg / Thigh / Femur, else Hip; shin from LowerLeg / Shin / Calf / Knee / Tibia, else
+    Leg; foot from Ankle, else Foot (toes are not rig joints).  Trunk, by the hierarchy: head is
+    the first unsided joint called Head; hips the deepest common ancestor of the head and the
+    two thighs; the upper trunk the spine joint (Spine*, Chest, ... between hips and head)
+    where the arms branch off (its parent if that joint is a Neck), the lower trunk the spine
+    joint below it, the neck the first Neck* joint above it (else the next joint).
+    Returns rig joint -> BVH joint index (only what it found).
+    """
+    parts = [name_parts(n) for n in motion.names]
+    out: dict[str, int] = {}
+
+    def find(side: str | None, kind: str) -> int | None:
+        words = _PART_WORDS[kind]
+        return next((j for j, (sd, w) in enumerate(parts) if sd == side and w in words), None)
+
+    for side in ("left", "right"):
+        upper, clav = find(side, "upperarm"), find(side, "clavicle")
+        if upper is None:
+            upper = find(side, "shoulder")
+        elif clav is None:
+            clav = find(side, "shoulder")
+        thigh = find(side, "thigh")
+        thigh = find(side, "hip") if thigh is None else thigh
+        calf = find(side, "calf")
+        calf = find(side, "leg") if calf is None and thigh is not None else calf
+        wrist, ankle = find(side, "wrist"), find(side, "ankle")
+        found = {"shoulder": clav, "upperarm": upper, "lowerarm": find(side, "lowerarm"),
+                 "hand": wrist if wrist is not None else find(side, "hand"),
+                 "thigh": thigh, "calf": calf,
+                 "foot": ankle if ankle is not None else find(side, "foot")}
+        out.update({f"{side}_{k}": j for k, j in found.items() if j is not None})
+    head = next((j for j, (sd, w) in enumerate(parts) if sd is None and w == "head"), None)
+    if head is None or "left_thigh" not in out or "right_thigh" not in out:
+        return out
+    par = motion.parents
+    hips = _common_ancestor(par, [head, out["left_thigh"], out["right_thigh"]])
+    out["hips"], out["head"] = hips, head
+    above = _ancestors(par, head)
+    path = above[1:above.index(hips)][::-1] if hips in above else []    # hips (excl.) -> head
+    arms = [out.get(f"{sd}_shoulder", out.get(f"{sd}_upperarm")) for sd in ("left", "right")]
+    if not path or None in arms:
+        return out
+    branch = _common_ancestor(par, arms)
+    if branch not in path:
+        return out
+    i = path.index(branch)
+    if parts[branch][1].startswith("neck"):
+        out["neck"] = branch
+        i -= 1
+    else:
+        neck = next((j for j in path[i + 1:] if parts[j][1].startswith("neck")),
+                    path[i + 1] if i + 1 < len(path) else None)
+        if neck is not None:
+            out["neck"] = neck
+    if i >= 0:
+        out["uppertrunk"] = path[i]
+        if i >= 1:
+            out["lowertrunk"] = path[i - 1]
+    used: dict[int, str] = {}
+    for rig in JOINT_NAMES:                  # one BVH joint drives one rig joint at most
+        if rig in out and out[rig] in used:
+            del out[rig]
+        elif rig in out:
+            used[out[rig]] = rig
+    return out
+
+
 def load_joint_map(path: str | os.PathLike) -> dict[str, str | None]:
     """Read a user joint map: JSON ``{rig_joint: bvh_joint}`` (``null`` to leave a rig joint
     unmapped).  Raises MotionError if it is not such an object."""
@@ -309,6 +448,9 @@ def match_joints(motion: BVHMotion, *, joint_map: Mapping[str, str | None] | Non
         score = (len(mapping), n_exact)
         if score > best_score:
             best_name, best, best_score = name, mapping, score
+    generic = match_generic(motion)
+    if (len(generic), -1) > best_score:               # a named scheme wins a tie
+        best_name, best, best_score = "generic", generic, (len(generic), -1)
     mapping = dict(best)
     scheme = best_name
     if joint_map:
@@ -332,7 +474,7 @@ def match_joints(motion: BVHMotion, *, joint_map: Mapping[str, str | None] | Non
         raise MotionError(
             f"cannot map rig joints {', '.join(missing)} onto the BVH skeleton (best name "
             f"scheme: {best_name}); its joints are {', '.join(motion.names)}; give a joint "
-            "map file {rig_joint: bvh_joint}")
+            "map file {rig_joint: bvh_joint} (scanrig animate --joint-map FILE)")
     return JointMatch(scheme=scheme, mapping=mapping)
 
 
@@ -358,28 +500,127 @@ def _snap(v: np.ndarray) -> np.ndarray:
     return out
 
 
-def mocap_axes(motion: BVHMotion, match: JointMatch) -> np.ndarray:
-    """(3, 3) float64 rotation taking the BVH's axes to the internal frame (+X the subject's
-    left, +Y up, +Z facing), read from the rest offsets: up is the file axis nearest the
-    hips-to-head direction, left the horizontal file axis nearest the left-minus-right hip
-    and shoulder joints (a file's floor is level in its own axes, so both snap to axes; a
-    subject leaning or turned in the rest pose is taken care of bone by bone)."""
-    _, rest, _ = motion.forward_kinematics(rest=True)
-    p = rest[0]
+#: a pose stands when its head-to-hips and feet-to-hips directions are at least this far
+#: apart (a straight body: 180; the shared files' rest poses: 176-178; a crouch: ~120)
+STANDING_SPINE_LEG_DEG = 150.0
+#: ... and its left-right line (hips and shoulders) is within this of square to its up
+STANDING_SQUARE_DEG = 30.0
+#: ... and, for a frame, its up is within this of the motion's up
+STANDING_UP_DEG = 30.0
+
+
+@dataclass(frozen=True)
+class MocapReference:
+    """The BVH pose the rig's rest pose is matched to, and the BVH's axes.
+
+    source        : "rest" (every rotation zero) or "frame N" (0-based)
+    reason        : one line saying why that pose was taken
+    axes          : (3, 3) float64 rotation, BVH axes -> internal frame (rows: the subject's
+                    left, up, facing)
+    rotations     : (J, 4) float64 world rotation of every BVH joint in that pose (identity
+                    for the rest)
+    positions     : (J, 3) float64 joint positions in that pose, BVH axes and units
+    end_positions : (E, 3) float64 End Site positions in that pose
+    """
+    source: str
+    reason: str
+    axes: np.ndarray
+    rotations: np.ndarray
+    positions: np.ndarray
+    end_positions: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name in ("axes", "rotations", "positions", "end_positions"):
+            object.__setattr__(self, name, readonly(getattr(self, name), np.float64))
+
+    @property
+    def frame(self) -> int | None:
+        """The frame index, or None for the rest pose."""
+        return None if self.source == "rest" else int(self.source.split()[1])
+
+
+def _standing(points: np.ndarray, m: Mapping[str, int]) -> tuple[np.ndarray, np.ndarray,
+                                                                 np.ndarray]:
+    """Per pose (..., J, 3): whether the body stands straight (head and feet on opposite
+    sides of the hips, left-right line square to the body's up), its up (feet to head) and
+    its left-right vector (unit hip line + unit shoulder line)."""
+    hips = points[..., m["hips"], :]
+    head = points[..., m["head"], :]
+    feet = (points[..., m["left_foot"], :] + points[..., m["right_foot"], :]) / 2.0
+    up = head - feet
+    left = _unit(points[..., m["left_thigh"], :] - points[..., m["right_thigh"], :]) + \
+        _unit(points[..., m["left_upperarm"], :] - points[..., m["right_upperarm"], :])
+    cos_body = np.sum(_unit(head - hips) * _unit(feet - hips), axis=-1)
+    cos_square = np.abs(np.sum(_unit(left) * _unit(up), axis=-1))
+    ok = (cos_body <= np.cos(np.radians(STANDING_SPINE_LEG_DEG))) & \
+        (cos_square <= np.sin(np.radians(STANDING_SQUARE_DEG))) & \
+        (np.linalg.norm(left, axis=-1) > 1e-6) & (np.linalg.norm(up, axis=-1) > 1e-9)
+    return ok, up, left
+
+
+def mocap_reference(motion: BVHMotion, match: JointMatch, *, kinematics=None
+                    ) -> MocapReference:
+    """Choose the BVH pose the rig's rest is matched to, and read the BVH's axes from it.
+
+    1. The motion's up is the file axis nearest the mean feet-to-head direction over all
+       frames (a file's floor is level in its own axes).
+    2. The reference pose is the rest (all rotations zero: a T-pose or any standing pose
+       written in the offsets) if it stands (head and feet on opposite sides of the hips,
+       its left-right line square to its up) along the motion's up; otherwise the first
+       frame that stands within STANDING_UP_DEG of the motion's up (a rest with every bone
+       along one axis, or a rest lying in a Z-up world); failing that, the frame whose
+       feet-to-head direction is nearest the motion's up.
+    3. Up for the rest is the file axis nearest its hips-to-head direction; left the
+       horizontal file axis nearest its left-minus-right hip and shoulder lines; facing is
+       left x up.  A subject turned or leaning in the reference pose is taken care of bone by
+       bone (the hips take the reference pose's own pelvis frame).
+
+    kinematics : optional ``motion.forward_kinematics()`` already computed
+    """
     m = match.mapping
-    left = np.zeros(3)
-    for a, b in (("left_thigh", "right_thigh"), ("left_upperarm", "right_upperarm")):
-        left += _unit(p[m[a]] - p[m[b]])
-    up = p[m["head"]] - p[m["hips"]]
-    if np.linalg.norm(up) < 1e-9 or np.linalg.norm(left) < 1e-9:
-        raise MotionError("the BVH rest pose is degenerate: its head is at its hips or its "
-                          "left and right joints coincide")
-    up = _snap(up)
+    rot, pos, ends = kinematics if kinematics is not None else motion.forward_kinematics()
+    _, rest, rest_ends = motion.forward_kinematics(rest=True)
+    frames_ok, frames_up, _ = _standing(pos, m)
+    mean_up = np.mean(_unit(frames_up), axis=0)
+    rest_ok, rest_up, _ = _standing(rest[0], m)
+    rest_spine = rest[0, m["head"]] - rest[0, m["hips"]]
+    if np.linalg.norm(mean_up) > 0.3 or not rest_ok:
+        motion_up = _snap(mean_up) if np.linalg.norm(mean_up) > 1e-9 else _snap(rest_spine)
+    else:
+        motion_up = _snap(rest_spine)       # no steady up in the motion (tumbling): the rest's
+    if rest_ok and np.dot(_snap(rest_spine), motion_up) > 0.5:
+        source, reason = "rest", "the rest pose stands along the motion's up"
+        points, end_points, world = rest[0], rest_ends[0], np.tile(quat.IDENTITY, (len(rest[0]), 1))
+        up = rest_spine
+    else:
+        along = np.sum(_unit(frames_up) * motion_up, axis=-1)
+        good = np.flatnonzero(frames_ok & (along >= np.cos(np.radians(STANDING_UP_DEG))))
+        f = int(good[0]) if len(good) else int(np.argmax(along))
+        why = "the rest pose does not stand" if not rest_ok else \
+            "the rest pose stands along another axis than the motion"
+        source = f"frame {f}"
+        reason = (f"{why}; frame {f} is the first that stands" if len(good) else
+                  f"{why} and no frame stands; frame {f} is the most upright")
+        points, end_points, world = pos[f], ends[f], rot[f]
+        up = frames_up[f]
+    if np.linalg.norm(up) < 1e-9:
+        raise MotionError("the BVH reference pose is degenerate: its head is at its hips")
+    up = _snap(up) if source == "rest" else motion_up
+    _, _, left = _standing(points, m)
     left = left - np.dot(left, up) * up
     if np.linalg.norm(left) < 1e-9:
-        raise MotionError("the BVH rest pose has its left-right line along its spine")
+        raise MotionError("the BVH reference pose has its left and right joints on its spine "
+                          f"({source}): cannot tell which way it faces")
     left = _snap(left)
-    return np.stack([left, up, np.cross(left, up)])
+    return MocapReference(source=source, reason=reason,
+                          axes=np.stack([left, up, np.cross(left, up)]), rotations=world,
+                          positions=points, end_positions=end_points)
+
+
+def mocap_axes(motion: BVHMotion, match: JointMatch) -> np.ndarray:
+    """(3, 3) float64 rotation taking the BVH's axes to the internal frame (+X the subject's
+    left, +Y up, +Z facing): :func:`mocap_reference`'s axes."""
+    return mocap_reference(motion, match).axes
 
 
 def _leg_length(points: np.ndarray, index: Callable[[str], int]) -> float:
@@ -440,23 +681,29 @@ def retarget(motion: BVHMotion, skeleton, *, joint_map: Mapping[str, str | None]
         raise MotionError("the BVH has no frames: expected at least one frame to retarget")
     match = match_joints(motion, joint_map=joint_map)
     m = match.mapping
-    axes = mocap_axes(motion, match)
+    kinematics = motion.forward_kinematics()
+    ref = mocap_reference(motion, match, kinematics=kinematics)
+    axes = ref.axes
     q_axes = quat.from_matrix(axes)
 
-    _, rest_pos, rest_ends = motion.forward_kinematics(rest=True)
-    rot, pos, ends = motion.forward_kinematics()
+    _, rest_pos, _ = motion.forward_kinematics(rest=True)
+    rot, pos, ends = kinematics
     mocap_leg = _leg_length(rest_pos[0], lambda n: m[n])
     rig_leg = _leg_length(rest.joints, lambda n: _J[n])
     if mocap_leg < 1e-9:
         raise MotionError("the BVH legs have zero length: cannot scale the motion")
     scale = rig_leg / mocap_leg
 
-    # into the internal frame (scaled); world rotations relative to the BVH rest, conjugated
-    rest_pos = scale * (rest_pos[0] @ axes.T)
-    rest_ends = scale * (rest_ends[0] @ axes.T)
+    # into the internal frame (scaled); world rotations relative to the reference pose
+    # (the rest, or a standing frame), conjugated into the internal frame
+    ref_pos = scale * (ref.positions @ axes.T)
+    ref_ends = scale * (ref.end_positions @ axes.T)
     pos = scale * (pos @ axes.T)
     ends = scale * (ends @ axes.T)
     g = quat.multiply(quat.multiply(q_axes, rot), quat.conjugate(q_axes))   # (F, J, 4)
+    if ref.frame is not None:
+        g_ref = quat.multiply(quat.multiply(q_axes, ref.rotations), quat.conjugate(q_axes))
+        g = quat.multiply(g, quat.conjugate(g_ref))
     f = motion.n_frames
     eps = 1e-6 * mocap_leg * scale
 
@@ -474,14 +721,14 @@ def retarget(motion: BVHMotion, skeleton, *, joint_map: Mapping[str, str | None]
         b = m[tail] if tail is not None else None
         if JOINT_PARENT_INDEX[k] < 0:
             moved[name] = g[:, a]
-            align_inv[name] = _root_alignment(rest, rest_pos, m)
+            align_inv[name] = _root_alignment(rest, ref_pos, m)
         elif b is not None and _is_descendant(motion.parents, b, a) and \
-                np.linalg.norm(rest_pos[b] - rest_pos[a]) > eps:
+                np.linalg.norm(ref_pos[b] - ref_pos[a]) > eps:
             # a bone between two mapped joints: twist from its last BVH joint, then the swing
             # that points it exactly along the animated mocap bone
             twist = int(motion.parents[b])
             r_dir = rest.joints[_J[tail]] - rest.joints[k]
-            c_dir = rest_pos[b] - rest_pos[a]
+            c_dir = ref_pos[b] - ref_pos[a]
             swing = quat.between(quat.rotate(g[:, twist], c_dir), pos[:, b] - pos[:, a])
             moved[name] = quat.multiply(swing, g[:, twist])
             align_inv[name] = quat.conjugate(quat.between(c_dir, r_dir))
@@ -490,7 +737,7 @@ def retarget(motion: BVHMotion, skeleton, *, joint_map: Mapping[str, str | None]
             # a leaf bone (or one whose tail is not in the BVH): the joint's own rotation
             moved[name] = g[:, a]
             align_inv[name] = quat.conjugate(quat.between(
-                _leaf_direction(motion, a, k, m, rest_pos, rest_ends, eps, scale), r_dir))
+                _leaf_direction(motion, a, k, m, ref_pos, ref_ends, eps, scale), r_dir))
 
     world = np.empty((f, len(JOINT_NAMES), 4))
     for k, name in enumerate(JOINT_NAMES):

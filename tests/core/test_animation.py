@@ -88,13 +88,13 @@ def test_progress_is_reported_in_order(loaded, tmp_path):
 
 
 def test_joint_map_file_is_used(loaded, tmp_path):
-    text = TINY.read_text().replace("lShin", "kneeL")
+    text = TINY.read_text().replace("lShin", "joint07")
     renamed = tmp_path / "renamed.bvh"
     renamed.write_text(text)
     with pytest.raises(MotionError, match="left_calf"):
         animate_command(tmp_path / "rig.json", renamed, tmp_path / "x.bvh")
     mapping = tmp_path / "map.json"
-    mapping.write_text(json.dumps({"left_calf": "kneeL"}))
+    mapping.write_text(json.dumps({"left_calf": "joint07"}))
     out = animate_command(tmp_path / "rig.json", renamed, tmp_path / "x.bvh", joint_map=mapping)
     assert read_bvh(out).n_frames == 4
 

@@ -189,22 +189,25 @@ def test_shared_files_pick_their_scheme(name: str, scheme: str, upperarm: str) -
     assert match.bvh_name(m, "left_upperarm") == upperarm
 
 
-def test_unmappable_skeleton_names_the_missing_rig_joints() -> None:
+def test_unmappable_skeleton_names_the_missing_rig_joints_and_the_files_joints() -> None:
     m = synthetic_bvh("poser")
-    names = tuple("kneeL" if n == "lShin" else n for n in m.names)
+    names = tuple("joint07" if n == "lShin" else n for n in m.names)
     broken = dataclasses.replace(m, names=names)
-    with pytest.raises(MotionError, match=r"cannot map rig joints left_calf onto"):
+    with pytest.raises(MotionError, match=r"cannot map rig joints left_calf onto") as err:
         retarget(broken, MANNEQUIN)
+    assert "its joints are hip, abdomen" in str(err.value) and "joint07" in str(err.value)
+    assert "--joint-map FILE" in str(err.value)
 
 
 def test_user_map_file_fixes_a_missing_joint(tmp_path: Path) -> None:
     m = synthetic_bvh("poser")
-    broken = dataclasses.replace(m, names=tuple("kneeL" if n == "lShin" else n for n in m.names))
+    broken = dataclasses.replace(m, names=tuple("joint07" if n == "lShin" else n
+                                                for n in m.names))
     path = tmp_path / "map.json"
-    path.write_text(json.dumps({"left_calf": "kneeL"}))
+    path.write_text(json.dumps({"left_calf": "joint07"}))
     joint_map = load_joint_map(path)
     match = match_joints(broken, joint_map=joint_map)
-    assert match.bvh_name(broken, "left_calf") == "kneeL" and match.scheme == "user+poser"
+    assert match.bvh_name(broken, "left_calf") == "joint07" and match.scheme == "user+poser"
     a = retarget(broken, MANNEQUIN, joint_map=joint_map)
     b = retarget(m, MANNEQUIN)
     np.testing.assert_allclose(a.rotations, b.rotations, atol=1e-12)
