@@ -1,95 +1,349 @@
-"""Vertex blending weights (the paper's section 7).
+"""Vertex blending weights (the paper's section 7), continuous over the whole body.
 
-Two-link joints (elbow, wrist, knee, ankle, neck, ...) blend across a deformable band at
-each end of a bone: from 1.0 inside the bone to 0.5 at the joint, the rest going to the
-neighbouring bone, so the two sides meet at 0.5/0.5.  Multi-link joints (the pelvis, the
-chest where neck and clavicles branch, the clavicles) use inverse-square distance to the two
-nearest bones.  Every kept vertex's weights are non-negative and sum to 1.
+The paper blends a two-link joint across a deformable band at each end of a bone: from 1.0
+inside the bone to 0.5 at the joint, the rest going to the neighbouring bone, so the two
+sides meet at 0.5/0.5 on the joint's plane.  Its multi-link joints (pelvis, chest, clavicles)
+take inverse-square distance to the two nearest bones, and that, the shoulder planes and the
+3/5 planes leave hard seams: a vertex's weights jump when the second-nearest bone changes or
+when it crosses into a region whose formula differs.
+
+Here every region boundary is a blend.  Each separating plane is a *switch*
+``s(x) in [0, 1]``: 0.5 on the plane, ramping linearly to 1 over ``band`` times the child
+bone's length on the distal side and to 0 over ``band`` times the parent bone's length on the
+proximal side.  Along a straight two-link joint ``s`` is the paper's ramp in ``u`` (signed
+distance to the plane = u times the bone length); on a bent joint it follows the plane, so
+both sides of the plane compute the same weight there.  The body is then split by these
+switches as a tree:
+
+- the trunk hands mass to five limbs, each with one attachment switch: the legs (hip
+  bisector, times a blend across the midline plane so the two thighs meet at 0.5/0.5
+  between the legs), the arms (beyond the 3/5 plane *or* beyond the shoulder plane), and the
+  neck (its bisector).  Where attachments overlap (the top of the shoulder claimed by neck
+  and arm) they share the mass in proportion;
+- what the limbs leave is the trunk's, split between hips, lower and upper trunk by the
+  two trunk bisectors;
+- inside a limb each bone passes on to its child through the child's switch (clavicle ->
+  upper arm through the shoulder plane, upper arm -> forearm through the elbow's, ...).
+
+Weights are therefore products of switches, non-negative, summing to 1, and continuous in
+position wherever the switches used on both sides of a boundary are the same.  The region
+only decides which switches a vertex evaluates: a plane is infinite, and the hand hanging by
+the thigh is beyond the hip plane, so each switch is evaluated only in the regions around it
+(:data:`EVALUATED`); elsewhere it is fixed to 1 for regions inside its subtree and 0 outside.
+The sets are wide enough that every pair of regions that meet on a body (also where they meet
+off a plane, e.g. lower trunk against the upper arm under the armpit, or the neck against
+the clavicle) evaluates the same switches at their border.  A vertex's weights thus depend on
+its own position and region and on the skeleton and planes only, so a subset of vertices
+gives exactly the weights the full computation gives them (see :func:`regions_affected_by`
+for which regions an edit must recompute).
 """
 from __future__ import annotations
 
+from typing import Iterable, Mapping
+
 import numpy as np
 
+from .rig import Plane
 from .skeleton_def import JOINT_NAMES, JOINT_PARENT
 
 IDX = {n: i for i, n in enumerate(JOINT_NAMES)}
-#: regions weighted by inverse-square distance to the two nearest bones
-MULTI_LINK: frozenset[str] = frozenset({"hips", "uppertrunk", "left_shoulder",
-                                        "right_shoulder"})
 CHILDREN: dict[str, tuple[str, ...]] = {n: tuple(c for c in JOINT_NAMES if JOINT_PARENT[c] == n)
                                         for n in JOINT_NAMES}
-#: the one child a two-link bone blends into at its tail (None for leaf bones)
-TAIL_CHILD: dict[str, str | None] = {n: (CHILDREN[n][0] if len(CHILDREN[n]) == 1 else None)
-                                     for n in JOINT_NAMES}
 N_INFLUENCES = 4
+#: default band: fraction of a bone's length over which a switch ramps on that bone's side.
+#: The paper uses 0.2 (1.0 -> 0.5 over 20 % of the bone); a wider band was chosen by
+#: scripts/weight_continuity.py so that scanner meshes, whose triangles reach 20-35 mm on the
+#: trunk and thighs, keep the per-edge weight jump under 0.1 (see the README's figures).
+DEFAULT_BAND = 0.4
+#: the same for the trunk's, the neck's, the 3/5 and the clavicle side of the shoulder
+#: planes: trunk bones are short for the trunk's coarse triangles, so their ramps overlap
+#: (chosen the same way)
+TRUNK_BAND = 0.6
+#: half-width of the blend across the midline between the thighs, as a fraction of the
+#: distance between the two hip joints: the thighs meet at 0.5/0.5 on the midline and each
+#: is whole a quarter of the way to its hip joint (before the inner thigh's surface, which
+#: lies nearer the hip joint than the midline on every reference scan)
+MIDLINE_BAND = 0.25
+#: the arm's attachment is whole from u = ARM_ALONG[1] along the upper arm on, ramping
+#: from ARM_ALONG[0] (the armpit lies at u = 0.2-0.35 on the reference scans)
+ARM_ALONG = (0.4, 0.7)
+#: outside the upper arm's region the arm's attachment holds within ARM_RADIUS[0] upper-arm
+#: lengths of its bone and fades out by ARM_RADIUS[1]: the upper arm's radius is 0.2-0.3
+#: of its length on the reference scans (heavy bodies the most, whose trunk touches the arm
+#: there and must follow it), the side of the waist of a body whose arms hang free 0.6-0.7
+ARM_RADIUS = (0.3, 0.75)
+#: the same for the clavicle (through the 3/5 plane), in clavicle lengths: the top of the
+#: shoulder lies within 0.5 of the bone, the side of the chest below the armpit beyond 1
+CLAVICLE_RADIUS = (0.5, 1.0)
+#: the neck's switch holds within NECK_RADIUS[0] half shoulder widths of the neck's bone
+#: (the neck's radius is 0.3-0.35 of it) and fades out by NECK_RADIUS[1] (past the
+#: shoulder joints, so a T-posed arm never follows the neck)
+NECK_RADIUS = (0.4, 1.2)
+
+_SIDES = ("left", "right")
+_UPPER = ("lowertrunk", "uppertrunk", "neck", "left_shoulder", "right_shoulder",
+          "left_upperarm", "right_upperarm")
 
 
-def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distance of points (n, 3) to the segments a-b (n, 3) each."""
+def _side_regions(side: str, parts: Iterable[str]) -> tuple[str, ...]:
+    return tuple(f"{side}_{p}" for p in parts)
+
+
+def _switch_table() -> dict[str, tuple[tuple[str, ...], tuple[str, ...]]]:
+    """switch -> (regions that evaluate it, regions inside its subtree)."""
+    t: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {}
+    above_waist = ("lowertrunk", "uppertrunk", "neck", "head") + tuple(
+        f"{s}_{p}" for s in _SIDES for p in ("shoulder", "upperarm", "lowerarm", "hand"))
+    trunk_eval = ("hips",) + _UPPER + ("left_thigh", "right_thigh")
+    t["lowertrunk"] = (trunk_eval, above_waist)
+    t["uppertrunk"] = (trunk_eval, tuple(r for r in above_waist if r != "lowertrunk"))
+    t["neck"] = (_UPPER + ("head",), ("neck", "head"))
+    t["head"] = (("neck", "head"), ("head",))
+    for s in _SIDES:
+        t[f"{s}_leg"] = (("hips", "lowertrunk", "left_thigh", "right_thigh", "left_calf",
+                          "right_calf"),
+                         _side_regions(s, ("thigh", "calf", "foot")))
+        # both legs' regions: where knees or thighs touch, the midline blend gives a vertex
+        # of one leg mass in the other's chain
+        legs = tuple(f"{x}_{p}" for x in _SIDES for p in ("thigh", "calf", "foot"))
+        t[f"{s}_calf"] = (legs, _side_regions(s, ("calf", "foot")))
+        t[f"{s}_foot"] = (legs, (f"{s}_foot",))
+        arm_eval = ("hips", "lowertrunk", "uppertrunk", "neck", f"{s}_shoulder", f"{s}_upperarm")
+        t[f"{s}_girdle"] = (arm_eval, (f"{s}_shoulder",))
+        t[f"{s}_upperarm"] = (arm_eval, _side_regions(s, ("upperarm", "lowerarm", "hand")))
+        t[f"{s}_lowerarm"] = (_side_regions(s, ("upperarm", "lowerarm", "hand")),
+                              _side_regions(s, ("lowerarm", "hand")))
+        t[f"{s}_hand"] = (_side_regions(s, ("lowerarm", "hand")), (f"{s}_hand",))
+    return t
+
+
+#: switch -> (regions that evaluate it, regions inside its subtree, where it is fixed to 1)
+SWITCHES: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = _switch_table()
+#: switch -> regions that evaluate it
+EVALUATED: dict[str, frozenset[str]] = {k: frozenset(v[0]) for k, v in SWITCHES.items()}
+
+
+def _switch_bones() -> dict[str, frozenset[str]]:
+    """switch -> bones whose joint or tail it reads (through its planes, band lengths and
+    gates); a plane moved without its joint counts as that joint's bone."""
+    neck = frozenset({"uppertrunk", "neck", "left_upperarm", "right_upperarm"})
+    d: dict[str, frozenset[str]] = {
+        "lowertrunk": frozenset({"hips", "lowertrunk"}),
+        "uppertrunk": frozenset({"lowertrunk", "uppertrunk"}),
+        "neck": neck,
+        "head": frozenset({"neck", "head"}),
+    }
+    for s in _SIDES:
+        d[f"{s}_leg"] = frozenset({"hips", "uppertrunk", "left_thigh", "right_thigh"})
+        d[f"{s}_calf"] = frozenset({f"{s}_thigh", f"{s}_calf"})
+        d[f"{s}_foot"] = frozenset({f"{s}_calf", f"{s}_foot"})
+        d[f"{s}_girdle"] = neck | {f"{s}_shoulder", f"{s}_upperarm"}
+        d[f"{s}_upperarm"] = frozenset({f"{s}_shoulder", f"{s}_upperarm"})
+        d[f"{s}_lowerarm"] = frozenset({f"{s}_upperarm", f"{s}_lowerarm"})
+        d[f"{s}_hand"] = frozenset({f"{s}_lowerarm", f"{s}_hand"})
+    return d
+
+
+#: switch -> bones it reads (through its planes and band lengths)
+SWITCH_BONES: dict[str, frozenset[str]] = _switch_bones()
+#: region -> bones its weights read
+REGION_BONES: dict[str, frozenset[str]] = {
+    r: frozenset({r}).union(*(SWITCH_BONES[k] for k, ev in EVALUATED.items() if r in ev))
+    for r in JOINT_NAMES}
+
+
+def regions_affected_by(moved_bones: set[str] | frozenset[str]) -> set[str]:
+    """Regions whose weights must be recomputed when ``moved_bones`` moved.
+
+    moved_bones : names of bones whose joint or tail moved, and of joints whose separating
+                  plane changed (a plane change without a joint move, e.g. an armpit edit
+                  moving the shoulder plane, counts as that plane's joint moving).
+    Returns the region names (a superset of ``moved_bones``).
+    """
+    moved = set(moved_bones)
+    unknown = moved - set(JOINT_NAMES) - {f"{s}_midline" for s in _SIDES}
+    if unknown:
+        from .errors import ScanRigError
+        raise ScanRigError(f"unknown bones {sorted(unknown)}: expected names from JOINT_NAMES")
+    moved |= {f"{s}_thigh" for s in _SIDES if f"{s}_midline" in moved}
+    return {r for r, bones in REGION_BONES.items() if bones & moved} | (moved & set(JOINT_NAMES))
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(v)
+    return v / n if n > 1e-12 else v
+
+
+def skeleton_planes(joints: np.ndarray, tails: np.ndarray) -> dict[str, Plane]:
+    """Planes from the skeleton alone, for callers that give none: bisectors everywhere
+    (also at the shoulder, where the rig's plane needs the armpit and acromion landmarks),
+    the 3/5 planes and the midline planes as in :mod:`scanrig.mapping`."""
+    from .mapping import midline_plane, plane_for
+    out: dict[str, Plane] = {}
+    for j in JOINT_NAMES:
+        if JOINT_PARENT[j] is None:
+            continue
+        if j.endswith("_upperarm"):
+            p = joints[IDX[j]]
+            par = _unit(p - joints[IDX[JOINT_PARENT[j]]])
+            n = _unit(par + _unit(tails[IDX[j]] - p))
+            out[j] = Plane(j, "bisector", p, n if np.linalg.norm(n) > 1e-6 else par)
+        else:
+            out[j] = plane_for(j, joints, tails, {})
+    for s in _SIDES:
+        out[f"{s}_midline"] = midline_plane(s, joints)
+    return out
+
+
+def planes_by_joint(planes: Iterable[Plane]) -> dict[str, Plane]:
+    """The ``planes`` argument of :func:`blend_weights` from a Rig's ``planes`` tuple: keyed
+    by joint, the midline planes as ``"left_midline"`` / ``"right_midline"``."""
+    return {(p.joint.replace("thigh", "midline") if p.kind == "midline" else p.joint): p
+            for p in planes}
+
+
+def _ramp(points: np.ndarray, plane: Plane, h_neg: float, h_pos: float) -> np.ndarray:
+    """(n,) switch value: 0.5 on the plane, 1 at ``h_pos`` on its normal's side, 0 at
+    ``h_neg`` on the other."""
+    d = (points - plane.origin) @ plane.normal
+    s = np.where(d >= 0, 0.5 + 0.5 * d / max(h_pos, 1e-6), 0.5 + 0.5 * d / max(h_neg, 1e-6))
+    return np.clip(s, 0.0, 1.0)
+
+
+def _near_segment(points: np.ndarray, a: np.ndarray, b: np.ndarray, inner: float,
+                  outer: float) -> np.ndarray:
+    """(n,) gate: 1 within ``inner`` of the segment a-b, falling linearly to 0 at ``outer``."""
     ab = b - a
-    t = np.clip(np.einsum("ij,ij->i", points - a, ab) /
-                np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12), 0.0, 1.0)
-    return np.linalg.norm(points - (a + ab * t[:, None]), axis=1)
+    t = np.clip((points - a) @ ab / max(float(ab @ ab), 1e-12), 0.0, 1.0)
+    r = np.linalg.norm(points - (a + t[:, None] * ab), axis=1)
+    return np.clip((outer - r) / max(outer - inner, 1e-6), 0.0, 1.0)
+
+
+def _switch_values(points: np.ndarray, planes: Mapping[str, Plane], joints: np.ndarray,
+                   tails: np.ndarray, band: float) -> dict[str, np.ndarray]:
+    """Every switch evaluated at ``points`` (n, 3); joints, tails : (19, 3)."""
+    length = np.linalg.norm(tails - joints, axis=1)
+    L = {n: float(length[i]) for i, n in enumerate(JOINT_NAMES)}
+    out: dict[str, np.ndarray] = {}
+    tb = TRUNK_BAND
+    for j in ("lowertrunk", "uppertrunk", "neck", "head"):
+        out[j] = _ramp(points, planes[j], tb * L[JOINT_PARENT[j]], tb * L[j])
+    # the neck's plane, level with the shoulders, would take a T-posed arm: it hands over to
+    # the neck only near the neck's bone (NECK_RADIUS)
+    half_width = 0.5 * float(np.linalg.norm(joints[IDX["left_upperarm"]] -
+                                            joints[IDX["right_upperarm"]]))
+    out["neck"] = out["neck"] * _near_segment(points, joints[IDX["neck"]], tails[IDX["neck"]],
+                                              NECK_RADIUS[0] * half_width,
+                                              NECK_RADIUS[1] * half_width)
+    hip_gap = float(np.linalg.norm(joints[IDX["left_thigh"]] - joints[IDX["right_thigh"]]))
+    mid = planes["left_midline"]
+    m_left = _ramp(points, mid, MIDLINE_BAND * hip_gap, MIDLINE_BAND * hip_gap)
+    for s in _SIDES:
+        thigh, calf, foot = (f"{s}_{p}" for p in ("thigh", "calf", "foot"))
+        hip = _ramp(points, planes[thigh], band * L[thigh], band * L[thigh])
+        out[f"{s}_leg"] = hip * (m_left if s == "left" else 1.0 - m_left)
+        out[calf] = _ramp(points, planes[calf], band * L[thigh], band * L[calf])
+        out[foot] = _ramp(points, planes[foot], band * L[calf], band * L[foot])
+        sh, ua, la, hand = (f"{s}_{p}" for p in ("shoulder", "upperarm", "lowerarm", "hand"))
+        three_fifths = _ramp(points, planes[sh], tb * L["uppertrunk"], tb * L[sh])
+        shoulder = _ramp(points, planes[ua], tb * L[sh], band * L[ua])
+        # past ARM_ALONG[1] of the way down the upper arm the attachment is whole whatever
+        # side of the shoulder plane (a heavy arm's inner elbow lies medial of it) ...
+        j_ua = joints[IDX[ua]]
+        axis = tails[IDX[ua]] - j_ua
+        u_ua = (points - j_ua) @ axis / max(float(axis @ axis), 1e-12)
+        along = np.clip((u_ua - ARM_ALONG[0]) / (ARM_ALONG[1] - ARM_ALONG[0]), 0.0, 1.0)
+        shoulder = 1.0 - (1.0 - shoulder) * (1.0 - along)
+        # ... and off the upper arm's own region it holds only near the arm's bone
+        # (ARM_RADIUS): the shoulder plane runs on down the side of the trunk
+        near_arm = _near_segment(points, j_ua, tails[IDX[ua]], ARM_RADIUS[0] * L[ua],
+                                 ARM_RADIUS[1] * L[ua])
+        # the 3/5 plane tilts up towards the midline and down the side of the trunk: it hands
+        # the trunk to the clavicle only near the clavicle's bone, and not where the neck's
+        # switch has taken over (the back of the head is beyond the plane too)
+        near_clavicle = _near_segment(points, joints[IDX[sh]], tails[IDX[sh]],
+                                      CLAVICLE_RADIUS[0] * L[sh], CLAVICLE_RADIUS[1] * L[sh])
+        girdle = three_fifths * near_clavicle * (1.0 - out["neck"])
+        out[f"{s}_girdle"] = girdle
+        out[ua] = shoulder * near_arm
+        out[f"{ua}_own"] = shoulder
+        out[la] = _ramp(points, planes[la], band * L[ua], band * L[la])
+        out[hand] = _ramp(points, planes[hand], band * L[la], band * L[hand])
+    return out
 
 
 def blend_weights(vertices: np.ndarray, region: np.ndarray, u: np.ndarray, joints: np.ndarray,
-                  tails: np.ndarray, *, band: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
-    """Blending weights per vertex.
+                  tails: np.ndarray, *, band: float = DEFAULT_BAND,
+                  planes: Mapping[str, Plane] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Blending weights per vertex, continuous across every region boundary.
 
-    vertices : (n, 3) float64; region : (n,) int (-1: dropped vertex, all-zero weights);
-    u : (n,) float64 position along the region's bone; joints, tails : (19, 3).
-    band : width of the deformable band at each end of a bone, as a fraction of its length.
-    Returns bones (n, 4) int16 and weights (n, 4) float32 (sorted by weight, zero-padded).
+    vertices : (n, 3) float64 internal frame
+    region   : (n,) int index into JOINT_NAMES (-1: dropped vertex, all-zero weights)
+    u        : (n,) float64 position along the region's bone (kept for the call's shape; the
+               switches measure the same ramp along each plane's normal, see the module
+               docstring)
+    joints, tails : (19, 3) float64
+    band     : switch ramp on each side of a plane, as a fraction of that side's bone length
+               (0 < band <= 0.5: at 0.5 the ramps of a bone's two ends meet in its middle)
+    planes   : joint name -> Plane as from :func:`scanrig.mapping.all_planes` (bisector,
+               shoulder, three_fifths and the two ``*_midline`` planes); None: the planes
+               :func:`skeleton_planes` builds from the skeleton alone
+    Returns bones (n, 4) int16 and weights (n, 4) float32, sorted by weight, zero-padded; a
+    vertex with more than four non-zero influences keeps its four largest, renormalised.
     """
-    n = len(vertices)
-    B = np.zeros((n, N_INFLUENCES), dtype=np.int64)     # candidate bones per vertex
-    W = np.zeros((n, N_INFLUENCES), dtype=np.float64)
+    V = np.asarray(vertices, dtype=np.float64)
+    region = np.asarray(region)
+    n = len(V)
+    if planes is None:
+        planes = skeleton_planes(joints, tails)
     kept = region >= 0
-    reg = np.where(kept, region, 0)
-    parent_idx = np.array([IDX[JOINT_PARENT[j]] if JOINT_PARENT[j] else -1 for j in JOINT_NAMES])
-    child_idx = np.array([IDX[TAIL_CHILD[j]] if TAIL_CHILD[j] else -1 for j in JOINT_NAMES])
-    multi = np.isin(reg, [IDX[m] for m in MULTI_LINK]) & kept
-    two = kept & ~multi
-    uu = np.clip(u, 0.0, 1.0)
-    # two-link: 1.0 inside the bone, falling to 0.5 at a joint across the band; the rest
-    # goes to the neighbouring bone (parent at the proximal end, child at the distal end)
-    w_self = np.where(two, 1.0, 0.0)
-    p = parent_idx[reg]
-    prox = two & (uu < band) & (p >= 0)
-    w_self[prox] = 0.5 + 0.5 * uu[prox] / band
-    B[:, 1] = np.maximum(p, 0)
-    W[prox, 1] = 1.0 - w_self[prox]
-    c = child_idx[reg]
-    dist = two & (uu > 1.0 - band) & (c >= 0)
-    w_tail = 0.5 + 0.5 * (1.0 - uu[dist]) / band
-    B[:, 2] = np.maximum(c, 0)
-    W[dist, 2] = w_self[dist] * (1.0 - w_tail)
-    w_self[dist] *= w_tail
-    B[:, 0] = reg
-    W[:, 0] = w_self
-    # multi-link: inverse-square distance to the two nearest of the bones meeting there
-    for m in MULTI_LINK:
-        sel = np.flatnonzero(multi & (reg == IDX[m]))
-        if sel.size == 0:
-            continue
-        names = sorted({m, *CHILDREN[m], *([JOINT_PARENT[m]] if JOINT_PARENT[m] else [])})
-        ids = np.array([IDX[x] for x in names])
-        P = vertices[sel]
-        d = np.stack([_segment_distance(P, np.broadcast_to(joints[i], P.shape),
-                                        np.broadcast_to(tails[i], P.shape)) for i in ids], 1)
-        d = np.maximum(d, 1e-4)
-        near = np.argsort(d, axis=1)[:, :2]
-        dd = np.take_along_axis(d, near, 1)
-        w = 1.0 / dd ** 2
-        w /= w.sum(axis=1, keepdims=True)
-        B[sel, :2] = ids[near]
-        W[sel, :2] = w
-        B[sel, 2:] = 0
-        W[sel, 2:] = 0.0
-    order = np.argsort(-W, axis=1, kind="stable")
+    reg = np.where(kept, region, 0).astype(np.int64)
+    sw = _switch_values(V, planes, np.asarray(joints, float), np.asarray(tails, float), band)
+    # a switch outside the regions that evaluate it is fixed: 1 inside its subtree, else 0
+    for k, (evaluated, subtree) in SWITCHES.items():
+        ev = np.zeros(len(JOINT_NAMES), dtype=bool)
+        ev[[IDX[r] for r in evaluated]] = True
+        fixed = np.zeros(len(JOINT_NAMES))
+        fixed[[IDX[r] for r in subtree]] = 1.0
+        sw[k] = np.where(ev[reg], sw[k], fixed[reg])
+    for s in _SIDES:
+        ua = f"{s}_upperarm"
+        sw[ua] = np.where(reg == IDX[ua], sw.pop(f"{ua}_own"), sw[ua])
+    W = np.zeros((n, len(JOINT_NAMES)))
+    limbs = ("left_leg", "right_leg", "left_arm", "right_arm", "neck")
+    # an arm is reached beyond its girdle switch (the clavicle's) or its shoulder switch
+    # (the upper arm's, which passes by the clavicle)
+    arm = {s: 1.0 - (1.0 - sw[f"{s}_girdle"]) * (1.0 - sw[f"{s}_upperarm"]) for s in _SIDES}
+    attach = np.stack([sw["left_leg"], sw["right_leg"], arm["left"], arm["right"], sw["neck"]], 1)
+    attach /= np.maximum(attach.sum(1, keepdims=True), 1.0)
+    trunk = 1.0 - attach.sum(1)
+    lt, ut = sw["lowertrunk"], sw["uppertrunk"]
+    W[:, IDX["hips"]] = trunk * (1.0 - lt)
+    W[:, IDX["lowertrunk"]] = trunk * lt * (1.0 - ut)
+    W[:, IDX["uppertrunk"]] = trunk * lt * ut
+    chains = {"left_leg": ("left_thigh", "left_calf", "left_foot"),
+              "right_leg": ("right_thigh", "right_calf", "right_foot"),
+              "left_arm": ("left_shoulder", "left_upperarm", "left_lowerarm", "left_hand"),
+              "right_arm": ("right_shoulder", "right_upperarm", "right_lowerarm", "right_hand"),
+              "neck": ("neck", "head")}
+    for i, limb in enumerate(limbs):
+        mass = attach[:, i]
+        chain = chains[limb]
+        if limb.endswith("_arm"):
+            side = limb.split("_")[0]
+            upper = sw[f"{side}_upperarm"]
+            share = np.divide(upper, arm[side], out=np.zeros(n), where=arm[side] > 0)
+            W[:, IDX[chain[0]]] = mass * (1.0 - share)
+            mass = mass * share
+            chain = chain[1:]
+        for b, nxt in zip(chain, chain[1:] + (None,)):  # each bone passes on to its child
+            on = sw[nxt] if nxt is not None else 0.0
+            W[:, IDX[b]] = mass * (1.0 - on)
+            mass = mass * on
+    W[~kept] = 0.0
+    order = np.argsort(-W, axis=1, kind="stable")[:, :N_INFLUENCES]
     wt = np.take_along_axis(W, order, 1)
-    bones = np.take_along_axis(B, order, 1)
     s = wt.sum(axis=1, keepdims=True)
     wt = np.where(s > 0, wt / np.where(s > 0, s, 1.0), 0.0)
-    bones = np.where(wt > 0, bones, 0).astype(np.int16)
+    bones = np.where(wt > 0, order, 0).astype(np.int16)
     return bones, wt.astype(np.float32)

@@ -53,7 +53,9 @@ def _chain():
     """hips -> left_thigh -> left_calf -> left_foot along -Y, 0.4 m each."""
     joints = np.zeros((19, 3))
     tails = np.zeros((19, 3))
+    joints[I["hips"]] = [0.0, 1.0, 0]
     joints[I["left_thigh"]] = [0.1, 1.0, 0]
+    joints[I["right_thigh"]] = [-0.1, 1.0, 0]                # the other leg, mirrored
     joints[I["left_calf"]] = [0.1, 0.6, 0]
     joints[I["left_foot"]] = [0.1, 0.2, 0]
     tails[I["left_thigh"]] = joints[I["left_calf"]]
@@ -65,7 +67,8 @@ def _chain():
 def test_two_link_blend_is_half_at_the_joint_and_one_inside():
     joints, tails = _chain()
     calf = I["left_calf"]
-    v = np.array([[0.1, 0.6 - 1e-9, 0.05], [0.1, 0.4, 0.05], [0.1, 0.2 + 1e-9, 0.05]])
+    # the last point is on the (tilted) ankle plane
+    v = np.array([[0.1, 0.6 - 1e-9, 0.05], [0.1, 0.4, 0.05], [0.1, 0.2 + 1e-9, 0.0]])
     region = np.full(3, calf)
     u, _, _ = bone_coordinates(v, region, joints, tails)
     bones, w = blend_weights(v, region, u, joints, tails, band=0.2)
