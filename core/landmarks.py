@@ -4,10 +4,9 @@ Primary: head_top, neck, armpits, crotch, fingertips (ends of the arms), toes (e
 legs).  Secondary: acromion, elbow, wrist, chest, waist, hip, knee, ankle.  Every landmark is
 a point of the scan's surface with a confidence in [0, 1].
 
-Where the surface gives no sharp cue (knee, ankle, elbow along a straight limb), the search
-window along the limb is centred by the classic anthropometric segment proportions of
-Drillis and Contini (in Winter, *Biomechanics and Motor Control of Human Movement*):
-knee at 0.285 H, ankle at 0.039 H, and the local shape picks the point inside the window.
+Where the surface gives no sharp cue (knee, ankle, waist, chest, neck), the height is a
+share of a segment measured on the body itself (the leg from floor to crotch, the trunk from
+crotch to armpit), fitted by scripts/fit_landmark_heights.py; never a share of the stature.
 """
 from __future__ import annotations
 
@@ -16,7 +15,7 @@ from typing import Callable
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.ndimage import median_filter, uniform_filter1d
+from scipy.ndimage import median_filter
 from scipy.spatial import cKDTree
 
 from .errors import LandmarkError, ScanRigError
@@ -26,9 +25,16 @@ from .segmentation import (SIDES, Segmentation, find_arm_tips, find_legs, find_t
                            trace_limb)
 from .slicing import slice_mesh
 
-# Drillis & Contini segment proportions, fractions of stature
-KNEE_HEIGHT = 0.285
-ANKLE_HEIGHT = 0.039
+#: heights of the landmarks without a sharp slice cue, as shares of segments measured on
+#: the body itself (scripts/fit_landmark_heights.py: least squares on the first ten
+#: reference scans, held-out median height error 5-15 mm; the neck's 28 mm): knee and ankle
+#: on floor -> crotch (the leg's own length), waist and chest on crotch -> armpit, neck on
+#: armpit -> head top
+KNEE_ON_LEG = 0.653
+ANKLE_ON_LEG = 0.089
+WAIST_ON_TRUNK = 0.447
+CHEST_ON_TRUNK = 0.991
+NECK_ABOVE_ARMPIT = 0.419
 # neck base and skull base along crotch -> head top (from the same tables: shoulder 0.818 H,
 # chin 0.870 H, crotch ~0.47 H; expressed on the trunk so that it follows the body's own
 # crotch and head top)
@@ -224,22 +230,20 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
         probe = np.array([cx, crotch_y, trunk.centers[ip, 2]])
         crotch_pt = _snap(tree, Vk, probe)
         lm["crotch"] = Landmark(crotch_pt, "auto", crotch_conf)
-    neck_y = crotch_y + NECK_ON_TRUNK * (top_y - crotch_y)
-    lm["neck"] = Landmark(_front_point(Vk, trunk_axis, neck_y, sc), "auto", 0.7)
-    ap = min(armpit_y.values()) if armpit_y else crotch_y + 0.34 * H
-    tw = trunk.extents.max(axis=1)
-    ty = trunk.centers[:, 1]
-    win = (ty > crotch_y + 0.25 * (ap - crotch_y)) & (ty < crotch_y + 0.8 * (ap - crotch_y))
-    if win.any():
-        sm = uniform_filter1d(tw, 5)
-        waist_y = float(ty[win][np.argmin(sm[win])])
-        wconf = 0.7
+    if armpit_y:
+        ap = float(np.mean(list(armpit_y.values())))
+        neck_y = ap + NECK_ABOVE_ARMPIT * (top_y - ap)
+        tconf = 0.6 * min(arm_conf.values()) / 0.8
     else:
-        waist_y, wconf = crotch_y + 0.5 * (ap - crotch_y), 0.3
-    lm["waist"] = Landmark(_front_point(Vk, trunk_axis, waist_y, sc), "auto", wconf)
-    chest_y = ap + 0.03 * sc
-    lm["chest"] = Landmark(_front_point(Vk, trunk_axis, chest_y, sc), "auto",
-                           0.6 if armpit_y else 0.2)
+        # no armpit: the trunk's share from Drillis & Contini's tables (a weak cue)
+        neck_y = crotch_y + NECK_ON_TRUNK * (top_y - crotch_y)
+        ap = neck_y - NECK_ABOVE_ARMPIT / (1 - NECK_ABOVE_ARMPIT) * (top_y - neck_y)
+        tconf = 0.2
+    lm["neck"] = Landmark(_front_point(Vk, trunk_axis, neck_y, sc), "auto", tconf)
+    for name, share in (("waist", WAIST_ON_TRUNK), ("chest", CHEST_ON_TRUNK)):
+        y = crotch_y + share * (ap - crotch_y)
+        lm[name] = Landmark(_front_point(Vk, trunk_axis, y, sc), "auto",
+                            tconf * (crotch_conf / 0.9))
     # ---- arms ----------------------------------------------------------------------------
     arm_axes: dict[str, np.ndarray] = {}
     for sign, side in ((1.0, "left"), (-1.0, "right")):
@@ -281,7 +285,7 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
 
 #: confidence of each arm landmark when the arm is found by the slices (scaled down with
 #: the arm's own confidence)
-ARM_CONFIDENCE = {"armpit": 0.8, "acromion": 0.6, "elbow": 0.5, "wrist": 0.6}
+ARM_CONFIDENCE = {"armpit": 0.8, "acromion": 0.6, "elbow": 0.5, "wrist": 0.6, "fingertip": 0.9}
 
 
 def _analysis(H, crotch_y, armpit_y, tpose, lm, missing, offsets, axis_depth, s, trunk, legs,
@@ -398,11 +402,15 @@ def _arm_landmarks(Vk, tree, s, trunk, lt, armpit, armpit_y, sign, tpose, H):
     s_el = 0.5 * (cum[iw] + cum[-1])
     ie = int(np.searchsorted(cum, s_el))
     ie = min(max(ie, iw + 1), len(C) - 1)
-    out_dir = np.array([sign, 0.0, 0.0])
-    out_dir -= lt.normals[ie] * (out_dir @ lt.normals[ie])
-    lms = {"armpit": armpit, "acromion": acromion,
-           "wrist": _section_point(lt, iw, (0, 0, 1)),
-           "elbow": _section_point(lt, ie, out_dir)}
+    # the operator clicks the surface nearest each joint (the joint sits behind the
+    # section's centre) and the fingertip farthest from the wrist
+    wrist_c = lt.centers[iw]
+    hand_pts = np.concatenate(lt.points[:iw + 1]
+                              + [Vk[tree.query_ball_point(lt.centers[0], 0.03 * H / 1.7)]])
+    tip = hand_pts[int(np.argmax(np.linalg.norm(hand_pts - wrist_c, axis=1)))]
+    lms = {"armpit": armpit, "acromion": acromion, "fingertip": tip,
+           "wrist": _posterior_point(lt, iw, WRIST_POSTERIOR),
+           "elbow": _posterior_point(lt, ie, ELBOW_POSTERIOR)}
     depth = np.array([np.ptp(q[:, 2]) if len(q) else np.nan for q in lt.points])
     depth = median_filter(np.nan_to_num(depth, nan=float(np.nanmedian(depth))), size=5,
                           mode="nearest")
@@ -424,10 +432,10 @@ def _leg_landmarks(Vk, s, trunk, t, crotch_y, sign, H):
     depth, width = np.median(t.extents[upper], axis=0)     # (z, x) for horizontal slices
     joint = np.array([hx + sign * HIP_LATERAL * width, hy, hz - HIP_POSTERIOR * depth])
     hip_lm = _surface_extreme(_trunk_points_at(s, trunk, hy), (sign, 0.0, 0.0))
-    ky, ay = KNEE_HEIGHT * H, ANKLE_HEIGHT * H
+    ky, ay = KNEE_ON_LEG * crotch_y, ANKLE_ON_LEG * crotch_y
     lms = {"hip": (hip_lm, 0.6),
            "knee": (_front_point(Vk, A, ky, sc, near_axis=True), 0.5),
-           "ankle": (_side_point(Vk, A, ay, sc, sign), 0.5)}
+           "ankle": (_nearest_section_point(Vk, A, ay, sc, ANKLE_POSTERIOR), 0.5)}
     axis = np.concatenate([joint[None], A[A[:, 1] < hy][::-1]])
     d_leg = median_filter(t.extents[:, 0], size=5, mode="nearest")[A[:, 1] < hy][::-1]
     return lms, joint - hip_lm, axis, np.concatenate([d_leg[:1], d_leg])
@@ -519,34 +527,35 @@ def _front_point(Vk: np.ndarray, axis: np.ndarray, y: float, sc: float, *,
                  near_axis: bool = False) -> np.ndarray:
     """The most forward (+Z) surface point at height ``y`` near the axis."""
     c = point_at_height(axis, y)
-    m = np.abs(Vk[:, 1] - y) < 0.006 * sc
-    m &= np.abs(Vk[:, 0] - c[0]) < (0.06 if near_axis else 0.03) * sc
+    # a limb: the most forward point of a thin band near its axis; the trunk: the most
+    # forward point on its midline (the sternum, not one of the two breasts or pectorals
+    # an operator might take: their height is the same; the most
+    # forward point within 0.03 H up or down, as make_landmarks.py's operator does)
+    m = np.abs(Vk[:, 1] - y) < (0.006 if near_axis else 0.03) * sc
+    m &= np.abs(Vk[:, 0] - c[0]) < (0.06 if near_axis else 0.015) * sc
+    m &= Vk[:, 2] > c[2]
     q = Vk[m]
     if len(q) == 0:
         return c
     return q[int(np.argmax(q[:, 2]))]
 
 
-def _side_point(Vk: np.ndarray, axis: np.ndarray, y: float, sc: float, sign: float) -> np.ndarray:
-    """The outermost (lateral) surface point at height ``y`` near the axis."""
+def _posterior_point(trace, i: int, posterior: float) -> np.ndarray:
+    """The point of cross-section ``i`` of a limb trace nearest the joint: its centre moved
+    back (-Z) by ``posterior`` of the section's front-to-back depth."""
+    q = trace.points[i]
+    c = trace.centers[i] - np.array([0.0, 0.0, posterior * float(np.ptp(q[:, 2]))])
+    return q[int(np.argmin(np.linalg.norm(q - c, axis=1)))]
+
+
+def _nearest_section_point(Vk: np.ndarray, axis: np.ndarray, y: float, sc: float,
+                           posterior: float) -> np.ndarray:
+    """The surface point at height ``y`` nearest the joint: the limb's centre there moved
+    back by ``posterior`` of its depth."""
     c = point_at_height(axis, y)
     m = (np.abs(Vk[:, 1] - y) < 0.006 * sc) & (np.linalg.norm((Vk - c)[:, [0, 2]], axis=1) < 0.1 * sc)
     q = Vk[m]
     if len(q) == 0:
         return c
-    return q[int(np.argmax(sign * q[:, 0]))]
-
-
-def _section_point(trace, i: int, direction) -> np.ndarray:
-    """The surface point of cross-section ``i`` of a limb trace seen from its centre in
-    ``direction``: the point at the smallest angle from it, among the points not far out
-    (a slice that also grazes the hand or the other arm has points well beyond the limb's
-    own radius)."""
-    q = trace.points[i]
-    rel = q - trace.centers[i]
-    r = np.linalg.norm(rel, axis=1)
-    near = r <= 1.3 * np.median(r)
-    d = np.asarray(direction, float)
-    d = d / np.linalg.norm(d)
-    cos = (rel @ d) / np.maximum(r, 1e-12)
-    return q[int(np.argmax(np.where(near, cos, -np.inf)))]
+    c = c - np.array([0.0, 0.0, posterior * float(np.ptp(q[:, 2]))])
+    return q[int(np.argmin(np.linalg.norm(q - c, axis=1)))]

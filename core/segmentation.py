@@ -16,7 +16,7 @@ from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from .errors import ScanError
-from .slicing import Slices, plane_basis
+from .slicing import Slices, crossing_components, plane_basis
 
 SIDES = ("left", "right")
 
@@ -383,6 +383,8 @@ def trace_limb(vertices: np.ndarray, tree: cKDTree, tip: np.ndarray, direction: 
     edges, vertex_edges : (e, 2) int64 mesh edges over ``vertices`` and the (n, e) sparse
     vertex-edge incidence; with them each cross-section is the exact contour where edges
     cross the plane (dense, so near-touching pieces stay apart), else the vertices of a slab.
+    Points of a cross-section are one piece when a ``cell`` grid joins them or (with
+    ``edges``) when their edges share a vertex, so a coarse mesh's section stays whole.
     The trace stops when the cross-section grows to ``merge_ratio`` times the running
     median size (it has reached the trunk: the armpit), when ``stop(center)`` is true (the
     centre is kept), or when it finds nothing.
@@ -397,12 +399,15 @@ def trace_limb(vertices: np.ndarray, tree: cKDTree, tip: np.ndarray, direction: 
         if not idx:
             break
         if edges is not None:
-            eid = np.unique(vertex_edges[idx].indices)
+            # edges at the ball's vertices (an edge met from both ends is listed twice: its
+            # crossing twice, which changes no box and no piece)
+            eid = vertex_edges[idx].indices
             a, b = vertices[edges[eid, 0]], vertices[edges[eid, 1]]
             ha, hb = (a - c) @ d, (b - c) @ d
             x = (ha * hb < 0) | ((ha == 0) & (hb != 0))
             t = ha[x] / (ha[x] - hb[x])
             q = a[x] + (b[x] - a[x]) * t[:, None]
+            ends = edges[eid[x]]
         else:
             q = vertices[idx]
             h = (q - c) @ d
@@ -422,6 +427,9 @@ def trace_limb(vertices: np.ndarray, tree: cKDTree, tip: np.ndarray, direction: 
             occ = ndimage.binary_dilation(occ)
         lab, n = ndimage.label(occ, structure=np.ones((3, 3), bool))
         pl = lab[ij[:, 0], ij[:, 1]]
+        if edges is not None:
+            # the mesh's connectivity joins a coarse mesh's sparse crossings into one contour
+            pl = crossing_components(ends, np.zeros(len(q), np.int64), pl)
         # the piece nearest the running centre
         dist = np.linalg.norm(uv, axis=1)
         mine = pl == pl[np.argmin(dist)]

@@ -1,0 +1,79 @@
+#!/usr/bin/env python3
+"""Fit the heights of the landmarks without a sharp surface cue, on the body's own segments.
+
+Usage: scripts/fit_landmark_heights.py
+
+The waist and chest are clicked at the heights of the lumbar and thoracic spine joints, the
+neck at the base of the neck, the knee at the knee joint (make_landmarks.py).  None has a
+sharp cue on a horizontal slice, so each is placed at a fixed share of a segment that
+detection measures on the body itself:
+
+- knee   : share of the crotch height (the leg's own length, floor to crotch)
+- ankle  : share of the crotch height
+- waist  : share of crotch -> armpit (the trunk below the arms)
+- chest  : share of crotch -> armpit
+- neck   : share of armpit -> head top
+
+Fitted (least squares of the share) on the FIT scans, the first ten reference scans of
+../shared/scans (the MakeHuman bodies with ordinary proportions), and evaluated on the
+others (the ten with unusual proportions and the sample): prints each share and the
+median / max height error on both sets.  The values printed are the constants in
+scanrig/landmarks.py.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from eval_landmarks import _make_landmarks_module, default_scans, detect  # noqa: E402
+
+FIT = ("adult_male", "adult_female", "child", "older_heavy_female", "tall_muscular_tpose",
+       "thin_female_metres_yup", "male_floor_outliers_yaw30", "female_arms_close",
+       "adult_male_dense", "male_hair_hole_seams")
+#: landmark -> (segment start, segment end) names: "floor", "crotch", "armpit", "top"
+SEGMENTS = {"knee": ("floor", "crotch"), "ankle": ("floor", "crotch"),
+            "waist": ("crotch", "armpit"), "chest": ("crotch", "armpit"),
+            "neck": ("armpit", "top")}
+
+
+def measure() -> dict:
+    """scan -> {"floor", "crotch", "armpit", "top", and each landmark's clicked height}."""
+    ml = _make_landmarks_module()
+    out = {}
+    for path in default_scans():
+        ns, a, _ = detect(path)
+        if isinstance(a, Exception) or "crotch" not in a.landmarks or not a.armpit_y:
+            print(f"{path.stem}: skipped (crotch or armpits missing)")
+            continue
+        ref = ml.landmarks(str(path))
+        y = lambda n: float(ns.frame.to_internal(np.asarray(ref[n]["position"]))[1])  # noqa
+        row = {"floor": 0.0, "crotch": a.crotch_y, "armpit": float(np.mean(list(a.armpit_y.values()))),
+               "top": float(ns.vertices[ns.kept][:, 1].max())}
+        row.update({"knee": 0.5 * (y("left_knee") + y("right_knee")),
+                    "ankle": 0.5 * (y("left_ankle") + y("right_ankle")),
+                    "waist": y("waist"), "chest": y("chest"), "neck": y("neck")})
+        out[path.stem] = row
+    return out
+
+
+def main() -> int:
+    rows = measure()
+    fit = [r for n, r in rows.items() if n in FIT]
+    rest = [r for n, r in rows.items() if n not in FIT]
+    print(f"fitted on {len(fit)} scans: {', '.join(n for n in rows if n in FIT)}")
+    print(f"evaluated on {len(rest)}: {', '.join(n for n in rows if n not in FIT)}")
+    for name, (a, b) in SEGMENTS.items():
+        share = lambda r: (r[name] - r[a]) / (r[b] - r[a])  # noqa: E731
+        k = float(np.mean([share(r) for r in fit]))
+        err = lambda rs: np.abs([r[a] + k * (r[b] - r[a]) - r[name] for r in rs]) * 1000  # noqa
+        ef, er = err(fit), err(rest)
+        print(f"{name:6s} share of {a}->{b}: {k:.3f}   fit median {np.median(ef):5.1f} max "
+              f"{ef.max():5.1f} mm   held out median {np.median(er):5.1f} max {er.max():5.1f} mm")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,127 @@
+"""Detection stages on small procedural meshes with exact answers, and detection that never
+refuses a body (the shared scans that used to be refused)."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from helpers import cylinder
+from scanrig.errors import ScanError
+from scanrig.landmarks import analyse_body
+from scanrig.meshio import load_mesh
+from scanrig.normalize import body_pieces, mesh_components, normalize_scan
+from scanrig.segmentation import contour_notch, trace_limb
+from scanrig.skeleton_def import LANDMARK_NAMES
+from scanrig.slicing import crossing_components, slice_mesh, unique_edges
+
+SCANS = Path(__file__).resolve().parents[2].parent / "shared" / "scans"
+
+
+def _two_circles(r: float, d: float, n: int = 20000) -> np.ndarray:
+    """(p, 3) points of the outline of two overlapping circles of radius r at x = +-d."""
+    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    pts = []
+    for c in (-d, d):
+        p = np.stack([c + r * np.cos(t), np.zeros(n), r * np.sin(t)], 1)
+        other = np.hypot(p[:, 0] + c, p[:, 2])          # distance to the other centre
+        pts.append(p[other >= r])
+    return np.concatenate(pts)
+
+
+def test_two_lobed_contour_notch_is_exact():
+    r, d = 0.08, 0.05
+    notch = contour_notch(_two_circles(r, d), d, -d)
+    # lobes reach z = +-r at their centres; the midline band |x| < 0.16 d reaches the
+    # inner arcs at x = +-0.16 d: z = sqrt(r^2 - (0.84 d)^2)
+    expected = (r - np.sqrt(r * r - (0.84 * d) ** 2)) / r
+    assert notch == pytest.approx(expected, abs=2e-3)
+
+
+def test_separate_lobes_have_an_infinite_notch_and_one_circle_none():
+    apart = _two_circles(0.05, 0.2)
+    assert contour_notch(apart, 0.2, -0.2) == np.inf
+    t = np.linspace(0, 2 * np.pi, 4000, endpoint=False)
+    one = np.stack([0.1 * np.cos(t), np.zeros_like(t), 0.1 * np.sin(t)], 1)
+    assert contour_notch(one, 0.05, -0.05) == pytest.approx(0.0, abs=0.05)
+
+
+def test_coarse_cylinder_cross_section_is_one_piece():
+    # six faces around a 0.2 m radius: crossings 0.2 m apart, far more than the 12 mm grid
+    v, f = cylinder(0.2, 0.0, 1.0, n_around=6, n_along=4, capped=False)
+    s = slice_mesh(v, unique_edges(f), spacing=0.05, origin=0.01)
+    assert np.all(np.bincount(s.piece_plane) == 1)
+    # each plane links to the next through the edges that cross both
+    assert len(s.links) == s.n_planes - 1
+
+
+def test_crossings_of_edges_sharing_a_vertex_join():
+    ends = np.array([[0, 1], [0, 2], [5, 6], [6, 7]])
+    piece = crossing_components(ends, np.zeros(4, np.int64), np.arange(4))
+    assert piece[0] == piece[1] and piece[2] == piece[3] and piece[0] != piece[2]
+    # the same vertices in another plane do not join
+    piece = crossing_components(ends, np.array([0, 1, 0, 0]), np.arange(4))
+    assert piece[0] != piece[1]
+
+
+def test_trace_limb_keeps_a_coarse_limb_whole():
+    from scipy.spatial import cKDTree
+    import scipy.sparse as sp
+    v, f = cylinder(0.05, 0.0, 0.6, n_around=6, n_along=4, capped=False)
+    e = unique_edges(f)
+    ve = sp.csr_matrix((np.ones(2 * len(e), np.int8), (e.ravel(), np.repeat(np.arange(len(e)), 2))),
+                       shape=(len(v), len(e)))
+    lt = trace_limb(v, cKDTree(v), np.array([0.0, 0.02, 0.0]), np.array([0.0, 1.0, 0.0]),
+                    step=0.02, slab=0.01, reach=0.15, edges=e, vertex_edges=ve)
+    # every section is the whole hexagon: 0.1 m across (vertex to vertex) by 0.087 m
+    assert len(lt.centers) > 20
+    np.testing.assert_allclose(lt.centers[:, [0, 2]], 0.0, atol=1e-6)
+    np.testing.assert_allclose(lt.sizes, 0.5 * (0.1 + 0.1 * np.sqrt(3) / 2), atol=1e-6)
+
+
+def test_scan_in_parts_is_one_body():
+    trunk = cylinder(0.15, 0.8, 1.6)
+    legs = [cylinder(0.06, 0.0, 0.795, center=(x, 0.0)) for x in (-0.08, 0.08)]
+    far = cylinder(0.15, 0.0, 1.6, center=(3.0, 0.0))
+    parts = [trunk, *legs, far]
+    v = np.concatenate([p[0] for p in parts])
+    offs = np.cumsum([0] + [len(p[0]) for p in parts[:-1]])
+    f = np.concatenate([p[1] + o for p, o in zip(parts, offs)])
+    comp = mesh_components(len(v), f)
+    chosen = body_pieces(v, comp, axis=1)
+    picked = np.isin(comp, chosen)
+    # the trunk and both legs (5 mm below it), not the piece 3 m away
+    assert picked[:offs[3]].all() and not picked[offs[3]:].any()
+    assert np.ptp(v[picked, 1]) == pytest.approx(1.6)
+
+
+@pytest.mark.skipif(not SCANS.is_dir(), reason="../shared/scans is absent (a user's clone)")
+def test_scan_in_parts_stature_is_the_whole_body():
+    import json
+    path = SCANS / "female_in_parts_30k.ply"
+    ns = normalize_scan(*load_mesh(path))
+    truth = json.loads(path.with_suffix(".truth.json").read_text())
+    assert ns.height == pytest.approx(truth["height"] * {"m": 1, "cm": 0.01, "mm": 0.001}[truth["units"]],
+                                      abs=0.01)
+
+
+@pytest.mark.skipif(not SCANS.is_dir(), reason="../shared/scans is absent (a user's clone)")
+@pytest.mark.parametrize("name", ["female_arms_touching", "female_in_parts_30k",
+                                  "heavy_female_thighs_touch", "male_coarse_25k_floor"])
+def test_detection_never_refuses_a_body(name):
+    ns = normalize_scan(*load_mesh(SCANS / f"{name}.ply"))
+    faces = ns.faces[ns.kept[ns.faces].all(axis=1)]
+    a = analyse_body(ns.vertices, unique_edges(faces), ns.kept, ns.height)
+    # every landmark is either proposed or missing with a reason, never both
+    assert set(a.landmarks) | set(a.missing) == set(LANDMARK_NAMES)
+    assert not set(a.landmarks) & set(a.missing)
+    assert all(isinstance(r, str) and r for r in a.missing.values())
+    for lm in a.landmarks.values():
+        assert 0.0 <= lm.confidence <= 1.0 and np.isfinite(lm.position).all()
+
+
+def test_a_ball_is_refused_with_one_line():
+    from corpus import icosphere
+    v, f = icosphere(4)
+    v = v * np.array([250.0, 150.0, 850.0]) + np.array([0.0, 0.0, 850.0])
+    with pytest.raises(ScanError, match="not a standing person"):
+        normalize_scan(v, f)
