@@ -7,12 +7,19 @@
   JOINT_NAMES), in the scan's units (``rig.frame.units``) and scanrig's axes (+Y up, facing
   +Z: BVH's usual axes), rest pose = the scanned pose; or
 - ``.glb``: the skinned rig with the motion, through ``scanrig.gltf.write_glb``.
+
+There is no skinning choice: a ``.glb`` stores the skin (joints, weights, inverse bind
+matrices) and the joint animation, and every glTF viewer skins it linearly, as the glTF 2.0
+specification defines; dual-quaternion skinning could only be stored as baked per-frame
+vertex positions, which glTF has no standard way to animate (morph targets are blended, not
+sequenced), and a ``.bvh`` has no mesh.  DQS stays where it changes what is seen: the
+window's playback and :class:`scanrig.skinning.SkinBinding`.
 """
 from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Mapping
 
 import numpy as np
 
@@ -26,8 +33,6 @@ Progress = Callable[[float, str], None] | None
 
 #: output extensions animate_command writes
 FORMATS: tuple[str, ...] = (".bvh", ".glb")
-#: skinning methods; glTF viewers skin linearly, so ".glb" takes only "lbs"
-SKINNING: tuple[str, ...] = ("lbs", "dqs")
 
 
 def animation_to_bvh(animation: Animation, skeleton, *, units_per_metre: float = 1.0,
@@ -82,8 +87,9 @@ def _write_glb(path: Path, rig, animation: Animation) -> None:
 
 def animate_command(rig_path: str | os.PathLike, motion_path: str | os.PathLike,
                     out_path: str | os.PathLike, *, fps: float | None = None,
-                    skinning: str = "lbs", progress: Progress = None,
-                    joint_map: str | os.PathLike | None = None) -> Path:
+                    progress: Progress = None,
+                    joint_map: str | os.PathLike | Mapping[str, str | None] | None = None
+                    ) -> Path:
     """Retarget a BVH onto a saved rig and write the animated result.
 
     rig_path    : a rig (anything ``scanrig.rigfile.load_rig`` reads)
@@ -91,23 +97,19 @@ def animate_command(rig_path: str | os.PathLike, motion_path: str | os.PathLike,
     out_path    : ".bvh" (motion on the scan's skeleton, scan units) or ".glb" (skinned rig
                   with the motion)
     fps         : resample to this rate (slerp); None keeps the BVH's rate
-    skinning    : "lbs" or "dqs"; glTF skins linearly, so ".glb" needs "lbs" (a ".bvh" has
-                  no mesh and ignores it)
     progress    : optional callback (fraction in [0, 1], text)
-    joint_map   : optional JSON file {rig_joint: bvh_joint} overriding the name schemes
-    Returns the written path.  Raises ExportError for an unknown extension or skinning,
-    MotionError for a bad BVH or map, ScanFileNotFound for a missing input.
+    joint_map   : optional {rig_joint: bvh_joint} (None leaves a rig joint unmapped) for the
+                  BVH joints the name schemes miss: a JSON file's path, or the dict itself
+                  (what the window's Motion panel passes)
+    Returns the written path.  Raises ExportError for an unknown extension, MotionError for
+    a bad BVH or map (naming the rig joints left unmapped and the file's joints),
+    ScanFileNotFound for a missing input.
     """
     out = Path(out_path)
     ext = out.suffix.lower()
     if ext not in FORMATS:
         raise ExportError(f"cannot write {out.name!r}: expected an output ending in "
                           f"{' or '.join(FORMATS)}, got {out.suffix or 'no extension'!r}")
-    if skinning not in SKINNING:
-        raise ExportError(f"skinning must be one of {', '.join(SKINNING)}, got {skinning!r}")
-    if ext == ".glb" and skinning != "lbs":
-        raise ExportError(f"glTF files are skinned linearly by their viewers: skinning "
-                          f"{skinning!r} cannot be stored in {out.name}; use 'lbs' or a .bvh")
 
     def report(f: float, text: str) -> None:
         if progress is not None:
@@ -117,7 +119,10 @@ def animate_command(rig_path: str | os.PathLike, motion_path: str | os.PathLike,
     rig = _load_rig(Path(rig_path))
     report(0.2, f"reading motion {Path(motion_path).name}")
     motion = read_bvh(motion_path)
-    mapping = load_joint_map(joint_map) if joint_map is not None else None
+    if joint_map is None or isinstance(joint_map, Mapping):
+        mapping = dict(joint_map) if joint_map is not None else None
+    else:
+        mapping = load_joint_map(joint_map)
     report(0.4, "retargeting")
     anim = retarget(motion, RestSkeleton.from_rig(rig), joint_map=mapping, fps=fps)
     report(0.7, f"writing {out.name}")

@@ -189,7 +189,7 @@ def cmd_rig(args: argparse.Namespace) -> int:
 def cmd_animate(args: argparse.Namespace) -> int:
     from .animation import animate_command
     out = animate_command(args.rig, args.motion, args.output, fps=args.fps,
-                          skinning=args.skinning)
+                          joint_map=args.joint_map)
     print(f"wrote {out}")
     return 0
 
@@ -256,7 +256,8 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("motion", metavar="MOTION.bvh")
     a.add_argument("-o", "--output", required=True, metavar="OUT.glb|OUT.bvh")
     a.add_argument("--fps", type=float, help="resample to this frame rate")
-    a.add_argument("--skinning", choices=("lbs", "dqs"), default="lbs")
+    a.add_argument("--joint-map", metavar="FILE", help="JSON {rig_joint: bvh_joint} for BVH "
+                   "joints the name schemes do not recognise (null leaves a rig joint unmapped)")
     a.set_defaults(func=cmd_animate)
     b = sub.add_parser("bench", help="time the stages and measure joint accuracy")
     b.add_argument("--json", action="store_true", help="print JSON instead of tables")

@@ -12,6 +12,7 @@ import pytest
 
 import scanrig.animation as animation
 from scanrig.animation import animate_command, animation_to_bvh
+from scanrig.cli import main as cli_main
 from scanrig.bvh import read_bvh
 from scanrig.errors import ExportError, MotionError
 from scanrig.frame import Frame
@@ -99,20 +100,36 @@ def test_joint_map_file_is_used(loaded, tmp_path):
     assert read_bvh(out).n_frames == 4
 
 
-@pytest.mark.parametrize("name, skinning, pattern", [
-    ("out.fbx", "lbs", r"expected an output ending in \.bvh or \.glb, got '\.fbx'"),
-    ("out", "lbs", "got 'no extension'"),
-    ("out.bvh", "linear", "skinning must be one of lbs, dqs"),
-    ("out.glb", "dqs", "skinned linearly")])
-def test_bad_outputs_raise_export_error_and_write_nothing(loaded, tmp_path, name, skinning,
-                                                          pattern):
+def test_joint_map_as_a_dict_from_the_python_api(loaded, tmp_path):
+    """The window's Motion panel passes its map as a dict, not a file."""
+    renamed = tmp_path / "renamed.bvh"
+    renamed.write_text(TINY.read_text().replace("lShin", "joint07"))
+    out = animate_command(tmp_path / "rig.json", renamed, tmp_path / "x.bvh",
+                          joint_map={"left_calf": "joint07"})
+    plain = animate_command(tmp_path / "rig.json", TINY, tmp_path / "y.bvh")
+    np.testing.assert_allclose(read_bvh(out).frames, read_bvh(plain).frames)
+
+
+@pytest.mark.parametrize("name, pattern", [
+    ("out.fbx", r"expected an output ending in \.bvh or \.glb, got '\.fbx'"),
+    ("out", "got 'no extension'")])
+def test_bad_outputs_raise_export_error_and_write_nothing(loaded, tmp_path, name, pattern):
     with pytest.raises(ExportError, match=pattern):
-        animate_command(tmp_path / "rig.json", TINY, tmp_path / name, skinning=skinning)
+        animate_command(tmp_path / "rig.json", TINY, tmp_path / name)
     assert not (tmp_path / name).exists() and loaded == []
 
 
+def test_there_is_no_skinning_option_that_would_change_nothing(loaded, tmp_path, capsys):
+    """A .glb is skinned linearly by every viewer and a .bvh has no mesh: no --skinning."""
+    with pytest.raises(TypeError):
+        animate_command(tmp_path / "rig.json", TINY, tmp_path / "x.glb", skinning="dqs")
+    with pytest.raises(SystemExit) as exit_:
+        cli_main(["animate", str(tmp_path / "rig.json"), str(TINY), "-o",
+                  str(tmp_path / "x.glb"), "--skinning", "dqs"])
+    assert exit_.value.code == 2 and "--skinning" in capsys.readouterr().err
+
+
 def test_glb_output_goes_through_gltf_write_glb(loaded, mm_rig, tmp_path, monkeypatch):
-    pytest.importorskip("scanrig.gltf")
     out = animate_command(tmp_path / "rig.json", TINY, tmp_path / "out.glb")
     data = out.read_bytes()
     assert data[:4] == b"glTF"
@@ -142,3 +159,64 @@ def test_limb_volumes_over_a_retargeted_motion(mm_rig):
     worst_lbs = max(np.abs(v).max() for v in ch_lbs.values())
     worst_dqs = max(np.abs(v).max() for v in ch_dqs.values())
     assert worst_lbs > worst_dqs
+
+
+# ------------------------------------------------------- motion written by other tools
+FOREIGN = {"line_zup": TINY.with_name("walk_line_zup_facing_-y_suffix_L.bvh"),
+           "line_yup": TINY.with_name("walk_line_yup_facing_-z_suffix_L.bvh")}
+
+
+@pytest.fixture(scope="module")
+def foreign_glbs(tmp_path_factory):
+    """``scanrig animate`` (the CLI's own parser and handler, in this process so that the
+    rig loading can be answered with the mannequin) on the committed foreign walks."""
+    out_dir = tmp_path_factory.mktemp("foreign")
+    rig = dataclasses.replace(mannequin_rig(floor=False), frame=Frame(scale=1e-3, units="mm"))
+    original = animation._load_rig
+    animation._load_rig = lambda path: rig
+    try:
+        outs = {}
+        for key, path in FOREIGN.items():
+            outs[key] = out_dir / f"{key}.glb"
+            assert cli_main(["animate", str(out_dir / "rig.json"), str(path), "-o",
+                             str(outs[key])]) == 0
+    finally:
+        animation._load_rig = original
+    return rig, outs
+
+
+def test_cli_joint_map_option(loaded, tmp_path, capsys):
+    renamed = tmp_path / "renamed.bvh"
+    renamed.write_text(FOREIGN["line_zup"].read_text().replace("LowerLeg_L", "joint07"))
+    assert cli_main(["animate", str(tmp_path / "rig.json"), str(renamed), "-o",
+                     str(tmp_path / "x.bvh")]) == 2
+    err = capsys.readouterr().err
+    assert "cannot map rig joints left_calf" in err and "joint07" in err and "--joint-map" in err
+    mapping = tmp_path / "map.json"
+    mapping.write_text(json.dumps({"left_calf": "joint07"}))
+    assert cli_main(["animate", str(tmp_path / "rig.json"), str(renamed), "-o",
+                     str(tmp_path / "x.bvh"), "--joint-map", str(mapping)]) == 0
+    assert read_bvh(tmp_path / "x.bvh").n_frames == read_bvh(renamed).n_frames
+
+
+@pytest.mark.parametrize("key", sorted(FOREIGN))
+def test_foreign_walk_glb_is_validator_clean(foreign_glbs, key):
+    from test_gltf import _assert_valid, _validate
+    report = _validate(foreign_glbs[1][key])
+    _assert_valid(report)
+    assert report["info"]["animationCount"] == 1
+
+
+@pytest.mark.parametrize("key", sorted(FOREIGN))
+def test_blender_imports_the_foreign_walk_standing(foreign_glbs, key, tmp_path):
+    from test_gltf import _blender
+    rig, outs = foreign_glbs
+    report = _blender(outs[key], tmp_path)
+    rest_height = rig.vertices[rig.kept, 1].max() - rig.vertices[rig.kept, 1].min()
+    assert rest_height > 1.6
+    for when in ("first_frame", "mid_frame"):
+        points = np.concatenate([np.asarray(m["positions"])
+                                 for m in report[when]["meshes"].values()])
+        height = points[:, 1].max() - points[:, 1].min()      # glTF axes: +Y up
+        assert height >= 1.2 and height >= 0.85 * rest_height, (when, height)
+    assert report["joint_max_displacement_m"]["hips"] > 1.5    # it walks (2.6 m)

@@ -6,7 +6,8 @@ Run headless:
 OUT.json holds: armature count, bone names, mesh count and vertex counts, vertices with no
 vertex-group weight, and for an animated file the action's frame range, how far the hips
 and feet joints move (metres, world space), how far the skinned mesh moves, and at the
-middle frame the skinned positions of about 200 vertices per mesh (in glTF's axes).
+middle frame (and the first) the skinned positions of about 200 vertices per mesh (in
+glTF's axes).
 Any failure is written as {"error": "..."} and Blender exits 1.
 """
 import json
@@ -94,6 +95,13 @@ def check(glb_path):
         out["joint_max_displacement_m"] = moved
         out["mesh_max_displacement_mid_m"] = mesh_moved
         out["mid_frame"] = {"frame": mid, "time_s": mid / scene.render.fps, "meshes": sample}
+        first_sample = {}                      # the same vertices at the first frame
+        for name, co in first_mesh.items():
+            step = max(1, len(co) // 200)
+            first_sample[name] = {"indices": list(range(0, len(co), step)),
+                                  "positions": [[co[i].x, co[i].z, -co[i].y]
+                                                for i in range(0, len(co), step)]}
+        out["first_frame"] = {"frame": start, "meshes": first_sample}
     return out
 
 
