@@ -2,25 +2,39 @@
 
 The method is that of *Animating Scanned Human Models* (Oliveira, Zhang, Buxton, Spanlang,
 WSCG 2003), improved where it is weak.  This package is GUI-free.
+
+``RigSession`` and ``rig_scan`` load the pipeline (scipy, fast_simplification: about half a
+second) on first use, so ``import scanrig`` and ``scanrig --help`` stay quick; type checkers
+and IDEs see them through the ``TYPE_CHECKING`` imports below.
 """
 from __future__ import annotations
 
-__version__ = "0.1.0"
+from typing import TYPE_CHECKING
 
 from .errors import (ExportError, LandmarkError, MotionError, RigFileError, ScanError,
                      ScanFileNotFound, ScanRigError)
 
+if TYPE_CHECKING:
+    from .pipeline import rig_scan
+    from .session import RigSession
 
-def __getattr__(name: str):
-    # keep `import scanrig` light: the session and pipeline load on first use
-    if name == "RigSession":
-        from .session import RigSession
-        return RigSession
-    if name == "rig_scan":
-        from .pipeline import rig_scan
-        return rig_scan
-    raise AttributeError(name)
-
+__version__ = "0.1.0"
 
 __all__ = ["RigSession", "rig_scan", "ScanRigError", "ScanError", "LandmarkError",
-           "RigFileError", "MotionError", "ExportError", "ScanFileNotFound"]
+           "RigFileError", "MotionError", "ExportError", "ScanFileNotFound", "__version__"]
+
+_LAZY = {"RigSession": "session", "rig_scan": "pipeline"}
+
+
+def __getattr__(name: str):
+    """``scanrig.RigSession`` and ``scanrig.rig_scan``, imported on first use."""
+    if name in _LAZY:
+        from importlib import import_module
+        value = getattr(import_module(f".{_LAZY[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

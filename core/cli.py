@@ -12,10 +12,12 @@ import os
 import sys
 import traceback
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Sequence
 
 from .errors import ScanRigError
-from .survey import RigOptions, ScanResult
+
+if TYPE_CHECKING:                   # imported where used: `scanrig --help` stays light
+    from .survey import RigOptions, ScanResult
 
 
 def _stage_bar(name: str):
@@ -104,6 +106,7 @@ def _print_result(result: ScanResult, *, newline_first: bool) -> None:
 
 def _bug_result(scan: str, exc: BaseException) -> ScanResult:
     """A scan whose rig raised an unexpected exception: its traceback, then an error row."""
+    from .survey import ScanResult
     traceback.print_exception(type(exc), exc, exc.__traceback__, file=sys.stderr)
     return ScanResult(scan, "error", f"{Path(scan).name}: {type(exc).__name__}: {exc}")
 
@@ -135,7 +138,7 @@ def _rig_local(scans: Sequence[str], options: RigOptions, jobs: int,
 def cmd_rig(args: argparse.Namespace) -> int:
     """``scanrig rig``: exit 0 all rigged, 2 any refused, 1 any error (a bug or a crashed
     worker), 3 with --strict when all rigged but some with QA warnings."""
-    from .survey import check_output_names, expand_inputs, parse_size, run_survey
+    from .survey import RigOptions, check_output_names, expand_inputs, parse_size, run_survey
     if args.jobs < 1:
         raise ScanRigError(f"-j/--jobs must be 1 or more, got {args.jobs}")
     max_memory = parse_size(args.max_memory) if args.max_memory else None

@@ -48,9 +48,10 @@ BYTES_PER_TRIANGLE = 800
 #: The part of that peak that does not grow with the scan (the 26K-triangle scan's 31 MB less
 #: 26K x 752 bytes, rounded up).
 TASK_BASE_BYTES = 25_000_000
-#: Resident memory of a ``dask worker`` process with scanrig loaded, before its first scan
-#: (measured on a LocalCluster worker: about 190 MB), left out of the worker's budget.
-WORKER_BASE_BYTES = 200_000_000
+#: Resident memory of a ``dask worker`` process with scanrig loaded, before its first scan,
+#: left out of the worker's budget (measured on a LocalCluster worker with every module the
+#: rig uses imported: 104 MB; 65 MB bare), rounded up.
+WORKER_BASE_BYTES = 150_000_000
 
 #: The states of a scan in ``summary.csv``.
 STATUSES = ("rigged", "refused", "error")
