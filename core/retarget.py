@@ -507,6 +507,10 @@ STANDING_SPINE_LEG_DEG = 150.0
 STANDING_SQUARE_DEG = 30.0
 #: ... and, for a frame, its up is within this of the motion's up
 STANDING_UP_DEG = 30.0
+#: the rest is the reference when at least this share of the frames (and one) stand along
+#: its up: mocap clips start or end standing, while a rest lying in a Z-up world never has
+#: the body along its up (a clip that never stands up, a crawl, is read the same way)
+REST_FRAMES_SHARE = 0.05
 
 
 @dataclass(frozen=True)
@@ -562,18 +566,21 @@ def mocap_reference(motion: BVHMotion, match: JointMatch, *, kinematics=None
                     ) -> MocapReference:
     """Choose the BVH pose the rig's rest is matched to, and read the BVH's axes from it.
 
-    1. The motion's up is the file axis nearest the mean feet-to-head direction over all
-       frames (a file's floor is level in its own axes).
-    2. The reference pose is the rest (all rotations zero: a T-pose or any standing pose
-       written in the offsets) if it stands (head and feet on opposite sides of the hips,
-       its left-right line square to its up) along the motion's up; otherwise the first
-       frame that stands within STANDING_UP_DEG of the motion's up (a rest with every bone
-       along one axis, or a rest lying in a Z-up world); failing that, the frame whose
-       feet-to-head direction is nearest the motion's up.
-    3. Up for the rest is the file axis nearest its hips-to-head direction; left the
-       horizontal file axis nearest its left-minus-right hip and shoulder lines; facing is
-       left x up.  A subject turned or leaning in the reference pose is taken care of bone by
-       bone (the hips take the reference pose's own pelvis frame).
+    A pose *stands* when its head and feet lie on opposite sides of its hips (at least
+    STANDING_SPINE_LEG_DEG apart) and its left-right line (hips and shoulders) is square to
+    its feet-to-head direction (within STANDING_SQUARE_DEG).
+
+    1. The rest (all rotations zero: a T-pose or any standing pose written in the offsets)
+       is the reference if it stands and the motion stands along its up (the file axis
+       nearest its hips-to-head direction, within STANDING_UP_DEG) in at least
+       REST_FRAMES_SHARE of the frames.  Up is that axis.
+    2. Otherwise (a rest with every bone along one axis, or a rest lying in a Z-up world)
+       up is the file axis nearest the mean feet-to-head direction over all frames (a file's
+       floor is level in its own axes), and the reference is the first frame that stands
+       along it; failing that, the frame whose feet-to-head direction is nearest it.
+    3. Left is the horizontal file axis nearest the reference pose's left-minus-right hip and
+       shoulder lines; facing is left x up.  A subject turned or leaning in the reference pose
+       is taken care of bone by bone (the hips take the reference pose's own pelvis frame).
 
     kinematics : optional ``motion.forward_kinematics()`` already computed
     """
@@ -581,20 +588,21 @@ def mocap_reference(motion: BVHMotion, match: JointMatch, *, kinematics=None
     rot, pos, ends = kinematics if kinematics is not None else motion.forward_kinematics()
     _, rest, rest_ends = motion.forward_kinematics(rest=True)
     frames_ok, frames_up, _ = _standing(pos, m)
-    mean_up = np.mean(_unit(frames_up), axis=0)
-    rest_ok, rest_up, _ = _standing(rest[0], m)
+    rest_ok, _, _ = _standing(rest[0], m)
     rest_spine = rest[0, m["head"]] - rest[0, m["hips"]]
-    if np.linalg.norm(mean_up) > 0.3 or not rest_ok:
-        motion_up = _snap(mean_up) if np.linalg.norm(mean_up) > 1e-9 else _snap(rest_spine)
+    rest_axis = _snap(rest_spine)
+    cos_up = np.cos(np.radians(STANDING_UP_DEG))
+    with_rest = frames_ok & (np.sum(_unit(frames_up) * rest_axis, axis=-1) >= cos_up)
+    if rest_ok and np.count_nonzero(with_rest) >= max(1.0, REST_FRAMES_SHARE * len(pos)):
+        source, reason = "rest", "the rest pose stands, and so does the motion along its up"
+        points, end_points = rest[0], rest_ends[0]
+        world = np.tile(quat.IDENTITY, (len(points), 1))
+        up = rest_axis
     else:
-        motion_up = _snap(rest_spine)       # no steady up in the motion (tumbling): the rest's
-    if rest_ok and np.dot(_snap(rest_spine), motion_up) > 0.5:
-        source, reason = "rest", "the rest pose stands along the motion's up"
-        points, end_points, world = rest[0], rest_ends[0], np.tile(quat.IDENTITY, (len(rest[0]), 1))
-        up = rest_spine
-    else:
+        mean_up = np.mean(_unit(frames_up), axis=0)
+        motion_up = _snap(mean_up) if np.linalg.norm(mean_up) > 1e-9 else rest_axis
         along = np.sum(_unit(frames_up) * motion_up, axis=-1)
-        good = np.flatnonzero(frames_ok & (along >= np.cos(np.radians(STANDING_UP_DEG))))
+        good = np.flatnonzero(frames_ok & (along >= cos_up))
         f = int(good[0]) if len(good) else int(np.argmax(along))
         why = "the rest pose does not stand" if not rest_ok else \
             "the rest pose stands along another axis than the motion"
@@ -602,10 +610,9 @@ def mocap_reference(motion: BVHMotion, match: JointMatch, *, kinematics=None
         reason = (f"{why}; frame {f} is the first that stands" if len(good) else
                   f"{why} and no frame stands; frame {f} is the most upright")
         points, end_points, world = pos[f], ends[f], rot[f]
-        up = frames_up[f]
-    if np.linalg.norm(up) < 1e-9:
-        raise MotionError("the BVH reference pose is degenerate: its head is at its hips")
-    up = _snap(up) if source == "rest" else motion_up
+        up = motion_up
+        if np.linalg.norm(frames_up[f]) < 1e-9:
+            raise MotionError("the BVH reference pose is degenerate: its head is at its feet")
     _, _, left = _standing(points, m)
     left = left - np.dot(left, up) * up
     if np.linalg.norm(left) < 1e-9:

@@ -12,8 +12,8 @@ from scanrig import quaternion as quat
 from scanrig.bvh import BVHMotion, read_bvh
 from scanrig.errors import MotionError
 from scanrig.retarget import (SCHEMES, Animation, RestSkeleton, load_joint_map, match_joints,
-                              mocap_axes, pose_joints, pose_tails, resample, retarget,
-                              sample)
+                              mocap_axes, mocap_reference, pose_joints, pose_tails, resample,
+                              retarget, sample)
 from scanrig.skeleton_def import JOINT_NAMES, JOINT_PARENT_INDEX
 
 SHARED = Path(__file__).resolve().parents[2].parent / "shared"
@@ -187,6 +187,16 @@ def test_shared_files_pick_their_scheme(name: str, scheme: str, upperarm: str) -
     match = match_joints(m)
     assert match.scheme == scheme
     assert match.bvh_name(m, "left_upperarm") == upperarm
+
+
+@needs_shared
+@pytest.mark.parametrize("name", ["accad_swagger_walk.bvh", "cmu_01_01_jumps.bvh",
+                                  "cmu_131_01_walk.bvh", "cmu_131_03_hop.bvh"])
+def test_shared_files_keep_their_t_pose_rest_as_the_reference(name: str) -> None:
+    m = read_bvh(MOTION / name)
+    ref = mocap_reference(m, match_joints(m))
+    assert ref.source == "rest" and ref.frame is None
+    np.testing.assert_allclose(ref.axes, np.eye(3))          # Y up, facing +Z
 
 
 def test_unmappable_skeleton_names_the_missing_rig_joints_and_the_files_joints() -> None:
