@@ -3,18 +3,24 @@
 Method (direction transfer with initial-pose matching, after Oliveira et al. 2003):
 
 1. **Joint map.**  Each rig joint is matched to a BVH joint through a name scheme (CMU 3ds Max,
-   CMU MotionBuilder, ASF, Poser/BioVision, Mixamo; the scheme mapping most rig joints wins,
-   names compared case-insensitively with any ``namespace:`` prefix dropped) or a user map.
-2. **Axes and scale from the rest offsets, never assumed.**  The BVH rest pose (every rotation
-   zero) gives the subject's up (hips to head) and left (left hip and shoulder minus right),
-   each snapped to the nearest signed file axis (a file's floor is level in its own axes),
-   and so its facing (left x up); these define the rotation into the internal frame (+X
-   left, +Y up, +Z facing).  Lengths scale by rig leg / mocap leg (thigh + shin).
+   CMU MotionBuilder, ASF, Poser/BioVision, Mixamo, then a generic reading of side prefixes
+   and suffixes and limb words with the trunk taken from the hierarchy, :func:`match_generic`;
+   the scheme mapping most rig joints wins, a named one on a tie, names compared
+   case-insensitively with any ``namespace:`` prefix dropped) or a user map.
+2. **Reference pose, axes and scale read from the file, never assumed**
+   (:func:`mocap_reference`).  The reference pose is the BVH rest (every rotation zero) when
+   it stands and the motion stands along its up; otherwise (a rest with every bone along one
+   axis, a rest lying in a Z-up world) the first frame that stands along the motion's mean
+   up.  It gives the subject's up and left (left hip and shoulder minus right), each
+   snapped to the nearest signed file axis (a file's floor is level in its own axes), and
+   so its facing (left x up); these define the rotation into the internal frame (+X left,
+   +Y up, +Z facing).  Lengths scale by rig leg / mocap leg (thigh + shin).
 3. **Initial-pose matching.**  For every rig bone, ``A`` is the shortest-arc rotation taking the
-   mocap's rest bone direction onto the scan's rest bone direction.  The mocap's bone for a rig
-   bone runs from the BVH joint mapped to the rig joint to the BVH joint mapped to the rig's
-   next mapped joint down the chain (several BVH spine joints may collapse into one rig bone).
-4. **Per frame**, each mocap bone's world rotation relative to the BVH rest is
+   mocap's bone direction in the reference pose onto the scan's rest bone direction.  The
+   mocap's bone for a rig bone runs from the BVH joint mapped to the rig joint to the BVH
+   joint mapped to the rig's next mapped joint down the chain (several BVH spine joints may
+   collapse into one rig bone).
+4. **Per frame**, each mocap bone's world rotation relative to the reference pose is
    ``W = S @ G``: ``G`` is the world rotation of the last BVH joint on that bone, which
    carries the twist, and ``S`` the small swing that makes the bone point exactly along the
    animated mocap bone (leaf bones: ``W = G`` of their own joint).  Then, relative to the
