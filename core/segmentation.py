@@ -429,7 +429,10 @@ def trace_limb(vertices: np.ndarray, tree: cKDTree, tip: np.ndarray, direction: 
         pl = lab[ij[:, 0], ij[:, 1]]
         if edges is not None:
             # the mesh's connectivity joins a coarse mesh's sparse crossings into one contour
-            pl = crossing_components(ends, np.zeros(len(q), np.int64), pl)
+            long_edge = np.linalg.norm(vertices[ends[:, 0]] - vertices[ends[:, 1]], axis=1)
+            long_edge = long_edge > 0.5 * cell
+            if long_edge.any():
+                pl = crossing_components(ends, np.zeros(len(q), np.int64), pl, joins=long_edge)
         # the piece nearest the running centre
         dist = np.linalg.norm(uv, axis=1)
         mine = pl == pl[np.argmin(dist)]

@@ -127,8 +127,8 @@ def _crossings(vertices: np.ndarray, edges: np.ndarray, direction: np.ndarray,
     return a + (b - a) * t[:, None], k, ei, origin
 
 
-def crossing_components(edge_ends: np.ndarray, plane: np.ndarray, labels: np.ndarray
-                        ) -> np.ndarray:
+def crossing_components(edge_ends: np.ndarray, plane: np.ndarray, labels: np.ndarray,
+                        joins: np.ndarray | None = None) -> np.ndarray:
     """Pieces of edge-plane crossings that follow the mesh's connectivity.
 
     edge_ends : (p, 2) int64 the two vertices of each crossing's edge; plane : (p,) int64;
@@ -136,17 +136,23 @@ def crossing_components(edge_ends: np.ndarray, plane: np.ndarray, labels: np.nda
     bridges scan holes), or all distinct to use connectivity alone.
     Two crossings of one plane are in one piece when their edges share a vertex (a
     triangle that the plane cuts has two such edges), so a contour stays one piece however
-    long its edges are.  Returns (p,) int64 piece labels 0..c-1.
+    long its edges are.  joins : (p,) bool, the crossings whose edges take part (default
+    all; crossings of edges shorter than the grid's cell gain nothing from it).
+    Returns (p,) int64 piece labels 0..c-1.
     """
     p = len(plane)
     if p == 0:
         return np.zeros(0, dtype=np.int64)
+    sel = np.arange(p) if joins is None else np.flatnonzero(joins)
+    if sel.size == 0:
+        return np.unique(labels, return_inverse=True)[1].astype(np.int64).reshape(-1)
     kmax = int(plane.max()) + 1
-    keys = np.concatenate([edge_ends[:, 0] * kmax + plane, edge_ends[:, 1] * kmax + plane])
+    keys = np.concatenate([edge_ends[sel, 0] * kmax + plane[sel],
+                           edge_ends[sel, 1] * kmax + plane[sel]])
     _, key_id = np.unique(keys, return_inverse=True)
-    nk = int(key_id.max()) + 1
+    nk = int(key_id.max()) + 1 if key_id.size else 0
     _, lab_id = np.unique(labels, return_inverse=True)
-    rows = np.concatenate([np.arange(p), np.arange(p), np.arange(p)])
+    rows = np.concatenate([sel, sel, np.arange(p)])
     cols = np.concatenate([p + key_id, p + nk + lab_id])
     g = sp.coo_matrix((np.ones(rows.size, dtype=np.int8), (rows, cols)),
                       shape=(p + nk + int(lab_id.max()) + 1,) * 2)
@@ -184,7 +190,9 @@ def slice_mesh(vertices: np.ndarray, edges: np.ndarray, *, direction=(0.0, 1.0, 
     lab, _ = ndimage.label(occ, structure=st)
     # grid cells bridge scan holes narrower than a cell; the mesh's connectivity joins the
     # crossings of long edges (a coarse mesh) that no fixed cell would
-    raw = crossing_components(np.asarray(edges)[ei], k, lab[k, ij[:, 0], ij[:, 1]])
+    ends = np.asarray(edges)[ei]
+    long_edge = np.linalg.norm(vertices[ends[:, 0]] - vertices[ends[:, 1]], axis=1) > 0.5 * cell
+    raw = crossing_components(ends, k, lab[k, ij[:, 0], ij[:, 1]], joins=long_edge)
     counts = np.bincount(raw)
     keep_piece = counts >= min_points
     remap = np.full(counts.size, -1, dtype=np.int64)
