@@ -44,6 +44,15 @@ def _facing(joints: np.ndarray) -> np.ndarray:
     return f / np.linalg.norm(f, axis=1, keepdims=True)
 
 
+def _turned(m: BVHMotion, q: np.ndarray) -> BVHMotion:
+    """The same file with its whole motion turned by ``q`` (root rotation and position)."""
+    frames = m.frames.copy()
+    frames[:, 3:6] = quat.to_euler(quat.multiply(q, m.local_rotations()[:, 0]),
+                                   m.rotation_order(0))
+    frames[:, :3] = quat.rotate(q, m.frames[:, :3])
+    return dataclasses.replace(m, frames=frames)
+
+
 # ------------------------------------------------------------------------------ names
 @pytest.mark.parametrize("name, side, word", [
     ("LeftUpLeg", "left", "upleg"), ("L_Hip", "left", "hip"), ("UpperLeg_L", "left", "upperleg"),
@@ -141,13 +150,7 @@ def test_a_t_pose_rest_lying_in_a_z_up_world_plays_standing() -> None:
     """A Y-up T-pose in the offsets whose root turns the body Z-up in every frame: the rest
     stands along another axis than the motion, so the first standing frame is the reference."""
     m = walk_bvh(rest="tpose", frames=40)
-    stand_up = quat.from_axis_angle([1.0, 0, 0], np.pi / 2)           # y -> z
-    frames = m.frames.copy()
-    local = m.local_rotations()[:, 0]
-    order = m.rotation_order(0)
-    frames[:, 3:6] = quat.to_euler(quat.multiply(stand_up, local), order)
-    frames[:, :3] = quat.rotate(stand_up, m.frames[:, :3])
-    lying = dataclasses.replace(m, frames=frames)
+    lying = _turned(m, quat.from_axis_angle([1.0, 0, 0], np.pi / 2))      # y -> z
     ref = mocap_reference(lying, match_joints(lying))
     assert ref.source == "frame 0" and "another axis" in ref.reason
     joints = pose_joints(retarget(lying, MANNEQUIN), MANNEQUIN)
@@ -194,3 +197,22 @@ def test_committed_walks_are_the_generators_output(name: str) -> None:
     _, pos, _ = on_disk.forward_kinematics(rest=True)
     spread = pos[0].max(axis=0) - pos[0].min(axis=0)
     assert spread[0] > 5 * max(spread[1], spread[2])      # the rest is a line along +X
+
+
+@pytest.mark.parametrize("yaw", [40.0, -130.0])
+def test_a_subject_facing_between_the_axes_walks_the_way_it_faces(yaw: float) -> None:
+    """Facing is read from the data: a walk turned off the file's axes plays turned by the
+    same angle, still walking forwards and upright."""
+    m = _turned(walk_bvh(rest="line", up="z", facing="-y"),
+                quat.from_axis_angle([0.0, 0, 1.0], np.radians(yaw)))   # about the file's up
+    anim = retarget(m, MANNEQUIN)
+    joints = pose_joints(anim, MANNEQUIN)
+    assert _tilt_deg(joints[:, J["neck"]] - joints[:, J["hips"]]).max() < 10.0
+    travel = anim.root_translation[-1] - anim.root_translation[0]
+    travel_dir = travel / np.linalg.norm(travel)
+    face = _facing(joints)
+    mid = anim.n_frames // 2
+    assert np.degrees(np.arccos(np.clip(face[[0, mid]] @ travel_dir, -1, 1))).max() < 15.0
+    # turned by the yaw beyond the nearest file axis (a quarter turn at most either way)
+    off_axis = np.degrees(np.arctan2(travel_dir[0], travel_dir[2]))
+    assert abs(abs(off_axis) - abs(((yaw + 45.0) % 90.0) - 45.0)) < 5.0
