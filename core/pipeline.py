@@ -24,6 +24,7 @@ from .mapping import (GROW_ORDER, PLANE_REGIONS, all_planes, bone_coordinates, f
                       region_seeds, vertex_adjacency)
 from .normalize import NormalizedScan, normalize_scan
 from .parts import part_radii, vertex_parts
+from .qa import with_warnings
 from .rig import Landmark, Rig, Skin, readonly
 from .sections import BodySurface
 from .skeleton import bone_tails, joints_using, medial_axes, place_joints
@@ -398,16 +399,17 @@ def compute_skin(model: ScanModel, simp_regions: np.ndarray, joints: np.ndarray,
     return Skin(region=region, bones=bones, weights=weights, u=u, r=r, theta=theta)
 
 
-def make_rig(model: ScanModel, state: RigState) -> Rig:
-    """The Rig value of a model and its current state."""
+def make_rig(model: ScanModel, state: RigState, *, qa: bool = True) -> Rig:
+    """The Rig value of a model and its current state, with its QA warnings (``qa``)."""
     order = {n: i for i, n in enumerate(JOINT_NAMES)}
     planes = tuple(state.planes[k] for k in sorted(state.planes, key=lambda k: (
         order.get(k, 99), k)))
-    return Rig(frame=model.frame, vertices=model.scan.vertices, faces=model.scan.faces,
-               kept=model.scan.kept, joints=state.joints, tails=state.tails,
-               landmarks=dict(state.landmarks), planes=planes, skin=state.skin,
-               source_file=model.source_file, source_sha256=model.sha256,
-               dropped=dict(model.scan.dropped))
+    rig = Rig(frame=model.frame, vertices=model.scan.vertices, faces=model.scan.faces,
+              kept=model.scan.kept, joints=state.joints, tails=state.tails,
+              landmarks=dict(state.landmarks), planes=planes, skin=state.skin,
+              source_file=model.source_file, source_sha256=model.sha256,
+              dropped=dict(model.scan.dropped))
+    return with_warnings(rig) if qa else rig
 
 
 def rig_scan(path: str | Path, *, units: str | None = None, up: str | None = None,

@@ -56,8 +56,9 @@ class Section:
     centre : (3,) float64 the part's centre on the plane
     width, depth : float in-plane sizes along x and z (horizontal sections) or the plane's
                    own axes
-    coverage : float share of directions around the centre that the contour covers (1 for a
-               closed loop; about 0.5 where the scan saw only one side)
+    coverage : float 1 minus the largest angular gap between contour points seen from the
+               box centre, in turns (near 1 for a closed loop; about 0.5 where the scan saw
+               only one side)
     """
     points: np.ndarray
     centre: np.ndarray
@@ -73,14 +74,20 @@ class Section:
 EMPTY_SECTION = Section(np.zeros((0, 3)), np.full(3, np.nan), 0.0, 0.0, 0.0)
 
 
-def section_centre(points: np.ndarray, normal: np.ndarray, *, bins: int = 12
+#: a contour whose largest angular gap seen from its centre exceeds 100 degrees is open
+#: (the scan missed one side of the limb): its centre comes from a circle fit
+OPEN_COVERAGE = 1.0 - 100.0 / 360.0
+
+
+def section_centre(points: np.ndarray, normal: np.ndarray
                    ) -> tuple[np.ndarray, float, float, float]:
     """Centre, two in-plane sizes and angular coverage of a contour's points.
 
     points : (p, 3) float64 on one plane with unit ``normal`` (3,).
-    The centre is the in-plane bounding box's; where the contour covers less than 3/4 of the
-    directions around it (a hole on one side), the least-squares circle through the points
+    The centre is the in-plane bounding box's; where the contour leaves a gap of more than
+    100 degrees around it (a hole on one side), the least-squares circle through the points
     (Kasa's fit) is used instead, as long as its radius is plausible for the points' spread.
+    coverage : 1 minus the largest angular gap between points, as a fraction of a turn.
     """
     P = np.asarray(points, dtype=np.float64)
     n = np.asarray(normal, dtype=np.float64)
@@ -94,10 +101,10 @@ def section_centre(points: np.ndarray, normal: np.ndarray, *, bins: int = 12
     lo, hi = uv.min(axis=0), uv.max(axis=0)
     c = 0.5 * (lo + hi)
     rel = uv - c
-    ang = np.arctan2(rel[:, 1], rel[:, 0])
-    occupied = np.unique(np.floor((ang + np.pi) / (2 * np.pi) * bins).astype(int) % bins)
-    coverage = occupied.size / bins
-    if coverage < 0.75 and len(uv) >= 6:
+    ang = np.sort(np.arctan2(rel[:, 1], rel[:, 0]))
+    gaps = np.diff(np.concatenate([ang, ang[:1] + 2 * np.pi]))
+    coverage = 1.0 - float(gaps.max()) / (2 * np.pi)
+    if coverage < OPEN_COVERAGE and len(uv) >= 6:
         A = np.column_stack([2 * uv, np.ones(len(uv))])
         rhs = (uv ** 2).sum(axis=1)
         sol, *_ = np.linalg.lstsq(A, rhs, rcond=None)

@@ -16,6 +16,7 @@ from .commands import SetLandmarks, UndoStack
 from .errors import LandmarkError, ScanRigError
 from .pipeline import (LANDMARK_PRODUCTS, SCAN_PRODUCTS, ScanModel, landmarks_from_model,
                        make_rig, missing_landmarks, open_scan, solve_rig)
+from .qa import check_landmarks, with_warnings
 from .rig import Landmark, Rig
 from .rigfile import read_rig_document, save_rig, scan_path_of, scan_stem
 from .skeleton_def import JOINT_NAMES, LANDMARK_NAMES
@@ -62,9 +63,10 @@ class RigSession:
         self._landmarks: dict[str, Landmark] = dict(landmarks)
         self._state = None
         self._rig: Rig | None = None
+        self._checked = False                # QA run on the current rig (done lazily)
         if not missing_landmarks(self._landmarks):
             self._state, _, _ = solve_rig(model, self._landmarks)
-            self._rig = make_rig(model, self._state)
+            self._rig = make_rig(model, self._state, qa=False)
         self.scan_path = Path(scan_path)
         self.rig_path = rig_path
         self._stack = UndoStack()
@@ -107,7 +109,11 @@ class RigSession:
 
     @property
     def rig(self) -> Rig | None:
-        """The current rig, internal frame; None until every landmark is placed."""
+        """The current rig, internal frame, with its QA warnings; None until every landmark
+        is placed."""
+        if self._rig is not None and not self._checked:
+            self._rig = with_warnings(self._rig)     # QA once per edit, when first asked for
+            self._checked = True
         return self._rig
 
     @property
@@ -196,10 +202,10 @@ class RigSession:
     def warnings(self) -> tuple:
         """The QA findings (scanrig.qa.QAWarning) of the current rig, or the missing
         landmarks while it is incomplete."""
-        from .qa import check_landmarks, check_rig
-        if self._rig is None:
+        rig = self.rig
+        if rig is None:
             return tuple(check_landmarks(self.missing))
-        return tuple(check_rig(self._rig))
+        return tuple(rig.warnings)
 
     @property
     def undo_label(self) -> str | None:
@@ -353,7 +359,8 @@ class RigSession:
             regions_changed = not np.array_equal(state.simp_regions, old_state.simp_regions)
         self._landmarks = merged
         self._state = state
-        self._rig = None if state is None else make_rig(self._model, state)
+        self._rig = None if state is None else make_rig(self._model, state, qa=False)
+        self._checked = False
         return Change(recomputed=recomputed, landmarks=changed, joints=moved,
                       regions_changed=regions_changed, seconds=time.perf_counter() - t0)
 
@@ -380,11 +387,11 @@ class RigSession:
     def save(self, out_dir: str | Path | None = None) -> dict[str, Path]:
         """Write the same files as ``scanrig rig`` (atomically) into ``out_dir`` (default:
         beside the scan)."""
-        if self._rig is None:
+        if self.rig is None:
             raise LandmarkError("cannot save the rig yet: place the missing landmarks "
                                 f"{', '.join(self.missing)} first")
         out = Path(out_dir) if out_dir is not None else self.scan_path.parent
-        paths = save_outputs(self._rig, out, name=scan_stem(self.scan_path))
+        paths = save_outputs(self.rig, out, name=scan_stem(self.scan_path))
         self.rig_path = paths["rig"]
         self._clean_top = self._stack.top
         return paths

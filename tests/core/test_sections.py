@@ -1,0 +1,66 @@
+"""Cross-sections grouped by the mesh's connectivity: exact answers on procedural meshes."""
+import numpy as np
+
+from helpers import cylinder
+from scanrig.sections import OPEN_COVERAGE, BodySurface, face_edges, section_centre
+from scanrig.slicing import unique_edges
+
+
+def _surface(V, F, height=1.7):
+    return BodySurface.build(V, F, unique_edges(F), height)
+
+
+def test_face_edges_index_the_faces_own_edges():
+    V, F = cylinder(0.05, 0.0, 0.5, n_around=8, n_along=4)
+    E = unique_edges(F)
+    fe = face_edges(F, E)
+    for f, row in zip(F, fe):
+        got = {tuple(E[i]) for i in row}
+        want = {tuple(sorted((f[a], f[b]))) for a, b in ((0, 1), (1, 2), (2, 0))}
+        assert got == want
+
+
+def test_a_coarse_cylinder_is_one_piece_with_its_axis_as_centre():
+    # 6 facets around, edges of 5 cm: a fixed fine grid would split this contour
+    V, F = cylinder(0.05, 0.0, 0.6, center=(0.2, -0.1), n_around=6, n_along=7)
+    body = _surface(V, F)
+    s = body.horizontal(0.31, np.array([0.25, 0.31, -0.1]), max_radius=0.3)
+    pts, pieces, _ = body.sections.plane_points(0.31)
+    assert len(np.unique(pieces)) == 1
+    assert len(s.points) == len(pts)
+    np.testing.assert_allclose(s.centre[[0, 2]], [0.2, -0.1], atol=1e-9)
+    assert s.coverage > 0.8
+
+
+def test_two_touching_cylinders_stay_two_pieces():
+    a = cylinder(0.05, 0.0, 0.5, center=(0.0, 0.0), n_around=24, n_along=6)
+    b = cylinder(0.05, 0.0, 0.5, center=(0.1005, 0.0), n_around=24, n_along=6)
+    V = np.concatenate([a[0], b[0]])
+    F = np.concatenate([a[1], b[1] + len(a[0])])
+    body = _surface(V, F)
+    _, pieces, _ = body.sections.plane_points(0.25)
+    assert len(np.unique(pieces)) == 2
+    s = body.horizontal(0.25, np.array([0.15, 0.25, 0.0]), max_radius=0.3)
+    np.testing.assert_allclose(s.centre[[0, 2]], [0.1005, 0.0], atol=2e-3)
+
+
+def test_half_a_contour_gives_the_circle_centre():
+    # the scan saw only the outer half of a limb (its inside lay against the body)
+    t = np.linspace(-np.pi / 2, np.pi / 2, 40)
+    pts = np.stack([0.3 + 0.04 * np.cos(t), np.full_like(t, 1.0), 0.04 * np.sin(t)], 1)
+    c, w, d, cov = section_centre(pts, np.array([0.0, 1.0, 0.0]))
+    assert cov < OPEN_COVERAGE
+    np.testing.assert_allclose(c, [0.3, 1.0, 0.0], atol=1e-9)
+
+
+def test_a_plane_across_a_tilted_limb_cuts_its_own_cross_section():
+    V, F = cylinder(0.04, -0.3, 0.3, n_around=24, n_along=30)
+    ang = np.radians(70)                         # a raised arm: 70 degrees off vertical
+    R = np.array([[np.cos(ang), -np.sin(ang), 0], [np.sin(ang), np.cos(ang), 0], [0, 0, 1]])
+    V = V @ R.T + [0.5, 1.4, 0.0]
+    body = _surface(V, F)
+    axis = R @ [0.0, 1.0, 0.0]
+    s = body.across(np.array([0.5, 1.4, 0.0]), axis, np.array([0.5, 1.4, 0.04]),
+                    max_radius=0.2)
+    np.testing.assert_allclose(s.centre, [0.5, 1.4, 0.0], atol=1e-3)
+    assert abs(max(s.width, s.depth) - 0.08) < 2e-3
