@@ -45,6 +45,9 @@ CODES: tuple[str, ...] = (
     "joint_height",         # a joint at a height no human body has it
     "limb_proportions",     # the crural index (shank / thigh) outside the human range
     "spine_bent",           # the spine kinks between two of its segments
+    "spine_length",         # the neck or the trunk too long or too short for the stature
+    "pelvis_tilted",        # the two hip joints not mirror images across the midline
+    "joint_off_landmark",   # a hinge or hip joint away from the level of its landmark
     "joint_outside",        # a joint outside the body's surface
     "region_size",          # a region's share of the body surface outside the human range
     "limb_chain",           # a limb joint whose nearest surface belongs to another part
@@ -117,6 +120,31 @@ CRURAL_INDEX = (0.72, 1.15)
 SPINE_LATERAL_DEG = 15.0
 SPINE_SAGITTAL_DEG = 50.0
 SPINE = ("hips", "lowertrunk", "uppertrunk", "neck", "head")
+#: spine lengths as fractions of the stature.  Gray's Anatomy (1918, "The vertebral column"):
+#: in an adult man the cervical part measures about 12.5 cm, the thoracic 28 cm and the
+#: lumbar 18 cm, i.e. 0.073, 0.165 and 0.106 of a 1.70 m stature.  The neck bone (base of
+#: the neck to the skull base) is the cervical spine, band 0.55x-1.5x; the trunk (pelvis
+#: centre to the base of the neck) the thoracic and lumbar spine, 0.27 H, plus up to the
+#: cervical length again for the pelvis below L5, band 0.8x-1.2x of 0.27-0.34 H.
+NECK_LENGTH = (0.073 * 0.55, 0.073 * 1.5)
+TRUNK_LENGTH = (0.27 * 0.8, 0.34 * 1.2)
+
+#: the pelvis is one rigid, bilaterally symmetric bone, and standing it is tilted or turned by
+#: a few degrees at most: the hip joints may differ in height or depth by sin(10 deg) of their
+#: distance apart, plus 20 mm for two joints' placement
+PELVIS_TILT_DEG = 10.0
+PELVIS_PLAY = 0.020
+
+#: joints whose landmark marks their level (LANDMARK_DESCRIPTIONS: the knee "at the joint
+#: line", the elbow "at the joint", the wrist's narrowest point, the ankle bones, the hip
+#: "at the height of the hip joint"), measured along the limb (the hip: vertically).  The
+#: feature an operator clicks (kneecap, epicondyles, malleoli, greater trochanter) is 4-5 cm
+#: tall, about 0.025 H, and may be clicked anywhere on it; with the joint centre's own offset
+#: from it (the knee's centre above the joint line, the ankle's above the malleoli) and 10 mm
+#: of placement, 0.03 of the stature.
+LANDMARK_LEVEL: dict[str, str] = {"calf": "knee", "lowerarm": "elbow", "hand": "wrist",
+                                  "foot": "ankle", "thigh": "hip"}
+LANDMARK_LEVEL_TOLERANCE = 0.03
 
 #: winding number at or above which a joint is inside.  Closed surface: 1 inside, 0 outside;
 #: a scan's holes (soles, scalp, armpits, crotch) take away their solid angle, and 0.5 is
@@ -197,6 +225,9 @@ def check_rig(rig: Rig) -> tuple[QAWarning, ...]:
     out += _check_heights(rig, mesh)
     out += _check_limb_indices(rig)
     out += _check_spine(rig)
+    out += _check_spine_lengths(rig, mesh)
+    out += _check_pelvis(rig)
+    out += _check_joint_levels(rig, mesh)
     out += _check_inside(rig, mesh)
     out += _check_regions(rig, mesh)
     out += _check_limb_chains(rig, mesh)
@@ -351,6 +382,16 @@ def winding_numbers(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray)
 # ---------------------------------------------------------------------------- checks
 
 
+def _outside(code: str, what: str, value: float, band: tuple[float, float],
+             names: tuple[str, ...], *, of: str = "") -> list[QAWarning]:
+    """[warning] when ``value`` is outside ``band``, else []."""
+    lo, hi = band
+    if lo <= value <= hi:
+        return []
+    return [QAWarning(code, f"{what} {value:.3f}{of}, outside the human range {lo:.3f}-"
+                            f"{hi:.3f}: check {', '.join(names)}", names)]
+
+
 def _bone_length(rig: Rig, bone: str) -> float:
     if bone.endswith("_pelvis"):
         side = bone.split("_")[0]
@@ -399,10 +440,7 @@ def _check_heights(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
 
     def report(code: str, what: str, value: float, band: tuple[float, float],
                names: tuple[str, ...]) -> None:
-        if not (band[0] <= value <= band[1]):
-            out.append(QAWarning(code, f"{what} at {value:.3f} of the stature, outside the "
-                                       f"human range {band[0]:.3f}-{band[1]:.3f}: check "
-                                       f"{', '.join(names)}", names))
+        out.extend(_outside(code, f"{what} at", value, band, names, of=" of the stature"))
 
     if "crotch" in lm:
         cy = float(lm["crotch"].position[1])
@@ -439,13 +477,10 @@ def _check_heights(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
             rng = _band(mean) if band is None else _band(mean, *band)
             report("joint_height", f"{joint} joint", frac(_y(rig, joint)), rng,
                    JOINT_MARKS[joint])
-    for joint, (lo, hi) in (("head", HEAD_DEPTH), ("neck", NECK_DEPTH)):
-        depth = (top - _y(rig, joint)) / H
-        if not (lo <= depth <= hi):
-            out.append(QAWarning(
-                "joint_height", f"{joint} joint {depth:.3f} of the stature below the top of "
-                                f"the head, outside the human range {lo:.2f}-{hi:.2f}: check "
-                                f"{', '.join(JOINT_MARKS[joint])}", JOINT_MARKS[joint]))
+    for joint, band in (("head", HEAD_DEPTH), ("neck", NECK_DEPTH)):
+        out += _outside("joint_height", f"{joint} joint below the top of the head by",
+                        (top - _y(rig, joint)) / H, band, JOINT_MARKS[joint],
+                        of=" of the stature")
     return out
 
 
@@ -454,13 +489,8 @@ def _check_limb_indices(rig: Rig) -> list[QAWarning]:
     for side in ("left", "right"):
         value = (_bone_length(rig, f"{side}_calf") /
                  max(_bone_length(rig, f"{side}_thigh"), 1e-9))
-        lo, hi = CRURAL_INDEX
-        if not (lo <= value <= hi):
-            names = tuple(f"{side}_{m}" for m in ("knee", "hip", "ankle"))
-            out.append(QAWarning(
-                "limb_proportions", f"{side} crural index (shank / thigh) {value:.2f}, outside "
-                                    f"the human range {lo:.2f}-{hi:.2f}: check "
-                                    f"{', '.join(names)}", names))
+        out += _outside("limb_proportions", f"{side} crural index (shank / thigh)", value,
+                        CRURAL_INDEX, tuple(f"{side}_{m}" for m in ("knee", "hip", "ankle")))
     return out
 
 
@@ -484,6 +514,69 @@ def _check_spine(rig: Rig) -> list[QAWarning]:
                 "spine_bent", f"the spine {how} at {joint} (limits {SPINE_LATERAL_DEG:.0f} and "
                               f"{SPINE_SAGITTAL_DEG:.0f} deg): check {', '.join(names)}", names))
     return out
+
+
+def _check_spine_lengths(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
+    H = mesh.stature
+    J = rig.joints
+    out = []
+    for what, a, b, band, names in (
+            ("neck", "neck", "head", NECK_LENGTH, ("neck", "head_top")),
+            ("trunk", "hips", "neck", TRUNK_LENGTH, ("neck", "crotch", "left_hip", "right_hip"))):
+        out += _outside("spine_length", f"the {what} ({a} to {b} joint) is",
+                        float(np.linalg.norm(J[_IX[b]] - J[_IX[a]])) / H, band, names,
+                        of=" of the stature")
+    return out
+
+
+def _check_pelvis(rig: Rig) -> list[QAWarning]:
+    left, right = rig.joints[_IX["left_thigh"]], rig.joints[_IX["right_thigh"]]
+    d = left - right
+    apart = float(np.linalg.norm(d))
+    limit = np.sin(np.radians(PELVIS_TILT_DEG)) * apart + PELVIS_PLAY
+    out = []
+    for axis, what in ((1, "height"), (2, "depth")):
+        if abs(float(d[axis])) > limit:
+            names = ("left_hip", "right_hip", "crotch")
+            out.append(QAWarning(
+                "pelvis_tilted", f"the hip joints differ in {what} by {abs(d[axis]) * 1000:.0f} mm"
+                                 f" (a pelvis allows {limit * 1000:.0f} mm): check "
+                                 f"{', '.join(names)}", names))
+    return out
+
+
+def _check_joint_levels(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
+    J = rig.joints
+    tolerance = LANDMARK_LEVEL_TOLERANCE * mesh.stature
+    out = []
+    for side in ("left", "right"):
+        for part, mark in LANDMARK_LEVEL.items():
+            name = f"{side}_{mark}"
+            if name not in rig.landmarks:
+                continue
+            i = _IX[f"{side}_{part}"]
+            if part == "thigh":
+                axis = np.array([0.0, 1.0, 0.0])
+            else:
+                axis = _unit(J[i] - J[rig.parents[i]])
+                if part != "foot":                     # the foot's bone points forwards
+                    axis = _unit(axis + _unit(rig.tails[i] - J[i]))
+            off = float((J[i] - rig.landmarks[name].position) @ axis)
+            if abs(off) > tolerance:
+                if part == "thigh":
+                    where = "above" if off > 0 else "below"
+                else:                                  # the axis points down the limb
+                    where = "down the limb from" if off > 0 else "up the limb from"
+                out.append(QAWarning(
+                    "joint_off_landmark", f"{side}_{part} joint is {abs(off) * 1000:.0f} mm "
+                                          f"{where} the level of {name} (anatomy: within "
+                                          f"{tolerance * 1000:.0f} mm): check "
+                                          f"{name}", (name,)))
+    return out
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / max(float(np.linalg.norm(v)), 1e-12)
 
 
 def _check_inside(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:

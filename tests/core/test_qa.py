@@ -47,11 +47,16 @@ def reference_rig() -> Rig:
     H = float(V[:, 1].max() - V[:, 1].min())
     up = np.array([0.0, 1.0, 0.0])
 
-    def near(p):
-        return V[int(np.argmin(np.linalg.norm(V - p, axis=1)))]
+    def near(p, *, level: float | None = None):
+        """The scan vertex nearest p (at the height ``level``, within 5 mm, if given)."""
+        d = np.linalg.norm(V - p, axis=1)
+        if level is not None:
+            d[np.abs(V[:, 1] - level) > 0.005] = np.inf
+        return V[int(np.argmin(d))]
 
     lm = {"head_top": near(T["head_top"]), "neck": near(T["neck"] + [0, 0, 0.1]),
-          "chest": near(T["uppertrunk"] + [0, 0, 0.2]), "waist": near(T["lowertrunk"] + [0, 0, 0.2]),
+          "chest": near(T["uppertrunk"] + [0, 0, 0.2]),
+          "waist": near(T["lowertrunk"] + [0, 0, 0.2]),
           "crotch": near(0.5 * (T["left_thigh"] + T["right_thigh"]) - 0.06 * H * up)}
     for s, sign in (("left", 1.0), ("right", -1.0)):
         out = np.array([sign, 0.0, 0.0])
@@ -59,10 +64,11 @@ def reference_rig() -> Rig:
         lm.update({
             f"{s}_armpit": near(T[f"{s}_upperarm"] - 0.07 * H * up - 0.02 * H * out),
             f"{s}_acromion": near(T[f"{s}_upperarm"] + 0.08 * H * up),
-            f"{s}_elbow": near(elbow + 0.1 * out), f"{s}_wrist": near(hand + 0.1 * out),
+            f"{s}_elbow": near(elbow), f"{s}_wrist": near(hand),
             f"{s}_fingertip": near(hand + 0.19 * (hand - elbow) / np.linalg.norm(hand - elbow)),
-            f"{s}_hip": near(T[f"{s}_thigh"] + 0.2 * out), f"{s}_knee": near(T[f"{s}_calf"] + [0, 0, 0.2]),
-            f"{s}_ankle": near(T[f"{s}_foot"] + 0.1 * out), f"{s}_toe": near(T[f"{s}_toe"])})
+            f"{s}_hip": near(T[f"{s}_thigh"] + 0.2 * out, level=T[f"{s}_thigh"][1]),
+            f"{s}_knee": near(T[f"{s}_calf"] + [0, 0, 0.2], level=T[f"{s}_calf"][1]),
+            f"{s}_ankle": near(T[f"{s}_foot"]), f"{s}_toe": near(T[f"{s}_toe"])})
     assert set(lm) == set(LANDMARK_NAMES)
     landmarks = {n: Landmark(p, "manual", 1.0) for n, p in lm.items()}
     J = np.stack([T[n] for n in JOINT_NAMES])
@@ -104,12 +110,16 @@ def test_one_arm_shifted_gets_the_symmetry_warning_naming_that_arm(reference_rig
     rig = _moved(reference_rig, {"left_lowerarm": 0.08 * down_arm,
                                  "left_hand": 0.08 * down_arm})
     got = check_rig(rig)
-    assert _codes(got) == {"asymmetric_bones"}
-    bones = {w.message.split(" differ")[0].split()[-1] for w in got}
+    assert _codes(got) == {"asymmetric_bones", "joint_off_landmark"}
+    symmetry = [w for w in got if w.code == "asymmetric_bones"]
+    bones = {w.message.split(" differ")[0].split()[-1] for w in symmetry}
     assert bones == {"upperarm", "hand"}              # the forearm moved whole: same length
-    for w in got:
+    for w in symmetry:
         assert {"left_elbow", "left_wrist"} & set(w.landmarks)
         assert all(n in LANDMARK_NAMES for n in w.landmarks)
+    # and each moved joint is now away from the landmark that marks its level
+    assert [w.landmarks for w in got if w.code == "joint_off_landmark"] == [
+        ("left_elbow",), ("left_wrist",)]
 
 
 def test_a_joint_outside_the_body_is_flagged(reference_rig):
@@ -125,6 +135,26 @@ def test_a_bent_spine_is_flagged(reference_rig):
     got = check_rig(rig)
     assert _codes(got) == {"spine_bent"}
     assert ("chest",) in [w.landmarks for w in got]
+
+
+def test_a_knee_above_its_landmark_is_flagged(reference_rig):
+    # both knees 6 cm up: symmetric, so only the shank / thigh ratio and the landmarks say so
+    up = np.array([0.0, 0.06, 0.0])
+    got = check_rig(_moved(reference_rig, {"left_calf": up, "right_calf": up}))
+    assert _codes(got) == {"limb_proportions", "joint_off_landmark"}
+    level = [w for w in got if w.code == "joint_off_landmark"]
+    assert [w.landmarks for w in level] == [("left_knee",), ("right_knee",)]
+    assert "up the limb from the level of left_knee" in level[0].message
+
+
+def test_a_tilted_pelvis_and_a_long_neck_are_flagged(reference_rig):
+    got = check_rig(_moved(reference_rig, {"left_thigh": np.array([0.0, 0.0, 0.07])}))
+    assert ("pelvis_tilted", ("left_hip", "right_hip", "crotch")) in [
+        (w.code, w.landmarks) for w in got]
+    assert "differ in depth" in [w for w in got if w.code == "pelvis_tilted"][0].message
+    got = check_rig(_moved(reference_rig, {"head": np.array([0.0, 0.10, 0.0])}))
+    assert [(w.code, w.landmarks) for w in got] == [("joint_height", ("neck", "head_top")),
+                                                    ("spine_length", ("neck", "head_top"))]
 
 
 def test_hip_joints_below_the_crotch_are_flagged(reference_rig):

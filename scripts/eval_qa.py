@@ -1,0 +1,331 @@
+#!/usr/bin/env python3
+"""QA recall: does every bad rig carry a warning, and how many good ones do?
+
+Rigs every scan there is, and variants of them, then runs ``scanrig.qa.check_rig`` on each
+rig and compares with the reference joints:
+
+- the bundled sample and ``../shared/scans/*.ply``, each rigged twice: by detection (the
+  landmarks detection could not place are taken from ``../shared/tools/make_landmarks.py``,
+  as an operator would place them; a scan detection refuses outright is rigged from all of
+  them, and listed) and from those 23 landmarks alone;
+- held-out variants written to ``--work``: each scan re-proportioned (width, height and depth
+  scaled independently by 0.85-1.25), turned about the vertical, re-expressed in other units
+  and another up axis, with its truth and labels carried along;
+- broken rigs: from each rig of the first kind, one landmark moved 8-15 cm along the surface
+  (a geodesic distance on the simplified mesh) to a wrong place, and the rig solved again.
+
+A rig is *bad* when an evaluated joint (``scanrig.bench.EVAL_JOINTS``) is 50 mm or more off
+its reference, *good* when every joint with a reference is under 25 mm.  The targets: every
+bad rig warned, at most 10 % of the good ones.
+
+Usage: python3 scripts/eval_qa.py [--work DIR] [--variants N] [--broken N] [--seed S]
+                                  [--only NAME,...] [--json OUT.json]
+Prints one line per rig and the summary; takes some minutes.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared"
+MAKE_LANDMARKS = SHARED / "tools" / "make_landmarks.py"
+
+from scanrig.bench import EVAL_JOINTS, joint_errors
+from scanrig.errors import ScanRigError
+from scanrig.pipeline import landmarks_from_model, make_rig, open_scan, solve_rig
+from scanrig.qa import check_rig
+from scanrig.rig import Landmark
+from scanrig.rigfile import read_landmark_file
+from scanrig.skeleton_def import LANDMARK_NAMES
+
+BAD_MM = 50.0
+GOOD_MM = 25.0
+UNITS = {"mm": 1000.0, "cm": 100.0, "m": 1.0}
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """One rig: where it came from, its worst errors (mm) and its warning codes."""
+    name: str
+    kind: str
+    eval_max: float
+    worst: str
+    all_max: float
+    codes: tuple[str, ...]
+
+    @property
+    def bad(self) -> bool:
+        return self.eval_max >= BAD_MM
+
+    @property
+    def good(self) -> bool:
+        return self.all_max < GOOD_MM
+
+    @property
+    def good_eval(self) -> bool:
+        return self.eval_max < GOOD_MM
+
+
+def base_scans(only: set[str] | None) -> list[Path]:
+    scans = sorted((ROOT / "resources").glob("*.ply"))
+    if (SHARED / "scans").is_dir():
+        scans += sorted((SHARED / "scans").glob("*.ply"))
+    scans = [s for s in scans if s.with_name(s.stem + ".truth.json").exists()]
+    return [s for s in scans if not only or s.stem in only]
+
+
+def truth_of(scan: Path) -> dict:
+    return json.loads(scan.with_name(scan.stem + ".truth.json").read_text())
+
+
+def landmark_file(scan: Path, work: Path) -> Path:
+    out = work / f"{scan.stem}.landmarks.json"
+    if not out.exists():
+        subprocess.run([sys.executable, str(MAKE_LANDMARKS), str(scan), str(out)], check=True,
+                       stdout=subprocess.DEVNULL)
+    return out
+
+
+def outcome(rig, truth: dict, name: str, kind: str) -> Outcome:
+    errors = joint_errors(rig, truth)
+    worst = max(EVAL_JOINTS, key=lambda j: errors.get(j, 0.0))
+    codes = tuple(sorted({w.code for w in check_rig(rig)}))
+    return Outcome(name, kind, errors.get(worst, 0.0), worst, max(errors.values()), codes)
+
+
+# ---------------------------------------------------------------------------- variants
+
+
+def write_ply(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
+    """Binary little-endian PLY: float32 x y z, uchar-int triangle lists."""
+    head = (f"ply\nformat binary_little_endian 1.0\nelement vertex {len(vertices)}\n"
+            "property float x\nproperty float y\nproperty float z\n"
+            f"element face {len(faces)}\nproperty list uchar int vertex_indices\n"
+            "end_header\n").encode()
+    rec = np.zeros(len(faces), dtype=[("n", "u1"), ("i", "<i4", (3,))])
+    rec["n"] = 3
+    rec["i"] = faces
+    path.write_bytes(head + np.asarray(vertices, "<f4").tobytes() + rec.tobytes())
+
+
+def make_variant(scan: Path, frame, rng: np.random.Generator, work: Path, k: int) -> Path:
+    """A re-proportioned, turned copy of ``scan`` in other units and up axis, with its
+    truth and labels, written into ``work``; ``frame`` is the scan's internal frame."""
+    from scanrig.meshio import load_mesh
+    v, f = load_mesh(scan)
+    truth = truth_of(scan)
+    scale = rng.uniform(0.85, 1.25, 3)                      # width, height, depth
+    yaw = rng.uniform(0.0, 2 * np.pi)
+    units = str(rng.choice([u for u in UNITS if u != truth["units"]]))
+    up = "z" if truth.get("up", "y").lstrip("-") == "y" else "y"
+    c, s = np.cos(yaw), np.sin(yaw)
+    turn = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+    offset = rng.uniform(-0.4, 0.4, 3) * [1, 0, 1]
+
+    def to_variant(p: np.ndarray) -> np.ndarray:
+        q = (frame.to_internal(np.asarray(p, float)) * scale) @ turn.T + offset
+        if up == "z":                                       # Z up, facing -Y (as the scans)
+            q = np.stack([q[..., 0], -q[..., 2], q[..., 1]], axis=-1)
+        return q * UNITS[units]
+
+    name = f"{scan.stem}_v{k}"
+    out = work / f"{name}.ply"
+    write_ply(out, to_variant(v), f)
+    joints = {n: to_variant(np.asarray(p, float)).tolist() for n, p in truth["joints"].items()}
+    height = float(truth["height"]) / UNITS[truth["units"]] * scale[1] * UNITS[units]
+    spec = dict(truth.get("spec", {}), variant={"of": scan.stem, "scale_xyz": scale.tolist(),
+                                                "yaw_deg": float(np.degrees(yaw))})
+    doc = dict(truth, units=units, up=up, height=height, joints=joints, spec=spec)
+    (work / f"{name}.truth.json").write_text(json.dumps(doc))
+    labels = scan.with_name(scan.stem + ".labels.npy")
+    if labels.exists():
+        np.save(work / f"{name}.labels.npy", np.load(labels))
+    return out
+
+
+# ---------------------------------------------------------------------------- rigging
+
+
+def rig_from(model, given: dict | None):
+    state, _, _ = solve_rig(model, landmarks_from_model(model, given))
+    return make_rig(model, state), state
+
+
+def given_landmarks(model, path: Path) -> dict:
+    got = read_landmark_file(path, expect_units=model.frame.units)
+    return {k: model.frame.to_internal(v) for k, v in got.items()}
+
+
+def surface_graph(model) -> csr_matrix:
+    V, F = model.simp_vertices, model.simp_faces
+    e = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+    w = np.linalg.norm(V[e[:, 0]] - V[e[:, 1]], axis=1)
+    n = len(V)
+    return csr_matrix((np.r_[w, w], (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])),
+                      shape=(n, n))
+
+
+def broken_rigs(model, state, n: int, rng: np.random.Generator, start: int):
+    """``n`` rigs with one landmark each moved 8-15 cm along the surface; yields
+    (landmark, distance m, rig)."""
+    graph = surface_graph(model)
+    V = model.simp_vertices
+    for k in range(n):
+        name = LANDMARK_NAMES[(start + k) % len(LANDMARK_NAMES)]
+        p = state.landmarks[name].position
+        src = int(np.argmin(np.linalg.norm(V - p, axis=1)))
+        d = dijkstra(graph, indices=src, limit=0.16)
+        cand = np.flatnonzero((d >= 0.08) & (d <= 0.15))
+        if cand.size == 0:
+            continue
+        to = int(rng.choice(cand))
+        lms = dict(state.landmarks)
+        lms[name] = Landmark(model.closest_surface_point(V[to]), "manual", 1.0)
+        try:
+            new, _, _ = solve_rig(model, lms)
+        except ScanRigError:
+            continue
+        yield name, float(d[to]), make_rig(model, new)
+
+
+def evaluate(scan: Path, work: Path, *, broken: int, rng: np.random.Generator, start: int,
+             report) -> tuple[list[Outcome], object]:
+    """The outcomes of one scan's rigs, and the scan's frame (None if it does not open)."""
+    try:
+        model = open_scan(scan)
+    except ScanRigError as e:
+        report(f"{scan.stem:34s} SKIPPED: the scan does not open ({str(e)[:90]})")
+        return [], None
+    return _evaluate_model(scan, model, work, broken=broken, rng=rng, start=start,
+                           report=report), model.frame
+
+
+def _evaluate_model(scan: Path, model, work: Path, *, broken: int, rng: np.random.Generator,
+                    start: int, report) -> list[Outcome]:
+    truth = truth_of(scan)
+    name = scan.stem
+    out: list[Outcome] = []
+    lm_file = landmark_file(scan, work)
+    given = given_landmarks(model, lm_file)
+    missing = dict(getattr(model, "missing", None) or {})
+    try:
+        # what detection could not place, the operator places (from make_landmarks)
+        placed = {k: given[k] for k in missing if k in given} or None
+        rig, base_state = rig_from(model, placed)
+        kind = f"auto+{len(placed)} placed" if placed else "auto"
+    except ScanRigError as e:
+        report(f"{name:34s} detection refused ({str(e)[:70]}): landmarks from make_landmarks")
+        try:
+            rig, base_state = rig_from(model, given)
+        except ScanRigError as e2:
+            report(f"{name:34s} SKIPPED: even with all landmarks ({str(e2)[:80]})")
+            return out
+        kind = "auto->given"
+    out.append(outcome(rig, truth, name, kind))
+    report(_line(out[-1]))
+    try:
+        rig, _ = rig_from(model, given)
+        out.append(outcome(rig, truth, name, "given"))
+        report(_line(out[-1]))
+    except ScanRigError as e:
+        report(f"{name:34s} given landmarks refused: {str(e)[:80]}")
+    for lm, dist, rig in broken_rigs(model, base_state, broken, rng, start):
+        out.append(outcome(rig, truth, name, f"broken {lm} {dist * 100:.0f}cm"))
+        report(_line(out[-1]))
+    return out
+
+
+def _line(o: Outcome) -> str:
+    tag = "BAD " if o.bad else ("good" if o.good else ("ok  " if o.good_eval else "    "))
+    miss = "  <- MISSED" if o.bad and not o.codes else ""
+    return (f"{o.name:34s} {o.kind:28s} {tag} {o.worst:15s} {o.eval_max:6.0f} mm  "
+            f"all {o.all_max:5.0f}  {','.join(o.codes) or '-'}{miss}")
+
+
+def summary(results: list[Outcome]) -> dict:
+    bad = [o for o in results if o.bad]
+    good = [o for o in results if o.good]
+    good_eval = [o for o in results if o.good_eval]
+    codes: dict[str, int] = {}
+    for o in results:
+        for c in o.codes:
+            codes[c] = codes.get(c, 0) + 1
+    return {
+        "rigs": len(results),
+        "bad": len(bad), "bad_warned": sum(bool(o.codes) for o in bad),
+        "good": len(good), "good_warned": sum(bool(o.codes) for o in good),
+        "good_eval": len(good_eval), "good_eval_warned": sum(bool(o.codes) for o in good_eval),
+        "missed": [f"{o.name} ({o.kind}): {o.worst} {o.eval_max:.0f} mm" for o in bad
+                   if not o.codes],
+        "codes": dict(sorted(codes.items())),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--work", type=Path, default=None,
+                    help="where variants and landmark files go (default: a temporary folder)")
+    ap.add_argument("--variants", type=int, default=1, help="held-out variants per scan")
+    ap.add_argument("--broken", type=int, default=4, help="broken rigs per rig")
+    ap.add_argument("--seed", type=int, default=9)
+    ap.add_argument("--only", default="", help="comma-separated scan names")
+    ap.add_argument("--json", type=Path, default=None, help="write every outcome here")
+    args = ap.parse_args(argv)
+    only = {s for s in args.only.split(",") if s} or None
+    rng = np.random.default_rng(args.seed)
+    tmp = None
+    if args.work is None:
+        tmp = tempfile.TemporaryDirectory(prefix="eval_qa_")
+        work = Path(tmp.name)
+    else:
+        work = args.work
+        work.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    results: list[Outcome] = []
+    start = 0
+
+    def report(text: str) -> None:
+        print(text, flush=True)
+
+    for scan in base_scans(only):
+        got, frame = evaluate(scan, work, broken=args.broken, rng=rng, start=start,
+                              report=report)
+        results += got
+        start += args.broken
+        for k in range(args.variants if frame is not None else 0):
+            variant = make_variant(scan, frame, rng, work, k)
+            got, _ = evaluate(variant, work, broken=args.broken, rng=rng, start=start,
+                              report=report)
+            results += got
+            start += args.broken
+    s = summary(results)
+    print(f"\n{s['rigs']} rigs in {time.perf_counter() - t0:.0f} s")
+    print(f"bad (an evaluated joint >= {BAD_MM:.0f} mm): {s['bad']}, warned {s['bad_warned']}"
+          f" (recall {s['bad_warned'] / max(s['bad'], 1):.0%})")
+    print(f"good (every joint < {GOOD_MM:.0f} mm): {s['good']}, warned {s['good_warned']}"
+          f" ({s['good_warned'] / max(s['good'], 1):.0%})")
+    print(f"good on the evaluated joints (< {GOOD_MM:.0f} mm): {s['good_eval']}, warned "
+          f"{s['good_eval_warned']} ({s['good_eval_warned'] / max(s['good_eval'], 1):.0%})")
+    print("missed:", "; ".join(s["missed"]) or "none")
+    print("rigs per warning code:", s["codes"])
+    if args.json:
+        args.json.write_text(json.dumps({"summary": s, "rigs": [o.__dict__ for o in results]},
+                                        indent=1))
+    if tmp is not None:
+        tmp.cleanup()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
