@@ -51,10 +51,12 @@ CHILDREN: dict[str, tuple[str, ...]] = {n: tuple(c for c in JOINT_NAMES if JOINT
                                         for n in JOINT_NAMES}
 N_INFLUENCES = 4
 #: default band: fraction of a bone's length over which a switch ramps on that bone's side.
-#: The paper uses 0.2 (1.0 -> 0.5 over 20 % of the bone); a wider band was chosen by
-#: scripts/weight_continuity.py so that scanner meshes, whose triangles reach 20-35 mm on the
-#: trunk and thighs, keep the per-edge weight jump under 0.1 (see the README's figures).
-DEFAULT_BAND = 0.4
+#: The paper uses 0.2 (1.0 -> 0.5 over 20 % of the bone).  Scanner meshes have triangles of
+#: 12-35 mm on the limbs and trunk, so a ramp must be wide to keep each edge's jump small,
+#: and the wider it is the more LBS shrinks the limb in motion: on the sample over the CMU
+#: walk, 0.4 gives p99.9 jumps of 0.11-0.14 and calves shrinking by 16 %, 0.2 gives 0.14-0.19
+#: and 7 %; 0.3 is between (scripts/weight_continuity.py, README "Continuous weights").
+DEFAULT_BAND = 0.3
 #: the same for the trunk's, the neck's, the 3/5 and the clavicle side of the shoulder
 #: planes: trunk bones are short for the trunk's coarse triangles, so their ramps overlap
 #: (chosen the same way)
@@ -64,9 +66,11 @@ TRUNK_BAND = 0.6
 #: is whole a quarter of the way to its hip joint (before the inner thigh's surface, which
 #: lies nearer the hip joint than the midline on every reference scan)
 MIDLINE_BAND = 0.25
-#: the arm's attachment is whole from u = ARM_ALONG[1] along the upper arm on, ramping
-#: from ARM_ALONG[0] (the armpit lies at u = 0.2-0.35 on the reference scans)
-ARM_ALONG = (0.4, 0.7)
+#: the arm's attachment is whole from u = ARM_ALONG[1] along the upper arm on, whatever
+#: side of the shoulder plane, ramping from ARM_ALONG[0] (the armpit lies at u = 0.2-0.35
+#: on the reference scans; a later ramp leaves the inner upper arm half on the trunk, and
+#: the walk shrinks it by 27 % instead of 17 %, scripts/weight_continuity.py)
+ARM_ALONG = (0.2, 0.45)
 #: outside the upper arm's region the arm's attachment holds within ARM_RADIUS[0] upper-arm
 #: lengths of its bone and fades out by ARM_RADIUS[1]: the upper arm's radius is 0.2-0.3
 #: of its length on the reference scans (heavy bodies the most, whose trunk touches the arm
@@ -236,8 +240,8 @@ def _switch_values(points: np.ndarray, planes: Mapping[str, Plane], joints: np.n
                                               NECK_RADIUS[0] * half_width,
                                               NECK_RADIUS[1] * half_width)
     hip_gap = float(np.linalg.norm(joints[IDX["left_thigh"]] - joints[IDX["right_thigh"]]))
-    mid = planes["left_midline"]
-    m_left = _ramp(points, mid, MIDLINE_BAND * hip_gap, MIDLINE_BAND * hip_gap)
+    m_left = _ramp(points, planes["left_midline"], MIDLINE_BAND * hip_gap,
+                   MIDLINE_BAND * hip_gap)
     for s in _SIDES:
         thigh, calf, foot = (f"{s}_{p}" for p in ("thigh", "calf", "foot"))
         hip = _ramp(points, planes[thigh], band * L[thigh], band * L[thigh])

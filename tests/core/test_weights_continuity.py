@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 from scanrig.errors import ScanRigError
 from scanrig.mapping import all_planes, bone_coordinates
 from scanrig.skeleton_def import BONE_TAIL, JOINT_NAMES, JOINT_PARENT
-from scanrig.weights import (EVALUATED, REGION_BONES, blend_weights, planes_by_joint,
+from scanrig.weights import (DEFAULT_BAND, EVALUATED, REGION_BONES, blend_weights, planes_by_joint,
                              regions_affected_by)
 
 I = {n: i for i, n in enumerate(JOINT_NAMES)}
@@ -86,10 +86,10 @@ def test_straight_two_link_ramp_is_the_papers_in_u():
     # along a straight forearm the weight falls linearly from 1 to 0.5 at the wrist over
     # band x the forearm's length, exactly as the paper's ramp in u
     el, wr = JOINTS[I["left_lowerarm"]], JOINTS[I["left_hand"]]
-    u = np.array([0.4, 0.6, 0.7, 0.8, 0.9, 1.0])
+    u = np.array([0.4, 0.6, 0.7, 0.75, 0.8, 0.9, 1.0])
     pts = el + u[:, None] * (wr - el)
     w = _weights(pts, I["left_lowerarm"])
-    band = 0.4
+    band = DEFAULT_BAND
     expect = np.clip(1.0 - 0.5 * (u - (1 - band)) / band, 0.5, 1.0)
     np.testing.assert_allclose(w[:, I["left_lowerarm"]], expect, atol=1e-9)
     np.testing.assert_allclose(w[:, I["left_hand"]], 1.0 - expect, atol=1e-9)
@@ -223,7 +223,7 @@ def test_regions_affected_by():
 
 
 def test_sample_rig_has_no_hard_seams(sample_rig):
-    # measured: 0 edges above 0.25 and a 99.9th-percentile jump of 0.114 on the sample
+    # measured: 0 edges above 0.25 and a 99.9th-percentile jump of 0.12 on the sample
     # (the paper's weights: 1.2 % and 0.92 on the scans this sample resembles)
     rig = sample_rig
     region = rig.skin.region

@@ -1,0 +1,157 @@
+"""Seams and walk deformation of scanrig's weights against Blender's bone heat.
+
+    python3 scripts/weight_continuity.py [SCAN.ply ...] [--landmarks-from-truth] [--no-blender]
+                                         [--json OUT.json]
+
+For each scan (default: adult_male, adult_female, heavy_female_thighs_touch and
+tall_muscular_tpose from ../shared/scans): rig it with scanrig, then give Blender the same
+mesh (the body's kept vertices, in the same order) and the rig's own skeleton, and let it
+weight the mesh by bone heat (scripts/blender_bone_heat.py, ``ARMATURE_AUTO``).  For both
+sets of weights it prints
+
+- seams: the share of mesh edges whose weight vector jumps by more than 0.25 (total
+  variation, as ../shared/tools/weight_seams.py) and the 99.9th-percentile jump;
+- the walk: the largest relative volume change of each limb region, shoulders included,
+  over ../shared/motion/cmu_131_01_walk.bvh retargeted to the rig (60 sampled frames, LBS),
+  measured as the benchmark does (:func:`scanrig.skinning.limb_volume_change`).
+
+``--landmarks-from-truth`` rigs with every landmark given, placed by
+../shared/tools/make_landmarks.py (for scans whose automatic detection fails).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared"
+DEFAULT_SCANS = ("adult_male", "adult_female", "heavy_female_thighs_touch",
+                 "tall_muscular_tpose")
+WALK = SHARED / "motion" / "cmu_131_01_walk.bvh"
+VOLUME_REGIONS = tuple(f"{s}_{p}" for s in ("left", "right")
+                       for p in ("shoulder", "upperarm", "lowerarm", "thigh", "calf"))
+
+
+def dense(bones: np.ndarray, weights: np.ndarray, n_bones: int = 19) -> np.ndarray:
+    """(n, 19) weight matrix from (n, k) bones and weights."""
+    out = np.zeros((len(bones), n_bones), dtype=np.float64)
+    for k in range(bones.shape[1]):
+        np.add.at(out, (np.arange(len(bones)), bones[:, k].astype(np.int64)), weights[:, k])
+    return out
+
+
+def top_influences(W: np.ndarray, k: int = 4) -> tuple[np.ndarray, np.ndarray]:
+    """The k largest weights of each row of W (n, 19), renormalised, as (bones, weights)."""
+    order = np.argsort(-W, axis=1, kind="stable")[:, :k]
+    w = np.take_along_axis(W, order, 1)
+    s = w.sum(1, keepdims=True)
+    return order, np.where(s > 0, w / np.where(s > 0, s, 1.0), 0.0)
+
+
+def seams(faces: np.ndarray, W: np.ndarray) -> dict:
+    """Share of edges with a weight jump > 0.25 and the 99.9th-percentile jump."""
+    e = np.unique(np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]],
+                                          faces[:, [2, 0]]]), 1), axis=0)
+    jump = np.abs(W[e[:, 0]] - W[e[:, 1]]).sum(1) / 2
+    return {"edges": int(len(e)), "hard_pct": float((jump > 0.25).mean() * 100),
+            "p999": float(np.percentile(jump, 99.9))}
+
+
+def walk_volumes(rig, V: np.ndarray, faces: np.ndarray, region: np.ndarray,
+                 W: np.ndarray, method: str = "lbs") -> dict:
+    """Largest |relative volume change| of each VOLUME_REGIONS region over the walk, skinned
+    by ``method`` ("lbs" or "dqs")."""
+    from scanrig.bvh import read_bvh
+    from scanrig.geometry import vertex_normals
+    from scanrig.retarget import retarget
+    from scanrig.skinning import SkinBinding, animation_transforms, limb_volume_change
+    bones, weights = top_influences(W)
+    bind = SkinBinding.build(V, vertex_normals(V, faces), bones, weights)
+    mats = animation_transforms(retarget(read_bvh(WALK), rig), rig.joints)
+    pick = np.linspace(0, len(mats) - 1, min(60, len(mats))).astype(int)
+    posed = np.stack([getattr(bind, method)(mats[f])[0] for f in pick])
+    ch = limb_volume_change(V, posed, faces, region, regions=VOLUME_REGIONS)
+    return {k: float(np.nanmax(np.abs(v))) for k, v in ch.items()}
+
+
+def bone_heat(V: np.ndarray, faces: np.ndarray, rig) -> np.ndarray:
+    """Blender's bone heat weights (n, 19) for the mesh on the rig's skeleton."""
+    from scanrig.skeleton_def import JOINT_NAMES, JOINT_PARENT_INDEX
+    with tempfile.TemporaryDirectory() as tmp:
+        src, dst = Path(tmp) / "in.npz", Path(tmp) / "out.npz"
+        np.savez(src, vertices=V, faces=faces, joints=rig.joints, tails=rig.tails,
+                 names=np.array(JOINT_NAMES), parents=np.array(JOINT_PARENT_INDEX))
+        exe = shutil.which("blender") or "blender"
+        # Blender's embedded Python takes its standard library from the first python3 on
+        # PATH (a pyenv or venv one has no numpy for it): the system's PATH, no Python vars
+        env = {k: v for k, v in os.environ.items()
+               if not k.startswith(("PYENV", "PYTHON", "VIRTUAL_ENV", "CONDA"))}
+        env["PATH"] = os.pathsep.join([os.path.dirname(exe), "/usr/bin", "/bin"])
+        run = subprocess.run([exe, "-b", "--factory-startup", "--python",
+                              str(ROOT / "scripts" / "blender_bone_heat.py"), "--",
+                              str(src), str(dst)], capture_output=True, text=True,
+                             timeout=1800, env=env)
+        if not dst.exists():
+            raise RuntimeError(f"blender failed: {run.stdout[-2000:]}{run.stderr[-2000:]}")
+        for line in run.stdout.splitlines():
+            if line.startswith("bone heat") or "Heat" in line:
+                print("   ", line.strip())
+        return np.load(dst)["weights"].astype(np.float64)
+
+
+def rig_for(scan: Path, from_truth: bool):
+    from scanrig.pipeline import rig_scan
+    if not from_truth:
+        return rig_scan(scan)
+    with tempfile.TemporaryDirectory() as tmp:
+        lm = Path(tmp) / "lm.json"
+        subprocess.run([sys.executable, str(SHARED / "tools" / "make_landmarks.py"), str(scan),
+                        str(lm)], check=True, capture_output=True)
+        return rig_scan(scan, landmarks=lm)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("scans", nargs="*", type=Path)
+    ap.add_argument("--landmarks-from-truth", action="store_true")
+    ap.add_argument("--no-blender", action="store_true")
+    ap.add_argument("--json", type=Path)
+    a = ap.parse_args(argv)
+    scans = a.scans or [SHARED / "scans" / f"{s}.ply" for s in DEFAULT_SCANS]
+    report = {}
+    for scan in scans:
+        print(scan.name, flush=True)
+        rig = rig_for(scan, a.landmarks_from_truth)
+        kept = np.flatnonzero(rig.kept)
+        remap = np.full(len(rig.kept), -1, dtype=np.int64)
+        remap[kept] = np.arange(kept.size)
+        faces = remap[rig.faces]
+        faces = faces[(faces >= 0).all(1)]
+        V = np.asarray(rig.vertices[kept], dtype=np.float64)
+        region = np.asarray(rig.skin.region[kept])
+        kinds = {"scanrig": dense(rig.skin.bones[kept], rig.skin.weights[kept])}
+        if not a.no_blender:
+            kinds["blender bone heat"] = bone_heat(V, faces, rig)
+        report[scan.name] = {}
+        for kind, W in kinds.items():
+            s = seams(faces, W)
+            vol = walk_volumes(rig, V, faces, region, W)
+            report[scan.name][kind] = {"seams": s, "walk_volume": vol}
+            print(f"  {kind:<18} hard {s['hard_pct']:.3f} %  p99.9 {s['p999']:.3f}  volume "
+                  + " ".join(f"{k.replace('left_', 'L').replace('right_', 'R')} "
+                             f"{100 * v:.1f}%" for k, v in vol.items()), flush=True)
+    if a.json:
+        a.json.write_text(json.dumps(report, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
