@@ -271,6 +271,28 @@ def test_a_worker_killed_mid_scan_is_retried_and_nothing_is_partial(scheduler, t
 
 
 @needs_shared
+def test_a_scan_that_kills_its_worker_twice_is_an_error_and_the_rest_go_on(scheduler, tmp_path):
+    scans = [SAMPLE, SHARED_SCANS / "male_coarse_25k_floor.ply", SHARED_SCANS / "adult_male.ply"]
+    out = tmp_path / "survey"
+    proc = subprocess.Popen(rig_cmd(*scans, "-o", out, "--scheduler", scheduler),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    for attempt in (1, 2):
+        marks = _wait_for(lambda: [m for m in _attempt_marks(out)
+                                   if m[0] == "adult_male" and m[1] == attempt], proc,
+                          what=f"attempt {attempt} at adult_male")
+        os.kill(marks[0][2], signal.SIGKILL)
+    stdout, stderr = proc.communicate(timeout=600)
+    assert proc.returncode == 1, stderr
+    got = rows(out)
+    assert got["adult_male"]["status"] == "error"
+    assert "crashed its worker 2 times" in got["adult_male"]["message"]
+    assert got["sample_person"]["status"] == got["male_coarse_25k_floor"]["status"] == "rigged"
+    assert "2 of 3 scans rigged; failed: adult_male.ply" in stdout
+    assert not (out / "adult_male.rig.json").exists()
+    assert_no_partial_file(out)
+
+
+@needs_shared
 def test_a_killed_client_rerun_finishes_the_set_rigging_none_twice(scheduler, tmp_path):
     scans = twelve_scans()
     out = tmp_path / "survey"
