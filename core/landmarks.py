@@ -16,13 +16,14 @@ from typing import Callable
 import numpy as np
 import scipy.sparse as sp
 from scipy.ndimage import median_filter
+from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 from .errors import LandmarkError, ScanRigError
 from .medial_axis import PARTS, MedialAxes, point_at_height, smooth_polyline
 from .rig import Landmark, readonly
-from .segmentation import (SIDES, Segmentation, find_arm_tips, find_legs, find_trunk,
-                           trace_limb)
+from .segmentation import (SIDES, LimbTrace, Segmentation, find_arm_tips, find_legs,
+                           find_trunk, trace_limb)
 from .slicing import slice_mesh
 
 #: heights of the landmarks without a sharp slice cue, as shares of segments measured on
@@ -192,6 +193,13 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
             missing[n] = f"{reason}: place {n}"
         return _analysis(H, crotch_y, {}, False, lm, missing, offsets, axis_depth, s, trunk,
                          legs, {}, {}, {}, None, {})
+    if legs is not None:
+        # the surface point nearest the middle of the trunk's slice at the crotch's height
+        cx = 0.5 * (legs["left"].centers[-1, 0] + legs["right"].centers[-1, 0])
+        ip = int(np.argmin(np.abs(trunk.centers[:, 1] - crotch_y)))
+        probe = np.array([cx, crotch_y, trunk.centers[ip, 2]])
+        crotch_pt = _snap(tree, Vk, probe)
+        lm["crotch"] = Landmark(crotch_pt, "auto", crotch_conf)
     hanging = find_arm_tips(s, trunk, crotch_y, H, legs)
     upper = Vk[Vk[:, 1] > crotch_y + 0.2 * H]
     tpose = not hanging and float(np.ptp(upper[:, 0])) > TPOSE_SPAN * H
@@ -211,6 +219,11 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
                                      v_edges, mirror_x=mid_x)
         except _DETECTION_ERRORS:
             found = None
+        if found is None and not tpose:
+            try:
+                found = _geodesic_arm(Vk, tree, e_local, v_edges, lm, crotch_y, sign, mid_x, H)
+            except _DETECTION_ERRORS:
+                found = None
         if found is None:
             why = (f"{side} arm touches the torso: the slices never separate it; place "
                    f"{side}_armpit and {side}_fingertip, then the other {side} arm landmarks")
@@ -223,13 +236,6 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
         lm[f"{side}_fingertip"] = Landmark(tip, "auto", 0.9 * conf)
     # ---- trunk axis, neck, waist, chest --------------------------------------------------
     trunk_axis = smooth_polyline(trunk.centers, 5)
-    if legs is not None:
-        # the surface point nearest the middle of the trunk's slice at the crotch's height
-        cx = 0.5 * (legs["left"].centers[-1, 0] + legs["right"].centers[-1, 0])
-        ip = int(np.argmin(np.abs(trunk.centers[:, 1] - crotch_y)))
-        probe = np.array([cx, crotch_y, trunk.centers[ip, 2]])
-        crotch_pt = _snap(tree, Vk, probe)
-        lm["crotch"] = Landmark(crotch_pt, "auto", crotch_conf)
     if armpit_y:
         ap = float(np.mean(list(armpit_y.values())))
         neck_y = ap + NECK_ABOVE_ARMPIT * (top_y - ap)
@@ -359,6 +365,53 @@ def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None):
     if mirror_x is None:
         return tip, lt, y_pit, pit, 0.8
     return tip, lt, y_pit, _snap(tree, Vk, pit), MIRROR_CONFIDENCE
+
+
+#: confidence of an arm found along the surface (geodesic tip, connectivity-only trace)
+GEODESIC_CONFIDENCE = 0.5
+#: hand length, fraction of stature (Drillis & Contini: 0.108 H): a trace from the fingertip
+#: widens over the hand without having reached the trunk
+HAND_LENGTH = 0.108
+
+
+def _geodesic_arm(Vk, tree, e_local, v_edges, lm, crotch_y, sign, mid_x, H):
+    """An arm the horizontal slices never separate (lying against the trunk), found along
+    the surface: the fingertip is the point of its side above the thighs farthest from
+    the crotch along the mesh's edges (the path runs up the trunk, over the shoulder and
+    down the arm; a hand lying against the hip shares no edge with it), then the arm is
+    traced up across its own axis with the mesh's connectivity alone, which keeps it apart
+    from the trunk it touches, up to where they join (the armpit).
+    """
+    sc = H / 1.7
+    start = lm.get("crotch")
+    if start is None:
+        return None
+    i0 = int(tree.query(start.position)[1])
+    w = np.linalg.norm(Vk[e_local[:, 0]] - Vk[e_local[:, 1]], axis=1)
+    g = sp.coo_matrix((w, (e_local[:, 0], e_local[:, 1])), shape=(len(Vk),) * 2).tocsr()
+    dist = dijkstra(g, directed=False, indices=i0)
+    cand = (np.isfinite(dist) & (sign * (Vk[:, 0] - mid_x) > 0.05 * sc)
+            & (Vk[:, 1] > crotch_y - 0.2 * H))
+    if not cand.any():
+        return None
+    tip = Vk[np.flatnonzero(cand)[int(np.argmax(dist[cand]))]]
+    lt = trace_limb(Vk, tree, tip, np.array([0.0, 1.0, 0.0]), step=0.01 * sc, slab=0.006 * sc,
+                    reach=0.15 * sc, cell=None, merge_ratio=2.2, edges=e_local,
+                    vertex_edges=v_edges,
+                    min_steps_before_merge=int(HAND_LENGTH * 1.7 / 0.01))  # steps of 0.01 sc
+    # an arm: long and hanging down from where it joins the trunk
+    if lt.centers.shape[0] < 10 or lt.centers[-1, 1] - tip[1] < 0.15 * H:
+        return None
+    # the last sections run over the shoulder into the trunk: the arm ends a few cm below
+    # where the trace joined it, and the armpit is the arm's inner side lifted to there
+    y_top = float(lt.centers[-1, 1])
+    i = int(np.flatnonzero(lt.centers[:, 1] < y_top - 0.04 * sc)[-1])
+    lt = LimbTrace(centers=lt.centers[:i + 1], normals=lt.normals[:i + 1],
+                   sizes=lt.sizes[:i + 1], points=lt.points[:i + 1], merged_at=i + 1)
+    q = lt.points[-1]
+    inner = q[int(np.argmin(sign * (q[:, 0] - mid_x)))]
+    pit = _snap(tree, Vk, np.array([inner[0], y_top, inner[2]]))
+    return tip, lt, y_top, pit, GEODESIC_CONFIDENCE
 
 
 def _tpose_arm(Vk, tree, s, trunk, crotch_y, H, sign, e_local, v_edges):

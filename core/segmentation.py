@@ -370,7 +370,7 @@ def find_arm_tips(s: Slices, trunk: Track, crotch_y: float, height: float,
 
 
 def trace_limb(vertices: np.ndarray, tree: cKDTree, tip: np.ndarray, direction: np.ndarray, *,
-               step: float, slab: float, reach: float, cell: float = 0.012,
+               step: float, slab: float, reach: float, cell: float | None = 0.012,
                max_steps: int = 400, merge_ratio: float = 2.2,
                min_steps_before_merge: int = 8, stop=None,
                edges: np.ndarray | None = None, vertex_edges=None) -> LimbTrace:
@@ -384,7 +384,8 @@ def trace_limb(vertices: np.ndarray, tree: cKDTree, tip: np.ndarray, direction: 
     vertex-edge incidence; with them each cross-section is the exact contour where edges
     cross the plane (dense, so near-touching pieces stay apart), else the vertices of a slab.
     Points of a cross-section are one piece when a ``cell`` grid joins them or (with
-    ``edges``) when their edges share a vertex, so a coarse mesh's section stays whole.
+    ``edges``) when their edges share a vertex, so a coarse mesh's section stays whole;
+    ``cell=None`` (with edges) groups by connectivity alone.
     The trace stops when the cross-section grows to ``merge_ratio`` times the running
     median size (it has reached the trunk: the armpit), when ``stop(center)`` is true (the
     centre is kept), or when it finds nothing.
@@ -419,15 +420,20 @@ def trace_limb(vertices: np.ndarray, tree: cKDTree, tip: np.ndarray, direction: 
             break
         basis = plane_basis(d)
         uv = (q - c) @ basis.T
-        ij = np.floor(uv / cell).astype(np.int64)
-        ij -= ij.min(axis=0)
-        occ = np.zeros(tuple(ij.max(axis=0) + 1), dtype=bool)
-        occ[ij[:, 0], ij[:, 1]] = True
-        if edges is None:
-            occ = ndimage.binary_dilation(occ)
-        lab, n = ndimage.label(occ, structure=np.ones((3, 3), bool))
-        pl = lab[ij[:, 0], ij[:, 1]]
-        if edges is not None:
+        if cell is None and edges is not None:
+            # connectivity alone: surfaces that lie against each other without sharing
+            # an edge (an arm against the trunk) stay apart
+            pl = crossing_components(ends, np.zeros(len(q), np.int64), np.arange(len(q)))
+        else:
+            ij = np.floor(uv / (cell or 0.012)).astype(np.int64)
+            ij -= ij.min(axis=0)
+            occ = np.zeros(tuple(ij.max(axis=0) + 1), dtype=bool)
+            occ[ij[:, 0], ij[:, 1]] = True
+            if edges is None:
+                occ = ndimage.binary_dilation(occ)
+            lab, n = ndimage.label(occ, structure=np.ones((3, 3), bool))
+            pl = lab[ij[:, 0], ij[:, 1]]
+        if edges is not None and cell is not None:
             # the mesh's connectivity joins a coarse mesh's sparse crossings into one contour
             long_edge = np.linalg.norm(vertices[ends[:, 0]] - vertices[ends[:, 1]], axis=1)
             long_edge = long_edge > 0.5 * cell
