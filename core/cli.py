@@ -129,10 +129,12 @@ def _rig_local(scans: Sequence[str], options: RigOptions, jobs: int,
     for i, s in enumerate(scans):
         if len(scans) > 1:
             _bar(i, len(scans), Path(s).name)
-            on_result(i, rig_one(s, options))
-        else:
-            res = rig_one(s, options, progress=_stage_bar(Path(s).name))
-            on_result(i, res)
+        progress = _stage_bar(Path(s).name) if len(scans) == 1 else None
+        try:
+            res = rig_one(s, options, progress=progress)
+        except Exception as exc:            # a bug in one scan: report it, rig the others
+            res = _bug_result(s, exc)
+        on_result(i, res)
 
 
 def cmd_rig(args: argparse.Namespace) -> int:

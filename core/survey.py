@@ -298,8 +298,11 @@ def _check_memory(scan: str, limit: int | None) -> None:
 def _worker_budget() -> int | None:
     """Bytes one task may use on the Dask worker running it: its memory limit shared by its
     threads, less the worker's own baseline, up to Dask's pause threshold (80 %)."""
-    from distributed import get_worker
-    worker = get_worker()
+    try:
+        from distributed import get_worker
+        worker = get_worker()
+    except (ImportError, ValueError):            # not running in a Dask worker
+        return None
     limit = getattr(getattr(worker, "memory_manager", None), "memory_limit", None)
     threads = getattr(getattr(worker, "state", None), "nthreads", None) or 1
     if not limit:
@@ -564,7 +567,8 @@ def run_survey(scans: Sequence[str], options: RigOptions, *, scheduler: str,
     if not options.out_dir:
         raise ScanRigError("--scheduler needs -o DIR: a folder the workers can write to")
     out_dir = os.path.abspath(options.out_dir)
-    options = replace(options, out_dir=out_dir)
+    landmarks = os.path.abspath(options.landmarks) if options.landmarks else None
+    options = replace(options, out_dir=out_dir, landmarks=landmarks)
     fingerprint = options.fingerprint()
     summary = SurveySummary(Path(out_dir) / "summary.csv", scans)
     results: list[ScanResult | None] = [None] * len(scans)

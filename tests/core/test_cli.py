@@ -203,3 +203,27 @@ def test_strict_exits_3_only_when_a_rig_has_warnings(sample_copy, tmp_path):
     r = run("rig", sample_copy, "-o", tmp_path, "--strict")
     has_warnings = bool(getattr(rig_scan(sample_copy), "warnings", ()))
     assert r.returncode == (3 if has_warnings else 0), r.stderr
+
+
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_a_bug_in_one_scan_does_not_stop_the_batch(monkeypatch, capsys, tmp_path, jobs):
+    import multiprocessing
+    from scanrig import cli, survey
+    if jobs == "2" and multiprocessing.get_start_method() != "fork":
+        pytest.skip("the stand-in reaches the -j processes only when they are forked")
+
+    def rig_one(scan, options, *, progress=None):
+        if Path(scan).name == "b.ply":
+            raise RuntimeError("a bug")
+        return survey.ScanResult(scan, "rigged", f"{options.out_dir}/{Path(scan).stem}.rig.json")
+    # the -j 2 processes are forked: they find the stand-in under the real name
+    rig_one.__module__, rig_one.__qualname__ = "scanrig.survey", "rig_one"
+    monkeypatch.setattr(survey, "rig_one", rig_one)
+    code = cli.main(["rig", str(tmp_path / "a.ply"), str(tmp_path / "b.ply"),
+                     str(tmp_path / "c.ply"), "-j", jobs, "-o", str(tmp_path / "o")])
+    out, err = capsys.readouterr()
+    assert code == 1
+    assert [l.split()[1] for l in out.splitlines() if l.startswith("rigged ")] == [
+        f"{tmp_path / 'o'}/a.rig.json", f"{tmp_path / 'o'}/c.rig.json"]
+    assert "RuntimeError: a bug" in err and "Traceback" in err
+    assert "2 of 3 scans rigged; failed: b.ply" in out
