@@ -8,8 +8,12 @@ from __future__ import annotations
 
 import argparse
 import importlib.resources
+import os
 import sys
+from collections.abc import Mapping
 from pathlib import Path
+
+from . import one_line
 
 #: where the sample can be: the repository (editable install or source tree), the data
 #: files a wheel installs (``share/scanrig/resources``), the current folder's resources/
@@ -47,11 +51,56 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
+#: the top-level modules the GUI extra (``pip install "scanrig[gui]"``) brings
+GUI_MODULES = frozenset({"PySide6", "shiboken6", "pyvista", "pyvistaqt", "vtk", "vtkmodules",
+                         "qtpy"})
+
+
+def startup_problem(environ: Mapping[str, str] | None = None,
+                    platform: str | None = None) -> str | None:
+    """Why the window cannot start here, as one line, or None.
+
+    Checked before Qt starts, because Qt aborts the process on a missing display with a
+    message about the xcb plugin: on Linux the window needs ``DISPLAY`` or
+    ``WAYLAND_DISPLAY`` unless ``QT_QPA_PLATFORM`` names another platform.
+    """
+    environ = os.environ if environ is None else environ
+    platform = sys.platform if platform is None else platform
+    if (platform.startswith("linux") and not environ.get("DISPLAY")
+            and not environ.get("WAYLAND_DISPLAY") and not environ.get("QT_QPA_PLATFORM")):
+        return ("no display: DISPLAY and WAYLAND_DISPLAY are not set; run scanrig-gui in a "
+                "desktop session, or under a virtual one: xvfb-run -a scanrig-gui")
+    return None
+
+
+def import_problem(error: ImportError) -> str | None:
+    """One line for an import error of the GUI's own dependencies, or None if the error
+    is another (a bug, to be shown as one)."""
+    missing = (error.name or "").split(".")[0]
+    if isinstance(error, ModuleNotFoundError) and missing in GUI_MODULES:
+        return (f"the window needs the GUI extra ({missing} is not installed): "
+                'pip install "scanrig[gui]" (or, in the source folder, pip install ".[gui]")')
+    if missing in GUI_MODULES or "cannot open shared object file" in str(error):
+        return (f"Qt or VTK cannot load a system library ({one_line(error)}); install "
+                "the packages README.md lists under Troubleshooting")
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
-    from PySide6.QtWidgets import QApplication
+    try:
+        from PySide6.QtWidgets import QApplication
 
-    from .main_window import MainWindow
+        from .main_window import MainWindow
+    except ImportError as e:
+        problem = import_problem(e)
+        if problem is None:
+            raise
+    else:
+        problem = startup_problem()
+    if problem is not None:
+        print(f"scanrig-gui: {problem}", file=sys.stderr)
+        return 2
 
     app = QApplication.instance() or QApplication([sys.argv[0]])
     app.setOrganizationName("scanrig")
