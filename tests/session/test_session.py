@@ -30,6 +30,7 @@ def session(opened):
 
 def test_moving_the_left_elbow_recomputes_only_what_depends_on_it(session):
     r0 = session.vertex_regions.copy()
+    w0 = session.rig.skin.weights.copy()
     j0 = session.joints
     elbow = session.landmark_info["left_elbow"].position
     ch = session.move_landmark("left_elbow", elbow + [0, 0.04, 0.01], internal=True)
@@ -40,7 +41,9 @@ def test_moving_the_left_elbow_recomputes_only_what_depends_on_it(session):
     assert not ({"right_lowerarm", "left_calf", "hips", "neck"} & ch.joints)
     legs = np.isin(r0, LEG_REGIONS)
     assert np.array_equal(session.vertex_regions[legs], r0[legs])
-    assert np.array_equal(session.vertex_regions[np.isin(r0, LEG_REGIONS)], r0[legs])
+    np.testing.assert_array_equal(session.rig.skin.weights[legs], w0[legs])
+    # the elbow's plane moved 4 cm, so the arm's regions changed where it passed
+    assert ch.regions_changed and not np.array_equal(session.vertex_regions, r0)
     j1 = session.joints
     assert not np.allclose(j1["left_lowerarm"], j0["left_lowerarm"])
     np.testing.assert_array_equal(j1["right_lowerarm"], j0["right_lowerarm"])
@@ -68,16 +71,43 @@ def test_25_moves_then_25_undos_restore_exactly(session):
     base = session.landmark_info["left_elbow"].position
     for _ in range(25):
         session.move_landmark("left_elbow", base + rng.normal(0, 0.03, 3), internal=True)
+    moved = full_state(session)
     for _ in range(25):
         assert session.undo() is not None
     assert session.undo() is None
     np.testing.assert_array_equal(session.rig.joints, j0)
     np.testing.assert_array_equal(session.vertex_regions, r0)
     np.testing.assert_array_equal(session.rig.skin.weights, w0)
-    # redo is the identity after undo
+    # redo after undo is the identity: every product is back as it was after the 25 moves
     for _ in range(25):
-        session.redo()
-    assert not session.can_redo
+        assert session.redo() is not None
+    assert not session.can_redo and session.redo() is None
+    assert_same_state(full_state(session), moved)
+
+
+def full_state(session) -> dict:
+    """Copies of everything an edit can change: landmarks (position, source), joints,
+    regions, skin (bones, weights) and the separating planes."""
+    rig = session.rig
+    return {"landmarks": {n: (lm.position.copy(), lm.source)
+                          for n, lm in session.landmark_info.items()},
+            "joints": rig.joints.copy(), "regions": session.vertex_regions.copy(),
+            "bones": rig.skin.bones.copy(), "weights": rig.skin.weights.copy(),
+            "planes": [(pl.joint, pl.kind, np.array(pl.origin), np.array(pl.normal))
+                       for pl in rig.planes]}
+
+
+def assert_same_state(got: dict, want: dict) -> None:
+    assert got["landmarks"].keys() == want["landmarks"].keys()
+    for n, (pos, source) in want["landmarks"].items():
+        np.testing.assert_array_equal(got["landmarks"][n][0], pos, err_msg=n)
+        assert got["landmarks"][n][1] == source, n
+    for key in ("joints", "regions", "bones", "weights"):
+        np.testing.assert_array_equal(got[key], want[key], err_msg=key)
+    assert [p[:2] for p in got["planes"]] == [p[:2] for p in want["planes"]]
+    for a, b in zip(got["planes"], want["planes"]):
+        np.testing.assert_array_equal(a[2], b[2])
+        np.testing.assert_array_equal(a[3], b[3])
 
 
 def test_one_drag_is_one_undo_step(session):
@@ -96,11 +126,13 @@ def test_reset_and_observers(session):
     session.subscribe(seen.append)
     try:
         auto = session.landmark_info["left_knee"].position.copy()
-        session.move_landmark("left_knee", auto + [0, 0.03, 0], internal=True)
-        session.reset_landmark("left_knee")
+        moved = session.move_landmark("left_knee", auto + [0, 0.03, 0], internal=True)
+        reset = session.reset_landmark("left_knee")
         assert session.landmark_info["left_knee"].source == "auto"
         np.testing.assert_array_equal(session.landmark_info["left_knee"].position, auto)
-        assert len(seen) == 2 and all(c.seconds >= 0 for c in seen)
+        # each observer got each edit's own Change, in order
+        assert seen == [moved, reset]
+        assert all(c.landmarks == {"left_knee"} and "left_calf" in c.joints for c in seen)
     finally:
         session.unsubscribe(seen.append)
 
