@@ -104,6 +104,11 @@ def matrices_to_dual_quaternions(matrices: np.ndarray) -> np.ndarray:
 #: product: a product call costs a fixed ~5-10 us, about what blending 64 vertices one by one
 #: costs (timed with numpy 2.4 / OpenBLAS on the project machine)
 TAIL_GROUP_SIZE = 64
+#: OpenBLAS runs a matrix product on one thread when m * n * k <= 65536 *
+#: GEMM_MULTITHREAD_THRESHOLD (4 by default; OpenBLAS interface/gemm.c).  Groups are cut into
+#: chunks of that size: on a busy machine a threaded (3, 4k) @ (4k, n) product waits for its
+#: threads and runs 3-4 times slower (measured on the project machine, load 8-10)
+_BLAS_SINGLE_THREAD_MNK = 65536 * 4
 #: a frame's 3x3 parts count as rotations (single-bone normals stay unit length) when
 #: |R R^T - I| stays below this: float32 rounding of a rotation is ~1e-7
 _RIGID_TOLERANCE = 1e-5
@@ -119,7 +124,8 @@ class SkinningPlan:
 
     order        : (n,) int64          plan column -> input vertex
     bounds       : (G + 1,) int64      columns [bounds[g], bounds[g+1]) form group g; groups
-                                       with 1 influence first, then 2, 3, ...
+                                       with 1 influence first, then 2, 3, ...; a bone set
+                                       with many vertices is cut into several groups
     group_bones  : tuple of G (k_g,) int64 arrays, each group's bones in index order
     terms        : tuple of G (7 k_g, n_g) float32 arrays: rows 4s..4s+3 hold
                    w_s * (x, y, z, 1), rows 4 k_g + 3s..+2 hold w_s * (nx, ny, nz)
@@ -130,6 +136,7 @@ class SkinningPlan:
     tail_weights : (t, K) float32
     tail_points  : (t, 3) float32      their rest positions
     tail_normals : (t, 3) float32      their rest unit normals
+    n_bone_sets  : int                 distinct sets of non-zero influences in the skin
     n_joints     : int
 
     Scratch buffers (and the flat gather index, kept writable: numpy's ``take`` runs twice
@@ -146,6 +153,7 @@ class SkinningPlan:
     tail_weights: np.ndarray
     tail_points: np.ndarray
     tail_normals: np.ndarray
+    n_bone_sets: int
     n_joints: int
     _scratch: dict = field(default_factory=dict, repr=False, compare=False)
 
@@ -194,17 +202,22 @@ class SkinningPlan:
         by_rank = np.argsort(rank)                      # plan position -> unique bone set
         bounds = np.concatenate([[0], np.cumsum(counts[by_rank])]).astype(np.int64)
         n_big = int(np.count_nonzero(~small))
-        group_bones, terms = [], []
+        group_bones, terms, starts = [], [], []
         for r in range(n_big):
-            lo, hi = bounds[r], bounds[r + 1]
-            rows = order[lo:hi]
             gb = np.flatnonzero(used[first[by_rank[r]]])
-            gw = dense[rows][:, gb]                                           # (n_g, k)
-            vh = np.concatenate([v[rows], np.ones((hi - lo, 1))], axis=1)      # (n_g, 4)
-            pos = (gw[:, :, None] * vh[:, None, :]).reshape(hi - lo, -1)
-            nor = (gw[:, :, None] * nrm[rows][:, None, :]).reshape(hi - lo, -1)
-            group_bones.append(readonly(gb, np.int64))
-            terms.append(readonly(np.concatenate([pos, nor], axis=1).T, np.float32))
+            cap = _BLAS_SINGLE_THREAD_MNK // (3 * 4 * len(gb))
+            for lo in range(int(bounds[r]), int(bounds[r + 1]), cap):
+                hi = min(lo + cap, int(bounds[r + 1]))
+                rows = order[lo:hi]
+                gw = dense[rows][:, gb]                                       # (n_c, k)
+                vh = np.concatenate([v[rows], np.ones((hi - lo, 1))], axis=1)  # (n_c, 4)
+                pos = (gw[:, :, None] * vh[:, None, :]).reshape(hi - lo, -1)
+                nor = (gw[:, :, None] * nrm[rows][:, None, :]).reshape(hi - lo, -1)
+                group_bones.append(readonly(gb, np.int64))
+                terms.append(readonly(np.concatenate([pos, nor], axis=1).T, np.float32))
+                starts.append(lo)
+        multi = [lo for lo, gb in zip(starts, group_bones) if len(gb) > 1]
+        rigid_end = int(multi[0] if multi else bounds[n_big])
         tail_start = int(bounds[n_big])
         tail_rows = order[tail_start:]
         k_tail = int(k_of[small].max()) if np.any(small) else 1
@@ -212,16 +225,16 @@ class SkinningPlan:
         slot = np.argsort(~tail_used, axis=1, kind="stable")[:, :k_tail]
         tail_bones = np.where(np.take_along_axis(tail_used, slot, axis=1), slot, 0)
         tail_weights = np.take_along_axis(dense[tail_rows], slot, axis=1)
-        multi = k_of[by_rank[:n_big]] > 1
-        rigid_end = int(bounds[np.argmax(multi)] if np.any(multi) else bounds[n_big])
         gather = (np.arange(3)[None, :] * n + np.argsort(order)[:, None]).reshape(-1)
+        bounds = np.array(starts + [tail_start], dtype=np.int64)
         return cls(order=readonly(order, np.int64), bounds=readonly(bounds, np.int64),
                    group_bones=tuple(group_bones), terms=tuple(terms), rigid_end=rigid_end,
                    tail_start=tail_start, tail_bones=readonly(tail_bones, np.int64),
                    tail_weights=readonly(tail_weights, np.float32),
                    tail_points=readonly(v[tail_rows], np.float32),
                    tail_normals=readonly(nrm[tail_rows], np.float32),
-                   n_joints=int(n_joints), _scratch={"gather": gather.astype(np.intp)})
+                   n_bone_sets=len(first), n_joints=int(n_joints),
+                   _scratch={"gather": gather.astype(np.intp)})
 
     @property
     def n_vertices(self) -> int:
@@ -229,6 +242,7 @@ class SkinningPlan:
 
     @property
     def n_groups(self) -> int:
+        """Matrix-product groups per frame (the vertices of the tail not counted)."""
         return len(self.bounds) - 1
 
     def allocate(self) -> tuple[np.ndarray, np.ndarray]:
@@ -521,7 +535,8 @@ def benchmark_skinning(rig, *, n_vertices: int = 200_000, n_frames: int = 30,
     :meth:`SkinningPlan.apply`, the function the window's playback calls: positions and
     normals, input vertex order.  Frames are the rig's skeleton in ``n_frames`` random
     poses (each joint turned up to ~35 degrees, the root moved).
-    Returns a dict: ``n_vertices``, ``n_groups``, ``mean_influences`` (non-zero weights per
+    Returns a dict: ``n_vertices``, ``n_bone_sets`` (distinct sets of non-zero influences),
+    ``n_groups`` (matrix products per frame), ``mean_influences`` (non-zero weights per
     vertex), ``lbs_ms`` and ``dqs_ms`` (median milliseconds per frame), ``lbs_vertices_per_s``,
     ``dqs_vertices_per_s``, ``bind_ms`` (building the binding once), ``lbs_oneshot_ms``
     (:func:`skin_lbs`, binding included) and ``function`` (what was timed).
@@ -553,7 +568,8 @@ def benchmark_skinning(rig, *, n_vertices: int = 200_000, n_frames: int = 30,
     skin_lbs(v, nrm, bones, weights, mats[0])
     oneshot_ms = 1e3 * (time.perf_counter() - t0)
     n = len(v)
-    return {"n_vertices": int(n), "n_groups": binding.plan.n_groups,
+    return {"n_vertices": int(n), "n_bone_sets": binding.plan.n_bone_sets,
+            "n_groups": binding.plan.n_groups,
             "mean_influences": float(np.mean(np.count_nonzero(np.asarray(weights) > 0, axis=1))),
             "function": "scanrig.skinning.SkinningPlan.apply (SkinBinding.lbs), positions "
                         "and normals into preallocated arrays",

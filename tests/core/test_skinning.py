@@ -190,7 +190,8 @@ def test_benchmark_times_the_playback_plan_on_the_rigs_own_skin() -> None:
     assert r["n_vertices"] == 3000
     assert r["mean_influences"] == pytest.approx(expected.mean())
     sets = {tuple(sorted(b[w > 0])) for b, w in zip(rig.skin.bones[kept], rig.skin.weights[kept])}
-    assert r["n_groups"] == len(sets)          # one group per bone set of the real skin
+    assert r["n_bone_sets"] == len(sets)       # the real skin's bone sets
+    assert 0 < r["n_groups"] <= len(sets)      # small sets are blended one vertex at a time
     assert "SkinningPlan.apply" in r["function"]
     for key in ("lbs_ms", "dqs_ms", "bind_ms", "lbs_oneshot_ms"):
         assert np.isfinite(r[key]) and r[key] > 0
@@ -297,7 +298,8 @@ def test_plan_groups_by_non_zero_influences_whatever_their_order() -> None:
     bones[1::2] = [1, 3, 0]                        # same set {1, 3}, other order, bone 0 unused
     weights = np.tile([[0.5, 0.5, 0.0]], (len(v), 1))
     plan = SkinningPlan.from_skin(bones, weights, v, v + [0, 1, 0])
-    assert plan.n_groups == 1 and plan.group_bones[0].tolist() == [1, 3]
+    assert plan.n_groups == 1 and plan.n_bone_sets == 1
+    assert plan.group_bones[0].tolist() == [1, 3]
     assert plan.rigid_end == 0 and plan.tail_start == len(v)
 
 
@@ -324,3 +326,14 @@ def test_limb_volume_change_is_nan_for_a_region_without_volume() -> None:
     ch = limb_volume_change(verts, [verts * 1.1], faces, region, names=("body", "patch"))
     assert np.isnan(ch["patch"][0])
     assert ch["body"][0] == pytest.approx(1.1 ** 3 - 1, rel=0.05)
+
+
+def test_a_large_bone_set_is_cut_into_single_threaded_products() -> None:
+    v, nrm, bones, weights, mats = _random_skin(60000, 1, 6, n_joints=2)
+    plan = SkinningPlan.from_skin(bones, weights, v, nrm, n_joints=2)
+    assert plan.n_bone_sets == 2 and plan.n_groups > 2
+    assert max(np.diff(plan.bounds)) * 3 * 4 <= 65536 * 4
+    want_v, want_n = _previous_lbs(v, nrm, bones, weights, mats)
+    got_v, got_n = plan.apply(mats)
+    np.testing.assert_allclose(got_v, want_v, atol=2e-5)
+    np.testing.assert_allclose(got_n, want_n, atol=2e-5)
