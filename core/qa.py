@@ -245,7 +245,7 @@ class _MeshProducts:
     floor, stature      : lowest kept y and the kept body's height (m)
     vertex_area         : (n,) float64 a third of the area of each vertex's body triangles
     kept_index          : (k,) int64 kept vertices, tree : cKDTree over them
-    tri                 : (m, 3, 3) float64 body triangles, tri_cell : (m,) int64 their cell
+    tri                 : (m, 3, 3) float64 body triangles, vertices clustered (CLUSTER)
     cell_start          : (c + 1,) int64 CSR ranges into ``tri_order``; tri_order : (m,) int64
     cell_normal, cell_centre : (c, 3) float64 summed area vector and area-weighted centre
     cell_radius         : (c,) float64 farthest triangle corner from the cell's centre
@@ -304,11 +304,14 @@ def _build_mesh_products(vertices: np.ndarray, faces: np.ndarray, kept: np.ndarr
     y = V[kept_index, 1]
     floor, top = float(y.min()), float(y.max())
     body = F[K[F].all(axis=1)] if len(F) else F.reshape(0, 3)
-    tri = V[body]                                               # (m, 3, 3)
+    full = V[body]                                              # (m, 3, 3)
+    full_area = np.linalg.norm(np.cross(full[:, 1] - full[:, 0], full[:, 2] - full[:, 0]),
+                               axis=1) / 2
+    vertex_area = np.bincount(body.ravel(), weights=np.repeat(full_area / 3.0, 3),
+                              minlength=len(V))
+    tri = _clustered_triangles(V, body)
     area_vec = 0.5 * np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     area = np.linalg.norm(area_vec, axis=1)
-    vertex_area = np.bincount(body.ravel(), weights=np.repeat(area / 3.0, 3),
-                              minlength=len(V))
     centre = tri.mean(axis=1)
     cell = np.floor(centre / CELL).astype(np.int64)
     cell -= cell.min(axis=0) if len(cell) else 0
@@ -333,6 +336,29 @@ def _build_mesh_products(vertices: np.ndarray, faces: np.ndarray, kept: np.ndarr
                          kept_index=kept_index, tree=cKDTree(V[kept_index]), tri=tri,
                          tri_order=order, cell_start=start, cell_normal=cell_normal,
                          cell_centre=cell_centre, cell_radius=cell_radius)
+
+
+#: vertex clustering grid (m) for the winding-number surface: it moves the surface by under
+#: 9 mm, a third of a wrist's radius, and caps a dense scan at some 40K triangles
+CLUSTER = 0.01
+
+
+def _clustered_triangles(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(k, 3, 3) triangles of the mesh with its vertices merged on a CLUSTER grid (each
+    cluster at its mean), less the triangles that collapse."""
+    if len(faces) == 0:
+        return np.zeros((0, 3, 3))
+    used = np.unique(faces)
+    key = np.floor(vertices[used] / CLUSTER).astype(np.int64)
+    _, cluster, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    cluster = cluster.ravel()
+    mean = np.stack([np.bincount(cluster, weights=vertices[used, c]) for c in range(3)], 1)
+    mean /= counts[:, None]
+    remap = np.zeros(len(vertices), dtype=np.int64)
+    remap[used] = cluster
+    F = remap[faces]
+    F = F[(F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2]) & (F[:, 0] != F[:, 2])]
+    return mean[F]
 
 
 def _winding_numbers(mesh: _MeshProducts, points: np.ndarray) -> np.ndarray:
