@@ -323,6 +323,8 @@ def name_parts(name: str) -> tuple[str | None, str]:
         while tokens and tokens[0].isdigit():
             tokens = tokens[1:]
     side = None
+    while len(tokens) > 2 and tokens[-1].isdigit() and tokens[-2] in _SIDE_WORDS:
+        tokens = tokens[:-1]                         # Blender's copies: hand.L.001
     if len(tokens) > 1 and tokens[0] in _SIDE_WORDS:
         side, tokens = _SIDE_WORDS[tokens[0]], tokens[1:]
     elif len(tokens) > 1 and tokens[-1] in _SIDE_WORDS:

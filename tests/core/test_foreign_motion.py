@@ -59,7 +59,8 @@ def _turned(m: BVHMotion, q: np.ndarray) -> BVHMotion:
     ("upper_arm.L", "left", "upperarm"), ("lfemur", "left", "femur"), ("rShldr", "right", "shldr"),
     ("Bip01 R Clavicle", "right", "clavicle"), ("mixamorig:RightToeBase", "right", "toebase"),
     ("Toes_R", "right", "toes"), ("Hand.r", "right", "hand"), ("lowerback", None, "lowerback"),
-    ("LHipJoint", "left", "hipjoint"), ("Spine1", None, "spine1"), ("Head", None, "head")])
+    ("LHipJoint", "left", "hipjoint"), ("Spine1", None, "spine1"), ("Head", None, "head"),
+    ("hand.L.001", "left", "hand"), ("calf_r", "right", "calf"), ("neck_01", None, "neck01")])
 def test_name_parts_finds_side_prefixes_and_suffixes(name: str, side, word: str) -> None:
     assert name_parts(name) == (side, word)
 
