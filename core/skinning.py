@@ -181,7 +181,7 @@ class SkinningPlan:
         nrm = nrm / np.where(length > 0, length, 1.0)
         dense = np.bincount((np.arange(n)[:, None] * n_joints + b).reshape(-1),
                             weights=w.reshape(-1), minlength=n * n_joints
-                            ).reshape(n, n_joints)
+                            ).astype(np.float64, copy=False).reshape(n, n_joints)
         total = dense.sum(axis=1)
         dense[total == 0, 0] = 1.0
         dense /= dense.sum(axis=1, keepdims=True)

@@ -337,3 +337,10 @@ def test_a_large_bone_set_is_cut_into_single_threaded_products() -> None:
     got_v, got_n = plan.apply(mats)
     np.testing.assert_allclose(got_v, want_v, atol=2e-5)
     np.testing.assert_allclose(got_n, want_n, atol=2e-5)
+
+
+def test_plan_of_an_empty_skin_poses_nothing() -> None:
+    plan = SkinningPlan.from_skin(np.zeros((0, 2), int), np.zeros((0, 2)), np.zeros((0, 3)),
+                                  np.zeros((0, 3)))
+    v, n = plan.apply(np.tile(np.eye(4), (19, 1, 1)))
+    assert v.shape == (0, 3) and n.shape == (0, 3) and plan.n_groups == 0
