@@ -5,7 +5,21 @@ from pathlib import Path
 
 import pytest
 
-from helpers import SAMPLE
+from helpers import REQUIRE_SHARED, SAMPLE, SHARED_SCANS, skip_without_shared
+
+
+def pytest_sessionstart(session):
+    """In CI (SCANRIG_REQUIRE_SHARED set) a missing ../shared stops the run at once: the
+    tests that need it would otherwise be skipped, some of them at collection."""
+    if REQUIRE_SHARED and not SHARED_SCANS.is_dir():
+        raise pytest.UsageError(f"SCANRIG_REQUIRE_SHARED is set but the reference scans are "
+                                f"not at {SHARED_SCANS}: clone scanrig beside ../shared")
+
+
+@pytest.fixture
+def shared_scans_present():
+    """Used by helpers.needs_shared: skip, or in CI fail, without ../shared/scans."""
+    skip_without_shared()
 
 
 @pytest.fixture(scope="session")

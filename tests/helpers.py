@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -12,9 +13,23 @@ SHARED = ROOT.parent / "shared"
 SHARED_SCANS = SHARED / "scans"
 SAMPLE = ROOT / "resources" / "sample_person.ply"
 
-needs_shared = pytest.mark.skipif(
-    not SHARED_SCANS.is_dir(),
-    reason=f"the reference scans are not here ({SHARED_SCANS}): clone beside ../shared to run")
+#: set (to anything but 0) in CI: a test that needs ../shared fails instead of skipping
+REQUIRE_SHARED = os.environ.get("SCANRIG_REQUIRE_SHARED", "0") not in ("", "0")
+
+
+def skip_without_shared(path: Path = SHARED_SCANS) -> None:
+    """Skip the calling test when ``path`` (in ../shared) is missing; with
+    SCANRIG_REQUIRE_SHARED set, as in CI, fail it instead."""
+    if path.exists():
+        return
+    reason = f"the reference data is not here ({path}): clone beside ../shared to run"
+    if REQUIRE_SHARED:
+        pytest.fail(f"{reason}; SCANRIG_REQUIRE_SHARED is set, so this fails", pytrace=False)
+    pytest.skip(reason)
+
+
+#: marks a test that needs ../shared/scans (the fixture calls skip_without_shared)
+needs_shared = pytest.mark.usefixtures("shared_scans_present")
 
 
 def shared_scan_paths() -> list[Path]:

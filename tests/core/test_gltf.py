@@ -6,7 +6,6 @@ The client checks run when their tools are installed (CI installs them):
 """
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import shutil
@@ -26,6 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from rigs_for_tests import (SHARED_SCANS, FakeAnimation, mannequin_rig, truth_rig,  # noqa: E402
                             walk_animation)
 
+from helpers import skip_without_shared  # noqa: E402
 from scanrig.errors import ExportError  # noqa: E402
 from scanrig.gltf import limit_influences, write_glb  # noqa: E402
 from scanrig.rig import Skin  # noqa: E402
@@ -168,8 +168,7 @@ def animated_glb(tmp_path_factory, lifted_rig):
 
 @pytest.fixture(scope="module")
 def truth_glb(tmp_path_factory):
-    if not (SHARED_SCANS / "adult_male.truth.json").exists():
-        pytest.skip(f"shared scans not found at {SHARED_SCANS} (../shared is absent)")
+    skip_without_shared(SHARED_SCANS / "adult_male.truth.json")
     rig = truth_rig()
     path = tmp_path_factory.mktemp("glb") / "truth.glb"
     write_glb(path, rig, animation=walk_animation(rig), lod_triangles=500)
@@ -281,7 +280,7 @@ def test_animation_channels(animated_glb: Path, lifted_rig) -> None:
 
 def test_file_poses_like_scanrig_skinning(animated_glb: Path, lifted_rig) -> None:
     """A glTF viewer and scanrig.skinning (the contract's LBS) pose the rig alike."""
-    skinning = pytest.importorskip("scanrig.skinning")
+    from scanrig import skinning
     glb = Glb(animated_glb)
     anim = walk_animation(lifted_rig)
     kept = lifted_rig.kept
@@ -326,7 +325,7 @@ def test_bad_animation_raises(tmp_path: Path, lifted_rig, change, match) -> None
 
 
 def test_retarget_animation_type_and_joint_order(tmp_path: Path, lifted_rig) -> None:
-    retarget = pytest.importorskip("scanrig.retarget")
+    from scanrig import retarget
     walk = walk_animation(lifted_rig)
     anim = retarget.Animation(times=walk.times, rotations=walk.rotations,
                               root_translation=walk.root_translation)
@@ -460,12 +459,11 @@ def test_lod_repair_gives_a_lost_bone_a_vertex() -> None:
 
 
 def test_lod_keeps_small_regions_of_a_hard_labelled_scan() -> None:
-    meshio = pytest.importorskip("scanrig.meshio")
+    from scanrig import meshio
     from scanrig.gltf import limit_influences
     from scanrig.lod import simplify_skinned
     scan = SHARED_SCANS / "adult_male.ply"
-    if not scan.exists():
-        pytest.skip(f"shared scans not found at {SHARED_SCANS} (../shared is absent)")
+    skip_without_shared(scan)
     vertices, faces = meshio.load_mesh(scan)
     truth = json.loads((SHARED_SCANS / "adult_male.truth.json").read_text())
     rename = {"torso_upper": "uppertrunk", "torso_lower": "lowertrunk", "pelvis": "hips"}
@@ -599,18 +597,15 @@ def test_blender_imports_truth_rig(truth_glb: Path, tmp_path: Path) -> None:
     assert all(m["unweighted_vertices"] == 0 for m in report["meshes"])
 
 
-# ---- real scans through the pipeline (once it exists) ----------------------------------
+# ---- real scans through the pipeline ---------------------------------------------------
 
 REAL_SCANS = ["adult_male", "male_floor_outliers_yaw30"]
 
 
 @pytest.fixture(scope="module", params=REAL_SCANS)
 def real_glb(request, tmp_path_factory):
-    if importlib.util.find_spec("scanrig.pipeline") is None:
-        pytest.skip("scanrig.pipeline is not written yet: real-scan export not tested")
     scan = SHARED_SCANS / f"{request.param}.ply"
-    if not scan.exists():
-        pytest.skip(f"shared scans not found at {SHARED_SCANS} (../shared is absent)")
+    skip_without_shared(scan)
     from scanrig.pipeline import rig_scan
     rig = rig_scan(scan)
     path = tmp_path_factory.mktemp("real") / f"{request.param}.glb"

@@ -10,6 +10,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from helpers import SHARED_SCANS, skip_without_shared
 from scanrig.errors import ExportError, RigFileError, ScanFileNotFound
 from scanrig.markups import SCHEMA, read_markups, write_markups
 from scanrig.rig import Landmark
@@ -201,13 +202,9 @@ def test_write_refuses_bad_input(tmp_path: Path, landmarks: dict, kwargs: dict, 
 
 def test_real_scan_landmarks_round_trip_in_the_scans_frame(tmp_path: Path) -> None:
     """The workflow: a rig's landmarks go out in the scan's own frame and units, and back."""
-    import importlib.util
-    if importlib.util.find_spec("scanrig.pipeline") is None:
-        pytest.skip("scanrig.pipeline is not written yet: real-scan landmarks not tested")
-    scan = Path(__file__).resolve().parents[2].parent / "shared" / "scans" / "adult_male.ply"
-    if not scan.exists():
-        pytest.skip(f"shared scans not found at {scan.parent} (../shared is absent)")
     from scanrig.pipeline import rig_scan
+    scan = SHARED_SCANS / "adult_male.ply"
+    skip_without_shared(scan)
     rig = rig_scan(scan)
     assert set(LANDMARK_NAMES) <= set(rig.landmarks)
     own = {n: rig.frame.to_source(lm.position) for n, lm in rig.landmarks.items()}
