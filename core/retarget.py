@@ -387,15 +387,28 @@ def match_generic(motion: BVHMotion) -> dict[str, int]:
                  "thigh": thigh, "calf": calf,
                  "foot": ankle if ankle is not None else find(side, "foot")}
         out.update({f"{side}_{k}": j for k, j in found.items() if j is not None})
+    out.update(_generic_trunk(motion, parts, out))
+    used: dict[int, str] = {}
+    for rig in JOINT_NAMES:                  # one BVH joint drives one rig joint at most
+        if rig in out and out[rig] in used:
+            del out[rig]
+        elif rig in out:
+            used[out[rig]] = rig
+    return out
+
+
+def _generic_trunk(motion: BVHMotion, parts: Sequence[tuple[str | None, str]],
+                   limbs: Mapping[str, int]) -> dict[str, int]:
+    """Hips, spine, neck and head by the hierarchy (see :func:`match_generic`)."""
     head = next((j for j, (sd, w) in enumerate(parts) if sd is None and w == "head"), None)
-    if head is None or "left_thigh" not in out or "right_thigh" not in out:
-        return out
+    if head is None or "left_thigh" not in limbs or "right_thigh" not in limbs:
+        return {}
     par = motion.parents
-    hips = _common_ancestor(par, [head, out["left_thigh"], out["right_thigh"]])
-    out["hips"], out["head"] = hips, head
+    hips = _common_ancestor(par, [head, limbs["left_thigh"], limbs["right_thigh"]])
+    out = {"hips": hips, "head": head}
     above = _ancestors(par, head)
     path = above[1:above.index(hips)][::-1] if hips in above else []    # hips (excl.) -> head
-    arms = [out.get(f"{sd}_shoulder", out.get(f"{sd}_upperarm")) for sd in ("left", "right")]
+    arms = [limbs.get(f"{sd}_shoulder", limbs.get(f"{sd}_upperarm")) for sd in ("left", "right")]
     if not path or None in arms:
         return out
     branch = _common_ancestor(par, arms)
@@ -414,12 +427,6 @@ def match_generic(motion: BVHMotion) -> dict[str, int]:
         out["uppertrunk"] = path[i]
         if i >= 1:
             out["lowertrunk"] = path[i - 1]
-    used: dict[int, str] = {}
-    for rig in JOINT_NAMES:                  # one BVH joint drives one rig joint at most
-        if rig in out and out[rig] in used:
-            del out[rig]
-        elif rig in out:
-            used[out[rig]] = rig
     return out
 
 
