@@ -48,6 +48,7 @@ CODES: tuple[str, ...] = (
     "spine_length",         # the neck or the trunk too long or too short for the stature
     "pelvis_tilted",        # the two hip joints not mirror images across the midline
     "joint_off_landmark",   # a hinge or hip joint away from the level of its landmark
+    "joint_off_axis",       # a hinge joint inside the body but far from its limb's axis
     "joint_outside",        # a joint outside the body's surface
     "region_size",          # a region's share of the body surface outside the human range
     "limb_chain",           # a limb joint whose nearest surface belongs to another part
@@ -146,6 +147,17 @@ LANDMARK_LEVEL: dict[str, str] = {"calf": "knee", "lowerarm": "elbow", "hand": "
                                   "foot": "ankle", "thigh": "hip"}
 LANDMARK_LEVEL_TOLERANCE = 0.03
 
+#: hinge joints lie on the limb's flexion axis, which crosses the limb's section near its
+#: middle: behind the centre by at most about a fifth of the section's depth (the elbow's
+#: trochlea, the knee's condyles, the ankle's talus), i.e. 0.4 of the section's radius;
+#: a joint further off than 0.6 of the radius plus 10 mm of placement is off its axis.
+#: The section: the limb's own vertices within 0.008 H of the joint along the limb.
+AXIS_JOINTS = ("lowerarm", "hand", "calf", "foot")
+AXIS_OFFSET = 0.6
+AXIS_PLAY = 0.010
+AXIS_SLAB = 0.008
+AXIS_REACH = 0.06          # the largest hinge section radius: a heavy knee, 100 mm at 1.7 m
+
 #: winding number at or above which a joint is inside.  Closed surface: 1 inside, 0 outside;
 #: a scan's holes (soles, scalp, armpits, crotch) take away their solid angle, and 0.5 is
 #: what is left when half of the view from the joint is open.
@@ -228,7 +240,9 @@ def check_rig(rig: Rig) -> tuple[QAWarning, ...]:
     out += _check_spine_lengths(rig, mesh)
     out += _check_pelvis(rig)
     out += _check_joint_levels(rig, mesh)
-    out += _check_inside(rig, mesh)
+    outside = _check_inside(rig, mesh)
+    out += _check_joint_axes(rig, mesh, skip={w.message.split()[0] for w in outside})
+    out += outside
     out += _check_regions(rig, mesh)
     out += _check_limb_chains(rig, mesh)
     out += _check_confidence(rig)
@@ -245,6 +259,7 @@ class _MeshProducts:
     floor, stature      : lowest kept y and the kept body's height (m)
     vertex_area         : (n,) float64 a third of the area of each vertex's body triangles
     kept_index          : (k,) int64 kept vertices, tree : cKDTree over them
+    sparse_index        : (s,) int64 every few kept vertices (at most SPARSE), sparse_tree
     tri                 : (m, 3, 3) float64 body triangles, vertices clustered (CLUSTER)
     cell_start          : (c + 1,) int64 CSR ranges into ``tri_order``; tri_order : (m,) int64
     cell_normal, cell_centre : (c, 3) float64 summed area vector and area-weighted centre
@@ -255,6 +270,8 @@ class _MeshProducts:
     vertex_area: np.ndarray
     kept_index: np.ndarray
     tree: cKDTree
+    sparse_index: np.ndarray
+    sparse_tree: cKDTree
     tri: np.ndarray
     tri_order: np.ndarray
     cell_start: np.ndarray
@@ -266,6 +283,8 @@ class _MeshProducts:
 #: winding-number cell edge (m): about a limb's radius, so a joint's own limb is summed
 #: exactly and the rest of the body by cells
 CELL = 0.04
+#: vertices the section measurements sample: enough for some 20 in a 1.4 cm slab of a wrist
+SPARSE = 30000
 _CACHE: "OrderedDict[bytes, _MeshProducts]" = OrderedDict()
 _CACHE_SIZE = 4
 
@@ -332,8 +351,10 @@ def _build_mesh_products(vertices: np.ndarray, faces: np.ndarray, kept: np.ndarr
     else:
         cell_normal = cell_centre = np.zeros((0, 3))
         cell_radius = np.zeros(0)
+    sparse = kept_index[::max(1, -(-len(kept_index) // SPARSE))]
     return _MeshProducts(floor=floor, stature=max(top - floor, 1e-9), vertex_area=vertex_area,
-                         kept_index=kept_index, tree=cKDTree(V[kept_index]), tri=tri,
+                         kept_index=kept_index, tree=cKDTree(V[kept_index]),
+                         sparse_index=sparse, sparse_tree=cKDTree(V[sparse]), tri=tri,
                          tri_order=order, cell_start=start, cell_normal=cell_normal,
                          cell_centre=cell_centre, cell_radius=cell_radius)
 
@@ -581,12 +602,7 @@ def _check_joint_levels(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
             if name not in rig.landmarks:
                 continue
             i = _IX[f"{side}_{part}"]
-            if part == "thigh":
-                axis = np.array([0.0, 1.0, 0.0])
-            else:
-                axis = _unit(J[i] - J[rig.parents[i]])
-                if part != "foot":                     # the foot's bone points forwards
-                    axis = _unit(axis + _unit(rig.tails[i] - J[i]))
+            axis = np.array([0.0, 1.0, 0.0]) if part == "thigh" else _limb_axis(rig, i)
             off = float((J[i] - rig.landmarks[name].position) @ axis)
             if abs(off) > tolerance:
                 if part == "thigh":
@@ -598,6 +614,55 @@ def _check_joint_levels(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
                                           f"{where} the level of {name} (anatomy: within "
                                           f"{tolerance * 1000:.0f} mm): check "
                                           f"{name}", (name,)))
+    return out
+
+
+def _limb_axis(rig: Rig, i: int) -> np.ndarray:
+    """(3,) unit direction of the limb at joint ``i``: the mean of the bone into it and the
+    bone out of it (the foot's bone points forwards, so the ankle uses the shank)."""
+    J = rig.joints
+    axis = _unit(J[i] - J[rig.parents[i]])
+    if not rig.joint_names[i].endswith("_foot"):
+        axis = _unit(axis + _unit(rig.tails[i] - J[i]))
+    return axis
+
+
+def _check_joint_axes(rig: Rig, mesh: _MeshProducts, *, skip: set[str] = frozenset()
+                      ) -> list[QAWarning]:
+    """Hinge joints off their limb's axis; ``skip`` names joints already found outside."""
+    H = mesh.stature
+    V = rig.vertices
+    region = np.asarray(rig.skin.region)
+    names = [f"{s}_{p}" for s in ("left", "right") for p in AXIS_JOINTS]
+    idx = [_IX[n] for n in names]
+    near = mesh.sparse_tree.query_ball_point(rig.joints[idx], r=AXIS_REACH * H)
+    out = []
+    for joint, i, cand in zip(names, idx, near):
+        if joint in skip:
+            continue
+        side, part = joint.split("_", 1)
+        vi = mesh.sparse_index[np.asarray(cand, dtype=np.int64)]
+        allowed = [_IX[f"{side}_{r}"] for r in LIMB_CHAIN_REGIONS[part]]
+        axis = _limb_axis(rig, i)
+        rel = V[vi] - rig.joints[i]
+        keep = (np.abs(rel @ axis) < AXIS_SLAB * H) & np.isin(region[vi], allowed)
+        if keep.sum() < 8:
+            continue                                   # no section to measure: say nothing
+        e1 = _unit(np.cross(axis, [0.0, 0.0, 1.0] if abs(axis[2]) < 0.9 else [1.0, 0, 0]))
+        e2 = np.cross(axis, e1)
+        flat = rel[keep] @ np.stack([e1, e2], axis=1)  # (k, 2), the joint at the origin
+        lo, hi = flat.min(axis=0), flat.max(axis=0)
+        centre = 0.5 * (lo + hi)
+        radius = 0.25 * float((hi - lo).sum())
+        off = float(np.linalg.norm(centre))
+        limit = AXIS_OFFSET * radius + AXIS_PLAY
+        if off > limit:
+            marks = JOINT_MARKS[joint]
+            out.append(QAWarning(
+                "joint_off_axis", f"{joint} joint is {off * 1000:.0f} mm from the centre of its "
+                                  f"limb's section (radius {radius * 1000:.0f} mm; a hinge "
+                                  f"allows {limit * 1000:.0f} mm): check {', '.join(marks)}",
+                marks))
     return out
 
 

@@ -130,6 +130,12 @@ def test_a_joint_outside_the_body_is_flagged(reference_rig):
     assert "left_calf" in got[0].message
 
 
+def test_a_hinge_joint_off_its_limbs_axis_is_flagged(reference_rig):
+    # 4 cm forwards: still inside the knee (radius 55 mm), but at its front
+    got = check_rig(_moved(reference_rig, {"left_calf": np.array([0.0, 0.0, 0.04])}))
+    assert [(w.code, w.landmarks) for w in got] == [("joint_off_axis", ("left_knee",))]
+
+
 def test_a_bent_spine_is_flagged(reference_rig):
     rig = _moved(reference_rig, {"uppertrunk": np.array([0.06, 0.0, 0.0])})  # 6 cm sideways
     got = check_rig(rig)
