@@ -176,8 +176,10 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
             missing[f"{side}_toe"] = f"no {side} foot at the bottom of the scan: place {side}_toe"
     # ---- legs and crotch -----------------------------------------------------------------
     try:
-        legs, crotch_y = find_legs(s, H)
-        crotch_conf = 0.9
+        legs, crotch_y, contrast = find_legs(s, H)
+        # a notch that vanishes at the crotch is a sharp cue (0.3-0.9 lobe depths on the
+        # reference scans); a faint one leaves the crotch's height uncertain
+        crotch_conf = float(np.clip(0.3 + contrast, 0.2, 0.9))
     except _DETECTION_ERRORS as exc:
         legs, crotch_y, crotch_conf = None, CROTCH_FALLBACK * H, 0.0
         reason = f"{exc}; place crotch, the hips, knees and ankles"
@@ -285,8 +287,47 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
         offsets[f"{side}_thigh"] = joint_off
         leg_axes[side] = axis
         axis_depth[f"{side}_leg"] = depth
+    ap = float(np.mean(list(armpit_y.values()))) if armpit_y else np.nan
+    lm = _weigh_evidence(lm, H, {"leg": crotch_y, "trunk": ap - crotch_y, "neck": top_y - ap})
     return _analysis(H, crotch_y, armpit_y, tpose, lm, missing, offsets, axis_depth, s, trunk,
                      legs, arm_traces, arm_axes, leg_axes, trunk_axis, hanging)
+
+
+#: segments' shares of the stature on the fit set (scripts/fit_landmark_heights.py): mean, sd
+SEGMENT_PROPORTIONS = {"leg": (0.473, 0.014), "trunk": (0.263, 0.017), "neck": (0.264, 0.026)}
+#: which segment a landmark's height is a share of
+_SHARE_OF = {"knee": "leg", "ankle": "leg", "waist": "trunk", "chest": "trunk", "neck": "neck"}
+#: left and right of a symmetric stance agree in height within about this (metres)
+SYMMETRY_TOLERANCE = 0.03
+
+
+def _weigh_evidence(lm: dict, H: float, segments: dict) -> dict:
+    """Lower each landmark's confidence where its cues disagree.
+
+    - A height placed at a share of a segment is as good as the body's proportions are
+      ordinary: the confidence falls with the segment's distance (in sds) from the fit
+      set's share of the stature.
+    - The left and right landmark of a pair should be level in a symmetric stance: the
+      confidence of both falls with their height difference.
+    """
+    out = dict(lm)
+    for name, l in lm.items():
+        side = name.split("_", 1)[0]
+        base = name.split("_", 1)[1] if side in SIDES else name
+        f = 1.0
+        seg = _SHARE_OF.get(base)
+        if seg is not None and np.isfinite(segments[seg]):
+            mean, sd = SEGMENT_PROPORTIONS[seg]
+            z = (segments[seg] / H - mean) / sd
+            f /= 1.0 + (z / 2.0) ** 2
+        if side in SIDES:
+            other = ("right_" if side == "left" else "left_") + base
+            if other in lm:
+                dy = float(lm[other].position[1] - l.position[1])
+                f /= 1.0 + (dy / SYMMETRY_TOLERANCE) ** 2
+        if f < 1.0:
+            out[name] = Landmark(l.position, l.source, float(l.confidence * f))
+    return out
 
 
 #: confidence of each arm landmark when the arm is found by the slices (scaled down with

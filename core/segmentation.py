@@ -143,8 +143,9 @@ def _pieces_by_plane(s: Slices) -> dict[int, np.ndarray]:
 def find_legs(s: Slices, height: float) -> tuple[dict, float]:
     """Track both legs from the floor up to the crotch.
 
-    Returns (side -> Track, crotch height).  Raises ScanError when the floor does not show
-    exactly two feet.
+    Returns (side -> Track, crotch height, the notch's contrast there: how much deeper the
+    notch between the thighs is below the crotch than above it, in lobe depths; the
+    crotch's evidence).  Raises ScanError when the floor does not show exactly two feet.
     """
     by_plane = _pieces_by_plane(s)
     k0 = min(by_plane)
@@ -201,12 +202,12 @@ def find_legs(s: Slices, height: float) -> tuple[dict, float]:
     # notch between them
     xl = float(np.median(legs["left"].centers[-10:, 0])) if len(rows["left"]) else 0.05
     xr = float(np.median(legs["right"].centers[-10:, 0])) if len(rows["right"]) else -0.05
-    crotch_k, _ = notch_top(s, crotch_k, xl, xr, height)
+    crotch_k, contrast = notch_top(s, crotch_k, xl, xr, height)
     crotch_y = s.origin + (crotch_k - 0.5) * s.spacing
     if not (0.3 * height < crotch_y < 0.65 * height):
         raise ScanError(f"legs join at {crotch_y / height:.0%} of the height, expected "
                         "30-65 %: not a standing person?")
-    return legs, crotch_y
+    return legs, crotch_y, contrast
 
 
 #: a contour's notch (front plus back, in units of its lobes' depth) has dropped off when

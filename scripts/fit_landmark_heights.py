@@ -65,6 +65,11 @@ def main() -> int:
     rest = [r for n, r in rows.items() if n not in FIT]
     print(f"fitted on {len(fit)} scans: {', '.join(n for n in rows if n in FIT)}")
     print(f"evaluated on {len(rest)}: {', '.join(n for n in rows if n not in FIT)}")
+    # how far a body's segments are from the fit set's proportions: the confidence of a
+    # height placed by a share falls as its segment's proportion of the stature departs
+    for a, b in sorted(set(SEGMENTS.values())):
+        prop = np.array([(r[b] - r[a]) / r["top"] for r in fit])
+        print(f"segment {a}->{b}: {prop.mean():.3f} +- {prop.std(ddof=1):.3f} of the stature")
     for name, (a, b) in SEGMENTS.items():
         share = lambda r: (r[name] - r[a]) / (r[b] - r[a])  # noqa: E731
         k = float(np.mean([share(r) for r in fit]))
