@@ -54,9 +54,14 @@ N_INFLUENCES = 4
 #: The paper uses 0.2 (1.0 -> 0.5 over 20 % of the bone).  Scanner meshes have triangles of
 #: 12-35 mm on the limbs and trunk, so a ramp must be wide to keep each edge's jump small,
 #: and the wider it is the more LBS shrinks the limb in motion: on the sample over the CMU
-#: walk, 0.4 gives p99.9 jumps of 0.11-0.14 and calves shrinking by 16 %, 0.2 gives 0.14-0.19
-#: and 7 %; 0.3 is between (scripts/weight_continuity.py, README "Continuous weights").
+#: walk, 0.4 gives p99.9 jumps of 0.11-0.14 and forearms shrinking by 12-23 %, 0.2 gives
+#: 0.14-0.18 and 6-11 %; 0.3 is between (scripts/weight_continuity.py, README "Continuous
+#: weights").
 DEFAULT_BAND = 0.3
+#: the same at the knees and elbows: the paper's 0.2.  The hinges bend the most in a walk,
+#: and there a ramp of 0.3 shrinks the calf by 11.5 % instead of 8 % for a 99.9th-percentile
+#: jump of 0.122 instead of 0.131 (adult_male; the other scans do not change)
+HINGE_BAND = 0.2
 #: the same for the trunk's, the neck's, the 3/5 and the clavicle side of the shoulder
 #: planes: trunk bones are short for the trunk's coarse triangles, so their ramps overlap
 #: (chosen the same way)
@@ -224,7 +229,7 @@ def _near_segment(points: np.ndarray, a: np.ndarray, b: np.ndarray, inner: float
 
 
 def _switch_values(points: np.ndarray, planes: Mapping[str, Plane], joints: np.ndarray,
-                   tails: np.ndarray, band: float) -> dict[str, np.ndarray]:
+                   tails: np.ndarray, band: float, hinge: float) -> dict[str, np.ndarray]:
     """Every switch evaluated at ``points`` (n, 3); joints, tails : (19, 3)."""
     length = np.linalg.norm(tails - joints, axis=1)
     L = {n: float(length[i]) for i, n in enumerate(JOINT_NAMES)}
@@ -246,7 +251,7 @@ def _switch_values(points: np.ndarray, planes: Mapping[str, Plane], joints: np.n
         thigh, calf, foot = (f"{s}_{p}" for p in ("thigh", "calf", "foot"))
         hip = _ramp(points, planes[thigh], band * L[thigh], band * L[thigh])
         out[f"{s}_leg"] = hip * (m_left if s == "left" else 1.0 - m_left)
-        out[calf] = _ramp(points, planes[calf], band * L[thigh], band * L[calf])
+        out[calf] = _ramp(points, planes[calf], hinge * L[thigh], hinge * L[calf])
         out[foot] = _ramp(points, planes[foot], band * L[calf], band * L[foot])
         sh, ua, la, hand = (f"{s}_{p}" for p in ("shoulder", "upperarm", "lowerarm", "hand"))
         three_fifths = _ramp(points, planes[sh], tb * L["uppertrunk"], tb * L[sh])
@@ -271,13 +276,14 @@ def _switch_values(points: np.ndarray, planes: Mapping[str, Plane], joints: np.n
         out[f"{s}_girdle"] = girdle
         out[ua] = shoulder * near_arm
         out[f"{ua}_own"] = shoulder
-        out[la] = _ramp(points, planes[la], band * L[ua], band * L[la])
+        out[la] = _ramp(points, planes[la], hinge * L[ua], hinge * L[la])
         out[hand] = _ramp(points, planes[hand], band * L[la], band * L[hand])
     return out
 
 
 def blend_weights(vertices: np.ndarray, region: np.ndarray, u: np.ndarray, joints: np.ndarray,
                   tails: np.ndarray, *, band: float = DEFAULT_BAND,
+                  hinge_band: float = HINGE_BAND,
                   planes: Mapping[str, Plane] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Blending weights per vertex, continuous across every region boundary.
 
@@ -289,6 +295,7 @@ def blend_weights(vertices: np.ndarray, region: np.ndarray, u: np.ndarray, joint
     joints, tails : (19, 3) float64
     band     : switch ramp on each side of a plane, as a fraction of that side's bone length
                (0 < band <= 0.5: at 0.5 the ramps of a bone's two ends meet in its middle)
+    hinge_band : the same at the knees and elbows
     planes   : joint name -> Plane as from :func:`scanrig.mapping.all_planes` (bisector,
                shoulder, three_fifths and the two ``*_midline`` planes); None: the planes
                :func:`skeleton_planes` builds from the skeleton alone
@@ -302,7 +309,8 @@ def blend_weights(vertices: np.ndarray, region: np.ndarray, u: np.ndarray, joint
         planes = skeleton_planes(joints, tails)
     kept = region >= 0
     reg = np.where(kept, region, 0).astype(np.int64)
-    sw = _switch_values(V, planes, np.asarray(joints, float), np.asarray(tails, float), band)
+    sw = _switch_values(V, planes, np.asarray(joints, float), np.asarray(tails, float), band,
+                        hinge_band)
     # a switch outside the regions that evaluate it is fixed: 1 inside its subtree, else 0
     for k, (evaluated, subtree) in SWITCHES.items():
         ev = np.zeros(len(JOINT_NAMES), dtype=bool)

@@ -6,7 +6,9 @@ IN.npz : vertices (n, 3) float, faces (m, 3) int, joints (19, 3), tails (19, 3),
          parents (19,) int (-1 for the root).  The mesh is built with the same vertex order,
          the armature from the joints and tails (one bone per joint, head at the joint, tail
          at the bone's tail, unconnected), and the mesh parented with automatic weights
-         (``parent_set(type='ARMATURE_AUTO')``, Blender's bone heat).
+         (``parent_set(type='ARMATURE_AUTO')``, Blender's bone heat).  Everything is scaled
+         by SCALE first: at a metre scale Blender's heat solver fails on most scans ("failed
+         to find solution for one or more bones"), and the weights do not depend on scale.
 OUT.npz : weights (n, 19) float32, each vertex's normalised bone heat weights (columns in
           ``names`` order; a vertex heat left unweighted has a zero row).
 Used by scripts/weight_continuity.py.
@@ -17,10 +19,14 @@ import bpy
 import numpy as np
 
 
+SCALE = 10.0
+
+
 def main() -> None:
     src, dst = sys.argv[sys.argv.index("--") + 1:][:2]
     z = np.load(src)
-    V, F = z["vertices"].astype(float), z["faces"].astype(int)
+    V, F = z["vertices"].astype(float) * SCALE, z["faces"].astype(int)
+    joints, tails = z["joints"] * SCALE, z["tails"] * SCALE
     names = [str(s) for s in z["names"]]
     parents = z["parents"].astype(int)
     bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -37,10 +43,10 @@ def main() -> None:
     bones = []
     for i, n in enumerate(names):
         b = arm_data.edit_bones.new(n)
-        b.head = z["joints"][i].tolist()
-        tail = z["tails"][i]
-        if np.linalg.norm(tail - z["joints"][i]) < 1e-4:
-            tail = z["joints"][i] + [0.0, 0.01, 0.0]
+        b.head = joints[i].tolist()
+        tail = tails[i]
+        if np.linalg.norm(tail - joints[i]) < 1e-3:
+            tail = joints[i] + [0.0, 0.1, 0.0]
         b.tail = tail.tolist()
         bones.append(b)
     for i, p in enumerate(parents):

@@ -15,6 +15,7 @@ sets of weights it prints
   over ../shared/motion/cmu_131_01_walk.bvh retargeted to the rig (60 sampled frames, LBS),
   measured as the benchmark does (:func:`scanrig.skinning.limb_volume_change`).
 
+The shared folder is $SCANRIG_SHARED, or ../shared beside the checkout.
 ``--landmarks-from-truth`` rigs with every landmark given, placed by
 ../shared/tools/make_landmarks.py (for scans whose automatic detection fails).
 """
@@ -32,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-SHARED = ROOT.parent / "shared"
+SHARED = Path(os.environ.get("SCANRIG_SHARED", ROOT.parent / "shared"))
 DEFAULT_SCANS = ("adult_male", "adult_female", "heavy_female_thighs_touch",
                  "tall_muscular_tpose")
 WALK = SHARED / "motion" / "cmu_131_01_walk.bvh"
@@ -130,7 +131,19 @@ def main(argv: list[str] | None = None) -> int:
     for scan in scans:
         print(scan.name, flush=True)
         rig = rig_for(scan, a.landmarks_from_truth)
-        kept = np.flatnonzero(rig.kept)
+        # the body's largest connected piece: Blender's heat solver fails on the whole mesh
+        # when a loose fragment sees no bone, so both weightings are compared on this piece
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import connected_components
+        body_faces = rig.faces[rig.kept[rig.faces].all(1)]
+        n_all = len(rig.kept)
+        e = np.concatenate([body_faces[:, [0, 1]], body_faces[:, [1, 2]]])
+        _, comp = connected_components(coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])),
+                                                  shape=(n_all, n_all)), directed=False)
+        used = np.zeros(n_all, dtype=bool)
+        used[body_faces.ravel()] = True
+        main_piece = np.argmax(np.bincount(comp[used]))
+        kept = np.flatnonzero(used & (comp == main_piece))
         remap = np.full(len(rig.kept), -1, dtype=np.int64)
         remap[kept] = np.arange(kept.size)
         faces = remap[rig.faces]
