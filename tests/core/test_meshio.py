@@ -542,12 +542,28 @@ def test_shared_scans_load_with_their_header_counts():
 
 
 @needs_scans
-def test_dense_scan_uses_the_fast_path():
-    path = SCANS / "adult_male_dense.ply"
-    load_mesh(path)
-    best = min(_seconds(lambda: load_mesh(path)) for _ in range(3))
-    print(f"\nadult_male_dense.ply binary PLY: {best * 1000:.1f} ms")
-    assert best < 1.0    # generous: the goal (< 0.2 s) is in the benchmark below
+def test_dense_scan_uses_the_fast_path(tmp_path, monkeypatch):
+    """An all-triangle binary PLY is read in one pass over uniform records, never record by
+    record (the load time itself is in the benchmark below and in ``scanrig bench``)."""
+    import scanrig.meshio as meshio
+    walks = []
+
+    def counted_walk(*args, **kwargs):
+        walks.append(args[0])
+        return walk(*args, **kwargs)
+    walk = meshio._walk
+    monkeypatch.setattr(meshio, "_walk", counted_walk)
+    v, f = load_mesh(SCANS / "adult_male_dense.ply")
+    assert len(f) == 394276 and walks == []
+    # the same reader on polygons of mixed sizes has to walk, so the counter does count
+    polys = mixed_polygons()
+    body = [ply_header("binary_little_endian", "property float x\nproperty float y\n"
+                       "property float z\n", "property list uchar int vertex_indices\n",
+                       8, len(polys)), CUBE_V.astype("<f4").tobytes()]
+    body += [np.array([len(q)], "u1").tobytes() + np.array(q, "<i4").tobytes() for q in polys]
+    v, f = load(tmp_path, "mixed.ply", b"".join(body))
+    np.testing.assert_array_equal(f, fan(polys))
+    assert walks == [len(polys)]
 
 
 def _seconds(call) -> float:
