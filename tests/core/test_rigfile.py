@@ -3,7 +3,6 @@ import json
 import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -111,32 +110,78 @@ def test_landmark_file_forms(tmp_path):
         read_landmark_file(_write(tmp_path, [1, 2], "bad.json"))
 
 
+#: a child that saves with scanrig.atomic and SIGKILLs itself at one named point of the save:
+#: "created" (temporary file made), "written:N" (N bytes of the data written and flushed),
+#: "synced" (fsync done, not yet renamed), "replaced" (renamed into place)
 KILL_SCRIPT = r"""
-import sys, numpy as np
-from scanrig.atomic import atomic_write_bytes
-path, seed = sys.argv[1], int(sys.argv[2])
-rng = np.random.default_rng(seed)
-print("ready", flush=True)
-while True:
-    n = int(rng.integers(1, 8)) * 1_000_000
-    atomic_write_bytes(path, bytes([n // 1_000_000]) * n)
+import os, signal, sys, tempfile
+import scanrig.atomic
+path, point, size = sys.argv[1], sys.argv[2], int(sys.argv[3])
+kind, _, arg = point.partition(":")
+
+def die():
+    print("killed at", point, flush=True)
+    os.kill(os.getpid(), signal.SIGKILL)
+
+def then_die(real):
+    def call(*args, **kwargs):
+        out = real(*args, **kwargs)
+        die()
+        return out
+    return call
+
+class WritesThenDies:
+    def __init__(self, fh, n):
+        self.fh, self.n = fh, n
+    def __enter__(self):
+        return self
+    def __exit__(self, *exc):
+        return self.fh.__exit__(*exc)
+    def write(self, data):
+        self.fh.write(data[:self.n])
+        self.fh.flush()
+        die()
+    def __getattr__(self, name):
+        return getattr(self.fh, name)
+
+if kind == "created":
+    tempfile.mkstemp = then_die(tempfile.mkstemp)
+elif kind == "written":
+    real_fdopen = os.fdopen
+    os.fdopen = lambda *a, **k: WritesThenDies(real_fdopen(*a, **k), int(arg))
+elif kind == "synced":
+    os.fsync = then_die(os.fsync)
+elif kind == "replaced":
+    os.replace = then_die(os.replace)
+scanrig.atomic.atomic_write_bytes(path, bytes([7]) * size)
+print("not killed", flush=True)
 """
 
 
 def test_killing_a_saving_process_never_leaves_a_broken_file(tmp_path):
-    """The target is always a complete file: all bytes equal to the first, of that length."""
+    """Killed at each point of a save, the target is the old file, complete, until the rename
+    and the new file, complete, after it; only hidden temporary files are left over."""
     target = tmp_path / "out.bin"
-    target.write_bytes(bytes([1]) * 1_000_000)
-    rng = np.random.default_rng(0)
-    for trial in range(12):
-        proc = subprocess.Popen([sys.executable, "-c", KILL_SCRIPT, str(target), str(trial)],
-                                stdout=subprocess.PIPE)
-        proc.stdout.readline()
-        time.sleep(float(rng.uniform(0.01, 0.4)))
-        proc.send_signal(signal.SIGKILL)
-        proc.wait()
+    old = bytes([1]) * 1_000_000
+    size = 3_000_000
+    before_rename = ["created", "written:0", "written:1", f"written:{size // 2}",
+                     f"written:{size - 1}", f"written:{size}", "synced"]
+    for point in before_rename + ["replaced"]:
+        target.write_bytes(old)
+        run = subprocess.run([sys.executable, "-c", KILL_SCRIPT, str(target), point, str(size)],
+                             capture_output=True, text=True, timeout=120)
+        # the save reached the point and was killed there
+        assert run.returncode == -signal.SIGKILL, (point, run.returncode, run.stderr[-2000:])
+        assert run.stdout.strip() == f"killed at {point}", (point, run.stdout)
         data = target.read_bytes()
-        assert len(data) % 1_000_000 == 0 and len(data) == data[0] * 1_000_000
-        assert data.count(data[0]) == len(data)
-    # leftovers of killed writes are only hidden temporary files, never the target
-    assert all(p.name.startswith(".out.bin.") for p in tmp_path.iterdir() if p != target)
+        if point == "replaced":
+            assert data == bytes([7]) * size
+        else:
+            assert data == old, point
+    # the killed writes left their hidden temporary files (one per kill before the rename)
+    # and never a partial target
+    leftovers = sorted(p.name for p in tmp_path.iterdir() if p != target)
+    assert len(leftovers) == len(before_rename)
+    assert all(n.startswith(".out.bin.") and n.endswith(".tmp") for n in leftovers)
+    sizes = sorted(p.stat().st_size for p in tmp_path.iterdir() if p != target)
+    assert sizes == [0, 0, 1, size // 2, size - 1, size, size]
