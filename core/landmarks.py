@@ -30,7 +30,8 @@ from .slicing import slice_mesh
 #: the body itself (scripts/fit_landmark_heights.py: least squares on the first ten
 #: reference scans, held-out median height error 5-15 mm; the neck's 28 mm): knee and ankle
 #: on floor -> crotch (the leg's own length), waist and chest on crotch -> armpit, neck on
-#: armpit -> head top
+#: armpit -> head top; the hip landmark (at the hip joint's height) on floor -> crotch too
+HIP_ON_LEG = 1.079
 KNEE_ON_LEG = 0.653
 ANKLE_ON_LEG = 0.089
 WAIST_ON_TRUNK = 0.447
@@ -296,7 +297,7 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
 #: segments' shares of the stature on the fit set (scripts/fit_landmark_heights.py): mean, sd
 SEGMENT_PROPORTIONS = {"leg": (0.473, 0.014), "trunk": (0.263, 0.017), "neck": (0.264, 0.026)}
 #: which segment a landmark's height is a share of
-_SHARE_OF = {"knee": "leg", "ankle": "leg", "waist": "trunk", "chest": "trunk", "neck": "neck"}
+_SHARE_OF = {"hip": "leg", "knee": "leg", "ankle": "leg", "waist": "trunk", "chest": "trunk", "neck": "neck"}
 #: left and right of a symmetric stance agree in height within about this (metres)
 SYMMETRY_TOLERANCE = 0.03
 
@@ -525,7 +526,10 @@ def _leg_landmarks(Vk, s, trunk, t, crotch_y, sign, H):
     hx, hz = np.polyval(fit[:, 0], hy), np.polyval(fit[:, 1], hy)
     depth, width = np.median(t.extents[upper], axis=0)     # (z, x) for horizontal slices
     joint = np.array([hx + sign * HIP_LATERAL * width, hy, hz - HIP_POSTERIOR * depth])
-    hip_lm = _surface_extreme(_trunk_points_at(s, trunk, hy), (sign, 0.0, 0.0))
+    # the landmark: the outside of the pelvis at the hip joint's height (a share of the
+    # leg's own length; the joint estimate above keeps its own height)
+    hip_lm = _surface_extreme(_trunk_points_at(s, trunk, HIP_ON_LEG * crotch_y),
+                              (sign, 0.0, 0.0))
     ky, ay = KNEE_ON_LEG * crotch_y, ANKLE_ON_LEG * crotch_y
     lms = {"hip": (hip_lm, 0.6),
            "knee": (_front_point(Vk, A, ky, sc, near_axis=True), 0.5),

@@ -4,10 +4,11 @@
 Usage: scripts/fit_landmark_heights.py
 
 The waist and chest are clicked at the heights of the lumbar and thoracic spine joints, the
-neck at the base of the neck, the knee at the knee joint (make_landmarks.py).  None has a
+neck at the base of the neck, the hip at the hip joint, the knee at the knee joint (make_landmarks.py).  None has a
 sharp cue on a horizontal slice, so each is placed at a fixed share of a segment that
 detection measures on the body itself:
 
+- hip    : share of the crotch height (above 1: the hip joint is above the crotch)
 - knee   : share of the crotch height (the leg's own length, floor to crotch)
 - ankle  : share of the crotch height
 - waist  : share of crotch -> armpit (the trunk below the arms)
@@ -34,7 +35,7 @@ FIT = ("adult_male", "adult_female", "child", "older_heavy_female", "tall_muscul
        "thin_female_metres_yup", "male_floor_outliers_yaw30", "female_arms_close",
        "adult_male_dense", "male_hair_hole_seams")
 #: landmark -> (segment start, segment end) names: "floor", "crotch", "armpit", "top"
-SEGMENTS = {"knee": ("floor", "crotch"), "ankle": ("floor", "crotch"),
+SEGMENTS = {"hip": ("floor", "crotch"), "knee": ("floor", "crotch"), "ankle": ("floor", "crotch"),
             "waist": ("crotch", "armpit"), "chest": ("crotch", "armpit"),
             "neck": ("armpit", "top")}
 
@@ -52,7 +53,8 @@ def measure() -> dict:
         y = lambda n: float(ns.frame.to_internal(np.asarray(ref[n]["position"]))[1])  # noqa
         row = {"floor": 0.0, "crotch": a.crotch_y, "armpit": float(np.mean(list(a.armpit_y.values()))),
                "top": float(ns.vertices[ns.kept][:, 1].max())}
-        row.update({"knee": 0.5 * (y("left_knee") + y("right_knee")),
+        row.update({"hip": 0.5 * (y("left_hip") + y("right_hip")),
+                    "knee": 0.5 * (y("left_knee") + y("right_knee")),
                     "ankle": 0.5 * (y("left_ankle") + y("right_ankle")),
                     "waist": y("waist"), "chest": y("chest"), "neck": y("neck")})
         out[path.stem] = row
