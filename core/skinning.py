@@ -6,10 +6,12 @@ volume where LBS collapses it ("candy wrapper").
 
 Speed comes from a plan built once per mesh (:class:`SkinningPlan`, libigl's
 precompute/solve split).  Vertices are grouped by their exact set of non-zero influences (a
-rig has a few dozen such sets, most vertices 1 or 2 bones), each group stored transposed as
-``w_s * (x, y, z, 1)`` and ``w_s * (nx, ny, nz)`` rows per influence, so a frame is one
-``(3, 4k) @ (4k, n_g)`` product for positions and one ``(3, 3k) @ (3k, n_g)`` for normals per
-group, then one flat gather back to the input vertex order into the caller's arrays.
+rig has a few dozen such sets, most vertices 1 to 3 bones), each group storing
+``w_s * (x, y, z, 1)`` and ``w_s * (nx, ny, nz)`` per influence, so a frame is one
+``(n_g, 4k) @ (4k, 3)`` product for positions and one ``(n_g, 3k) @ (3k, 3)`` for normals per
+group, then one row gather back to the input vertex order into the caller's arrays.  (The
+transposed ``(3, 4k) @ (4k, n_g)`` form multiplies as fast but needs a gather three times as
+long; on the busy project machine the whole frame took 1.45 times as long that way.)
 Normals of single-bone vertices need no renormalising when the frame's matrices are rigid.
 :class:`SkinBinding` adds DQS, which blends the group's sign-fixed dual quaternions with one
 ``(8, k) @ (k, n_g)`` product per group.  The contract functions :func:`skin_lbs` /
@@ -119,16 +121,17 @@ class SkinningPlan:
     """Linear blend skinning of one mesh, precomputed: build once, pose every frame.
 
     The stored ("plan") order puts vertices with the same set of non-zero influences next to
-    each other; groups are stored transposed, so a frame is two small matrix products per
-    group and one flat gather back to the input order, written into the caller's arrays.
+    each other, so a frame is two small matrix products per group and one row gather back to
+    the input order, written into the caller's arrays.
 
     order        : (n,) int64          plan column -> input vertex
     bounds       : (G + 1,) int64      columns [bounds[g], bounds[g+1]) form group g; groups
                                        with 1 influence first, then 2, 3, ...; a bone set
                                        with many vertices is cut into several groups
     group_bones  : tuple of G (k_g,) int64 arrays, each group's bones in index order
-    terms        : tuple of G (7 k_g, n_g) float32 arrays: rows 4s..4s+3 hold
-                   w_s * (x, y, z, 1), rows 4 k_g + 3s..+2 hold w_s * (nx, ny, nz)
+    pos_terms    : tuple of G (n_g, 4 k_g) float32 arrays: columns 4s..4s+3 hold
+                   w_s * (x, y, z, 1) of influence s
+    normal_terms : tuple of G (n_g, 3 k_g) float32 arrays: w_s * (nx, ny, nz)
     rigid_end    : int                 columns [0, rigid_end) have a single influence
     tail_start   : int                 columns [tail_start, n) are the vertices of groups
                                        smaller than TAIL_GROUP_SIZE, blended one by one
@@ -139,14 +142,15 @@ class SkinningPlan:
     n_bone_sets  : int                 distinct sets of non-zero influences in the skin
     n_joints     : int
 
-    Scratch buffers (and the flat gather index, kept writable: numpy's ``take`` runs twice
-    as fast with a writable index) live in a private dict, so a plan poses one frame at a
-    time (one plan per thread).
+    Scratch buffers (and the gather index, kept writable: numpy's ``take`` runs twice as
+    fast with a writable index) live in a private dict, so a plan poses one frame at a time
+    (one plan per thread).
     """
     order: np.ndarray
     bounds: np.ndarray
     group_bones: tuple
-    terms: tuple
+    pos_terms: tuple
+    normal_terms: tuple
     rigid_end: int
     tail_start: int
     tail_bones: np.ndarray
@@ -202,7 +206,7 @@ class SkinningPlan:
         by_rank = np.argsort(rank)                      # plan position -> unique bone set
         bounds = np.concatenate([[0], np.cumsum(counts[by_rank])]).astype(np.int64)
         n_big = int(np.count_nonzero(~small))
-        group_bones, terms, starts = [], [], []
+        group_bones, pos_terms, normal_terms, starts = [], [], [], []
         for r in range(n_big):
             gb = np.flatnonzero(used[first[by_rank[r]]])
             cap = _BLAS_SINGLE_THREAD_MNK // (3 * 4 * len(gb))
@@ -214,7 +218,8 @@ class SkinningPlan:
                 pos = (gw[:, :, None] * vh[:, None, :]).reshape(hi - lo, -1)
                 nor = (gw[:, :, None] * nrm[rows][:, None, :]).reshape(hi - lo, -1)
                 group_bones.append(readonly(gb, np.int64))
-                terms.append(readonly(np.concatenate([pos, nor], axis=1).T, np.float32))
+                pos_terms.append(readonly(pos, np.float32))
+                normal_terms.append(readonly(nor, np.float32))
                 starts.append(lo)
         multi = [lo for lo, gb in zip(starts, group_bones) if len(gb) > 1]
         rigid_end = int(multi[0] if multi else bounds[n_big])
@@ -225,16 +230,17 @@ class SkinningPlan:
         slot = np.argsort(~tail_used, axis=1, kind="stable")[:, :k_tail]
         tail_bones = np.where(np.take_along_axis(tail_used, slot, axis=1), slot, 0)
         tail_weights = np.take_along_axis(dense[tail_rows], slot, axis=1)
-        gather = (np.arange(3)[None, :] * n + np.argsort(order)[:, None]).reshape(-1)
+        gather = np.argsort(order).astype(np.intp)
         bounds = np.array(starts + [tail_start], dtype=np.int64)
         return cls(order=readonly(order, np.int64), bounds=readonly(bounds, np.int64),
-                   group_bones=tuple(group_bones), terms=tuple(terms), rigid_end=rigid_end,
+                   group_bones=tuple(group_bones), pos_terms=tuple(pos_terms),
+                   normal_terms=tuple(normal_terms), rigid_end=rigid_end,
                    tail_start=tail_start, tail_bones=readonly(tail_bones, np.int64),
                    tail_weights=readonly(tail_weights, np.float32),
                    tail_points=readonly(v[tail_rows], np.float32),
                    tail_normals=readonly(nrm[tail_rows], np.float32),
                    n_bone_sets=len(first), n_joints=int(n_joints),
-                   _scratch={"gather": gather.astype(np.intp)})
+                   _scratch={"gather": gather})
 
     @property
     def n_vertices(self) -> int:
@@ -251,12 +257,12 @@ class SkinningPlan:
                 np.empty((self.n_vertices, 3), np.float32))
 
     def _work(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The plan's scratch (planned positions, normals (3, n), squared lengths (n,)),
-        allocated on first use and reused: one plan poses one frame at a time."""
+        """The plan's scratch (positions and normals (n, 3) in plan order, squared lengths
+        (n,)), allocated on first use and reused: one plan poses one frame at a time."""
         if "pos" not in self._scratch:
             n = self.n_vertices
-            self._scratch.update(pos=np.empty((3, n), np.float32),
-                                 nrm=np.empty((3, n), np.float32),
+            self._scratch.update(pos=np.empty((n, 3), np.float32),
+                                 nrm=np.empty((n, 3), np.float32),
                                  sq=np.empty(n, np.float32))
         return self._scratch["pos"], self._scratch["nrm"], self._scratch["sq"]
 
@@ -291,40 +297,35 @@ class SkinningPlan:
                     not a.flags.c_contiguous or not a.flags.writeable:
                 raise SkinningError(f"skinning output arrays must be writable C-contiguous "
                                     f"({self.n_vertices}, 3) float32, got {a.shape} {a.dtype}")
-        full = np.ascontiguousarray(m[:, :3, :], dtype=np.float32)             # (J, 3, 4)
+        full = np.ascontiguousarray(m[:, :3, :].transpose(0, 2, 1), dtype=np.float32)  # J,4,3
         pos, nrm, sq = self._work()
         bounds = self.bounds
         for k, idx, bones in self._by_influences():
-            blocks = full[bones]                                               # (G, k, 3, 4)
-            mp = blocks.transpose(0, 2, 1, 3).reshape(len(idx), 3, 4 * k)
-            ml = blocks[..., :3].transpose(0, 2, 1, 3).reshape(len(idx), 3, 3 * k)
+            blocks = full[bones]                                               # (G, k, 4, 3)
+            mp = blocks.reshape(len(idx), 4 * k, 3)
+            ml = np.ascontiguousarray(blocks[:, :, :3]).reshape(len(idx), 3 * k, 3)
             for i, g in enumerate(idx):
                 lo, hi = bounds[g], bounds[g + 1]
-                t = self.terms[g]
-                np.matmul(mp[i], t[:4 * k], out=pos[:, lo:hi])
-                np.matmul(ml[i], t[4 * k:], out=nrm[:, lo:hi])
+                np.matmul(self.pos_terms[g], mp[i], out=pos[lo:hi])
+                np.matmul(self.normal_terms[g], ml[i], out=nrm[lo:hi])
         if self.tail_start < self.n_vertices:
             blend = np.einsum("ts,tsij->tij", self.tail_weights, full[self.tail_bones])
-            pos[:, self.tail_start:] = (np.einsum("tij,tj->it", blend[:, :, :3],
-                                                  self.tail_points) + blend[:, :, 3].T)
-            nrm[:, self.tail_start:] = np.einsum("tij,tj->it", blend[:, :, :3],
-                                                 self.tail_normals)
-        lin = full[:, :, :3]
+            pos[self.tail_start:] = (np.einsum("tji,tj->ti", blend[:, :3], self.tail_points)
+                                     + blend[:, 3])
+            nrm[self.tail_start:] = np.einsum("tji,tj->ti", blend[:, :3], self.tail_normals)
+        lin = full[:, :3]
         rigid = np.abs(lin @ lin.transpose(0, 2, 1) - np.eye(3)).max() < _RIGID_TOLERANCE
         a = self.rigid_end if rigid else 0
         if a < self.n_vertices:
-            x, y, z = nrm[:, a:]
             s = sq[a:]
-            np.multiply(x, x, out=s)
-            s += y * y
-            s += z * z
+            np.einsum("ij,ij->i", nrm[a:], nrm[a:], out=s)
             np.maximum(s, 1e-30, out=s)
             np.sqrt(s, out=s)
             np.divide(1.0, s, out=s)
-            nrm[:, a:] *= s
+            nrm[a:] *= s[:, None]
         gather = self._scratch["gather"]
-        np.take(pos.reshape(-1), gather, out=out_v.reshape(-1), mode="clip")
-        np.take(nrm.reshape(-1), gather, out=out_n.reshape(-1), mode="clip")
+        np.take(pos, gather, axis=0, out=out_v, mode="clip")
+        np.take(nrm, gather, axis=0, out=out_n, mode="clip")
         return out_v, out_n
 
 
