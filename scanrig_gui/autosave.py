@@ -20,7 +20,9 @@ def autosave_dir() -> Path:
 
 
 def _scan_sha(session) -> str:
-    sha = getattr(session.rig, "source_sha256", "")
+    """The scan's SHA-256: the session's own (there with or without a rig), else the file's."""
+    sha = (getattr(getattr(session, "model", None), "sha256", "")
+           or getattr(session.rig, "source_sha256", ""))
     if sha:
         return sha
     h = hashlib.sha256()

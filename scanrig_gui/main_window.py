@@ -3,24 +3,41 @@
 The window holds the one ``RigSession`` it shows.  It turns menu actions, panel clicks and
 drags into session calls, and any error from them (or from opening a file) goes through
 ``show_error`` with its one-line message while the last good state stays on screen.
+
+A scan whose automatic detection could not place every landmark opens all the same: the
+missing ones are listed in red with their reasons, and **place mode** (Edit > Place landmark,
+P) puts the selected landmark, or the one the session proposes next, where the surface is
+clicked (one undo step each).  The rig appears once the set is complete.  Until then there is
+no rig to save or to play a motion on: Save writes the landmarks placed so far as
+``NAME.mrk.json`` (File > Import landmarks, or ``scanrig rig SCAN --landmarks NAME.mrk.json``,
+takes them back) and says so in the status bar, and the Motion panel is disabled with the
+reason.
+
+Save writes back over the rig that was opened (or last saved); for a scan it writes beside
+the scan, except beside the bundled sample (or into any folder that cannot be written), where
+it asks for a folder instead.
 """
 from __future__ import annotations
 
+import inspect
+import os
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 from PySide6.QtCore import QSettings, Qt, QTimer, Signal
-from PySide6.QtGui import QAction, QKeySequence
-from PySide6.QtWidgets import (QDockWidget, QFileDialog, QMainWindow, QMessageBox,
-                               QProgressDialog, QWidget)
+from PySide6.QtGui import QAction, QActionGroup, QKeySequence
+from PySide6.QtWidgets import (QDockWidget, QFileDialog, QLabel, QMainWindow, QMessageBox,
+                               QProgressDialog, QSlider, QToolBar, QWidget)
 
-from scanrig.rigfile import read_landmark_file
+from scanrig.rigfile import read_landmark_file, scan_stem
+from scanrig.skeleton_def import LANDMARK_DESCRIPTIONS, LANDMARK_NAMES
 
 from . import one_line
+from .app import RESOURCE_DIRS
 from .autosave import Autosave
 from .landmark_handles import LandmarkHandles
-from .panels import LandmarkPanel, QAPanel
+from .panels import LandmarkPanel, QAPanel, session_missing
 from .playback import PlaybackPanel
 from .viewport import LAYER_TITLES, LAYERS, Viewport
 from .worker import SessionLoader
@@ -28,6 +45,19 @@ from .worker import SessionLoader
 SCAN_FILTER = "Scans and rigs (*.ply *.obj *.stl *.off *.rig.json);;All files (*)"
 LANDMARK_FILTER = "Landmarks (*.mrk.json *.json);;All files (*)"
 MAX_RECENT = 8
+#: View > Camera: (preset name, menu text, key)
+CAMERA_PRESETS = (("front", "&Front", "1"), ("back", "&Back", "2"),
+                  ("left", "&Left side (subject's left)", "3"),
+                  ("right", "R&ight side (subject's right)", "4"), ("top", "&Top", "5"))
+#: what the mouse does, for Help > Shortcuts (the keys come from the menus themselves)
+MOUSE_HELP = (("Left drag on a landmark sphere", "move the landmark (one undo step)"),
+              ("Click on a landmark sphere", "select it"),
+              ("Left drag elsewhere", "turn the camera"),
+              ("Shift + left drag, or middle drag", "pan"),
+              ("Wheel, or right drag", "zoom"),
+              ("Place mode (P): click the surface", "put the landmark shown in the status "
+               "bar there"),
+              ("Hover over a landmark", "its name"))
 
 
 def settings() -> QSettings:
@@ -38,6 +68,17 @@ def read_landmarks(path, *, units: str | None = None) -> dict[str, np.ndarray]:
     """Landmarks from a file, name -> (3,) in the scan's frame and units: what
     ``scanrig rig --landmarks`` reads, a file in other ``units`` refused."""
     return read_landmark_file(Path(path), expect_units=units)
+
+
+def bundled_folders() -> list[Path]:
+    """The folders the bundled sample is installed in (Save never writes there)."""
+    return [Path(p).resolve() for p in RESOURCE_DIRS if Path(p).is_dir()]
+
+
+def is_bundled(path) -> bool:
+    """Whether ``path`` (a file or folder) lies in a folder of the bundled sample."""
+    path = Path(path).resolve()
+    return any(path == d or d in path.parents for d in bundled_folders())
 
 
 def edit_count(edits: dict) -> int:
@@ -65,17 +106,24 @@ class MainWindow(QMainWindow):
         self.autosave: Autosave | None = None
         self.errors: list[str] = []
         self._closed = False
+        self._discard_autosave: Autosave | None = None
         self.viewport = Viewport(self)
         self.setCentralWidget(self.viewport)
         self.handles = LandmarkHandles(self.viewport, self.show_error)
         self.handles.drag_started.connect(lambda n: self.statusBar().showMessage(f"Dragging {n}"))
         self.handles.drag_finished.connect(self._on_drag_finished)
         self.landmark_panel = LandmarkPanel(self)
-        self.landmark_panel.landmark_selected.connect(self.viewport.select_landmark)
+        self.landmark_panel.landmark_selected.connect(self._on_landmark_selected)
         self.landmark_panel.reset_requested.connect(self.reset_landmark)
+        self.landmark_panel.place_requested.connect(self.set_place_mode)
         self.handles.drag_started.connect(self.landmark_panel.select)
         self.qa_panel = QAPanel(self)
+        self.qa_panel.landmarks_selected.connect(self.select_landmarks)
         self.playback = PlaybackPanel(self.viewport, self.show_error, self)
+        #: the landmark the next surface click places (None: not in place mode)
+        self.placing: str | None = None
+        if hasattr(self.viewport, "surface_picked"):
+            self.viewport.surface_picked.connect(self.place_at)
         self.docks = []
         for title, panel in (("Landmarks", self.landmark_panel), ("QA", self.qa_panel),
                              ("Motion", self.playback)):
@@ -96,6 +144,7 @@ class MainWindow(QMainWindow):
         self._autosave_timer.setInterval(self.AUTOSAVE_MS)
         self._autosave_timer.timeout.connect(self.write_autosave)
         self._build_menus()
+        self._build_toolbar()
         self._update_actions()
 
     # -- menus ---------------------------------------------------------------------------------
@@ -121,13 +170,20 @@ class MainWindow(QMainWindow):
                                            QKeySequence("Ctrl+Shift+S"))
         self.import_action = self._action(file_menu, "&Import landmarks...",
                                           self.import_dialog)
-        self._action(file_menu, "Load &motion (BVH)...", lambda: self.playback.load_dialog())
+        self.motion_action = self._action(file_menu, "Load &motion (BVH)...",
+                                          lambda: self.playback.load_dialog())
         file_menu.addSeparator()
         self._action(file_menu, "&Quit", self.close, QKeySequence.Quit)
         edit_menu = bar.addMenu("&Edit")
         self.undo_action = self._action(edit_menu, "&Undo", self.undo, QKeySequence("Ctrl+Z"))
         self.redo_action = self._action(edit_menu, "&Redo", self.redo,
                                         QKeySequence("Ctrl+Shift+Z"))
+        edit_menu.addSeparator()
+        self.place_action = self._action(edit_menu, "&Place landmark (click the surface)",
+                                         self.set_place_mode, QKeySequence("P"),
+                                         checkable=True)
+        self._action(edit_menu, "Stop placing", lambda: self.set_place_mode(False),
+                     QKeySequence("Esc"))
         view_menu = bar.addMenu("&View")
         self.layer_actions = {}
         for layer in LAYERS:
@@ -138,6 +194,95 @@ class MainWindow(QMainWindow):
             self.layer_actions[layer] = action
         view_menu.addSeparator()
         self._action(view_menu, "Reset &view", self.viewport.reset_camera, QKeySequence("R"))
+        camera_menu = view_menu.addMenu("&Camera")
+        self.camera_actions = {}
+        for preset, text, key in CAMERA_PRESETS:
+            self.camera_actions[preset] = self._action(
+                camera_menu, text, lambda _=False, p=preset: self.set_camera_preset(p),
+                QKeySequence(key))
+        help_menu = bar.addMenu("&Help")
+        self._action(help_menu, "&Keyboard and mouse...", self.show_shortcuts,
+                     QKeySequence.HelpContents)
+
+    def _build_toolbar(self) -> None:
+        """Camera presets, place mode and the scan's opacity, one click away."""
+        bar = QToolBar("View", self)
+        bar.setObjectName("View")
+        for preset, action in self.camera_actions.items():
+            button = QAction(preset.capitalize(), self)
+            button.setToolTip(f"{action.text().replace('&', '')} view "
+                              f"({action.shortcut().toString()})")
+            button.triggered.connect(action.trigger)
+            bar.addAction(button)
+        bar.addSeparator()
+        bar.addAction(self.place_action)
+        bar.addSeparator()
+        bar.addWidget(QLabel(" Scan opacity ", bar))
+        self.opacity_slider = QSlider(Qt.Horizontal, bar)
+        self.opacity_slider.setRange(10, 100)
+        self.opacity_slider.setValue(100)
+        self.opacity_slider.setMaximumWidth(160)
+        self.opacity_slider.setToolTip("See through the scan to reach landmarks behind it")
+        self.opacity_slider.valueChanged.connect(self.set_scan_opacity)
+        bar.addWidget(self.opacity_slider)
+        self.addToolBar(Qt.TopToolBarArea, bar)
+        self.toolbar = bar
+
+    def shortcuts(self) -> list[tuple[str, str]]:
+        """(keys, what they do) for every menu entry with a shortcut, then the mouse."""
+        rows = []
+        for action in self.findChildren(QAction):
+            key = action.shortcut().toString(QKeySequence.NativeText)
+            if key and action.text():
+                rows.append((key, action.text().replace("&", "")))
+        return rows + list(MOUSE_HELP)
+
+    def shortcut_text(self) -> str:
+        """Help > Keyboard and mouse, as rich text (a table)."""
+        import html
+        cells = "".join(f"<tr><td><b>{html.escape(k)}</b></td><td>{html.escape(v)}</td></tr>"
+                        for k, v in self.shortcuts())
+        return f"<table cellspacing='4'>{cells}</table>"
+
+    def show_shortcuts(self) -> None:
+        box = QMessageBox(QMessageBox.Information, "scanrig: keyboard and mouse", "",
+                          QMessageBox.Ok, self)
+        box.setTextFormat(Qt.RichText)
+        box.setText(self.shortcut_text())
+        box.setAttribute(Qt.WA_DeleteOnClose)
+        self.help_box = box
+        if self.MESSAGES_BLOCK:
+            box.exec()
+        else:
+            box.setModal(False)
+            box.show()
+
+    # -- view ----------------------------------------------------------------------------------
+    def set_camera_preset(self, name: str) -> None:
+        """Frame the body from the front, back, left, right or top."""
+        if self.session is not None and hasattr(self.viewport, "set_camera_preset"):
+            self.viewport.set_camera_preset(name)
+
+    def set_scan_opacity(self, percent: int) -> None:
+        if hasattr(self.viewport, "set_scan_opacity"):
+            self.viewport.set_scan_opacity(percent / 100.0)
+        self.statusBar().showMessage(f"Scan opacity {percent}%", 2000)
+
+    def _on_landmark_selected(self, name: str) -> None:
+        """A row of the landmark table was selected: face that landmark (and aim place mode
+        at it)."""
+        self.viewport.select_landmark(name)
+        if self.placing is not None:
+            self._aim(name)
+
+    def select_landmarks(self, names) -> None:
+        """Select ``names`` (a QA warning's landmarks): their rows, the first one in view."""
+        names = [n for n in names if n in self.landmark_panel.rows]
+        if not names:
+            return
+        self.landmark_panel.select_many(names)
+        self.viewport.select_landmark(names[0])
+        self.statusBar().showMessage("Check " + ", ".join(names), 8000)
 
     def _fill_recent(self) -> None:
         self.recent_menu.clear()
@@ -159,10 +304,26 @@ class MainWindow(QMainWindow):
 
     def _update_actions(self) -> None:
         s = self.session
-        for action in (self.save_action, self.save_as_action, self.import_action):
+        for action in (self.save_action, self.save_as_action, self.import_action,
+                       self.place_action, *self.camera_actions.values()):
             action.setEnabled(s is not None)
         self.undo_action.setEnabled(bool(s is not None and s.can_undo))
         self.redo_action.setEnabled(bool(s is not None and s.can_redo))
+        for action, text, label in (
+                (self.undo_action, "&Undo", getattr(s, "undo_label", None)),
+                (self.redo_action, "&Redo", getattr(s, "redo_label", None))):
+            action.setText(f"{text} {label}" if label else text)
+        rigged = s is not None and self.has_rig
+        self.playback.setEnabled(rigged)
+        self.motion_action.setEnabled(rigged)
+        reason = ("" if rigged or s is None else
+                  "No rig yet: place the missing landmarks first (Edit > Place landmark, P)")
+        self.playback.setToolTip(reason)
+        self.motion_action.setToolTip(reason)
+        self.docks[2].setWindowTitle("Motion" if rigged or s is None else
+                                     "Motion (no rig yet: place the missing landmarks)")
+        self.save_action.setText("&Save" if s is None or self.has_rig else
+                                 "&Save landmarks (no rig yet)")
         name = Path(s.scan_path).name if s is not None else ""
         dirty = " *" if s is not None and s.dirty else ""
         self.setWindowTitle(f"{name}{dirty} - scanrig" if name else "scanrig")
@@ -180,6 +341,12 @@ class MainWindow(QMainWindow):
             box.setAttribute(Qt.WA_DeleteOnClose)
             box.setModal(False)
             box.show()
+
+    @property
+    def has_rig(self) -> bool:
+        """Whether the session shown has a rig (every landmark is placed)."""
+        s = self.session
+        return s is not None and bool(getattr(s, "complete", True)) and s.rig is not None
 
     @property
     def last_error(self) -> str | None:
@@ -213,9 +380,26 @@ class MainWindow(QMainWindow):
         if path:
             self.open_path(path)
 
-    def open_path(self, path):
-        """Open a scan or NAME.rig.json in the worker; returns the request."""
+    def confirm_drop_edits(self) -> bool:
+        """Before the session shown is replaced: ask about its unsaved edits (Save / Discard /
+        Cancel); True when it may go."""
         self.handles.end_drag()
+        s = self.session
+        if s is None or not s.dirty:
+            return True
+        choice = self.ask_save_changes()
+        if choice == "cancel" or (choice == "save" and not self.save()):
+            return False
+        if choice == "discard" and self.autosave is not None:
+            self._discard_autosave = self.autosave      # once the new session replaces it
+        return True
+
+    def open_path(self, path):
+        """Open a scan or NAME.rig.json in the worker (after asking about unsaved edits);
+        returns the request, or None when the user cancelled."""
+        if not self.confirm_drop_edits():
+            self.statusBar().showMessage("Open cancelled: the edits are still here", 5000)
+            return None
         request = self.loader.request(path)
         if self.progress is None:
             self.progress = QProgressDialog(self)
@@ -271,6 +455,10 @@ class MainWindow(QMainWindow):
                 old.subscribe(self._on_change)
                 self.viewport.set_session(old)
             return
+        discarded, self._discard_autosave = self._discard_autosave, None
+        if discarded is not None:
+            self._call(discarded.discard)              # the user said Discard
+        self.set_place_mode(False)
         self.session = session
         session.subscribe(self._on_change)
         self.landmark_panel.set_session(session)
@@ -280,6 +468,13 @@ class MainWindow(QMainWindow):
         self._update_actions()
         self.session_changed.emit(session)
         self._offer_restore()
+        missing = session_missing(self.session)
+        if missing:
+            first = self._proposed()
+            self.statusBar().showMessage(
+                f"The automatic rig is incomplete: {len(missing)} landmark(s) missing "
+                f"({', '.join(missing)}). Press P and click the surface to place "
+                f"{first}.", 20000)
 
     def _offer_restore(self) -> None:
         if self.autosave is None:
@@ -302,6 +497,70 @@ class MainWindow(QMainWindow):
         self.qa_panel.update_from(change)
         self._update_actions()
         self._autosave_timer.start()
+
+    # -- place mode ----------------------------------------------------------------------------
+    def _proposed(self) -> str | None:
+        """The landmark place mode aims at: the selected one if it is missing, else the one
+        the session proposes next, else the selected (placed) one, to re-place it."""
+        s = self.session
+        if s is None:
+            return None
+        missing = session_missing(s)
+        selected = self.viewport.selected
+        if selected in missing:
+            return selected
+        nxt = s.next_missing() if hasattr(s, "next_missing") else None
+        nxt = nxt or next(iter(self.landmark_panel.missing_names), None)
+        return nxt or (selected if selected in self.landmark_panel.rows else None)
+
+    def set_place_mode(self, on: bool = True) -> None:
+        """Place mode on (aimed at :meth:`_proposed`) or off."""
+        target = self._proposed() if on else None
+        if on and target is None:
+            self.statusBar().showMessage("Nothing to place: every landmark is placed; select "
+                                         "one to place it again", 5000)
+        self.placing = target
+        if hasattr(self.viewport, "set_pick_mode"):
+            self.viewport.set_pick_mode(target is not None)
+        for widget in (self.place_action, self.landmark_panel.place_button):
+            widget.blockSignals(True)
+            widget.setChecked(target is not None)
+            widget.blockSignals(False)
+        if target is not None:
+            self._aim(target)
+        elif not on and self.session is not None:
+            self.statusBar().clearMessage()
+
+    def _aim(self, name: str) -> None:
+        """Aim place mode at ``name``: select its row, say what to click."""
+        self.placing = name
+        self.landmark_panel.select(name)
+        self.viewport.select_landmark(name, centre=False)
+        self.statusBar().showMessage(
+            f"Place {name}: click the surface at the {LANDMARK_DESCRIPTIONS.get(name, name)} "
+            "(Esc stops)")
+
+    def place_at(self, point) -> bool:
+        """Place mode's click: put the landmark aimed at on the surface at internal-frame
+        ``point`` (3,) (one undo step); then aim at the next missing one, if any."""
+        s, name = self.session, self.placing
+        if s is None or name is None:
+            return False
+        was_complete = self.has_rig
+        if self._call(s.move_landmark, name, np.asarray(point, float), internal=True) is None:
+            return False
+        missing = session_missing(s)
+        if missing:
+            self._aim(self._proposed())
+            self.statusBar().showMessage(
+                f"Placed {name}; {len(missing)} to go. {self.statusBar().currentMessage()}")
+        else:
+            self.set_place_mode(False)
+            done = (": every landmark is placed and the rig is built"
+                    if self.has_rig and not was_complete else "")
+            self.landmark_panel.select(name)
+            self.statusBar().showMessage(f"Placed {name}{done}", 10000)
+        return True
 
     def _on_drag_finished(self, name: str) -> None:
         if self.session is not None and name in self.session.landmark_info:
@@ -343,7 +602,7 @@ class MainWindow(QMainWindow):
         found = self._call(read_landmarks, path, units=self.session.units)
         if not found:
             return 0
-        known = [n for n in found if n in self.session.landmark_info]
+        known = [n for n in found if n in self.session.landmark_info or n in LANDMARK_NAMES]
         if not known:
             self.show_error(f"no known landmark names in {Path(path).name}: got "
                             f"{', '.join(sorted(found)[:5])}")
@@ -362,25 +621,88 @@ class MainWindow(QMainWindow):
         return moved
 
     # -- saving --------------------------------------------------------------------------------
+    def save_folder(self) -> Path | None:
+        """Where Save writes: the folder of the rig that was opened (or last saved), else the
+        scan's folder; None when that is the bundled sample's folder (never written into)
+        or cannot be written, and Save must ask."""
+        s = self.session
+        folder = Path(s.rig_path).parent if s.rig_path is not None else Path(s.scan_path).parent
+        if is_bundled(folder) or not os.access(folder, os.W_OK):
+            return None
+        return folder
+
+    def ask_save_folder(self, why: str) -> Path | None:
+        """A folder chosen by the user (``why`` in the dialog's title), or None."""
+        start = str(Path.home())
+        folder = QFileDialog.getExistingDirectory(self, f"Save rig into folder ({why})", start)
+        return Path(folder) if folder else None
+
     def save(self, out_dir=None) -> bool:
-        """Save beside the scan (or into ``out_dir``); True on success."""
-        if self.session is None:
+        """Save over the opened rig, beside the scan, or into ``out_dir``; True on success.
+
+        With landmarks still missing there is no rig: the landmarks placed so far go to
+        ``NAME.mrk.json`` instead, and the status bar says so."""
+        s = self.session
+        if s is None:
             return False
-        if self._call(self.session.save, out_dir) is None:
+        self.handles.end_drag()
+        folder = Path(out_dir) if out_dir is not None else self.save_folder()
+        if folder is None:
+            folder = self.ask_save_folder("the bundled sample's folder is not written"
+                                          if is_bundled(s.scan_path) else
+                                          "its own folder cannot be written")
+            if folder is None:
+                self.statusBar().showMessage("Not saved", 5000)
+                return False
+        if is_bundled(folder):
+            self.show_error(f"not saving into the installed sample's folder {folder}: "
+                            "choose another one (File > Save as)")
             return False
-        rig_path = self.session.rig_path
+        if not self.has_rig:
+            return self._save_landmarks(folder)
+        if self._call(self._save_rig, folder) is None:
+            return False
+        rig_path = s.rig_path
         if rig_path is not None:
             self._remember(rig_path)
         if self.autosave is not None:
             self.autosave.discard()
         self._update_actions()
-        self.statusBar().showMessage(f"Saved {rig_path or out_dir}", 5000)
+        self.statusBar().showMessage(f"Saved {rig_path or folder}", 5000)
+        return True
+
+    def _save_rig(self, folder: Path):
+        """session.save into ``folder``, over the opened rig's own name when it has one."""
+        s = self.session
+        name = None
+        if s.rig_path is not None and Path(s.rig_path).parent.resolve() == folder.resolve():
+            name = scan_stem(s.rig_path)
+        if name is not None and name != scan_stem(s.scan_path) \
+                and "name" in inspect.signature(s.save).parameters:
+            return s.save(folder, name=name)
+        return s.save(folder)
+
+    def _save_landmarks(self, folder: Path) -> bool:
+        """No rig yet: write the placed landmarks as NAME.mrk.json in ``folder``."""
+        from scanrig.markups import write_markups
+
+        s = self.session
+        name = scan_stem(s.rig_path if s.rig_path is not None else s.scan_path)
+        path = folder / f"{name}.mrk.json"
+        if self._call(write_markups, path, s.landmarks, units=s.units, name=name) is None:
+            return False
+        missing = session_missing(s)
+        self.statusBar().showMessage(
+            f"No rig yet ({len(missing)} landmark(s) missing: {', '.join(missing)}): saved the "
+            f"{len(s.landmarks)} placed landmarks to {path}; place the rest to save the rig "
+            "(File > Import landmarks reads them back)", 20000)
+        self.write_autosave()
         return True
 
     def save_as(self) -> bool:
         if self.session is None:
             return False
-        start = str(Path(self.session.scan_path).parent)
+        start = str(self.save_folder() or Path.home())
         folder = QFileDialog.getExistingDirectory(self, "Save rig into folder", start)
         return self.save(folder) if folder else False
 
@@ -403,6 +725,9 @@ class MainWindow(QMainWindow):
         if str(path).lower().endswith(".bvh"):
             if self.session is None:
                 self.show_error("open a scan before playing a motion on it")
+            elif not self.has_rig:
+                self.show_error("no rig to play a motion on yet: place the missing landmarks "
+                                f"{', '.join(session_missing(self.session))} first")
             else:
                 self.playback.load(path)
         else:

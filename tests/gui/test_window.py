@@ -244,7 +244,7 @@ def test_qa_panel_shows_the_sessions_warnings(qtbot, window, monkeypatch):
     warning = "left and right arm lengths differ by 12% (0.61 m vs 0.54 m)"
     monkeypatch.setattr(type(window.session), "warnings", property(lambda self: [warning]))
     _drag_one(qtbot, window)
-    assert warning in window.qa_panel.warnings.text()
+    assert warning in window.qa_panel.warning_texts()
 
 
 def test_ctrl_s_saves_beside_the_scan_and_save_as_into_a_folder(qtbot, window, tmp_path,
