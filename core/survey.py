@@ -278,7 +278,8 @@ def scan_triangle_count(path: str | os.PathLike) -> int | None:
         return int(m.group(1)) if m else None
     if rest.lstrip().startswith(b"solid"):
         return rest.count(b"facet normal") or None
-    n = len(re.findall(rb"(?m)^[ \t]*f[ \t]", rest))   # OBJ
+    body = b"\n" + rest.replace(b"\r", b"\n")   # OBJ: face lines ("f " at a line start)
+    n = body.count(b"\nf ") + body.count(b"\nf\t")
     return n or None
 
 

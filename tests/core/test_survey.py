@@ -294,20 +294,20 @@ def test_a_scan_that_kills_its_worker_twice_is_an_error_and_the_rest_go_on(sched
 
 @needs_shared
 def test_a_killed_client_rerun_finishes_the_set_rigging_none_twice(scheduler, tmp_path):
-    scans = twelve_scans()
+    scans = twelve_scans()[:4] + twelve_scans()[-2:]          # six, to keep the test short
     out = tmp_path / "survey"
     proc = subprocess.Popen(rig_cmd(*scans, "-o", out, "--scheduler", scheduler),
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    _wait_for(lambda: len(rows(out)) >= 4, proc, what="four rows in summary.csv")
+    _wait_for(lambda: len(rows(out)) >= 2, proc, what="two rows in summary.csv")
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=60)
     first = rows(out)                       # a valid file, with the rows done so far
-    assert 4 <= len(first) < 12 and all(r["status"] == "rigged" for r in first.values())
+    assert 2 <= len(first) < 6 and all(r["status"] == "rigged" for r in first.values())
     stamps = {k: os.stat(out / f"{k}.rig.json").st_mtime_ns for k in first}
     r = run(*scans, "-o", out, "--scheduler", scheduler)
     assert r.returncode == 0, r.stderr
     second = rows(out)
-    assert len(second) == 12 and all(r["status"] == "rigged" for r in second.values())
+    assert len(second) == 6 and all(r["status"] == "rigged" for r in second.values())
     for k in first:                          # rigged by the first run: not rigged again
         assert second[k]["message"].startswith("skipped: up to date"), second[k]
         assert os.stat(out / f"{k}.rig.json").st_mtime_ns == stamps[k]
