@@ -13,8 +13,9 @@ failed is rigged as soon as its landmarks are placed.
   Hinges sit a little behind that centre (fractions of the section's depth).
 - The shoulder (a ball joint) sits a cap depth under the shoulder's top and inside its side;
   a raised arm's, on the upper arm's axis through the armpit.
-- The hip joint sits at its landmark's height, on the thigh's axis extended up, lateral and
-  posterior of it by fractions of the thigh's width and depth.
+- The hip joint sits at its landmark's height, a fraction of the pelvic width (between the
+  hip landmarks) out from the midline, and behind the thigh's axis by a fraction of its
+  depth.
 - The spine joints are the trunk's section centres at the waist and chest landmarks; the
   skull base lies between the neck joint and the head top.
 
@@ -64,12 +65,19 @@ class JointConstants:
               (Drillis & Contini: chin 0.870 H, shoulder 0.818 H, head top 1.0 H).
     """
     offsets: tuple[tuple[str, tuple[float, float, float]], ...] = (
-        ("shoulder", (0.0009, -0.0017, 0.0017)), ("elbow", (0.006, 0.0007, -0.1774)),
-        ("wrist", (0.1209, -0.0018, -0.0946)), ("hip", (0.0949, 0.0131, -0.213)),
-        ("knee", (0.0973, -0.0244, -0.0327)), ("ankle", (-0.0808, 0.0007, -0.0864)),
-        ("pelvis", (0.0, 0.0069, 0.0055)), ("lowertrunk", (0.0, 0.0278, -0.2813)),
-        ("uppertrunk", (0.0, 0.0142, -0.3471)), ("neck", (0.0, -0.0054, -0.2061)),
-        ("head", (0.0, 0.0017, 0.0262)), ("clavicle", (0.0011, -0.002, 0.0069)))
+        ("shoulder", (0.0009, -0.0017, 0.0017)),
+        ("elbow", (0.006, 0.0007, -0.1774)),
+        ("wrist", (0.1209, -0.0018, -0.0946)),
+        ("hip", (0.6298, 0.0131, -0.2237)),
+        ("knee", (0.0973, -0.0244, -0.0327)),
+        ("ankle", (-0.0808, 0.0007, -0.0864)),
+        ("pelvis", (0.0, 0.0069, 0.0055)),
+        ("lowertrunk", (0.0, 0.0278, -0.2813)),
+        ("uppertrunk", (0.0, 0.0142, -0.3471)),
+        ("neck", (0.0, -0.0054, -0.2061)),
+        ("head", (0.0, 0.0017, 0.0262)),
+        ("clavicle", (0.0011, -0.002, 0.0069)),
+    )
     shoulder_cap_top: float = 0.060
     shoulder_cap_side: float = 0.053
     head_on_neck_to_top: float = 0.393
@@ -97,7 +105,7 @@ for _s in ("left", "right"):
         f"{_s}_upperarm": (f"{_s}_acromion", f"{_s}_armpit", f"{_s}_elbow"),
         f"{_s}_lowerarm": (f"{_s}_elbow", f"{_s}_acromion", f"{_s}_wrist"),
         f"{_s}_hand": (f"{_s}_wrist", f"{_s}_acromion", f"{_s}_elbow", f"{_s}_fingertip"),
-        f"{_s}_thigh": (f"{_s}_hip", f"{_s}_knee", "crotch"),
+        f"{_s}_thigh": ("left_hip", "right_hip", f"{_s}_knee", "crotch"),
         f"{_s}_calf": (f"{_s}_knee", "crotch"),
         f"{_s}_foot": (f"{_s}_ankle", "crotch"),
     })
@@ -227,13 +235,17 @@ def thigh_axis(body: BodySurface, landmarks: Mapping[str, np.ndarray], side: str
 
 def hip_base(body: BodySurface, landmarks: Mapping[str, np.ndarray], side: str
              ) -> tuple[np.ndarray, float, float]:
-    """The thigh's axis extended up to the hip landmark's height, and the thigh's width and
-    depth: the hip joint is this point plus the fitted 'hip' offset (the femoral head lies
-    lateral and behind the thigh's flesh)."""
+    """Base point and scales of the hip joint rule: the pelvis's midline (halfway between
+    the hip landmarks) at the hip landmark's height, front-to-back at the thigh's axis just
+    below the crotch; scales are the half pelvic width (midline to this side's hip
+    landmark) and the thigh's depth.  The fitted 'hip' offset then puts the joint a fraction
+    of the pelvic width out from the midline, as the hip-joint-centre regressions from
+    pelvic width do (Bell 1990, Harrington 2007), and behind the thigh's flesh."""
     L = {k: np.asarray(v, float) for k, v in landmarks.items()}
-    at, d, w, dep = thigh_axis(body, L, side)
-    hy = L[f"{side}_hip"][1]
-    return at + d * ((hy - at[1]) / max(d[1], 1e-6)), w, dep
+    at, _, _, dep = thigh_axis(body, L, side)
+    mid = 0.5 * (L["left_hip"][0] + L["right_hip"][0])
+    half = abs(L[f"{side}_hip"][0] - mid)
+    return np.array([mid, L[f"{side}_hip"][1], at[2]]), half, dep
 
 
 def _trunk_band(L: Mapping[str, np.ndarray]) -> tuple[float, float]:
