@@ -426,25 +426,87 @@ def mannequin_field(xs: np.ndarray, ys: np.ndarray, zs: np.ndarray) -> np.ndarra
 
 
 def mannequin_mesh(spacing: float = 10.0) -> tuple[np.ndarray, np.ndarray]:
-    """The procedural mannequin of :func:`mannequin_capsules`, meshed by pyvista's marching
-    cubes on a ``spacing`` mm grid: about 1.72 m tall, Z up, in millimetres.
+    """The procedural mannequin of :func:`mannequin_capsules`, meshed by marching tetrahedra
+    (:func:`marching_tetrahedra`) on a ``spacing`` mm grid: about 1.72 m tall, Z up, in
+    millimetres.  numpy only, so the core tests need no pyvista.
 
     Returns vertices (n, 3) float64 (feet on z = 0) and faces (m, 3) int64, outward winding.
-    Imports pyvista, so only tests and tools may call it.
     """
-    import pyvista as pv
-
     lo = np.array([-600.0, -300.0, -20.0])
     dims = np.ceil((np.array([600.0, 300.0, 1760.0]) - lo) / spacing).astype(int) + 1
     xs, ys, zs = (lo[i] + spacing * np.arange(dims[i]) for i in range(3))
-    grid = pv.ImageData(dimensions=dims, spacing=(spacing,) * 3, origin=lo)
-    grid.point_data["d"] = mannequin_field(xs, ys, zs).ravel(order="F")
-    surface = grid.contour([0.0], scalars="d", method="marching_cubes")
-    vertices = np.asarray(surface.points, dtype=np.float64)
-    faces = np.asarray(surface.faces).reshape(-1, 4)[:, 1:].astype(np.int64)
-    tri = vertices[faces]
-    volume = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() / 6
-    if volume < 0:
-        faces = faces[:, ::-1].copy()
+    vertices, faces = marching_tetrahedra(mannequin_field(xs, ys, zs), lo, spacing)
     vertices[:, 2] -= vertices[:, 2].min()
+    return vertices, faces
+
+
+#: the six tetrahedra of a grid cube along its main diagonal (Kuhn's split, the same in every
+#: cube, so neighbouring cubes' faces match), as corners ``4 dx + 2 dy + dz``
+_KUHN_TETS = np.array([[0, 4 >> a, (4 >> a) | (4 >> b), 7]
+                       for a, b in ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))])
+
+
+def _tet_triangles() -> list[list[list[tuple[int, int]]]]:
+    """For each of the 16 inside/outside patterns of a tetrahedron's corners (bit i set:
+    corner i inside), its triangles as three corner-to-corner edges each."""
+    table = []
+    for pattern in range(16):
+        inside = [i for i in range(4) if pattern >> i & 1]
+        outside = [i for i in range(4) if not pattern >> i & 1]
+        if len(inside) in (1, 3):
+            lone, rest = (inside, outside) if len(inside) == 1 else (outside, inside)
+            table.append([[(lone[0], r) for r in rest]])
+        elif len(inside) == 2:
+            (a, b), (c, d) = inside, outside
+            table.append([[(a, c), (a, d), (b, d)], [(a, c), (b, d), (b, c)]])
+        else:
+            table.append([])
+    return table
+
+
+def marching_tetrahedra(field: np.ndarray, origin: np.ndarray, spacing: float
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """The surface ``field == 0`` of a sampled field (negative inside).
+
+    field : (nx, ny, nz) float64 at ``origin + spacing * (i, j, k)``; positive on the border
+    Returns vertices (n, 3) float64 (one per grid edge the surface crosses) and faces (m, 3)
+    int64 wound outwards; every edge is shared by exactly two faces (a closed surface).
+    """
+    nx, ny, nz = field.shape
+    # a grid point exactly on the surface would put the vertices of all its edges on one
+    # spot (zero-area faces): move it a twentieth of a cell outside
+    flat = np.where(field == 0, 0.05 * spacing, field).ravel()
+    inside = flat < 0
+    corner = np.array([[dx, dy, dz] for dx in (0, 1) for dy in (0, 1) for dz in (0, 1)])
+    strides = np.array([ny * nz, nz, 1])
+    state = inside.reshape(field.shape)
+    views = [state[dx:nx - 1 + dx, dy:ny - 1 + dy, dz:nz - 1 + dz] for dx, dy, dz in corner]
+    crossed = np.logical_or.reduce(views) & ~np.logical_and.reduce(views)
+    cubes = np.argwhere(crossed) @ strides                            # cubes the surface cuts
+    corners = cubes[:, None] + corner @ strides                        # (c, 8) point ids
+    tets = corners[:, _KUHN_TETS].reshape(-1, 4)                      # (t, 4) point ids
+    pattern = (inside[tets] * (1 << np.arange(4))).sum(axis=1)
+    ends = []                                                         # (k, 3, 2) point ids
+    for code, triangles in enumerate(_tet_triangles()):
+        picked = tets[pattern == code]
+        for tri in triangles:
+            ends.append(np.stack([picked[:, [i, j]] for i, j in tri], axis=1))
+    ends = np.concatenate(ends)
+    # put the inside end first, then one vertex per crossed edge
+    swap = ~inside[ends[..., 0]]
+    ends[swap] = ends[swap][:, ::-1]
+    keys = ends[..., 0] * flat.size + ends[..., 1]
+    uniq, faces = np.unique(keys.ravel(), return_inverse=True)
+    a, b = uniq // flat.size, uniq % flat.size
+    t = flat[a] / (flat[a] - flat[b])
+    grid = lambda ids: np.stack([ids // (ny * nz), ids // nz % ny, ids % nz], axis=1)
+    ga, gb = grid(a), grid(b)
+    vertices = np.asarray(origin, dtype=np.float64) + spacing * (ga + t[:, None] * (gb - ga))
+    faces = faces.reshape(-1, 3).astype(np.int64)
+    # wind each face so its normal points from the inside ends to the outside ends
+    tri = vertices[faces]
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    outward = (gb - ga)[faces].sum(axis=1)
+    flip = np.einsum("ij,ij->i", normal, outward) < 0
+    faces[flip] = faces[flip][:, ::-1]
     return vertices, faces
