@@ -248,7 +248,7 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
         neck_y = crotch_y + NECK_ON_TRUNK * (top_y - crotch_y)
         ap = neck_y - NECK_ABOVE_ARMPIT / (1 - NECK_ABOVE_ARMPIT) * (top_y - neck_y)
         tconf = 0.2
-    lm["neck"] = Landmark(_front_point(Vk, trunk_axis, neck_y, sc), "auto", tconf)
+    lm["neck"] = Landmark(_front_point(Vk, trunk_axis, neck_y, sc, below=True), "auto", tconf)
     for name, share in (("waist", WAIST_ON_TRUNK), ("chest", CHEST_ON_TRUNK)):
         y = crotch_y + share * (ap - crotch_y)
         lm[name] = Landmark(_front_point(Vk, trunk_axis, y, sc), "auto",
@@ -622,7 +622,7 @@ def _trunk_half_width(s, trunk, y: float, sign: float) -> float:
 
 
 def _front_point(Vk: np.ndarray, axis: np.ndarray, y: float, sc: float, *,
-                 near_axis: bool = False) -> np.ndarray:
+                 near_axis: bool = False, below: bool = False) -> np.ndarray:
     """The most forward (+Z) surface point at height ``y`` near the axis."""
     c = point_at_height(axis, y)
     # a limb: the most forward point of a thin band near its axis; the trunk: the most
@@ -630,6 +630,8 @@ def _front_point(Vk: np.ndarray, axis: np.ndarray, y: float, sc: float, *,
     # an operator might take: their height is the same; the most
     # forward point within 0.03 H up or down, as make_landmarks.py's operator does)
     m = np.abs(Vk[:, 1] - y) < (0.006 if near_axis else 0.03) * sc
+    if below:                       # the neck: not the chin above it
+        m &= Vk[:, 1] < y + 0.015 * sc
     m &= np.abs(Vk[:, 0] - c[0]) < (0.06 if near_axis else 0.015) * sc
     m &= Vk[:, 2] > c[2]
     q = Vk[m]
