@@ -1,0 +1,29 @@
+"""What an edit recomputes: docs/CONTRACTS.md's table is the code's, and edits keep to it."""
+import re
+from pathlib import Path
+
+import numpy as np
+
+from helpers import ROOT
+from scanrig.session import RigSession
+from scanrig.skeleton import joints_using
+from scanrig.skeleton_def import LANDMARK_NAMES
+
+
+def test_the_contracts_table_is_the_dependency_table():
+    text = (ROOT / "docs" / "CONTRACTS.md").read_text()
+    rows = dict(re.findall(r"^\| `(\w+)` \| ([^|]*) \|$", text, flags=re.M))
+    assert set(rows) == set(LANDMARK_NAMES)
+    for name, joints in rows.items():
+        listed = set() if joints.strip() == "-" else {j.strip() for j in joints.split(",")}
+        assert listed == set(joints_using(name)), name
+
+
+def test_every_edit_moves_only_the_joints_its_landmark_drives(sample_copy):
+    s = RigSession.open(sample_copy)
+    for name in LANDMARK_NAMES:
+        p = s.landmark_info[name].position
+        ch = s.move_landmark(name, p + np.array([0.004, 0.02, 0.004]), internal=True)
+        assert ch.joints <= joints_using(name), (name, ch.joints - joints_using(name))
+        assert not (ch.recomputed & RigSession.SCAN_PRODUCTS)
+        s.undo()
