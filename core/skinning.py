@@ -11,7 +11,7 @@ rig has a few dozen such sets, most vertices 1 to 3 bones), each group storing
 ``(n_g, 4k) @ (4k, 3)`` product for positions and one ``(n_g, 3k) @ (3k, 3)`` for normals per
 group, then one row gather back to the input vertex order into the caller's arrays.  (The
 transposed ``(3, 4k) @ (4k, n_g)`` form multiplies as fast but needs a gather three times as
-long; on the busy project machine the whole frame took 1.45 times as long that way.)
+long; on the busy project machine a whole frame took 1.3-1.9 times as long that way.)
 Normals of single-bone vertices need no renormalising when the frame's matrices are rigid.
 :class:`SkinBinding` adds DQS, which blends the group's sign-fixed dual quaternions with one
 ``(8, k) @ (k, n_g)`` product per group.  The contract functions :func:`skin_lbs` /
