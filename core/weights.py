@@ -64,18 +64,22 @@ DEFAULT_BAND = 0.3
 HINGE_BAND = 0.2
 #: the same for the trunk's, the neck's, the 3/5 and the clavicle side of the shoulder
 #: planes: trunk bones are short for the trunk's coarse triangles, so their ramps overlap
-#: (chosen the same way)
+#: (0.4: 99.9th-percentile jumps of 0.124 / 0.137 on adult_male / adult_female, 0.6: 0.110 /
+#: 0.127; 0.7 and more lets the 3/5 plane reach the T-pose's chest)
 TRUNK_BAND = 0.6
 #: half-width of the blend across the midline between the thighs, as a fraction of the
-#: distance between the two hip joints: the thighs meet at 0.5/0.5 on the midline and each
-#: is whole a quarter of the way to its hip joint (before the inner thigh's surface, which
-#: lies nearer the hip joint than the midline on every reference scan)
-MIDLINE_BAND = 0.25
+#: distance between the two hip joints: the thighs meet at 0.5/0.5 on the midline.  Where
+#: thighs touch (heavy_female_thighs_touch) the mesh joins them and a narrow blend is a seam;
+#: a wide one drags each inner thigh with the other leg: 0.25 gives 0.005 % hard edges there
+#: and thighs shrinking 13 % in the walk (sample), 0.12 0.025 % and 6.5-9 %, 0.15 0.009 % and
+#: 7.5-9 % (scripts/weight_continuity.py)
+MIDLINE_BAND = 0.15
 #: the arm's attachment is whole from u = ARM_ALONG[1] along the upper arm on, whatever
-#: side of the shoulder plane, ramping from ARM_ALONG[0] (the armpit lies at u = 0.2-0.35
-#: on the reference scans; a later ramp leaves the inner upper arm half on the trunk, and
-#: the walk shrinks it by 27 % instead of 17 %, scripts/weight_continuity.py)
-ARM_ALONG = (0.2, 0.45)
+#: side of the shoulder plane, ramping from ARM_ALONG[0]: the later the ramp, the more of
+#: the inner upper arm stays partly on the trunk and the more the walk shrinks it (upper arm
+#: 29 % with (0.4, 0.7), 16 % with (0.2, 0.45), 10-11 % with (0.1, 0.3) on the sample;
+#: the 99.9th-percentile jump 0.13 -> 0.14, scripts/weight_continuity.py)
+ARM_ALONG = (0.1, 0.3)
 #: outside the upper arm's region the arm's attachment holds within ARM_RADIUS[0] upper-arm
 #: lengths of its bone and fades out by ARM_RADIUS[1]: the upper arm's radius is 0.2-0.3
 #: of its length on the reference scans (heavy bodies the most, whose trunk touches the arm

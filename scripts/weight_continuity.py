@@ -12,8 +12,8 @@ sets of weights it prints
 - seams: the share of mesh edges whose weight vector jumps by more than 0.25 (total
   variation, as ../shared/tools/weight_seams.py) and the 99.9th-percentile jump;
 - the walk: the largest relative volume change of each limb region, shoulders included,
-  over ../shared/motion/cmu_131_01_walk.bvh retargeted to the rig (60 sampled frames, LBS),
-  measured as the benchmark does (:func:`scanrig.skinning.limb_volume_change`).
+  over ../shared/motion/cmu_131_01_walk.bvh retargeted to the rig (60 sampled frames, LBS
+  and DQS), measured as the benchmark does (:func:`scanrig.skinning.limb_volume_change`).
 
 The shared folder is $SCANRIG_SHARED, or ../shared beside the checkout.
 ``--landmarks-from-truth`` rigs with every landmark given, placed by
@@ -108,6 +108,29 @@ def bone_heat(V: np.ndarray, faces: np.ndarray, rig) -> np.ndarray:
         return np.load(dst)["weights"].astype(np.float64)
 
 
+def body_piece(rig) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The body's largest connected piece: Blender's heat solver fails on the whole mesh when
+    a loose fragment sees no bone, so both weightings are compared on this piece.
+    Returns its vertex indices into the rig (k,), its faces (m, 3) in those, the vertices
+    (k, 3) and their regions (k,)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    body_faces = rig.faces[rig.kept[rig.faces].all(1)]
+    n_all = len(rig.kept)
+    e = np.concatenate([body_faces[:, [0, 1]], body_faces[:, [1, 2]]])
+    _, comp = connected_components(coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])),
+                                              shape=(n_all, n_all)), directed=False)
+    used = np.zeros(n_all, dtype=bool)
+    used[body_faces.ravel()] = True
+    kept = np.flatnonzero(used & (comp == np.argmax(np.bincount(comp[used]))))
+    remap = np.full(n_all, -1, dtype=np.int64)
+    remap[kept] = np.arange(kept.size)
+    faces = remap[rig.faces]
+    faces = faces[(faces >= 0).all(1)]
+    return kept, faces, np.asarray(rig.vertices[kept], dtype=np.float64), \
+        np.asarray(rig.skin.region[kept])
+
+
 def rig_for(scan: Path, from_truth: bool):
     from scanrig.pipeline import rig_scan
     if not from_truth:
@@ -131,36 +154,20 @@ def main(argv: list[str] | None = None) -> int:
     for scan in scans:
         print(scan.name, flush=True)
         rig = rig_for(scan, a.landmarks_from_truth)
-        # the body's largest connected piece: Blender's heat solver fails on the whole mesh
-        # when a loose fragment sees no bone, so both weightings are compared on this piece
-        from scipy.sparse import coo_matrix
-        from scipy.sparse.csgraph import connected_components
-        body_faces = rig.faces[rig.kept[rig.faces].all(1)]
-        n_all = len(rig.kept)
-        e = np.concatenate([body_faces[:, [0, 1]], body_faces[:, [1, 2]]])
-        _, comp = connected_components(coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])),
-                                                  shape=(n_all, n_all)), directed=False)
-        used = np.zeros(n_all, dtype=bool)
-        used[body_faces.ravel()] = True
-        main_piece = np.argmax(np.bincount(comp[used]))
-        kept = np.flatnonzero(used & (comp == main_piece))
-        remap = np.full(len(rig.kept), -1, dtype=np.int64)
-        remap[kept] = np.arange(kept.size)
-        faces = remap[rig.faces]
-        faces = faces[(faces >= 0).all(1)]
-        V = np.asarray(rig.vertices[kept], dtype=np.float64)
-        region = np.asarray(rig.skin.region[kept])
+        kept, faces, V, region = body_piece(rig)
         kinds = {"scanrig": dense(rig.skin.bones[kept], rig.skin.weights[kept])}
         if not a.no_blender:
             kinds["blender bone heat"] = bone_heat(V, faces, rig)
         report[scan.name] = {}
         for kind, W in kinds.items():
             s = seams(faces, W)
-            vol = walk_volumes(rig, V, faces, region, W)
+            vol = {m: walk_volumes(rig, V, faces, region, W, m) for m in ("lbs", "dqs")}
             report[scan.name][kind] = {"seams": s, "walk_volume": vol}
-            print(f"  {kind:<18} hard {s['hard_pct']:.3f} %  p99.9 {s['p999']:.3f}  volume "
-                  + " ".join(f"{k.replace('left_', 'L').replace('right_', 'R')} "
-                             f"{100 * v:.1f}%" for k, v in vol.items()), flush=True)
+            print(f"  {kind:<18} hard {s['hard_pct']:.3f} %  p99.9 {s['p999']:.3f}")
+            for m, v in vol.items():
+                print(f"    {m} volume " + " ".join(
+                    f"{k.replace('left_', 'L').replace('right_', 'R')} {100 * x:.1f}%"
+                    for k, x in v.items()), flush=True)
     if a.json:
         a.json.write_text(json.dumps(report, indent=1))
     return 0

@@ -1,0 +1,112 @@
+"""Close-ups of a rig walking, to look for creases at the chest, the shoulders and the waist.
+
+    python3 scripts/walk_creases.py [SCAN.ply] [--skin OTHER.skin.npz] [--out DIR]
+
+Rigs SCAN (default: the bundled sample), retargets ../shared/motion/cmu_131_01_walk.bvh (or
+the bundled clip) and poses the body by linear blend skinning at the frames where the upper
+arm swings farthest forward and where the thigh is raised highest.  For each it renders, with
+a plain off-screen pyvista plotter (no X server needed), the chest and shoulders from the
+front, the shoulder from the side and the waist from the side, and writes one PNG per frame:
+DIR/walk_<frame>.png.  ``--skin`` poses the same rig with other weights (a NAME.skin.npz
+written by ``scanrig rig``, e.g. by an older version) and writes DIR/walk_<frame>_other.png.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = Path(os.environ.get("SCANRIG_SHARED", ROOT.parent / "shared"))
+
+
+def posed_frames(rig, bones: np.ndarray, weights: np.ndarray, frames: list[int], motion: Path
+                 ) -> tuple[np.ndarray, list[int]]:
+    """(len(frames), n, 3) LBS positions of the rig's vertices at ``frames`` of ``motion``
+    (negative frames: -1 = the upper arm's widest forward swing, -2 = the highest thigh)."""
+    from scanrig.bvh import read_bvh
+    from scanrig.geometry import vertex_normals
+    from scanrig.retarget import retarget
+    from scanrig.skeleton_def import JOINT_NAMES
+    from scanrig.skinning import SkinBinding, animation_transforms
+    mats = animation_transforms(retarget(read_bvh(motion), rig), rig.joints)
+    pick = []
+    for f in frames:
+        if f >= 0:
+            pick.append(min(f, len(mats) - 1))
+            continue
+        name = "left_lowerarm" if f == -1 else "left_calf"
+        j = JOINT_NAMES.index(name)
+        rest = np.append(rig.joints[j], 1.0)
+        pos = np.einsum("fij,j->fi", mats[:, JOINT_NAMES.index(
+            "left_upperarm" if f == -1 else "left_thigh")], rest)[:, :3]
+        pick.append(int(np.argmax(pos[:, 2] if f == -1 else pos[:, 1] + pos[:, 2])))
+    bind = SkinBinding.build(rig.vertices, vertex_normals(rig.vertices, rig.faces), bones,
+                             weights)
+    return np.stack([bind.lbs(mats[f])[0] for f in pick]), pick
+
+
+def render(rig, positions: np.ndarray, path: Path, title: str) -> None:
+    """Four close-ups of one posed frame in one image."""
+    import pyvista as pv
+    from scanrig.skeleton_def import JOINT_NAMES
+    faces = rig.faces[rig.kept[rig.faces].all(1)]
+    mesh = pv.PolyData(np.asarray(positions, float),
+                       np.hstack([np.full((len(faces), 1), 3), faces]).ravel())
+    mesh = mesh.compute_normals(split_vertices=False, auto_orient_normals=False)
+    H = float(np.ptp(rig.vertices[rig.kept, 1]))
+    hips = positions[np.argmin(np.linalg.norm(rig.vertices - rig.joints[0], axis=1))]
+    ut = rig.joints[JOINT_NAMES.index("uppertrunk")]
+    shift = hips - rig.joints[0]
+    chest = ut + shift
+    shoulder = rig.joints[JOINT_NAMES.index("left_upperarm")] + shift
+    waist = rig.joints[JOINT_NAMES.index("lowertrunk")] + shift
+    views = [("chest and shoulders, front", chest + [0, 0.05 * H, 0], [0, 0, 1], 0.45 * H),
+             ("left shoulder, side", shoulder, [1, 0, 0], 0.3 * H),
+             ("left shoulder, back", shoulder, [0.3, 0, -1], 0.3 * H),
+             ("waist, left side", waist, [1, 0, 0.2], 0.4 * H)]
+    p = pv.Plotter(off_screen=True, shape=(2, 2), window_size=(1400, 1400))
+    for k, (name, focus, direction, span) in enumerate(views):
+        p.subplot(k // 2, k % 2)
+        p.add_mesh(mesh, color="#d9c2b0", smooth_shading=True, specular=0.3)
+        d = np.asarray(direction, float)
+        d /= np.linalg.norm(d)
+        p.camera.focal_point = focus
+        p.camera.position = focus + d * span * 2.2
+        p.camera.up = (0, 1, 0)
+        p.camera.view_angle = 30
+        p.add_text(f"{title}: {name}", font_size=9)
+    p.screenshot(str(path))
+    p.close()
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("scan", nargs="?", type=Path, default=ROOT / "resources" / "sample_person.ply")
+    ap.add_argument("--skin", type=Path)
+    ap.add_argument("--out", type=Path, default=Path("walk_creases"))
+    ap.add_argument("--frames", type=int, nargs="*", default=[-1, -2])
+    a = ap.parse_args(argv)
+    from scanrig.pipeline import rig_scan
+    motion = SHARED / "motion" / "cmu_131_01_walk.bvh"
+    if not motion.exists():
+        motion = next((ROOT / "resources" / "motion").glob("*.bvh"))
+    rig = rig_scan(a.scan)
+    a.out.mkdir(parents=True, exist_ok=True)
+    sets = [("", rig.skin.bones, rig.skin.weights)]
+    if a.skin:
+        z = np.load(a.skin)
+        sets.append(("_other", z["bones"], z["weights"]))
+    for suffix, bones, weights in sets:
+        posed, pick = posed_frames(rig, bones, weights, a.frames, motion)
+        for f, pos in zip(pick, posed):
+            out = a.out / f"walk_{f}{suffix}.png"
+            render(rig, pos, out, f"{a.scan.stem} frame {f}{' (other weights)' if suffix else ''}")
+            print(out)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
