@@ -394,6 +394,13 @@ def trace_limb(vertices: np.ndarray, tree: cKDTree, tip: np.ndarray, direction: 
     c = np.asarray(tip, dtype=np.float64)
     d = np.asarray(direction, dtype=np.float64)
     d = d / np.linalg.norm(d)
+    if edges is not None:
+        # a vertex farther from a plane than its longest edge has no edge crossing it:
+        # only the band of vertices near each plane is looked at
+        el = np.linalg.norm(vertices[edges[:, 0]] - vertices[edges[:, 1]], axis=1)
+        vertex_reach = np.zeros(len(vertices))
+        np.maximum.at(vertex_reach, edges[:, 0], el)
+        np.maximum.at(vertex_reach, edges[:, 1], el)
     centers, normals, sizes, pts_out = [], [], [], []
     merged_at = None
     for i in range(max_steps):
@@ -403,7 +410,9 @@ def trace_limb(vertices: np.ndarray, tree: cKDTree, tip: np.ndarray, direction: 
         if edges is not None:
             # edges at the ball's vertices (an edge met from both ends is listed twice: its
             # crossing twice, which changes no box and no piece)
-            eid = vertex_edges[idx].indices
+            idx = np.asarray(idx)
+            band = idx[np.abs((vertices[idx] - c) @ d) <= vertex_reach[idx]]
+            eid = vertex_edges[band].indices
             a, b = vertices[edges[eid, 0]], vertices[edges[eid, 1]]
             ha, hb = (a - c) @ d, (b - c) @ d
             x = (ha * hb < 0) | ((ha == 0) & (hb != 0))
