@@ -1,10 +1,11 @@
 """Play a motion capture file (BVH) on the rig shown, to judge the rig by moving it.
 
-Loading retargets the BVH onto the current rig (``scanrig.retarget``) and binds the scan to
-its skin weights once (``scanrig.skinning.SkinBinding``); each frame then costs one LBS or
-DQS solve and an in-place update of the viewport's scan points.  Any edit of the rig stops
-playback and drops the motion's binding (the rig it was made for is gone); press Play to
-retarget again.
+Loading retargets the BVH onto the current rig (``scanrig.retarget``) and plans the scan's
+skinning once (``scanrig.skinning.SkinningPlan`` for LBS, ``SkinBinding`` for DQS); each LBS
+frame then writes the skinned points and normals straight into the viewport's own scan
+arrays (``Viewport.pose_buffers``: one mesh, no copies), and a DQS frame is copied into
+them.  Any edit of the rig stops playback and drops the motion's binding (the rig it was
+made for is gone); press Play to retarget again.
 """
 from __future__ import annotations
 
@@ -30,7 +31,8 @@ class PosedMotion:
     rig      : the scanrig.rig.Rig it was made for
     matrices : (F, 19, 4, 4) float64 skinning matrices per frame
     joints, tails : (F, 19, 3) float64 posed joint and bone-tail positions, internal frame
-    binding  : scanrig.skinning.SkinBinding of the rig's vertices
+    binding  : scanrig.skinning.SkinBinding of the rig's vertices (DQS)
+    plan     : scanrig.skinning.SkinningPlan of the rig's vertices (LBS into given arrays)
     fps      : frames per second
     """
     path: Path
@@ -39,6 +41,7 @@ class PosedMotion:
     joints: np.ndarray
     tails: np.ndarray
     binding: object
+    plan: object
     fps: float
 
     @property
@@ -50,12 +53,13 @@ def pose_motion(path, rig, rest_normals: np.ndarray, *, fps: float = PLAYBACK_FP
     """Read the BVH at ``path`` and retarget it onto ``rig`` (resampled to ``fps``)."""
     from scanrig.bvh import read_bvh
     from scanrig.retarget import pose_joints, pose_tails, retarget
-    from scanrig.skinning import SkinBinding, animation_transforms
+    from scanrig.skinning import SkinBinding, SkinningPlan, animation_transforms
 
     animation = retarget(read_bvh(path), rig, fps=fps)
     binding = SkinBinding.build(rig.vertices, rest_normals, rig.skin.bones, rig.skin.weights)
+    plan = SkinningPlan.from_skin(rig.skin.bones, rig.skin.weights, rig.vertices, rest_normals)
     return PosedMotion(Path(path), rig, animation_transforms(animation, rig.joints),
-                       pose_joints(animation, rig), pose_tails(animation, rig), binding,
+                       pose_joints(animation, rig), pose_tails(animation, rig), binding, plan,
                        animation.fps or fps)
 
 
@@ -129,6 +133,10 @@ class PlaybackPanel(QWidget):
         session = self.viewport.session
         if session is None:
             return False
+        if session.rig is None:
+            self.on_error(f"cannot play {Path(path).name}: place the missing landmarks first "
+                          "(there is no rig yet)")
+            return False
         try:
             motion = pose_motion(path, session.rig, self.viewport.rest_normals)
         except Exception as exc:  # noqa: BLE001 - shown, the rig stays as it was
@@ -154,7 +162,7 @@ class PlaybackPanel(QWidget):
 
     def play(self) -> None:
         session = self.viewport.session
-        if session is None or self.motion_path is None:
+        if session is None or self.motion_path is None or session.rig is None:
             return
         if self.motion is None or self.motion.rig is not session.rig:
             if not self.load(self.motion_path):          # the rig changed: retarget again
@@ -211,8 +219,11 @@ class PlaybackPanel(QWidget):
         if m is None or self.viewport.session is None:
             return
         self.frame = frame
-        skin = m.binding.dqs if self.method.currentText() == "DQS" else m.binding.lbs
-        vertices, normals = skin(m.matrices[frame])
+        if self.method.currentText() == "DQS":
+            vertices, normals = m.binding.dqs(m.matrices[frame])
+        else:                          # straight into the scan's own arrays
+            vertices, normals = m.plan.apply(m.matrices[frame],
+                                             out=self.viewport.pose_buffers())
         self.viewport.show_pose(vertices, normals, m.joints[frame], m.tails[frame])
         self.slider.blockSignals(True)
         self.slider.setValue(frame)

@@ -33,8 +33,17 @@ def test_drag_moves_the_landmark_under_the_cursor_in_one_undo_step(qtbot, window
                        [lms0[sorted(s.landmarks).index(n)] for n in others])
     assert window.viewport.plotter.camera.position == camera0, "the camera did not turn"
     assert any("landmarks" in r for r in redraws) and any("scan" in r for r in redraws)
-    np.testing.assert_array_equal(window.viewport.meshes["scan"].point_data["rgb"],
-                                  region_colours(s.vertex_regions))
+    scan = window.viewport.meshes["scan"]
+    np.testing.assert_array_equal(scan.point_data["region"], s.vertex_regions)
+    lut = window.viewport.scan_actor.mapper.GetLookupTable()
+    regions = np.unique(np.asarray(s.vertex_regions))
+    shown = []
+    for r in regions:
+        rgb = [0.0, 0.0, 0.0]
+        lut.GetColor(float(r), rgb)
+        shown.append(rgb)
+    shown = 255 * np.array(shown)
+    np.testing.assert_allclose(shown, region_colours(regions), atol=0.5)
     shown = window.viewport.meshes["landmarks"]
     idx = window.viewport.landmark_names.index(name)
     sphere = np.asarray(shown.points).reshape(len(window.viewport.landmark_names), -1, 3)[idx]

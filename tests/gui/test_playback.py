@@ -102,3 +102,40 @@ def test_speed_loop_and_a_dropped_bvh(qtbot, window, motion_path):
     qtbot.waitUntil(lambda: any(f < n - 3 for f in frames), timeout=10000)
     assert panel.playing
     panel.stop()
+
+
+def test_playback_skins_into_the_scans_own_arrays(qtbot, window, motion_path):
+    vp, panel = window.viewport, window.playback
+    scan = vp.meshes["scan"]
+    ids = (scan.__this__, scan.GetPoints().GetData().__this__,
+           scan.GetPointData().GetArray("Normals").__this__)
+    points, normals = vp.pose_buffers()
+    address = (points.__array_interface__["data"][0], normals.__array_interface__["data"][0])
+    rest = points.copy()
+    props = (vp.plotter.renderer.GetViewProps().GetNumberOfItems(),
+             vp.overlay.GetViewProps().GetNumberOfItems())
+    assert panel.load(motion_path)
+    writes = []
+    plan_apply = type(panel.motion.plan).apply
+
+    def spy(plan, matrices, *, out=None):
+        writes.append(None if out is None else tuple(a.__array_interface__["data"][0] for a in out))
+        return plan_apply(plan, matrices, out=out)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(type(panel.motion.plan), "apply", spy)
+        for frame in (1, 2, 3):
+            panel.slider.setValue(frame)
+            qtbot.waitUntil(lambda: not vp._timer.isActive(), timeout=5000)
+    assert writes == [address] * 3, "each LBS frame is written straight into the scan's arrays"
+    assert vp.meshes["scan"] is scan
+    assert (scan.__this__, scan.GetPoints().GetData().__this__,
+            scan.GetPointData().GetArray("Normals").__this__) == ids
+    points_now, normals_now = vp.pose_buffers()
+    assert points_now.__array_interface__["data"][0] == address[0]
+    assert np.abs(points_now - rest).max() > 0.01, "the body moved"
+    lengths = np.linalg.norm(normals_now, axis=1)
+    np.testing.assert_allclose(lengths, 1.0, atol=1e-4)
+    assert (vp.plotter.renderer.GetViewProps().GetNumberOfItems(),
+            vp.overlay.GetViewProps().GetNumberOfItems()) == props
+    panel.stop()
+    np.testing.assert_array_equal(vp.pose_buffers()[0], rest)
