@@ -63,10 +63,11 @@ def render(rig, positions: np.ndarray, path: Path, title: str) -> None:
     chest = ut + shift
     shoulder = rig.joints[JOINT_NAMES.index("left_upperarm")] + shift
     waist = rig.joints[JOINT_NAMES.index("lowertrunk")] + shift
-    views = [("chest and shoulders, front", chest + [0, 0.05 * H, 0], [0, 0, 1], 0.45 * H),
-             ("left shoulder, side", shoulder, [1, 0, 0], 0.3 * H),
-             ("left shoulder, back", shoulder, [0.3, 0, -1], 0.3 * H),
-             ("waist, left side", waist, [1, 0, 0.2], 0.4 * H)]
+    # fixed directions of the internal frame (the walker turns: +Z is the rest pose's front)
+    views = [("chest and shoulders from +Z", chest + [0, 0.05 * H, 0], [0, 0, 1], 0.45 * H),
+             ("left shoulder from +X", shoulder, [1, 0, 0], 0.3 * H),
+             ("left shoulder from -Z", shoulder, [0.3, 0, -1], 0.3 * H),
+             ("waist from +X", waist, [1, 0, 0.2], 0.4 * H)]
     p = pv.Plotter(off_screen=True, shape=(2, 2), window_size=(1400, 1400))
     for k, (name, focus, direction, span) in enumerate(views):
         p.subplot(k // 2, k % 2)
