@@ -294,7 +294,23 @@ def _fmt_table(rows: list[list], header: list[str]) -> str:
                      [line(r) for r in cols[1:]])
 
 
-def run_bench(*, json_out: bool = False, quick: bool = False, large: bool = False) -> int:
+def gui_figures(timeout: float = 900.0) -> dict:
+    """The window's figures (``python -m scanrig_gui.bench_gui --json``, run as its own
+    process so that ``scanrig`` never imports Qt): drag_frame_ms_p50 / _p95, playback_fps...
+    or ``{"error": one line}`` when it cannot run (no GUI extras, no X server or Xvfb)."""
+    try:
+        proc = subprocess.run([sys.executable, "-m", "scanrig_gui.bench_gui", "--json"],
+                              capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return {"error": f"the GUI benchmark took over {timeout:.0f} s"}
+    if proc.returncode != 0:
+        lines = [ln for ln in proc.stderr.strip().splitlines() if ln.strip()]
+        return {"error": lines[-1] if lines else f"exit status {proc.returncode}"}
+    return json.loads(proc.stdout)["gui"]
+
+
+def run_bench(*, json_out: bool = False, quick: bool = False, large: bool = False,
+              gui: bool = False) -> int:
     scans = bench_scans()
     if quick:
         scans = scans[:1]
@@ -348,6 +364,8 @@ def run_bench(*, json_out: bool = False, quick: bool = False, large: bool = Fals
             wall, rss, status = time_process(["rig", str(big), "-o", tmp])
             report["large"] = {"triangles": n, "process_s": wall, "peak_rss_mb": rss,
                                "exit": status}
+    if gui:
+        report["gui"] = gui_figures()
     if json_out:
         print(json.dumps(report, indent=1))
         return 0
@@ -395,4 +413,12 @@ def run_bench(*, json_out: bool = False, quick: bool = False, large: bool = Fals
         lg = report["large"]
         print(f"large scan ({lg['triangles']} triangles): {lg['process_s']:.1f} s, "
               f"peak {lg['peak_rss_mb']:.0f} MB, exit {lg['exit']}")
+    if "gui" in report:
+        g = report["gui"]
+        if "error" in g:
+            print(f"GUI: not measured: {g['error']}")
+        else:
+            print(f"GUI on {g['scan']}, viewport {g['view_px'][0]}x{g['view_px'][1]}: drag step "
+                  f"to pixels p50 {g['drag_frame_ms_p50']:.1f} ms, p95 "
+                  f"{g['drag_frame_ms_p95']:.1f} ms; playback {g.get('playback_fps', 0):.1f} fps")
     return 0

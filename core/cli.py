@@ -201,7 +201,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
 
 def cmd_bench(args: argparse.Namespace) -> int:
     from .bench import run_bench
-    return run_bench(json_out=args.json, quick=args.quick, large=args.large)
+    return run_bench(json_out=args.json, quick=args.quick, large=args.large, gui=args.gui)
 
 
 def package_version() -> str:
@@ -268,6 +268,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--json", action="store_true", help="print JSON instead of tables")
     b.add_argument("--quick", action="store_true", help="bundled sample only")
     b.add_argument("--large", action="store_true", help="also the 2M-triangle case")
+    b.add_argument("--gui", action="store_true", help="also the window: drag step to pixels "
+                   "and playback frame rate (python -m scanrig_gui.bench_gui, under Xvfb)")
     b.set_defaults(func=cmd_bench)
     return p
 
