@@ -19,6 +19,7 @@ Nothing here imports Qt; Dask is imported only by :func:`run_survey`.
 from __future__ import annotations
 
 import csv
+import glob
 import hashlib
 import io
 import json
@@ -444,6 +445,12 @@ def survey_task(scan: str, options: RigOptions, fingerprint: str, force: bool = 
         return ScanResult(scan, "error", f"{Path(scan).name}: crashed its worker {crashes} times "
                           "(killed while rigging it: out of memory?); not tried again",
                           sha256=sha)
+    if crashes:
+        # an attempt killed while writing leaves atomic_open's temporaries (never a partial
+        # output): remove them before trying again
+        for target in output_paths(out_dir, name):
+            for tmp in target.parent.glob(f".{glob.escape(target.name)}.*.tmp"):
+                tmp.unlink(missing_ok=True)
     if options.max_memory is None:
         options = replace(options, max_memory=_worker_budget())
     done_path = _state_path(out_dir, name, "done")

@@ -169,6 +169,29 @@ def test_a_scan_that_crashed_its_worker_twice_is_an_error(tmp_path):
     assert not (state / "sample_person.attempt").exists()
 
 
+def test_a_retry_after_a_crash_removes_the_dead_attempts_temporaries(tmp_path):
+    scan = tmp_path / "sample_person.ply"
+    scan.write_bytes(SAMPLE.read_bytes())
+    out = tmp_path / "out"
+    (out / ".survey").mkdir(parents=True)
+    (out / ".survey" / "sample_person.attempt").write_text("1 4242\n")
+    stale = out / ".sample_person.glb.abc123.tmp"          # killed inside atomic_open
+    stale.write_bytes(b"glTF half")
+    other = out / ".other.glb.abc123.tmp"                    # another scan's: left alone
+    other.write_bytes(b"x")
+    opts = RigOptions(out_dir=str(out))
+    res = survey_task(str(scan), opts, opts.fingerprint())
+    assert res.status == "rigged", res.message
+    assert not stale.exists() and other.exists()
+    assert (out / ".survey" / "sample_person.done").exists()
+    assert not (out / ".survey" / "sample_person.attempt").exists()
+    # and now it is up to date
+    again = survey_task(str(scan), opts, opts.fingerprint())
+    assert again.skipped and again.status == "rigged"
+    forced = survey_task(str(scan), opts, opts.fingerprint(), force=True)
+    assert not forced.skipped
+
+
 # ---------------------------------------------------------------------------- on a cluster
 
 
