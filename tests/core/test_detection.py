@@ -125,3 +125,32 @@ def test_a_ball_is_refused_with_one_line():
     v = v * np.array([250.0, 150.0, 850.0]) + np.array([0.0, 0.0, 850.0])
     with pytest.raises(ScanError, match="not a standing person"):
         normalize_scan(v, f)
+
+
+@pytest.mark.skipif(not (SCANS / "adult_male_dense.ply").is_file(),
+                    reason="../shared/scans is absent (a user's clone)")
+def test_one_body_at_four_resolutions_gives_the_same_landmarks():
+    """adult_male_dense (394K triangles) decimated to 15K, 30K and 100K: measured median
+    distance to the full mesh's landmarks 3-7 mm, largest height difference 14 mm (the
+    fingertip: decimation shortens it); held here to 10 mm and 20 mm."""
+    import fast_simplification
+    v, f = load_mesh(SCANS / "adult_male_dense.ply")
+    found = {}
+    for n in (15000, 30000, 100000, None):
+        if n is None:
+            sv, sf = v, f
+        else:
+            sv, sf = fast_simplification.simplify(v.astype(np.float32), f.astype(np.int32),
+                                                  target_count=n)
+        ns = normalize_scan(np.asarray(sv, float), np.asarray(sf, np.int64))
+        faces = ns.faces[ns.kept[ns.faces].all(axis=1)]
+        a = analyse_body(ns.vertices, unique_edges(faces), ns.kept, ns.height)
+        assert not a.missing
+        # compare in the scan's own frame (each resolution normalises on its own)
+        found[n] = {k: ns.frame.to_source(l.position) / 1000.0 for k, l in a.landmarks.items()}
+    full = found[None]
+    for n in (15000, 30000, 100000):
+        d = np.array([np.linalg.norm(found[n][k] - full[k]) for k in full])
+        dz = np.array([abs(found[n][k][2] - full[k][2]) for k in full])      # Z up, metres
+        assert np.median(d) <= 0.010, (n, np.median(d))
+        assert dz.max() <= 0.020, (n, dict(zip(full, dz.round(3))))
