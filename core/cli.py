@@ -93,6 +93,9 @@ class _InOrder:
 
 
 def _print_result(result: ScanResult, *, newline_first: bool) -> None:
+    """The scan's line: ``rigged PATH (notes)`` or ``skipped: ...`` on stdout, else its one
+    line on stderr. ``result.warnings`` holds the rig's QA warning lines (``code: message``)
+    and ``result.warning_count`` their number, for a per-scan warning line."""
     if newline_first:
         sys.stderr.write("\r\033[K")
     if result.skipped:
