@@ -227,3 +227,21 @@ def test_a_bug_in_one_scan_does_not_stop_the_batch(monkeypatch, capsys, tmp_path
         f"{tmp_path / 'o'}/a.rig.json", f"{tmp_path / 'o'}/c.rig.json"]
     assert "RuntimeError: a bug" in err and "Traceback" in err
     assert "2 of 3 scans rigged; failed: b.ply" in out
+
+
+def test_strict_exit_3_on_qa_warnings_and_failures_first(monkeypatch, capsys, tmp_path):
+    from scanrig import cli, survey
+
+    def rig_one(scan, options, *, progress=None):
+        name = Path(scan).stem
+        if name == "bad":
+            return survey.ScanResult(scan, "refused", "bad.ply: empty")
+        warnings = ("limb_asymmetry: left arm 12% longer",) if name == "warn" else ()
+        return survey.ScanResult(scan, "rigged", f"{name}.rig.json", warnings=warnings)
+    monkeypatch.setattr(survey, "rig_one", rig_one)
+    scans = [str(tmp_path / n) for n in ("ok.ply", "warn.ply")]
+    assert cli.main(["rig", *scans]) == 0
+    assert cli.main(["rig", *scans, "--strict"]) == 3
+    assert cli.main(["rig", scans[0], "--strict"]) == 0
+    assert cli.main(["rig", *scans, str(tmp_path / "bad.ply"), "--strict"]) == 2
+    capsys.readouterr()
