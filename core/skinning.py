@@ -493,10 +493,10 @@ def skin_lbs(vertices: np.ndarray, normals: np.ndarray, bones: np.ndarray,
     weights  : (n, k) float    influence weights (renormalised to sum to 1)
     matrices : (J, 4, 4) float skinning matrices of one frame (:func:`global_transforms`)
     Returns (vertices (n, 3) float32, normals (n, 3) float32 unit).  To pose the same mesh
-    many times build a :class:`SkinBinding` once and call its ``lbs``.
+    many times build a :class:`SkinningPlan` once and call its ``apply``.
     """
     m = np.asarray(matrices)
-    return SkinBinding.build(vertices, normals, bones, weights, n_joints=len(m)).lbs(m)
+    return SkinningPlan.from_skin(bones, weights, vertices, normals, n_joints=len(m)).apply(m)
 
 
 def skin_dqs(vertices: np.ndarray, normals: np.ndarray, bones: np.ndarray,
