@@ -257,20 +257,18 @@ def scan_triangle_count(path: str | os.PathLike) -> int | None:
             if head.startswith(b"ply"):
                 m = re.search(rb"\n\s*element\s+face\s+(\d+)", head.split(b"end_header")[0])
                 return int(m.group(1)) if m else None
-            if re.match(rb"\s*[0-9]*OFF", head):
-                nums = [ln.split() for ln in head.splitlines()[1:]
-                        if ln.strip() and not ln.lstrip().startswith(b"#")]
-                counts = nums[0] if nums and len(nums[0]) >= 2 else None
-                if head.lstrip()[3:4] not in (b"\n", b"\r", b" ", b"\t") or counts is None:
-                    return None
-                return int(counts[1]) if counts[1].isdigit() else None
+            words = b" ".join(ln.split(b"#")[0] for ln in head.splitlines()[:64]).split()
+            if words and re.fullmatch(rb"[A-Z0-9]*OFF", words[0]):     # OFF, COFF, NOFF...
+                counts = words[1:4]
+                return int(counts[1]) if len(counts) == 3 and all(
+                    c.isdigit() for c in counts) else None
             if len(head) >= 84 and not head.lstrip().startswith(b"solid"):
                 n = int.from_bytes(head[80:84], "little")
                 if 84 + 50 * n == size:                   # binary STL
                     return n
             if b"<VTKFile" in head:
-                m = re.search(rb'NumberOf(?:Polys|Strips)="(\d+)"', head)
-                return int(m.group(1)) if m else None
+                found = re.findall(rb'NumberOf(?:Polys|Strips)="(\d+)"', head)
+                return sum(map(int, found)) if found else None
             rest = head + fh.read()
     except OSError:
         return None

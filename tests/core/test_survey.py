@@ -96,7 +96,18 @@ def test_triangle_count_from_each_header(tmp_path):
         write(tmp_path / name, V, F)
         assert scan_triangle_count(tmp_path / name) == 5, name
     write_ply(tmp_path / "a.ply", V, F, binary=False)
-    assert scan_triangle_count(tmp_path / "a.ply") == 5
+    write_stl(tmp_path / "a.stl", V, F, binary=False)
+    (tmp_path / "m.vtk").write_text(
+        "# vtk DataFile Version 3.0\nm\nASCII\nDATASET POLYDATA\nPOINTS 7 float\n"
+        + " ".join(map(str, V.ravel())) + "\nPOLYGONS 5 20\n"
+        + "\n".join("3 " + " ".join(map(str, f)) for f in F) + "\n")
+    (tmp_path / "m.vtp").write_text(
+        '<?xml version="1.0"?>\n<VTKFile type="PolyData"><PolyData>'
+        '<Piece NumberOfPoints="7" NumberOfPolys="3"></Piece>'
+        '<Piece NumberOfPoints="7" NumberOfPolys="2"></Piece></PolyData></VTKFile>\n')
+    (tmp_path / "c.off").write_text("COFF\n# colours\n7 5 0\n")
+    for name in ("a.ply", "a.stl", "m.vtk", "m.vtp", "c.off"):
+        assert scan_triangle_count(tmp_path / name) == 5, name
     assert scan_triangle_count(tmp_path / "nope.ply") is None
     (tmp_path / "junk.ply").write_bytes(b"ply\nformat ascii 1.0\nend_header\n")
     assert scan_triangle_count(tmp_path / "junk.ply") is None
