@@ -124,6 +124,8 @@ class MainWindow(QMainWindow):
         self.placing: str | None = None
         if hasattr(self.viewport, "surface_picked"):
             self.viewport.surface_picked.connect(self.place_at)
+        if hasattr(self.handles, "hovered"):
+            self.handles.hovered.connect(self._on_hovered)
         self.docks = []
         for title, panel in (("Landmarks", self.landmark_panel), ("QA", self.qa_panel),
                              ("Motion", self.playback)):
@@ -170,8 +172,6 @@ class MainWindow(QMainWindow):
                                            QKeySequence("Ctrl+Shift+S"))
         self.import_action = self._action(file_menu, "&Import landmarks...",
                                           self.import_dialog)
-        self.motion_action = self._action(file_menu, "Load &motion (BVH)...",
-                                          lambda: self.playback.load_dialog())
         file_menu.addSeparator()
         self._action(file_menu, "&Quit", self.close, QKeySequence.Quit)
         edit_menu = bar.addMenu("&Edit")
@@ -200,6 +200,13 @@ class MainWindow(QMainWindow):
             self.camera_actions[preset] = self._action(
                 camera_menu, text, lambda _=False, p=preset: self.set_camera_preset(p),
                 QKeySequence(key))
+        motion_menu = bar.addMenu("&Motion")
+        self.motion_action = self._action(motion_menu, "Load &motion (BVH)...",
+                                          lambda: self.playback.load_dialog())
+        self.play_action = self._action(motion_menu, "&Play / pause",
+                                        lambda: self.playback.toggle(), QKeySequence("Space"))
+        self.rest_action = self._action(motion_menu, "&Rest pose", lambda: self.playback.stop(),
+                                        QKeySequence("Home"))
         help_menu = bar.addMenu("&Help")
         self._action(help_menu, "&Keyboard and mouse...", self.show_shortcuts,
                      QKeySequence.HelpContents)
@@ -315,7 +322,8 @@ class MainWindow(QMainWindow):
             action.setText(f"{text} {label}" if label else text)
         rigged = s is not None and self.has_rig
         self.playback.setEnabled(rigged)
-        self.motion_action.setEnabled(rigged)
+        for action in (self.motion_action, self.play_action, self.rest_action):
+            action.setEnabled(rigged)
         reason = ("" if rigged or s is None else
                   "No rig yet: place the missing landmarks first (Edit > Place landmark, P)")
         self.playback.setToolTip(reason)
@@ -438,8 +446,8 @@ class MainWindow(QMainWindow):
     def _on_loaded(self, request, session) -> None:
         self._close_progress()
         self._remember(request.path)
-        self.set_session(session)
         self.statusBar().showMessage(f"Opened {request.path}", 5000)
+        self.set_session(session)                  # which may say what is missing instead
 
     def set_session(self, session) -> None:
         """Show ``session`` (replacing the current one, which is dropped unsaved)."""
@@ -472,9 +480,9 @@ class MainWindow(QMainWindow):
         if missing:
             first = self._proposed()
             self.statusBar().showMessage(
-                f"The automatic rig is incomplete: {len(missing)} landmark(s) missing "
-                f"({', '.join(missing)}). Press P and click the surface to place "
-                f"{first}.", 20000)
+                f"The automatic rig is incomplete: {len(missing)} landmark(s) missing. "
+                f"Press P and click the surface to place {first} (the "
+                f"{LANDMARK_DESCRIPTIONS.get(first, first)}).", 20000)
 
     def _offer_restore(self) -> None:
         if self.autosave is None:
@@ -561,6 +569,12 @@ class MainWindow(QMainWindow):
             self.landmark_panel.select(name)
             self.statusBar().showMessage(f"Placed {name}{done}", 10000)
         return True
+
+    def _on_hovered(self, name: str) -> None:
+        """The pointer rests on landmark ``name`` ("" when it left): say what it marks
+        (place mode keeps its own instruction in the status bar)."""
+        if name and self.placing is None:
+            self.statusBar().showMessage(f"{name}: {LANDMARK_DESCRIPTIONS.get(name, '')}", 4000)
 
     def _on_drag_finished(self, name: str) -> None:
         if self.session is not None and name in self.session.landmark_info:

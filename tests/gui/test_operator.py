@@ -172,6 +172,7 @@ def test_rescue_a_failing_scan_by_clicks_then_save_and_reopen(qtbot, new_window,
         assert panel.table.item(row, 0).foreground().color().red() == 200
     assert not window.playback.isEnabled() and "missing" in window.playback.toolTip()
     assert window.qa_panel.warning_texts(), "the QA panel says what is missing"
+    assert "Press P" in window.statusBar().currentMessage()
     keep_screenshot(window, "rescue_before.png", tmp_path)
 
     # place mode (P) aims at the landmark the session proposes; clicks place them one by one
@@ -201,6 +202,9 @@ def test_rescue_a_failing_scan_by_clicks_then_save_and_reopen(qtbot, new_window,
                 break
         placed.append(name)
         assert len(placed) <= 23
+        if len(placed) == 4:
+            window.viewport.set_camera_preset("front")
+            keep_screenshot(window, "rescue_placing.png", tmp_path)
     assert s.complete and s.rig is not None and not s.missing
     assert not window.place_action.isChecked() and window.viewport.pick_mode is False
     wait_drawn(qtbot, window)
@@ -350,6 +354,13 @@ def test_rest_pose_leaves_the_viewport_drawn(qtbot, window):
     shown = drawn_share(screen_grab(window))
     assert shown > 0.5 * rest_share, f"the rest body is drawn ({shown:.3f} vs {rest_share:.3f})"
 
+    panel.slider.setValue(panel.motion.n_frames // 2)         # again, then Motion > Rest pose
+    wait_drawn(qtbot, window)
+    assert vp.pose is not None and window.rest_action.isEnabled()
+    window.rest_action.trigger()
+    wait_drawn(qtbot, window)
+    assert vp.pose is None and drawn_share(screen_grab(window)) > 0.5 * rest_share
+
 
 def test_camera_presets_by_key(qtbot, window):
     vp = window.viewport
@@ -410,6 +421,7 @@ def test_help_lists_the_shortcuts(window):
     for key in ("Ctrl+Z", "Ctrl+Shift+Z", "Ctrl+S", "P", "R", "1", "5", "Esc"):
         assert f"<b>{key}</b>" in text, key
     assert "Place landmark" in text and "Front" in text and "turn the camera" in text
+    assert "Rest pose" in text and "Space" in text
 
 
 def test_a_qa_warning_selects_its_landmarks(qtbot, window, monkeypatch):
