@@ -62,6 +62,11 @@ DEFAULT_BAND = 0.3
 #: and there a ramp of 0.3 shrinks the calf by 11.5 % instead of 8 % for a 99.9th-percentile
 #: jump of 0.122 instead of 0.131 (adult_male; the other scans do not change)
 HINGE_BAND = 0.2
+#: at the wrists and ankles: END_BAND[0] of the forearm's (calf's) length on its side, and
+#: END_BAND[1] of the hand's (foot's) on the other.  The hand turns about the forearm in a
+#: walk, and a ramp far up the forearm lets LBS wring it: the sample's right forearm shrinks
+#: 12.7 % with 0.3 / 0.3 and 9.9 % with 0.12 / 0.35, at the same seams
+END_BAND = (0.12, 0.35)
 #: the same for the trunk's, the neck's, the 3/5 and the clavicle side of the shoulder
 #: planes: trunk bones are short for the trunk's coarse triangles, so their ramps overlap
 #: (0.4: 99.9th-percentile jumps of 0.124 / 0.137 on adult_male / adult_female, 0.6: 0.110 /
@@ -256,7 +261,7 @@ def _switch_values(points: np.ndarray, planes: Mapping[str, Plane], joints: np.n
         hip = _ramp(points, planes[thigh], band * L[thigh], band * L[thigh])
         out[f"{s}_leg"] = hip * (m_left if s == "left" else 1.0 - m_left)
         out[calf] = _ramp(points, planes[calf], hinge * L[thigh], hinge * L[calf])
-        out[foot] = _ramp(points, planes[foot], band * L[calf], band * L[foot])
+        out[foot] = _ramp(points, planes[foot], END_BAND[0] * L[calf], END_BAND[1] * L[foot])
         sh, ua, la, hand = (f"{s}_{p}" for p in ("shoulder", "upperarm", "lowerarm", "hand"))
         three_fifths = _ramp(points, planes[sh], tb * L["uppertrunk"], tb * L[sh])
         shoulder = _ramp(points, planes[ua], tb * L[sh], band * L[ua])
@@ -281,7 +286,7 @@ def _switch_values(points: np.ndarray, planes: Mapping[str, Plane], joints: np.n
         out[ua] = shoulder * near_arm
         out[f"{ua}_own"] = shoulder
         out[la] = _ramp(points, planes[la], hinge * L[ua], hinge * L[la])
-        out[hand] = _ramp(points, planes[hand], band * L[la], band * L[hand])
+        out[hand] = _ramp(points, planes[hand], END_BAND[0] * L[la], END_BAND[1] * L[hand])
     return out
 
 
@@ -299,7 +304,7 @@ def blend_weights(vertices: np.ndarray, region: np.ndarray, u: np.ndarray, joint
     joints, tails : (19, 3) float64
     band     : switch ramp on each side of a plane, as a fraction of that side's bone length
                (0 < band <= 0.5: at 0.5 the ramps of a bone's two ends meet in its middle)
-    hinge_band : the same at the knees and elbows
+    hinge_band : the same at the knees and elbows (the wrists and ankles: END_BAND)
     planes   : joint name -> Plane as from :func:`scanrig.mapping.all_planes` (bisector,
                shoulder, three_fifths and the two ``*_midline`` planes); None: the planes
                :func:`skeleton_planes` builds from the skeleton alone

@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 from scanrig.errors import ScanRigError
 from scanrig.mapping import all_planes, bone_coordinates
 from scanrig.skeleton_def import BONE_TAIL, JOINT_NAMES, JOINT_PARENT
-from scanrig.weights import (DEFAULT_BAND, EVALUATED, HINGE_BAND, REGION_BONES, blend_weights,
+from scanrig.weights import (END_BAND, EVALUATED, HINGE_BAND, REGION_BONES, blend_weights,
                              planes_by_joint, regions_affected_by)
 
 I = {n: i for i, n in enumerate(JOINT_NAMES)}
@@ -84,14 +84,15 @@ def test_two_link_joint_is_half_and_half_on_its_plane(joint):
 
 def test_straight_two_link_ramp_is_the_papers_in_u():
     # along a straight forearm the weight rises linearly from 0.5 at the elbow to 1 over
-    # HINGE_BAND x the forearm's length, and falls to 0.5 at the wrist over DEFAULT_BAND x
+    # HINGE_BAND x the forearm's length, and falls to 0.5 at the wrist over END_BAND[0] x
     # its length: the paper's ramps in u
     el, wr = JOINTS[I["left_lowerarm"]], JOINTS[I["left_hand"]]
-    u = np.array([0.0, 0.05, 0.1, 0.15, 0.2, 0.4, 0.6, 0.7, 0.75, 0.8, 0.9, 1.0])
+    u = np.array([0.0, 0.05, 0.1, 0.15, 0.2, 0.4, 0.6, 0.8, 0.88, 0.9, 0.95, 1.0])
     pts = el + u[:, None] * (wr - el)
     w = _weights(pts, I["left_lowerarm"])
     prox = np.clip(0.5 + 0.5 * u / HINGE_BAND, 0.5, 1.0)
-    dist = np.clip(1.0 - 0.5 * (u - (1 - DEFAULT_BAND)) / DEFAULT_BAND, 0.5, 1.0)
+    end = END_BAND[0]
+    dist = np.clip(1.0 - 0.5 * (u - (1 - end)) / end, 0.5, 1.0)
     np.testing.assert_allclose(w[:, I["left_lowerarm"]], prox * dist, atol=1e-9)
     np.testing.assert_allclose(w[:, I["left_upperarm"]], 1.0 - prox, atol=1e-9)
     np.testing.assert_allclose(w[:, I["left_hand"]], prox * (1.0 - dist), atol=1e-9)
