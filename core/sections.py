@@ -297,7 +297,7 @@ class BodySurface:
     faces    : (m, 3) int64 the body's faces; edges : (e, 2) int64; fe : (m, 3) int64
     sections : HorizontalSections of those faces
     height   : float stature, metres
-    points   : (k, 3) float64 the vertices the faces use
+    points   : (k, 3) float64 the vertices the faces use; tree : cKDTree over them
     """
     vertices: np.ndarray = field(repr=False)
     faces: np.ndarray = field(repr=False)
@@ -306,6 +306,7 @@ class BodySurface:
     sections: HorizontalSections = field(repr=False)
     height: float
     points: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 3)))
+    tree: object = field(repr=False, default=None)
 
     @classmethod
     def build(cls, vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray, height: float,
@@ -315,8 +316,14 @@ class BodySurface:
         fe = face_edges(faces, edges)
         sp_ = spacing if spacing is not None else 0.005 * height / 1.7
         hs = horizontal_sections(vertices, faces, edges, fe, spacing=sp_)
+        from scipy.spatial import cKDTree
+        pts = readonly(vertices[np.unique(faces)])
         return cls(vertices=vertices, faces=faces, edges=edges, fe=readonly(fe), sections=hs,
-                   height=float(height), points=readonly(vertices[np.unique(faces)]))
+                   height=float(height), points=pts, tree=cKDTree(pts))
+
+    def points_near(self, point: np.ndarray, radius: float) -> np.ndarray:
+        """(j, 3) float64 the body's vertices within ``radius`` of ``point``."""
+        return self.points[self.tree.query_ball_point(np.asarray(point, float), radius)]
 
     def horizontal(self, y: float, near: np.ndarray, *, max_radius: float,
                    side: tuple[float, float] | None = None,

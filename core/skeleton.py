@@ -174,7 +174,8 @@ def shoulder_joint(body: BodySurface, landmarks: Mapping[str, np.ndarray], side:
     top_cap = c.shoulder_cap_top * sc ** 0.3
     side_cap = c.shoulder_cap_side * sc ** 0.3
     acro, pit, elbow = L[f"{side}_acromion"], L[f"{side}_armpit"], L[f"{side}_elbow"]
-    P = body.points
+    # the shoulder's surface: everything the cap search below can reach
+    P = body.points_near(acro, 0.25 * sc)
     if not arm_is_raised(L, side):
         jx, jz = acro[0], acro[2]
         top = acro[1]
