@@ -436,3 +436,53 @@ def test_a_qa_warning_selects_its_landmarks(qtbot, window, monkeypatch):
     window.qa_panel.warnings.setCurrentRow(0)
     assert window.landmark_panel.selected_names() == ["left_knee", "right_knee"]
     assert window.viewport.selected == "left_knee"
+
+
+def test_nothing_breaks_while_the_rig_is_incomplete(qtbot, incomplete_window, failing_scan,
+                                                    tmp_path, monkeypatch):
+    window = incomplete_window()
+    s = open_and_wait(qtbot, window, failing_scan)
+    assert not s.complete
+    reference = reference_landmarks(SHARED / "scans" / failing_scan.name, tmp_path)
+    for action in window.layer_actions.values():
+        action.trigger()
+        action.trigger()
+    for preset in window.camera_actions.values():
+        preset.trigger()
+    window.opacity_slider.setValue(30)
+    window.show_shortcuts()
+    missing = next(iter(s.missing))
+    window.landmark_panel.table.selectRow(window.landmark_panel.rows[missing])
+    assert window.viewport.selected == missing
+    assert not window.play_action.isEnabled() and not window.motion_action.isEnabled()
+    window.open_dropped(MOTIONS[-1])
+    assert "no rig" in window.last_error and missing in window.last_error
+    window.write_autosave()                   # nothing edited yet: nothing to keep
+    assert not window.autosave.path.exists()
+    wait_drawn(qtbot, window)
+
+    # placed without clicks (the entry point the click calls), then undone and redone
+    window.set_place_mode(True)
+    assert window.placing == missing, "the selected missing landmark is placed first"
+    while window.placing is not None:
+        assert window.place_at(s.frame.to_internal(reference[window.placing]))
+    assert s.complete and window.has_rig and window.play_action.isEnabled()
+    last = s.undo_label.split()[-1]
+    window.undo_action.trigger()
+    wait_drawn(qtbot, window)
+    assert not s.complete and s.rig is None and last in s.missing
+    assert window.landmark_panel.table.item(window.landmark_panel.rows[last], 1).text() == "missing"
+    assert not window.playback.isEnabled() and window.save_action.text().startswith("&Save landmarks")
+    assert window.redo_action.text() == f"&Redo {s.redo_label}" and last in s.redo_label
+    window.redo_action.trigger()
+    wait_drawn(qtbot, window)
+    assert s.complete and window.viewport.meshes["skeleton"].n_points > 0
+
+    # the autosave of an incomplete session is offered back, missing landmarks included
+    window.undo_action.trigger()
+    window.write_autosave()
+    other = incomplete_window()
+    s2 = open_and_wait(qtbot, other, failing_scan)
+    placed = [n for n in s.landmark_info if s.landmark_info[n].source == "manual"]
+    qtbot.waitUntil(lambda: all(n in s2.landmark_info for n in placed), timeout=5000)
+    assert not s2.complete and last in s2.missing
