@@ -23,7 +23,7 @@ from .errors import LandmarkError, ScanRigError
 from .medial_axis import PARTS, MedialAxes, point_at_height, smooth_polyline
 from .rig import Landmark, readonly
 from .segmentation import (SIDES, LimbTrace, Segmentation, find_arm_tips, find_legs,
-                           find_trunk, trace_limb)
+                           find_trunk, notch_top, trace_limb)
 from .slicing import slice_mesh
 
 #: heights of the landmarks without a sharp slice cue, as shares of segments measured on
@@ -405,7 +405,20 @@ def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None):
     dd, _ = cKDTree(tp).query(piece_pts)
     pit = (piece_pts[int(np.argmin(dd))] - x0) * flip + x0
     if mirror_x is None:
-        return tip, lt, y_pit, pit, 0.8
+        # an upper arm lying against the trunk joins it below the armpit: the armpit is the
+        # top of the notch between the arm's and the trunk's lobes in the joined contour
+        x_arm = float(s.piece_center[tr.pieces[0], 0])
+        k_top, contrast = notch_top(s, k + 1, x_arm, 2.0 * pit[0] - x_arm, 2.0 * sc * 1.7 / 2.0)
+        conf = 0.8
+        if k_top > k + 1:
+            y_pit = float(s.origin + k_top * s.spacing)
+            pit = _snap(tree, Vk, np.array([pit[0], y_pit, pit[2]]))
+            conf = float(np.clip(0.3 + contrast, 0.3, 0.8))
+            lt = trace_limb(Vk, tree, tip, d0, step=0.01 * sc, slab=0.006 * sc,
+                            reach=0.15 * sc, merge_ratio=2.2,
+                            stop=lambda c, y=y_pit: c[1] >= y, edges=e_local,
+                            vertex_edges=v_edges)
+        return tip, lt, y_pit, pit, conf
     return tip, lt, y_pit, _snap(tree, Vk, pit), MIRROR_CONFIDENCE
 
 
