@@ -19,6 +19,7 @@ it asks for a folder instead.
 """
 from __future__ import annotations
 
+import html
 import inspect
 import os
 from pathlib import Path
@@ -26,7 +27,7 @@ from typing import Callable
 
 import numpy as np
 from PySide6.QtCore import QSettings, Qt, QTimer, Signal
-from PySide6.QtGui import QAction, QActionGroup, QKeySequence
+from PySide6.QtGui import QAction, QKeySequence
 from PySide6.QtWidgets import (QDockWidget, QFileDialog, QLabel, QMainWindow, QMessageBox,
                                QProgressDialog, QSlider, QToolBar, QWidget)
 
@@ -152,6 +153,7 @@ class MainWindow(QMainWindow):
     # -- menus ---------------------------------------------------------------------------------
     def _action(self, menu, text, slot, shortcut=None, checkable=False) -> QAction:
         action = QAction(text, self)
+        action.setProperty("help", text.replace("&", ""))    # the Undo/Redo texts change
         if shortcut is not None:
             action.setShortcut(QKeySequence(shortcut))
         action.setCheckable(checkable)
@@ -240,13 +242,12 @@ class MainWindow(QMainWindow):
         rows = []
         for action in self.findChildren(QAction):
             key = action.shortcut().toString(QKeySequence.NativeText)
-            if key and action.text():
-                rows.append((key, action.text().replace("&", "")))
+            if key and action.property("help"):
+                rows.append((key, action.property("help")))
         return rows + list(MOUSE_HELP)
 
     def shortcut_text(self) -> str:
         """Help > Keyboard and mouse, as rich text (a table)."""
-        import html
         cells = "".join(f"<tr><td><b>{html.escape(k)}</b></td><td>{html.escape(v)}</td></tr>"
                         for k, v in self.shortcuts())
         return f"<table cellspacing='4'>{cells}</table>"

@@ -298,9 +298,9 @@ def test_opening_another_file_asks_about_unsaved_edits(qtbot, window, monkeypatc
     assert s3 is not s2 and not s3.dirty and not autosave.exists(), "discard drops the autosave"
 
 
-def test_save_after_opening_a_rig_writes_over_that_rig(qtbot, window, tmp_path):
-    from PySide6.QtWidgets import QFileDialog  # noqa: F401 - Save must not ask here
-
+def test_save_after_opening_a_rig_writes_over_that_rig(qtbot, window, tmp_path, monkeypatch):
+    monkeypatch.setattr(QFileDialog, "getExistingDirectory",
+                        lambda *a, **k: pytest.fail("Save asked where"))
     scan = window.session.scan_path
     rigs = tmp_path / "rigs"
     rigs.mkdir()
