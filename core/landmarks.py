@@ -408,7 +408,7 @@ def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None):
         # an upper arm lying against the trunk joins it below the armpit: the armpit is the
         # top of the notch between the arm's and the trunk's lobes in the joined contour
         x_arm = float(s.piece_center[tr.pieces[0], 0])
-        k_top, contrast = notch_top(s, k + 1, x_arm, 2.0 * pit[0] - x_arm, 2.0 * sc * 1.7 / 2.0)
+        k_top, contrast = notch_top(s, k + 1, x_arm, 2.0 * pit[0] - x_arm, 1.7 * sc)  # H
         conf = 0.8
         if k_top > k + 1:
             y_pit = float(s.origin + k_top * s.spacing)

@@ -154,3 +154,31 @@ def test_one_body_at_four_resolutions_gives_the_same_landmarks():
         dz = np.array([abs(found[n][k][2] - full[k][2]) for k in full])      # Z up, metres
         assert np.median(d) <= 0.010, (n, np.median(d))
         assert dz.max() <= 0.020, (n, dict(zip(full, dz.round(3))))
+
+
+#: per landmark, the largest height difference (m) to make_landmarks.py's click allowed on
+#: ANY of the 21 shared scans and the sample; measured: crotch 31, hips 30, elbows 25,
+#: ankles 16, waist 33 mm (scripts/eval_landmarks.py)
+HEIGHT_LIMITS = {"crotch": 0.045, "left_hip": 0.045, "right_hip": 0.045, "left_elbow": 0.040,
+                 "right_elbow": 0.040, "left_ankle": 0.025, "right_ankle": 0.025,
+                 "waist": 0.050}
+
+
+@pytest.mark.skipif(not SCANS.is_dir(), reason="../shared/scans is absent (a user's clone)")
+def test_every_shared_scan_detected_near_the_operators_clicks(capsys):
+    """All shared scans and the sample: none refused, nothing missing; over every landmark
+    the distance to make_landmarks.py's is a median <= 25 mm (measured 18) and p95 <= 80 mm
+    (measured 60), and the heights in HEIGHT_LIMITS hold on every scan."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location(
+        "eval_landmarks", Path(__file__).resolve().parents[2] / "scripts" / "eval_landmarks.py")
+    ev = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ev)
+    res = ev.evaluate(ev.default_scans())
+    assert not res["refused"] and not res["missing"], (res["refused"], res["missing"])
+    d = np.array([r[1] for rows in res["rows"].values() for r in rows])
+    assert len(d) == 23 * 21
+    assert np.median(d) <= 0.025 and np.percentile(d, 95) <= 0.080
+    for name, limit in HEIGHT_LIMITS.items():
+        worst = max(res["rows"][name], key=lambda r: abs(r[2]))
+        assert abs(worst[2]) <= limit, (name, worst)
