@@ -365,6 +365,27 @@ def test_a_bad_scan_is_one_refused_row_and_exit_2(scheduler, tmp_path):
     assert not (out / "empty.rig.json").exists()
 
 
+@needs_shared
+def test_a_scan_over_the_workers_memory_budget_is_refused_up_front(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    # 400 MB a worker: 0.8 x 400 - 150 = 170 MB a task; the dense scan needs about 340 MB
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                  memory_limit="400MB", dashboard_address=":0") as cluster:
+        out = tmp_path / "out"
+        r = run(SAMPLE, SHARED_SCANS / "adult_male_dense.ply", "-o", out,
+                "--scheduler", cluster.scheduler_address)
+    assert r.returncode == 2, r.stderr
+    got = rows(out)
+    assert got["sample_person"]["status"] == "rigged"
+    dense = got["adult_male_dense"]
+    assert dense["status"] == "refused" and float(dense["seconds"]) < 5
+    assert dense["message"] == (
+        "adult_male_dense.ply: 394,276 triangles need about 340 MB to rig, over the 170 MB "
+        "allowed per scan (--max-memory, or the worker's memory limit); simplify the scan or "
+        "raise the limit")
+    assert not (out / "adult_male_dense.rig.json").exists()
+
+
 def test_unreachable_scheduler_is_one_line(tmp_path):
     pytest.importorskip("distributed")
     r = subprocess.run(rig_cmd(SAMPLE, "-o", tmp_path, "--scheduler", "tcp://127.0.0.1:9"),
