@@ -80,6 +80,10 @@ PAIRED_BONES: dict[str, tuple[str, ...]] = {
 #: Auerbach & Ruff (2006): bilateral length asymmetry of the long bones averages 1-3 % and
 #: rarely exceeds 5 %; twice that, so only a placement error can reach it
 ASYMMETRY_FRACTION = 0.10
+#: the hand's bone ends at the middle fingertip, so its length follows the fingers' flexion,
+#: which differs between the two hands of a scan: the fingers are over half the hand's
+#: length, and 30 degrees more flexion at two of their joints shortens it by a fifth
+HAND_ASYMMETRY_FRACTION = 0.25
 #: below this difference (m) no asymmetry is reported: two joints with 10 mm of play each
 ASYMMETRY_FLOOR = 0.020
 
@@ -452,7 +456,8 @@ def _check_symmetry(rig: Rig) -> list[QAWarning]:
     for bone, marks in PAIRED_BONES.items():
         left, right = _bone_length(rig, f"left_{bone}"), _bone_length(rig, f"right_{bone}")
         diff = abs(left - right)
-        if diff <= max(ASYMMETRY_FRACTION * max(left, right), ASYMMETRY_FLOOR):
+        fraction = HAND_ASYMMETRY_FRACTION if bone == "hand" else ASYMMETRY_FRACTION
+        if diff <= max(fraction * max(left, right), ASYMMETRY_FLOOR):
             continue
         names = tuple(f"{side}_{m}" for side in ("left", "right") for m in marks)
         if bone == "shoulder":
@@ -462,7 +467,7 @@ def _check_symmetry(rig: Rig) -> list[QAWarning]:
         out.append(QAWarning(
             "asymmetric_bones",
             f"left and right {bone} differ by {diff * 1000:.0f} mm ({left * 1000:.0f} vs "
-            f"{right * 1000:.0f} mm, where bones differ by under 5 %): check "
+            f"{right * 1000:.0f} mm; allowed {100 * fraction:.0f} %): check "
             f"{', '.join(names)}", names))
     return out
 
