@@ -131,7 +131,8 @@ def joint_errors(rig, truth: dict) -> dict[str, float]:
 
 
 def stage_times(scan: Path) -> tuple[dict, object, object]:
-    """In-process stage timings of one scan; returns (timings, model, rig)."""
+    """In-process stage timings of one scan; returns (timings, model, rig), the rig None
+    when detection left landmarks missing."""
     from .meshio import load_mesh
     from .pipeline import (build_scan_model, file_sha256, landmarks_from_model, make_rig,
                            solve_rig)
@@ -142,6 +143,8 @@ def stage_times(scan: Path) -> tuple[dict, object, object]:
     t["load"] = time.perf_counter() - t0
     model = build_scan_model(v, f, source_file=str(scan), sha256=file_sha256(scan))
     t.update(model.timings)
+    if model.missing:                  # detection left landmarks for the operator
+        return t, model, None
     t1 = time.perf_counter()
     state, _, _ = solve_rig(model, landmarks_from_model(model))
     rig = make_rig(model, state)
@@ -153,18 +156,56 @@ def stage_times(scan: Path) -> tuple[dict, object, object]:
     return t, model, rig
 
 
-def edit_latency(scan: Path, landmark: str = "left_elbow", n: int = 25, seed: int = 0) -> dict:
-    """p50/p95 milliseconds of ``n`` random moves of one landmark through the session."""
+def edit_latency(scan: Path, n: int = 12, seed: int = 0) -> dict:
+    """p50/p95 milliseconds of ``n`` random moves of every landmark through the session."""
     from .session import RigSession
+    from .skeleton_def import LANDMARK_NAMES
     s = RigSession.open(scan)
     rng = np.random.default_rng(seed)
-    base = s.landmark_info[landmark].position
-    times = []
-    for _ in range(n):
-        ch = s.move_landmark(landmark, base + rng.normal(0.0, 0.03, 3), internal=True)
-        times.append(ch.seconds * 1000.0)
-    return {"scan": scan.name, "landmark": landmark, "n": n,
-            "p50_ms": float(np.percentile(times, 50)), "p95_ms": float(np.percentile(times, 95))}
+    per: dict[str, dict] = {}
+    if not s.complete:
+        return {"scan": scan.name, "n": 0, "per_landmark": {}, "p50_ms": float("nan"),
+                "p95_ms": float("nan"), "worst": ""}
+    every = []
+    for name in LANDMARK_NAMES:
+        base = s.landmark_info[name].position
+        times = []
+        for _ in range(n):
+            ch = s.move_landmark(name, base + rng.normal(0.0, 0.02, 3), internal=True)
+            times.append(ch.seconds * 1000.0)
+        while s.can_undo:
+            s.undo()
+        every += times
+        per[name] = {"p50_ms": float(np.percentile(times, 50)),
+                     "p95_ms": float(np.percentile(times, 95))}
+    worst = max(per, key=lambda k: per[k]["p95_ms"])
+    return {"scan": scan.name, "n": n, "per_landmark": per,
+            "p50_ms": float(np.percentile(every, 50)), "p95_ms": per[worst]["p95_ms"],
+            "worst": worst}
+
+
+#: the spine and clavicle joints, reported beside the evaluated ones
+TRUNK_JOINTS: tuple[str, ...] = ("lowertrunk", "uppertrunk", "left_shoulder", "right_shoulder")
+
+
+def operator_accuracy(model, scan: Path, truth: dict) -> dict[str, float] | None:
+    """Joint error (mm) of every joint when all 23 landmarks are given where an operator
+    clicks them (``../shared/tools/make_landmarks.py``); None when that tool is absent."""
+    from .pipeline import landmarks_from_model, make_rig, solve_rig
+    shared = shared_dir()
+    tool = shared / "tools" / "make_landmarks.py" if shared else None
+    if tool is None or not tool.is_file():
+        return None
+    with tempfile.TemporaryDirectory() as d:
+        out = Path(d) / "lm.json"
+        r = subprocess.run([sys.executable, str(tool), str(scan), str(out)],
+                           capture_output=True)
+        if r.returncode != 0:
+            return None
+        doc = json.loads(out.read_text())["landmarks"]
+    given = {k: model.frame.to_internal(np.asarray(v["position"], float)) for k, v in doc.items()}
+    state, _, _ = solve_rig(model, landmarks_from_model(model, given))
+    return joint_errors(make_rig(model, state, qa=False), truth)
 
 
 def manual_accuracy(model, truth: dict) -> dict[str, float]:
@@ -316,20 +357,32 @@ def run_bench(*, json_out: bool = False, quick: bool = False, large: bool = Fals
         scans = scans[:1]
     report: dict = {"scans": [], "machine": {"cpus": os.cpu_count()}}
     all_err: list[float] = []
+    trunk_err: list[float] = []
     manual_err: list[float] = []
+    operator_err: list[float] = []
+    operator_trunk: list[float] = []
     with tempfile.TemporaryDirectory() as tmp:
         for scan in scans:
             wall, rss, status = time_process(["rig", str(scan), "-o", tmp])
             stages, model, rig = stage_times(scan)
             if scan == scans[0]:
                 first_rig = rig                 # the sample, reused for the walk below
-            row = {"scan": scan.name, "triangles": int(len(rig.faces)), "process_s": wall,
-                   "peak_rss_mb": rss, "exit": status, "stages_s": stages}
+            row = {"scan": scan.name, "triangles": int(len(model.scan.faces)),
+                   "process_s": wall, "peak_rss_mb": rss, "exit": status, "stages_s": stages,
+                   "missing": sorted(model.missing)}
             truth = truth_of(scan)
             if truth is not None:
+                op = operator_accuracy(model, scan, truth)
+                if op is not None:
+                    row["operator_error_mm"] = op
+                    row["operator_median_mm"] = float(np.median([op[j] for j in EVAL_JOINTS]))
+                    operator_err += [op[j] for j in EVAL_JOINTS]
+                    operator_trunk += [op[j] for j in TRUNK_JOINTS]
+            if truth is not None and rig is not None:
                 errs = joint_errors(rig, truth)
                 ev = [errs[j] for j in EVAL_JOINTS]
                 all_err += ev
+                trunk_err += [errs[j] for j in TRUNK_JOINTS]
                 row["joint_error_mm"] = errs
                 row["eval_median_mm"] = float(np.median(ev))
                 row["eval_max_mm"] = float(np.max(ev))
@@ -342,15 +395,27 @@ def run_bench(*, json_out: bool = False, quick: bool = False, large: bool = Fals
             if not json_out:
                 print(f"  {scan.name}: {wall:.2f} s, {rss:.0f} MB"
                       + (f", median {row['eval_median_mm']:.1f} mm, max {row['eval_max_mm']:.1f}"
-                         f" mm ({row['eval_worst']})" if truth else ""), file=sys.stderr)
+                         f" mm ({row['eval_worst']})" if "eval_median_mm" in row else "")
+                      + (f", {len(row['missing'])} landmarks missing" if row["missing"] else ""),
+                      file=sys.stderr)
         if all_err:
             a = np.array(all_err)
             report["accuracy"] = {"joints": list(EVAL_JOINTS), "n": int(a.size),
                                   "median_mm": float(np.median(a)),
                                   "p95_mm": float(np.percentile(a, 95)),
                                   "max_mm": float(a.max()),
-                                  "manual_median_mm": float(np.median(manual_err))}
+                                  "manual_median_mm": float(np.median(manual_err)),
+                                  "trunk_median_mm": float(np.median(trunk_err))}
+        if operator_err:
+            o = np.array(operator_err)
+            report["operator_accuracy"] = {
+                "n": int(o.size), "median_mm": float(np.median(o)),
+                "p95_mm": float(np.percentile(o, 95)), "max_mm": float(o.max()),
+                "trunk_median_mm": float(np.median(operator_trunk))}
+        report["incomplete"] = [r["scan"] for r in report["scans"] if r["missing"]]
         edit_scan = next((s for s in scans if s.name == "adult_male.ply"), scans[0])
+        if quick:
+            edit_scan = scans[0]
         report["edit_latency"] = edit_latency(edit_scan)
         from .skinning import benchmark_skinning
         report["skinning"] = benchmark_skinning(first_rig)   # the sample's rig, tiled
@@ -374,21 +439,25 @@ def run_bench(*, json_out: bool = False, quick: bool = False, large: bool = Fals
         st = r["stages_s"]
         rows.append([r["scan"], r["triangles"], f"{r['process_s']:.2f}", f"{r['peak_rss_mb']:.0f}",
                      f"{st.get('load', 0):.2f}", f"{st.get('normalise', 0):.2f}",
+                     f"{st.get('sections', 0):.2f}",
                      f"{st.get('landmarks', 0):.2f}", f"{st.get('simplify', 0):.2f}",
                      f"{st.get('joints+regions+weights', 0):.2f}",
                      f"{r.get('eval_median_mm', float('nan')):.1f}",
                      f"{r.get('eval_max_mm', float('nan')):.1f}",
-                     f"{r.get('manual_median_mm', float('nan')):.1f}"])
+                     f"{r.get('manual_median_mm', float('nan')):.1f}",
+                     f"{r.get('operator_median_mm', float('nan')):.1f}",
+                     str(len(r["missing"])) if r["missing"] else ""])
     print(_fmt_table(rows, ["scan", "triangles", "process s", "peak MB", "load", "normalise",
-                            "slices+landmarks", "simplify", "solve", "median mm", "max mm",
-                            "manual median mm"]))
+                            "sections", "landmarks", "simplify", "solve", "median mm",
+                            "max mm", "manual median mm", "operator median mm", "missing"]))
     if "accuracy" in report:
         a = report["accuracy"]
         print(f"\njoint accuracy over {a['n']} joints ({', '.join(EVAL_JOINTS)}): median "
               f"{a['median_mm']:.1f} mm, p95 {a['p95_mm']:.1f} mm, max {a['max_mm']:.1f} mm; "
-              f"with elbows/wrists/knees/ankles given by hand: median {a['manual_median_mm']:.1f} mm")
+              f"with elbows/wrists/knees/ankles given by hand: median {a['manual_median_mm']:.1f} mm; "
+              f"trunk joints ({', '.join(TRUNK_JOINTS)}) median {a['trunk_median_mm']:.1f} mm")
         per = {j: [r["joint_error_mm"][j] for r in report["scans"] if "joint_error_mm" in r]
-               for j in EVAL_JOINTS}
+               for j in JOINT_NAMES}
         paper = {j: [r["paper_snap_mm"][j] for r in report["scans"] if "paper_snap_mm" in r]
                  for j in per if j in report["scans"][0].get("paper_snap_mm", {})}
         print("\n" + _fmt_table(
@@ -397,8 +466,15 @@ def run_bench(*, json_out: bool = False, quick: bool = False, large: bool = Fals
              for j, v in per.items()],
             ["joint", "median mm", "max mm", "paper's nearest-axis snap: median / max mm"]))
     e = report["edit_latency"]
-    print(f"\nedit latency ({e['n']} moves of {e['landmark']} on {e['scan']}): "
-          f"p50 {e['p50_ms']:.1f} ms, p95 {e['p95_ms']:.1f} ms")
+    print(f"\nedit latency ({e['n']} moves of each of the 23 landmarks on {e['scan']}): "
+          f"p50 {e['p50_ms']:.1f} ms; worst landmark's p95 {e['p95_ms']:.1f} ms ({e['worst']})")
+    if report.get("incomplete"):
+        print(f"detection left landmarks for the operator on: {', '.join(report['incomplete'])}")
+    if "operator_accuracy" in report:
+        o = report["operator_accuracy"]
+        print(f"with all 23 landmarks placed as an operator does (make_landmarks.py), over "
+              f"{o['n']} joints: median {o['median_mm']:.1f} mm, p95 {o['p95_mm']:.1f} mm, max "
+              f"{o['max_mm']:.1f} mm; trunk joints median {o['trunk_median_mm']:.1f} mm")
     sk = report["skinning"]
     print(f"skinning the sample's rig tiled to {sk['n_vertices']} vertices "
           f"({sk['mean_influences']:.2f} influences per vertex), positions and normals: LBS "

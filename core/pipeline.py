@@ -26,10 +26,9 @@ from .normalize import NormalizedScan, normalize_scan
 from .parts import part_radii, vertex_parts
 from .qa import with_warnings
 from .rig import Landmark, Rig, Skin, readonly
-from .sections import BodySurface
+from .sections import BodySurface, mesh_edges
 from .skeleton import bone_tails, joints_using, medial_axes, place_joints
 from .skeleton_def import JOINT_NAMES, JOINT_PARENT, LANDMARK_NAMES
-from .slicing import unique_edges
 from .weights import blend_weights, regions_affected_by
 
 Progress = Callable[[float, str], None] | None
@@ -180,8 +179,8 @@ def build_scan_model(vertices: np.ndarray, faces: np.ndarray, *, units: str | No
     if len(body_faces) < 100:
         raise ScanError(f"body has only {len(body_faces)} triangles: not a body scan")
     t1 = time.perf_counter()
-    edges = unique_edges(body_faces)
-    body = BodySurface.build(V, body_faces, edges, ns.height)
+    edges, fe = mesh_edges(body_faces)
+    body = BodySurface.build(V, body_faces, edges, ns.height, fe=fe)
     t["sections"] = time.perf_counter() - t1
     t1 = time.perf_counter()
     _report(progress, 0.25, "finding landmarks")

@@ -43,6 +43,23 @@ def face_edges(faces: np.ndarray, edges: np.ndarray) -> np.ndarray:
     return out
 
 
+def mesh_edges(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unique edges of a triangle mesh and each face's edges, in one sort.
+
+    faces : (m, 3) int64.  Returns edges (e, 2) int64 (a < b, sorted as
+    :func:`scanrig.slicing.unique_edges` sorts them) and fe (m, 3) int64 index into edges of
+    each face's edges v0v1, v1v2, v2v0 (as :func:`face_edges`).
+    """
+    f = np.asarray(faces, dtype=np.int64)
+    a = np.concatenate([f[:, 0], f[:, 1], f[:, 2]])
+    b = np.concatenate([f[:, 1], f[:, 2], f[:, 0]])
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    n = int(f.max()) + 1 if f.size else 1
+    key, inverse = np.unique(lo * n + hi, return_inverse=True)
+    edges = np.stack([key // n, key % n], axis=1)
+    return edges, inverse.reshape(3, -1).T.copy()
+
+
 def _components(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     g = sp.coo_matrix((np.ones(a.size, dtype=np.int8), (a, b)), shape=(n, n))
     return connected_components(g, directed=False)[1]
@@ -310,10 +327,11 @@ class BodySurface:
 
     @classmethod
     def build(cls, vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray, height: float,
-              *, spacing: float | None = None) -> "BodySurface":
-        """Precompute the face-edge incidence and the horizontal sections (every 5 mm for a
-        1.7 m body, scaled with stature)."""
-        fe = face_edges(faces, edges)
+              *, spacing: float | None = None, fe: np.ndarray | None = None) -> "BodySurface":
+        """Precompute the face-edge incidence (unless given: ``fe`` from
+        :func:`mesh_edges`) and the horizontal sections (every 5 mm for a 1.7 m body, scaled
+        with stature)."""
+        fe = face_edges(faces, edges) if fe is None else np.asarray(fe, dtype=np.int64)
         sp_ = spacing if spacing is not None else 0.005 * height / 1.7
         hs = horizontal_sections(vertices, faces, edges, fe, spacing=sp_)
         from scipy.spatial import cKDTree

@@ -64,3 +64,11 @@ def test_a_plane_across_a_tilted_limb_cuts_its_own_cross_section():
                     max_radius=0.2)
     np.testing.assert_allclose(s.centre, [0.5, 1.4, 0.0], atol=1e-3)
     assert abs(max(s.width, s.depth) - 0.08) < 2e-3
+
+
+def test_mesh_edges_match_unique_edges_and_face_edges():
+    V, F = cylinder(0.05, 0.0, 0.5, n_around=9, n_along=5)
+    from scanrig.sections import mesh_edges
+    e, fe = mesh_edges(F)
+    np.testing.assert_array_equal(e, unique_edges(F))
+    np.testing.assert_array_equal(fe, face_edges(F, e))
