@@ -10,16 +10,20 @@ when it crosses into a region whose formula differs.
 Here every region boundary is a blend.  Each separating plane is a *switch*
 ``s(x) in [0, 1]``: 0.5 on the plane, ramping linearly to 1 over ``band`` times the child
 bone's length on the distal side and to 0 over ``band`` times the parent bone's length on the
-proximal side.  Along a straight two-link joint ``s`` is the paper's ramp in ``u`` (signed
+proximal side (each kind of plane has its own band: the constants below).  Along a straight two-link joint ``s`` is the paper's ramp in ``u`` (signed
 distance to the plane = u times the bone length); on a bent joint it follows the plane, so
 both sides of the plane compute the same weight there.  The body is then split by these
 switches as a tree:
 
 - the trunk hands mass to five limbs, each with one attachment switch: the legs (hip
   bisector, times a blend across the midline plane so the two thighs meet at 0.5/0.5
-  between the legs), the arms (beyond the 3/5 plane *or* beyond the shoulder plane), and the
-  neck (its bisector).  Where attachments overlap (the top of the shoulder claimed by neck
-  and arm) they share the mass in proportion;
+  between the legs), the arms (beyond the 3/5 plane near the clavicle's bone, *or* beyond
+  the shoulder plane near the upper arm's bone, *or* far enough down the upper arm), and
+  the neck (its bisector, near the neck's bone).  The "near" gates keep an infinite plane
+  from reaching where it does not belong (the 3/5 plane tilts up to the back of the head,
+  the shoulder plane runs down the side of the waist, the neck's plane crosses a T-posed
+  arm).  Where attachments overlap (the top of the shoulder claimed by neck and arm) they
+  share the mass in proportion;
 - what the limbs leave is the trunk's, split between hips, lower and upper trunk by the
   two trunk bisectors;
 - inside a limb each bone passes on to its child through the child's switch (clavicle ->
@@ -47,8 +51,6 @@ from .rig import Plane
 from .skeleton_def import JOINT_NAMES, JOINT_PARENT
 
 IDX = {n: i for i, n in enumerate(JOINT_NAMES)}
-CHILDREN: dict[str, tuple[str, ...]] = {n: tuple(c for c in JOINT_NAMES if JOINT_PARENT[c] == n)
-                                        for n in JOINT_NAMES}
 N_INFLUENCES = 4
 #: default band: fraction of a bone's length over which a switch ramps on that bone's side.
 #: The paper uses 0.2 (1.0 -> 0.5 over 20 % of the bone).  Scanner meshes have triangles of

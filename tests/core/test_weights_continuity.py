@@ -236,7 +236,8 @@ def test_sample_rig_has_no_hard_seams(sample_rig):
                                  rig.joints, rig.tails, planes=planes)
         dense = _dense(bones, w)
         f = rig.faces
-        e = np.unique(np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), 1), axis=0)
+        e = np.unique(np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), 1),
+                      axis=0)
         e = e[(region[e[:, 0]] >= 0) & (region[e[:, 1]] >= 0)]
         jump = np.abs(dense[e[:, 0]] - dense[e[:, 1]]).sum(1) / 2
         assert (jump > 0.25).mean() <= 0.0001
