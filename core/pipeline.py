@@ -357,13 +357,10 @@ def solve_rig(model: ScanModel, landmarks: Mapping[str, Landmark], *,
                           if k in previous.planes and not (
                               np.array_equal(previous.planes[k].origin, pl.origin)
                               and np.array_equal(previous.planes[k].normal, pl.normal))}
+        # the regions whose weights read a moved bone or plane (weights.regions_affected_by
+        # knows which bones each region's blend reads), and the vertices that changed region
         affected = regions_affected_by(moved_bones | changed_planes)
         affected |= {JOINT_NAMES[i] for i in relabelled if i >= 0}
-        for b in list(affected):
-            # blending reads the neighbours' geometry (multi-link) or index (two-link)
-            affected.update(c for c in JOINT_NAMES if JOINT_PARENT[c] == b)
-            if JOINT_PARENT[b]:
-                affected.add(JOINT_PARENT[b])
         skin = compute_skin(model, simp, joints, tails, previous=previous.skin,
                             affected=frozenset(affected))
     recomputed.add("weights")

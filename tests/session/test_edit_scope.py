@@ -27,3 +27,16 @@ def test_every_edit_moves_only_the_joints_its_landmark_drives(sample_copy):
         assert ch.joints <= joints_using(name), (name, ch.joints - joints_using(name))
         assert not (ch.recomputed & RigSession.SCAN_PRODUCTS)
         s.undo()
+
+
+def test_incremental_regions_and_weights_equal_a_full_recompute(sample_copy):
+    from scanrig.pipeline import solve_rig
+    s = RigSession.open(sample_copy)
+    for name in ("left_armpit", "right_acromion", "crotch", "left_hip", "right_wrist", "neck",
+                 "waist", "left_toe"):
+        p = s.landmark_info[name].position
+        s.move_landmark(name, p + np.array([0.006, 0.025, 0.004]), internal=True)
+        full, _, _ = solve_rig(s.model, s.landmark_info)
+        assert np.array_equal(full.skin.region, s.rig.skin.region), name
+        np.testing.assert_allclose(full.skin.weights, s.rig.skin.weights, atol=1e-6,
+                                   err_msg=name)
