@@ -199,6 +199,7 @@ def grow_regions(vertices: np.ndarray, adjacency: sp.csr_matrix, planes: Mapping
     n = len(V)
     lab = np.full(n, -1, dtype=np.int16) if labels is None else labels.astype(np.int16).copy()
     todo = [r for r in GROW_ORDER if r in regions]
+    rows, cols = sp.triu(adjacency, k=1, format="coo").coords
     for r in todo:
         lab[lab == IDX[r]] = -1
     for r in todo:
@@ -221,11 +222,13 @@ def grow_regions(vertices: np.ndarray, adjacency: sp.csr_matrix, planes: Mapping
                 continue
             seed = int(cand[np.argmin(np.linalg.norm(V[cand] - V[seed], axis=1))])
         extra = [int(s) for s in row[1:] if s >= 0 and free_seed[s]]
-        idx = np.flatnonzero(free)
-        sub = adjacency[idx][:, idx]
+        # the free vertices' pieces: the graph of the edges between free vertices (no
+        # sub-matrix slicing, which costs more than the components themselves)
+        ok = free[rows] & free[cols]
+        sub = sp.csr_matrix((np.ones(int(ok.sum()), dtype=bool), (rows[ok], cols[ok])),
+                            shape=(n, n))
         _, comp = connected_components(sub, directed=False)
-        pos = np.searchsorted(idx, [seed] + extra)
-        lab[idx[np.isin(comp, comp[pos])]] = IDX[r]
+        lab[free & np.isin(comp, comp[[seed] + extra])] = IDX[r]
     rest = lab < 0
     if rest.any() and (~rest).any():
         tree = cKDTree(V[~rest])
