@@ -199,7 +199,8 @@ def grow_regions(vertices: np.ndarray, adjacency: sp.csr_matrix, planes: Mapping
     n = len(V)
     lab = np.full(n, -1, dtype=np.int16) if labels is None else labels.astype(np.int16).copy()
     todo = [r for r in GROW_ORDER if r in regions]
-    rows, cols = sp.triu(adjacency, k=1, format="coo").coords
+    upper = sp.triu(adjacency, k=1, format="coo")
+    rows, cols = upper.row, upper.col
     for r in todo:
         lab[lab == IDX[r]] = -1
     for r in todo:
