@@ -145,18 +145,22 @@ def find_legs(s: Slices, height: float) -> tuple[dict, float]:
 
     Returns (side -> Track, crotch height, the notch's contrast there: how much deeper the
     notch between the thighs is below the crotch than above it, in lobe depths; the
-    crotch's evidence).  Raises ScanError when the floor does not show exactly two feet.
+    crotch's evidence).  Raises ScanError when no plane up to 15 % of the height shows
+    the legs as two pieces.
     """
     by_plane = _pieces_by_plane(s)
     k0 = min(by_plane)
-    # the two biggest pieces a little above the floor (the soles are holes)
-    probe = k0 + max(1, int(round(0.03 * height / s.spacing)))
-    cand = by_plane.get(probe, np.zeros(0, np.int64))
-    big = cand[s.piece_count[cand] >= 0.2 * s.piece_count[cand].max()] if cand.size else cand
-    if big.size != 2:
-        what = "nothing" if big.size == 0 else f"{big.size} separate pieces"
-        raise ScanError(f"expected two feet on the floor, found {what} at "
-                        f"{probe * s.spacing:.2f} m: is this one standing person?")
+    # the two biggest pieces a little above the floor (the soles are holes); feet that touch
+    # each other make one piece there, so look higher up the shins (to 15 % of the height)
+    first = k0 + max(1, int(round(0.03 * height / s.spacing)))
+    for probe in range(first, k0 + int(round(0.15 * height / s.spacing)) + 1):
+        cand = by_plane.get(probe, np.zeros(0, np.int64))
+        big = cand[s.piece_count[cand] >= 0.2 * s.piece_count[cand].max()] if cand.size else cand
+        if big.size == 2:
+            break
+    else:
+        raise ScanError(f"the legs never show as two pieces up to {0.15 * height:.2f} m: "
+                        "legs and feet together")
     a, b = big[np.argsort(-s.piece_center[big, 0])]        # left (+x) first
     top = max(by_plane)
     radius = 0.12 * height / 1.7
