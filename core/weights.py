@@ -10,9 +10,10 @@ when it crosses into a region whose formula differs.
 Here every region boundary is a blend.  Each separating plane is a *switch*
 ``s(x) in [0, 1]``: 0.5 on the plane, ramping linearly to 1 over ``band`` times the child
 bone's length on the distal side and to 0 over ``band`` times the parent bone's length on the
-proximal side (each kind of plane has its own band: the constants below).  Along a straight two-link joint ``s`` is the paper's ramp in ``u`` (signed
-distance to the plane = u times the bone length); on a bent joint it follows the plane, so
-both sides of the plane compute the same weight there.  The body is then split by these
+proximal side (each kind of plane has its own band: the constants below).  Along a
+straight two-link joint ``s`` is the paper's ramp in ``u`` (signed distance to the plane =
+u times the bone length); on a bent joint it follows the plane, so both sides of the plane
+compute the same weight there.  The body is then split by these
 switches as a tree:
 
 - the trunk hands mass to five limbs, each with one attachment switch: the legs (hip
@@ -222,74 +223,106 @@ def planes_by_joint(planes: Iterable[Plane]) -> dict[str, Plane]:
             for p in planes}
 
 
+def _dot(points: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(n,) points @ v, written out so that every row's value is the same whatever the rows
+    around it (a subset of vertices gets bit-identical weights)."""
+    return points[:, 0] * v[0] + points[:, 1] * v[1] + points[:, 2] * v[2]
+
+
 def _ramp(points: np.ndarray, plane: Plane, h_neg: float, h_pos: float) -> np.ndarray:
     """(n,) switch value: 0.5 on the plane, 1 at ``h_pos`` on its normal's side, 0 at
     ``h_neg`` on the other."""
-    d = (points - plane.origin) @ plane.normal
-    s = np.where(d >= 0, 0.5 + 0.5 * d / max(h_pos, 1e-6), 0.5 + 0.5 * d / max(h_neg, 1e-6))
-    return np.clip(s, 0.0, 1.0)
+    d = _dot(points, plane.normal) - float(plane.origin @ plane.normal)
+    s = 0.5 + d * np.where(d >= 0, 0.5 / max(h_pos, 1e-6), 0.5 / max(h_neg, 1e-6))
+    return np.clip(s, 0.0, 1.0, out=s)
 
 
 def _near_segment(points: np.ndarray, a: np.ndarray, b: np.ndarray, inner: float,
                   outer: float) -> np.ndarray:
     """(n,) gate: 1 within ``inner`` of the segment a-b, falling linearly to 0 at ``outer``."""
     ab = b - a
-    t = np.clip((points - a) @ ab / max(float(ab @ ab), 1e-12), 0.0, 1.0)
-    r = np.linalg.norm(points - (a + t[:, None] * ab), axis=1)
+    ll = max(float(ab @ ab), 1e-12)
+    q = points - a
+    along = _dot(q, ab)
+    t = np.clip(along / ll, 0.0, 1.0)
+    r2 = _dot(q * q, np.ones(3)) - t * (2.0 * along - t * ll)
+    r = np.sqrt(np.maximum(r2, 0.0))
     return np.clip((outer - r) / max(outer - inner, 1e-6), 0.0, 1.0)
 
 
-def _switch_values(points: np.ndarray, planes: Mapping[str, Plane], joints: np.ndarray,
-                   tails: np.ndarray, band: float, hinge: float) -> dict[str, np.ndarray]:
-    """Every switch evaluated at ``points`` (n, 3); joints, tails : (19, 3)."""
-    length = np.linalg.norm(tails - joints, axis=1)
-    L = {n: float(length[i]) for i, n in enumerate(JOINT_NAMES)}
-    out: dict[str, np.ndarray] = {}
-    tb = TRUNK_BAND
-    for j in ("lowertrunk", "uppertrunk", "neck", "head"):
-        out[j] = _ramp(points, planes[j], tb * L[JOINT_PARENT[j]], tb * L[j])
-    # the neck's plane, level with the shoulders, would take a T-posed arm: it hands over to
-    # the neck only near the neck's bone (NECK_RADIUS)
-    half_width = 0.5 * float(np.linalg.norm(joints[IDX["left_upperarm"]] -
-                                            joints[IDX["right_upperarm"]]))
-    out["neck"] = out["neck"] * _near_segment(points, joints[IDX["neck"]], tails[IDX["neck"]],
-                                              NECK_RADIUS[0] * half_width,
-                                              NECK_RADIUS[1] * half_width)
-    hip_gap = float(np.linalg.norm(joints[IDX["left_thigh"]] - joints[IDX["right_thigh"]]))
-    m_left = _ramp(points, planes["left_midline"], MIDLINE_BAND * hip_gap,
-                   MIDLINE_BAND * hip_gap)
-    for s in _SIDES:
-        thigh, calf, foot = (f"{s}_{p}" for p in ("thigh", "calf", "foot"))
-        hip = _ramp(points, planes[thigh], band * L[thigh], band * L[thigh])
-        out[f"{s}_leg"] = hip * (m_left if s == "left" else 1.0 - m_left)
-        out[calf] = _ramp(points, planes[calf], hinge * L[thigh], hinge * L[calf])
-        out[foot] = _ramp(points, planes[foot], END_BAND[0] * L[calf], END_BAND[1] * L[foot])
-        sh, ua, la, hand = (f"{s}_{p}" for p in ("shoulder", "upperarm", "lowerarm", "hand"))
-        three_fifths = _ramp(points, planes[sh], tb * L["uppertrunk"], tb * L[sh])
-        shoulder = _ramp(points, planes[ua], tb * L[sh], band * L[ua])
-        # past ARM_ALONG[1] of the way down the upper arm the attachment is whole whatever
-        # side of the shoulder plane (a heavy arm's inner elbow lies medial of it) ...
-        j_ua = joints[IDX[ua]]
-        axis = tails[IDX[ua]] - j_ua
-        u_ua = (points - j_ua) @ axis / max(float(axis @ axis), 1e-12)
-        along = np.clip((u_ua - ARM_ALONG[0]) / (ARM_ALONG[1] - ARM_ALONG[0]), 0.0, 1.0)
-        shoulder = 1.0 - (1.0 - shoulder) * (1.0 - along)
-        # ... and off the upper arm's own region it holds only near the arm's bone
-        # (ARM_RADIUS): the shoulder plane runs on down the side of the trunk
-        near_arm = _near_segment(points, j_ua, tails[IDX[ua]], ARM_RADIUS[0] * L[ua],
-                                 ARM_RADIUS[1] * L[ua])
-        # the 3/5 plane tilts up towards the midline and down the side of the trunk: it hands
-        # the trunk to the clavicle only near the clavicle's bone, and not where the neck's
-        # switch has taken over (the back of the head is beyond the plane too)
-        near_clavicle = _near_segment(points, joints[IDX[sh]], tails[IDX[sh]],
-                                      CLAVICLE_RADIUS[0] * L[sh], CLAVICLE_RADIUS[1] * L[sh])
-        girdle = three_fifths * near_clavicle * (1.0 - out["neck"])
-        out[f"{s}_girdle"] = girdle
-        out[ua] = shoulder * near_arm
-        out[f"{ua}_own"] = shoulder
-        out[la] = _ramp(points, planes[la], hinge * L[ua], hinge * L[la])
-        out[hand] = _ramp(points, planes[hand], END_BAND[0] * L[la], END_BAND[1] * L[hand])
-    return out
+class _Switches:
+    """The switches at some points (n, 3), each computed when first asked for."""
+
+    def __init__(self, points: np.ndarray, planes: Mapping[str, Plane], joints: np.ndarray,
+                 tails: np.ndarray, band: float, hinge: float) -> None:
+        self.P, self.planes, self.joints, self.tails = points, planes, joints, tails
+        self.band, self.hinge = band, hinge
+        length = np.linalg.norm(tails - joints, axis=1)
+        self.L = {n: float(length[i]) for i, n in enumerate(JOINT_NAMES)}
+        self._cache: dict[str, np.ndarray] = {}
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        if key not in self._cache:
+            self._cache[key] = self._compute(key)
+        return self._cache[key]
+
+    def _compute(self, key: str) -> np.ndarray:
+        P, planes, joints, tails, L = self.P, self.planes, self.joints, self.tails, self.L
+        band, hinge, tb = self.band, self.hinge, TRUNK_BAND
+        if key in ("lowertrunk", "uppertrunk", "head"):
+            return _ramp(P, planes[key], tb * L[JOINT_PARENT[key]], tb * L[key])
+        if key == "neck":
+            # the neck's plane, level with the shoulders, would take a T-posed arm: it hands
+            # over to the neck only near the neck's bone (NECK_RADIUS)
+            half_width = 0.5 * float(np.linalg.norm(joints[IDX["left_upperarm"]] -
+                                                    joints[IDX["right_upperarm"]]))
+            return (_ramp(P, planes["neck"], tb * L["uppertrunk"], tb * L["neck"]) *
+                    _near_segment(P, joints[IDX["neck"]], tails[IDX["neck"]],
+                                  NECK_RADIUS[0] * half_width, NECK_RADIUS[1] * half_width))
+        if key == "midline":
+            hip_gap = float(np.linalg.norm(joints[IDX["left_thigh"]] -
+                                           joints[IDX["right_thigh"]]))
+            return _ramp(P, planes["left_midline"], MIDLINE_BAND * hip_gap,
+                         MIDLINE_BAND * hip_gap)
+        side, part = key.split("_", 1)
+        if part == "leg":
+            thigh = f"{side}_thigh"
+            hip = _ramp(P, planes[thigh], band * L[thigh], band * L[thigh])
+            return hip * (self["midline"] if side == "left" else 1.0 - self["midline"])
+        if part == "calf":
+            return _ramp(P, planes[key], hinge * L[f"{side}_thigh"], hinge * L[key])
+        if part == "foot":
+            return _ramp(P, planes[key], END_BAND[0] * L[f"{side}_calf"], END_BAND[1] * L[key])
+        if part == "lowerarm":
+            return _ramp(P, planes[key], hinge * L[f"{side}_upperarm"], hinge * L[key])
+        if part == "hand":
+            return _ramp(P, planes[key], END_BAND[0] * L[f"{side}_lowerarm"],
+                         END_BAND[1] * L[key])
+        sh, ua = f"{side}_shoulder", f"{side}_upperarm"
+        if part == "girdle":
+            # the 3/5 plane tilts up towards the midline and down the side of the trunk: it
+            # hands the trunk to the clavicle only near the clavicle's bone, and not where the
+            # neck's switch has taken over (the back of the head is beyond the plane too)
+            three_fifths = _ramp(P, planes[sh], tb * L["uppertrunk"], tb * L[sh])
+            near_clavicle = _near_segment(P, joints[IDX[sh]], tails[IDX[sh]],
+                                          CLAVICLE_RADIUS[0] * L[sh], CLAVICLE_RADIUS[1] * L[sh])
+            return three_fifths * near_clavicle * (1.0 - self["neck"])
+        if part == "upperarm_own":
+            # past ARM_ALONG[1] of the way down the upper arm the attachment is whole
+            # whatever side of the shoulder plane (a heavy arm's inner elbow lies medial of it)
+            shoulder = _ramp(P, planes[ua], tb * L[sh], band * L[ua])
+            j_ua = joints[IDX[ua]]
+            axis = tails[IDX[ua]] - j_ua
+            u_ua = _dot(P - j_ua, axis) / max(float(axis @ axis), 1e-12)
+            along = np.clip((u_ua - ARM_ALONG[0]) / (ARM_ALONG[1] - ARM_ALONG[0]), 0.0, 1.0)
+            return 1.0 - (1.0 - shoulder) * (1.0 - along)
+        if part == "upperarm":
+            # ... and off the upper arm's own region it holds only near the arm's bone
+            # (ARM_RADIUS): the shoulder plane runs on down the side of the trunk
+            return self[f"{ua}_own"] * _near_segment(P, joints[IDX[ua]], tails[IDX[ua]],
+                                                     ARM_RADIUS[0] * L[ua],
+                                                     ARM_RADIUS[1] * L[ua])
+        raise KeyError(key)
 
 
 def blend_weights(vertices: np.ndarray, region: np.ndarray, u: np.ndarray, joints: np.ndarray,
@@ -320,18 +353,23 @@ def blend_weights(vertices: np.ndarray, region: np.ndarray, u: np.ndarray, joint
         planes = skeleton_planes(joints, tails)
     kept = region >= 0
     reg = np.where(kept, region, 0).astype(np.int64)
-    sw = _switch_values(V, planes, np.asarray(joints, float), np.asarray(tails, float), band,
-                        hinge_band)
-    # a switch outside the regions that evaluate it is fixed: 1 inside its subtree, else 0
-    for k, (evaluated, subtree) in SWITCHES.items():
-        ev = np.zeros(len(JOINT_NAMES), dtype=bool)
-        ev[[IDX[r] for r in evaluated]] = True
+    J, T = np.asarray(joints, float), np.asarray(tails, float)
+    # a switch outside the regions that evaluate it is fixed: 1 inside its subtree, else 0;
+    # each region evaluates its own switches on its own vertices
+    sw: dict[str, np.ndarray] = {}
+    for k, (_, subtree) in SWITCHES.items():
         fixed = np.zeros(len(JOINT_NAMES))
         fixed[[IDX[r] for r in subtree]] = 1.0
-        sw[k] = np.where(ev[reg], sw[k], fixed[reg])
-    for s in _SIDES:
-        ua = f"{s}_upperarm"
-        sw[ua] = np.where(reg == IDX[ua], sw.pop(f"{ua}_own"), sw[ua])
+        sw[k] = fixed[reg]
+    for r in np.unique(reg[kept]):
+        sel = np.flatnonzero(kept & (reg == r))
+        values = _Switches(V[sel], planes, J, T, band, hinge_band)
+        name = JOINT_NAMES[r]
+        for k, evaluated in EVALUATED.items():
+            if name in evaluated:
+                # the upper arm's own region takes its switch without the near-the-bone gate
+                own = k == name and k.endswith("_upperarm")
+                sw[k][sel] = values[f"{k}_own" if own else k]
     W = np.zeros((n, len(JOINT_NAMES)))
     limbs = ("left_leg", "right_leg", "left_arm", "right_arm", "neck")
     # an arm is reached beyond its girdle switch (the clavicle's) or its shoulder switch
@@ -364,8 +402,13 @@ def blend_weights(vertices: np.ndarray, region: np.ndarray, u: np.ndarray, joint
             W[:, IDX[b]] = mass * (1.0 - on)
             mass = mass * on
     W[~kept] = 0.0
-    order = np.argsort(-W, axis=1, kind="stable")[:, :N_INFLUENCES]
-    wt = np.take_along_axis(W, order, 1)
+    # the four largest of each row (argpartition works on each row alone, so a subset of
+    # vertices gets the same answer as the whole), then those four by weight
+    top = np.argpartition(-W, N_INFLUENCES - 1, axis=1)[:, :N_INFLUENCES]
+    wt = np.take_along_axis(W, top, 1)
+    by_weight = np.argsort(-wt, axis=1, kind="stable")
+    order = np.take_along_axis(top, by_weight, 1)
+    wt = np.take_along_axis(wt, by_weight, 1)
     s = wt.sum(axis=1, keepdims=True)
     wt = np.where(s > 0, wt / np.where(s > 0, s, 1.0), 0.0)
     bones = np.where(wt > 0, order, 0).astype(np.int16)
