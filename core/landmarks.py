@@ -297,7 +297,8 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
 #: segments' shares of the stature on the fit set (scripts/fit_landmark_heights.py): mean, sd
 SEGMENT_PROPORTIONS = {"leg": (0.473, 0.014), "trunk": (0.263, 0.017), "neck": (0.264, 0.026)}
 #: which segment a landmark's height is a share of
-_SHARE_OF = {"hip": "leg", "knee": "leg", "ankle": "leg", "waist": "trunk", "chest": "trunk", "neck": "neck"}
+_SHARE_OF = {"hip": "leg", "knee": "leg", "ankle": "leg", "waist": "trunk", "chest": "trunk",
+             "neck": "neck"}
 #: left and right of a symmetric stance agree in height within about this (metres)
 SYMMETRY_TOLERANCE = 0.03
 
@@ -666,7 +667,8 @@ def _nearest_section_point(Vk: np.ndarray, axis: np.ndarray, y: float, sc: float
     """The surface point at height ``y`` nearest the joint: the limb's centre there moved
     back by ``posterior`` of its depth."""
     c = point_at_height(axis, y)
-    m = (np.abs(Vk[:, 1] - y) < 0.006 * sc) & (np.linalg.norm((Vk - c)[:, [0, 2]], axis=1) < 0.1 * sc)
+    m = np.abs(Vk[:, 1] - y) < 0.006 * sc
+    m &= np.linalg.norm((Vk - c)[:, [0, 2]], axis=1) < 0.1 * sc
     q = Vk[m]
     if len(q) == 0:
         return c

@@ -86,7 +86,8 @@ def evaluate(paths: list[Path], *, per_scan: bool = False) -> dict:
             dy = float(p[1] - truth[1])
             rows.setdefault(name, []).append((path.stem, dist, dy, float(lm.confidence)))
             if per_scan or dist > 0.03:
-                bad.append(f"{name} {dist * 1000:.0f}mm(dy {dy * 1000:+.0f}, c {lm.confidence:.2f})")
+                bad.append(f"{name} {dist * 1000:.0f}mm(dy {dy * 1000:+.0f}, "
+                           f"c {lm.confidence:.2f})")
         miss = dict(getattr(analysis, "missing", {}) or {})
         for name, why in miss.items():
             missing.setdefault(name, []).append(path.stem)

@@ -4,9 +4,9 @@
 Usage: scripts/fit_landmark_heights.py
 
 The waist and chest are clicked at the heights of the lumbar and thoracic spine joints, the
-neck at the base of the neck, the hip at the hip joint, the knee at the knee joint (make_landmarks.py).  None has a
-sharp cue on a horizontal slice, so each is placed at a fixed share of a segment that
-detection measures on the body itself:
+neck at the base of the neck, the hip at the hip joint, the knee at the knee joint
+(make_landmarks.py).  None has a sharp cue on a horizontal slice, so each is placed at a
+fixed share of a segment that detection measures on the body itself:
 
 - hip    : share of the crotch height (above 1: the hip joint is above the crotch)
 - knee   : share of the crotch height (the leg's own length, floor to crotch)
@@ -51,7 +51,8 @@ def measure() -> dict:
             continue
         ref = ml.landmarks(str(path))
         y = lambda n: float(ns.frame.to_internal(np.asarray(ref[n]["position"]))[1])  # noqa
-        row = {"floor": 0.0, "crotch": a.crotch_y, "armpit": float(np.mean(list(a.armpit_y.values()))),
+        row = {"floor": 0.0, "crotch": a.crotch_y,
+               "armpit": float(np.mean(list(a.armpit_y.values()))),
                "top": float(ns.vertices[ns.kept][:, 1].max())}
         row.update({"hip": 0.5 * (y("left_hip") + y("right_hip")),
                     "knee": 0.5 * (y("left_knee") + y("right_knee")),

@@ -100,8 +100,8 @@ def test_scan_in_parts_stature_is_the_whole_body():
     path = SCANS / "female_in_parts_30k.ply"
     ns = normalize_scan(*load_mesh(path))
     truth = json.loads(path.with_suffix(".truth.json").read_text())
-    assert ns.height == pytest.approx(truth["height"] * {"m": 1, "cm": 0.01, "mm": 0.001}[truth["units"]],
-                                      abs=0.01)
+    metres = {"m": 1.0, "cm": 0.01, "mm": 0.001}[truth["units"]]
+    assert ns.height == pytest.approx(truth["height"] * metres, abs=0.01)
 
 
 @pytest.mark.skipif(not SCANS.is_dir(), reason="../shared/scans is absent (a user's clone)")
