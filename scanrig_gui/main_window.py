@@ -20,6 +20,7 @@ it asks for a folder instead.
 from __future__ import annotations
 
 import html
+import importlib.resources
 import inspect
 import os
 from pathlib import Path
@@ -72,8 +73,15 @@ def read_landmarks(path, *, units: str | None = None) -> dict[str, np.ndarray]:
 
 
 def bundled_folders() -> list[Path]:
-    """The folders the bundled sample is installed in (Save never writes there)."""
-    return [Path(p).resolve() for p in RESOURCE_DIRS if Path(p).is_dir()]
+    """The folders the bundled sample is installed in (Save never writes there): those
+    ``scanrig-gui`` looks for it in, and the packages' own ``resources``."""
+    folders = [Path(p) for p in RESOURCE_DIRS]
+    for package in ("scanrig", "scanrig_gui"):
+        try:
+            folders.append(Path(str(importlib.resources.files(package) / "resources")))
+        except (ModuleNotFoundError, TypeError):
+            continue
+    return [p.resolve() for p in folders if p.is_dir()]
 
 
 def is_bundled(path) -> bool:

@@ -321,7 +321,10 @@ def test_save_after_opening_a_rig_writes_over_that_rig(qtbot, window, tmp_path, 
 
 def test_save_of_the_bundled_sample_asks_where(qtbot, window, monkeypatch, tmp_path):
     import scanrig_gui.main_window as main_window
+    from conftest import source_scan
 
+    sample = source_scan()
+    assert main_window.is_bundled(sample) == (sample.parent.name == "resources")
     folder = window.session.scan_path.parent
     monkeypatch.setattr(main_window, "RESOURCE_DIRS", (folder,))     # as if installed there
     listing = sorted(p.name for p in folder.iterdir())
