@@ -51,6 +51,8 @@ from scanrig.skeleton_def import LANDMARK_NAMES
 
 BAD_MM = 50.0
 GOOD_MM = 25.0
+#: codes that come from detection's own doubts rather than from the rig's shape
+CONFIDENCE_CODES = {"low_confidence", "missing_landmarks"}
 UNITS = {"mm": 1000.0, "cm": 100.0, "m": 1.0}
 
 
@@ -126,6 +128,8 @@ def make_variant(scan: Path, frame, rng: np.random.Generator, work: Path, k: int
     v, f = load_mesh(scan)
     truth = truth_of(scan)
     scale = rng.uniform(0.85, 1.25, 3)                      # width, height, depth
+    stature = float(truth["height"]) / UNITS[truth["units"]]
+    scale[1] = min(scale[1], 2.45 / stature)                # people of 1.0-2.4 m (issue 9)
     yaw = rng.uniform(0.0, 2 * np.pi)
     units = str(rng.choice([u for u in UNITS if u != truth["units"]]))
     up = "z" if truth.get("up", "y").lstrip("-") == "y" else "y"
@@ -261,10 +265,16 @@ def summary(results: list[Outcome]) -> dict:
     for o in results:
         for c in o.codes:
             codes[c] = codes.get(c, 0) + 1
+
+    def by_shape(o: Outcome) -> bool:
+        return bool(set(o.codes) - CONFIDENCE_CODES)
+
     return {
         "rigs": len(results),
         "bad": len(bad), "bad_warned": sum(bool(o.codes) for o in bad),
         "good": len(good), "good_warned": sum(bool(o.codes) for o in good),
+        "bad_warned_by_shape": sum(by_shape(o) for o in bad),
+        "good_warned_by_shape": sum(by_shape(o) for o in good),
         "good_eval": len(good_eval), "good_eval_warned": sum(bool(o.codes) for o in good_eval),
         "missed": [f"{o.name} ({o.kind}): {o.worst} {o.eval_max:.0f} mm" for o in bad
                    if not o.codes],
@@ -317,6 +327,9 @@ def main(argv: list[str] | None = None) -> int:
           f" ({s['good_warned'] / max(s['good'], 1):.0%})")
     print(f"good on the evaluated joints (< {GOOD_MM:.0f} mm): {s['good_eval']}, warned "
           f"{s['good_eval_warned']} ({s['good_eval_warned'] / max(s['good_eval'], 1):.0%})")
+    print(f"by the rig's shape alone (not counting {', '.join(sorted(CONFIDENCE_CODES))}): "
+          f"bad warned {s['bad_warned_by_shape']} of {s['bad']}, good warned "
+          f"{s['good_warned_by_shape']} of {s['good']}")
     print("missed:", "; ".join(s["missed"]) or "none")
     print("rigs per warning code:", s["codes"])
     if args.json:
