@@ -27,16 +27,16 @@ from .segmentation import (SIDES, LimbTrace, Segmentation, find_arm_tips, find_l
 from .slicing import slice_mesh
 
 #: heights of the landmarks without a sharp slice cue, as shares of segments measured on
-#: the body itself (scripts/fit_landmark_heights.py: least squares on the first ten
-#: reference scans, held-out median height error 5-15 mm; the neck's 28 mm): knee and ankle
+#: the body itself (scripts/fit_landmark_heights.py: the mean share on the first ten
+#: reference scans; held-out median height error 5-19 mm, the neck's 29 mm): knee and ankle
 #: on floor -> crotch (the leg's own length), waist and chest on crotch -> armpit, neck on
 #: armpit -> head top; the hip landmark (at the hip joint's height) on floor -> crotch too
 HIP_ON_LEG = 1.079
 KNEE_ON_LEG = 0.653
 ANKLE_ON_LEG = 0.089
-WAIST_ON_TRUNK = 0.447
-CHEST_ON_TRUNK = 0.991
-NECK_ABOVE_ARMPIT = 0.419
+WAIST_ON_TRUNK = 0.440
+CHEST_ON_TRUNK = 0.976
+NECK_ABOVE_ARMPIT = 0.410
 # neck base and skull base along crotch -> head top (from the same tables: shoulder 0.818 H,
 # chin 0.870 H, crotch ~0.47 H; expressed on the trunk so that it follows the body's own
 # crotch and head top)
@@ -295,7 +295,7 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
 
 
 #: segments' shares of the stature on the fit set (scripts/fit_landmark_heights.py): mean, sd
-SEGMENT_PROPORTIONS = {"leg": (0.473, 0.014), "trunk": (0.263, 0.017), "neck": (0.264, 0.026)}
+SEGMENT_PROPORTIONS = {"leg": (0.473, 0.014), "trunk": (0.267, 0.017), "neck": (0.260, 0.023)}
 #: which segment a landmark's height is a share of
 _SHARE_OF = {"hip": "leg", "knee": "leg", "ankle": "leg", "waist": "trunk", "chest": "trunk",
              "neck": "neck"}
