@@ -204,9 +204,10 @@ PIECE_MIN_SHARE = 0.01
 
 
 def body_pieces(vertices: np.ndarray, component: np.ndarray, axis: int) -> np.ndarray:
-    """The components that make up the body: the largest, and every sizeable piece within
-    ``PIECE_GAP`` of the largest's height of it (repeatedly, so a leg joined to a trunk
-    joined to the head counts), except flat plates (a floor).
+    """The components that make up the body: the largest, every sizeable piece whose middle
+    lies within its footprint (above or below it), and every sizeable piece within
+    ``PIECE_GAP`` of the largest's height of those (repeatedly, so an arm beside a trunk
+    counts), except flat plates (a floor).
 
     vertices : (n, 3) float64 source frame; component : (n,) int64 from
     :func:`mesh_components` (0 the largest); axis : the up axis.
@@ -226,8 +227,15 @@ def body_pieces(vertices: np.ndarray, component: np.ndarray, axis: int) -> np.nd
         if ext[axis] < gap and ext[lateral].max() > 3.0 * gap:
             continue                                    # a floor plate
         cand.append((int(c), q))
-    chosen = [0]
-    body = main
+    # a piece under or over the largest (inside its footprint) is part of the body however
+    # far below it lies: a leg exported apart from the trunk
+    lo, hi = main[:, lateral].min(axis=0), main[:, lateral].max(axis=0)
+    mids = [np.median(q[:, lateral], axis=0) for _, q in cand]
+    under = [cq for cq, m in zip(cand, mids) if np.all((m > lo) & (m < hi))]
+    chosen = [0] + [c for c, _ in under]
+    body = np.concatenate([main] + [q for _, q in under])
+    taken = set(chosen)
+    cand = [(c, q) for c, q in cand if c not in taken]
     while cand:
         tree = cKDTree(body[:: max(1, len(body) // 20000)])
         near = [(c, q) for c, q in cand

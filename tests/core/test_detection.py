@@ -80,7 +80,9 @@ def test_trace_limb_keeps_a_coarse_limb_whole():
 
 def test_scan_in_parts_is_one_body():
     trunk = cylinder(0.15, 0.8, 1.6)
-    legs = [cylinder(0.06, 0.0, 0.795, center=(x, 0.0)) for x in (-0.08, 0.08)]
+    # one leg 5 mm below the trunk, the other 20 cm below (within its footprint)
+    legs = [cylinder(0.06, 0.0, 0.795, center=(-0.08, 0.0)),
+            cylinder(0.06, 0.0, 0.6, center=(0.08, 0.0))]
     far = cylinder(0.15, 0.0, 1.6, center=(3.0, 0.0))
     parts = [trunk, *legs, far]
     v = np.concatenate([p[0] for p in parts])
@@ -89,7 +91,7 @@ def test_scan_in_parts_is_one_body():
     comp = mesh_components(len(v), f)
     chosen = body_pieces(v, comp, axis=1)
     picked = np.isin(comp, chosen)
-    # the trunk and both legs (5 mm below it), not the piece 3 m away
+    # the trunk and both legs, not the piece 3 m away
     assert picked[:offs[3]].all() and not picked[offs[3]:].any()
     assert np.ptp(v[picked, 1]) == pytest.approx(1.6)
 
