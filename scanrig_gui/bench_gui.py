@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -190,6 +191,7 @@ def bench_drag(app, window, clock: RenderClock, *, steps: int = 40, warmup: int 
     _wait(app, lambda: _idle(window))
     return {"landmark": name, "steps": len(full),
             "drag_frame_ms_p50": _percentile(full, 50), "drag_frame_ms_p95": _percentile(full, 95),
+            "drag_frame_ms_min": min(full, default=float("nan")),
             "drag_sphere_ms_p50": _percentile(sphere, 50),
             "drag_edit_ms_p50": _percentile(edits, 50),
             "drag_frame_cpu_ms_p50": _percentile(cpu, 50)}
@@ -299,6 +301,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=5.0, help="seconds of playback")
     args = parser.parse_args(argv)
     server = start_xvfb() if not os.environ.get("DISPLAY") else None
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))     # still stop our Xvfb
     try:
         report = run(args.scan, motion=args.motion, steps=args.steps, seconds=args.seconds)
     finally:
