@@ -533,9 +533,19 @@ def read_summary(path: str | os.PathLike) -> list[dict[str, str]]:
 def _connect(address: str, timeout: float | None):
     try:
         from distributed import Client
+        from distributed.comm import parse_address, parse_host_port
+        from distributed.comm.registry import get_backend
     except ImportError:
         raise ScanRigError('--scheduler needs Dask distributed: pip install "scanrig[cluster]"'
                            ) from None
+    try:            # checked here: a Client that fails on its address lingers until exit
+        scheme, location = parse_address(address)
+        get_backend(scheme)
+        if scheme in ("tcp", "tls") and not parse_host_port(location)[0]:
+            raise ValueError("no host")
+    except ValueError as exc:
+        raise ScanRigError(f"expected a Dask scheduler address such as tcp://HOST:8786, got "
+                           f"{address!r} ({exc})") from None
     try:
         # timeout None: Dask's distributed.comm.timeouts.connect (30 s unless configured)
         kwargs = {} if timeout is None else {"timeout": timeout}

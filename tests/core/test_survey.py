@@ -394,3 +394,14 @@ def test_unreachable_scheduler_is_one_line(tmp_path):
     assert r.returncode == 2
     assert len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in r.stderr
+    for bad in ("tcp://", "localhost:port", "nosuch://host:1"):
+        r = subprocess.run(rig_cmd(SAMPLE, "-o", tmp_path, "--scheduler", bad),
+                           capture_output=True, text=True, timeout=120)
+        assert r.returncode == 2
+        assert "expected a Dask scheduler address such as tcp://HOST:8786" in _one_line(r), bad
+
+
+def _one_line(r) -> str:
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    return lines[0]
