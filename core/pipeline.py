@@ -346,7 +346,7 @@ def solve_rig(model: ScanModel, landmarks: Mapping[str, Landmark], *,
         if moved:
             recomputed.add("planes")
     if full:
-        skin = compute_skin(model, simp, joints, tails)
+        skin = compute_skin(model, simp, joints, tails, planes=planes)
     else:
         moved_bones = {n for i, n in enumerate(JOINT_NAMES)
                        if not (np.array_equal(joints[i], previous.joints[i]) and
@@ -361,7 +361,7 @@ def solve_rig(model: ScanModel, landmarks: Mapping[str, Landmark], *,
         # knows which bones each region's blend reads), and the vertices that changed region
         affected = regions_affected_by(moved_bones | changed_planes)
         affected |= {JOINT_NAMES[i] for i in relabelled if i >= 0}
-        skin = compute_skin(model, simp, joints, tails, previous=previous.skin,
+        skin = compute_skin(model, simp, joints, tails, planes=planes, previous=previous.skin,
                             affected=frozenset(affected))
     recomputed.add("weights")
     state = RigState(landmarks=dict(landmarks), joints=readonly(joints), tails=readonly(tails),
@@ -371,7 +371,8 @@ def solve_rig(model: ScanModel, landmarks: Mapping[str, Landmark], *,
 
 
 def compute_skin(model: ScanModel, simp_regions: np.ndarray, joints: np.ndarray,
-                 tails: np.ndarray, *, previous: Skin | None = None,
+                 tails: np.ndarray, *, planes: Mapping | None = None,
+                 previous: Skin | None = None,
                  affected: frozenset[str] | None = None) -> Skin:
     """Carry simplified-mesh regions to every source vertex and compute (u, r, theta) and
     blending weights there.  With ``previous`` and ``affected`` (region names), only the
@@ -381,7 +382,7 @@ def compute_skin(model: ScanModel, simp_regions: np.ndarray, joints: np.ndarray,
     region = np.where(f2s >= 0, simp_regions[np.maximum(f2s, 0)], -1).astype(np.int16)
     if previous is None or affected is None:
         u, r, theta = bone_coordinates(V, region, joints, tails)
-        bones, weights = blend_weights(V, region, u, joints, tails)
+        bones, weights = blend_weights(V, region, u, joints, tails, planes=planes)
         return Skin(region=region, bones=bones, weights=weights, u=u, r=r, theta=theta)
     ids = [JOINT_NAMES.index(a) for a in affected]
     sel = np.flatnonzero(np.isin(region, ids) | np.isin(previous.region, ids))
@@ -389,7 +390,7 @@ def compute_skin(model: ScanModel, simp_regions: np.ndarray, joints: np.ndarray,
     bones, weights = np.array(previous.bones), np.array(previous.weights)
     if sel.size:
         su, sr, st = bone_coordinates(V[sel], region[sel], joints, tails)
-        sb, sw = blend_weights(V[sel], region[sel], su, joints, tails)
+        sb, sw = blend_weights(V[sel], region[sel], su, joints, tails, planes=planes)
         u[sel], r[sel], theta[sel] = su, sr, st
         bones[sel], weights[sel] = sb, sw
     return Skin(region=region, bones=bones, weights=weights, u=u, r=r, theta=theta)

@@ -1,12 +1,13 @@
 #!/usr/bin/env python3
-"""Joint accuracy of the landmark-driven skeleton with operator-placed landmarks.
+"""Joint accuracy of the landmark-driven skeleton, with operator-placed or detected landmarks.
 
 For every scan in ../shared/scans (and the sample), the 23 landmarks come from
-../shared/tools/make_landmarks.py (where an operator clicks them); the joints are placed by
-scanrig.skeleton.place_joints on the scan's own surface and compared with the reference
-joints.  Prints per-scan median / max over the evaluated joints and a per-joint summary.
+../shared/tools/make_landmarks.py (where an operator clicks them), or with ``--auto`` from
+detection (the whole automatic pipeline, as ``scanrig rig`` runs it, units and up axis
+detected too); the joints are compared with the reference joints.  Prints per-scan median /
+max over the evaluated joints, the scans left incomplete, and a per-joint summary.
 
-    python3 scripts/eval_joints.py [SCAN.ply ...]
+    python3 scripts/eval_joints.py [--auto] [SCAN.ply ...]
 """
 from __future__ import annotations
 
@@ -57,14 +58,32 @@ def evaluate(scan: Path) -> dict[str, float]:
                      * mm) for i, n in enumerate(JOINT_NAMES) if n in truth["joints"]}
 
 
+def evaluate_auto(scan: Path) -> dict[str, float]:
+    from scanrig.pipeline import landmarks_from_model, make_rig, open_scan, solve_rig
+    truth = json.loads(scan.with_name(scan.stem + ".truth.json").read_text())
+    model = open_scan(scan)
+    if model.missing:
+        raise RuntimeError(f"incomplete: {', '.join(sorted(model.missing))}")
+    state, _, _ = solve_rig(model, landmarks_from_model(model))
+    rig = make_rig(model, state)
+    mm = {"mm": 1.0, "cm": 10.0, "m": 1000.0}[truth["units"]]
+    out = {n: float(np.linalg.norm(model.frame.to_source(rig.joints[i])
+                                   - np.asarray(truth["joints"][n])) * mm)
+           for i, n in enumerate(JOINT_NAMES) if n in truth["joints"]}
+    out["_warnings"] = len(rig.warnings)
+    return out
+
+
 def main(argv: list[str]) -> None:
+    auto = "--auto" in argv
+    argv = [a for a in argv if a != "--auto"]
     scans = [Path(a) for a in argv] or sorted((SHARED / "scans").glob("*.ply")) + [
         SHARED / "sample" / "sample_person.ply"]
     per_joint: dict[str, list[float]] = {}
     allev = []
     for scan in scans:
         try:
-            e = evaluate(scan)
+            e = evaluate_auto(scan) if auto else evaluate(scan)
         except Exception as exc:          # report and go on: this is a measuring script
             print(f"{scan.stem:28s} FAILED {type(exc).__name__}: {exc}")
             continue
@@ -72,8 +91,9 @@ def main(argv: list[str]) -> None:
         allev += ev
         worst = max(EVAL, key=lambda j: e[j])
         tr = [e[j] for j in TRUNK]
+        warn = f"  warnings {e.pop('_warnings')}" if "_warnings" in e else ""
         print(f"{scan.stem:28s} median {np.median(ev):6.1f}  max {max(ev):6.1f} ({worst})"
-              f"  trunk median {np.median(tr):6.1f}")
+              f"  trunk median {np.median(tr):6.1f}{warn}")
         for j, x in e.items():
             per_joint.setdefault(j, []).append(x)
     print(f"\nall evaluated joints: median {np.median(allev):.1f} p95 "
