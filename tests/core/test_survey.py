@@ -348,6 +348,25 @@ def test_a_killed_client_rerun_finishes_the_set_rigging_none_twice(scheduler, tm
     assert_no_partial_file(out)
 
 
+@needs_shared
+def test_ctrl_c_leaves_a_valid_summary_and_exit_130(scheduler, tmp_path):
+    scans = [SHARED_SCANS / f"{n}.ply" for n in ("male_coarse_25k_floor", "adult_male",
+                                                 "adult_female", "child")]
+    out = tmp_path / "survey"
+    proc = subprocess.Popen(rig_cmd(*scans, "-o", out, "--scheduler", scheduler),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait_for(lambda: len(rows(out)) >= 1, proc, what="a row in summary.csv")
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr
+    assert stderr.strip().splitlines() == ["scanrig: interrupted"]
+    got = rows(out)
+    assert 1 <= len(got) < 4 and all(r["status"] == "rigged" for r in got.values())
+    printed = {Path(ln.split()[1]).name[: -len(".rig.json")] for ln in stdout.splitlines()
+               if ln.startswith("rigged ")}
+    assert printed <= set(got)               # lines wait for the scans before them
+
+
 def test_a_bad_scan_is_one_refused_row_and_exit_2(scheduler, tmp_path):
     scan = tmp_path / "sample_person.ply"
     scan.write_bytes(SAMPLE.read_bytes())
