@@ -68,10 +68,10 @@ class JointConstants:
         ("shoulder", (0.0009, -0.0017, 0.0017)),
         ("elbow", (0.006, 0.0007, -0.1774)),
         ("wrist", (0.1209, -0.0018, -0.0946)),
-        ("hip", (0.6298, 0.0131, -0.2237)),
+        ("hip", (0.6298, 0.0131, -0.2415)),
         ("knee", (0.0973, -0.0244, -0.0327)),
         ("ankle", (-0.0808, 0.0007, -0.0864)),
-        ("pelvis", (0.0, 0.0069, 0.0055)),
+        ("pelvis", (0.0, 0.0069, 0.0056)),
         ("lowertrunk", (0.0, 0.0278, -0.2813)),
         ("uppertrunk", (0.0, 0.0142, -0.3471)),
         ("neck", (0.0, -0.0054, -0.2061)),
@@ -105,7 +105,7 @@ for _s in ("left", "right"):
         f"{_s}_upperarm": (f"{_s}_acromion", f"{_s}_armpit", f"{_s}_elbow"),
         f"{_s}_lowerarm": (f"{_s}_elbow", f"{_s}_acromion", f"{_s}_wrist"),
         f"{_s}_hand": (f"{_s}_wrist", f"{_s}_acromion", f"{_s}_elbow", f"{_s}_fingertip"),
-        f"{_s}_thigh": ("left_hip", "right_hip", f"{_s}_knee", "crotch"),
+        f"{_s}_thigh": ("left_hip", "right_hip", "crotch"),
         f"{_s}_calf": (f"{_s}_knee", "crotch"),
         f"{_s}_foot": (f"{_s}_ankle", "crotch"),
     })
@@ -199,8 +199,9 @@ def shoulder_joint(body: BodySurface, landmarks: Mapping[str, np.ndarray], side:
 
 def thigh_axis(body: BodySurface, landmarks: Mapping[str, np.ndarray], side: str
                ) -> tuple[np.ndarray, np.ndarray, float, float]:
-    """The upper thigh's axis: least-squares line through its section centres between the
-    knee and just below the crotch, on its own side of the crotch.
+    """The upper thigh's axis: least-squares line through its section centres in the upper
+    half of the thigh, on its own side of the crotch (from the crotch and hip landmarks only,
+    so a knee edit does not move the hip).
 
     Returns (point (3,) on the axis at the crotch's height, unit direction (3,) upward,
     median width, median depth of those sections).
@@ -208,14 +209,14 @@ def thigh_axis(body: BodySurface, landmarks: Mapping[str, np.ndarray], side: str
     L = {k: np.asarray(v, float) for k, v in landmarks.items()}
     sign = _sign(side)
     H = body.height
-    crotch, knee = L["crotch"], L[f"{side}_knee"]
-    y_lo = knee[1] + 0.45 * (crotch[1] - knee[1])
+    crotch, hip = L["crotch"], L[f"{side}_hip"]
+    # the upper half of the thigh: from a quarter of the crotch's height below it to just
+    # under it, found around the point halfway out to this side's hip landmark
+    y_lo = 0.75 * crotch[1]
     y_hi = crotch[1] - 0.03 * H
     ys = np.linspace(y_lo, max(y_hi, y_lo + 1e-3), 8)
     centres, sizes = [], []
-    kc = body.horizontal(knee[1], knee, max_radius=MAX_DIAMETER["knee"] * H,
-                         side=(sign, crotch[0]))
-    k_centre, _, _ = _centre_or(kc, knee)
+    k_centre = np.array([0.5 * (crotch[0] + hip[0]), crotch[1], crotch[2]])
     for y in ys:
         guess = np.array([k_centre[0], y, k_centre[2]])
         s = body.horizontal(y, guess, max_radius=0.5 * MAX_DIAMETER["thigh"] * H,
