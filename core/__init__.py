@@ -21,7 +21,7 @@ if TYPE_CHECKING:
 __version__ = "0.1.0"
 
 __all__ = ["RigSession", "rig_scan", "ScanRigError", "ScanError", "LandmarkError",
-           "RigFileError", "MotionError", "ExportError", "ScanFileNotFound", "__version__"]
+           "RigFileError", "MotionError", "ExportError", "ScanFileNotFound"]
 
 _LAZY = {"RigSession": "session", "rig_scan": "pipeline"}
 

@@ -1,7 +1,6 @@
 """Surveys: many scans rigged on a Dask LocalCluster (2 worker processes) through
 ``scanrig rig --scheduler``, resumed, and surviving a killed worker or a killed client;
 and the pure parts of scanrig.survey (inputs, header sizes, summary, crash counting)."""
-import csv
 import json
 import os
 import signal
