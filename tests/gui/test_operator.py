@@ -489,3 +489,13 @@ def test_nothing_breaks_while_the_rig_is_incomplete(qtbot, incomplete_window, fa
     placed = [n for n in s.landmark_info if s.landmark_info[n].source == "manual"]
     qtbot.waitUntil(lambda: all(n in s2.landmark_info for n in placed), timeout=5000)
     assert not s2.complete and last in s2.missing
+
+
+def test_hovering_a_landmark_names_it(qtbot, window):
+    name = grabbable_landmark(window)
+    x, y = np.round(landmark_display(window, name))
+    widget = window.viewport.plotter.interactor
+    qtbot.mouseMove(widget, QPoint(int(x), int(widget.height() - 1 - y)))
+    qtbot.waitUntil(lambda: window.statusBar().currentMessage().startswith(f"{name}: "),
+                    timeout=3000)
+    assert window.handles.hover_name == name
