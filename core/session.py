@@ -384,17 +384,32 @@ class RigSession:
             pos[n] = np.asarray(p, dtype=np.float64)
         return self.set_landmarks(pos)
 
-    def save(self, out_dir: str | Path | None = None) -> dict[str, Path]:
+    def save(self, out_dir: str | Path | None = None, *, name: str | None = None
+             ) -> dict[str, Path]:
         """Write the same files as ``scanrig rig`` (atomically) into ``out_dir`` (default:
-        beside the scan)."""
+        beside the scan), named ``name`` (default: the scan's stem).  Raises LandmarkError
+        while landmarks are missing (see :meth:`save_landmarks`)."""
         if self.rig is None:
             raise LandmarkError("cannot save the rig yet: place the missing landmarks "
                                 f"{', '.join(self.missing)} first")
         out = Path(out_dir) if out_dir is not None else self.scan_path.parent
-        paths = save_outputs(self.rig, out, name=scan_stem(self.scan_path))
+        paths = save_outputs(self.rig, out, name=name or scan_stem(self.scan_path))
         self.rig_path = paths["rig"]
         self._clean_top = self._stack.top
         return paths
+
+    def save_landmarks(self, out_dir: str | Path | None = None, *, name: str | None = None
+                       ) -> Path:
+        """Write the placed landmarks (complete or not) as ``NAME.mrk.json`` (3D Slicer
+        markups, the scan's frame and units; atomic) and mark the edits saved: ``scanrig rig
+        SCAN --landmarks NAME.mrk.json`` or the window reads them back."""
+        from .markups import write_markups
+        out = Path(out_dir) if out_dir is not None else self.scan_path.parent
+        stem = name or scan_stem(self.scan_path)
+        path = out / f"{stem}.mrk.json"
+        write_markups(path, self.landmarks, units=self.units, name=stem)
+        self._clean_top = self._stack.top
+        return path
 
 
 def rest_pose_bvh(rig: Rig):

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import html
 import importlib.resources
-import inspect
 import os
 from pathlib import Path
 from typing import Callable
@@ -700,19 +699,14 @@ class MainWindow(QMainWindow):
         name = None
         if s.rig_path is not None and Path(s.rig_path).parent.resolve() == folder.resolve():
             name = scan_stem(s.rig_path)
-        if name is not None and name != scan_stem(s.scan_path) \
-                and "name" in inspect.signature(s.save).parameters:
-            return s.save(folder, name=name)
-        return s.save(folder)
+        return s.save(folder, name=name)
 
     def _save_landmarks(self, folder: Path) -> bool:
         """No rig yet: write the placed landmarks as NAME.mrk.json in ``folder``."""
-        from scanrig.markups import write_markups
-
         s = self.session
         name = scan_stem(s.rig_path if s.rig_path is not None else s.scan_path)
-        path = folder / f"{name}.mrk.json"
-        if self._call(write_markups, path, s.landmarks, units=s.units, name=name) is None:
+        path = self._call(s.save_landmarks, folder, name=name)
+        if path is None:
             return False
         missing = session_missing(s)
         self.statusBar().showMessage(

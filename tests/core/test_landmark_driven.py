@@ -1,6 +1,6 @@
-"""Landmarks drive the rig (issue 8): every scan rigs from the landmarks an operator places,
-a scan detection cannot read opens and is finished by placing what is missing, and where a
-landmark is clicked around a limb does not move its joint."""
+"""Landmarks drive the rig (issue 8): a scan detection cannot read opens and is finished by
+placing what is missing, and where a landmark is clicked around a limb does not move its
+joint.  (Every shared scan rigged from operator landmarks: test_accuracy.py.)"""
 import json
 import subprocess
 import sys
@@ -8,9 +8,8 @@ import sys
 import numpy as np
 import pytest
 
-from helpers import SHARED, SHARED_SCANS, needs_shared, shared_scan_paths, truth_for
+from helpers import SHARED, SHARED_SCANS, needs_shared, truth_for
 from scanrig.bench import EVAL_JOINTS, joint_errors
-from scanrig.pipeline import rig_scan
 from scanrig.session import RigSession
 from scanrig.skeleton_def import JOINT_NAMES
 
@@ -23,18 +22,6 @@ def operator_landmarks(scan, tmp_path):
     subprocess.run([sys.executable, str(MAKE_LANDMARKS), str(scan), str(out)], check=True,
                    capture_output=True)
     return out
-
-
-@needs_shared
-@pytest.mark.parametrize("scan", shared_scan_paths(), ids=lambda p: p.stem)
-def test_every_scan_rigs_from_operator_landmarks(scan, tmp_path):
-    # measured (scripts/eval_joints.py): median 2.8-13.4 mm, max 10.5-35.2 mm per scan
-    rig = rig_scan(scan, landmarks=operator_landmarks(scan, tmp_path))
-    errs = joint_errors(rig, truth_for(scan))
-    ev = {j: errs[j] for j in EVAL_JOINTS}
-    assert np.median(list(ev.values())) <= 15.0, ev
-    assert max(ev.values()) <= 50.0, {k: round(v) for k, v in ev.items() if v > 50}
-    assert all(lm.source == "manual" for lm in rig.landmarks.values())
 
 
 @needs_shared

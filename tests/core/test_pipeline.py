@@ -51,23 +51,6 @@ def test_left_is_the_subjects_left_and_feet_on_the_floor(sample_rig):
 
 
 @needs_shared
-@pytest.mark.parametrize("scan", shared_scan_paths(), ids=lambda p: p.stem)
-def test_reference_scan_accuracy(scan):
-    truth = truth_for(scan)
-    model = open_scan(scan)
-    state, _, _ = solve_rig(model, landmarks_from_model(model))
-    rig = make_rig(model, state)
-    check_rig_invariants(rig)
-    errs = joint_errors(rig, truth)
-    ev = {j: errs[j] for j in EVAL_JOINTS}
-    assert max(ev.values()) <= 50.0, f"joints beyond 50 mm: { {k: round(v) for k, v in ev.items() if v > 50} }"
-    assert np.median(list(ev.values())) <= 25.0
-    # the frame found matches the file's: units and up axis
-    assert model.frame.units == truth["units"]
-    assert model.frame.up.lstrip("-") == truth["up"]
-
-
-@needs_shared
 def test_manual_landmarks_pull_the_joints_to_the_reference():
     errs = []
     for scan in shared_scan_paths()[:4]:

@@ -256,7 +256,7 @@ def test_an_incomplete_rig_saves_its_landmarks_only(qtbot, incomplete_window, fa
     assert markups.exists() and not failing_scan.with_name(failing_scan.stem + ".rig.json").exists()
     message = window.statusBar().currentMessage()
     assert "No rig yet" in message and markups.name in message
-    assert s.dirty, "the rig itself is still unsaved"
+    assert not s.dirty, "what was placed is saved: closing loses nothing"
 
     other = incomplete_window()
     monkeypatch.setattr(type(other), "ask_restore", lambda self, n: False)   # not the autosave

@@ -1,10 +1,11 @@
 """What an edit recomputes: docs/CONTRACTS.md's table is the code's, and edits keep to it."""
 import re
-from pathlib import Path
 
 import numpy as np
+import pytest
 
 from helpers import ROOT
+from scanrig.errors import LandmarkError
 from scanrig.session import RigSession
 from scanrig.skeleton import joints_using
 from scanrig.skeleton_def import LANDMARK_NAMES
@@ -40,3 +41,22 @@ def test_incremental_regions_and_weights_equal_a_full_recompute(sample_copy):
         assert np.array_equal(full.skin.region, s.rig.skin.region), name
         np.testing.assert_allclose(full.skin.weights, s.rig.skin.weights, atol=1e-6,
                                    err_msg=name)
+
+
+def test_saving_under_another_name_and_saving_landmarks_only(sample_copy, tmp_path):
+    s = RigSession.open(sample_copy)
+    p = s.landmark_info["left_knee"].position
+    s.move_landmark("left_knee", p + np.array([0.0, 0.02, 0.0]), internal=True)
+    paths = s.save(tmp_path, name="take2")
+    assert paths["rig"].name == "take2.rig.json" and s.rig_path == paths["rig"]
+    assert not s.dirty
+    s.apply_landmarks({"crotch": None})          # an incomplete set: no rig to save
+    with pytest.raises(LandmarkError, match="place the missing landmarks crotch"):
+        s.save(tmp_path)
+    s.move_landmark("left_knee", p, internal=True)
+    assert s.dirty
+    mrk = s.save_landmarks(tmp_path)
+    assert mrk.name == f"{sample_copy.stem}.mrk.json" and not s.dirty
+    from scanrig.rigfile import read_landmark_file
+    back = read_landmark_file(mrk, expect_units=s.units)
+    assert set(back) == set(s.landmarks) and "crotch" not in back

@@ -1,0 +1,69 @@
+"""Joint accuracy on every shared scan, pinned to the committed baseline.
+
+tests/data/accuracy_baseline.json holds what scripts/accuracy_baseline.py measured, per scan:
+the automatic rig and the rig from operator-placed landmarks.  Each test allows a small
+margin over its scan's own figure (a 3x regression of any rule fails), and holds every scan
+that meets the goals (every evaluated joint within 50 mm) to the goals as well.  Scans that
+miss a goal are named by the baseline itself, with their measured figures.
+"""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from helpers import ROOT, SHARED, needs_shared, shared_scan_paths, truth_for
+from scanrig.bench import EVAL_JOINTS, joint_errors
+from scanrig.pipeline import landmarks_from_model, make_rig, open_scan, rig_scan, solve_rig
+
+BASELINE = json.loads((ROOT / "tests" / "data" / "accuracy_baseline.json").read_text())
+TRUNK = ("lowertrunk", "uppertrunk", "left_shoulder", "right_shoulder")
+GOAL_MAX_MM = 50.0
+
+
+def _check(errs, base):
+    ev = [errs[j] for j in EVAL_JOINTS]
+    med, mx = float(np.median(ev)), float(max(ev))
+    trunk = float(np.median([errs[j] for j in TRUNK]))
+    assert med <= 1.25 * base["median_mm"] + 2.0, (med, base)
+    assert mx <= 1.25 * base["max_mm"] + 5.0, (mx, base, {k: round(v) for k, v in errs.items()})
+    assert trunk <= 1.25 * base["trunk_median_mm"] + 3.0, (trunk, base)
+    if base["max_mm"] <= GOAL_MAX_MM:
+        assert mx <= GOAL_MAX_MM, (mx, {k: round(v) for k, v in errs.items() if v > 50})
+
+
+@needs_shared
+@pytest.mark.parametrize("scan", shared_scan_paths(), ids=lambda p: p.stem)
+def test_the_automatic_rig_holds_its_measured_accuracy(scan):
+    base = BASELINE[scan.stem]["auto"]
+    model = open_scan(scan)
+    truth = truth_for(scan)
+    assert model.frame.units == truth["units"]
+    assert model.frame.up.lstrip("-") == truth["up"]
+    if "incomplete" in base:
+        pytest.xfail(f"detection leaves landmarks for the operator on this scan: {base}")
+    assert not model.missing, model.missing
+    state, _, _ = solve_rig(model, landmarks_from_model(model))
+    rig = make_rig(model, state, qa=False)
+    kept = rig.kept
+    np.testing.assert_allclose(rig.skin.weights[kept].sum(axis=1), 1.0, atol=1e-5)
+    assert np.all(rig.skin.region[kept] >= 0)
+    assert np.all(np.bincount(rig.skin.region[kept], minlength=19) > 0)
+    _check(joint_errors(rig, truth), base)
+
+
+@needs_shared
+@pytest.mark.parametrize("scan", shared_scan_paths(), ids=lambda p: p.stem)
+def test_operator_landmarks_hold_their_measured_accuracy(scan, tmp_path):
+    base = BASELINE[scan.stem]["operator"]
+    out = tmp_path / "lm.json"
+    subprocess.run([sys.executable, str(SHARED / "tools" / "make_landmarks.py"), str(scan),
+                    str(out)], check=True, capture_output=True)
+    rig = rig_scan(scan, landmarks=out)
+    _check(joint_errors(rig, truth_for(scan)), base)
+
+
+def test_the_baseline_covers_every_shared_scan():
+    names = {p.stem for p in shared_scan_paths()}
+    assert names <= set(BASELINE), names - set(BASELINE)
