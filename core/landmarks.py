@@ -33,6 +33,9 @@ from .slicing import slice_mesh
 #: armpit -> head top; the hip landmark (at the hip joint's height) on floor -> crotch too
 HIP_ON_LEG = 1.079
 KNEE_ON_LEG = 0.653
+#: the knee also as a share of the stature (same script: held-out median 6.7 mm, max 42,
+#: against 11 and 95 for the leg's share, whose agreement it is checked by)
+KNEE_ON_STATURE = 0.309
 ANKLE_ON_LEG = 0.089
 WAIST_ON_TRUNK = 0.440
 CHEST_ON_TRUNK = 0.976
@@ -297,7 +300,7 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
 #: segments' shares of the stature on the fit set (scripts/fit_landmark_heights.py): mean, sd
 SEGMENT_PROPORTIONS = {"leg": (0.473, 0.014), "trunk": (0.267, 0.017), "neck": (0.260, 0.023)}
 #: which segment a landmark's height is a share of
-_SHARE_OF = {"hip": "leg", "knee": "leg", "ankle": "leg", "waist": "trunk", "chest": "trunk",
+_SHARE_OF = {"hip": "leg", "ankle": "leg", "waist": "trunk", "chest": "trunk",
              "neck": "neck"}
 #: left and right of a symmetric stance agree in height within about this (metres)
 SYMMETRY_TOLERANCE = 0.03
@@ -544,9 +547,12 @@ def _leg_landmarks(Vk, s, trunk, t, crotch_y, sign, H):
     # leg's own length; the joint estimate above keeps its own height)
     hip_lm = _surface_extreme(_trunk_points_at(s, trunk, HIP_ON_LEG * crotch_y),
                               (sign, 0.0, 0.0))
-    ky, ay = KNEE_ON_LEG * crotch_y, ANKLE_ON_LEG * crotch_y
+    # knee: the stature's share, which measured better than the leg's on the reference
+    # bodies; the leg's share is a second cue, and their disagreement lowers the confidence
+    ky, ay = KNEE_ON_STATURE * H, ANKLE_ON_LEG * crotch_y
+    k_conf = 0.5 / (1.0 + ((KNEE_ON_LEG * crotch_y - ky) / (0.02 * H)) ** 2)
     lms = {"hip": (hip_lm, 0.6),
-           "knee": (_front_point(Vk, A, ky, sc, near_axis=True), 0.5),
+           "knee": (_front_point(Vk, A, ky, sc, near_axis=True), k_conf),
            "ankle": (_nearest_section_point(Vk, A, ay, sc, ANKLE_POSTERIOR), 0.5)}
     axis = np.concatenate([joint[None], A[A[:, 1] < hy][::-1]])
     d_leg = median_filter(t.extents[:, 0], size=5, mode="nearest")[A[:, 1] < hy][::-1]

@@ -9,7 +9,9 @@ neck at the base of the neck, the hip at the hip joint, the knee at the knee joi
 fixed share of a segment that detection measures on the body itself:
 
 - hip    : share of the crotch height (above 1: the hip joint is above the crotch)
-- knee   : share of the crotch height (the leg's own length, floor to crotch)
+- knee   : share of the crotch height (the leg's own length, floor to crotch), and share of
+           the stature (measured better on these bodies: detection uses it, and the leg's
+           share as a second cue whose disagreement lowers the knee's confidence)
 - ankle  : share of the crotch height
 - waist  : share of crotch -> armpit (the trunk below the arms)
 - chest  : share of crotch -> armpit
@@ -34,10 +36,10 @@ from eval_landmarks import _make_landmarks_module, default_scans, detect  # noqa
 FIT = ("adult_male", "adult_female", "child", "older_heavy_female", "tall_muscular_tpose",
        "thin_female_metres_yup", "male_floor_outliers_yaw30", "female_arms_close",
        "adult_male_dense", "male_hair_hole_seams")
-#: landmark -> (segment start, segment end) names: "floor", "crotch", "armpit", "top"
-SEGMENTS = {"hip": ("floor", "crotch"), "knee": ("floor", "crotch"), "ankle": ("floor", "crotch"),
-            "waist": ("crotch", "armpit"), "chest": ("crotch", "armpit"),
-            "neck": ("armpit", "top")}
+#: (landmark, segment start, segment end): "floor", "crotch", "armpit", "top" (the stature)
+SEGMENTS = [("hip", "floor", "crotch"), ("knee", "floor", "crotch"), ("knee", "floor", "top"),
+            ("ankle", "floor", "crotch"), ("waist", "crotch", "armpit"),
+            ("chest", "crotch", "armpit"), ("neck", "armpit", "top")]
 
 
 def measure() -> dict:
@@ -70,10 +72,10 @@ def main() -> int:
     print(f"evaluated on {len(rest)}: {', '.join(n for n in rows if n not in FIT)}")
     # how far a body's segments are from the fit set's proportions: the confidence of a
     # height placed by a share falls as its segment's proportion of the stature departs
-    for a, b in sorted(set(SEGMENTS.values())):
+    for a, b in sorted({(a, b) for _, a, b in SEGMENTS if b != "top" or a != "floor"}):
         prop = np.array([(r[b] - r[a]) / r["top"] for r in fit])
         print(f"segment {a}->{b}: {prop.mean():.3f} +- {prop.std(ddof=1):.3f} of the stature")
-    for name, (a, b) in SEGMENTS.items():
+    for name, a, b in SEGMENTS:
         share = lambda r: (r[name] - r[a]) / (r[b] - r[a])  # noqa: E731
         k = float(np.mean([share(r) for r in fit]))
         err = lambda rs: np.abs([r[a] + k * (r[b] - r[a]) - r[name] for r in rs]) * 1000  # noqa
