@@ -184,3 +184,31 @@ def test_every_shared_scan_detected_near_the_operators_clicks(capsys):
     for name, limit in HEIGHT_LIMITS.items():
         worst = max(res["rows"][name], key=lambda r: abs(r[2]))
         assert abs(worst[2]) <= limit, (name, worst)
+
+
+def test_what_detection_cannot_find_is_missing_with_a_reason(monkeypatch):
+    """The sample with the legs' walk failing and the arms' cues all failing: the legs' and
+    arms' landmarks are missing with reasons that name what to place; the head top, toes,
+    neck, chest and waist are still proposed."""
+    import scanrig.landmarks as landmarks
+    from scanrig.errors import ScanError as _ScanError
+    root = Path(__file__).resolve().parents[2]
+    ns = normalize_scan(*load_mesh(root / "resources" / "sample_person.ply"))
+    faces = ns.faces[ns.kept[ns.faces].all(axis=1)]
+
+    def no_legs(*args, **kwargs):
+        raise _ScanError("the legs never show as two pieces up to 0.25 m: legs and feet together")
+    monkeypatch.setattr(landmarks, "find_legs", no_legs)
+    monkeypatch.setattr(landmarks, "find_arm_tips", lambda *a, **k: {})
+    monkeypatch.setattr(landmarks, "_geodesic_arm", lambda *a, **k: None)
+    a = analyse_body(ns.vertices, unique_edges(faces), ns.kept, ns.height)
+    legs = {"crotch"} | {f"{s}_{n}" for s in ("left", "right") for n in ("hip", "knee", "ankle")}
+    arms = {f"{s}_{n}" for s in ("left", "right")
+            for n in ("fingertip", "armpit", "acromion", "elbow", "wrist")}
+    assert set(a.missing) == legs | arms
+    assert "place crotch" in a.missing["left_knee"]
+    assert "place left_armpit and left_fingertip" in a.missing["left_elbow"]
+    assert {"head_top", "left_toe", "right_toe", "neck", "chest", "waist"} <= set(a.landmarks)
+    # the parts not found have empty axes, the trunk's is there
+    assert a.axes.left_leg.shape == (0, 3) and a.axes.left_arm.shape == (0, 3)
+    assert len(a.axes.trunk) > 10
