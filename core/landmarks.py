@@ -50,6 +50,9 @@ HEAD_ON_TRUNK = 0.83
 #: than stature, hence the weak scaling in :func:`_cap`)
 SHOULDER_CAP_TOP = 0.060
 SHOULDER_CAP_SIDE = 0.053
+#: the acromion is the surface nearest a point this far (fraction of stature) above the
+#: shoulder joint, as make_landmarks.py's operator takes the top of the shoulder
+ACROMION_PROBE = 0.08
 #: beyond this elevation of the upper arm from vertical, the shoulder's side is the arm
 ABDUCTED_DEG = 45.0
 #: an arm this far from vertical or more is a T-pose arm for the shoulder's placement
@@ -506,7 +509,13 @@ def _arm_landmarks(Vk, tree, s, trunk, lt, armpit, armpit_y, sign, tpose, H):
     win = (cum > cum[ip]) & (cum <= cum[ip] + 0.25 * L) & (cum < 0.55 * L)
     iw = int(np.flatnonzero(win)[np.argmin(sizes[win])]) if win.any() else int(0.33 * len(C))
     joint, acromion = _shoulder_joint(Vk, s, trunk, C, cum, L, sign, armpit_y, tpose, H)
-    acromion = _snap(tree, Vk, acromion)
+    # the top of the shoulder as an operator takes it: the surface nearest a point well above
+    # the joint (make_landmarks.py's 0.08 H), among the points not medial of the joint by
+    # more than a neck's half width (not the neck's side)
+    probe = joint + np.array([0.0, ACROMION_PROBE * H, 0.0])
+    side_pts = Vk[(sign * (Vk[:, 0] - joint[0]) > -0.06 * H / 1.7) & (Vk[:, 1] > joint[1])]
+    acromion = (side_pts[int(np.argmin(np.linalg.norm(side_pts - probe, axis=1)))]
+                if len(side_pts) else _snap(tree, Vk, acromion))
     # elbow: midway (by arc length) between wrist and shoulder joint along the arm
     arm = np.concatenate([C, joint[None]])      # tip ... armpit, shoulder joint
     seg = np.linalg.norm(np.diff(arm, axis=0), axis=1)
