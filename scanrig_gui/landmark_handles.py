@@ -3,8 +3,8 @@
 A left press on a landmark sphere begins a drag (and is kept from the camera); every mouse
 move stores only the newest cursor position, and a zero-delay timer casts one ray under it
 onto the scan's triangles, moves the dragged sphere there at once (in place) and sends
-``session.move_landmark(name, hit, internal=True, drag_id=...)``, so a burst of mouse events
-costs one recompute and one render.  The release ends the drag: one drag is one undo step
+``session.move_landmark(name, hit, internal=True, drag_id=...)`` and redraws, so a burst of
+mouse events costs one recompute and one render.  The release ends the drag: one drag is one undo step
 (the session merges moves with the same ``drag_id``).  A press off every sphere is left to
 the camera and moves nothing; so is every press while the viewport is in pick mode.
 
@@ -147,6 +147,9 @@ class LandmarkHandles(QObject):
         hit = self.surface_at(*pending)
         if hit is not None:
             self.drag_to(hit)
+            # the edit on screen in this same turn: one render, composed together with the
+            # panels' repaints instead of after them
+            self.viewport.redraw()
 
     def drag_to(self, point: np.ndarray) -> None:
         """Move the dragged landmark to internal-frame ``point``: its sphere at once, then

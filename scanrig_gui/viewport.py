@@ -332,7 +332,10 @@ class Viewport(QWidget):
 
     def __init__(self, parent: QWidget | None = None) -> None:
         super().__init__(parent)
-        self.plotter = QtInteractor(self, auto_update=False, multi_samples=0)
+        # one headlight: the light kit's five lights cost about a quarter of a frame under
+        # llvmpipe (measured at 1600x1000: 68 -> 54 ms a render, p50)
+        self.plotter = QtInteractor(self, auto_update=False, multi_samples=0, lighting="none")
+        self.plotter.add_light(pv.Light(light_type="headlight"))
         self.plotter.set_background((0.16, 0.17, 0.2), top=(0.36, 0.38, 0.43))
         self.plotter.enable_trackball_style()
         self.plotter.renderer.SetUseOIT(False)      # see the module's docstring
