@@ -62,7 +62,8 @@ def part_radii(record: Mapping[str, tuple], height: float) -> dict[str, float]:
             return default * height
         scale = item[2]
         w, d = float(scale[0]), float(scale[2])
-        if item[0] in ("shoulder", "pelvis", "clavicle") or not (w > 0 and d > 0):
+        if item[0] in ("shoulder", "shoulder_raised", "pelvis", "clavicle") \
+                or not (w > 0 and d > 0):
             return default * height
         return 0.25 * (w + d)
 

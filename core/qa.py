@@ -193,7 +193,10 @@ _LIMB = {"upperarm": "arm", "lowerarm": "arm", "hand": "arm", "thigh": "leg", "c
 LIMB_CHAIN_NEIGHBOURS = 12
 LIMB_CHAIN_SHARE = 0.5                   # most of the nearest vertices off the limb
 
-LOW_CONFIDENCE = 0.5
+#: detection gives 0.45-0.6 to a landmark placed by its rule with no contrary evidence, and
+#: lowers it where cues disagree (notch contrast, left/right heights, unusual proportions):
+#: below 0.3 the cues disagree (knees more than 30 mm off: median 0.13; within: 0.45)
+LOW_CONFIDENCE = 0.3
 
 _IX = {n: i for i, n in enumerate(JOINT_NAMES)}
 

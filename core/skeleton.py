@@ -38,10 +38,11 @@ IDX: dict[str, int] = {n: i for i, n in enumerate(JOINT_NAMES)}
 #: the joint kinds that carry a fitted offset, and what scales each offset component:
 #: (lateral, up, forward) as fractions of (the section's width, the stature, the section's
 #: depth) for the kinds measured on a cross-section, of the stature for the others
-OFFSET_KINDS: tuple[str, ...] = ("shoulder", "elbow", "wrist", "hip", "knee", "ankle",
+OFFSET_KINDS: tuple[str, ...] = ("shoulder", "shoulder_raised", "elbow", "wrist", "hip", "knee", "ankle",
                                  "pelvis", "lowertrunk", "uppertrunk", "neck", "head",
                                  "clavicle")
-STATURE_SCALED: frozenset[str] = frozenset({"shoulder", "pelvis", "clavicle"})
+STATURE_SCALED: frozenset[str] = frozenset({"shoulder", "shoulder_raised", "pelvis",
+                                            "clavicle"})
 
 
 @dataclass(frozen=True)
@@ -55,6 +56,9 @@ class JointConstants:
               (adult_male, adult_female, child, older_heavy_female, tall_muscular_tpose,
               thin_female_metres_yup, male_floor_outliers_yaw30, female_arms_close,
               adult_male_dense, male_hair_hole_seams) and checked on the other ten.
+              'shoulder_raised' (an upper arm over RAISED_DEG from vertical) rests on the one
+              raised-arm scan among them, tall_muscular_tpose: a weak fit, checked on the
+              sample re-posed by its own rig (tests/core/test_pipeline.py).
     shoulder_cap_top, shoulder_cap_side : metres for a 1.7 m body (scaled with stature to
               the power 0.3): the humeral head's radius plus the deltoid's thickness, under
               the top and inside the side of the shoulder (Veeger 2000: humeral head radius
@@ -65,7 +69,8 @@ class JointConstants:
               (Drillis & Contini: chin 0.870 H, shoulder 0.818 H, head top 1.0 H).
     """
     offsets: tuple[tuple[str, tuple[float, float, float]], ...] = (
-        ("shoulder", (0.0009, -0.0017, 0.0017)),
+        ("shoulder", (0.0006, -0.0018, 0.0019)),
+        ("shoulder_raised", (-0.0061, 0.0047, 0.0094)),
         ("elbow", (0.006, 0.0007, -0.1774)),
         ("wrist", (0.1209, -0.0018, -0.0946)),
         ("hip", (0.6298, 0.0131, -0.2415)),
@@ -76,7 +81,7 @@ class JointConstants:
         ("uppertrunk", (0.0, 0.0142, -0.3471)),
         ("neck", (0.0, -0.0054, -0.2061)),
         ("head", (0.0, 0.0017, 0.0262)),
-        ("clavicle", (0.0011, -0.002, 0.0069)),
+        ("clavicle", (0.0012, -0.0022, 0.0068)),
     )
     shoulder_cap_top: float = 0.060
     shoulder_cap_side: float = 0.053
@@ -163,9 +168,9 @@ def shoulder_joint(body: BodySurface, landmarks: Mapping[str, np.ndarray], side:
     """The gleno-humeral joint centre from the acromion, the armpit and the elbow.
 
     A hanging arm: a cap depth under the top of the shoulder above the acromion and a cap
-    depth inside the shoulder's side at that height.  A raised arm: the centre of the upper
-    arm's section square to its axis through the armpit, raised to a cap depth under the
-    acromion when it is lower.
+    depth inside the shoulder's side at that height.  A raised arm: the point of the upper
+    arm's axis (the centres of its sections square to it between armpit and elbow) nearest
+    the acromion.
     """
     L = {k: np.asarray(v, float) for k, v in landmarks.items()}
     sign = _sign(side)
@@ -190,11 +195,21 @@ def shoulder_joint(body: BodySurface, landmarks: Mapping[str, np.ndarray], side:
             if len(band):
                 jx = sign * (float((sign * band[:, 0]).max()) - side_cap)
         return np.array([jx, jy, jz])
+    # a raised arm: the humeral head is on the upper arm's axis (its sections' centres
+    # between the armpit and the elbow), under the acromion: the paper's nearest-axis point
     axis = _unit(elbow - acro)
-    s = body.across(pit, axis, pit, max_radius=MAX_DIAMETER["upperarm"] * H)
-    centre, _, _ = _centre_or(s, 0.5 * (pit + acro))
-    centre[1] = max(centre[1], acro[1] - top_cap)
-    return centre
+    centres = []
+    for t in (0.2, 0.35, 0.5, 0.65):
+        p = pit + t * (elbow - pit)
+        sec = body.across(p, axis, p, max_radius=MAX_DIAMETER["upperarm"] * H)
+        if not sec.empty:
+            centres.append(np.array(sec.centre))
+    if len(centres) < 2:
+        return 0.5 * (pit + acro)
+    C = np.array(centres)
+    mid = C.mean(axis=0)
+    d = np.linalg.svd(C - mid)[2][0] if len(C) > 2 else _unit(C[-1] - C[0])
+    return mid + d * float((acro - mid) @ d)
 
 
 def thigh_axis(body: BodySurface, landmarks: Mapping[str, np.ndarray], side: str
@@ -291,7 +306,8 @@ def place_joints(landmarks: Mapping[str, np.ndarray], body: BodySurface, *,
         acro, elbow, wrist = L[f"{side}_acromion"], L[f"{side}_elbow"], L[f"{side}_wrist"]
         tip = L[f"{side}_fingertip"]
         if f"{side}_upperarm" in todo:
-            put(f"{side}_upperarm", "shoulder", shoulder_joint(body, L, side, c), 0.0, 0.0, sign)
+            put(f"{side}_upperarm", "shoulder_raised" if raised else "shoulder",
+                shoulder_joint(body, L, side, c), 0.0, 0.0, sign)
         if f"{side}_lowerarm" in todo:
             s = _limb_section(body, elbow, _unit(wrist - acro), raised, MAX_DIAMETER["elbow"])
             put(f"{side}_lowerarm", "elbow", *_centre_or(s, elbow), sign)
