@@ -230,3 +230,6 @@ class PlaybackPanel(QWidget):
         self.slider.blockSignals(False)
         self.stop_button.setEnabled(True)
         self.frame_shown.emit(frame)
+        # render in this turn: the frame and the slider's repaint reach the screen in one
+        # composition of the window, not two
+        self.viewport.redraw()
