@@ -275,6 +275,8 @@ def plane_section(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray, fe
     """
     V = np.asarray(vertices, dtype=np.float64)
     n = np.asarray(normal, dtype=np.float64)
+    if not np.linalg.norm(n) > 1e-12:          # landmarks on top of each other: no plane
+        return EMPTY_SECTION
     n = n / np.linalg.norm(n)
     near = np.asarray(near, dtype=np.float64)
     # only the surface near the query point matters

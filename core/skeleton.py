@@ -243,6 +243,8 @@ def thigh_axis(body: BodySurface, landmarks: Mapping[str, np.ndarray], side: str
         return np.array([k_centre[0], crotch[1], k_centre[2]]), np.array([0.0, 1.0, 0.0]), \
             0.1 * H, 0.1 * H
     C = np.array(centres)
+    if np.ptp(C[:, 1]) < 1e-6:                 # all at one height: a vertical axis
+        C = np.concatenate([C, C + [0.0, 1e-3, 0.0]])
     fit = np.polyfit(C[:, 1], C[:, [0, 2]], 1)
     at = np.array([np.polyval(fit[:, 0], crotch[1]), crotch[1], np.polyval(fit[:, 1], crotch[1])])
     d = _unit(np.array([fit[0, 0], 1.0, fit[0, 1]]))
