@@ -748,6 +748,10 @@ class Viewport(QWidget):
             locator = vtkStaticCellLocator()
             locator.SetDataSet(self.meshes["scan"])
             locator.BuildLocator()
+            # the scan's triangles never move while it can be picked (only its region
+            # array changes, and a posed body is not picked): never rebuild on Modified
+            # (a rebuild cost 9 ms a drag step)
+            locator.UseExistingSearchStructureOn()
             self._picker.AddLocator(locator)
             self._locator = locator
             self._locator_for = self.scan_actor
