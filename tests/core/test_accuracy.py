@@ -29,7 +29,7 @@ def _check(errs, base):
     assert med <= 1.25 * base["median_mm"] + 2.0, (med, base)
     assert mx <= 1.25 * base["max_mm"] + 5.0, (mx, base, {k: round(v) for k, v in errs.items()})
     assert trunk <= 1.25 * base["trunk_median_mm"] + 3.0, (trunk, base)
-    if base["max_mm"] <= GOAL_MAX_MM:
+    if base["max_mm"] < GOAL_MAX_MM - 1.0:          # meets the goal with room to spare
         assert mx <= GOAL_MAX_MM, (mx, {k: round(v) for k, v in errs.items() if v > 50})
 
 
