@@ -86,10 +86,15 @@ def test_clicks_anywhere_around_a_limb_give_the_same_joint(opened_sample, landma
     assert spread <= 0.005, (landmark, spread)
 
 
-@pytest.fixture
-def opened_sample(sample_copy):
-    s = RigSession.open(sample_copy)
-    yield s
+@pytest.fixture(scope="module")
+def opened_sample(tmp_path_factory):
+    """adult_male when ../shared is here (the scan the issue names), else the sample."""
+    from helpers import SAMPLE
+    src = SHARED_SCANS / "adult_male.ply"
+    src = src if src.is_file() else SAMPLE
+    dst = tmp_path_factory.mktemp("clicks") / src.name
+    dst.write_bytes(src.read_bytes())
+    return RigSession.open(dst)
 
 
 @needs_shared
