@@ -34,6 +34,7 @@ from PySide6.QtCore import Qt, QTimer, Signal
 from PySide6.QtWidgets import QVBoxLayout, QWidget
 
 from scanrig.geometry import vertex_normals
+from scanrig.skeleton import bone_tails
 from scanrig.skeleton_def import BONE_TAIL, JOINT_NAMES, JOINT_PARENT_INDEX, LANDMARK_NAMES
 
 LAYERS: tuple[str, ...] = ("scan", "planes", "axes", "skeleton", "landmarks")
@@ -315,6 +316,27 @@ def scan_arrays(session) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.asarray(vertices), np.asarray(faces), np.asarray(kept, bool)
 
 
+def session_has_rig(session) -> bool:
+    """Whether ``session`` has a rig, without asking for ``session.rig`` (whose QA runs once
+    per edit when first asked for: a drag step must not pay for it)."""
+    complete = getattr(session, "complete", None)
+    return bool(complete) if complete is not None else session.rig is not None
+
+
+def rest_skeleton(session) -> tuple[np.ndarray, np.ndarray] | None:
+    """(joints, tails), (19, 3) float64 internal each, of the session's rig (None without
+    one), from its joints and landmarks as the pipeline makes them (``bone_tails``), so
+    that a drag step does not ask for ``session.rig``."""
+    if not session_has_rig(session):
+        return None
+    if getattr(session, "complete", None) is None:         # an older session: no lazy QA
+        return np.asarray(session.rig.joints), np.asarray(session.rig.tails)
+    joints = session.joints
+    internal = session.frame.to_internal(np.array([joints[n] for n in JOINT_NAMES], float))
+    positions = {n: np.asarray(l.position, float) for n, l in session.landmark_info.items()}
+    return internal, bone_tails(internal, positions)
+
+
 def _write(array: np.ndarray, values: np.ndarray) -> None:
     """Write ``values`` into the VTK-backed ``array`` (same shape) in place."""
     np.copyto(np.asarray(array), np.asarray(values).reshape(np.shape(array)), casting="unsafe")
@@ -435,7 +457,7 @@ class Viewport(QWidget):
 
     def on_change(self, change) -> None:
         """Session change notice: mark the layers it touches dirty and start the timer."""
-        has_rig = self.session is not None and self.session.rig is not None
+        has_rig = self.session is not None and session_has_rig(self.session)
         if has_rig != self._has_rig:             # the rig appeared (or went): every layer
             self._has_rig = has_rig
             self._dirty.update(LAYERS)
@@ -488,7 +510,7 @@ class Viewport(QWidget):
     # -- layers --------------------------------------------------------------------------------
     def _build_actors(self, vertices: np.ndarray, faces: np.ndarray) -> None:
         session = self.session
-        self._has_rig = session.rig is not None
+        self._has_rig = session_has_rig(session)
         # own float32 copies: the scan is posed in place during playback, and the session's
         # arrays must stay as they are
         self.rest_vertices = np.array(vertices, np.float32)
@@ -588,18 +610,17 @@ class Viewport(QWidget):
         mesh.Modified()
 
     def _update_skeleton(self) -> None:
-        rig = self.session.rig
-        if rig is None and self.pose is None:
+        rest = rest_skeleton(self.session) if self.pose is None else self.pose
+        if rest is None:
             return                                   # hidden until the rig exists
-        joints, tails = (rig.joints, rig.tails) if self.pose is None else self.pose
+        joints, tails = rest
         points = skeleton_points(np.asarray(joints), np.asarray(tails), self.body_scale)
         if not self._set_points(self.meshes["skeleton"], points):
             self._replace("skeleton", skeleton_mesh(np.asarray(joints), np.asarray(tails),
                                                     self.body_scale))
 
     def _update_planes(self) -> None:
-        rig = self.session.rig
-        planes = list(rig.planes) if rig is not None else []
+        planes = list(self.session.planes) if self._has_rig else []
         rims, colours = _disc_rims(planes, self.body_scale)
         fill, rim = self.meshes["planes"], self.meshes["plane_rims"]
         if planes and fill.n_cells == len(planes) * _DISC_SIDES:

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from PySide6.QtWidgets import QToolTip
 
-from scanrig_gui.viewport import CAMERA_PRESETS, scan_arrays
+from scanrig_gui.viewport import CAMERA_PRESETS, scan_arrays, skeleton_points
 
 from gui_helpers import drag_target, grabbable_landmark, landmark_display, mouse
 
@@ -75,6 +75,9 @@ def test_fifty_drag_steps_make_no_actor_and_update_points_in_place(qtbot, window
     assert _actor_counts(vp) == counts, "no actor added"
     assert all(vp.meshes[n] is meshes[n] for n in meshes), "the same meshes"
     assert _vtk_ids(vp) == ids, "the same VTK meshes and point arrays, written in place"
+    np.testing.assert_allclose(vp.meshes["skeleton"].points,
+                               skeleton_points(s.rig.joints, s.rig.tails, vp.body_scale),
+                               atol=1e-6, err_msg="the skeleton drawn is the rig's")
     assert s.can_undo
     window.undo_action.trigger()
     assert not s.can_undo, "fifty steps are one undo step"
@@ -215,7 +218,7 @@ def test_pick_mode_emits_the_surface_point_clicked(qtbot, window):
 
 class NoRigYet:
     """A session whose landmarks are not all placed: the real session's scan, some of its
-    landmarks, and no rig (``rig`` None, regions -1) until ``complete()`` says so."""
+    landmarks, and no rig (``rig`` None, regions -1) until ``finish()``."""
 
     def __init__(self, session, missing) -> None:
         self._s = session
@@ -245,13 +248,22 @@ class NoRigYet:
     def planes(self):
         return () if self.rig is None else self._s.planes
 
+    @property
+    def complete(self):
+        return self.rig is not None
+
+    @property
+    def joints(self):
+        return {} if self.rig is None else self._s.joints
+
     def subscribe(self, fn):
         self._listeners.append(fn)
 
     def unsubscribe(self, fn):
         self._listeners.remove(fn)
 
-    def complete(self):
+    def finish(self):
+        """Every landmark placed: the rig appears (one change notice)."""
         from scanrig.session import Change
         self.rig = self._s.rig
         names = frozenset(self.missing)
@@ -281,12 +293,15 @@ def test_a_session_without_a_rig_shows_the_scan_and_the_placed_landmarks(qtbot, 
         real.landmark_info["crotch"].position)) != "crotch"
     counts = _actor_counts(vp)
 
-    partial.complete()                                  # the rig appears
+    partial.finish()                                    # the rig appears
     _settle(qtbot, window)
     shown = {layer: any(a.visibility for a, _ in vp.actors[layer]) for layer in vp.actors}
     assert shown["skeleton"] and shown["planes"]
     assert _actor_counts(vp) == counts
     np.testing.assert_array_equal(vp.meshes["scan"].point_data["region"], real.vertex_regions)
     assert vp.meshes["planes"].n_cells > 0 and vp.meshes["skeleton"].n_points > 0
+    np.testing.assert_allclose(vp.meshes["skeleton"].points,
+                               skeleton_points(real.rig.joints, real.rig.tails, vp.body_scale),
+                               atol=1e-6, err_msg="the rig's own joints and tails")
     assert np.linalg.norm(vp.sphere_centre("crotch") - real.landmark_info["crotch"].position) < 1e-3
     vp.set_session(real)
