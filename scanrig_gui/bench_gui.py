@@ -113,10 +113,12 @@ def _idle(window) -> bool:
 
 
 def drag_path(window, name: str, steps: int):
-    """``steps`` display points on the scan around landmark ``name`` (a loop of 3-6 cm),
-    each exactly over the surface; [(x, y)]."""
+    """``steps`` display points on the scan around landmark ``name`` (a loop of 4.5 cm at
+    1.75 m of body height), each exactly over the surface; [(x, y)]."""
     import numpy as np
-    vertices, _, kept = _scan(window.session)
+
+    from .viewport import scan_arrays
+    vertices, _, kept = scan_arrays(window.session)
     centre = np.asarray(window.session.landmark_info[name].position)
     radius = 0.045 * window.viewport.body_scale
     out = []
@@ -130,14 +132,6 @@ def drag_path(window, name: str, steps: int):
                 out.append((x, y))
                 break
     return out
-
-
-def _scan(session):
-    mesh = getattr(session, "mesh", None)
-    if mesh is not None:
-        return mesh
-    rig = session.rig
-    return rig.vertices, rig.faces, rig.kept
 
 
 def grabbable(window) -> str:
@@ -242,6 +236,7 @@ def run(scan: Path | None, *, motion: Path | None = None, steps: int = 40,
 
     from .app import bundled_sample
     from .main_window import MainWindow
+    from .viewport import scan_arrays
 
     scan = scan or bundled_sample()
     if scan is None:
@@ -280,7 +275,7 @@ def run(scan: Path | None, *, motion: Path | None = None, steps: int = 40,
         window.session.subscribe(clock.on_change)
         _wait(app, lambda: _idle(window))
         report = {"scan": Path(scan).name, "view_px": [size.width(), size.height()],
-                  "triangles": int(len(_scan(window.session)[1]))}
+                  "triangles": int(len(scan_arrays(window.session)[1]))}
         report.update(bench_drag(app, window, clock, steps=steps))
         if motion is not None and window.session.rig is not None:
             report.update(bench_playback(app, window, clock, motion, seconds=seconds))
