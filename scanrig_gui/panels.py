@@ -13,7 +13,7 @@ from __future__ import annotations
 import html
 
 import numpy as np
-from PySide6.QtCore import Qt, Signal
+from PySide6.QtCore import Qt, QTimer, Signal
 from PySide6.QtGui import QBrush, QColor
 from PySide6.QtWidgets import (QAbstractItemView, QHBoxLayout, QHeaderView, QLabel,
                                QListWidget, QListWidgetItem, QPushButton, QTableWidget,
@@ -235,15 +235,23 @@ class QAPanel(QWidget):
         layout.addWidget(self.warnings, 1)
         layout.addWidget(self.counts, 2)
         self.session = None
+        self._refresh_timer = QTimer(self)
+        self._refresh_timer.setSingleShot(True)
+        self._refresh_timer.setInterval(self.REFRESH_DELAY_MS)
+        self._refresh_timer.timeout.connect(self.refresh)
 
     def set_session(self, session) -> None:
         self.session = session
         self.last_edit.setText("Last edit: -")
         self.refresh()
 
+    #: the warnings (the rig's QA, 15-20 ms) are refreshed once the edits pause this long,
+    #: not on every step of a drag
+    REFRESH_DELAY_MS = 250
+
     def update_from(self, change) -> None:
         self.last_edit.setText(f"Last edit: {1000 * change.seconds:.0f} ms")
-        self.refresh()          # warnings may follow landmarks alone (a low-confidence one)
+        self._refresh_timer.start()   # warnings may follow landmarks alone (a low-confidence one)
 
     def warning_texts(self) -> list[str]:
         """The messages shown, in order ('No warnings' is not one)."""

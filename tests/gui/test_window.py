@@ -244,7 +244,8 @@ def test_qa_panel_shows_the_sessions_warnings(qtbot, window, monkeypatch):
     warning = "left and right arm lengths differ by 12% (0.61 m vs 0.54 m)"
     monkeypatch.setattr(type(window.session), "warnings", property(lambda self: [warning]))
     _drag_one(qtbot, window)
-    assert warning in window.qa_panel.warning_texts()
+    # refreshed once the edits pause (not on every drag step)
+    qtbot.waitUntil(lambda: warning in window.qa_panel.warning_texts(), timeout=5000)
 
 
 def test_ctrl_s_saves_beside_the_scan_and_save_as_into_a_folder(qtbot, window, tmp_path,
