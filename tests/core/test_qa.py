@@ -193,9 +193,11 @@ def test_an_empty_region_is_flagged(reference_rig):
 
 def test_low_confidence_only_for_detected_landmarks(reference_rig):
     lms = dict(reference_rig.landmarks)
-    lms["left_elbow"] = Landmark(lms["left_elbow"].position, "auto", 0.3)
-    lms["right_elbow"] = Landmark(lms["right_elbow"].position, "manual", 0.3)
-    lms["neck"] = Landmark(lms["neck"].position, "auto", 0.5)
+    from scanrig.qa import LOW_CONFIDENCE
+    low = LOW_CONFIDENCE - 0.05
+    lms["left_elbow"] = Landmark(lms["left_elbow"].position, "auto", low)
+    lms["right_elbow"] = Landmark(lms["right_elbow"].position, "manual", low)
+    lms["neck"] = Landmark(lms["neck"].position, "auto", LOW_CONFIDENCE)
     got = check_rig(replace(reference_rig, landmarks=lms))
     assert [(w.code, w.landmarks) for w in got] == [("low_confidence", ("left_elbow",))]
 
