@@ -49,13 +49,17 @@ class PosedMotion:
         return len(self.matrices)
 
 
-def pose_motion(path, rig, rest_normals: np.ndarray, *, fps: float = PLAYBACK_FPS) -> PosedMotion:
-    """Read the BVH at ``path`` and retarget it onto ``rig`` (resampled to ``fps``)."""
+def pose_motion(path, rig, rest_normals: np.ndarray, *, fps: float = PLAYBACK_FPS,
+                joint_map=None) -> PosedMotion:
+    """Read the BVH at ``path`` and retarget it onto ``rig`` (resampled to ``fps``);
+    ``joint_map``: a JSON file of {rig joint: BVH joint}, as ``scanrig animate --joint-map``
+    reads, for names the automatic mapping does not know."""
     from scanrig.bvh import read_bvh
-    from scanrig.retarget import pose_joints, pose_tails, retarget
+    from scanrig.retarget import load_joint_map, pose_joints, pose_tails, retarget
     from scanrig.skinning import SkinBinding, SkinningPlan, animation_transforms
 
-    animation = retarget(read_bvh(path), rig, fps=fps)
+    mapping = load_joint_map(joint_map) if joint_map is not None else None
+    animation = retarget(read_bvh(path), rig, fps=fps, joint_map=mapping)
     binding = SkinBinding.build(rig.vertices, rest_normals, rig.skin.bones, rig.skin.weights)
     plan = SkinningPlan.from_skin(rig.skin.bones, rig.skin.weights, rig.vertices, rest_normals)
     return PosedMotion(Path(path), rig, animation_transforms(animation, rig.joints),
@@ -81,6 +85,11 @@ class PlaybackPanel(QWidget):
         self._timer.timeout.connect(self._tick)
         self.load_button = QPushButton("Load motion...", self)
         self.load_button.clicked.connect(self.load_dialog)
+        self.joint_map: Path | None = None
+        self.map_button = QPushButton("Joint map...", self)
+        self.map_button.setToolTip("a JSON file {rig joint: BVH joint} for a motion whose joint "
+                                   "names the automatic mapping does not know")
+        self.map_button.clicked.connect(self.joint_map_dialog)
         self.play_button = QPushButton("Play", self)
         self.play_button.clicked.connect(self.toggle)
         self.stop_button = QPushButton("Rest pose", self)
@@ -100,8 +109,8 @@ class PlaybackPanel(QWidget):
         self.slider.valueChanged.connect(self._on_slider)
         self.label = QLabel("No motion", self)
         row = QHBoxLayout()
-        for w in (self.load_button, self.play_button, self.stop_button, self.method, self.speed,
-                  self.loop):
+        for w in (self.load_button, self.map_button, self.play_button, self.stop_button,
+                  self.method, self.speed, self.loop):
             row.addWidget(w)
         layout = QVBoxLayout(self)
         layout.setContentsMargins(2, 2, 2, 2)
@@ -128,6 +137,29 @@ class PlaybackPanel(QWidget):
         if path:
             self.load(path)
 
+    def joint_map_dialog(self) -> None:
+        path, _ = QFileDialog.getOpenFileName(self, "Joint map", "",
+                                              "Joint map (*.json);;All files (*)")
+        if path:
+            self.set_joint_map(path)
+
+    def set_joint_map(self, path) -> bool:
+        """Use the joint map at ``path`` (None: automatic mapping only); the loaded motion
+        is retargeted again with it.  True on success."""
+        if path is not None:
+            from scanrig.retarget import load_joint_map
+            try:
+                load_joint_map(path)
+            except Exception as exc:  # noqa: BLE001 - shown, the map stays as it was
+                self.on_error(f"cannot use joint map {Path(path).name}: {one_line(exc)}")
+                return False
+        self.joint_map = None if path is None else Path(path)
+        self.map_button.setText("Joint map: " + self.joint_map.name if self.joint_map
+                                else "Joint map...")
+        if self.motion_path is not None:
+            return self.load(self.motion_path)
+        return True
+
     def load(self, path) -> bool:
         """Retarget the BVH at ``path`` onto the current rig; True on success."""
         session = self.viewport.session
@@ -138,7 +170,8 @@ class PlaybackPanel(QWidget):
                           "(there is no rig yet)")
             return False
         try:
-            motion = pose_motion(path, session.rig, self.viewport.rest_normals)
+            motion = pose_motion(path, session.rig, self.viewport.rest_normals,
+                                 joint_map=self.joint_map)
         except Exception as exc:  # noqa: BLE001 - shown, the rig stays as it was
             self.on_error(f"cannot play {Path(path).name}: {one_line(exc)}")
             return False

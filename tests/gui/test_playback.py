@@ -139,3 +139,34 @@ def test_playback_skins_into_the_scans_own_arrays(qtbot, window, motion_path):
             vp.overlay.GetViewProps().GetNumberOfItems()) == props
     panel.stop()
     np.testing.assert_array_equal(vp.pose_buffers()[0], rest)
+
+
+def test_a_joint_map_lets_the_motion_panel_play_unknown_names(qtbot, window, tmp_path):
+    """A BVH whose joint names no scheme knows is refused with the names; given a joint map
+    file, the same motion plays."""
+    import json
+    import re
+    src = ROOT / "tests" / "data" / "motion" / "walk_line_yup_facing_-z_suffix_L.bvh"
+    text = src.read_text()
+    names = re.findall(r"(?:ROOT|JOINT) (\S+)", text)
+    renamed = {n: f"bone{i:02d}" for i, n in enumerate(names)}
+    out = re.sub(r"((?:ROOT|JOINT) )(\S+)", lambda m: m.group(1) + renamed[m.group(2)], text)
+    odd = tmp_path / "odd_names.bvh"
+    odd.write_text(out)
+    from scanrig.bvh import parse_bvh
+    from scanrig.retarget import match_joints
+    motion = parse_bvh(text)
+    auto = match_joints(motion)                   # rig joint -> the original BVH joint
+    mapping = {rig: renamed[motion.names[i]] for rig, i in auto.mapping.items()}
+    map_file = tmp_path / "map.json"
+    map_file.write_text(json.dumps(mapping))
+    errors = []
+    panel = window.playback
+    panel.on_error = errors.append
+    assert not panel.load(odd) and errors and "bone00" in errors[-1]
+    assert panel.set_joint_map(map_file)
+    assert panel.map_button.text() == "Joint map: map.json"
+    assert panel.load(odd) and panel.motion.n_frames >= 3
+    bad = tmp_path / "bad.json"
+    bad.write_text("[1, 2]")
+    assert not panel.set_joint_map(bad) and panel.joint_map == map_file
