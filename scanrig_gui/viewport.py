@@ -34,6 +34,7 @@ from PySide6.QtCore import Qt, QTimer, Signal
 from PySide6.QtWidgets import QVBoxLayout, QWidget
 
 from scanrig.geometry import vertex_normals
+from scanrig.qa import LOW_CONFIDENCE  # below it a detected landmark is drawn red and larger
 from scanrig.skeleton import bone_tails
 from scanrig.skeleton_def import BONE_TAIL, JOINT_NAMES, JOINT_PARENT_INDEX, LANDMARK_NAMES
 
@@ -69,7 +70,6 @@ JOINT_COLOUR = (15, 15, 15)
 LANDMARK_COLOURS: dict[str, tuple[int, int, int]] = {
     "auto": (255, 255, 255), "manual": (0, 225, 255), "low": (255, 25, 25),
     "selected": (255, 255, 0)}
-LOW_CONFIDENCE = 0.5
 LANDMARK_RADIUS = 0.016          # metres, at a body height of 1.75 m
 JOINT_RADIUS = 0.012
 BONE_RADIUS = 0.005
