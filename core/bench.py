@@ -165,14 +165,18 @@ def edit_latency(scan: Path, n: int = 12, seed: int = 0) -> dict:
     per: dict[str, dict] = {}
     if not s.complete:
         return {"scan": scan.name, "n": 0, "per_landmark": {}, "p50_ms": float("nan"),
-                "p95_ms": float("nan"), "worst": ""}
-    every = []
+                "p95_ms": float("nan"), "worst": "", "rig_after_edit_p50_ms": float("nan"),
+                "rig_after_edit_p95_ms": float("nan")}
+    every, after = [], []
     for name in LANDMARK_NAMES:
         base = s.landmark_info[name].position
         times = []
         for _ in range(n):
             ch = s.move_landmark(name, base + rng.normal(0.0, 0.02, 3), internal=True)
             times.append(ch.seconds * 1000.0)
+            t0 = time.perf_counter()
+            s.rig                      # the weights the edit left for later, and the QA
+            after.append((time.perf_counter() - t0) * 1000.0)
         while s.can_undo:
             s.undo()
         every += times
@@ -181,7 +185,8 @@ def edit_latency(scan: Path, n: int = 12, seed: int = 0) -> dict:
     worst = max(per, key=lambda k: per[k]["p95_ms"])
     return {"scan": scan.name, "n": n, "per_landmark": per,
             "p50_ms": float(np.percentile(every, 50)), "p95_ms": per[worst]["p95_ms"],
-            "worst": worst}
+            "worst": worst, "rig_after_edit_p50_ms": float(np.percentile(after, 50)),
+            "rig_after_edit_p95_ms": float(np.percentile(after, 95))}
 
 
 #: the spine and clavicle joints, reported beside the evaluated ones
@@ -467,7 +472,10 @@ def run_bench(*, json_out: bool = False, quick: bool = False, large: bool = Fals
             ["joint", "median mm", "max mm", "paper's nearest-axis snap: median / max mm"]))
     e = report["edit_latency"]
     print(f"\nedit latency ({e['n']} moves of each of the 23 landmarks on {e['scan']}): "
-          f"p50 {e['p50_ms']:.1f} ms; worst landmark's p95 {e['p95_ms']:.1f} ms ({e['worst']})")
+          f"p50 {e['p50_ms']:.1f} ms; worst landmark's p95 {e['p95_ms']:.1f} ms ({e['worst']}); "
+          f"then the rig with the weights the edit left and its QA: p50 "
+          f"{e.get('rig_after_edit_p50_ms', float('nan')):.1f} ms, p95 "
+          f"{e.get('rig_after_edit_p95_ms', float('nan')):.1f} ms")
     if report.get("incomplete"):
         print(f"detection left landmarks for the operator on: {', '.join(report['incomplete'])}")
     if "operator_accuracy" in report:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import hashlib
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable, Mapping
 
@@ -231,7 +231,7 @@ class RigState:
     parts : (k,) int8 body part of each simplified vertex (-1 undecided); forbidden : region
     -> (k,) bool; simp_regions : (k,) int16 labels on the simplified mesh; skin : Skin (per
     source vertex); sections : joint -> what the skeleton measured there (see
-    skeleton.place_joints ``record``)
+    skeleton.place_joints ``record``); stale : see below (:func:`refresh_weights`)
     """
     landmarks: dict
     joints: np.ndarray
@@ -242,6 +242,9 @@ class RigState:
     parts: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0, np.int8))
     forbidden: dict = field(repr=False, default_factory=dict)
     sections: dict = field(repr=False, default_factory=dict)
+    #: regions whose weights and (u, r, theta) in ``skin`` are not yet recomputed for this
+    #: state (``skin.region`` is always current); empty when the skin is whole
+    stale: frozenset = frozenset()
 
     @property
     def medial_axes(self) -> dict[str, np.ndarray]:
@@ -272,13 +275,16 @@ def landmarks_from_model(model: ScanModel, given: Mapping[str, np.ndarray] | Non
 
 def solve_rig(model: ScanModel, landmarks: Mapping[str, Landmark], *,
               previous: RigState | None = None,
-              changed: frozenset[str] | None = None) -> tuple[RigState, frozenset[str], frozenset[str]]:
+              changed: frozenset[str] | None = None,
+              weights: bool = True) -> tuple[RigState, frozenset[str], frozenset[str]]:
     """Joints, body parts, planes, regions and weights from a complete set of landmarks.
 
     With ``previous`` and ``changed`` (names of landmarks that moved), only the joints that
     use those landmarks are re-snapped, only their planes rebuilt and only the regions those
-    planes (or the body parts) bound regrown.  Returns (state, products recomputed, joints
-    that moved).  Raises LandmarkError naming the landmarks still missing.
+    planes (or the body parts) bound regrown.  With ``weights=False`` (an edit in a drag)
+    the weights of the affected regions are left for :func:`refresh_weights` (the state's
+    ``stale`` regions); the regions themselves are always current.  Returns (state, products
+    recomputed, joints that moved).  Raises LandmarkError naming the landmarks still missing.
     """
     lacking = missing_landmarks(landmarks)
     if lacking:
@@ -361,13 +367,38 @@ def solve_rig(model: ScanModel, landmarks: Mapping[str, Landmark], *,
         # knows which bones each region's blend reads), and the vertices that changed region
         affected = regions_affected_by(moved_bones | changed_planes)
         affected |= {JOINT_NAMES[i] for i in relabelled if i >= 0}
-        skin = compute_skin(model, simp, joints, tails, planes=planes, previous=previous.skin,
-                            affected=frozenset(affected))
-    recomputed.add("weights")
+        stale = frozenset(affected) | previous.stale
+        if weights:
+            skin = compute_skin(model, simp, joints, tails, planes=planes,
+                                previous=previous.skin, affected=stale)
+            stale = frozenset()
+        else:
+            skin = replace(previous.skin, region=carry_regions(model, simp))
+    if full or not stale:
+        recomputed.add("weights")
+        stale = frozenset()
     state = RigState(landmarks=dict(landmarks), joints=readonly(joints), tails=readonly(tails),
                      planes=planes, simp_regions=readonly(simp), skin=skin,
-                     parts=readonly(parts), forbidden=forbidden, sections=sections)
+                     parts=readonly(parts), forbidden=forbidden, sections=sections,
+                     stale=stale)
     return state, frozenset(recomputed), moved
+
+
+def refresh_weights(model: ScanModel, state: RigState) -> RigState:
+    """The state with the weights and (u, r, theta) of its stale regions recomputed (the
+    same skin a full solve gives); the state itself when nothing is stale."""
+    if not state.stale:
+        return state
+    skin = compute_skin(model, state.simp_regions, state.joints, state.tails,
+                        planes=state.planes, previous=state.skin, affected=state.stale)
+    return replace(state, skin=skin, stale=frozenset())
+
+
+def carry_regions(model: ScanModel, simp_regions: np.ndarray) -> np.ndarray:
+    """(n,) int16 region of every source vertex from the simplified mesh's labels (-1 for
+    the vertices normalisation dropped)."""
+    f2s = model.full_to_simp
+    return np.where(f2s >= 0, simp_regions[np.maximum(f2s, 0)], -1).astype(np.int16)
 
 
 def compute_skin(model: ScanModel, simp_regions: np.ndarray, joints: np.ndarray,
@@ -378,8 +409,7 @@ def compute_skin(model: ScanModel, simp_regions: np.ndarray, joints: np.ndarray,
     blending weights there.  With ``previous`` and ``affected`` (region names), only the
     vertices in those regions (before or after) are recomputed."""
     V = model.scan.vertices
-    f2s = model.full_to_simp
-    region = np.where(f2s >= 0, simp_regions[np.maximum(f2s, 0)], -1).astype(np.int16)
+    region = carry_regions(model, simp_regions)
     if previous is None or affected is None:
         u, r, theta = bone_coordinates(V, region, joints, tails)
         bones, weights = blend_weights(V, region, u, joints, tails, planes=planes)
@@ -396,11 +426,17 @@ def compute_skin(model: ScanModel, simp_regions: np.ndarray, joints: np.ndarray,
     return Skin(region=region, bones=bones, weights=weights, u=u, r=r, theta=theta)
 
 
-def make_rig(model: ScanModel, state: RigState, *, qa: bool = True) -> Rig:
-    """The Rig value of a model and its current state, with its QA warnings (``qa``)."""
+def planes_in_order(planes: Mapping[str, object]) -> tuple:
+    """The planes of a state as a tuple, in JOINT_NAMES order (the midline planes last)."""
     order = {n: i for i, n in enumerate(JOINT_NAMES)}
-    planes = tuple(state.planes[k] for k in sorted(state.planes, key=lambda k: (
-        order.get(k, 99), k)))
+    return tuple(planes[k] for k in sorted(planes, key=lambda k: (order.get(k, 99), k)))
+
+
+def make_rig(model: ScanModel, state: RigState, *, qa: bool = True) -> Rig:
+    """The Rig value of a model and its current state, with its QA warnings (``qa``); a
+    state with stale weights has them recomputed first (see :func:`refresh_weights`)."""
+    state = refresh_weights(model, state)
+    planes = planes_in_order(state.planes)
     rig = Rig(frame=model.frame, vertices=model.scan.vertices, faces=model.scan.faces,
               kept=model.scan.kept, joints=state.joints, tails=state.tails,
               landmarks=dict(state.landmarks), planes=planes, skin=state.skin,

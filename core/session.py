@@ -15,7 +15,8 @@ import numpy as np
 from .commands import SetLandmarks, UndoStack
 from .errors import LandmarkError, ScanRigError
 from .pipeline import (LANDMARK_PRODUCTS, SCAN_PRODUCTS, ScanModel, landmarks_from_model,
-                       make_rig, missing_landmarks, open_scan, solve_rig)
+                       make_rig, missing_landmarks, open_scan, planes_in_order,
+                       refresh_weights, solve_rig)
 from .qa import check_landmarks, with_warnings
 from .rig import Landmark, Rig
 from .rigfile import read_rig_document, save_rig, scan_path_of, scan_stem
@@ -63,10 +64,8 @@ class RigSession:
         self._landmarks: dict[str, Landmark] = dict(landmarks)
         self._state = None
         self._rig: Rig | None = None
-        self._checked = False                # QA run on the current rig (done lazily)
         if not missing_landmarks(self._landmarks):
             self._state, _, _ = solve_rig(model, self._landmarks)
-            self._rig = make_rig(model, self._state, qa=False)
         self.scan_path = Path(scan_path)
         self.rig_path = rig_path
         self._stack = UndoStack()
@@ -109,12 +108,22 @@ class RigSession:
 
     @property
     def rig(self) -> Rig | None:
-        """The current rig, internal frame, with its QA warnings; None until every landmark
-        is placed."""
-        if self._rig is not None and not self._checked:
-            self._rig = with_warnings(self._rig)     # QA once per edit, when first asked for
-            self._checked = True
+        """The current rig, internal frame, with its weights and QA warnings; None until
+        every landmark is placed.  An edit leaves the weights of the regions it touched for
+        later (as a drag's heavy work waits for its end): they, and the QA, are computed
+        here, once per edit, when the rig is first asked for."""
+        if self._state is None:
+            return None
+        if self._rig is None:
+            self._state = refresh_weights(self._model, self._state)
+            self._rig = with_warnings(make_rig(self._model, self._state, qa=False))
         return self._rig
+
+    @property
+    def pending_weights(self) -> frozenset:
+        """Regions whose weights the last edits left for later (computed when :attr:`rig`
+        is next asked for)."""
+        return frozenset() if self._state is None else self._state.stale
 
     @property
     def complete(self) -> bool:
@@ -196,7 +205,7 @@ class RigSession:
 
     @property
     def planes(self):
-        return () if self._rig is None else self._rig.planes
+        return () if self._state is None else planes_in_order(self._state.planes)
 
     @property
     def warnings(self) -> tuple:
@@ -347,7 +356,7 @@ class RigSession:
                 state, recomputed, moved = solve_rig(self._model, merged)
             else:
                 state, recomputed, moved = solve_rig(self._model, merged, previous=old_state,
-                                                     changed=changed)
+                                                     changed=changed, weights=False)
         except ScanRigError:
             raise                            # already one line for the user
         except (ValueError, IndexError, FloatingPointError, np.linalg.LinAlgError) as e:
@@ -359,8 +368,7 @@ class RigSession:
             regions_changed = not np.array_equal(state.simp_regions, old_state.simp_regions)
         self._landmarks = merged
         self._state = state
-        self._rig = None if state is None else make_rig(self._model, state, qa=False)
-        self._checked = False
+        self._rig = None                     # built (weights, QA) when first asked for
         return Change(recomputed=recomputed, landmarks=changed, joints=moved,
                       regions_changed=regions_changed, seconds=time.perf_counter() - t0)
 

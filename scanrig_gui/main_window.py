@@ -362,7 +362,10 @@ class MainWindow(QMainWindow):
     def has_rig(self) -> bool:
         """Whether the session shown has a rig (every landmark is placed)."""
         s = self.session
-        return s is not None and bool(getattr(s, "complete", True)) and s.rig is not None
+        if s is None:
+            return False
+        complete = getattr(s, "complete", None)   # never asks for s.rig: that builds the
+        return bool(complete) if complete is not None else s.rig is not None   # weights
 
     @property
     def last_error(self) -> str | None:

@@ -305,3 +305,28 @@ def test_a_session_without_a_rig_shows_the_scan_and_the_placed_landmarks(qtbot, 
                                atol=1e-6, err_msg="the rig's own joints and tails")
     assert np.linalg.norm(vp.sphere_centre("crotch") - real.landmark_info["crotch"].position) < 1e-3
     vp.set_session(real)
+
+
+def test_a_drag_step_leaves_the_weights_for_later(qtbot, window, monkeypatch):
+    """During a drag the window draws joints, planes and regions but never asks for the
+    rig's weights and QA (the session builds them when first asked): they wait until the
+    edits pause (the QA panel) or the rig is needed (save, playback)."""
+    import scanrig.session as session_module
+    from gui_helpers import drag, drag_target, grabbable_landmark, landmark_display
+    calls = []
+    real = session_module.refresh_weights
+
+    def counting(model, state):
+        calls.append(len(state.stale))
+        return real(model, state)
+    monkeypatch.setattr(session_module, "refresh_weights", counting)
+    monkeypatch.setattr(type(window.qa_panel), "REFRESH_DELAY_MS", 60_000)
+    window.qa_panel._refresh_timer.setInterval(60_000)
+    name = grabbable_landmark(window)
+    start = landmark_display(window, name)
+    x, y, _ = drag_target(window, name)
+    drag(qtbot, window, start, (x, y), steps=6)
+    assert window.session.pending_weights, "the drag's edits left weights for later"
+    assert not any(calls), "no drag step built the weights"
+    window.session.rig
+    assert any(calls) and not window.session.pending_weights

@@ -60,3 +60,25 @@ def test_saving_under_another_name_and_saving_landmarks_only(sample_copy, tmp_pa
     from scanrig.rigfile import read_landmark_file
     back = read_landmark_file(mrk, expect_units=s.units)
     assert set(back) == set(s.landmarks) and "crotch" not in back
+
+
+def test_weights_left_by_a_drag_are_those_of_a_full_recompute(sample_copy):
+    """Edits in a row leave their regions' weights for later; the rig, when asked for, has
+    exactly the weights a full solve of the final landmarks gives."""
+    from scanrig.pipeline import solve_rig
+    s = RigSession.open(sample_copy)
+    drag = s.new_drag_id()
+    base = s.landmark_info["left_elbow"].position
+    for k in range(4):
+        ch = s.move_landmark("left_elbow", base + np.array([0.0, 0.006 * k, 0.0]),
+                             internal=True, drag_id=drag)
+    for name in ("right_armpit", "crotch", "left_knee"):
+        p = s.landmark_info[name].position
+        ch = s.move_landmark(name, p + np.array([0.004, 0.02, 0.003]), internal=True)
+        assert "weights" not in ch.recomputed
+    assert s.pending_weights, "the weights were left for later"
+    full, _, _ = solve_rig(s.model, s.landmark_info)
+    assert np.array_equal(full.skin.region, s.vertex_regions)
+    np.testing.assert_allclose(full.skin.weights, s.rig.skin.weights, atol=1e-6)
+    np.testing.assert_allclose(full.skin.u, s.rig.skin.u, atol=1e-6)
+    assert not s.pending_weights

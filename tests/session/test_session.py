@@ -35,7 +35,10 @@ def test_moving_the_left_elbow_recomputes_only_what_depends_on_it(session):
     elbow = session.landmark_info["left_elbow"].position
     ch = session.move_landmark("left_elbow", elbow + [0, 0.04, 0.01], internal=True)
     assert not (ch.recomputed & RigSession.SCAN_PRODUCTS)
-    assert {"joints", "regions", "weights"} <= ch.recomputed
+    assert {"joints", "regions"} <= ch.recomputed
+    # the weights of the regions it touched wait until the rig is asked for (a drag's heavy
+    # work waits for its end), and are then those of a full recompute (test_edit_scope.py)
+    assert "weights" not in ch.recomputed
     assert ch.landmarks == {"left_elbow"}
     assert "left_lowerarm" in ch.joints
     assert not ({"right_lowerarm", "left_calf", "hips", "neck"} & ch.joints)
