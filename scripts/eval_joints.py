@@ -45,17 +45,26 @@ def operator_landmarks(scan: Path) -> dict:
                 for k, v in json.loads(out.read_text())["landmarks"].items()}
 
 
-def evaluate(scan: Path) -> dict[str, float]:
+def load_scan(scan: Path):
+    """(normalised scan, BodySurface, operator landmarks, reference joints), the last two
+    name -> (3,) in the internal frame."""
     truth = json.loads(scan.with_name(scan.stem + ".truth.json").read_text())
     v, f = load_mesh(scan)
     ns = normalize_scan(v, f, units=truth["units"], up=truth["up"])
     faces = ns.faces[ns.kept[ns.faces].all(axis=1)]
     body = BodySurface.build(ns.vertices, faces, unique_edges(faces), ns.height)
     lm = {k: ns.frame.to_internal(p) for k, p in operator_landmarks(scan).items()}
+    ref = {n: ns.frame.to_internal(np.asarray(truth["joints"][n], float))
+           for n in JOINT_NAMES if n in truth["joints"]}
+    return ns, body, lm, ref
+
+
+def evaluate(scan: Path) -> dict[str, float]:
+    """Joint -> error (mm) of the rig from operator landmarks."""
+    _, body, lm, ref = load_scan(scan)
     J = place_joints(lm, body)
-    mm = {"mm": 1.0, "cm": 10.0, "m": 1000.0}[truth["units"]]
-    return {n: float(np.linalg.norm(ns.frame.to_source(J[i]) - np.asarray(truth["joints"][n]))
-                     * mm) for i, n in enumerate(JOINT_NAMES) if n in truth["joints"]}
+    return {n: float(np.linalg.norm(J[i] - ref[n]) * 1000.0)
+            for i, n in enumerate(JOINT_NAMES) if n in ref}
 
 
 def evaluate_auto(scan: Path) -> dict[str, float]:

@@ -24,32 +24,15 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from eval_joints import EVAL, SHARED, TRUNK, operator_landmarks  # noqa: E402
-import json  # noqa: E402
+from eval_joints import EVAL, SHARED, TRUNK, load_scan as load  # noqa: E402
 
-from scanrig.meshio import load_mesh  # noqa: E402
-from scanrig.normalize import normalize_scan  # noqa: E402
-from scanrig.sections import BodySurface  # noqa: E402
 from scanrig.skeleton import CONSTANTS, OFFSET_KINDS, place_joints  # noqa: E402
 from scanrig.skeleton_def import JOINT_NAMES  # noqa: E402
-from scanrig.slicing import unique_edges  # noqa: E402
 
 #: the ten plain reference scans (../shared/README.md's first table): fitted on
 TRAIN = ("adult_male", "adult_female", "child", "older_heavy_female", "tall_muscular_tpose",
          "thin_female_metres_yup", "male_floor_outliers_yaw30", "female_arms_close",
          "adult_male_dense", "male_hair_hole_seams")
-
-
-def load(scan: Path):
-    truth = json.loads(scan.with_name(scan.stem + ".truth.json").read_text())
-    v, f = load_mesh(scan)
-    ns = normalize_scan(v, f, units=truth["units"], up=truth["up"])
-    faces = ns.faces[ns.kept[ns.faces].all(axis=1)]
-    body = BodySurface.build(ns.vertices, faces, unique_edges(faces), ns.height)
-    lm = {k: ns.frame.to_internal(p) for k, p in operator_landmarks(scan).items()}
-    ref = {n: ns.frame.to_internal(np.asarray(truth["joints"][n], float))
-           for n in JOINT_NAMES if n in truth["joints"]}
-    return ns, body, lm, ref
 
 
 def fit(data, constants):
