@@ -313,10 +313,7 @@ def solve_rig(model: ScanModel, landmarks: Mapping[str, Landmark], *,
         sections.update(record)
     tails = bone_tails(joints, pos)
     new_planes = all_planes(joints, tails, pos)
-    if full or moved or changed:
-        parts = vertex_parts(model.simp_vertices, joints, pos, part_radii(sections, H))
-    else:
-        parts = previous.parts
+    parts = vertex_parts(model.simp_vertices, joints, pos, part_radii(sections, H))
     forbidden = forbidden_masks(parts)
     if full:
         regrow = GROW_ORDER
@@ -324,11 +321,13 @@ def solve_rig(model: ScanModel, landmarks: Mapping[str, Landmark], *,
     else:
         planes = dict(previous.planes)
         regrow_set: set[str] = set()
+        changed_planes: set[str] = set()
         for key, pl in new_planes.items():
             old = previous.planes.get(key)
             if old is None or not (np.array_equal(old.origin, pl.origin) and
                                    np.array_equal(old.normal, pl.normal)):
                 planes[key] = pl
+                changed_planes.add(key)
                 base = key.replace("midline", "thigh")
                 regrow_set.update(PLANE_REGIONS.get(base, ()))
         regrow = tuple(r for r in GROW_ORDER if r in regrow_set)
@@ -357,12 +356,9 @@ def solve_rig(model: ScanModel, landmarks: Mapping[str, Landmark], *,
         moved_bones = {n for i, n in enumerate(JOINT_NAMES)
                        if not (np.array_equal(joints[i], previous.joints[i]) and
                                np.array_equal(tails[i], previous.tails[i]))}
-        relabelled = np.unique(np.concatenate([
-            simp[simp != previous.simp_regions], previous.simp_regions[simp != previous.simp_regions]]))
-        changed_planes = {k for k, pl in planes.items()
-                          if k in previous.planes and not (
-                              np.array_equal(previous.planes[k].origin, pl.origin)
-                              and np.array_equal(previous.planes[k].normal, pl.normal))}
+        moved_vertices = simp != previous.simp_regions
+        relabelled = np.unique(np.concatenate([simp[moved_vertices],
+                                               previous.simp_regions[moved_vertices]]))
         # the regions whose weights read a moved bone or plane (weights.regions_affected_by
         # knows which bones each region's blend reads), and the vertices that changed region
         affected = regions_affected_by(moved_bones | changed_planes)

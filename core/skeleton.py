@@ -231,16 +231,16 @@ def thigh_axis(body: BodySurface, landmarks: Mapping[str, np.ndarray], side: str
     y_hi = crotch[1] - 0.03 * H
     ys = np.linspace(y_lo, max(y_hi, y_lo + 1e-3), 8)
     centres, sizes = [], []
-    k_centre = np.array([0.5 * (crotch[0] + hip[0]), crotch[1], crotch[2]])
+    inside = np.array([0.5 * (crotch[0] + hip[0]), crotch[1], crotch[2]])
     for y in ys:
-        guess = np.array([k_centre[0], y, k_centre[2]])
+        guess = np.array([inside[0], y, inside[2]])
         s = body.horizontal(y, guess, max_radius=0.5 * MAX_DIAMETER["thigh"] * H,
                             side=(sign, crotch[0]), around=True)
         if not s.empty:
             centres.append(np.array(s.centre))
             sizes.append((s.width, s.depth))
     if len(centres) < 3:
-        return np.array([k_centre[0], crotch[1], k_centre[2]]), np.array([0.0, 1.0, 0.0]), \
+        return inside, np.array([0.0, 1.0, 0.0]), \
             0.1 * H, 0.1 * H
     C = np.array(centres)
     if np.ptp(C[:, 1]) < 1e-6:                 # all at one height: a vertical axis
