@@ -17,7 +17,7 @@ from .errors import LandmarkError, ScanRigError
 from .pipeline import (LANDMARK_PRODUCTS, SCAN_PRODUCTS, ScanModel, landmarks_from_model,
                        make_rig, missing_landmarks, open_scan, planes_in_order,
                        refresh_weights, solve_rig)
-from .qa import check_landmarks, with_warnings
+from .qa import check_landmarks
 from .rig import Landmark, Rig
 from .rigfile import read_rig_document, save_rig, scan_path_of, scan_stem
 from .skeleton_def import JOINT_NAMES, LANDMARK_NAMES
@@ -116,7 +116,7 @@ class RigSession:
             return None
         if self._rig is None:
             self._state = refresh_weights(self._model, self._state)
-            self._rig = with_warnings(make_rig(self._model, self._state, qa=False))
+            self._rig = make_rig(self._model, self._state)          # with its QA
         return self._rig
 
     @property
