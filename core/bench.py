@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ScanFileNotFound
-from .skeleton_def import JOINT_NAMES
+from scanrig.errors import ScanFileNotFound
+from scanrig.skeleton_def import JOINT_NAMES
 
 #: the joints the accuracy goals are stated for
 EVAL_JOINTS: tuple[str, ...] = tuple(
@@ -133,10 +133,9 @@ def joint_errors(rig, truth: dict) -> dict[str, float]:
 def stage_times(scan: Path) -> tuple[dict, object, object]:
     """In-process stage timings of one scan; returns (timings, model, rig), the rig None
     when detection left landmarks missing."""
-    from .meshio import load_mesh
-    from .pipeline import (build_scan_model, file_sha256, landmarks_from_model, make_rig,
-                           solve_rig)
-    from .rigfile import rig_to_dict, skin_bytes
+    from scanrig.io.mesh import file_sha256, load_mesh
+    from scanrig.io.rigfile import rig_to_dict, skin_bytes
+    from scanrig.rigging.pipeline import build_scan_model, landmarks_from_model, make_rig, solve_rig
     t = {}
     t0 = time.perf_counter()
     v, f = load_mesh(scan)
@@ -158,8 +157,8 @@ def stage_times(scan: Path) -> tuple[dict, object, object]:
 
 def edit_latency(scan: Path, n: int = 12, seed: int = 0) -> dict:
     """p50/p95 milliseconds of ``n`` random moves of every landmark through the session."""
-    from .session import RigSession
-    from .skeleton_def import LANDMARK_NAMES
+    from scanrig.session import RigSession
+    from scanrig.skeleton_def import LANDMARK_NAMES
     s = RigSession.open(scan)
     rng = np.random.default_rng(seed)
     per: dict[str, dict] = {}
@@ -196,7 +195,7 @@ TRUNK_JOINTS: tuple[str, ...] = ("lowertrunk", "uppertrunk", "left_shoulder", "r
 def operator_accuracy(model, scan: Path, truth: dict) -> dict[str, float] | None:
     """Joint error (mm) of every joint when all 23 landmarks are given where an operator
     clicks them (``../shared/tools/make_landmarks.py``); None when that tool is absent."""
-    from .pipeline import landmarks_from_model, make_rig, solve_rig
+    from scanrig.rigging.pipeline import landmarks_from_model, make_rig, solve_rig
     shared = shared_dir()
     tool = shared / "tools" / "make_landmarks.py" if shared else None
     if tool is None or not tool.is_file():
@@ -217,8 +216,8 @@ def manual_accuracy(model, truth: dict) -> dict[str, float]:
     """Joint error (mm) when elbows, wrists, knees and ankles are given by hand, as an
     operator clicks them: on the surface next to the reference joint, where a ray from the
     joint square to the limb (forwards for knees, outwards for the others) leaves the body."""
-    from .pipeline import landmarks_from_model, make_rig, ray_surface_hit, solve_rig
-    from .skeleton_def import JOINT_PARENT
+    from scanrig.rigging.pipeline import landmarks_from_model, make_rig, ray_surface_hit, solve_rig
+    from scanrig.skeleton_def import JOINT_PARENT
     f = model.frame
     given = {}
     for lm, joint in MANUAL_CHECK.items():
@@ -244,8 +243,8 @@ def paper_snap_errors(model, rig, truth: dict) -> dict[str, float]:
     cross-section centres between the elbow and the armpit), the hip from the hip landmark on
     the thigh's axis (between the knee and the crotch).  The baseline the cap and crotch
     placement is measured against."""
-    from .medial_axis import closest_point_on_polyline
-    from .skeleton import MAX_DIAMETER, thigh_axis
+    from scanrig.rigging.medial_axis import closest_point_on_polyline
+    from scanrig.rigging.skeleton import MAX_DIAMETER, thigh_axis
     f = model.frame
     scale_mm = {"mm": 1.0, "cm": 10.0, "m": 1000.0}[truth["units"]]
     L = {n: l.position for n, l in rig.landmarks.items()}
@@ -278,15 +277,12 @@ LIMB_REGIONS = tuple(f"{s}_{p}" for s in ("left", "right")
 
 def walk_volume_change(rig, motion_path: Path, *, frames: int = 60) -> dict:
     """Largest relative volume change of each limb region over a walk, LBS and DQS."""
-    from .bvh import read_bvh
-    from .geometry import vertex_normals
-    from .retarget import retarget
-    from .skinning import SkinBinding, animation_transforms, limb_volume_change
+    from scanrig.geometry import kept_faces, vertex_normals
+    from scanrig.io.bvh import read_bvh
+    from scanrig.motion.retarget import retarget
+    from scanrig.motion.skinning import SkinBinding, animation_transforms, limb_volume_change
     kept = rig.kept
-    remap = np.full(len(kept), -1, dtype=np.int64)
-    remap[np.flatnonzero(kept)] = np.arange(int(kept.sum()))
-    faces = remap[rig.faces]
-    faces = faces[(faces >= 0).all(axis=1)]
+    faces = kept_faces(rig.faces, kept)
     V = rig.vertices[kept]
     bind = SkinBinding.build(V, vertex_normals(rig.vertices, rig.faces)[kept],
                              rig.skin.bones[kept], rig.skin.weights[kept])
@@ -305,7 +301,7 @@ def walk_volume_change(rig, motion_path: Path, *, frames: int = 60) -> dict:
 def make_large_scan(path: Path, source: Path, target_triangles: int = 2_000_000) -> int:
     """Write a scan of about ``target_triangles`` triangles: ``source`` subdivided 1-to-4
     until it is at least a quarter of the target, then a centroid split of enough faces."""
-    from .meshio import load_mesh, write_ply
+    from scanrig.io.mesh import load_mesh, write_ply
     v, f = load_mesh(source)
     while len(f) * 4 <= target_triangles:
         e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
@@ -422,7 +418,7 @@ def run_bench(*, json_out: bool = False, quick: bool = False, large: bool = Fals
         if quick:
             edit_scan = scans[0]
         report["edit_latency"] = edit_latency(edit_scan)
-        from .skinning import benchmark_skinning
+        from scanrig.motion.skinning import benchmark_skinning
         report["skinning"] = benchmark_skinning(first_rig)   # the sample's rig, tiled
         walk = walk_motion()
         if walk is not None:

@@ -14,10 +14,10 @@ import traceback
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable, Sequence
 
-from .errors import ScanRigError
+from scanrig.errors import ScanRigError
 
 if TYPE_CHECKING:                   # imported where used: `scanrig --help` stays light
-    from .survey import RigOptions, ScanResult
+    from scanrig.survey import RigOptions, ScanResult
 
 
 def _stage_bar(name: str):
@@ -109,14 +109,14 @@ def _print_result(result: ScanResult, *, newline_first: bool) -> None:
 
 def _bug_result(scan: str, exc: BaseException) -> ScanResult:
     """A scan whose rig raised an unexpected exception: its traceback, then an error row."""
-    from .survey import ScanResult
+    from scanrig.survey import ScanResult
     traceback.print_exception(type(exc), exc, exc.__traceback__, file=sys.stderr)
     return ScanResult(scan, "error", f"{Path(scan).name}: {type(exc).__name__}: {exc}")
 
 
 def _rig_local(scans: Sequence[str], options: RigOptions, jobs: int,
                on_result: Callable[[int, ScanResult], None]) -> None:
-    from .survey import rig_one
+    from scanrig.survey import rig_one
     if jobs > 1 and len(scans) > 1:
         from concurrent.futures import ProcessPoolExecutor, as_completed
         with ProcessPoolExecutor(max_workers=min(jobs, len(scans))) as ex:
@@ -143,7 +143,7 @@ def _rig_local(scans: Sequence[str], options: RigOptions, jobs: int,
 def cmd_rig(args: argparse.Namespace) -> int:
     """``scanrig rig``: exit 0 all rigged, 2 any refused, 1 any error (a bug or a crashed
     worker), 3 with --strict when all rigged but some with QA warnings."""
-    from .survey import RigOptions, check_output_names, expand_inputs, parse_size, run_survey
+    from scanrig.survey import RigOptions, check_output_names, expand_inputs, parse_size, run_survey
     if args.jobs < 1:
         raise ScanRigError(f"-j/--jobs must be 1 or more, got {args.jobs}")
     max_memory = parse_size(args.max_memory) if args.max_memory else None
@@ -195,7 +195,7 @@ def cmd_rig(args: argparse.Namespace) -> int:
 
 
 def cmd_animate(args: argparse.Namespace) -> int:
-    from .animation import animate_command
+    from scanrig.motion.animation import animate_command
     out = animate_command(args.rig, args.motion, args.output, fps=args.fps,
                           joint_map=args.joint_map)
     print(f"wrote {out}")
@@ -203,7 +203,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from .bench import run_bench
+    from scanrig.bench import run_bench
     return run_bench(json_out=args.json, quick=args.quick, large=args.large, gui=args.gui)
 
 
@@ -213,7 +213,7 @@ def package_version() -> str:
     try:
         return version("scanrig")
     except PackageNotFoundError:
-        from . import __version__
+        from scanrig import __version__
         return __version__
 
 

@@ -5,7 +5,7 @@ from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Protocol
 
 if TYPE_CHECKING:
-    from .session import Change, RigSession
+    from scanrig.session import Change, RigSession
 
 
 class Command(Protocol):

@@ -79,3 +79,41 @@ def ray_triangles_hit(triangles: np.ndarray, origin: np.ndarray, direction: np.n
     if not hit.any():
         return None
     return o + d * float(t[hit].min())
+
+
+def local_index(keep: np.ndarray) -> np.ndarray:
+    """Each vertex's index among the kept ones.
+
+    Parameters
+    ----------
+    keep : (n,) bool
+        The vertices kept.
+
+    Returns
+    -------
+    (n,) int64
+        ``k`` for the k-th kept vertex, -1 for a dropped one.
+    """
+    keep = np.asarray(keep, dtype=bool)
+    out = np.full(len(keep), -1, dtype=np.int64)
+    out[keep] = np.arange(int(np.count_nonzero(keep)))
+    return out
+
+
+def kept_faces(faces: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """The faces made only of kept vertices, renumbered to index ``vertices[keep]``.
+
+    Parameters
+    ----------
+    faces : (m, 3) int64
+        Triangles over all n vertices.
+    keep : (n,) bool
+        The vertices kept.
+
+    Returns
+    -------
+    (k, 3) int64
+        The faces whose three vertices are kept, in their order, with local indices.
+    """
+    local = local_index(keep)[np.asarray(faces, dtype=np.int64).reshape(-1, 3)]
+    return local[(local >= 0).all(axis=1)]

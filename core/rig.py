@@ -9,9 +9,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .arrays import readonly
-from .frame import Frame
-from .skeleton_def import JOINT_NAMES, JOINT_PARENT_INDEX
+from scanrig.arrays import readonly
+from scanrig.frame import Frame
+from scanrig.skeleton_def import JOINT_NAMES, JOINT_PARENT_INDEX
 
 
 @dataclass(frozen=True)
@@ -89,7 +89,7 @@ class Rig:
     skin      : Skin
     source_file, source_sha256 : str
     dropped   : what normalisation left out, {"floor": n_vertices, "specks": n_vertices}
-    warnings  : tuple of scanrig.qa.QAWarning, the rig's plausibility findings
+    warnings  : tuple of scanrig.rigging.qa.QAWarning, the rig's plausibility findings
     """
     frame: Frame
     vertices: np.ndarray

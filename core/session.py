@@ -12,15 +12,25 @@ from typing import Callable, Mapping
 
 import numpy as np
 
-from .commands import SetLandmarks, UndoStack
-from .errors import LandmarkError, ScanRigError
-from .pipeline import (LANDMARK_PRODUCTS, SCAN_PRODUCTS, ScanModel, landmarks_from_model,
-                       make_rig, missing_landmarks, open_scan, planes_in_order,
-                       refresh_weights, solve_rig)
-from .qa import check_landmarks
-from .rig import Landmark, Rig
-from .rigfile import read_rig_document, save_rig, scan_path_of, scan_stem
-from .skeleton_def import JOINT_NAMES, LANDMARK_NAMES
+from scanrig.commands import SetLandmarks, UndoStack
+from scanrig.errors import LandmarkError, ScanRigError
+from scanrig.io.outputs import save_outputs
+from scanrig.io.rigfile import read_rig_document, scan_path_of, scan_stem
+from scanrig.jobs import open_scan
+from scanrig.rig import Landmark, Rig
+from scanrig.rigging.pipeline import (
+    LANDMARK_PRODUCTS,
+    SCAN_PRODUCTS,
+    ScanModel,
+    landmarks_from_model,
+    make_rig,
+    missing_landmarks,
+    planes_in_order,
+    refresh_weights,
+    solve_rig,
+)
+from scanrig.rigging.qa import check_landmarks
+from scanrig.skeleton_def import JOINT_NAMES, LANDMARK_NAMES
 
 Progress = Callable[[float, str], None] | None
 
@@ -209,7 +219,7 @@ class RigSession:
 
     @property
     def warnings(self) -> tuple:
-        """The QA findings (scanrig.qa.QAWarning) of the current rig, or the missing
+        """The QA findings (scanrig.rigging.qa.QAWarning) of the current rig, or the missing
         landmarks while it is incomplete."""
         rig = self.rig
         if rig is None:
@@ -411,38 +421,10 @@ class RigSession:
         """Write the placed landmarks (complete or not) as ``NAME.mrk.json`` (3D Slicer
         markups, the scan's frame and units; atomic) and mark the edits saved: ``scanrig rig
         SCAN --landmarks NAME.mrk.json`` or the window reads them back."""
-        from .markups import write_markups
+        from scanrig.io.markups import write_markups
         out = Path(out_dir) if out_dir is not None else self.scan_path.parent
         stem = name or scan_stem(self.scan_path)
         path = out / f"{stem}.mrk.json"
         write_markups(path, self.landmarks, units=self.units, name=stem)
         self._clean_top = self._stack.top
         return path
-
-
-def rest_pose_bvh(rig: Rig):
-    """The rig's skeleton as a BVHMotion with one rest frame, offsets in the scan's units
-    (axes: +Y up, facing +Z, as BVH files usually are)."""
-    from .animation import animation_to_bvh
-    from .retarget import Animation
-    q = np.zeros((1, len(JOINT_NAMES), 4))
-    q[..., 3] = 1.0
-    rest = Animation(times=np.zeros(1), rotations=q, root_translation=rig.joints[:1].copy())
-    return animation_to_bvh(rest, rig, units_per_metre=1.0 / rig.frame.scale)
-
-
-def save_outputs(rig: Rig, out_dir: Path, *, name: str) -> dict[str, Path]:
-    """rig.json + skin.npz, and the interchange files: NAME.glb (glTF 2.0 with skin),
-    NAME.bvh (the skeleton with one rest frame), NAME.mrk.json (3D Slicer landmarks)."""
-    from .bvh import write_bvh
-    from .gltf import write_glb
-    from .markups import write_markups
-    paths = save_rig(rig, out_dir, name=name)
-    paths["glb"] = Path(write_glb(Path(out_dir) / f"{name}.glb", rig))
-    paths["bvh"] = Path(write_bvh(Path(out_dir) / f"{name}.bvh", rest_pose_bvh(rig)))
-    f = rig.frame
-    paths["markups"] = Path(out_dir) / f"{name}.mrk.json"
-    write_markups(paths["markups"], {n: f.to_source(l.position) for n, l in rig.landmarks.items()},
-                  units=f.units)
-    return paths
-

@@ -24,9 +24,12 @@ JOINT_PARENT: dict[str, str | None] = {
     "right_thigh": "hips", "right_calf": "right_thigh", "right_foot": "right_calf",
 }
 
+#: joint name -> its index in JOINT_NAMES (the one such index: every module uses this)
+JOINT_INDEX: dict[str, int] = {n: i for i, n in enumerate(JOINT_NAMES)}
+
 #: parent index per joint in JOINT_NAMES order, -1 for the root
 JOINT_PARENT_INDEX: tuple[int, ...] = tuple(
-    -1 if JOINT_PARENT[n] is None else JOINT_NAMES.index(JOINT_PARENT[n]) for n in JOINT_NAMES)
+    -1 if JOINT_PARENT[n] is None else JOINT_INDEX[JOINT_PARENT[n]] for n in JOINT_NAMES)
 
 #: the joint (or landmark, for leaf bones) each bone points at: its tail
 BONE_TAIL: dict[str, str] = {

@@ -31,8 +31,8 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
-from .atomic import atomic_write_text
-from .errors import ScanError, ScanFileNotFound, ScanRigError
+from scanrig.errors import ScanError, ScanFileNotFound, ScanRigError
+from scanrig.io.atomic import atomic_write_text
 
 __all__ = [
     "BYTES_PER_TRIANGLE", "TASK_BASE_BYTES", "WORKER_BASE_BYTES", "STATUSES", "SUMMARY_COLUMNS",
@@ -144,7 +144,7 @@ class ScanResult:
 
 
 def _scan_suffixes() -> tuple[str, ...]:
-    from .meshio import SUPPORTED_FORMATS
+    from scanrig.io.mesh import SUPPORTED_FORMATS
     return tuple(s for exts in SUPPORTED_FORMATS.values() for s in exts)
 
 
@@ -199,7 +199,7 @@ def check_output_names(scans: Sequence[str]) -> None:
 
     Raises ScanRigError naming the first two.
     """
-    from .rigfile import scan_stem
+    from scanrig.io.rigfile import scan_stem
     first: dict[str, str] = {}
     for s in scans:
         stem = scan_stem(s)
@@ -334,9 +334,10 @@ def rig_one(scan: str, options: RigOptions, *, progress: Progress = None) -> Sca
     an output folder that cannot be written give a ``refused`` result with one line; nothing
     is written for that scan. Any other exception is a bug and propagates.
     """
-    from .pipeline import file_sha256, rig_scan
-    from .rigfile import scan_stem
-    from .session import save_outputs
+    from scanrig.io.mesh import file_sha256
+    from scanrig.io.outputs import save_outputs
+    from scanrig.io.rigfile import scan_stem
+    from scanrig.jobs import rig_scan
     t0 = time.perf_counter()
     name = Path(scan).name
     sha = ""
@@ -348,10 +349,7 @@ def rig_one(scan: str, options: RigOptions, *, progress: Progress = None) -> Sca
         if progress:
             progress(0.95, "writing")
         out = Path(options.out_dir) if options.out_dir else Path(scan).parent
-        paths = save_outputs(rig, out, name=scan_stem(scan))
-        if options.lod:
-            from .gltf import write_glb
-            write_glb(paths["glb"], rig, lod_triangles=options.lod)
+        paths = save_outputs(rig, out, name=scan_stem(scan), lod_triangles=options.lod)
     except (ScanRigError, MemoryError, OSError) as exc:
         if isinstance(exc, MemoryError):
             why = "out of memory: the scan is too large for this machine (see --max-memory)"
@@ -420,8 +418,8 @@ def survey_task(scan: str, options: RigOptions, fingerprint: str, force: bool = 
     ``DIR/.survey/NAME.attempt`` counts the attempts that did not return (their worker died);
     the third attempt returns ``error`` without rigging.
     """
-    from .pipeline import file_sha256
-    from .rigfile import scan_stem
+    from scanrig.io.mesh import file_sha256
+    from scanrig.io.rigfile import scan_stem
     out_dir = options.out_dir
     if out_dir is None:
         raise ValueError("a survey needs an output folder (options.out_dir)")
@@ -558,7 +556,7 @@ def _connect(address: str, timeout: float | None):
 
 
 def _task_key(scan: str, fingerprint: str, force: bool) -> str:
-    from .rigfile import scan_stem
+    from scanrig.io.rigfile import scan_stem
     try:
         st = os.stat(scan)
         stamp = f"{st.st_size}:{st.st_mtime_ns}"

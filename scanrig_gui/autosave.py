@@ -11,7 +11,7 @@ from pathlib import Path
 
 from PySide6.QtCore import QStandardPaths
 
-from scanrig.atomic import atomic_write_text
+from scanrig.io.atomic import atomic_write_text
 
 
 def autosave_dir() -> Path:

@@ -28,10 +28,19 @@ from typing import Callable
 import numpy as np
 from PySide6.QtCore import QSettings, Qt, QTimer, Signal
 from PySide6.QtGui import QAction, QKeySequence
-from PySide6.QtWidgets import (QDockWidget, QFileDialog, QLabel, QMainWindow, QMessageBox,
-                               QProgressDialog, QSlider, QToolBar, QWidget)
+from PySide6.QtWidgets import (
+    QDockWidget,
+    QFileDialog,
+    QLabel,
+    QMainWindow,
+    QMessageBox,
+    QProgressDialog,
+    QSlider,
+    QToolBar,
+    QWidget,
+)
 
-from scanrig.rigfile import read_landmark_file, scan_stem
+from scanrig.io.rigfile import read_landmark_file, scan_stem
 from scanrig.skeleton_def import LANDMARK_DESCRIPTIONS, LANDMARK_NAMES
 
 from . import one_line

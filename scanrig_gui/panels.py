@@ -15,9 +15,19 @@ import html
 import numpy as np
 from PySide6.QtCore import Qt, QTimer, Signal
 from PySide6.QtGui import QBrush, QColor
-from PySide6.QtWidgets import (QAbstractItemView, QHBoxLayout, QHeaderView, QLabel,
-                               QListWidget, QListWidgetItem, QPushButton, QTableWidget,
-                               QTableWidgetItem, QVBoxLayout, QWidget)
+from PySide6.QtWidgets import (
+    QAbstractItemView,
+    QHBoxLayout,
+    QHeaderView,
+    QLabel,
+    QListWidget,
+    QListWidgetItem,
+    QPushButton,
+    QTableWidget,
+    QTableWidgetItem,
+    QVBoxLayout,
+    QWidget,
+)
 
 from scanrig.skeleton_def import LANDMARK_DESCRIPTIONS, LANDMARK_NAMES
 
@@ -35,7 +45,7 @@ def session_missing(session) -> dict[str, str]:
 
 
 def warning_parts(warning) -> tuple[str, tuple[str, ...]]:
-    """(message, landmarks) of one of ``session.warnings``: a ``scanrig.qa.QAWarning`` or a
+    """(message, landmarks) of one of ``session.warnings``: a ``scanrig.rigging.qa.QAWarning`` or a
     plain string (which names no landmarks)."""
     message = getattr(warning, "message", None)
     landmarks = tuple(getattr(warning, "landmarks", ()) or ())

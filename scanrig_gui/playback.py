@@ -1,7 +1,7 @@
 """Play a motion capture file (BVH) on the rig shown, to judge the rig by moving it.
 
-Loading retargets the BVH onto the current rig (``scanrig.retarget``) and plans the scan's
-skinning once (``scanrig.skinning.SkinningPlan`` for LBS, ``SkinBinding`` for DQS); each LBS
+Loading retargets the BVH onto the current rig (``scanrig.motion.retarget``) and plans the scan's
+skinning once (``scanrig.motion.skinning.SkinningPlan`` for LBS, ``SkinBinding`` for DQS); each LBS
 frame then writes the skinned points and normals straight into the viewport's own scan
 arrays (``Viewport.pose_buffers``: one mesh, no copies), and a DQS frame is copied into
 them.  Any edit of the rig stops playback and drops the motion's binding (the rig it was
@@ -15,8 +15,17 @@ from pathlib import Path
 
 import numpy as np
 from PySide6.QtCore import Qt, QTimer, Signal
-from PySide6.QtWidgets import (QCheckBox, QComboBox, QFileDialog, QHBoxLayout, QLabel,
-                               QPushButton, QSlider, QVBoxLayout, QWidget)
+from PySide6.QtWidgets import (
+    QCheckBox,
+    QComboBox,
+    QFileDialog,
+    QHBoxLayout,
+    QLabel,
+    QPushButton,
+    QSlider,
+    QVBoxLayout,
+    QWidget,
+)
 
 from . import one_line
 
@@ -31,8 +40,8 @@ class PosedMotion:
     rig      : the scanrig.rig.Rig it was made for
     matrices : (F, 19, 4, 4) float64 skinning matrices per frame
     joints, tails : (F, 19, 3) float64 posed joint and bone-tail positions, internal frame
-    binding  : scanrig.skinning.SkinBinding of the rig's vertices (DQS)
-    plan     : scanrig.skinning.SkinningPlan of the rig's vertices (LBS into given arrays)
+    binding  : scanrig.motion.skinning.SkinBinding of the rig's vertices (DQS)
+    plan     : scanrig.motion.skinning.SkinningPlan of the rig's vertices (LBS into given arrays)
     fps      : frames per second
     """
     path: Path
@@ -54,9 +63,9 @@ def pose_motion(path, rig, rest_normals: np.ndarray, *, fps: float = PLAYBACK_FP
     """Read the BVH at ``path`` and retarget it onto ``rig`` (resampled to ``fps``);
     ``joint_map``: a JSON file of {rig joint: BVH joint}, as ``scanrig animate --joint-map``
     reads, for names the automatic mapping does not know."""
-    from scanrig.bvh import read_bvh
-    from scanrig.retarget import load_joint_map, pose_joints, pose_tails, retarget
-    from scanrig.skinning import SkinBinding, SkinningPlan, animation_transforms
+    from scanrig.io.bvh import read_bvh
+    from scanrig.motion.retarget import load_joint_map, pose_joints, pose_tails, retarget
+    from scanrig.motion.skinning import SkinBinding, SkinningPlan, animation_transforms
 
     mapping = load_joint_map(joint_map) if joint_map is not None else None
     animation = retarget(read_bvh(path), rig, fps=fps, joint_map=mapping)
@@ -147,7 +156,7 @@ class PlaybackPanel(QWidget):
         """Use the joint map at ``path`` (None: automatic mapping only); the loaded motion
         is retargeted again with it.  True on success."""
         if path is not None:
-            from scanrig.retarget import load_joint_map
+            from scanrig.motion.retarget import load_joint_map
             try:
                 load_joint_map(path)
             except Exception as exc:  # noqa: BLE001 - shown, the map stays as it was

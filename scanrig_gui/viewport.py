@@ -26,16 +26,18 @@ from __future__ import annotations
 
 import numpy as np
 import pyvista as pv
+from PySide6.QtCore import Qt, QTimer, Signal
+from PySide6.QtWidgets import QVBoxLayout, QWidget
 from pyvistaqt import QtInteractor
 from vtkmodules.vtkCommonCore import vtkLookupTable
 from vtkmodules.vtkCommonDataModel import vtkStaticCellLocator
 from vtkmodules.vtkRenderingCore import vtkCellPicker, vtkRenderer
-from PySide6.QtCore import Qt, QTimer, Signal
-from PySide6.QtWidgets import QVBoxLayout, QWidget
 
 from scanrig.geometry import vertex_normals
-from scanrig.qa import LOW_CONFIDENCE  # below it a detected landmark is drawn red and larger
-from scanrig.skeleton import bone_tails
+from scanrig.rigging.qa import (
+    LOW_CONFIDENCE,  # below it a detected landmark is drawn red and larger
+)
+from scanrig.rigging.skeleton import bone_tails
 from scanrig.skeleton_def import BONE_TAIL, JOINT_NAMES, JOINT_PARENT_INDEX, LANDMARK_NAMES
 
 LAYERS: tuple[str, ...] = ("scan", "planes", "axes", "skeleton", "landmarks")

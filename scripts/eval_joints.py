@@ -23,12 +23,12 @@ ROOT = Path(__file__).resolve().parent.parent
 SHARED = ROOT.parent / "shared"
 sys.path.insert(0, str(ROOT))
 
-from scanrig.meshio import load_mesh  # noqa: E402
-from scanrig.normalize import normalize_scan  # noqa: E402
-from scanrig.sections import BodySurface  # noqa: E402
-from scanrig.skeleton import place_joints  # noqa: E402
+from scanrig.io.mesh import load_mesh  # noqa: E402
+from scanrig.rigging.normalize import normalize_scan  # noqa: E402
+from scanrig.rigging.sections import BodySurface  # noqa: E402
+from scanrig.rigging.skeleton import place_joints  # noqa: E402
+from scanrig.rigging.slicing import unique_edges  # noqa: E402
 from scanrig.skeleton_def import JOINT_NAMES  # noqa: E402
-from scanrig.slicing import unique_edges  # noqa: E402
 
 EVAL = tuple(f"{s}_{p}" for s in ("left", "right")
              for p in ("upperarm", "lowerarm", "hand", "thigh", "calf", "foot")) + (
@@ -68,7 +68,8 @@ def evaluate(scan: Path) -> dict[str, float]:
 
 
 def evaluate_auto(scan: Path) -> dict[str, float]:
-    from scanrig.pipeline import landmarks_from_model, make_rig, open_scan, solve_rig
+    from scanrig.jobs import open_scan
+    from scanrig.rigging.pipeline import landmarks_from_model, make_rig, solve_rig
     truth = json.loads(scan.with_name(scan.stem + ".truth.json").read_text())
     model = open_scan(scan)
     if model.missing:

@@ -4,7 +4,7 @@
 Usage: scripts/eval_landmarks.py [SCAN.ply ...] [--per-scan] [--json OUT.json]
 
 For every scan (default: every ``../shared/scans/*.ply`` and the sample), runs detection
-(load, normalise, :func:`scanrig.landmarks.analyse_body`) and compares each detected
+(load, normalise, :func:`scanrig.rigging.landmarks.analyse_body`) and compares each detected
 landmark with the position ``make_landmarks.py`` gives, in the internal frame (metres,
 +Y up): the distance, and separately the height difference (detected minus clicked, along
 +Y).  Prints per scan the landmarks over 30 mm and the missing ones (with --per-scan, every
@@ -41,10 +41,10 @@ def default_scans() -> list[Path]:
 
 def detect(path: Path):
     """(NormalizedScan, BodyAnalysis or the error raised, seconds for analyse_body)."""
-    from scanrig.landmarks import analyse_body
-    from scanrig.meshio import load_mesh
-    from scanrig.normalize import normalize_scan
-    from scanrig.slicing import unique_edges
+    from scanrig.io.mesh import load_mesh
+    from scanrig.rigging.landmarks import analyse_body
+    from scanrig.rigging.normalize import normalize_scan
+    from scanrig.rigging.slicing import unique_edges
     v, f = load_mesh(path)
     ns = normalize_scan(v, f)
     body_faces = ns.faces[ns.kept[ns.faces].all(axis=1)]

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """QA recall: does every bad rig carry a warning, and how many good ones do?
 
-Rigs every scan there is, and variants of them, then runs ``scanrig.qa.check_rig`` on each
+Rigs every scan there is, and variants of them, then runs ``scanrig.rigging.qa.check_rig`` on each
 rig and compares with the reference joints:
 
 - the bundled sample and ``../shared/scans/*.ply``, each rigged twice: by detection (the
@@ -43,10 +43,11 @@ MAKE_LANDMARKS = SHARED / "tools" / "make_landmarks.py"
 
 from scanrig.bench import EVAL_JOINTS, joint_errors
 from scanrig.errors import ScanRigError
-from scanrig.pipeline import landmarks_from_model, make_rig, open_scan, solve_rig
-from scanrig.qa import check_rig
+from scanrig.io.rigfile import read_landmark_file
+from scanrig.jobs import open_scan
 from scanrig.rig import Landmark
-from scanrig.rigfile import read_landmark_file
+from scanrig.rigging.pipeline import landmarks_from_model, make_rig, solve_rig
+from scanrig.rigging.qa import check_rig
 from scanrig.skeleton_def import LANDMARK_NAMES
 
 BAD_MM = 50.0
@@ -124,7 +125,7 @@ def write_ply(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
 def make_variant(scan: Path, frame, rng: np.random.Generator, work: Path, k: int) -> Path:
     """A re-proportioned, turned copy of ``scan`` in other units and up axis, with its
     truth and labels, written into ``work``; ``frame`` is the scan's internal frame."""
-    from scanrig.meshio import load_mesh
+    from scanrig.io.mesh import load_mesh
     v, f = load_mesh(scan)
     truth = truth_of(scan)
     scale = rng.uniform(0.85, 1.25, 3)                      # width, height, depth

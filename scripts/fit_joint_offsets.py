@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Fit the joint offsets of scanrig.skeleton (JointConstants.offsets) and report accuracy.
+"""Fit the joint offsets of scanrig.rigging.skeleton (JointConstants.offsets) and report accuracy.
 
 The landmarks are where an operator clicks them (../shared/tools/make_landmarks.py); each
 joint rule gives a base point (a section centre, a thigh axis, a shoulder cap...) and the
@@ -24,9 +24,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from eval_joints import EVAL, SHARED, TRUNK, load_scan as load  # noqa: E402
+from eval_joints import EVAL, SHARED, TRUNK  # noqa: E402
+from eval_joints import load_scan as load
 
-from scanrig.skeleton import CONSTANTS, OFFSET_KINDS, place_joints  # noqa: E402
+from scanrig.rigging.skeleton import CONSTANTS, OFFSET_KINDS, place_joints  # noqa: E402
 from scanrig.skeleton_def import JOINT_NAMES  # noqa: E402
 
 #: the ten plain reference scans (../shared/README.md's first table): fitted on

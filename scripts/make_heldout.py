@@ -28,7 +28,7 @@ UNITS = {"mm": 1000.0, "cm": 100.0, "m": 1.0}
 
 def read_ply(path: Path) -> tuple[np.ndarray, np.ndarray]:
     sys.path.insert(0, str(ROOT))
-    from scanrig.meshio import load_mesh
+    from scanrig.io.mesh import load_mesh
     return load_mesh(path)
 
 

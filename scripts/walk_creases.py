@@ -26,11 +26,11 @@ def posed_frames(rig, bones: np.ndarray, weights: np.ndarray, frames: list[int],
                  ) -> tuple[np.ndarray, list[int]]:
     """(len(frames), n, 3) LBS positions of the rig's vertices at ``frames`` of ``motion``
     (negative frames: -1 = the upper arm's widest forward swing, -2 = the highest thigh)."""
-    from scanrig.bvh import read_bvh
     from scanrig.geometry import vertex_normals
-    from scanrig.retarget import retarget
+    from scanrig.io.bvh import read_bvh
+    from scanrig.motion.retarget import retarget
+    from scanrig.motion.skinning import SkinBinding, animation_transforms
     from scanrig.skeleton_def import JOINT_NAMES
-    from scanrig.skinning import SkinBinding, animation_transforms
     mats = animation_transforms(retarget(read_bvh(motion), rig), rig.joints)
     pick = []
     for f in frames:
@@ -51,6 +51,7 @@ def posed_frames(rig, bones: np.ndarray, weights: np.ndarray, frames: list[int],
 def render(rig, positions: np.ndarray, path: Path, title: str) -> None:
     """Four close-ups of one posed frame in one image."""
     import pyvista as pv
+
     from scanrig.skeleton_def import JOINT_NAMES
     faces = rig.faces[rig.kept[rig.faces].all(1)]
     mesh = pv.PolyData(np.asarray(positions, float),
@@ -90,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=Path("walk_creases"))
     ap.add_argument("--frames", type=int, nargs="*", default=[-1, -2])
     a = ap.parse_args(argv)
-    from scanrig.pipeline import rig_scan
+    from scanrig.jobs import rig_scan
     motion = SHARED / "motion" / "cmu_131_01_walk.bvh"
     if not motion.exists():
         motion = next((ROOT / "resources" / "motion").glob("*.bvh"))

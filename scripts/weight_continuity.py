@@ -13,7 +13,7 @@ sets of weights it prints
   variation, as ../shared/tools/weight_seams.py) and the 99.9th-percentile jump;
 - the walk: the largest relative volume change of each limb region, shoulders included,
   over ../shared/motion/cmu_131_01_walk.bvh retargeted to the rig (60 sampled frames, LBS
-  and DQS), measured as the benchmark does (:func:`scanrig.skinning.limb_volume_change`).
+  and DQS), measured as the benchmark does (:func:`scanrig.motion.skinning.limb_volume_change`).
 
 The shared folder is $SCANRIG_SHARED, or ../shared beside the checkout.
 ``--landmarks-from-truth`` rigs with every landmark given, placed by
@@ -70,10 +70,10 @@ def walk_volumes(rig, V: np.ndarray, faces: np.ndarray, region: np.ndarray,
                  W: np.ndarray, method: str = "lbs") -> dict:
     """Largest |relative volume change| of each VOLUME_REGIONS region over the walk, skinned
     by ``method`` ("lbs" or "dqs")."""
-    from scanrig.bvh import read_bvh
     from scanrig.geometry import vertex_normals
-    from scanrig.retarget import retarget
-    from scanrig.skinning import SkinBinding, animation_transforms, limb_volume_change
+    from scanrig.io.bvh import read_bvh
+    from scanrig.motion.retarget import retarget
+    from scanrig.motion.skinning import SkinBinding, animation_transforms, limb_volume_change
     bones, weights = top_influences(W)
     bind = SkinBinding.build(V, vertex_normals(V, faces), bones, weights)
     mats = animation_transforms(retarget(read_bvh(WALK), rig), rig.joints)
@@ -132,7 +132,7 @@ def body_piece(rig) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
 
 
 def rig_for(scan: Path, from_truth: bool):
-    from scanrig.pipeline import rig_scan
+    from scanrig.jobs import rig_scan
     if not from_truth:
         return rig_scan(scan)
     with tempfile.TemporaryDirectory() as tmp:

@@ -4,7 +4,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-
 from helpers import REQUIRE_SHARED, SAMPLE, SHARED_SCANS, skip_without_shared
 
 
@@ -25,13 +24,13 @@ def shared_scans_present():
 @pytest.fixture(scope="session")
 def sample_model():
     """The bundled sample's ScanModel (built once for the whole run)."""
-    from scanrig.pipeline import open_scan
+    from scanrig.jobs import open_scan
     return open_scan(SAMPLE)
 
 
 @pytest.fixture(scope="session")
 def sample_rig(sample_model):
-    from scanrig.pipeline import landmarks_from_model, make_rig, solve_rig
+    from scanrig.rigging.pipeline import landmarks_from_model, make_rig, solve_rig
     state, _, _ = solve_rig(sample_model, landmarks_from_model(sample_model))
     return make_rig(sample_model, state)
 

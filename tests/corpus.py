@@ -8,7 +8,7 @@ else the project's bundled sample ``resources/*.ply``, else the procedural manne
 
 What each file is, and who refuses it (the regex its one-line error must match):
 
-- ``LOADER_REFUSES``: ``scanrig.meshio.load_mesh`` itself raises ScanError.
+- ``LOADER_REFUSES``: ``scanrig.io.mesh.load_mesh`` itself raises ScanError.
 - ``BODY_CHECK_REFUSES``: loads as a mesh, but is not one standing person; the body checks
   after loading must refuse it (the regexes are the keywords the message should carry).
 - ``BAD_INPUTS``: both together, ``{file name: regex}``, for CLI tests to loop over.
@@ -24,7 +24,7 @@ from typing import Callable
 
 import numpy as np
 
-from scanrig.meshio import load_mesh, write_ply
+from scanrig.io.mesh import load_mesh, write_ply
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED_SCANS = ROOT.parent / "shared" / "scans"

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from scanrig import quaternion as quat
-from scanrig.bvh import BVHMotion, format_bvh, parse_bvh
+from scanrig.io.bvh import BVHMotion, format_bvh, parse_bvh
 
 #: role, parent role, T-pose offset (cm, Y up, facing +Z); End Sites in _ENDS
 ROLES: tuple[tuple[str, str | None, tuple[float, float, float]], ...] = (

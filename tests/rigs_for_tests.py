@@ -4,7 +4,7 @@
                       vertex, plus a dropped floor plate (and a face joining it to the body).
 ``truth_rig(path)``   the same kind of tube body on the reference joints of a shared scan's
                       ``*.truth.json`` (Z-up millimetre scans: internal = (x, z, -y) / 1000).
-``walk_animation(rig)`` a short made-up walk in the shape of ``scanrig.retarget.Animation``.
+``walk_animation(rig)`` a short made-up walk in the shape of ``scanrig.motion.retarget.Animation``.
 """
 from __future__ import annotations
 
@@ -161,8 +161,8 @@ def truth_rig(truth_json: Path | None = None) -> Rig:
 
 @dataclass(frozen=True)
 class FakeAnimation:
-    """The shape of scanrig.retarget.Animation: times (F,), rotations (F, 19, 4) (x, y, z, w),
-    root_translation (F, 3) metres."""
+    """The shape of scanrig.motion.retarget.Animation: times (F,), rotations (F, 19, 4)
+    (x, y, z, w), root_translation (F, 3) metres."""
     times: np.ndarray
     rotations: np.ndarray
     root_translation: np.ndarray

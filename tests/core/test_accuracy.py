@@ -12,10 +12,11 @@ import sys
 
 import numpy as np
 import pytest
-
 from helpers import ROOT, SHARED, needs_shared, shared_scan_paths, truth_for
+
 from scanrig.bench import EVAL_JOINTS, joint_errors
-from scanrig.pipeline import landmarks_from_model, make_rig, open_scan, rig_scan, solve_rig
+from scanrig.jobs import open_scan, rig_scan
+from scanrig.rigging.pipeline import landmarks_from_model, make_rig, solve_rig
 
 BASELINE = json.loads((ROOT / "tests" / "data" / "accuracy_baseline.json").read_text())
 TRUNK = ("lowertrunk", "uppertrunk", "left_shoulder", "right_shoulder")

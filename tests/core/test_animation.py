@@ -10,15 +10,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import scanrig.animation as animation
-from scanrig.animation import animate_command, animation_to_bvh
+import scanrig.motion.animation as animation
 from scanrig.cli import main as cli_main
-from scanrig.bvh import read_bvh
 from scanrig.errors import ExportError, MotionError
 from scanrig.frame import Frame
-from scanrig.retarget import RestSkeleton, pose_joints, retarget
+from scanrig.io.bvh import read_bvh
+from scanrig.motion.animation import animate_command, animation_to_bvh
+from scanrig.motion.retarget import RestSkeleton, pose_joints, retarget
+from scanrig.motion.skinning import SkinBinding, animation_transforms, limb_volume_change
 from scanrig.skeleton_def import JOINT_NAMES, JOINT_PARENT_INDEX
-from scanrig.skinning import SkinBinding, animation_transforms, limb_volume_change
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from rigs_for_tests import mannequin_rig  # noqa: E402
@@ -34,7 +34,7 @@ def mm_rig():
 
 @pytest.fixture
 def loaded(monkeypatch, mm_rig):
-    """animate_command's rig loading answered with ``mm_rig`` (scanrig.rigfile is the lead's)."""
+    """animate_command's rig loading answered with ``mm_rig`` (scanrig.io.rigfile is the lead's)."""
     seen = []
 
     def fake_load(path: Path):

@@ -10,8 +10,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from scanrig import quaternion as quat
-from scanrig.bvh import BVHMotion, format_bvh, parse_bvh, read_bvh, write_bvh
 from scanrig.errors import MotionError, ScanFileNotFound
+from scanrig.io.bvh import BVHMotion, format_bvh, parse_bvh, read_bvh, write_bvh
 
 SHARED_MOTION = Path(__file__).resolve().parents[2].parent / "shared" / "motion"
 SHARED_FILES = sorted(SHARED_MOTION.glob("*.bvh")) if SHARED_MOTION.is_dir() else []
@@ -149,7 +149,7 @@ def test_tiny_round_trip_through_text() -> None:
 
 
 def test_write_goes_through_the_atomic_writer(tmp_path: Path, monkeypatch) -> None:
-    import scanrig.bvh as bvh_module
+    import scanrig.io.bvh as bvh_module
     calls = []
     real = bvh_module.atomic_write_text
     monkeypatch.setattr(bvh_module, "atomic_write_text",

@@ -6,7 +6,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from corpus import BAD_INPUTS, GOOD_INPUTS, make_corpus
 from helpers import needs_shared, shared_scan_paths
 
@@ -191,6 +190,7 @@ def test_two_scans_with_one_name_refused(sample_copy, tmp_path):
 
 def test_version():
     from importlib.metadata import version
+
     import scanrig
     r = run("--version")
     assert r.returncode == 0
@@ -199,7 +199,7 @@ def test_version():
 
 
 def test_strict_exits_3_only_when_a_rig_has_warnings(sample_copy, tmp_path):
-    from scanrig.pipeline import rig_scan
+    from scanrig.jobs import rig_scan
     r = run("rig", sample_copy, "-o", tmp_path, "--strict")
     has_warnings = bool(getattr(rig_scan(sample_copy), "warnings", ()))
     assert r.returncode == (3 if has_warnings else 0), r.stderr
@@ -208,6 +208,7 @@ def test_strict_exits_3_only_when_a_rig_has_warnings(sample_copy, tmp_path):
 @pytest.mark.parametrize("jobs", ["1", "2"])
 def test_a_bug_in_one_scan_does_not_stop_the_batch(monkeypatch, capsys, tmp_path, jobs):
     import multiprocessing
+
     from scanrig import cli, survey
     if jobs == "2" and multiprocessing.get_start_method() != "fork":
         pytest.skip("the stand-in reaches the -j processes only when they are forked")

@@ -12,7 +12,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import corpus  # noqa: E402  (tests/corpus.py)
 
 from scanrig.errors import ScanError  # noqa: E402
-from scanrig.meshio import load_mesh  # noqa: E402
+from scanrig.io.mesh import load_mesh  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -4,15 +4,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from helpers import cylinder
+
 from scanrig.errors import ScanError
-from scanrig.landmarks import analyse_body
-from scanrig.meshio import load_mesh
-from scanrig.normalize import body_pieces, mesh_components, normalize_scan
-from scanrig.segmentation import contour_notch, trace_limb
+from scanrig.io.mesh import load_mesh
+from scanrig.rigging.landmarks import analyse_body
+from scanrig.rigging.normalize import body_pieces, mesh_components, normalize_scan
+from scanrig.rigging.segmentation import contour_notch, trace_limb
+from scanrig.rigging.slicing import crossing_components, slice_mesh, unique_edges
 from scanrig.skeleton_def import LANDMARK_NAMES
-from scanrig.slicing import crossing_components, slice_mesh, unique_edges
 
 SCANS = Path(__file__).resolve().parents[2].parent / "shared" / "scans"
 
@@ -64,8 +64,8 @@ def test_crossings_of_edges_sharing_a_vertex_join():
 
 
 def test_trace_limb_keeps_a_coarse_limb_whole():
-    from scipy.spatial import cKDTree
     import scipy.sparse as sp
+    from scipy.spatial import cKDTree
     v, f = cylinder(0.05, 0.0, 0.6, n_around=6, n_along=4, capped=False)
     e = unique_edges(f)
     ve = sp.csr_matrix((np.ones(2 * len(e), np.int8), (e.ravel(), np.repeat(np.arange(len(e)), 2))),
@@ -190,7 +190,7 @@ def test_what_detection_cannot_find_is_missing_with_a_reason(monkeypatch):
     """The sample with the legs' walk failing and the arms' cues all failing: the legs' and
     arms' landmarks are missing with reasons that name what to place; the head top, toes,
     neck, chest and waist are still proposed."""
-    import scanrig.landmarks as landmarks
+    import scanrig.rigging.landmarks as landmarks
     from scanrig.errors import ScanError as _ScanError
     root = Path(__file__).resolve().parents[2]
     ns = normalize_scan(*load_mesh(root / "resources" / "sample_person.ply"))

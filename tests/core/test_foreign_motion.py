@@ -11,14 +11,19 @@ import numpy as np
 import pytest
 
 from scanrig import quaternion as quat
-from scanrig.bvh import BVHMotion, read_bvh
-from scanrig.retarget import (match_generic, match_joints, mocap_reference, name_parts,
-                              pose_joints, retarget)
+from scanrig.io.bvh import BVHMotion, read_bvh
+from scanrig.motion.retarget import (
+    match_generic,
+    match_joints,
+    mocap_reference,
+    name_parts,
+    pose_joints,
+    retarget,
+)
 from scanrig.skeleton_def import JOINT_NAMES
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from foreign_bvh import (NAME_SCHEMES, ROLES, role_name, truth_positions,  # noqa: E402
-                         walk_bvh, world_rotation)
+from foreign_bvh import NAME_SCHEMES, role_name, truth_positions, walk_bvh, world_rotation  # noqa: E402
 from test_retarget import MANNEQUIN  # noqa: E402
 
 J = {n: i for i, n in enumerate(JOINT_NAMES)}

@@ -1,6 +1,7 @@
 import numpy as np
 
-from scanrig.geometry import closest_points_on_triangles, ray_triangles_hit, vertex_normals
+from scanrig.geometry import (closest_points_on_triangles, kept_faces, local_index,
+                              ray_triangles_hit, vertex_normals)
 
 TRI = np.array([[[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]])
 
@@ -28,3 +29,12 @@ def test_normals_of_a_tetrahedron_point_outwards():
     np.testing.assert_allclose(np.linalg.norm(n, axis=1), 1.0)
     centre = v.mean(0)
     assert np.all(np.einsum("ij,ij->i", n, v - centre) > 0)
+
+
+def test_kept_faces_drops_faces_touching_a_dropped_vertex_and_renumbers():
+    faces = np.array([[0, 1, 2], [1, 3, 2], [3, 4, 1]])
+    keep = np.array([True, True, True, False, True])
+    assert local_index(keep).tolist() == [0, 1, 2, -1, 3]
+    assert kept_faces(faces, keep).tolist() == [[0, 1, 2]]
+    assert kept_faces(faces, np.ones(5, bool)).tolist() == faces.tolist()
+    assert kept_faces(faces, np.zeros(5, bool)).shape == (0, 3)

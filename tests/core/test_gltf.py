@@ -22,12 +22,11 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from rigs_for_tests import (SHARED_SCANS, FakeAnimation, mannequin_rig, truth_rig,  # noqa: E402
-                            walk_animation)
-
 from helpers import skip_without_shared  # noqa: E402
+from rigs_for_tests import SHARED_SCANS, FakeAnimation, mannequin_rig, truth_rig, walk_animation  # noqa: E402
+
 from scanrig.errors import ExportError  # noqa: E402
-from scanrig.gltf import limit_influences, write_glb  # noqa: E402
+from scanrig.io.gltf import limit_influences, write_glb  # noqa: E402
 from scanrig.rig import Skin  # noqa: E402
 from scanrig.skeleton_def import JOINT_NAMES, JOINT_PARENT_INDEX  # noqa: E402
 
@@ -176,7 +175,7 @@ def truth_glb(tmp_path_factory):
 
 
 def test_export_modules_import_no_gui() -> None:
-    code = ("import sys, scanrig.gltf, scanrig.markups, scanrig.lod; "
+    code = ("import sys, scanrig.io.gltf, scanrig.io.markups, scanrig.io.lod; "
             "bad = [m for m in ('PySide6', 'pyvista', 'pyvistaqt', 'vtk') if m in sys.modules]; "
             "print(','.join(bad))")
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
@@ -279,8 +278,8 @@ def test_animation_channels(animated_glb: Path, lifted_rig) -> None:
 
 
 def test_file_poses_like_scanrig_skinning(animated_glb: Path, lifted_rig) -> None:
-    """A glTF viewer and scanrig.skinning (the contract's LBS) pose the rig alike."""
-    from scanrig import skinning
+    """A glTF viewer and scanrig.motion.skinning (the contract's LBS) pose the rig alike."""
+    from scanrig.motion import skinning
     glb = Glb(animated_glb)
     anim = walk_animation(lifted_rig)
     kept = lifted_rig.kept
@@ -325,7 +324,7 @@ def test_bad_animation_raises(tmp_path: Path, lifted_rig, change, match) -> None
 
 
 def test_retarget_animation_type_and_joint_order(tmp_path: Path, lifted_rig) -> None:
-    from scanrig import retarget
+    from scanrig.motion import retarget
     walk = walk_animation(lifted_rig)
     anim = retarget.Animation(times=walk.times, rotations=walk.rotations,
                               root_translation=walk.root_translation)
@@ -445,7 +444,7 @@ def test_lod_mesh_keeps_every_bone(tmp_path: Path, target: int) -> None:
 
 
 def test_lod_repair_gives_a_lost_bone_a_vertex() -> None:
-    from scanrig.lod import _keep_every_bone
+    from scanrig.io.lod import _keep_every_bone
     full = np.array([[0.0, 0, 0], [0.1, 0, 0], [1.0, 0, 0], [1.1, 0, 0]])
     bones = np.array([[0, 0], [1, 0], [2, 0], [0, 0]])
     weights = np.array([[1.0, 0], [1.0, 0], [1.0, 0], [1.0, 0]])
@@ -459,9 +458,9 @@ def test_lod_repair_gives_a_lost_bone_a_vertex() -> None:
 
 
 def test_lod_keeps_small_regions_of_a_hard_labelled_scan() -> None:
-    from scanrig import meshio
-    from scanrig.gltf import limit_influences
-    from scanrig.lod import simplify_skinned
+    from scanrig.io import mesh as meshio
+    from scanrig.io.gltf import limit_influences
+    from scanrig.io.lod import simplify_skinned
     scan = SHARED_SCANS / "adult_male.ply"
     skip_without_shared(scan)
     vertices, faces = meshio.load_mesh(scan)
@@ -606,7 +605,7 @@ REAL_SCANS = ["adult_male", "male_floor_outliers_yaw30"]
 def real_glb(request, tmp_path_factory):
     scan = SHARED_SCANS / f"{request.param}.ply"
     skip_without_shared(scan)
-    from scanrig.pipeline import rig_scan
+    from scanrig.jobs import rig_scan
     rig = rig_scan(scan)
     path = tmp_path_factory.mktemp("real") / f"{request.param}.glb"
     write_glb(path, rig, animation=walk_animation(rig), lod_triangles=300)

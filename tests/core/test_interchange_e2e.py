@@ -5,11 +5,11 @@ import sys
 
 import numpy as np
 import pytest
-
 from helpers import SHARED, needs_shared
-from scanrig.bvh import read_bvh
-from scanrig.skeleton_def import JOINT_NAMES
 from test_gltf import _blender, _validate
+
+from scanrig.io.bvh import read_bvh
+from scanrig.skeleton_def import JOINT_NAMES
 
 
 def run(*args):

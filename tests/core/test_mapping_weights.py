@@ -1,13 +1,13 @@
 """Region growing and blending weights on procedural meshes with exact answers."""
 import numpy as np
+from helpers import cylinder
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from helpers import cylinder
-from scanrig.mapping import bone_coordinates, grow_regions, vertex_adjacency
 from scanrig.rig import Plane
+from scanrig.rigging.mapping import bone_coordinates, grow_regions, vertex_adjacency
+from scanrig.rigging.weights import blend_weights
 from scanrig.skeleton_def import JOINT_NAMES
-from scanrig.weights import blend_weights
 
 I = {n: i for i, n in enumerate(JOINT_NAMES)}
 

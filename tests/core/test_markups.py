@@ -7,12 +7,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import SHARED_SCANS, skip_without_shared
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from helpers import SHARED_SCANS, skip_without_shared
 from scanrig.errors import ExportError, RigFileError, ScanFileNotFound
-from scanrig.markups import SCHEMA, read_markups, write_markups
+from scanrig.io.markups import SCHEMA, read_markups, write_markups
 from scanrig.rig import Landmark
 from scanrig.skeleton_def import LANDMARK_NAMES
 
@@ -202,7 +202,7 @@ def test_write_refuses_bad_input(tmp_path: Path, landmarks: dict, kwargs: dict, 
 
 def test_real_scan_landmarks_round_trip_in_the_scans_frame(tmp_path: Path) -> None:
     """The workflow: a rig's landmarks go out in the scan's own frame and units, and back."""
-    from scanrig.pipeline import rig_scan
+    from scanrig.jobs import rig_scan
     scan = SHARED_SCANS / "adult_male.ply"
     skip_without_shared(scan)
     rig = rig_scan(scan)

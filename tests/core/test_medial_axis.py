@@ -1,7 +1,11 @@
 import numpy as np
 
-from scanrig.medial_axis import (arclength, closest_point_on_polyline, point_at_arclength,
-                                 point_at_height)
+from scanrig.rigging.medial_axis import (
+    arclength,
+    closest_point_on_polyline,
+    point_at_arclength,
+    point_at_height,
+)
 
 
 def test_closest_point_on_an_L_shaped_polyline():

@@ -1,4 +1,4 @@
-"""scanrig.meshio: every reader against hand-made files, writer round trips, the shared scans,
+"""scanrig.io.mesh: every reader against hand-made files, writer round trips, the shared scans,
 bad input, and a fuzz test that mutated files give a mesh or a ScanError and nothing else."""
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from scanrig.errors import ScanError, ScanFileNotFound
-from scanrig.meshio import load_mesh, read_mesh_bytes, write_obj, write_off, write_ply, write_stl
+from scanrig.io.mesh import load_mesh, read_mesh_bytes, write_obj, write_off, write_ply, write_stl
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import corpus  # noqa: E402  (tests/corpus.py)
@@ -208,7 +208,7 @@ def test_large_mixed_binary_ply_is_walked_correctly(tmp_path):
 def test_record_walkers_agree(seed):
     """The lockstep walker and the brute-force pointer doubling find the same record starts
     among garbage candidates, and both notice when the records do not fit."""
-    from scanrig import meshio
+    from scanrig.io import mesh as meshio
 
     rng = np.random.default_rng(seed)
     sizes = rng.choice([13, 17, 21, 1, 2], 5000, p=[0.5, 0.3, 0.1, 0.05, 0.05])
@@ -545,7 +545,7 @@ def test_shared_scans_load_with_their_header_counts():
 def test_dense_scan_uses_the_fast_path(tmp_path, monkeypatch):
     """An all-triangle binary PLY is read in one pass over uniform records, never record by
     record (the load time itself is in the benchmark below and in ``scanrig bench``)."""
-    import scanrig.meshio as meshio
+    import scanrig.io.mesh as meshio
     walks = []
 
     def counted_walk(*args, **kwargs):

@@ -1,11 +1,11 @@
 """The four shared motion files played on a scan rigged by the pipeline, skinned in full."""
 import numpy as np
 import pytest
-
 from helpers import SHARED, needs_shared
-from scanrig.bvh import read_bvh
-from scanrig.retarget import match_joints, retarget
-from scanrig.skinning import SkinBinding, animation_transforms
+
+from scanrig.io.bvh import read_bvh
+from scanrig.motion.retarget import match_joints, retarget
+from scanrig.motion.skinning import SkinBinding, animation_transforms
 
 MOTION = SHARED / "motion"
 FILES = ["accad_swagger_walk.bvh", "cmu_01_01_jumps.bvh", "cmu_131_01_walk.bvh",

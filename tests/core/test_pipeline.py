@@ -1,12 +1,13 @@
 """The whole pipeline on the bundled sample and on the reference scans in ../shared."""
 import numpy as np
 import pytest
-
 from helpers import SAMPLE, needs_shared, shared_scan_paths, truth_for
+
 from scanrig.bench import EVAL_JOINTS, joint_errors, manual_accuracy
 from scanrig.frame import Frame
-from scanrig.normalize import normalize_scan
-from scanrig.pipeline import landmarks_from_model, make_rig, open_scan, solve_rig
+from scanrig.jobs import open_scan
+from scanrig.rigging.normalize import normalize_scan
+from scanrig.rigging.pipeline import landmarks_from_model, make_rig, solve_rig
 from scanrig.skeleton_def import JOINT_NAMES, JOINT_PARENT_INDEX, LANDMARK_NAMES
 
 
@@ -100,9 +101,9 @@ def test_frame_round_trip_is_exact():
 def test_floor_plate_joined_to_the_feet_is_dropped():
     """The floor plate of the yaw-30 scan welded to a foot by one triangle: one piece with
     the body, still found as the thin wide layer under the ankles and dropped."""
-    from scanrig.meshio import load_mesh
-    from scanrig.normalize import mesh_components
-    from scanrig.pipeline import build_scan_model
+    from scanrig.io.mesh import load_mesh
+    from scanrig.rigging.normalize import mesh_components
+    from scanrig.rigging.pipeline import build_scan_model
     scan = shared_scan_paths()[[p.stem for p in shared_scan_paths()].index("male_floor_outliers_yaw30")]
     v, f = load_mesh(scan)
     comp = mesh_components(len(v), f)
@@ -124,9 +125,9 @@ def test_arms_reposed_by_the_rig_itself_still_rig_accurately(sample_rig, degrees
     from 15 to 60 degrees off vertical: the re-rigged joints stay near the re-posed
     reference joints."""
     from scanrig.geometry import vertex_normals
-    from scanrig.pipeline import build_scan_model
+    from scanrig.motion.skinning import SkinBinding, global_transforms
     from scanrig.quaternion import from_axis_angle
-    from scanrig.skinning import SkinBinding, global_transforms
+    from scanrig.rigging.pipeline import build_scan_model
     rig = sample_rig
     truth = truth_for(SAMPLE)
     ref = {n: rig.frame.to_internal(np.asarray(p, float)) for n, p in truth["joints"].items()}

@@ -1,4 +1,4 @@
-"""QA checks (scanrig.qa): a correct rig passes clean, each kind of error gets its code and
+"""QA checks (scanrig.rigging.qa): a correct rig passes clean, each kind of error gets its code and
 names the landmarks to check, and the warnings survive a rig.json round trip.
 
 The rigs here do not come from the pipeline: the bundled sample scan with its reference
@@ -11,15 +11,15 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-
 from helpers import SAMPLE, cylinder
-from scanrig import qa
+
 from scanrig.errors import RigFileError
 from scanrig.frame import Frame
-from scanrig.meshio import load_mesh
-from scanrig.qa import QAWarning, check_landmarks, check_rig, winding_numbers, with_warnings
+from scanrig.io.mesh import load_mesh
+from scanrig.io.rigfile import load_rig, save_rig
 from scanrig.rig import Landmark, Rig, Skin
-from scanrig.rigfile import load_rig, save_rig
+from scanrig.rigging import qa
+from scanrig.rigging.qa import QAWarning, check_landmarks, check_rig, winding_numbers, with_warnings
 from scanrig.skeleton_def import BONE_TAIL, JOINT_NAMES, LANDMARK_NAMES
 
 #: the sample's truth regions -> scanrig's bone regions
@@ -193,7 +193,7 @@ def test_an_empty_region_is_flagged(reference_rig):
 
 def test_low_confidence_only_for_detected_landmarks(reference_rig):
     lms = dict(reference_rig.landmarks)
-    from scanrig.qa import LOW_CONFIDENCE
+    from scanrig.rigging.qa import LOW_CONFIDENCE
     low = LOW_CONFIDENCE - 0.05
     lms["left_elbow"] = Landmark(lms["left_elbow"].position, "auto", low)
     lms["right_elbow"] = Landmark(lms["right_elbow"].position, "manual", low)

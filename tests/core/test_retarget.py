@@ -9,11 +9,22 @@ import numpy as np
 import pytest
 
 from scanrig import quaternion as quat
-from scanrig.bvh import BVHMotion, read_bvh
 from scanrig.errors import MotionError
-from scanrig.retarget import (SCHEMES, Animation, RestSkeleton, load_joint_map, match_joints,
-                              mocap_axes, mocap_reference, pose_joints, pose_tails, resample,
-                              retarget, sample)
+from scanrig.io.bvh import BVHMotion, read_bvh
+from scanrig.motion.retarget import (
+    SCHEMES,
+    Animation,
+    RestSkeleton,
+    load_joint_map,
+    match_joints,
+    mocap_axes,
+    mocap_reference,
+    pose_joints,
+    pose_tails,
+    resample,
+    retarget,
+    sample,
+)
 from scanrig.skeleton_def import JOINT_NAMES, JOINT_PARENT_INDEX
 
 SHARED = Path(__file__).resolve().parents[2].parent / "shared"

@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from scanrig.errors import RigFileError, ScanRigError
-from scanrig.rigfile import load_rig, read_landmark_file, read_rig_document, save_rig
+from scanrig.io.rigfile import load_rig, read_landmark_file, read_rig_document, save_rig
 
 
 @pytest.fixture(scope="module")
@@ -110,12 +110,12 @@ def test_landmark_file_forms(tmp_path):
         read_landmark_file(_write(tmp_path, [1, 2], "bad.json"))
 
 
-#: a child that saves with scanrig.atomic and SIGKILLs itself at one named point of the save:
+#: a child that saves with scanrig.io.atomic and SIGKILLs itself at one named point of the save:
 #: "created" (temporary file made), "written:N" (N bytes of the data written and flushed),
 #: "synced" (fsync done, not yet renamed), "replaced" (renamed into place)
 KILL_SCRIPT = r"""
 import os, signal, sys, tempfile
-import scanrig.atomic
+import scanrig.io.atomic
 path, point, size = sys.argv[1], sys.argv[2], int(sys.argv[3])
 kind, _, arg = point.partition(":")
 
@@ -153,7 +153,7 @@ elif kind == "synced":
     os.fsync = then_die(os.fsync)
 elif kind == "replaced":
     os.replace = then_die(os.replace)
-scanrig.atomic.atomic_write_bytes(path, bytes([7]) * size)
+scanrig.io.atomic.atomic_write_bytes(path, bytes([7]) * size)
 print("not killed", flush=True)
 """
 

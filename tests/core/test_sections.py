@@ -1,9 +1,9 @@
 """Cross-sections grouped by the mesh's connectivity: exact answers on procedural meshes."""
 import numpy as np
-
 from helpers import cylinder
-from scanrig.sections import OPEN_COVERAGE, BodySurface, face_edges, section_centre
-from scanrig.slicing import unique_edges
+
+from scanrig.rigging.sections import OPEN_COVERAGE, BodySurface, face_edges, section_centre
+from scanrig.rigging.slicing import unique_edges
 
 
 def _surface(V, F, height=1.7):
@@ -68,7 +68,7 @@ def test_a_plane_across_a_tilted_limb_cuts_its_own_cross_section():
 
 def test_mesh_edges_match_unique_edges_and_face_edges():
     V, F = cylinder(0.05, 0.0, 0.5, n_around=9, n_along=5)
-    from scanrig.sections import mesh_edges
+    from scanrig.rigging.sections import mesh_edges
     e, fe = mesh_edges(F)
     np.testing.assert_array_equal(e, unique_edges(F))
     np.testing.assert_array_equal(fe, face_edges(F, e))

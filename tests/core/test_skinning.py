@@ -8,9 +8,19 @@ import numpy as np
 import pytest
 
 from scanrig import quaternion as quat
-from scanrig.skinning import (TAIL_GROUP_SIZE, SkinBinding, SkinningError, SkinningPlan,
-                              benchmark_skinning, closed_volume, global_transforms,
-                              limb_volume_change, skin_dqs, skin_lbs, tiled_skin)
+from scanrig.motion.skinning import (
+    TAIL_GROUP_SIZE,
+    SkinBinding,
+    SkinningError,
+    SkinningPlan,
+    benchmark_skinning,
+    closed_volume,
+    global_transforms,
+    limb_volume_change,
+    skin_dqs,
+    skin_lbs,
+    tiled_skin,
+)
 from scanrig.skeleton_def import JOINT_PARENT_INDEX
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))

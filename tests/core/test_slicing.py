@@ -1,8 +1,8 @@
 """Slicing on procedural meshes with exact answers."""
 import numpy as np
-
 from helpers import cylinder
-from scanrig.slicing import edge_crossings, plane_basis, slice_mesh, unique_edges
+
+from scanrig.rigging.slicing import edge_crossings, plane_basis, slice_mesh, unique_edges
 
 
 def test_unique_edges_of_a_tetrahedron():

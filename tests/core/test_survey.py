@@ -12,13 +12,22 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from helpers import SAMPLE, SHARED_SCANS, needs_shared
+
 from scanrig.errors import ScanError, ScanRigError
-from scanrig.meshio import write_obj, write_off, write_ply, write_stl
-from scanrig.survey import (BYTES_PER_TRIANGLE, RigOptions, ScanResult, SurveySummary,
-                            expand_inputs, memory_needed, parse_size, read_summary,
-                            scan_triangle_count, survey_task)
+from scanrig.io.mesh import write_obj, write_off, write_ply, write_stl
+from scanrig.survey import (
+    BYTES_PER_TRIANGLE,
+    RigOptions,
+    ScanResult,
+    SurveySummary,
+    expand_inputs,
+    memory_needed,
+    parse_size,
+    read_summary,
+    scan_triangle_count,
+    survey_task,
+)
 
 #: the first ten scans of ../shared/README.md's first table, the bundled sample and one small
 #: scan of the second table: twelve that rig today

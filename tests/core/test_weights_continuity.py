@@ -5,10 +5,17 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from scanrig.errors import ScanRigError
-from scanrig.mapping import all_planes, bone_coordinates
+from scanrig.rigging.mapping import all_planes, bone_coordinates
+from scanrig.rigging.weights import (
+    END_BAND,
+    EVALUATED,
+    HINGE_BAND,
+    REGION_BONES,
+    blend_weights,
+    planes_by_joint,
+    regions_affected_by,
+)
 from scanrig.skeleton_def import BONE_TAIL, JOINT_NAMES, JOINT_PARENT
-from scanrig.weights import (END_BAND, EVALUATED, HINGE_BAND, REGION_BONES, blend_weights,
-                             planes_by_joint, regions_affected_by)
 
 I = {n: i for i, n in enumerate(JOINT_NAMES)}
 

@@ -18,11 +18,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from gui_helpers import drag, drag_target, grabbable_landmark, landmark_display, open_and_wait
 from PySide6.QtCore import QPoint, QRect, Qt
 from PySide6.QtGui import QImage
 from PySide6.QtWidgets import QApplication, QFileDialog
-
-from gui_helpers import drag, drag_target, grabbable_landmark, landmark_display, open_and_wait
 
 ROOT = Path(__file__).resolve().parents[2]
 SHARED = ROOT.parent / "shared"
@@ -320,8 +319,9 @@ def test_save_after_opening_a_rig_writes_over_that_rig(qtbot, window, tmp_path, 
 
 
 def test_save_of_the_bundled_sample_asks_where(qtbot, window, monkeypatch, tmp_path):
-    import scanrig_gui.main_window as main_window
     from conftest import source_scan
+
+    import scanrig_gui.main_window as main_window
 
     sample = source_scan()
     assert main_window.is_bundled(sample) == (sample.parent.name == "resources")
@@ -428,7 +428,7 @@ def test_help_lists_the_shortcuts(window):
 
 
 def test_a_qa_warning_selects_its_landmarks(qtbot, window, monkeypatch):
-    from scanrig.qa import QAWarning
+    from scanrig.rigging.qa import QAWarning
 
     warning = QAWarning("knee_height", "left and right knee heights differ by 40 mm",
                         ("left_knee", "right_knee"))

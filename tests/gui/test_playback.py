@@ -5,7 +5,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from gui_helpers import drag, drag_target, grabbable_landmark, landmark_display
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -153,8 +152,8 @@ def test_a_joint_map_lets_the_motion_panel_play_unknown_names(qtbot, window, tmp
     out = re.sub(r"((?:ROOT|JOINT) )(\S+)", lambda m: m.group(1) + renamed[m.group(2)], text)
     odd = tmp_path / "odd_names.bvh"
     odd.write_text(out)
-    from scanrig.bvh import parse_bvh
-    from scanrig.retarget import match_joints
+    from scanrig.io.bvh import parse_bvh
+    from scanrig.motion.retarget import match_joints
     motion = parse_bvh(text)
     auto = match_joints(motion)                   # rig joint -> the original BVH joint
     mapping = {rig: renamed[motion.names[i]] for rig, i in auto.mapping.items()}

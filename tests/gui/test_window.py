@@ -4,12 +4,17 @@ from __future__ import annotations
 import json
 
 import numpy as np
+from gui_helpers import (
+    drag,
+    drag_target,
+    grabbable_landmark,
+    landmark_display,
+    landmarks_array,
+    open_and_wait,
+)
 from PySide6.QtCore import QMimeData, QPoint, Qt, QTimer, QUrl
 from PySide6.QtGui import QDropEvent
 from PySide6.QtWidgets import QApplication
-
-from gui_helpers import (drag, drag_target, grabbable_landmark, landmark_display, landmarks_array,
-                         open_and_wait)
 
 
 def _drag_one(qtbot, window):
@@ -188,7 +193,7 @@ def test_layer_toggles(window):
 
 
 def test_import_slicer_markups(qtbot, window, tmp_path):
-    from scanrig.markups import write_markups
+    from scanrig.io.markups import write_markups
 
     s = window.session
     name = sorted(s.landmarks)[0]

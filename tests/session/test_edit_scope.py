@@ -3,11 +3,11 @@ import re
 
 import numpy as np
 import pytest
-
 from helpers import ROOT
+
 from scanrig.errors import LandmarkError
+from scanrig.rigging.skeleton import joints_using
 from scanrig.session import RigSession
-from scanrig.skeleton import joints_using
 from scanrig.skeleton_def import LANDMARK_NAMES
 
 
@@ -31,7 +31,7 @@ def test_every_edit_moves_only_the_joints_its_landmark_drives(sample_copy):
 
 
 def test_incremental_regions_and_weights_equal_a_full_recompute(sample_copy):
-    from scanrig.pipeline import solve_rig
+    from scanrig.rigging.pipeline import solve_rig
     s = RigSession.open(sample_copy)
     for name in ("left_armpit", "right_acromion", "crotch", "left_hip", "right_wrist", "neck",
                  "waist", "left_toe"):
@@ -57,7 +57,7 @@ def test_saving_under_another_name_and_saving_landmarks_only(sample_copy, tmp_pa
     assert s.dirty
     mrk = s.save_landmarks(tmp_path)
     assert mrk.name == f"{sample_copy.stem}.mrk.json" and not s.dirty
-    from scanrig.rigfile import read_landmark_file
+    from scanrig.io.rigfile import read_landmark_file
     back = read_landmark_file(mrk, expect_units=s.units)
     assert set(back) == set(s.landmarks) and "crotch" not in back
 
@@ -65,7 +65,7 @@ def test_saving_under_another_name_and_saving_landmarks_only(sample_copy, tmp_pa
 def test_weights_left_by_a_drag_are_those_of_a_full_recompute(sample_copy):
     """Edits in a row leave their regions' weights for later; the rig, when asked for, has
     exactly the weights a full solve of the final landmarks gives."""
-    from scanrig.pipeline import solve_rig
+    from scanrig.rigging.pipeline import solve_rig
     s = RigSession.open(sample_copy)
     drag = s.new_drag_id()
     base = s.landmark_info["left_elbow"].position

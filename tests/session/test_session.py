@@ -3,8 +3,8 @@ import json
 
 import numpy as np
 import pytest
-
 from helpers import SAMPLE
+
 from scanrig.errors import LandmarkError, ScanRigError
 from scanrig.session import RigSession
 from scanrig.skeleton_def import JOINT_NAMES
@@ -57,7 +57,7 @@ def test_moving_the_left_elbow_recomputes_only_what_depends_on_it(session):
 
 
 def test_incremental_result_equals_a_full_recompute(session):
-    from scanrig.pipeline import solve_rig
+    from scanrig.rigging.pipeline import solve_rig
     elbow = session.landmark_info["left_knee"].position
     session.move_landmark("left_knee", elbow + [0.0, 0.05, 0.0], internal=True)
     full, _, _ = solve_rig(session.model, session.landmark_info)
@@ -214,7 +214,7 @@ def test_a_failing_recompute_keeps_the_last_good_rig(session, monkeypatch):
 
 def test_every_landmark_edit_equals_a_full_recompute(session):
     """Moving any one landmark re-snaps exactly the joints a full recompute would change."""
-    from scanrig.pipeline import solve_rig
+    from scanrig.rigging.pipeline import solve_rig
     from scanrig.skeleton_def import LANDMARK_NAMES
     for name in LANDMARK_NAMES:
         p = session.landmark_info[name].position

@@ -56,14 +56,12 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
-from . import quaternion as quat
-from .arrays import readonly
-from .bvh import BVHMotion
-from .errors import MotionError, ScanFileNotFound
-from .skeleton_def import BONE_TAIL, JOINT_NAMES, JOINT_PARENT_INDEX
+from scanrig import quaternion as quat
+from scanrig.arrays import readonly
+from scanrig.errors import MotionError, ScanFileNotFound
+from scanrig.io.bvh import BVHMotion
+from scanrig.skeleton_def import BONE_TAIL, JOINT_INDEX, JOINT_NAMES, JOINT_PARENT_INDEX
 
-
-_J = {n: i for i, n in enumerate(JOINT_NAMES)}
 
 
 # ============================================================================ values
@@ -108,7 +106,7 @@ class RestSkeleton:
                 tails[i] = positions[t]
             elif t.endswith("_fingertip"):
                 side = t.split("_")[0]
-                fore = joints[i] - joints[_J[f"{side}_lowerarm"]]
+                fore = joints[i] - joints[JOINT_INDEX[f"{side}_lowerarm"]]
                 tails[i] = joints[i] + hand_length * fore / max(np.linalg.norm(fore), 1e-12)
             else:
                 raise MotionError(f"a rest skeleton needs the position of {t}")
@@ -469,7 +467,7 @@ def match_joints(motion: BVHMotion, *, joint_map: Mapping[str, str | None] | Non
     mapping = dict(best)
     scheme = best_name
     if joint_map:
-        unknown = [k for k in joint_map if k not in _J]
+        unknown = [k for k in joint_map if k not in JOINT_INDEX]
         if unknown:
             raise MotionError(f"joint map names unknown rig joints {', '.join(unknown)}: rig "
                               f"joints are {', '.join(JOINT_NAMES)}")
@@ -664,7 +662,7 @@ def _is_descendant(parents: np.ndarray, node: int, ancestor: int) -> bool:
 def _mapped_tail(rig_joint: str, mapping: Mapping[str, int]) -> str | None:
     """The first mapped rig joint down the chain of BONE_TAILs from ``rig_joint``."""
     t = BONE_TAIL[rig_joint]
-    while t in _J:
+    while t in JOINT_INDEX:
         if t in mapping:
             return t
         t = BONE_TAIL[t]
@@ -711,7 +709,7 @@ def retarget(motion: BVHMotion, skeleton, *, joint_map: Mapping[str, str | None]
     _, rest_pos, _ = motion.forward_kinematics(rest=True)
     rot, pos, ends = kinematics
     mocap_leg = _leg_length(rest_pos[0], lambda n: m[n])
-    rig_leg = _leg_length(rest.joints, lambda n: _J[n])
+    rig_leg = _leg_length(rest.joints, lambda n: JOINT_INDEX[n])
     if mocap_leg < 1e-9:
         raise MotionError("the BVH legs have zero length: cannot scale the motion")
     scale = rig_leg / mocap_leg
@@ -749,7 +747,7 @@ def retarget(motion: BVHMotion, skeleton, *, joint_map: Mapping[str, str | None]
             # a bone between two mapped joints: twist from its last BVH joint, then the swing
             # that points it exactly along the animated mocap bone
             twist = int(motion.parents[b])
-            r_dir = rest.joints[_J[tail]] - rest.joints[k]
+            r_dir = rest.joints[JOINT_INDEX[tail]] - rest.joints[k]
             c_dir = ref_pos[b] - ref_pos[a]
             swing = quat.between(quat.rotate(g[:, twist], c_dir), pos[:, b] - pos[:, a])
             moved[name] = quat.multiply(swing, g[:, twist])
@@ -794,8 +792,8 @@ def _root_alignment(rest: RestSkeleton, rest_pos: np.ndarray, m: Mapping[str, in
     """(4,) rotation taking the rig's rest pelvis frame onto the mocap's (hip line first,
     then the spine's up)."""
     spine_rig = next((n for n in ("lowertrunk", "uppertrunk", "neck", "head") if n in m))
-    rig_frame = _triad(rest.joints[_J["left_thigh"]] - rest.joints[_J["right_thigh"]],
-                       rest.joints[_J[spine_rig]] - rest.joints[_J["hips"]])
+    rig_frame = _triad(rest.joints[JOINT_INDEX["left_thigh"]] - rest.joints[JOINT_INDEX["right_thigh"]],
+                       rest.joints[JOINT_INDEX[spine_rig]] - rest.joints[JOINT_INDEX["hips"]])
     mocap_frame = _triad(rest_pos[m["left_thigh"]] - rest_pos[m["right_thigh"]],
                          rest_pos[m[spine_rig]] - rest_pos[m["hips"]])
     return quat.from_matrix(mocap_frame @ rig_frame.T)
@@ -837,11 +835,11 @@ def _root_path(pos: np.ndarray, hips_world: np.ndarray, rest: RestSkeleton,
     mid = (pos[:, m["left_thigh"]] + pos[:, m["right_thigh"]]) / 2.0
     ankle_m = np.minimum(pos[:, m["left_foot"], 1], pos[:, m["right_foot"], 1])
     floor_m = float(np.percentile(ankle_m, 5.0))
-    rig_ankle = float(rest.joints[[_J["left_foot"], _J["right_foot"]], 1].mean())
-    rig_mid = (rest.joints[_J["left_thigh"]] + rest.joints[_J["right_thigh"]]) / 2.0
-    to_mid = quat.rotate(hips_world, rig_mid - rest.joints[_J["hips"]])
+    rig_ankle = float(rest.joints[[JOINT_INDEX["left_foot"], JOINT_INDEX["right_foot"]], 1].mean())
+    rig_mid = (rest.joints[JOINT_INDEX["left_thigh"]] + rest.joints[JOINT_INDEX["right_thigh"]]) / 2.0
+    to_mid = quat.rotate(hips_world, rig_mid - rest.joints[JOINT_INDEX["hips"]])
     out = np.empty_like(hips)
-    out[:, [0, 2]] = rest.joints[_J["hips"], [0, 2]] + hips[:, [0, 2]] - hips[0, [0, 2]]
+    out[:, [0, 2]] = rest.joints[JOINT_INDEX["hips"], [0, 2]] + hips[:, [0, 2]] - hips[0, [0, 2]]
     out[:, 1] = rig_ankle + (mid[:, 1] - floor_m) - to_mid[:, 1]
     return out
 

@@ -19,12 +19,20 @@ from scipy.ndimage import median_filter
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
-from .errors import LandmarkError, ScanRigError
-from .medial_axis import PARTS, MedialAxes, point_at_height, smooth_polyline
-from .rig import Landmark, readonly
-from .segmentation import (SIDES, LimbTrace, Segmentation, find_arm_tips, find_legs,
-                           find_trunk, notch_top, trace_limb)
-from .slicing import slice_mesh
+from scanrig.errors import LandmarkError, ScanRigError
+from scanrig.rig import Landmark, readonly
+from scanrig.rigging.medial_axis import PARTS, MedialAxes, point_at_height, smooth_polyline
+from scanrig.rigging.segmentation import (
+    SIDES,
+    LimbTrace,
+    Segmentation,
+    find_arm_tips,
+    find_legs,
+    find_trunk,
+    notch_top,
+    trace_limb,
+)
+from scanrig.rigging.slicing import slice_mesh
 
 #: heights of the landmarks without a sharp slice cue, as shares of segments measured on
 #: the body itself (scripts/fit_landmark_heights.py: the mean share on the first ten

@@ -12,8 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .errors import ExportError
-from .rig import readonly
+from scanrig.errors import ExportError
+from scanrig.geometry import local_index
+from scanrig.rig import readonly
 
 
 @dataclass(frozen=True)
@@ -68,10 +69,9 @@ def simplify_skinned(vertices: np.ndarray, faces: np.ndarray, bones: np.ndarray,
         tris = np.asarray(tris, dtype=np.int64).reshape(-1, 3)
     else:
         points, tris = vertices, faces
-    used = np.unique(tris)
-    remap = np.full(len(points), -1, dtype=np.int64)
-    remap[used] = np.arange(len(used))
-    points, tris = points[used], remap[tris]
+    used = np.zeros(len(points), dtype=bool)
+    used[tris.ravel()] = True
+    points, tris = points[used], local_index(used)[tris]
     bones, weights = np.asarray(bones), np.asarray(weights)
     source = np.unique(faces)                 # transfer only from vertices on the surface
     _, nearest = cKDTree(vertices[source]).query(points)

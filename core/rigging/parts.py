@@ -17,9 +17,8 @@ from typing import Mapping
 
 import numpy as np
 
-from .skeleton_def import JOINT_NAMES
+from scanrig.skeleton_def import JOINT_INDEX
 
-IDX = {n: i for i, n in enumerate(JOINT_NAMES)}
 PARTS: tuple[str, ...] = ("trunk", "left_arm", "right_arm", "left_leg", "right_leg")
 #: a vertex is given to its nearest part only when the next part is this much farther
 #: (in radii); 1.3 leaves about a radius-wide undecided band between parts that touch
@@ -29,7 +28,7 @@ CLEAR_RATIO = 1.3
 def _chain(joints: np.ndarray, landmarks: Mapping[str, np.ndarray]
            ) -> list[tuple[int, np.ndarray, np.ndarray, str, str]]:
     """(part index, segment start, segment end, radius key at start, at end) per segment."""
-    J = {n: joints[i] for n, i in IDX.items()}
+    J = {n: joints[i] for n, i in JOINT_INDEX.items()}
     L = {k: np.asarray(v, float) for k, v in landmarks.items()}
     segs = [(0, J["hips"], J["lowertrunk"], "waist", "waist"),
             (0, J["lowertrunk"], J["uppertrunk"], "waist", "chest"),
@@ -53,7 +52,7 @@ def part_radii(record: Mapping[str, tuple], height: float) -> dict[str, float]:
     """Radius per chain end from the cross-sections the skeleton measured.
 
     record : joint -> (kind, base, scale (width, stature, depth), sign) as filled by
-             :func:`scanrig.skeleton.place_joints`; height : stature in metres.
+             :func:`scanrig.rigging.skeleton.place_joints`; height : stature in metres.
     Missing or degenerate sections fall back to typical fractions of stature.
     """
     def r(joint: str, default: float) -> float:

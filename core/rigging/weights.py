@@ -48,10 +48,10 @@ from typing import Iterable, Mapping
 
 import numpy as np
 
-from .rig import Plane
-from .skeleton_def import JOINT_NAMES, JOINT_PARENT
+from scanrig.rig import Plane
+from scanrig.skeleton_def import JOINT_INDEX, JOINT_NAMES, JOINT_PARENT
 
-IDX = {n: i for i, n in enumerate(JOINT_NAMES)}
+IDX = JOINT_INDEX
 N_INFLUENCES = 4
 #: default band: fraction of a bone's length over which a switch ramps on that bone's side.
 #: The paper uses 0.2 (1.0 -> 0.5 over 20 % of the bone).  Scanner meshes have triangles of
@@ -184,7 +184,7 @@ def regions_affected_by(moved_bones: set[str] | frozenset[str]) -> set[str]:
     moved = set(moved_bones)
     unknown = moved - set(JOINT_NAMES) - {f"{s}_midline" for s in _SIDES}
     if unknown:
-        from .errors import ScanRigError
+        from scanrig.errors import ScanRigError
         raise ScanRigError(f"unknown bones {sorted(unknown)}: expected names from JOINT_NAMES")
     moved |= {f"{s}_thigh" for s in _SIDES if f"{s}_midline" in moved}
     return {r for r, bones in REGION_BONES.items() if bones & moved} | (moved & set(JOINT_NAMES))
@@ -198,8 +198,8 @@ def _unit(v: np.ndarray) -> np.ndarray:
 def skeleton_planes(joints: np.ndarray, tails: np.ndarray) -> dict[str, Plane]:
     """Planes from the skeleton alone, for callers that give none: bisectors everywhere
     (also at the shoulder, where the rig's plane needs the armpit and acromion landmarks),
-    the 3/5 planes and the midline planes as in :mod:`scanrig.mapping`."""
-    from .mapping import midline_plane, plane_for
+    the 3/5 planes and the midline planes as in :mod:`scanrig.rigging.mapping`."""
+    from scanrig.rigging.mapping import midline_plane, plane_for
     out: dict[str, Plane] = {}
     for j in JOINT_NAMES:
         if JOINT_PARENT[j] is None:
@@ -340,7 +340,7 @@ def blend_weights(vertices: np.ndarray, region: np.ndarray, u: np.ndarray, joint
     band     : switch ramp on each side of a plane, as a fraction of that side's bone length
                (0 < band <= 0.5: at 0.5 the ramps of a bone's two ends meet in its middle)
     hinge_band : the same at the knees and elbows (the wrists and ankles: END_BAND)
-    planes   : joint name -> Plane as from :func:`scanrig.mapping.all_planes` (bisector,
+    planes   : joint name -> Plane as from :func:`scanrig.rigging.mapping.all_planes` (bisector,
                shoulder, three_fifths and the two ``*_midline`` planes); None: the planes
                :func:`skeleton_planes` builds from the skeleton alone
     Returns bones (n, 4) int16 and weights (n, 4) float32, sorted by weight, zero-padded; a

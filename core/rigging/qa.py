@@ -34,8 +34,8 @@ from typing import Mapping
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .rig import Rig
-from .skeleton_def import JOINT_NAMES
+from scanrig.rig import Rig
+from scanrig.skeleton_def import JOINT_INDEX, JOINT_NAMES
 
 #: every code check_rig and check_landmarks can return
 CODES: tuple[str, ...] = (
@@ -198,7 +198,7 @@ LIMB_CHAIN_SHARE = 0.5                   # most of the nearest vertices off the 
 #: below 0.3 the cues disagree (knees more than 30 mm off: median 0.13; within: 0.45)
 LOW_CONFIDENCE = 0.3
 
-_IX = {n: i for i, n in enumerate(JOINT_NAMES)}
+_IX = JOINT_INDEX
 
 
 @dataclass(frozen=True, slots=True)

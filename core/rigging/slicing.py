@@ -15,7 +15,7 @@ import scipy.sparse as sp
 from scipy import ndimage
 from scipy.sparse.csgraph import connected_components
 
-from .rig import readonly
+from scanrig.rig import readonly
 
 
 @dataclass(frozen=True)

@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from .atomic import atomic_write_text
-from .errors import ExportError, RigFileError, ScanFileNotFound
+from scanrig.errors import ExportError, RigFileError, ScanFileNotFound
+from scanrig.io.atomic import atomic_write_text
 
 SCHEMA = ("https://raw.githubusercontent.com/slicer/slicer/master/Modules/Loadable/Markups/"
           "Resources/Schema/markups-schema-v1.0.3.json#")

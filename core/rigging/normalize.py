@@ -14,9 +14,9 @@ from scipy import ndimage
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from .errors import ScanError
-from .frame import UNIT_METRES, Frame
-from .rig import readonly
+from scanrig.errors import ScanError
+from scanrig.frame import UNIT_METRES, Frame
+from scanrig.rig import readonly
 
 #: plausible standing heights of a person, metres
 MIN_HEIGHT_M, MAX_HEIGHT_M = 0.5, 2.6

@@ -1,19 +1,19 @@
 """Put a motion capture file on a rig and write the result: the ``scanrig animate`` logic.
 
-``animate_command`` loads a rig (``scanrig.rigfile.load_rig``), reads a BVH, retargets it
-(``scanrig.retarget``) and writes either
+``animate_command`` loads a rig (``scanrig.io.rigfile.load_rig``), reads a BVH, retargets it
+(``scanrig.motion.retarget``) and writes either
 
 - ``.bvh``: the retargeted motion on the scan's own 19-joint skeleton (joint names from
   JOINT_NAMES), in the scan's units (``rig.frame.units``) and scanrig's axes (+Y up, facing
   +Z: BVH's usual axes), rest pose = the scanned pose; or
-- ``.glb``: the skinned rig with the motion, through ``scanrig.gltf.write_glb``.
+- ``.glb``: the skinned rig with the motion, through ``scanrig.io.gltf.write_glb``.
 
 There is no skinning choice: a ``.glb`` stores the skin (joints, weights, inverse bind
 matrices) and the joint animation, and every glTF viewer skins it linearly, as the glTF 2.0
 specification defines; dual-quaternion skinning could only be stored as baked per-frame
 vertex positions, which glTF has no standard way to animate (morph targets are blended, not
 sequenced), and a ``.bvh`` has no mesh.  DQS stays where it changes what is seen: the
-window's playback and :class:`scanrig.skinning.SkinBinding`.
+window's playback and :class:`scanrig.motion.skinning.SkinBinding`.
 """
 from __future__ import annotations
 
@@ -21,13 +21,9 @@ import os
 from pathlib import Path
 from typing import Callable, Mapping
 
-import numpy as np
-
-from . import quaternion as quat
-from .bvh import BVHMotion, read_bvh, write_bvh
-from .errors import ExportError
-from .retarget import Animation, RestSkeleton, load_joint_map, retarget
-from .skeleton_def import BONE_TAIL, JOINT_NAMES, JOINT_PARENT_INDEX
+from scanrig.errors import ExportError
+from scanrig.io.bvh import BVHMotion, read_bvh, skeleton_motion, write_bvh
+from scanrig.motion.retarget import Animation, RestSkeleton, load_joint_map, retarget
 
 Progress = Callable[[float, str], None] | None
 
@@ -39,49 +35,39 @@ def animation_to_bvh(animation: Animation, skeleton, *, units_per_metre: float =
                      rotation_order: str = "ZXY") -> BVHMotion:
     """The animation as BVH on the rig's skeleton.
 
-    animation       : Animation (internal frame, metres)
-    skeleton        : RestSkeleton or a Rig (joints, tails (19, 3))
-    units_per_metre : file units per metre (1000 for millimetres)
-    rotation_order  : Euler order of every joint's CHANNELS, e.g. "ZXY"
-    Returns a BVHMotion: 19 joints in JOINT_NAMES order (OFFSET = joint - parent, the root's
-    OFFSET 0 and its position channels the hips' position, so readers that add or replace
-    the root OFFSET agree), an End Site at each leaf bone's tail, frame time from the
-    animation's frame rate.
+    Parameters
+    ----------
+    animation : Animation
+        Motion in the internal frame, metres.
+    skeleton : RestSkeleton or Rig
+        Anything with ``joints`` and ``tails``, (19, 3) float64.
+    units_per_metre : float
+        File units per metre (1000 for millimetres).
+    rotation_order : str
+        Euler order of every joint's CHANNELS, e.g. ``"ZXY"``.
+
+    Returns
+    -------
+    BVHMotion
+        See :func:`scanrig.io.bvh.skeleton_motion`.
     """
     rest = skeleton if isinstance(skeleton, RestSkeleton) else RestSkeleton.from_rig(skeleton)
-    order = rotation_order.upper()
-    if sorted(order) != ["X", "Y", "Z"]:
-        raise ExportError(f"rotation order must be a permutation of XYZ, got {rotation_order!r}")
     if animation.n_frames < 1:
         raise ExportError("the animation has no frames: nothing to write")
-    scale = float(units_per_metre)
-    offsets = np.zeros((len(JOINT_NAMES), 3))
-    for k, p in enumerate(JOINT_PARENT_INDEX):
-        if p >= 0:
-            offsets[k] = (rest.joints[k] - rest.joints[p]) * scale
-    rot_channels = tuple(f"{a}rotation" for a in order)
-    channels = tuple((("Xposition", "Yposition", "Zposition") + rot_channels) if p < 0
-                     else rot_channels for p in JOINT_PARENT_INDEX)
-    leaves = [k for k, n in enumerate(JOINT_NAMES) if BONE_TAIL[n] not in JOINT_NAMES]
-    euler = quat.to_euler(animation.rotations, order)                 # (F, 19, 3)
-    frames = np.concatenate([animation.root_translation * scale,
-                             euler.reshape(animation.n_frames, -1)], axis=1)
     step = 1.0 / animation.fps if animation.n_frames > 1 else 1.0 / 30.0
-    return BVHMotion(names=JOINT_NAMES, parents=np.array(JOINT_PARENT_INDEX),
-                     offsets=offsets, channels=channels,
-                     end_site_parents=np.array(leaves, dtype=np.int64),
-                     end_site_offsets=(rest.tails[leaves] - rest.joints[leaves]) * scale,
-                     frame_time=step, frames=frames)
+    return skeleton_motion(rest.joints, rest.tails, animation.rotations,
+                           animation.root_translation, frame_time=step,
+                           units_per_metre=units_per_metre, rotation_order=rotation_order)
 
 
 def _load_rig(path: Path):
-    """The one place a rig file is loaded (``scanrig.rigfile.load_rig``, the lead's)."""
-    from .rigfile import load_rig
+    """The one place a rig file is loaded (``scanrig.io.rigfile.load_rig``, the lead's)."""
+    from scanrig.io.rigfile import load_rig
     return load_rig(path)
 
 
 def _write_glb(path: Path, rig, animation: Animation) -> None:
-    from .gltf import write_glb
+    from scanrig.io.gltf import write_glb
     write_glb(path, rig, animation=animation)
 
 
@@ -92,7 +78,7 @@ def animate_command(rig_path: str | os.PathLike, motion_path: str | os.PathLike,
                     ) -> Path:
     """Retarget a BVH onto a saved rig and write the animated result.
 
-    rig_path    : a rig (anything ``scanrig.rigfile.load_rig`` reads)
+    rig_path    : a rig (anything ``scanrig.io.rigfile.load_rig`` reads)
     motion_path : a BVH file
     out_path    : ".bvh" (motion on the scan's skeleton, scan units) or ".glb" (skinned rig
                   with the motion)

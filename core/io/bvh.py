@@ -20,10 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import quaternion as quat
-from .arrays import readonly
-from .atomic import atomic_write_text
-from .errors import MotionError, ScanFileNotFound
+from scanrig import quaternion as quat
+from scanrig.arrays import readonly
+from scanrig.errors import ExportError, MotionError, ScanFileNotFound
+from scanrig.io.atomic import atomic_write_text
+from scanrig.skeleton_def import BONE_TAIL, JOINT_NAMES, JOINT_PARENT_INDEX
 
 #: the six channel names, in their canonical spelling
 CHANNEL_NAMES: tuple[str, ...] = ("Xposition", "Yposition", "Zposition",
@@ -526,3 +527,55 @@ def write_bvh(path: str | os.PathLike, motion: BVHMotion) -> Path:
     p = Path(path)
     atomic_write_text(p, format_bvh(motion))
     return p
+
+
+def skeleton_motion(joints: np.ndarray, tails: np.ndarray, rotations: np.ndarray,
+                    root_translation: np.ndarray, *, frame_time: float,
+                    units_per_metre: float = 1.0, rotation_order: str = "ZXY") -> BVHMotion:
+    """Motion on scanrig's 19-joint skeleton as a BVHMotion, ready for :func:`write_bvh`.
+
+    Parameters
+    ----------
+    joints, tails : (19, 3) float64
+        Rest joint positions and bone tails, internal frame, metres, in JOINT_NAMES order.
+    rotations : (F, 19, 4) float64
+        Unit quaternions (x, y, z, w): each joint's rotation relative to the rest pose, in its
+        parent's rest frame (rest frames are world-aligned).
+    root_translation : (F, 3) float64
+        The hips joint's position, metres.
+    frame_time : float
+        Seconds per frame.
+    units_per_metre : float
+        File units per metre (1000 for millimetres).
+    rotation_order : str
+        Euler order of every joint's CHANNELS, a permutation of ``"XYZ"``.
+
+    Returns
+    -------
+    BVHMotion
+        19 joints in JOINT_NAMES order: OFFSET = joint - parent, the root's OFFSET 0 and its
+        position channels the hips' position (so readers that add or replace the root OFFSET
+        agree), and an End Site at each leaf bone's tail.
+    """
+    order = rotation_order.upper()
+    if sorted(order) != ["X", "Y", "Z"]:
+        raise ExportError(f"rotation order must be a permutation of XYZ, got {rotation_order!r}")
+    rotations = np.asarray(rotations, dtype=np.float64)
+    if rotations.ndim != 3 or len(rotations) < 1:
+        raise ExportError("the motion has no frames: nothing to write")
+    joints, tails = np.asarray(joints, np.float64), np.asarray(tails, np.float64)
+    scale = float(units_per_metre)
+    parents = np.array(JOINT_PARENT_INDEX)
+    from_parent = joints - joints[np.maximum(parents, 0)]
+    offsets = np.where((parents >= 0)[:, None], from_parent, 0.0) * scale
+    rot_channels = tuple(f"{a}rotation" for a in order)
+    channels = tuple((("Xposition", "Yposition", "Zposition") + rot_channels) if p < 0
+                     else rot_channels for p in JOINT_PARENT_INDEX)
+    leaves = [k for k, n in enumerate(JOINT_NAMES) if BONE_TAIL[n] not in JOINT_NAMES]
+    euler = quat.to_euler(rotations, order)                             # (F, 19, 3)
+    frames = np.concatenate([np.asarray(root_translation, np.float64) * scale,
+                             euler.reshape(len(rotations), -1)], axis=1)
+    return BVHMotion(names=JOINT_NAMES, parents=parents, offsets=offsets, channels=channels,
+                     end_site_parents=np.array(leaves, dtype=np.int64),
+                     end_site_offsets=(tails[leaves] - joints[leaves]) * scale,
+                     frame_time=float(frame_time), frames=frames)

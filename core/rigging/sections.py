@@ -21,14 +21,14 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-from .rig import readonly
+from scanrig.rig import readonly
 
 
 def face_edges(faces: np.ndarray, edges: np.ndarray) -> np.ndarray:
     """(m, 3) int64 index into ``edges`` of each face's edges (v0v1, v1v2, v2v0).
 
     faces : (m, 3) int64; edges : (e, 2) int64 unique sorted edges (as from
-    :func:`scanrig.slicing.unique_edges`).
+    :func:`scanrig.rigging.slicing.unique_edges`).
     """
     f = np.asarray(faces, dtype=np.int64)
     e = np.asarray(edges, dtype=np.int64)
@@ -47,7 +47,7 @@ def mesh_edges(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unique edges of a triangle mesh and each face's edges, in one sort.
 
     faces : (m, 3) int64.  Returns edges (e, 2) int64 (a < b, sorted as
-    :func:`scanrig.slicing.unique_edges` sorts them) and fe (m, 3) int64 index into edges of
+    :func:`scanrig.rigging.slicing.unique_edges` sorts them) and fe (m, 3) int64 index into edges of
     each face's edges v0v1, v1v2, v2v0 (as :func:`face_edges`).
     """
     f = np.asarray(faces, dtype=np.int64)

@@ -1,6 +1,6 @@
 """Split a body into head-and-torso, two arms and two legs from where its slices branch.
 
-Horizontal slices (:mod:`scanrig.slicing`) are walked from the floor up for the legs (two
+Horizontal slices (:mod:`scanrig.rigging.slicing`) are walked from the floor up for the legs (two
 pieces that become one at the crotch) and from the top of the head down for the trunk (one
 piece that becomes three below the armpits: torso and arms).  An arm that is nearly
 horizontal (a T-pose) is cut along its length by horizontal slices, so it is traced again
@@ -15,8 +15,8 @@ import numpy as np
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
-from .errors import ScanError
-from .slicing import Slices, crossing_components, plane_basis
+from scanrig.errors import ScanError
+from scanrig.rigging.slicing import Slices, crossing_components, plane_basis
 
 SIDES = ("left", "right")
 

@@ -3,10 +3,8 @@
 """
 from __future__ import annotations
 
-import hashlib
 import time
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 from typing import Callable, Mapping
 
 import fast_simplification
@@ -15,21 +13,29 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from .errors import LandmarkError, ScanError
-from .frame import Frame
-from .geometry import closest_points_on_triangles, ray_triangles_hit
-from .landmarks import BodyAnalysis, analyse_body
-from .mapping import (GROW_ORDER, PLANE_REGIONS, all_planes, bone_coordinates, forbidden_masks,
-                      grow_regions, main_component,
-                      region_seeds, vertex_adjacency)
-from .normalize import NormalizedScan, normalize_scan
-from .parts import part_radii, vertex_parts
-from .qa import with_warnings
-from .rig import Landmark, Rig, Skin, readonly
-from .sections import BodySurface, mesh_edges
-from .skeleton import bone_tails, joints_using, medial_axes, place_joints
-from .skeleton_def import JOINT_NAMES, JOINT_PARENT, LANDMARK_NAMES
-from .weights import blend_weights, regions_affected_by
+from scanrig.errors import LandmarkError, ScanError
+from scanrig.frame import Frame
+from scanrig.geometry import closest_points_on_triangles, ray_triangles_hit
+from scanrig.rig import Landmark, Rig, Skin, readonly
+from scanrig.rigging.landmarks import BodyAnalysis, analyse_body
+from scanrig.rigging.mapping import (
+    GROW_ORDER,
+    PLANE_REGIONS,
+    all_planes,
+    bone_coordinates,
+    forbidden_masks,
+    grow_regions,
+    main_component,
+    region_seeds,
+    vertex_adjacency,
+)
+from scanrig.rigging.normalize import NormalizedScan, normalize_scan
+from scanrig.rigging.parts import part_radii, vertex_parts
+from scanrig.rigging.qa import with_warnings
+from scanrig.rigging.sections import BodySurface, mesh_edges
+from scanrig.rigging.skeleton import bone_tails, joints_using, medial_axes, place_joints
+from scanrig.rigging.weights import blend_weights, regions_affected_by
+from scanrig.skeleton_def import JOINT_INDEX, JOINT_NAMES, LANDMARK_NAMES
 
 Progress = Callable[[float, str], None] | None
 DEFAULT_TRIANGLES = 5000
@@ -46,7 +52,7 @@ LANDMARK_PRODUCTS: tuple[str, ...] = ("landmarks", "joints", "parts", "planes", 
 BRIDGE_GAP = 0.02
 
 
-def _report(progress: Progress, f: float, text: str) -> None:
+def report_progress(progress: Progress, f: float, text: str) -> None:
     if progress is not None:
         progress(f, text)
 
@@ -110,14 +116,6 @@ def ray_surface_hit(model: "ScanModel", origin: np.ndarray, direction: np.ndarra
     return ray_triangles_hit(model.scan.vertices[model.body_faces], origin, direction)
 
 
-def file_sha256(path: str | Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
 def detect_landmarks(scan: NormalizedScan, edges: np.ndarray, *,
                      progress: Progress = None) -> tuple[BodyAnalysis | None, dict, dict]:
     """Run detection and split what it proposes from what it could not place.
@@ -171,7 +169,7 @@ def build_scan_model(vertices: np.ndarray, faces: np.ndarray, *, units: str | No
     """
     t = {}
     t0 = time.perf_counter()
-    _report(progress, 0.05, "normalising")
+    report_progress(progress, 0.05, "normalising")
     ns = normalize_scan(vertices, faces, units=units, up=up)
     t["normalise"] = time.perf_counter() - t0
     V = ns.vertices
@@ -183,11 +181,11 @@ def build_scan_model(vertices: np.ndarray, faces: np.ndarray, *, units: str | No
     body = BodySurface.build(V, body_faces, edges, ns.height, fe=fe)
     t["sections"] = time.perf_counter() - t1
     t1 = time.perf_counter()
-    _report(progress, 0.25, "finding landmarks")
+    report_progress(progress, 0.25, "finding landmarks")
     analysis, found, missing = detect_landmarks(ns, edges)
     t["landmarks"] = time.perf_counter() - t1
     t2 = time.perf_counter()
-    _report(progress, 0.6, "simplifying")
+    report_progress(progress, 0.6, "simplifying")
     kept_index = np.flatnonzero(ns.kept)
     remap = np.full(len(V), -1, dtype=np.int64)
     remap[kept_index] = np.arange(kept_index.size)
@@ -410,7 +408,7 @@ def compute_skin(model: ScanModel, simp_regions: np.ndarray, joints: np.ndarray,
         u, r, theta = bone_coordinates(V, region, joints, tails)
         bones, weights = blend_weights(V, region, u, joints, tails, planes=planes)
         return Skin(region=region, bones=bones, weights=weights, u=u, r=r, theta=theta)
-    ids = [JOINT_NAMES.index(a) for a in affected]
+    ids = [JOINT_INDEX[a] for a in affected]
     sel = np.flatnonzero(np.isin(region, ids) | np.isin(previous.region, ids))
     u, r, theta = (np.array(a, dtype=np.float32) for a in (previous.u, previous.r, previous.theta))
     bones, weights = np.array(previous.bones), np.array(previous.weights)
@@ -424,8 +422,7 @@ def compute_skin(model: ScanModel, simp_regions: np.ndarray, joints: np.ndarray,
 
 def planes_in_order(planes: Mapping[str, object]) -> tuple:
     """The planes of a state as a tuple, in JOINT_NAMES order (the midline planes last)."""
-    order = {n: i for i, n in enumerate(JOINT_NAMES)}
-    return tuple(planes[k] for k in sorted(planes, key=lambda k: (order.get(k, 99), k)))
+    return tuple(planes[k] for k in sorted(planes, key=lambda k: (JOINT_INDEX.get(k, 99), k)))
 
 
 def make_rig(model: ScanModel, state: RigState, *, qa: bool = True) -> Rig:
@@ -439,39 +436,3 @@ def make_rig(model: ScanModel, state: RigState, *, qa: bool = True) -> Rig:
               source_file=model.source_file, source_sha256=model.sha256,
               dropped=dict(model.scan.dropped))
     return with_warnings(rig) if qa else rig
-
-
-def rig_scan(path: str | Path, *, units: str | None = None, up: str | None = None,
-             landmarks: Mapping[str, np.ndarray] | str | Path | None = None,
-             landmarks_frame: str = "source", progress: Progress = None,
-             target_triangles: int = DEFAULT_TRIANGLES) -> Rig:
-    """Rig a scan file end to end.
-
-    landmarks : name -> (3,) given landmark positions (the manual fallback), in the scan's
-                own frame and units (``landmarks_frame="source"``) or the internal frame; or
-                the path of a landmark file (read once the scan's units are known).
-    """
-    model = open_scan(path, units=units, up=up, progress=progress,
-                      target_triangles=target_triangles)
-    given = None
-    if isinstance(landmarks, (str, Path)):
-        from .rigfile import read_landmark_file
-        landmarks = read_landmark_file(landmarks, expect_units=model.frame.units)
-    if landmarks:
-        given = {k: (model.frame.to_internal(np.asarray(v, float)) if landmarks_frame == "source"
-                     else np.asarray(v, float)) for k, v in landmarks.items()}
-    _report(progress, 0.8, "joints, regions, weights")
-    state, _, _ = solve_rig(model, landmarks_from_model(model, given))
-    _report(progress, 0.9, "rigged")
-    return make_rig(model, state)
-
-
-def open_scan(path: str | Path, *, units: str | None = None, up: str | None = None,
-              progress: Progress = None, target_triangles: int = DEFAULT_TRIANGLES) -> ScanModel:
-    """Load a scan file and build its ScanModel."""
-    from .meshio import load_mesh
-    path = Path(path)
-    _report(progress, 0.0, f"reading {path.name}")
-    v, f = load_mesh(path)
-    return build_scan_model(v, f, units=units, up=up, target_triangles=target_triangles,
-                            source_file=str(path), sha256=file_sha256(path), progress=progress)

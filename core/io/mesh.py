@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import base64
 import binascii
+import hashlib
 import os
 import re
 import struct
@@ -30,8 +31,8 @@ from xml.etree import ElementTree
 
 import numpy as np
 
-from .atomic import atomic_open
-from .errors import ScanError, ScanFileNotFound
+from scanrig.errors import ScanError, ScanFileNotFound
+from scanrig.io.atomic import atomic_open
 
 __all__ = [
     "SUPPORTED_FORMATS",
@@ -1278,3 +1279,12 @@ def _rows(values: np.ndarray, fmt: str) -> bytes:
     if len(values) == 0:
         return b""
     return ("\n".join(fmt % tuple(row) for row in values.tolist()) + "\n").encode("ascii")
+
+
+def file_sha256(path: str | os.PathLike) -> str:
+    """The SHA-256 of a file's bytes, as 64 hex digits (read in 1 MiB chunks)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()

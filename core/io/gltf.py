@@ -24,11 +24,11 @@ from typing import Any
 
 import numpy as np
 
-from .atomic import atomic_write_bytes
-from .errors import ExportError
-from .geometry import vertex_normals
-from .lod import simplify_skinned
-from .rig import Rig
+from scanrig.errors import ExportError
+from scanrig.geometry import kept_faces, vertex_normals
+from scanrig.io.atomic import atomic_write_bytes
+from scanrig.io.lod import simplify_skinned
+from scanrig.rig import Rig
 
 MAX_INFLUENCES = 4
 
@@ -166,9 +166,7 @@ def _body(rig: Rig) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, flo
     faces = np.asarray(rig.faces, dtype=np.int64).reshape(-1, 3)
     if len(faces) and (faces.min() < 0 or faces.max() >= n):
         raise ExportError(f"face indices must be in 0..{n - 1}: got {faces.min()}..{faces.max()}")
-    remap = np.full(n, -1, dtype=np.int64)
-    remap[kept] = np.arange(int(kept.sum()))
-    faces = remap[faces[kept[faces].all(axis=1)]]
+    faces = kept_faces(faces, kept)
     if len(faces) == 0:
         raise ExportError("rig has no triangle made only of kept vertices: nothing to export")
     zero = np.flatnonzero(kept & ~(np.asarray(skin.weights) > 0).any(axis=1))
@@ -279,7 +277,7 @@ def write_glb(path: str | os.PathLike, rig: Rig, *, animation: Any = None,
     animation      optional, an object with ``times (F,)`` seconds (>= 0, increasing),
                    ``rotations (F, 19, 4)`` unit quaternions (x, y, z, w), each joint's local
                    rotation relative to the rest pose, and ``root_translation (F, 3)`` metres,
-                   the hips position in the internal frame (``scanrig.retarget.Animation``).
+                   the hips position in the internal frame (``scanrig.motion.retarget.Animation``).
                    Written as one animation: a LINEAR rotation channel per joint and a
                    translation channel on the hips; other joints keep their rest offsets.
     lod_triangles  optional; adds a second mesh of about that many triangles, skinned to the

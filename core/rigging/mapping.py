@@ -20,21 +20,12 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from .rig import Plane
-from .skeleton_def import JOINT_NAMES, JOINT_PARENT
+from scanrig.rig import Plane
+from scanrig.skeleton_def import JOINT_INDEX, JOINT_NAMES, JOINT_PARENT
 
-IDX = {n: i for i, n in enumerate(JOINT_NAMES)}
-
-#: region (bone) -> the joint whose plane bounds it towards the parent region
-PROXIMAL_PLANE: dict[str, str] = {
-    "left_hand": "left_hand", "left_lowerarm": "left_lowerarm",
-    "left_upperarm": "left_upperarm", "left_shoulder": "left_shoulder",
-    "right_hand": "right_hand", "right_lowerarm": "right_lowerarm",
-    "right_upperarm": "right_upperarm", "right_shoulder": "right_shoulder",
-    "left_foot": "left_foot", "left_calf": "left_calf", "left_thigh": "left_thigh",
-    "right_foot": "right_foot", "right_calf": "right_calf", "right_thigh": "right_thigh",
-    "head": "head", "neck": "neck", "uppertrunk": "uppertrunk", "lowertrunk": "lowertrunk",
-}
+#: the joints that carry a separating plane: every joint but the root.  The plane at a joint
+#: bounds that joint's own region (its bone) towards the parent region.
+PLANE_JOINTS: tuple[str, ...] = tuple(n for n in JOINT_NAMES if JOINT_PARENT[n] is not None)
 #: growing order: hands and feet first, then up the limbs, then head, neck, trunk; hips last
 GROW_ORDER: tuple[str, ...] = (
     "left_hand", "right_hand", "left_foot", "right_foot",
@@ -42,10 +33,7 @@ GROW_ORDER: tuple[str, ...] = (
     "left_upperarm", "right_upperarm", "left_thigh", "right_thigh",
     "head", "neck", "left_shoulder", "right_shoulder", "uppertrunk", "lowertrunk", "hips")
 #: plane (by joint) -> the regions it bounds (regrown when the plane moves)
-PLANE_REGIONS: dict[str, tuple[str, ...]] = {}
-for _r, _p in PROXIMAL_PLANE.items():
-    PLANE_REGIONS.setdefault(_p, ())
-    PLANE_REGIONS[_p] += (_r,) + ((JOINT_PARENT[_r],) if JOINT_PARENT[_r] else ())
+PLANE_REGIONS: dict[str, tuple[str, ...]] = {j: (j, JOINT_PARENT[j]) for j in PLANE_JOINTS}
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -60,7 +48,7 @@ def plane_for(joint: str, joints: np.ndarray, tails: np.ndarray,
     joints, tails : (19, 3) float64; landmarks : name -> (3,) internal.
     The normal points towards the distal (child) region.
     """
-    j = IDX[joint]
+    j = JOINT_INDEX[joint]
     p = joints[j]
     child_dir = _unit(tails[j] - p)
     if joint.endswith("_upperarm"):
@@ -74,16 +62,16 @@ def plane_for(joint: str, joints: np.ndarray, tails: np.ndarray,
             n = np.array([sign, 0.0, 0.0])
         return Plane(joint, "shoulder", 0.5 * (armpit + acro), _unit(n))
     if joint.endswith("_shoulder"):
-        chest = joints[IDX["uppertrunk"]]
-        ua = joints[IDX[joint.replace("shoulder", "upperarm")]]
+        chest = joints[JOINT_INDEX["uppertrunk"]]
+        ua = joints[JOINT_INDEX[joint.replace("shoulder", "upperarm")]]
         d = _unit(ua - chest)
         return Plane(joint, "three_fifths", chest + 0.6 * (ua - chest), d)
     parent = JOINT_PARENT[joint]
-    parent_dir = _unit(p - joints[IDX[parent]]) if parent else child_dir
+    parent_dir = _unit(p - joints[JOINT_INDEX[parent]]) if parent else child_dir
     if joint.endswith("_thigh"):
         # the pelvis "bone" runs sideways; the hip's cut is the bisector of the thigh
         # and the trunk's downward direction, kept to its own side by the midline plane
-        parent_dir = _unit(joints[IDX["hips"]] - joints[IDX["uppertrunk"]])
+        parent_dir = _unit(joints[JOINT_INDEX["hips"]] - joints[JOINT_INDEX["uppertrunk"]])
     n = _unit(parent_dir + child_dir)
     if np.linalg.norm(n) < 1e-6:
         n = child_dir
@@ -93,14 +81,14 @@ def plane_for(joint: str, joints: np.ndarray, tails: np.ndarray,
 def midline_plane(side: str, joints: np.ndarray) -> Plane:
     """The body's mid-sagittal plane through the hips joint, facing ``side``'s leg."""
     sign = 1.0 if side == "left" else -1.0
-    return Plane(f"{side}_thigh", "midline", joints[IDX["hips"]], np.array([sign, 0.0, 0.0]))
+    return Plane(f"{side}_thigh", "midline", joints[JOINT_INDEX["hips"]], np.array([sign, 0.0, 0.0]))
 
 
 def all_planes(joints: np.ndarray, tails: np.ndarray,
                landmarks: Mapping[str, np.ndarray]) -> dict[str, Plane]:
     """joint -> Plane for every joint that bounds a region, plus ``"left_midline"`` and
     ``"right_midline"`` that keep each thigh on its own side."""
-    out = {j: plane_for(j, joints, tails, landmarks) for j in PROXIMAL_PLANE}
+    out = {j: plane_for(j, joints, tails, landmarks) for j in PLANE_JOINTS}
     for side in ("left", "right"):
         out[f"{side}_midline"] = midline_plane(side, joints)
     return out
@@ -140,14 +128,14 @@ def region_seeds(vertices: np.ndarray, joints: np.ndarray, tails: np.ndarray,
     tree = cKDTree(vertices[cand])
     frac = np.full(len(JOINT_NAMES), 0.5)
     for n in ("left_hand", "right_hand", "left_foot", "right_foot", "head"):
-        frac[IDX[n]] = 0.75
+        frac[JOINT_INDEX[n]] = 0.75
     pts = joints + (tails - joints) * frac[:, None]
     _, i = tree.query(pts)
     out = np.full((len(JOINT_NAMES), 3), -1, dtype=np.int64)
     out[:, 0] = cand[np.asarray(i, dtype=np.int64)]
     V = vertices[cand]
     for r in TRUNK_REGIONS:
-        j = IDX[r]
+        j = JOINT_INDEX[r]
         mid = pts[j]
         half = 0.25 * max(float(np.linalg.norm(tails[j] - joints[j])), 0.02)
         near = np.flatnonzero((np.abs(V[:, 1] - mid[1]) < half) & (np.abs(V[:, 0] - mid[0]) < 0.04))
@@ -164,7 +152,7 @@ def forbidden_masks(vertex_parts: np.ndarray) -> dict[str, np.ndarray]:
     decide (around the joints that join parts).  A limb region never takes a vertex that the
     slices put on the trunk, another limb or the other side.
     """
-    from .medial_axis import PARTS
+    from scanrig.rigging.medial_axis import PARTS
     out = {}
     for r in GROW_ORDER:
         if r.startswith(("left_", "right_")):
@@ -202,18 +190,18 @@ def grow_regions(vertices: np.ndarray, adjacency: sp.csr_matrix, planes: Mapping
     upper = sp.triu(adjacency, k=1, format="coo")
     rows, cols = upper.row, upper.col
     for r in todo:
-        lab[lab == IDX[r]] = -1
+        lab[lab == JOINT_INDEX[r]] = -1
     for r in todo:
         free = lab < 0
-        if r in PROXIMAL_PLANE:
-            pl = planes[PROXIMAL_PLANE[r]]
+        if JOINT_PARENT[r] is not None:           # every region but the root's has a plane
+            pl = planes[r]
             free &= (V - pl.origin) @ pl.normal >= 0.0
         if forbidden is not None and r in forbidden:
             free &= ~forbidden[r]
         if r.endswith("_thigh"):
             pl = planes[r.replace("thigh", "midline")]
             free &= (V - pl.origin) @ pl.normal >= 0.0
-        row = np.atleast_1d(np.asarray(seeds)[IDX[r]])
+        row = np.atleast_1d(np.asarray(seeds)[JOINT_INDEX[r]])
         free_seed = free & main if main is not None else free
         seed = int(row[0])
         if not free_seed[seed]:
@@ -229,7 +217,7 @@ def grow_regions(vertices: np.ndarray, adjacency: sp.csr_matrix, planes: Mapping
         sub = sp.csr_matrix((np.ones(int(ok.sum()), dtype=bool), (rows[ok], cols[ok])),
                             shape=(n, n))
         _, comp = connected_components(sub, directed=False)
-        lab[free & np.isin(comp, comp[[seed] + extra])] = IDX[r]
+        lab[free & np.isin(comp, comp[[seed] + extra])] = JOINT_INDEX[r]
     rest = lab < 0
     if rest.any() and (~rest).any():
         tree = cKDTree(V[~rest])

@@ -28,10 +28,10 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import ConvexHull, QhullError
 
-from . import quaternion as quat
-from .arrays import readonly
-from .errors import ScanRigError
-from .skeleton_def import JOINT_NAMES, JOINT_PARENT_INDEX
+from scanrig import quaternion as quat
+from scanrig.arrays import readonly
+from scanrig.errors import ScanRigError
+from scanrig.skeleton_def import JOINT_NAMES, JOINT_PARENT_INDEX
 
 
 class SkinningError(ScanRigError, ValueError):
@@ -85,7 +85,7 @@ def global_transforms(rest_joints: np.ndarray, parents: Sequence[int], rotations
 
 
 def animation_transforms(animation, rest_joints: np.ndarray) -> np.ndarray:
-    """:func:`global_transforms` of a :class:`scanrig.retarget.Animation` on the rig's
+    """:func:`global_transforms` of a :class:`scanrig.motion.retarget.Animation` on the rig's
     skeleton: (F, 19, 4, 4) float64."""
     return global_transforms(rest_joints, JOINT_PARENT_INDEX, animation.rotations,
                              animation.root_translation)
@@ -515,7 +515,7 @@ def tiled_skin(rig, n_vertices: int) -> tuple[np.ndarray, np.ndarray, np.ndarray
     Returns vertices (n_vertices, 3) float64, normals (n_vertices, 3) float64 unit, bones and
     weights (n_vertices, k).
     """
-    from .geometry import vertex_normals
+    from scanrig.geometry import vertex_normals
     kept = np.asarray(rig.kept, dtype=bool)
     v = np.asarray(rig.vertices, dtype=np.float64)[kept]
     nrm = vertex_normals(np.asarray(rig.vertices, dtype=np.float64), rig.faces)[kept]
@@ -572,7 +572,7 @@ def benchmark_skinning(rig, *, n_vertices: int = 200_000, n_frames: int = 30,
     return {"n_vertices": int(n), "n_bone_sets": binding.plan.n_bone_sets,
             "n_groups": binding.plan.n_groups,
             "mean_influences": float(np.mean(np.count_nonzero(np.asarray(weights) > 0, axis=1))),
-            "function": "scanrig.skinning.SkinningPlan.apply (SkinBinding.lbs), positions "
+            "function": "scanrig.motion.skinning.SkinningPlan.apply (SkinBinding.lbs), positions "
                         "and normals into preallocated arrays",
             "lbs_ms": lbs_ms, "lbs_vertices_per_s": n / (lbs_ms / 1e3),
             "dqs_ms": dqs_ms, "dqs_vertices_per_s": n / (dqs_ms / 1e3),

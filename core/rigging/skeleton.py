@@ -29,10 +29,9 @@ from typing import Mapping
 
 import numpy as np
 
-from .sections import BodySurface, Section
-from .skeleton_def import BONE_TAIL, JOINT_NAMES
+from scanrig.rigging.sections import BodySurface, Section
+from scanrig.skeleton_def import BONE_TAIL, JOINT_INDEX, JOINT_NAMES
 
-IDX: dict[str, int] = {n: i for i, n in enumerate(JOINT_NAMES)}
 
 
 #: the joint kinds that carry a fitted offset, and what scales each offset component:
@@ -298,7 +297,7 @@ def place_joints(landmarks: Mapping[str, np.ndarray], body: BodySurface, *,
         scale = np.array([H, H, H]) if kind in STATURE_SCALED else np.array([width, H, depth])
         off = c.offset(kind) * scale
         off[0] *= sign
-        out[IDX[name]] = base + off
+        out[JOINT_INDEX[name]] = base + off
         if record is not None:
             record[name] = (kind, np.array(base), scale, sign)
 
@@ -328,8 +327,8 @@ def place_joints(landmarks: Mapping[str, np.ndarray], body: BodySurface, *,
             s = body.horizontal(ankle[1], ankle, max_radius=MAX_DIAMETER["ankle"] * H, side=split)
             put(f"{side}_foot", "ankle", *_centre_or(s, ankle), sign)
     if "hips" in todo:
-        put("hips", "pelvis", 0.5 * (out[IDX["left_thigh"]] + out[IDX["right_thigh"]]), 0.0, 0.0)
-    hips = out[IDX["hips"]]
+        put("hips", "pelvis", 0.5 * (out[JOINT_INDEX["left_thigh"]] + out[JOINT_INDEX["right_thigh"]]), 0.0, 0.0)
+    hips = out[JOINT_INDEX["hips"]]
     band = _trunk_band(L)
 
     def trunk_section(y: float, near: np.ndarray, diameter: str
@@ -344,7 +343,7 @@ def place_joints(landmarks: Mapping[str, np.ndarray], body: BodySurface, *,
         y = max(L["neck"][1], acro_y + c.neck_above_acromion * H)
         near = np.array([L["neck"][0], y, L["neck"][2]])
         put("neck", "neck", *trunk_section(y, near, "neck"))
-    neck = out[IDX["neck"]]
+    neck = out[JOINT_INDEX["neck"]]
     if "head" in todo:
         top = L["head_top"]
         y = neck[1] + c.head_on_neck_to_top * (top[1] - neck[1])
@@ -360,7 +359,7 @@ def place_joints(landmarks: Mapping[str, np.ndarray], body: BodySurface, *,
     for side in ("left", "right"):
         name = f"{side}_shoulder"
         if name in todo:
-            ua = out[IDX[f"{side}_upperarm"]]
+            ua = out[JOINT_INDEX[f"{side}_upperarm"]]
             put(name, "clavicle", np.array([neck[0] + 0.12 * (ua[0] - neck[0]),
                                             neck[1] + 0.7 * (ua[1] - neck[1]),
                                             0.5 * (neck[2] + ua[2])]), 0.0, 0.0, _sign(side))
@@ -371,14 +370,14 @@ def bone_tails(joints: np.ndarray, landmarks: Mapping[str, np.ndarray]) -> np.nd
     """(19, 3) float64 end of each bone: its child joint, or the leaf landmark."""
     tails = np.zeros_like(joints)
     for n, t in BONE_TAIL.items():
-        tails[IDX[n]] = joints[IDX[t]] if t in IDX else np.asarray(landmarks[t], float)
+        tails[JOINT_INDEX[n]] = joints[JOINT_INDEX[t]] if t in JOINT_INDEX else np.asarray(landmarks[t], float)
     return tails
 
 
 def medial_axes(joints: np.ndarray, landmarks: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     """part -> (k, 3) polyline through the joints of each part (head top -> crotch for the
     trunk, body -> tip for the limbs), for display."""
-    J = {n: joints[i] for n, i in IDX.items()}
+    J = {n: joints[i] for n, i in JOINT_INDEX.items()}
     L = {k: np.asarray(v, float) for k, v in landmarks.items()}
     out = {"trunk": np.stack([L["head_top"], J["head"], J["neck"], J["uppertrunk"],
                               J["lowertrunk"], J["hips"], L["crotch"]])}

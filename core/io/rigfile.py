@@ -14,13 +14,13 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .atomic import atomic_write_bytes, atomic_write_text
-from .errors import RigFileError, ScanFileNotFound
-from .frame import Frame
-from .qa import QAWarning
-from .rig import Landmark, Plane, Rig, Skin
-from .skeleton import bone_tails
-from .skeleton_def import JOINT_NAMES, JOINT_PARENT, LANDMARK_NAMES
+from scanrig.errors import RigFileError, ScanFileNotFound
+from scanrig.frame import Frame
+from scanrig.io.atomic import atomic_write_bytes, atomic_write_text
+from scanrig.rig import Landmark, Plane, Rig, Skin
+from scanrig.rigging.qa import QAWarning
+from scanrig.rigging.skeleton import bone_tails
+from scanrig.skeleton_def import JOINT_NAMES, JOINT_PARENT, LANDMARK_NAMES
 
 FORMAT = "scanrig.rig"
 VERSION = 1
@@ -267,8 +267,7 @@ def load_skin(path: str | Path, n_vertices: int) -> Skin:
 
 def load_rig(path: str | Path) -> Rig:
     """A saved rig as a :class:`Rig` (internal frame), from its rig.json, skin and scan."""
-    from .meshio import load_mesh
-    from .pipeline import file_sha256
+    from scanrig.io.mesh import file_sha256, load_mesh
     path = Path(path)
     doc = read_rig_document(path)
     if doc["frame"] is None:
@@ -303,7 +302,7 @@ def read_landmark_file(path: str | Path, *, expect_units: str | None = None
     if not path.exists():
         raise ScanFileNotFound(f"landmark file not found: {path}")
     if path.name.endswith(".mrk.json"):
-        from .markups import read_markups
+        from scanrig.io.markups import read_markups
         got = read_markups(path, expect_units=expect_units)
     else:
         try:

@@ -1,0 +1,59 @@
+"""Whole jobs on files: open a scan file as a ScanModel, or rig it end to end.
+
+These join the I/O layer (reading meshes and landmark files) to the rigging stages, which
+work on arrays only; the session, the survey and the CLI call them.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+from scanrig.io.mesh import file_sha256, load_mesh
+from scanrig.io.rigfile import read_landmark_file
+from scanrig.rig import Rig
+from scanrig.rigging.pipeline import (
+    DEFAULT_TRIANGLES,
+    Progress,
+    ScanModel,
+    build_scan_model,
+    landmarks_from_model,
+    make_rig,
+    report_progress,
+    solve_rig,
+)
+
+
+def rig_scan(path: str | Path, *, units: str | None = None, up: str | None = None,
+             landmarks: Mapping[str, np.ndarray] | str | Path | None = None,
+             landmarks_frame: str = "source", progress: Progress = None,
+             target_triangles: int = DEFAULT_TRIANGLES) -> Rig:
+    """Rig a scan file end to end.
+
+    landmarks : name -> (3,) given landmark positions (the manual fallback), in the scan's
+                own frame and units (``landmarks_frame="source"``) or the internal frame; or
+                the path of a landmark file (read once the scan's units are known).
+    """
+    model = open_scan(path, units=units, up=up, progress=progress,
+                      target_triangles=target_triangles)
+    given = None
+    if isinstance(landmarks, (str, Path)):
+        landmarks = read_landmark_file(landmarks, expect_units=model.frame.units)
+    if landmarks:
+        given = {k: (model.frame.to_internal(np.asarray(v, float)) if landmarks_frame == "source"
+                     else np.asarray(v, float)) for k, v in landmarks.items()}
+    report_progress(progress, 0.8, "joints, regions, weights")
+    state, _, _ = solve_rig(model, landmarks_from_model(model, given))
+    report_progress(progress, 0.9, "rigged")
+    return make_rig(model, state)
+
+
+def open_scan(path: str | Path, *, units: str | None = None, up: str | None = None,
+              progress: Progress = None, target_triangles: int = DEFAULT_TRIANGLES) -> ScanModel:
+    """Load a scan file and build its ScanModel."""
+    path = Path(path)
+    report_progress(progress, 0.0, f"reading {path.name}")
+    v, f = load_mesh(path)
+    return build_scan_model(v, f, units=units, up=up, target_triangles=target_triangles,
+                            source_file=str(path), sha256=file_sha256(path), progress=progress)
