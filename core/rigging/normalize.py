@@ -199,6 +199,19 @@ PIECE_GAP = 0.05
 #: (~0.1 of the stature) to a trunk half-width of ~0.1; measured on the reference scans the
 #: ratio is 0.99-1.00, and 0.48 with one arm removed (tests/corpus.py one_arm.ply)
 ARM_SIDE_RATIO = 0.75
+#: the head's column: points within this share of the stature of the midline.  A head's
+#: half-width is about 0.045 of the stature (Drillis & Contini's head breadth, 0.09 H), so
+#: the column holds the head and a hand raised beside it falls outside.
+HEAD_COLUMN = 0.06
+#: a gap wider than this share of the head's height (or three of the mesh's longer edges, if
+#: more) splits a height band into pieces: arms hang or are raised a few centimetres from
+#: the trunk and the head
+BAND_GAP = 0.01
+#: a side short of an arm below the shoulders still has one when, above the shoulders, it
+#: reaches this share of the stature further out than the other side, or its highest point
+#: is this share above the head: the arm is raised (an arm held out reaches ~0.4 H past the
+#: shoulder; a hand overhead is ~0.1-0.2 H above the head)
+RAISED_ARM_REACH = 0.05
 #: pieces smaller than this share of the largest do not count towards the stature
 PIECE_MIN_SHARE = 0.01
 
@@ -249,19 +262,51 @@ def body_pieces(vertices: np.ndarray, component: np.ndarray, axis: int) -> np.nd
     return np.array(chosen, dtype=np.int64)
 
 
-def _band_widths(points: np.ndarray, height: float, bins: int = 100) -> np.ndarray:
-    """(bins,) float64 left-right extent (2nd-98th percentile of x) of each height band of
-    ``points`` (n, 3) internal frame, feet at y = 0; NaN where a band is empty."""
-    k = np.clip((points[:, 1] / height * bins).astype(np.int64), 0, bins - 1)
-    order = np.argsort(k, kind="stable")
-    splits = np.searchsorted(k[order], np.arange(bins + 1))
+def _central_widths(points: np.ndarray, top: float, mid: float, gap: float,
+                    bins: int = 100) -> np.ndarray:
+    """(bins,) float64 left-right extent of the piece of each height band that holds the
+    body's midline: the band's x values split where they leave a gap wider than ``gap``,
+    and the run nearest ``mid`` kept.  An arm hanging apart from the trunk, or raised beside
+    the head, is another run.  NaN where a band is empty.
+
+    points : (n, 3) float64 internal frame, feet at y = 0; top : the height the bands divide;
+    mid : the midline's x; gap : metres, wider than the mesh's own vertex spacing.
+    """
+    keep = points[:, 1] <= top
+    k = np.clip((points[keep, 1] / top * bins).astype(np.int64), 0, bins - 1)
+    xs = points[keep, 0]
+    order = np.lexsort((xs, k))                   # by band, then by x within the band
+    k, xs = k[order], xs[order]
+    splits = np.searchsorted(k, np.arange(bins + 1))
     out = np.full(bins, np.nan)
     for b in range(bins):
-        x = points[order[splits[b]:splits[b + 1]], 0]
-        if len(x) >= 5:
-            lo, hi = np.percentile(x, [2, 98])
-            out[b] = hi - lo
+        x = xs[splits[b]:splits[b + 1]]
+        if len(x) < 5:
+            continue
+        cut = np.flatnonzero(np.diff(x) > gap) + 1
+        run = np.searchsorted(cut, int(np.argmin(np.abs(x - mid))), side="right")
+        bounds = np.r_[0, cut, len(x)]
+        piece = x[bounds[run]:bounds[run + 1]]
+        lo, hi = np.percentile(piece, [2, 98]) if len(piece) >= 5 else (piece[0], piece[-1])
+        out[b] = hi - lo
     return out
+
+
+def _midline_x(points: np.ndarray, height: float) -> float:
+    """The body's midline x: the middle of what stands on the floor (the feet), which no
+    arm's pose moves; the median x of the body when nothing is near the floor."""
+    feet = points[points[:, 1] < 0.03 * height, 0]
+    return float(0.5 * (feet.min() + feet.max())) if len(feet) >= 5 else float(
+        np.median(points[:, 0]))
+
+
+def _side_reach(points: np.ndarray, mid: float) -> tuple[float, float]:
+    """99th-percentile reach of ``points`` to the left (+x) and right of the midline; 0 for
+    a side with no point."""
+    d = points[:, 0] - mid
+    left, right = d[d > 0], -d[d < 0]
+    return (float(np.percentile(left, 99)) if len(left) else 0.0,
+            float(np.percentile(right, 99)) if len(right) else 0.0)
 
 
 def check_body(scan: NormalizedScan) -> None:
@@ -271,12 +316,24 @@ def check_body(scan: NormalizedScan) -> None:
     narrower neck (a ball, a table, a box), when the bottom does not stand on one or two
     feet (a table's four legs), or when the body's two sides differ as much as a missing
     arm makes them (the rig needs both arms).  Detection's failures on a body (arms
-    against the trunk, touching thighs) are never refused here: they become missing
-    landmarks.
+    against the trunk, touching thighs, an arm raised overhead) are never refused here:
+    they become missing landmarks.
+
+    The head is looked for at the top of the midline's column, not at the top of the scan:
+    a hand raised above the head is the scan's top.  The neck and the head are measured on
+    the piece of each height band that holds the midline, so an arm raised beside the head
+    does not widen the neck.
     """
     P = scan.vertices[scan.kept]
     H = scan.height
-    w = _band_widths(P, H)
+    mid = _midline_x(P, H)
+    column = P[np.abs(P[:, 0] - mid) < HEAD_COLUMN * H]
+    top = float(column[:, 1].max()) if len(column) else H      # the head's top
+    # pieces of a band part where a gap is wider than a few of the mesh's own edges
+    f = scan.faces[:: max(1, len(scan.faces) // 20000)]
+    edge = np.linalg.norm(scan.vertices[f[:, 0]] - scan.vertices[f[:, 1]], axis=1)
+    gap = max(BAND_GAP * top, 3.0 * float(np.percentile(edge, 90)) if len(edge) else 0.0)
+    w = _central_widths(P, top, mid, gap)
     # the head: its widest band in the top 12 % over a neck band at least 15 % narrower
     # (a head is ~0.6 of the shoulders' width and the neck ~0.6 of the head's)
     head_w = np.nanmax(w[88:]) if np.isfinite(w[88:]).any() else np.nan
@@ -298,17 +355,24 @@ def check_body(scan: NormalizedScan) -> None:
         if n > 2:
             raise ScanError(f"not a standing person: {n} separate supports on the floor, "
                             "expected one or two feet")
-    # both arms: the surface beside the trunk between the hips and the shoulders
-    mid = float(np.median(P[(P[:, 1] > 0.9 * H), 0]))
-    band = P[(P[:, 1] > 0.45 * H) & (P[:, 1] < 0.75 * H)]
+    # both arms: the surface beside the trunk between the hips and the shoulders, or, for an
+    # arm raised to the side or overhead, above the shoulders
+    y = P[:, 1]
+    band = P[(y > 0.45 * top) & (y < 0.75 * top)]
     band = band[::max(1, len(band) // 50000)]
-    left, right = band[band[:, 0] > mid, 0] - mid, mid - band[band[:, 0] < mid, 0]
-    if len(left) and len(right):
-        lw, rw = np.percentile(left, 99), np.percentile(right, 99)
-        if min(lw, rw) < ARM_SIDE_RATIO * max(lw, rw):
-            side = "left" if lw < rw else "right"
+    lw, rw = _side_reach(band, mid)
+    if min(lw, rw) < ARM_SIDE_RATIO * max(lw, rw):
+        short = 0 if lw < rw else 1
+        above = P[y >= 0.75 * top]
+        reach_above = _side_reach(above[::max(1, len(above) // 50000)], mid)
+        highest = P[np.argmax(y)]
+        over_head = (y.max() > top + RAISED_ARM_REACH * top
+                     and (highest[0] - mid > 0) == (short == 0))
+        raised = over_head or reach_above[short] > reach_above[1 - short] + RAISED_ARM_REACH * top
+        if not raised:
+            side = ("left", "right")[short]
             raise ScanError(f"no {side} arm: the body reaches {min(lw, rw) * 100:.0f} cm to "
-                            f"the {side} of its head and {max(lw, rw) * 100:.0f} cm to the "
+                            f"the {side} of its midline and {max(lw, rw) * 100:.0f} cm to the "
                             "other side; scan a person with both arms")
 
 

@@ -153,3 +153,35 @@ def test_arms_reposed_by_the_rig_itself_still_rig_accurately(sample_rig, degrees
             for j in EVAL_JOINTS}
     assert max(errs.values()) <= 50.0, {j: round(e) for j, e in errs.items() if e > 50}
     assert np.median(list(errs.values())) <= 25.0
+
+
+@pytest.mark.parametrize("pose", [{"left": 90.0}, {"left": 150.0}, {"left": 160.0, "right": 160.0}])
+def test_a_body_with_raised_arms_opens(sample_rig, pose):
+    """The sample with an arm held out, an arm overhead, or both hands above the head
+    (re-posed by its own rig) is a body: it opens, where the top of the scan is a hand and
+    one side has no arm below the shoulders.  What detection cannot place is missing, for
+    the operator; the rest of the body checks still refuse what is not a body (the
+    corpus tests)."""
+    from scanrig.geometry import kept_faces, vertex_normals
+    from scanrig.motion.skinning import SkinBinding, global_transforms
+    from scanrig.quaternion import from_axis_angle
+    from scanrig.rigging.pipeline import build_scan_model
+    rig = sample_rig
+    k = rig.kept
+    bind = SkinBinding.build(rig.vertices[k], vertex_normals(rig.vertices, rig.faces)[k],
+                             rig.skin.bones[k], rig.skin.weights[k])
+    q = np.zeros((1, 19, 4))
+    q[..., 3] = 1.0
+    for side, degrees in pose.items():
+        sign = 1.0 if side == "left" else -1.0
+        q[0, JOINT_NAMES.index(f"{side}_upperarm")] = from_axis_angle(
+            np.array([0.0, 0.0, 1.0]), np.radians(degrees) * sign)
+    mats = global_transforms(rig.joints, np.array(JOINT_PARENT_INDEX), q, rig.joints[:1])[0]
+    posed = bind.lbs(mats)[0]
+    hand = posed[rig.skin.region[k] == JOINT_NAMES.index("left_hand")]
+    head_top = rig.landmarks["head_top"].position[1]
+    assert pose["left"] < 120 or hand[:, 1].max() > head_top + 0.1     # the hand is the top
+    model = build_scan_model(posed, kept_faces(rig.faces, k))
+    assert model.scan.kept.sum() > 0.95 * len(posed)
+    assert set(model.missing) | set(model.auto_landmarks) == set(LANDMARK_NAMES)
+    assert not set(model.missing) & set(model.auto_landmarks)
