@@ -6,12 +6,13 @@ volume where LBS collapses it ("candy wrapper").
 
 Speed comes from a plan built once per mesh (:class:`SkinningPlan`, libigl's
 precompute/solve split).  Vertices are grouped by their exact set of non-zero influences (a
-rig has a few dozen such sets, most vertices 1 to 3 bones), each group storing
+rig has a few dozen such sets, most vertices 1 to 3 bones), each group storing, transposed,
 ``w_s * (x, y, z, 1)`` and ``w_s * (nx, ny, nz)`` per influence, so a frame is one
-``(n_g, 4k) @ (4k, 3)`` product for positions and one ``(n_g, 3k) @ (3k, 3)`` for normals per
-group, then one row gather back to the input vertex order into the caller's arrays.  (The
-transposed ``(3, 4k) @ (4k, n_g)`` form multiplies as fast but needs a gather three times as
-long; on the busy project machine a whole frame took 1.3-1.9 times as long that way.)
+``(3, 4k) @ (4k, n_g)`` product for positions and one ``(3, 3k) @ (3k, n_g)`` for normals per
+group into (3, n) plan-order rows, where the normals are renormalised (three contiguous
+rows), then one BLAS transpose to (n, 3) rows and one row gather back to the input vertex
+order, into the caller's arrays.  OpenBLAS multiplies the transposed form 3-4 times as fast
+as the row form ``(n_g, 4k) @ (4k, 3)``, whose 3-wide output its kernels handle badly.
 Normals of single-bone vertices need no renormalising when the frame's matrices are rigid.
 :class:`SkinBinding` adds DQS, which blends the group's sign-fixed dual quaternions with one
 ``(8, k) @ (k, n_g)`` product per group.  The contract functions :func:`skin_lbs` /
@@ -121,17 +122,17 @@ class SkinningPlan:
     """Linear blend skinning of one mesh, precomputed: build once, pose every frame.
 
     The stored ("plan") order puts vertices with the same set of non-zero influences next to
-    each other, so a frame is two small matrix products per group and one row gather back to
-    the input order, written into the caller's arrays.
+    each other, so a frame is two small transposed matrix products per group, one transpose
+    and one row gather back to the input order, written into the caller's arrays.
 
     order        : (n,) int64          plan column -> input vertex
     bounds       : (G + 1,) int64      columns [bounds[g], bounds[g+1]) form group g; groups
                                        with 1 influence first, then 2, 3, ...; a bone set
                                        with many vertices is cut into several groups
     group_bones  : tuple of G (k_g,) int64 arrays, each group's bones in index order
-    pos_terms    : tuple of G (n_g, 4 k_g) float32 arrays: columns 4s..4s+3 hold
+    pos_terms    : tuple of G (4 k_g, n_g) float32 arrays: rows 4s..4s+3 hold
                    w_s * (x, y, z, 1) of influence s
-    normal_terms : tuple of G (n_g, 3 k_g) float32 arrays: w_s * (nx, ny, nz)
+    normal_terms : tuple of G (3 k_g, n_g) float32 arrays: w_s * (nx, ny, nz)
     rigid_end    : int                 columns [0, rigid_end) have a single influence
     tail_start   : int                 columns [tail_start, n) are the vertices of groups
                                        smaller than TAIL_GROUP_SIZE, blended one by one
@@ -218,8 +219,8 @@ class SkinningPlan:
                 pos = (gw[:, :, None] * vh[:, None, :]).reshape(hi - lo, -1)
                 nor = (gw[:, :, None] * nrm[rows][:, None, :]).reshape(hi - lo, -1)
                 group_bones.append(readonly(gb, np.int64))
-                pos_terms.append(readonly(pos, np.float32))
-                normal_terms.append(readonly(nor, np.float32))
+                pos_terms.append(readonly(np.ascontiguousarray(pos.T, np.float32)))
+                normal_terms.append(readonly(np.ascontiguousarray(nor.T, np.float32)))
                 starts.append(lo)
         multi = [lo for lo, gb in zip(starts, group_bones) if len(gb) > 1]
         rigid_end = int(multi[0] if multi else bounds[n_big])
@@ -256,15 +257,25 @@ class SkinningPlan:
         return (np.empty((self.n_vertices, 3), np.float32),
                 np.empty((self.n_vertices, 3), np.float32))
 
-    def _work(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The plan's scratch (positions and normals (n, 3) in plan order, squared lengths
-        (n,)), allocated on first use and reused: one plan poses one frame at a time."""
-        if "pos" not in self._scratch:
+    def _work(self) -> dict:
+        """The plan's scratch, allocated on first use and reused (one plan poses one frame at
+        a time): positions and normals as (3, n) plan-order rows (``pos_t``, ``nrm_t``) with
+        each group's column block, the same as (n, 3) rows (``pos``, ``nrm``) and the slices
+        the transposes between them run in, the squared normal lengths and the identity the
+        transposes multiply by."""
+        w = self._scratch
+        if "nrm_t" not in w:
             n = self.n_vertices
-            self._scratch.update(pos=np.empty((n, 3), np.float32),
-                                 nrm=np.empty((n, 3), np.float32),
-                                 sq=np.empty(n, np.float32))
-        return self._scratch["pos"], self._scratch["nrm"], self._scratch["sq"]
+            w.update(nrm_t=np.empty((3, n), np.float32),
+                     pos=np.empty((n, 3), np.float32), nrm=np.empty((n, 3), np.float32),
+                     sq=np.empty(n, np.float32), eye=np.eye(3, dtype=np.float32))
+            w["blocks"] = [(w["pos"][lo:hi].T, w["nrm_t"][:, lo:hi]) for lo, hi in
+                           zip(self.bounds[:-1].tolist(), self.bounds[1:].tolist())]
+            # the normals' transpose in slices small enough for OpenBLAS to use one thread
+            step = _BLAS_SINGLE_THREAD_MNK // 9
+            w["slices"] = [(w["nrm_t"][:, lo:lo + step].T, w["nrm"][lo:lo + step])
+                           for lo in range(0, n, step)]
+        return w
 
     def _by_influences(self) -> list[tuple[int, np.ndarray, np.ndarray]]:
         """(k, group indices, bones (G_k, k)) per influence count of the matrix groups."""
@@ -297,35 +308,46 @@ class SkinningPlan:
                     not a.flags.c_contiguous or not a.flags.writeable:
                 raise SkinningError(f"skinning output arrays must be writable C-contiguous "
                                     f"({self.n_vertices}, 3) float32, got {a.shape} {a.dtype}")
-        full = np.ascontiguousarray(m[:, :3, :].transpose(0, 2, 1), dtype=np.float32)  # J,4,3
-        pos, nrm, sq = self._work()
-        bounds = self.bounds
+        # rows of M^T: (J, 4, 3), so rows 4s..4s+3 of a group's (4k, 3) block are M[b_s]^T
+        full = np.ascontiguousarray(m[:, :3, :].transpose(0, 2, 1), dtype=np.float32)
+        w = self._work()
+        nrm_t, sq, blocks = w["nrm_t"], w["sq"], w["blocks"]
         for k, idx, bones in self._by_influences():
-            blocks = full[bones]                                               # (G, k, 4, 3)
-            mp = blocks.reshape(len(idx), 4 * k, 3)
-            ml = np.ascontiguousarray(blocks[:, :, :3]).reshape(len(idx), 3 * k, 3)
-            for i, g in enumerate(idx):
-                lo, hi = bounds[g], bounds[g + 1]
-                np.matmul(self.pos_terms[g], mp[i], out=pos[lo:hi])
-                np.matmul(self.normal_terms[g], ml[i], out=nrm[lo:hi])
+            mats = full[bones]                                                 # (G, k, 4, 3)
+            mp = np.ascontiguousarray(mats.reshape(len(idx), 4 * k, 3).transpose(0, 2, 1))
+            ml = np.ascontiguousarray(mats[:, :, :3].reshape(len(idx), 3 * k, 3)
+                                      .transpose(0, 2, 1))
+            for i, g in enumerate(idx.tolist()):
+                pb, nb = blocks[g]
+                np.matmul(mp[i], self.pos_terms[g], out=pb)          # (3, n_g) into rows
+                np.matmul(ml[i], self.normal_terms[g], out=nb)
         if self.tail_start < self.n_vertices:
             blend = np.einsum("ts,tsij->tij", self.tail_weights, full[self.tail_bones])
-            pos[self.tail_start:] = (np.einsum("tji,tj->ti", blend[:, :3], self.tail_points)
-                                     + blend[:, 3])
-            nrm[self.tail_start:] = np.einsum("tji,tj->ti", blend[:, :3], self.tail_normals)
+            w["pos"][self.tail_start:] = (np.einsum("tji,tj->ti", blend[:, :3],
+                                                    self.tail_points) + blend[:, 3])
+            nrm_t[:, self.tail_start:] = np.einsum("tji,tj->ti", blend[:, :3],
+                                                   self.tail_normals).T
         lin = full[:, :3]
         rigid = np.abs(lin @ lin.transpose(0, 2, 1) - np.eye(3)).max() < _RIGID_TOLERANCE
         a = self.rigid_end if rigid else 0
         if a < self.n_vertices:
+            x, y, z = nrm_t[0, a:], nrm_t[1, a:], nrm_t[2, a:]
             s = sq[a:]
-            np.einsum("ij,ij->i", nrm[a:], nrm[a:], out=s)
+            np.multiply(x, x, out=s)
+            s += y * y
+            s += z * z
             np.maximum(s, 1e-30, out=s)
             np.sqrt(s, out=s)
             np.divide(1.0, s, out=s)
-            nrm[a:] *= s[:, None]
+            nrm_t[:, a:] *= s
+        # (3, n) -> (n, 3) by BLAS (a transposed operand times the identity: exact, and
+        # several times faster than numpy's strided copy), then the row gather
+        eye = w["eye"]
+        for nt, nr in w["slices"]:
+            np.matmul(nt, eye, out=nr)
         gather = self._scratch["gather"]
-        np.take(pos, gather, axis=0, out=out_v, mode="clip")
-        np.take(nrm, gather, axis=0, out=out_n, mode="clip")
+        np.take(w["pos"], gather, axis=0, out=out_v, mode="clip")
+        np.take(w["nrm"], gather, axis=0, out=out_n, mode="clip")
         return out_v, out_n
 
 

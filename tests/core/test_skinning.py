@@ -354,3 +354,27 @@ def test_plan_of_an_empty_skin_poses_nothing() -> None:
                                   np.zeros((0, 3)))
     v, n = plan.apply(np.tile(np.eye(4), (19, 1, 1)))
     assert v.shape == (0, 3) and n.shape == (0, 3) and plan.n_groups == 0
+
+
+def test_plan_equals_a_float64_dense_lbs_on_a_real_rig() -> None:
+    """Against LBS written from its definition: each vertex's dense weight row (19,) blends
+    the 4x4 matrices in float64, then moves the point and the normal."""
+    rig = mannequin_rig()
+    v, nrm, bones, weights = tiled_skin(rig, 30000)
+    dense = np.zeros((len(v), 19))
+    np.add.at(dense, (np.repeat(np.arange(len(v)), bones.shape[1]), bones.reshape(-1)),
+              weights.reshape(-1))
+    dense /= dense.sum(axis=1, keepdims=True)
+    plan = SkinningPlan.from_skin(bones, weights, v, nrm)
+    rng = np.random.default_rng(11)
+    for _ in range(2):
+        rot = quat.normalize(np.concatenate([0.5 * rng.normal(size=(19, 3)), np.ones((19, 1))],
+                                            axis=1))
+        mats = global_transforms(rig.joints, JOINT_PARENT_INDEX, rot, rig.joints[0] + [0.2, 0, 0])
+        blend = np.einsum("nj,jab->nab", dense, mats)
+        want_v = np.einsum("nab,nb->na", blend[:, :3, :3], v) + blend[:, :3, 3]
+        want_n = np.einsum("nab,nb->na", blend[:, :3, :3], nrm)
+        want_n /= np.linalg.norm(want_n, axis=1, keepdims=True)
+        got_v, got_n = plan.apply(mats)
+        np.testing.assert_allclose(got_v, want_v, atol=1e-5)
+        np.testing.assert_allclose(got_n, want_n, atol=1e-5)
