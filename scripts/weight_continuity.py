@@ -18,6 +18,12 @@ sets of weights it prints
 The shared folder is $SCANRIG_SHARED, or ../shared beside the checkout.
 ``--landmarks-from-truth`` rigs with every landmark given, placed by
 ../shared/tools/make_landmarks.py (for scans whose automatic detection fails).
+
+``--fit-arm-along`` chooses :data:`scanrig.weights.ARM_ALONG` instead: for each candidate
+ramp it reweights adult_male and adult_female (the fit set) and prints their seams and walk
+volumes (LBS), picks the candidate with the smallest sum of the upper arms' volume change
+among those whose 99.9th-percentile jump is no worse than the current constant's, and
+reports the same figures on heavy_female_thighs_touch and tall_muscular_tpose (left out).
 """
 from __future__ import annotations
 
@@ -142,13 +148,77 @@ def rig_for(scan: Path, from_truth: bool):
         return rig_scan(scan, landmarks=lm)
 
 
+FIT_SCANS = ("adult_male", "adult_female")
+LEFT_OUT = ("heavy_female_thighs_touch", "tall_muscular_tpose")
+ARM_ALONG_CANDIDATES = ((0.1, 0.3), (0.0, 0.3), (0.0, 0.4), (-0.1, 0.4), (-0.2, 0.4),
+                        (-0.1, 0.5))
+
+
+def reweighted(rig):
+    """The rig's skin weights recomputed with the weights module's current constants."""
+    from dataclasses import replace
+    from scanrig.weights import blend_weights, planes_by_joint
+    s = rig.skin
+    bones, weights = blend_weights(rig.vertices, s.region, s.u.astype(np.float64), rig.joints,
+                                   rig.tails, planes=planes_by_joint(rig.planes))
+    return replace(rig, skin=replace(s, bones=bones, weights=weights))
+
+
+def along_figures(rigs: dict, along: tuple[float, float]) -> dict:
+    """Seams and LBS walk volume of each rig reweighted with ARM_ALONG = ``along``."""
+    from unittest import mock
+    from scanrig import weights
+    out = {}
+    with mock.patch.object(weights, "ARM_ALONG", along):
+        for name, rig in rigs.items():
+            r = reweighted(rig)
+            kept, faces, V, region = body_piece(r)
+            W = dense(r.skin.bones[kept], r.skin.weights[kept])
+            out[name] = {"seams": seams(faces, W),
+                         "lbs": walk_volumes(r, V, faces, region, W, "lbs")}
+    return out
+
+
+def fit_arm_along() -> int:
+    rigs = {n: rig_for(SHARED / "scans" / f"{n}.ply", False) for n in FIT_SCANS + LEFT_OUT}
+    fit = {n: rigs[n] for n in FIT_SCANS}
+
+    def show(along, figures):
+        for name, f in figures.items():
+            v = f["lbs"]
+            print(f"  {str(along):<12} {name:<28} p99.9 {f['seams']['p999']:.3f}  upper arms "
+                  f"{100 * v['left_upperarm']:.1f} / {100 * v['right_upperarm']:.1f} %  "
+                  f"shoulders {100 * v['left_shoulder']:.1f} / {100 * v['right_shoulder']:.1f} %")
+
+    from scanrig.weights import ARM_ALONG
+    print(f"fit on {', '.join(FIT_SCANS)}:")
+    scores = {}
+    for along in ARM_ALONG_CANDIDATES:
+        figures = along_figures(fit, along)
+        show(along, figures)
+        scores[along] = (max(f["seams"]["p999"] for f in figures.values()),
+                         sum(f["lbs"]["left_upperarm"] + f["lbs"]["right_upperarm"]
+                             for f in figures.values()))
+    limit = scores[tuple(ARM_ALONG)][0] if tuple(ARM_ALONG) in scores else 1.0
+    best = min((a for a in scores if scores[a][0] <= limit + 1e-9), key=lambda a: scores[a][1])
+    print(f"chosen ARM_ALONG = {best}")
+    print(f"left out ({', '.join(LEFT_OUT)}), current constant {tuple(ARM_ALONG)} and chosen:")
+    left = {n: rigs[n] for n in LEFT_OUT}
+    for along in dict.fromkeys([tuple(ARM_ALONG), best]):
+        show(along, along_figures(left, along))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("scans", nargs="*", type=Path)
     ap.add_argument("--landmarks-from-truth", action="store_true")
     ap.add_argument("--no-blender", action="store_true")
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--fit-arm-along", action="store_true")
     a = ap.parse_args(argv)
+    if a.fit_arm_along:
+        return fit_arm_along()
     scans = a.scans or [SHARED / "scans" / f"{s}.ply" for s in DEFAULT_SCANS]
     report = {}
     for scan in scans:

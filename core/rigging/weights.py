@@ -83,11 +83,17 @@ TRUNK_BAND = 0.6
 #: 7.5-9 % (scripts/weight_continuity.py)
 MIDLINE_BAND = 0.15
 #: the arm's attachment is whole from u = ARM_ALONG[1] along the upper arm on, whatever
-#: side of the shoulder plane, ramping from ARM_ALONG[0]: the later the ramp, the more of
-#: the inner upper arm stays partly on the trunk and the more the walk shrinks it (upper arm
-#: 29 % with (0.4, 0.7), 16 % with (0.2, 0.45), 10-11 % with (0.1, 0.3) on the sample;
-#: the 99.9th-percentile jump 0.13 -> 0.14, scripts/weight_continuity.py)
-ARM_ALONG = (0.1, 0.3)
+#: side of the shoulder plane, ramping from ARM_ALONG[0] (negative: above the shoulder
+#: joint): the later the ramp, the more of the inner upper arm stays partly on the trunk and
+#: the more the walk shrinks it; the narrower, the steeper the side of the chest's weights.
+#: Chosen by ``scripts/weight_continuity.py --fit-arm-along`` on adult_male and adult_female
+#: (the least upper-arm volume change in the walk at no worse a 99.9th-percentile jump):
+#: there (-0.2, 0.4) instead of (0.1, 0.3) gives p99.9 0.135 / 0.135 instead of 0.143 /
+#: 0.145 and upper arms 10.7-15.2 % / 7.6-18.1 % instead of 12.9-15.7 % / 8.1-18.2 %; on
+#: the scans left out, heavy_female_thighs_touch p99.9 0.179 (was 0.180), upper arms
+#: 10.2-26.5 % (11.3-27.3 %), tall_muscular_tpose p99.9 0.129 (0.124), upper arms
+#: 14.7-15.8 % (19.6-19.7 %)
+ARM_ALONG = (-0.2, 0.4)
 #: outside the upper arm's region the arm's attachment holds within ARM_RADIUS[0] upper-arm
 #: lengths of its bone and fades out by ARM_RADIUS[1]: the upper arm's radius is 0.2-0.3
 #: of its length on the reference scans (heavy bodies the most, whose trunk touches the arm
