@@ -19,7 +19,7 @@ The shared folder is $SCANRIG_SHARED, or ../shared beside the checkout.
 ``--landmarks-from-truth`` rigs with every landmark given, placed by
 ../shared/tools/make_landmarks.py (for scans whose automatic detection fails).
 
-``--fit-arm-along`` chooses :data:`scanrig.weights.ARM_ALONG` instead: for each candidate
+``--fit-arm-along`` chooses :data:`scanrig.rigging.weights.ARM_ALONG` instead: for each candidate
 ramp it reweights adult_male and adult_female (the fit set) and prints their seams and walk
 volumes (LBS), picks the candidate with the smallest sum of the upper arms' volume change
 among those whose 99.9th-percentile jump is no worse than the current constant's, and
@@ -157,7 +157,7 @@ ARM_ALONG_CANDIDATES = ((0.1, 0.3), (0.0, 0.3), (0.0, 0.4), (-0.1, 0.4), (-0.2, 
 def reweighted(rig):
     """The rig's skin weights recomputed with the weights module's current constants."""
     from dataclasses import replace
-    from scanrig.weights import blend_weights, planes_by_joint
+    from scanrig.rigging.weights import blend_weights, planes_by_joint
     s = rig.skin
     bones, weights = blend_weights(rig.vertices, s.region, s.u.astype(np.float64), rig.joints,
                                    rig.tails, planes=planes_by_joint(rig.planes))
@@ -167,7 +167,7 @@ def reweighted(rig):
 def along_figures(rigs: dict, along: tuple[float, float]) -> dict:
     """Seams and LBS walk volume of each rig reweighted with ARM_ALONG = ``along``."""
     from unittest import mock
-    from scanrig import weights
+    from scanrig.rigging import weights
     out = {}
     with mock.patch.object(weights, "ARM_ALONG", along):
         for name, rig in rigs.items():
@@ -190,7 +190,7 @@ def fit_arm_along() -> int:
                   f"{100 * v['left_upperarm']:.1f} / {100 * v['right_upperarm']:.1f} %  "
                   f"shoulders {100 * v['left_shoulder']:.1f} / {100 * v['right_shoulder']:.1f} %")
 
-    from scanrig.weights import ARM_ALONG
+    from scanrig.rigging.weights import ARM_ALONG
     print(f"fit on {', '.join(FIT_SCANS)}:")
     scores = {}
     for along in ARM_ALONG_CANDIDATES:

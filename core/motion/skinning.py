@@ -259,10 +259,10 @@ class SkinningPlan:
 
     def _work(self) -> dict:
         """The plan's scratch, allocated on first use and reused (one plan poses one frame at
-        a time): positions and normals as (3, n) plan-order rows (``pos_t``, ``nrm_t``) with
-        each group's column block, the same as (n, 3) rows (``pos``, ``nrm``) and the slices
-        the transposes between them run in, the squared normal lengths and the identity the
-        transposes multiply by."""
+        a time): positions as (n, 3) plan-order rows (``pos``), normals as (3, n) rows
+        (``nrm_t``) and as (n, 3) rows (``nrm``), each group's output blocks, the slices the
+        normals' transpose runs in, the squared normal lengths and the identity the transpose
+        multiplies by."""
         w = self._scratch
         if "nrm_t" not in w:
             n = self.n_vertices
