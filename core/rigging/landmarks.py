@@ -21,7 +21,13 @@ from scipy.spatial import cKDTree
 
 from scanrig.errors import LandmarkError, ScanRigError
 from scanrig.rig import Landmark, readonly
-from scanrig.rigging.medial_axis import PARTS, MedialAxes, point_at_height, smooth_polyline
+from scanrig.rigging.medial_axis import (
+    PARTS,
+    MedialAxes,
+    point_at_height,
+    polyline_bend,
+    smooth_polyline,
+)
 from scanrig.rigging.segmentation import (
     SIDES,
     LimbTrace,
@@ -524,12 +530,13 @@ def _arm_landmarks(Vk, tree, s, trunk, lt, armpit, armpit_y, sign, tpose, H):
     side_pts = Vk[(sign * (Vk[:, 0] - joint[0]) > -0.06 * H / 1.7) & (Vk[:, 1] > joint[1])]
     acromion = (side_pts[int(np.argmin(np.linalg.norm(side_pts - probe, axis=1)))]
                 if len(side_pts) else _snap(tree, Vk, acromion))
-    # elbow: midway (by arc length) between wrist and shoulder joint along the arm
+    # elbow: where the arm's axis bends between wrist and shoulder joint (the paper's
+    # medial axis has its corner there); an arm too straight for its bend to stand out of
+    # the sections' jitter: midway (by arc length) between them
     arm = np.concatenate([C, joint[None]])      # tip ... armpit, shoulder joint
     seg = np.linalg.norm(np.diff(arm, axis=0), axis=1)
     cum = np.concatenate([[0.0], np.cumsum(seg)])
-    s_el = 0.5 * (cum[iw] + cum[-1])
-    ie = int(np.searchsorted(cum, s_el))
+    ie = _elbow_index(arm, cum, iw)
     ie = min(max(ie, iw + 1), len(C) - 1)
     # the operator clicks the surface nearest each joint (the joint sits behind the
     # section's centre) and the fingertip farthest from the wrist
@@ -544,6 +551,23 @@ def _arm_landmarks(Vk, tree, s, trunk, lt, armpit, armpit_y, sign, tpose, H):
     depth = median_filter(np.nan_to_num(depth, nan=float(np.nanmedian(depth))), size=5,
                           mode="nearest")
     return lms, joint - acromion, arm[::-1].copy(), np.concatenate([depth[-1:], depth])[::-1].copy()
+
+
+#: the elbow's bend is taken only in the middle of the wrist -> shoulder arc: each of the
+#: forearm and upper arm is at least this share of it (Drillis & Contini: forearm 0.146 H,
+#: upper arm 0.186 H, so 0.44 and 0.56; a corner nearer an end is the wrist or shoulder)
+ELBOW_BEND_RANGE = 0.3
+
+
+def _elbow_index(arm: np.ndarray, cum: np.ndarray, iw: int) -> int:
+    """Index in ``arm`` (k, 3: tip ... shoulder joint, arc lengths ``cum``) of the elbow:
+    the significant bend of the axis from the wrist ``iw`` to the shoulder, else midway."""
+    b, _, bent = polyline_bend(arm[iw:])
+    s_el = cum[iw + b]
+    frac = (s_el - cum[iw]) / max(cum[-1] - cum[iw], 1e-9)
+    if bent and ELBOW_BEND_RANGE <= frac <= 1.0 - ELBOW_BEND_RANGE:
+        return iw + b
+    return int(np.searchsorted(cum, 0.5 * (cum[iw] + cum[-1])))
 
 
 def _leg_landmarks(Vk, s, trunk, t, crotch_y, sign, H):

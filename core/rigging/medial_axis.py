@@ -92,3 +92,43 @@ def smooth_polyline(polyline: np.ndarray, window: int = 5) -> np.ndarray:
     pad = window // 2
     padded = np.concatenate([np.repeat(p[:1], pad, 0), p, np.repeat(p[-1:], pad, 0)])
     return np.stack([np.convolve(padded[:, i], k, mode="valid") for i in range(3)], 1)
+
+
+#: a bend is told from a straight polyline's jitter when its corner lies this many times the
+#: residual RMS of the two-line fit off the chord (three standard deviations)
+BEND_SIGNIFICANCE = 3.0
+
+
+def polyline_bend(polyline: np.ndarray, *, min_points: int = 3) -> tuple[int, float, bool]:
+    """Where a polyline bends: the corner of the best two-line fit.
+
+    polyline : (k, 3) float64 (e.g. an arm's section centres from wrist to shoulder).
+    Every interior vertex ``b`` (with ``min_points`` or more vertices on each side) splits
+    the polyline in two; each part gets its total-least-squares line, and the split with
+    the least summed squared distances to the lines wins.  Returns (b, the angle between
+    the two lines in degrees, whether the bend is significant: the corner lies more than
+    BEND_SIGNIFICANCE times the fit's residual RMS off the chord from the first to the
+    last vertex).  A polyline too short to split gives (k // 2, 0.0, False).
+    """
+    p = np.asarray(polyline, dtype=np.float64)
+    k = len(p)
+    if k < 2 * min_points + 1:
+        return k // 2, 0.0, False
+    best = (np.inf, k // 2, np.zeros(3), np.zeros(3))
+    for b in range(min_points, k - min_points):
+        sse, dirs = 0.0, []
+        for part in (p[:b + 1], p[b:]):
+            c = part - part.mean(axis=0)
+            sv, vt = np.linalg.svd(c, full_matrices=False)[1:]
+            sse += float((sv[1:] ** 2).sum())
+            dirs.append(vt[0])
+        if sse < best[0]:
+            best = (sse, b, dirs[0], dirs[1])
+    sse, b, d0, d1 = best
+    angle = float(np.degrees(np.arccos(np.clip(abs(d0 @ d1), 0.0, 1.0))))
+    chord = p[-1] - p[0]
+    chord /= max(float(np.linalg.norm(chord)), 1e-12)
+    off = p[b] - p[0]
+    deviation = float(np.linalg.norm(off - (off @ chord) * chord))
+    rms = np.sqrt(sse / k)
+    return int(b), angle, bool(deviation > BEND_SIGNIFICANCE * rms)

@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from scanrig.rigging.medial_axis import (
     arclength,
@@ -23,3 +24,23 @@ def test_point_at_height_and_arclength():
     np.testing.assert_allclose(point_at_height(poly[:2], 0.5), [0, 0.5, 0])
     np.testing.assert_allclose(point_at_arclength(poly, 2.5), [0.5, 2, 0])
     assert arclength(poly) == 3.0
+
+
+def test_polyline_bend_finds_the_corner_of_a_bent_limb_and_not_a_straight_ones():
+    from scanrig.rigging.medial_axis import polyline_bend
+    rng = np.random.default_rng(0)
+    # a forearm 0.26 m and an upper arm 0.30 m meeting at 40 degrees, sampled every 1 cm,
+    # with 1 mm of jitter: the corner is vertex 26
+    t = np.linspace(0, 0.26, 27)
+    fore = np.stack([np.zeros_like(t), t * np.cos(np.radians(40)), -t * np.sin(np.radians(40))], 1)
+    corner = fore[-1]
+    u = np.linspace(0.01, 0.30, 30)
+    upper = corner + np.stack([np.zeros_like(u), u, np.zeros_like(u)], 1)
+    bent = np.concatenate([fore, upper]) + rng.normal(0, 0.001, (57, 3))
+    b, angle, significant = polyline_bend(bent)
+    assert b in (25, 26, 27) and significant
+    assert angle == pytest.approx(40.0, abs=3.0)
+    straight = np.stack([np.zeros(57), np.linspace(0, 0.56, 57), np.zeros(57)], 1)
+    straight += rng.normal(0, 0.001, (57, 3))
+    assert not polyline_bend(straight)[2]
+    assert polyline_bend(straight[:5]) == (2, 0.0, False)
