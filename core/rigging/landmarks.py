@@ -293,12 +293,16 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
         axis_depth[f"{side}_arm"] = depth
     # ---- legs ----------------------------------------------------------------------------
     leg_axes: dict[str, np.ndarray] = {}
+    if legs is not None:
+        pelvis_middle = 0.5 * (legs["left"].centers[-1] + legs["right"].centers[-1])
+        edge_len = float(np.median(np.linalg.norm(Vk[e_local[:, 0]] - Vk[e_local[:, 1]], axis=1)))
     for sign, side in ((1.0, "left"), (-1.0, "right")):
         if legs is None:
             continue
         try:
             leg_lms, joint_off, axis, depth = _leg_landmarks(Vk, s, trunk, legs[side],
-                                                             crotch_y, sign, H)
+                                                             crotch_y, sign, H, arm_traces,
+                                                             pelvis_middle, edge_len)
         except _DETECTION_ERRORS as exc:
             for n in LEG_LANDMARKS:
                 missing[f"{side}_{n}"] = f"{side} leg too short to follow ({exc}): place {side}_{n}"
@@ -570,9 +574,12 @@ def _elbow_index(arm: np.ndarray, cum: np.ndarray, iw: int) -> int:
     return int(np.searchsorted(cum, 0.5 * (cum[iw] + cum[-1])))
 
 
-def _leg_landmarks(Vk, s, trunk, t, crotch_y, sign, H):
+def _leg_landmarks(Vk, s, trunk, t, crotch_y, sign, H, arms, middle, edge_length):
     """Hip, knee, ankle of one leg's track: name -> (point, confidence), the hip joint's
-    offset from the hip landmark, the leg's medial axis (hip joint -> floor), its depth."""
+    offset from the hip landmark, the leg's medial axis (hip joint -> floor), its depth.
+    arms : side -> LimbTrace of the arms found (an arm hanging against the hip is not it);
+    middle : (3,) a point inside the pelvis (between the thighs' tops); edge_length : the
+    mesh's median edge length."""
     sc = H / 1.7
     A = smooth_polyline(t.centers, 5)
     hy = crotch_y + HIP_ABOVE_CROTCH * H
@@ -586,8 +593,9 @@ def _leg_landmarks(Vk, s, trunk, t, crotch_y, sign, H):
     joint = np.array([hx + sign * HIP_LATERAL * width, hy, hz - HIP_POSTERIOR * depth])
     # the landmark: the outside of the pelvis at the hip joint's height (a share of the
     # leg's own length; the joint estimate above keeps its own height)
-    hip_lm = _surface_extreme(_trunk_points_at(s, trunk, HIP_ON_LEG * crotch_y),
-                              (sign, 0.0, 0.0))
+    contour = find_pelvis_contour(s, trunk, HIP_ON_LEG * crotch_y, arms, middle,
+                                  edge_length=edge_length)
+    hip_lm = _surface_extreme(contour, (sign, 0.0, 0.0))
     # knee: the stature's share, which measured better than the leg's on the reference
     # bodies; the leg's share is a second cue, and their disagreement lowers the confidence
     ky, ay = KNEE_ON_STATURE * H, ANKLE_ON_LEG * crotch_y
@@ -668,10 +676,76 @@ def _snap(tree: cKDTree, pts: np.ndarray, x: np.ndarray) -> np.ndarray:
     return pts[int(i)].copy()
 
 
-def _trunk_points_at(s, trunk, y: float) -> np.ndarray:
-    """(p, 3) slice points of the trunk's piece nearest height ``y``."""
+#: angular bins (5 degrees) for telling a contour's outer surface from what lies beyond it
+_CONTOUR_BINS = 72
+
+
+def find_pelvis_contour(s, trunk, y: float, arms: dict, middle: np.ndarray, *,
+                        edge_length: float) -> np.ndarray:
+    """(p, 3) points of the pelvis's contour in the slice nearest height ``y``: every piece
+    of that plane (a scan in parts cuts one contour into several), less an arm lying
+    against the hip or a separate arm mesh (the arm traced from the hand says which points
+    are its own: those inside its cross-sections that cross the plane, and the pieces mostly
+    inside them), and less what lies outside the body's contour (a thumb or fingers beside
+    the thigh: pieces most of whose points are hidden, seen from ``middle`` (3,), a point
+    inside the pelvis, behind another piece).
+
+    arms : side -> LimbTrace; edge_length : the mesh's typical edge length (metres), the
+    most that neighbouring points of one contour lie apart, which is every tolerance here
+    (the mesh's own resolution, not a distance on the body).
+    """
     i = int(np.argmin(np.abs(trunk.centers[:, 1] - y)))
-    return s.points[s.piece == trunk.pieces[i]]
+    k = int(trunk.planes[i])
+    m = s.plane == k
+    pts, pc = s.points[m], s.piece[m]
+    own = pc == trunk.pieces[i]
+    if len(pts) < 8:
+        return pts[own]
+    xz = pts[:, [0, 2]]
+    gap = float(edge_length)
+    arm = np.zeros(len(pts), bool)
+    for lt in arms.values():
+        near = [q for q in lt.points if len(q) and q[:, 1].min() <= y <= q[:, 1].max()]
+        if near:
+            arm |= _inside_outline(np.concatenate(near)[:, [0, 2]], xz, gap)
+    _, inv = np.unique(pc, return_inverse=True)
+    arm |= (np.bincount(inv, weights=arm) / np.bincount(inv))[inv] > 0.5
+    rest = ~arm
+    if not rest.any():
+        return pts[own]
+    # a piece most of whose points are hidden, seen from inside the pelvis, behind
+    # another piece's point (one within the contour's spacing of the line of sight) lies
+    # outside the contour
+    c = np.asarray(middle, float)[[0, 2]]
+    idx = np.flatnonzero(rest)
+    d = xz[idx] - c
+    r = np.linalg.norm(d, axis=1)
+    u = d / np.maximum(r, 1e-12)[:, None]
+    along = u @ d.T                                   # (p, q): q's distance along p's ray
+    across = np.abs(u[:, :1] * d[None, :, 1] - u[:, 1:] * d[None, :, 0])
+    blocked = ((along > 0) & (along < r[:, None] - gap) & (across < gap)
+               & (pc[idx][:, None] != pc[idx][None, :])).any(axis=1)
+    _, inv = np.unique(pc[idx], return_inverse=True)
+    hidden = (np.bincount(inv, weights=blocked) / np.bincount(inv))[inv] > 0.5
+    keep = np.zeros(len(pts), bool)
+    keep[idx] = ~hidden | own[idx]
+    return pts[keep]
+
+
+def _angle_bin(d: np.ndarray) -> np.ndarray:
+    """(p,) int angular bin of each (p, 2) direction."""
+    b = ((np.arctan2(d[:, 1], d[:, 0]) + np.pi) / (2 * np.pi) * _CONTOUR_BINS).astype(int)
+    return b % _CONTOUR_BINS
+
+
+def _inside_outline(outline: np.ndarray, pts: np.ndarray, grow: float) -> np.ndarray:
+    """(p,) bool: which of ``pts`` (p, 2) lie inside the star-shaped outline of the (q, 2)
+    points ``outline`` about their mean, grown by ``grow``."""
+    c = outline.mean(axis=0)
+    rmax = np.zeros(_CONTOUR_BINS)
+    np.maximum.at(rmax, _angle_bin(outline - c), np.linalg.norm(outline - c, axis=1))
+    rmax = np.maximum(rmax, np.maximum(np.roll(rmax, 1), np.roll(rmax, -1)))
+    return np.linalg.norm(pts - c, axis=1) <= rmax[_angle_bin(pts - c)] + grow
 
 
 def _trunk_half_width(s, trunk, y: float, sign: float) -> float:

@@ -212,3 +212,44 @@ def test_what_detection_cannot_find_is_missing_with_a_reason(monkeypatch):
     # the parts not found have empty axes, the trunk's is there
     assert a.axes.left_leg.shape == (0, 3) and a.axes.left_arm.shape == (0, 3)
     assert len(a.axes.trunk) > 10
+
+
+def _merge(*meshes):
+    vs, fs, n = [], [], 0
+    for v, f in meshes:
+        vs.append(v)
+        fs.append(f + n)
+        n += len(v)
+    return np.concatenate(vs), np.concatenate(fs)
+
+
+def test_pelvis_contour_leaves_out_an_arm_against_the_hip_and_a_thumb_beside_it():
+    from scanrig.landmarks import find_pelvis_contour
+    from scanrig.segmentation import LimbTrace, Track
+    # a pelvis 0.15 m in radius; on its left an arm (0.03 m) lying against it, a separate
+    # mesh; on its right, in front, a thumb outside the pelvis's contour
+    pelvis = cylinder(0.15, 0.0, 0.4, n_around=96, capped=False)
+    arm = cylinder(0.03, 0.0, 0.4, center=(0.179, 0.0), n_around=24, capped=False)
+    thumb = cylinder(0.01, 0.1, 0.3, center=(-0.15, 0.15), n_around=12, capped=False)
+    v, f = _merge(pelvis, arm, thumb)
+    s = slice_mesh(v, unique_edges(f), spacing=0.01, origin=0.005)
+    k = 20
+    pieces = s.pieces_in(k)
+    own = pieces[np.argmax(s.piece_count[pieces])]     # the pelvis (the arm lies against it)
+    trunk = Track(np.array([own]), np.array([k]), s.piece_center[[own]],
+                  s.piece_extent[[own]], s.piece_count[[own]])
+    y = s.origin + k * s.spacing
+    t = np.linspace(0, 2 * np.pi, 40, endpoint=False)
+    ring = np.stack([0.179 + 0.03 * np.cos(t), y + 0.004 * np.sin(3 * t), 0.03 * np.sin(t)], 1)
+    arms = {"left": LimbTrace(centers=np.array([[0.179, y, 0.0]]), normals=np.array([[0, 1.0, 0]]),
+                              sizes=np.array([0.06]), points=[ring], merged_at=1)}
+    pts = find_pelvis_contour(s, trunk, y, arms, np.array([0.0, y, 0.0]), edge_length=0.01)
+    # the arm's and the thumb's points are out, the pelvis's are in: its sides are the
+    # extremes (the arm's contact leaves the pelvis's side just beside it)
+    assert pts[:, 0].max() == pytest.approx(0.15, abs=0.004)
+    assert pts[:, 0].min() == pytest.approx(-0.15, abs=1e-3)
+    np.testing.assert_allclose(np.linalg.norm(pts[:, [0, 2]], axis=1), 0.15, atol=1e-3)
+    # without the arm's trace, the arm's piece is outside the contour, but nothing hides
+    # it: it would be taken for the hip
+    assert find_pelvis_contour(s, trunk, y, {}, np.array([0.0, y, 0.0]),
+                               edge_length=0.01)[:, 0].max() > 0.2
