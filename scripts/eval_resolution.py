@@ -22,8 +22,9 @@ ROOT = Path(__file__).resolve().parent.parent
 SHARED = ROOT.parent / "shared"
 sys.path.insert(0, str(ROOT))
 
-from scanrig.meshio import load_mesh  # noqa: E402
-from scanrig.pipeline import build_scan_model, landmarks_from_model, make_rig, solve_rig  # noqa: E402
+from scanrig.io.mesh import load_mesh  # noqa: E402
+from scanrig.rigging.pipeline import (build_scan_model, landmarks_from_model, make_rig,  # noqa: E402
+                                      solve_rig)
 from scanrig.skeleton_def import JOINT_NAMES  # noqa: E402
 
 MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0}

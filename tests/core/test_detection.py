@@ -224,8 +224,8 @@ def _merge(*meshes):
 
 
 def test_pelvis_contour_leaves_out_an_arm_against_the_hip_and_a_thumb_beside_it():
-    from scanrig.landmarks import find_pelvis_contour
-    from scanrig.segmentation import LimbTrace, Track
+    from scanrig.rigging.landmarks import find_pelvis_contour
+    from scanrig.rigging.segmentation import LimbTrace, Track
     # a pelvis 0.15 m in radius; on its left an arm (0.03 m) lying against it, a separate
     # mesh; on its right, in front, a thumb outside the pelvis's contour
     pelvis = cylinder(0.15, 0.0, 0.4, n_around=96, capped=False)
