@@ -262,33 +262,45 @@ def body_pieces(vertices: np.ndarray, component: np.ndarray, axis: int) -> np.nd
     return np.array(chosen, dtype=np.int64)
 
 
-def _central_widths(points: np.ndarray, top: float, mid: float, gap: float,
-                    bins: int = 100) -> np.ndarray:
-    """(bins,) float64 left-right extent of the piece of each height band that holds the
-    body's midline: the band's x values split where they leave a gap wider than ``gap``,
-    and the run nearest ``mid`` kept.  An arm hanging apart from the trunk, or raised beside
-    the head, is another run.  NaN where a band is empty.
+def _central_widths(vertices: np.ndarray, faces: np.ndarray, top: float, mid: float,
+                    gap: float, *, bins: int = 100, first: int = 70) -> np.ndarray:
+    """(bins,) float64 left-right extent of the piece of the body's cross-section that holds
+    the midline, at the middle of each height band from ``first`` up: the points where the
+    mesh's edges cross that height, split where their x values leave a gap wider than
+    ``gap``, and the run nearest ``mid`` kept.  An arm hanging apart from the trunk, or
+    raised beside the head, is another run.  NaN below ``first`` and where no edge crosses.
 
-    points : (n, 3) float64 internal frame, feet at y = 0; top : the height the bands divide;
-    mid : the midline's x; gap : metres, wider than the mesh's own vertex spacing.
+    vertices : (n, 3) float64 internal frame, feet at y = 0; faces : (m, 3) int64, the body's
+    faces at or above band ``first`` (others are passed over at no cost but their edges');
+    top : the height the bands divide; mid : the midline's x; gap : metres, wider than the
+    mesh's edges (crossings of one contour lie at most an edge apart).
     """
-    keep = points[:, 1] <= top
-    k = np.clip((points[keep, 1] / top * bins).astype(np.int64), 0, bins - 1)
-    xs = points[keep, 0]
-    order = np.lexsort((xs, k))                   # by band, then by x within the band
-    k, xs = k[order], xs[order]
-    splits = np.searchsorted(k, np.arange(bins + 1))
+    y = vertices[:, 1]
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    y0, y1 = y[e[:, 0]], y[e[:, 1]]
+    lo, hi = np.minimum(y0, y1), np.maximum(y0, y1)
+    # every (edge, band) pair where the band's middle height lies within the edge
+    b_lo = np.maximum(np.ceil(lo / top * bins - 0.5), first).astype(np.int64)
+    b_hi = np.minimum(np.floor(hi / top * bins - 0.5), bins - 1).astype(np.int64)
+    count = np.maximum(b_hi - b_lo + 1, 0)
+    edge = np.repeat(np.arange(len(e)), count)
+    band = np.repeat(b_lo - np.cumsum(count) + count, count) + np.arange(int(count.sum()))
+    h = (band + 0.5) / bins * top
+    a, b = e[edge, 0], e[edge, 1]
+    s = (h - y[a]) / np.where(y[b] != y[a], y[b] - y[a], 1.0)
+    x = vertices[a, 0] + s * (vertices[b, 0] - vertices[a, 0])
+    order = np.lexsort((x, band))
+    band, x = band[order], x[order]
+    splits = np.searchsorted(band, np.arange(bins + 1))
     out = np.full(bins, np.nan)
-    for b in range(bins):
-        x = xs[splits[b]:splits[b + 1]]
-        if len(x) < 5:
+    for k in range(first, bins):
+        xs = x[splits[k]:splits[k + 1]]
+        if len(xs) < 3:
             continue
-        cut = np.flatnonzero(np.diff(x) > gap) + 1
-        run = np.searchsorted(cut, int(np.argmin(np.abs(x - mid))), side="right")
-        bounds = np.r_[0, cut, len(x)]
-        piece = x[bounds[run]:bounds[run + 1]]
-        lo, hi = np.percentile(piece, [2, 98]) if len(piece) >= 5 else (piece[0], piece[-1])
-        out[b] = hi - lo
+        cut = np.flatnonzero(np.diff(xs) > gap) + 1
+        run = np.searchsorted(cut, int(np.argmin(np.abs(xs - mid))), side="right")
+        bounds = np.r_[0, cut, len(xs)]
+        out[k] = xs[bounds[run + 1] - 1] - xs[bounds[run]]
     return out
 
 
@@ -321,19 +333,22 @@ def check_body(scan: NormalizedScan) -> None:
 
     The head is looked for at the top of the midline's column, not at the top of the scan:
     a hand raised above the head is the scan's top.  The neck and the head are measured on
-    the piece of each height band that holds the midline, so an arm raised beside the head
-    does not widen the neck.
+    the piece of each cross-section (edge crossings, so a coarse mesh's sparse vertices do
+    not break it) that holds the midline, so an arm raised beside the head does not widen
+    the neck.
     """
     P = scan.vertices[scan.kept]
     H = scan.height
     mid = _midline_x(P, H)
     column = P[np.abs(P[:, 0] - mid) < HEAD_COLUMN * H]
     top = float(column[:, 1].max()) if len(column) else H      # the head's top
-    # pieces of a band part where a gap is wider than a few of the mesh's own edges
+    # a cross-section parts where its crossings leave a gap wider than a few of the mesh's
+    # own edges
     f = scan.faces[:: max(1, len(scan.faces) // 20000)]
     edge = np.linalg.norm(scan.vertices[f[:, 0]] - scan.vertices[f[:, 1]], axis=1)
     gap = max(BAND_GAP * top, 3.0 * float(np.percentile(edge, 90)) if len(edge) else 0.0)
-    w = _central_widths(P, top, mid, gap)
+    up = (scan.vertices[:, 1] >= 0.7 * top - gap) & scan.kept
+    w = _central_widths(scan.vertices, scan.faces[up[scan.faces].all(axis=1)], top, mid, gap)
     # the head: its widest band in the top 12 % over a neck band at least 15 % narrower
     # (a head is ~0.6 of the shoulders' width and the neck ~0.6 of the head's)
     head_w = np.nanmax(w[88:]) if np.isfinite(w[88:]).any() else np.nan
