@@ -277,6 +277,9 @@ def _central_widths(vertices: np.ndarray, faces: np.ndarray, top: float, mid: fl
     """
     y = vertices[:, 1]
     e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    # an edge longer than two gaps is no part of a contour's sampling (a degenerate face
+    # joining far vertices, a hole's bridge): its crossings would land off the surface
+    e = e[np.linalg.norm(vertices[e[:, 0]] - vertices[e[:, 1]], axis=1) <= 2.0 * gap]
     y0, y1 = y[e[:, 0]], y[e[:, 1]]
     lo, hi = np.minimum(y0, y1), np.maximum(y0, y1)
     # every (edge, band) pair where the band's middle height lies within the edge
