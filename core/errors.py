@@ -6,6 +6,9 @@ what came in, and what to do.
 """
 from __future__ import annotations
 
+__all__ = ["ScanRigError", "ScanError", "LandmarkError", "RigFileError", "MotionError",
+           "ExportError", "ScanFileNotFound"]
+
 
 class ScanRigError(Exception):
     """Base class of every error scanrig raises on purpose."""

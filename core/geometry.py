@@ -2,13 +2,28 @@
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = ["vertex_normals", "closest_points_on_triangles", "ray_triangles_hit", "local_index",
+           "kept_faces"]
 
 
-def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+def vertex_normals(vertices: NDArray[np.float64], faces: NDArray[np.int64]
+                   ) -> NDArray[np.float64]:
     """Area-weighted unit vertex normals.
 
-    vertices : (n, 3) float64, faces : (m, 3) int64 -> (n, 3) float64 unit normals; +Y where
-    no face gives a direction.
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        Vertex positions.
+    faces : (m, 3) int64
+        Triangle vertex indices.
+
+    Returns
+    -------
+    (n, 3) float64
+        Unit normals, each the area-weighted sum of its faces' normals; +Y where no face
+        gives a direction (an unused vertex, or faces that cancel).
     """
     v0, v1, v2 = (vertices[faces[:, i]] for i in range(3))
     face_n = np.cross(v1 - v0, v2 - v0)                   # length = twice the area
@@ -22,9 +37,24 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return out
 
 
-def closest_points_on_triangles(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
-    """Closest point to ``p`` (3,) on each triangle ``tri`` (m, 3, 3) -> (m, 3).
-    (Ericson, Real-Time Collision Detection, 5.1.5, vectorised.)"""
+def closest_points_on_triangles(p: NDArray[np.float64], tri: NDArray[np.float64]
+                                ) -> NDArray[np.float64]:
+    """The closest point to one point on each of many triangles.
+
+    Ericson, *Real-Time Collision Detection*, 5.1.5, vectorised over the triangles.
+
+    Parameters
+    ----------
+    p : (3,) float64
+        The query point.
+    tri : (m, 3, 3) float64
+        The triangles' corners.
+
+    Returns
+    -------
+    (m, 3) float64
+        For each triangle, its point closest to ``p`` (inside, on an edge or at a corner).
+    """
     a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
     ab, ac, ap = b - a, c - a, p - a
     d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
@@ -57,10 +87,27 @@ def closest_points_on_triangles(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
     return out
 
 
-def ray_triangles_hit(triangles: np.ndarray, origin: np.ndarray, direction: np.ndarray
-                      ) -> np.ndarray | None:
-    """First point where the ray ``origin + t * direction`` (t > 0) meets any of the
-    triangles (m, 3, 3) (Moller-Trumbore, vectorised over all of them), or None."""
+def ray_triangles_hit(triangles: ArrayLike, origin: ArrayLike, direction: ArrayLike
+                      ) -> NDArray[np.float64] | None:
+    """The first point where a ray meets any of the triangles.
+
+    Moller-Trumbore, vectorised over all the triangles.
+
+    Parameters
+    ----------
+    triangles : (m, 3, 3) float64
+        The triangles' corners.
+    origin : (3,) float64
+        Where the ray starts.
+    direction : (3,) float64
+        Its direction, any non-zero length (normalised here).
+
+    Returns
+    -------
+    (3,) float64 or None
+        ``origin + t * direction`` for the smallest ``t > 0`` (beyond 1e-9) at which the ray
+        meets a triangle, or None when it meets none.
+    """
     o = np.asarray(origin, dtype=np.float64)
     d = np.asarray(direction, dtype=np.float64)
     d = d / np.linalg.norm(d)
@@ -81,7 +128,7 @@ def ray_triangles_hit(triangles: np.ndarray, origin: np.ndarray, direction: np.n
     return o + d * float(t[hit].min())
 
 
-def local_index(keep: np.ndarray) -> np.ndarray:
+def local_index(keep: ArrayLike) -> NDArray[np.int64]:
     """Each vertex's index among the kept ones.
 
     Parameters
@@ -100,7 +147,7 @@ def local_index(keep: np.ndarray) -> np.ndarray:
     return out
 
 
-def kept_faces(faces: np.ndarray, keep: np.ndarray) -> np.ndarray:
+def kept_faces(faces: ArrayLike, keep: ArrayLike) -> NDArray[np.int64]:
     """The faces made only of kept vertices, renumbered to index ``vertices[keep]``.
 
     Parameters

@@ -11,27 +11,66 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
 
+__all__ = ["IDENTITY", "normalize", "conjugate", "multiply", "rotate", "to_matrix",
+           "from_matrix", "from_axis_angle", "from_euler", "to_euler", "between", "slerp",
+           "angle"]
+
+#: (4,) float64, the identity rotation (x, y, z, w) = (0, 0, 0, 1)
 IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
 
 
-def normalize(q: np.ndarray) -> np.ndarray:
-    """q : (..., 4) -> (..., 4) float64 of unit length (a zero quaternion becomes identity)."""
+def normalize(q: ArrayLike) -> NDArray[np.float64]:
+    """Scale quaternions to unit length.
+
+    Parameters
+    ----------
+    q : (..., 4) float64
+        Quaternions (x, y, z, w), any length.
+
+    Returns
+    -------
+    (..., 4) float64
+        Unit quaternions; a zero quaternion (norm below 1e-12) becomes the identity.
+    """
     q = np.asarray(q, dtype=np.float64)
     n = np.linalg.norm(q, axis=-1, keepdims=True)
     out = np.where(n > 1e-12, q / np.where(n > 1e-12, n, 1.0), IDENTITY)
     return out
 
 
-def conjugate(q: np.ndarray) -> np.ndarray:
-    """q : (..., 4) -> (..., 4) the inverse of a unit quaternion."""
+def conjugate(q: ArrayLike) -> NDArray[np.float64]:
+    """The conjugate: the inverse of a unit quaternion.
+
+    Parameters
+    ----------
+    q : (..., 4) float64
+        Quaternions (x, y, z, w).
+
+    Returns
+    -------
+    (..., 4) float64
+        ``(-x, -y, -z, w)``.
+    """
     q = np.asarray(q, dtype=np.float64)
     return np.concatenate([-q[..., :3], q[..., 3:]], axis=-1)
 
 
-def multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product a * b (apply b first): (..., 4), (..., 4) -> (..., 4) float64."""
+def multiply(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
+    """The Hamilton product ``a * b``: the rotation that applies ``b`` first, then ``a``.
+
+    Parameters
+    ----------
+    a, b : (..., 4) float64
+        Quaternions (x, y, z, w), broadcast against each other.
+
+    Returns
+    -------
+    (..., 4) float64
+        The products.
+    """
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
     ax, ay, az, aw = np.moveaxis(a, -1, 0)
@@ -42,8 +81,21 @@ def multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
                      aw * bw - ax * bx - ay * by - az * bz], axis=-1)
 
 
-def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Rotate vectors: q : (..., 4) unit, v : (..., 3) -> (..., 3) float64."""
+def rotate(q: ArrayLike, v: ArrayLike) -> NDArray[np.float64]:
+    """Rotate vectors by unit quaternions.
+
+    Parameters
+    ----------
+    q : (..., 4) float64
+        Unit quaternions (x, y, z, w).
+    v : (..., 3) float64
+        Vectors, broadcast against ``q``.
+
+    Returns
+    -------
+    (..., 3) float64
+        The rotated vectors.
+    """
     q = np.asarray(q, dtype=np.float64)
     v = np.asarray(v, dtype=np.float64)
     u = q[..., :3]
@@ -52,8 +104,19 @@ def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     return v + w * t + np.cross(u, t)
 
 
-def to_matrix(q: np.ndarray) -> np.ndarray:
-    """q : (..., 4) unit -> (..., 3, 3) float64 rotation matrices."""
+def to_matrix(q: ArrayLike) -> NDArray[np.float64]:
+    """Rotation matrices of unit quaternions.
+
+    Parameters
+    ----------
+    q : (..., 4) float64
+        Unit quaternions (x, y, z, w).
+
+    Returns
+    -------
+    (..., 3, 3) float64
+        The rotation matrices (acting on column vectors).
+    """
     q = np.asarray(q, dtype=np.float64)
     x, y, z, w = np.moveaxis(q, -1, 0)
     m = np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
@@ -62,8 +125,19 @@ def to_matrix(q: np.ndarray) -> np.ndarray:
     return m.reshape(q.shape[:-1] + (3, 3))
 
 
-def from_matrix(m: np.ndarray) -> np.ndarray:
-    """m : (..., 3, 3) rotation matrices -> (..., 4) float64 unit quaternions, w >= 0."""
+def from_matrix(m: ArrayLike) -> NDArray[np.float64]:
+    """Unit quaternions of rotation matrices.
+
+    Parameters
+    ----------
+    m : (..., 3, 3) float64
+        Rotation matrices.
+
+    Returns
+    -------
+    (..., 4) float64
+        Unit quaternions (x, y, z, w) with ``w >= 0``.
+    """
     m = np.asarray(m, dtype=np.float64)
     flat = m.reshape(-1, 3, 3)
     q = Rotation.from_matrix(flat).as_quat() if len(flat) else np.zeros((0, 4))
@@ -71,8 +145,21 @@ def from_matrix(m: np.ndarray) -> np.ndarray:
     return q.reshape(m.shape[:-2] + (4,))
 
 
-def from_axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """axis : (..., 3) (normalised here), angle : (...) radians -> (..., 4) float64."""
+def from_axis_angle(axis: ArrayLike, angle: ArrayLike) -> NDArray[np.float64]:
+    """Quaternions of rotations about axes.
+
+    Parameters
+    ----------
+    axis : (..., 3) float64
+        Rotation axes, any length (normalised here; a zero axis stays zero).
+    angle : (...) float64
+        Angles in radians, right-handed about ``axis``.
+
+    Returns
+    -------
+    (..., 4) float64
+        Unit quaternions (x, y, z, w).
+    """
     axis = np.asarray(axis, dtype=np.float64)
     angle = np.asarray(angle, dtype=np.float64)[..., None]
     n = np.linalg.norm(axis, axis=-1, keepdims=True)
@@ -80,12 +167,20 @@ def from_axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     return np.concatenate([axis * np.sin(angle / 2), np.cos(angle / 2)], axis=-1)
 
 
-def from_euler(angles_deg: np.ndarray, order: str) -> np.ndarray:
-    """BVH Euler angles -> quaternions.
+def from_euler(angles_deg: ArrayLike, order: str) -> NDArray[np.float64]:
+    """Quaternions of BVH Euler angles.
 
-    angles_deg : (..., 3) float64 degrees, in the order the axes appear in ``order``
-    order      : three distinct letters of "XYZ", e.g. "ZXY" (rotation = Rz @ Rx @ Ry)
-    Returns (..., 4) float64 unit quaternions (x, y, z, w).
+    Parameters
+    ----------
+    angles_deg : (..., 3) float64
+        Angles in degrees, in the order the axes appear in ``order``.
+    order : str
+        Three distinct letters of ``"XYZ"``, e.g. ``"ZXY"`` (rotation = Rz @ Rx @ Ry).
+
+    Returns
+    -------
+    (..., 4) float64
+        Unit quaternions (x, y, z, w).
     """
     a = np.asarray(angles_deg, dtype=np.float64)
     flat = a.reshape(-1, 3)
@@ -95,8 +190,21 @@ def from_euler(angles_deg: np.ndarray, order: str) -> np.ndarray:
     return q.reshape(a.shape[:-1] + (4,))
 
 
-def to_euler(q: np.ndarray, order: str) -> np.ndarray:
-    """Inverse of :func:`from_euler`: q : (..., 4) -> (..., 3) float64 degrees in ``order``."""
+def to_euler(q: ArrayLike, order: str) -> NDArray[np.float64]:
+    """BVH Euler angles of quaternions: the inverse of :func:`from_euler`.
+
+    Parameters
+    ----------
+    q : (..., 4) float64
+        Unit quaternions (x, y, z, w).
+    order : str
+        Three distinct letters of ``"XYZ"``, as in :func:`from_euler`.
+
+    Returns
+    -------
+    (..., 3) float64
+        Angles in degrees, in the order of ``order`` (a valid set at gimbal lock).
+    """
     q = np.asarray(q, dtype=np.float64)
     flat = q.reshape(-1, 4)
     if not len(flat):
@@ -107,11 +215,19 @@ def to_euler(q: np.ndarray, order: str) -> np.ndarray:
     return e.reshape(q.shape[:-1] + (3,))
 
 
-def between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """The shortest-arc rotation taking direction u onto direction v.
+def between(u: ArrayLike, v: ArrayLike) -> NDArray[np.float64]:
+    """The shortest-arc rotation taking direction ``u`` onto direction ``v``.
 
-    u, v : (..., 3) any non-zero length -> (..., 4) float64.  Opposite directions give a half
-    turn about an axis perpendicular to u; a zero vector gives identity.
+    Parameters
+    ----------
+    u, v : (..., 3) float64
+        Directions, any non-zero length, broadcast against each other.
+
+    Returns
+    -------
+    (..., 4) float64
+        Unit quaternions.  Opposite directions give a half turn about an axis perpendicular
+        to ``u``; a zero vector gives the identity.
     """
     u = np.asarray(u, dtype=np.float64)
     v = np.asarray(v, dtype=np.float64)
@@ -134,11 +250,21 @@ def between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return normalize(q)
 
 
-def slerp(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
+def slerp(a: ArrayLike, b: ArrayLike, t: ArrayLike) -> NDArray[np.float64]:
     """Spherical linear interpolation along the shorter arc.
 
-    a, b : (..., 4) unit quaternions, t : (...) or scalar in [0, 1] -> (..., 4) float64 unit.
-    t = 0 gives a, t = 1 gives b (or -b, the same rotation, when the short way flips sign).
+    Parameters
+    ----------
+    a, b : (..., 4) float64
+        Unit quaternions (x, y, z, w).
+    t : (...) float64 or float
+        Interpolation parameters in [0, 1].
+
+    Returns
+    -------
+    (..., 4) float64
+        Unit quaternions: ``t = 0`` gives ``a``, ``t = 1`` gives ``b`` (or ``-b``, the same
+        rotation, when the short way flips the sign).
     """
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
@@ -155,7 +281,18 @@ def slerp(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
     return normalize(wa * a + wb * b)
 
 
-def angle(q: np.ndarray) -> np.ndarray:
-    """Rotation angle in radians, in [0, pi]: q : (..., 4) -> (...) float64."""
+def angle(q: ArrayLike) -> NDArray[np.float64]:
+    """The rotation angles of quaternions.
+
+    Parameters
+    ----------
+    q : (..., 4) float64
+        Quaternions (x, y, z, w), normalised here.
+
+    Returns
+    -------
+    (...) float64
+        Angles in radians, in [0, pi].
+    """
     q = normalize(q)
     return 2.0 * np.arctan2(np.linalg.norm(q[..., :3], axis=-1), np.abs(q[..., 3]))

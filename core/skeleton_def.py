@@ -5,6 +5,10 @@ internal frame is metres, +Y up, subject facing +Z, so the subject's left is +X.
 """
 from __future__ import annotations
 
+__all__ = ["JOINT_NAMES", "JOINT_PARENT", "JOINT_INDEX", "JOINT_PARENT_INDEX", "BONE_TAIL",
+           "LANDMARK_NAMES", "LANDMARK_DESCRIPTIONS"]
+
+#: the 19 joints, in the fixed order every per-joint array follows
 JOINT_NAMES: tuple[str, ...] = (
     "hips", "lowertrunk", "uppertrunk", "neck", "head",
     "left_shoulder", "left_upperarm", "left_lowerarm", "left_hand",
@@ -13,6 +17,7 @@ JOINT_NAMES: tuple[str, ...] = (
     "right_thigh", "right_calf", "right_foot",
 )
 
+#: joint name -> its parent's name, None for the root (hips)
 JOINT_PARENT: dict[str, str | None] = {
     "hips": None, "lowertrunk": "hips", "uppertrunk": "lowertrunk", "neck": "uppertrunk",
     "head": "neck",
@@ -43,10 +48,12 @@ BONE_TAIL: dict[str, str] = {
     "right_thigh": "right_calf", "right_calf": "right_foot", "right_foot": "right_toe",
 }
 
+#: the 23 landmarks a full rig needs: 5 on the midline, then 9 per side (left first)
 LANDMARK_NAMES: tuple[str, ...] = ("head_top", "neck", "chest", "waist", "crotch") + tuple(
     f"{side}_{part}" for side in ("left", "right")
     for part in ("armpit", "acromion", "elbow", "wrist", "fingertip", "hip", "knee", "ankle", "toe"))
 
+#: landmark name -> where it is on the body, in words an operator can act on
 LANDMARK_DESCRIPTIONS: dict[str, str] = {
     "head_top": "top of the skull (vertex), the highest point of the head",
     "neck": "front of the neck at its base, where neck meets the chest",
