@@ -7,13 +7,33 @@ import tempfile
 from pathlib import Path
 from typing import IO, Iterator
 
+__all__ = ["atomic_open", "atomic_write_bytes", "atomic_write_text"]
+
 
 @contextlib.contextmanager
 def atomic_open(path: str | os.PathLike, mode: str = "wb") -> Iterator[IO]:
     """Open a temporary file beside ``path``; on a clean exit it replaces ``path``.
 
     A crash or an exception inside the block leaves ``path`` as it was (the previous good
-    file, or absent) and removes the temporary file.
+    file, or absent) and removes the temporary file.  The file is flushed and fsynced before
+    the rename, and gets the permissions the umask gives a new file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to write; its folder is made if missing.
+    mode : str
+        ``"wb"`` (bytes) or ``"w"`` (UTF-8 text, ``"\\n"`` line ends).
+
+    Yields
+    ------
+    file object
+        The temporary file, open for writing.
+
+    Raises
+    ------
+    ValueError
+        For any other mode (it only writes).
     """
     if mode not in ("w", "wb"):
         raise ValueError(f"atomic_open writes only: mode 'w' or 'wb', got {mode!r}")
@@ -40,12 +60,28 @@ def _umask() -> int:
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically."""
+    """Write bytes to a file atomically (see :func:`atomic_open`).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to write; its folder is made if missing.
+    data : bytes
+        Its whole content.
+    """
     with atomic_open(path, "wb") as fh:
         fh.write(data)
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
-    """Write ``text`` (UTF-8) to ``path`` atomically."""
+    """Write text (UTF-8) to a file atomically (see :func:`atomic_open`).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to write; its folder is made if missing.
+    text : str
+        Its whole content.
+    """
     with atomic_open(path, "w") as fh:
         fh.write(text)

@@ -19,12 +19,16 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from scanrig import quaternion as quat
 from scanrig.arrays import readonly
 from scanrig.errors import ExportError, MotionError, ScanFileNotFound
 from scanrig.io.atomic import atomic_write_text
 from scanrig.skeleton_def import BONE_TAIL, JOINT_NAMES, JOINT_PARENT_INDEX
+
+__all__ = ["CHANNEL_NAMES", "BVHMotion", "parse_bvh", "read_bvh", "format_bvh", "write_bvh",
+           "skeleton_motion"]
 
 #: the six channel names, in their canonical spelling
 CHANNEL_NAMES: tuple[str, ...] = ("Xposition", "Yposition", "Zposition",
@@ -37,24 +41,43 @@ _MAX_DEPTH = 256
 class BVHMotion:
     """A parsed BVH file.
 
-    names             : (J,) tuple of str      joint names, hierarchy (depth-first) order
-    parents           : (J,) int64             parent index, -1 for the root; parents[j] < j
-    offsets           : (J, 3) float64         joint offset from its parent, file units
-    channels          : (J,) tuple of tuples   each joint's channel names in file order,
-                                               e.g. ("Zrotation", "Xrotation", "Yrotation")
-    end_site_parents  : (E,) int64             joint each End Site hangs from
-    end_site_offsets  : (E, 3) float64         End Site offset from that joint
-    frame_time        : float                  seconds per frame (> 0)
-    frames            : (F, C) float64         channel values, C = total channel count
+    The arrays are stored read-only; channel names are stored in their canonical spelling.
+
+    Parameters
+    ----------
+    names : (J,) tuple of str
+        Joint names, in hierarchy (depth-first) order; unique.
+    parents : (J,) int64
+        Parent index, -1 for the root (joint 0); ``parents[j] < j``.
+    offsets : (J, 3) float64
+        Each joint's offset from its parent, file units.
+    channels : (J,) tuple of tuple of str
+        Each joint's channel names in file order, e.g. ("Zrotation", "Xrotation",
+        "Yrotation"); any case on input.
+    end_site_parents : (E,) int64
+        The joint each End Site hangs from.
+    end_site_offsets : (E, 3) float64
+        Each End Site's offset from that joint.
+    frame_time : float
+        Seconds per frame (> 0).
+    frames : (F, C) float64
+        Channel values, C = the total channel count.
+
+    Raises
+    ------
+    MotionError
+        When the parts do not fit together: counts that differ, joints out of hierarchy
+        order, repeated names, End Sites out of range, an unknown or repeated channel, a
+        frame time that is not positive, or a non-finite number.
     """
     names: tuple
-    parents: np.ndarray
-    offsets: np.ndarray
+    parents: NDArray[np.int64]
+    offsets: NDArray[np.float64]
     channels: tuple
-    end_site_parents: np.ndarray
-    end_site_offsets: np.ndarray
+    end_site_parents: NDArray[np.int64]
+    end_site_offsets: NDArray[np.float64]
     frame_time: float
-    frames: np.ndarray
+    frames: NDArray[np.float64]
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "names", tuple(str(n) for n in self.names))
@@ -95,18 +118,22 @@ class BVHMotion:
     # ----------------------------------------------------------------- layout
     @property
     def n_joints(self) -> int:
+        """J, the number of joints."""
         return len(self.names)
 
     @property
     def n_frames(self) -> int:
+        """F, the number of frames."""
         return int(self.frames.shape[0])
 
     @property
     def n_channels(self) -> int:
+        """C, the number of channels per frame."""
         return int(self.frames.shape[1])
 
     @property
     def fps(self) -> float:
+        """Frames per second."""
         return 1.0 / self.frame_time
 
     @property
@@ -115,13 +142,29 @@ class BVHMotion:
         return max(self.n_frames - 1, 0) * self.frame_time
 
     @property
-    def channel_start(self) -> np.ndarray:
+    def channel_start(self) -> NDArray[np.int64]:
         """(J,) int64: column of each joint's first channel in ``frames``."""
         sizes = np.array([len(ch) for ch in self.channels], dtype=np.int64)
         return np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
 
     def index(self, name: str) -> int:
-        """Index of the joint called ``name``; MotionError if there is none."""
+        """The index of a joint.
+
+        Parameters
+        ----------
+        name : str
+            The joint's name.
+
+        Returns
+        -------
+        int
+            Its index in :attr:`names`.
+
+        Raises
+        ------
+        MotionError
+            If there is no joint of that name.
+        """
         try:
             return self.names.index(name)
         except ValueError:
@@ -129,17 +172,45 @@ class BVHMotion:
                               f"{', '.join(self.names)}") from None
 
     def children(self, joint: int) -> tuple[int, ...]:
+        """The children of a joint.
+
+        Parameters
+        ----------
+        joint : int
+            A joint index.
+
+        Returns
+        -------
+        tuple of int
+            The indices of the joints whose parent it is, in index order.
+        """
         return tuple(int(i) for i in np.flatnonzero(self.parents == joint))
 
     def rotation_order(self, joint: int) -> str:
-        """The joint's rotation axes in CHANNELS order, e.g. "ZXY" ("" if it has none)."""
+        """A joint's rotation axes in CHANNELS order.
+
+        Parameters
+        ----------
+        joint : int
+            A joint index.
+
+        Returns
+        -------
+        str
+            E.g. ``"ZXY"``; ``""`` if it has no rotation channels.
+        """
         return "".join(c[0] for c in self.channels[joint] if c.endswith("rotation"))
 
     # ------------------------------------------------------------- evaluation
-    def local_rotations(self) -> np.ndarray:
-        """(F, J, 4) float64 unit quaternions (x, y, z, w): each joint's rotation in its
-        parent's frame, honouring the joint's own rotation order (identity if it has no
-        rotation channels)."""
+    def local_rotations(self) -> NDArray[np.float64]:
+        """Each joint's rotation in its parent's frame, per frame.
+
+        Returns
+        -------
+        (F, J, 4) float64
+            Unit quaternions (x, y, z, w), honouring each joint's own rotation order
+            (identity for a joint with no rotation channels).
+        """
         out = np.tile(quat.IDENTITY, (self.n_frames, self.n_joints, 1))
         start = self.channel_start
         for j, ch in enumerate(self.channels):
@@ -148,9 +219,14 @@ class BVHMotion:
                 out[:, j] = quat.from_euler(self.frames[:, cols], self.rotation_order(j))
         return out
 
-    def local_translations(self) -> np.ndarray:
-        """(F, J, 3) float64: each joint's position in its parent's frame (its OFFSET, or its
-        position channels where it has them)."""
+    def local_translations(self) -> NDArray[np.float64]:
+        """Each joint's position in its parent's frame, per frame.
+
+        Returns
+        -------
+        (F, J, 3) float64
+            Its OFFSET, or its position channels where it has them; file units.
+        """
         out = np.tile(self.offsets, (self.n_frames, 1, 1))
         start = self.channel_start
         for j, ch in enumerate(self.channels):
@@ -159,18 +235,36 @@ class BVHMotion:
                     out[:, j, "XYZ".index(c[0])] = self.frames[:, start[j] + i]
         return out
 
-    def root_positions(self) -> np.ndarray:
-        """(F, 3) float64: the root joint's position in the file's world, file units."""
+    def root_positions(self) -> NDArray[np.float64]:
+        """The root joint's position per frame.
+
+        Returns
+        -------
+        (F, 3) float64
+            In the file's world, file units.
+        """
         return self.local_translations()[:, 0]
 
-    def forward_kinematics(self, *, rest: bool = False) -> tuple[np.ndarray, np.ndarray,
-                                                                 np.ndarray]:
+    def forward_kinematics(self, *, rest: bool = False
+                           ) -> tuple[NDArray[np.float64], NDArray[np.float64],
+                                      NDArray[np.float64]]:
         """World rotations and positions of every joint.
 
-        rest : if True, evaluate the rest pose (every rotation identity, offsets only) as a
-               single frame.
-        Returns rotations (F, J, 4) float64, positions (F, J, 3) float64 and
-        end_positions (F, E, 3) float64, in the file's axes and units.
+        Parameters
+        ----------
+        rest : bool
+            If True, evaluate the rest pose (every rotation identity, offsets only) as a
+            single frame.
+
+        Returns
+        -------
+        rotations : (F, J, 4) float64
+            Each joint's world rotation, unit quaternions (x, y, z, w).
+        positions : (F, J, 3) float64
+            Each joint's world position.
+        end_positions : (F, E, 3) float64
+            Each End Site's world position.
+            All in the file's axes and units (F = 1 with ``rest``).
         """
         if rest:
             local_r = np.tile(quat.IDENTITY, (1, self.n_joints, 1))
@@ -360,9 +454,22 @@ _FRAME_TIME = re.compile(r"^\s*Frame\s+Time\s*:\s*(\S*)\s*$", re.IGNORECASE)
 def parse_bvh(text: str, *, name: str = "<string>") -> BVHMotion:
     """Parse BVH text.
 
-    text : the whole file (LF, CRLF or CR line ends; tabs or spaces; blank lines anywhere)
-    name : what error messages call the source (a file name)
-    Returns a BVHMotion.  Raises MotionError naming the line and what was expected.
+    Parameters
+    ----------
+    text : str
+        The whole file (LF, CRLF or CR line ends; tabs or spaces; blank lines anywhere).
+    name : str
+        What error messages call the source (a file name).
+
+    Returns
+    -------
+    BVHMotion
+        The motion, in the file's own axes and units.
+
+    Raises
+    ------
+    MotionError
+        Naming the line and what was expected.
     """
     lines = text.splitlines()
     motion_at = next((i for i, ln in enumerate(lines) if ln.split()[:1] == ["MOTION"]), None)
@@ -463,8 +570,25 @@ def _parse_motion(lines: list[str], i: int, h: _Hierarchy, name: str
 
 
 def read_bvh(path: str | os.PathLike) -> BVHMotion:
-    """Read a BVH file (UTF-8 or Latin-1 text).  Raises ScanFileNotFound if it does not exist
-    and MotionError (with the line number) if it is malformed."""
+    """Read a BVH file (UTF-8 or Latin-1 text).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ``.bvh`` file.
+
+    Returns
+    -------
+    BVHMotion
+        The motion, in the file's own axes and units.
+
+    Raises
+    ------
+    ScanFileNotFound
+        If it does not exist.
+    MotionError
+        If it is binary or malformed (with the line number).
+    """
     p = Path(path)
     if not p.is_file():
         raise ScanFileNotFound(f"motion file not found: {p}")
@@ -480,8 +604,19 @@ def read_bvh(path: str | os.PathLike) -> BVHMotion:
 
 # ====================================================================== writing
 def format_bvh(motion: BVHMotion) -> str:
-    """The BVH text of ``motion`` (tabs, LF, 6 decimals).  Joints are written depth-first from
-    the root, children in index order; frame columns follow that order."""
+    """The BVH text of a motion (tabs, LF, 6 decimals).
+
+    Parameters
+    ----------
+    motion : BVHMotion
+        The motion.
+
+    Returns
+    -------
+    str
+        The file's text.  Joints are written depth-first from the root, children in index
+        order; the frame columns follow that order.
+    """
     children: list[list[int]] = [[] for _ in motion.names]
     for j in range(1, motion.n_joints):
         children[int(motion.parents[j])].append(j)
@@ -523,14 +658,27 @@ def format_bvh(motion: BVHMotion) -> str:
 
 
 def write_bvh(path: str | os.PathLike, motion: BVHMotion) -> Path:
-    """Write ``motion`` to ``path`` atomically; returns the path."""
+    """Write a motion as a BVH file, atomically (the text of :func:`format_bvh`).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The target ``.bvh``.
+    motion : BVHMotion
+        The motion.
+
+    Returns
+    -------
+    Path
+        The path written.
+    """
     p = Path(path)
     atomic_write_text(p, format_bvh(motion))
     return p
 
 
-def skeleton_motion(joints: np.ndarray, tails: np.ndarray, rotations: np.ndarray,
-                    root_translation: np.ndarray, *, frame_time: float,
+def skeleton_motion(joints: ArrayLike, tails: ArrayLike, rotations: ArrayLike,
+                    root_translation: ArrayLike, *, frame_time: float,
                     units_per_metre: float = 1.0, rotation_order: str = "ZXY") -> BVHMotion:
     """Motion on scanrig's 19-joint skeleton as a BVHMotion, ready for :func:`write_bvh`.
 
@@ -556,6 +704,11 @@ def skeleton_motion(joints: np.ndarray, tails: np.ndarray, rotations: np.ndarray
         19 joints in JOINT_NAMES order: OFFSET = joint - parent, the root's OFFSET 0 and its
         position channels the hips' position (so readers that add or replace the root OFFSET
         agree), and an End Site at each leaf bone's tail.
+
+    Raises
+    ------
+    ExportError
+        For a rotation order that is not a permutation of XYZ, or a motion with no frames.
     """
     order = rotation_order.upper()
     if sorted(order) != ["X", "Y", "Z"]:

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from scanrig.errors import ExportError
 from scanrig.geometry import kept_faces, vertex_normals
@@ -30,6 +31,9 @@ from scanrig.io.atomic import atomic_write_bytes
 from scanrig.io.lod import simplify_skinned
 from scanrig.rig import Rig
 
+__all__ = ["MAX_INFLUENCES", "limit_influences", "write_glb"]
+
+#: bone influences per vertex glTF's JOINTS_0 / WEIGHTS_0 attributes hold
 MAX_INFLUENCES = 4
 
 _GLB_MAGIC = 0x46546C67          # "glTF"
@@ -40,17 +44,34 @@ _ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
 _TYPE_OF_WIDTH = {1: "SCALAR", 3: "VEC3", 4: "VEC4", 16: "MAT4"}
 
 
-def limit_influences(bones: np.ndarray, weights: np.ndarray, *,
-                     max_influences: int = MAX_INFLUENCES) -> tuple[np.ndarray, np.ndarray]:
+def limit_influences(bones: ArrayLike, weights: ArrayLike, *,
+                     max_influences: int = MAX_INFLUENCES
+                     ) -> tuple[NDArray[np.uint16], NDArray[np.float32]]:
     """Keep the largest ``max_influences`` weights per vertex and renormalise them to sum 1.
 
-    bones   : (n, k) int      bone indices (a bone listed twice has its weights added)
-    weights : (n, k) float    non-negative weights
-    Returns bones (n, max_influences) uint16, largest weight first, 0 in unused slots, and
-    weights (n, max_influences) float32 summing to 1 per vertex up to float32 rounding
-    (a weight below 1e-7 of its vertex's total is dropped: it could not change the sum).
-    Raises ExportError for a negative or non-finite weight, or a vertex whose weights are all
-    zero (it would not move with any bone).
+    Parameters
+    ----------
+    bones : (n, k) int
+        Bone indices (a bone listed twice has its weights added), in 0..65535.
+    weights : (n, k) float
+        Non-negative weights.
+    max_influences : int
+        How many influences to keep per vertex.
+
+    Returns
+    -------
+    bones : (n, max_influences) uint16
+        Largest weight first, 0 in unused slots.
+    weights : (n, max_influences) float32
+        Summing to 1 per vertex up to float32 rounding (a weight below 1e-7 of its vertex's
+        total is dropped: it could not change the sum).
+
+    Raises
+    ------
+    ExportError
+        For bones and weights of different shapes, a negative or non-finite weight, a bone
+        index out of range, or a vertex whose weights are all zero (it would not move with
+        any bone).
     """
     b = np.array(bones, dtype=np.int64, ndmin=2, copy=True)
     w = np.array(weights, dtype=np.float64, ndmin=2, copy=True)
@@ -269,21 +290,34 @@ def _glb(document: dict, binary: bytes) -> bytes:
 
 def write_glb(path: str | os.PathLike, rig: Rig, *, animation: Any = None,
               lod_triangles: int | None = None) -> Path:
-    """Write ``rig`` as a glTF 2.0 binary file; return the path written.
+    """Write a rig as a glTF 2.0 binary file.
 
-    path           target ``.glb`` (written atomically)
-    rig            a complete Rig; only its kept vertices are written, faces touching a
-                   dropped vertex are dropped, every written vertex must have a bone weight
-    animation      optional, an object with ``times (F,)`` seconds (>= 0, increasing),
-                   ``rotations (F, 19, 4)`` unit quaternions (x, y, z, w), each joint's local
-                   rotation relative to the rest pose, and ``root_translation (F, 3)`` metres,
-                   the hips position in the internal frame (``scanrig.motion.retarget.Animation``).
-                   Written as one animation: a LINEAR rotation channel per joint and a
-                   translation channel on the hips; other joints keep their rest offsets.
-    lod_triangles  optional; adds a second mesh of about that many triangles, skinned to the
-                   same skeleton (each simplified vertex takes the weights of the nearest
-                   full-resolution vertex)
-    Raises ExportError when the rig or the animation cannot be written.
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The target ``.glb`` (written atomically).
+    rig : Rig
+        A complete rig; only its kept vertices are written, faces touching a dropped vertex
+        are dropped, and every written vertex must have a bone weight.
+    animation : scanrig.motion.retarget.Animation, optional
+        Any object with ``times (F,)`` seconds (>= 0, increasing), ``rotations (F, 19, 4)``
+        unit quaternions (x, y, z, w), each joint's local rotation relative to the rest pose,
+        and ``root_translation (F, 3)`` metres, the hips position in the internal frame.
+        Written as one animation: a LINEAR rotation channel per joint and a translation
+        channel on the hips; other joints keep their rest offsets.
+    lod_triangles : int, optional
+        Adds a second mesh of about that many triangles, skinned to the same skeleton (each
+        simplified vertex takes the weights of the nearest full-resolution vertex).
+
+    Returns
+    -------
+    Path
+        The path written.
+
+    Raises
+    ------
+    ExportError
+        When the rig or the animation cannot be written.
     """
     vertices, faces, bones, weights, lift = _body(rig)
     joints = np.asarray(rig.joints, dtype=np.float64) + (0.0, lift, 0.0)

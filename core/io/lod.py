@@ -10,26 +10,37 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
+from scanrig.arrays import readonly
 from scanrig.errors import ExportError
 from scanrig.geometry import local_index
-from scanrig.rig import readonly
+
+__all__ = ["SkinnedMesh", "simplify_skinned", "keep_every_bone"]
 
 
 @dataclass(frozen=True)
 class SkinnedMesh:
     """A triangle mesh with up to ``k`` bone influences per vertex.
 
+    The arrays are stored read-only, cast to the dtypes given here.
+
+    Parameters
+    ----------
     vertices : (n, 3) float64
-    faces    : (m, 3) int64
-    bones    : (n, k) int16    bone indices, 0 where the weight is 0
-    weights  : (n, k) float32  non-negative, summing to 1 per vertex
+        Vertex positions.
+    faces : (m, 3) int64
+        Triangle vertex indices.
+    bones : (n, k) int16
+        Bone indices, 0 where the weight is 0.
+    weights : (n, k) float32
+        Non-negative, summing to 1 per vertex.
     """
-    vertices: np.ndarray
-    faces: np.ndarray
-    bones: np.ndarray
-    weights: np.ndarray
+    vertices: NDArray[np.float64]
+    faces: NDArray[np.int64]
+    bones: NDArray[np.int16]
+    weights: NDArray[np.float32]
 
     def __post_init__(self) -> None:
         for name, dt in (("vertices", np.float64), ("faces", np.int64), ("bones", np.int16),
@@ -37,20 +48,36 @@ class SkinnedMesh:
             object.__setattr__(self, name, readonly(getattr(self, name), dt))
 
 
-def simplify_skinned(vertices: np.ndarray, faces: np.ndarray, bones: np.ndarray,
-                     weights: np.ndarray, *, target_triangles: int) -> SkinnedMesh:
+def simplify_skinned(vertices: ArrayLike, faces: ArrayLike, bones: ArrayLike,
+                     weights: ArrayLike, *, target_triangles: int) -> SkinnedMesh:
     """Simplify a skinned mesh to about ``target_triangles`` and carry its weights over.
 
-    vertices : (n, 3) float64   the full-resolution mesh (every vertex weighted)
-    faces    : (m, 3) int64
-    bones    : (n, k) int       bone indices per vertex
-    weights  : (n, k) float     weights per vertex
-    target_triangles            wanted triangle count (>= 4); a mesh already that small is
-                                returned as it is, without unreferenced vertices
-    Returns a SkinnedMesh whose vertex i has the bones and weights of the full-resolution
-    vertex nearest to it, except that every bone with weight on the full mesh keeps weight on
-    at least one simplified vertex (see ``_keep_every_bone``); vertices no triangle uses are
-    dropped.
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        The full-resolution mesh (every vertex weighted).
+    faces : (m, 3) int64
+        Its triangles.
+    bones : (n, k) int
+        Bone indices per vertex.
+    weights : (n, k) float
+        Weights per vertex.
+    target_triangles : int
+        The wanted triangle count (>= 4); a mesh already that small is returned as it is,
+        without unreferenced vertices.
+
+    Returns
+    -------
+    SkinnedMesh
+        Vertex i has the bones and weights of the full-resolution surface vertex nearest to
+        it, except that every bone with weight on the full mesh keeps weight on at least one
+        simplified vertex (see :func:`keep_every_bone`); vertices no triangle uses are
+        dropped.
+
+    Raises
+    ------
+    ExportError
+        For ``target_triangles`` below 4, or a mesh with no triangles.
     """
     import fast_simplification  # a project dependency; imported here to keep import light
 
@@ -75,18 +102,38 @@ def simplify_skinned(vertices: np.ndarray, faces: np.ndarray, bones: np.ndarray,
     bones, weights = np.asarray(bones), np.asarray(weights)
     source = np.unique(faces)                 # transfer only from vertices on the surface
     _, nearest = cKDTree(vertices[source]).query(points)
-    nearest = _keep_every_bone(points, vertices, bones, weights, source[nearest])
+    nearest = keep_every_bone(points, vertices, bones, weights, source[nearest])
     return SkinnedMesh(points, tris, bones[nearest], weights[nearest])
 
 
-def _keep_every_bone(points: np.ndarray, vertices: np.ndarray, bones: np.ndarray,
-                     weights: np.ndarray, nearest: np.ndarray) -> np.ndarray:
+def keep_every_bone(points: NDArray[np.float64], vertices: NDArray[np.float64],
+                    bones: NDArray[np.integer], weights: NDArray[np.floating],
+                    nearest: NDArray[np.int64]) -> NDArray[np.int64]:
     """Make every bone that moves the full mesh also move the simplified one.
 
     A small region (a clavicle) can lose all its simplified vertices to its neighbours.  For
     each such bone, the simplified vertex closest to one of that bone's full-resolution
     vertices takes that vertex's weights instead of its nearest one's, unless it is the last
-    simplified vertex of a bone of its own.  Returns the source vertex per simplified vertex.
+    simplified vertex of a bone of its own.
+
+    Parameters
+    ----------
+    points : (p, 3) float64
+        The simplified mesh's vertices.
+    vertices : (n, 3) float64
+        The full-resolution mesh's vertices.
+    bones : (n, k) int
+        Bone indices per full-resolution vertex.
+    weights : (n, k) float
+        Weights per full-resolution vertex.
+    nearest : (p,) int64
+        The full-resolution vertex each simplified vertex takes its weights from (not
+        changed).
+
+    Returns
+    -------
+    (p,) int64
+        ``nearest`` with the changes above: the source vertex per simplified vertex.
     """
     nearest = nearest.copy()
     n_bones = int(bones.max()) + 1 if bones.size else 0

@@ -20,10 +20,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from scanrig.errors import ExportError, RigFileError, ScanFileNotFound
 from scanrig.io.atomic import atomic_write_text
 
+__all__ = ["SCHEMA", "write_markups", "read_markups"]
+
+#: the markups schema URL written in ``@schema``
 SCHEMA = ("https://raw.githubusercontent.com/slicer/slicer/master/Modules/Loadable/Markups/"
           "Resources/Schema/markups-schema-v1.0.3.json#")
 _SCHEMA_STEM = "markups-schema-v1."
@@ -39,16 +43,32 @@ def _units_field(units: str) -> str | list[str]:
 
 def write_markups(path: str | os.PathLike, landmarks: Mapping[str, Any], *, units: str = "mm",
                   coordinate_system: str = "LPS", name: str = "landmarks") -> Path:
-    """Write ``landmarks`` as one Slicer fiducial list; return the path written.
+    """Write landmarks as one 3D Slicer fiducial list.
 
-    path               target, by convention ``NAME.mrk.json`` (written atomically)
-    landmarks          name -> (3,) position in the scan's own frame and units (a value with a
-                       ``position`` attribute, e.g. ``scanrig.rig.Landmark``, is accepted too)
-    units              the scan's units: "mm", "cm", "m" or "um"
-    coordinate_system  "LPS" (positions as given) or "RAS" (x and y negated in the file)
-    name               the markups node name Slicer shows
-    Raises ExportError for an empty or non-string name, a position that is not 3 finite
-    numbers, or an unknown units / coordinate system.
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The target, by convention ``NAME.mrk.json`` (written atomically).
+    landmarks : mapping of str to (3,) float64
+        Name -> position in the scan's own frame and units (a value with a ``position``
+        attribute, e.g. ``scanrig.rig.Landmark``, is accepted too).
+    units : str
+        The scan's units: ``"mm"``, ``"cm"``, ``"m"`` or ``"um"``.
+    coordinate_system : str
+        ``"LPS"`` (positions as given) or ``"RAS"`` (x and y negated in the file).
+    name : str
+        The markups node name Slicer shows.
+
+    Returns
+    -------
+    Path
+        The path written.
+
+    Raises
+    ------
+    ExportError
+        For an empty or non-string landmark name, a position that is not 3 finite numbers,
+        or unknown units or coordinate system.
     """
     if units not in _UCUM:
         raise ExportError(f"markups units must be one of {sorted(_UCUM)}: got {units!r}")
@@ -123,16 +143,30 @@ def _number(x: Any) -> bool:
 
 
 def read_markups(path: str | os.PathLike, *, expect_units: str | None = None
-                 ) -> dict[str, np.ndarray]:
-    """Read the fiducial control points of a Slicer ``.mrk.json`` file.
+                 ) -> dict[str, NDArray[np.float64]]:
+    """Read the fiducial control points of a 3D Slicer ``.mrk.json`` file.
 
-    path          a markups file (any schema v1.x; other markup types in it are ignored)
-    expect_units  if given ("mm", "cm", "m", "um"), refuse a file in other units
-    Returns label -> (3,) float64 position in the scan's own coordinates (an RAS file is
-    turned back to LPS by negating x and y), in file order.  Points whose positionStatus is
-    "undefined" or "preview" are not landmarks yet and are left out.
-    Raises ScanFileNotFound for a missing file and RigFileError (one line, naming what was
-    expected) for anything else that is not such a file.
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A markups file (any schema v1.x; other markup types in it are ignored).
+    expect_units : str, optional
+        If given (``"mm"``, ``"cm"``, ``"m"``, ``"um"``), refuse a file in other units.
+
+    Returns
+    -------
+    dict of str to (3,) float64
+        Label -> position in the scan's own coordinates (an RAS file is turned back to LPS
+        by negating x and y), in file order.  Points whose positionStatus is "undefined" or
+        "preview" are not landmarks yet and are left out.
+
+    Raises
+    ------
+    ScanFileNotFound
+        For a missing file.
+    RigFileError
+        One line, naming what was expected, for anything else that is not such a file
+        (including a fiducial list in other units than ``expect_units``).
     """
     where = Path(path).name
     try:

@@ -13,7 +13,7 @@ to do; no numpy, struct or zlib error leaks out.
 
 The binary readers never loop in Python per record: a uniform face list is one
 ``np.frombuffer`` with a structured dtype; a list of mixed polygon sizes is walked by up to 4096
-walkers in lockstep, one numpy step moving them all (see ``_walk``).
+walkers in lockstep, one numpy step moving them all (see ``walk_records``).
 """
 from __future__ import annotations
 
@@ -30,6 +30,7 @@ from typing import Callable, Sequence
 from xml.etree import ElementTree
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from scanrig.errors import ScanError, ScanFileNotFound
 from scanrig.io.atomic import atomic_open
@@ -42,6 +43,9 @@ __all__ = [
     "write_obj",
     "write_stl",
     "write_off",
+    "file_sha256",
+    "walk_records",
+    "walk_records_exhaustively",
 ]
 
 Progress = Callable[[float], None]
@@ -66,18 +70,34 @@ _MIN_FACES = 2
 
 
 def load_mesh(path: str | os.PathLike, *, progress: Progress | None = None
-              ) -> tuple[np.ndarray, np.ndarray]:
+              ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """Read a triangle mesh from a scan file.
 
-    path      PLY (ascii / binary little or big endian), OBJ, STL (ascii / binary), OFF,
-              legacy VTK (POLYDATA, ASCII / BINARY) or VTP (XML PolyData). The format is found
-              from the content first, then the extension.
-    progress  optional ``progress(fraction)`` callback, fraction in [0, 1]
-    Returns (vertices : (n, 3) float64, faces : (m, 3) int64), polygons fan-triangulated;
-    STL's per-triangle corners are welded where they are identical.
-    Raises ScanFileNotFound if ``path`` does not exist, ScanError for anything else that is
-    not a usable mesh (a directory, empty, truncated, garbage, an unknown format, a point
-    cloud, indices out of range, NaN or infinite coordinates, fewer than 4 vertices).
+    Parameters
+    ----------
+    path : str or os.PathLike
+        PLY (ascii / binary little or big endian), OBJ, STL (ascii / binary), OFF, legacy
+        VTK (POLYDATA, ASCII / BINARY) or VTP (XML PolyData).  The format is found from the
+        content first, then the extension.
+    progress : callable, optional
+        ``progress(fraction)``, fraction in [0, 1].
+
+    Returns
+    -------
+    vertices : (n, 3) float64
+        In the file's own units and axes.
+    faces : (m, 3) int64
+        Polygons fan-triangulated, every index in [0, n); STL's per-triangle corners are
+        welded where they are identical.
+
+    Raises
+    ------
+    ScanFileNotFound
+        If ``path`` does not exist.
+    ScanError
+        For anything else that is not a usable mesh (a directory, empty, truncated, garbage,
+        an unknown format, a point cloud, indices out of range, NaN or infinite coordinates,
+        fewer than 4 vertices).
     """
     report = progress or (lambda fraction: None)
     p = Path(path)
@@ -99,8 +119,29 @@ def load_mesh(path: str | os.PathLike, *, progress: Progress | None = None
     return vertices, faces
 
 
-def read_mesh_bytes(data: bytes, *, name: str = "scan.ply") -> tuple[np.ndarray, np.ndarray]:
-    """The same as :func:`load_mesh` for a file's content; ``name``'s extension is a hint."""
+def read_mesh_bytes(data: bytes, *, name: str = "scan.ply"
+                    ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Read a triangle mesh from a file's content: :func:`load_mesh` without the file.
+
+    Parameters
+    ----------
+    data : bytes
+        The whole file.
+    name : str
+        The file's name: its extension is a hint to the format, and messages name it.
+
+    Returns
+    -------
+    vertices : (n, 3) float64
+        In the file's own units and axes.
+    faces : (m, 3) int64
+        Fan-triangulated, every index in [0, n).
+
+    Raises
+    ------
+    ScanError
+        For content that is not a usable mesh (as :func:`load_mesh`).
+    """
     if len(data) == 0:
         raise ScanError(f"scan file {name!r} is empty (0 bytes); expected a mesh "
                         f"({_SUPPORTED_TEXT}); re-export the scan")
@@ -231,13 +272,33 @@ def _as_indices(values: np.ndarray, name: str, fmt: str) -> np.ndarray:
 Step = Callable[[np.ndarray], np.ndarray]
 
 
-def _walk(count: int, limit: int, step: Step) -> tuple[np.ndarray, int]:
-    """Record starts of ``count`` back-to-back variable-length records from position 0.
+def walk_records(count: int, limit: int, step: Step) -> tuple[NDArray[np.int64], int]:
+    """The starts of ``count`` back-to-back variable-length records from position 0.
 
-    step(positions) : (k,) int64 -> (k,) int64 where a record starting at each position would
-                      end; any value outside (p, limit] where p cannot start a record
-    Returns (starts (count,) int64, end of the last record), or raises IndexError when the
-    records do not fit in ``limit`` units.
+    Parameters
+    ----------
+    count : int
+        How many records.
+    limit : int
+        How many units (bytes, tokens) they may span.
+    step : callable
+        ``step(positions)``: (k,) int64 -> (k,) int64, where a record starting at each
+        position would end; any value outside (p, limit] where p cannot start a record.
+
+    Returns
+    -------
+    starts : (count,) int64
+        Where each record starts.
+    end : int
+        Where the last record ends.
+
+    Raises
+    ------
+    IndexError
+        When the records do not fit in ``limit`` units.
+
+    Notes
+    -----
 
     No Python loop per record: the span is cut into up to 4096 chunks and one walker per chunk
     steps through its chunk, all walkers in lockstep (one numpy step moves every walker). A
@@ -245,7 +306,7 @@ def _walk(count: int, limit: int, step: Step) -> tuple[np.ndarray, int]:
     sizes looks most like the first records'); the true chain, which begins at 0, is then
     stitched from chunk to chunk, checking that it meets each walker's path. Chunks where it
     does not are walked from the true entry until they meet; if many do not, every position
-    is a candidate and pointer doubling finds the chain (:func:`_walk_every`).
+    is a candidate and pointer doubling finds the chain (:func:`walk_records_exhaustively`).
     """
     if count == 0:
         return np.zeros(0, dtype=np.int64), 0
@@ -290,7 +351,7 @@ def _walk(count: int, limit: int, step: Step) -> tuple[np.ndarray, int]:
             prefix.append(p)
             lone_steps += 1
             if lone_steps > 4096:
-                return _walk_every(count, limit, advance)
+                return walk_records_exhaustively(count, limit, advance)
             p = int(advance(np.array([p]))[0])
             j = int(np.searchsorted(path, p))
         if p >= stop[i]:
@@ -327,9 +388,35 @@ def _plausible_starts(bounds: np.ndarray, sizes: np.ndarray, limit: int,
     return cand.reshape(chunks, window)[np.arange(chunks), best]
 
 
-def _walk_every(count: int, limit: int, advance: Step) -> tuple[np.ndarray, int]:
-    """:func:`_walk` by brute force: prune the positions no chain reaches, then pointer
-    doubling over the survivors. O(limit) memory and a few passes over it."""
+def walk_records_exhaustively(count: int, limit: int, advance: Step
+                              ) -> tuple[NDArray[np.int64], int]:
+    """:func:`walk_records` by brute force, for when the chunked walk fails.
+
+    Prune the positions no chain reaches, then pointer doubling over the survivors:
+    O(limit) memory and a few passes over it.
+
+    Parameters
+    ----------
+    count : int
+        How many records.
+    limit : int
+        How many units they may span.
+    advance : callable
+        ``advance(positions)``: (k,) int64 -> (k,) int64, where a record starting at each
+        position ends; ``limit + 1`` where no record can start.
+
+    Returns
+    -------
+    starts : (count,) int64
+        Where each record starts.
+    end : int
+        Where the last record ends.
+
+    Raises
+    ------
+    IndexError
+        When the records do not fit in ``limit`` units.
+    """
     jump = np.concatenate([advance(np.arange(limit, dtype=np.int64)), [limit, limit + 1]])
     alive = np.arange(limit + 2, dtype=np.int64)
     for _ in range(200):
@@ -581,7 +668,7 @@ def _ply_element(units, pos: int, elem: _PlyElement, name: str) -> tuple[dict, i
         raise _truncated(name, "PLY", f"{count} {elem.name} records")
     limit = units.size - pos
     try:
-        rel, end = _walk(count, limit,
+        rel, end = walk_records(count, limit,
                          lambda p: _ply_record_ends(units, elem, p + pos)[0] - pos)
     except IndexError:
         raise _truncated(name, "PLY", f"{count} {elem.name} records") from None
@@ -990,8 +1077,8 @@ def _vtk_cells(cur: _VtkCursor, n: int, size: int, what: str) -> tuple[np.ndarra
     cur.rewind(save)
     values = _as_indices(cur.numbers(size, b"int", what), cur.name, "VTK")
     try:
-        starts, end = _walk(n, size, lambda p: p + 1 + np.clip(values[np.minimum(p, size - 1)],
-                                                               -1, size))
+        starts, end = walk_records(
+            n, size, lambda p: p + 1 + np.clip(values[np.minimum(p, size - 1)], -1, size))
     except IndexError:
         raise ScanError(f"{cur.name!r} has a malformed VTK {what} block: {n} cells do not fit "
                         f"in its {size} numbers; re-export the scan") from None
@@ -1198,12 +1285,27 @@ def _mesh_arrays(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, n
     return v, f
 
 
-def write_ply(path: str | os.PathLike, vertices: np.ndarray, faces: np.ndarray, *,
+def write_ply(path: str | os.PathLike, vertices: ArrayLike, faces: ArrayLike, *,
               binary: bool = True, double: bool = False) -> None:
-    """Write a triangle mesh as PLY (binary little endian, or ascii), atomically.
+    """Write a triangle mesh as PLY, atomically.
 
-    vertices : (n, 3) float   written as float32 (``double=False``) or float64
-    faces    : (m, 3) int     written as 'list uchar int vertex_indices'
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The target file.
+    vertices : (n, 3) float
+        Written as float32 (``double=False``) or float64.
+    faces : (m, 3) int
+        Written as 'list uchar int vertex_indices'.
+    binary : bool
+        Binary little endian (True) or ascii.
+    double : bool
+        Write the vertices as float64 instead of float32.
+
+    Raises
+    ------
+    ScanError
+        If the arrays are not (n, 3) and (m, 3).
     """
     v, f = _mesh_arrays(vertices, faces)
     vtype, vdt = ("double", "<f8") if double else ("float", "<f4")
@@ -1226,8 +1328,23 @@ def write_ply(path: str | os.PathLike, vertices: np.ndarray, faces: np.ndarray, 
             fh.write(_rows(np.column_stack([np.full(len(f), 3), f]), "%d %d %d %d"))
 
 
-def write_obj(path: str | os.PathLike, vertices: np.ndarray, faces: np.ndarray) -> None:
-    """Write a triangle mesh as Wavefront OBJ (exact float64 text), atomically."""
+def write_obj(path: str | os.PathLike, vertices: ArrayLike, faces: ArrayLike) -> None:
+    """Write a triangle mesh as Wavefront OBJ (exact float64 text), atomically.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The target file.
+    vertices : (n, 3) float
+        Vertex positions.
+    faces : (m, 3) int
+        Triangles (0-based here; written 1-based).
+
+    Raises
+    ------
+    ScanError
+        If the arrays are not (n, 3) and (m, 3).
+    """
     v, f = _mesh_arrays(vertices, faces)
     with atomic_open(path, "wb") as fh:
         fh.write(b"# written by scanrig\n")
@@ -1235,8 +1352,23 @@ def write_obj(path: str | os.PathLike, vertices: np.ndarray, faces: np.ndarray) 
         fh.write(_rows(f + 1, "f %d %d %d"))
 
 
-def write_off(path: str | os.PathLike, vertices: np.ndarray, faces: np.ndarray) -> None:
-    """Write a triangle mesh as ascii OFF (exact float64 text), atomically."""
+def write_off(path: str | os.PathLike, vertices: ArrayLike, faces: ArrayLike) -> None:
+    """Write a triangle mesh as ascii OFF (exact float64 text), atomically.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The target file.
+    vertices : (n, 3) float
+        Vertex positions.
+    faces : (m, 3) int
+        Triangles.
+
+    Raises
+    ------
+    ScanError
+        If the arrays are not (n, 3) and (m, 3).
+    """
     v, f = _mesh_arrays(vertices, faces)
     with atomic_open(path, "wb") as fh:
         fh.write(f"OFF\n{len(v)} {len(f)} 0\n".encode("ascii"))
@@ -1244,12 +1376,28 @@ def write_off(path: str | os.PathLike, vertices: np.ndarray, faces: np.ndarray) 
         fh.write(_rows(np.column_stack([np.full(len(f), 3), f]), "%d %d %d %d"))
 
 
-def write_stl(path: str | os.PathLike, vertices: np.ndarray, faces: np.ndarray, *,
+def write_stl(path: str | os.PathLike, vertices: ArrayLike, faces: ArrayLike, *,
               binary: bool = True) -> None:
-    """Write a triangle mesh as STL (binary float32, or ascii), atomically.
+    """Write a triangle mesh as STL, atomically.
 
     STL keeps no connectivity: reading it back welds identical corners, so unreferenced or
     duplicated vertices do not survive a round trip.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The target file.
+    vertices : (n, 3) float
+        Vertex positions (written as float32).
+    faces : (m, 3) int
+        Triangles; each is written with its unit normal (0 for a degenerate one).
+    binary : bool
+        Binary (True) or ascii.
+
+    Raises
+    ------
+    ScanError
+        If the arrays are not (n, 3) and (m, 3).
     """
     v, f = _mesh_arrays(vertices, faces)
     tri = v[f]
@@ -1282,7 +1430,18 @@ def _rows(values: np.ndarray, fmt: str) -> bytes:
 
 
 def file_sha256(path: str | os.PathLike) -> str:
-    """The SHA-256 of a file's bytes, as 64 hex digits (read in 1 MiB chunks)."""
+    """The SHA-256 of a file's bytes (read in 1 MiB chunks).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file.
+
+    Returns
+    -------
+    str
+        64 hex digits.
+    """
     h = hashlib.sha256()
     with open(path, "rb") as fh:
         for chunk in iter(lambda: fh.read(1 << 20), b""):

@@ -13,10 +13,23 @@ from scanrig.io.rigfile import save_rig
 from scanrig.rig import Rig
 from scanrig.skeleton_def import JOINT_NAMES
 
+__all__ = ["rest_pose_bvh", "save_outputs"]
+
 
 def rest_pose_bvh(rig: Rig) -> BVHMotion:
-    """The rig's skeleton as a BVHMotion with one rest frame, offsets in the scan's units
-    (axes: +Y up, facing +Z, as BVH files usually are)."""
+    """The rig's skeleton as a BVH motion of one rest frame.
+
+    Parameters
+    ----------
+    rig : Rig
+        The rig whose joints and bone tails make the skeleton.
+
+    Returns
+    -------
+    BVHMotion
+        One frame (1/30 s) of identity rotations; offsets in the scan's units, axes +Y up
+        and facing +Z, as BVH files usually are.
+    """
     q = np.zeros((1, len(JOINT_NAMES), 4))
     q[..., 3] = 1.0
     return skeleton_motion(rig.joints, rig.tails, q, rig.joints[:1], frame_time=1.0 / 30.0,

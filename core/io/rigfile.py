@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
+from numpy.typing import NDArray
 
 from scanrig.errors import RigFileError, ScanFileNotFound
 from scanrig.frame import Frame
@@ -22,17 +23,50 @@ from scanrig.rigging.qa import QAWarning
 from scanrig.rigging.skeleton import bone_tails
 from scanrig.skeleton_def import JOINT_NAMES, JOINT_PARENT, LANDMARK_NAMES
 
+__all__ = ["FORMAT", "VERSION", "PLANE_KINDS", "rig_paths", "scan_stem", "rig_to_dict",
+           "skin_bytes", "save_rig", "read_rig_document", "scan_path_of", "load_skin",
+           "load_rig", "read_landmark_file"]
+
+#: rig.json's ``format`` field
 FORMAT = "scanrig.rig"
+#: the newest rig.json version this scanrig writes and reads
 VERSION = 1
+#: the plane kinds a rig.json may hold
 PLANE_KINDS = ("bisector", "shoulder", "three_fifths", "midline")
 
 
 def rig_paths(out_dir: str | Path, name: str) -> dict[str, Path]:
+    """Where a rig named ``name`` is written in a folder.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        The folder.
+    name : str
+        The files' stem.
+
+    Returns
+    -------
+    dict of str to Path
+        ``rig``: ``out_dir/NAME.rig.json``, ``skin``: ``out_dir/NAME.skin.npz``.
+    """
     d = Path(out_dir)
     return {"rig": d / f"{name}.rig.json", "skin": d / f"{name}.skin.npz"}
 
 
 def scan_stem(path: str | Path) -> str:
+    """The name a scan's (or a rig.json's) outputs are given.
+
+    Parameters
+    ----------
+    path : str or Path
+        A scan file or a ``NAME.rig.json``.
+
+    Returns
+    -------
+    str
+        The file name without its suffix (``NAME`` for ``NAME.rig.json``).
+    """
     n = Path(path).name
     for suffix in (".rig.json",):
         if n.endswith(suffix):
@@ -40,9 +74,24 @@ def scan_stem(path: str | Path) -> str:
     return Path(n).stem
 
 
-def rig_to_dict(rig: Rig, *, skin_name: str, scan_path: Path | None = None,
-                out_dir: Path | None = None) -> dict:
-    """The JSON document of a rig (positions in the source frame and units)."""
+def rig_to_dict(rig: Rig, *, skin_name: str, out_dir: Path | None = None) -> dict:
+    """The JSON document of a rig (rig.json, version :data:`VERSION`).
+
+    Parameters
+    ----------
+    rig : Rig
+        The rig.
+    skin_name : str
+        The file name of its skin (``NAME.skin.npz``), written as ``skin``.
+    out_dir : Path, optional
+        The folder the document goes into: ``source.file`` is then the scan's path relative
+        to it (absolute if the scan is elsewhere).  Without it, the scan's file name only.
+
+    Returns
+    -------
+    dict
+        The JSON-able document; every position in the source scan's frame and units.
+    """
     f = rig.frame
     src = Path(rig.source_file) if rig.source_file else None
     if src is not None and out_dir is not None:
@@ -76,15 +125,28 @@ def rig_to_dict(rig: Rig, *, skin_name: str, scan_path: Path | None = None,
     }
 
 
-def _unit(v: np.ndarray) -> np.ndarray:
+def _unit(v: NDArray[np.float64]) -> NDArray[np.float64]:
     return v / max(float(np.linalg.norm(v)), 1e-300)
 
 
-def _r(v: np.ndarray, digits: int = 9) -> list[float]:
+def _r(v: NDArray[np.float64], digits: int = 9) -> list[float]:
     return [float(round(float(x), digits)) for x in np.asarray(v).ravel()]
 
 
 def skin_bytes(skin: Skin) -> bytes:
+    """A skin as the bytes of a compressed ``.npz``.
+
+    Parameters
+    ----------
+    skin : Skin
+        The skin.
+
+    Returns
+    -------
+    bytes
+        An ``.npz`` with the arrays ``region``, ``bones``, ``weights``, ``u``, ``r``,
+        ``theta``, as :func:`load_skin` reads them.
+    """
     buf = io.BytesIO()
     np.savez_compressed(buf, region=skin.region, bones=skin.bones, weights=skin.weights,
                         u=skin.u, r=skin.r, theta=skin.theta)
@@ -92,8 +154,30 @@ def skin_bytes(skin: Skin) -> bytes:
 
 
 def save_rig(rig: Rig, out_dir: str | Path, *, name: str | None = None) -> dict[str, Path]:
-    """Write ``NAME.rig.json`` and ``NAME.skin.npz`` into ``out_dir``, each atomically
-    (the skin first, so a rig.json never names a skin that is not there)."""
+    """Write ``NAME.rig.json`` and ``NAME.skin.npz`` into a folder, each atomically.
+
+    The skin is written first, so a rig.json never names a skin that is not there.
+
+    Parameters
+    ----------
+    rig : Rig
+        The rig.
+    out_dir : str or Path
+        The folder (made if missing).
+    name : str, optional
+        The files' stem; by default the scan's (:func:`scan_stem` of ``rig.source_file``,
+        ``"rig"`` without one).
+
+    Returns
+    -------
+    dict of str to Path
+        The paths written: ``rig`` and ``skin``.
+
+    Raises
+    ------
+    RigFileError
+        When a file to write would overwrite the input scan.
+    """
     out = Path(out_dir)
     name = name or scan_stem(rig.source_file or "rig")
     paths = rig_paths(out, name)
@@ -114,7 +198,7 @@ def _fail(path: Path, what: str) -> RigFileError:
     return RigFileError(f"{path.name}: {what}")
 
 
-def _vec3(path: Path, value: Any, where: str) -> np.ndarray:
+def _vec3(path: Path, value: Any, where: str) -> NDArray[np.float64]:
     if not (isinstance(value, (list, tuple)) and len(value) == 3 and
             all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value)):
         raise _fail(path, f"{where} must be a list of 3 numbers, got {str(value)[:60]}")
@@ -125,11 +209,30 @@ def _vec3(path: Path, value: Any, where: str) -> np.ndarray:
 
 
 def read_rig_document(path: str | Path) -> dict:
-    """Read and check a rig.json; returns the document with numpy positions.
+    """Read and check a rig.json.
 
-    Refuses with one-line RigFileError: unreadable JSON, another format, a newer version,
-    missing or mistyped fields, unknown names, non-finite numbers, parents that are not the
-    fixed tree.
+    Parameters
+    ----------
+    path : str or Path
+        A ``NAME.rig.json`` (any version up to :data:`VERSION`).
+
+    Returns
+    -------
+    dict
+        ``version``, ``source`` (as in the file), ``units``; ``frame`` (a Frame, None for a
+        file without one); ``landmarks``: name -> (position (3,) float64, source,
+        confidence); ``joints``: name -> (3,) float64 (empty or all 19); ``planes``: a list of
+        (joint, kind, origin (3,) float64, normal (3,) float64); ``skin`` (the skin's file
+        name, or None); ``warnings`` (a tuple of QAWarning, () without any).  Positions are
+        in the source scan's frame and units, as in the file.
+
+    Raises
+    ------
+    ScanFileNotFound
+        For a missing file.
+    RigFileError
+        One line, for unreadable JSON, another format, a newer version, missing or mistyped
+        fields, unknown names, non-finite numbers, or parents that are not the fixed tree.
     """
     path = Path(path)
     if not path.exists():
@@ -236,7 +339,26 @@ def _read_warnings(path: Path, value: Any) -> tuple[QAWarning, ...]:
 
 
 def scan_path_of(rig_path: str | Path, doc: Mapping) -> Path:
-    """The scan a rig.json was made from: its source.file, relative to the rig's folder."""
+    """The scan a rig.json was made from.
+
+    Parameters
+    ----------
+    rig_path : str or Path
+        The rig.json's path.
+    doc : mapping
+        Its document (:func:`read_rig_document`).
+
+    Returns
+    -------
+    Path
+        Its ``source.file``, relative to the rig's folder (or absolute); failing that, a
+        file of that name beside the rig.
+
+    Raises
+    ------
+    ScanFileNotFound
+        When neither exists (or the document names no scan).
+    """
     rp = Path(rig_path)
     f = Path(doc["source"].get("file", ""))
     cand = f if f.is_absolute() else rp.parent / f
@@ -250,6 +372,27 @@ def scan_path_of(rig_path: str | Path, doc: Mapping) -> Path:
 
 
 def load_skin(path: str | Path, n_vertices: int) -> Skin:
+    """Read a ``NAME.skin.npz`` written by :func:`save_rig`.
+
+    Parameters
+    ----------
+    path : str or Path
+        The skin file.
+    n_vertices : int
+        The scan's vertex count, which the skin must fit.
+
+    Returns
+    -------
+    Skin
+        The skin.
+
+    Raises
+    ------
+    ScanFileNotFound
+        For a missing file.
+    RigFileError
+        For a file that is not a scanrig skin, or one that does not fit the scan.
+    """
     path = Path(path)
     if not path.exists():
         raise ScanFileNotFound(f"skin file not found: {path}")
@@ -266,7 +409,25 @@ def load_skin(path: str | Path, n_vertices: int) -> Skin:
 
 
 def load_rig(path: str | Path) -> Rig:
-    """A saved rig as a :class:`Rig` (internal frame), from its rig.json, skin and scan."""
+    """Load a saved rig from its rig.json, its skin and its scan.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``NAME.rig.json``; its skin and its scan are found from it.
+
+    Returns
+    -------
+    Rig
+        The rig in the internal frame; the bone tails rebuilt from its joints and landmarks.
+
+    Raises
+    ------
+    ScanFileNotFound
+        For a missing rig.json, skin or scan.
+    RigFileError
+        For a malformed rig.json or skin, or one with no ``frame`` or ``skin`` field.
+    """
     from scanrig.io.mesh import file_sha256, load_mesh
     path = Path(path)
     doc = read_rig_document(path)
@@ -291,12 +452,31 @@ def load_rig(path: str | Path) -> Rig:
 
 
 def read_landmark_file(path: str | Path, *, expect_units: str | None = None
-                       ) -> dict[str, np.ndarray]:
-    """Landmarks given by hand: ``{"landmarks": {name: {"position": [x, y, z]}}}`` (a rig.json
-    works too) or a 3D Slicer ``.mrk.json``; positions in the scan's own frame and units.
+                       ) -> dict[str, NDArray[np.float64]]:
+    """Read landmarks given by hand.
 
-    expect_units : the scan's units; a file that states other units (a .mrk.json's
-    ``coordinateUnits``, a rig.json's ``units``) is refused rather than misread.
+    Parameters
+    ----------
+    path : str or Path
+        ``{"landmarks": {name: {"position": [x, y, z]}}}`` (a rig.json works too; a bare
+        ``[x, y, z]`` per name is accepted) or a 3D Slicer ``.mrk.json``; positions in the
+        scan's own frame and units.
+    expect_units : str, optional
+        The scan's units; a file that states other units (a .mrk.json's
+        ``coordinateUnits``, a rig.json's ``units``) is refused rather than misread.
+
+    Returns
+    -------
+    dict of str to (3,) float64
+        Landmark name -> position, in the scan's own frame and units.
+
+    Raises
+    ------
+    ScanFileNotFound
+        For a missing file.
+    RigFileError
+        For a file that is not such a landmark file, units other than ``expect_units``, or
+        unknown landmark names.
     """
     path = Path(path)
     if not path.exists():

@@ -444,17 +444,17 @@ def test_lod_mesh_keeps_every_bone(tmp_path: Path, target: int) -> None:
 
 
 def test_lod_repair_gives_a_lost_bone_a_vertex() -> None:
-    from scanrig.io.lod import _keep_every_bone
+    from scanrig.io.lod import keep_every_bone
     full = np.array([[0.0, 0, 0], [0.1, 0, 0], [1.0, 0, 0], [1.1, 0, 0]])
     bones = np.array([[0, 0], [1, 0], [2, 0], [0, 0]])
     weights = np.array([[1.0, 0], [1.0, 0], [1.0, 0], [1.0, 0]])
     lod = np.array([[0.0, 0, 0], [0.04, 0, 0], [1.0, 0, 0]])
     nearest = np.array([0, 0, 2])                         # bone 1 has no simplified vertex
-    assert _keep_every_bone(lod, full, bones, weights, nearest).tolist() == [0, 1, 2]
+    assert keep_every_bone(lod, full, bones, weights, nearest).tolist() == [0, 1, 2]
     # the closest simplified vertex is the only one of bone 0: the next closest gives way
     lod = np.array([[0.0, 0, 0], [0.6, 0, 0], [1.0, 0, 0]])
     nearest = np.array([0, 2, 2])
-    assert _keep_every_bone(lod, full, bones, weights, nearest).tolist() == [0, 1, 2]
+    assert keep_every_bone(lod, full, bones, weights, nearest).tolist() == [0, 1, 2]
 
 
 def test_lod_keeps_small_regions_of_a_hard_labelled_scan() -> None:

@@ -218,9 +218,10 @@ def test_record_walkers_agree(seed):
     size_at[starts] = sizes
 
     def walk_every(count, limit, step):
-        return meshio._walk_every(count, limit, lambda p: np.minimum(step(p), limit + 1))
+        return meshio.walk_records_exhaustively(count, limit,
+                                                lambda p: np.minimum(step(p), limit + 1))
 
-    for walk in (meshio._walk, walk_every):
+    for walk in (meshio.walk_records, walk_every):
         for limit in (total, total + int(rng.integers(1, 40))):
             found, end = walk(len(sizes), limit, lambda p: p + size_at[p])
             np.testing.assert_array_equal(found, starts)
@@ -551,8 +552,8 @@ def test_dense_scan_uses_the_fast_path(tmp_path, monkeypatch):
     def counted_walk(*args, **kwargs):
         walks.append(args[0])
         return walk(*args, **kwargs)
-    walk = meshio._walk
-    monkeypatch.setattr(meshio, "_walk", counted_walk)
+    walk = meshio.walk_records
+    monkeypatch.setattr(meshio, "walk_records", counted_walk)
     v, f = load_mesh(SCANS / "adult_male_dense.ply")
     assert len(f) == 394276 and walks == []
     # the same reader on polygons of mixed sizes has to walk, so the counter does count
