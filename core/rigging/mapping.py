@@ -6,7 +6,9 @@ Planes (the paper's section 6):
 - ``shoulder``: at the shoulder, the plane through the armpit landmark and the acromion,
   facing along the upper arm;
 - ``three_fifths``: between the chest and each shoulder, at 3/5 of the way from the chest
-  (upper trunk joint) to the shoulder joint, normal along that line.
+  (upper trunk joint) to the shoulder joint, normal along that line;
+- ``midline``: the body's mid-sagittal plane through the hips joint, which keeps each thigh
+  region on its own side.
 
 Regions are grown over the simplified mesh's connectivity from the hands and feet upward;
 a region never crosses the plane that bounds it towards its parent.
@@ -17,11 +19,16 @@ from typing import Mapping
 
 import numpy as np
 import scipy.sparse as sp
+from numpy.typing import ArrayLike, NDArray
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from scanrig.rig import Plane
 from scanrig.skeleton_def import JOINT_INDEX, JOINT_NAMES, JOINT_PARENT
+
+__all__ = ["PLANE_JOINTS", "GROW_ORDER", "PLANE_REGIONS", "TRUNK_REGIONS", "plane_for",
+           "midline_plane", "all_planes", "vertex_adjacency", "main_component", "region_seeds",
+           "forbidden_masks", "grow_regions", "bone_coordinates"]
 
 #: the joints that carry a separating plane: every joint but the root.  The plane at a joint
 #: bounds that joint's own region (its bone) towards the parent region.
@@ -36,17 +43,30 @@ GROW_ORDER: tuple[str, ...] = (
 PLANE_REGIONS: dict[str, tuple[str, ...]] = {j: (j, JOINT_PARENT[j]) for j in PLANE_JOINTS}
 
 
-def _unit(v: np.ndarray) -> np.ndarray:
+def _unit(v: NDArray[np.float64]) -> NDArray[np.float64]:
     n = np.linalg.norm(v)
     return v / n if n > 1e-12 else v
 
 
-def plane_for(joint: str, joints: np.ndarray, tails: np.ndarray,
-              landmarks: Mapping[str, np.ndarray]) -> Plane:
-    """The separating plane at ``joint`` (see the module docstring for the kinds).
+def plane_for(joint: str, joints: NDArray[np.float64], tails: NDArray[np.float64],
+              landmarks: Mapping[str, ArrayLike]) -> Plane:
+    """The separating plane at a joint (see the module docstring for the kinds).
 
-    joints, tails : (19, 3) float64; landmarks : name -> (3,) internal.
-    The normal points towards the distal (child) region.
+    Parameters
+    ----------
+    joint : str
+        A joint in PLANE_JOINTS: an upper arm gets a ``shoulder`` plane, a shoulder a
+        ``three_fifths`` plane, every other joint a ``bisector`` (at a thigh, of the thigh
+        and the trunk's downward direction).
+    joints, tails : (19, 3) float64
+        Joint positions and bone tails in JOINT_NAMES order, internal frame.
+    landmarks : mapping of str to (3,) float64
+        Internal frame; the upper arm's plane uses that side's armpit and acromion.
+
+    Returns
+    -------
+    Plane
+        Its normal points towards the distal (child) region.
     """
     j = JOINT_INDEX[joint]
     p = joints[j]
@@ -78,24 +98,63 @@ def plane_for(joint: str, joints: np.ndarray, tails: np.ndarray,
     return Plane(joint, "bisector", p, n)
 
 
-def midline_plane(side: str, joints: np.ndarray) -> Plane:
-    """The body's mid-sagittal plane through the hips joint, facing ``side``'s leg."""
+def midline_plane(side: str, joints: NDArray[np.float64]) -> Plane:
+    """The body's mid-sagittal plane through the hips joint, facing one leg.
+
+    Parameters
+    ----------
+    side : str
+        ``"left"`` (normal +X) or ``"right"`` (normal -X).
+    joints : (19, 3) float64
+        Joint positions in JOINT_NAMES order.
+
+    Returns
+    -------
+    Plane
+        Kind ``midline``, named by that side's thigh joint.
+    """
     sign = 1.0 if side == "left" else -1.0
     return Plane(f"{side}_thigh", "midline", joints[JOINT_INDEX["hips"]], np.array([sign, 0.0, 0.0]))
 
 
-def all_planes(joints: np.ndarray, tails: np.ndarray,
-               landmarks: Mapping[str, np.ndarray]) -> dict[str, Plane]:
-    """joint -> Plane for every joint that bounds a region, plus ``"left_midline"`` and
-    ``"right_midline"`` that keep each thigh on its own side."""
+def all_planes(joints: NDArray[np.float64], tails: NDArray[np.float64],
+               landmarks: Mapping[str, ArrayLike]) -> dict[str, Plane]:
+    """Every separating plane of a skeleton.
+
+    Parameters
+    ----------
+    joints, tails : (19, 3) float64
+        Joint positions and bone tails in JOINT_NAMES order, internal frame.
+    landmarks : mapping of str to (3,) float64
+        Internal frame (see :func:`plane_for`).
+
+    Returns
+    -------
+    dict of str to Plane
+        Joint -> its plane for every joint that bounds a region (PLANE_JOINTS), plus
+        ``"left_midline"`` and ``"right_midline"`` that keep each thigh on its own side.
+    """
     out = {j: plane_for(j, joints, tails, landmarks) for j in PLANE_JOINTS}
     for side in ("left", "right"):
         out[f"{side}_midline"] = midline_plane(side, joints)
     return out
 
 
-def vertex_adjacency(n_vertices: int, faces: np.ndarray) -> sp.csr_matrix:
-    """(n, n) symmetric boolean adjacency of a triangle mesh."""
+def vertex_adjacency(n_vertices: int, faces: ArrayLike) -> sp.csr_matrix:
+    """The vertex adjacency of a triangle mesh.
+
+    Parameters
+    ----------
+    n_vertices : int
+        n, the number of vertices.
+    faces : (m, 3) int64
+        Triangle vertex indices.
+
+    Returns
+    -------
+    scipy.sparse.csr_matrix
+        (n, n) symmetric boolean: True where an edge joins two vertices.
+    """
     f = np.asarray(faces, dtype=np.int64)
     r = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
     c = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
@@ -103,9 +162,21 @@ def vertex_adjacency(n_vertices: int, faces: np.ndarray) -> sp.csr_matrix:
     return a.tocsr()
 
 
-def main_component(adjacency: sp.csr_matrix) -> np.ndarray:
-    """(n,) bool vertices of the largest connected piece (seeds go there, not onto loose
-    fragments such as the inside of the mouth)."""
+def main_component(adjacency: sp.csr_matrix) -> NDArray[np.bool_]:
+    """The vertices of a mesh's largest connected piece.
+
+    Seeds go there, not onto loose fragments such as the inside of the mouth.
+
+    Parameters
+    ----------
+    adjacency : (n, n) scipy.sparse.csr_matrix
+        From :func:`vertex_adjacency`.
+
+    Returns
+    -------
+    (n,) bool
+        True on the largest connected piece.
+    """
     _, comp = connected_components(adjacency, directed=False)
     return comp == np.argmax(np.bincount(comp))
 
@@ -115,14 +186,27 @@ def main_component(adjacency: sp.csr_matrix) -> np.ndarray:
 TRUNK_REGIONS: tuple[str, ...] = ("hips", "lowertrunk", "uppertrunk", "neck")
 
 
-def region_seeds(vertices: np.ndarray, joints: np.ndarray, tails: np.ndarray,
-                 allowed: np.ndarray | None = None) -> np.ndarray:
-    """(19, 3) int64 seed vertices per region, -1 where there is none.
+def region_seeds(vertices: NDArray[np.float64], joints: NDArray[np.float64],
+                 tails: NDArray[np.float64], allowed: NDArray[np.bool_] | None = None
+                 ) -> NDArray[np.int64]:
+    """The seed vertices each region grows from.
 
-    Column 0: the vertex nearest to the bone's middle (for hands, feet and head: nearest to
-    3/4 of the way to the tail); for TRUNK_REGIONS, columns 1 and 2 are the front-most and
-    back-most midline vertices at the bone's middle.  Only ``allowed`` vertices ((n,) bool,
-    e.g. :func:`main_component`) are used.
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        The mesh regions are grown on, internal frame.
+    joints, tails : (19, 3) float64
+        Joint positions and bone tails in JOINT_NAMES order.
+    allowed : (n,) bool, optional
+        The vertices a seed may be (e.g. :func:`main_component`); all of them by default.
+
+    Returns
+    -------
+    (19, 3) int64
+        Seed vertices per region, -1 where there is none.  Column 0: the vertex nearest to
+        the bone's middle (for hands, feet and head: nearest to 3/4 of the way to the tail);
+        for TRUNK_REGIONS, columns 1 and 2 are the front-most and back-most midline vertices
+        (within 4 cm of the bone's x) at the bone's middle.
     """
     cand = np.arange(len(vertices)) if allowed is None else np.flatnonzero(allowed)
     tree = cKDTree(vertices[cand])
@@ -145,12 +229,20 @@ def region_seeds(vertices: np.ndarray, joints: np.ndarray, tails: np.ndarray,
     return out
 
 
-def forbidden_masks(vertex_parts: np.ndarray) -> dict[str, np.ndarray]:
-    """Region -> (n,) bool vertices it may not take, from the segmentation's body parts.
+def forbidden_masks(vertex_parts: NDArray[np.int8]) -> dict[str, NDArray[np.bool_]]:
+    """The vertices each limb region may not take, from the body parts.
 
-    vertex_parts : (n,) int8 index into medial_axis.PARTS, -1 where the slices did not
-    decide (around the joints that join parts).  A limb region never takes a vertex that the
-    slices put on the trunk, another limb or the other side.
+    Parameters
+    ----------
+    vertex_parts : (n,) int8
+        Index into medial_axis.PARTS per vertex, -1 where it was not decided (around the
+        joints that join parts).
+
+    Returns
+    -------
+    dict of str to (n,) bool
+        Limb region -> the vertices it may not take: an arm region never takes a vertex put
+        on the trunk, another limb or the other side; a leg region may take the trunk's.
     """
     from scanrig.rigging.medial_axis import PARTS
     out = {}
@@ -165,23 +257,39 @@ def forbidden_masks(vertex_parts: np.ndarray) -> dict[str, np.ndarray]:
     return out
 
 
-def grow_regions(vertices: np.ndarray, adjacency: sp.csr_matrix, planes: Mapping[str, Plane],
-                 seeds: np.ndarray, *, regions: tuple[str, ...] = GROW_ORDER,
-                 labels: np.ndarray | None = None,
-                 forbidden: Mapping[str, np.ndarray] | None = None,
-                 main: np.ndarray | None = None) -> np.ndarray:
+def grow_regions(vertices: ArrayLike, adjacency: sp.csr_matrix, planes: Mapping[str, Plane],
+                 seeds: NDArray[np.int64], *, regions: tuple[str, ...] = GROW_ORDER,
+                 labels: NDArray[np.int16] | None = None,
+                 forbidden: Mapping[str, NDArray[np.bool_]] | None = None,
+                 main: NDArray[np.bool_] | None = None) -> NDArray[np.int16]:
     """Label every vertex with the region that reaches it first, never across a plane.
 
-    vertices  : (n, 3) float64 (the simplified mesh); adjacency : (n, n) csr.
-    planes    : joint -> Plane; seeds : (19,) or (19, k) int64 seed vertices per region
-                (see :func:`region_seeds`; -1 for none): a region takes the pieces of its free
-                vertices that hold its seeds.
-    regions   : which regions to (re)grow, in GROW_ORDER; the others keep ``labels``.
-    labels    : (n,) int16 current labels (needed when regrowing a subset).
-    forbidden : region -> (n,) bool vertices it may not take (see :func:`forbidden_masks`).
-    main      : (n,) bool vertices a seed may sit on (see :func:`main_component`).
-    Returns (n,) int16 labels; every vertex connected to a seed gets a region, the rest
-    (loose pieces) go to the region of the nearest labelled vertex.
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        The simplified mesh's vertices.
+    adjacency : (n, n) scipy.sparse.csr_matrix
+        Its adjacency (:func:`vertex_adjacency`).
+    planes : mapping of str to Plane
+        Joint -> Plane (:func:`all_planes`, with the midline planes).
+    seeds : (19,) or (19, k) int64
+        Seed vertices per region (:func:`region_seeds`; -1 for none): a region takes the
+        pieces of its free vertices that hold its seeds.
+    regions : tuple of str
+        Which regions to (re)grow, in GROW_ORDER; the others keep ``labels``.
+    labels : (n,) int16, optional
+        The current labels, needed when regrowing a subset (not changed); without them
+        every vertex starts unlabelled.
+    forbidden : mapping of str to (n,) bool, optional
+        Region -> the vertices it may not take (:func:`forbidden_masks`).
+    main : (n,) bool, optional
+        The vertices a seed may sit on (:func:`main_component`).
+
+    Returns
+    -------
+    (n,) int16
+        Labels (indices into JOINT_NAMES): every vertex connected to a seed gets a region,
+        the rest (loose pieces) go to the region of the nearest labelled vertex.
     """
     V = np.asarray(vertices, dtype=np.float64)
     n = len(V)
@@ -226,14 +334,29 @@ def grow_regions(vertices: np.ndarray, adjacency: sp.csr_matrix, planes: Mapping
     return lab
 
 
-def bone_coordinates(vertices: np.ndarray, region: np.ndarray, joints: np.ndarray,
-                     tails: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(u, r, theta) of each vertex about its region's bone.
+def bone_coordinates(vertices: NDArray[np.float64], region: NDArray[np.integer],
+                     joints: NDArray[np.float64], tails: NDArray[np.float64]
+                     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """The (u, r, theta) of each vertex about its region's bone.
 
-    vertices : (n, 3) float64; region : (n,) int (-1 for none: zeros).
-    u : position along the bone (0 at the joint, 1 at the tail); r : distance from the bone
-    line; theta : angle about the bone from the reference direction (the +Z (forward)
-    axis made perpendicular to the bone, or +Y for bones along Z).
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        Internal frame.
+    region : (n,) int
+        Index into JOINT_NAMES per vertex, -1 for none (its coordinates are zeros).
+    joints, tails : (19, 3) float64
+        Joint positions and bone tails in JOINT_NAMES order.
+
+    Returns
+    -------
+    u : (n,) float64
+        Position along the bone: 0 at the joint, 1 at the tail.
+    r : (n,) float64
+        Distance from the bone's line, metres.
+    theta : (n,) float64
+        Angle about the bone, radians, from the reference direction (the +Z (forward) axis
+        made perpendicular to the bone, or +Y for bones along Z).
     """
     reg = np.where(region >= 0, region, 0)
     a = joints[reg]

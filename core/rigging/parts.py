@@ -16,17 +16,21 @@ from __future__ import annotations
 from typing import Mapping
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from scanrig.skeleton_def import JOINT_INDEX
 
+__all__ = ["PARTS", "CLEAR_RATIO", "part_radii", "vertex_parts"]
+
+#: the body parts, in the order :func:`vertex_parts` numbers them
 PARTS: tuple[str, ...] = ("trunk", "left_arm", "right_arm", "left_leg", "right_leg")
 #: a vertex is given to its nearest part only when the next part is this much farther
 #: (in radii); 1.3 leaves about a radius-wide undecided band between parts that touch
 CLEAR_RATIO = 1.3
 
 
-def _chain(joints: np.ndarray, landmarks: Mapping[str, np.ndarray]
-           ) -> list[tuple[int, np.ndarray, np.ndarray, str, str]]:
+def _chain(joints: NDArray[np.float64], landmarks: Mapping[str, ArrayLike]
+           ) -> list[tuple[int, NDArray[np.float64], NDArray[np.float64], str, str]]:
     """(part index, segment start, segment end, radius key at start, at end) per segment."""
     J = {n: joints[i] for n, i in JOINT_INDEX.items()}
     L = {k: np.asarray(v, float) for k, v in landmarks.items()}
@@ -49,11 +53,24 @@ def _chain(joints: np.ndarray, landmarks: Mapping[str, np.ndarray]
 
 
 def part_radii(record: Mapping[str, tuple], height: float) -> dict[str, float]:
-    """Radius per chain end from the cross-sections the skeleton measured.
+    """The radius at each end of the parts' bone segments, from the skeleton's sections.
 
-    record : joint -> (kind, base, scale (width, stature, depth), sign) as filled by
-             :func:`scanrig.rigging.skeleton.place_joints`; height : stature in metres.
-    Missing or degenerate sections fall back to typical fractions of stature.
+    Parameters
+    ----------
+    record : mapping of str to tuple
+        Joint -> (kind, base, scale (width, stature, depth), sign), as filled by
+        :func:`scanrig.rigging.skeleton.place_joints`.
+    height : float
+        Stature in metres.
+
+    Returns
+    -------
+    dict of str to float
+        Radius key (``"waist"``, ``"chest"``, ``"neck"``, ``"head"``, and per side
+        ``upperarm``, ``elbow``, ``wrist``, ``thigh``, ``knee``, ``ankle``) -> metres: a
+        quarter of the section's width plus depth.  Missing or degenerate sections, and the
+        joints placed by a shoulder, pelvis or clavicle rule, fall back to typical fractions
+        of the stature; the head is always 0.06 of it.
     """
     def r(joint: str, default: float) -> float:
         item = record.get(joint)
@@ -78,12 +95,27 @@ def part_radii(record: Mapping[str, tuple], height: float) -> dict[str, float]:
     return out
 
 
-def vertex_parts(vertices: np.ndarray, joints: np.ndarray, landmarks: Mapping[str, np.ndarray],
-                 radii: Mapping[str, float]) -> np.ndarray:
-    """(n,) int8 body part of each vertex (index into PARTS), -1 where it is not clear.
+def vertex_parts(vertices: ArrayLike, joints: NDArray[np.float64],
+                 landmarks: Mapping[str, ArrayLike], radii: Mapping[str, float]
+                 ) -> NDArray[np.int8]:
+    """The body part of each vertex: the part it is nearest to in units of its radius.
 
-    vertices : (n, 3) float64; joints : (19, 3) float64; landmarks : name -> (3,);
-    radii : from :func:`part_radii`.
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        Internal frame.
+    joints : (19, 3) float64
+        In JOINT_NAMES order.
+    landmarks : mapping of str to (3,) float64
+        Landmark positions; ``head_top`` and the fingertips and toes end the leaf segments.
+    radii : mapping of str to float
+        From :func:`part_radii`.
+
+    Returns
+    -------
+    (n,) int8
+        Index into PARTS, -1 where it is not clear (the next part is less than
+        CLEAR_RATIO times farther).
     """
     V = np.asarray(vertices, dtype=np.float64)
     best = np.full((len(V), len(PARTS)), np.inf)
