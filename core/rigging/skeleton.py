@@ -28,11 +28,14 @@ from dataclasses import dataclass
 from typing import Mapping
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from scanrig.rigging.sections import BodySurface, Section
 from scanrig.skeleton_def import BONE_TAIL, JOINT_INDEX, JOINT_NAMES
 
-
+__all__ = ["OFFSET_KINDS", "STATURE_SCALED", "JointConstants", "CONSTANTS", "RAISED_DEG",
+           "MAX_DIAMETER", "JOINT_LANDMARKS", "joints_using", "arm_is_raised", "shoulder_joint",
+           "thigh_axis", "hip_base", "place_joints", "bone_tails", "medial_axes"]
 
 #: the joint kinds that carry a fitted offset, and what scales each offset component:
 #: (lateral, up, forward) as fractions of (the section's width, the stature, the section's
@@ -48,24 +51,29 @@ STATURE_SCALED: frozenset[str] = frozenset({"shoulder", "shoulder_raised", "pelv
 class JointConstants:
     """The numbers the joint rules use (see the module docstring).
 
-    offsets : kind -> (lateral, up, forward) offset of the joint from the rule's base point,
-              as fractions of (width, stature, depth) of the cross-section the rule measured
-              (of the stature for the kinds in STATURE_SCALED); lateral is mirrored per side.
-              Fitted by ``scripts/fit_joint_offsets.py`` on the ten plain reference scans
-              (adult_male, adult_female, child, older_heavy_female, tall_muscular_tpose,
-              thin_female_metres_yup, male_floor_outliers_yaw30, female_arms_close,
-              adult_male_dense, male_hair_hole_seams) and checked on the other ten.
-              'shoulder_raised' (an upper arm over RAISED_DEG from vertical) rests on the one
-              raised-arm scan among them, tall_muscular_tpose: a weak fit, checked on the
-              sample re-posed by its own rig (tests/core/test_pipeline.py).
-    shoulder_cap_top, shoulder_cap_side : metres for a 1.7 m body (scaled with stature to
-              the power 0.3): the humeral head's radius plus the deltoid's thickness, under
-              the top and inside the side of the shoulder (Veeger 2000: humeral head radius
-              about 23 mm; deltoid 20-35 mm).
-    neck_above_acromion : the lowest the neck joint goes, above the acromions' mean height
-              (fraction of stature; fitted with the offsets)
-    head_on_neck_to_top : the skull base's place between the neck joint and the head top
-              (Drillis & Contini: chin 0.870 H, shoulder 0.818 H, head top 1.0 H).
+    Parameters
+    ----------
+    offsets : tuple of (str, (float, float, float))
+        Kind (OFFSET_KINDS) -> (lateral, up, forward) offset of the joint from the rule's
+        base point, as fractions of (width, stature, depth) of the cross-section the rule
+        measured (of the stature for the kinds in STATURE_SCALED); lateral is mirrored per
+        side.  Fitted by ``scripts/fit_joint_offsets.py`` on the ten plain reference scans
+        (adult_male, adult_female, child, older_heavy_female, tall_muscular_tpose,
+        thin_female_metres_yup, male_floor_outliers_yaw30, female_arms_close,
+        adult_male_dense, male_hair_hole_seams) and checked on the other ten.
+        'shoulder_raised' (an upper arm over RAISED_DEG from vertical) rests on the one
+        raised-arm scan among them, tall_muscular_tpose: a weak fit, checked on the sample
+        re-posed by its own rig (tests/core/test_pipeline.py).
+    shoulder_cap_top, shoulder_cap_side : float
+        Metres for a 1.7 m body (scaled with stature to the power 0.3): the humeral head's
+        radius plus the deltoid's thickness, under the top and inside the side of the
+        shoulder (Veeger 2000: humeral head radius about 23 mm; deltoid 20-35 mm).
+    head_on_neck_to_top : float
+        The skull base's place between the neck joint and the head top (Drillis & Contini:
+        chin 0.870 H, shoulder 0.818 H, head top 1.0 H).
+    neck_above_acromion : float
+        The lowest the neck joint goes, above the acromions' mean height (fraction of
+        stature; fitted with the offsets).
     """
     offsets: tuple[tuple[str, tuple[float, float, float]], ...] = (
         ("shoulder", (0.0006, -0.0018, 0.0019)),
@@ -87,10 +95,23 @@ class JointConstants:
     head_on_neck_to_top: float = 0.393
     neck_above_acromion: float = 0.0168
 
-    def offset(self, kind: str) -> np.ndarray:
+    def offset(self, kind: str) -> NDArray[np.float64]:
+        """The offset of one joint kind.
+
+        Parameters
+        ----------
+        kind : str
+            One of OFFSET_KINDS (KeyError otherwise).
+
+        Returns
+        -------
+        (3,) float64
+            (lateral, up, forward), as fractions (see :class:`JointConstants`).
+        """
         return np.asarray(dict(self.offsets)[kind], dtype=np.float64)
 
 
+#: the constants in use: the fitted and cited values above
 CONSTANTS = JointConstants()
 
 #: an upper arm farther than this from hanging straight down is cut square to its axis
@@ -126,11 +147,22 @@ for _s in ("left", "right"):
 
 
 def joints_using(landmark: str) -> frozenset[str]:
-    """Names of the joints that depend on ``landmark``."""
+    """The joints that depend on a landmark.
+
+    Parameters
+    ----------
+    landmark : str
+        A landmark name.
+
+    Returns
+    -------
+    frozenset of str
+        The joints whose JOINT_LANDMARKS name it (empty for an unknown name or a toe).
+    """
     return frozenset(j for j, lms in JOINT_LANDMARKS.items() if landmark in lms)
 
 
-def _unit(v: np.ndarray) -> np.ndarray:
+def _unit(v: NDArray[np.float64]) -> NDArray[np.float64]:
     n = float(np.linalg.norm(v))
     return v / n if n > 1e-12 else v
 
@@ -139,8 +171,21 @@ def _sign(side: str) -> float:
     return 1.0 if side == "left" else -1.0
 
 
-def arm_is_raised(landmarks: Mapping[str, np.ndarray], side: str) -> bool:
-    """Whether the upper arm (acromion -> elbow) is farther than RAISED_DEG from vertical."""
+def arm_is_raised(landmarks: Mapping[str, ArrayLike], side: str) -> bool:
+    """Whether an upper arm (acromion -> elbow) is farther than RAISED_DEG from hanging down.
+
+    Parameters
+    ----------
+    landmarks : mapping of str to (3,) float64
+        Internal frame; that side's acromion and elbow are used.
+    side : str
+        ``"left"`` or ``"right"``.
+
+    Returns
+    -------
+    bool
+        True for a raised arm.
+    """
     d = _unit(np.asarray(landmarks[f"{side}_elbow"], float)
               - np.asarray(landmarks[f"{side}_acromion"], float))
     return float(np.degrees(np.arccos(np.clip(-d[1], -1.0, 1.0)))) > RAISED_DEG
@@ -162,14 +207,30 @@ def _centre_or(s: Section, fallback: np.ndarray) -> tuple[np.ndarray, float, flo
     return np.array(s.centre), s.width, s.depth
 
 
-def shoulder_joint(body: BodySurface, landmarks: Mapping[str, np.ndarray], side: str,
-                   c: JointConstants = CONSTANTS) -> np.ndarray:
+def shoulder_joint(body: BodySurface, landmarks: Mapping[str, ArrayLike], side: str,
+                   c: JointConstants = CONSTANTS) -> NDArray[np.float64]:
     """The gleno-humeral joint centre from the acromion, the armpit and the elbow.
 
     A hanging arm: a cap depth under the top of the shoulder above the acromion and a cap
     depth inside the shoulder's side at that height.  A raised arm: the point of the upper
     arm's axis (the centres of its sections square to it between armpit and elbow) nearest
-    the acromion.
+    the acromion (the armpit-acromion midpoint when fewer than two sections are found).
+
+    Parameters
+    ----------
+    body : BodySurface
+        The scan's cross-sections.
+    landmarks : mapping of str to (3,) float64
+        Internal frame; that side's acromion, armpit and elbow are used.
+    side : str
+        ``"left"`` or ``"right"``.
+    c : JointConstants
+        The cap depths (``shoulder_cap_top``, ``shoulder_cap_side``).
+
+    Returns
+    -------
+    (3,) float64
+        The joint's base point, before the fitted shoulder offset.
     """
     L = {k: np.asarray(v, float) for k, v in landmarks.items()}
     sign = _sign(side)
@@ -211,14 +272,32 @@ def shoulder_joint(body: BodySurface, landmarks: Mapping[str, np.ndarray], side:
     return mid + d * float((acro - mid) @ d)
 
 
-def thigh_axis(body: BodySurface, landmarks: Mapping[str, np.ndarray], side: str
-               ) -> tuple[np.ndarray, np.ndarray, float, float]:
-    """The upper thigh's axis: least-squares line through its section centres in the upper
-    half of the thigh, on its own side of the crotch (from the crotch and hip landmarks only,
-    so a knee edit does not move the hip).
+def thigh_axis(body: BodySurface, landmarks: Mapping[str, ArrayLike], side: str
+               ) -> tuple[NDArray[np.float64], NDArray[np.float64], float, float]:
+    """The upper thigh's axis, from the crotch and hip landmarks only.
 
-    Returns (point (3,) on the axis at the crotch's height, unit direction (3,) upward,
-    median width, median depth of those sections).
+    The least-squares line through the thigh's section centres in its upper half, on its own
+    side of the crotch; a knee edit therefore does not move the hip.
+
+    Parameters
+    ----------
+    body : BodySurface
+        The scan's cross-sections.
+    landmarks : mapping of str to (3,) float64
+        Internal frame; the crotch and that side's hip are used.
+    side : str
+        ``"left"`` or ``"right"``.
+
+    Returns
+    -------
+    point : (3,) float64
+        On the axis, at the crotch's height.
+    direction : (3,) float64
+        Unit, upward.
+    width, depth : float
+        The median width and depth of those sections, metres.
+        With fewer than 3 sections: the point halfway from the crotch to the hip landmark,
+        +Y, and 0.1 of the stature for both.
     """
     L = {k: np.asarray(v, float) for k, v in landmarks.items()}
     sign = _sign(side)
@@ -251,14 +330,34 @@ def thigh_axis(body: BodySurface, landmarks: Mapping[str, np.ndarray], side: str
     return at, d, float(w), float(dep)
 
 
-def hip_base(body: BodySurface, landmarks: Mapping[str, np.ndarray], side: str
-             ) -> tuple[np.ndarray, float, float]:
-    """Base point and scales of the hip joint rule: the pelvis's midline (halfway between
-    the hip landmarks) at the hip landmark's height, front-to-back at the thigh's axis just
-    below the crotch; scales are the half pelvic width (midline to this side's hip
-    landmark) and the thigh's depth.  The fitted 'hip' offset then puts the joint a fraction
-    of the pelvic width out from the midline, as the hip-joint-centre regressions from
-    pelvic width do (Bell 1990, Harrington 2007), and behind the thigh's flesh."""
+def hip_base(body: BodySurface, landmarks: Mapping[str, ArrayLike], side: str
+             ) -> tuple[NDArray[np.float64], float, float]:
+    """The base point and scales of the hip joint rule.
+
+    The fitted 'hip' offset then puts the joint a fraction of the pelvic width out from the
+    midline, as the hip-joint-centre regressions from pelvic width do (Bell 1990,
+    Harrington 2007), and behind the thigh's flesh.
+
+    Parameters
+    ----------
+    body : BodySurface
+        The scan's cross-sections.
+    landmarks : mapping of str to (3,) float64
+        Internal frame; the crotch and both hips are used.
+    side : str
+        ``"left"`` or ``"right"``.
+
+    Returns
+    -------
+    base : (3,) float64
+        The pelvis's midline (halfway between the hip landmarks) at this side's hip
+        landmark's height, front-to-back at the thigh's axis just below the crotch
+        (:func:`thigh_axis`).
+    half_width : float
+        The half pelvic width: midline to this side's hip landmark, metres.
+    depth : float
+        The thigh's depth, metres.
+    """
     L = {k: np.asarray(v, float) for k, v in landmarks.items()}
     at, _, _, dep = thigh_axis(body, L, side)
     mid = 0.5 * (L["left_hip"][0] + L["right_hip"][0])
@@ -266,24 +365,40 @@ def hip_base(body: BodySurface, landmarks: Mapping[str, np.ndarray], side: str
     return np.array([mid, L[f"{side}_hip"][1], at[2]]), half, dep
 
 
-def _trunk_band(L: Mapping[str, np.ndarray]) -> tuple[float, float]:
+def _trunk_band(L: Mapping[str, NDArray[np.float64]]) -> tuple[float, float]:
     """The x range of the trunk between the armpits (arms hang outside it)."""
     a, b = L["left_armpit"][0], L["right_armpit"][0]
     return (min(a, b), max(a, b))
 
 
-def place_joints(landmarks: Mapping[str, np.ndarray], body: BodySurface, *,
-                 only: frozenset[str] | None = None, previous: np.ndarray | None = None,
+def place_joints(landmarks: Mapping[str, ArrayLike], body: BodySurface, *,
+                 only: frozenset[str] | None = None,
+                 previous: NDArray[np.float64] | None = None,
                  constants: JointConstants = CONSTANTS,
-                 record: dict | None = None) -> np.ndarray:
+                 record: dict | None = None) -> NDArray[np.float64]:
     """Joint positions from landmark positions and the body's surface.
 
-    landmarks : name -> (3,) float64 internal frame (all of LANDMARK_NAMES)
-    body      : the scan's BodySurface (its cross-sections)
-    only      : recompute just these joints, copying the rest from ``previous`` (19, 3)
-    record    : if given, filled with joint -> (kind, base (3,), scale (3,), sign): the rule's
-                base point and offset scales (for scripts/fit_joint_offsets.py)
-    Returns (19, 3) float64 in JOINT_NAMES order.
+    Parameters
+    ----------
+    landmarks : mapping of str to (3,) float64
+        Internal frame; all of LANDMARK_NAMES.
+    body : BodySurface
+        The scan's cross-sections.
+    only : frozenset of str, optional
+        Recompute just these joints, copying the rest from ``previous``; ignored without
+        ``previous`` (then every joint is computed).
+    previous : (19, 3) float64, optional
+        The joints before this edit (not changed).
+    constants : JointConstants
+        The offsets and cap depths to use.
+    record : dict, optional
+        If given, filled with joint -> (kind, base (3,), scale (3,), sign): the rule's base
+        point and offset scales (for scripts/fit_joint_offsets.py).
+
+    Returns
+    -------
+    (19, 3) float64
+        Joint positions in JOINT_NAMES order, internal frame.
     """
     c = constants
     out = np.array(previous, dtype=np.float64, copy=True) if previous is not None \
@@ -366,17 +481,46 @@ def place_joints(landmarks: Mapping[str, np.ndarray], body: BodySurface, *,
     return out
 
 
-def bone_tails(joints: np.ndarray, landmarks: Mapping[str, np.ndarray]) -> np.ndarray:
-    """(19, 3) float64 end of each bone: its child joint, or the leaf landmark."""
+def bone_tails(joints: NDArray[np.float64], landmarks: Mapping[str, ArrayLike]
+               ) -> NDArray[np.float64]:
+    """The end of each bone: its child joint (BONE_TAIL), or the leaf landmark.
+
+    Parameters
+    ----------
+    joints : (19, 3) float64
+        Joint positions in JOINT_NAMES order.
+    landmarks : mapping of str to (3,) float64
+        At least head_top and the fingertips and toes, in the joints' frame.
+
+    Returns
+    -------
+    (19, 3) float64
+        Bone tails in JOINT_NAMES order.
+    """
     tails = np.zeros_like(joints)
     for n, t in BONE_TAIL.items():
         tails[JOINT_INDEX[n]] = joints[JOINT_INDEX[t]] if t in JOINT_INDEX else np.asarray(landmarks[t], float)
     return tails
 
 
-def medial_axes(joints: np.ndarray, landmarks: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """part -> (k, 3) polyline through the joints of each part (head top -> crotch for the
-    trunk, body -> tip for the limbs), for display."""
+def medial_axes(joints: NDArray[np.float64], landmarks: Mapping[str, ArrayLike]
+                ) -> dict[str, NDArray[np.float64]]:
+    """A polyline through the joints of each body part, for display.
+
+    Parameters
+    ----------
+    joints : (19, 3) float64
+        Joint positions in JOINT_NAMES order.
+    landmarks : mapping of str to (3,) float64
+        head_top, crotch, and the fingertips and toes are used.
+
+    Returns
+    -------
+    dict of str to (k, 3) float64
+        Part (``trunk``, ``left_arm``, ``right_arm``, ``left_leg``, ``right_leg``) -> its
+        polyline: head top -> crotch for the trunk (7 points), body -> tip for the limbs
+        (4 points).
+    """
     J = {n: joints[i] for n, i in JOINT_INDEX.items()}
     L = {k: np.asarray(v, float) for k, v in landmarks.items()}
     out = {"trunk": np.stack([L["head_top"], J["head"], J["neck"], J["uppertrunk"],
