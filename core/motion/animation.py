@@ -23,7 +23,11 @@ from typing import Callable, Mapping
 
 from scanrig.errors import ExportError
 from scanrig.io.bvh import BVHMotion, read_bvh, skeleton_motion, write_bvh
+from scanrig.io.gltf import write_glb
+from scanrig.io.rigfile import load_rig
 from scanrig.motion.retarget import Animation, RestSkeleton, load_joint_map, retarget
+
+__all__ = ["FORMATS", "animation_to_bvh", "animate_command"]
 
 Progress = Callable[[float, str], None] | None
 
@@ -49,7 +53,14 @@ def animation_to_bvh(animation: Animation, skeleton, *, units_per_metre: float =
     Returns
     -------
     BVHMotion
-        See :func:`scanrig.io.bvh.skeleton_motion`.
+        See :func:`scanrig.io.bvh.skeleton_motion`; the frame time is the animation's
+        (1/30 s for a single frame).
+
+    Raises
+    ------
+    ExportError
+        For an animation with no frames, or a rotation order that is not a permutation of
+        XYZ.
     """
     rest = skeleton if isinstance(skeleton, RestSkeleton) else RestSkeleton.from_rig(skeleton)
     if animation.n_frames < 1:
@@ -60,17 +71,6 @@ def animation_to_bvh(animation: Animation, skeleton, *, units_per_metre: float =
                            units_per_metre=units_per_metre, rotation_order=rotation_order)
 
 
-def _load_rig(path: Path):
-    """The one place a rig file is loaded (``scanrig.io.rigfile.load_rig``, the lead's)."""
-    from scanrig.io.rigfile import load_rig
-    return load_rig(path)
-
-
-def _write_glb(path: Path, rig, animation: Animation) -> None:
-    from scanrig.io.gltf import write_glb
-    write_glb(path, rig, animation=animation)
-
-
 def animate_command(rig_path: str | os.PathLike, motion_path: str | os.PathLike,
                     out_path: str | os.PathLike, *, fps: float | None = None,
                     progress: Progress = None,
@@ -78,18 +78,40 @@ def animate_command(rig_path: str | os.PathLike, motion_path: str | os.PathLike,
                     ) -> Path:
     """Retarget a BVH onto a saved rig and write the animated result.
 
-    rig_path    : a rig (anything ``scanrig.io.rigfile.load_rig`` reads)
-    motion_path : a BVH file
-    out_path    : ".bvh" (motion on the scan's skeleton, scan units) or ".glb" (skinned rig
-                  with the motion)
-    fps         : resample to this rate (slerp); None keeps the BVH's rate
-    progress    : optional callback (fraction in [0, 1], text)
-    joint_map   : optional {rig_joint: bvh_joint} (None leaves a rig joint unmapped) for the
-                  BVH joints the name schemes miss: a JSON file's path, or the dict itself
-                  (what the window's Motion panel passes)
-    Returns the written path.  Raises ExportError for an unknown extension, MotionError for
-    a bad BVH or map (naming the rig joints left unmapped and the file's joints),
-    ScanFileNotFound for a missing input.
+    Parameters
+    ----------
+    rig_path : str or os.PathLike
+        A rig (anything :func:`scanrig.io.rigfile.load_rig` reads).
+    motion_path : str or os.PathLike
+        A BVH file.
+    out_path : str or os.PathLike
+        ``.bvh`` (the motion on the scan's skeleton, in the scan's units) or ``.glb`` (the
+        skinned rig with the motion).
+    fps : float, optional
+        Resample to this rate (slerp); None keeps the BVH's rate.
+    progress : callable, optional
+        ``progress(fraction in [0, 1], text)``.
+    joint_map : str, os.PathLike or mapping of str to str or None, optional
+        ``{rig_joint: bvh_joint}`` (None leaves a rig joint unmapped) for the BVH joints the
+        name schemes miss: a JSON file's path, or the dict itself (what the window's Motion
+        panel passes).
+
+    Returns
+    -------
+    Path
+        The path written.
+
+    Raises
+    ------
+    ExportError
+        For an unknown output extension.
+    MotionError
+        For a bad BVH or joint map (naming the rig joints left unmapped and the file's
+        joints).
+    ScanFileNotFound
+        For a missing input.
+    RigFileError
+        For a malformed rig.
     """
     out = Path(out_path)
     ext = out.suffix.lower()
@@ -102,7 +124,7 @@ def animate_command(rig_path: str | os.PathLike, motion_path: str | os.PathLike,
             progress(f, text)
 
     report(0.0, f"reading rig {Path(rig_path).name}")
-    rig = _load_rig(Path(rig_path))
+    rig = load_rig(Path(rig_path))
     report(0.2, f"reading motion {Path(motion_path).name}")
     motion = read_bvh(motion_path)
     if joint_map is None or isinstance(joint_map, Mapping):
@@ -115,6 +137,6 @@ def animate_command(rig_path: str | os.PathLike, motion_path: str | os.PathLike,
     if ext == ".bvh":
         write_bvh(out, animation_to_bvh(anim, rig, units_per_metre=1.0 / rig.frame.scale))
     else:
-        _write_glb(out, rig, anim)
+        write_glb(out, rig, animation=anim)
     report(1.0, "done")
     return out

@@ -55,6 +55,7 @@ from pathlib import Path
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from scanrig import quaternion as quat
 from scanrig.arrays import readonly
@@ -62,18 +63,31 @@ from scanrig.errors import MotionError, ScanFileNotFound
 from scanrig.io.bvh import BVHMotion
 from scanrig.skeleton_def import BONE_TAIL, JOINT_INDEX, JOINT_NAMES, JOINT_PARENT_INDEX
 
-
+__all__ = ["RestSkeleton", "Animation", "SCHEMES", "ABSOLUTE_JOINTS", "SWING_ONLY_JOINTS",
+           "REQUIRED_JOINTS", "JointMatch", "name_parts", "match_generic", "load_joint_map",
+           "match_joints", "STANDING_SPINE_LEG_DEG", "STANDING_SQUARE_DEG", "STANDING_UP_DEG",
+           "REST_FRAMES_SHARE", "MocapReference", "mocap_reference", "mocap_axes", "retarget",
+           "sample", "resample", "pose_joints", "pose_tails"]
 
 # ============================================================================ values
 @dataclass(frozen=True)
 class RestSkeleton:
     """The rig's rest skeleton, internal frame.
 
-    joints : (19, 3) float64   joint positions, JOINT_NAMES order
-    tails  : (19, 3) float64   each bone's end (child joint, or head_top / fingertip / toe)
+    Parameters
+    ----------
+    joints : (19, 3) float64
+        Joint positions, JOINT_NAMES order (stored read-only).
+    tails : (19, 3) float64
+        Each bone's end: its child joint, or head_top / fingertip / toe (stored read-only).
+
+    Raises
+    ------
+    MotionError
+        For arrays of another shape, or with non-finite values.
     """
-    joints: np.ndarray
-    tails: np.ndarray
+    joints: NDArray[np.float64]
+    tails: NDArray[np.float64]
 
     def __post_init__(self) -> None:
         for name in ("joints", "tails"):
@@ -85,15 +99,43 @@ class RestSkeleton:
 
     @classmethod
     def from_rig(cls, rig) -> "RestSkeleton":
-        """From anything with ``joints`` and ``tails`` (a :class:`scanrig.rig.Rig`)."""
+        """The rest skeleton of a rig.
+
+        Parameters
+        ----------
+        rig : Rig
+            Anything with ``joints`` and ``tails`` (19, 3) (a :class:`scanrig.rig.Rig`).
+
+        Returns
+        -------
+        RestSkeleton
+            Its joints and tails.
+        """
         return cls(joints=rig.joints, tails=rig.tails)
 
     @classmethod
     def from_positions(cls, positions: Mapping[str, Sequence[float]], *,
                        hand_length: float = 0.18) -> "RestSkeleton":
-        """From named internal-frame positions: the 19 joints plus ``head_top``,
-        ``left_toe`` and ``right_toe``; a ``*_fingertip`` if given, else the hand's tail
-        continues the forearm by ``hand_length`` metres.  Other bones end at their child."""
+        """A rest skeleton from named positions.
+
+        Parameters
+        ----------
+        positions : mapping of str to (3,) float
+            Internal frame: the 19 joints plus ``head_top``, ``left_toe`` and ``right_toe``;
+            a ``*_fingertip`` if given.
+        hand_length : float
+            Without a fingertip, the hand's tail continues the forearm by this many metres.
+
+        Returns
+        -------
+        RestSkeleton
+            Other bones end at their child joint.
+
+        Raises
+        ------
+        MotionError
+            When a needed position is missing.
+        """
         missing = [n for n in JOINT_NAMES + ("head_top", "left_toe", "right_toe")
                    if n not in positions]
         if missing:
@@ -117,16 +159,28 @@ class RestSkeleton:
 class Animation:
     """Motion on the rig's skeleton.
 
-    times            : (F,) float64        seconds, increasing, starting at 0
-    rotations        : (F, 19, 4) float64  unit quaternions (x, y, z, w): each joint's local
-                                           rotation relative to the rig's rest pose, in its
-                                           parent's rest frame (rest frames are world-aligned)
-    root_translation : (F, 3) float64      hips joint position, metres, internal frame
-    joint_names      : the 19 JOINT_NAMES the second axis of ``rotations`` follows
+    The arrays are stored read-only, the rotations normalised.
+
+    Parameters
+    ----------
+    times : (F,) float64
+        Seconds, strictly increasing, starting at 0.
+    rotations : (F, 19, 4) float64
+        Unit quaternions (x, y, z, w): each joint's local rotation relative to the rig's rest
+        pose, in its parent's rest frame (rest frames are world-aligned).
+    root_translation : (F, 3) float64
+        The hips joint's position, metres, internal frame.
+    joint_names : tuple of str
+        The 19 JOINT_NAMES the second axis of ``rotations`` follows.
+
+    Raises
+    ------
+    MotionError
+        For arrays whose shapes do not fit together, or times that do not increase.
     """
-    times: np.ndarray
-    rotations: np.ndarray
-    root_translation: np.ndarray
+    times: NDArray[np.float64]
+    rotations: NDArray[np.float64]
+    root_translation: NDArray[np.float64]
     joint_names: tuple = field(default=JOINT_NAMES)
 
     def __post_init__(self) -> None:
@@ -147,10 +201,12 @@ class Animation:
 
     @property
     def n_frames(self) -> int:
+        """F, the number of frames."""
         return len(self.times)
 
     @property
     def duration(self) -> float:
+        """Seconds from the first frame to the last (0 without frames)."""
         return float(self.times[-1] - self.times[0]) if len(self.times) else 0.0
 
     @property
@@ -250,13 +306,32 @@ def _key(name: str) -> str:
 class JointMatch:
     """Which BVH joint drives each rig joint.
 
-    scheme  : the name scheme used ("user" if a user map decided every joint)
-    mapping : rig joint name -> BVH joint index, only for mapped rig joints
+    Parameters
+    ----------
+    scheme : str
+        The name scheme used (a key of SCHEMES or ``"generic"``; ``"user"`` if a user map
+        decided every joint, ``"user+SCHEME"`` if it decided some).
+    mapping : dict of str to int
+        Rig joint name -> BVH joint index, only for mapped rig joints.
     """
     scheme: str
     mapping: dict
 
     def bvh_name(self, motion: BVHMotion, rig_joint: str) -> str | None:
+        """The BVH joint that drives a rig joint.
+
+        Parameters
+        ----------
+        motion : BVHMotion
+            The motion this match was made for.
+        rig_joint : str
+            A rig joint name.
+
+        Returns
+        -------
+        str or None
+            The BVH joint's name, None if the rig joint is not mapped.
+        """
         i = self.mapping.get(rig_joint)
         return None if i is None else motion.names[i]
 
@@ -313,6 +388,18 @@ def name_parts(name: str) -> tuple[str | None, str]:
     ``L_UpLeg``, ``upLeg_L``, ``UpLeg.L``, ``Bip01 L UpLeg`` all give ("left", "upleg").  A name
     in one lower-case piece starting with l or r followed by a limb part word (``lfemur``,
     ``rShldr``) is sided too.
+
+    Parameters
+    ----------
+    name : str
+        A BVH joint name.
+
+    Returns
+    -------
+    side : str or None
+        ``"left"``, ``"right"`` or None.
+    part : str
+        The part word, lower case.
     """
     key = name.rsplit(":", 1)[-1].strip()
     tokens = [t.lower() for chunk in re.split(r"[\s_.\-|]+", key) for t in _CAMEL.findall(chunk)]
@@ -333,7 +420,7 @@ def name_parts(name: str) -> tuple[str | None, str]:
     return side, word
 
 
-def _ancestors(parents: np.ndarray, j: int) -> list[int]:
+def _ancestors(parents: NDArray[np.int64], j: int) -> list[int]:
     """j, its parent, ... up to the root."""
     out = [j]
     while parents[out[-1]] >= 0:
@@ -341,7 +428,7 @@ def _ancestors(parents: np.ndarray, j: int) -> list[int]:
     return out
 
 
-def _common_ancestor(parents: np.ndarray, joints: Sequence[int]) -> int:
+def _common_ancestor(parents: NDArray[np.int64], joints: Sequence[int]) -> int:
     common = set(_ancestors(parents, joints[0]))
     for j in joints[1:]:
         common &= set(_ancestors(parents, j))
@@ -360,7 +447,16 @@ def match_generic(motion: BVHMotion) -> dict[str, int]:
     two thighs; the upper trunk the spine joint (Spine*, Chest, ... between hips and head)
     where the arms branch off (its parent if that joint is a Neck), the lower trunk the spine
     joint below it, the neck the first Neck* joint above it (else the next joint).
-    Returns rig joint -> BVH joint index (only what it found).
+
+    Parameters
+    ----------
+    motion : BVHMotion
+        The motion whose joint names and hierarchy are read.
+
+    Returns
+    -------
+    dict of str to int
+        Rig joint -> BVH joint index, only for what it found.
     """
     parts = [name_parts(n) for n in motion.names]
     out: dict[str, int] = {}
@@ -429,8 +525,25 @@ def _generic_trunk(motion: BVHMotion, parts: Sequence[tuple[str | None, str]],
 
 
 def load_joint_map(path: str | os.PathLike) -> dict[str, str | None]:
-    """Read a user joint map: JSON ``{rig_joint: bvh_joint}`` (``null`` to leave a rig joint
-    unmapped).  Raises MotionError if it is not such an object."""
+    """Read a user joint map.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A JSON file ``{rig_joint: bvh_joint}`` (``null`` to leave a rig joint unmapped).
+
+    Returns
+    -------
+    dict of str to str or None
+        The map, as in the file (names are checked by :func:`match_joints`).
+
+    Raises
+    ------
+    ScanFileNotFound
+        If the file does not exist.
+    MotionError
+        If it is not such a JSON object.
+    """
     p = Path(path)
     if not p.is_file():
         raise ScanFileNotFound(f"joint map file not found: {p}")
@@ -450,10 +563,27 @@ def match_joints(motion: BVHMotion, *, joint_map: Mapping[str, str | None] | Non
                  ) -> JointMatch:
     """Map rig joints onto the BVH's joints.
 
-    joint_map : optional user map rig joint -> BVH joint name (or None: leave unmapped); its
-                entries win, the best name scheme fills in the rest.
-    Raises MotionError naming the rig joints of REQUIRED_JOINTS that could not be mapped, or
-    a user entry naming a rig or BVH joint that does not exist.
+    Every scheme of SCHEMES and :func:`match_generic` is tried; the one mapping most rig
+    joints wins (then the most exact names; a named scheme wins a tie with the generic one).
+
+    Parameters
+    ----------
+    motion : BVHMotion
+        The motion.
+    joint_map : mapping of str to str or None, optional
+        User map rig joint -> BVH joint name (None: leave unmapped); its entries win, the
+        best name scheme fills in the rest.
+
+    Returns
+    -------
+    JointMatch
+        The scheme used and the mapping.
+
+    Raises
+    ------
+    MotionError
+        Naming the rig joints of REQUIRED_JOINTS that could not be mapped, or a user entry
+        naming a rig or BVH joint that does not exist.
     """
     best_name, best, best_score = "none", {}, (-1, -1)
     for name, table in SCHEMES.items():
@@ -492,7 +622,7 @@ def match_joints(motion: BVHMotion, *, joint_map: Mapping[str, str | None] | Non
 
 
 # ========================================================================= geometry
-def _unit(v: np.ndarray) -> np.ndarray:
+def _unit(v: NDArray[np.float64]) -> NDArray[np.float64]:
     n = np.linalg.norm(v, axis=-1, keepdims=True)
     return v / np.where(n > 1e-12, n, 1.0)
 
@@ -530,21 +660,29 @@ REST_FRAMES_SHARE = 0.05
 class MocapReference:
     """The BVH pose the rig's rest pose is matched to, and the BVH's axes.
 
-    source        : "rest" (every rotation zero) or "frame N" (0-based)
-    reason        : one line saying why that pose was taken
-    axes          : (3, 3) float64 rotation, BVH axes -> internal frame (rows: the subject's
-                    left, up, facing)
-    rotations     : (J, 4) float64 world rotation of every BVH joint in that pose (identity
-                    for the rest)
-    positions     : (J, 3) float64 joint positions in that pose, BVH axes and units
-    end_positions : (E, 3) float64 End Site positions in that pose
+    The arrays are stored read-only.
+
+    Parameters
+    ----------
+    source : str
+        ``"rest"`` (every rotation zero) or ``"frame N"`` (0-based).
+    reason : str
+        One line saying why that pose was taken.
+    axes : (3, 3) float64
+        Rotation, BVH axes -> internal frame (rows: the subject's left, up, facing).
+    rotations : (J, 4) float64
+        The world rotation of every BVH joint in that pose (identity for the rest).
+    positions : (J, 3) float64
+        Joint positions in that pose, BVH axes and units.
+    end_positions : (E, 3) float64
+        End Site positions in that pose.
     """
     source: str
     reason: str
-    axes: np.ndarray
-    rotations: np.ndarray
-    positions: np.ndarray
-    end_positions: np.ndarray
+    axes: NDArray[np.float64]
+    rotations: NDArray[np.float64]
+    positions: NDArray[np.float64]
+    end_positions: NDArray[np.float64]
 
     def __post_init__(self) -> None:
         for name in ("axes", "rotations", "positions", "end_positions"):
@@ -556,8 +694,8 @@ class MocapReference:
         return None if self.source == "rest" else int(self.source.split()[1])
 
 
-def _standing(points: np.ndarray, m: Mapping[str, int]) -> tuple[np.ndarray, np.ndarray,
-                                                                 np.ndarray]:
+def _standing(points: NDArray[np.float64], m: Mapping[str, int]
+              ) -> tuple[NDArray[np.bool_], NDArray[np.float64], NDArray[np.float64]]:
     """Per pose (..., J, 3): whether the body stands straight (head and feet on opposite
     sides of the hips, left-right line square to the body's up), its up (feet to head) and
     its left-right vector (unit hip line + unit shoulder line)."""
@@ -595,7 +733,26 @@ def mocap_reference(motion: BVHMotion, match: JointMatch, *, kinematics=None
        shoulder lines; facing is left x up.  A subject turned or leaning in the reference pose
        is taken care of bone by bone (the hips take the reference pose's own pelvis frame).
 
-    kinematics : optional ``motion.forward_kinematics()`` already computed
+    Parameters
+    ----------
+    motion : BVHMotion
+        The motion.
+    match : JointMatch
+        Its joint match (:func:`match_joints`); hips, head, thighs, feet and upper arms are
+        used.
+    kinematics : tuple of ndarray, optional
+        ``motion.forward_kinematics()``, if already computed.
+
+    Returns
+    -------
+    MocapReference
+        The pose, why it was taken, and the BVH's axes.
+
+    Raises
+    ------
+    MotionError
+        For a degenerate reference pose: its head at its feet, or its left and right joints
+        on its spine.
     """
     m = match.mapping
     rot, pos, ends = kinematics if kinematics is not None else motion.forward_kinematics()
@@ -637,13 +794,30 @@ def mocap_reference(motion: BVHMotion, match: JointMatch, *, kinematics=None
                           positions=points, end_positions=end_points)
 
 
-def mocap_axes(motion: BVHMotion, match: JointMatch) -> np.ndarray:
-    """(3, 3) float64 rotation taking the BVH's axes to the internal frame (+X the subject's
-    left, +Y up, +Z facing): :func:`mocap_reference`'s axes."""
+def mocap_axes(motion: BVHMotion, match: JointMatch) -> NDArray[np.float64]:
+    """The rotation taking the BVH's axes to the internal frame: :func:`mocap_reference`'s.
+
+    Parameters
+    ----------
+    motion : BVHMotion
+        The motion.
+    match : JointMatch
+        Its joint match.
+
+    Returns
+    -------
+    (3, 3) float64
+        Rows: the subject's left (+X), up (+Y) and facing (+Z) in the BVH's axes.
+
+    Raises
+    ------
+    MotionError
+        As :func:`mocap_reference`.
+    """
     return mocap_reference(motion, match).axes
 
 
-def _leg_length(points: np.ndarray, index: Callable[[str], int]) -> float:
+def _leg_length(points: NDArray[np.float64], index: Callable[[str], int]) -> float:
     total = 0.0
     for side in ("left", "right"):
         t, c, f = (points[index(f"{side}_{b}")] for b in ("thigh", "calf", "foot"))
@@ -651,7 +825,7 @@ def _leg_length(points: np.ndarray, index: Callable[[str], int]) -> float:
     return total / 2.0
 
 
-def _is_descendant(parents: np.ndarray, node: int, ancestor: int) -> bool:
+def _is_descendant(parents: NDArray[np.int64], node: int, ancestor: int) -> bool:
     while node >= 0:
         if node == ancestor:
             return True
@@ -688,13 +862,28 @@ def _tip_points(motion: BVHMotion, joint: int, eps: float) -> tuple[list[int], l
 # ========================================================================= retarget
 def retarget(motion: BVHMotion, skeleton, *, joint_map: Mapping[str, str | None] | None = None,
              fps: float | None = None) -> Animation:
-    """Retarget ``motion`` onto the rig's rest skeleton (see the module docstring).
+    """Retarget a BVH motion onto the rig's rest skeleton (see the module docstring).
 
-    motion    : BVHMotion in any axes and units
-    skeleton  : RestSkeleton, or anything with ``joints`` and ``tails`` (19, 3) (a Rig)
-    joint_map : optional rig joint -> BVH joint name overrides (see :func:`match_joints`)
-    fps       : resample to this frame rate (slerp / linear); None keeps the BVH's frames
-    Returns an Animation.  Raises MotionError if the skeleton cannot be mapped.
+    Parameters
+    ----------
+    motion : BVHMotion
+        In any axes and units.
+    skeleton : RestSkeleton or Rig
+        Or anything with ``joints`` and ``tails`` (19, 3).
+    joint_map : mapping of str to str or None, optional
+        Rig joint -> BVH joint name overrides (see :func:`match_joints`).
+    fps : float, optional
+        Resample to this frame rate (slerp / linear); None keeps the BVH's frames.
+
+    Returns
+    -------
+    Animation
+        The motion on the rig, internal frame.
+
+    Raises
+    ------
+    MotionError
+        If the motion has no frames or the skeleton cannot be mapped.
     """
     rest = skeleton if isinstance(skeleton, RestSkeleton) else RestSkeleton.from_rig(skeleton)
     if motion.n_frames == 0:
@@ -787,7 +976,7 @@ def retarget(motion: BVHMotion, skeleton, *, joint_map: Mapping[str, str | None]
     return resample(anim, fps) if fps is not None else anim
 
 
-def _root_alignment(rest: RestSkeleton, rest_pos: np.ndarray, m: Mapping[str, int]
+def _root_alignment(rest: RestSkeleton, rest_pos: NDArray[np.float64], m: Mapping[str, int]
                     ) -> np.ndarray:
     """(4,) rotation taking the rig's rest pelvis frame onto the mocap's (hip line first,
     then the spine's up)."""
@@ -822,7 +1011,7 @@ def _mapped_ancestor(k: int, m: Mapping[str, int]) -> int:
     return p
 
 
-def _root_path(pos: np.ndarray, hips_world: np.ndarray, rest: RestSkeleton,
+def _root_path(pos: NDArray[np.float64], hips_world: NDArray[np.float64], rest: RestSkeleton,
                m: Mapping[str, int]) -> np.ndarray:
     """(F, 3) hips positions.
 
@@ -845,14 +1034,26 @@ def _root_path(pos: np.ndarray, hips_world: np.ndarray, rest: RestSkeleton,
 
 
 # ========================================================================= resample
-def sample(animation: Animation, times) -> tuple[np.ndarray, np.ndarray]:
-    """The pose at any times (playback between frames): rotations by quaternion slerp between
-    the neighbouring frames (the shorter arc), the root linearly; times outside the
-    animation hold its first or last frame.
+def sample(animation: Animation, times: ArrayLike
+           ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The pose at any times (playback between frames).
 
-    times : (T,) float seconds (or a scalar)
-    Returns rotations (T, 19, 4) float64 and root_translation (T, 3) float64 (without the
-    leading axis for a scalar time).
+    Rotations by quaternion slerp between the neighbouring frames (the shorter arc), the
+    root linearly; times outside the animation hold its first or last frame.
+
+    Parameters
+    ----------
+    animation : Animation
+        The animation.
+    times : (T,) float or float
+        Seconds.
+
+    Returns
+    -------
+    rotations : (T, 19, 4) float64
+        Local rotations (without the leading axis for a scalar time).
+    root_translation : (T, 3) float64
+        The hips' position (without the leading axis for a scalar time).
     """
     scalar = np.ndim(times) == 0
     when = np.atleast_1d(np.asarray(times, dtype=np.float64))
@@ -870,10 +1071,25 @@ def sample(animation: Animation, times) -> tuple[np.ndarray, np.ndarray]:
 
 
 def resample(animation: Animation, fps: float) -> Animation:
-    """The animation at ``fps`` frames per second over the same duration (see
-    :func:`sample`: slerp for rotations, linear for the root).
+    """The animation at another frame rate, over the same duration.
 
-    fps : > 0.  Returns a new Animation whose times are 0, 1/fps, ... <= the last time.
+    Parameters
+    ----------
+    animation : Animation
+        The animation (one of fewer than 2 frames is returned as it is).
+    fps : float
+        Frames per second, > 0.
+
+    Returns
+    -------
+    Animation
+        A new animation whose times are 0, 1/fps, ... up to the last time, sampled by
+        :func:`sample` (slerp for rotations, linear for the root).
+
+    Raises
+    ------
+    MotionError
+        For a frame rate that is not a positive number.
     """
     if not (np.isfinite(fps) and fps > 0):
         raise MotionError(f"frame rate must be a positive number of frames per second, "
@@ -888,20 +1104,47 @@ def resample(animation: Animation, fps: float) -> Animation:
 
 
 # ==================================================================== forward kinematics
-def pose_joints(animation: Animation, skeleton) -> np.ndarray:
-    """World joint positions of the animated rig: (F, 19, 3) float64, internal frame."""
+def pose_joints(animation: Animation, skeleton) -> NDArray[np.float64]:
+    """The world joint positions of the animated rig.
+
+    Parameters
+    ----------
+    animation : Animation
+        The motion.
+    skeleton : RestSkeleton or Rig
+        Or anything with ``joints`` and ``tails`` (19, 3).
+
+    Returns
+    -------
+    (F, 19, 3) float64
+        Joint positions per frame, internal frame.
+    """
     rest = skeleton if isinstance(skeleton, RestSkeleton) else RestSkeleton.from_rig(skeleton)
     return _fk(animation, rest)[1]
 
 
-def pose_tails(animation: Animation, skeleton) -> np.ndarray:
-    """World bone-tail positions of the animated rig: (F, 19, 3) float64, internal frame."""
+def pose_tails(animation: Animation, skeleton) -> NDArray[np.float64]:
+    """The world bone-tail positions of the animated rig.
+
+    Parameters
+    ----------
+    animation : Animation
+        The motion.
+    skeleton : RestSkeleton or Rig
+        Or anything with ``joints`` and ``tails`` (19, 3).
+
+    Returns
+    -------
+    (F, 19, 3) float64
+        Bone tails per frame, internal frame.
+    """
     rest = skeleton if isinstance(skeleton, RestSkeleton) else RestSkeleton.from_rig(skeleton)
     world, pos = _fk(animation, rest)
     return pos + quat.rotate(world, rest.tails - rest.joints)
 
 
-def _fk(animation: Animation, rest: RestSkeleton) -> tuple[np.ndarray, np.ndarray]:
+def _fk(animation: Animation, rest: RestSkeleton
+        ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     f = animation.n_frames
     world = np.empty((f, len(JOINT_NAMES), 4))
     pos = np.empty((f, len(JOINT_NAMES), 3))

@@ -34,13 +34,13 @@ def mm_rig():
 
 @pytest.fixture
 def loaded(monkeypatch, mm_rig):
-    """animate_command's rig loading answered with ``mm_rig`` (scanrig.io.rigfile is the lead's)."""
+    """animate_command's rig loading answered with ``mm_rig``."""
     seen = []
 
     def fake_load(path: Path):
         seen.append(path)
         return mm_rig
-    monkeypatch.setattr(animation, "_load_rig", fake_load)
+    monkeypatch.setattr(animation, "load_rig", fake_load)
     return seen
 
 
@@ -172,8 +172,8 @@ def foreign_glbs(tmp_path_factory):
     rig loading can be answered with the mannequin) on the committed foreign walks."""
     out_dir = tmp_path_factory.mktemp("foreign")
     rig = dataclasses.replace(mannequin_rig(floor=False), frame=Frame(scale=1e-3, units="mm"))
-    original = animation._load_rig
-    animation._load_rig = lambda path: rig
+    original = animation.load_rig
+    animation.load_rig = lambda path: rig
     try:
         outs = {}
         for key, path in FOREIGN.items():
@@ -181,7 +181,7 @@ def foreign_glbs(tmp_path_factory):
             assert cli_main(["animate", str(out_dir / "rig.json"), str(path), "-o",
                              str(outs[key])]) == 0
     finally:
-        animation._load_rig = original
+        animation.load_rig = original
     return rig, outs
 
 
