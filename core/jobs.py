@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Mapping
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from scanrig.io.mesh import file_sha256, load_mesh
 from scanrig.io.rigfile import read_landmark_file
@@ -24,16 +25,53 @@ from scanrig.rigging.pipeline import (
     solve_rig,
 )
 
+__all__ = ["rig_scan", "open_scan"]
+
 
 def rig_scan(path: str | Path, *, units: str | None = None, up: str | None = None,
-             landmarks: Mapping[str, np.ndarray] | str | Path | None = None,
+             landmarks: Mapping[str, ArrayLike] | str | Path | None = None,
              landmarks_frame: str = "source", progress: Progress = None,
              target_triangles: int = DEFAULT_TRIANGLES) -> Rig:
     """Rig a scan file end to end.
 
-    landmarks : name -> (3,) given landmark positions (the manual fallback), in the scan's
-                own frame and units (``landmarks_frame="source"``) or the internal frame; or
-                the path of a landmark file (read once the scan's units are known).
+    Parameters
+    ----------
+    path : str or Path
+        A scan file (any format :func:`scanrig.io.mesh.load_mesh` reads).
+    units : str, optional
+        The scan's units (``"mm"``, ``"cm"``, ``"m"``); detected from the body's height by
+        default.
+    up : str, optional
+        The scan's up axis (``"x"``, ``"y"``, ``"z"``, a ``"-"`` prefix if negative);
+        detected by default.
+    landmarks : mapping of str to (3,) float64, str or Path, optional
+        Given landmark positions (the manual fallback) by name, in the scan's own frame and
+        units (``landmarks_frame="source"``) or the internal frame; or the path of a landmark
+        file (read once the scan's units are known, in the scan's frame).  They replace the
+        detected ones.
+    landmarks_frame : str
+        ``"source"`` (the scan's frame and units) or anything else for the internal frame:
+        the frame of a ``landmarks`` mapping.
+    progress : callable, optional
+        ``progress(fraction in [0, 1], text)``.
+    target_triangles : int
+        The simplified mesh's triangle count.
+
+    Returns
+    -------
+    Rig
+        The rig, internal frame, with its QA warnings.
+
+    Raises
+    ------
+    ScanFileNotFound
+        For a missing scan or landmark file.
+    ScanError
+        For a file that is not a usable mesh or not a body.
+    LandmarkError
+        When landmarks are still missing after the given ones (naming them).
+    RigFileError
+        For a malformed landmark file.
     """
     model = open_scan(path, units=units, up=up, progress=progress,
                       target_triangles=target_triangles)
@@ -51,7 +89,34 @@ def rig_scan(path: str | Path, *, units: str | None = None, up: str | None = Non
 
 def open_scan(path: str | Path, *, units: str | None = None, up: str | None = None,
               progress: Progress = None, target_triangles: int = DEFAULT_TRIANGLES) -> ScanModel:
-    """Load a scan file and build its ScanModel."""
+    """Load a scan file and build its ScanModel (the once-per-scan precompute).
+
+    Parameters
+    ----------
+    path : str or Path
+        A scan file (any format :func:`scanrig.io.mesh.load_mesh` reads).
+    units : str, optional
+        The scan's units; detected from the body's height by default.
+    up : str, optional
+        The scan's up axis; detected by default.
+    progress : callable, optional
+        ``progress(fraction in [0, 1], text)``.
+    target_triangles : int
+        The simplified mesh's triangle count.
+
+    Returns
+    -------
+    ScanModel
+        With the detected landmarks (``auto_landmarks``) and what detection could not place
+        (``missing``).
+
+    Raises
+    ------
+    ScanFileNotFound
+        For a missing file.
+    ScanError
+        For a file that is not a usable mesh, or a mesh that is not a body.
+    """
     path = Path(path)
     report_progress(progress, 0.0, f"reading {path.name}")
     v, f = load_mesh(path)
