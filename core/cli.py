@@ -19,6 +19,8 @@ from scanrig.errors import ScanRigError
 if TYPE_CHECKING:                   # imported where used: `scanrig --help` stays light
     from scanrig.survey import RigOptions, ScanResult
 
+__all__ = ["cmd_rig", "cmd_animate", "cmd_bench", "package_version", "build_parser", "main"]
+
 
 def _stage_bar(name: str):
     """A progress callback drawing one line per scan on a terminal (None elsewhere)."""
@@ -141,8 +143,26 @@ def _rig_local(scans: Sequence[str], options: RigOptions, jobs: int,
 
 
 def cmd_rig(args: argparse.Namespace) -> int:
-    """``scanrig rig``: exit 0 all rigged, 2 any refused, 1 any error (a bug or a crashed
-    worker), 3 with --strict when all rigged but some with QA warnings."""
+    """``scanrig rig``: rig the scans, serially, in ``-j N`` processes or on a Dask cluster.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The ``rig`` subcommand's arguments (:func:`build_parser`).
+
+    Returns
+    -------
+    int
+        The exit status: 0 all rigged, 2 any refused, 1 any error (a bug or a crashed
+        worker), 3 with --strict when all rigged but some with QA warnings.
+
+    Raises
+    ------
+    ScanRigError
+        For bad options (``-j`` below 1, ``--scheduler`` without ``-o``, ``--force``
+        without ``--scheduler``, a bad ``--max-memory``), an unusable output folder, inputs
+        with no scans, or two scans that would write the same outputs.
+    """
     from scanrig.survey import RigOptions, check_output_names, expand_inputs, parse_size, run_survey
     if args.jobs < 1:
         raise ScanRigError(f"-j/--jobs must be 1 or more, got {args.jobs}")
@@ -195,6 +215,23 @@ def cmd_rig(args: argparse.Namespace) -> int:
 
 
 def cmd_animate(args: argparse.Namespace) -> int:
+    """``scanrig animate``: put a BVH motion on a saved rig and write it.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The ``animate`` subcommand's arguments (:func:`build_parser`).
+
+    Returns
+    -------
+    int
+        0 (the path written is printed).
+
+    Raises
+    ------
+    ScanRigError
+        As :func:`scanrig.motion.animation.animate_command`.
+    """
     from scanrig.motion.animation import animate_command
     out = animate_command(args.rig, args.motion, args.output, fps=args.fps,
                           joint_map=args.joint_map)
@@ -203,12 +240,30 @@ def cmd_animate(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
+    """``scanrig bench``: time the stages and measure joint accuracy.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The ``bench`` subcommand's arguments (:func:`build_parser`).
+
+    Returns
+    -------
+    int
+        The benchmark's exit status.
+    """
     from scanrig.bench import run_bench
     return run_bench(json_out=args.json, quick=args.quick, large=args.large, gui=args.gui)
 
 
 def package_version() -> str:
-    """The installed distribution's version, or ``scanrig.__version__`` from a source tree."""
+    """The version ``scanrig --version`` prints.
+
+    Returns
+    -------
+    str
+        The installed distribution's version, or ``scanrig.__version__`` from a source tree.
+    """
     from importlib.metadata import PackageNotFoundError, version
     try:
         return version("scanrig")
@@ -230,6 +285,13 @@ class _VersionAction(argparse.Action):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``scanrig`` command line: ``--version``; the ``rig``, ``animate``, ``bench`` commands.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        Each subcommand's namespace carries its handler as ``func``.
+    """
     p = argparse.ArgumentParser(prog="scanrig", description="Turn whole-body scans into "
                                 "animatable rigs (Oliveira et al., WSCG 2003).")
     p.add_argument("--version", action=_VersionAction)
@@ -278,6 +340,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the ``scanrig`` command.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments; ``sys.argv[1:]`` by default.
+
+    Returns
+    -------
+    int
+        The exit status: the subcommand's, 2 after a ScanRigError (its one line printed on
+        stderr), 130 when interrupted.
+    """
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))

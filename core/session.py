@@ -11,13 +11,15 @@ from pathlib import Path
 from typing import Callable, Mapping
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from scanrig.commands import SetLandmarks, UndoStack
 from scanrig.errors import LandmarkError, ScanRigError
+from scanrig.frame import Frame
 from scanrig.io.outputs import save_outputs
 from scanrig.io.rigfile import read_rig_document, scan_path_of, scan_stem
 from scanrig.jobs import open_scan
-from scanrig.rig import Landmark, Rig
+from scanrig.rig import Landmark, Plane, Rig
 from scanrig.rigging.pipeline import (
     LANDMARK_PRODUCTS,
     SCAN_PRODUCTS,
@@ -32,6 +34,8 @@ from scanrig.rigging.pipeline import (
 from scanrig.rigging.qa import check_landmarks
 from scanrig.skeleton_def import JOINT_NAMES, LANDMARK_NAMES
 
+__all__ = ["Change", "PLACE_ORDER", "RigSession"]
+
 Progress = Callable[[float, str], None] | None
 
 
@@ -39,11 +43,19 @@ Progress = Callable[[float, str], None] | None
 class Change:
     """What one edit did.
 
-    recomputed : products recomputed (never anything in SCAN_PRODUCTS for a landmark edit)
-    landmarks  : landmarks whose position or source changed
-    joints     : joints that moved
-    regions_changed : whether any vertex changed region
-    seconds    : wall time of the recompute
+    Parameters
+    ----------
+    recomputed : frozenset of str
+        The products recomputed (never anything in SCAN_PRODUCTS for a landmark edit;
+        "weights" only when they were computed with the edit).
+    landmarks : frozenset of str
+        The landmarks whose position or source changed.
+    joints : frozenset of str
+        The joints that moved.
+    regions_changed : bool
+        Whether any vertex changed region.
+    seconds : float
+        Wall time of the recompute.
     """
     recomputed: frozenset
     landmarks: frozenset
@@ -63,7 +75,22 @@ assert set(PLACE_ORDER) == set(LANDMARK_NAMES)
 
 
 class RigSession:
-    """A scan being rigged.  See docs/CONTRACTS.md for the API."""
+    """A scan being rigged: its model, its landmarks, its rig and the undo stack.
+
+    See docs/CONTRACTS.md for the API.  Most callers use :meth:`open`.
+
+    Parameters
+    ----------
+    model : ScanModel
+        The scan's once-per-scan precompute (:func:`scanrig.jobs.open_scan`).
+    landmarks : mapping of str to Landmark
+        The placed landmarks, internal frame (complete or not: the rig is solved once all
+        are placed).
+    scan_path : Path
+        The scan file (outputs go beside it by default).
+    rig_path : Path, optional
+        The rig.json it was opened from or last saved to (None for a new rig).
+    """
 
     SCAN_PRODUCTS = SCAN_PRODUCTS
     LANDMARK_PRODUCTS = LANDMARK_PRODUCTS
@@ -86,14 +113,42 @@ class RigSession:
     # ------------------------------------------------------------------ opening
     @classmethod
     def open(cls, path: str | Path, *, units: str | None = None, up: str | None = None,
-             landmarks: Mapping[str, np.ndarray] | None = None,
+             landmarks: Mapping[str, ArrayLike] | None = None,
              progress: Progress = None) -> "RigSession":
         """Open a scan (auto-rig it) or a saved NAME.rig.json (exactly as it was saved).
 
         Any file that loads as one body opens, whatever detection finds: the landmarks it
         could not place are in :attr:`missing`, and the rig appears once they are placed.
-        landmarks : given landmarks (the manual fallback) in the scan's frame and units.
-        Raises ScanError for a mesh that is not a body (and for unreadable files).
+
+        Parameters
+        ----------
+        path : str or Path
+            A scan file, or a ``NAME.rig.json`` (its scan is found from it; its units, up
+            axis and landmarks are used, ``units``, ``up`` and ``landmarks`` are not).
+        units : str, optional
+            The scan's units; detected by default.
+        up : str, optional
+            The scan's up axis; detected by default.
+        landmarks : mapping of str to (3,) float64, optional
+            Given landmarks (the manual fallback) in the scan's frame and units.
+        progress : callable, optional
+            ``progress(fraction in [0, 1], text)``.
+
+        Returns
+        -------
+        RigSession
+            The session, clean (no edits).
+
+        Raises
+        ------
+        ScanError
+            For a mesh that is not a body (and for unreadable files).
+        ScanFileNotFound
+            For a missing scan, or a rig.json whose scan is not beside it.
+        RigFileError
+            For a malformed rig.json.
+        LandmarkError
+            For given landmarks with unknown names or positions that are not 3 numbers.
         """
         path = Path(path)
         if path.name.endswith(".rig.json"):
@@ -114,14 +169,17 @@ class RigSession:
     # ------------------------------------------------------------------ read-outs
     @property
     def model(self) -> ScanModel:
+        """The scan's once-per-scan precompute."""
         return self._model
 
     @property
     def rig(self) -> Rig | None:
-        """The current rig, internal frame, with its weights and QA warnings; None until
-        every landmark is placed.  An edit leaves the weights of the regions it touched for
-        later (as a drag's heavy work waits for its end): they, and the QA, are computed
-        here, once per edit, when the rig is first asked for."""
+        """The current rig, internal frame, with its weights and QA warnings, or None.
+
+        None until every landmark is placed.  An edit leaves the weights of the regions it
+        touched for later (as a drag's heavy work waits for its end): they, and the QA, are
+        computed here, once per edit, when the rig is first asked for.
+        """
         if self._state is None:
             return None
         if self._rig is None:
@@ -131,8 +189,10 @@ class RigSession:
 
     @property
     def pending_weights(self) -> frozenset:
-        """Regions whose weights the last edits left for later (computed when :attr:`rig`
-        is next asked for)."""
+        """Regions whose weights the last edits left for later.
+
+        They are computed when :attr:`rig` is next asked for.
+        """
         return frozenset() if self._state is None else self._state.stale
 
     @property
@@ -147,24 +207,36 @@ class RigSession:
                 for n in missing_landmarks(self._landmarks)}
 
     def next_missing(self) -> str | None:
-        """The missing landmark to place next: the ones that split the body first
-        (crotch, armpits, ends of the limbs), then the joints' landmarks."""
+        """The missing landmark to place next.
+
+        Returns
+        -------
+        str or None
+            The first missing one in PLACE_ORDER: the ones that split the body first
+            (crotch, armpits, ends of the limbs), then the joints' landmarks; None when
+            none is missing.
+        """
         m = self.missing
         return next((n for n in PLACE_ORDER if n in m), None)
 
     @property
-    def mesh(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(vertices (n, 3) float64 internal frame, faces (m, 3) int64, kept (n,) bool):
-        the scan as loaded, available whether or not the rig is complete."""
+    def mesh(self) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.bool_]]:
+        """The scan as loaded: vertices, faces and which vertices are the body.
+
+        (vertices (n, 3) float64 internal frame, faces (m, 3) int64, kept (n,) bool),
+        available whether or not the rig is complete.
+        """
         sc = self._model.scan
         return sc.vertices, sc.faces, sc.kept
 
     @property
-    def frame(self):
+    def frame(self) -> Frame:
+        """The map between the scan's own frame and the internal one."""
         return self._model.frame
 
     @property
     def units(self) -> str:
+        """The scan's units: "mm", "cm" or "m"."""
         return self._model.frame.units
 
     @property
@@ -173,13 +245,13 @@ class RigSession:
         return dict(self._landmarks)
 
     @property
-    def landmarks(self) -> dict[str, np.ndarray]:
+    def landmarks(self) -> dict[str, NDArray[np.float64]]:
         """name -> (3,) in the scan's frame and units, for every placed landmark."""
         f = self._model.frame
         return {n: f.to_source(l.position) for n, l in self._landmarks.items()}
 
     @property
-    def joints(self) -> dict[str, np.ndarray]:
+    def joints(self) -> dict[str, NDArray[np.float64]]:
         """name -> (3,) in the scan's frame and units; empty until the rig is complete."""
         if self._state is None:
             return {}
@@ -188,10 +260,11 @@ class RigSession:
 
     @property
     def region_names(self) -> tuple[str, ...]:
+        """The regions' names, which :attr:`vertex_regions` indexes (JOINT_NAMES)."""
         return JOINT_NAMES
 
     @property
-    def vertex_regions(self) -> np.ndarray:
+    def vertex_regions(self) -> NDArray[np.int16]:
         """(n,) int16 region per source vertex (all -1 until the rig is complete)."""
         if self._state is None:
             return np.full(len(self._model.scan.vertices), -1, dtype=np.int16)
@@ -199,28 +272,38 @@ class RigSession:
 
     @property
     def region_counts(self) -> dict[str, int]:
+        """Region name -> how many source vertices it holds (all 0 until complete)."""
         r = self.vertex_regions
         c = np.bincount(r[r >= 0], minlength=len(JOINT_NAMES))
         return {n: int(c[i]) for i, n in enumerate(JOINT_NAMES)}
 
     @property
-    def medial_axes(self) -> dict[str, np.ndarray]:
-        """part -> (k, 3) polyline (internal frame) through the part's joints; empty until
-        the rig is complete."""
+    def medial_axes(self) -> dict[str, NDArray[np.float64]]:
+        """Part -> (k, 3) float64 polyline (internal frame) through the part's joints.
+
+        Empty until the rig is complete.
+        """
         return {} if self._state is None else self._state.medial_axes
 
     @property
-    def simplified(self) -> tuple[np.ndarray, np.ndarray]:
+    def simplified(self) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """The simplified mesh regions are grown on.
+
+        (vertices (k, 3) float64 internal frame, faces (l, 3) int64).
+        """
         return self._model.simp_vertices, self._model.simp_faces
 
     @property
-    def planes(self):
+    def planes(self) -> tuple[Plane, ...]:
+        """The separating planes, in a fixed order; () until the rig is complete."""
         return () if self._state is None else planes_in_order(self._state.planes)
 
     @property
     def warnings(self) -> tuple:
-        """The QA findings (scanrig.rigging.qa.QAWarning) of the current rig, or the missing
-        landmarks while it is incomplete."""
+        """The QA findings (scanrig.rigging.qa.QAWarning) of the current rig.
+
+        While it is incomplete, the one finding that names the missing landmarks.
+        """
         rig = self.rig
         if rig is None:
             return tuple(check_landmarks(self.missing))
@@ -234,15 +317,18 @@ class RigSession:
 
     @property
     def redo_label(self) -> str | None:
+        """What redo would apply again (None when nothing)."""
         c = self._stack.next_redo
         return None if c is None else c.label
 
     @property
     def can_undo(self) -> bool:
+        """Whether there is an edit to undo."""
         return self._stack.can_undo
 
     @property
     def can_redo(self) -> bool:
+        """Whether there is an undone edit to redo."""
         return self._stack.can_redo
 
     @property
@@ -250,15 +336,41 @@ class RigSession:
         """Edits since the last open or save (undoing back to that state makes it clean)."""
         return self._stack.top is not self._clean_top
 
-    def closest_surface_point(self, xyz_internal) -> np.ndarray:
+    def closest_surface_point(self, xyz_internal: ArrayLike) -> NDArray[np.float64]:
+        """The point of the scan's surface nearest to a point.
+
+        Parameters
+        ----------
+        xyz_internal : (3,) float64
+            A point in the internal frame.
+
+        Returns
+        -------
+        (3,) float64
+            The nearest surface point, internal frame.
+        """
         return self._model.closest_surface_point(np.asarray(xyz_internal, float))
 
     # ------------------------------------------------------------------ observers
     def subscribe(self, callback: Callable[[Change], None]) -> None:
+        """Be told of every edit, undo and redo (once per callback).
+
+        Parameters
+        ----------
+        callback : callable
+            Called with the :class:`Change` after each one.
+        """
         if callback not in self._listeners:
             self._listeners.append(callback)
 
     def unsubscribe(self, callback: Callable[[Change], None]) -> None:
+        """Stop telling a callback (nothing if it was not subscribed).
+
+        Parameters
+        ----------
+        callback : callable
+            As given to :meth:`subscribe`.
+        """
         if callback in self._listeners:
             self._listeners.remove(callback)
 
@@ -268,6 +380,13 @@ class RigSession:
 
     # ------------------------------------------------------------------ edits
     def new_drag_id(self) -> int:
+        """A new drag's id: the moves given it merge into one undo step.
+
+        Returns
+        -------
+        int
+            1, 2, 3, ... in this session.
+        """
         return next(self._drag_ids)
 
     def _check_name(self, name: str) -> None:
@@ -275,9 +394,35 @@ class RigSession:
             raise LandmarkError(f"unknown landmark {name!r}: expected one of "
                                 f"{', '.join(LANDMARK_NAMES)}")
 
-    def move_landmark(self, name: str, xyz, *, internal: bool = False,
+    def move_landmark(self, name: str, xyz: ArrayLike, *, internal: bool = False,
                       drag_id: int | None = None) -> Change:
-        """Move a landmark (snapped onto the surface); one undo step per drag."""
+        """Move (or place) a landmark, snapped onto the surface and marked manual.
+
+        Parameters
+        ----------
+        name : str
+            A name in LANDMARK_NAMES.
+        xyz : (3,) float64
+            The new position: the scan's frame and units, or the internal frame with
+            ``internal``.
+        internal : bool
+            Whether ``xyz`` is in the internal frame.
+        drag_id : int, optional
+            The drag this move belongs to (:meth:`new_drag_id`): the moves of one drag are
+            one undo step.  None: a step of its own.
+
+        Returns
+        -------
+        Change
+            What the edit recomputed.
+
+        Raises
+        ------
+        LandmarkError
+            For an unknown name or a position that is not 3 finite numbers.
+        ScanRigError
+            When recomputing the rig fails (the last good rig is kept).
+        """
         self._check_name(name)
         p = np.asarray(xyz, dtype=np.float64)
         if p.shape != (3,) or not np.all(np.isfinite(p)):
@@ -292,17 +437,51 @@ class RigSession:
         return self._do(cmd)
 
     def reset_landmark(self, name: str) -> Change:
-        """Back to the automatic position (one undo step); a landmark detection never found
-        goes back to missing."""
+        """Put a landmark back at its automatic position (one undo step).
+
+        Parameters
+        ----------
+        name : str
+            A name in LANDMARK_NAMES; a landmark detection never found goes back to missing.
+
+        Returns
+        -------
+        Change
+            What the edit recomputed.
+
+        Raises
+        ------
+        LandmarkError
+            For an unknown name.
+        """
         self._check_name(name)
         auto = self._model.auto_landmarks.get(name)
         cmd = SetLandmarks(old=((name, self._landmarks.get(name)),), new=((name, auto),),
                            label=f"reset {name}")
         return self._do(cmd)
 
-    def set_landmarks(self, positions: Mapping[str, np.ndarray], *, internal: bool = False
+    def set_landmarks(self, positions: Mapping[str, ArrayLike], *, internal: bool = False
                       ) -> Change:
-        """Set several landmarks as manual, in one undo step (e.g. imported from a file)."""
+        """Set several landmarks as manual, in one undo step (e.g. imported from a file).
+
+        Parameters
+        ----------
+        positions : mapping of str to (3,) float64
+            Name -> position (snapped onto the surface): the scan's frame and units, or the
+            internal frame with ``internal``.
+        internal : bool
+            Whether the positions are in the internal frame.
+
+        Returns
+        -------
+        Change
+            What the edit recomputed.
+
+        Raises
+        ------
+        LandmarkError
+            For an unknown name.
+        """
         new, old = [], []
         for name, xyz in positions.items():
             self._check_name(name)
@@ -320,11 +499,33 @@ class RigSession:
         return change
 
     def undo(self) -> Change | None:
-        """Revert the last edit (None when there is none)."""
+        """Revert the last edit.
+
+        Returns
+        -------
+        Change or None
+            What undoing it did; None when there is nothing to undo.
+
+        Raises
+        ------
+        ScanRigError
+            When recomputing fails; the stack and the state stay as they were.
+        """
         return self._replay(self._stack.pop_undo, "revert", self._stack.restore_undo)
 
     def redo(self) -> Change | None:
-        """Apply the last undone edit again (None when there is none)."""
+        """Apply the last undone edit again.
+
+        Returns
+        -------
+        Change or None
+            What redoing it did; None when there is nothing to redo.
+
+        Raises
+        ------
+        ScanRigError
+            When recomputing fails; the stack and the state stay as they were.
+        """
         return self._replay(self._stack.pop_redo, "apply", self._stack.restore_redo)
 
     def _replay(self, pop, method: str, restore) -> Change | None:
@@ -340,9 +541,27 @@ class RigSession:
         return change
 
     def apply_landmarks(self, lms: Mapping[str, Landmark | None]) -> Change:
-        """Set (or, with None, unplace) landmarks and recompute what depends on them; the
-        state changes only on success.  This is what the commands call; scripts use
-        :meth:`move_landmark` and :meth:`set_landmarks`, which go on the undo stack."""
+        """Set (or unplace) landmarks and recompute what depends on them.
+
+        The state changes only on success.  This is what the commands call; scripts use
+        :meth:`move_landmark` and :meth:`set_landmarks`, which go on the undo stack.  The
+        weights of the regions an edit touches are left for :attr:`rig`.
+
+        Parameters
+        ----------
+        lms : mapping of str to Landmark or None
+            Name -> new landmark (internal frame), or None to unplace it.
+
+        Returns
+        -------
+        Change
+            What was recomputed, which landmarks changed, which joints moved.
+
+        Raises
+        ------
+        ScanRigError
+            When recomputing the rig fails (one line; the last good rig is kept).
+        """
         t0 = time.perf_counter()
         cur = self._landmarks
 
@@ -384,14 +603,37 @@ class RigSession:
 
     # ------------------------------------------------------------------ autosave, save
     def edits(self) -> dict:
-        """The manual landmarks as a JSON-able dict (scan frame), for autosave."""
+        """The manual landmarks as a JSON-able dict, for autosave.
+
+        Returns
+        -------
+        dict
+            ``{"scan": path, "sha256": ..., "landmarks": {name: {"position": [x, y, z]}}}``,
+            positions in the scan's frame and units.
+        """
         f = self._model.frame
         return {"scan": str(self.scan_path), "sha256": self._model.sha256,
                 "landmarks": {n: {"position": [float(x) for x in f.to_source(l.position)]}
                               for n, l in self._landmarks.items() if l.source == "manual"}}
 
     def apply_edits(self, edits: Mapping) -> Change:
-        """Restore an autosave made by :meth:`edits` (one undo step)."""
+        """Restore an autosave made by :meth:`edits` (one undo step).
+
+        Parameters
+        ----------
+        edits : mapping
+            As :meth:`edits` returns it (anything else sets nothing).
+
+        Returns
+        -------
+        Change
+            What the edit recomputed.
+
+        Raises
+        ------
+        LandmarkError
+            For an unknown landmark name, or one without a position of 3 numbers.
+        """
         lms = edits.get("landmarks", {}) if isinstance(edits, Mapping) else {}
         pos = {}
         for n, v in lms.items():
@@ -404,9 +646,25 @@ class RigSession:
 
     def save(self, out_dir: str | Path | None = None, *, name: str | None = None
              ) -> dict[str, Path]:
-        """Write the same files as ``scanrig rig`` (atomically) into ``out_dir`` (default:
-        beside the scan), named ``name`` (default: the scan's stem).  Raises LandmarkError
-        while landmarks are missing (see :meth:`save_landmarks`)."""
+        """Write the same files as ``scanrig rig`` (atomically) and mark the edits saved.
+
+        Parameters
+        ----------
+        out_dir : str or Path, optional
+            The folder; beside the scan by default.
+        name : str, optional
+            The files' stem; the scan's by default.
+
+        Returns
+        -------
+        dict of str to Path
+            The paths written, by kind (:func:`scanrig.io.outputs.save_outputs`).
+
+        Raises
+        ------
+        LandmarkError
+            While landmarks are missing (see :meth:`save_landmarks`).
+        """
         if self.rig is None:
             raise LandmarkError("cannot save the rig yet: place the missing landmarks "
                                 f"{', '.join(self.missing)} first")
@@ -418,9 +676,23 @@ class RigSession:
 
     def save_landmarks(self, out_dir: str | Path | None = None, *, name: str | None = None
                        ) -> Path:
-        """Write the placed landmarks (complete or not) as ``NAME.mrk.json`` (3D Slicer
-        markups, the scan's frame and units; atomic) and mark the edits saved: ``scanrig rig
-        SCAN --landmarks NAME.mrk.json`` or the window reads them back."""
+        """Write the placed landmarks (complete or not) and mark the edits saved.
+
+        The file is ``NAME.mrk.json`` (3D Slicer markups, the scan's frame and units;
+        atomic): ``scanrig rig SCAN --landmarks NAME.mrk.json`` or the window reads it back.
+
+        Parameters
+        ----------
+        out_dir : str or Path, optional
+            The folder; beside the scan by default.
+        name : str, optional
+            The file's stem; the scan's by default.
+
+        Returns
+        -------
+        Path
+            The path written.
+        """
         from scanrig.io.markups import write_markups
         out = Path(out_dir) if out_dir is not None else self.scan_path.parent
         stem = name or scan_stem(self.scan_path)

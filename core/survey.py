@@ -36,9 +36,9 @@ from scanrig.io.atomic import atomic_write_text
 
 __all__ = [
     "BYTES_PER_TRIANGLE", "TASK_BASE_BYTES", "WORKER_BASE_BYTES", "STATUSES", "SUMMARY_COLUMNS",
-    "RigOptions", "ScanResult", "SurveySummary", "expand_inputs", "check_output_names",
-    "scan_triangle_count", "memory_needed", "parse_size", "format_size", "output_paths",
-    "outputs_complete", "rig_one", "survey_task", "run_survey",
+    "LIST_SUFFIXES", "RigOptions", "ScanResult", "SurveySummary", "read_summary",
+    "expand_inputs", "check_output_names", "scan_triangle_count", "memory_needed", "parse_size",
+    "format_size", "output_paths", "outputs_complete", "rig_one", "survey_task", "run_survey",
 ]
 
 #: Peak resident memory a rig needs above its process's baseline, per triangle of the scan.
@@ -56,6 +56,7 @@ WORKER_BASE_BYTES = 150_000_000
 
 #: The states of a scan in ``summary.csv``.
 STATUSES = ("rigged", "refused", "error")
+#: The columns of ``summary.csv``, in order.
 SUMMARY_COLUMNS = ("scan", "sha256", "status", "seconds", "warnings", "message")
 #: Suffixes of a text file that lists scans, one path a line.
 LIST_SUFFIXES = (".txt", ".lst", ".list")
@@ -73,12 +74,19 @@ Progress = Callable[[float, str], None] | None
 class RigOptions:
     """How every scan of a batch is rigged (the same for each scan).
 
-    out_dir     output folder, or None to write beside each scan
-    landmarks   a landmark file applied to every scan (JSON, rig.json or .mrk.json), or None
-    units, up   the scans' units and up axis, or None to detect them
-    lod         add a simplified mesh of about this many triangles to NAME.glb, or None
-    max_memory  bytes a rig may use above its process's baseline; a larger scan is refused
-                before it is read. None: no limit (a survey task then uses its worker's).
+    Parameters
+    ----------
+    out_dir : str, optional
+        The output folder; None to write beside each scan (a survey needs one).
+    landmarks : str, optional
+        A landmark file applied to every scan (JSON, rig.json or .mrk.json).
+    units, up : str, optional
+        The scans' units and up axis; None to detect them.
+    lod : int, optional
+        Add a simplified mesh of about this many triangles to NAME.glb.
+    max_memory : int, optional
+        Bytes a rig may use above its process's baseline; a larger scan is refused before it
+        is read.  None: no limit (a survey task then uses its worker's).
     """
     out_dir: str | None = None
     landmarks: str | None = None
@@ -88,8 +96,16 @@ class RigOptions:
     max_memory: int | None = None
 
     def fingerprint(self) -> str:
-        """A digest of everything that changes a rig's outputs (not where they go, not the
-        memory limit); a landmark file counts by its content."""
+        """A digest of everything that changes a rig's outputs.
+
+        Not where they go, not the memory limit; a landmark file counts by its content (its
+        path, if it is not a file).
+
+        Returns
+        -------
+        str
+            16 hex digits.
+        """
         lm = None
         if self.landmarks:
             p = Path(self.landmarks)
@@ -103,15 +119,27 @@ class RigOptions:
 class ScanResult:
     """What became of one scan.
 
-    scan       the scan's path as the batch was given it (folders and lists expanded)
-    status     "rigged", "refused" (bad input or too large: nothing written for it) or "error"
-               (a crash: an unexpected exception, or its worker killed twice)
-    message    one line: for a rigged scan its rig.json and notes, else what went wrong
-    sha256     the scan file's sha256 ("" when it could not be read)
-    seconds    wall time of the rig (of the earlier rig, for a skipped scan)
-    warnings   the rig's QA warnings, one line each ("code: message"); ``warning_count`` may
-               exceed ``len(warnings)`` for a skipped scan, whose texts are not kept
-    skipped    True when a survey found the scan's outputs complete and did not rig it again
+    Parameters
+    ----------
+    scan : str
+        The scan's path as the batch was given it (folders and lists expanded).
+    status : str
+        ``"rigged"``, ``"refused"`` (bad input or too large: nothing written for it) or
+        ``"error"`` (a crash: an unexpected exception, or its worker killed twice);
+        ValueError for anything else.
+    message : str
+        One line: for a rigged scan its rig.json and notes, else what went wrong.
+    sha256 : str
+        The scan file's sha256 ("" when it could not be read).
+    seconds : float
+        Wall time of the rig (of the earlier rig, for a skipped scan).
+    warnings : tuple of str
+        The rig's QA warnings, one line each ("code: message").
+    warning_count : int
+        How many warnings; at least ``len(warnings)`` (raised to it), more for a skipped
+        scan, whose texts are not kept.
+    skipped : bool
+        True when a survey found the scan's outputs complete and did not rig it again.
     """
     scan: str
     status: str
@@ -134,7 +162,13 @@ class ScanResult:
         return Path(self.scan).name
 
     def row(self) -> dict[str, str]:
-        """The scan's summary.csv row (keys SUMMARY_COLUMNS)."""
+        """The scan's summary.csv row.
+
+        Returns
+        -------
+        dict of str to str
+            Keys SUMMARY_COLUMNS; the message on one line, the seconds to 2 decimals.
+        """
         return {"scan": self.scan, "sha256": self.sha256, "status": self.status,
                 "seconds": f"{self.seconds:.2f}", "warnings": str(self.warning_count),
                 "message": " ".join(self.message.split())}
@@ -151,12 +185,24 @@ def _scan_suffixes() -> tuple[str, ...]:
 def expand_inputs(items: Iterable[str | os.PathLike]) -> list[str]:
     """The scans named by command-line arguments, in order, each once.
 
-    items  scan paths; folders (their scan files, by extension, sorted by name, not
-           recursive); text files ending in .txt/.lst/.list that list scan paths, one a line
-           (blank lines and lines starting with # ignored; relative paths are relative to the
-           list file's folder)
-    Returns absolute paths (not resolved through links). A path that does not exist is kept:
-    rigging it reports it. Raises ScanError for a folder or list with no scans in it.
+    Parameters
+    ----------
+    items : iterable of str or os.PathLike
+        Scan paths; folders (their scan files, by extension, sorted by name, not
+        recursive); text files ending in .txt/.lst/.list that list scan paths, one a line
+        (blank lines and lines starting with # ignored; relative paths are relative to the
+        list file's folder).
+
+    Returns
+    -------
+    list of str
+        Absolute paths (not resolved through links).  A path that does not exist is kept:
+        rigging it reports it.
+
+    Raises
+    ------
+    ScanError
+        For a folder or list with no scans in it, or a list that cannot be read.
     """
     out: list[str] = []
     seen: set[str] = set()
@@ -197,7 +243,15 @@ def expand_inputs(items: Iterable[str | os.PathLike]) -> list[str]:
 def check_output_names(scans: Sequence[str]) -> None:
     """Refuse two scans that would write the same outputs into one folder (same file stem).
 
-    Raises ScanRigError naming the first two.
+    Parameters
+    ----------
+    scans : sequence of str
+        The scans of a batch.
+
+    Raises
+    ------
+    ScanRigError
+        Naming the first two that clash.
     """
     from scanrig.io.rigfile import scan_stem
     first: dict[str, str] = {}
@@ -219,7 +273,21 @@ _SIZE_RE = re.compile(r"^\s*(\d+(?:\.\d*)?|\.\d+)\s*([kmgt]?)(i?)b?\s*$", re.IGN
 def parse_size(text: str) -> int:
     """Bytes from a size such as ``4GB``, ``1.5G``, ``500MiB`` or ``800000000``.
 
-    Raises ScanRigError for anything else.
+    Parameters
+    ----------
+    text : str
+        A number with an optional k, M, G or T (decimal; ``i`` for binary) and an optional
+        B, any case.
+
+    Returns
+    -------
+    int
+        Bytes.
+
+    Raises
+    ------
+    ScanRigError
+        For anything else.
     """
     m = _SIZE_RE.match(text)
     if not m:
@@ -230,7 +298,18 @@ def parse_size(text: str) -> int:
 
 
 def format_size(n: float) -> str:
-    """``n`` bytes as a short decimal size: 340 MB, 1.6 GB."""
+    """Bytes as a short decimal size: 340 MB, 1.6 GB.
+
+    Parameters
+    ----------
+    n : float
+        Bytes.
+
+    Returns
+    -------
+    str
+        One decimal below 10 of a unit, none above; plain bytes below 1 kB.
+    """
     for unit, scale in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
         if n >= scale:
             v = n / scale
@@ -239,15 +318,37 @@ def format_size(n: float) -> str:
 
 
 def memory_needed(triangles: int) -> int:
-    """Bytes a rig of a scan with ``triangles`` triangles needs above its process's baseline."""
+    """The memory a rig of a scan needs above its process's baseline.
+
+    Parameters
+    ----------
+    triangles : int
+        The scan's triangle count.
+
+    Returns
+    -------
+    int
+        Bytes: TASK_BASE_BYTES + BYTES_PER_TRIANGLE per triangle.
+    """
     return TASK_BASE_BYTES + BYTES_PER_TRIANGLE * int(triangles)
 
 
 def scan_triangle_count(path: str | os.PathLike) -> int | None:
-    """The number of faces a scan file declares, read from its header where it has one
-    (PLY, OFF, binary STL, legacy VTK, VTP) or by counting face lines (OBJ, ASCII STL),
-    without building any array. None when the file cannot be read or says nothing usable;
-    the reader reports those files properly.
+    """The number of faces a scan file declares, without building any array.
+
+    Read from its header where it has one (PLY, OFF, binary STL, legacy VTK, VTP) or by
+    counting face lines (OBJ, ASCII STL).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A scan file.
+
+    Returns
+    -------
+    int or None
+        The face count; None when the file cannot be read or says nothing usable (the
+        reader reports those files properly).
     """
     p = Path(path)
     try:
@@ -314,7 +415,20 @@ def _worker_budget() -> int | None:
 
 
 def output_paths(out_dir: str | os.PathLike, name: str) -> list[Path]:
-    """The files ``scanrig rig`` writes for a scan named ``name`` (rig.json first)."""
+    """The files ``scanrig rig`` writes for a scan.
+
+    Parameters
+    ----------
+    out_dir : str or os.PathLike
+        The output folder.
+    name : str
+        The scan's stem.
+
+    Returns
+    -------
+    list of Path
+        rig.json first, then the skin, .glb, .bvh and .mrk.json.
+    """
     return [Path(out_dir) / f"{name}{s}" for s in _OUTPUT_SUFFIXES]
 
 
@@ -332,7 +446,21 @@ def rig_one(scan: str, options: RigOptions, *, progress: Progress = None) -> Sca
 
     Bad input (a ScanRigError), a scan over ``options.max_memory``, running out of memory and
     an output folder that cannot be written give a ``refused`` result with one line; nothing
-    is written for that scan. Any other exception is a bug and propagates.
+    is written for that scan.  Any other exception is a bug and propagates.
+
+    Parameters
+    ----------
+    scan : str
+        The scan file.
+    options : RigOptions
+        How to rig it and where to write.
+    progress : callable, optional
+        ``progress(fraction in [0, 1], text)``.
+
+    Returns
+    -------
+    ScanResult
+        ``rigged`` (its rig.json and notes in the message, its QA warnings) or ``refused``.
     """
     from scanrig.io.mesh import file_sha256
     from scanrig.io.outputs import save_outputs
@@ -383,9 +511,27 @@ def _state_path(out_dir: str | os.PathLike, name: str, kind: str) -> Path:
 
 def outputs_complete(out_dir: str | os.PathLike, name: str, sha256: str, fingerprint: str
                      ) -> dict | None:
-    """The done-mark of a scan whose outputs in ``out_dir`` are complete: every output file
-    present, rig.json's ``source.sha256`` and the done-mark's sha256 equal to ``sha256``, and
-    the done-mark's options ``fingerprint`` the same. None otherwise.
+    """The done-mark of a scan whose outputs in a folder are complete.
+
+    Complete: every output file present, rig.json's ``source.sha256`` and the done-mark's
+    sha256 equal to ``sha256``, and the done-mark's options the same ``fingerprint``.
+
+    Parameters
+    ----------
+    out_dir : str or os.PathLike
+        The survey's output folder.
+    name : str
+        The scan's stem.
+    sha256 : str
+        The scan file's current sha256.
+    fingerprint : str
+        The options' :meth:`RigOptions.fingerprint`.
+
+    Returns
+    -------
+    dict or None
+        The done-mark (``sha256``, ``options``, ``seconds``, ``warnings``); None when the
+        outputs are not complete.
     """
     paths = output_paths(out_dir, name)
     mark_path = _state_path(out_dir, name, "done")
@@ -412,11 +558,28 @@ def _read_attempts(path: Path) -> int:
 
 def survey_task(scan: str, options: RigOptions, fingerprint: str, force: bool = False
                 ) -> ScanResult:
-    """One survey task, run on a Dask worker: skip the scan if its outputs are complete,
-    refuse it if it is over the task's memory budget, else rig it.
+    """One survey task, run on a Dask worker.
 
-    ``DIR/.survey/NAME.attempt`` counts the attempts that did not return (their worker died);
-    the third attempt returns ``error`` without rigging.
+    Skip the scan if its outputs are complete, refuse it if it is over the task's memory
+    budget, else rig it.  ``DIR/.survey/NAME.attempt`` counts the attempts that did not
+    return (their worker died); the third attempt returns ``error`` without rigging.
+
+    Parameters
+    ----------
+    scan : str
+        The scan file.
+    options : RigOptions
+        With ``out_dir`` set (ValueError otherwise); ``max_memory`` None takes the worker's
+        budget.
+    fingerprint : str
+        The options' :meth:`RigOptions.fingerprint`.
+    force : bool
+        Rig the scan even if its outputs are complete.
+
+    Returns
+    -------
+    ScanResult
+        As :func:`rig_one`, or a skipped ``rigged`` result, or ``error`` after two crashes.
     """
     from scanrig.io.mesh import file_sha256
     from scanrig.io.rigfile import scan_stem
@@ -468,11 +631,20 @@ def survey_task(scan: str, options: RigOptions, fingerprint: str, force: bool = 
 
 
 class SurveySummary:
-    """``DIR/summary.csv``: one row per scan, rewritten atomically as results arrive (at most
-    every ``min_interval`` seconds, and on :meth:`flush`).
+    """``DIR/summary.csv``: one row per scan, rewritten atomically as results arrive.
 
-    Rows of an earlier run are kept until this run replaces them: first the scans of this
-    run in input order, then any others the file already listed.
+    The file is written at most every ``min_interval`` seconds, and on :meth:`flush`.  Rows
+    of an earlier run are kept until this run replaces them: first the scans of this run in
+    input order, then any others the file already listed.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The summary.csv (read now, if it is there).
+    scans : sequence of str
+        This run's scans, in input order.
+    min_interval : float
+        Seconds between writes.
     """
 
     def __init__(self, path: str | os.PathLike, scans: Sequence[str], *,
@@ -491,7 +663,13 @@ class SurveySummary:
         self._pending = False
 
     def record(self, result: ScanResult) -> None:
-        """Add or replace the scan's row; write the file if the last write is old enough."""
+        """Add or replace a scan's row; write the file if the last write is old enough.
+
+        Parameters
+        ----------
+        result : ScanResult
+            The scan's result.
+        """
         if result.scan not in self._rows and result.scan not in self._listed:
             self._order.append(result.scan)
             self._listed.add(result.scan)
@@ -514,7 +692,19 @@ class SurveySummary:
 
 
 def read_summary(path: str | os.PathLike) -> list[dict[str, str]]:
-    """The rows of a summary.csv (keys SUMMARY_COLUMNS); [] if there is none or it is not one."""
+    """The rows of a summary.csv.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file.
+
+    Returns
+    -------
+    list of dict of str to str
+        Rows with the keys SUMMARY_COLUMNS (rows without a scan left out); [] if there is no
+        file or it is not a summary.
+    """
     try:
         text = Path(path).read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError):
@@ -569,14 +759,39 @@ def _task_key(scan: str, fingerprint: str, force: bool) -> str:
 def run_survey(scans: Sequence[str], options: RigOptions, *, scheduler: str,
                force: bool = False, on_result: Callable[[int, ScanResult], None] | None = None,
                connect_timeout: float | None = None) -> list[ScanResult]:
-    """Rig ``scans`` as tasks on the Dask scheduler at ``scheduler`` (``tcp://host:8786``).
+    """Rig scans as tasks on a Dask scheduler.
 
     Each task runs :func:`survey_task` on a worker, which reads the scan and writes its
-    outputs into ``options.out_dir`` (which the workers must reach under the same path). A
-    task whose worker dies is rescheduled by Dask; one that raises is retried once. Results
-    go into ``DIR/summary.csv`` as they arrive, and to ``on_result(index, result)``.
-    Returns the results in input order. Raises ScanRigError if Dask is not installed or the
-    scheduler cannot be reached.
+    outputs into ``options.out_dir`` (which the workers must reach under the same path).  A
+    task whose worker dies is rescheduled by Dask; one that raises is retried once.  Results
+    go into ``DIR/summary.csv`` as they arrive, and to ``on_result``.
+
+    Parameters
+    ----------
+    scans : sequence of str
+        The scan files.
+    options : RigOptions
+        With ``out_dir`` set (made absolute, as is ``landmarks``).
+    scheduler : str
+        The scheduler's address, e.g. ``tcp://host:8786``.
+    force : bool
+        Rig every scan, even those whose outputs are complete.
+    on_result : callable, optional
+        ``on_result(index, result)`` as each result arrives.
+    connect_timeout : float, optional
+        Seconds to wait for the scheduler; Dask's own default (30 s unless configured) by
+        default.
+
+    Returns
+    -------
+    list of ScanResult
+        In input order; a task that raised (or whose worker was killed) gives ``error``.
+
+    Raises
+    ------
+    ScanRigError
+        Without ``options.out_dir``, if Dask is not installed, for a bad address, or if the
+        scheduler cannot be reached.
     """
     if not options.out_dir:
         raise ScanRigError("--scheduler needs -o DIR: a folder the workers can write to")
