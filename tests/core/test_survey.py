@@ -358,8 +358,11 @@ def test_a_killed_client_rerun_finishes_the_set_rigging_none_twice(scheduler, tm
 
 @needs_shared
 def test_ctrl_c_leaves_a_valid_summary_and_exit_130(scheduler, tmp_path):
-    scans = [SHARED_SCANS / f"{n}.ply" for n in ("male_coarse_25k_floor", "adult_male",
-                                                 "adult_female", "child")]
+    # more scans than the workers can finish between the first row and the signal, even on
+    # a loaded machine (with four, all could be done before SIGINT landed: exit 0)
+    scans = [SHARED_SCANS / f"{n}.ply" for n in (
+        "male_coarse_25k_floor", "adult_male", "adult_female", "child", "adult_male_dense",
+        "heavy_female_thighs_touch", "tall_muscular_tpose", "older_heavy_female")]
     out = tmp_path / "survey"
     proc = subprocess.Popen(rig_cmd(*scans, "-o", out, "--scheduler", scheduler),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -369,7 +372,7 @@ def test_ctrl_c_leaves_a_valid_summary_and_exit_130(scheduler, tmp_path):
     assert proc.returncode == 130, stderr
     assert stderr.strip().splitlines() == ["scanrig: interrupted"]
     got = rows(out)
-    assert 1 <= len(got) < 4 and all(r["status"] == "rigged" for r in got.values())
+    assert 1 <= len(got) < len(scans) and all(r["status"] == "rigged" for r in got.values())
     printed = {Path(ln.split()[1]).name[: -len(".rig.json")] for ln in stdout.splitlines()
                if ln.startswith("rigged ")}
     assert printed <= set(got)               # lines wait for the scans before them
