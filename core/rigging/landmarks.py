@@ -38,7 +38,7 @@ from scanrig.rigging.segmentation import (
     notch_top,
     trace_limb,
 )
-from scanrig.rigging.slicing import slice_mesh
+from scanrig.rigging.slicing import PlaneCrossings, slice_mesh
 
 #: heights of the landmarks without a sharp slice cue, as shares of segments measured on
 #: the body itself (scripts/fit_landmark_heights.py: the mean share on the first ten
@@ -160,13 +160,16 @@ _DETECTION_ERRORS = (ScanRigError, ValueError, IndexError)
 
 
 def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, height: float, *,
-                 progress: Callable[[float, str], None] | None = None) -> BodyAnalysis:
+                 progress: Callable[[float, str], None] | None = None,
+                 crossings: PlaneCrossings | None = None) -> BodyAnalysis:
     """Segment the body, build its medial axes and propose every landmark it can find.
 
     vertices : (n, 3) float64 internal frame; edges : (e, 2) int64 of the body's faces;
     kept : (n,) bool body vertices; height : metres.
     Never raises for a body: what it cannot find goes into ``missing`` (name -> reason) and
-    the axes of parts not found are empty.
+    the axes of parts not found are empty.  crossings : the edges' crossings with the
+    horizontal planes 5 mm apart (scaled with stature) when already computed (the pipeline
+    shares them with the skeleton's cross-sections), else computed here.
     """
     H = float(height)
     sc = H / 1.7
@@ -181,7 +184,7 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
     v_edges = sp.csr_matrix((np.ones(2 * ne, dtype=np.int8),
                              (e_local.ravel(), np.repeat(np.arange(ne), 2))),
                             shape=(len(Vk), ne))
-    s = slice_mesh(V, edges, spacing=0.005 * sc, min_points=5)
+    s = slice_mesh(V, edges, spacing=0.005 * sc, min_points=5, crossings=crossings)
     lm: dict[str, Landmark] = {}
     missing: dict[str, str] = {}
     offsets: dict[str, np.ndarray] = {}

@@ -32,8 +32,9 @@ from scanrig.rigging.mapping import (
 from scanrig.rigging.normalize import NormalizedScan, normalize_scan
 from scanrig.rigging.parts import part_radii, vertex_parts
 from scanrig.rigging.qa import with_warnings
-from scanrig.rigging.sections import BodySurface, mesh_edges
+from scanrig.rigging.sections import BodySurface, mesh_edges, section_spacing
 from scanrig.rigging.skeleton import bone_tails, joints_using, medial_axes, place_joints
+from scanrig.rigging.slicing import PlaneCrossings, horizontal_crossings
 from scanrig.rigging.weights import blend_weights, regions_affected_by
 from scanrig.skeleton_def import JOINT_INDEX, JOINT_NAMES, LANDMARK_NAMES
 
@@ -116,16 +117,19 @@ def ray_surface_hit(model: "ScanModel", origin: np.ndarray, direction: np.ndarra
     return ray_triangles_hit(model.scan.vertices[model.body_faces], origin, direction)
 
 
-def detect_landmarks(scan: NormalizedScan, edges: np.ndarray, *,
-                     progress: Progress = None) -> tuple[BodyAnalysis | None, dict, dict]:
+def detect_landmarks(scan: NormalizedScan, edges: np.ndarray, *, progress: Progress = None,
+                     crossings: PlaneCrossings | None = None
+                     ) -> tuple[BodyAnalysis | None, dict, dict]:
     """Run detection and split what it proposes from what it could not place.
 
     Returns (analysis or None, name -> Landmark found, name -> reason for the rest).  A body
     whose features detection cannot find is not an error: its landmarks are missing, and the
-    operator or a landmark file places them.
+    operator or a landmark file places them.  crossings : the edges' crossings with the
+    horizontal planes, when already computed (see :func:`build_scan_model`).
     """
     try:
-        analysis = analyse_body(scan.vertices, edges, scan.kept, scan.height)
+        analysis = analyse_body(scan.vertices, edges, scan.kept, scan.height,
+                                crossings=crossings)
     except LandmarkError as e:
         reason = str(e)
         return None, {}, {n: reason for n in LANDMARK_NAMES}
@@ -178,11 +182,20 @@ def build_scan_model(vertices: np.ndarray, faces: np.ndarray, *, units: str | No
         raise ScanError(f"body has only {len(body_faces)} triangles: not a body scan")
     t1 = time.perf_counter()
     edges, fe = mesh_edges(body_faces)
-    body = BodySurface.build(V, body_faces, edges, ns.height, fe=fe)
+    # detection's slices and the skeleton's cross-sections cut the same horizontal planes,
+    # from the body's lowest point: the edges' crossings with them are computed once, for
+    # both.  Detection's planes start at the scan's lowest vertex, dropped pieces included
+    # (a floor plate below the feet): there they are other planes, cut apart
+    spacing = section_spacing(ns.height)
+    crossings = horizontal_crossings(V, edges, spacing=spacing)
+    lowest = float(V[:, 1].min())
+    slice_crossings = crossings if lowest == crossings.origin else \
+        horizontal_crossings(V, edges, spacing=spacing, origin=lowest)
+    body = BodySurface.build(V, body_faces, edges, ns.height, fe=fe, crossings=crossings)
     t["sections"] = time.perf_counter() - t1
     t1 = time.perf_counter()
     report_progress(progress, 0.25, "finding landmarks")
-    analysis, found, missing = detect_landmarks(ns, edges)
+    analysis, found, missing = detect_landmarks(ns, edges, crossings=slice_crossings)
     t["landmarks"] = time.perf_counter() - t1
     t2 = time.perf_counter()
     report_progress(progress, 0.6, "simplifying")
@@ -208,7 +221,10 @@ def build_scan_model(vertices: np.ndarray, faces: np.ndarray, *, units: str | No
     _, nearest = simp_tree.query(V[kept_index])
     full_to_simp = np.full(len(V), -1, dtype=np.int64)
     full_to_simp[kept_index] = nearest
-    vertex_tree = cKDTree(V[kept_index])
+    # the body's faces use every kept vertex (but where normalisation kept a loose one):
+    # then the body surface's tree is already this one
+    vertex_tree = body.tree if np.array_equal(body.point_index, kept_index) else \
+        cKDTree(V[kept_index])
     nf = len(body_faces)
     vf = sp.csr_matrix((np.ones(3 * nf, dtype=np.int8),
                         (body_faces.ravel(), np.repeat(np.arange(nf), 3))), shape=(len(V), nf))

@@ -22,6 +22,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from scanrig.rig import readonly
+from scanrig.rigging.slicing import PlaneCrossings, horizontal_crossings
 
 
 def face_edges(faces: np.ndarray, edges: np.ndarray) -> np.ndarray:
@@ -207,47 +208,32 @@ class HorizontalSections:
 
 
 def horizontal_sections(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray,
-                        fe: np.ndarray, *, spacing: float) -> HorizontalSections:
+                        fe: np.ndarray, *, spacing: float,
+                        crossings: PlaneCrossings | None = None) -> HorizontalSections:
     """Cut the mesh with horizontal planes every ``spacing`` metres and split each plane's
     crossings into contours by face connectivity.
 
     vertices : (n, 3) float64 internal frame; faces : (m, 3) int64 body faces; edges :
     (e, 2) int64 their unique edges; fe : (m, 3) int64 from :func:`face_edges`.
+    crossings : the edges' crossings already computed (:func:`scanrig.slicing.
+    horizontal_crossings` of ``edges``, which then also sets the spacing), else computed here.
     """
     V = np.asarray(vertices, dtype=np.float64)
-    h = V[:, 1]
-    used = np.unique(edges)
-    origin = float(h[used].min()) if used.size else 0.0
-    ha, hb = h[edges[:, 0]] - origin, h[edges[:, 1]] - origin
-    lo, hi = np.minimum(ha, hb), np.maximum(ha, hb)
-    k0 = np.ceil(lo / spacing).astype(np.int64)
-    k1 = np.floor(hi / spacing).astype(np.int64)
-    # a plane through a vertex is crossed by the edges that rise from it
-    k1 = np.where((k1 * spacing == hi) & (hi > lo), k1 - 1, k1)
-    cnt = np.where(hi > lo, np.maximum(k1 - k0 + 1, 0), 0)
-    ei = np.repeat(np.arange(len(edges)), cnt)
-    first = np.repeat(np.cumsum(cnt) - cnt, cnt)
-    k = np.repeat(k0, cnt) + (np.arange(ei.size) - first)
+    if crossings is None:
+        crossings = horizontal_crossings(V, edges, spacing=spacing)
+    spacing, origin = crossings.spacing, crossings.origin
+    pts, k = crossings.points, crossings.plane
     K = int(k.max()) + 1 if k.size else 1
-    t = (k * spacing - ha[ei]) / (hb[ei] - ha[ei])
-    a, b = V[edges[ei, 0]], V[edges[ei, 1]]
-    pts = a + (b - a) * t[:, None]
-    # link the crossings of one face in one plane
-    rec_key = ei * K + k                     # sorted: ei ascending, then k
-    fh = h[faces] - origin
+    # link the crossings of one face in one plane: the planes a face spans, and the
+    # crossing of each of its edges with each of those planes
+    fh = V[:, 1][faces] - origin
     flo, fhi = fh.min(axis=1), fh.max(axis=1)
     fk0 = np.ceil(flo / spacing).astype(np.int64)
     fk1 = np.floor(fhi / spacing).astype(np.int64)
     fcnt = np.where(fhi > flo, np.maximum(fk1 - fk0 + 1, 0), 0)
     fi = np.repeat(np.arange(len(faces)), fcnt)
-    ffirst = np.repeat(np.cumsum(fcnt) - fcnt, fcnt)
-    fk = np.repeat(fk0, fcnt) + (np.arange(fi.size) - ffirst)
-    found = np.full((fi.size, 3), -1, dtype=np.int64)
-    for j in range(3):
-        key = fe[fi, j] * K + fk
-        pos = np.minimum(np.searchsorted(rec_key, key), max(len(rec_key) - 1, 0))
-        hit = rec_key[pos] == key if len(rec_key) else np.zeros(key.size, bool)
-        found[hit, j] = pos[hit]
+    fk = np.repeat(fk0 - (np.cumsum(fcnt) - fcnt), fcnt) + np.arange(fi.size)
+    found = np.stack([crossings.find(fe[fi, j], fk) for j in range(3)], axis=1)
     src, dst = [], []
     for i, j in ((0, 1), (1, 2), (0, 2)):
         m = (found[:, i] >= 0) & (found[:, j] >= 0)
@@ -308,6 +294,12 @@ def plane_section(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray, fe
     return Section(readonly(q), readonly(c), w, d, cov)
 
 
+def section_spacing(height: float) -> float:
+    """Distance (metres) between the horizontal planes that cut a body of stature ``height``:
+    5 mm for a 1.7 m body, scaled with stature (detection's slices use the same planes)."""
+    return 0.005 * (float(height) / 1.7)
+
+
 @dataclass(frozen=True)
 class BodySurface:
     """The body's surface as the skeleton and the mapping read it (a scan product).
@@ -317,6 +309,7 @@ class BodySurface:
     sections : HorizontalSections of those faces
     height   : float stature, metres
     points   : (k, 3) float64 the vertices the faces use; tree : cKDTree over them
+    point_index : (k,) int64 those vertices' indices, ascending
     """
     vertices: np.ndarray = field(repr=False)
     faces: np.ndarray = field(repr=False)
@@ -326,20 +319,27 @@ class BodySurface:
     height: float
     points: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 3)))
     tree: object = field(repr=False, default=None)
+    point_index: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0, np.int64))
 
     @classmethod
     def build(cls, vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray, height: float,
-              *, spacing: float | None = None, fe: np.ndarray | None = None) -> "BodySurface":
+              *, spacing: float | None = None, fe: np.ndarray | None = None,
+              crossings: PlaneCrossings | None = None) -> "BodySurface":
         """Precompute the face-edge incidence (unless given: ``fe`` from
-        :func:`mesh_edges`) and the horizontal sections (every 5 mm for a 1.7 m body, scaled
-        with stature)."""
+        :func:`mesh_edges`) and the horizontal sections (planes :func:`section_spacing`
+        apart, or ``spacing``; or the planes of ``crossings``, the edges' crossings already
+        computed for detection's slices)."""
         fe = face_edges(faces, edges) if fe is None else np.asarray(fe, dtype=np.int64)
-        sp_ = spacing if spacing is not None else 0.005 * height / 1.7
-        hs = horizontal_sections(vertices, faces, edges, fe, spacing=sp_)
+        sp_ = spacing if spacing is not None else section_spacing(height)
+        hs = horizontal_sections(vertices, faces, edges, fe, spacing=sp_, crossings=crossings)
         from scipy.spatial import cKDTree
-        pts = readonly(vertices[np.unique(faces)])
+        used = np.zeros(len(vertices), dtype=bool)
+        used[np.asarray(faces).ravel()] = True
+        index = np.flatnonzero(used)
+        pts = readonly(vertices[index])
         return cls(vertices=vertices, faces=faces, edges=edges, fe=readonly(fe), sections=hs,
-                   height=float(height), points=pts, tree=cKDTree(pts))
+                   height=float(height), points=pts, tree=cKDTree(pts),
+                   point_index=readonly(index))
 
     def points_near(self, point: np.ndarray, radius: float) -> np.ndarray:
         """(j, 3) float64 the body's vertices within ``radius`` of ``point``."""

@@ -127,6 +127,71 @@ def _crossings(vertices: np.ndarray, edges: np.ndarray, direction: np.ndarray,
     return a + (b - a) * t[:, None], k, ei, origin
 
 
+@dataclass(frozen=True)
+class PlaneCrossings:
+    """Where mesh edges cross the horizontal planes ``y = origin + k * spacing``.
+
+    Computed once per scan and read by both detection's slices (:func:`slice_mesh`) and the
+    skeleton's cross-sections (:func:`scanrig.sections.horizontal_sections`), which cut the
+    same planes.  A plane through a vertex is crossed by the edges that rise from it (so a
+    contour through a vertex has one point there, not one per edge meeting it).
+
+    spacing, origin : float (origin: the lowest vertex the edges use)
+    points : (p, 3) float64 the crossings, ordered by edge and, along an edge, by plane
+    plane  : (p,) int64 plane index k of each crossing
+    edge   : (p,) int64 index into the edges of each crossing
+    edge_first : (e,) int64 position of each edge's first crossing in ``points``
+    edge_k0    : (e,) int64 plane of that first crossing (an edge with ``edge_count`` 0
+                 crosses none)
+    edge_count : (e,) int64 crossings of each edge
+    """
+    spacing: float
+    origin: float
+    points: np.ndarray
+    plane: np.ndarray
+    edge: np.ndarray
+    edge_first: np.ndarray
+    edge_k0: np.ndarray
+    edge_count: np.ndarray
+
+    def find(self, edge: np.ndarray, plane: np.ndarray) -> np.ndarray:
+        """(q,) int64 position in ``points`` of the crossing of ``edge`` (q,) with ``plane``
+        (q,), or -1 where that edge does not cross that plane."""
+        off = plane - self.edge_k0[edge]
+        hit = (off >= 0) & (off < self.edge_count[edge])
+        return np.where(hit, self.edge_first[edge] + off, -1)
+
+
+def horizontal_crossings(vertices: np.ndarray, edges: np.ndarray, *, spacing: float,
+                         origin: float | None = None) -> PlaneCrossings:
+    """The crossings of ``edges`` (e, 2) int64 of ``vertices`` (n, 3) float64 with the planes
+    ``y = origin + k * spacing`` (k >= 0); origin defaults to the lowest vertex the edges
+    use.  See :class:`PlaneCrossings`."""
+    V = np.asarray(vertices, dtype=np.float64)
+    E = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    h = V[:, 1]
+    if origin is None:
+        used = np.zeros(len(V), dtype=bool)
+        used[E.ravel()] = True
+        origin = float(h[used].min()) if used.any() else 0.0
+    ha, hb = h[E[:, 0]] - origin, h[E[:, 1]] - origin
+    lo, hi = np.minimum(ha, hb), np.maximum(ha, hb)
+    k0 = np.ceil(lo / spacing).astype(np.int64)
+    k1 = np.floor(hi / spacing).astype(np.int64)
+    k1 = np.where((k1 * spacing == hi) & (hi > lo), k1 - 1, k1)
+    k0 = np.maximum(k0, 0)
+    cnt = np.where(hi > lo, np.maximum(k1 - k0 + 1, 0), 0)
+    first = np.cumsum(cnt) - cnt
+    ei = np.repeat(np.arange(len(E)), cnt)
+    k = np.repeat(k0 - first, cnt) + np.arange(ei.size)
+    t = (k * spacing - ha[ei]) / (hb[ei] - ha[ei])
+    a, b = V[E[ei, 0]], V[E[ei, 1]]
+    return PlaneCrossings(spacing=float(spacing), origin=float(origin),
+                          points=readonly(a + (b - a) * t[:, None]), plane=readonly(k),
+                          edge=readonly(ei), edge_first=readonly(first),
+                          edge_k0=readonly(k0), edge_count=readonly(cnt))
+
+
 def crossing_components(edge_ends: np.ndarray, plane: np.ndarray, labels: np.ndarray,
                         joins: np.ndarray | None = None) -> np.ndarray:
     """Pieces of edge-plane crossings that follow the mesh's connectivity.
@@ -163,18 +228,26 @@ def crossing_components(edge_ends: np.ndarray, plane: np.ndarray, labels: np.nda
 
 def slice_mesh(vertices: np.ndarray, edges: np.ndarray, *, direction=(0.0, 1.0, 0.0),
                spacing: float = 0.01, cell: float = 0.012, origin: float | None = None,
-               min_points: int = 1) -> Slices:
+               min_points: int = 1, crossings: PlaneCrossings | None = None) -> Slices:
     """Slice a mesh with parallel planes and split each slice into pieces.
 
     vertices : (n, 3) float64, edges : (e, 2) int64 (see :func:`unique_edges`).
     direction : plane normal; spacing : distance between planes (metres);
     cell      : in-plane grid cell: points closer than about ``cell`` join one piece.
     min_points: pieces with fewer points are dropped (noise).
+    crossings : the edges' crossings with horizontal planes, already computed
+                (:func:`horizontal_crossings` of the same ``edges``); they set the planes,
+                and ``direction``, ``spacing`` and ``origin`` are not used.
     """
-    d = np.asarray(direction, dtype=np.float64)
-    d = d / np.linalg.norm(d)
+    if crossings is not None:
+        d = np.array([0.0, 1.0, 0.0])
+        spacing, origin = crossings.spacing, crossings.origin
+        pts, k, ei = crossings.points, crossings.plane, crossings.edge
+    else:
+        d = np.asarray(direction, dtype=np.float64)
+        d = d / np.linalg.norm(d)
+        pts, k, ei, origin = _crossings(vertices, edges, d, spacing, origin)
     basis = plane_basis(d)
-    pts, k, ei, origin = _crossings(vertices, edges, d, spacing, origin)
     if pts.size == 0:
         empty = np.zeros((0, 3))
         return Slices(d, basis, spacing, origin, empty, np.zeros(0), np.zeros(0), np.zeros(0),
@@ -212,22 +285,30 @@ def slice_mesh(vertices: np.ndarray, edges: np.ndarray, *, direction=(0.0, 1.0, 
     np.maximum.at(umax, piece, uv)
     mid = 0.5 * (umin + umax)
     center = (origin + pplane * spacing)[:, None] * d + mid @ basis
-    # links: a piece's cells (dilated by one) overlapping the next plane's cells
+    # links: a piece's cells (dilated by one) overlapping the next plane's cells, looked
+    # up from the occupied cells only (a cell holds the last piece written to it)
     grid = np.full(shape, -1, dtype=np.int64)
     grid[k, ij[:, 0], ij[:, 1]] = piece
+    cells = np.flatnonzero(grid[:-1].ravel() >= 0)
+    ck, ci, cj = np.unravel_index(cells, (shape[0] - 1, shape[1], shape[2]))
+    here = grid[ck, ci, cj]
     pairs = []
     for di in (-1, 0, 1):
         for dj in (-1, 0, 1):
-            a = grid[:-1, max(0, -di):shape[1] - max(0, di), max(0, -dj):shape[2] - max(0, dj)]
-            b = grid[1:, max(0, di):shape[1] - max(0, -di) or None,
-                     max(0, dj):shape[2] - max(0, -dj) or None]
-            both = (a >= 0) & (b >= 0)
-            pairs.append(np.stack([a[both], b[both]], 1))
+            ni, nj = ci + di, cj + dj
+            inside = (ni >= 0) & (ni < shape[1]) & (nj >= 0) & (nj < shape[2])
+            there = np.full(cells.size, -1, dtype=np.int64)
+            there[inside] = grid[ck[inside] + 1, ni[inside], nj[inside]]
+            both = there >= 0
+            pairs.append(np.stack([here[both], there[both]], 1))
     # and the pieces an edge crosses in consecutive planes (crossings of one edge are
     # consecutive in increasing plane order)
     same = (ei[1:] == ei[:-1]) & (k[1:] == k[:-1] + 1)
     pairs.append(np.stack([piece[:-1][same], piece[1:][same]], 1))
-    links = np.unique(np.concatenate(pairs), axis=0) if pairs else np.zeros((0, 2), np.int64)
+    # unique pairs, in (first, second) order: one sort of a scalar key per pair
+    pair = np.concatenate(pairs)
+    key = np.unique(pair[:, 0] * c + pair[:, 1])
+    links = np.stack([key // c, key % c], axis=1) if c else np.zeros((0, 2), np.int64)
     return Slices(direction=d, basis=basis, spacing=spacing, origin=origin, points=pts,
                   plane=k, piece=piece, piece_plane=pplane, piece_count=cnt,
                   piece_centroid=centroid, piece_center=center, piece_extent=umax - umin,

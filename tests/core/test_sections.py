@@ -72,3 +72,20 @@ def test_mesh_edges_match_unique_edges_and_face_edges():
     e, fe = mesh_edges(F)
     np.testing.assert_array_equal(e, unique_edges(F))
     np.testing.assert_array_equal(fe, face_edges(F, e))
+
+
+def test_sections_from_given_crossings_equal_sections_cut_here():
+    from scanrig.rigging.sections import horizontal_sections, mesh_edges
+    from scanrig.rigging.slicing import horizontal_crossings
+    V, F = cylinder(0.05, 0.0, 0.6, center=(0.2, -0.1), n_around=6, n_along=7)
+    E, fe = mesh_edges(F)
+    own = horizontal_sections(V, F, E, fe, spacing=0.013)
+    shared = horizontal_sections(V, F, E, fe, spacing=0.5,      # the crossings' spacing wins
+                                 crossings=horizontal_crossings(V, E, spacing=0.013))
+    assert shared.spacing == own.spacing and shared.origin == own.origin
+    for name in ("points", "plane", "piece", "starts"):
+        np.testing.assert_array_equal(getattr(shared, name), getattr(own, name))
+    # one contour per plane that cuts the tube's side
+    side = (own.plane > 0) & (own.plane * 0.013 < 0.6)
+    assert all(len(np.unique(own.piece[side & (own.plane == k)])) == 1
+               for k in np.unique(own.plane[side]))

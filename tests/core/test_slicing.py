@@ -2,7 +2,13 @@
 import numpy as np
 from helpers import cylinder
 
-from scanrig.rigging.slicing import edge_crossings, plane_basis, slice_mesh, unique_edges
+from scanrig.rigging.slicing import (
+    edge_crossings,
+    horizontal_crossings,
+    plane_basis,
+    slice_mesh,
+    unique_edges,
+)
 
 
 def test_unique_edges_of_a_tetrahedron():
@@ -51,3 +57,35 @@ def test_plane_basis_is_orthonormal():
         b = plane_basis(d)
         m = np.vstack([b, d])
         np.testing.assert_allclose(m @ m.T, np.eye(3), atol=1e-12)
+
+
+def test_horizontal_crossings_cross_a_vertex_once_and_find_them():
+    v = np.array([[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 0.25, 0.0]])
+    e = np.array([[0, 1], [0, 2]])
+    c = horizontal_crossings(v, e, spacing=0.1)
+    assert c.origin == 0.0
+    # a plane through a vertex is crossed by the edges rising from it: edge 0-1 crosses
+    # planes 0..9 (not plane 10 at its top), edge 0-2 planes 0..2
+    assert c.plane[c.edge == 0].tolist() == list(range(10))
+    assert c.plane[c.edge == 1].tolist() == [0, 1, 2]
+    np.testing.assert_allclose(c.points[:, 1], c.plane * 0.1, atol=1e-12)
+    np.testing.assert_allclose(c.points[c.edge == 1, 0], [0.0, 0.4, 0.8], atol=1e-12)
+    pos = c.find(np.array([0, 0, 1, 1, 1]), np.array([3, 10, 2, 3, -1]))
+    assert pos[0] == 3 and pos[2] == 12
+    assert pos[[1, 3, 4]].tolist() == [-1, -1, -1]
+    assert c.edge[pos[2]] == 1 and c.plane[pos[2]] == 2
+
+
+def test_slices_from_given_crossings_equal_slices_cut_here():
+    a = cylinder(0.06, 0.0, 0.8, center=(-0.1, 0.0), capped=False)
+    b = cylinder(0.06, 0.0, 0.8, center=(0.1, 0.0), capped=False)
+    v = np.concatenate([a[0], b[0]])
+    f = np.concatenate([a[1], b[1] + len(a[0])])
+    e = unique_edges(f)
+    # planes between the cylinders' rings: no plane passes through a vertex
+    own = slice_mesh(v, e, spacing=0.02, origin=0.01)
+    shared = slice_mesh(v, e, crossings=horizontal_crossings(v, e, spacing=0.02, origin=0.01))
+    for name in ("points", "plane", "piece", "piece_plane", "piece_centroid", "piece_center",
+                 "piece_extent", "links"):
+        np.testing.assert_array_equal(getattr(shared, name), getattr(own, name))
+    assert len(shared.links) > 0
