@@ -22,6 +22,7 @@ from __future__ import annotations
 import html
 import importlib.resources
 import os
+from dataclasses import replace
 from pathlib import Path
 from typing import Callable
 
@@ -104,6 +105,16 @@ def edit_count(edits: dict) -> int:
     return len(landmarks) if isinstance(landmarks, dict) else 0
 
 
+def merged_change(changes: list) -> object:
+    """One session ``Change`` standing for ``changes`` (in order): the products, landmarks
+    and joints any of them touched, regions changed if any did, and the last one's time."""
+    last = changes[-1]
+    return replace(last, recomputed=frozenset().union(*(c.recomputed for c in changes)),
+                   landmarks=frozenset().union(*(c.landmarks for c in changes)),
+                   joints=frozenset().union(*(c.joints for c in changes)),
+                   regions_changed=any(c.regions_changed for c in changes))
+
+
 class MainWindow(QMainWindow):
     """scanrig's landmark-correction window."""
 
@@ -113,6 +124,12 @@ class MainWindow(QMainWindow):
     #: tests set this False: message boxes then do not block (the text is still recorded)
     MESSAGES_BLOCK = True
     AUTOSAVE_MS = 400
+    #: while a landmark is dragged the landmark table follows its edits at most this often
+    #: (ms), and the QA panel only once the drag ends: its refresh (250 ms after an edit)
+    #: asks for the rig, i.e. the weights and the QA, which landed inside drag steps whenever
+    #: they came slower than that (a loaded machine).  Panels off during a drag: 25 ms less
+    #: CPU in a 135 ms drag step (scanrig_gui.bench_gui under llvmpipe, load 6)
+    PANEL_DRAG_MS = 500
 
     def __init__(self, *, opener: Callable | None = None, parent: QWidget | None = None) -> None:
         super().__init__(parent)
@@ -162,6 +179,15 @@ class MainWindow(QMainWindow):
         self._autosave_timer.setSingleShot(True)
         self._autosave_timer.setInterval(self.AUTOSAVE_MS)
         self._autosave_timer.timeout.connect(self.write_autosave)
+        # the landmark table follows a drag's edits at most every PANEL_DRAG_MS, the QA
+        # panel (whose refresh builds the weights and the QA) at the drag's end
+        self._table_changes: list = []
+        self._qa_changes: list = []
+        self._panel_timer = QTimer(self)
+        self._panel_timer.setSingleShot(True)
+        self._panel_timer.setInterval(self.PANEL_DRAG_MS)
+        self._panel_timer.timeout.connect(self._show_table_changes)
+        self.handles.drag_finished.connect(lambda _name: self._show_pending_changes())
         self._build_menus()
         self._build_toolbar()
         self._update_actions()
@@ -521,10 +547,35 @@ class MainWindow(QMainWindow):
     # -- edits ---------------------------------------------------------------------------------
     def _on_change(self, change) -> None:
         self.playback.rig_changed()
+        self._autosave_timer.start()
+        if self.handles.dragging is not None:
+            # a drag step: the view shows the edit now; the table follows on the timer, the
+            # QA panel at the drag's end (see PANEL_DRAG_MS)
+            self._table_changes.append(change)
+            self._qa_changes.append(change)
+            if not self._panel_timer.isActive():
+                self._panel_timer.start()
+            return
+        self._show_pending_changes()
         self.landmark_panel.update_from(change)
         self.qa_panel.update_from(change)
         self._update_actions()
-        self._autosave_timer.start()
+
+    def _show_table_changes(self) -> None:
+        """The landmark table (and the actions) up to date with the drag's edits so far."""
+        self._panel_timer.stop()
+        pending, self._table_changes = self._table_changes, []
+        if pending:
+            self.landmark_panel.update_from(merged_change(pending))
+            self._update_actions()
+
+    def _show_pending_changes(self) -> None:
+        """Bring the panels up to date with the drag's edits not yet shown there, each as
+        one change (what they touched together; the last one's time)."""
+        self._show_table_changes()
+        pending, self._qa_changes = self._qa_changes, []
+        if pending:
+            self.qa_panel.update_from(merged_change(pending))
 
     # -- place mode ----------------------------------------------------------------------------
     def _proposed(self) -> str | None:

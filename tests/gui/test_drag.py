@@ -146,3 +146,45 @@ def test_manual_and_low_confidence_landmarks_look_different(qtbot, window):
     assert (colours[index == me] == LANDMARK_COLOURS["manual"]).all()
     others = {tuple(c) for c in colours[index != me]}
     assert tuple(LANDMARK_COLOURS["manual"]) not in others
+
+
+def test_the_panels_follow_a_drag_on_a_timer_and_at_its_end(qtbot, window):
+    from scanrig_gui.main_window import merged_change
+
+    s, panel = window.session, window.landmark_panel
+    name = grabbable_landmark(window)
+    shown, qa_shown = [], []
+    original, qa_original = panel.update_from, window.qa_panel.update_from
+    panel.update_from = lambda change: (shown.append(change), original(change))[1]
+    window.qa_panel.update_from = lambda change: (qa_shown.append(change),
+                                                  qa_original(change))[1]
+    x, y, _ = drag_target(window, name)
+    start = np.asarray(landmark_display(window, name))
+    mouse(window, "LeftButtonPressEvent", *start)
+    edits = []
+    s.subscribe(edits.append)
+    for t in np.linspace(0, 1, 7)[1:]:            # six steps, faster than the panels' timer
+        mouse(window, "MouseMoveEvent", *(start + t * (np.array([x, y]) - start)))
+        window.handles.flush()
+    assert len(edits) == 6 and not shown and not qa_shown, "the steps reach the view only"
+    window._show_table_changes()                  # what the table's timer does mid-drag
+    assert len(shown) == 1 and not qa_shown, "the QA (weights and checks) waits for the end"
+    shown.clear()
+    mouse(window, "LeftButtonReleaseEvent", x, y)
+    qtbot.waitUntil(lambda: not window.viewport._timer.isActive(), timeout=5000)
+    assert len(shown) == 1, "the drag's end brings the table up to date, once"
+    assert len(qa_shown) == 1 and name in qa_shown[0].landmarks, "and the QA panel, once"
+    assert qa_shown[0].seconds == edits[-1].seconds
+    row = panel.rows[name]
+    assert panel.table.item(row, 1).text() == "manual"
+    units = getattr(s, "units", "")
+    want = " ".join(f"{c:.1f}" if units == "mm" else f"{c:.3f}"
+                    for c in np.asarray(s.landmarks[name], float))
+    assert panel.table.item(row, 3).text().startswith(want)
+    assert window.undo_action.isEnabled()
+
+    merged = merged_change(edits)
+    assert merged.landmarks == frozenset().union(*(e.landmarks for e in edits))
+    assert merged.joints == frozenset().union(*(e.joints for e in edits))
+    assert merged.regions_changed == any(e.regions_changed for e in edits)
+    assert merged.seconds == edits[-1].seconds
