@@ -466,18 +466,23 @@ def rig_one(scan: str, options: RigOptions, *, progress: Progress = None) -> Sca
     from scanrig.io.outputs import save_outputs
     from scanrig.io.rigfile import scan_stem
     from scanrig.jobs import rig_scan
+    from threadpoolctl import threadpool_limits
     t0 = time.perf_counter()
     name = Path(scan).name
     sha = ""
     try:
         _check_memory(scan, options.max_memory)
-        rig = rig_scan(scan, units=options.units, up=options.up, landmarks=options.landmarks,
-                       progress=progress)
-        sha = rig.source_sha256
-        if progress:
-            progress(0.95, "writing")
-        out = Path(options.out_dir) if options.out_dir else Path(scan).parent
-        paths = save_outputs(rig, out, name=scan_stem(scan), lod_triangles=options.lod)
+        # one BLAS thread: the rig's products are thin (n, 3) ones that threads only slow
+        # (OpenBLAS's threads spin against each other and against the other scans' processes
+        # under -j N or a Dask worker); 0.1 s less CPU a scan, measured on adult_male
+        with threadpool_limits(limits=1, user_api="blas"):
+            rig = rig_scan(scan, units=options.units, up=options.up,
+                           landmarks=options.landmarks, progress=progress)
+            sha = rig.source_sha256
+            if progress:
+                progress(0.95, "writing")
+            out = Path(options.out_dir) if options.out_dir else Path(scan).parent
+            paths = save_outputs(rig, out, name=scan_stem(scan), lod_triangles=options.lod)
     except (ScanRigError, MemoryError, OSError) as exc:
         if isinstance(exc, MemoryError):
             why = "out of memory: the scan is too large for this machine (see --max-memory)"
