@@ -24,6 +24,10 @@ ramp it reweights adult_male and adult_female (the fit set) and prints their sea
 volumes (LBS), picks the candidate with the smallest sum of the upper arms' volume change
 among those whose 99.9th-percentile jump is no worse than the current constant's, and
 reports the same figures on heavy_female_thighs_touch and tall_muscular_tpose (left out).
+
+``--fit-seams`` chooses the seam limit's constants (:data:`scanrig.rigging.weights.SEAM_JUMP`,
+``SEAM_TARGET``, ``SEAM_RELAX``, ``SEAM_STEPS``) the same way: the 99.9th-percentile jump of
+each candidate on the fit set, the lowest chosen, then every candidate on the scans left out.
 """
 from __future__ import annotations
 
@@ -154,14 +158,73 @@ ARM_ALONG_CANDIDATES = ((0.1, 0.3), (0.0, 0.3), (0.0, 0.4), (-0.1, 0.4), (-0.2, 
                         (-0.1, 0.5))
 
 
+def body_graph(rig):
+    """The vertex adjacency along the body's edges, as compute_skin limits seams on."""
+    from scanrig.rigging.sections import mesh_edges
+    from scanrig.rigging.weights import vertex_graph
+    return vertex_graph(mesh_edges(rig.faces[rig.kept[rig.faces].all(1)])[0], len(rig.vertices))
+
+
 def reweighted(rig):
     """The rig's skin weights recomputed with the weights module's current constants."""
     from dataclasses import replace
     from scanrig.rigging.weights import blend_weights, planes_by_joint
     s = rig.skin
     bones, weights = blend_weights(rig.vertices, s.region, s.u.astype(np.float64), rig.joints,
-                                   rig.tails, planes=planes_by_joint(rig.planes))
+                                   rig.tails, planes=planes_by_joint(rig.planes),
+                                   graph=body_graph(rig))
     return replace(rig, skin=replace(s, bones=bones, weights=weights))
+
+
+#: (SEAM_JUMP, SEAM_TARGET, SEAM_RELAX, SEAM_STEPS) candidates for --fit-seams
+SEAM_CANDIDATES = ((0.08, 0.08, 1.0, 32), (0.08, 0.08, 1.5, 32), (0.08, 0.07, 1.5, 32),
+                   (0.085, 0.07, 1.5, 32), (0.085, 0.075, 1.5, 32), (0.09, 0.07, 1.5, 32),
+                   (0.085, 0.075, 1.5, 16), (0.085, 0.075, 1.8, 32))
+
+
+def seam_figures(rigs: dict, candidate: tuple) -> dict:
+    """99.9th-percentile jump and the limit's CPU ms of each rig with ``candidate``."""
+    import time
+    from scanrig.rigging.weights import capped_influences, dense_weights, limit_jumps
+    from scanrig.rigging.weights import planes_by_joint
+    jump, target, relax, steps = candidate
+    out = {}
+    for name, rig in rigs.items():
+        W = dense_weights(rig.vertices, rig.skin.region, rig.joints, rig.tails,
+                          planes=planes_by_joint(rig.planes))
+        t = time.process_time()
+        W = limit_jumps(W, body_graph(rig), jump=jump, target=target, relax=relax, steps=steps)
+        ms = 1e3 * (time.process_time() - t)
+        kept, faces, _, _ = body_piece(rig)
+        s = seams(faces, dense(*capped_influences(W[kept])))
+        out[name] = {"p999": s["p999"], "hard_pct": s["hard_pct"], "cpu_ms": ms}
+    return out
+
+
+def fit_seams() -> int:
+    """Choose the seam limit's constants on FIT_SCANS: the candidate with the lowest worst
+    99.9th-percentile jump there (fewer steps first on a tie within 0.002), then report
+    every candidate on LEFT_OUT."""
+    rigs = {n: rig_for(SHARED / "scans" / f"{n}.ply", False) for n in FIT_SCANS + LEFT_OUT}
+
+    def show(candidate, figures):
+        print(f"  {str(candidate):<26} " + "  ".join(
+            f"{n[:14]} p99.9 {f['p999']:.4f} hard {f['hard_pct']:.3f} % ({f['cpu_ms']:.0f} ms)"
+            for n, f in figures.items()))
+
+    print(f"fit on {', '.join(FIT_SCANS)} (jump, target, relax, steps):")
+    scores = {}
+    for c in SEAM_CANDIDATES:
+        figures = seam_figures({n: rigs[n] for n in FIT_SCANS}, c)
+        show(c, figures)
+        scores[c] = max(f["p999"] for f in figures.values())
+    low = min(scores.values())
+    best = min((c for c in scores if scores[c] <= low + 0.002), key=lambda c: (c[3], scores[c]))
+    print(f"chosen (SEAM_JUMP, SEAM_TARGET, SEAM_RELAX, SEAM_STEPS) = {best}")
+    print(f"left out ({', '.join(LEFT_OUT)}):")
+    for c in SEAM_CANDIDATES:
+        show(c, seam_figures({n: rigs[n] for n in LEFT_OUT}, c))
+    return 0
 
 
 def along_figures(rigs: dict, along: tuple[float, float]) -> dict:
@@ -216,9 +279,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-blender", action="store_true")
     ap.add_argument("--json", type=Path)
     ap.add_argument("--fit-arm-along", action="store_true")
+    ap.add_argument("--fit-seams", action="store_true")
     a = ap.parse_args(argv)
     if a.fit_arm_along:
         return fit_arm_along()
+    if a.fit_seams:
+        return fit_seams()
     scans = a.scans or [SHARED / "scans" / f"{s}.ply" for s in DEFAULT_SCANS]
     report = {}
     for scan in scans:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import Callable, Mapping
 
 import fast_simplification
@@ -35,7 +36,16 @@ from scanrig.rigging.qa import with_warnings
 from scanrig.rigging.sections import BodySurface, mesh_edges, section_spacing
 from scanrig.rigging.skeleton import bone_tails, joints_using, medial_axes, place_joints
 from scanrig.rigging.slicing import PlaneCrossings, horizontal_crossings
-from scanrig.rigging.weights import blend_weights, regions_affected_by
+from scanrig.rigging.weights import (
+    SEAM_STEPS,
+    blend_weights,
+    capped_influences,
+    dense_weights,
+    limit_jumps,
+    regions_affected_by,
+    vertex_graph,
+    within_hops,
+)
 from scanrig.skeleton_def import JOINT_INDEX, JOINT_NAMES, LANDMARK_NAMES
 
 Progress = Callable[[float, str], None] | None
@@ -96,6 +106,12 @@ class ScanModel:
     @property
     def frame(self) -> Frame:
         return self.scan.frame
+
+    @cached_property
+    def edge_graph(self) -> sp.csr_matrix:
+        """(n, n) csr adjacency of the scan's vertices along the body's edges (the graph the
+        weights' seam limit works on), built on first use."""
+        return vertex_graph(self.edges, len(self.scan.vertices))
 
     def closest_surface_point(self, point: np.ndarray) -> np.ndarray:
         """(3,) exact closest point on the body's triangles to ``point`` (internal)."""
@@ -416,13 +432,17 @@ def compute_skin(model: ScanModel, simp_regions: np.ndarray, joints: np.ndarray,
                  previous: Skin | None = None,
                  affected: frozenset[str] | None = None) -> Skin:
     """Carry simplified-mesh regions to every source vertex and compute (u, r, theta) and
-    blending weights there.  With ``previous`` and ``affected`` (region names), only the
-    vertices in those regions (before or after) are recomputed."""
+    blending weights there (with the seam limit along the body's edges,
+    :func:`scanrig.rigging.weights.limit_jumps`).  With ``previous`` and ``affected`` (region
+    names), only the vertices in those regions (before or after) get new (u, r, theta), and
+    only those within SEAM_STEPS edges of them new weights: the same skin as a full
+    computation."""
     V = model.scan.vertices
     region = carry_regions(model, simp_regions)
+    graph = model.edge_graph
     if previous is None or affected is None:
         u, r, theta = bone_coordinates(V, region, joints, tails)
-        bones, weights = blend_weights(V, region, u, joints, tails, planes=planes)
+        bones, weights = blend_weights(V, region, u, joints, tails, planes=planes, graph=graph)
         return Skin(region=region, bones=bones, weights=weights, u=u, r=r, theta=theta)
     ids = [JOINT_INDEX[a] for a in affected]
     sel = np.flatnonzero(np.isin(region, ids) | np.isin(previous.region, ids))
@@ -430,9 +450,16 @@ def compute_skin(model: ScanModel, simp_regions: np.ndarray, joints: np.ndarray,
     bones, weights = np.array(previous.bones), np.array(previous.weights)
     if sel.size:
         su, sr, st = bone_coordinates(V[sel], region[sel], joints, tails)
-        sb, sw = blend_weights(V[sel], region[sel], su, joints, tails, planes=planes)
         u[sel], r[sel], theta[sel] = su, sr, st
-        bones[sel], weights[sel] = sb, sw
+        # the seam limit of a vertex reads the blend within SEAM_STEPS edges of it: the
+        # weights within that of sel change, and they need the blend within twice that
+        near = within_hops(graph, sel, SEAM_STEPS)
+        reach = within_hops(graph, near, SEAM_STEPS)
+        sub = graph[reach][:, reach]
+        sub.sort_indices()
+        W = limit_jumps(dense_weights(V[reach], region[reach], joints, tails, planes=planes),
+                        sub)
+        bones[near], weights[near] = capped_influences(W[np.searchsorted(reach, near)])
     return Skin(region=region, bones=bones, weights=weights, u=u, r=r, theta=theta)
 
 

@@ -47,6 +47,8 @@ from __future__ import annotations
 from typing import Iterable, Mapping
 
 import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import dijkstra
 
 from scanrig.rig import Plane
 from scanrig.skeleton_def import JOINT_INDEX, JOINT_NAMES, JOINT_PARENT
@@ -106,6 +108,24 @@ CLAVICLE_RADIUS = (0.5, 1.0)
 #: (the neck's radius is 0.3-0.35 of it) and fades out by NECK_RADIUS[1] (past the
 #: shoulder joints, so a T-posed arm never follows the neck)
 NECK_RADIUS = (0.4, 1.2)
+#: the switches are ramps in space, and scanner meshes are coarse where the ramps are (edges
+#: of 10-30 mm on the limbs and trunk, 2-5 mm on hands, feet and face), so on the longest
+#: edges a ramp still steps by 0.13-0.18 (99.9th percentile).  :func:`limit_jumps` takes
+#: every edge whose jump exceeds SEAM_JUMP down towards SEAM_TARGET, spreading the excess
+#: onto its neighbours, for SEAM_STEPS Jacobi steps, each moving SEAM_RELAX / 2 of the way
+#: (shared between a vertex's steep edges; below 2 every update is a convex combination of
+#: the vertex's and its neighbours' weights, so they stay non-negative and sum to 1).  Only
+#: the steep edges' ramps widen, by a few edges each: the walk's limb volumes change by at
+#: most 2 points (README "Continuous weights").  The steps bound how far an edit reaches: it
+#: recomputes the weights within SEAM_STEPS edges of the vertices it changed.  Chosen by
+#: ``scripts/weight_continuity.py --fit-seams`` on adult_male and adult_female (the lowest
+#: worst 99.9th-percentile jump of eight candidates: 0.085 / 0.085, from 0.135 / 0.135);
+#: left out, heavy_female_thighs_touch 0.101 (from 0.179) and tall_muscular_tpose 0.084
+#: (from 0.129); 16 steps instead of 32 leave 0.10-0.12
+SEAM_JUMP = 0.085
+SEAM_TARGET = 0.075
+SEAM_RELAX = 1.8
+SEAM_STEPS = 32
 
 _SIDES = ("left", "right")
 _UPPER = ("lowertrunk", "uppertrunk", "neck", "left_shoulder", "right_shoulder",
@@ -331,26 +351,14 @@ class _Switches:
         raise KeyError(key)
 
 
-def blend_weights(vertices: np.ndarray, region: np.ndarray, u: np.ndarray, joints: np.ndarray,
+def dense_weights(vertices: np.ndarray, region: np.ndarray, joints: np.ndarray,
                   tails: np.ndarray, *, band: float = DEFAULT_BAND,
                   hinge_band: float = HINGE_BAND,
-                  planes: Mapping[str, Plane] | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Blending weights per vertex, continuous across every region boundary.
+                  planes: Mapping[str, Plane] | None = None) -> np.ndarray:
+    """The switches' blend (see the module docstring), every bone's weight per vertex.
 
-    vertices : (n, 3) float64 internal frame
-    region   : (n,) int index into JOINT_NAMES (-1: dropped vertex, all-zero weights)
-    u        : (n,) float64 position along the region's bone (kept for the call's shape; the
-               switches measure the same ramp along each plane's normal, see the module
-               docstring)
-    joints, tails : (19, 3) float64
-    band     : switch ramp on each side of a plane, as a fraction of that side's bone length
-               (0 < band <= 0.5: at 0.5 the ramps of a bone's two ends meet in its middle)
-    hinge_band : the same at the knees and elbows (the wrists and ankles: END_BAND)
-    planes   : joint name -> Plane as from :func:`scanrig.rigging.mapping.all_planes` (bisector,
-               shoulder, three_fifths and the two ``*_midline`` planes); None: the planes
-               :func:`skeleton_planes` builds from the skeleton alone
-    Returns bones (n, 4) int16 and weights (n, 4) float32, sorted by weight, zero-padded; a
-    vertex with more than four non-zero influences keeps its four largest, renormalised.
+    Arguments as :func:`blend_weights`.  Returns W (n, 19) float64, rows summing to 1 (all
+    zero for region -1); each row depends on its own vertex, region and the skeleton only.
     """
     V = np.asarray(vertices, dtype=np.float64)
     region = np.asarray(region)
@@ -408,6 +416,44 @@ def blend_weights(vertices: np.ndarray, region: np.ndarray, u: np.ndarray, joint
             W[:, IDX[b]] = mass * (1.0 - on)
             mass = mass * on
     W[~kept] = 0.0
+    return W
+
+
+def blend_weights(vertices: np.ndarray, region: np.ndarray, u: np.ndarray, joints: np.ndarray,
+                  tails: np.ndarray, *, band: float = DEFAULT_BAND,
+                  hinge_band: float = HINGE_BAND,
+                  planes: Mapping[str, Plane] | None = None,
+                  graph: sp.csr_matrix | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Blending weights per vertex, continuous across every region boundary.
+
+    vertices : (n, 3) float64 internal frame
+    region   : (n,) int index into JOINT_NAMES (-1: dropped vertex, all-zero weights)
+    u        : (n,) float64 position along the region's bone (kept for the call's shape; the
+               switches measure the same ramp along each plane's normal, see the module
+               docstring)
+    joints, tails : (19, 3) float64
+    band     : switch ramp on each side of a plane, as a fraction of that side's bone length
+               (0 < band <= 0.5: at 0.5 the ramps of a bone's two ends meet in its middle)
+    hinge_band : the same at the knees and elbows (the wrists and ankles: END_BAND)
+    planes   : joint name -> Plane as from :func:`scanrig.rigging.mapping.all_planes` (bisector,
+               shoulder, three_fifths and the two ``*_midline`` planes); None: the planes
+               :func:`skeleton_planes` builds from the skeleton alone
+    graph    : (n, n) csr the mesh's vertex adjacency (:func:`vertex_graph`): the blend is
+               then passed through :func:`limit_jumps` (no edge's weights jump by more than
+               SEAM_JUMP where SEAM_STEPS steps can spread it); None: the blend as it is
+    Returns bones (n, 4) int16 and weights (n, 4) float32, sorted by weight, zero-padded; a
+    vertex with more than four non-zero influences keeps its four largest, renormalised.
+    """
+    W = dense_weights(vertices, region, joints, tails, band=band, hinge_band=hinge_band,
+                      planes=planes)
+    if graph is not None:
+        W = limit_jumps(W, graph)
+    return capped_influences(W)
+
+
+def capped_influences(W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The four largest weights of each row of W (n, 19) float64, renormalised: bones (n, 4)
+    int16 and weights (n, 4) float32 sorted by weight, zero-padded (all-zero rows stay so)."""
     # the four largest of each row (argpartition works on each row alone, so a subset of
     # vertices gets the same answer as the whole), then those four by weight
     top = np.argpartition(-W, N_INFLUENCES - 1, axis=1)[:, :N_INFLUENCES]
@@ -419,3 +465,107 @@ def blend_weights(vertices: np.ndarray, region: np.ndarray, u: np.ndarray, joint
     wt = np.where(s > 0, wt / np.where(s > 0, s, 1.0), 0.0)
     bones = np.where(wt > 0, order, 0).astype(np.int16)
     return bones, wt.astype(np.float32)
+
+
+def vertex_graph(edges: np.ndarray, n_vertices: int) -> sp.csr_matrix:
+    """(n, n) csr symmetric vertex adjacency of a mesh, sorted indices, from its unique edges.
+
+    edges : (e, 2) int  each edge once (as :func:`scanrig.rigging.sections.mesh_edges`)
+    """
+    e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    rows = np.concatenate([e[:, 0], e[:, 1]])
+    cols = np.concatenate([e[:, 1], e[:, 0]])
+    g = sp.csr_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)),
+                      shape=(n_vertices, n_vertices))
+    g.sum_duplicates()
+    g.sort_indices()
+    return g
+
+
+def within_hops(graph: sp.csr_matrix, rows: np.ndarray, hops: int) -> np.ndarray:
+    """(k,) int64 sorted: the vertices at most ``hops`` edges from any of ``rows`` (int)."""
+    rows = np.unique(np.asarray(rows, dtype=np.int64))
+    if rows.size == 0 or hops <= 0:
+        return rows
+    dist = dijkstra(graph, indices=rows, unweighted=True, limit=hops + 0.5, min_only=True)
+    return np.flatnonzero(np.isfinite(dist)).astype(np.int64)
+
+
+def limit_jumps(W: np.ndarray, graph: sp.csr_matrix, *, jump: float = SEAM_JUMP,
+                steps: int = SEAM_STEPS, relax: float = SEAM_RELAX,
+                target: float = SEAM_TARGET) -> np.ndarray:
+    """Weights whose jump across any edge is spread onto the neighbours beyond ``jump``.
+
+    W     : (n, J) float64 weights, rows summing to 1 (all-zero rows: dropped vertices,
+            left out, as their edges are)
+    graph : (n, n) csr vertex adjacency with sorted indices (:func:`vertex_graph`)
+    jump, target, steps, relax : SEAM_JUMP, SEAM_TARGET, SEAM_STEPS, SEAM_RELAX
+    A jump is the total-variation distance ``0.5 * sum |W_a - W_b|`` (as
+    ../shared/tools/weight_seams.py measures it).  Each of ``steps`` Jacobi steps moves each
+    end of every edge whose jump exceeds ``jump`` towards the other end, by ``relax / 2`` of
+    its excess over ``target``, divided by the number of such edges at that end, then keeps
+    each moved row's N_INFLUENCES largest weights (renormalised), so the steps see the capped
+    weights the skin stores.  Edges at or below ``jump`` move nothing, so the rest of the
+    body is left exactly as it was.  A vertex's result
+    depends only on the weights within ``steps`` edges of it, computed in the same order
+    whatever the rest of the graph: the rows of a subgraph that hold all of a vertex's
+    ``steps``-hop neighbourhood come out bit-identical to the whole graph's.
+    Returns (n, J) float64.
+    """
+    W = np.array(W, dtype=np.float32)
+    if len(W) == 0 or steps <= 0:
+        return W.astype(np.float64)
+    live = W.sum(axis=1) > 0
+    W = _top_rows(W)
+    counts = np.diff(graph.indptr)
+    a = np.repeat(np.arange(len(W), dtype=np.int64), counts)
+    b = graph.indices.astype(np.int64)
+    keep = (a < b) & live[a] & live[b]
+    a, b = a[keep], b[keep]                  # each edge once, by first vertex then second
+
+    def jumps(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+        return 0.5 * np.abs(W[p] - W[q]).sum(axis=1)
+
+    J = jumps(a, b)
+    changed = np.zeros(len(W), dtype=bool)
+    for _ in range(steps):
+        hot = np.flatnonzero(J > jump)
+        if hot.size == 0:
+            break
+        # both ends of each steep edge, grouped by the vertex that moves, in graph order
+        r = np.concatenate([a[hot], b[hot]])
+        c = np.concatenate([b[hot], a[hot]])
+        j = np.concatenate([J[hot], J[hot]])
+        o = np.lexsort((c, r))
+        r, c, j = r[o], c[o], j[o]
+        first = np.flatnonzero(np.concatenate([[True], r[1:] != r[:-1]]))
+        n_hot = np.diff(np.append(first, len(r)))
+        beta = (0.5 * relax) * (1.0 - target / j) / np.repeat(n_hot, n_hot)
+        delta = np.add.reduceat(beta[:, None].astype(np.float32) * (W[c] - W[r]), first, axis=0)
+        moved = r[first]
+        W[moved] = _top_rows(W[moved] + delta)
+        changed[:] = False
+        changed[moved] = True
+        redo = np.flatnonzero(changed[a] | changed[b])
+        J[redo] = jumps(a[redo], b[redo])
+    return W.astype(np.float64)
+
+
+def _top_rows(W: np.ndarray) -> np.ndarray:
+    """W (k, J) with all but each row's N_INFLUENCES largest weights zeroed, renormalised."""
+    many = np.count_nonzero(W, axis=1) > N_INFLUENCES
+    if not many.any():
+        return W
+    W = W.copy()
+    W[many] = _top_of(W[many])
+    return W
+
+
+def _top_of(W: np.ndarray) -> np.ndarray:
+    """Each row of W (k, J) cut to its N_INFLUENCES largest (the lowest bones on a tie)."""
+    cut = -np.partition(-W, N_INFLUENCES - 1, axis=1)[:, N_INFLUENCES - 1:N_INFLUENCES]
+    rank = (W > cut).sum(axis=1, keepdims=True)
+    # ties at the cut: keep those of lowest bone index up to four
+    tie = (W == cut) & (np.cumsum(W == cut, axis=1) <= N_INFLUENCES - rank)
+    W = np.where((W > cut) | tie, W, 0.0)
+    return W / W.sum(axis=1, keepdims=True)

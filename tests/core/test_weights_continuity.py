@@ -11,9 +11,14 @@ from scanrig.rigging.weights import (
     EVALUATED,
     HINGE_BAND,
     REGION_BONES,
+    N_INFLUENCES,
+    SEAM_JUMP,
     blend_weights,
+    limit_jumps,
     planes_by_joint,
     regions_affected_by,
+    vertex_graph,
+    within_hops,
 )
 from scanrig.skeleton_def import BONE_TAIL, JOINT_NAMES, JOINT_PARENT
 
@@ -232,20 +237,98 @@ def test_regions_affected_by():
         regions_affected_by({"tail"})
 
 
+def _edge_jumps(faces, region, dense):
+    e = np.unique(np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]],
+                                          faces[:, [2, 0]]]), 1), axis=0)
+    e = e[(region[e[:, 0]] >= 0) & (region[e[:, 1]] >= 0)]
+    return e, np.abs(dense[e[:, 0]] - dense[e[:, 1]]).sum(1) / 2
+
+
 def test_sample_rig_has_no_hard_seams(sample_rig):
-    # measured on the sample: 0 and 0.001 % of edges above 0.25, 99.9th-percentile jumps of
-    # 0.131 (the rig's planes) and 0.140 (planes from the skeleton alone)
-    # (the paper's weights: 1.2 % and 0.92 on the scans this sample resembles)
+    # measured on the sample without the seam limit: 0 and 0.001 % of edges above 0.25,
+    # 99.9th-percentile jumps of 0.131 (the rig's planes) and 0.140 (planes from the skeleton
+    # alone); the paper's weights: 1.2 % and 0.92 on the scans this sample resembles
     rig = sample_rig
     region = rig.skin.region
     for planes in (None, planes_by_joint(rig.planes)):
         bones, w = blend_weights(rig.vertices, region, rig.skin.u.astype(np.float64),
                                  rig.joints, rig.tails, planes=planes)
-        dense = _dense(bones, w)
-        f = rig.faces
-        e = np.unique(np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), 1),
-                      axis=0)
-        e = e[(region[e[:, 0]] >= 0) & (region[e[:, 1]] >= 0)]
-        jump = np.abs(dense[e[:, 0]] - dense[e[:, 1]]).sum(1) / 2
+        _, jump = _edge_jumps(rig.faces, region, _dense(bones, w))
         assert (jump > 0.25).mean() <= 0.0001
         assert np.percentile(jump, 99.9) <= 0.145
+
+
+def test_the_rigs_weights_have_their_jumps_limited(sample_rig):
+    # the rig's own skin has the seam limit (compute_skin passes the body's edges): issue
+    # 10's 99.9th-percentile jump of 0.1 (0.13 without the limit, above)
+    rig = sample_rig
+    _, jump = _edge_jumps(rig.faces, rig.skin.region, _dense(rig.skin.bones, rig.skin.weights))
+    assert (jump > 0.25).mean() <= 0.0001
+    assert np.percentile(jump, 99.9) <= 0.1
+
+
+def _grid(nx, ny):
+    """A (nx * ny)-vertex triangulated grid: vertex (i, j) is i * ny + j."""
+    idx = np.arange(nx * ny).reshape(nx, ny)
+    a, b, c, d = idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]
+    faces = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3),
+                            np.stack([a, c, d], -1).reshape(-1, 3)])
+    from scanrig.rigging.sections import mesh_edges
+    return faces, vertex_graph(mesh_edges(faces)[0], nx * ny)
+
+
+def _step_weights(nx, ny, cut):
+    """Bone 0 left of column ``cut``, bone 1 right of it, a 0.5 / 0.5 column between; five
+    bones on the top edge's last few vertices before the cut (the four-influence cap)."""
+    W = np.zeros((nx * ny, 19))
+    i = np.repeat(np.arange(nx), ny)
+    W[i < cut, 0] = 1.0
+    W[i > cut, 1] = 1.0
+    W[i == cut, :2] = 0.5
+    top = (np.tile(np.arange(ny), nx) == ny - 1) & (i <= cut) & (i >= cut - 3)
+    W[top] = 0.0
+    W[top, :5] = [0.4, 0.15, 0.15, 0.15, 0.15]
+    return W
+
+
+def test_limit_jumps_spreads_a_step_and_keeps_weights_valid():
+    faces, g = _grid(40, 12)
+    W = _step_weights(40, 12, 20)
+    region = np.zeros(len(W), dtype=int)
+    _, before = _edge_jumps(faces, region, W)
+    out = limit_jumps(W, g, steps=64)
+    _, after = _edge_jumps(faces, region, out)
+    assert before.max() >= 0.5 and after.max() <= SEAM_JUMP + 1e-6
+    np.testing.assert_allclose(out.sum(1), 1.0, atol=1e-6)
+    assert out.min() >= 0.0 and np.count_nonzero(out, axis=1).max() <= N_INFLUENCES
+    # far from the step nothing moves: the first and last columns keep their one bone
+    i = np.repeat(np.arange(40), 12)
+    np.testing.assert_array_equal(out[(i < 5) | (i > 35)], W[(i < 5) | (i > 35)])
+
+
+def test_limit_jumps_leaves_gentle_weights_and_dropped_vertices_alone():
+    faces, g = _grid(30, 6)
+    i = np.repeat(np.arange(30), 6)
+    W = np.zeros((len(i), 19))
+    W[:, 0] = i / 29.0                  # a ramp of 1/29 per column: no edge above SEAM_JUMP
+    W[:, 1] = 1.0 - W[:, 0]
+    W[i == 3] = 0.0                     # a dropped column (all-zero rows) stays dropped
+    out = limit_jumps(W, g)
+    np.testing.assert_allclose(out, W, atol=1e-7)
+    assert not out[i == 3].any()
+
+
+def test_limit_jumps_of_a_neighbourhood_equals_the_whole():
+    # the rows within `steps` edges of a set come out bit-identical from the subgraph that
+    # holds twice that (what compute_skin recomputes after an edit)
+    faces, g = _grid(50, 10)
+    W = _step_weights(50, 10, 24)
+    full = limit_jumps(W, g, steps=8)
+    sel = np.flatnonzero(np.repeat(np.arange(50), 10) == 21)
+    near = within_hops(g, sel, 8)
+    reach = within_hops(g, near, 8)
+    sub = g[reach][:, reach]
+    sub.sort_indices()
+    part = limit_jumps(W[reach], sub, steps=8)
+    np.testing.assert_array_equal(part[np.searchsorted(reach, near)], full[near])
+    assert len(reach) < len(W)
