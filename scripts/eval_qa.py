@@ -11,15 +11,21 @@ rig and compares with the reference joints:
 - held-out variants written to ``--work``: each scan re-proportioned (width, height and depth
   scaled independently by 0.85-1.25), turned about the vertical, re-expressed in other units
   and another up axis, with its truth and labels carried along;
+- the held-out scans of ``scripts/make_heldout.py`` in ``--heldout`` (default /tmp/heldout,
+  28 variants, some re-meshed to 18-40K triangles), rigged the same two ways;
 - broken rigs: from each rig of the first kind, one landmark moved 8-15 cm along the surface
   (a geodesic distance on the simplified mesh) to a wrong place, and the rig solved again.
 
 A rig is *bad* when an evaluated joint (``scanrig.bench.EVAL_JOINTS``) is 50 mm or more off
 its reference, *good* when every joint with a reference is under 25 mm.  The targets: every
-bad rig warned, at most 10 % of the good ones.
+bad rig warned, at most 10 % of the good ones.  Each rig belongs to the split of the scan it
+was made from (``fit_qa_confidence.TRAIN_SOURCES``: the scans the calibrated confidences
+were fitted on); the summary is printed for all rigs, the training part and the held-out
+part.  ``--json`` keeps every rig's joint errors, warnings and landmark evidence, which
+``scripts/fit_qa_confidence.py`` fits the calibrated confidences on.
 
-Usage: python3 scripts/eval_qa.py [--work DIR] [--variants N] [--broken N] [--seed S]
-                                  [--only NAME,...] [--json OUT.json]
+Usage: python3 scripts/eval_qa.py [--work DIR] [--heldout DIR] [--variants N] [--broken N]
+                                  [--seed S] [--only NAME,...] [--json OUT.json]
 Prints one line per rig and the summary; takes some minutes.
 """
 from __future__ import annotations
@@ -30,7 +36,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -41,13 +47,14 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
 MAKE_LANDMARKS = SHARED / "tools" / "make_landmarks.py"
 
+from fit_qa_confidence import split_of
 from scanrig.bench import EVAL_JOINTS, joint_errors
 from scanrig.errors import ScanRigError
 from scanrig.io.rigfile import read_landmark_file
 from scanrig.jobs import open_scan
 from scanrig.rig import Landmark
 from scanrig.rigging.pipeline import landmarks_from_model, make_rig, solve_rig
-from scanrig.rigging.qa import check_rig
+from scanrig.rigging.qa import EVIDENCE, check_rig, landmark_evidence
 from scanrig.skeleton_def import LANDMARK_NAMES
 
 BAD_MM = 50.0
@@ -59,13 +66,21 @@ UNITS = {"mm": 1000.0, "cm": 100.0, "m": 1.0}
 
 @dataclass(frozen=True)
 class Outcome:
-    """One rig: where it came from, its worst errors (mm) and its warning codes."""
+    """One rig: where it came from (``source``: the shared scan it was made from; ``split``:
+    "train" or "test"), its worst errors (mm), its warning codes; ``errors`` joint -> mm,
+    ``warnings`` [{code, message, landmarks}], ``evidence`` landmark -> its evidence row
+    (scanrig.rigging.qa.landmark_evidence) for the detected landmarks."""
     name: str
     kind: str
     eval_max: float
     worst: str
     all_max: float
     codes: tuple[str, ...]
+    source: str = ""
+    split: str = ""
+    errors: dict = field(default_factory=dict)
+    warnings: tuple = ()
+    evidence: dict = field(default_factory=dict)
 
     @property
     def bad(self) -> bool:
@@ -80,12 +95,21 @@ class Outcome:
         return self.eval_max < GOOD_MM
 
 
-def base_scans(only: set[str] | None) -> list[Path]:
+def base_scans(only: set[str] | None, heldout: Path | None = None) -> list[Path]:
     scans = sorted((ROOT / "resources").glob("*.ply"))
     if (SHARED / "scans").is_dir():
         scans += sorted((SHARED / "scans").glob("*.ply"))
+    if heldout is not None and heldout.is_dir():
+        scans += sorted(heldout.glob("*.ply"))
     scans = [s for s in scans if s.with_name(s.stem + ".truth.json").exists()]
     return [s for s in scans if not only or s.stem in only]
+
+
+def source_of(truth: dict, name: str) -> str:
+    """The shared scan a scan was made from (itself for a shared scan)."""
+    spec = truth.get("spec", {})
+    return (spec.get("variant", {}).get("of") or truth.get("heldout", {}).get("from")
+            or truth.get("name") or name)
 
 
 def truth_of(scan: Path) -> dict:
@@ -103,8 +127,13 @@ def landmark_file(scan: Path, work: Path) -> Path:
 def outcome(rig, truth: dict, name: str, kind: str) -> Outcome:
     errors = joint_errors(rig, truth)
     worst = max(EVAL_JOINTS, key=lambda j: errors.get(j, 0.0))
-    codes = tuple(sorted({w.code for w in check_rig(rig)}))
-    return Outcome(name, kind, errors.get(worst, 0.0), worst, max(errors.values()), codes)
+    warnings = check_rig(rig)
+    codes = tuple(sorted({w.code for w in warnings}))
+    source = source_of(truth, name)
+    evidence = {n: dict(zip(EVIDENCE, e.tolist())) for n, e in landmark_evidence(rig).items()}
+    return Outcome(name, kind, errors.get(worst, 0.0), worst, max(errors.values()), codes,
+                   source=source, split=split_of(source), errors=errors,
+                   warnings=tuple(w.to_json() for w in warnings), evidence=evidence)
 
 
 # ---------------------------------------------------------------------------- variants
@@ -283,10 +312,28 @@ def summary(results: list[Outcome]) -> dict:
     }
 
 
+def print_summary(s: dict, title: str) -> None:
+    print(f"{title}: {s['rigs']} rigs")
+    print(f"  bad (an evaluated joint >= {BAD_MM:.0f} mm): {s['bad']}, warned {s['bad_warned']}"
+          f" (recall {s['bad_warned'] / max(s['bad'], 1):.0%})")
+    print(f"  good (every joint < {GOOD_MM:.0f} mm): {s['good']}, warned {s['good_warned']}"
+          f" ({s['good_warned'] / max(s['good'], 1):.0%})")
+    print(f"  good on the evaluated joints (< {GOOD_MM:.0f} mm): {s['good_eval']}, warned "
+          f"{s['good_eval_warned']} ({s['good_eval_warned'] / max(s['good_eval'], 1):.0%})")
+    print(f"  by the rig's shape alone (not counting {', '.join(sorted(CONFIDENCE_CODES))}): "
+          f"bad warned {s['bad_warned_by_shape']} of {s['bad']}, good warned "
+          f"{s['good_warned_by_shape']} of {s['good']}")
+    print("  missed:", "; ".join(s["missed"]) or "none")
+    print("  rigs per warning code:", s["codes"])
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--work", type=Path, default=None,
                     help="where variants and landmark files go (default: a temporary folder)")
+    ap.add_argument("--heldout", type=Path, default=Path("/tmp/heldout"),
+                    help="scripts/make_heldout.py's scans (default /tmp/heldout; skipped "
+                         "with a note when absent)")
     ap.add_argument("--variants", type=int, default=1, help="held-out variants per scan")
     ap.add_argument("--broken", type=int, default=4, help="broken rigs per rig")
     ap.add_argument("--seed", type=int, default=9)
@@ -302,6 +349,9 @@ def main(argv: list[str] | None = None) -> int:
     else:
         work = args.work
         work.mkdir(parents=True, exist_ok=True)
+    if not args.heldout.is_dir():
+        print(f"note: no held-out scans in {args.heldout} (python scripts/make_heldout.py "
+              f"{args.heldout} writes them)")
     t0 = time.perf_counter()
     results: list[Outcome] = []
     start = 0
@@ -309,33 +359,32 @@ def main(argv: list[str] | None = None) -> int:
     def report(text: str) -> None:
         print(text, flush=True)
 
-    for scan in base_scans(only):
+    for scan in base_scans(only, args.heldout):
         got, frame = evaluate(scan, work, broken=args.broken, rng=rng, start=start,
                               report=report)
         results += got
         start += args.broken
+        if scan.parent == args.heldout:
+            continue                                # a held-out scan is a variant already
         for k in range(args.variants if frame is not None else 0):
             variant = make_variant(scan, frame, rng, work, k)
             got, _ = evaluate(variant, work, broken=args.broken, rng=rng, start=start,
                               report=report)
             results += got
             start += args.broken
+    print(f"\n{len(results)} rigs in {time.perf_counter() - t0:.0f} s")
     s = summary(results)
-    print(f"\n{s['rigs']} rigs in {time.perf_counter() - t0:.0f} s")
-    print(f"bad (an evaluated joint >= {BAD_MM:.0f} mm): {s['bad']}, warned {s['bad_warned']}"
-          f" (recall {s['bad_warned'] / max(s['bad'], 1):.0%})")
-    print(f"good (every joint < {GOOD_MM:.0f} mm): {s['good']}, warned {s['good_warned']}"
-          f" ({s['good_warned'] / max(s['good'], 1):.0%})")
-    print(f"good on the evaluated joints (< {GOOD_MM:.0f} mm): {s['good_eval']}, warned "
-          f"{s['good_eval_warned']} ({s['good_eval_warned'] / max(s['good_eval'], 1):.0%})")
-    print(f"by the rig's shape alone (not counting {', '.join(sorted(CONFIDENCE_CODES))}): "
-          f"bad warned {s['bad_warned_by_shape']} of {s['bad']}, good warned "
-          f"{s['good_warned_by_shape']} of {s['good']}")
-    print("missed:", "; ".join(s["missed"]) or "none")
-    print("rigs per warning code:", s["codes"])
+    print_summary(s, "all rigs")
+    parts = {}
+    for split in ("train", "test"):
+        parts[split] = summary([o for o in results if o.split == split])
+        print_summary(parts[split], {"train": "training part (the scans the confidences were "
+                                              "fitted on, and rigs made from them)",
+                                     "test": "held-out part (scans left out of the fit, and "
+                                             "rigs made from them)"}[split])
     if args.json:
-        args.json.write_text(json.dumps({"summary": s, "rigs": [o.__dict__ for o in results]},
-                                        indent=1))
+        args.json.write_text(json.dumps({"summary": s, "splits": parts,
+                                         "rigs": [asdict(o) for o in results]}, indent=1))
     if tmp is not None:
         tmp.cleanup()
     return 0

@@ -43,7 +43,6 @@ CODES: tuple[str, ...] = (
     "crotch_height",        # the crotch outside the human range, or above the hip joints
     "armpit_height",        # an armpit outside the human range, or above its shoulder joint
     "joint_height",         # a joint at a height no human body has it
-    "limb_proportions",     # the crural index (shank / thigh) outside the human range
     "spine_bent",           # the spine kinks between two of its segments
     "spine_length",         # the neck or the trunk too long or too short for the stature
     "pelvis_tilted",        # the two hip joints not mirror images across the midline
@@ -52,7 +51,7 @@ CODES: tuple[str, ...] = (
     "joint_outside",        # a joint outside the body's surface
     "region_size",          # a region's share of the body surface outside the human range
     "limb_chain",           # a limb joint whose nearest surface belongs to another part
-    "low_confidence",       # a detected landmark its detector doubts
+    "low_confidence",       # a detected landmark more likely misplaced than not
     "missing_landmarks",    # landmarks detection could not place
 )
 
@@ -110,13 +109,10 @@ HIP_ABOVE_CROTCH = (0.0, 0.12)
 #: armpit up to the joint, so from 0.02 H below it to twice the arms-down gap
 SHOULDER_ABOVE_ARMPIT = (-0.02, 0.16)
 
-#: crural index (shank / thigh, between joint centres): tibia / femur population means
-#: 0.79-0.88 (Trinkaus 1981; Holliday & Ruff 2001), D&C 0.246 / 0.245 = 1.0 between joint
-#: centres; the band adds 2 x 10 mm of joint play (about 8 % of a segment) on each side.
-#: (No brachial or intermembral index: the reference skeleton, MakeHuman's, puts the
-#: shoulder joint low enough that its forearm is as long as its upper arm, outside the
-#: anthropometric brachial range, so those indices would flag correct rigs.)
-CRURAL_INDEX = (0.72, 1.15)
+#: (No crural, brachial or intermembral index: a population's range of shank / thigh is a
+#: statement about typical bodies, and flags correct rigs of unusual ones (a short adult's
+#: reference skeleton has a crural index of 1.55).  Both knees or both elbows wrong
+#: together are what the calibrated landmark confidences are for; one wrong is asymmetry.)
 
 #: the spine: lateral (frontal-plane) bend between consecutive segments above the 10 degree
 #: Cobb angle that defines scoliosis, plus 5 degrees for 10 mm of joint play over a segment
@@ -190,15 +186,69 @@ LIMB_ROOT_REGIONS: dict[str, tuple[str, ...]] = {
     "upperarm": ("uppertrunk",), "thigh": ("hips", "lowertrunk")}
 _LIMB = {"upperarm": "arm", "lowerarm": "arm", "hand": "arm", "thigh": "leg", "calf": "leg",
          "foot": "leg"}
+#: a limb joint placed wrongly lands in the trunk or in the other limb of its pair; the
+#: limbs of the other pair (a hand hanging against the hip, a thigh under a resting hand)
+#: touch it only where they lie against the body, so their vertices have no vote
+_OTHER_PAIR = {"arm": ("thigh", "calf", "foot"), "leg": ("upperarm", "lowerarm", "hand")}
 LIMB_CHAIN_NEIGHBOURS = 12
 LIMB_CHAIN_SHARE = 0.5                   # most of the nearest vertices off the limb
 
-#: detection gives 0.45-0.6 to a landmark placed by its rule with no contrary evidence, and
-#: lowers it where cues disagree (notch contrast, left/right heights, unusual proportions):
-#: below 0.3 the cues disagree (knees more than 30 mm off: median 0.13; within: 0.45)
+#: detection's own score below which the window draws a detected landmark as doubtful
+#: (scanrig_gui.viewport).  The QA itself does not cut detection's score: it warns on the
+#: calibrated probability below (error_probabilities), of which the score is one input
 LOW_CONFIDENCE = 0.3
 
+#: a detected landmark whose calibrated P(joint error > 30 mm) is above this is more likely
+#: wrong than right: the QA warns about it
+ERROR_PROBABILITY = 0.5
+#: the calibrated confidences' logistic model, fitted and printed by
+#: scripts/fit_qa_confidence.py on the detected rigs of its TRAIN scans (every other scan of
+#: each table of ../shared/scans/README.md: adult_male, child, tall_muscular_tpose,
+#: male_floor_outliers_yaw30, adult_male_dense, heavy_female_thighs_touch,
+#: female_in_parts_30k, long_legs_short_torso, female_arms_touching, short_adult, and their
+#: variants); the other ten scans, the sample and their variants are held out.  log-odds =
+#: evidence @ shared + kind's bias + kind's slope x detector_logit.  Refit when detection
+#: changes: the detector's score is one of the inputs.
+CONFIDENCE_COEFFICIENTS: dict[str, tuple[float, ...]] = {
+    "shared": (-2.913, -0.216, 0.446),   # bias, detector_logit, proportion_z
+    "acromion": (-0.362, 0.119),
+    "ankle": (-0.521, 0.431),
+    "armpit": (-0.403, 0.279),
+    "chest": (0.554, -0.877),
+    "crotch": (0.169, 0.077),
+    "elbow": (0.504, 0.002),
+    "head_top": (0.095, 0.208),
+    "hip": (0.745, 0.393),
+    "knee": (-0.322, -0.435),
+    "neck": (0.030, -0.094),
+    "waist": (0.010, -0.384),
+    "wrist": (-0.500, 0.063),
+}
+
 _IX = JOINT_INDEX
+
+#: the joint each detected landmark places, whose error its calibrated confidence predicts
+#: (the fingertips and toes place no joint, only the ends of the hand and foot bones)
+LANDMARK_JOINT: dict[str, str] = {"crotch": "hips", "waist": "lowertrunk",
+                                  "chest": "uppertrunk", "neck": "neck", "head_top": "head"}
+for _s in ("left", "right"):
+    LANDMARK_JOINT.update({f"{_s}_{m}": f"{_s}_{j}" for m, j in (
+        ("armpit", "upperarm"), ("acromion", "upperarm"), ("elbow", "lowerarm"),
+        ("wrist", "hand"), ("hip", "thigh"), ("knee", "calf"), ("ankle", "foot"))})
+
+#: the evidence each calibrated confidence weighs (landmark_evidence's columns)
+EVIDENCE: tuple[str, ...] = ("bias", "detector_logit", "proportion_z")
+#: body segments' shares of the stature, population mean and sd, for how ordinary the
+#: body's proportions are where a landmark's height is a share of one: crotch height 0.48 H
+#: (ANSUR II; sd of crotch height / stature about 0.015), the trunk from crotch to axilla
+#: 0.72 - 0.48 = 0.24 H and the axilla to the vertex 0.28 H (Drillis & Contini; sd 0.015,
+#: the same relative spread as the crotch's)
+SEGMENT_SHARE: dict[str, tuple[float, float]] = {"leg": (0.48, 0.015),
+                                                 "trunk": (0.24, 0.015),
+                                                 "head": (0.28, 0.015)}
+_SEGMENT_OF = {"crotch": "leg", "hip": "leg", "knee": "leg", "ankle": "leg",
+               "waist": "trunk", "chest": "trunk", "armpit": "trunk", "acromion": "head",
+               "neck": "head", "head_top": "head", "elbow": "trunk", "wrist": "trunk"}
 
 
 @dataclass(frozen=True, slots=True)
@@ -231,8 +281,8 @@ def check_landmarks(missing: Mapping[str, str]) -> tuple[QAWarning, ...]:
 
 def check_rig(rig: Rig) -> tuple[QAWarning, ...]:
     """Every plausibility check on ``rig``: bone symmetry, heights against the stature,
-    the crural index, a straight spine, joints inside the body, region sizes, limb chains
-    on their limbs, landmark confidences.
+    a straight spine, joints inside the body, region sizes, limb chains on their limbs,
+    detected landmarks likely misplaced (calibrated confidences).
 
     rig : a complete Rig (joints (19, 3), tails (19, 3), landmarks, skin.region (n,))
     Returns the findings in that order, () for a plausible rig.  The first call on a mesh
@@ -242,7 +292,6 @@ def check_rig(rig: Rig) -> tuple[QAWarning, ...]:
     out: list[QAWarning] = []
     out += _check_symmetry(rig)
     out += _check_heights(rig, mesh)
-    out += _check_limb_indices(rig)
     out += _check_spine(rig)
     out += _check_spine_lengths(rig, mesh)
     out += _check_pelvis(rig)
@@ -460,7 +509,8 @@ def _check_symmetry(rig: Rig) -> list[QAWarning]:
         left, right = _bone_length(rig, f"left_{bone}"), _bone_length(rig, f"right_{bone}")
         diff = abs(left - right)
         fraction = HAND_ASYMMETRY_FRACTION if bone == "hand" else ASYMMETRY_FRACTION
-        if diff <= max(fraction * max(left, right), ASYMMETRY_FLOOR):
+        allowed = max(fraction * max(left, right), ASYMMETRY_FLOOR)
+        if diff <= allowed:
             continue
         names = tuple(f"{side}_{m}" for side in ("left", "right") for m in marks)
         if bone == "shoulder":
@@ -470,7 +520,8 @@ def _check_symmetry(rig: Rig) -> list[QAWarning]:
         out.append(QAWarning(
             "asymmetric_bones",
             f"left and right {bone} differ by {diff * 1000:.0f} mm ({left * 1000:.0f} vs "
-            f"{right * 1000:.0f} mm; allowed {100 * fraction:.0f} %): check "
+            f"{right * 1000:.0f} mm; allowed {allowed * 1000:.0f}"
+            f" mm): check "
             f"{', '.join(names)}", names))
     return out
 
@@ -536,16 +587,6 @@ def _check_heights(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
         out += _outside("joint_height", f"{joint} joint below the top of the head by",
                         (top - _y(rig, joint)) / H, band, JOINT_MARKS[joint],
                         of=" of the stature")
-    return out
-
-
-def _check_limb_indices(rig: Rig) -> list[QAWarning]:
-    out = []
-    for side in ("left", "right"):
-        value = (_bone_length(rig, f"{side}_calf") /
-                 max(_bone_length(rig, f"{side}_thigh"), 1e-9))
-        out += _outside("limb_proportions", f"{side} crural index (shank / thigh)", value,
-                        CRURAL_INDEX, tuple(f"{side}_{m}" for m in ("knee", "hip", "ankle")))
     return out
 
 
@@ -746,10 +787,11 @@ def _check_limb_chains(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
         side, part = joint.split("_", 1)
         allowed = [_IX[f"{side}_{r}"] for r in LIMB_CHAIN_REGIONS[part]]
         allowed += [_IX[r] for r in LIMB_ROOT_REGIONS.get(part, ())]
-        share = float(np.isin(labels[row], allowed).mean())
-        if share >= LIMB_CHAIN_SHARE:
+        neutral = [_IX[f"{sd}_{r}"] for sd in ("left", "right") for r in _OTHER_PAIR[_LIMB[part]]]
+        votes = labels[row][~np.isin(labels[row], neutral)]
+        if votes.size == 0 or float(np.isin(votes, allowed).mean()) >= LIMB_CHAIN_SHARE:
             continue
-        where = np.bincount(labels[row][labels[row] >= 0], minlength=len(JOINT_NAMES))
+        where = np.bincount(votes[votes >= 0], minlength=len(JOINT_NAMES))
         other = JOINT_NAMES[int(np.argmax(where))] if where.any() else "no region"
         names = JOINT_MARKS[joint]
         out.append(QAWarning(
@@ -759,12 +801,72 @@ def _check_limb_chains(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
     return out
 
 
+def landmark_evidence(rig: Rig) -> dict[str, np.ndarray]:
+    """The evidence about each detected landmark that its calibrated confidence weighs.
+
+    Only landmarks with ``source == "auto"`` that place a joint (LANDMARK_JOINT).  Returns
+    name -> (len(EVIDENCE),) float64:
+
+    - ``bias``: 1;
+    - ``detector_logit``: the log-odds of detection's own confidence (its method, the
+      notch's contrast, its cues' agreement with each other and between left and right),
+      clipped to 0.02-0.98;
+    - ``proportion_z``: how far the body segment the landmark's height is a share of (leg:
+      floor to crotch; trunk: crotch to armpits; head: armpits to vertex) is from the
+      population's share of the stature, in sds (SEGMENT_SHARE), capped at 6.
+    """
+    mesh = _mesh_products(rig)
+    H, floor = mesh.stature, mesh.floor
+    lm = rig.landmarks
+    y = {n: float(l.position[1]) for n, l in lm.items()}
+    pits = [y[n] for n in ("left_armpit", "right_armpit") if n in y]
+    shares: dict[str, float] = {}
+    if "crotch" in y:
+        shares["leg"] = (y["crotch"] - floor) / H
+        if pits:
+            shares["trunk"] = (float(np.mean(pits)) - y["crotch"]) / H
+    if pits:
+        shares["head"] = (floor + H - float(np.mean(pits))) / H
+    out = {}
+    for name, l in lm.items():
+        if l.source != "auto" or name not in LANDMARK_JOINT:
+            continue
+        side, _, base = name.partition("_")
+        if side not in ("left", "right"):
+            base = name
+        c = float(np.clip(l.confidence, 0.02, 0.98))
+        seg = _SEGMENT_OF[base]
+        z = 0.0
+        if seg in shares:
+            mean, sd = SEGMENT_SHARE[seg]
+            z = min(abs(shares[seg] - mean) / sd, 6.0)
+        out[name] = np.array([1.0, np.log(c / (1 - c)), z])
+    return out
+
+
+def error_probabilities(rig: Rig) -> dict[str, float]:
+    """Calibrated P(the landmark's joint is more than 30 mm off | its evidence) for each
+    detected landmark that places a joint (landmark_evidence, CONFIDENCE_COEFFICIENTS)."""
+    shared = np.asarray(CONFIDENCE_COEFFICIENTS["shared"])
+    out = {}
+    for name, x in landmark_evidence(rig).items():
+        side, _, base = name.partition("_")
+        kind = base if side in ("left", "right") else name
+        bias, slope = CONFIDENCE_COEFFICIENTS[kind]
+        z = float(x @ shared) + bias + slope * float(x[1])
+        out[name] = float(1.0 / (1.0 + np.exp(-z)))
+    return out
+
+
 def _check_confidence(rig: Rig) -> list[QAWarning]:
+    p = error_probabilities(rig)
     out = []
-    for name in sorted(rig.landmarks):
-        lm = rig.landmarks[name]
-        if lm.source == "auto" and lm.confidence < LOW_CONFIDENCE:
+    for name in sorted(p):
+        if p[name] > ERROR_PROBABILITY:
+            joint = LANDMARK_JOINT[name]
             out.append(QAWarning(
-                "low_confidence", f"{name} was detected with low confidence "
-                                  f"({lm.confidence:.2f}): check it", (name,)))
+                "low_confidence", f"{name} is more likely misplaced than not: P({joint} joint "
+                                  f"more than 30 mm off) = {p[name]:.2f} from detection's "
+                                  f"evidence (score {rig.landmarks[name].confidence:.2f}): "
+                                  f"check it", (name,)))
     return out

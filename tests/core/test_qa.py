@@ -144,10 +144,11 @@ def test_a_bent_spine_is_flagged(reference_rig):
 
 
 def test_a_knee_above_its_landmark_is_flagged(reference_rig):
-    # both knees 6 cm up: symmetric, so only the shank / thigh ratio and the landmarks say so
+    # both knees 6 cm up: symmetric, so only the landmarks say so (no population range of
+    # shank / thigh: it would flag correct rigs of unusual bodies)
     up = np.array([0.0, 0.06, 0.0])
     got = check_rig(_moved(reference_rig, {"left_calf": up, "right_calf": up}))
-    assert _codes(got) == {"limb_proportions", "joint_off_landmark"}
+    assert _codes(got) == {"joint_off_landmark"}
     level = [w for w in got if w.code == "joint_off_landmark"]
     assert [w.landmarks for w in level] == [("left_knee",), ("right_knee",)]
     assert "up the limb from the level of left_knee" in level[0].message
@@ -191,15 +192,85 @@ def test_an_empty_region_is_flagged(reference_rig):
     assert "left calf region holds 0.0 %" in got[0].message
 
 
-def test_low_confidence_only_for_detected_landmarks(reference_rig):
+def _as_detected(rig: Rig, scores: dict[str, float]) -> Rig:
+    """``rig`` with these landmarks marked as detected (source auto) with these scores."""
+    lms = dict(rig.landmarks)
+    for name, score in scores.items():
+        lms[name] = Landmark(lms[name].position, "auto", score)
+    return replace(rig, landmarks=lms)
+
+
+def test_calibrated_confidence_warns_exactly_where_an_error_is_likely(reference_rig):
+    scores = {"left_knee": 0.02, "right_knee": 0.5, "left_elbow": 0.45, "chest": 0.02,
+              "waist": 0.3, "neck": 0.6}
+    rig = _as_detected(reference_rig, scores)
+    p = qa.error_probabilities(rig)
+    assert set(p) == set(scores)                  # manual landmarks are not doubted
+    assert all(0.0 < v < 1.0 for v in p.values())
+    got = [w for w in check_rig(rig) if w.code == "low_confidence"]
+    assert [w.landmarks for w in got] == [(n,) for n in sorted(p) if p[n] > qa.ERROR_PROBABILITY]
+    assert ("chest",) in [w.landmarks for w in got]      # a chest scored 0.02 is likely wrong
+    for w in got:
+        assert "more likely misplaced" in w.message and "30 mm" in w.message
+    # a manual landmark with the same position and score has no probability and no warning
+    lms = dict(rig.landmarks)
+    lms["chest"] = Landmark(lms["chest"].position, "manual", 0.02)
+    assert "chest" not in qa.error_probabilities(replace(rig, landmarks=lms))
+
+
+def test_a_lower_detector_score_means_a_likelier_error(reference_rig):
+    # the detector's score is evidence: on the same body, a knee and a chest scored 0.05 are
+    # likelier wrong than scored 0.6 (a refit that breaks this says the score misleads)
+    low = qa.error_probabilities(_as_detected(reference_rig, {"left_knee": 0.05, "chest": 0.05}))
+    high = qa.error_probabilities(_as_detected(reference_rig, {"left_knee": 0.6, "chest": 0.6}))
+    assert low["left_knee"] > high["left_knee"] and low["chest"] > high["chest"]
+
+
+def test_unusual_proportions_raise_the_doubt_on_detected_heights(reference_rig):
+    # the crotch landmark 0.1 H low makes the leg's share of the stature 6 sds off the
+    # population's (ANSUR II): the knee and hip heights that are shares of the leg are doubted
+    H = float(np.ptp(reference_rig.vertices[:, 1]))
+    rig = _as_detected(reference_rig, {"left_knee": 0.45, "left_hip": 0.6})
+    lms = dict(rig.landmarks)
+    lms["crotch"] = Landmark(lms["crotch"].position - [0.0, 0.1 * H, 0.0], "manual", 1.0)
+    ordinary = qa.landmark_evidence(rig)
+    unusual = qa.landmark_evidence(replace(rig, landmarks=lms))
+    z = qa.EVIDENCE.index("proportion_z")
+    assert ordinary["left_knee"][z] < 2.0 and unusual["left_knee"][z] == 6.0
+    assert (qa.error_probabilities(replace(rig, landmarks=lms))["left_knee"]
+            > qa.error_probabilities(rig)["left_knee"])
+
+
+def test_a_knee_moved_60mm_is_warned_naming_the_knee(reference_rig):
+    # the left knee landmark 60 mm down its leg and the knee joint with it (as the pipeline
+    # places the joint at its landmark): the leg's bones now differ from the right leg's
+    J = reference_rig.joints
+    down = J[_IX["left_foot"]] - J[_IX["left_calf"]]
+    down = 0.06 * down / np.linalg.norm(down)
     lms = dict(reference_rig.landmarks)
-    from scanrig.rigging.qa import LOW_CONFIDENCE
-    low = LOW_CONFIDENCE - 0.05
-    lms["left_elbow"] = Landmark(lms["left_elbow"].position, "auto", low)
-    lms["right_elbow"] = Landmark(lms["right_elbow"].position, "manual", low)
-    lms["neck"] = Landmark(lms["neck"].position, "auto", LOW_CONFIDENCE)
-    got = check_rig(replace(reference_rig, landmarks=lms))
-    assert [(w.code, w.landmarks) for w in got] == [("low_confidence", ("left_elbow",))]
+    lms["left_knee"] = Landmark(lms["left_knee"].position + down, "manual", 1.0)
+    rig = _moved(replace(reference_rig, landmarks=lms), {"left_calf": down})
+    got = check_rig(rig)
+    assert got, "a knee 60 mm off carries a warning"
+    assert {"asymmetric_bones"} <= _codes(got)
+    assert all("left_knee" in w.landmarks for w in got if w.code == "asymmetric_bones")
+    assert not [w for w in got if w.code == "joint_off_landmark"]   # joint and landmark agree
+
+
+def test_a_hand_against_the_hip_does_not_take_the_hip_joint_off_its_leg(reference_rig):
+    # arms hanging against the body: the surface nearest the hip joint is the hand's
+    region = np.array(reference_rig.skin.region)
+    hip = reference_rig.joints[_IX["left_thigh"]]
+    near = np.linalg.norm(reference_rig.vertices - hip, axis=1)
+    region[near < np.sort(near)[200]] = _IX["left_hand"]
+    rig = replace(reference_rig, skin=replace(reference_rig.skin, region=region))
+    assert not [w for w in check_rig(rig) if w.code == "limb_chain"]
+    # but the hip joint moved into the other leg is off its limb
+    J = reference_rig.joints
+    into = J[_IX["right_thigh"]] - J[_IX["left_thigh"]] + np.array([0.0, -0.12, 0.0])
+    got = [w for w in check_rig(_moved(reference_rig, {"left_thigh": into}))
+           if w.code == "limb_chain"]
+    assert [w.landmarks for w in got] == [("left_hip", "crotch")]
 
 
 def test_missing_landmarks():
@@ -257,3 +328,22 @@ def test_warnings_round_trip_through_rig_json(reference_rig, tmp_path):
     paths["rig"].write_text(json.dumps(doc))
     with pytest.raises(RigFileError, match="warnings must be a list"):
         load_rig(paths["rig"])
+
+
+def test_a_good_detected_rig_of_a_held_out_kind_carries_no_warning():
+    # male_legs_together: thighs in contact, cm, Y up, turned -20 degrees; a scan the
+    # calibrated confidences were not fitted on (scripts/fit_qa_confidence.py's split).
+    # Detection rigs it with every joint under 25 mm (eval_qa, 20 mm at this commit); a QA
+    # that warns on it is a false alarm.
+    from helpers import SHARED_SCANS, skip_without_shared
+    from scanrig.bench import joint_errors
+    from scanrig.jobs import open_scan
+    from scanrig.rigging.pipeline import landmarks_from_model, make_rig, solve_rig
+    scan = SHARED_SCANS / "male_legs_together.ply"
+    skip_without_shared(scan)
+    model = open_scan(scan)
+    state, _, _ = solve_rig(model, landmarks_from_model(model, None))
+    rig = make_rig(model, state)
+    truth = json.loads(scan.with_name(scan.stem + ".truth.json").read_text())
+    assert max(joint_errors(rig, truth).values()) < 25.0, "detection changed: pick a good rig"
+    assert check_rig(rig) == ()
