@@ -15,9 +15,15 @@ scans only, and the script prints:
 - the coefficients, to paste into ``scanrig.rigging.qa.CONFIDENCE_COEFFICIENTS``;
 - the landmark-level calibration on the training rows and on the held-out rows (every
   other scan), separately: mean predicted against observed error rate per band;
-- the rig-level recall and false alarms of the QA with those coefficients (a rig is warned
-  when a shape check fires or a landmark's P(error) exceeds qa.ERROR_PROBABILITY), on the
-  training part and the held-out part separately.
+- the warning cut, to paste into ``scanrig.rigging.qa.ERROR_PROBABILITY``, chosen on the
+  training part alone by a stated rule (choose_cut: the lowest cut at which the confidence
+  warnings warn at most 10 % of the training good rigs), with the table it was chosen from;
+- the rig-level recall and false alarms of the QA with those coefficients and that cut (a
+  rig is warned when a shape check fires or one of its own detected landmarks' P(error)
+  exceeds the cut), on the training part and the held-out part separately.
+
+These two commands alone refit after a change to detection; paste the two printed values
+and rerun eval_qa.py to see the QA as shipped.
 
 The split is by source scan: a held-out variant belongs with the scan it was made from.
 TRAIN is every other scan of each table of ../shared/scans's README, in its order (five of
@@ -47,6 +53,13 @@ TRAIN_SOURCES: frozenset[str] = frozenset({
 ERROR_MM = 30.0
 #: ridge on the slopes (not the bias): a prior of unit-scale coefficients
 RIDGE = 1e-2
+#: issue 9's rig classes: bad when an evaluated joint is this far off (mm), good when every
+#: joint is under GOOD_MM
+BAD_MM, GOOD_MM = 50.0, 25.0
+#: the warning cut's rule: the lowest cut in CUTS at which the confidence warnings alone warn
+#: at most this share of the training part's good rigs (issue 9: at most 10 % of good rigs)
+MAX_FALSE_ALARM = 0.10
+CUTS = np.round(np.arange(0.05, 0.951, 0.05), 2)
 
 
 def split_of(source: str) -> str:
@@ -128,19 +141,20 @@ def calibration(p: np.ndarray, y: np.ndarray, title: str) -> None:
         print(f"    AUC {auc:.2f}")
 
 
-def rig_rates(rigs: list[dict], warned_by_p: dict[int, bool], split: str) -> str:
+def rig_rates(rigs: list[dict], warned_by_p: dict[int, bool], split: str | None) -> str:
     """Recall on the bad rigs and false alarms on the good ones of one split, with the shape
-    checks' warnings as they were and the confidence warnings from the fitted model."""
+    checks' warnings as they were and the confidence warnings from the fitted model (every
+    split when ``split`` is None)."""
     bad = good = bad_w = good_w = 0
     for r, o in enumerate(rigs):
-        if o["split"] != split:
+        if split is not None and o["split"] != split:
             continue
         shape = any(w["code"] not in ("low_confidence", "missing_landmarks")
                     for w in o["warnings"])
         missing = any(w["code"] == "missing_landmarks" for w in o["warnings"])
         warned = shape or missing or warned_by_p.get(r, False)
-        is_bad = o["eval_max"] >= 50.0
-        is_good = o["all_max"] < 25.0
+        is_bad = o["eval_max"] >= BAD_MM
+        is_good = o["all_max"] < GOOD_MM
         bad += is_bad
         bad_w += is_bad and warned
         good += is_good
@@ -149,11 +163,64 @@ def rig_rates(rigs: list[dict], warned_by_p: dict[int, bool], split: str) -> str
             f"{good_w} of {good} ({good_w / max(good, 1):.0%})")
 
 
+def probabilities(params: np.ndarray, evidence: dict[str, dict], kinds: tuple[str, ...]
+                  ) -> np.ndarray:
+    """The model's P(error) for one rig's evidence rows (landmark -> {column: value})."""
+    from scanrig.rigging.qa import EVIDENCE
+    if not evidence:
+        return np.zeros(0)
+    X = np.array([[e[col] for col in EVIDENCE] for e in evidence.values()], float)
+    K = np.array([kinds.index(kind_of(n)) for n in evidence], int)
+    return 1.0 / (1.0 + np.exp(-logits(params, X, K, len(kinds))))
+
+
+def _shape_warned(o: dict) -> bool:
+    return any(w["code"] != "low_confidence" for w in o["warnings"])
+
+
+def cross_validated(rigs: list[dict], X: np.ndarray, K: np.ndarray, y: np.ndarray,
+                    split: np.ndarray, rig: np.ndarray, kinds: tuple[str, ...]
+                    ) -> dict[int, dict[str, float]]:
+    """Each training rig's P(error) per detected landmark from a model fitted on the other
+    training scans (leave one source scan out): what the model says of a scan it has not
+    seen, estimated from the training part alone."""
+    train = split == "train"
+    source = np.array([rigs[r]["source"] for r in rig])
+    out: dict[int, dict[str, float]] = {}
+    for left_out in sorted(set(source[train])):
+        fit_rows = train & (source != left_out)
+        params = fit(X[fit_rows], K[fit_rows], y[fit_rows], len(kinds))
+        for r, o in enumerate(rigs):
+            if o["split"] == "train" and o["source"] == left_out:
+                out[r] = dict(zip(o["evidence"], probabilities(params, o["evidence"], kinds)))
+    return out
+
+
+def choose_cut(rigs: list[dict], probs: dict[int, dict[str, float]]
+               ) -> tuple[float, list[tuple[float, float, float]]]:
+    """The lowest cut in CUTS at which, among the rigs in ``probs`` (the training rigs, with
+    their left-one-scan-out probabilities), the good ones (every joint under GOOD_MM) that
+    carry a confidence warning (a landmark's P above the cut) are at most MAX_FALSE_ALARM
+    of the good ones with detected landmarks (an operator's rig has none to warn about);
+    the highest cut when none is.  Returns the cut and, per cut, (cut, that false-alarm
+    rate, recall on those bad rigs with the shape checks' warnings counted)."""
+    good = [r for r in probs if rigs[r]["all_max"] < GOOD_MM and probs[r]]
+    bad = [r for r in probs if rigs[r]["eval_max"] >= BAD_MM]
+    table = []
+    for c in CUTS:
+        fa = sum(any(v > c for v in probs[r].values()) for r in good) / max(len(good), 1)
+        rec = sum(_shape_warned(rigs[r]) or any(v > c for v in probs[r].values())
+                  for r in bad) / max(len(bad), 1)
+        table.append((float(c), fa, rec))
+    ok = [c for c, fa, _ in table if fa <= MAX_FALSE_ALARM]
+    return (min(ok) if ok else float(CUTS[-1])), table
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("rigs", type=Path, help="scripts/eval_qa.py --json output")
     args = ap.parse_args(argv)
-    from scanrig.rigging.qa import ERROR_PROBABILITY, EVIDENCE, LANDMARK_JOINT
+    from scanrig.rigging.qa import EVIDENCE, LANDMARK_JOINT
     rigs = json.loads(args.rigs.read_text())["rigs"]
     kinds = tuple(sorted({kind_of(n) for n in LANDMARK_JOINT}))
     X, K, y, split, rig = rows(rigs, kinds)
@@ -174,38 +241,36 @@ def main(argv: list[str] | None = None) -> int:
     print("landmark-level calibration (P = the fitted probability of a joint error):")
     calibration(p[train], y[train], "training rows")
     calibration(p[~train], y[~train], "held-out rows")
-    print("\nper kind, held out: wrong landmarks flagged / right ones flagged "
-          f"(P > {ERROR_PROBABILITY}):")
+    # every rig's own detected landmarks (a broken rig's moved landmark is manual and has
+    # none; its other landmarks' evidence follows its own joints)
+    probs = [{n: float(v) for n, v in zip(o["evidence"], probabilities(
+        params, o["evidence"], kinds))} for o in rigs]
+    cv = cross_validated(rigs, X, K, y, split, rig, kinds)
+    cut, table = choose_cut(rigs, cv)
+    print(f"\nthe warning cut, chosen on the training part alone: the lowest P (of "
+          f"{CUTS[0]:.2f}-{CUTS[-1]:.2f} in steps of {CUTS[1] - CUTS[0]:.2f}) at which, with each "
+          f"training scan's P from a fit on the other nine, the confidence warnings warn at "
+          f"most {MAX_FALSE_ALARM:.0%} of its good detected rigs:")
+    for c, fa, rec in table:
+        print(f"  P > {c:.2f}: confidence warnings on {fa:.0%} of those good rigs; "
+              f"their bad rigs warned (with the shape checks) {rec:.0%}")
+    print(f"\nERROR_PROBABILITY = {cut:.2f}")
+    print(f"\nper kind, held out: wrong landmarks flagged / right ones flagged (P > {cut:.2f}):")
     for i, kind in enumerate(kinds):
         m = (~train) & (K == i)
-        flag = p[m] > ERROR_PROBABILITY
+        flag = p[m] > cut
         print(f"  {kind:9s} {int((flag & y[m]).sum())}/{int(y[m].sum())}   "
               f"{int((flag & ~y[m]).sum())}/{int((~y[m]).sum())}")
-    # a detected rig's landmarks are also its broken rigs' (only the moved one changes, to a
-    # manual landmark with no confidence warning)
-    flagged_auto: dict[str, set[str]] = {o["name"]: set() for o in rigs
-                                         if o["kind"].startswith("auto")}
-    idx = 0
-    for r, o in enumerate(rigs):
-        if not o["kind"].startswith("auto"):
-            continue
-        for name in o["evidence"]:
-            if o["errors"].get(LANDMARK_JOINT[name]) is None:
-                continue
-            if p[idx] > ERROR_PROBABILITY:
-                flagged_auto[o["name"]].add(name)
-            idx += 1
-    warned_by_p: dict[int, bool] = {}
-    for r, o in enumerate(rigs):
-        if o["kind"].startswith("auto"):
-            warned_by_p[r] = bool(flagged_auto[o["name"]])
-        elif o["kind"].startswith("broken"):
-            moved = o["kind"].split()[1]
-            warned_by_p[r] = bool(flagged_auto.get(o["name"], set()) - {moved})
-    print("\nrigs, with these coefficients and the shape checks as run:")
+    warned_by_p = {r: any(v > cut for v in pr.values()) for r, pr in enumerate(probs)}
+    print("\nrigs, with these coefficients, this cut and the shape checks as run:")
     for part in ("train", "test"):
         print(f"  {'training' if part == 'train' else 'held-out'} part: "
               f"{rig_rates(rigs, warned_by_p, part)}")
+    print(f"  all rigs: {rig_rates(rigs, warned_by_p, None)}")
+    missed = [f"{o['name']} ({o['kind']}): {max(o['errors'], key=o['errors'].get)} "
+              f"{o['eval_max']:.0f} mm" for r, o in enumerate(rigs)
+              if o["eval_max"] >= BAD_MM and not _shape_warned(o) and not warned_by_p[r]]
+    print("  bad rigs still not warned:", "; ".join(missed) or "none")
     return 0
 
 

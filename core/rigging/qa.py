@@ -29,7 +29,7 @@ from __future__ import annotations
 import hashlib
 from collections import OrderedDict
 from dataclasses import dataclass, replace
-from typing import Mapping
+from typing import Iterable, Mapping
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -51,7 +51,7 @@ CODES: tuple[str, ...] = (
     "joint_outside",        # a joint outside the body's surface
     "region_size",          # a region's share of the body surface outside the human range
     "limb_chain",           # a limb joint whose nearest surface belongs to another part
-    "low_confidence",       # a detected landmark more likely misplaced than not
+    "low_confidence",       # a detected landmark likely misplaced (calibrated P above the cut)
     "missing_landmarks",    # landmarks detection could not place
 )
 
@@ -198,9 +198,12 @@ LIMB_CHAIN_SHARE = 0.5                   # most of the nearest vertices off the 
 #: calibrated probability below (error_probabilities), of which the score is one input
 LOW_CONFIDENCE = 0.3
 
-#: a detected landmark whose calibrated P(joint error > 30 mm) is above this is more likely
-#: wrong than right: the QA warns about it
-ERROR_PROBABILITY = 0.5
+#: a detected landmark whose calibrated P(joint error > 30 mm) is above this is warned about.
+#: Chosen and printed by scripts/fit_qa_confidence.py on its TRAIN scans alone: the lowest
+#: cut at which, with each training scan's P from a fit on the other nine, the confidence
+#: warnings warn at most 10 % of its good detected rigs (issue 9's false-alarm target;
+#: recall comes first, so the lowest such cut)
+ERROR_PROBABILITY = 0.25
 #: the calibrated confidences' logistic model, fitted and printed by
 #: scripts/fit_qa_confidence.py on the detected rigs of its TRAIN scans (every other scan of
 #: each table of ../shared/scans/README.md: adult_male, child, tall_muscular_tpose,
@@ -210,19 +213,19 @@ ERROR_PROBABILITY = 0.5
 #: evidence @ shared + kind's bias + kind's slope x detector_logit.  Refit when detection
 #: changes: the detector's score is one of the inputs.
 CONFIDENCE_COEFFICIENTS: dict[str, tuple[float, ...]] = {
-    "shared": (-2.913, -0.216, 0.446),   # bias, detector_logit, proportion_z
-    "acromion": (-0.362, 0.119),
-    "ankle": (-0.521, 0.431),
-    "armpit": (-0.403, 0.279),
-    "chest": (0.554, -0.877),
-    "crotch": (0.169, 0.077),
-    "elbow": (0.504, 0.002),
-    "head_top": (0.095, 0.208),
-    "hip": (0.745, 0.393),
-    "knee": (-0.322, -0.435),
-    "neck": (0.030, -0.094),
-    "waist": (0.010, -0.384),
-    "wrist": (-0.500, 0.063),
+    "shared": (-3.015, -0.205, 0.448, 1.037),   # bias, detector_logit, proportion_z, bend_offset
+    "acromion": (-0.325, 0.117),
+    "ankle": (-0.492, 0.412),
+    "armpit": (-0.365, 0.276),
+    "chest": (0.589, -0.911),
+    "crotch": (0.200, 0.079),
+    "elbow": (0.135, 0.146),
+    "head_top": (0.104, 0.229),
+    "hip": (0.802, 0.380),
+    "knee": (-0.283, -0.461),
+    "neck": (0.060, -0.112),
+    "waist": (0.038, -0.417),
+    "wrist": (-0.464, 0.057),
 }
 
 _IX = JOINT_INDEX
@@ -237,7 +240,25 @@ for _s in ("left", "right"):
         ("wrist", "hand"), ("hip", "thigh"), ("knee", "calf"), ("ankle", "foot"))})
 
 #: the evidence each calibrated confidence weighs (landmark_evidence's columns)
-EVIDENCE: tuple[str, ...] = ("bias", "detector_logit", "proportion_z")
+EVIDENCE: tuple[str, ...] = ("bias", "detector_logit", "proportion_z", "bend_offset")
+#: the elbow is where the arm bends.  Even a fully extended arm bends there: the forearm
+#: meets the upper arm at the carrying angle, about 10-15 degrees in adults (Paraskevas G et
+#: al. (2004) Surg Radiol Anat 26:19-23), and a hanging arm is flexed a little more.  The
+#: arm's centre line (the middle of its sections across the shoulder-wrist chord, every
+#: BEND_STEP of the chord) is fitted by two lines meeting at a knot sought in BEND_SEARCH;
+#: below BEND_MIN_ANGLE between them (half the smallest carrying angle: a straight arm, or a
+#: T-pose with the palms down) the knot is not located and the evidence is 0.
+BEND_STEP = 0.025
+BEND_SEARCH = (0.25, 0.80)
+BEND_MIN_ANGLE = float(np.radians(5.0))
+#: the arm's own surface: its vertices within this share of the stature of its two bones
+#: (AXIS_REACH less a heavy arm's skin beyond it); a hand or forearm resting on the hip
+#: brings trunk vertices into the forearm's region, farther from its bone than that
+BEND_REACH = 0.045
+#: ``bend_offset`` is the elbow joint's distance along the chord from the apex in units of
+#: BEND_UNIT of the chord (a bin and a half), capped at BEND_CAP units
+BEND_UNIT = 0.05
+BEND_CAP = 4.0
 #: body segments' shares of the stature, population mean and sd, for how ordinary the
 #: body's proportions are where a landmark's height is a share of one: crotch height 0.48 H
 #: (ANSUR II; sd of crotch height / stature about 0.015), the trunk from crotch to axilla
@@ -801,6 +822,73 @@ def _check_limb_chains(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
     return out
 
 
+def arm_bends(rig: Rig) -> dict[str, tuple[float, float, float]]:
+    """Where each arm bends: side -> (bend u, elbow joint u, bend angle in radians), u the
+    fraction of the shoulder-to-wrist chord from the shoulder joint.
+
+    The arm is its upper-arm and forearm regions' vertices (``rig.skin.region``) within
+    BEND_REACH of its bones.  Its centre line (the middle of each section across the chord,
+    every BEND_STEP along it) is fitted by two straight lines that meet at a knot (least
+    squares, the knot tried every BEND_STEP / 5 in BEND_SEARCH); the bend is the best knot,
+    the angle the one between the two lines.  A side with under 5 vertices in some section
+    is left out.
+    """
+    mesh = _mesh_products(rig)
+    region = np.asarray(rig.skin.region)
+    J = rig.joints
+    edges = np.arange(0.1, 0.9 + 1e-9, BEND_STEP)
+    centres = 0.5 * (edges[:-1] + edges[1:])
+    knots = np.arange(BEND_SEARCH[0], BEND_SEARCH[1] + 1e-9, BEND_STEP / 5)
+    out = {}
+    for side in ("left", "right"):
+        shoulder, elbow, wrist = (J[_IX[f"{side}_{j}"]] for j in ("upperarm", "lowerarm", "hand"))
+        chord = wrist - shoulder
+        length = float(np.linalg.norm(chord))
+        if length < 1e-6:
+            continue
+        axis = chord / length
+        arm = np.flatnonzero(np.isin(region, [_IX[f"{side}_upperarm"], _IX[f"{side}_lowerarm"]]))
+        P = rig.vertices[arm]
+        P = P[_segment_distance(P, shoulder, elbow, wrist) < BEND_REACH * mesh.stature]
+        rel = P - shoulder
+        u = rel @ axis / length
+        e1 = _unit(np.cross(axis, [0.0, 0.0, 1.0] if abs(axis[2]) < 0.9 else [1.0, 0, 0]))
+        flat = rel @ np.stack([e1, np.cross(axis, e1)], axis=1) / length   # (k, 2) across
+        b = np.floor((u - edges[0]) / BEND_STEP).astype(np.int64)
+        inside = (b >= 0) & (b < len(centres))
+        b, flat = b[inside], flat[inside]
+        counts = np.bincount(b, minlength=len(centres))
+        if counts.min() < 5:
+            continue
+        order = np.argsort(b, kind="stable")
+        start = np.r_[0, np.cumsum(counts)[:-1]]
+        f = flat[order]
+        mid = 0.5 * (np.minimum.reduceat(f, start, axis=0) + np.maximum.reduceat(f, start, axis=0))
+        # mid(u) ~ a + b u + c max(0, u - knot), a, b, c in the plane across the chord
+        design = np.stack([np.ones((len(knots), len(centres))),
+                           np.broadcast_to(centres, (len(knots), len(centres))),
+                           np.maximum(0.0, centres[None, :] - knots[:, None])], axis=2)
+        coef = np.linalg.solve(np.einsum("kni,knj->kij", design, design),
+                               np.einsum("kni,nj->kij", design, mid))      # (knots, 3, 2)
+        residual = ((design @ coef - mid[None]) ** 2).sum(axis=(1, 2))
+        k = int(np.argmin(residual))
+        s1, s2 = np.r_[1.0, coef[k, 1]], np.r_[1.0, coef[k, 1] + coef[k, 2]]
+        angle = float(np.arccos(np.clip(s1 @ s2 / (np.linalg.norm(s1) * np.linalg.norm(s2)),
+                                        -1.0, 1.0)))
+        out[side] = (float(knots[k]), float((elbow - shoulder) @ axis / length), angle)
+    return out
+
+
+def _segment_distance(points: np.ndarray, *chain: np.ndarray) -> np.ndarray:
+    """(k,) distance of each of ``points`` (k, 3) from the polyline through ``chain``."""
+    best = np.full(len(points), np.inf)
+    for a, b in zip(chain[:-1], chain[1:]):
+        d = b - a
+        t = np.clip((points - a) @ d / max(float(d @ d), 1e-12), 0.0, 1.0)
+        best = np.minimum(best, np.linalg.norm(points - a - t[:, None] * d, axis=1))
+    return best
+
+
 def landmark_evidence(rig: Rig) -> dict[str, np.ndarray]:
     """The evidence about each detected landmark that its calibrated confidence weighs.
 
@@ -813,7 +901,10 @@ def landmark_evidence(rig: Rig) -> dict[str, np.ndarray]:
       clipped to 0.02-0.98;
     - ``proportion_z``: how far the body segment the landmark's height is a share of (leg:
       floor to crotch; trunk: crotch to armpits; head: armpits to vertex) is from the
-      population's share of the stature, in sds (SEGMENT_SHARE), capped at 6.
+      population's share of the stature, in sds (SEGMENT_SHARE), capped at 6;
+    - ``bend_offset`` (elbows only, else 0): how far along the arm the elbow joint is from
+      where the arm bends (arm_bends), in BEND_UNIT of the arm's chord, capped at BEND_CAP;
+      0 for an arm too straight to show its bend.
     """
     mesh = _mesh_products(rig)
     H, floor = mesh.stature, mesh.floor
@@ -827,6 +918,8 @@ def landmark_evidence(rig: Rig) -> dict[str, np.ndarray]:
             shares["trunk"] = (float(np.mean(pits)) - y["crotch"]) / H
     if pits:
         shares["head"] = (floor + H - float(np.mean(pits))) / H
+    elbows = any(l.source == "auto" for n, l in lm.items() if n.endswith("_elbow"))
+    bends = arm_bends(rig) if elbows else {}
     out = {}
     for name, l in lm.items():
         if l.source != "auto" or name not in LANDMARK_JOINT:
@@ -840,7 +933,12 @@ def landmark_evidence(rig: Rig) -> dict[str, np.ndarray]:
         if seg in shares:
             mean, sd = SEGMENT_SHARE[seg]
             z = min(abs(shares[seg] - mean) / sd, 6.0)
-        out[name] = np.array([1.0, np.log(c / (1 - c)), z])
+        bend = 0.0
+        if base == "elbow" and side in bends:
+            apex, joint, angle = bends[side]
+            if angle >= BEND_MIN_ANGLE:
+                bend = min(abs(joint - apex) / BEND_UNIT, BEND_CAP)
+        out[name] = np.array([1.0, np.log(c / (1 - c)), z, bend])
     return out
 
 
@@ -858,6 +956,12 @@ def error_probabilities(rig: Rig) -> dict[str, float]:
     return out
 
 
+def doubted_landmarks(warnings: Iterable[QAWarning]) -> frozenset[str]:
+    """The detected landmarks the QA warns about: those named by its calibrated-confidence
+    warnings (code ``low_confidence``), which the window draws red."""
+    return frozenset(n for w in warnings if w.code == "low_confidence" for n in w.landmarks)
+
+
 def _check_confidence(rig: Rig) -> list[QAWarning]:
     p = error_probabilities(rig)
     out = []
@@ -865,8 +969,9 @@ def _check_confidence(rig: Rig) -> list[QAWarning]:
         if p[name] > ERROR_PROBABILITY:
             joint = LANDMARK_JOINT[name]
             out.append(QAWarning(
-                "low_confidence", f"{name} is more likely misplaced than not: P({joint} joint "
-                                  f"more than 30 mm off) = {p[name]:.2f} from detection's "
-                                  f"evidence (score {rig.landmarks[name].confidence:.2f}): "
-                                  f"check it", (name,)))
+                "low_confidence", f"{name} is likely misplaced: P({joint} joint more than "
+                                  f"30 mm off) = {p[name]:.2f} (warned above "
+                                  f"{ERROR_PROBABILITY:.2f}) from the evidence (detection's "
+                                  f"score {rig.landmarks[name].confidence:.2f}): check it",
+                (name,)))
     return out

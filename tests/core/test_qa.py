@@ -211,7 +211,7 @@ def test_calibrated_confidence_warns_exactly_where_an_error_is_likely(reference_
     assert [w.landmarks for w in got] == [(n,) for n in sorted(p) if p[n] > qa.ERROR_PROBABILITY]
     assert ("chest",) in [w.landmarks for w in got]      # a chest scored 0.02 is likely wrong
     for w in got:
-        assert "more likely misplaced" in w.message and "30 mm" in w.message
+        assert "likely misplaced" in w.message and "30 mm" in w.message
     # a manual landmark with the same position and score has no probability and no warning
     lms = dict(rig.landmarks)
     lms["chest"] = Landmark(lms["chest"].position, "manual", 0.02)
@@ -239,6 +239,51 @@ def test_unusual_proportions_raise_the_doubt_on_detected_heights(reference_rig):
     assert ordinary["left_knee"][z] < 2.0 and unusual["left_knee"][z] == 6.0
     assert (qa.error_probabilities(replace(rig, landmarks=lms))["left_knee"]
             > qa.error_probabilities(rig)["left_knee"])
+
+
+def test_the_arm_bends_at_its_reference_elbow(reference_rig):
+    # the sample's arms hang flexed: the knot of their centre lines' two-line fit is within
+    # a bin and a half of the reference elbow, and the angle well above the cut
+    bends = qa.arm_bends(reference_rig)
+    assert set(bends) == {"left", "right"}
+    for apex, joint, angle in bends.values():
+        assert angle > 2 * qa.BEND_MIN_ANGLE
+        assert abs(apex - joint) < 1.5 * qa.BEND_STEP
+        assert 0.4 < joint < 0.6
+
+
+def _elbows_down(rig: Rig, metres: float) -> Rig:
+    """Both elbow joints moved ``metres`` towards their wrists (the arms' regions as they
+    were: their union, which the bend is measured on, does not depend on the elbow)."""
+    J = rig.joints
+    return _moved(rig, {f"{s}_lowerarm": metres * (J[_IX[f"{s}_hand"]] - J[_IX[f"{s}_lowerarm"]])
+                        / np.linalg.norm(J[_IX[f"{s}_hand"]] - J[_IX[f"{s}_lowerarm"]])
+                        for s in ("left", "right")})
+
+
+def test_both_elbows_away_from_the_bend_are_doubted(reference_rig):
+    # both elbow joints 60 mm down the arm, as detection placed them on held-out adult_male
+    # scans: symmetric, so no asymmetry, but away from where the arms bend
+    rig = _as_detected(reference_rig, {"left_elbow": 0.5, "right_elbow": 0.5})
+    moved = _elbows_down(rig, 0.06)
+    b = qa.EVIDENCE.index("bend_offset")
+    before, after = qa.landmark_evidence(rig), qa.landmark_evidence(moved)
+    p_before, p_after = qa.error_probabilities(rig), qa.error_probabilities(moved)
+    for name in ("left_elbow", "right_elbow"):
+        assert before[name][b] < 1.0 < 2.0 < after[name][b]
+        assert p_after[name] > p_before[name]
+    assert not qa.doubted_landmarks(check_rig(rig)) & {"left_elbow", "right_elbow"}
+    assert qa.doubted_landmarks(check_rig(moved)) >= {"left_elbow", "right_elbow"}
+    # the other landmarks carry no bend evidence
+    assert all(e[b] == 0.0 for n, e in after.items() if not n.endswith("_elbow"))
+
+
+def test_doubted_landmarks_are_those_the_confidence_warnings_name():
+    ws = (QAWarning("low_confidence", "m", ("left_knee",)),
+          QAWarning("asymmetric_bones", "m", ("left_hip", "right_hip")),
+          QAWarning("low_confidence", "m", ("chest",)))
+    assert qa.doubted_landmarks(ws) == {"left_knee", "chest"}
+    assert qa.doubted_landmarks(()) == frozenset()
 
 
 def test_a_knee_moved_60mm_is_warned_naming_the_knee(reference_rig):
@@ -330,11 +375,12 @@ def test_warnings_round_trip_through_rig_json(reference_rig, tmp_path):
         load_rig(paths["rig"])
 
 
-def test_a_good_detected_rig_of_a_held_out_kind_carries_no_warning():
+def test_a_good_detected_rig_of_a_held_out_kind_is_doubted_at_most_at_the_chest():
     # male_legs_together: thighs in contact, cm, Y up, turned -20 degrees; a scan the
     # calibrated confidences were not fitted on (scripts/fit_qa_confidence.py's split).
     # Detection rigs it with every joint under 25 mm (eval_qa, 20 mm at this commit); a QA
-    # that warns on it is a false alarm.
+    # that warns on it is a false alarm.  At the recall-first cut (ERROR_PROBABILITY 0.25)
+    # its chest (P 0.32: detection's chest is often 30-100 mm off) is one; nothing else may be.
     from helpers import SHARED_SCANS, skip_without_shared
     from scanrig.bench import joint_errors
     from scanrig.jobs import open_scan
@@ -346,4 +392,6 @@ def test_a_good_detected_rig_of_a_held_out_kind_carries_no_warning():
     rig = make_rig(model, state)
     truth = json.loads(scan.with_name(scan.stem + ".truth.json").read_text())
     assert max(joint_errors(rig, truth).values()) < 25.0, "detection changed: pick a good rig"
-    assert check_rig(rig) == ()
+    got = check_rig(rig)
+    assert not [w for w in got if w.code != "low_confidence"]
+    assert qa.doubted_landmarks(got) <= {"chest"}
