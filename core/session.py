@@ -31,7 +31,7 @@ from scanrig.rigging.pipeline import (
     refresh_weights,
     solve_rig,
 )
-from scanrig.rigging.qa import check_landmarks
+from scanrig.rigging.qa import check_landmarks, doubted_landmarks
 from scanrig.skeleton_def import JOINT_NAMES, LANDMARK_NAMES
 
 __all__ = ["Change", "PLACE_ORDER", "RigSession"]
@@ -101,6 +101,7 @@ class RigSession:
         self._landmarks: dict[str, Landmark] = dict(landmarks)
         self._state = None
         self._rig: Rig | None = None
+        self._doubted: frozenset = frozenset()   # the last built rig's doubted landmarks
         if not missing_landmarks(self._landmarks):
             self._state, _, _ = solve_rig(model, self._landmarks)
         self.scan_path = Path(scan_path)
@@ -186,6 +187,16 @@ class RigSession:
             self._state = refresh_weights(self._model, self._state)
             self._rig = make_rig(self._model, self._state)          # with its QA
         return self._rig
+
+    @property
+    def doubted_landmarks(self) -> frozenset:
+        """The detected landmarks the QA warns about (qa.doubted_landmarks of the rig's
+        warnings), without building the rig: while an edit's rig waits to be asked for,
+        those of the last rig built that are still detected."""
+        if self._rig is not None:
+            self._doubted = doubted_landmarks(self._rig.warnings)
+        return frozenset(n for n in self._doubted
+                         if n in self._landmarks and self._landmarks[n].source == "auto")
 
     @property
     def pending_weights(self) -> frozenset:

@@ -153,6 +153,9 @@ class MainWindow(QMainWindow):
         self.handles.drag_started.connect(self.landmark_panel.select)
         self.qa_panel = QAPanel(self)
         self.qa_panel.landmarks_selected.connect(self.select_landmarks)
+        # the QA's doubts (red landmarks) follow its warnings each time they are refreshed
+        self.qa_panel.refreshed.connect(self.landmark_panel.show_doubts)
+        self.qa_panel.refreshed.connect(lambda: self.viewport.mark_dirty("landmarks"))
         self.playback = PlaybackPanel(self.viewport, self.show_error, self)
         #: the landmark the next surface click places (None: not in place mode)
         self.placing: str | None = None

@@ -31,7 +31,6 @@ from PySide6.QtWidgets import (
 
 from scanrig.skeleton_def import LANDMARK_DESCRIPTIONS, LANDMARK_NAMES
 
-from .viewport import LOW_CONFIDENCE
 
 COLUMNS = ("Landmark", "Source", "Confidence", "Position", "")
 RED = QColor(200, 0, 0)
@@ -121,6 +120,11 @@ class LandmarkPanel(QWidget):
         self._update_summary()
         self.table.blockSignals(False)
 
+    def show_doubts(self) -> None:
+        """Redraw every row's colour: the QA's doubts (red) follow its last run."""
+        if self.session is not None:
+            self._refresh(list(self.rows))
+
     def update_from(self, change) -> None:
         if self.session is None:
             return
@@ -144,7 +148,7 @@ class LandmarkPanel(QWidget):
                 texts = (name, lm.source, f"{lm.confidence:.2f}",
                          " ".join(f"{c:.1f}" if units == "mm" else f"{c:.3f}" for c in xyz)
                          + f" {units}")
-                red = lm.source != "manual" and lm.confidence < LOW_CONFIDENCE
+                red = name in getattr(self.session, "doubted_landmarks", ())
                 resettable = lm.source == "manual"
             else:
                 reason = missing.get(name, "not placed")
@@ -226,6 +230,7 @@ class QAPanel(QWidget):
     per region and how long the last edit took."""
 
     landmarks_selected = Signal(tuple)   # the landmarks named by the warning selected
+    refreshed = Signal()                 # the warnings shown are the rig's QA, just run
 
     def __init__(self, parent: QWidget | None = None) -> None:
         super().__init__(parent)
@@ -298,6 +303,7 @@ class QAPanel(QWidget):
         if self.warnings.count() == 0:
             self.warnings.addItem(QListWidgetItem("No warnings"))
         self.warnings.blockSignals(False)
+        self.refreshed.emit()
 
     def _on_selection(self) -> None:
         items = self.warnings.selectedItems()

@@ -15,7 +15,7 @@ missing).  Only a change of how many planes or axis points there are rebuilds th
 Layers (``LAYERS``, drawing order): ``scan`` (surface coloured by region), ``planes``
 (separating planes as translucent discs coloured by kind), ``axes`` (medial axes),
 ``skeleton`` (bones and joints, drawn over the body) and ``landmarks`` (spheres on the
-surface: auto, manual and low-confidence ones look different).  While the session has no
+surface: auto, manual and QA-doubted ones look different).  While the session has no
 rig yet (``session.rig is None``: landmarks missing) the scan and the placed landmarks are
 drawn, and the skeleton and planes appear with the rig.
 
@@ -34,9 +34,6 @@ from vtkmodules.vtkCommonDataModel import vtkStaticCellLocator
 from vtkmodules.vtkRenderingCore import vtkCellPicker, vtkRenderer
 
 from scanrig.geometry import vertex_normals
-from scanrig.rigging.qa import (
-    LOW_CONFIDENCE,  # below it a detected landmark is drawn red and larger
-)
 from scanrig.rigging.skeleton import bone_tails
 from scanrig.skeleton_def import BONE_TAIL, JOINT_NAMES, JOINT_PARENT_INDEX, LANDMARK_NAMES
 
@@ -234,13 +231,15 @@ def region_lookup_table() -> vtkLookupTable:
     return lut
 
 
-def landmark_style(info, selected: bool) -> tuple[tuple[int, int, int], float]:
-    """Colour and radius factor of one ``scanrig.rig.Landmark``."""
+def landmark_style(info, selected: bool, doubted: bool = False
+                   ) -> tuple[tuple[int, int, int], float]:
+    """Colour and radius factor of one ``scanrig.rig.Landmark``; ``doubted``: the QA warns
+    about it (``session.doubted_landmarks``), drawn red and larger."""
     if selected:
         return LANDMARK_COLOURS["selected"], 1.35
     if info.source == "manual":
         return LANDMARK_COLOURS["manual"], 1.0
-    if info.confidence < LOW_CONFIDENCE:
+    if doubted:
         return LANDMARK_COLOURS["low"], 1.6
     return LANDMARK_COLOURS["auto"], 1.0
 
@@ -418,7 +417,7 @@ class Viewport(QWidget):
         self._timer.timeout.connect(self.redraw)
         self._legend = self.plotter.add_text(
             "planes: blue bisector, magenta shoulder, orange 3/5, white other\n"
-            "landmarks: white auto, cyan manual, red low confidence; skeleton black",
+            "landmarks: white auto, cyan manual, red doubted by the QA; skeleton black",
             position="lower_left", font_size=9, color="white")
 
     # -- session -------------------------------------------------------------------------------
@@ -681,7 +680,8 @@ class Viewport(QWidget):
             colour, radius = LANDMARK_COLOURS["auto"], 0.0
             centre = np.zeros(3)
         else:
-            colour, factor = landmark_style(landmark, name == self.selected)
+            colour, factor = landmark_style(landmark, name == self.selected,
+                                            name in self.session.doubted_landmarks)
             radius = factor * LANDMARK_RADIUS * self.body_scale
             centre = np.asarray(landmark.position if position is None else position, float)
         points[i * p:(i + 1) * p] = SPHERE_POINTS * radius + centre

@@ -193,11 +193,6 @@ _OTHER_PAIR = {"arm": ("thigh", "calf", "foot"), "leg": ("upperarm", "lowerarm",
 LIMB_CHAIN_NEIGHBOURS = 12
 LIMB_CHAIN_SHARE = 0.5                   # most of the nearest vertices off the limb
 
-#: detection's own score below which the window draws a detected landmark as doubtful
-#: (scanrig_gui.viewport).  The QA itself does not cut detection's score: it warns on the
-#: calibrated probability below (error_probabilities), of which the score is one input
-LOW_CONFIDENCE = 0.3
-
 #: a detected landmark whose calibrated P(joint error > 30 mm) is above this is warned about.
 #: Chosen and printed by scripts/fit_qa_confidence.py on its TRAIN scans alone: the lowest
 #: cut at which, with each training scan's P from a fit on the other nine, the confidence

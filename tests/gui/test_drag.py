@@ -125,14 +125,16 @@ def test_a_click_on_a_sphere_selects_without_moving(qtbot, window):
     assert [r.row() for r in rows] == [window.landmark_panel.rows[name]]
 
 
-def test_manual_and_low_confidence_landmarks_look_different(qtbot, window):
+def test_manual_and_doubted_landmarks_look_different(qtbot, window):
     from scanrig.rig import Landmark
     from scanrig_gui.viewport import LANDMARK_COLOURS, landmark_style
 
     auto, manual = landmark_style(Landmark(np.zeros(3), "auto", 0.9), False), \
         landmark_style(Landmark(np.zeros(3), "manual", 1.0), False)
-    low = landmark_style(Landmark(np.zeros(3), "auto", 0.2), False)
+    low = landmark_style(Landmark(np.zeros(3), "auto", 0.9), False, True)
     assert len({auto[0], manual[0], low[0]}) == 3 and low[1] > auto[1]
+    # red is the QA's doubt, not detection's raw score
+    assert landmark_style(Landmark(np.zeros(3), "auto", 0.05), False) == auto
 
     name = grabbable_landmark(window)
     x, y, _ = drag_target(window, name)
@@ -188,3 +190,31 @@ def test_the_panels_follow_a_drag_on_a_timer_and_at_its_end(qtbot, window):
     assert merged.joints == frozenset().union(*(e.joints for e in edits))
     assert merged.regions_changed == any(e.regions_changed for e in edits)
     assert merged.seconds == edits[-1].seconds
+
+
+def test_the_landmarks_drawn_red_are_those_the_qa_warns_about(qtbot, window, monkeypatch):
+    from scanrig.rigging import qa
+    from scanrig_gui.panels import RED
+    from scanrig_gui.viewport import LANDMARK_COLOURS
+
+    monkeypatch.setattr(qa, "ERROR_PROBABILITY", -1.0)      # every detected landmark doubted
+    name = grabbable_landmark(window)
+    x, y, _ = drag_target(window, name)
+    with qtbot.waitSignal(window.qa_panel.refreshed, timeout=5000):   # the QA, after the drag
+        drag(qtbot, window, landmark_display(window, name), (x, y))
+    window.viewport.select_landmark(None)
+    doubted = window.session.doubted_landmarks
+    auto = {n for n, lm in window.session.landmark_info.items()
+            if lm.source == "auto" and n in qa.LANDMARK_JOINT}
+    assert doubted == qa.doubted_landmarks(window.session.warnings) == auto
+    assert name not in doubted
+    window.viewport.redraw()
+    mesh = window.viewport.meshes["landmarks"]
+    index, colours = np.asarray(mesh.cell_data["index"]), np.asarray(mesh.cell_data["rgb"])
+    red = {n for i, n in enumerate(window.viewport.landmark_names)
+           if (index == i).any() and (colours[index == i] == LANDMARK_COLOURS["low"]).all()}
+    assert red == doubted
+    table = window.landmark_panel.table
+    red_rows = {n for n, row in window.landmark_panel.rows.items()
+                if table.item(row, 0).foreground().color() == RED}
+    assert red_rows == doubted

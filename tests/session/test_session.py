@@ -222,3 +222,17 @@ def test_every_landmark_edit_equals_a_full_recompute(session):
         full, _, _ = solve_rig(session.model, session.landmark_info)
         np.testing.assert_allclose(full.joints, session.rig.joints, atol=1e-12, err_msg=name)
         session.undo()
+
+
+def test_doubted_landmarks_follow_the_qa_without_building_the_rig(session, monkeypatch):
+    from scanrig.rigging import qa
+    monkeypatch.setattr(qa, "ERROR_PROBABILITY", -1.0)      # every detected landmark doubted
+    elbow = session.landmark_info["left_elbow"].position
+    session.move_landmark("left_elbow", elbow + [0, 0.01, 0], internal=True)
+    doubts = session.doubted_landmarks
+    assert session.pending_weights, "asking for the doubts does not build the rig"
+    assert "left_elbow" not in doubts                         # moved: manual, not doubted
+    rig = session.rig
+    auto = {n for n, lm in session.landmark_info.items()
+            if lm.source == "auto" and n in qa.LANDMARK_JOINT}
+    assert session.doubted_landmarks == qa.doubted_landmarks(rig.warnings) == auto
