@@ -250,8 +250,11 @@ BEND_MIN_ANGLE = float(np.radians(5.0))
 #: (AXIS_REACH less a heavy arm's skin beyond it); a hand or forearm resting on the hip
 #: brings trunk vertices into the forearm's region, farther from its bone than that
 BEND_REACH = 0.045
-#: ``bend_offset`` is the elbow joint's distance along the chord from the apex in units of
-#: BEND_UNIT of the chord (a bin and a half), capped at BEND_CAP units
+#: at most about this many of an arm's vertices are measured (every few on a dense scan):
+#: some 200 per section
+BEND_VERTICES = 8000
+#: ``bend_offset`` is the elbow joint's distance along the chord from the knot in units of
+#: BEND_UNIT of the chord (two sections), capped at BEND_CAP units
 BEND_UNIT = 0.05
 BEND_CAP = 4.0
 #: body segments' shares of the stature, population mean and sd, for how ordinary the
@@ -821,11 +824,11 @@ def arm_bends(rig: Rig) -> dict[str, tuple[float, float, float]]:
     """Where each arm bends: side -> (bend u, elbow joint u, bend angle in radians), u the
     fraction of the shoulder-to-wrist chord from the shoulder joint.
 
-    The arm is its upper-arm and forearm regions' vertices (``rig.skin.region``) within
-    BEND_REACH of its bones.  Its centre line (the middle of each section across the chord,
-    every BEND_STEP along it) is fitted by two straight lines that meet at a knot (least
-    squares, the knot tried every BEND_STEP / 5 in BEND_SEARCH); the bend is the best knot,
-    the angle the one between the two lines.  A side with under 5 vertices in some section
+    The arm is its upper-arm and forearm regions' vertices (``rig.skin.region``; at most
+    about BEND_VERTICES of them) within BEND_REACH of its bones.  Its centre line (the
+    middle of each section across the chord, every BEND_STEP along it) is fitted by two
+    straight lines that meet at a knot (least squares, the knot tried every BEND_STEP / 5
+    in BEND_SEARCH); the bend is the best knot, the angle the one between the two lines.  A side with under 5 vertices in some section
     is left out.
     """
     mesh = _mesh_products(rig)
@@ -842,8 +845,9 @@ def arm_bends(rig: Rig) -> dict[str, tuple[float, float, float]]:
         if length < 1e-6:
             continue
         axis = chord / length
-        arm = np.flatnonzero(np.isin(region, [_IX[f"{side}_upperarm"], _IX[f"{side}_lowerarm"]]))
-        P = rig.vertices[arm]
+        arm = np.flatnonzero((region == _IX[f"{side}_upperarm"])
+                             | (region == _IX[f"{side}_lowerarm"]))
+        P = rig.vertices[arm[::max(1, len(arm) // BEND_VERTICES)]]
         P = P[_segment_distance(P, shoulder, elbow, wrist) < BEND_REACH * mesh.stature]
         rel = P - shoulder
         u = rel @ axis / length
@@ -930,9 +934,9 @@ def landmark_evidence(rig: Rig) -> dict[str, np.ndarray]:
             z = min(abs(shares[seg] - mean) / sd, 6.0)
         bend = 0.0
         if base == "elbow" and side in bends:
-            apex, joint, angle = bends[side]
+            knot, joint, angle = bends[side]
             if angle >= BEND_MIN_ANGLE:
-                bend = min(abs(joint - apex) / BEND_UNIT, BEND_CAP)
+                bend = min(abs(joint - knot) / BEND_UNIT, BEND_CAP)
         out[name] = np.array([1.0, np.log(c / (1 - c)), z, bend])
     return out
 
