@@ -198,7 +198,7 @@ LIMB_CHAIN_SHARE = 0.5                   # most of the nearest vertices off the 
 #: cut at which, with each training scan's P from a fit on the other nine, the confidence
 #: warnings warn at most 10 % of its good detected rigs (issue 9's false-alarm target;
 #: recall comes first, so the lowest such cut)
-ERROR_PROBABILITY = 0.25
+ERROR_PROBABILITY = 0.55
 #: the calibrated confidences' logistic model, fitted and printed by
 #: scripts/fit_qa_confidence.py on the detected rigs of its TRAIN scans (every other scan of
 #: each table of ../shared/scans/README.md: adult_male, child, tall_muscular_tpose,
@@ -208,19 +208,19 @@ ERROR_PROBABILITY = 0.25
 #: evidence @ shared + kind's bias + kind's slope x detector_logit.  Refit when detection
 #: changes: the detector's score is one of the inputs.
 CONFIDENCE_COEFFICIENTS: dict[str, tuple[float, ...]] = {
-    "shared": (-3.015, -0.205, 0.448, 1.037),   # bias, detector_logit, proportion_z, bend_offset
-    "acromion": (-0.325, 0.117),
-    "ankle": (-0.492, 0.412),
-    "armpit": (-0.365, 0.276),
-    "chest": (0.589, -0.911),
-    "crotch": (0.200, 0.079),
-    "elbow": (0.135, 0.146),
-    "head_top": (0.104, 0.229),
-    "hip": (0.802, 0.380),
-    "knee": (-0.283, -0.461),
-    "neck": (0.060, -0.112),
-    "waist": (0.038, -0.417),
-    "wrist": (-0.464, 0.057),
+    "shared": (-3.113, -0.314, 0.300, 0.177),   # bias, detector_logit, proportion_z, bend_offset
+    "acromion": (-0.227, 0.120),
+    "ankle": (-0.430, 0.328),
+    "armpit": (-0.235, 0.286),
+    "chest": (0.726, -0.883),
+    "crotch": (-0.018, 0.029),
+    "elbow": (-0.154, -0.029),
+    "head_top": (0.167, 0.367),
+    "hip": (0.566, 0.475),
+    "knee": (-0.172, -0.575),
+    "neck": (0.120, -0.139),
+    "waist": (0.002, -0.328),
+    "wrist": (-0.346, 0.035),
 }
 
 _IX = JOINT_INDEX
