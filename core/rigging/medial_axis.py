@@ -132,3 +132,27 @@ def polyline_bend(polyline: np.ndarray, *, min_points: int = 3) -> tuple[int, fl
     deviation = float(np.linalg.norm(off - (off @ chord) * chord))
     rms = np.sqrt(sse / k)
     return int(b), angle, bool(deviation > BEND_SIGNIFICANCE * rms)
+
+
+def polyline_corner(polyline: np.ndarray, b: int) -> np.ndarray:
+    """(3,) float64 corner of a polyline split at vertex ``b`` (as :func:`polyline_bend`
+    splits it): the point midway between the closest points of the two parts'
+    total-least-squares lines, which moves continuously with the points (the split vertex
+    moves a whole vertex at a time).  The vertex ``b`` itself where the lines are parallel.
+
+    polyline : (k, 3) float64 with 1 <= b <= k - 2.
+    """
+    p = np.asarray(polyline, dtype=np.float64)
+    lines = []
+    for part in (p[:b + 1], p[b:]):
+        m = part.mean(axis=0)
+        lines.append((m, np.linalg.svd(part - m, full_matrices=False)[2][0]))
+    (m0, d0), (m1, d1) = lines
+    w = m0 - m1
+    a, c, e = d0 @ d1, d0 @ w, d1 @ w
+    den = 1.0 - a * a
+    if den < 1e-9:
+        return p[b].copy()
+    t0 = (a * e - c) / den
+    t1 = (e - a * c) / den
+    return 0.5 * ((m0 + t0 * d0) + (m1 + t1 * d1))

@@ -44,3 +44,30 @@ def test_polyline_bend_finds_the_corner_of_a_bent_limb_and_not_a_straight_ones()
     straight += rng.normal(0, 0.001, (57, 3))
     assert not polyline_bend(straight)[2]
     assert polyline_bend(straight[:5]) == (2, 0.0, False)
+
+
+def test_polyline_corner_moves_with_the_limb_not_with_its_sampling():
+    """The same bent limb sampled every 1 cm from two starts 6 mm apart (a fingertip that a
+    coarser mesh shortens): the corner vertex moves by a sample, the lines' corner does not."""
+    from scanrig.rigging.medial_axis import polyline_bend, polyline_corner
+    a = np.radians(40)
+    corner = np.array([0.0, 0.26 * np.cos(a), -0.26 * np.sin(a)])
+
+    def limb(start: float) -> np.ndarray:
+        s = np.arange(start, 0.56, 0.01)            # arc length from the wrist
+        fore = np.stack([np.zeros_like(s), s * np.cos(a), -s * np.sin(a)], 1)
+        upper = corner + np.stack([np.zeros_like(s), s - 0.26, np.zeros_like(s)], 1)
+        return np.where((s <= 0.26)[:, None], fore, upper)
+
+    found, split = [], []
+    for start in (0.0, 0.006):
+        p = limb(start)
+        b, _, bent = polyline_bend(p)
+        assert bent
+        found.append(polyline_corner(p, b))
+        split.append(p[b])
+    # the split vertices stand 4 mm apart along the limb; the corners within 1 mm of the
+    # true one (the sample at the split is fitted to both lines)
+    assert np.linalg.norm(split[0] - split[1]) > 0.003
+    for c in found:
+        np.testing.assert_allclose(c, corner, atol=1e-3)
