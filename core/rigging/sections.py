@@ -188,6 +188,15 @@ class HorizontalSections:
         a, b = self.starts[k], self.starts[k + 1]
         return self.points[a:b], self.piece[a:b], self.origin + k * self.spacing
 
+    def points_near(self, point: np.ndarray, radius: float) -> np.ndarray:
+        """(j, 3) float64 the contour points of every plane within ``radius`` of ``point``."""
+        p = np.asarray(point, dtype=np.float64)
+        k0 = int(np.clip(np.floor((p[1] - radius - self.origin) / self.spacing), 0, self.n_planes))
+        k1 = int(np.clip(np.ceil((p[1] + radius - self.origin) / self.spacing) + 1, 0,
+                         self.n_planes))
+        q = self.points[self.starts[k0]:self.starts[k1]]
+        return q[np.linalg.norm(q - p, axis=1) <= radius]
+
     def section(self, y: float, near: np.ndarray, *, max_radius: float,
                 side: tuple[float, float] | None = None,
                 xband: tuple[float, float] | None = None, around: bool = False) -> Section:

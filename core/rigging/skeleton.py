@@ -201,10 +201,18 @@ def _limb_section(body: BodySurface, point: np.ndarray, axis: np.ndarray, raised
     return s
 
 
-def _centre_or(s: Section, fallback: np.ndarray) -> tuple[np.ndarray, float, float]:
+def _centre_or(s: Section, fallback: np.ndarray, y: float | None = None
+               ) -> tuple[np.ndarray, float, float]:
+    """(centre (3,), width, depth) of a section, or the fallback point with no size.  With
+    ``y``, the query height of a horizontal section: the centre is put there, not at the
+    height of the precomputed plane nearest it (planes every few mm from the scan's lowest
+    vertex, so that height would step with the mesh's sampling)."""
     if s.empty or not np.all(np.isfinite(s.centre)):
         return np.asarray(fallback, float).copy(), 0.0, 0.0
-    return np.array(s.centre), s.width, s.depth
+    c = np.array(s.centre)
+    if y is not None:
+        c[1] = y
+    return c, s.width, s.depth
 
 
 def shoulder_joint(body: BodySurface, landmarks: Mapping[str, ArrayLike], side: str,
@@ -239,8 +247,10 @@ def shoulder_joint(body: BodySurface, landmarks: Mapping[str, ArrayLike], side: 
     top_cap = c.shoulder_cap_top * sc ** 0.3
     side_cap = c.shoulder_cap_side * sc ** 0.3
     acro, pit, elbow = L[f"{side}_acromion"], L[f"{side}_armpit"], L[f"{side}_elbow"]
-    # the shoulder's surface: everything the cap search below can reach
-    P = body.points_near(acro, 0.25 * sc)
+    # the shoulder's surface: everything the cap search below can reach, as the horizontal
+    # sections' contour points (on the surface wherever the mesh's vertices are: the
+    # highest or outermost vertex of a thin column or band moves with the vertex spacing)
+    P = body.sections.points_near(acro, 0.25 * sc)
     if not arm_is_raised(L, side):
         jx, jz = acro[0], acro[2]
         top = acro[1]
@@ -315,7 +325,7 @@ def thigh_axis(body: BodySurface, landmarks: Mapping[str, ArrayLike], side: str
         s = body.horizontal(y, guess, max_radius=0.5 * MAX_DIAMETER["thigh"] * H,
                             side=(sign, crotch[0]), around=True)
         if not s.empty:
-            centres.append(np.array(s.centre))
+            centres.append(_centre_or(s, guess, y)[0])
             sizes.append((s.width, s.depth))
     if len(centres) < 3:
         return inside, np.array([0.0, 1.0, 0.0]), \
@@ -426,21 +436,23 @@ def place_joints(landmarks: Mapping[str, ArrayLike], body: BodySurface, *,
                 shoulder_joint(body, L, side, c), 0.0, 0.0, sign)
         if f"{side}_lowerarm" in todo:
             s = _limb_section(body, elbow, _unit(wrist - acro), raised, MAX_DIAMETER["elbow"])
-            put(f"{side}_lowerarm", "elbow", *_centre_or(s, elbow), sign)
+            put(f"{side}_lowerarm", "elbow",
+                *_centre_or(s, elbow, None if raised else elbow[1]), sign)
         if f"{side}_hand" in todo:
             s = _limb_section(body, wrist, _unit(tip - elbow), raised, MAX_DIAMETER["wrist"])
-            put(f"{side}_hand", "wrist", *_centre_or(s, wrist), sign)
+            put(f"{side}_hand", "wrist",
+                *_centre_or(s, wrist, None if raised else wrist[1]), sign)
         split = (sign, L["crotch"][0])
         if f"{side}_thigh" in todo:
             put(f"{side}_thigh", "hip", *hip_base(body, L, side), sign)
         if f"{side}_calf" in todo:
             knee = L[f"{side}_knee"]
             s = body.horizontal(knee[1], knee, max_radius=MAX_DIAMETER["knee"] * H, side=split)
-            put(f"{side}_calf", "knee", *_centre_or(s, knee), sign)
+            put(f"{side}_calf", "knee", *_centre_or(s, knee, knee[1]), sign)
         if f"{side}_foot" in todo:
             ankle = L[f"{side}_ankle"]
             s = body.horizontal(ankle[1], ankle, max_radius=MAX_DIAMETER["ankle"] * H, side=split)
-            put(f"{side}_foot", "ankle", *_centre_or(s, ankle), sign)
+            put(f"{side}_foot", "ankle", *_centre_or(s, ankle, ankle[1]), sign)
     if "hips" in todo:
         put("hips", "pelvis", 0.5 * (out[JOINT_INDEX["left_thigh"]] + out[JOINT_INDEX["right_thigh"]]), 0.0, 0.0)
     hips = out[JOINT_INDEX["hips"]]
@@ -449,7 +461,7 @@ def place_joints(landmarks: Mapping[str, ArrayLike], body: BodySurface, *,
     def trunk_section(y: float, near: np.ndarray, diameter: str
                       ) -> tuple[np.ndarray, float, float]:
         s = body.horizontal(y, near, max_radius=MAX_DIAMETER[diameter] * H, xband=band)
-        return _centre_or(s, near)
+        return _centre_or(s, near, y)
 
     if "neck" in todo:
         # the neck's base is not below the shoulders' tops: a neck landmark clicked on the
@@ -464,7 +476,7 @@ def place_joints(landmarks: Mapping[str, ArrayLike], body: BodySurface, *,
         y = neck[1] + c.head_on_neck_to_top * (top[1] - neck[1])
         near = np.array([neck[0], y, neck[2]])
         s = body.horizontal(y, near, max_radius=0.5 * MAX_DIAMETER["head"] * H, around=True)
-        put("head", "head", *_centre_or(s, near))
+        put("head", "head", *_centre_or(s, near, y))
     if "lowertrunk" in todo:
         q, w, d = trunk_section(L["waist"][1], L["waist"], "trunk")
         put("lowertrunk", "lowertrunk", np.array([hips[0], q[1], q[2]]), w, d)
