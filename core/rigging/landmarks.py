@@ -24,8 +24,10 @@ from scanrig.rig import Landmark, readonly
 from scanrig.rigging.medial_axis import (
     PARTS,
     MedialAxes,
+    closest_point_on_polyline,
     point_at_height,
     polyline_bend,
+    polyline_corner,
     smooth_polyline,
 )
 from scanrig.rigging.segmentation import (
@@ -67,6 +69,10 @@ SHOULDER_CAP_SIDE = 0.053
 #: the acromion is the surface nearest a point this far (fraction of stature) above the
 #: shoulder joint, as make_landmarks.py's operator takes the top of the shoulder
 ACROMION_PROBE = 0.08
+#: half width (metres for a 1.7 m body) of the coronal strip through the shoulder joint
+#: the acromion is searched in: a few slice spacings, so the strip always holds contour
+#: points of every slice over the shoulder
+ACROMION_STRIP = 0.01
 #: beyond this elevation of the upper arm from vertical, the shoulder's side is the arm
 ABDUCTED_DEG = 45.0
 #: an arm this far from vertical or more is a T-pose arm for the shoulder's placement
@@ -87,6 +93,9 @@ HEAD_POSTERIOR = 0.12
 ELBOW_POSTERIOR = 0.20
 WRIST_POSTERIOR = 0.17
 ANKLE_POSTERIOR = 0.10
+#: a limb section whose axis is within this of vertical belongs to a hanging limb, which
+#: the skeleton cuts with horizontal planes (skeleton.RAISED_DEG is 50 for the upper arm)
+HANGING_DEG = 45.0
 #: the pelvis (root) joint above / in front of the hip joints' midpoint (fractions of stature)
 PELVIS_UP = 0.0058
 PELVIS_FORWARD = 0.0046
@@ -271,10 +280,10 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
         neck_y = crotch_y + NECK_ON_TRUNK * (top_y - crotch_y)
         ap = neck_y - NECK_ABOVE_ARMPIT / (1 - NECK_ABOVE_ARMPIT) * (top_y - neck_y)
         tconf = 0.2
-    lm["neck"] = Landmark(_front_point(Vk, trunk_axis, neck_y, sc, below=True), "auto", tconf)
+    lm["neck"] = Landmark(_trunk_front(s, trunk_axis, neck_y, sc, below=True), "auto", tconf)
     for name, share in (("waist", WAIST_ON_TRUNK), ("chest", CHEST_ON_TRUNK)):
         y = crotch_y + share * (ap - crotch_y)
-        lm[name] = Landmark(_front_point(Vk, trunk_axis, y, sc), "auto",
+        lm[name] = Landmark(_trunk_front(s, trunk_axis, y, sc), "auto",
                             tconf * (crotch_conf / 0.9))
     # ---- arms ----------------------------------------------------------------------------
     arm_axes: dict[str, np.ndarray] = {}
@@ -283,7 +292,7 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
             continue
         try:
             found = _arm_landmarks(Vk, tree, s, trunk, arm_traces[side], armpit_pts[side],
-                                   armpit_y[side], sign, tpose, H)
+                                   armpit_y[side], sign, tpose, H, e_local)
         except _DETECTION_ERRORS as exc:
             for a in ARM_LANDMARKS[1:]:
                 missing[f"{side}_{a}"] = f"{side} arm traced but its joints not found ({exc})"
@@ -305,7 +314,8 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
         try:
             leg_lms, joint_off, axis, depth = _leg_landmarks(Vk, s, trunk, legs[side],
                                                              crotch_y, sign, H, arm_traces,
-                                                             pelvis_middle, edge_len)
+                                                             pelvis_middle, edge_len,
+                                                             e_local)
         except _DETECTION_ERRORS as exc:
             for n in LEG_LANDMARKS:
                 missing[f"{side}_{n}"] = f"{side} leg too short to follow ({exc}): place {side}_{n}"
@@ -436,7 +446,8 @@ def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None):
         # an upper arm lying against the trunk joins it below the armpit: the armpit is the
         # top of the notch between the arm's and the trunk's lobes in the joined contour
         x_arm = float(s.piece_center[tr.pieces[0], 0])
-        k_top, contrast = notch_top(s, k + 1, x_arm, 2.0 * pit[0] - x_arm, 1.7 * sc)  # H
+        k_top, contrast = notch_top(s, k + 1, x_arm, 2.0 * pit[0] - x_arm, 1.7 * sc,  # H
+                                    decide_a_plateau_up=False)
         conf = 0.8
         if k_top > k + 1:
             y_pit = float(s.origin + k_top * s.spacing)
@@ -513,9 +524,11 @@ def _tpose_arm(Vk, tree, s, trunk, crotch_y, H, sign, e_local, v_edges):
     return tip, lt, float(lt.centers[-1, 1]), q[int(np.argmin(q[:, 1]))], 0.8
 
 
-def _arm_landmarks(Vk, tree, s, trunk, lt, armpit, armpit_y, sign, tpose, H):
+def _arm_landmarks(Vk, tree, s, trunk, lt, armpit, armpit_y, sign, tpose, H, e_local):
     """Armpit, acromion, elbow, wrist of one traced arm, the shoulder joint's offset from
-    the acromion, the arm's medial axis (shoulder -> tip) and its depth along the axis."""
+    the acromion, the arm's medial axis (shoulder -> tip) and its depth along the axis.
+    e_local : (e, 2) int64 the mesh's edges over ``Vk`` (the contours are cut from them)."""
+    sc = H / 1.7
     C = smooth_polyline(lt.centers, 3)
     seg = np.linalg.norm(np.diff(C, axis=0), axis=1)
     cum = np.concatenate([[0.0], np.cumsum(seg)])
@@ -529,31 +542,43 @@ def _arm_landmarks(Vk, tree, s, trunk, lt, armpit, armpit_y, sign, tpose, H):
     ip = int(np.flatnonzero(peak >= 0.9 * peak.max())[-1])
     win = (cum > cum[ip]) & (cum <= cum[ip] + 0.25 * L) & (cum < 0.55 * L)
     iw = int(np.flatnonzero(win)[np.argmin(sizes[win])]) if win.any() else int(0.33 * len(C))
-    joint, acromion = _shoulder_joint(Vk, s, trunk, C, cum, L, sign, armpit_y, tpose, H)
+    # between sections: the vertex of the parabola through the narrowest one and its two
+    # neighbours (of the sizes smoothed over three sections, as the median's plateaus have
+    # no vertex), so the wrist does not move a whole step when the trace's steps shift
+    # (they start at the fingertip, which a coarser mesh shortens)
+    w_pos = float(iw) + _parabola_vertex(np.convolve(np.pad(sizes, 1, mode="edge"),
+                                                     np.ones(3) / 3, mode="valid"), iw)
+    joint, _ = _shoulder_joint(Vk, s, trunk, C, cum, L, sign, armpit_y, tpose, H)
     # the top of the shoulder as an operator takes it: the surface nearest a point well above
     # the joint (make_landmarks.py's 0.08 H), among the points not medial of the joint by
-    # more than a neck's half width (not the neck's side)
+    # more than a neck's half width (not the neck's side); searched among the slices'
+    # contour points (which lie on the surface wherever the mesh's vertices are) in the
+    # shoulder's coronal strip through the joint: on a shoulder top flat from front to
+    # back the nearest point would slide along it with the mesh's sampling, and the
+    # skeleton takes the joint's depth from the acromion
     probe = joint + np.array([0.0, ACROMION_PROBE * H, 0.0])
-    side_pts = Vk[(sign * (Vk[:, 0] - joint[0]) > -0.06 * H / 1.7) & (Vk[:, 1] > joint[1])]
-    acromion = (side_pts[int(np.argmin(np.linalg.norm(side_pts - probe, axis=1)))]
-                if len(side_pts) else _snap(tree, Vk, acromion))
+    P = s.points
+    side_pts = P[(sign * (P[:, 0] - joint[0]) > -0.06 * sc) & (P[:, 1] > joint[1])
+                 & (np.abs(P[:, 2] - joint[2]) < ACROMION_STRIP * sc)]
+    acromion = (np.asarray(side_pts[int(np.argmin(np.linalg.norm(side_pts - probe, axis=1)))],
+                           float)
+                if len(side_pts) else _snap(tree, Vk, probe))
     # elbow: where the arm's axis bends between wrist and shoulder joint (the paper's
     # medial axis has its corner there); an arm too straight for its bend to stand out of
     # the sections' jitter: midway (by arc length) between them
     arm = np.concatenate([C, joint[None]])      # tip ... armpit, shoulder joint
     seg = np.linalg.norm(np.diff(arm, axis=0), axis=1)
     cum = np.concatenate([[0.0], np.cumsum(seg)])
-    ie = _elbow_index(arm, cum, iw)
-    ie = min(max(ie, iw + 1), len(C) - 1)
+    e_pos = float(np.clip(_elbow_position(arm, cum, iw), w_pos + 1.0, len(C) - 1))
     # the operator clicks the surface nearest each joint (the joint sits behind the
-    # section's centre) and the fingertip farthest from the wrist
+    # section's centre: its back) and the fingertip farthest from the wrist
     wrist_c = lt.centers[iw]
     hand_pts = np.concatenate(lt.points[:iw + 1]
                               + [Vk[tree.query_ball_point(lt.centers[0], 0.03 * H / 1.7)]])
     tip = hand_pts[int(np.argmax(np.linalg.norm(hand_pts - wrist_c, axis=1)))]
     lms = {"armpit": armpit, "acromion": acromion, "fingertip": tip,
-           "wrist": _posterior_point(lt, iw, WRIST_POSTERIOR),
-           "elbow": _posterior_point(lt, ie, ELBOW_POSTERIOR)}
+           "wrist": _section_point(Vk, e_local, lt, w_pos, WRIST_POSTERIOR, sc),
+           "elbow": _section_point(Vk, e_local, lt, e_pos, ELBOW_POSTERIOR, sc)}
     depth = np.array([np.ptp(q[:, 2]) if len(q) else np.nan for q in lt.points])
     depth = median_filter(np.nan_to_num(depth, nan=float(np.nanmedian(depth))), size=5,
                           mode="nearest")
@@ -566,23 +591,39 @@ def _arm_landmarks(Vk, tree, s, trunk, lt, armpit, armpit_y, sign, tpose, H):
 ELBOW_BEND_RANGE = 0.3
 
 
-def _elbow_index(arm: np.ndarray, cum: np.ndarray, iw: int) -> int:
-    """Index in ``arm`` (k, 3: tip ... shoulder joint, arc lengths ``cum``) of the elbow:
-    the significant bend of the axis from the wrist ``iw`` to the shoulder, else midway."""
+def _elbow_position(arm: np.ndarray, cum: np.ndarray, iw: int) -> float:
+    """Fractional index in ``arm`` (k, 3: tip ... shoulder joint, arc lengths ``cum``) of
+    the elbow: the corner of the axis's significant bend from the wrist ``iw`` to the
+    shoulder (where the forearm's and the upper arm's lines meet, taken on the axis), else
+    midway; fractional, so that it moves with the surface and not a section at a time."""
     b, _, bent = polyline_bend(arm[iw:])
     s_el = cum[iw + b]
     frac = (s_el - cum[iw]) / max(cum[-1] - cum[iw], 1e-9)
+    idx = np.arange(len(arm), dtype=np.float64)
     if bent and ELBOW_BEND_RANGE <= frac <= 1.0 - ELBOW_BEND_RANGE:
-        return iw + b
-    return int(np.searchsorted(cum, 0.5 * (cum[iw] + cum[-1])))
+        _, s_corner = closest_point_on_polyline(arm[iw:], polyline_corner(arm[iw:], b))
+        return float(np.interp(cum[iw] + s_corner, cum, idx))
+    return float(np.interp(0.5 * (cum[iw] + cum[-1]), cum, idx))
 
 
-def _leg_landmarks(Vk, s, trunk, t, crotch_y, sign, H, arms, middle, edge_length):
+def _parabola_vertex(values: np.ndarray, i: int) -> float:
+    """Offset in (-0.5, 0.5) from index ``i`` of the vertex of the parabola through
+    ``values[i - 1: i + 2]`` (0 at an end or where the three are collinear)."""
+    if i <= 0 or i >= len(values) - 1:
+        return 0.0
+    a, b, c = values[i - 1], values[i], values[i + 1]
+    den = a - 2.0 * b + c
+    if not abs(den) > 1e-12:
+        return 0.0
+    return float(np.clip(0.5 * (a - c) / den, -0.5, 0.5))
+
+
+def _leg_landmarks(Vk, s, trunk, t, crotch_y, sign, H, arms, middle, edge_length, e_local):
     """Hip, knee, ankle of one leg's track: name -> (point, confidence), the hip joint's
     offset from the hip landmark, the leg's medial axis (hip joint -> floor), its depth.
     arms : side -> LimbTrace of the arms found (an arm hanging against the hip is not it);
     middle : (3,) a point inside the pelvis (between the thighs' tops); edge_length : the
-    mesh's median edge length."""
+    mesh's median edge length; e_local : (e, 2) int64 its edges over ``Vk``."""
     sc = H / 1.7
     A = smooth_polyline(t.centers, 5)
     hy = crotch_y + HIP_ABOVE_CROTCH * H
@@ -604,8 +645,8 @@ def _leg_landmarks(Vk, s, trunk, t, crotch_y, sign, H, arms, middle, edge_length
     ky, ay = KNEE_ON_STATURE * H, ANKLE_ON_LEG * crotch_y
     k_conf = 0.5 / (1.0 + ((KNEE_ON_LEG * crotch_y - ky) / (0.02 * H)) ** 2)
     lms = {"hip": (hip_lm, 0.6),
-           "knee": (_front_point(Vk, A, ky, sc, near_axis=True), k_conf),
-           "ankle": (_nearest_section_point(Vk, A, ay, sc, ANKLE_POSTERIOR), 0.5)}
+           "knee": (_front_point(Vk, e_local, A, ky, sc, radius=0.1 * sc), k_conf),
+           "ankle": (_nearest_at_height(Vk, e_local, A, ay, sc, ANKLE_POSTERIOR), 0.5)}
     axis = np.concatenate([joint[None], A[A[:, 1] < hy][::-1]])
     d_leg = median_filter(t.extents[:, 0], size=5, mode="nearest")[A[:, 1] < hy][::-1]
     return lms, joint - hip_lm, axis, np.concatenate([d_leg[:1], d_leg])
@@ -758,43 +799,143 @@ def _trunk_half_width(s, trunk, y: float, sign: float) -> float:
     return float(np.max(sign * (pts[:, 0] - trunk.centers[i, 0])))
 
 
+def plane_contour(vertices: np.ndarray, edges: np.ndarray, axis: int, value: float, *,
+                  near: np.ndarray | None = None, radius: float = np.inf) -> np.ndarray:
+    """(p, 3) float64 points where the mesh's edges cross the plane ``x[axis] = value``
+    (axis 0: a sagittal-ish plane x = value; 1: a horizontal plane at height value), kept
+    within ``radius`` of ``near`` (3,) when given.
 
-def _front_point(Vk: np.ndarray, axis: np.ndarray, y: float, sc: float, *,
-                 near_axis: bool = False, below: bool = False) -> np.ndarray:
-    """The most forward (+Z) surface point at height ``y`` near the axis."""
+    vertices : (n, 3) float64; edges : (e, 2) int64.  The contour is the surface's own
+    intersection with the plane: unlike the vertices of a band around it, it does not
+    move with the mesh's vertex spacing.
+    """
+    h = vertices[:, axis]
+    ha, hb = h[edges[:, 0]], h[edges[:, 1]]
+    x = (ha - value) * (hb - value) < 0
+    x |= (ha == value) & (hb != value)
+    e = edges[x]
+    if not len(e):
+        return np.zeros((0, 3))
+    ta = (value - ha[x]) / (hb[x] - ha[x])
+    a, b = vertices[e[:, 0]], vertices[e[:, 1]]
+    pts = a + (b - a) * ta[:, None]
+    if near is not None and np.isfinite(radius):
+        pts = pts[np.linalg.norm(pts - np.asarray(near, float), axis=1) <= radius]
+    return pts
+
+
+def ray_contour_hit(points: np.ndarray, origin: np.ndarray, direction: np.ndarray,
+                    normal: np.ndarray) -> np.ndarray | None:
+    """Where the ray from ``origin`` along ``direction`` (3,) leaves a planar contour.
+
+    points : (p, 3) float64 contour points on the plane with unit ``normal`` (3,), seen from
+    ``origin`` inside it (a star-shaped contour about it: a limb's or the trunk's section).
+    The two points nearest the ray in angle, one on each side of it, are taken as the
+    contour's segment the ray crosses; the crossing is interpolated on that segment, so
+    the point moves continuously with the surface, not by a vertex spacing at a time.
+    Returns (3,) float64, or None when no point lies within 90 degrees of the ray.
+    """
+    n = np.asarray(normal, float)
+    d = np.asarray(direction, float)
+    d = d - (d @ n) * n
+    if len(points) == 0 or not np.linalg.norm(d) > 1e-12:
+        return None
+    d = d / np.linalg.norm(d)
+    w = np.cross(n, d)
+    rel = np.asarray(points, float) - np.asarray(origin, float)
+    a, b = rel @ d, rel @ w
+    ang = np.arctan2(b, a)
+    front = np.abs(ang) < 0.5 * np.pi
+    if not front.any():
+        return None
+    pos, neg = front & (ang >= 0), front & (ang < 0)
+    if not (pos.any() and neg.any()):
+        k = np.flatnonzero(front)[int(np.argmin(np.abs(ang[front])))]
+        return np.array(points[k], float)
+    i = np.flatnonzero(pos)[int(np.argmin(ang[pos]))]
+    j = np.flatnonzero(neg)[int(np.argmax(ang[neg]))]
+    t = b[i] / (b[i] - b[j])
+    return np.asarray(points[i], float) + t * (np.asarray(points[j], float)
+                                               - np.asarray(points[i], float))
+
+
+def _trunk_front(s, axis: np.ndarray, y: float, sc: float, *, below: bool = False
+                 ) -> np.ndarray:
+    """The most forward (+Z) point of the trunk's surface on its midline within 0.03 sc of
+    height ``y`` (the sternum, not one of the two breasts or pectorals an operator might
+    take: the most forward point within 0.03 H up or down, as make_landmarks.py's operator
+    does); ``below``: the neck, not the chin above it.  Searched among the slices' contour
+    points ``s`` (planes every few mm), which lie on the surface wherever the mesh's
+    vertices are: the most forward vertex of a band moves with the vertex spacing."""
     c = point_at_height(axis, y)
-    # a limb: the most forward point of a thin band near its axis; the trunk: the most
-    # forward point on its midline (the sternum, not one of the two breasts or pectorals
-    # an operator might take: their height is the same; the most
-    # forward point within 0.03 H up or down, as make_landmarks.py's operator does)
-    m = np.abs(Vk[:, 1] - y) < (0.006 if near_axis else 0.03) * sc
-    if below:                       # the neck: not the chin above it
-        m &= Vk[:, 1] < y + 0.015 * sc
-    m &= np.abs(Vk[:, 0] - c[0]) < (0.06 if near_axis else 0.015) * sc
-    m &= Vk[:, 2] > c[2]
-    q = Vk[m]
+    P = s.points
+    m = np.abs(P[:, 1] - y) < 0.03 * sc
+    if below:
+        m &= P[:, 1] < y + 0.015 * sc
+    m &= np.abs(P[:, 0] - c[0]) < 0.015 * sc
+    m &= P[:, 2] > c[2]
+    q = P[m]
     if len(q) == 0:
         return c
-    return q[int(np.argmax(q[:, 2]))]
+    return np.asarray(q[int(np.argmax(q[:, 2]))], float)
 
 
-def _posterior_point(trace, i: int, posterior: float) -> np.ndarray:
-    """The point of cross-section ``i`` of a limb trace nearest the joint: its centre moved
-    back (-Z) by ``posterior`` of the section's front-to-back depth."""
-    q = trace.points[i]
-    c = trace.centers[i] - np.array([0.0, 0.0, posterior * float(np.ptp(q[:, 2]))])
-    return q[int(np.argmin(np.linalg.norm(q - c, axis=1)))]
-
-
-def _nearest_section_point(Vk: np.ndarray, axis: np.ndarray, y: float, sc: float,
-                           posterior: float) -> np.ndarray:
-    """The surface point at height ``y`` nearest the joint: the limb's centre there moved
-    back by ``posterior`` of its depth."""
+def _front_point(Vk: np.ndarray, e_local: np.ndarray, axis: np.ndarray, y: float, sc: float,
+                 *, radius: float) -> np.ndarray:
+    """The front (+Z) of the body's contour at height ``y``, straight ahead of the axis's
+    point there (the trunk: its midline, the sternum rather than one of the two breasts or
+    pectorals; a limb: the front of the knee).  The contour within ``radius`` of the axis;
+    the axis point itself if the ray meets none."""
     c = point_at_height(axis, y)
-    m = np.abs(Vk[:, 1] - y) < 0.006 * sc
-    m &= np.linalg.norm((Vk - c)[:, [0, 2]], axis=1) < 0.1 * sc
-    q = Vk[m]
-    if len(q) == 0:
+    c = np.array([c[0], y, c[2]])
+    pts = plane_contour(Vk, e_local, 1, y, near=c, radius=radius)
+    hit = ray_contour_hit(pts, c, np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0]))
+    return c if hit is None else hit
+
+
+def _nearest_behind(points: np.ndarray, centre: np.ndarray, depth: float,
+                    posterior: float) -> np.ndarray:
+    """The point of a contour ``points`` (p, 3) nearest a hinge joint: the section's
+    ``centre`` (3,) moved back (-Z) by ``posterior`` of its front-to-back ``depth`` (where
+    make_landmarks.py's operator clicks: the surface nearest the joint)."""
+    c = np.asarray(centre, float) - np.array([0.0, 0.0, posterior * depth])
+    return np.asarray(points[int(np.argmin(np.linalg.norm(points - c, axis=1)))], float)
+
+
+def _section_point(Vk: np.ndarray, e_local: np.ndarray, trace, position: float,
+                   posterior: float, sc: float) -> np.ndarray:
+    """The surface point nearest the hinge joint at fractional index ``position`` of a limb
+    trace (centre and depth interpolated between its two sections there).  A hanging limb
+    (the section's axis within HANGING_DEG of vertical; the skeleton cuts it horizontally
+    at the landmark's height) takes it on the contour of the horizontal plane through the
+    centre, so its height is the centre's, whichever side of the limb is nearest; a raised
+    one on the sections across its axis (their plane fixes its place along the limb)."""
+    k = len(trace.centers)
+    i0 = int(np.clip(np.floor(position), 0, k - 1))
+    i1 = min(i0 + 1, k - 1)
+    w = float(np.clip(position - i0, 0.0, 1.0)) if i1 > i0 else 0.0
+    depth = [float(np.ptp(trace.points[i][:, 2])) for i in (i0, i1)]
+    c = (1.0 - w) * trace.centers[i0] + w * trace.centers[i1]
+    n = (1.0 - w) * trace.normals[i0] + w * trace.normals[i1]
+    dep = (1.0 - w) * depth[0] + w * depth[1]
+    tilt = np.degrees(np.arccos(min(abs(n[1]) / max(float(np.linalg.norm(n)), 1e-12), 1.0)))
+    if tilt < HANGING_DEG:
+        pts = plane_contour(Vk, e_local, 1, float(c[1]), near=c, radius=0.1 * sc)
+        if len(pts):
+            return _nearest_behind(pts, c, dep, posterior)
+    p0 = _nearest_behind(trace.points[i0], trace.centers[i0], depth[0], posterior)
+    p1 = _nearest_behind(trace.points[i1], trace.centers[i1], depth[1], posterior)
+    return (1.0 - w) * p0 + w * p1
+
+
+def _nearest_at_height(Vk: np.ndarray, e_local: np.ndarray, axis: np.ndarray, y: float,
+                       sc: float, posterior: float) -> np.ndarray:
+    """The surface point at height ``y`` nearest the joint: on the limb's contour at that
+    height (within 0.1 sc of its axis), nearest its centre moved back by ``posterior`` of
+    its depth."""
+    c = point_at_height(axis, y)
+    c = np.array([c[0], y, c[2]])
+    pts = plane_contour(Vk, e_local, 1, y, near=c, radius=0.1 * sc)
+    if not len(pts):
         return c
-    c = c - np.array([0.0, 0.0, posterior * float(np.ptp(q[:, 2]))])
-    return q[int(np.argmin(np.linalg.norm(q - c, axis=1)))]
+    return _nearest_behind(pts, c, float(np.ptp(pts[:, 2])), posterior)

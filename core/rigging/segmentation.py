@@ -223,6 +223,10 @@ NOTCH_START = 0.9
 #: least; a thigh gap closing at the crotch loses its notch within 2-3 cm (measured on
 #: adult_male and heavy_female_thighs_touch)
 NOTCH_PLATEAU = 0.03
+#: a notch holding between NOTCH_DROP -/+ half this share of its start level one plateau
+#: up is neither a gap closing nor touching lobes for sure: the two tops are blended
+#: (the leg notches measured hold 0.17-0.30 for a gap and about 0.7 touching, clear of it)
+NOTCH_BLEND = 0.2
 
 
 def contour_notch(points: np.ndarray, left_x: float, right_x: float) -> float:
@@ -253,14 +257,21 @@ def contour_notch(points: np.ndarray, left_x: float, right_x: float) -> float:
     return float((front + back) / max(depth, 1e-9))
 
 
-def notch_top(s: Slices, start_plane: int, left_x: float, right_x: float, height: float
-              ) -> tuple[int, float]:
+def notch_top(s: Slices, start_plane: int, left_x: float, right_x: float, height: float,
+              *, decide_a_plateau_up: bool = True) -> tuple[float, float]:
     """Walk up from ``start_plane`` (where one piece first holds both legs) while the
     slices' contours keep a notch between the thighs; return (the last plane before the
-    notch drops off, the notch's contrast: its level below minus above that plane).
+    notch drops off, fractional where the two readings below are blended; the notch's
+    contrast: its level below minus above that plane).
 
     With a gap between the thighs the notch drops within a few planes of the start; with
     touching thighs the single contour stays two-lobed up to the crotch.
+    ``decide_a_plateau_up=False`` keeps the earlier rule (a gap closing is a notch that
+    halves within a plateau's height of the start, judged plane by plane against its
+    running level), which the armpit of an arm against the trunk still uses: on the
+    reference scans the rule above puts those armpits 40-60 mm lower and the chest with
+    them (female_arms_close, female_in_parts_30k), so the change is made for the crotch
+    only, whose notch profiles were measured (see NOTCH_BLEND).
     """
     order = np.argsort(s.plane, kind="stable")
     planes = s.plane[order]
@@ -270,19 +281,48 @@ def notch_top(s: Slices, start_plane: int, left_x: float, right_x: float, height
                       for a, b in zip(bounds[:-1], bounds[1:])])
     notch = np.minimum(notch, 2.0)                  # separate lobes: a notch of 2 depths
     plateau = int(round(NOTCH_PLATEAU * height / s.spacing))
-    for i in range(2, len(notch)):
+    if not decide_a_plateau_up:
+        for i in range(2, len(notch)):
+            level = float(np.median(notch[max(0, i - 10):i]))
+            if notch[i] < NOTCH_DROP * level:
+                if i < plateau:
+                    return start_plane, level - float(np.median(notch[i:i + 4]))
+                j = i
+                while j > 0 and notch[j - 1] < NOTCH_START * level:
+                    j -= 1
+                return start_plane + max(j - 1, 0), level - float(np.median(notch[i:i + 4]))
+        return start_plane, 0.0
+    if len(notch) < plateau + 2:
+        return start_plane, 0.0
+    # a gap between the thighs closing at the crotch (where the pieces joined) loses its
+    # notch steadily: one plateau's height up it has lost half its level; touching thighs
+    # still hold it there.  Deciding on the level a plateau up (not on the plane where the
+    # notch first halves, which a slowly fading notch reaches at any plane of that
+    # stretch) keeps the decision away from its threshold whatever the mesh's resolution;
+    # a notch that fades at about that rate is in between, and gets the two answers
+    # blended by how far it holds (so a slightly different mesh moves the top a little,
+    # not a plateau's height at once)
+    start = float(np.median(notch[:3]))
+    held = float(np.median(notch[plateau - 1:plateau + 2]))
+    ratio = held / max(start, 1e-9)
+    gap_closing = (start_plane, start - held)
+    weight = float(np.clip((ratio - NOTCH_DROP) / NOTCH_BLEND + 0.5, 0.0, 1.0))
+    if weight == 0.0:
+        return gap_closing
+    touching = (start_plane, 0.0)
+    for i in range(plateau, len(notch)):
         level = float(np.median(notch[max(0, i - 10):i]))
         if notch[i] < NOTCH_DROP * level:
-            if i < plateau:
-                # the notch fell off right away: a gap between the thighs closing at the
-                # crotch, which is where the pieces joined
-                return start_plane, level - float(np.median(notch[i:i + 4]))
             j = i
             while j > 0 and notch[j - 1] < NOTCH_START * level:
                 j -= 1
             above = float(np.median(notch[i:i + 4]))
-            return start_plane + max(j - 1, 0), level - above
-    return start_plane, 0.0
+            touching = (start_plane + max(j - 1, 0), level - above)
+            break
+    if weight == 1.0:
+        return touching
+    return (gap_closing[0] + weight * (touching[0] - gap_closing[0]),
+            gap_closing[1] + weight * (touching[1] - gap_closing[1]))
 
 
 def _extent3(s: Slices, pieces: np.ndarray) -> np.ndarray:

@@ -253,3 +253,50 @@ def test_pelvis_contour_leaves_out_an_arm_against_the_hip_and_a_thumb_beside_it(
     # it: it would be taken for the hip
     assert find_pelvis_contour(s, trunk, y, {}, np.array([0.0, y, 0.0]),
                                edge_length=0.01)[:, 0].max() > 0.2
+
+
+def test_contour_points_do_not_move_with_the_vertex_spacing():
+    """A cylinder of radius 0.05 m meshed with 12 and with 200 vertices around: the front
+    of its contour at a height between two vertex rings, straight ahead of the axis, is
+    r in front of it on both (on the coarse one within the sagitta of its facets), and
+    the height is the one asked for, not a vertex ring's."""
+    from scanrig.rigging.landmarks import plane_contour, ray_contour_hit
+    r = 0.05
+    for n_around in (12, 200):
+        v, f = cylinder(r, 0.0, 0.3, n_around=n_around, n_along=7)
+        edges = unique_edges(f)
+        y = 0.137                                     # between rings at 0.1 and 0.15
+        pts = plane_contour(v, edges, 1, y)
+        assert len(pts) >= n_around and np.allclose(pts[:, 1], y)
+        c = np.array([0.0, y, 0.0])
+        hit = ray_contour_hit(pts, c, np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0]))
+        sagitta = r * (1 - np.cos(np.pi / n_around))
+        assert hit[1] == pytest.approx(y)
+        assert abs(hit[0]) < 1e-9
+        assert r - sagitta - 1e-9 <= hit[2] <= r + 1e-9
+
+
+@pytest.mark.skipif(not SCANS.is_dir(), reason="../shared/scans is absent (a user's clone)")
+def test_one_body_decimated_gives_the_same_joints():
+    """Issue 9: adult_female (99K triangles) and the same body decimated to 15K and 30K
+    with fast_simplification: every one of the 19 automatic joints within 10 mm of the
+    full mesh's (measured max 6.4 mm; scripts/eval_resolution.py)."""
+    import fast_simplification
+
+    from scanrig.rigging.pipeline import build_scan_model, landmarks_from_model
+    from scanrig.rigging.skeleton import place_joints
+
+    def joints(v, f):
+        m = build_scan_model(v, f)
+        assert not m.missing
+        pos = {k: lm.position for k, lm in landmarks_from_model(m).items()}
+        return np.array([m.frame.to_source(j) for j in place_joints(pos, m.body)])
+
+    v, f = load_mesh(SCANS / "adult_female.ply")
+    full = joints(v, f)
+    for n in (15000, 30000):
+        sv, sf = fast_simplification.simplify(v.astype(np.float32), f.astype(np.int32),
+                                              target_count=n)
+        J = joints(np.asarray(sv, float), np.asarray(sf, np.int64))
+        d = np.linalg.norm(J - full, axis=1)            # mm: the scan's own units
+        assert d.max() <= 10.0, (n, d.round(1))
