@@ -73,6 +73,9 @@ ACROMION_PROBE = 0.08
 #: the acromion is searched in: a few slice spacings, so the strip always holds contour
 #: points of every slice over the shoulder
 ACROMION_STRIP = 0.01
+#: the trunk's most forward point in a band is a soft maximum over this depth (metres for
+#: a 1.7 m body: a few mm, the size of the differences a remeshing makes at the front)
+FRONT_SOFTNESS = 0.003
 #: beyond this elevation of the upper arm from vertical, the shoulder's side is the arm
 ABDUCTED_DEG = 45.0
 #: an arm this far from vertical or more is a T-pose arm for the shoulder's placement
@@ -877,7 +880,15 @@ def _trunk_front(s, axis: np.ndarray, y: float, sc: float, *, below: bool = Fals
     q = P[m]
     if len(q) == 0:
         return c
-    return np.asarray(q[int(np.argmax(q[:, 2]))], float)
+    # the height of the most forward point as a soft maximum (weights falling by e every
+    # FRONT_SOFTNESS behind the front): two bulges within a band (pectorals and sternum,
+    # belly and ribs) as far forward as each other share the height instead of one
+    # taking it whole when a different mesh puts it a millimetre ahead
+    w = np.exp((q[:, 2] - q[:, 2].max()) / (FRONT_SOFTNESS * sc))
+    y_front = float(w @ q[:, 1] / w.sum())
+    k = np.abs(q[:, 1] - y_front)
+    row = q[k <= k.min() + 1e-9]                     # the contour points of that plane
+    return np.asarray(row[int(np.argmax(row[:, 2]))], float)
 
 
 def _front_point(Vk: np.ndarray, e_local: np.ndarray, axis: np.ndarray, y: float, sc: float,
