@@ -69,10 +69,6 @@ SHOULDER_CAP_SIDE = 0.053
 #: the acromion is the surface nearest a point this far (fraction of stature) above the
 #: shoulder joint, as make_landmarks.py's operator takes the top of the shoulder
 ACROMION_PROBE = 0.08
-#: half width (metres for a 1.7 m body) of the coronal strip through the shoulder joint
-#: the acromion is searched in: a few slice spacings, so the strip always holds contour
-#: points of every slice over the shoulder
-ACROMION_STRIP = 0.01
 #: the trunk's most forward point in a band is a soft maximum over this depth (metres for
 #: a 1.7 m body: a few mm, the size of the differences a remeshing makes at the front)
 FRONT_SOFTNESS = 0.003
@@ -554,17 +550,10 @@ def _arm_landmarks(Vk, tree, s, trunk, lt, armpit, armpit_y, sign, tpose, H, e_l
     joint, _ = _shoulder_joint(Vk, s, trunk, C, cum, L, sign, armpit_y, tpose, H)
     # the top of the shoulder as an operator takes it: the surface nearest a point well above
     # the joint (make_landmarks.py's 0.08 H), among the points not medial of the joint by
-    # more than a neck's half width (not the neck's side); searched among the slices'
-    # contour points (which lie on the surface wherever the mesh's vertices are) in the
-    # shoulder's coronal strip through the joint: on a shoulder top flat from front to
-    # back the nearest point would slide along it with the mesh's sampling, and the
-    # skeleton takes the joint's depth from the acromion
+    # more than a neck's half width (not the neck's side)
     probe = joint + np.array([0.0, ACROMION_PROBE * H, 0.0])
-    P = s.points
-    side_pts = P[(sign * (P[:, 0] - joint[0]) > -0.06 * sc) & (P[:, 1] > joint[1])
-                 & (np.abs(P[:, 2] - joint[2]) < ACROMION_STRIP * sc)]
-    acromion = (np.asarray(side_pts[int(np.argmin(np.linalg.norm(side_pts - probe, axis=1)))],
-                           float)
+    side_pts = Vk[(sign * (Vk[:, 0] - joint[0]) > -0.06 * sc) & (Vk[:, 1] > joint[1])]
+    acromion = (side_pts[int(np.argmin(np.linalg.norm(side_pts - probe, axis=1)))]
                 if len(side_pts) else _snap(tree, Vk, probe))
     # elbow: where the arm's axis bends between wrist and shoulder joint (the paper's
     # medial axis has its corner there); an arm too straight for its bend to stand out of

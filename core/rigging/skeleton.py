@@ -76,19 +76,19 @@ class JointConstants:
         stature; fitted with the offsets).
     """
     offsets: tuple[tuple[str, tuple[float, float, float]], ...] = (
-        ("shoulder", (0.0006, -0.0018, 0.0019)),
+        ("shoulder", (0.0003, -0.0012, 0.0009)),
         ("shoulder_raised", (-0.0061, 0.0047, 0.0094)),
-        ("elbow", (0.006, 0.0007, -0.1774)),
-        ("wrist", (0.1209, -0.0018, -0.0946)),
-        ("hip", (0.6298, 0.0131, -0.2415)),
-        ("knee", (0.0973, -0.0244, -0.0327)),
-        ("ankle", (-0.0808, 0.0007, -0.0864)),
+        ("elbow", (0.006, 0.0008, -0.1774)),
+        ("wrist", (0.1209, -0.0022, -0.0946)),
+        ("hip", (0.6298, 0.0131, -0.2416)),
+        ("knee", (0.0973, -0.0237, -0.0327)),
+        ("ankle", (-0.0808, 0.0, -0.0864)),
         ("pelvis", (0.0, 0.0069, 0.0056)),
-        ("lowertrunk", (0.0, 0.0278, -0.2813)),
-        ("uppertrunk", (0.0, 0.0142, -0.3471)),
-        ("neck", (0.0, -0.0054, -0.2061)),
-        ("head", (0.0, 0.0017, 0.0262)),
-        ("clavicle", (0.0012, -0.0022, 0.0068)),
+        ("lowertrunk", (0.0, 0.0287, -0.2813)),
+        ("uppertrunk", (0.0, 0.0147, -0.3471)),
+        ("neck", (0.0, -0.0055, -0.2061)),
+        ("head", (0.0, 0.0007, 0.0262)),
+        ("clavicle", (0.0012, -0.0013, 0.0073)),
     )
     shoulder_cap_top: float = 0.060
     shoulder_cap_side: float = 0.053
@@ -264,6 +264,12 @@ def shoulder_joint(body: BodySurface, landmarks: Mapping[str, ArrayLike], side: 
             band = P[(np.abs(P[:, 1] - jy) < 0.006 * sc) & near & (sign * P[:, 0] > sign * pit[0] - 0.02 * sc)]
             if len(band):
                 jx = sign * (float((sign * band[:, 0]).max()) - side_cap)
+                # front to back, the middle of the shoulder's cap (its contour outside the
+                # joint) at the joint's height: the surface's own depth there, not the
+                # acromion's, which slides along a shoulder top flat from front to back
+                cap = band[sign * band[:, 0] > sign * jx, 2]
+                if len(cap) >= 2:
+                    jz = 0.5 * float(cap.min() + cap.max())
         return np.array([jx, jy, jz])
     # a raised arm: the humeral head is on the upper arm's axis (its sections' centres
     # between the armpit and the elbow), under the acromion: the paper's nearest-axis point
