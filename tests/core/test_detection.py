@@ -280,7 +280,7 @@ def test_contour_points_do_not_move_with_the_vertex_spacing():
 def test_one_body_decimated_gives_the_same_joints():
     """Issue 9: adult_female (99K triangles) and the same body decimated to 15K and 30K
     with fast_simplification: every one of the 19 automatic joints within 10 mm of the
-    full mesh's (measured max 6.4 mm; scripts/eval_resolution.py)."""
+    full mesh's (measured max 3.0 mm at 15K, 8.1 at 30K; scripts/eval_resolution.py)."""
     import fast_simplification
 
     from scanrig.rigging.pipeline import build_scan_model, landmarks_from_model
