@@ -433,11 +433,15 @@ def output_paths(out_dir: str | os.PathLike, name: str) -> list[Path]:
 
 
 def _notes(rig) -> list[str]:
+    """What the scan's ``rigged`` line adds: dropped vertices, and the QA's findings with
+    the landmarks they name (the same warnings the window shows, and rig.json keeps)."""
     what = {"floor": "floor-plate", "specks": "stray-speck"}
     notes = [f"dropped {v} {what.get(k, k)} vertices" for k, v in rig.dropped.items() if v]
-    low = [n for n, lm in rig.landmarks.items() if lm.confidence < 0.5 and lm.source == "auto"]
-    if low:
-        notes.append(f"check {', '.join(low)} (low confidence)")
+    warnings = tuple(getattr(rig, "warnings", ()))
+    if warnings:
+        named = dict.fromkeys(n for w in warnings for n in getattr(w, "landmarks", ()))
+        notes.append(f"{len(warnings)} QA warning{'s' if len(warnings) > 1 else ''}"
+                     + (f": check {', '.join(named)}" if named else ""))
     return notes
 
 

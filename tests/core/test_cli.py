@@ -246,3 +246,24 @@ def test_strict_exit_3_on_qa_warnings_and_failures_first(monkeypatch, capsys, tm
     assert cli.main(["rig", scans[0], "--strict"]) == 0
     assert cli.main(["rig", *scans, str(tmp_path / "bad.ply"), "--strict"]) == 2
     capsys.readouterr()
+
+
+def test_a_rig_with_qa_warnings_says_so_in_its_line(sample_copy, tmp_path):
+    """The scan's `rigged` line counts the rig's QA warnings and names the landmarks to
+    check, the same findings rig.json keeps; --strict then exits 3.  A left knee given 8 cm
+    too high (as a mis-click would place it) is one such rig."""
+    r = run("rig", sample_copy, "-o", tmp_path / "a")
+    assert r.returncode == 0, r.stderr
+    doc = json.loads((tmp_path / "a" / "sample_person.rig.json").read_text())
+    landmarks = {n: l["position"] for n, l in doc["landmarks"].items()}
+    up = {"mm": 80.0, "cm": 8.0, "m": 0.08}[doc["units"]]
+    axis = "xyz".index(doc["source"]["up"].lstrip("+-")[-1])
+    landmarks["left_knee"][axis] += up if not doc["source"]["up"].startswith("-") else -up
+    given = tmp_path / "knee.json"
+    given.write_text(json.dumps({"landmarks": {"left_knee": {"position": landmarks["left_knee"]}}}))
+    r = run("rig", sample_copy, "--landmarks", given, "-o", tmp_path / "b", "--strict")
+    line = [l for l in r.stdout.splitlines() if l.startswith("rigged ")]
+    warned = json.loads((tmp_path / "b" / "sample_person.rig.json").read_text())["warnings"]
+    assert warned and any("left_knee" in w["landmarks"] for w in warned)
+    assert len(line) == 1 and f"{len(warned)} QA warning" in line[0] and "left_knee" in line[0]
+    assert r.returncode == 3
