@@ -190,9 +190,11 @@ class RigSession:
 
     @property
     def doubted_landmarks(self) -> frozenset:
-        """The detected landmarks the QA warns about (qa.doubted_landmarks of the rig's
-        warnings), without building the rig: while an edit's rig waits to be asked for,
-        those of the last rig built that are still detected."""
+        """The detected landmarks the QA warns about, without building the rig.
+
+        They are ``qa.doubted_landmarks`` of the rig's warnings; while an edit's rig waits to
+        be asked for, those of the last rig built that are still detected.
+        """
         if self._rig is not None:
             self._doubted = doubted_landmarks(self._rig.warnings)
         return frozenset(n for n in self._doubted

@@ -376,16 +376,16 @@ def test_warnings_round_trip_through_rig_json(reference_rig, tmp_path):
 
 
 def test_a_good_detected_rig_of_a_held_out_kind_is_doubted_at_most_at_the_chest():
-    # male_legs_together: thighs in contact, cm, Y up, turned -20 degrees; a scan the
-    # calibrated confidences were not fitted on (scripts/fit_qa_confidence.py's split).
-    # Detection rigs it with every joint under 25 mm (eval_qa, 20 mm at this commit); a QA
-    # that warns on it is a false alarm.  Its chest's P is the highest (0.32 in one fit:
-    # detection's chest is often 30-100 mm off); a low cut may doubt it, nothing else may.
+    # male_coarse_25k_floor: 25K triangles, a floor plate, a scan the calibrated confidences
+    # were not fitted on (scripts/fit_qa_confidence.py's split).  Detection rigs it with every
+    # joint under 25 mm (14 mm at this commit; male_legs_together was the example until
+    # detection's uppertrunk moved to 30 mm there); a QA that warns on it is a false alarm.
+    # Detection's chest is often 30-100 mm off, so a low cut may doubt it; nothing else may.
     from helpers import SHARED_SCANS, skip_without_shared
     from scanrig.bench import joint_errors
     from scanrig.jobs import open_scan
     from scanrig.rigging.pipeline import landmarks_from_model, make_rig, solve_rig
-    scan = SHARED_SCANS / "male_legs_together.ply"
+    scan = SHARED_SCANS / "male_coarse_25k_floor.ply"
     skip_without_shared(scan)
     model = open_scan(scan)
     state, _, _ = solve_rig(model, landmarks_from_model(model, None))
