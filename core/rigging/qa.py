@@ -198,7 +198,7 @@ LIMB_CHAIN_SHARE = 0.5                   # most of the nearest vertices off the 
 #: cut at which, with each training scan's P from a fit on the other nine, the confidence
 #: warnings warn at most 10 % of its good detected rigs (issue 9's false-alarm target;
 #: recall comes first, so the lowest such cut)
-ERROR_PROBABILITY = 0.55
+ERROR_PROBABILITY = 0.30
 #: the calibrated confidences' logistic model, fitted and printed by
 #: scripts/fit_qa_confidence.py on the detected rigs of its TRAIN scans (every other scan of
 #: each table of ../shared/scans/README.md: adult_male, child, tall_muscular_tpose,
@@ -208,19 +208,19 @@ ERROR_PROBABILITY = 0.55
 #: evidence @ shared + kind's bias + kind's slope x detector_logit.  Refit when detection
 #: changes: the detector's score is one of the inputs.
 CONFIDENCE_COEFFICIENTS: dict[str, tuple[float, ...]] = {
-    "shared": (-3.113, -0.314, 0.300, 0.177),   # bias, detector_logit, proportion_z, bend_offset
-    "acromion": (-0.227, 0.120),
-    "ankle": (-0.430, 0.328),
-    "armpit": (-0.235, 0.286),
-    "chest": (0.726, -0.883),
-    "crotch": (-0.018, 0.029),
-    "elbow": (-0.154, -0.029),
-    "head_top": (0.167, 0.367),
-    "hip": (0.566, 0.475),
-    "knee": (-0.172, -0.575),
-    "neck": (0.120, -0.139),
-    "waist": (0.002, -0.328),
-    "wrist": (-0.346, 0.035),
+    "shared": (-3.406, -0.354, 0.447, 0.267),   # bias, detector_logit, proportion_z, bend_offset
+    "acromion": (-0.197, 0.122),
+    "ankle": (-0.418, 0.393),
+    "armpit": (-0.215, 0.310),
+    "chest": (0.566, -0.856),
+    "crotch": (0.054, -0.031),
+    "elbow": (-0.195, 0.157),
+    "head_top": (0.188, 0.414),
+    "hip": (0.466, 0.295),
+    "knee": (-0.181, -0.481),
+    "neck": (0.202, -0.282),
+    "waist": (0.157, -0.452),
+    "wrist": (-0.427, 0.058),
 }
 
 _IX = JOINT_INDEX
