@@ -223,8 +223,6 @@ CONFIDENCE_COEFFICIENTS: dict[str, tuple[float, ...]] = {
     "wrist": (-0.427, 0.058),
 }
 
-_IX = JOINT_INDEX
-
 #: the joint each detected landmark places, whose error its calibrated confidence predicts
 #: (the fingertips and toes place no joint, only the ends of the hand and foot bones)
 LANDMARK_JOINT: dict[str, str] = {"crotch": "hips", "waist": "lowertrunk",
@@ -517,8 +515,8 @@ def _outside(code: str, what: str, value: float, band: tuple[float, float],
 def _bone_length(rig: Rig, bone: str) -> float:
     if bone.endswith("_pelvis"):
         side = bone.split("_")[0]
-        return float(np.linalg.norm(rig.joints[_IX[f"{side}_thigh"]] - rig.joints[_IX["hips"]]))
-    i = _IX[bone]
+        return float(np.linalg.norm(rig.joints[JOINT_INDEX[f"{side}_thigh"]] - rig.joints[JOINT_INDEX["hips"]]))
+    i = JOINT_INDEX[bone]
     return float(np.linalg.norm(rig.tails[i] - rig.joints[i]))
 
 
@@ -546,7 +544,7 @@ def _check_symmetry(rig: Rig) -> list[QAWarning]:
 
 
 def _y(rig: Rig, joint: str) -> float:
-    return float(rig.joints[_IX[joint], 1])
+    return float(rig.joints[JOINT_INDEX[joint], 1])
 
 
 def _band(mean: float, low: float = 1 - HEIGHT_BAND, high: float = 1 + HEIGHT_BAND
@@ -610,7 +608,7 @@ def _check_heights(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
 
 
 def _check_spine(rig: Rig) -> list[QAWarning]:
-    P = rig.joints[[_IX[n] for n in SPINE]]
+    P = rig.joints[[JOINT_INDEX[n] for n in SPINE]]
     seg = np.diff(P, axis=0)                                    # (4, 3)
     # frontal plane (x, y) and sagittal plane (z, y) angles of each segment from vertical
     lateral = np.degrees(np.arctan2(seg[:, 0], seg[:, 1]))
@@ -639,13 +637,13 @@ def _check_spine_lengths(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
             ("neck", "neck", "head", NECK_LENGTH, ("neck", "head_top")),
             ("trunk", "hips", "neck", TRUNK_LENGTH, ("neck", "crotch", "left_hip", "right_hip"))):
         out += _outside("spine_length", f"the {what} ({a} to {b} joint) is",
-                        float(np.linalg.norm(J[_IX[b]] - J[_IX[a]])) / H, band, names,
+                        float(np.linalg.norm(J[JOINT_INDEX[b]] - J[JOINT_INDEX[a]])) / H, band, names,
                         of=" of the stature")
     return out
 
 
 def _check_pelvis(rig: Rig) -> list[QAWarning]:
-    left, right = rig.joints[_IX["left_thigh"]], rig.joints[_IX["right_thigh"]]
+    left, right = rig.joints[JOINT_INDEX["left_thigh"]], rig.joints[JOINT_INDEX["right_thigh"]]
     d = left - right
     apart = float(np.linalg.norm(d))
     limit = np.sin(np.radians(PELVIS_TILT_DEG)) * apart + PELVIS_PLAY
@@ -669,7 +667,7 @@ def _check_joint_levels(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
             name = f"{side}_{mark}"
             if name not in rig.landmarks:
                 continue
-            i = _IX[f"{side}_{part}"]
+            i = JOINT_INDEX[f"{side}_{part}"]
             axis = np.array([0.0, 1.0, 0.0]) if part == "thigh" else _limb_axis(rig, i)
             off = float((J[i] - rig.landmarks[name].position) @ axis)
             if abs(off) > tolerance:
@@ -702,7 +700,7 @@ def _check_joint_axes(rig: Rig, mesh: _MeshProducts, *, skip: set[str] = frozens
     V = rig.vertices
     region = np.asarray(rig.skin.region)
     names = [f"{s}_{p}" for s in ("left", "right") for p in AXIS_JOINTS]
-    idx = [_IX[n] for n in names]
+    idx = [JOINT_INDEX[n] for n in names]
     near = mesh.sparse_tree.query_ball_point(rig.joints[idx], r=AXIS_REACH * H)
     out = []
     for joint, i, cand in zip(names, idx, near):
@@ -710,7 +708,7 @@ def _check_joint_axes(rig: Rig, mesh: _MeshProducts, *, skip: set[str] = frozens
             continue
         side, part = joint.split("_", 1)
         vi = mesh.sparse_index[np.asarray(cand, dtype=np.int64)]
-        allowed = [_IX[f"{side}_{r}"] for r in LIMB_CHAIN_REGIONS[part]]
+        allowed = [JOINT_INDEX[f"{side}_{r}"] for r in LIMB_CHAIN_REGIONS[part]]
         axis = _limb_axis(rig, i)
         rel = V[vi] - rig.joints[i]
         keep = (np.abs(rel @ axis) < AXIS_SLAB * H) & np.isin(region[vi], allowed)
@@ -752,10 +750,10 @@ def _check_inside(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
 
 #: region group -> side ("" for the midline) -> the bone regions it sums
 _REGION_GROUPS: dict[str, dict[str, tuple[int, ...]]] = {
-    "head": {"": (_IX["head"], _IX["neck"])},
-    "trunk": {"": tuple(_IX[n] for n in ("hips", "lowertrunk", "uppertrunk", "left_shoulder",
+    "head": {"": (JOINT_INDEX["head"], JOINT_INDEX["neck"])},
+    "trunk": {"": tuple(JOINT_INDEX[n] for n in ("hips", "lowertrunk", "uppertrunk", "left_shoulder",
                                          "right_shoulder"))},
-    **{part: {s: (_IX[f"{s}_{part}"],) for s in ("left", "right")}
+    **{part: {s: (JOINT_INDEX[f"{s}_{part}"],) for s in ("left", "right")}
        for part in ("upperarm", "lowerarm", "hand", "thigh", "calf", "foot")},
 }
 
@@ -797,16 +795,16 @@ def _check_regions(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
 
 def _check_limb_chains(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
     joints = [f"{s}_{p}" for s in ("left", "right") for p in LIMB_CHAIN_REGIONS]
-    P = rig.joints[[_IX[j] for j in joints]]
+    P = rig.joints[[JOINT_INDEX[j] for j in joints]]
     k = min(LIMB_CHAIN_NEIGHBOURS, len(mesh.kept_index))
     _, nn = mesh.tree.query(P, k=k)
     labels = np.asarray(rig.skin.region)[mesh.kept_index[np.asarray(nn).reshape(len(P), k)]]
     out = []
     for row, joint in enumerate(joints):
         side, part = joint.split("_", 1)
-        allowed = [_IX[f"{side}_{r}"] for r in LIMB_CHAIN_REGIONS[part]]
-        allowed += [_IX[r] for r in LIMB_ROOT_REGIONS.get(part, ())]
-        neutral = [_IX[f"{sd}_{r}"] for sd in ("left", "right") for r in _OTHER_PAIR[_LIMB[part]]]
+        allowed = [JOINT_INDEX[f"{side}_{r}"] for r in LIMB_CHAIN_REGIONS[part]]
+        allowed += [JOINT_INDEX[r] for r in LIMB_ROOT_REGIONS.get(part, ())]
+        neutral = [JOINT_INDEX[f"{sd}_{r}"] for sd in ("left", "right") for r in _OTHER_PAIR[_LIMB[part]]]
         votes = labels[row][~np.isin(labels[row], neutral)]
         if votes.size == 0 or float(np.isin(votes, allowed).mean()) >= LIMB_CHAIN_SHARE:
             continue
@@ -839,14 +837,14 @@ def arm_bends(rig: Rig) -> dict[str, tuple[float, float, float]]:
     knots = np.arange(BEND_SEARCH[0], BEND_SEARCH[1] + 1e-9, BEND_STEP / 5)
     out = {}
     for side in ("left", "right"):
-        shoulder, elbow, wrist = (J[_IX[f"{side}_{j}"]] for j in ("upperarm", "lowerarm", "hand"))
+        shoulder, elbow, wrist = (J[JOINT_INDEX[f"{side}_{j}"]] for j in ("upperarm", "lowerarm", "hand"))
         chord = wrist - shoulder
         length = float(np.linalg.norm(chord))
         if length < 1e-6:
             continue
         axis = chord / length
-        arm = np.flatnonzero((region == _IX[f"{side}_upperarm"])
-                             | (region == _IX[f"{side}_lowerarm"]))
+        arm = np.flatnonzero((region == JOINT_INDEX[f"{side}_upperarm"])
+                             | (region == JOINT_INDEX[f"{side}_lowerarm"]))
         P = rig.vertices[arm[::max(1, len(arm) // BEND_VERTICES)]]
         P = P[_segment_distance(P, shoulder, elbow, wrist) < BEND_REACH * mesh.stature]
         rel = P - shoulder
