@@ -37,14 +37,12 @@ from scanrig.rigging.sections import BodySurface, mesh_edges, section_spacing
 from scanrig.rigging.skeleton import bone_tails, joints_using, medial_axes, place_joints
 from scanrig.rigging.slicing import PlaneCrossings, horizontal_crossings
 from scanrig.rigging.weights import (
-    SEAM_STEPS,
-    blend_weights,
+    EdgeIncidence,
+    SeamLimit,
     capped_influences,
     dense_weights,
-    limit_jumps,
+    limit_blend,
     regions_affected_by,
-    vertex_graph,
-    within_hops,
 )
 from scanrig.skeleton_def import JOINT_INDEX, JOINT_NAMES, LANDMARK_NAMES
 
@@ -108,10 +106,10 @@ class ScanModel:
         return self.scan.frame
 
     @cached_property
-    def edge_graph(self) -> sp.csr_matrix:
-        """(n, n) csr adjacency of the scan's vertices along the body's edges (the graph the
-        weights' seam limit works on), built on first use."""
-        return vertex_graph(self.edges, len(self.scan.vertices))
+    def edge_incidence(self) -> EdgeIncidence:
+        """The body's edges and the edges at each scan vertex (what the weights' seam limit
+        works on), built on first use."""
+        return EdgeIncidence.of_edges(self.edges, len(self.scan.vertices))
 
     def closest_surface_point(self, point: np.ndarray) -> np.ndarray:
         """(3,) exact closest point on the body's triangles to ``point`` (internal)."""
@@ -261,7 +259,10 @@ class RigState:
     parts : (k,) int8 body part of each simplified vertex (-1 undecided); forbidden : region
     -> (k,) bool; simp_regions : (k,) int16 labels on the simplified mesh; skin : Skin (per
     source vertex); sections : joint -> what the skeleton measured there (see
-    skeleton.place_joints ``record``); stale : see below (:func:`refresh_weights`)
+    skeleton.place_joints ``record``); stale : see below (:func:`refresh_weights`);
+    seams : the seam limit the skin's weights came from (its blend before the limit, kept so
+    that an edit recomputes the blend of the regions it touches only), None before the first
+    weights
     """
     landmarks: dict
     joints: np.ndarray
@@ -275,6 +276,7 @@ class RigState:
     #: regions whose weights and (u, r, theta) in ``skin`` are not yet recomputed for this
     #: state (``skin.region`` is always current); empty when the skin is whole
     stale: frozenset = frozenset()
+    seams: SeamLimit | None = field(repr=False, default=None)
 
     @property
     def medial_axes(self) -> dict[str, np.ndarray]:
@@ -380,8 +382,9 @@ def solve_rig(model: ScanModel, landmarks: Mapping[str, Landmark], *,
         simp = previous.simp_regions
         if moved:
             recomputed.add("planes")
+    seams = None
     if full:
-        skin = compute_skin(model, simp, joints, tails, planes=planes)
+        skin, seams = compute_skin(model, simp, joints, tails, planes=planes)
     else:
         moved_bones = {n for i, n in enumerate(JOINT_NAMES)
                        if not (np.array_equal(joints[i], previous.joints[i]) and
@@ -395,18 +398,20 @@ def solve_rig(model: ScanModel, landmarks: Mapping[str, Landmark], *,
         affected |= {JOINT_NAMES[i] for i in relabelled if i >= 0}
         stale = frozenset(affected) | previous.stale
         if weights:
-            skin = compute_skin(model, simp, joints, tails, planes=planes,
-                                previous=previous.skin, affected=stale)
+            skin, seams = compute_skin(model, simp, joints, tails, planes=planes,
+                                       previous=previous.skin, affected=stale,
+                                       seams=previous.seams)
             stale = frozenset()
         else:
             skin = replace(previous.skin, region=carry_regions(model, simp))
+            seams = previous.seams
     if full or not stale:
         recomputed.add("weights")
         stale = frozenset()
     state = RigState(landmarks=dict(landmarks), joints=readonly(joints), tails=readonly(tails),
                      planes=planes, simp_regions=readonly(simp), skin=skin,
                      parts=readonly(parts), forbidden=forbidden, sections=sections,
-                     stale=stale)
+                     stale=stale, seams=seams)
     return state, frozenset(recomputed), moved
 
 
@@ -415,9 +420,10 @@ def refresh_weights(model: ScanModel, state: RigState) -> RigState:
     same skin a full solve gives); the state itself when nothing is stale."""
     if not state.stale:
         return state
-    skin = compute_skin(model, state.simp_regions, state.joints, state.tails,
-                        planes=state.planes, previous=state.skin, affected=state.stale)
-    return replace(state, skin=skin, stale=frozenset())
+    skin, seams = compute_skin(model, state.simp_regions, state.joints, state.tails,
+                               planes=state.planes, previous=state.skin, affected=state.stale,
+                               seams=state.seams)
+    return replace(state, skin=skin, stale=frozenset(), seams=seams)
 
 
 def carry_regions(model: ScanModel, simp_regions: np.ndarray) -> np.ndarray:
@@ -430,20 +436,23 @@ def carry_regions(model: ScanModel, simp_regions: np.ndarray) -> np.ndarray:
 def compute_skin(model: ScanModel, simp_regions: np.ndarray, joints: np.ndarray,
                  tails: np.ndarray, *, planes: Mapping | None = None,
                  previous: Skin | None = None,
-                 affected: frozenset[str] | None = None) -> Skin:
+                 affected: frozenset[str] | None = None,
+                 seams: SeamLimit | None = None) -> tuple[Skin, SeamLimit]:
     """Carry simplified-mesh regions to every source vertex and compute (u, r, theta) and
     blending weights there (with the seam limit along the body's edges,
-    :func:`scanrig.rigging.weights.limit_jumps`).  With ``previous`` and ``affected`` (region
-    names), only the vertices in those regions (before or after) get new (u, r, theta), and
-    only those within SEAM_STEPS edges of them new weights: the same skin as a full
-    computation."""
+    :func:`scanrig.rigging.weights.limit_blend`).  With ``previous``, ``affected`` (region
+    names) and ``seams`` (the SeamLimit ``previous`` came from), only the vertices in those
+    regions (before or after) get new (u, r, theta) and a new blend, and the limit measures
+    again only the edges where the blend changed: the same skin as a full computation.
+    Returns the Skin and its SeamLimit."""
     V = model.scan.vertices
     region = carry_regions(model, simp_regions)
-    graph = model.edge_graph
-    if previous is None or affected is None:
+    edges = model.edge_incidence
+    if previous is None or affected is None or seams is None:
         u, r, theta = bone_coordinates(V, region, joints, tails)
-        bones, weights = blend_weights(V, region, u, joints, tails, planes=planes, graph=graph)
-        return Skin(region=region, bones=bones, weights=weights, u=u, r=r, theta=theta)
+        seams, _ = limit_blend(dense_weights(V, region, joints, tails, planes=planes), edges)
+        bones, weights = capped_influences(seams.limited.astype(np.float64))
+        return Skin(region=region, bones=bones, weights=weights, u=u, r=r, theta=theta), seams
     ids = [JOINT_INDEX[a] for a in affected]
     sel = np.flatnonzero(np.isin(region, ids) | np.isin(previous.region, ids))
     u, r, theta = (np.array(a, dtype=np.float32) for a in (previous.u, previous.r, previous.theta))
@@ -451,16 +460,10 @@ def compute_skin(model: ScanModel, simp_regions: np.ndarray, joints: np.ndarray,
     if sel.size:
         su, sr, st = bone_coordinates(V[sel], region[sel], joints, tails)
         u[sel], r[sel], theta[sel] = su, sr, st
-        # the seam limit of a vertex reads the blend within SEAM_STEPS edges of it: the
-        # weights within that of sel change, and they need the blend within twice that
-        near = within_hops(graph, sel, SEAM_STEPS)
-        reach = within_hops(graph, near, SEAM_STEPS)
-        sub = graph[reach][:, reach]
-        sub.sort_indices()
-        W = limit_jumps(dense_weights(V[reach], region[reach], joints, tails, planes=planes),
-                        sub)
-        bones[near], weights[near] = capped_influences(W[np.searchsorted(reach, near)])
-    return Skin(region=region, bones=bones, weights=weights, u=u, r=r, theta=theta)
+        seams, rows = limit_blend(dense_weights(V[sel], region[sel], joints, tails,
+                                                planes=planes), edges, previous=seams, rows=sel)
+        bones[rows], weights[rows] = capped_influences(seams.limited[rows].astype(np.float64))
+    return Skin(region=region, bones=bones, weights=weights, u=u, r=r, theta=theta), seams
 
 
 def planes_in_order(planes: Mapping[str, object]) -> tuple:

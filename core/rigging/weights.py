@@ -44,6 +44,7 @@ for which regions an edit must recompute).
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Iterable, Mapping
 
 import numpy as np
@@ -491,6 +492,75 @@ def within_hops(graph: sp.csr_matrix, rows: np.ndarray, hops: int) -> np.ndarray
     return np.flatnonzero(np.isfinite(dist)).astype(np.int64)
 
 
+@dataclass(frozen=True)
+class EdgeIncidence:
+    """The edges of a vertex graph, each once, and the edges at each vertex.
+
+    first, second : (e,) int64  the two ends of each edge (first < second), in the graph's
+                    row order (by first, then second)
+    indptr        : (n + 1,) int64, edge_ids : (2 e,) int64  the edges at vertex v are
+                    ``edge_ids[indptr[v]:indptr[v + 1]]`` (ascending)
+    """
+    first: np.ndarray
+    second: np.ndarray
+    indptr: np.ndarray
+    edge_ids: np.ndarray
+
+    @classmethod
+    def of_edges(cls, edges: np.ndarray, n_vertices: int) -> "EdgeIncidence":
+        """The incidence of a mesh's edges (e, 2) int (any order, repeats and loops
+        dropped): the same as :meth:`of_graph` of :func:`vertex_graph` of them."""
+        e = np.sort(np.asarray(edges, dtype=np.int64).reshape(-1, 2), axis=1)
+        e = e[e[:, 0] < e[:, 1]]
+        key = np.unique(e[:, 0] * n_vertices + e[:, 1])
+        return cls._build(key // n_vertices, key % n_vertices, n_vertices)
+
+    @classmethod
+    def of_graph(cls, graph: sp.csr_matrix) -> "EdgeIncidence":
+        """The incidence of a symmetric (n, n) csr adjacency with sorted indices."""
+        n = graph.shape[0]
+        rows = np.repeat(np.arange(n, dtype=np.int64), np.diff(graph.indptr))
+        cols = graph.indices.astype(np.int64)
+        upper = rows < cols
+        return cls._build(rows[upper], cols[upper], n)
+
+    @classmethod
+    def _build(cls, first: np.ndarray, second: np.ndarray, n: int) -> "EdgeIncidence":
+        ends = np.concatenate([first, second])
+        ids = np.tile(np.arange(len(first), dtype=np.int64), 2)
+        order = np.argsort(ends, kind="stable")     # by vertex, then edge id
+        indptr = np.zeros(n + 1, dtype=np.int64)
+        np.cumsum(np.bincount(ends, minlength=n), out=indptr[1:])
+        return cls(_frozen(first), _frozen(second), _frozen(indptr), _frozen(ids[order]))
+
+    def at(self, vertices: np.ndarray) -> np.ndarray:
+        """(k,) int64 the ids of the edges at ``vertices`` (int, no repeats), unsorted, an
+        edge between two of them twice."""
+        v = np.asarray(vertices, dtype=np.int64)
+        starts = self.indptr[v]
+        counts = self.indptr[v + 1] - starts
+        offsets = np.repeat(starts - np.cumsum(counts) + counts, counts)
+        return self.edge_ids[offsets + np.arange(offsets.size, dtype=np.int64)]
+
+
+@dataclass(frozen=True)
+class SeamLimit:
+    """What :func:`limit_blend` starts from and what it moved, kept so that after an edit
+    only the changed rows' jumps are recomputed (see :func:`limit_blend`).
+
+    blend  : (n, J) float32  the blend before the limit, each row cut to N_INFLUENCES
+             (:func:`_top_rows`); all-zero rows are dropped vertices
+    jumps  : (e,) float32  its jump across each edge of the incidence (0 where an end is
+             dropped, or where both ends' rows are equal)
+    moved  : (k,) int64 sorted  the rows the limit changed
+    limited : (n, J) float32  the blend after the limit
+    """
+    blend: np.ndarray
+    jumps: np.ndarray
+    moved: np.ndarray
+    limited: np.ndarray
+
+
 def limit_jumps(W: np.ndarray, graph: sp.csr_matrix, *, jump: float = SEAM_JUMP,
                 steps: int = SEAM_STEPS, relax: float = SEAM_RELAX,
                 target: float = SEAM_TARGET) -> np.ndarray:
@@ -510,26 +580,69 @@ def limit_jumps(W: np.ndarray, graph: sp.csr_matrix, *, jump: float = SEAM_JUMP,
     depends only on the weights within ``steps`` edges of it, computed in the same order
     whatever the rest of the graph: the rows of a subgraph that hold all of a vertex's
     ``steps``-hop neighbourhood come out bit-identical to the whole graph's.
+    The work is that of the steep edges: only the edges at the rows a step moved are
+    measured again (see :func:`limit_blend`).
     Returns (n, J) float64.
     """
-    W = np.array(W, dtype=np.float32)
     if len(W) == 0 or steps <= 0:
-        return W.astype(np.float64)
-    live = W.sum(axis=1) > 0
-    W = _top_rows(W)
-    counts = np.diff(graph.indptr)
-    a = np.repeat(np.arange(len(W), dtype=np.int64), counts)
-    b = graph.indices.astype(np.int64)
-    keep = (a < b) & live[a] & live[b]
-    a, b = a[keep], b[keep]                  # each edge once, by first vertex then second
+        return np.array(W, dtype=np.float64)
+    limit, _ = limit_blend(W, EdgeIncidence.of_graph(graph), jump=jump, steps=steps,
+                           relax=relax, target=target)
+    return limit.limited.astype(np.float64)
 
-    def jumps(p: np.ndarray, q: np.ndarray) -> np.ndarray:
-        return 0.5 * np.abs(W[p] - W[q]).sum(axis=1)
 
-    J = jumps(a, b)
-    changed = np.zeros(len(W), dtype=bool)
+def limit_blend(W: np.ndarray, edges: EdgeIncidence, *, previous: SeamLimit | None = None,
+                rows: np.ndarray | None = None, jump: float = SEAM_JUMP,
+                steps: int = SEAM_STEPS, relax: float = SEAM_RELAX,
+                target: float = SEAM_TARGET) -> tuple[SeamLimit, np.ndarray]:
+    """:func:`limit_jumps` on the edges of ``edges``, returning what an edit reuses.
+
+    W        : (n, J) float64 the blend (:func:`dense_weights`); with ``previous`` and
+               ``rows``, only ``W``'s rows ``rows`` are read: (len(rows), J) float64 the
+               new blend of those rows, every other row being ``previous.blend``'s
+    edges    : the graph's :class:`EdgeIncidence`
+    previous : the SeamLimit of the same graph before an edit; rows : (k,) int the rows of
+               the blend the edit recomputed (any order, no repeats)
+    The steps are those of :func:`limit_jumps`, the same arithmetic on the same rows in the
+    same order, so the result is bit-identical to it; but only the edges at the rows a
+    step moved are measured again, and with ``previous`` only the edges at the rows whose
+    blend changed, so a step costs what its steep edges cost.
+    Returns the SeamLimit (``limited`` (n, J) float32 holds the weights) and (k,) int64
+    sorted the rows whose limited weights differ from ``previous.limited`` (every row
+    without ``previous``).
+    """
+    a, b = edges.first, edges.second
+    if previous is None:
+        blend = np.array(W, dtype=np.float32)
+        live = blend.sum(axis=1) > 0
+        blend = _top_rows(blend)
+        J = np.zeros(len(a), dtype=np.float32)
+        # equal rows jump by exactly 0: measure only edges between rows that differ,
+        # found cheaply where both rows are one bone's alone
+        single = (np.count_nonzero(blend, axis=1) == 1) & (blend.max(axis=1) == 1.0)
+        key = np.where(single, np.argmax(blend, axis=1), -1)
+        measure = np.flatnonzero(live[a] & live[b] & ((key[a] != key[b]) | (key[a] < 0)))
+        J[measure] = _jumps(blend, a[measure], b[measure])
+        changed_rows = np.zeros(0, dtype=np.int64)
+    else:
+        rows = np.asarray(rows, dtype=np.int64)
+        new = _top_rows(np.array(W, dtype=np.float32).reshape(len(rows), -1))
+        differ = (new != previous.blend[rows]).any(axis=1)
+        changed_rows = np.sort(rows[differ])
+        blend = np.array(previous.blend)
+        blend[rows[differ]] = new[differ]
+        live = blend.sum(axis=1) > 0
+        J = np.array(previous.jumps)
+        redo = np.unique(edges.at(changed_rows))
+        J[redo] = 0.0
+        redo = redo[live[a[redo]] & live[b[redo]]]
+        J[redo] = _jumps(blend, a[redo], b[redo])
+    jumps = J.copy()
+    Wl = blend.copy()
+    moved_any = np.zeros(len(Wl), dtype=bool)
+    mark = np.zeros(len(a), dtype=bool)
+    hot = np.flatnonzero(J > jump)
     for _ in range(steps):
-        hot = np.flatnonzero(J > jump)
         if hot.size == 0:
             break
         # both ends of each steep edge, grouped by the vertex that moves, in graph order
@@ -541,14 +654,39 @@ def limit_jumps(W: np.ndarray, graph: sp.csr_matrix, *, jump: float = SEAM_JUMP,
         first = np.flatnonzero(np.concatenate([[True], r[1:] != r[:-1]]))
         n_hot = np.diff(np.append(first, len(r)))
         beta = (0.5 * relax) * (1.0 - target / j) / np.repeat(n_hot, n_hot)
-        delta = np.add.reduceat(beta[:, None].astype(np.float32) * (W[c] - W[r]), first, axis=0)
+        delta = np.add.reduceat(beta[:, None].astype(np.float32) * (Wl[c] - Wl[r]), first,
+                                axis=0)
         moved = r[first]
-        W[moved] = _top_rows(W[moved] + delta)
-        changed[:] = False
-        changed[moved] = True
-        redo = np.flatnonzero(changed[a] | changed[b])
-        J[redo] = jumps(a[redo], b[redo])
-    return W.astype(np.float64)
+        Wl[moved] = _top_rows(Wl[moved] + delta)
+        moved_any[moved] = True
+        # only the edges at a moved row change their jump (edges to a dropped vertex stay
+        # out); the steep set is the old one's unchanged edges and the remeasured steep ones
+        mark[edges.at(moved)] = True
+        kept = hot[~mark[hot]]
+        redo = np.flatnonzero(mark)
+        mark[redo] = False
+        redo = redo[live[a[redo]] & live[b[redo]]]
+        J[redo] = _jumps(Wl, a[redo], b[redo])
+        hot = np.sort(np.concatenate([kept, redo[J[redo] > jump]]))
+    moved = np.flatnonzero(moved_any)
+    limit = SeamLimit(blend=_frozen(blend), jumps=_frozen(jumps), moved=_frozen(moved),
+                      limited=_frozen(Wl))
+    if previous is None:
+        return limit, np.arange(len(Wl), dtype=np.int64)
+    # a row the limit moved neither time and whose blend is unchanged is as it was
+    maybe = np.union1d(np.union1d(moved, previous.moved), changed_rows)
+    return limit, maybe[(Wl[maybe] != previous.limited[maybe]).any(axis=1)]
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    """``a`` itself, made read-only (no copy: ``a`` is new and nobody else holds it)."""
+    a.setflags(write=False)
+    return a
+
+
+def _jumps(W: np.ndarray, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """(k,) float32 total-variation distance between rows ``p`` and ``q`` of W (n, J)."""
+    return 0.5 * np.abs(W[p] - W[q]).sum(axis=1)
 
 
 def _top_rows(W: np.ndarray) -> np.ndarray:
