@@ -649,13 +649,13 @@ def limit_blend(W: np.ndarray, edges: EdgeIncidence, *, previous: SeamLimit | No
         r = np.concatenate([a[hot], b[hot]])
         c = np.concatenate([b[hot], a[hot]])
         j = np.concatenate([J[hot], J[hot]])
-        o = np.lexsort((c, r))
+        o = np.argsort(r * len(Wl) + c)       # by (r, c); every pair is there once
         r, c, j = r[o], c[o], j[o]
         first = np.flatnonzero(np.concatenate([[True], r[1:] != r[:-1]]))
         n_hot = np.diff(np.append(first, len(r)))
         beta = (0.5 * relax) * (1.0 - target / j) / np.repeat(n_hot, n_hot)
-        delta = np.add.reduceat(beta[:, None].astype(np.float32) * (Wl[c] - Wl[r]), first,
-                                axis=0)
+        pulls = beta[:, None].astype(np.float32) * (Wl[c] - Wl[r])
+        delta = _group_sums(pulls, first, n_hot)
         moved = r[first]
         Wl[moved] = _top_rows(Wl[moved] + delta)
         moved_any[moved] = True
@@ -676,6 +676,26 @@ def limit_blend(W: np.ndarray, edges: EdgeIncidence, *, previous: SeamLimit | No
     # a row the limit moved neither time and whose blend is unchanged is as it was
     maybe = np.union1d(np.union1d(moved, previous.moved), changed_rows)
     return limit, maybe[(Wl[maybe] != previous.limited[maybe]).any(axis=1)]
+
+
+def _group_sums(x: np.ndarray, first: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """(g, J) ``np.add.reduceat(x, first, axis=0)`` for runs of ``counts`` rows of x (m, J)
+    from ``first`` (g,), bit for bit, with one vectorised add per row of a run instead of a
+    small reduction per run.  reduceat adds a run's first row to the sum of the others
+    taken in order, which for nine rows or more is a pairwise sum: those runs (a vertex
+    with more than eight steep edges, rare) are left to reduceat itself."""
+    out = x[first]
+    if counts.max(initial=1) == 1:
+        return out
+    two = np.flatnonzero(counts > 1)
+    rest = x[first[two] + 1]
+    for k in range(2, min(int(counts.max()), 8)):
+        longer = np.flatnonzero(counts[two] > k)
+        rest[longer] += x[first[two[longer]] + k]
+    out[two] += rest
+    for g in np.flatnonzero(counts > 8):
+        out[g] = np.add.reduceat(x[first[g]:first[g] + counts[g]], [0], axis=0)[0]
+    return out
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:

@@ -98,3 +98,14 @@ def test_edits_give_the_full_solves_skin_bit_for_bit(sample_copy):
         skin = s.rig.skin
         assert np.array_equal(full.skin.bones, skin.bones), name
         assert np.array_equal(full.skin.weights, skin.weights), name
+
+
+def test_group_sums_are_reduceats_bit_for_bit():
+    from scanrig.rigging.weights import _group_sums
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        counts = rng.integers(1, 14, 300)
+        first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        x = (rng.random((counts.sum(), 19)) *
+             rng.choice([1, 1e-4, 1e4], (counts.sum(), 19))).astype(np.float32)
+        assert np.array_equal(_group_sums(x, first, counts), np.add.reduceat(x, first, axis=0))
