@@ -633,7 +633,7 @@ def limit_blend(W: np.ndarray, edges: EdgeIncidence, *, previous: SeamLimit | No
         blend[rows[differ]] = new[differ]
         live = blend.sum(axis=1) > 0
         J = np.array(previous.jumps)
-        redo = np.unique(edges.at(changed_rows))
+        redo = np.flatnonzero(np.bincount(edges.at(changed_rows), minlength=len(a)))
         J[redo] = 0.0
         redo = redo[live[a[redo]] & live[b[redo]]]
         J[redo] = _jumps(blend, a[redo], b[redo])
@@ -674,7 +674,9 @@ def limit_blend(W: np.ndarray, edges: EdgeIncidence, *, previous: SeamLimit | No
     if previous is None:
         return limit, np.arange(len(Wl), dtype=np.int64)
     # a row the limit moved neither time and whose blend is unchanged is as it was
-    maybe = np.union1d(np.union1d(moved, previous.moved), changed_rows)
+    moved_any[previous.moved] = True
+    moved_any[changed_rows] = True
+    maybe = np.flatnonzero(moved_any)
     return limit, maybe[(Wl[maybe] != previous.limited[maybe]).any(axis=1)]
 
 
