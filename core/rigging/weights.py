@@ -510,9 +510,10 @@ class EdgeIncidence:
     def of_edges(cls, edges: np.ndarray, n_vertices: int) -> "EdgeIncidence":
         """The incidence of a mesh's edges (e, 2) int (any order, repeats and loops
         dropped): the same as :meth:`of_graph` of :func:`vertex_graph` of them."""
-        e = np.sort(np.asarray(edges, dtype=np.int64).reshape(-1, 2), axis=1)
-        e = e[e[:, 0] < e[:, 1]]
-        key = np.unique(e[:, 0] * n_vertices + e[:, 1])
+        e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+        lo, hi = np.minimum(e[:, 0], e[:, 1]), np.maximum(e[:, 0], e[:, 1])
+        key = np.sort((lo * n_vertices + hi)[lo < hi])     # (np.unique hashes: slower)
+        key = key[np.concatenate([[True], key[1:] != key[:-1]])]
         return cls._build(key // n_vertices, key % n_vertices, n_vertices)
 
     @classmethod
