@@ -49,7 +49,7 @@ from typing import Iterable, Mapping
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import dijkstra
+from scipy.sparse.csgraph import connected_components, dijkstra
 
 from scanrig.rig import Plane
 from scanrig.skeleton_def import JOINT_INDEX, JOINT_NAMES, JOINT_PARENT
@@ -555,11 +555,14 @@ class SeamLimit:
              dropped, or where both ends' rows are equal)
     moved  : (k,) int64 sorted  the rows the limit changed
     limited : (n, J) float32  the blend after the limit
+    groups : (n,) int32  of each moved row, its group of moved rows connected by edges
+             (-1: not moved); an edit reruns only the groups it reaches
     """
     blend: np.ndarray
     jumps: np.ndarray
     moved: np.ndarray
     limited: np.ndarray
+    groups: np.ndarray
 
 
 def limit_jumps(W: np.ndarray, graph: sp.csr_matrix, *, jump: float = SEAM_JUMP,
@@ -638,11 +641,33 @@ def limit_blend(W: np.ndarray, edges: EdgeIncidence, *, previous: SeamLimit | No
         J[redo] = 0.0
         redo = redo[live[a[redo]] & live[b[redo]]]
         J[redo] = _jumps(blend, a[redo], b[redo])
-    jumps = J.copy()
+    params = (jump, steps, relax, target)
+    if previous is None:
+        Wl, moved_any = _steps(blend, J.copy(), np.flatnonzero(J > jump), edges, live, params)
+    else:
+        Wl, moved_any = _steps_near(blend, J, changed_rows, previous, edges, live, params)
+    moved = np.flatnonzero(moved_any)
+    limit = SeamLimit(blend=_frozen(blend), jumps=_frozen(J), moved=_frozen(moved),
+                      limited=_frozen(Wl), groups=_frozen(_groups(moved_any, edges)))
+    if previous is None:
+        return limit, np.arange(len(Wl), dtype=np.int64)
+    # a row the limit moved neither time and whose blend is unchanged is as it was
+    moved_any[previous.moved] = True
+    moved_any[changed_rows] = True
+    maybe = np.flatnonzero(moved_any)
+    return limit, maybe[(Wl[maybe] != previous.limited[maybe]).any(axis=1)]
+
+
+def _steps(blend: np.ndarray, J: np.ndarray, hot: np.ndarray, edges: EdgeIncidence,
+           live: np.ndarray, params: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """The limit's steps from ``blend`` (n, J) float32 with edge jumps J (e,) float32
+    (changed in place) and steep edges ``hot`` (sorted ids).  Returns the limited weights
+    (n, J) float32 and which rows moved (n,) bool."""
+    jump, steps, relax, target = params
+    a, b = edges.first, edges.second
     Wl = blend.copy()
     moved_any = np.zeros(len(Wl), dtype=bool)
     mark = np.zeros(len(a), dtype=bool)
-    hot = np.flatnonzero(J > jump)
     for _ in range(steps):
         if hot.size == 0:
             break
@@ -669,16 +694,53 @@ def limit_blend(W: np.ndarray, edges: EdgeIncidence, *, previous: SeamLimit | No
         redo = redo[live[a[redo]] & live[b[redo]]]
         J[redo] = _jumps(Wl, a[redo], b[redo])
         hot = np.sort(np.concatenate([kept, redo[J[redo] > jump]]))
-    moved = np.flatnonzero(moved_any)
-    limit = SeamLimit(blend=_frozen(blend), jumps=_frozen(jumps), moved=_frozen(moved),
-                      limited=_frozen(Wl))
-    if previous is None:
-        return limit, np.arange(len(Wl), dtype=np.int64)
-    # a row the limit moved neither time and whose blend is unchanged is as it was
-    moved_any[previous.moved] = True
-    moved_any[changed_rows] = True
-    maybe = np.flatnonzero(moved_any)
-    return limit, maybe[(Wl[maybe] != previous.limited[maybe]).any(axis=1)]
+    return Wl, moved_any
+
+
+def _steps_near(blend: np.ndarray, J: np.ndarray, changed_rows: np.ndarray,
+                previous: SeamLimit, edges: EdgeIncidence, live: np.ndarray,
+                params: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_steps` after an edit, rerunning only the groups of moved rows it can reach.
+
+    The rows the previous limit moved fall into groups connected by edges (``groups``).  A
+    group's steps read only its own rows and their neighbours, which never moved: a group
+    whose blend, and whose neighbours' blend, the edit did not change, and that the new
+    steps' moving rows never come next to, takes the same steps as before and ends as it
+    ended.  So the steps run without those groups' steep edges; if the moving rows then
+    came next to one, the steps run again with it, until none is touched.
+    """
+    a, b = edges.first, edges.second
+    groups = previous.groups
+    near = np.concatenate([a[edges.at(changed_rows)], b[edges.at(changed_rows)],
+                           changed_rows])
+    rerun = np.zeros(int(groups.max(initial=-1)) + 2, dtype=bool)   # index -1: no group
+    rerun[groups[near]] = True
+    while True:
+        frozen = (groups >= 0) & ~rerun[groups]
+        hot = np.flatnonzero(J > params[0])
+        hot = hot[~(frozen[a[hot]] | frozen[b[hot]])]
+        Wl, moved_any = _steps(blend, J.copy(), hot, edges, live, params)
+        moved = np.flatnonzero(moved_any)
+        at = edges.at(moved)
+        touched = np.concatenate([a[at], b[at], moved])
+        touched = touched[frozen[touched]]
+        if touched.size == 0:
+            break
+        rerun[groups[touched]] = True
+    Wl[frozen] = previous.limited[frozen]
+    moved_any[previous.moved[frozen[previous.moved]]] = True
+    return Wl, moved_any
+
+
+def _groups(moved: np.ndarray, edges: EdgeIncidence) -> np.ndarray:
+    """(n,) int32 the connected group (by edges between moved rows) of each moved row, -1
+    for the rest."""
+    both = moved[edges.first] & moved[edges.second]
+    n = len(moved)
+    graph = sp.csr_matrix((np.ones(int(both.sum()), dtype=np.int8),
+                           (edges.first[both], edges.second[both])), shape=(n, n))
+    _, labels = connected_components(graph, directed=False)
+    return np.where(moved, labels, -1).astype(np.int32)
 
 
 def _group_sums(x: np.ndarray, first: np.ndarray, counts: np.ndarray) -> np.ndarray:
