@@ -20,6 +20,7 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 from scanrig.errors import LandmarkError, ScanRigError
+from scanrig.geometry import local_index
 from scanrig.rig import Landmark, readonly
 from scanrig.rigging.medial_axis import (
     PARTS,
@@ -184,9 +185,7 @@ def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, heig
     V = np.asarray(vertices, dtype=np.float64)
     Vk = V[kept]
     tree = cKDTree(Vk)
-    local = np.full(len(V), -1, dtype=np.int64)
-    local[np.flatnonzero(kept)] = np.arange(int(np.count_nonzero(kept)))
-    e_local = local[np.asarray(edges, dtype=np.int64)]
+    e_local = local_index(kept)[np.asarray(edges, dtype=np.int64)]
     e_local = e_local[(e_local >= 0).all(axis=1)]
     ne = len(e_local)
     v_edges = sp.csr_matrix((np.ones(2 * ne, dtype=np.int8),

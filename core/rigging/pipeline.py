@@ -16,7 +16,7 @@ from scipy.spatial import cKDTree
 
 from scanrig.errors import LandmarkError, ScanError
 from scanrig.frame import Frame
-from scanrig.geometry import closest_points_on_triangles, ray_triangles_hit
+from scanrig.geometry import closest_points_on_triangles, kept_faces, ray_triangles_hit
 from scanrig.rig import Landmark, Rig, Skin, readonly
 from scanrig.rigging.landmarks import BodyAnalysis, analyse_body
 from scanrig.rigging.mapping import (
@@ -214,9 +214,7 @@ def build_scan_model(vertices: np.ndarray, faces: np.ndarray, *, units: str | No
     t2 = time.perf_counter()
     report_progress(progress, 0.6, "simplifying")
     kept_index = np.flatnonzero(ns.kept)
-    remap = np.full(len(V), -1, dtype=np.int64)
-    remap[kept_index] = np.arange(kept_index.size)
-    local_faces = remap[body_faces]
+    local_faces = kept_faces(body_faces, ns.kept)
     if len(local_faces) > target_triangles * 1.2:
         sv, sf = fast_simplification.simplify(V[kept_index], local_faces.astype(np.int32),
                                               target_count=int(target_triangles))
