@@ -32,7 +32,7 @@ CHECKED = (
     "io", "io.atomic", "io.mesh", "io.rigfile", "io.markups", "io.gltf", "io.lod", "io.bvh",
     "io.outputs",
     "motion.retarget", "motion.animation",
-    "rigging.mapping", "rigging.parts", "rigging.skeleton",
+    "rigging.mapping", "rigging.parts", "rigging.skeleton", "rigging.medial_axis",
 )
 
 
