@@ -13,42 +13,63 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 from scipy import ndimage
+from numpy.typing import ArrayLike, NDArray
 from scipy.sparse.csgraph import connected_components
 
 from scanrig.rig import readonly
+
+__all__ = ["Slices", "unique_edges", "plane_basis", "edge_crossings", "PlaneCrossings",
+           "horizontal_crossings", "crossing_components", "slice_mesh"]
 
 
 @dataclass(frozen=True)
 class Slices:
     """Slices of a mesh along ``direction``.
 
-    direction : (3,) float64 unit normal of the planes
-    basis     : (2, 3) float64 in-plane axes (u, v)
-    spacing   : float distance between planes; plane k is at ``origin + k * spacing``
-    origin    : float
-    points    : (p, 3) float64 edge-plane crossings
-    plane     : (p,) int64 plane index of each point
-    piece     : (p,) int64 piece index of each point
-    piece_plane    : (c,) int64 plane of each piece
-    piece_count    : (c,) int64 number of points
-    piece_centroid : (c, 3) float64 mean of its points
-    piece_center   : (c, 3) float64 centre of its in-plane bounding box, on the plane
-    piece_extent   : (c, 2) float64 in-plane bounding-box size along (u, v)
-    links     : (l, 2) int64 pairs (piece in plane k, piece in plane k + 1) that overlap
+    The arrays are read-only copies after construction.
+
+    Parameters
+    ----------
+    direction : (3,) float64
+        Unit normal of the planes.
+    basis : (2, 3) float64
+        In-plane axes (u, v).
+    spacing : float
+        Distance between planes; plane k is at ``origin + k * spacing``.
+    origin : float
+        Where plane 0 lies along ``direction``.
+    points : (p, 3) float64
+        Edge-plane crossings.
+    plane : (p,) int64
+        Plane index of each point.
+    piece : (p,) int64
+        Piece index of each point.
+    piece_plane : (c,) int64
+        Plane of each piece.
+    piece_count : (c,) int64
+        Number of points of each piece.
+    piece_centroid : (c, 3) float64
+        Mean of each piece's points.
+    piece_center : (c, 3) float64
+        Centre of each piece's in-plane bounding box, on the plane.
+    piece_extent : (c, 2) float64
+        In-plane bounding-box size along (u, v).
+    links : (l, 2) int64
+        Pairs (piece in plane k, piece in plane k + 1) that overlap.
     """
-    direction: np.ndarray
-    basis: np.ndarray
+    direction: NDArray[np.float64]
+    basis: NDArray[np.float64]
     spacing: float
     origin: float
-    points: np.ndarray
-    plane: np.ndarray
-    piece: np.ndarray
-    piece_plane: np.ndarray
-    piece_count: np.ndarray
-    piece_centroid: np.ndarray
-    piece_center: np.ndarray
-    piece_extent: np.ndarray
-    links: np.ndarray
+    points: NDArray[np.float64]
+    plane: NDArray[np.int64]
+    piece: NDArray[np.int64]
+    piece_plane: NDArray[np.int64]
+    piece_count: NDArray[np.int64]
+    piece_centroid: NDArray[np.float64]
+    piece_center: NDArray[np.float64]
+    piece_extent: NDArray[np.float64]
+    links: NDArray[np.int64]
 
     def __post_init__(self) -> None:
         for name in ("direction", "basis", "points", "piece_centroid", "piece_center",
@@ -59,21 +80,68 @@ class Slices:
 
     @property
     def n_planes(self) -> int:
+        """The number of planes up to the highest one holding a piece (0 without pieces)."""
         return int(self.piece_plane.max()) + 1 if self.piece_plane.size else 0
 
-    def pieces_in(self, k: int) -> np.ndarray:
-        """(j,) int64 pieces of plane ``k``."""
+    def pieces_in(self, k: int) -> NDArray[np.int64]:
+        """The pieces of one plane.
+
+        Parameters
+        ----------
+        k : int
+            The plane index.
+
+        Returns
+        -------
+        (j,) int64
+            The pieces of plane ``k``, in increasing order.
+        """
         return np.flatnonzero(self.piece_plane == k)
 
-    def successors(self, piece: int) -> np.ndarray:
+    def successors(self, piece: int) -> NDArray[np.int64]:
+        """The pieces of the next plane linked to ``piece``.
+
+        Parameters
+        ----------
+        piece : int
+            A piece of plane k.
+
+        Returns
+        -------
+        (j,) int64
+            The pieces of plane k + 1 that overlap it.
+        """
         return self.links[self.links[:, 0] == piece, 1]
 
-    def predecessors(self, piece: int) -> np.ndarray:
+    def predecessors(self, piece: int) -> NDArray[np.int64]:
+        """The pieces of the previous plane linked to ``piece``.
+
+        Parameters
+        ----------
+        piece : int
+            A piece of plane k.
+
+        Returns
+        -------
+        (j,) int64
+            The pieces of plane k - 1 that overlap it.
+        """
         return self.links[self.links[:, 1] == piece, 0]
 
 
-def unique_edges(faces: np.ndarray) -> np.ndarray:
-    """faces : (m, 3) int64 -> (e, 2) int64 unique undirected edges (a < b)."""
+def unique_edges(faces: ArrayLike) -> NDArray[np.int64]:
+    """The unique undirected edges of a triangle mesh.
+
+    Parameters
+    ----------
+    faces : (m, 3) int64
+        Triangle vertex indices.
+
+    Returns
+    -------
+    (e, 2) int64
+        Each edge once, as (a, b) with a < b, sorted.
+    """
     f = np.asarray(faces, dtype=np.int64)
     e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
     e.sort(axis=1)
@@ -82,8 +150,19 @@ def unique_edges(faces: np.ndarray) -> np.ndarray:
     return np.stack([key // n, key % n], axis=1)
 
 
-def plane_basis(direction: np.ndarray) -> np.ndarray:
-    """(2, 3) orthonormal in-plane axes for a plane with unit normal ``direction``."""
+def plane_basis(direction: ArrayLike) -> NDArray[np.float64]:
+    """Orthonormal in-plane axes for a plane.
+
+    Parameters
+    ----------
+    direction : (3,) float64
+        The plane's normal (normalised here).
+
+    Returns
+    -------
+    (2, 3) float64
+        The in-plane axes (u, v), with ``u x v = direction``.
+    """
     d = np.asarray(direction, dtype=np.float64)
     d = d / np.linalg.norm(d)
     helper = np.array([1.0, 0.0, 0.0]) if abs(d[0]) < 0.9 else np.array([0.0, 0.0, 1.0])
@@ -93,21 +172,40 @@ def plane_basis(direction: np.ndarray) -> np.ndarray:
     return np.stack([u, v])
 
 
-def edge_crossings(vertices: np.ndarray, edges: np.ndarray, direction: np.ndarray,
-                   spacing: float, origin: float | None = None
-                   ) -> tuple[np.ndarray, np.ndarray, float]:
+def edge_crossings(vertices: NDArray[np.float64], edges: NDArray[np.int64],
+                   direction: ArrayLike, spacing: float, origin: float | None = None
+                   ) -> tuple[NDArray[np.float64], NDArray[np.int64], float]:
     """Points where edges cross the planes ``x . direction = origin + k * spacing``.
 
-    vertices : (n, 3) float64, edges : (e, 2) int64.
-    Returns points (p, 3) float64, plane index (p,) int64, and the origin used.
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        The mesh's vertices.
+    edges : (e, 2) int64
+        The edges to cross (see :func:`unique_edges`).
+    direction : (3,) float64
+        The planes' normal.
+    spacing : float
+        Distance between planes.
+    origin : float, optional
+        Where plane 0 lies along ``direction``; the lowest vertex by default.
+
+    Returns
+    -------
+    points : (p, 3) float64
+        The crossings.
+    plane : (p,) int64
+        The plane index k of each crossing.
+    origin : float
+        The origin used.
     """
     pts, k, _, origin = _crossings(vertices, edges, direction, spacing, origin)
     return pts, k, origin
 
 
-def _crossings(vertices: np.ndarray, edges: np.ndarray, direction: np.ndarray,
+def _crossings(vertices: NDArray[np.float64], edges: NDArray[np.int64], direction: ArrayLike,
                spacing: float, origin: float | None
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+               ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64], float]:
     """As :func:`edge_crossings`, plus (p,) int64 the edge of each crossing; the crossings
     of one edge are consecutive and in increasing plane order."""
     h = vertices @ np.asarray(direction, dtype=np.float64)
@@ -136,37 +234,75 @@ class PlaneCrossings:
     same planes.  A plane through a vertex is crossed by the edges that rise from it (so a
     contour through a vertex has one point there, not one per edge meeting it).
 
-    spacing, origin : float (origin: the lowest vertex the edges use)
-    points : (p, 3) float64 the crossings, ordered by edge and, along an edge, by plane
-    plane  : (p,) int64 plane index k of each crossing
-    edge   : (p,) int64 index into the edges of each crossing
-    edge_first : (e,) int64 position of each edge's first crossing in ``points``
-    edge_k0    : (e,) int64 plane of that first crossing (an edge with ``edge_count`` 0
-                 crosses none)
-    edge_count : (e,) int64 crossings of each edge
+    Parameters
+    ----------
+    spacing : float
+        Distance between planes.
+    origin : float
+        Height of plane 0 (by default the lowest vertex the edges use).
+    points : (p, 3) float64
+        The crossings, ordered by edge and, along an edge, by plane.
+    plane : (p,) int64
+        Plane index k of each crossing.
+    edge : (p,) int64
+        Index into the edges of each crossing.
+    edge_first : (e,) int64
+        Position of each edge's first crossing in ``points``.
+    edge_k0 : (e,) int64
+        Plane of that first crossing (an edge with ``edge_count`` 0 crosses none).
+    edge_count : (e,) int64
+        Crossings of each edge.
     """
     spacing: float
     origin: float
-    points: np.ndarray
-    plane: np.ndarray
-    edge: np.ndarray
-    edge_first: np.ndarray
-    edge_k0: np.ndarray
-    edge_count: np.ndarray
+    points: NDArray[np.float64]
+    plane: NDArray[np.int64]
+    edge: NDArray[np.int64]
+    edge_first: NDArray[np.int64]
+    edge_k0: NDArray[np.int64]
+    edge_count: NDArray[np.int64]
 
-    def find(self, edge: np.ndarray, plane: np.ndarray) -> np.ndarray:
-        """(q,) int64 position in ``points`` of the crossing of ``edge`` (q,) with ``plane``
-        (q,), or -1 where that edge does not cross that plane."""
+    def find(self, edge: NDArray[np.int64], plane: NDArray[np.int64]) -> NDArray[np.int64]:
+        """Where given edges cross given planes.
+
+        Parameters
+        ----------
+        edge : (q,) int64
+            Indices into the edges.
+        plane : (q,) int64
+            A plane index for each.
+
+        Returns
+        -------
+        (q,) int64
+            Position in ``points`` of the crossing of each ``edge`` with its ``plane``, or
+            -1 where that edge does not cross that plane.
+        """
         off = plane - self.edge_k0[edge]
         hit = (off >= 0) & (off < self.edge_count[edge])
         return np.where(hit, self.edge_first[edge] + off, -1)
 
 
-def horizontal_crossings(vertices: np.ndarray, edges: np.ndarray, *, spacing: float,
+def horizontal_crossings(vertices: ArrayLike, edges: ArrayLike, *, spacing: float,
                          origin: float | None = None) -> PlaneCrossings:
-    """The crossings of ``edges`` (e, 2) int64 of ``vertices`` (n, 3) float64 with the planes
-    ``y = origin + k * spacing`` (k >= 0); origin defaults to the lowest vertex the edges
-    use.  See :class:`PlaneCrossings`."""
+    """The crossings of a mesh's edges with the planes ``y = origin + k * spacing`` (k >= 0).
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        The mesh's vertices (internal frame, +Y up).
+    edges : (e, 2) int64
+        The edges to cross.
+    spacing : float
+        Distance between planes.
+    origin : float, optional
+        Height of plane 0; defaults to the lowest vertex the edges use.
+
+    Returns
+    -------
+    PlaneCrossings
+        See :class:`PlaneCrossings`.
+    """
     V = np.asarray(vertices, dtype=np.float64)
     E = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
     h = V[:, 1]
@@ -192,18 +328,32 @@ def horizontal_crossings(vertices: np.ndarray, edges: np.ndarray, *, spacing: fl
                           edge_k0=readonly(k0), edge_count=readonly(cnt))
 
 
-def crossing_components(edge_ends: np.ndarray, plane: np.ndarray, labels: np.ndarray,
-                        joins: np.ndarray | None = None) -> np.ndarray:
+def crossing_components(edge_ends: NDArray[np.int64], plane: NDArray[np.int64],
+                        labels: NDArray[np.int64], joins: NDArray[np.bool_] | None = None
+                        ) -> NDArray[np.int64]:
     """Pieces of edge-plane crossings that follow the mesh's connectivity.
 
-    edge_ends : (p, 2) int64 the two vertices of each crossing's edge; plane : (p,) int64;
-    labels : (p,) int64 an extra grouping to merge with (e.g. a fine occupancy grid that
-    bridges scan holes), or all distinct to use connectivity alone.
     Two crossings of one plane are in one piece when their edges share a vertex (a
     triangle that the plane cuts has two such edges), so a contour stays one piece however
-    long its edges are.  joins : (p,) bool, the crossings whose edges take part (default
-    all; crossings of edges shorter than the grid's cell gain nothing from it).
-    Returns (p,) int64 piece labels 0..c-1.
+    long its edges are.
+
+    Parameters
+    ----------
+    edge_ends : (p, 2) int64
+        The two vertices of each crossing's edge.
+    plane : (p,) int64
+        The plane of each crossing.
+    labels : (p,) int64
+        An extra grouping to merge with (e.g. a fine occupancy grid that bridges scan
+        holes), or all distinct to use connectivity alone.
+    joins : (p,) bool, optional
+        The crossings whose edges take part (default all; crossings of edges shorter than
+        the grid's cell gain nothing from it).
+
+    Returns
+    -------
+    (p,) int64
+        Piece labels 0..c-1.
     """
     p = len(plane)
     if p == 0:
@@ -226,18 +376,37 @@ def crossing_components(edge_ends: np.ndarray, plane: np.ndarray, labels: np.nda
     return piece.astype(np.int64)
 
 
-def slice_mesh(vertices: np.ndarray, edges: np.ndarray, *, direction=(0.0, 1.0, 0.0),
-               spacing: float = 0.01, cell: float = 0.012, origin: float | None = None,
-               min_points: int = 1, crossings: PlaneCrossings | None = None) -> Slices:
+def slice_mesh(vertices: NDArray[np.float64], edges: NDArray[np.int64], *,
+               direction: ArrayLike = (0.0, 1.0, 0.0), spacing: float = 0.01,
+               cell: float = 0.012, origin: float | None = None, min_points: int = 1,
+               crossings: PlaneCrossings | None = None) -> Slices:
     """Slice a mesh with parallel planes and split each slice into pieces.
 
-    vertices : (n, 3) float64, edges : (e, 2) int64 (see :func:`unique_edges`).
-    direction : plane normal; spacing : distance between planes (metres);
-    cell      : in-plane grid cell: points closer than about ``cell`` join one piece.
-    min_points: pieces with fewer points are dropped (noise).
-    crossings : the edges' crossings with horizontal planes, already computed
-                (:func:`horizontal_crossings` of the same ``edges``); they set the planes,
-                and ``direction``, ``spacing`` and ``origin`` are not used.
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        The mesh's vertices.
+    edges : (e, 2) int64
+        Its edges (see :func:`unique_edges`).
+    direction : (3,) float64
+        The planes' normal.
+    spacing : float
+        Distance between planes (metres).
+    cell : float
+        In-plane grid cell: points closer than about ``cell`` join one piece.
+    origin : float, optional
+        Where plane 0 lies along ``direction``; the lowest vertex by default.
+    min_points : int
+        Pieces with fewer points are dropped (noise).
+    crossings : PlaneCrossings, optional
+        The edges' crossings with horizontal planes, already computed
+        (:func:`horizontal_crossings` of the same ``edges``); they set the planes, and
+        ``direction``, ``spacing`` and ``origin`` are not used.
+
+    Returns
+    -------
+    Slices
+        The crossings, their pieces and the links between pieces of neighbouring planes.
     """
     if crossings is not None:
         d = np.array([0.0, 1.0, 0.0])
