@@ -19,17 +19,32 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
+from numpy.typing import ArrayLike, NDArray
 from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 
 from scanrig.rig import readonly
 from scanrig.rigging.slicing import PlaneCrossings, horizontal_crossings
 
+__all__ = ["face_edges", "mesh_edges", "Section", "EMPTY_SECTION", "OPEN_COVERAGE",
+           "section_centre", "HorizontalSections", "horizontal_sections", "plane_section",
+           "section_spacing", "BodySurface"]
 
-def face_edges(faces: np.ndarray, edges: np.ndarray) -> np.ndarray:
-    """(m, 3) int64 index into ``edges`` of each face's edges (v0v1, v1v2, v2v0).
 
-    faces : (m, 3) int64; edges : (e, 2) int64 unique sorted edges (as from
-    :func:`scanrig.rigging.slicing.unique_edges`).
+def face_edges(faces: ArrayLike, edges: ArrayLike) -> NDArray[np.int64]:
+    """Each face's edges, as indices into ``edges``.
+
+    Parameters
+    ----------
+    faces : (m, 3) int64
+        Triangle vertex indices.
+    edges : (e, 2) int64
+        Unique sorted edges (as from :func:`scanrig.rigging.slicing.unique_edges`).
+
+    Returns
+    -------
+    (m, 3) int64
+        Index into ``edges`` of each face's edges (v0v1, v1v2, v2v0).
     """
     f = np.asarray(faces, dtype=np.int64)
     e = np.asarray(edges, dtype=np.int64)
@@ -44,12 +59,21 @@ def face_edges(faces: np.ndarray, edges: np.ndarray) -> np.ndarray:
     return out
 
 
-def mesh_edges(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def mesh_edges(faces: ArrayLike) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     """Unique edges of a triangle mesh and each face's edges, in one sort.
 
-    faces : (m, 3) int64.  Returns edges (e, 2) int64 (a < b, sorted as
-    :func:`scanrig.rigging.slicing.unique_edges` sorts them) and fe (m, 3) int64 index into edges of
-    each face's edges v0v1, v1v2, v2v0 (as :func:`face_edges`).
+    Parameters
+    ----------
+    faces : (m, 3) int64
+        Triangle vertex indices.
+
+    Returns
+    -------
+    edges : (e, 2) int64
+        The unique edges, a < b, sorted as :func:`scanrig.rigging.slicing.unique_edges`
+        sorts them.
+    fe : (m, 3) int64
+        Index into ``edges`` of each face's edges v0v1, v1v2, v2v0 (as :func:`face_edges`).
     """
     f = np.asarray(faces, dtype=np.int64)
     a = np.concatenate([f[:, 0], f[:, 1], f[:, 2]])
@@ -61,7 +85,7 @@ def mesh_edges(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return edges, inverse.reshape(3, -1).T.copy()
 
 
-def _components(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def _components(n: int, a: NDArray[np.int64], b: NDArray[np.int64]) -> NDArray[np.int64]:
     g = sp.coo_matrix((np.ones(a.size, dtype=np.int8), (a, b)), shape=(n, n))
     return connected_components(g, directed=False)[1]
 
@@ -70,25 +94,31 @@ def _components(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
 class Section:
     """One body part's cross-section.
 
-    points : (p, 3) float64 the contour points used
-    centre : (3,) float64 the part's centre on the plane
-    width, depth : float in-plane sizes along x and z (horizontal sections) or the plane's
-                   own axes
-    coverage : float 1 minus the largest angular gap between contour points seen from the
-               box centre, in turns (near 1 for a closed loop; about 0.5 where the scan saw
-               only one side)
+    Parameters
+    ----------
+    points : (p, 3) float64
+        The contour points used.
+    centre : (3,) float64
+        The part's centre on the plane (NaN for :data:`EMPTY_SECTION`).
+    width, depth : float
+        In-plane sizes along x and z (horizontal sections) or the plane's own axes.
+    coverage : float
+        1 minus the largest angular gap between contour points seen from the box centre, in
+        turns (near 1 for a closed loop; about 0.5 where the scan saw only one side).
     """
-    points: np.ndarray
-    centre: np.ndarray
+    points: NDArray[np.float64]
+    centre: NDArray[np.float64]
     width: float
     depth: float
     coverage: float
 
     @property
     def empty(self) -> bool:
+        """Whether the section has no points (nothing was cut there)."""
         return len(self.points) == 0
 
 
+#: the section returned where a plane cuts nothing usable: no points, a NaN centre
 EMPTY_SECTION = Section(np.zeros((0, 3)), np.full(3, np.nan), 0.0, 0.0, 0.0)
 
 
@@ -97,15 +127,30 @@ EMPTY_SECTION = Section(np.zeros((0, 3)), np.full(3, np.nan), 0.0, 0.0, 0.0)
 OPEN_COVERAGE = 1.0 - 100.0 / 360.0
 
 
-def section_centre(points: np.ndarray, normal: np.ndarray
-                   ) -> tuple[np.ndarray, float, float, float]:
+def section_centre(points: ArrayLike, normal: ArrayLike
+                   ) -> tuple[NDArray[np.float64], float, float, float]:
     """Centre, two in-plane sizes and angular coverage of a contour's points.
 
-    points : (p, 3) float64 on one plane with unit ``normal`` (3,).
     The centre is the in-plane bounding box's; where the contour leaves a gap of more than
     100 degrees around it (a hole on one side), the least-squares circle through the points
-    (Kasa's fit) is used instead, as long as its radius is plausible for the points' spread.
-    coverage : 1 minus the largest angular gap between points, as a fraction of a turn.
+    (Kasa's fit) is used instead, as long as its radius is plausible for the points' spread
+    (between 0.3 and 1.2 times the larger box side).
+
+    Parameters
+    ----------
+    points : (p, 3) float64
+        Contour points on one plane.
+    normal : (3,) float64
+        The plane's unit normal.
+
+    Returns
+    -------
+    centre : (3,) float64
+        The contour's centre, on the plane.
+    width, depth : float
+        The bounding box's sizes along the in-plane axes (x and z for a horizontal plane).
+    coverage : float
+        1 minus the largest angular gap between points, as a fraction of a turn.
     """
     P = np.asarray(points, dtype=np.float64)
     n = np.asarray(normal, dtype=np.float64)
@@ -136,9 +181,10 @@ def section_centre(points: np.ndarray, normal: np.ndarray
     return centre, float(hi[0] - lo[0]), float(hi[1] - lo[1]), float(coverage)
 
 
-def _select(points: np.ndarray, piece: np.ndarray, near: np.ndarray, *, max_radius: float,
-            side: tuple[float, float] | None, xband: tuple[float, float] | None = None,
-            around: bool = False) -> np.ndarray:
+def _select(points: NDArray[np.float64], piece: NDArray[np.int64], near: NDArray[np.float64],
+            *, max_radius: float, side: tuple[float, float] | None,
+            xband: tuple[float, float] | None = None, around: bool = False
+            ) -> NDArray[np.int64]:
     """Indices of the points of the piece nearest ``near``, within ``max_radius`` of it, on
     one side of a vertical plane x = side[1] (side[0] = +1 keeps x > side[1]) and with x in
     ``xband`` = (lo, hi).  With ``around`` (``near`` is inside the part, not on its
@@ -167,29 +213,70 @@ def _select(points: np.ndarray, piece: np.ndarray, near: np.ndarray, *, max_radi
 class HorizontalSections:
     """Horizontal planes ``y = origin + k * spacing`` through the body, with their pieces.
 
-    points : (p, 3) float64 edge crossings sorted by plane; plane : (p,) int64;
-    piece  : (p,) int64 connected contour of each point (numbered over all planes);
-    starts : (K + 1,) int64 the points of plane k are ``points[starts[k]:starts[k + 1]]``.
+    Parameters
+    ----------
+    spacing : float
+        Distance between planes, metres.
+    origin : float
+        Height of plane 0.
+    points : (p, 3) float64
+        Edge crossings sorted by plane.
+    plane : (p,) int64
+        The plane of each point.
+    piece : (p,) int64
+        Connected contour of each point (numbered over all planes).
+    starts : (K + 1,) int64
+        The points of plane k are ``points[starts[k]:starts[k + 1]]``.
     """
     spacing: float
     origin: float
-    points: np.ndarray = field(repr=False)
-    plane: np.ndarray = field(repr=False)
-    piece: np.ndarray = field(repr=False)
-    starts: np.ndarray = field(repr=False)
+    points: NDArray[np.float64] = field(repr=False)
+    plane: NDArray[np.int64] = field(repr=False)
+    piece: NDArray[np.int64] = field(repr=False)
+    starts: NDArray[np.int64] = field(repr=False)
 
     @property
     def n_planes(self) -> int:
+        """The number of planes K."""
         return len(self.starts) - 1
 
-    def plane_points(self, y: float) -> tuple[np.ndarray, np.ndarray, float]:
-        """(points, pieces, plane height) of the plane nearest height ``y``."""
+    def plane_points(self, y: float
+                     ) -> tuple[NDArray[np.float64], NDArray[np.int64], float]:
+        """The contour points of the plane nearest a height.
+
+        Parameters
+        ----------
+        y : float
+            The height (clamped to the planes' range).
+
+        Returns
+        -------
+        points : (j, 3) float64
+            The plane's crossings.
+        pieces : (j,) int64
+            The contour of each.
+        height : float
+            The plane's own height.
+        """
         k = int(np.clip(round((y - self.origin) / self.spacing), 0, self.n_planes - 1))
         a, b = self.starts[k], self.starts[k + 1]
         return self.points[a:b], self.piece[a:b], self.origin + k * self.spacing
 
-    def points_near(self, point: np.ndarray, radius: float) -> np.ndarray:
-        """(j, 3) float64 the contour points of every plane within ``radius`` of ``point``."""
+    def points_near(self, point: ArrayLike, radius: float) -> NDArray[np.float64]:
+        """The contour points of every plane within a distance of a point.
+
+        Parameters
+        ----------
+        point : (3,) float64
+            The centre of the ball.
+        radius : float
+            Its radius, metres.
+
+        Returns
+        -------
+        (j, 3) float64
+            The contour points of every plane within ``radius`` of ``point``.
+        """
         p = np.asarray(point, dtype=np.float64)
         k0 = int(np.clip(np.floor((p[1] - radius - self.origin) / self.spacing), 0, self.n_planes))
         k1 = int(np.clip(np.ceil((p[1] + radius - self.origin) / self.spacing) + 1, 0,
@@ -197,13 +284,34 @@ class HorizontalSections:
         q = self.points[self.starts[k0]:self.starts[k1]]
         return q[np.linalg.norm(q - p, axis=1) <= radius]
 
-    def section(self, y: float, near: np.ndarray, *, max_radius: float,
+    def section(self, y: float, near: ArrayLike, *, max_radius: float,
                 side: tuple[float, float] | None = None,
                 xband: tuple[float, float] | None = None, around: bool = False) -> Section:
-        """The cross-section at height ``y`` of the part whose contour passes nearest
-        ``near`` (3,), keeping its points within ``max_radius`` of ``near`` (a limb merged
-        with the trunk by the scan is cut back to the limb) and, with ``side``, on one side of
-        the vertical plane x = side[1]."""
+        """The cross-section at a height of the part whose contour passes nearest a point.
+
+        Parameters
+        ----------
+        y : float
+            The height; the nearest plane is cut.
+        near : (3,) float64
+            The point the part's contour passes nearest.
+        max_radius : float
+            Only the points within this distance of ``near`` are kept (a limb merged with
+            the trunk by the scan is cut back to the limb).
+        side : (float, float), optional
+            (sign, x0): keep only the points on one side of the vertical plane x = x0
+            (sign +1 keeps x > x0).
+        xband : (float, float), optional
+            (lo, hi): keep only the points with x in this band.
+        around : bool
+            ``near`` is inside the part, not on its surface: take the piece with most
+            points within ``max_radius`` instead of the one passing nearest.
+
+        Returns
+        -------
+        Section
+            The part's section; :data:`EMPTY_SECTION` where fewer than three points remain.
+        """
         pts, pieces, _ = self.plane_points(y)
         if len(pts) == 0:
             return EMPTY_SECTION
@@ -216,16 +324,32 @@ class HorizontalSections:
         return Section(readonly(q), readonly(c), w, d, cov)
 
 
-def horizontal_sections(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray,
-                        fe: np.ndarray, *, spacing: float,
+def horizontal_sections(vertices: ArrayLike, faces: NDArray[np.int64],
+                        edges: NDArray[np.int64], fe: NDArray[np.int64], *, spacing: float,
                         crossings: PlaneCrossings | None = None) -> HorizontalSections:
-    """Cut the mesh with horizontal planes every ``spacing`` metres and split each plane's
-    crossings into contours by face connectivity.
+    """Cut the mesh with horizontal planes and split each plane's crossings into contours.
 
-    vertices : (n, 3) float64 internal frame; faces : (m, 3) int64 body faces; edges :
-    (e, 2) int64 their unique edges; fe : (m, 3) int64 from :func:`face_edges`.
-    crossings : the edges' crossings already computed (:func:`scanrig.slicing.
-    horizontal_crossings` of ``edges``, which then also sets the spacing), else computed here.
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        The mesh's vertices, internal frame.
+    faces : (m, 3) int64
+        The body's faces.
+    edges : (e, 2) int64
+        Their unique edges.
+    fe : (m, 3) int64
+        Each face's edges, from :func:`face_edges`.
+    spacing : float
+        Distance between planes, metres.
+    crossings : PlaneCrossings, optional
+        The edges' crossings already computed
+        (:func:`scanrig.rigging.slicing.horizontal_crossings` of ``edges``, which then also
+        sets the spacing), else computed here.
+
+    Returns
+    -------
+    HorizontalSections
+        The planes' crossings sorted by plane, split into contours by face connectivity.
     """
     V = np.asarray(vertices, dtype=np.float64)
     if crossings is None:
@@ -258,15 +382,38 @@ def horizontal_sections(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarr
                               starts=readonly(starts.astype(np.int64)))
 
 
-def plane_section(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray, fe: np.ndarray,
-                  origin: np.ndarray, normal: np.ndarray, near: np.ndarray, *,
-                  max_radius: float) -> Section:
-    """The cross-section, by the plane through ``origin`` with unit ``normal``, of the part
-    whose contour passes nearest ``near``, kept within ``max_radius`` of ``near``.
+def plane_section(vertices: ArrayLike, faces: NDArray[np.int64], edges: NDArray[np.int64],
+                  fe: NDArray[np.int64], origin: ArrayLike, normal: ArrayLike,
+                  near: ArrayLike, *, max_radius: float) -> Section:
+    """The cross-section by one plane of the part whose contour passes nearest a point.
 
-    vertices : (n, 3); faces : (m, 3); edges : (e, 2); fe : (m, 3) (see
-    :func:`face_edges`).  Costs one pass over the edges: for planes that are not horizontal
-    (a raised or T-pose arm).
+    Costs one pass over the edges: for planes that are not horizontal (a raised or T-pose
+    arm).
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        The mesh's vertices, internal frame.
+    faces : (m, 3) int64
+        The body's faces.
+    edges : (e, 2) int64
+        Their unique edges.
+    fe : (m, 3) int64
+        Each face's edges (see :func:`face_edges`).
+    origin : (3,) float64
+        A point of the plane.
+    normal : (3,) float64
+        The plane's normal (normalised here).
+    near : (3,) float64
+        The point the part's contour passes nearest.
+    max_radius : float
+        Only the points within this distance of ``near`` are kept.
+
+    Returns
+    -------
+    Section
+        The part's section; :data:`EMPTY_SECTION` for a zero normal (landmarks on top of
+        each other) or where fewer than three points remain.
     """
     V = np.asarray(vertices, dtype=np.float64)
     n = np.asarray(normal, dtype=np.float64)
@@ -304,8 +451,19 @@ def plane_section(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray, fe
 
 
 def section_spacing(height: float) -> float:
-    """Distance (metres) between the horizontal planes that cut a body of stature ``height``:
-    5 mm for a 1.7 m body, scaled with stature (detection's slices use the same planes)."""
+    """Distance between the horizontal planes that cut a body.
+
+    Parameters
+    ----------
+    height : float
+        The body's stature, metres.
+
+    Returns
+    -------
+    float
+        The spacing, metres: 5 mm for a 1.7 m body, scaled with stature (detection's slices
+        use the same planes).
+    """
     return 0.005 * (float(height) / 1.7)
 
 
@@ -313,35 +471,73 @@ def section_spacing(height: float) -> float:
 class BodySurface:
     """The body's surface as the skeleton and the mapping read it (a scan product).
 
-    vertices : (n, 3) float64 internal frame (all source vertices; only ``faces`` matter)
-    faces    : (m, 3) int64 the body's faces; edges : (e, 2) int64; fe : (m, 3) int64
-    sections : HorizontalSections of those faces
-    height   : float stature, metres
-    points   : (k, 3) float64 the vertices the faces use; tree : cKDTree over them
-    point_index : (k,) int64 those vertices' indices, ascending
+    Build it with :meth:`build`.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        Internal frame (all source vertices; only ``faces`` matter).
+    faces : (m, 3) int64
+        The body's faces.
+    edges : (e, 2) int64
+        Their unique edges.
+    fe : (m, 3) int64
+        Each face's edges (see :func:`face_edges`).
+    sections : HorizontalSections
+        The horizontal sections of those faces.
+    height : float
+        Stature, metres.
+    points : (k, 3) float64
+        The vertices the faces use.
+    tree : cKDTree
+        A k-d tree over ``points``.
+    point_index : (k,) int64
+        Those vertices' indices, ascending.
     """
-    vertices: np.ndarray = field(repr=False)
-    faces: np.ndarray = field(repr=False)
-    edges: np.ndarray = field(repr=False)
-    fe: np.ndarray = field(repr=False)
+    vertices: NDArray[np.float64] = field(repr=False)
+    faces: NDArray[np.int64] = field(repr=False)
+    edges: NDArray[np.int64] = field(repr=False)
+    fe: NDArray[np.int64] = field(repr=False)
     sections: HorizontalSections = field(repr=False)
     height: float
-    points: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 3)))
-    tree: object = field(repr=False, default=None)
-    point_index: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0, np.int64))
+    points: NDArray[np.float64] = field(repr=False, default_factory=lambda: np.zeros((0, 3)))
+    tree: cKDTree | None = field(repr=False, default=None)
+    point_index: NDArray[np.int64] = field(repr=False,
+                                           default_factory=lambda: np.zeros(0, np.int64))
 
     @classmethod
-    def build(cls, vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray, height: float,
-              *, spacing: float | None = None, fe: np.ndarray | None = None,
+    def build(cls, vertices: NDArray[np.float64], faces: NDArray[np.int64],
+              edges: NDArray[np.int64], height: float, *, spacing: float | None = None,
+              fe: NDArray[np.int64] | None = None,
               crossings: PlaneCrossings | None = None) -> "BodySurface":
-        """Precompute the face-edge incidence (unless given: ``fe`` from
-        :func:`mesh_edges`) and the horizontal sections (planes :func:`section_spacing`
-        apart, or ``spacing``; or the planes of ``crossings``, the edges' crossings already
-        computed for detection's slices)."""
+        """Precompute the face-edge incidence and the horizontal sections.
+
+        Parameters
+        ----------
+        vertices : (n, 3) float64
+            Internal frame.
+        faces : (m, 3) int64
+            The body's faces.
+        edges : (e, 2) int64
+            Their unique edges.
+        height : float
+            Stature, metres.
+        spacing : float, optional
+            Distance between the horizontal planes; :func:`section_spacing` by default.
+        fe : (m, 3) int64, optional
+            Each face's edges, when already computed (from :func:`mesh_edges`).
+        crossings : PlaneCrossings, optional
+            The edges' crossings already computed for detection's slices; their planes are
+            used.
+
+        Returns
+        -------
+        BodySurface
+            The surface with its sections and a k-d tree over the vertices the faces use.
+        """
         fe = face_edges(faces, edges) if fe is None else np.asarray(fe, dtype=np.int64)
         sp_ = spacing if spacing is not None else section_spacing(height)
         hs = horizontal_sections(vertices, faces, edges, fe, spacing=sp_, crossings=crossings)
-        from scipy.spatial import cKDTree
         used = np.zeros(len(vertices), dtype=bool)
         used[np.asarray(faces).ravel()] = True
         index = np.flatnonzero(used)
@@ -350,19 +546,54 @@ class BodySurface:
                    height=float(height), points=pts, tree=cKDTree(pts),
                    point_index=readonly(index))
 
-    def points_near(self, point: np.ndarray, radius: float) -> np.ndarray:
-        """(j, 3) float64 the body's vertices within ``radius`` of ``point``."""
+    def points_near(self, point: ArrayLike, radius: float) -> NDArray[np.float64]:
+        """The body's vertices within a distance of a point.
+
+        Parameters
+        ----------
+        point : (3,) float64
+            The centre of the ball.
+        radius : float
+            Its radius, metres.
+
+        Returns
+        -------
+        (j, 3) float64
+            The body's vertices within ``radius`` of ``point``.
+        """
         return self.points[self.tree.query_ball_point(np.asarray(point, float), radius)]
 
-    def horizontal(self, y: float, near: np.ndarray, *, max_radius: float,
+    def horizontal(self, y: float, near: ArrayLike, *, max_radius: float,
                    side: tuple[float, float] | None = None,
                    xband: tuple[float, float] | None = None, around: bool = False) -> Section:
-        """See :meth:`HorizontalSections.section`."""
+        """A horizontal cross-section of the body (:meth:`HorizontalSections.section`).
+
+        Parameters
+        ----------
+        y, near, max_radius, side, xband, around
+            As for :meth:`HorizontalSections.section`.
+
+        Returns
+        -------
+        Section
+            The part's section, or :data:`EMPTY_SECTION`.
+        """
         return self.sections.section(y, near, max_radius=max_radius, side=side, xband=xband,
                                      around=around)
 
-    def across(self, origin: np.ndarray, normal: np.ndarray, near: np.ndarray, *,
+    def across(self, origin: ArrayLike, normal: ArrayLike, near: ArrayLike, *,
                max_radius: float) -> Section:
-        """See :func:`plane_section`."""
+        """A cross-section of the body by any plane (:func:`plane_section`).
+
+        Parameters
+        ----------
+        origin, normal, near, max_radius
+            As for :func:`plane_section`.
+
+        Returns
+        -------
+        Section
+            The part's section, or :data:`EMPTY_SECTION`.
+        """
         return plane_section(self.vertices, self.faces, self.edges, self.fe, origin, normal,
                              near, max_radius=max_radius)
