@@ -10,6 +10,7 @@ from typing import Callable
 
 import numpy as np
 import scipy.sparse as sp
+from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
@@ -17,6 +18,11 @@ from scipy.spatial import cKDTree
 from scanrig.errors import ScanError
 from scanrig.frame import UNIT_METRES, Frame
 from scanrig.rig import readonly
+
+__all__ = ["MIN_HEIGHT_M", "MAX_HEIGHT_M", "NormalizedScan", "mesh_components", "detect_up",
+           "detect_units", "detect_forward", "PIECE_GAP", "ARM_SIDE_RATIO", "HEAD_COLUMN",
+           "BAND_GAP", "RAISED_ARM_REACH", "PIECE_MIN_SHARE", "body_pieces", "check_body",
+           "normalize_scan"]
 
 #: plausible standing heights of a person, metres
 MIN_HEIGHT_M, MAX_HEIGHT_M = 0.5, 2.6
@@ -27,19 +33,30 @@ _AXES = "xyz"
 class NormalizedScan:
     """A scan in the internal frame.
 
-    frame     : Frame                source -> internal
-    vertices  : (n, 3) float64       every source vertex, internal frame
-    faces     : (m, 3) int64         the source's faces
-    kept      : (n,) bool            vertices of the body
-    component : (n,) int64           connected-component index per vertex (0 = the largest)
-    height    : float                body height in metres
-    dropped   : dict                 what was dropped: {"floor": n_vertices, "specks": n, ...}
+    The arrays are read-only copies after construction.
+
+    Parameters
+    ----------
+    frame : Frame
+        Source -> internal.
+    vertices : (n, 3) float64
+        Every source vertex, internal frame.
+    faces : (m, 3) int64
+        The source's faces.
+    kept : (n,) bool
+        Vertices of the body.
+    component : (n,) int64
+        Connected-component index per vertex (0 = the largest).
+    height : float
+        Body height in metres.
+    dropped : dict of str to int
+        What was dropped: ``{"floor": n_vertices, "specks": n, ...}``.
     """
     frame: Frame
-    vertices: np.ndarray
-    faces: np.ndarray
-    kept: np.ndarray
-    component: np.ndarray
+    vertices: NDArray[np.float64]
+    faces: NDArray[np.int64]
+    kept: NDArray[np.bool_]
+    component: NDArray[np.int64]
     height: float
     dropped: dict = field(default_factory=dict)
 
@@ -50,11 +67,21 @@ class NormalizedScan:
         object.__setattr__(self, "component", readonly(self.component, np.int64))
 
 
-def mesh_components(n_vertices: int, faces: np.ndarray) -> np.ndarray:
+def mesh_components(n_vertices: int, faces: ArrayLike) -> NDArray[np.int64]:
     """Connected components of a triangle mesh, largest first.
 
-    faces : (m, 3) int64.  Returns (n,) int64 labels; 0 is the component with most vertices.
-    Vertices used by no face get their own components.
+    Parameters
+    ----------
+    n_vertices : int
+        The number of vertices n.
+    faces : (m, 3) int64
+        Triangle vertex indices.
+
+    Returns
+    -------
+    (n,) int64
+        Component labels; 0 is the component with most vertices.  Vertices used by no face
+        get their own components.
     """
     f = np.asarray(faces, dtype=np.int64)
     rows = f.ravel()
@@ -68,7 +95,7 @@ def mesh_components(n_vertices: int, faces: np.ndarray) -> np.ndarray:
     return rank[labels].astype(np.int64)
 
 
-def _axis_spread(points: np.ndarray, axis: int) -> float:
+def _axis_spread(points: NDArray[np.float64], axis: int) -> float:
     """How spread out the surface is along ``axis``: the share of points *outside* the
     central 30 % of the extent.  Along a standing body's up axis it is large (legs, trunk
     and head all along it); along a T-pose's arm span it is small (only the arms)."""
@@ -78,7 +105,7 @@ def _axis_spread(points: np.ndarray, axis: int) -> float:
     return float(np.mean(np.abs(c - mid) > 0.15 * (hi - lo)))
 
 
-def _end_area(points: np.ndarray, axis: int, end: int, frac: float = 0.03) -> float:
+def _end_area(points: NDArray[np.float64], axis: int, end: int, frac: float = 0.03) -> float:
     """Horizontal bounding-box area of the ``frac`` end band of the extent along ``axis``
     (end=+1 the top, -1 the bottom)."""
     c = points[:, axis]
@@ -92,12 +119,24 @@ def _end_area(points: np.ndarray, axis: int, end: int, frac: float = 0.03) -> fl
     return float(ext[0] * ext[1])
 
 
-def detect_up(points: np.ndarray) -> tuple[int, int]:
-    """(axis, sign) of the up direction of a standing person.
+def detect_up(points: NDArray[np.float64]) -> tuple[int, int]:
+    """The up direction of a standing person.
 
-    points : (n, 3) float64 in any units.  Candidates are the axes whose extent is at least
-    60 % of the largest; of those the one with the widest spread of surface along it; the
-    sign puts the smaller end (the head, not the two feet) on top.
+    Candidates are the axes whose extent is at least 60 % of the largest; of those the one
+    with the widest spread of surface along it; the sign puts the smaller end (the head,
+    not the two feet) on top.
+
+    Parameters
+    ----------
+    points : (n, 3) float64
+        The body's points, in any units.
+
+    Returns
+    -------
+    axis : int
+        The up axis, 0, 1 or 2 (x, y, z).
+    sign : int
+        +1 or -1: up is ``sign`` times that axis.
     """
     ext = np.ptp(points, axis=0)
     cand = [a for a in range(3) if ext[a] >= 0.6 * ext.max()]
@@ -107,7 +146,24 @@ def detect_up(points: np.ndarray) -> tuple[int, int]:
 
 
 def detect_units(height: float) -> str:
-    """Units whose conversion makes ``height`` a plausible standing person."""
+    """Units whose conversion makes ``height`` a plausible standing person.
+
+    Parameters
+    ----------
+    height : float
+        The body's height in the scan's units.
+
+    Returns
+    -------
+    str
+        ``"mm"``, ``"cm"`` or ``"m"``: the first that puts the height between MIN_HEIGHT_M
+        and MAX_HEIGHT_M.
+
+    Raises
+    ------
+    ScanError
+        When none does.
+    """
     for units, m in (("mm", 1e-3), ("cm", 1e-2), ("m", 1.0)):
         if MIN_HEIGHT_M <= height * m <= MAX_HEIGHT_M:
             return units
@@ -116,7 +172,7 @@ def detect_units(height: float) -> str:
         f"(expected {MIN_HEIGHT_M}-{MAX_HEIGHT_M} m); pass --units if it is one")
 
 
-def _up_rotation(axis: int, sign: int) -> np.ndarray:
+def _up_rotation(axis: int, sign: int) -> NDArray[np.float64]:
     """A proper rotation taking source ``sign * axis`` to +Y (rows: internal X, Y, Z in
     source axes).  Forward starts as the scanners' convention (-Y for Z up, +Z for Y up);
     the yaw is fixed afterwards from the feet."""
@@ -127,17 +183,33 @@ def _up_rotation(axis: int, sign: int) -> np.ndarray:
     return np.stack([np.cross(up, fwd), up, fwd])
 
 
-def _rot_y(angle: float) -> np.ndarray:
+def _rot_y(angle: float) -> NDArray[np.float64]:
     c, s = np.cos(angle), np.sin(angle)
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
-def detect_forward(points: np.ndarray, height: float) -> np.ndarray:
-    """Unit horizontal (x, 0, z) direction the subject faces, from the feet.
+def detect_forward(points: NDArray[np.float64], height: float) -> NDArray[np.float64]:
+    """The horizontal direction the subject faces, from the feet.
 
-    points : (n, 3) float64 body vertices, Y up, metres, feet near y = min.
     The lateral axis is the principal horizontal direction of the trunk-and-arms part; the
     toes point forward: each foot's front is farther from its shin than its heel is.
+
+    Parameters
+    ----------
+    points : (n, 3) float64
+        Body vertices, Y up, metres, feet near y = min.
+    height : float
+        The body's height, metres.
+
+    Returns
+    -------
+    (3,) float64
+        Unit horizontal (x, 0, z) direction the subject faces.
+
+    Raises
+    ------
+    ScanError
+        When no feet are found at the bottom of the scan.
     """
     y = points[:, 1] - points[:, 1].min()
     upper = points[(y > 0.45 * height) & (y < 0.85 * height)][:, [0, 2]]
@@ -163,14 +235,14 @@ def detect_forward(points: np.ndarray, height: float) -> np.ndarray:
     return np.array([f2[0], 0.0, f2[1]])
 
 
-def _bbox_area(q: np.ndarray) -> float:
+def _bbox_area(q: NDArray[np.float64]) -> float:
     if len(q) < 3:
         return 0.0
     e = np.ptp(q[:, [0, 2]], axis=0)
     return float(e[0] * e[1])
 
 
-def _fused_floor_top(points: np.ndarray, height: float) -> float | None:
+def _fused_floor_top(points: NDArray[np.float64], height: float) -> float | None:
     """Height below which a floor plate joined to the feet lies, or None if there is none.
 
     points : (n, 3) float64 body vertices, Y up, metres.  A plate is a bottom layer whose
@@ -216,15 +288,27 @@ RAISED_ARM_REACH = 0.05
 PIECE_MIN_SHARE = 0.01
 
 
-def body_pieces(vertices: np.ndarray, component: np.ndarray, axis: int) -> np.ndarray:
-    """The components that make up the body: the largest, every sizeable piece whose middle
-    lies within its footprint (above or below it), and every sizeable piece within
-    ``PIECE_GAP`` of the largest's height of those (repeatedly, so an arm beside a trunk
-    counts), except flat plates (a floor).
+def body_pieces(vertices: NDArray[np.float64], component: NDArray[np.int64], axis: int
+                ) -> NDArray[np.int64]:
+    """The components that make up the body.
 
-    vertices : (n, 3) float64 source frame; component : (n,) int64 from
-    :func:`mesh_components` (0 the largest); axis : the up axis.
-    Returns (k,) int64 component indices, 0 first.
+    The largest, every sizeable piece whose middle lies within its footprint (above or
+    below it), and every sizeable piece within ``PIECE_GAP`` of the largest's height of
+    those (repeatedly, so an arm beside a trunk counts), except flat plates (a floor).
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        Source frame.
+    component : (n,) int64
+        Component labels from :func:`mesh_components` (0 the largest).
+    axis : int
+        The up axis (0, 1 or 2).
+
+    Returns
+    -------
+    (k,) int64
+        Component indices, 0 first.
     """
     counts = np.bincount(component)
     order = np.argsort(component, kind="stable")
@@ -262,8 +346,9 @@ def body_pieces(vertices: np.ndarray, component: np.ndarray, axis: int) -> np.nd
     return np.array(chosen, dtype=np.int64)
 
 
-def _central_widths(vertices: np.ndarray, faces: np.ndarray, top: float, mid: float,
-                    gap: float, *, bins: int = 100, first: int = 70) -> np.ndarray:
+def _central_widths(vertices: NDArray[np.float64], faces: NDArray[np.int64], top: float,
+                    mid: float, gap: float, *, bins: int = 100, first: int = 70
+                    ) -> NDArray[np.float64]:
     """(bins,) float64 left-right extent of the piece of the body's cross-section that holds
     the midline, at the middle of each height band from ``first`` up: the points where the
     mesh's edges cross that height, split where their x values leave a gap wider than
@@ -307,7 +392,7 @@ def _central_widths(vertices: np.ndarray, faces: np.ndarray, top: float, mid: fl
     return out
 
 
-def _midline_x(points: np.ndarray, height: float) -> float:
+def _midline_x(points: NDArray[np.float64], height: float) -> float:
     """The body's midline x: the middle of what stands on the floor (the feet), which no
     arm's pose moves; the median x of the body when nothing is near the floor."""
     feet = points[points[:, 1] < 0.03 * height, 0]
@@ -315,7 +400,7 @@ def _midline_x(points: np.ndarray, height: float) -> float:
         np.median(points[:, 0]))
 
 
-def _side_reach(points: np.ndarray, mid: float) -> tuple[float, float]:
+def _side_reach(points: NDArray[np.float64], mid: float) -> tuple[float, float]:
     """99th-percentile reach of ``points`` to the left (+x) and right of the midline; 0 for
     a side with no point."""
     d = points[:, 0] - mid
@@ -327,18 +412,27 @@ def _side_reach(points: np.ndarray, mid: float) -> tuple[float, float]:
 def check_body(scan: NormalizedScan) -> None:
     """Refuse what is not one standing person, with one line; accept every body.
 
-    scan : a NormalizedScan.  Raises ScanError when the top of the scan has no head over a
-    narrower neck (a ball, a table, a box), when the bottom does not stand on one or two
-    feet (a table's four legs), or when the body's two sides differ as much as a missing
-    arm makes them (the rig needs both arms).  Detection's failures on a body (arms
-    against the trunk, touching thighs, an arm raised overhead) are never refused here:
-    they become missing landmarks.
+    Detection's failures on a body (arms against the trunk, touching thighs, an arm raised
+    overhead) are never refused here: they become missing landmarks.
 
     The head is looked for at the top of the midline's column, not at the top of the scan:
     a hand raised above the head is the scan's top.  The neck and the head are measured on
     the piece of each cross-section (edge crossings, so a coarse mesh's sparse vertices do
     not break it) that holds the midline, so an arm raised beside the head does not widen
     the neck.
+
+    Parameters
+    ----------
+    scan : NormalizedScan
+        The scan, in the internal frame.
+
+    Raises
+    ------
+    ScanError
+        When the top of the scan has no head over a narrower neck (a ball, a table, a box),
+        when the bottom does not stand on one or two feet (a table's four legs), or when the
+        body's two sides differ as much as a missing arm makes them (the rig needs both
+        arms).
     """
     P = scan.vertices[scan.kept]
     H = scan.height
@@ -394,17 +488,41 @@ def check_body(scan: NormalizedScan) -> None:
                             "other side; scan a person with both arms")
 
 
-def normalize_scan(vertices: np.ndarray, faces: np.ndarray, *, units: str | None = None,
+def normalize_scan(vertices: ArrayLike, faces: ArrayLike, *, units: str | None = None,
                    up: str | None = None,
                    progress: Callable[[float, str], None] | None = None) -> NormalizedScan:
     """Find the body in a raw scan and map it into the internal frame.
 
-    vertices : (n, 3) float64 source coordinates; faces : (m, 3) int64.
-    units    : "mm" | "cm" | "m" or None to detect from the body's height.
-    up       : "x" | "y" | "z" (optionally "-x" ...) or None to detect.
     The body is the largest piece with every piece near it (:func:`body_pieces`); its
-    stature is measured over all of them.  Raises ScanError for what is not one standing
-    person (:func:`check_body`).
+    stature is measured over all of them.  Floor plates and specks are dropped (``kept``
+    is False for them), and the subject is turned to face +Z with its feet on y = 0.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        Source coordinates.
+    faces : (m, 3) int64
+        Triangle vertex indices.
+    units : str, optional
+        ``"mm"``, ``"cm"`` or ``"m"``; None to detect from the body's height.
+    up : str, optional
+        ``"x"``, ``"y"`` or ``"z"`` (optionally ``"-x"`` ...); None to detect.
+    progress : callable, optional
+        Accepted for the pipeline's uniform signature; not called (normalisation is one
+        step).
+
+    Returns
+    -------
+    NormalizedScan
+        Every source vertex in the internal frame, the body's ``kept`` mask, its height and
+        what was dropped.
+
+    Raises
+    ------
+    ScanError
+        For what is not one standing person: a largest piece under 500 vertices, a bad
+        ``up`` or ``units``, a height outside MIN_HEIGHT_M-MAX_HEIGHT_M, two bodies side
+        by side, or what :func:`check_body` refuses.
     """
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
