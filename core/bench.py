@@ -9,11 +9,23 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from scanrig.errors import ScanFileNotFound
 from scanrig.skeleton_def import JOINT_NAMES
+
+if TYPE_CHECKING:                       # the pipeline is imported when a bench runs
+    from scanrig.rig import Rig
+    from scanrig.rigging.pipeline import ScanModel
+
+__all__ = ["EVAL_JOINTS", "MANUAL_CHECK", "SAMPLE_NAME", "SHARED_WALK", "BUNDLED_WALK",
+           "repo_root", "resource_dirs", "shared_dir", "bench_scans", "walk_motion",
+           "truth_of", "time_process", "joint_errors", "stage_times", "edit_latency",
+           "TRUNK_JOINTS", "operator_accuracy", "manual_accuracy", "paper_snap_errors",
+           "LIMB_REGIONS", "walk_volume_change", "make_large_scan", "gui_figures",
+           "run_bench"]
 
 #: the joints the accuracy goals are stated for
 EVAL_JOINTS: tuple[str, ...] = tuple(
@@ -33,16 +45,28 @@ BUNDLED_WALK = Path("motion") / "cmu_131_01_walk_clip.bvh"
 
 
 def repo_root() -> Path | None:
-    """The source checkout this module runs from (an editable install), or None when it
-    runs from an installed copy (site-packages)."""
+    """The source checkout this module runs from.
+
+    Returns
+    -------
+    Path or None
+        The checkout (an editable install), or None when it runs from an installed copy
+        (site-packages).
+    """
     root = Path(__file__).resolve().parent.parent
     return root if (root / "pyproject.toml").is_file() and (root / "core").is_dir() else None
 
 
 def resource_dirs() -> list[Path]:
-    """Where the bundled resources can be: the checkout's ``resources/``, the data files a
-    wheel installs (``sys.prefix/share/scanrig/resources``), the current folder's
-    ``resources/``; only the folders that exist, in that order."""
+    """Where the bundled resources can be.
+
+    Returns
+    -------
+    list of Path
+        The checkout's ``resources/``, the data files a wheel installs
+        (``sys.prefix/share/scanrig/resources``), the current folder's ``resources/``; only
+        the folders that exist, in that order.
+    """
     root = repo_root()
     dirs = ([root / "resources"] if root else []) + [
         Path(sys.prefix) / "share" / "scanrig" / "resources", Path.cwd() / "resources"]
@@ -50,8 +74,14 @@ def resource_dirs() -> list[Path]:
 
 
 def shared_dir() -> Path | None:
-    """The ``shared`` folder of reference scans and motion: ``$SCANRIG_SHARED`` when set,
-    else ``../shared`` beside the current folder, else beside the checkout; None if none."""
+    """The ``shared`` folder of reference scans and motion.
+
+    Returns
+    -------
+    Path or None
+        ``$SCANRIG_SHARED`` when set, else ``../shared`` beside the current folder, else
+        beside the checkout (the first of them holding ``scans/``); None if none.
+    """
     env = os.environ.get("SCANRIG_SHARED")
     root = repo_root()
     dirs = ([Path(env)] if env else []) + [Path.cwd().parent / "shared"] + (
@@ -60,9 +90,18 @@ def shared_dir() -> Path | None:
 
 
 def bench_scans() -> list[Path]:
-    """The bundled sample and, when present, the shared reference scans (``scans/*.ply``).
+    """The scans the benchmark rigs.
 
-    Raises ScanFileNotFound when not even the sample is found.
+    Returns
+    -------
+    list of Path
+        The bundled sample and, when present, the shared reference scans
+        (``scans/*.ply``, sorted).
+
+    Raises
+    ------
+    ScanFileNotFound
+        When not even the sample is found.
     """
     found = [d / SAMPLE_NAME for d in resource_dirs() if (d / SAMPLE_NAME).is_file()]
     if not found:
@@ -75,7 +114,13 @@ def bench_scans() -> list[Path]:
 
 
 def walk_motion() -> Path | None:
-    """The walk for the volume check: the shared CMU walk, else the bundled clip."""
+    """The walk for the volume check.
+
+    Returns
+    -------
+    Path or None
+        The shared CMU walk, else the bundled clip; None when neither is found.
+    """
     shared = shared_dir()
     candidates = ([shared / SHARED_WALK] if shared else []) + [
         d / BUNDLED_WALK for d in resource_dirs()]
@@ -83,6 +128,19 @@ def walk_motion() -> Path | None:
 
 
 def truth_of(scan: Path) -> dict | None:
+    """The ground truth beside a reference scan.
+
+    Parameters
+    ----------
+    scan : Path
+        A scan file, ``NAME.ply``.
+
+    Returns
+    -------
+    dict or None
+        The parsed ``NAME.truth.json`` beside it (``units``, ``joints``, ...), or None
+        when there is none.
+    """
     t = scan.with_name(scan.stem + ".truth.json")
     return json.loads(t.read_text()) if t.exists() else None
 
@@ -101,10 +159,25 @@ sys.exit(rc)
 
 
 def time_process(cli_args: list[str]) -> tuple[float, float, int]:
-    """Run ``scanrig CLI_ARGS`` as a new process; (wall seconds, peak RSS MB, exit status).
+    """Run ``scanrig CLI_ARGS`` as a new process and measure it.
 
     The peak is the process's own high-water mark (VmHWM), which, unlike the rusage of a
-    child, does not count the pages of the forking parent."""
+    child, does not count the pages of the forking parent.
+
+    Parameters
+    ----------
+    cli_args : list of str
+        The command line after ``scanrig``.
+
+    Returns
+    -------
+    wall : float
+        Wall seconds.
+    peak : float
+        Peak RSS, MB (NaN when it could not be read).
+    status : int
+        The exit status.
+    """
     with tempfile.NamedTemporaryFile(suffix=".hwm", delete=False) as fh:
         hwm = fh.name
     try:
@@ -119,8 +192,23 @@ def time_process(cli_args: list[str]) -> tuple[float, float, int]:
     return wall, peak, proc.returncode
 
 
-def joint_errors(rig, truth: dict) -> dict[str, float]:
-    """Joint -> distance (mm) to the reference, measured in the scan's own frame."""
+def joint_errors(rig: Rig, truth: dict) -> dict[str, float]:
+    """Each joint's distance to the reference joint.
+
+    Parameters
+    ----------
+    rig : Rig
+        The rig to measure.
+    truth : dict
+        A reference scan's truth (:func:`truth_of`): ``units`` and ``joints`` (name ->
+        position in the scan's own frame).
+
+    Returns
+    -------
+    dict of str to float
+        Joint -> distance (mm) to the reference, measured in the scan's own frame, for the
+        joints the truth has.
+    """
     scale_mm = {"mm": 1.0, "cm": 10.0, "m": 1000.0}[truth["units"]]
     out = {}
     for i, n in enumerate(JOINT_NAMES):
@@ -130,9 +218,24 @@ def joint_errors(rig, truth: dict) -> dict[str, float]:
     return out
 
 
-def stage_times(scan: Path) -> tuple[dict, object, object]:
-    """In-process stage timings of one scan; returns (timings, model, rig), the rig None
-    when detection left landmarks missing."""
+def stage_times(scan: Path) -> tuple[dict[str, float], ScanModel, Rig | None]:
+    """In-process stage timings of one scan.
+
+    Parameters
+    ----------
+    scan : Path
+        The scan file.
+
+    Returns
+    -------
+    timings : dict of str to float
+        Stage -> wall seconds (load, the scan model's stages, joints+regions+weights,
+        encode outputs).
+    model : ScanModel
+        The scan's precompute.
+    rig : Rig or None
+        The automatic rig; None when detection left landmarks missing.
+    """
     from scanrig.io.mesh import file_sha256, load_mesh
     from scanrig.io.rigfile import rig_to_dict, skin_bytes
     from scanrig.rigging.pipeline import build_scan_model, landmarks_from_model, make_rig, solve_rig
@@ -156,7 +259,29 @@ def stage_times(scan: Path) -> tuple[dict, object, object]:
 
 
 def edit_latency(scan: Path, n: int = 12, seed: int = 0) -> dict:
-    """p50/p95 milliseconds of ``n`` random moves of every landmark through the session."""
+    """p50/p95 milliseconds of random moves of every landmark through the session.
+
+    Each move is a random offset from the landmark's position (normal, 2 cm standard
+    deviation per axis); after each, the rig is read (the weights the edit left for later,
+    and the QA), timed apart.
+
+    Parameters
+    ----------
+    scan : Path
+        The scan file to open in a :class:`~scanrig.session.RigSession`.
+    n : int
+        Moves per landmark.
+    seed : int
+        The random generator's seed.
+
+    Returns
+    -------
+    dict
+        ``scan``, ``n``, ``per_landmark`` (name -> ``p50_ms``, ``p95_ms``), ``p50_ms`` over
+        all moves, ``p95_ms`` and ``worst`` (the landmark with the highest p95),
+        ``rig_after_edit_p50_ms`` / ``_p95_ms``; NaNs and ``n`` 0 when detection left the
+        rig incomplete.
+    """
     from scanrig.session import RigSession
     from scanrig.skeleton_def import LANDMARK_NAMES
     s = RigSession.open(scan)
@@ -192,9 +317,23 @@ def edit_latency(scan: Path, n: int = 12, seed: int = 0) -> dict:
 TRUNK_JOINTS: tuple[str, ...] = ("lowertrunk", "uppertrunk", "left_shoulder", "right_shoulder")
 
 
-def operator_accuracy(model, scan: Path, truth: dict) -> dict[str, float] | None:
-    """Joint error (mm) of every joint when all 23 landmarks are given where an operator
-    clicks them (``../shared/tools/make_landmarks.py``); None when that tool is absent."""
+def operator_accuracy(model: ScanModel, scan: Path, truth: dict) -> dict[str, float] | None:
+    """Joint error when all 23 landmarks are given where an operator clicks them.
+
+    Parameters
+    ----------
+    model : ScanModel
+        The scan's precompute.
+    scan : Path
+        The scan file (passed to ``../shared/tools/make_landmarks.py``).
+    truth : dict
+        The scan's truth (:func:`truth_of`).
+
+    Returns
+    -------
+    dict of str to float or None
+        Joint -> error (mm) of every joint; None when that tool is absent or fails.
+    """
     from scanrig.rigging.pipeline import landmarks_from_model, make_rig, solve_rig
     shared = shared_dir()
     tool = shared / "tools" / "make_landmarks.py" if shared else None
@@ -212,10 +351,25 @@ def operator_accuracy(model, scan: Path, truth: dict) -> dict[str, float] | None
     return joint_errors(make_rig(model, state, qa=False), truth)
 
 
-def manual_accuracy(model, truth: dict) -> dict[str, float]:
-    """Joint error (mm) when elbows, wrists, knees and ankles are given by hand, as an
-    operator clicks them: on the surface next to the reference joint, where a ray from the
-    joint square to the limb (forwards for knees, outwards for the others) leaves the body."""
+def manual_accuracy(model: ScanModel, truth: dict) -> dict[str, float]:
+    """Joint error when elbows, wrists, knees and ankles are given by hand.
+
+    Each is placed as an operator clicks it: on the surface next to the reference joint,
+    where a ray from the joint square to the limb (forwards for knees, outwards for the
+    others) leaves the body.
+
+    Parameters
+    ----------
+    model : ScanModel
+        The scan's precompute.
+    truth : dict
+        The scan's truth (:func:`truth_of`).
+
+    Returns
+    -------
+    dict of str to float
+        Joint (the values of MANUAL_CHECK) -> error, mm.
+    """
     from scanrig.rigging.pipeline import landmarks_from_model, make_rig, ray_surface_hit, solve_rig
     from scanrig.skeleton_def import JOINT_PARENT
     f = model.frame
@@ -237,12 +391,29 @@ def manual_accuracy(model, truth: dict) -> dict[str, float]:
     return {MANUAL_CHECK[k]: errs[MANUAL_CHECK[k]] for k in MANUAL_CHECK}
 
 
-def paper_snap_errors(model, rig, truth: dict) -> dict[str, float]:
-    """Error (mm) of the ball joints had they been placed by the paper's rule, the medial-axis
-    point nearest their landmark: the shoulder from the acromion on the upper arm's axis (its
-    cross-section centres between the elbow and the armpit), the hip from the hip landmark on
-    the thigh's axis (between the knee and the crotch).  The baseline the cap and crotch
-    placement is measured against."""
+def paper_snap_errors(model: ScanModel, rig: Rig, truth: dict) -> dict[str, float]:
+    """Error of the ball joints had they been placed by the paper's rule.
+
+    The paper's rule is the medial-axis point nearest the joint's landmark: the shoulder
+    from the acromion on the upper arm's axis (its cross-section centres between the elbow
+    and the armpit), the hip from the hip landmark on the thigh's axis (between the knee
+    and the crotch).  The baseline the cap and crotch placement is measured against.
+
+    Parameters
+    ----------
+    model : ScanModel
+        The scan's precompute.
+    rig : Rig
+        The rig whose landmarks are used.
+    truth : dict
+        The scan's truth (:func:`truth_of`).
+
+    Returns
+    -------
+    dict of str to float
+        ``{side}_upperarm`` and ``{side}_thigh`` -> error, mm (a joint whose axis has no
+        section is left out).
+    """
     from scanrig.rigging.medial_axis import closest_point_on_polyline
     from scanrig.rigging.skeleton import MAX_DIAMETER, thigh_axis
     f = model.frame
@@ -271,12 +442,29 @@ def paper_snap_errors(model, rig, truth: dict) -> dict[str, float]:
     return out
 
 
-LIMB_REGIONS = tuple(f"{s}_{p}" for s in ("left", "right")
+#: the limb regions whose volume the walk check measures
+LIMB_REGIONS: tuple[str, ...] = tuple(f"{s}_{p}" for s in ("left", "right")
                      for p in ("upperarm", "lowerarm", "thigh", "calf"))
 
 
-def walk_volume_change(rig, motion_path: Path, *, frames: int = 60) -> dict:
-    """Largest relative volume change of each limb region over a walk, LBS and DQS."""
+def walk_volume_change(rig: Rig, motion_path: Path, *, frames: int = 60) -> dict:
+    """Largest relative volume change of each limb region over a walk, LBS and DQS.
+
+    Parameters
+    ----------
+    rig : Rig
+        The rig to pose.
+    motion_path : Path
+        A BVH file, retargeted onto the rig.
+    frames : int
+        At most this many frames, evenly spaced over the clip, are posed.
+
+    Returns
+    -------
+    dict
+        ``lbs`` and ``dqs``: region (LIMB_REGIONS) -> largest absolute relative volume
+        change; ``motion``: the clip's file name.
+    """
     from scanrig.geometry import kept_faces, vertex_normals
     from scanrig.io.bvh import read_bvh
     from scanrig.motion.retarget import retarget
@@ -299,8 +487,25 @@ def walk_volume_change(rig, motion_path: Path, *, frames: int = 60) -> dict:
 
 
 def make_large_scan(path: Path, source: Path, target_triangles: int = 2_000_000) -> int:
-    """Write a scan of about ``target_triangles`` triangles: ``source`` subdivided 1-to-4
-    until it is at least a quarter of the target, then a centroid split of enough faces."""
+    """Write a scan of about ``target_triangles`` triangles.
+
+    ``source`` is subdivided 1-to-4 until it is at least a quarter of the target, then
+    enough faces are split at their centroid.
+
+    Parameters
+    ----------
+    path : Path
+        The PLY file to write.
+    source : Path
+        The scan to subdivide.
+    target_triangles : int
+        The triangle count aimed at.
+
+    Returns
+    -------
+    int
+        The number of triangles written.
+    """
     from scanrig.io.mesh import load_mesh, write_ply
     v, f = load_mesh(source)
     while len(f) * 4 <= target_triangles:
@@ -337,9 +542,21 @@ def _fmt_table(rows: list[list], header: list[str]) -> str:
 
 
 def gui_figures(timeout: float = 900.0) -> dict:
-    """The window's figures (``python -m scanrig_gui.bench_gui --json``, run as its own
-    process so that ``scanrig`` never imports Qt): drag_frame_ms_p50 / _p95, playback_fps...
-    or ``{"error": one line}`` when it cannot run (no GUI extras, no X server or Xvfb)."""
+    """The window's figures, from ``python -m scanrig_gui.bench_gui --json``.
+
+    It runs as its own process so that ``scanrig`` never imports Qt.
+
+    Parameters
+    ----------
+    timeout : float
+        Seconds the GUI benchmark may take.
+
+    Returns
+    -------
+    dict
+        drag_frame_ms_p50 / _p95, playback_fps...; or ``{"error": one line}`` when it
+        cannot run (no GUI extras, no X server or Xvfb) or times out.
+    """
     try:
         proc = subprocess.run([sys.executable, "-m", "scanrig_gui.bench_gui", "--json"],
                               capture_output=True, text=True, timeout=timeout)
@@ -353,6 +570,35 @@ def gui_figures(timeout: float = 900.0) -> dict:
 
 def run_bench(*, json_out: bool = False, quick: bool = False, large: bool = False,
               gui: bool = False) -> int:
+    """Run the benchmark and print its report (``scanrig bench``).
+
+    Every scan of :func:`bench_scans` is rigged as its own process (wall time, peak
+    memory) and in process (stage times, joint accuracy against its truth, the manual and
+    operator landmark checks); then the edit latency, the skinning speed, the walk's limb
+    volumes and, on request, a large scan and the GUI's figures.  Per-scan lines go to
+    stderr as they finish.
+
+    Parameters
+    ----------
+    json_out : bool
+        Print the report as JSON instead of tables.
+    quick : bool
+        The bundled sample only (and the edit latency on it).
+    large : bool
+        Also rig a scan of about 2 million triangles made from the dense reference scan.
+    gui : bool
+        Also measure the window (:func:`gui_figures`).
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+
+    Raises
+    ------
+    ScanFileNotFound
+        When not even the bundled sample is found.
+    """
     scans = bench_scans()
     if quick:
         scans = scans[:1]

@@ -33,7 +33,7 @@ CHECKED = (
     "io.outputs",
     "motion.retarget", "motion.animation",
     "rigging.mapping", "rigging.parts", "rigging.skeleton", "rigging.medial_axis",
-    "rigging.slicing", "rigging.sections", "rigging.normalize",
+    "rigging.slicing", "rigging.sections", "rigging.normalize", "bench",
 )
 
 
