@@ -10,48 +10,70 @@ armpit are found.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
+import scipy.sparse as sp
+from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from scanrig.errors import ScanError
 from scanrig.rigging.slicing import Slices, crossing_components, plane_basis
 
-SIDES = ("left", "right")
+__all__ = ["SIDES", "Track", "LimbTrace", "Segmentation", "find_legs", "NOTCH_DROP",
+           "NOTCH_START", "NOTCH_PLATEAU", "NOTCH_BLEND", "contour_notch", "notch_top",
+           "find_trunk", "find_arm_tips", "trace_limb"]
+
+#: the body's two sides, left (+X) first
+SIDES: tuple[str, ...] = ("left", "right")
 
 
 @dataclass(frozen=True)
 class Track:
     """A chain of slice pieces followed through consecutive planes.
 
-    pieces  : (k,) int64 piece index per plane (-1 where the plane had none: a seam gap)
-    planes  : (k,) int64 plane indices
-    centers : (k, 3) float64 piece centres (bounding-box centre on the plane)
-    extents : (k, 2) float64 in-plane bounding-box sizes
-    counts  : (k,) int64 points per piece
+    Parameters
+    ----------
+    pieces : (k,) int64
+        Piece index per plane (-1 where the plane had none: a seam gap).
+    planes : (k,) int64
+        Plane indices.
+    centers : (k, 3) float64
+        Piece centres (bounding-box centre on the plane).
+    extents : (k, 2) float64
+        In-plane bounding-box sizes.
+    counts : (k,) int64
+        Points per piece.
     """
-    pieces: np.ndarray
-    planes: np.ndarray
-    centers: np.ndarray
-    extents: np.ndarray
-    counts: np.ndarray
+    pieces: NDArray[np.int64]
+    planes: NDArray[np.int64]
+    centers: NDArray[np.float64]
+    extents: NDArray[np.float64]
+    counts: NDArray[np.int64]
 
 
 @dataclass(frozen=True)
 class LimbTrace:
     """A limb traced from its tip with slices across its own axis.
 
-    centers : (k, 3) float64 cross-section centres, tip first
-    normals : (k, 3) float64 slice normals (local axis direction, pointing to the body)
-    sizes   : (k,) float64 cross-section size (mean of the two in-plane extents)
-    points  : list of (j, 3) float64 cross-section points (for landmark searches)
-    merged_at : int   index of the first cross-section that joined the trunk (armpit), or k
+    Parameters
+    ----------
+    centers : (k, 3) float64
+        Cross-section centres, tip first.
+    normals : (k, 3) float64
+        Slice normals (local axis direction, pointing to the body).
+    sizes : (k,) float64
+        Cross-section size (mean of the two in-plane extents).
+    points : list of (j, 3) float64
+        Cross-section points (for landmark searches).
+    merged_at : int
+        Index of the first cross-section that joined the trunk (armpit), or k.
     """
-    centers: np.ndarray
-    normals: np.ndarray
-    sizes: np.ndarray
-    points: list = field(repr=False)
+    centers: NDArray[np.float64]
+    normals: NDArray[np.float64]
+    sizes: NDArray[np.float64]
+    points: list[NDArray[np.float64]] = field(repr=False)
     merged_at: int
 
 
@@ -59,24 +81,36 @@ class LimbTrace:
 class Segmentation:
     """Body parts found by slicing.
 
-    height   : float metres
-    crotch_y, armpit_y (per side) : float heights where the legs / arms join the trunk
-    legs     : side -> Track (floor up to the crotch)
-    trunk    : Track (top of the head down to the crotch)
-    arms     : side -> LimbTrace (fingertip up to the armpit and a little beyond)
-    tpose    : bool  arms were traced across their axis because they are near horizontal
+    Parameters
+    ----------
+    height : float
+        Stature, metres.
+    crotch_y : float
+        Height where the legs join the trunk.
+    armpit_y : dict of str to float
+        Side -> height where that arm joins the trunk.
+    legs : dict of str to Track
+        Side -> the leg, from the floor up to the crotch.
+    trunk : Track
+        The trunk, from the top of the head down to the crotch.
+    arms : dict of str to LimbTrace
+        Side -> the arm, from the fingertip up to the armpit and a little beyond.
+    tpose : bool
+        The arms were traced across their axis because they are near horizontal.
+    slices : Slices
+        The horizontal slices the parts were found in.
     """
     height: float
     crotch_y: float
-    armpit_y: dict
-    legs: dict
+    armpit_y: dict[str, float]
+    legs: dict[str, Track]
     trunk: Track
-    arms: dict
+    arms: dict[str, LimbTrace]
     tpose: bool
     slices: Slices = field(repr=False)
 
 
-def _track(s: Slices, start_plane: int, start_center: np.ndarray, step: int, stop_plane: int,
+def _track(s: Slices, start_plane: int, start_center: NDArray[np.float64], step: int, stop_plane: int,
            radius: float, *, max_gap: int = 4, exclude=None, steady: bool = False) -> Track:
     """Follow the piece nearest to the running centre from ``start_plane`` towards
     ``stop_plane`` (inclusive), stepping ``step`` (+1 up, -1 down).  Planes with no piece
@@ -133,20 +167,38 @@ def _track(s: Slices, start_plane: int, start_center: np.ndarray, step: int, sto
                  extents=s.piece_extent[p], counts=s.piece_count[p])
 
 
-def _pieces_by_plane(s: Slices) -> dict[int, np.ndarray]:
+def _pieces_by_plane(s: Slices) -> dict[int, NDArray[np.int64]]:
     order = np.argsort(s.piece_plane, kind="stable")
     planes, starts = np.unique(s.piece_plane[order], return_index=True)
     ends = np.append(starts[1:], order.size)
     return {int(k): order[a:b] for k, a, b in zip(planes, starts, ends)}
 
 
-def find_legs(s: Slices, height: float) -> tuple[dict, float]:
+def find_legs(s: Slices, height: float) -> tuple[dict[str, Track], float, float]:
     """Track both legs from the floor up to the crotch.
 
-    Returns (side -> Track, crotch height, the notch's contrast there: how much deeper the
-    notch between the thighs is below the crotch than above it, in lobe depths; the
-    crotch's evidence).  Raises ScanError when no plane up to 15 % of the height shows
-    the legs as two pieces.
+    Parameters
+    ----------
+    s : Slices
+        The body's horizontal slices.
+    height : float
+        Stature, metres.
+
+    Returns
+    -------
+    legs : dict of str to Track
+        Side -> the leg's track, floor up.
+    crotch_y : float
+        The crotch's height.
+    contrast : float
+        The notch's contrast there: how much deeper the notch between the thighs is below
+        the crotch than above it, in lobe depths (the crotch's evidence).
+
+    Raises
+    ------
+    ScanError
+        When no plane up to 15 % of the height shows the legs as two pieces, when the two
+        legs never join, or when they join outside 30-65 % of the height.
     """
     by_plane = _pieces_by_plane(s)
     k0 = min(by_plane)
@@ -229,16 +281,27 @@ NOTCH_PLATEAU = 0.03
 NOTCH_BLEND = 0.2
 
 
-def contour_notch(points: np.ndarray, left_x: float, right_x: float) -> float:
-    """Depth of the re-entrant notch of a two-lobed horizontal contour (the paper's
-    criterion: a concave notch between two lobes within one contour).
+def contour_notch(points: NDArray[np.float64], left_x: float, right_x: float) -> float:
+    """Depth of the re-entrant notch of a two-lobed horizontal contour.
 
-    points : (p, 3) float64 contour points of one plane; left_x, right_x : the lobes'
-    centres along x.  The lobes' front (max z) and back (min z) are those of the points
-    within a quarter of the lobe spacing of each centre; the notch is how far the midline's
-    front and back lie inside the lower of the lobes' fronts and the higher of their
-    backs, summed, in units of the lobes' mean depth.  Two separate lobes (nothing on the
-    midline) give +inf; one convex contour gives about 0.
+    The paper's criterion: a concave notch between two lobes within one contour.  The
+    lobes' front (max z) and back (min z) are those of the points within a quarter of the
+    lobe spacing of each centre; the notch is how far the midline's front and back lie
+    inside the lower of the lobes' fronts and the higher of their backs, summed, in units
+    of the lobes' mean depth.
+
+    Parameters
+    ----------
+    points : (p, 3) float64
+        Contour points of one plane.
+    left_x, right_x : float
+        The lobes' centres along x.
+
+    Returns
+    -------
+    float
+        The notch's depth in lobe depths: +inf for two separate lobes (nothing on the
+        midline, or a lobe with no points); about 0 for one convex contour.
     """
     gap = float(left_x - right_x)
     x = points[:, 0]
@@ -259,10 +322,7 @@ def contour_notch(points: np.ndarray, left_x: float, right_x: float) -> float:
 
 def notch_top(s: Slices, start_plane: int, left_x: float, right_x: float, height: float,
               *, decide_a_plateau_up: bool = True) -> tuple[float, float]:
-    """Walk up from ``start_plane`` (where one piece first holds both legs) while the
-    slices' contours keep a notch between the thighs; return (the last plane before the
-    notch drops off, fractional where the two readings below are blended; the notch's
-    contrast: its level below minus above that plane).
+    """Walk up while the slices' contours keep a notch between the thighs.
 
     With a gap between the thighs the notch drops within a few planes of the start; with
     touching thighs the single contour stays two-lobed up to the crotch.
@@ -272,6 +332,27 @@ def notch_top(s: Slices, start_plane: int, left_x: float, right_x: float, height
     reference scans the rule above puts those armpits 40-60 mm lower and the chest with
     them (female_arms_close, female_in_parts_30k), so the change is made for the crotch
     only, whose notch profiles were measured (see NOTCH_BLEND).
+
+    Parameters
+    ----------
+    s : Slices
+        The body's horizontal slices.
+    start_plane : int
+        Where one piece first holds both legs.
+    left_x, right_x : float
+        The two lobes' (thighs') centres along x.
+    height : float
+        Stature, metres.
+    decide_a_plateau_up : bool
+        The rule above (True, the crotch's) or the earlier plane-by-plane rule (False).
+
+    Returns
+    -------
+    plane : float
+        The last plane before the notch drops off, fractional where the two readings below
+        are blended.
+    contrast : float
+        The notch's contrast: its level below minus above that plane.
     """
     order = np.argsort(s.plane, kind="stable")
     planes = s.plane[order]
@@ -325,19 +406,39 @@ def notch_top(s: Slices, start_plane: int, left_x: float, right_x: float, height
             gap_closing[1] + weight * (touching[1] - gap_closing[1]))
 
 
-def _extent3(s: Slices, pieces: np.ndarray) -> np.ndarray:
+def _extent3(s: Slices, pieces: NDArray[np.int64]) -> NDArray[np.float64]:
     """(j, 3) axis-aligned extents of horizontal pieces (y extent 0)."""
     e = np.abs(s.piece_extent[pieces][:, :, None] * s.basis[None]).sum(axis=1)
     return e
 
 
-def find_trunk(s: Slices, height: float, crotch_y: float, legs: dict | None = None) -> Track:
-    """Track the trunk between the crotch and the top of the head; returned top first.
+def find_trunk(s: Slices, height: float, crotch_y: float,
+               legs: dict[str, Track] | None = None) -> Track:
+    """Track the trunk between the crotch and the top of the head.
 
     The walk goes up from the crotch, where the trunk is the one piece holding both legs,
     following the piece nearest the running centre: beside the arms (scanner stance) that is
     the torso, and where horizontal arms join it (a T-pose) the joined piece is still
-    centred on the body.  Gaps (seams, holes) of a few planes are stepped over.
+    centred on the body.  Gaps (seams, holes) of a few planes are stepped over.  Where the
+    walk up loses the trunk before the head, a walk down from the head supplies the part
+    above.
+
+    Parameters
+    ----------
+    s : Slices
+        The body's horizontal slices.
+    height : float
+        Stature, metres.
+    crotch_y : float
+        The crotch's height.
+    legs : dict of str to Track, optional
+        The legs (:func:`find_legs`): the walk starts between their top centres, else on
+        the vertical axis at the crotch.
+
+    Returns
+    -------
+    Track
+        The trunk, top first.
     """
     by_plane = _pieces_by_plane(s)
     top = max(by_plane)
@@ -369,11 +470,33 @@ def find_trunk(s: Slices, height: float, crotch_y: float, legs: dict | None = No
 
 
 def find_arm_tips(s: Slices, trunk: Track, crotch_y: float, height: float,
-                  legs: dict | None = None) -> dict:
-    """Arms hanging down (scanner stance, A-pose): below the armpit the trunk's slice
-    splits off one piece per side.  Returns side -> (armpit plane, Track of the arm going
-    down to the fingertip) for each side where a hanging arm is found: both for scanner
-    stance and A-pose, none for a T-pose, one if an arm is missing or raised."""
+                  legs: dict[str, Track] | None = None) -> dict[str, tuple[int, Track]]:
+    """Find the arms hanging down (scanner stance, A-pose).
+
+    Below the armpit the trunk's slice splits off one piece per side; the first plane, down
+    the trunk, with a piece beside it on a side that then continues down as long as an arm
+    is that side's armpit.
+
+    Parameters
+    ----------
+    s : Slices
+        The body's horizontal slices.
+    trunk : Track
+        The trunk (:func:`find_trunk`).
+    crotch_y : float
+        The crotch's height.
+    height : float
+        Stature, metres.
+    legs : dict of str to Track, optional
+        The legs, whose pieces an arm's track may not take.
+
+    Returns
+    -------
+    dict of str to (int, Track)
+        Side -> (armpit plane, Track of the arm going down to the fingertip) for each side
+        where a hanging arm is found: both for scanner stance and A-pose, none for a
+        T-pose, one if an arm is missing or raised.
+    """
     by_plane = _pieces_by_plane(s)
     kc = int(round((crotch_y - s.origin) / s.spacing))
     out = {}
@@ -414,26 +537,58 @@ def find_arm_tips(s: Slices, trunk: Track, crotch_y: float, height: float,
     return out
 
 
-def trace_limb(vertices: np.ndarray, tree: cKDTree, tip: np.ndarray, direction: np.ndarray, *,
-               step: float, slab: float, reach: float, cell: float | None = 0.012,
-               max_steps: int = 400, merge_ratio: float = 2.2,
-               min_steps_before_merge: int = 8, stop=None,
-               edges: np.ndarray | None = None, vertex_edges=None) -> LimbTrace:
+def trace_limb(vertices: NDArray[np.float64], tree: cKDTree, tip: ArrayLike,
+               direction: ArrayLike, *, step: float, slab: float, reach: float,
+               cell: float | None = 0.012, max_steps: int = 400, merge_ratio: float = 2.2,
+               min_steps_before_merge: int = 8,
+               stop: Callable[[NDArray[np.float64]], bool] | None = None,
+               edges: NDArray[np.int64] | None = None,
+               vertex_edges: sp.csr_matrix | None = None) -> LimbTrace:
     """Trace a limb from its tip with slices across its own, updated, axis.
 
-    vertices : (n, 3) float64; tree : cKDTree over them.
-    tip : (3,) start point; direction : (3,) initial axis direction towards the body.
-    step : distance between slices; slab : half thickness of the vertex slab per slice;
-    reach : radius of the neighbourhood looked at per slice.
-    edges, vertex_edges : (e, 2) int64 mesh edges over ``vertices`` and the (n, e) sparse
-    vertex-edge incidence; with them each cross-section is the exact contour where edges
-    cross the plane (dense, so near-touching pieces stay apart), else the vertices of a slab.
-    Points of a cross-section are one piece when a ``cell`` grid joins them or (with
-    ``edges``) when their edges share a vertex, so a coarse mesh's section stays whole;
-    ``cell=None`` (with edges) groups by connectivity alone.
     The trace stops when the cross-section grows to ``merge_ratio`` times the running
     median size (it has reached the trunk: the armpit), when ``stop(center)`` is true (the
     centre is kept), or when it finds nothing.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        The mesh's vertices, internal frame.
+    tree : cKDTree
+        A k-d tree over ``vertices``.
+    tip : (3,) float64
+        The start point.
+    direction : (3,) float64
+        Initial axis direction towards the body.
+    step : float
+        Distance between slices.
+    slab : float
+        Half thickness of the vertex slab per slice.
+    reach : float
+        Radius of the neighbourhood looked at per slice.
+    cell : float or None
+        Points of a cross-section are one piece when a ``cell`` grid joins them or (with
+        ``edges``) when their edges share a vertex, so a coarse mesh's section stays whole;
+        ``cell=None`` (with edges) groups by connectivity alone.
+    max_steps : int
+        The most slices taken.
+    merge_ratio : float
+        The growth of the cross-section over its running median size that ends the trace.
+    min_steps_before_merge : int
+        Slices taken before the growth test applies.
+    stop : callable, optional
+        ``stop(center)`` true ends the trace (the centre is kept).
+    edges : (e, 2) int64, optional
+        Mesh edges over ``vertices``; with ``vertex_edges``, each cross-section is the exact
+        contour where edges cross the plane (dense, so near-touching pieces stay apart),
+        else the vertices of a slab.
+    vertex_edges : (n, e) sparse, optional
+        The vertex-edge incidence of ``edges``.
+
+    Returns
+    -------
+    LimbTrace
+        The limb's cross-sections, tip first.
     """
     c = np.asarray(tip, dtype=np.float64)
     d = np.asarray(direction, dtype=np.float64)
