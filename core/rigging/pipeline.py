@@ -11,6 +11,7 @@ from typing import Callable, Mapping
 import fast_simplification
 import numpy as np
 import scipy.sparse as sp
+from numpy.typing import ArrayLike, NDArray
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
@@ -46,7 +47,15 @@ from scanrig.rigging.weights import (
 )
 from scanrig.skeleton_def import JOINT_INDEX, JOINT_NAMES, LANDMARK_NAMES
 
+__all__ = ["Progress", "DEFAULT_TRIANGLES", "SCAN_PRODUCTS", "LANDMARK_PRODUCTS", "BRIDGE_GAP",
+           "report_progress", "ScanModel", "ray_surface_hit", "detect_landmarks",
+           "bridged_adjacency", "build_scan_model", "RigState", "missing_landmarks",
+           "landmarks_from_model", "solve_rig", "refresh_weights", "carry_regions",
+           "compute_skin", "planes_in_order", "make_rig"]
+
+#: an optional ``progress(fraction in [0, 1], text)`` callback
 Progress = Callable[[float, str], None] | None
+#: the simplified mesh's triangle count (regions are grown on it)
 DEFAULT_TRIANGLES = 5000
 
 #: products computed once per scan: they depend on the mesh only, never on detection
@@ -62,6 +71,17 @@ BRIDGE_GAP = 0.02
 
 
 def report_progress(progress: Progress, f: float, text: str) -> None:
+    """Call a progress callback, if there is one.
+
+    Parameters
+    ----------
+    progress : callable or None
+        ``progress(fraction, text)``, or None to report nothing.
+    f : float
+        The fraction done, in [0, 1].
+    text : str
+        What is being done.
+    """
     if progress is not None:
         progress(f, text)
 
@@ -70,49 +90,93 @@ def report_progress(progress: Progress, f: float, text: str) -> None:
 class ScanModel:
     """Everything that depends on the scan alone.
 
-    scan      : NormalizedScan (vertices in the internal frame, kept mask, frame)
-    edges     : (e, 2) int64 unique edges of the body's faces
-    body      : BodySurface (cross-sections the skeleton reads)
-    auto_landmarks : name -> Landmark detection proposed; missing : name -> reason for the
-                rest (detection only proposes: the rig is built from whatever landmarks the
-                session holds)
-    analysis  : BodyAnalysis of the detection, or None where it failed outright
-    simp_vertices : (k, 3) float64, simp_faces : (m, 3) int64 the simplified body
-    adjacency : (k, k) csr vertex adjacency of the simplified body
-    full_to_simp : (n,) int64 nearest simplified vertex of each source vertex (-1: dropped)
+    Built by :func:`build_scan_model`.
+
+    Parameters
+    ----------
+    scan : NormalizedScan
+        Vertices in the internal frame, kept mask, frame.
+    edges : (e, 2) int64
+        Unique edges of the body's faces.
+    body : BodySurface
+        Cross-sections the skeleton reads.
+    auto_landmarks : dict of str to Landmark
+        Name -> Landmark detection proposed (detection only proposes: the rig is built from
+        whatever landmarks the session holds).
+    missing : dict of str to str
+        Name -> reason, for the landmarks detection did not propose.
+    analysis : BodyAnalysis or None
+        The detection's analysis, or None where it failed outright.
+    simp_vertices : (k, 3) float64
+        The simplified body's vertices.
+    simp_faces : (m, 3) int64
+        The simplified body's faces.
+    adjacency : (k, k) scipy.sparse.csr_matrix
+        Vertex adjacency of the simplified body (pieces within BRIDGE_GAP of the stature
+        joined).
+    full_to_simp : (n,) int64
+        Nearest simplified vertex of each source vertex (-1: dropped).
+    vertex_tree : cKDTree
+        A k-d tree over the kept vertices (``scan.vertices[kept_index]``).
+    kept_index : (j,) int64
+        The kept (body) vertices' indices, ascending.
+    vertex_faces : (n, f) scipy.sparse.csr_matrix
+        Vertex-face incidence of ``body_faces``.
+    body_faces : (f, 3) int64
+        The source faces whose three vertices are kept.
+    simp_main : (k,) bool
+        The simplified body's largest connected piece (where region seeds go).
     source_file, sha256 : str
+        The scan file and its SHA-256.
+    timings : dict of str to float
+        Stage -> wall seconds of the precompute.
     """
     scan: NormalizedScan
-    edges: np.ndarray
+    edges: NDArray[np.int64]
     body: BodySurface
-    auto_landmarks: dict
-    missing: dict
+    auto_landmarks: dict[str, Landmark]
+    missing: dict[str, str]
     analysis: BodyAnalysis | None
-    simp_vertices: np.ndarray
-    simp_faces: np.ndarray
+    simp_vertices: NDArray[np.float64]
+    simp_faces: NDArray[np.int64]
     adjacency: sp.csr_matrix = field(repr=False)
-    full_to_simp: np.ndarray = field(repr=False)
+    full_to_simp: NDArray[np.int64] = field(repr=False)
     vertex_tree: cKDTree = field(repr=False)
-    kept_index: np.ndarray = field(repr=False)
+    kept_index: NDArray[np.int64] = field(repr=False)
     vertex_faces: sp.csr_matrix = field(repr=False)
-    body_faces: np.ndarray = field(repr=False)
-    simp_main: np.ndarray = field(repr=False, default=None)
+    body_faces: NDArray[np.int64] = field(repr=False)
+    simp_main: NDArray[np.bool_] | None = field(repr=False, default=None)
     source_file: str = ""
     sha256: str = ""
-    timings: dict = field(default_factory=dict)
+    timings: dict[str, float] = field(default_factory=dict)
 
     @property
     def frame(self) -> Frame:
+        """The source -> internal frame (the normalised scan's)."""
         return self.scan.frame
 
     @cached_property
     def edge_incidence(self) -> EdgeIncidence:
-        """The body's edges and the edges at each scan vertex (what the weights' seam limit
-        works on), built on first use."""
+        """The body's edges and the edges at each scan vertex, built on first use.
+
+        What the weights' seam limit works on.
+        """
         return EdgeIncidence.of_edges(self.edges, len(self.scan.vertices))
 
-    def closest_surface_point(self, point: np.ndarray) -> np.ndarray:
-        """(3,) exact closest point on the body's triangles to ``point`` (internal)."""
+    def closest_surface_point(self, point: ArrayLike) -> NDArray[np.float64]:
+        """The exact closest point on the body's triangles to a point.
+
+        Parameters
+        ----------
+        point : (3,) float64
+            Internal frame.
+
+        Returns
+        -------
+        (3,) float64
+            The closest point of the triangles around the point's eight nearest kept
+            vertices (that vertex itself where it has no faces).
+        """
         x = np.asarray(point, dtype=np.float64)
         _, vi = self.vertex_tree.query(x, k=min(8, len(self.kept_index)))
         verts = self.kept_index[np.atleast_1d(vi)]
@@ -125,21 +189,55 @@ class ScanModel:
         return q[int(np.argmin(d))]
 
 
-def ray_surface_hit(model: "ScanModel", origin: np.ndarray, direction: np.ndarray
-                    ) -> np.ndarray | None:
-    """First point where the ray ``origin + t * direction`` (t > 0) meets the body."""
+def ray_surface_hit(model: "ScanModel", origin: ArrayLike, direction: ArrayLike
+                    ) -> NDArray[np.float64] | None:
+    """First point where the ray ``origin + t * direction`` (t > 0) meets the body.
+
+    Parameters
+    ----------
+    model : ScanModel
+        The scan; its body faces are hit.
+    origin : (3,) float64
+        The ray's start, internal frame.
+    direction : (3,) float64
+        The ray's direction.
+
+    Returns
+    -------
+    (3,) float64 or None
+        The first hit, or None where the ray misses the body.
+    """
     return ray_triangles_hit(model.scan.vertices[model.body_faces], origin, direction)
 
 
-def detect_landmarks(scan: NormalizedScan, edges: np.ndarray, *, progress: Progress = None,
-                     crossings: PlaneCrossings | None = None
-                     ) -> tuple[BodyAnalysis | None, dict, dict]:
+def detect_landmarks(scan: NormalizedScan, edges: NDArray[np.int64], *,
+                     progress: Progress = None, crossings: PlaneCrossings | None = None
+                     ) -> tuple[BodyAnalysis | None, dict[str, Landmark], dict[str, str]]:
     """Run detection and split what it proposes from what it could not place.
 
-    Returns (analysis or None, name -> Landmark found, name -> reason for the rest).  A body
-    whose features detection cannot find is not an error: its landmarks are missing, and the
-    operator or a landmark file places them.  crossings : the edges' crossings with the
-    horizontal planes, when already computed (see :func:`build_scan_model`).
+    A body whose features detection cannot find is not an error: its landmarks are missing,
+    and the operator or a landmark file places them.
+
+    Parameters
+    ----------
+    scan : NormalizedScan
+        The scan in the internal frame.
+    edges : (e, 2) int64
+        Unique edges of the body's faces.
+    progress : callable, optional
+        Accepted for the stages' uniform signature; not called.
+    crossings : PlaneCrossings, optional
+        The edges' crossings with the horizontal planes, when already computed (see
+        :func:`build_scan_model`).
+
+    Returns
+    -------
+    analysis : BodyAnalysis or None
+        Detection's analysis; None where it raised a LandmarkError.
+    found : dict of str to Landmark
+        Name -> Landmark found.
+    missing : dict of str to str
+        Name -> reason, for the rest of LANDMARK_NAMES.
     """
     try:
         analysis = analyse_body(scan.vertices, edges, scan.kept, scan.height,
@@ -156,9 +254,26 @@ def detect_landmarks(scan: NormalizedScan, edges: np.ndarray, *, progress: Progr
     return analysis, found, missing
 
 
-def bridged_adjacency(vertices: np.ndarray, faces: np.ndarray, gap: float) -> sp.csr_matrix:
-    """(k, k) vertex adjacency of a mesh, with its separate pieces joined where they come
-    within ``gap`` of each other (a scan delivered as several part meshes is one body)."""
+def bridged_adjacency(vertices: NDArray[np.float64], faces: NDArray[np.int64], gap: float
+                      ) -> sp.csr_matrix:
+    """The vertex adjacency of a mesh, with its separate pieces joined where they come close.
+
+    A scan delivered as several part meshes is one body.
+
+    Parameters
+    ----------
+    vertices : (k, 3) float64
+        The mesh's vertices.
+    faces : (m, 3) int64
+        Its faces.
+    gap : float
+        Vertices of different pieces within this distance are joined.
+
+    Returns
+    -------
+    (k, k) scipy.sparse.csr_matrix
+        The adjacency along the faces' edges, plus the joins.
+    """
     adjacency = vertex_adjacency(len(vertices), faces)
     n_comp, comp = connected_components(adjacency, directed=False)
     if n_comp < 2:
@@ -174,16 +289,42 @@ def bridged_adjacency(vertices: np.ndarray, faces: np.ndarray, gap: float) -> sp
     return (adjacency + bridge).tocsr()
 
 
-def build_scan_model(vertices: np.ndarray, faces: np.ndarray, *, units: str | None = None,
+def build_scan_model(vertices: ArrayLike, faces: ArrayLike, *, units: str | None = None,
                      up: str | None = None, target_triangles: int = DEFAULT_TRIANGLES,
                      source_file: str = "", sha256: str = "",
                      progress: Progress = None) -> ScanModel:
-    """The once-per-scan precompute: normalise, cross-sections, simplification and adjacency
-    (all from the mesh alone), and the landmarks detection proposes.
+    """The once-per-scan precompute.
 
-    vertices : (n, 3) float64 source frame; faces : (m, 3) int64.
-    Raises ScanError for a mesh that is not one body; never for a body whose landmarks
-    detection cannot find (see ``ScanModel.missing``).
+    Normalise, cross-sections, simplification and adjacency (all from the mesh alone), and
+    the landmarks detection proposes.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        Source frame.
+    faces : (m, 3) int64
+        Triangle vertex indices.
+    units : str, optional
+        The scan's units (``"mm"``, ``"cm"``, ``"m"``); detected by default.
+    up : str, optional
+        The scan's up axis (``"x"``, ``"-z"``, ...); detected by default.
+    target_triangles : int
+        The simplified mesh's triangle count (a body under 1.2 times it is not simplified).
+    source_file, sha256 : str
+        Recorded in the model (and the rig) as where the scan came from.
+    progress : callable, optional
+        ``progress(fraction in [0, 1], text)``.
+
+    Returns
+    -------
+    ScanModel
+        Everything that depends on the scan alone.
+
+    Raises
+    ------
+    ScanError
+        For a mesh that is not one body (also a body of fewer than 100 triangles); never
+        for a body whose landmarks detection cannot find (see ``ScanModel.missing``).
     """
     t = {}
     t0 = time.perf_counter()
@@ -283,14 +424,43 @@ class RigState:
 
 
 def missing_landmarks(landmarks: Mapping[str, Landmark]) -> tuple[str, ...]:
-    """The landmarks a full rig needs that ``landmarks`` lacks, in LANDMARK_NAMES order."""
+    """The landmarks a full rig needs that a set lacks.
+
+    Parameters
+    ----------
+    landmarks : mapping of str to Landmark
+        The landmarks held.
+
+    Returns
+    -------
+    tuple of str
+        The names of LANDMARK_NAMES not in ``landmarks``, in that order.
+    """
     return tuple(n for n in LANDMARK_NAMES if n not in landmarks)
 
 
-def landmarks_from_model(model: ScanModel, given: Mapping[str, np.ndarray] | None = None
+def landmarks_from_model(model: ScanModel, given: Mapping[str, ArrayLike] | None = None
                          ) -> dict[str, Landmark]:
-    """The automatic landmarks, with ``given`` ones (internal frame) snapped onto the
-    surface and marked manual.  A given landmark overrides the detected one."""
+    """The automatic landmarks, with given ones snapped onto the surface and marked manual.
+
+    Parameters
+    ----------
+    model : ScanModel
+        The scan, with the landmarks detection proposed.
+    given : mapping of str to (3,) float64, optional
+        Landmark positions, internal frame; a given landmark overrides the detected one.
+
+    Returns
+    -------
+    dict of str to Landmark
+        The detected landmarks and the given ones (``"manual"``, confidence 1), each given
+        one at the closest point of the body's surface.
+
+    Raises
+    ------
+    LandmarkError
+        For a given name not in LANDMARK_NAMES, or a position that is not 3 finite numbers.
+    """
     out = dict(model.auto_landmarks)
     for name, pos in (given or {}).items():
         if name not in LANDMARK_NAMES:
@@ -313,8 +483,34 @@ def solve_rig(model: ScanModel, landmarks: Mapping[str, Landmark], *,
     use those landmarks are re-snapped, only their planes rebuilt and only the regions those
     planes (or the body parts) bound regrown.  With ``weights=False`` (an edit in a drag)
     the weights of the affected regions are left for :func:`refresh_weights` (the state's
-    ``stale`` regions); the regions themselves are always current.  Returns (state, products
-    recomputed, joints that moved).  Raises LandmarkError naming the landmarks still missing.
+    ``stale`` regions); the regions themselves are always current.
+
+    Parameters
+    ----------
+    model : ScanModel
+        The scan's precompute.
+    landmarks : mapping of str to Landmark
+        Every landmark of LANDMARK_NAMES, internal frame.
+    previous : RigState, optional
+        The state before the edit.
+    changed : frozenset of str, optional
+        The landmarks that moved since ``previous``; with both, the solve is incremental.
+    weights : bool
+        Recompute the affected weights now (False: leave them ``stale``).
+
+    Returns
+    -------
+    state : RigState
+        The new state.
+    recomputed : frozenset of str
+        The products recomputed (names from LANDMARK_PRODUCTS).
+    moved : frozenset of str
+        The joints that moved.
+
+    Raises
+    ------
+    LandmarkError
+        Naming the landmarks still missing.
     """
     lacking = missing_landmarks(landmarks)
     if lacking:
@@ -424,9 +620,22 @@ def refresh_weights(model: ScanModel, state: RigState) -> RigState:
     return replace(state, skin=skin, stale=frozenset(), seams=seams)
 
 
-def carry_regions(model: ScanModel, simp_regions: np.ndarray) -> np.ndarray:
-    """(n,) int16 region of every source vertex from the simplified mesh's labels (-1 for
-    the vertices normalisation dropped)."""
+def carry_regions(model: ScanModel, simp_regions: NDArray[np.int16]) -> NDArray[np.int16]:
+    """The region of every source vertex, from the simplified mesh's labels.
+
+    Parameters
+    ----------
+    model : ScanModel
+        The scan (its ``full_to_simp`` map).
+    simp_regions : (k,) int16
+        Region labels of the simplified mesh's vertices.
+
+    Returns
+    -------
+    (n,) int16
+        The label of each source vertex's nearest simplified vertex; -1 for the vertices
+        normalisation dropped.
+    """
     f2s = model.full_to_simp
     return np.where(f2s >= 0, simp_regions[np.maximum(f2s, 0)], -1).astype(np.int16)
 
@@ -465,13 +674,41 @@ def compute_skin(model: ScanModel, simp_regions: np.ndarray, joints: np.ndarray,
 
 
 def planes_in_order(planes: Mapping[str, object]) -> tuple:
-    """The planes of a state as a tuple, in JOINT_NAMES order (the midline planes last)."""
+    """The planes of a state as a tuple, in JOINT_NAMES order.
+
+    Parameters
+    ----------
+    planes : mapping of str to Plane
+        Joint (or midline) name -> separating plane.
+
+    Returns
+    -------
+    tuple of Plane
+        The planes in JOINT_NAMES order, the names not in it (the midline planes) last, by
+        name.
+    """
     return tuple(planes[k] for k in sorted(planes, key=lambda k: (JOINT_INDEX.get(k, 99), k)))
 
 
 def make_rig(model: ScanModel, state: RigState, *, qa: bool = True) -> Rig:
-    """The Rig value of a model and its current state, with its QA warnings (``qa``); a
-    state with stale weights has them recomputed first (see :func:`refresh_weights`)."""
+    """The Rig value of a model and its current state.
+
+    A state with stale weights has them recomputed first (see :func:`refresh_weights`).
+
+    Parameters
+    ----------
+    model : ScanModel
+        The scan's precompute.
+    state : RigState
+        The landmarks' products.
+    qa : bool
+        Attach the QA warnings (:func:`scanrig.rigging.qa.with_warnings`).
+
+    Returns
+    -------
+    Rig
+        The rig.
+    """
     state = refresh_weights(model, state)
     planes = planes_in_order(state.planes)
     rig = Rig(frame=model.frame, vertices=model.scan.vertices, faces=model.scan.faces,
