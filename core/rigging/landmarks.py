@@ -15,6 +15,7 @@ from typing import Callable
 
 import numpy as np
 import scipy.sparse as sp
+from numpy.typing import ArrayLike, NDArray
 from scipy.ndimage import median_filter
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
@@ -35,13 +36,25 @@ from scanrig.rigging.segmentation import (
     SIDES,
     LimbTrace,
     Segmentation,
+    Track,
     find_arm_tips,
     find_legs,
     find_trunk,
     notch_top,
     trace_limb,
 )
-from scanrig.rigging.slicing import PlaneCrossings, slice_mesh
+from scanrig.rigging.slicing import PlaneCrossings, Slices, slice_mesh
+
+__all__ = ["HIP_ON_LEG", "KNEE_ON_LEG", "KNEE_ON_STATURE", "ANKLE_ON_LEG", "WAIST_ON_TRUNK",
+           "CHEST_ON_TRUNK", "NECK_ABOVE_ARMPIT", "NECK_ON_TRUNK", "HEAD_ON_TRUNK",
+           "SHOULDER_CAP_TOP", "SHOULDER_CAP_SIDE", "ACROMION_PROBE", "FRONT_SOFTNESS",
+           "ABDUCTED_DEG", "HORIZONTAL_DEG", "RAISED_SIDE", "HIP_ABOVE_CROTCH", "HIP_LATERAL",
+           "HIP_POSTERIOR", "NECK_POSTERIOR", "HEAD_POSTERIOR", "ELBOW_POSTERIOR",
+           "WRIST_POSTERIOR", "ANKLE_POSTERIOR", "HANGING_DEG", "PELVIS_UP", "PELVIS_FORWARD",
+           "BodyAnalysis", "ARM_LANDMARKS", "LEG_LANDMARKS", "CROTCH_FALLBACK", "TPOSE_SPAN",
+           "MIRROR_CONFIDENCE", "analyse_body", "SEGMENT_PROPORTIONS", "SYMMETRY_TOLERANCE",
+           "ARM_CONFIDENCE", "GEODESIC_CONFIDENCE", "HAND_LENGTH", "ELBOW_BEND_RANGE",
+           "find_pelvis_contour", "plane_contour", "ray_contour_hit"]
 
 #: heights of the landmarks without a sharp slice cue, as shares of segments measured on
 #: the body itself (scripts/fit_landmark_heights.py: the mean share on the first ten
@@ -105,58 +118,100 @@ PELVIS_FORWARD = 0.0046
 class BodyAnalysis:
     """Everything found from the scan alone (a scan product: computed once per scan).
 
-    height     : float metres
-    crotch_y   : float
-    armpit_y   : side -> float
-    tpose      : bool
-    axes       : MedialAxes
-    landmarks  : name -> Landmark (the automatic positions)
-    joint_offsets : joint -> (3,) float64, for ball joints not on the medial axis
-                 (shoulder and hip): the joint is its landmark plus this offset
-    trunk_depth : (k,) float64 front-to-back size of the trunk's slice at each point of
-                  ``axes.trunk``
-    limb_depth  : part -> (k,) float64 front-to-back size of the limb's cross-section at each
-                  point of that part's medial axis
-    part_points : (p, 3) float64 slice points whose body part is certain
-    part_labels : (p,) int8 their part: index into medial_axis.PARTS
-    missing    : name -> reason, for each landmark detection could not place (the operator
-                 places it); those names are absent from ``landmarks``
+    Parameters
+    ----------
+    height : float
+        Stature, metres.
+    crotch_y : float
+        The crotch's height.
+    armpit_y : dict of str to float
+        Side -> the armpit's height.
+    tpose : bool
+        The arms are stretched sideways (traced across their own axis).
+    axes : MedialAxes
+        The body parts' medial axes (empty for parts not found).
+    landmarks : dict of str to Landmark
+        The automatic positions.
+    joint_offsets : dict of str to (3,) float64
+        Joint -> offset, for ball joints not on the medial axis (shoulder and hip): the
+        joint is its landmark plus this offset.
+    trunk_depth : (k,) float64
+        Front-to-back size of the trunk's slice at each point of ``axes.trunk``.
+    limb_depth : dict of str to (k,) float64
+        Part -> front-to-back size of the limb's cross-section at each point of that part's
+        medial axis.
+    part_points : (p, 3) float64
+        Slice points whose body part is certain.
+    part_labels : (p,) int8
+        Their part: index into medial_axis.PARTS.
+    segmentation : Segmentation or None
+        The slices' segmentation the landmarks were found on.
+    missing : dict of str to str
+        Name -> reason, for each landmark detection could not place (the operator places
+        it); those names are absent from ``landmarks``.
     """
     height: float
     crotch_y: float
-    armpit_y: dict
+    armpit_y: dict[str, float]
     tpose: bool
     axes: MedialAxes
-    landmarks: dict
-    joint_offsets: dict
-    trunk_depth: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
-    limb_depth: dict = field(repr=False, default_factory=dict)
-    part_points: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 3)))
-    part_labels: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0, np.int8))
-    segmentation: Segmentation = field(repr=False, default=None)
-    missing: dict = field(default_factory=dict)
+    landmarks: dict[str, Landmark]
+    joint_offsets: dict[str, NDArray[np.float64]]
+    trunk_depth: NDArray[np.float64] = field(repr=False, default_factory=lambda: np.zeros(0))
+    limb_depth: dict[str, NDArray[np.float64]] = field(repr=False, default_factory=dict)
+    part_points: NDArray[np.float64] = field(repr=False,
+                                             default_factory=lambda: np.zeros((0, 3)))
+    part_labels: NDArray[np.int8] = field(repr=False,
+                                          default_factory=lambda: np.zeros(0, np.int8))
+    segmentation: Segmentation | None = field(repr=False, default=None)
+    missing: dict[str, str] = field(default_factory=dict)
 
     def limb_depth_at(self, part: str, s: float) -> float:
-        """Front-to-back size of a limb at arc length ``s`` along its medial axis."""
+        """Front-to-back size of a limb at an arc length along its medial axis.
+
+        Parameters
+        ----------
+        part : str
+            A limb of medial_axis.PARTS.
+        s : float
+            Arc length from the axis's start (the body end), metres.
+
+        Returns
+        -------
+        float
+            The depth, interpolated linearly (clamped at the ends).
+        """
         ax = self.axes[part]
         cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(ax, axis=0), axis=1))])
         return float(np.interp(s, cum, self.limb_depth[part]))
 
     def trunk_depth_at(self, y: float) -> float:
-        """Front-to-back size of the trunk at height ``y``."""
+        """Front-to-back size of the trunk at a height.
+
+        Parameters
+        ----------
+        y : float
+            The height (internal frame).
+
+        Returns
+        -------
+        float
+            The depth, interpolated linearly along the trunk's axis (clamped at the ends).
+        """
         ys = self.axes.trunk[:, 1]
         order = np.argsort(ys)
         return float(np.interp(y, ys[order], self.trunk_depth[order]))
 
 
-def _surface_extreme(points: np.ndarray, direction: np.ndarray) -> np.ndarray:
+def _surface_extreme(points: NDArray[np.float64], direction: ArrayLike
+                     ) -> NDArray[np.float64]:
     """The point of ``points`` farthest along ``direction``."""
     return points[int(np.argmax(points @ np.asarray(direction, float)))]
 
 
 #: landmarks that each part's detection proposes (missing together when the part is not found)
-ARM_LANDMARKS = ("fingertip", "armpit", "acromion", "elbow", "wrist")
-LEG_LANDMARKS = ("hip", "knee", "ankle")
+ARM_LANDMARKS: tuple[str, ...] = ("fingertip", "armpit", "acromion", "elbow", "wrist")
+LEG_LANDMARKS: tuple[str, ...] = ("hip", "knee", "ankle")
 #: crotch height when the legs cannot be tracked, only to start the trunk's walk (Drillis &
 #: Contini: crotch ~0.47 H); the crotch and leg landmarks are then reported missing
 CROTCH_FALLBACK = 0.47
@@ -168,17 +223,35 @@ MIRROR_CONFIDENCE = 0.3
 _DETECTION_ERRORS = (ScanRigError, ValueError, IndexError)
 
 
-def analyse_body(vertices: np.ndarray, edges: np.ndarray, kept: np.ndarray, height: float, *,
-                 progress: Callable[[float, str], None] | None = None,
+def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
+                 height: float, *, progress: Callable[[float, str], None] | None = None,
                  crossings: PlaneCrossings | None = None) -> BodyAnalysis:
     """Segment the body, build its medial axes and propose every landmark it can find.
 
-    vertices : (n, 3) float64 internal frame; edges : (e, 2) int64 of the body's faces;
-    kept : (n,) bool body vertices; height : metres.
     Never raises for a body: what it cannot find goes into ``missing`` (name -> reason) and
-    the axes of parts not found are empty.  crossings : the edges' crossings with the
-    horizontal planes 5 mm apart (scaled with stature) when already computed (the pipeline
-    shares them with the skeleton's cross-sections), else computed here.
+    the axes of parts not found are empty.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        Internal frame.
+    edges : (e, 2) int64
+        Unique edges of the body's faces.
+    kept : (n,) bool
+        The body's vertices.
+    height : float
+        Stature, metres.
+    progress : callable, optional
+        Accepted for the stages' uniform signature; not called.
+    crossings : PlaneCrossings, optional
+        The edges' crossings with the horizontal planes 5 mm apart (scaled with stature)
+        when already computed (the pipeline shares them with the skeleton's
+        cross-sections), else computed here.
+
+    Returns
+    -------
+    BodyAnalysis
+        The segmentation, medial axes, landmarks found and the reasons for those missing.
     """
     H = float(height)
     sc = H / 1.7
@@ -706,7 +779,7 @@ def _cap(depth: float, height: float) -> float:
     return depth * (height / 1.7) ** 0.3
 
 
-def _snap(tree: cKDTree, pts: np.ndarray, x: np.ndarray) -> np.ndarray:
+def _snap(tree: cKDTree, pts: NDArray[np.float64], x: ArrayLike) -> NDArray[np.float64]:
     _, i = tree.query(x)
     return pts[int(i)].copy()
 
@@ -715,19 +788,39 @@ def _snap(tree: cKDTree, pts: np.ndarray, x: np.ndarray) -> np.ndarray:
 _CONTOUR_BINS = 72
 
 
-def find_pelvis_contour(s, trunk, y: float, arms: dict, middle: np.ndarray, *,
-                        edge_length: float) -> np.ndarray:
-    """(p, 3) points of the pelvis's contour in the slice nearest height ``y``: every piece
-    of that plane (a scan in parts cuts one contour into several), less an arm lying
-    against the hip or a separate arm mesh (the arm traced from the hand says which points
-    are its own: those inside its cross-sections that cross the plane, and the pieces mostly
-    inside them), and less what lies outside the body's contour (a thumb or fingers beside
-    the thigh: pieces most of whose points are hidden, seen from ``middle`` (3,), a point
-    inside the pelvis, behind another piece).
+def find_pelvis_contour(s: Slices, trunk: Track, y: float, arms: dict[str, LimbTrace],
+                        middle: ArrayLike, *, edge_length: float) -> NDArray[np.float64]:
+    """The points of the pelvis's contour in the slice nearest a height.
 
-    arms : side -> LimbTrace; edge_length : the mesh's typical edge length (metres), the
-    most that neighbouring points of one contour lie apart, which is every tolerance here
-    (the mesh's own resolution, not a distance on the body).
+    Every piece of that plane (a scan in parts cuts one contour into several), less an arm
+    lying against the hip or a separate arm mesh (the arm traced from the hand says which
+    points are its own: those inside its cross-sections that cross the plane, and the
+    pieces mostly inside them), and less what lies outside the body's contour (a thumb or
+    fingers beside the thigh: pieces most of whose points are hidden, seen from
+    ``middle``, behind another piece).
+
+    Parameters
+    ----------
+    s : Slices
+        The body's horizontal slices.
+    trunk : Track
+        The trunk's track through them.
+    y : float
+        The height.
+    arms : dict of str to LimbTrace
+        Side -> the arm traced from the hand.
+    middle : (3,) float64
+        A point inside the pelvis.
+    edge_length : float
+        The mesh's typical edge length (metres), the most that neighbouring points of one
+        contour lie apart, which is every tolerance here (the mesh's own resolution, not a
+        distance on the body).
+
+    Returns
+    -------
+    (p, 3) float64
+        The contour's points (the trunk's own piece only, where fewer than 8 points lie in
+        the plane or every point is an arm's).
     """
     i = int(np.argmin(np.abs(trunk.centers[:, 1] - y)))
     k = int(trunk.planes[i])
@@ -767,13 +860,14 @@ def find_pelvis_contour(s, trunk, y: float, arms: dict, middle: np.ndarray, *,
     return pts[keep]
 
 
-def _angle_bin(d: np.ndarray) -> np.ndarray:
+def _angle_bin(d: NDArray[np.float64]) -> NDArray[np.int64]:
     """(p,) int angular bin of each (p, 2) direction."""
     b = ((np.arctan2(d[:, 1], d[:, 0]) + np.pi) / (2 * np.pi) * _CONTOUR_BINS).astype(int)
     return b % _CONTOUR_BINS
 
 
-def _inside_outline(outline: np.ndarray, pts: np.ndarray, grow: float) -> np.ndarray:
+def _inside_outline(outline: NDArray[np.float64], pts: NDArray[np.float64], grow: float
+                    ) -> NDArray[np.bool_]:
     """(p,) bool: which of ``pts`` (p, 2) lie inside the star-shaped outline of the (q, 2)
     points ``outline`` about their mean, grown by ``grow``."""
     c = outline.mean(axis=0)
@@ -783,22 +877,41 @@ def _inside_outline(outline: np.ndarray, pts: np.ndarray, grow: float) -> np.nda
     return np.linalg.norm(pts - c, axis=1) <= rmax[_angle_bin(pts - c)] + grow
 
 
-def _trunk_half_width(s, trunk, y: float, sign: float) -> float:
+def _trunk_half_width(s: Slices, trunk: Track, y: float, sign: float) -> float:
     """Half width of the trunk's slice at height ``y`` on one side of its centre."""
     i = int(np.argmin(np.abs(trunk.centers[:, 1] - y)))
     pts = s.points[s.piece == trunk.pieces[i]]
     return float(np.max(sign * (pts[:, 0] - trunk.centers[i, 0])))
 
 
-def plane_contour(vertices: np.ndarray, edges: np.ndarray, axis: int, value: float, *,
-                  near: np.ndarray | None = None, radius: float = np.inf) -> np.ndarray:
-    """(p, 3) float64 points where the mesh's edges cross the plane ``x[axis] = value``
-    (axis 0: a sagittal-ish plane x = value; 1: a horizontal plane at height value), kept
-    within ``radius`` of ``near`` (3,) when given.
+def plane_contour(vertices: NDArray[np.float64], edges: NDArray[np.int64], axis: int,
+                  value: float, *, near: ArrayLike | None = None,
+                  radius: float = np.inf) -> NDArray[np.float64]:
+    """The points where the mesh's edges cross an axis-aligned plane.
 
-    vertices : (n, 3) float64; edges : (e, 2) int64.  The contour is the surface's own
-    intersection with the plane: unlike the vertices of a band around it, it does not
-    move with the mesh's vertex spacing.
+    The contour is the surface's own intersection with the plane: unlike the vertices of a
+    band around it, it does not move with the mesh's vertex spacing.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        The mesh's vertices.
+    edges : (e, 2) int64
+        Its edges.
+    axis : int
+        The plane is ``x[axis] = value`` (axis 0: a sagittal-ish plane x = value; 1: a
+        horizontal plane at height value).
+    value : float
+        Where the plane lies along ``axis``.
+    near : (3,) float64, optional
+        Keep only the points within ``radius`` of this point.
+    radius : float
+        See ``near``.
+
+    Returns
+    -------
+    (p, 3) float64
+        The crossings (an edge with one end on the plane counts once).
     """
     h = vertices[:, axis]
     ha, hb = h[edges[:, 0]], h[edges[:, 1]]
@@ -815,16 +928,32 @@ def plane_contour(vertices: np.ndarray, edges: np.ndarray, axis: int, value: flo
     return pts
 
 
-def ray_contour_hit(points: np.ndarray, origin: np.ndarray, direction: np.ndarray,
-                    normal: np.ndarray) -> np.ndarray | None:
-    """Where the ray from ``origin`` along ``direction`` (3,) leaves a planar contour.
+def ray_contour_hit(points: ArrayLike, origin: ArrayLike, direction: ArrayLike,
+                    normal: ArrayLike) -> NDArray[np.float64] | None:
+    """Where a ray leaves a planar contour.
 
-    points : (p, 3) float64 contour points on the plane with unit ``normal`` (3,), seen from
-    ``origin`` inside it (a star-shaped contour about it: a limb's or the trunk's section).
     The two points nearest the ray in angle, one on each side of it, are taken as the
     contour's segment the ray crosses; the crossing is interpolated on that segment, so
     the point moves continuously with the surface, not by a vertex spacing at a time.
-    Returns (3,) float64, or None when no point lies within 90 degrees of the ray.
+
+    Parameters
+    ----------
+    points : (p, 3) float64
+        Contour points on the plane, seen from ``origin`` inside it (a star-shaped contour
+        about it: a limb's or the trunk's section).
+    origin : (3,) float64
+        The ray's start.
+    direction : (3,) float64
+        The ray's direction (projected onto the plane).
+    normal : (3,) float64
+        The plane's unit normal.
+
+    Returns
+    -------
+    (3,) float64 or None
+        The crossing (the nearest point in angle where all points lie on one side of the
+        ray); None when no point lies within 90 degrees of the ray, or the direction is
+        along the normal.
     """
     n = np.asarray(normal, float)
     d = np.asarray(direction, float)
