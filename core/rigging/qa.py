@@ -32,10 +32,27 @@ from dataclasses import dataclass, replace
 from typing import Iterable, Mapping
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
 from scanrig.rig import Rig
 from scanrig.skeleton_def import JOINT_INDEX, JOINT_NAMES
+
+__all__ = ["CODES", "JOINT_MARKS", "PAIRED_BONES", "ASYMMETRY_FRACTION",
+           "HAND_ASYMMETRY_FRACTION", "ASYMMETRY_FLOOR", "HEIGHT_BAND", "CROTCH_HEIGHT",
+           "ARMPIT_HEIGHT", "HIP_JOINT_HEIGHT", "KNEE_HEIGHT", "ANKLE_HEIGHT",
+           "SHOULDER_JOINT_HEIGHT", "HEAD_DEPTH", "NECK_DEPTH", "HIP_ABOVE_CROTCH",
+           "SHOULDER_ABOVE_ARMPIT", "SPINE_LATERAL_DEG", "SPINE_SAGITTAL_DEG", "SPINE",
+           "NECK_LENGTH", "TRUNK_LENGTH", "PELVIS_TILT_DEG", "PELVIS_PLAY", "LANDMARK_LEVEL",
+           "LANDMARK_LEVEL_TOLERANCE", "AXIS_JOINTS", "AXIS_OFFSET", "AXIS_PLAY", "AXIS_SLAB",
+           "AXIS_REACH", "INSIDE_WINDING", "SURFACE_SHARE", "SURFACE_BAND", "HEAD_SHARE_MAX",
+           "LIMB_CHAIN_REGIONS", "LIMB_ROOT_REGIONS", "LIMB_CHAIN_NEIGHBOURS",
+           "LIMB_CHAIN_SHARE", "ERROR_PROBABILITY", "CONFIDENCE_COEFFICIENTS",
+           "LANDMARK_JOINT", "EVIDENCE", "BEND_STEP", "BEND_SEARCH", "BEND_MIN_ANGLE",
+           "BEND_REACH", "BEND_VERTICES", "BEND_UNIT", "BEND_CAP", "SEGMENT_SHARE",
+           "QAWarning", "with_warnings", "check_landmarks", "check_rig", "CELL", "SPARSE",
+           "CLUSTER", "winding_numbers", "arm_bends", "landmark_evidence",
+           "error_probabilities", "doubted_landmarks"]
 
 #: every code check_rig and check_landmarks can return
 CODES: tuple[str, ...] = (
@@ -270,7 +287,17 @@ _SEGMENT_OF = {"crotch": "leg", "hip": "leg", "knee": "leg", "ankle": "leg",
 
 @dataclass(frozen=True, slots=True)
 class QAWarning:
-    """One finding: a stable code, a sentence for the operator, the landmarks to check."""
+    """One finding: a stable code, a sentence for the operator, the landmarks to check.
+
+    Parameters
+    ----------
+    code : str
+        One of CODES.
+    message : str
+        The sentence for the operator (also the warning's ``str``).
+    landmarks : tuple of str
+        The landmarks to check.
+    """
     code: str
     message: str
     landmarks: tuple[str, ...] = ()
@@ -279,16 +306,46 @@ class QAWarning:
         return self.message
 
     def to_json(self) -> dict:
+        """The warning as JSON-ready data (how ``rig.json`` stores it).
+
+        Returns
+        -------
+        dict
+            ``{"code": str, "message": str, "landmarks": [str, ...]}``.
+        """
         return {"code": self.code, "message": self.message, "landmarks": list(self.landmarks)}
 
 
 def with_warnings(rig: Rig) -> Rig:
-    """The rig with its QA findings attached (``rig.warnings``)."""
+    """The rig with its QA findings attached.
+
+    Parameters
+    ----------
+    rig : Rig
+        A complete rig.
+
+    Returns
+    -------
+    Rig
+        A copy whose ``warnings`` are :func:`check_rig`'s findings.
+    """
     return replace(rig, warnings=check_rig(rig))
 
 
 def check_landmarks(missing: Mapping[str, str]) -> tuple[QAWarning, ...]:
-    """A warning for an incomplete landmark set; ``missing`` is name -> reason."""
+    """A warning for an incomplete landmark set.
+
+    Parameters
+    ----------
+    missing : mapping of str to str
+        Landmark name -> why it is missing.
+
+    Returns
+    -------
+    tuple of QAWarning
+        One ``missing_landmarks`` warning naming them all (sorted), or () when none is
+        missing.
+    """
     if not missing:
         return ()
     names = tuple(sorted(missing))
@@ -297,13 +354,22 @@ def check_landmarks(missing: Mapping[str, str]) -> tuple[QAWarning, ...]:
 
 
 def check_rig(rig: Rig) -> tuple[QAWarning, ...]:
-    """Every plausibility check on ``rig``: bone symmetry, heights against the stature,
-    a straight spine, joints inside the body, region sizes, limb chains on their limbs,
-    detected landmarks likely misplaced (calibrated confidences).
+    """Every plausibility check on a rig.
 
-    rig : a complete Rig (joints (19, 3), tails (19, 3), landmarks, skin.region (n,))
-    Returns the findings in that order, () for a plausible rig.  The first call on a mesh
-    builds its cached products (tens of ms on 100K triangles); later calls take a few ms.
+    Bone symmetry, heights against the stature, a straight spine, joints inside the body,
+    region sizes, limb chains on their limbs, detected landmarks likely misplaced
+    (calibrated confidences).  The first call on a mesh builds its cached products (tens of
+    ms on 100K triangles); later calls take a few ms.
+
+    Parameters
+    ----------
+    rig : Rig
+        A complete rig (joints (19, 3), tails (19, 3), landmarks, skin.region (n,)).
+
+    Returns
+    -------
+    tuple of QAWarning
+        The findings in that order, () for a plausible rig.
     """
     mesh = _mesh_products(rig)
     out: list[QAWarning] = []
@@ -487,12 +553,24 @@ def _winding_numbers(mesh: _MeshProducts, points: np.ndarray) -> np.ndarray:
     return w
 
 
-def winding_numbers(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray) -> np.ndarray:
+def winding_numbers(vertices: ArrayLike, faces: ArrayLike, points: ArrayLike
+                    ) -> NDArray[np.float64]:
     """Generalised winding number of a triangle surface at each point.
 
-    vertices : (n, 3) float64, faces : (m, 3) int64, points : (p, 3) float64
-    Returns (p,) float64: 1 inside a closed outward-facing surface, 0 outside; a hole lowers
-    it by the share of the view from the point that it leaves open.
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        The surface's vertices.
+    faces : (m, 3) int64
+        Its triangles.
+    points : (p, 3) float64
+        Where to evaluate it.
+
+    Returns
+    -------
+    (p,) float64
+        1 inside a closed outward-facing surface, 0 outside; a hole lowers it by the share
+        of the view from the point that it leaves open.
     """
     V = np.asarray(vertices, dtype=np.float64)
     mesh = _build_mesh_products(V, faces, np.ones(len(V), dtype=bool))
@@ -819,15 +897,25 @@ def _check_limb_chains(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
 
 
 def arm_bends(rig: Rig) -> dict[str, tuple[float, float, float]]:
-    """Where each arm bends: side -> (bend u, elbow joint u, bend angle in radians), u the
-    fraction of the shoulder-to-wrist chord from the shoulder joint.
+    """Where each arm bends.
 
     The arm is its upper-arm and forearm regions' vertices (``rig.skin.region``; at most
     about BEND_VERTICES of them) within BEND_REACH of its bones.  Its centre line (the
     middle of each section across the chord, every BEND_STEP along it) is fitted by two
     straight lines that meet at a knot (least squares, the knot tried every BEND_STEP / 5
-    in BEND_SEARCH); the bend is the best knot, the angle the one between the two lines.  A side with under 5 vertices in some section
-    is left out.
+    in BEND_SEARCH); the bend is the best knot, the angle the one between the two lines.
+
+    Parameters
+    ----------
+    rig : Rig
+        A complete rig.
+
+    Returns
+    -------
+    dict of str to (float, float, float)
+        Side -> (bend u, elbow joint u, bend angle in radians), u the fraction of the
+        shoulder-to-wrist chord from the shoulder joint.  A side with under 5 vertices in
+        some section is left out.
     """
     mesh = _mesh_products(rig)
     region = np.asarray(rig.skin.region)
@@ -876,7 +964,8 @@ def arm_bends(rig: Rig) -> dict[str, tuple[float, float, float]]:
     return out
 
 
-def _segment_distance(points: np.ndarray, *chain: np.ndarray) -> np.ndarray:
+def _segment_distance(points: NDArray[np.float64], *chain: NDArray[np.float64]
+                      ) -> NDArray[np.float64]:
     """(k,) distance of each of ``points`` (k, 3) from the polyline through ``chain``."""
     best = np.full(len(points), np.inf)
     for a, b in zip(chain[:-1], chain[1:]):
@@ -886,22 +975,31 @@ def _segment_distance(points: np.ndarray, *chain: np.ndarray) -> np.ndarray:
     return best
 
 
-def landmark_evidence(rig: Rig) -> dict[str, np.ndarray]:
+def landmark_evidence(rig: Rig) -> dict[str, NDArray[np.float64]]:
     """The evidence about each detected landmark that its calibrated confidence weighs.
 
-    Only landmarks with ``source == "auto"`` that place a joint (LANDMARK_JOINT).  Returns
-    name -> (len(EVIDENCE),) float64:
+    Only landmarks with ``source == "auto"`` that place a joint (LANDMARK_JOINT).
 
-    - ``bias``: 1;
-    - ``detector_logit``: the log-odds of detection's own confidence (its method, the
-      notch's contrast, its cues' agreement with each other and between left and right),
-      clipped to 0.02-0.98;
-    - ``proportion_z``: how far the body segment the landmark's height is a share of (leg:
-      floor to crotch; trunk: crotch to armpits; head: armpits to vertex) is from the
-      population's share of the stature, in sds (SEGMENT_SHARE), capped at 6;
-    - ``bend_offset`` (elbows only, else 0): how far along the arm the elbow joint is from
-      where the arm bends (arm_bends), in BEND_UNIT of the arm's chord, capped at BEND_CAP;
-      0 for an arm too straight to show its bend.
+    Parameters
+    ----------
+    rig : Rig
+        A complete rig.
+
+    Returns
+    -------
+    dict of str to (len(EVIDENCE),) float64
+        Name -> its evidence, in EVIDENCE order:
+
+        - ``bias``: 1;
+        - ``detector_logit``: the log-odds of detection's own confidence (its method, the
+          notch's contrast, its cues' agreement with each other and between left and right),
+          clipped to 0.02-0.98;
+        - ``proportion_z``: how far the body segment the landmark's height is a share of (leg:
+          floor to crotch; trunk: crotch to armpits; head: armpits to vertex) is from the
+          population's share of the stature, in sds (SEGMENT_SHARE), capped at 6;
+        - ``bend_offset`` (elbows only, else 0): how far along the arm the elbow joint is from
+          where the arm bends (arm_bends), in BEND_UNIT of the arm's chord, capped at BEND_CAP;
+          0 for an arm too straight to show its bend.
     """
     mesh = _mesh_products(rig)
     H, floor = mesh.stature, mesh.floor
@@ -940,8 +1038,19 @@ def landmark_evidence(rig: Rig) -> dict[str, np.ndarray]:
 
 
 def error_probabilities(rig: Rig) -> dict[str, float]:
-    """Calibrated P(the landmark's joint is more than 30 mm off | its evidence) for each
-    detected landmark that places a joint (landmark_evidence, CONFIDENCE_COEFFICIENTS)."""
+    """The calibrated probability that each detected landmark's joint is off.
+
+    Parameters
+    ----------
+    rig : Rig
+        A complete rig.
+
+    Returns
+    -------
+    dict of str to float
+        P(the landmark's joint is more than 30 mm off | its evidence) for each detected
+        landmark that places a joint (landmark_evidence, CONFIDENCE_COEFFICIENTS).
+    """
     shared = np.asarray(CONFIDENCE_COEFFICIENTS["shared"])
     out = {}
     for name, x in landmark_evidence(rig).items():
@@ -954,8 +1063,19 @@ def error_probabilities(rig: Rig) -> dict[str, float]:
 
 
 def doubted_landmarks(warnings: Iterable[QAWarning]) -> frozenset[str]:
-    """The detected landmarks the QA warns about: those named by its calibrated-confidence
-    warnings (code ``low_confidence``), which the window draws red."""
+    """The detected landmarks the QA warns about, which the window draws red.
+
+    Parameters
+    ----------
+    warnings : iterable of QAWarning
+        A rig's warnings.
+
+    Returns
+    -------
+    frozenset of str
+        The landmarks named by its calibrated-confidence warnings (code
+        ``low_confidence``).
+    """
     return frozenset(n for w in warnings if w.code == "low_confidence" for n in w.landmarks)
 
 

@@ -110,8 +110,9 @@ class Segmentation:
     slices: Slices = field(repr=False)
 
 
-def _track(s: Slices, start_plane: int, start_center: NDArray[np.float64], step: int, stop_plane: int,
-           radius: float, *, max_gap: int = 4, exclude=None, steady: bool = False) -> Track:
+def _track(s: Slices, start_plane: int, start_center: NDArray[np.float64], step: int,
+           stop_plane: int, radius: float, *, max_gap: int = 4, exclude=None,
+           steady: bool = False) -> Track:
     """Follow the piece nearest to the running centre from ``start_plane`` towards
     ``stop_plane`` (inclusive), stepping ``step`` (+1 up, -1 down).  Planes with no piece
     within ``radius`` are gaps (seams); after ``max_gap`` of them in a row the track ends.
