@@ -392,24 +392,41 @@ def build_scan_model(vertices: ArrayLike, faces: ArrayLike, *, units: str | None
 
 @dataclass(frozen=True)
 class RigState:
-    """Everything that depends on the landmarks (internal frame).
+    """Everything that depends on the landmarks, in the internal frame.
 
-    landmarks : name -> Landmark; joints, tails : (19, 3); planes : joint -> Plane;
-    parts : (k,) int8 body part of each simplified vertex (-1 undecided); forbidden : region
-    -> (k,) bool; simp_regions : (k,) int16 labels on the simplified mesh; skin : Skin (per
-    source vertex); sections : joint -> what the skeleton measured there (see
-    skeleton.place_joints ``record``); stale : see below (:func:`refresh_weights`);
-    seams : the seam limit the skin's weights came from (its blend before the limit, kept so
-    that an edit recomputes the blend of the regions it touches only), None before the first
-    weights
+    Parameters
+    ----------
+    landmarks : dict of str to Landmark
+        The 23 landmarks the state was solved from.
+    joints, tails : (19, 3) float64
+        Joint positions and bone tails, JOINT_NAMES order.
+    planes : dict of str to Plane
+        The separating plane at each joint (and the two midline planes).
+    simp_regions : (k,) int16
+        Region labels of the simplified mesh's vertices.
+    skin : Skin
+        Per source vertex: region, bones, weights and (u, r, theta).
+    parts : (k,) int8
+        Body part of each simplified vertex, -1 where undecided.
+    forbidden : dict of str to (k,) bool
+        Per region, the simplified vertices it may not take.
+    sections : dict
+        Per joint, what the skeleton measured there (``skeleton.place_joints``'s ``record``).
+    stale : frozenset of str
+        Regions whose weights and (u, r, theta) in ``skin`` are not yet recomputed for this
+        state (``skin.region`` is always current); empty when the skin is whole.
+    seams : SeamLimit or None
+        The seam limit the skin's weights came from (its blend before the limit, kept so that
+        an edit recomputes the blend of the regions it touches only); None before the first
+        weights.
     """
     landmarks: dict
-    joints: np.ndarray
-    tails: np.ndarray
+    joints: NDArray[np.float64]
+    tails: NDArray[np.float64]
     planes: dict
-    simp_regions: np.ndarray
+    simp_regions: NDArray[np.int16]
     skin: Skin
-    parts: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0, np.int8))
+    parts: NDArray[np.int8] = field(repr=False, default_factory=lambda: np.zeros(0, np.int8))
     forbidden: dict = field(repr=False, default_factory=dict)
     sections: dict = field(repr=False, default_factory=dict)
     #: regions whose weights and (u, r, theta) in ``skin`` are not yet recomputed for this
@@ -418,7 +435,8 @@ class RigState:
     seams: SeamLimit | None = field(repr=False, default=None)
 
     @property
-    def medial_axes(self) -> dict[str, np.ndarray]:
+    def medial_axes(self) -> dict[str, NDArray[np.float64]]:
+        """Per body part, the medial axis through the joints (skeleton.medial_axes)."""
         pos = {k: v.position for k, v in self.landmarks.items()}
         return medial_axes(self.joints, pos)
 
@@ -610,8 +628,21 @@ def solve_rig(model: ScanModel, landmarks: Mapping[str, Landmark], *,
 
 
 def refresh_weights(model: ScanModel, state: RigState) -> RigState:
-    """The state with the weights and (u, r, theta) of its stale regions recomputed (the
-    same skin a full solve gives); the state itself when nothing is stale."""
+    """The state with the weights and (u, r, theta) of its stale regions recomputed.
+
+    Parameters
+    ----------
+    model : ScanModel
+        The scan.
+    state : RigState
+        A state whose ``stale`` regions wait for their weights.
+
+    Returns
+    -------
+    RigState
+        The same skin a full solve gives, with nothing stale; ``state`` itself when nothing
+        is stale.
+    """
     if not state.stale:
         return state
     skin, seams = compute_skin(model, state.simp_regions, state.joints, state.tails,
@@ -640,18 +671,44 @@ def carry_regions(model: ScanModel, simp_regions: NDArray[np.int16]) -> NDArray[
     return np.where(f2s >= 0, simp_regions[np.maximum(f2s, 0)], -1).astype(np.int16)
 
 
-def compute_skin(model: ScanModel, simp_regions: np.ndarray, joints: np.ndarray,
-                 tails: np.ndarray, *, planes: Mapping | None = None,
+def compute_skin(model: ScanModel, simp_regions: NDArray[np.int16],
+                 joints: NDArray[np.float64], tails: NDArray[np.float64], *,
+                 planes: Mapping | None = None,
                  previous: Skin | None = None,
                  affected: frozenset[str] | None = None,
                  seams: SeamLimit | None = None) -> tuple[Skin, SeamLimit]:
-    """Carry simplified-mesh regions to every source vertex and compute (u, r, theta) and
-    blending weights there (with the seam limit along the body's edges,
-    :func:`scanrig.rigging.weights.limit_blend`).  With ``previous``, ``affected`` (region
-    names) and ``seams`` (the SeamLimit ``previous`` came from), only the vertices in those
-    regions (before or after) get new (u, r, theta) and a new blend, and the limit measures
-    again only the edges where the blend changed: the same skin as a full computation.
-    Returns the Skin and its SeamLimit."""
+    """The skin: regions carried to every source vertex, (u, r, theta), blended weights.
+
+    The weights have the seam limit along the body's edges
+    (:func:`scanrig.rigging.weights.limit_blend`).  With ``previous``, ``affected`` and
+    ``seams``, only the vertices in those regions (before or after) get new (u, r, theta) and
+    a new blend, and the limit measures again only the edges where the blend changed: the
+    same skin as a full computation.
+
+    Parameters
+    ----------
+    model : ScanModel
+        The scan.
+    simp_regions : (k,) int16
+        Region labels of the simplified mesh's vertices.
+    joints, tails : (19, 3) float64
+        Joint positions and bone tails.
+    planes : mapping of str to Plane, optional
+        The separating planes the blend ramps across.
+    previous : Skin, optional
+        The skin to update.
+    affected : frozenset of str, optional
+        Region names whose vertices are recomputed.
+    seams : SeamLimit, optional
+        The seam limit ``previous`` came from.
+
+    Returns
+    -------
+    skin : Skin
+        The skin of every source vertex.
+    seams : SeamLimit
+        Its seam limit, for the next update.
+    """
     V = model.scan.vertices
     region = carry_regions(model, simp_regions)
     edges = model.edge_incidence
