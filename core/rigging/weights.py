@@ -54,7 +54,6 @@ from scipy.sparse.csgraph import connected_components, dijkstra
 from scanrig.rig import Plane
 from scanrig.skeleton_def import JOINT_INDEX, JOINT_NAMES, JOINT_PARENT
 
-IDX = JOINT_INDEX
 N_INFLUENCES = 4
 #: default band: fraction of a bone's length over which a switch ramps on that bone's side.
 #: The paper uses 0.2 (1.0 -> 0.5 over 20 % of the bone).  Scanner meshes have triangles of
@@ -232,9 +231,9 @@ def skeleton_planes(joints: np.ndarray, tails: np.ndarray) -> dict[str, Plane]:
         if JOINT_PARENT[j] is None:
             continue
         if j.endswith("_upperarm"):
-            p = joints[IDX[j]]
-            par = _unit(p - joints[IDX[JOINT_PARENT[j]]])
-            n = _unit(par + _unit(tails[IDX[j]] - p))
+            p = joints[JOINT_INDEX[j]]
+            par = _unit(p - joints[JOINT_INDEX[JOINT_PARENT[j]]])
+            n = _unit(par + _unit(tails[JOINT_INDEX[j]] - p))
             out[j] = Plane(j, "bisector", p, n if np.linalg.norm(n) > 1e-6 else par)
         else:
             out[j] = plane_for(j, joints, tails, {})
@@ -301,14 +300,14 @@ class _Switches:
         if key == "neck":
             # the neck's plane, level with the shoulders, would take a T-posed arm: it hands
             # over to the neck only near the neck's bone (NECK_RADIUS)
-            half_width = 0.5 * float(np.linalg.norm(joints[IDX["left_upperarm"]] -
-                                                    joints[IDX["right_upperarm"]]))
+            half_width = 0.5 * float(np.linalg.norm(joints[JOINT_INDEX["left_upperarm"]] -
+                                                    joints[JOINT_INDEX["right_upperarm"]]))
             return (_ramp(P, planes["neck"], tb * L["uppertrunk"], tb * L["neck"]) *
-                    _near_segment(P, joints[IDX["neck"]], tails[IDX["neck"]],
+                    _near_segment(P, joints[JOINT_INDEX["neck"]], tails[JOINT_INDEX["neck"]],
                                   NECK_RADIUS[0] * half_width, NECK_RADIUS[1] * half_width))
         if key == "midline":
-            hip_gap = float(np.linalg.norm(joints[IDX["left_thigh"]] -
-                                           joints[IDX["right_thigh"]]))
+            hip_gap = float(np.linalg.norm(joints[JOINT_INDEX["left_thigh"]] -
+                                           joints[JOINT_INDEX["right_thigh"]]))
             return _ramp(P, planes["left_midline"], MIDLINE_BAND * hip_gap,
                          MIDLINE_BAND * hip_gap)
         side, part = key.split("_", 1)
@@ -331,22 +330,23 @@ class _Switches:
             # hands the trunk to the clavicle only near the clavicle's bone, and not where the
             # neck's switch has taken over (the back of the head is beyond the plane too)
             three_fifths = _ramp(P, planes[sh], tb * L["uppertrunk"], tb * L[sh])
-            near_clavicle = _near_segment(P, joints[IDX[sh]], tails[IDX[sh]],
+            near_clavicle = _near_segment(P, joints[JOINT_INDEX[sh]], tails[JOINT_INDEX[sh]],
                                           CLAVICLE_RADIUS[0] * L[sh], CLAVICLE_RADIUS[1] * L[sh])
             return three_fifths * near_clavicle * (1.0 - self["neck"])
         if part == "upperarm_own":
             # past ARM_ALONG[1] of the way down the upper arm the attachment is whole
             # whatever side of the shoulder plane (a heavy arm's inner elbow lies medial of it)
             shoulder = _ramp(P, planes[ua], tb * L[sh], band * L[ua])
-            j_ua = joints[IDX[ua]]
-            axis = tails[IDX[ua]] - j_ua
+            j_ua = joints[JOINT_INDEX[ua]]
+            axis = tails[JOINT_INDEX[ua]] - j_ua
             u_ua = _dot(P - j_ua, axis) / max(float(axis @ axis), 1e-12)
             along = np.clip((u_ua - ARM_ALONG[0]) / (ARM_ALONG[1] - ARM_ALONG[0]), 0.0, 1.0)
             return 1.0 - (1.0 - shoulder) * (1.0 - along)
         if part == "upperarm":
             # ... and off the upper arm's own region it holds only near the arm's bone
             # (ARM_RADIUS): the shoulder plane runs on down the side of the trunk
-            return self[f"{ua}_own"] * _near_segment(P, joints[IDX[ua]], tails[IDX[ua]],
+            k = JOINT_INDEX[ua]
+            return self[f"{ua}_own"] * _near_segment(P, joints[k], tails[k],
                                                      ARM_RADIUS[0] * L[ua],
                                                      ARM_RADIUS[1] * L[ua])
         raise KeyError(key)
@@ -374,7 +374,7 @@ def dense_weights(vertices: np.ndarray, region: np.ndarray, joints: np.ndarray,
     sw: dict[str, np.ndarray] = {}
     for k, (_, subtree) in SWITCHES.items():
         fixed = np.zeros(len(JOINT_NAMES))
-        fixed[[IDX[r] for r in subtree]] = 1.0
+        fixed[[JOINT_INDEX[r] for r in subtree]] = 1.0
         sw[k] = fixed[reg]
     for r in np.unique(reg[kept]):
         sel = np.flatnonzero(kept & (reg == r))
@@ -394,9 +394,9 @@ def dense_weights(vertices: np.ndarray, region: np.ndarray, joints: np.ndarray,
     attach /= np.maximum(attach.sum(1, keepdims=True), 1.0)
     trunk = 1.0 - attach.sum(1)
     lt, ut = sw["lowertrunk"], sw["uppertrunk"]
-    W[:, IDX["hips"]] = trunk * (1.0 - lt)
-    W[:, IDX["lowertrunk"]] = trunk * lt * (1.0 - ut)
-    W[:, IDX["uppertrunk"]] = trunk * lt * ut
+    W[:, JOINT_INDEX["hips"]] = trunk * (1.0 - lt)
+    W[:, JOINT_INDEX["lowertrunk"]] = trunk * lt * (1.0 - ut)
+    W[:, JOINT_INDEX["uppertrunk"]] = trunk * lt * ut
     chains = {"left_leg": ("left_thigh", "left_calf", "left_foot"),
               "right_leg": ("right_thigh", "right_calf", "right_foot"),
               "left_arm": ("left_shoulder", "left_upperarm", "left_lowerarm", "left_hand"),
@@ -409,12 +409,12 @@ def dense_weights(vertices: np.ndarray, region: np.ndarray, joints: np.ndarray,
             side = limb.split("_")[0]
             upper = sw[f"{side}_upperarm"]
             share = np.divide(upper, arm[side], out=np.zeros(n), where=arm[side] > 0)
-            W[:, IDX[chain[0]]] = mass * (1.0 - share)
+            W[:, JOINT_INDEX[chain[0]]] = mass * (1.0 - share)
             mass = mass * share
             chain = chain[1:]
         for b, nxt in zip(chain, chain[1:] + (None,)):  # each bone passes on to its child
             on = sw[nxt] if nxt is not None else 0.0
-            W[:, IDX[b]] = mass * (1.0 - on)
+            W[:, JOINT_INDEX[b]] = mass * (1.0 - on)
             mass = mass * on
     W[~kept] = 0.0
     return W
