@@ -160,7 +160,7 @@ ARM_ALONG_CANDIDATES = ((0.1, 0.3), (0.0, 0.3), (0.0, 0.4), (-0.1, 0.4), (-0.2, 
 
 def body_graph(rig):
     """The vertex adjacency along the body's edges, as compute_skin limits seams on."""
-    from scanrig.rigging.sections import mesh_edges
+    from scanrig.rigging.slicing import mesh_edges
     from scanrig.rigging.weights import vertex_graph
     return vertex_graph(mesh_edges(rig.faces[rig.kept[rig.faces].all(1)])[0], len(rig.vertices))
 
@@ -168,6 +168,7 @@ def body_graph(rig):
 def reweighted(rig):
     """The rig's skin weights recomputed with the weights module's current constants."""
     from dataclasses import replace
+
     from scanrig.rigging.weights import blend_weights, planes_by_joint
     s = rig.skin
     bones, weights = blend_weights(rig.vertices, s.region, s.u.astype(np.float64), rig.joints,
@@ -185,8 +186,13 @@ SEAM_CANDIDATES = ((0.08, 0.08, 1.0, 32), (0.08, 0.08, 1.5, 32), (0.08, 0.07, 1.
 def seam_figures(rigs: dict, candidate: tuple) -> dict:
     """99.9th-percentile jump and the limit's CPU ms of each rig with ``candidate``."""
     import time
-    from scanrig.rigging.weights import capped_influences, dense_weights, limit_jumps
-    from scanrig.rigging.weights import planes_by_joint
+
+    from scanrig.rigging.weights import (
+        capped_influences,
+        dense_weights,
+        limit_jumps,
+        planes_by_joint,
+    )
     jump, target, relax, steps = candidate
     out = {}
     for name, rig in rigs.items():
@@ -230,6 +236,7 @@ def fit_seams() -> int:
 def along_figures(rigs: dict, along: tuple[float, float]) -> dict:
     """Seams and LBS walk volume of each rig reweighted with ARM_ALONG = ``along``."""
     from unittest import mock
+
     from scanrig.rigging import weights
     out = {}
     with mock.patch.object(weights, "ARM_ALONG", along):

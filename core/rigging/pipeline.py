@@ -34,9 +34,9 @@ from scanrig.rigging.mapping import (
 from scanrig.rigging.normalize import NormalizedScan, normalize_scan
 from scanrig.rigging.parts import part_radii, vertex_parts
 from scanrig.rigging.qa import with_warnings
-from scanrig.rigging.sections import BodySurface, mesh_edges, section_spacing
+from scanrig.rigging.sections import BodySurface, section_spacing
 from scanrig.rigging.skeleton import bone_tails, joints_using, medial_axes, place_joints
-from scanrig.rigging.slicing import PlaneCrossings, horizontal_crossings
+from scanrig.rigging.slicing import PlaneCrossings, horizontal_crossings, mesh_edges
 from scanrig.rigging.weights import (
     EdgeIncidence,
     SeamLimit,

@@ -26,7 +26,7 @@ from scipy.spatial import cKDTree
 from scanrig.rig import readonly
 from scanrig.rigging.slicing import PlaneCrossings, horizontal_crossings
 
-__all__ = ["face_edges", "mesh_edges", "Section", "EMPTY_SECTION", "OPEN_COVERAGE",
+__all__ = ["face_edges", "Section", "EMPTY_SECTION", "OPEN_COVERAGE",
            "section_centre", "HorizontalSections", "horizontal_sections", "plane_section",
            "section_spacing", "BodySurface"]
 
@@ -57,32 +57,6 @@ def face_edges(faces: ArrayLike, edges: ArrayLike) -> NDArray[np.int64]:
         pos = np.searchsorted(key, lo * n + hi, sorter=order)
         out[:, j] = order[np.minimum(pos, len(order) - 1)]
     return out
-
-
-def mesh_edges(faces: ArrayLike) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """Unique edges of a triangle mesh and each face's edges, in one sort.
-
-    Parameters
-    ----------
-    faces : (m, 3) int64
-        Triangle vertex indices.
-
-    Returns
-    -------
-    edges : (e, 2) int64
-        The unique edges, a < b, sorted as :func:`scanrig.rigging.slicing.unique_edges`
-        sorts them.
-    fe : (m, 3) int64
-        Index into ``edges`` of each face's edges v0v1, v1v2, v2v0 (as :func:`face_edges`).
-    """
-    f = np.asarray(faces, dtype=np.int64)
-    a = np.concatenate([f[:, 0], f[:, 1], f[:, 2]])
-    b = np.concatenate([f[:, 1], f[:, 2], f[:, 0]])
-    lo, hi = np.minimum(a, b), np.maximum(a, b)
-    n = int(f.max()) + 1 if f.size else 1
-    key, inverse = np.unique(lo * n + hi, return_inverse=True)
-    edges = np.stack([key // n, key % n], axis=1)
-    return edges, inverse.reshape(3, -1).T.copy()
 
 
 def _components(n: int, a: NDArray[np.int64], b: NDArray[np.int64]) -> NDArray[np.int64]:

@@ -12,14 +12,14 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from scipy import ndimage
 from numpy.typing import ArrayLike, NDArray
+from scipy import ndimage
 from scipy.sparse.csgraph import connected_components
 
 from scanrig.rig import readonly
 
-__all__ = ["Slices", "unique_edges", "plane_basis", "edge_crossings", "PlaneCrossings",
-           "horizontal_crossings", "crossing_components", "slice_mesh"]
+__all__ = ["Slices", "mesh_edges", "unique_edges", "plane_basis", "edge_crossings",
+           "PlaneCrossings", "horizontal_crossings", "crossing_components", "slice_mesh"]
 
 
 @dataclass(frozen=True)
@@ -129,6 +129,31 @@ class Slices:
         return self.links[self.links[:, 1] == piece, 0]
 
 
+def mesh_edges(faces: ArrayLike) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Unique edges of a triangle mesh and each face's edges, in one sort.
+
+    Parameters
+    ----------
+    faces : (m, 3) int64
+        Triangle vertex indices.
+
+    Returns
+    -------
+    edges : (e, 2) int64
+        The unique edges, a < b, sorted by (a, b).
+    fe : (m, 3) int64
+        Index into ``edges`` of each face's edges v0v1, v1v2, v2v0 (as ``sections.face_edges``).
+    """
+    f = np.asarray(faces, dtype=np.int64)
+    a = np.concatenate([f[:, 0], f[:, 1], f[:, 2]])
+    b = np.concatenate([f[:, 1], f[:, 2], f[:, 0]])
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    n = int(f.max()) + 1 if f.size else 1
+    key, inverse = np.unique(lo * n + hi, return_inverse=True)
+    edges = np.stack([key // n, key % n], axis=1)
+    return edges, inverse.reshape(3, -1).T.copy()
+
+
 def unique_edges(faces: ArrayLike) -> NDArray[np.int64]:
     """The unique undirected edges of a triangle mesh.
 
@@ -142,12 +167,7 @@ def unique_edges(faces: ArrayLike) -> NDArray[np.int64]:
     (e, 2) int64
         Each edge once, as (a, b) with a < b, sorted.
     """
-    f = np.asarray(faces, dtype=np.int64)
-    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
-    e.sort(axis=1)
-    n = int(f.max()) + 1 if f.size else 1
-    key = np.unique(e[:, 0] * n + e[:, 1])
-    return np.stack([key // n, key % n], axis=1)
+    return mesh_edges(faces)[0]
 
 
 def plane_basis(direction: ArrayLike) -> NDArray[np.float64]:

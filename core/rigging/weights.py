@@ -471,7 +471,7 @@ def capped_influences(W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def vertex_graph(edges: np.ndarray, n_vertices: int) -> sp.csr_matrix:
     """(n, n) csr symmetric vertex adjacency of a mesh, sorted indices, from its unique edges.
 
-    edges : (e, 2) int  each edge once (as :func:`scanrig.rigging.sections.mesh_edges`)
+    edges : (e, 2) int  each edge once (as :func:`scanrig.rigging.slicing.mesh_edges`)
     """
     e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
     rows = np.concatenate([e[:, 0], e[:, 1]])

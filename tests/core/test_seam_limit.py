@@ -4,7 +4,7 @@ import pytest
 from seam_limit_reference import limit_jumps as reference_limit_jumps
 
 from scanrig.rigging.pipeline import solve_rig
-from scanrig.rigging.sections import mesh_edges
+from scanrig.rigging.slicing import mesh_edges
 from scanrig.rigging.weights import (
     EdgeIncidence,
     dense_weights,

@@ -68,15 +68,15 @@ def test_a_plane_across_a_tilted_limb_cuts_its_own_cross_section():
 
 def test_mesh_edges_match_unique_edges_and_face_edges():
     V, F = cylinder(0.05, 0.0, 0.5, n_around=9, n_along=5)
-    from scanrig.rigging.sections import mesh_edges
+    from scanrig.rigging.slicing import mesh_edges
     e, fe = mesh_edges(F)
     np.testing.assert_array_equal(e, unique_edges(F))
     np.testing.assert_array_equal(fe, face_edges(F, e))
 
 
 def test_sections_from_given_crossings_equal_sections_cut_here():
-    from scanrig.rigging.sections import horizontal_sections, mesh_edges
-    from scanrig.rigging.slicing import horizontal_crossings
+    from scanrig.rigging.sections import horizontal_sections
+    from scanrig.rigging.slicing import horizontal_crossings, mesh_edges
     V, F = cylinder(0.05, 0.0, 0.6, center=(0.2, -0.1), n_around=6, n_along=7)
     E, fe = mesh_edges(F)
     own = horizontal_sections(V, F, E, fe, spacing=0.013)

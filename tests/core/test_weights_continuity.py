@@ -10,8 +10,8 @@ from scanrig.rigging.weights import (
     END_BAND,
     EVALUATED,
     HINGE_BAND,
-    REGION_BONES,
     N_INFLUENCES,
+    REGION_BONES,
     SEAM_JUMP,
     blend_weights,
     limit_jumps,
@@ -273,7 +273,7 @@ def _grid(nx, ny):
     a, b, c, d = idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]
     faces = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3),
                             np.stack([a, c, d], -1).reshape(-1, 3)])
-    from scanrig.rigging.sections import mesh_edges
+    from scanrig.rigging.slicing import mesh_edges
     return faces, vertex_graph(mesh_edges(faces)[0], nx * ny)
 
 
