@@ -214,8 +214,7 @@ def test_a_retry_after_a_crash_removes_the_dead_attempts_temporaries(tmp_path):
 # ---------------------------------------------------------------------------- on a cluster
 
 
-@pytest.fixture(scope="module")
-def scheduler():
+def _local_cluster():
     distributed = pytest.importorskip("distributed")   # the optional extra scanrig[cluster]
     cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                        dashboard_address=":0")
@@ -223,6 +222,19 @@ def scheduler():
         yield cluster.scheduler_address
     finally:
         cluster.close()
+
+
+@pytest.fixture(scope="module")
+def scheduler():
+    """One cluster for the tests that kill no worker."""
+    yield from _local_cluster()
+
+
+@pytest.fixture
+def fresh_scheduler():
+    """A cluster of its own for a test that kills workers: a shared one would carry the
+    restarted workers (and the scheduler's memory of the killed ones) into the next test."""
+    yield from _local_cluster()
 
 
 @pytest.fixture(scope="module")
@@ -291,7 +303,8 @@ def _attempt_marks(out: Path) -> list[tuple[str, int, int]]:
 
 
 @needs_shared
-def test_a_worker_killed_mid_scan_is_retried_and_nothing_is_partial(scheduler, tmp_path):
+def test_a_worker_killed_mid_scan_is_retried_and_nothing_is_partial(fresh_scheduler, tmp_path):
+    scheduler = fresh_scheduler
     out = tmp_path / "survey"
     proc = subprocess.Popen(rig_cmd(*twelve_scans(), "-o", out, "--scheduler", scheduler),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -313,7 +326,9 @@ def test_a_worker_killed_mid_scan_is_retried_and_nothing_is_partial(scheduler, t
 
 
 @needs_shared
-def test_a_scan_that_kills_its_worker_twice_is_an_error_and_the_rest_go_on(scheduler, tmp_path):
+def test_a_scan_that_kills_its_worker_twice_is_an_error_and_the_rest_go_on(fresh_scheduler,
+                                                                            tmp_path):
+    scheduler = fresh_scheduler
     scans = [SAMPLE, SHARED_SCANS / "male_coarse_25k_floor.ply", SHARED_SCANS / "adult_male.ply"]
     out = tmp_path / "survey"
     proc = subprocess.Popen(rig_cmd(*scans, "-o", out, "--scheduler", scheduler),
@@ -324,8 +339,8 @@ def test_a_scan_that_kills_its_worker_twice_is_an_error_and_the_rest_go_on(sched
                           what=f"attempt {attempt} at adult_male")
         os.kill(marks[0][2], signal.SIGKILL)
     stdout, stderr = proc.communicate(timeout=600)
-    assert proc.returncode == 1, stderr
     got = rows(out)
+    assert proc.returncode == 1, f"{stdout}\n{got}\n{stderr[-4000:]}"
     assert got["adult_male"]["status"] == "error"
     assert "crashed its worker 2 times" in got["adult_male"]["message"]
     assert got["sample_person"]["status"] == got["male_coarse_25k_floor"]["status"] == "rigged"
