@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, DTypeLike, NDArray
 
-__all__ = ["csr_rows", "readonly"]
+__all__ = ["csr_rows", "readonly", "unique_below"]
 
 
 def readonly(a: ArrayLike, dtype: DTypeLike | None = None) -> NDArray:
@@ -51,3 +51,27 @@ def csr_rows(indptr: ArrayLike, indices: ArrayLike, rows: ArrayLike) -> NDArray:
     counts = ptr[r + 1] - starts
     offsets = np.repeat(starts - np.cumsum(counts) + counts, counts)
     return np.asarray(indices)[offsets + np.arange(offsets.size, dtype=np.int64)]
+
+
+def unique_below(ids: ArrayLike, n: int) -> NDArray[np.int64]:
+    """The distinct values of some indices below ``n``, ascending, as ``np.unique`` gives them.
+
+    A mark per possible value and one pass over it: for many indices into a small range
+    (a mesh's faces or edges near a point) 5-10 times as fast as ``np.unique``'s sort or
+    hash.
+
+    Parameters
+    ----------
+    ids : (k,) int
+        Indices in ``[0, n)``, repeats allowed, any order.
+    n : int
+        The size of the range.
+
+    Returns
+    -------
+    (d,) int64
+        The distinct values, ascending.
+    """
+    mark = np.zeros(int(n), dtype=bool)
+    mark[np.asarray(ids, dtype=np.int64).ravel()] = True
+    return np.flatnonzero(mark)

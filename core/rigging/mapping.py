@@ -15,6 +15,7 @@ a region never crosses the plane that bounds it towards its parent.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Mapping
 
 import numpy as np
@@ -23,12 +24,13 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
+from scanrig.arrays import csr_rows
 from scanrig.rig import Plane
 from scanrig.skeleton_def import JOINT_INDEX, JOINT_NAMES, JOINT_PARENT
 
-__all__ = ["PLANE_JOINTS", "GROW_ORDER", "PLANE_REGIONS", "TRUNK_REGIONS", "plane_for",
+__all__ = ["PLANE_JOINTS", "GROW_ORDER", "TRUNK_REGIONS", "plane_for",
            "midline_plane", "all_planes", "vertex_adjacency", "main_component", "region_seeds",
-           "forbidden_masks", "grow_regions", "bone_coordinates"]
+           "forbidden_masks", "Growth", "grow", "grow_regions", "bone_coordinates"]
 
 #: the joints that carry a separating plane: every joint but the root.  The plane at a joint
 #: bounds that joint's own region (its bone) towards the parent region.
@@ -39,8 +41,6 @@ GROW_ORDER: tuple[str, ...] = (
     "left_lowerarm", "right_lowerarm", "left_calf", "right_calf",
     "left_upperarm", "right_upperarm", "left_thigh", "right_thigh",
     "head", "neck", "left_shoulder", "right_shoulder", "uppertrunk", "lowertrunk", "hips")
-#: plane (by joint) -> the regions it bounds (regrown when the plane moves)
-PLANE_REGIONS: dict[str, tuple[str, ...]] = {j: (j, JOINT_PARENT[j]) for j in PLANE_JOINTS}
 
 
 def _unit(v: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -187,8 +187,8 @@ TRUNK_REGIONS: tuple[str, ...] = ("hips", "lowertrunk", "uppertrunk", "neck")
 
 
 def region_seeds(vertices: NDArray[np.float64], joints: NDArray[np.float64],
-                 tails: NDArray[np.float64], allowed: NDArray[np.bool_] | None = None
-                 ) -> NDArray[np.int64]:
+                 tails: NDArray[np.float64], allowed: NDArray[np.bool_] | None = None, *,
+                 tree: cKDTree | None = None) -> NDArray[np.int64]:
     """The seed vertices each region grows from.
 
     Parameters
@@ -199,6 +199,9 @@ def region_seeds(vertices: NDArray[np.float64], joints: NDArray[np.float64],
         Joint positions and bone tails in JOINT_NAMES order.
     allowed : (n,) bool, optional
         The vertices a seed may be (e.g. :func:`main_component`); all of them by default.
+    tree : cKDTree, optional
+        A k-d tree of ``vertices[allowed]`` (of every vertex without ``allowed``), when the
+        caller keeps one; built here otherwise.
 
     Returns
     -------
@@ -209,7 +212,8 @@ def region_seeds(vertices: NDArray[np.float64], joints: NDArray[np.float64],
         (within 4 cm of the bone's x) at the bone's middle.
     """
     cand = np.arange(len(vertices)) if allowed is None else np.flatnonzero(allowed)
-    tree = cKDTree(vertices[cand])
+    if tree is None:
+        tree = cKDTree(vertices[cand])
     frac = np.full(len(JOINT_NAMES), 0.5)
     for n in ("left_hand", "right_hand", "left_foot", "right_foot", "head"):
         frac[JOINT_INDEX[n]] = 0.75
@@ -250,11 +254,170 @@ def forbidden_masks(vertex_parts: NDArray[np.int8]) -> dict[str, NDArray[np.bool
         if r.startswith(("left_", "right_")):
             side = r.split("_")[0]
             limb = "arm" if r.split("_", 1)[1] in ("hand", "lowerarm", "upperarm", "shoulder") else "leg"
-            allowed = {PARTS.index(f"{side}_{limb}")}
-            if limb == "leg":
-                allowed.add(PARTS.index("trunk"))
-            out[r] = (vertex_parts >= 0) & ~np.isin(vertex_parts, list(allowed))
+            own = PARTS.index(f"{side}_{limb}")
+            # also the trunk's for a leg (-1 never is a part, so it stands for "no other")
+            also = PARTS.index("trunk") if limb == "leg" else -1
+            out[r] = (vertex_parts >= 0) & (vertex_parts != own) & (vertex_parts != also)
     return out
+
+
+@dataclass(frozen=True)
+class Growth:
+    """What one region growing did, for the next one to reuse (:func:`grow`).
+
+    Parameters
+    ----------
+    labels : (n,) int16
+        The labels (indices into JOINT_NAMES) of every vertex, loose pieces included.
+    seeds : dict of str to tuple of int
+        Region -> the seed vertices it grew from (after moving a claimed seed to the
+        nearest free vertex); absent for a region that had none.
+    pieces : dict of str to (inside, around)
+        Region -> the vertices it grew to and the other vertices next to them (int64
+        indices).
+    regrown : frozenset of str
+        The regions grown from their seeds this time; the others were taken unchanged from
+        the previous growth.
+    """
+    labels: NDArray[np.int16]
+    seeds: dict
+    pieces: dict
+    regrown: frozenset = frozenset()
+
+
+def _upper_edges(adjacency: sp.csr_matrix) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Each edge once, (row, column) with row < column, from a symmetric CSR adjacency;
+    in row order, columns ascending within a row where the CSR's are."""
+    a = adjacency.tocsr()
+    row = np.repeat(np.arange(a.shape[0], dtype=np.int64), np.diff(a.indptr))
+    col = a.indices.astype(np.int64)
+    up = col > row
+    return row[up], col[up]
+
+
+def _fill_loose(V: NDArray[np.float64], lab: NDArray[np.int16], tree: cKDTree | None) -> None:
+    """Give each unlabelled vertex (on a loose piece) the label of the nearest labelled one,
+    in place.  With a k-d tree of every vertex, its 16 nearest are looked at first."""
+    rest = np.flatnonzero(lab < 0)
+    if rest.size == 0 or rest.size == len(V):
+        return
+    todo = rest
+    if tree is not None:
+        k = min(16, len(V))
+        _, nb = tree.query(V[rest], k=k)
+        nb = nb.reshape(len(rest), k)
+        ok = lab[nb] >= 0
+        found = ok.any(axis=1)
+        lab[rest[found]] = lab[nb[found, np.argmax(ok[found], axis=1)]]
+        todo = rest[~found]
+        if todo.size == 0:
+            return
+    known = np.flatnonzero(lab >= 0)
+    _, i = cKDTree(V[known]).query(V[todo])
+    lab[todo] = lab[known[i]]
+
+
+def _grow(V: NDArray[np.float64], adjacency: sp.csr_matrix, planes: Mapping[str, Plane],
+          seeds: NDArray[np.int64], todo: list[str], lab: NDArray[np.int16],
+          forbidden: Mapping[str, NDArray[np.bool_]] | None, main: NDArray[np.bool_] | None,
+          previous: Growth | None, tree: cKDTree | None = None) -> Growth:
+    n = len(V)
+    A = adjacency.tocsr()
+    edges: tuple[NDArray[np.int64], NDArray[np.int64]] | None = None
+    for r in todo:
+        lab[lab == JOINT_INDEX[r]] = -1
+    used: dict[str, tuple[int, ...]] = {}
+    pieces: dict[str, tuple[NDArray[np.int64], NDArray[np.int64]]] = {}
+    regrown = set()
+    for r in todo:
+        idx = JOINT_INDEX[r]
+        free = lab < 0
+        if JOINT_PARENT[r] is not None:           # every region but the root's has a plane
+            pl = planes[r]
+            free &= V @ pl.normal >= pl.origin @ pl.normal    # (V - origin) . n >= 0
+        if forbidden is not None and r in forbidden:
+            free &= ~forbidden[r]
+        if r.endswith("_thigh"):
+            pl = planes[r.replace("thigh", "midline")]
+            free &= V @ pl.normal >= pl.origin @ pl.normal
+        row = np.atleast_1d(np.asarray(seeds)[idx])
+        free_seed = free & main if main is not None else free
+        seed = int(row[0])
+        if not free_seed[seed]:
+            # the seed was claimed or is on the wrong side: nearest free vertex to it
+            cand = np.flatnonzero(free_seed)
+            if cand.size == 0:
+                continue
+            seed = int(cand[np.argmin(np.linalg.norm(V[cand] - V[seed], axis=1))])
+        extra = [int(s) for s in row[1:] if s >= 0 and free_seed[s]]
+        used[r] = (seed, *extra)
+        if previous is not None and previous.seeds.get(r) == used[r] and r in previous.pieces:
+            # the region grew last time to a set of free vertices holding these seeds; if
+            # they are all free now and no free vertex touches them, they are again whole
+            # pieces of the free vertices, and the pieces holding the seeds: the same region
+            inside, around = previous.pieces[r]
+            if free[inside].all() and not free[around].any():
+                lab[inside] = idx
+                pieces[r] = (inside, around)
+                continue
+        regrown.add(r)
+        if edges is None:
+            edges = _upper_edges(A)
+        rows, cols = edges
+        # the free vertices' pieces: the graph of the edges between free vertices, built
+        # as CSR directly (the edges are in row order; no sub-matrix slicing or COO sort,
+        # which cost more than the components themselves)
+        ok = free[rows] & free[cols]
+        indptr = np.zeros(n + 1, dtype=np.int64)
+        np.cumsum(np.bincount(rows[ok], minlength=n), out=indptr[1:])
+        sub = sp.csr_matrix((np.ones(int(indptr[-1])), cols[ok], indptr), shape=(n, n))
+        _, comp = connected_components(sub, directed=False)
+        took = np.zeros(n, dtype=bool)
+        for c in set(comp[list(used[r])].tolist()):      # the pieces holding the seeds
+            took |= comp == c
+        took &= free
+        lab[took] = idx
+        inside = np.flatnonzero(took)
+        near = np.zeros(n, dtype=bool)
+        near[csr_rows(A.indptr, A.indices, inside)] = True
+        near[inside] = False
+        pieces[r] = (inside, np.flatnonzero(near))
+    _fill_loose(V, lab, tree)
+    return Growth(labels=lab, seeds=used, pieces=pieces,
+                  regrown=frozenset(regrown))
+
+
+def grow(vertices: ArrayLike, adjacency: sp.csr_matrix, planes: Mapping[str, Plane],
+         seeds: NDArray[np.int64], *, forbidden: Mapping[str, NDArray[np.bool_]] | None = None,
+         main: NDArray[np.bool_] | None = None, previous: Growth | None = None,
+         tree: cKDTree | None = None) -> Growth:
+    """Every region grown in GROW_ORDER, reusing what a previous growth provably still gives.
+
+    The labels are those of :func:`grow_regions` over all regions.  A region is taken unchanged when it has the same seeds as before and the vertices it
+    grew to are all free of the earlier regions, its plane and its forbidden vertices, with
+    no other free vertex next to them: they are then again the free pieces holding its
+    seeds.  The result is always the growth from scratch; only its cost changes (an edit
+    regrows the few regions around the moved landmark instead of all 19).
+
+    Parameters
+    ----------
+    vertices, adjacency, planes, seeds, forbidden, main
+        As for :func:`grow_regions`.
+    previous : Growth, optional
+        The growth before the edit, on the same mesh.
+    tree : cKDTree, optional
+        A k-d tree of every vertex, which the caller keeps: the loose pieces' vertices
+        find their nearest labelled vertex in it.
+
+    Returns
+    -------
+    Growth
+        The labels, and what the next growth reuses.
+    """
+    V = np.asarray(vertices, dtype=np.float64)
+    lab = np.full(len(V), -1, dtype=np.int16)
+    return _grow(V, adjacency, planes, seeds, list(GROW_ORDER), lab, forbidden, main,
+                 previous, tree)
 
 
 def grow_regions(vertices: ArrayLike, adjacency: sp.csr_matrix, planes: Mapping[str, Plane],
@@ -292,46 +455,9 @@ def grow_regions(vertices: ArrayLike, adjacency: sp.csr_matrix, planes: Mapping[
         the rest (loose pieces) go to the region of the nearest labelled vertex.
     """
     V = np.asarray(vertices, dtype=np.float64)
-    n = len(V)
-    lab = np.full(n, -1, dtype=np.int16) if labels is None else labels.astype(np.int16).copy()
+    lab = np.full(len(V), -1, dtype=np.int16) if labels is None else labels.astype(np.int16).copy()
     todo = [r for r in GROW_ORDER if r in regions]
-    upper = sp.triu(adjacency, k=1, format="coo")
-    rows, cols = upper.row, upper.col
-    for r in todo:
-        lab[lab == JOINT_INDEX[r]] = -1
-    for r in todo:
-        free = lab < 0
-        if JOINT_PARENT[r] is not None:           # every region but the root's has a plane
-            pl = planes[r]
-            free &= (V - pl.origin) @ pl.normal >= 0.0
-        if forbidden is not None and r in forbidden:
-            free &= ~forbidden[r]
-        if r.endswith("_thigh"):
-            pl = planes[r.replace("thigh", "midline")]
-            free &= (V - pl.origin) @ pl.normal >= 0.0
-        row = np.atleast_1d(np.asarray(seeds)[JOINT_INDEX[r]])
-        free_seed = free & main if main is not None else free
-        seed = int(row[0])
-        if not free_seed[seed]:
-            # the seed was claimed or is on the wrong side: nearest free vertex to it
-            cand = np.flatnonzero(free_seed)
-            if cand.size == 0:
-                continue
-            seed = int(cand[np.argmin(np.linalg.norm(V[cand] - V[seed], axis=1))])
-        extra = [int(s) for s in row[1:] if s >= 0 and free_seed[s]]
-        # the free vertices' pieces: the graph of the edges between free vertices (no
-        # sub-matrix slicing, which costs more than the components themselves)
-        ok = free[rows] & free[cols]
-        sub = sp.csr_matrix((np.ones(int(ok.sum()), dtype=bool), (rows[ok], cols[ok])),
-                            shape=(n, n))
-        _, comp = connected_components(sub, directed=False)
-        lab[free & np.isin(comp, comp[[seed] + extra])] = JOINT_INDEX[r]
-    rest = lab < 0
-    if rest.any() and (~rest).any():
-        tree = cKDTree(V[~rest])
-        _, i = tree.query(V[rest])
-        lab[rest] = lab[~rest][i]
-    return lab
+    return _grow(V, adjacency, planes, seeds, todo, lab, forbidden, main, None).labels
 
 
 def bone_coordinates(vertices: NDArray[np.float64], region: NDArray[np.integer],

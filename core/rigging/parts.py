@@ -118,17 +118,29 @@ def vertex_parts(vertices: ArrayLike, joints: NDArray[np.float64],
         CLEAR_RATIO times farther).
     """
     V = np.asarray(vertices, dtype=np.float64)
+    segs = sorted(_chain(joints, landmarks), key=lambda g: g[0])      # by part, stable
+    part = np.array([g[0] for g in segs])
+    A = np.array([g[1] for g in segs], dtype=np.float64)
+    AB = np.array([g[2] for g in segs], dtype=np.float64) - A
+    ra = np.array([radii[g[3]] for g in segs])
+    rb = np.array([radii[g[4]] for g in segs])
+    ll = np.maximum(np.einsum("sk,sk->s", AB, AB), 1e-12)
+    # every segment at once, by (n, 3) @ (3, segments) products: along the axis
+    # s = (v - a) . ab, t its clipped fraction, and |v - a - t ab|^2 expanded
+    VA = V @ A.T
+    s = V @ AB.T - np.einsum("sk,sk->s", A, AB)
+    t = np.clip(s / ll, 0.0, 1.0)
+    d2 = (np.einsum("nk,nk->n", V, V)[:, None] - 2.0 * VA + np.einsum("sk,sk->s", A, A)
+          - 2.0 * t * s + t * t * ll)
+    ratio = np.sqrt(np.maximum(d2, 0.0)) / np.maximum(ra + t * (rb - ra), 1e-6)
     best = np.full((len(V), len(PARTS)), np.inf)
-    for part, a, b, ka, kb in _chain(joints, landmarks):
-        ab = b - a
-        ll = max(float(ab @ ab), 1e-12)
-        t = np.clip((V - a) @ ab / ll, 0.0, 1.0)
-        d = np.linalg.norm(V - (a + t[:, None] * ab), axis=1)
-        rad = radii[ka] + t * (radii[kb] - radii[ka])
-        best[:, part] = np.minimum(best[:, part], d / np.maximum(rad, 1e-6))
-    order = np.argsort(best, axis=1)
-    first = best[np.arange(len(V)), order[:, 0]]
-    second = best[np.arange(len(V)), order[:, 1]]
-    out = order[:, 0].astype(np.int8)
+    present, first_seg = np.unique(part, return_index=True)
+    best[:, present] = np.minimum.reduceat(ratio, first_seg, axis=1)
+    rows = np.arange(len(V))
+    nearest = np.argmin(best, axis=1)
+    first = best[rows, nearest]
+    best[rows, nearest] = np.inf
+    second = best.min(axis=1)
+    out = nearest.astype(np.int8)
     out[second < CLEAR_RATIO * first] = -1
     return out

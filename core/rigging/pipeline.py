@@ -15,18 +15,18 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
+from scanrig.arrays import csr_rows
 from scanrig.errors import LandmarkError, ScanError
 from scanrig.frame import Frame
 from scanrig.geometry import closest_points_on_triangles, kept_faces, ray_triangles_hit
 from scanrig.rig import Landmark, Rig, Skin, readonly
 from scanrig.rigging.landmarks import BodyAnalysis, analyse_body
 from scanrig.rigging.mapping import (
-    GROW_ORDER,
-    PLANE_REGIONS,
+    Growth,
     all_planes,
     bone_coordinates,
     forbidden_masks,
-    grow_regions,
+    grow,
     main_component,
     region_seeds,
     vertex_adjacency,
@@ -163,6 +163,20 @@ class ScanModel:
         """
         return EdgeIncidence.of_edges(self.edges, len(self.scan.vertices))
 
+    @cached_property
+    def simp_tree(self) -> cKDTree:
+        """A k-d tree of every simplified vertex."""
+        return cKDTree(self.simp_vertices)
+
+    @cached_property
+    def seed_tree(self) -> cKDTree:
+        """A k-d tree of the simplified vertices a region's seed may be on.
+
+        Those of ``simp_main`` (all of them without it), for :func:`mapping.region_seeds`.
+        """
+        v = self.simp_vertices if self.simp_main is None else self.simp_vertices[self.simp_main]
+        return cKDTree(v)
+
     def closest_surface_point(self, point: ArrayLike) -> NDArray[np.float64]:
         """The exact closest point on the body's triangles to a point.
 
@@ -180,7 +194,8 @@ class ScanModel:
         x = np.asarray(point, dtype=np.float64)
         _, vi = self.vertex_tree.query(x, k=min(8, len(self.kept_index)))
         verts = self.kept_index[np.atleast_1d(vi)]
-        faces = np.unique(self.vertex_faces[verts].indices)
+        vf = self.vertex_faces
+        faces = np.unique(csr_rows(vf.indptr, vf.indices, verts))
         if faces.size == 0:
             return self.scan.vertices[verts[0]].copy()
         tri = self.scan.vertices[self.body_faces[faces]]
@@ -419,6 +434,9 @@ class RigState:
         The seam limit the skin's weights came from (its blend before the limit, kept so that
         an edit recomputes the blend of the regions it touches only); None before the first
         weights.
+    growth : Growth or None
+        The region growing that gave ``simp_regions`` (:func:`mapping.grow`), which the next
+        edit's growing reuses.
     """
     landmarks: dict
     joints: NDArray[np.float64]
@@ -433,6 +451,7 @@ class RigState:
     #: state (``skin.region`` is always current); empty when the skin is whole
     stale: frozenset = frozenset()
     seams: SeamLimit | None = field(repr=False, default=None)
+    growth: Growth | None = field(repr=False, default=None)
 
     @property
     def medial_axes(self) -> dict[str, NDArray[np.float64]]:
@@ -498,8 +517,8 @@ def solve_rig(model: ScanModel, landmarks: Mapping[str, Landmark], *,
     """Joints, body parts, planes, regions and weights from a complete set of landmarks.
 
     With ``previous`` and ``changed`` (names of landmarks that moved), only the joints that
-    use those landmarks are re-snapped, only their planes rebuilt and only the regions those
-    planes (or the body parts) bound regrown.  With ``weights=False`` (an edit in a drag)
+    use those landmarks are re-snapped, only their planes rebuilt, and only the regions
+    whose growth can have changed are grown again (:func:`mapping.grow`).  With ``weights=False`` (an edit in a drag)
     the weights of the affected regions are left for :func:`refresh_weights` (the state's
     ``stale`` regions); the regions themselves are always current.
 
@@ -560,40 +579,30 @@ def solve_rig(model: ScanModel, landmarks: Mapping[str, Landmark], *,
     parts = vertex_parts(model.simp_vertices, joints, pos, part_radii(sections, H))
     forbidden = forbidden_masks(parts)
     if full:
-        regrow = GROW_ORDER
         planes = new_planes
+        changed_planes: set[str] = set(new_planes)
     else:
         planes = dict(previous.planes)
-        regrow_set: set[str] = set()
-        changed_planes: set[str] = set()
+        changed_planes = set()
         for key, pl in new_planes.items():
             old = previous.planes.get(key)
             if old is None or not (np.array_equal(old.origin, pl.origin) and
                                    np.array_equal(old.normal, pl.normal)):
                 planes[key] = pl
                 changed_planes.add(key)
-                base = key.replace("midline", "thigh")
-                regrow_set.update(PLANE_REGIONS.get(base, ()))
-        regrow = tuple(r for r in GROW_ORDER if r in regrow_set)
-        if any(not np.array_equal(previous.forbidden.get(r), m) for r, m in forbidden.items()):
-            # the body parts moved: growing in order is exact only from scratch (a few ms
-            # on the simplified mesh)
-            regrow = GROW_ORDER
     recomputed = {"landmarks", "joints", "parts"}
-    seeds = region_seeds(model.simp_vertices, joints, tails, model.simp_main)
-    if full:
-        simp = grow_regions(model.simp_vertices, model.adjacency, planes, seeds,
-                            forbidden=forbidden, main=model.simp_main)
+    seeds = region_seeds(model.simp_vertices, joints, tails, model.simp_main,
+                         tree=model.seed_tree)
+    # every region in order, the ones that provably come out as before taken from the
+    # previous growth (mapping.grow): exactly the growth from scratch
+    growth = grow(model.simp_vertices, model.adjacency, planes, seeds, forbidden=forbidden,
+                  main=model.simp_main, previous=None if full else previous.growth,
+                  tree=model.simp_tree)
+    simp = growth.labels
+    if full or growth.regrown:
         recomputed |= {"planes", "regions"}
-    elif regrow:
-        simp = grow_regions(model.simp_vertices, model.adjacency, planes, seeds,
-                            regions=regrow, labels=previous.simp_regions,
-                            forbidden=forbidden, main=model.simp_main)
-        recomputed |= {"planes", "regions"}
-    else:
-        simp = previous.simp_regions
-        if moved:
-            recomputed.add("planes")
+    elif changed_planes or moved:
+        recomputed.add("planes")
     seams = None
     if full:
         skin, seams = compute_skin(model, simp, joints, tails, planes=planes)
@@ -623,7 +632,7 @@ def solve_rig(model: ScanModel, landmarks: Mapping[str, Landmark], *,
     state = RigState(landmarks=dict(landmarks), joints=readonly(joints), tails=readonly(tails),
                      planes=planes, simp_regions=readonly(simp), skin=skin,
                      parts=readonly(parts), forbidden=forbidden, sections=sections,
-                     stale=stale, seams=seams)
+                     stale=stale, seams=seams, growth=growth)
     return state, frozenset(recomputed), moved
 
 

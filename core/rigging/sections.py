@@ -16,6 +16,7 @@ inside of an arm lying against the body).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable, TypeVar
 
 import numpy as np
 import scipy.sparse as sp
@@ -23,9 +24,11 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from scanrig.arrays import csr_rows
+from scanrig.arrays import csr_rows, unique_below
 from scanrig.rig import readonly
 from scanrig.rigging.slicing import PlaneCrossings, horizontal_crossings
+
+T = TypeVar("T")
 
 __all__ = ["face_edges", "Section", "EMPTY_SECTION", "OPEN_COVERAGE",
            "section_centre", "HorizontalSections", "horizontal_sections", "plane_section",
@@ -436,14 +439,19 @@ def plane_section(vertices: ArrayLike, faces: NDArray[np.int64], edges: NDArray[
         local_fe, eids = fe, np.arange(len(edges))
     else:                                     # the edges of the faces near the query point
         local_fe = fe[candidates]
-        eids = np.unique(local_fe)
-    e0, e1 = edges[eids, 0], edges[eids, 1]
-    # only the surface near the query point matters
-    close0 = np.linalg.norm(V[e0] - near, axis=1) <= 1.5 * max_radius
-    close1 = np.linalg.norm(V[e1] - near, axis=1) <= 1.5 * max_radius
-    origin = np.asarray(origin, float)
-    ha, hb = (V[e0] - origin) @ n, (V[e1] - origin) @ n
-    cross = ((ha < 0) != (hb < 0)) & (close0 | close1)
+        eids = unique_below(local_fe, len(edges))
+    ends = edges[eids]
+    # per vertex of those edges, once: its height over the plane and whether it is near the
+    # query point (only the surface near the query point matters)
+    vids = unique_below(ends, len(V)) if candidates is not None else np.arange(len(V))
+    local = np.empty(len(V), dtype=np.int64)
+    local[vids] = np.arange(vids.size)
+    P = V[vids]
+    close = np.linalg.norm(P - near, axis=1) <= 1.5 * max_radius
+    h = (P - np.asarray(origin, float)) @ n
+    l0, l1 = local[ends[:, 0]], local[ends[:, 1]]
+    ha, hb = h[l0], h[l1]
+    cross = ((ha < 0) != (hb < 0)) & (close[l0] | close[l1])
     keep = np.flatnonzero(cross)
     eid = eids[keep]
     if eid.size < 3:
@@ -528,6 +536,33 @@ class BodySurface:
                                            default_factory=lambda: np.zeros(0, np.int64))
     vertex_faces: tuple[NDArray[np.int64], NDArray[np.int64]] | None = field(repr=False,
                                                                              default=None)
+    #: results of landmark-dependent measurements keyed by the landmarks they read
+    #: (:meth:`memo`): an edit of one landmark re-measures only what reads it
+    _memo: dict = field(repr=False, compare=False, default_factory=dict, init=False)
+
+    def memo(self, key: tuple, compute: Callable[[], T]) -> T:
+        """A measurement of this surface, computed once per key.
+
+        Parameters
+        ----------
+        key : tuple
+            Hashable, naming the measurement and every input it reads (landmark positions
+            as bytes, say); the same key must always give the same result.
+        compute : callable
+            Computes it.
+
+        Returns
+        -------
+        object
+            ``compute()``'s result, kept for the next call with the key (the last 256 keys
+            are kept).
+        """
+        if key in self._memo:
+            return self._memo[key]
+        if len(self._memo) >= 256:
+            self._memo.pop(next(iter(self._memo)))
+        value = self._memo[key] = compute()
+        return value
 
     @classmethod
     def build(cls, vertices: NDArray[np.float64], faces: NDArray[np.int64],
@@ -628,6 +663,6 @@ class BodySurface:
         if self.tree is not None and self.vertex_faces is not None:
             close = self.point_index[self.tree.query_ball_point(np.asarray(near, float),
                                                                 1.5 * max_radius * (1 + 1e-9))]
-            candidates = np.unique(csr_rows(*self.vertex_faces, close))
+            candidates = unique_below(csr_rows(*self.vertex_faces, close), len(self.faces))
         return plane_section(self.vertices, self.faces, self.edges, self.fe, origin, normal,
                              near, max_radius=max_radius, candidates=candidates)

@@ -30,6 +30,7 @@ from typing import Mapping
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from scanrig.arrays import readonly
 from scanrig.rigging.sections import BodySurface, Section
 from scanrig.skeleton_def import BONE_TAIL, JOINT_INDEX, JOINT_NAMES
 
@@ -331,12 +332,21 @@ def thigh_axis(body: BodySurface, landmarks: Mapping[str, ArrayLike], side: str
     width, depth : float
         The median width and depth of those sections, metres.
         With fewer than 3 sections: the point halfway from the crotch to the hip landmark,
-        +Y, and 0.1 of the stature for both.
+        +Y, and 0.1 of the stature for both.  The arrays are read-only: the body keeps the
+        result for the same two landmarks (:meth:`BodySurface.memo`).
     """
-    L = {k: np.asarray(v, float) for k, v in landmarks.items()}
+    crotch = np.asarray(landmarks["crotch"], float)
+    hip = np.asarray(landmarks[f"{side}_hip"], float)
+    # the same two landmarks give the same axis: a hip edit re-measures its own side only
+    return body.memo(("thigh_axis", side, crotch.tobytes(), hip.tobytes()),
+                     lambda: _measure_thigh_axis(body, crotch, hip, side))
+
+
+def _measure_thigh_axis(body: BodySurface, crotch: NDArray[np.float64],
+                        hip: NDArray[np.float64], side: str
+                        ) -> tuple[NDArray[np.float64], NDArray[np.float64], float, float]:
     sign = _sign(side)
     H = body.height
-    crotch, hip = L["crotch"], L[f"{side}_hip"]
     # the upper half of the thigh: from a quarter of the crotch's height below it to just
     # under it, found around the point halfway out to this side's hip landmark
     y_lo = 0.75 * crotch[1]
@@ -352,8 +362,7 @@ def thigh_axis(body: BodySurface, landmarks: Mapping[str, ArrayLike], side: str
             centres.append(_centre_or(s, guess, y)[0])
             sizes.append((s.width, s.depth))
     if len(centres) < 3:
-        return inside, np.array([0.0, 1.0, 0.0]), \
-            0.1 * H, 0.1 * H
+        return readonly(inside), readonly([0.0, 1.0, 0.0]), 0.1 * H, 0.1 * H
     C = np.array(centres)
     if np.ptp(C[:, 1]) < 1e-6:                 # all at one height: a vertical axis
         C = np.concatenate([C, C + [0.0, 1e-3, 0.0]])
@@ -361,7 +370,7 @@ def thigh_axis(body: BodySurface, landmarks: Mapping[str, ArrayLike], side: str
     at = np.array([np.polyval(fit[:, 0], crotch[1]), crotch[1], np.polyval(fit[:, 1], crotch[1])])
     d = _unit(np.array([fit[0, 0], 1.0, fit[0, 1]]))
     w, dep = np.median(np.array(sizes), axis=0)
-    return at, d, float(w), float(dep)
+    return readonly(at), readonly(d), float(w), float(dep)
 
 
 def hip_base(body: BodySurface, landmarks: Mapping[str, ArrayLike], side: str

@@ -5,7 +5,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from scanrig.rig import Plane
-from scanrig.rigging.mapping import bone_coordinates, grow_regions, vertex_adjacency
+from scanrig.rigging.mapping import (
+    GROW_ORDER,
+    bone_coordinates,
+    grow,
+    grow_regions,
+    vertex_adjacency,
+)
 from scanrig.rigging.weights import blend_weights
 from scanrig.skeleton_def import JOINT_NAMES
 
@@ -36,6 +42,47 @@ def test_unreachable_fragment_gets_the_nearest_region():
                        regions=("left_hand", "hips"), main=np.arange(len(v2)) < len(v))
     assert np.all(lab >= 0)
     assert np.all(lab[-3:] == I["hips"])            # nearest labelled vertices are above 0.5
+
+
+def _arm_on_a_cylinder(cuts):
+    """A cylinder along y cut by the left arm's planes at the heights ``cuts`` (hand lowest,
+    then lower arm, upper arm, shoulder), every other plane out of the way; seeds at the
+    middle of each band."""
+    v, f = cylinder(0.05, 0.0, 1.0, n_along=41, capped=False)
+    chain = ("left_hand", "left_lowerarm", "left_upperarm", "left_shoulder")
+    planes = {j: Plane(j, "bisector", [0, 10, 0], [0, 1, 0]) for j in JOINT_NAMES}
+    for m in ("left_midline", "right_midline"):            # the thighs keep every vertex
+        planes[m] = Plane(m, "midline", [-10, 0, 0], [1, 0, 0])
+    for j, y in zip(chain, cuts):
+        planes[j] = Plane(j, "bisector", [0, y, 0], [0, -1, 0])   # keeps y <= cut
+    seeds = np.zeros(len(JOINT_NAMES), dtype=np.int64)
+    bands = np.concatenate([[0.0], cuts])
+    for j, lo, hi in zip(chain, bands[:-1], bands[1:]):
+        seeds[I[j]] = int(np.argmin(np.abs(v[:, 1] - 0.5 * (lo + hi)) + np.abs(v[:, 0] - 0.05)))
+    seeds[I["hips"]] = int(np.argmax(v[:, 1]))
+    return v, vertex_adjacency(len(v), f), planes, seeds
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.floats(0.05, 0.95), min_size=8, max_size=8, unique=True))
+def test_a_growth_reusing_the_last_one_is_the_growth_from_scratch(heights):
+    first, second = np.sort(heights[:4]), np.sort(heights[4:])
+    v, adj, planes, seeds = _arm_on_a_cylinder(first)
+    before = grow(v, adj, planes, seeds)
+    assert before.regrown == {r for r in GROW_ORDER if r in before.seeds}
+    # move only the upper arm's plane (the lower arm keeps its band): what it bounds
+    # regrows, the hand and the lower arm are taken as they were
+    moved = dict(planes)
+    y = float(np.clip(second[0], first[1] + 0.01, first[3] - 0.01))
+    moved["left_upperarm"] = Plane("left_upperarm", "bisector", [0, y, 0], [0, -1, 0])
+    again = grow(v, adj, moved, seeds, previous=before)
+    assert np.array_equal(again.labels, grow(v, adj, moved, seeds).labels)
+    assert "left_hand" not in again.regrown and "left_lowerarm" not in again.regrown
+    # any other planes, from the same previous growth: still exactly the growth from scratch
+    _, _, other, seeds2 = _arm_on_a_cylinder(second)
+    again = grow(v, adj, other, seeds2, previous=before)
+    assert np.array_equal(again.labels, grow(v, adj, other, seeds2).labels)
+    assert np.array_equal(again.labels, grow_regions(v, adj, other, seeds2))
 
 
 def test_bone_coordinates_exact():
