@@ -279,8 +279,10 @@ def edit_latency(scan: Path, n: int = 12, seed: int = 0) -> dict:
     dict
         ``scan``, ``n``, ``per_landmark`` (name -> ``p50_ms``, ``p95_ms``), ``p50_ms`` over
         all moves, ``p95_ms`` and ``worst`` (the landmark with the highest p95),
-        ``rig_after_edit_p50_ms`` / ``_p95_ms``; NaNs and ``n`` 0 when detection left the
-        rig incomplete.
+        ``rig_after_edit_p50_ms`` / ``_p95_ms``; the same by the process's CPU time over
+        all threads (``cpu_p50_ms``, ``cpu_p95_ms`` at ``worst_cpu``; on a loaded machine the
+        wall clock counts the other processes' turns too) and the ``load_average``; NaNs
+        and ``n`` 0 when detection left the rig incomplete.
     """
     from scanrig.session import RigSession
     from scanrig.skeleton_def import LANDMARK_NAMES
@@ -288,15 +290,19 @@ def edit_latency(scan: Path, n: int = 12, seed: int = 0) -> dict:
     rng = np.random.default_rng(seed)
     per: dict[str, dict] = {}
     if not s.complete:
-        return {"scan": scan.name, "n": 0, "per_landmark": {}, "p50_ms": float("nan"),
-                "p95_ms": float("nan"), "worst": "", "rig_after_edit_p50_ms": float("nan"),
-                "rig_after_edit_p95_ms": float("nan")}
-    every, after = [], []
+        nan = float("nan")
+        return {"scan": scan.name, "n": 0, "per_landmark": {}, "p50_ms": nan, "p95_ms": nan,
+                "worst": "", "cpu_p50_ms": nan, "cpu_p95_ms": nan, "worst_cpu": "",
+                "load_average": nan, "rig_after_edit_p50_ms": nan,
+                "rig_after_edit_p95_ms": nan}
+    every, after, cpu = [], [], []
     for name in LANDMARK_NAMES:
         base = s.landmark_info[name].position
-        times = []
+        times, cpus = [], []
         for _ in range(n):
+            c0 = time.process_time()
             ch = s.move_landmark(name, base + rng.normal(0.0, 0.02, 3), internal=True)
+            cpus.append((time.process_time() - c0) * 1000.0)
             times.append(ch.seconds * 1000.0)
             t0 = time.perf_counter()
             s.rig                      # the weights the edit left for later, and the QA
@@ -304,12 +310,18 @@ def edit_latency(scan: Path, n: int = 12, seed: int = 0) -> dict:
         while s.can_undo:
             s.undo()
         every += times
+        cpu += cpus
         per[name] = {"p50_ms": float(np.percentile(times, 50)),
-                     "p95_ms": float(np.percentile(times, 95))}
+                     "p95_ms": float(np.percentile(times, 95)),
+                     "cpu_p95_ms": float(np.percentile(cpus, 95))}
     worst = max(per, key=lambda k: per[k]["p95_ms"])
+    worst_cpu = max(per, key=lambda k: per[k]["cpu_p95_ms"])
     return {"scan": scan.name, "n": n, "per_landmark": per,
             "p50_ms": float(np.percentile(every, 50)), "p95_ms": per[worst]["p95_ms"],
-            "worst": worst, "rig_after_edit_p50_ms": float(np.percentile(after, 50)),
+            "worst": worst, "cpu_p50_ms": float(np.percentile(cpu, 50)),
+            "cpu_p95_ms": per[worst_cpu]["cpu_p95_ms"], "worst_cpu": worst_cpu,
+            "load_average": float(os.getloadavg()[0]) if hasattr(os, "getloadavg") else float("nan"),
+            "rig_after_edit_p50_ms": float(np.percentile(after, 50)),
             "rig_after_edit_p95_ms": float(np.percentile(after, 95))}
 
 
@@ -743,6 +755,9 @@ def run_bench(*, json_out: bool = False, quick: bool = False, large: bool = Fals
     e = report["edit_latency"]
     print(f"\nedit latency ({e['n']} moves of each of the 23 landmarks on {e['scan']}): "
           f"p50 {e['p50_ms']:.1f} ms; worst landmark's p95 {e['p95_ms']:.1f} ms ({e['worst']}); "
+          f"CPU p50 {e.get('cpu_p50_ms', float('nan')):.1f} ms, worst p95 "
+          f"{e.get('cpu_p95_ms', float('nan')):.1f} ms ({e.get('worst_cpu', '')}) at load "
+          f"{e.get('load_average', float('nan')):.1f}; "
           f"then the rig with the weights the edit left and its QA: p50 "
           f"{e.get('rig_after_edit_p50_ms', float('nan')):.1f} ms, p95 "
           f"{e.get('rig_after_edit_p95_ms', float('nan')):.1f} ms")
