@@ -320,7 +320,8 @@ def edit_latency(scan: Path, n: int = 12, seed: int = 0) -> dict:
             "p50_ms": float(np.percentile(every, 50)), "p95_ms": per[worst]["p95_ms"],
             "worst": worst, "cpu_p50_ms": float(np.percentile(cpu, 50)),
             "cpu_p95_ms": per[worst_cpu]["cpu_p95_ms"], "worst_cpu": worst_cpu,
-            "load_average": float(os.getloadavg()[0]) if hasattr(os, "getloadavg") else float("nan"),
+            "load_average": float(os.getloadavg()[0]) if hasattr(os, "getloadavg")
+            else float("nan"),
             "rig_after_edit_p50_ms": float(np.percentile(after, 50)),
             "rig_after_edit_p95_ms": float(np.percentile(after, 95))}
 
