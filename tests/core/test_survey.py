@@ -3,6 +3,7 @@
 and the pure parts of scanrig.survey (inputs, header sizes, summary, crash counting)."""
 import json
 import os
+import re
 import signal
 import struct
 import subprocess
@@ -344,7 +345,10 @@ def test_a_scan_that_kills_its_worker_twice_is_an_error_and_the_rest_go_on(fresh
     assert got["adult_male"]["status"] == "error"
     assert "crashed its worker 2 times" in got["adult_male"]["message"]
     assert got["sample_person"]["status"] == got["male_coarse_25k_floor"]["status"] == "rigged"
-    assert "2 of 3 scans rigged; failed: adult_male.ply" in stdout
+    # a result held by a killed worker is lost with it, and Dask runs its task again: that
+    # scan is then found up to date, not rigged twice (the count says so)
+    assert re.search(r"^2 of 3 scans rigged( \(1 up to date, not rigged again\))?; "
+                     r"failed: adult_male\.ply$", stdout, flags=re.M), stdout
     assert not (out / "adult_male.rig.json").exists()
     assert_no_partial_file(out)
 
