@@ -61,7 +61,8 @@ __all__ = ["CODES", "JOINT_MARKS", "PAIRED_BONES", "QA_Z", "ANATOMY_ASYMMETRY_SD
            "BEND_REACH", "BEND_VERTICES", "BEND_UNIT", "BEND_CAP", "SEGMENT_SHARE",
            "QAWarning", "with_warnings", "check_landmarks", "check_rig", "CELL", "SPARSE",
            "CLUSTER", "winding_numbers", "arm_bends", "landmark_evidence",
-           "error_probabilities", "doubted_landmarks"]
+           "error_probabilities", "doubted_landmarks", "CHEST_MIDLINE", "CHEST_BIN",
+           "CHEST_UPPER", "CHEST_UNIT", "CHEST_CAP", "chest_profile"]
 
 #: every code check_rig and check_landmarks can return
 CODES: tuple[str, ...] = (
@@ -371,19 +372,20 @@ ERROR_PROBABILITY = 0.30
 #: evidence @ shared + kind's bias + kind's slope x detector_logit.  Refit when detection
 #: changes: the detector's score is one of the inputs.
 CONFIDENCE_COEFFICIENTS: dict[str, tuple[float, ...]] = {
-    "shared": (-3.406, -0.354, 0.447, 0.267),   # bias, detector_logit, proportion_z, bend_offset
-    "acromion": (-0.197, 0.122),
-    "ankle": (-0.418, 0.393),
-    "armpit": (-0.215, 0.310),
-    "chest": (0.566, -0.856),
-    "crotch": (0.054, -0.031),
-    "elbow": (-0.195, 0.157),
-    "head_top": (0.188, 0.414),
-    "hip": (0.466, 0.295),
-    "knee": (-0.181, -0.481),
-    "neck": (0.202, -0.282),
-    "waist": (0.157, -0.452),
-    "wrist": (-0.427, 0.058),
+    "shared": (-3.703, -0.234, 0.632, 0.349, 0.885),   # bias, detector_logit, proportion_z,
+    #                                                     bend_offset, chest_profile
+    "acromion": (-0.218, 0.115),
+    "ankle": (-0.395, 0.418),
+    "armpit": (-0.183, 0.153),
+    "chest": (0.333, -0.250),
+    "crotch": (0.027, -0.067),
+    "elbow": (-0.166, 0.086),
+    "head_top": (0.150, 0.330),
+    "hip": (0.498, 0.347),
+    "knee": (-0.150, -0.440),
+    "neck": (0.216, -0.231),
+    "waist": (0.292, -0.722),
+    "wrist": (-0.403, 0.028),
 }
 
 #: the joint each detected landmark places, whose error its calibrated confidence predicts
@@ -396,7 +398,23 @@ for _s in ("left", "right"):
         ("wrist", "hand"), ("hip", "thigh"), ("knee", "calf"), ("ankle", "foot"))})
 
 #: the evidence each calibrated confidence weighs (landmark_evidence's columns)
-EVIDENCE: tuple[str, ...] = ("bias", "detector_logit", "proportion_z", "bend_offset")
+EVIDENCE: tuple[str, ...] = ("bias", "detector_logit", "proportion_z", "bend_offset",
+                             "chest_profile")
+#: the chest landmark marks the front of the sternum just below the armpits; the most
+#: forward point of the trunk's midline profile in its upper part is the chest's (pectoral
+#: or breast) contour, at or above the landmark on a right chest (on the training scans'
+#: right chests (joint <= 30 mm) the landmark is at most 0.017 H above it).  A landmark
+#: well above that maximum was put on a trunk whose front the slices misread (a heavy or
+#: pregnant belly, a T-pose's raised armpits).  The profile: the trunk regions' vertices
+#: within CHEST_MIDLINE x H of the midline, their most forward depth in bins of
+#: CHEST_BIN x H, over the upper CHEST_UPPER of crotch -> armpits.  ``chest_profile`` is
+#: the landmark's height above the maximum in units of CHEST_UNIT x H, from 0, capped at
+#: CHEST_CAP; a body with no midline vertices there gives 0.
+CHEST_MIDLINE = 0.03
+CHEST_BIN = 0.01
+CHEST_UPPER = 0.4
+CHEST_UNIT = 0.01
+CHEST_CAP = 6.0
 #: the elbow is where the arm bends.  Even a fully extended arm bends there: the forearm
 #: meets the upper arm at the carrying angle, about 10-15 degrees in adults (Paraskevas G et
 #: al. (2004) Surg Radiol Anat 26:19-23), and a hanging arm is flexed a little more.  The
@@ -1207,7 +1225,9 @@ def landmark_evidence(rig: Rig) -> dict[str, NDArray[np.float64]]:
           population's share of the stature, in sds (SEGMENT_SHARE), capped at 6;
         - ``bend_offset`` (elbows only, else 0): how far along the arm the elbow joint is from
           where the arm bends (arm_bends), in BEND_UNIT of the arm's chord, capped at BEND_CAP;
-          0 for an arm too straight to show its bend.
+          0 for an arm too straight to show its bend;
+        - ``chest_profile`` (the chest only, else 0): how far the chest landmark is above
+          the most forward point of the trunk's upper midline profile (chest_profile).
     """
     mesh = _mesh_products(rig)
     H, floor = mesh.stature, mesh.floor
@@ -1241,8 +1261,58 @@ def landmark_evidence(rig: Rig) -> dict[str, NDArray[np.float64]]:
             knot, joint, angle = bends[side]
             if angle >= BEND_MIN_ANGLE:
                 bend = min(abs(joint - knot) / BEND_UNIT, BEND_CAP)
-        out[name] = np.array([1.0, np.log(c / (1 - c)), z, bend])
+        chest = chest_profile(rig) if base == "chest" else 0.0
+        out[name] = np.array([1.0, np.log(c / (1 - c)), z, bend, chest])
     return out
+
+
+def chest_profile(rig: Rig) -> float:
+    """How far the chest landmark sits above the chest's most forward point.
+
+    The trunk's midline profile (``rig.skin.region`` hips, lowertrunk and uppertrunk; the
+    kept vertices within CHEST_MIDLINE x the stature of its median left-right position):
+    the most forward depth in each bin of CHEST_BIN x the stature, front being the side the
+    chest landmark is on, over the upper CHEST_UPPER of crotch -> the armpits' mean height.
+
+    Parameters
+    ----------
+    rig : Rig
+        A complete rig with chest, crotch and both armpit landmarks.
+
+    Returns
+    -------
+    float
+        The chest landmark's height above the profile's highest-reaching maximum, in
+        CHEST_UNIT x the stature, clipped to 0-CHEST_CAP; 0 when a landmark or the profile
+        is missing.
+    """
+    lm = rig.landmarks
+    need = ("chest", "crotch", "left_armpit", "right_armpit")
+    if any(n not in lm for n in need):
+        return 0.0
+    mesh = _mesh_products(rig)
+    H = mesh.stature
+    region = np.asarray(rig.skin.region)
+    trunk = np.isin(region, [JOINT_INDEX[n] for n in ("hips", "lowertrunk", "uppertrunk")])
+    trunk &= np.asarray(rig.kept, bool)
+    P = rig.vertices[trunk]
+    if len(P) == 0:
+        return 0.0
+    P = P[np.abs(P[:, 0] - np.median(P[:, 0])) < CHEST_MIDLINE * H]
+    chest = lm["chest"].position
+    crotch = float(lm["crotch"].position[1])
+    pits = 0.5 * float(lm["left_armpit"].position[1] + lm["right_armpit"].position[1])
+    lo = crotch + (1.0 - CHEST_UPPER) * (pits - crotch)
+    P = P[(P[:, 1] >= lo) & (P[:, 1] < pits)]
+    if len(P) == 0 or pits <= lo:
+        return 0.0
+    centre = float(np.median(P[:, 2]))
+    front = np.sign(chest[2] - centre) or 1.0
+    b = np.floor((P[:, 1] - lo) / (CHEST_BIN * H)).astype(np.int64)
+    depth = np.full(int(b.max()) + 1, -np.inf)
+    np.maximum.at(depth, b, front * (P[:, 2] - centre))
+    top = lo + (int(np.argmax(depth)) + 0.5) * CHEST_BIN * H
+    return float(np.clip((chest[1] - top) / (CHEST_UNIT * H), 0.0, CHEST_CAP))
 
 
 def error_probabilities(rig: Rig) -> dict[str, float]:

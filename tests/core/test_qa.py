@@ -451,3 +451,33 @@ def test_tolerances_grow_with_the_measurements_own_uncertainty():
     # with no measurement error only the anatomy is left: 3 x 2.5 % of the bone
     assert qa.asymmetry_tolerance("thigh", 0.4, sd=0.0) == pytest.approx(0.03)
     assert qa.hip_level_tolerance(sd=0.0) == pytest.approx(3 * qa.LEG_LENGTH_INEQUALITY)
+
+
+def _chest_up(rig: Rig, metres: float) -> Rig:
+    """The chest landmark moved ``metres`` up, onto the nearest vertex of the trunk's front."""
+    lms = dict(rig.landmarks)
+    chest = lms["chest"]
+    target = chest.position + [0.0, metres, 0.0]
+    V = rig.vertices[np.asarray(rig.kept, bool)]
+    p = V[int(np.argmin(np.linalg.norm(V - target, axis=1)))]
+    lms["chest"] = Landmark(p, chest.source, chest.confidence)
+    return replace(rig, landmarks=lms)
+
+
+def test_a_chest_above_the_chests_contour_is_doubted(reference_rig):
+    # the sample's reference chest landmark is near its pectoral contour (0.025 H above
+    # its most forward point): not doubted; moved 8 cm up the front (the upper chest, under
+    # the neck) it is 0.03 H further above the contour and doubted at the same score.  (The
+    # operator's chest is higher than detection's, which is at most 0.017 H above the
+    # contour on right chests; at a score of 0.5 this one is doubted too: P 0.36)
+    rig = _as_detected(reference_rig, {"chest": 0.8})
+    c = qa.EVIDENCE.index("chest_profile")
+    before = qa.landmark_evidence(rig)["chest"][c]
+    assert before < 3.0
+    assert "chest" not in qa.doubted_landmarks(check_rig(rig))
+    moved = _chest_up(rig, 0.08)
+    assert qa.landmark_evidence(moved)["chest"][c] > before + 3.0
+    assert qa.error_probabilities(moved)["chest"] > qa.ERROR_PROBABILITY
+    assert "chest" in qa.doubted_landmarks(check_rig(moved))
+    # only the chest carries the evidence
+    assert all(e[c] == 0.0 for n, e in qa.landmark_evidence(moved).items() if n != "chest")
