@@ -403,9 +403,9 @@ EVIDENCE: tuple[str, ...] = ("bias", "detector_logit", "proportion_z", "bend_off
 #: the chest landmark marks the front of the sternum just below the armpits; the most
 #: forward point of the trunk's midline profile in its upper part is the chest's (pectoral
 #: or breast) contour, at or above the landmark on a right chest (on the training scans'
-#: right chests (joint <= 30 mm) the landmark is at most 0.017 H above it).  A landmark
-#: well above that maximum was put on a trunk whose front the slices misread (a heavy or
-#: pregnant belly, a T-pose's raised armpits).  The profile: the trunk regions' vertices
+#: right chests (joint <= 30 mm) the landmark is at most 0.021 H above it, on the rigs of
+#: the resolution work).  A landmark well above that maximum was put on a trunk whose front
+#: the slices misread (a heavy or pregnant belly, a T-pose's raised armpits).  The profile: the trunk regions' vertices
 #: within CHEST_MIDLINE x H of the midline, their most forward depth in bins of
 #: CHEST_BIN x H, over the upper CHEST_UPPER of crotch -> armpits.  ``chest_profile`` is
 #: the landmark's height above the maximum in units of CHEST_UNIT x H, from 0, capped at

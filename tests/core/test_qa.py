@@ -468,8 +468,8 @@ def test_a_chest_above_the_chests_contour_is_doubted(reference_rig):
     # the sample's reference chest landmark is near its pectoral contour (0.025 H above
     # its most forward point): not doubted; moved 8 cm up the front (the upper chest, under
     # the neck) it is 0.03 H further above the contour and doubted at the same score.  (The
-    # operator's chest is higher than detection's, which is at most 0.017 H above the
-    # contour on right chests; at a score of 0.5 this one is doubted too: P 0.36)
+    # operator's chest is higher than detection's, which is at most 0.021 H above the
+    # contour on right chests; at a score of 0.5 this one is doubted too: P 0.39)
     rig = _as_detected(reference_rig, {"chest": 0.8})
     c = qa.EVIDENCE.index("chest_profile")
     before = qa.landmark_evidence(rig)["chest"][c]
@@ -481,3 +481,4 @@ def test_a_chest_above_the_chests_contour_is_doubted(reference_rig):
     assert "chest" in qa.doubted_landmarks(check_rig(moved))
     # only the chest carries the evidence
     assert all(e[c] == 0.0 for n, e in qa.landmark_evidence(moved).items() if n != "chest")
+
