@@ -18,10 +18,18 @@ emits ``frameSwapped``) and the widget to lay out as ``plotter.container``.
 
 A native child window is not painted by ``QWidget.grab``; ``GLWindow.grab_frame`` renders
 the view into an image, and ``scanrig_gui.main_window.MainWindow.snapshot`` composes the two.
+
+A frame VTK has rendered reaches the screen at the window's next paint, which Qt schedules
+(``QWindow.requestUpdate``) after an idle time of 5 ms by default, to coalesce requests. The
+viewport already renders at most once per event-loop turn, so that wait only delays every
+frame: an empty frame took 9.4-18 ms from the render to ``frameSwapped`` with it and 3.2-4.3
+ms without it (``QT_QPA_UPDATE_IDLE_TIME=0``, set here unless the environment sets it; Qt
+reads it when a window first asks for an update, after this module is imported).
 """
 from __future__ import annotations
 
 import ctypes
+import os
 
 import numpy as np
 from PySide6.QtCore import QEvent, QPoint, QRect, Qt, QTimer
@@ -34,6 +42,8 @@ from pyvista.plotting.render_window_interactor import RenderWindowInteractor
 from shiboken6 import Shiboken
 from vtkmodules.vtkRenderingOpenGL2 import vtkGenericOpenGLRenderWindow
 from vtkmodules.vtkRenderingUI import vtkGenericRenderWindowInteractor
+
+os.environ.setdefault("QT_QPA_UPDATE_IDLE_TIME", "0")
 
 GL_COLOR_BUFFER_BIT = 0x4000
 GL_NEAREST = 0x2600
