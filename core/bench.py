@@ -771,12 +771,13 @@ def run_bench(*, json_out: bool = False, quick: bool = False, large: bool = Fals
               f"{o['max_mm']:.1f} mm; trunk joints median {o['trunk_median_mm']:.1f} mm")
     sk = report["skinning"]
     print(f"skinning the sample's rig tiled to {sk['n_vertices']} vertices "
-          f"({sk['mean_influences']:.2f} influences per vertex), positions and normals: LBS "
-          f"{sk['lbs_ms']:.2f} ms/frame ({sk['lbs_vertices_per_s'] / 1e6:.1f} M vertices/s; CPU "
+          f"({sk['mean_influences']:.2f} influences per vertex), positions and normals in "
+          f"the plan's vertex order, as playback shows them: LBS {sk['lbs_ms']:.2f} ms/frame ({sk['lbs_vertices_per_s'] / 1e6:.1f} M vertices/s; CPU "
           f"{sk['lbs_cpu_ms']:.2f} ms, {sk['lbs_cpu_vertices_per_s'] / 1e6:.1f} M vertices/s), "
           f"DQS {sk['dqs_ms']:.1f} ms/frame ({sk['dqs_vertices_per_s'] / 1e6:.1f} M vertices/s); "
           f"{sk['n_groups']} products per frame on {sk['threads']} thread(s) (one thread: "
-          f"{sk['lbs_1thread_ms']:.2f} ms, CPU {sk['lbs_1thread_cpu_ms']:.2f} ms), load average "
+          f"{sk['lbs_1thread_ms']:.2f} ms, CPU {sk['lbs_1thread_cpu_ms']:.2f} ms; in input "
+          f"vertex order {sk['lbs_input_order_ms']:.2f} ms), load average "
           + "/".join("?" if x is None else f"{x:.1f}" for x in sk["load_average"]))
     if "skinning_cor" in report:
         sc = report["skinning_cor"]

@@ -5,7 +5,11 @@ skinning once (``scanrig.motion.skinning.SkinBinding`` for DQS and its ``plan`` 
 ``scanrig.motion.cor.CorBinding`` for optimized centres of rotation, on its first CoR frame);
 an LBS or CoR frame then writes the skinned points and normals straight into the viewport's
 own scan arrays (``Viewport.pose_buffers``: one mesh, no copies), and a DQS frame is copied
-into them.  Any edit of the rig stops playback and drops the motion's binding (the rig it was
+into them.  LBS writes its rows in the plan's vertex order (``SkinningPlan.apply(...,
+plan_order=True)``, the function ``scanrig bench`` times): the viewport renumbers the scan's
+faces and region colours to that order once (``Viewport.set_vertex_order``), instead of
+skinning moving every frame back to the scan's order; DQS, CoR and the rest pose use the
+scan's own order.  Any edit of the rig stops playback and drops the motion's binding (the rig it was
 made for is gone); press Play to retarget again.
 """
 from __future__ import annotations
@@ -42,8 +46,8 @@ class PosedMotion:
     matrices : (F, 19, 4, 4) float64 skinning matrices per frame
     joints, tails : (F, 19, 3) float64 posed joint and bone-tail positions, internal frame
     binding  : scanrig.motion.skinning.SkinBinding of the rig's vertices (DQS)
-    plan     : its scanrig.motion.skinning.SkinningPlan (LBS into given arrays: the function
-               ``scanrig bench`` times)
+    plan     : its scanrig.motion.skinning.SkinningPlan (LBS into given arrays, in the plan's
+               vertex order: the function ``scanrig bench`` times)
     fps      : frames per second
     """
     path: Path
@@ -273,15 +277,17 @@ class PlaybackPanel(QWidget):
         if m is None or self.viewport.session is None:
             return
         self.frame = frame
+        order = None                   # the rows' vertex order: the scan's own
         if self.method.currentText() == "DQS":
             vertices, normals = m.binding.dqs(m.matrices[frame])
         elif self.method.currentText() == "CoR":
             vertices, normals = self._cor_binding(m).apply(m.matrices[frame],
                                                            out=self.viewport.pose_buffers())
-        else:                          # straight into the scan's own arrays
-            vertices, normals = m.plan.apply(m.matrices[frame],
+        else:                          # straight into the scan's own arrays, in plan order
+            vertices, normals = m.plan.apply(m.matrices[frame], plan_order=True,
                                              out=self.viewport.pose_buffers())
-        self.viewport.show_pose(vertices, normals, m.joints[frame], m.tails[frame])
+            order = m.plan.order
+        self.viewport.show_pose(vertices, normals, m.joints[frame], m.tails[frame], order=order)
         self.slider.blockSignals(True)
         self.slider.setValue(frame)
         self.slider.blockSignals(False)

@@ -30,6 +30,7 @@ import numpy as np
 import pyvista as pv
 from PySide6.QtCore import Qt, QTimer, Signal
 from PySide6.QtWidgets import QVBoxLayout, QWidget
+from vtkmodules.util.numpy_support import vtk_to_numpy
 from vtkmodules.vtkCommonCore import vtkLookupTable
 from vtkmodules.vtkCommonDataModel import vtkStaticCellLocator
 from vtkmodules.vtkRenderingCore import vtkCellPicker, vtkRenderer
@@ -397,6 +398,10 @@ class Viewport(QWidget):
         self.pose: tuple[np.ndarray, np.ndarray] | None = None    # (joints, tails) posed
         self.rest_vertices: np.ndarray | None = None              # (n, 3) float32 rest scan
         self.rest_normals: np.ndarray | None = None               # (n, 3) float32 rest normals
+        #: (n,) int: the scan mesh's row r is scan vertex vertex_order[r] (a skinning plan's
+        #: order while a posed frame in that order is shown); None: the scan's own order
+        self.vertex_order: np.ndarray | None = None
+        self._scan_faces: np.ndarray | None = None                # (3m,) rest connectivity
         self.selected: str | None = None
         self.pick_mode = False
         self.scan_opacity = 1.0
@@ -434,6 +439,7 @@ class Viewport(QWidget):
         self.session = session
         self.selected = None
         self.pose = None
+        self.vertex_order = None
         self._rest_camera = None
         self._timer.stop()
         self._dirty.clear()
@@ -529,6 +535,7 @@ class Viewport(QWidget):
         scan.GetPointData().SetActiveNormals("Normals")
         scan.point_data["region"] = np.array(session.vertex_regions, np.int16)
         self.meshes["scan"] = scan
+        self._scan_faces = vtk_to_numpy(scan.GetPolys().GetConnectivityArray()).copy()
         self.meshes["landmarks"] = self._new_landmark_mesh()
         self.meshes["skeleton"] = pv.PolyData()
         self.meshes["planes"] = pv.PolyData()
@@ -593,7 +600,10 @@ class Viewport(QWidget):
         """Bring ``layer``'s meshes up to date with the session, in place."""
         if layer == "scan":
             scan = self.meshes["scan"]
-            _write(scan.point_data["region"], self.session.vertex_regions)
+            regions = np.asarray(self.session.vertex_regions)
+            if self.vertex_order is not None:
+                regions = regions[self.vertex_order]
+            _write(scan.point_data["region"], regions)
             scan.GetPointData().GetArray("region").Modified()
         elif layer == "landmarks":
             self._update_landmarks()
@@ -808,13 +818,17 @@ class Viewport(QWidget):
         return np.asarray(scan.points), np.asarray(scan.point_data["Normals"])
 
     def show_pose(self, vertices: np.ndarray, normals: np.ndarray, joints: np.ndarray,
-                  tails: np.ndarray) -> None:
+                  tails: np.ndarray, *, order: np.ndarray | None = None) -> None:
         """Show one posed frame: vertices, normals (n, 3) (the :meth:`pose_buffers`
-        themselves, or arrays copied into them); joints, tails (19, 3) internal."""
+        themselves, or arrays copied into them); joints, tails (19, 3) internal; ``order``
+        (n,) int: row r of vertices and normals is scan vertex ``order[r]`` (a skinning
+        plan's order, ``SkinningPlan.order``, which spares skinning the move back to the
+        scan's order), None: the scan's own order (see :meth:`set_vertex_order`)."""
         if "scan" not in self.meshes:
             return
         first = self.pose is None
         self.pose = (np.asarray(joints, float), np.asarray(tails, float))
+        self.set_vertex_order(order)
         self._set_scan_geometry(vertices, normals)
         if first:
             self._apply_visibility()
@@ -844,12 +858,50 @@ class Viewport(QWidget):
         self.pose = None
         self._follow(np.zeros(3))                       # the camera back where it was
         self._rest_camera = None
+        self.set_vertex_order(None)
         self._set_scan_geometry(self.rest_vertices, self.rest_normals)
         # _follow fitted the clipping range to the posed (travelled) body: fit it to the rest
         # body, or a walk that ended far away leaves the view blank until the camera moves
         self.plotter.renderer.ResetCameraClippingRange()
         self._apply_visibility()
         self.mark_dirty("skeleton")
+
+    def set_vertex_order(self, order: np.ndarray | None) -> None:
+        """Keep the scan mesh's rows in ``order`` ((n,) int, row r is scan vertex
+        ``order[r]``; None: the scan's own order): its faces are renumbered and its region
+        colours permuted, in place, once per new order (an identical array object is the same
+        order).  The points and normals are the caller's to write in that order.  Each cell
+        stays the same triangle, so the picking locator stays valid."""
+        if order is self.vertex_order or "scan" not in self.meshes:
+            return
+        scan = self.meshes["scan"]
+        polys = scan.GetPolys()
+        connectivity = vtk_to_numpy(polys.GetConnectivityArray())
+        if order is None:
+            connectivity[:] = self._scan_faces
+        else:
+            order = np.asarray(order)
+            if order.shape != (scan.n_points,):
+                raise ValueError(f"a vertex order of the scan's {scan.n_points} vertices "
+                                 f"was expected, got shape {order.shape}")
+            inverse = np.empty(len(order), connectivity.dtype)
+            inverse[order] = np.arange(len(order), dtype=connectivity.dtype)
+            np.take(inverse, self._scan_faces, out=connectivity)
+        polys.GetConnectivityArray().Modified()
+        polys.Modified()
+        self.vertex_order = order
+        self._update_layer("scan")
+        scan.Modified()
+
+    def scan_points(self) -> np.ndarray:
+        """(n, 3) float32 copy of the scan mesh's points in the scan's own vertex order,
+        whatever order the mesh holds them in (:meth:`set_vertex_order`)."""
+        points = np.asarray(self.meshes["scan"].points)
+        if self.vertex_order is None:
+            return points.copy()
+        out = np.empty_like(points)
+        out[self.vertex_order] = points
+        return out
 
     def _set_scan_geometry(self, vertices: np.ndarray, normals: np.ndarray) -> None:
         """Move the scan's points and normals in place (same mesh, same arrays, same actor)."""

@@ -29,6 +29,7 @@ import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+from itertools import pairwise
 from typing import Sequence
 
 import numpy as np
@@ -199,6 +200,7 @@ _POOL_LOCK = threading.Lock()
 #: a frame's 3x3 parts count as rotations (single-bone normals stay unit length) when
 #: |R R^T - I| stays below this: float32 rounding of a rotation is ~1e-7
 _RIGID_TOLERANCE = 1e-5
+_RUNS_PER_THREAD = 2
 
 
 def _default_threads() -> int:
@@ -539,35 +541,88 @@ class SkinningPlan:
         return (np.empty((self.n_vertices, 3), np.float32),
                 np.empty((self.n_vertices, 3), np.float32))
 
+    @property
+    def inverse(self) -> NDArray[np.int64]:
+        """(n,) input vertex -> plan row, the inverse of ``order``.
+
+        Row ``inverse[i]`` of a plan-order frame (:meth:`apply` with ``plan_order=True``) is
+        input vertex ``i``; a mesh shown in plan order takes ``inverse[faces]`` as its faces.
+        """
+        if "inverse" not in self._scratch:
+            inverse = np.empty(self.n_vertices, np.int64)
+            inverse[self.order] = np.arange(self.n_vertices)
+            self._scratch["inverse"] = readonly(inverse, np.int64)
+        return self._scratch["inverse"]
+
     def _work(self) -> dict:
         """The plan's scratch, allocated on first use and reused (one plan poses one frame at
-        a time): positions and normals as (3, n) plan-order rows (``pos_t``, ``nrm_t``) and
-        as (n, 3) rows (``pos``, ``nrm``), each group's output blocks and the squared normal
-        lengths."""
+        a time): positions and normals as (3, n) plan-order rows (``pos_t``, ``nrm_t``), each
+        group's output columns of them (``blocks``, the tail's last), the squared normal
+        lengths (``sq``), every group's (3, 4k) and (3, 3k) matrices side by side in one
+        buffer (``mats``, filled by one ``take`` of ``mat_index`` from a frame's (J, 3, 4)
+        matrices; the views ``mp``, ``ml``), the tail as one more group of the union of its
+        bones (``tail_terms``: a vertex's unused bones get weight 0) and the (n, 3) plan-order
+        rows (``pos``, ``nrm``) an input-order frame passes through (made on first use)."""
         w = self._scratch
         if "nrm_t" not in w:
             n = self.n_vertices
             w.update(pos_t=np.empty((3, n), np.float32), nrm_t=np.empty((3, n), np.float32),
-                     pos=np.empty((n, 3), np.float32), nrm=np.empty((n, 3), np.float32),
                      sq=np.empty(n, np.float32))
-            w["blocks"] = [(w["pos_t"][:, lo:hi], w["nrm_t"][:, lo:hi]) for lo, hi in
-                           zip(self.bounds[:-1].tolist(), self.bounds[1:].tolist())]
+            cols = list(zip(self.bounds[:-1].tolist(), self.bounds[1:].tolist()))
+            group_bones = list(self.group_bones)
+            t0 = self.tail_start
+            if t0 < n:
+                tail_bones = np.unique(self.tail_bones)
+                dense = np.zeros((n - t0, len(tail_bones)), np.float32)
+                np.add.at(dense, (np.arange(n - t0)[:, None],
+                                  np.searchsorted(tail_bones, self.tail_bones)),
+                          self.tail_weights)
+                vh = np.concatenate([self.tail_points, np.ones((n - t0, 1), np.float32)],
+                                    axis=1)
+                terms = [(dense[:, :, None] * x[:, None, :]).reshape(n - t0, -1).T
+                         for x in (vh, self.tail_normals)]
+                w["tail_terms"] = tuple(np.ascontiguousarray(t, np.float32) for t in terms)
+                group_bones.append(tail_bones)
+                cols.append((t0, n))
+            w["blocks"] = [(w["pos_t"][:, lo:hi], w["nrm_t"][:, lo:hi]) for lo, hi in cols]
+            index, shapes = [], []
+            for gb in group_bones:
+                k = len(gb)
+                base = gb[None, :, None] * 12 + 4 * np.arange(3)[:, None, None]  # (3, k, 1)
+                index += [(base + np.arange(4)).reshape(-1), (base + np.arange(3)).reshape(-1)]
+                shapes += [(3, 4 * k), (3, 3 * k)]
+            w["mat_index"] = np.concatenate(index).astype(np.intp) if index else \
+                np.zeros(0, np.intp)
+            w["mats"] = mats = np.empty(len(w["mat_index"]), np.float32)
+            ends = np.cumsum([a * b for a, b in shapes]).tolist()
+            views = [mats[e - a * b:e].reshape(a, b) for (a, b), e in zip(shapes, ends)]
+            w["mp"], w["ml"] = views[0::2], views[1::2]
         return w
 
-    def _by_influences(self) -> list[tuple[int, list[int], NDArray[np.int64]]]:
-        """(k, group indices, bones (G_k, k)) per influence count of the matrix groups."""
-        if "by_k" not in self._scratch:
-            ks = np.array([len(gb) for gb in self.group_bones], dtype=np.int64)
-            out = []
-            for k in np.unique(ks):
-                idx = np.flatnonzero(ks == k)
-                out.append((int(k), idx.tolist(), np.stack([self.group_bones[i] for i in idx])))
-            self._scratch["by_k"] = out
-        return self._scratch["by_k"]
+    def _chunks(self, parts: int) -> list[tuple[int, int, int, int]]:
+        """The frame cut into ``parts`` runs of whole groups of about equal work: (first
+        group, end group, first column, end column); the last run takes the tail."""
+        key = ("chunks", parts)
+        if key not in self._scratch:
+            sizes = np.diff(self.bounds)
+            # a group's products stream its terms (7 k floats a vertex); every column is
+            # then copied to rows, positions and normals (about 6 floats' worth)
+            cost = np.array([7 * len(gb) + 6 for gb in self.group_bones]) * sizes
+            edges = np.searchsorted(np.cumsum(cost), np.sum(cost) * np.arange(1, parts) / parts)
+            edges = np.unique(np.r_[0, np.minimum(edges + 1, len(sizes)), len(sizes)])
+            runs = [(g0, g1, int(self.bounds[g0]), int(self.bounds[g1]))
+                    for g0, g1 in pairwise(edges.tolist()) if g1 > g0]
+            if not runs:
+                runs = [(0, 0, 0, 0)]
+            g0, g1, lo, _ = runs[-1]
+            runs[-1] = (g0, g1, lo, self.n_vertices)
+            self._scratch[key] = runs
+        return self._scratch[key]
 
     def apply(self, matrices: ArrayLike, *,
               out: tuple[NDArray[np.float32], NDArray[np.float32]] | None = None,
-              threads: int | None = None) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+              threads: int | None = None,
+              plan_order: bool = False) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
         """Pose the mesh by one frame of LBS.
 
         Parameters
@@ -578,15 +633,22 @@ class SkinningPlan:
             (vertices, normals), each a writable C-contiguous (n, 3) float32 array
             (:meth:`allocate`), written in place: playback reuses them every frame.
         threads : int, optional
-            Threads the frame runs on, the caller's included (the groups' products, then
-            positions and normals, are shared out as they come); default SKINNING_THREADS
-            while the load average leaves a core free, else 1, and 1 below 20,000 vertices.
+            Threads the frame runs on, the caller's included (runs of groups, each with its
+            products, renormalisation and copy to rows, are shared out as they come);
+            default SKINNING_THREADS while the load average leaves a core free, else 1, and
+            1 below 20,000 vertices.
+        plan_order : bool
+            Write the rows in the plan's order (row r is input vertex ``order[r]``;
+            :attr:`inverse` maps back) instead of the input order: it saves moving the frame
+            back, which a consumer that keeps its mesh in plan order (the window's playback)
+            does not need.
 
         Returns
         -------
         vertices, normals : NDArray[np.float32]
-            (n, 3) each, input vertex order (the ``out`` arrays when given):
-            ``sum_s w_s M[b_s] @ (v, 1)`` and the normalised ``sum_s w_s R[b_s] @ n``.
+            (n, 3) each (the ``out`` arrays when given), input vertex order unless
+            ``plan_order``: ``sum_s w_s M[b_s] @ (v, 1)`` and the normalised
+            ``sum_s w_s R[b_s] @ n``.
 
         Raises
         ------
@@ -603,59 +665,69 @@ class SkinningPlan:
                     not a.flags.c_contiguous or not a.flags.writeable:
                 raise SkinningError(f"skinning output arrays must be writable C-contiguous "
                                     f"({self.n_vertices}, 3) float32, got {a.shape} {a.dtype}")
-        full = np.ascontiguousarray(m[:, :3, :], dtype=np.float32)          # (J, 3, 4)
+        full = m[:, :3, :].astype(np.float32)                                # (J, 3, 4)
         w = self._work()
-        pos_t, nrm_t, blocks = w["pos_t"], w["nrm_t"], w["blocks"]
+        np.take(full.reshape(-1), w["mat_index"], out=w["mats"], mode="clip")
         if threads is None:
             threads = _default_threads() if self.n_vertices >= _THREADED_MIN_VERTICES else 1
-        jobs = []
-        for k, idx, bones in self._by_influences():
-            # (G, 3, 4k): the group's matrices side by side, and their (G, 3, 3k) linear parts
-            mats = full[bones].transpose(0, 2, 1, 3)                          # (G, 3, k, 4)
-            mp = np.ascontiguousarray(mats).reshape(len(idx), 3, 4 * k)
-            ml = np.ascontiguousarray(mats[..., :3]).reshape(len(idx), 3, 3 * k)
-            for i, g in enumerate(idx):
-                pb, nb = blocks[g]
-                jobs.append((mp[i], self.pos_terms[g], pb, ml[i], self.normal_terms[g], nb))
-        if threads > 1:         # the largest first, so that the last jobs are short
-            jobs.sort(key=lambda j: -j[1].size)
-        _run_jobs(_products, jobs, threads)
-        t0 = self.tail_start
-        if t0 < self.n_vertices:
-            blend = np.einsum("ts,tsij->tij", self.tail_weights, full[self.tail_bones])
-            pos_t[:, t0:] = (np.einsum("tij,tj->ti", blend[:, :, :3], self.tail_points)
-                             + blend[:, :, 3]).T
-            nrm_t[:, t0:] = np.einsum("tij,tj->ti", blend[:, :, :3], self.tail_normals).T
-        lin = full[:, :, :3]
+        lin = m[:, :3, :3]
         rigid = np.abs(lin @ lin.transpose(0, 2, 1) - np.eye(3)).max() < _RIGID_TOLERANCE \
             if len(lin) else True
         a = self.rigid_end if rigid else 0
-        _run_jobs(self._to_input_order, [(False, a, out_v), (True, a, out_n)], threads)
+        if plan_order:
+            rows_v, rows_n = out_v, out_n
+        else:
+            if "pos" not in w:
+                w.update(pos=np.empty((self.n_vertices, 3), np.float32),
+                         nrm=np.empty((self.n_vertices, 3), np.float32))
+            rows_v, rows_n = w["pos"], w["nrm"]
+        jobs = [(g0, g1, lo, hi, a, rows_v, rows_n)
+                for g0, g1, lo, hi in self._chunks(_RUNS_PER_THREAD * max(1, threads))]
+        _run_jobs(self._pose_run, jobs, threads)
+        if not plan_order:
+            _run_jobs(self._to_input_order, [(rows_v, out_v), (rows_n, out_n)], threads)
         return out_v, out_n
 
-    def _to_input_order(self, normals: bool, a: int, dst: NDArray[np.float32]) -> None:
-        """Plan-order (3, n) rows of positions or normals -> ``dst`` (n, 3), input order.
-
-        The normals from column ``a`` on are scaled to unit length on their way: (3, n) ->
-        (n, 3) rows a column at a time (numpy copies long strided runs fast), then whole
-        blocks back to the input order, the last ``n % block`` rows in place."""
+    def _pose_run(self, g0: int, g1: int, lo: int, hi: int, a: int,
+                  rows_v: NDArray[np.float32], rows_n: NDArray[np.float32]) -> None:
+        """Columns ``[lo, hi)`` of a frame (groups ``g0..g1``, and the tail when ``hi`` is
+        the end): the groups' two transposed products into (3, n) rows, the normals from
+        column ``a`` on scaled to unit length, and both copied to (n, 3) plan-order rows,
+        a column at a time (numpy copies long strided runs fast)."""
         w = self._scratch
-        src_t, rows = (w["nrm_t"], w["nrm"]) if normals else (w["pos_t"], w["pos"])
-        if normals and a < self.n_vertices:
-            s = w["sq"][a:]
-            np.einsum("ij,ij->j", src_t[:, a:], src_t[:, a:], out=s)
+        mp, ml, blocks = w["mp"], w["ml"], w["blocks"]
+        pos_terms, normal_terms = self.pos_terms, self.normal_terms
+        for g in range(g0, g1):
+            pb, nb = blocks[g]
+            np.matmul(mp[g], pos_terms[g], out=pb)
+            np.matmul(ml[g], normal_terms[g], out=nb)
+        if hi == self.n_vertices and "tail_terms" in w:
+            pb, nb = blocks[-1]
+            np.matmul(mp[-1], w["tail_terms"][0], out=pb)
+            np.matmul(ml[-1], w["tail_terms"][1], out=nb)
+        pos_t, nrm_t = w["pos_t"], w["nrm_t"]
+        for c in range(3):
+            rows_v[lo:hi, c] = pos_t[c, lo:hi]
+        s0 = min(max(lo, a), hi)
+        if s0 < hi:
+            s = w["sq"][s0:hi]
+            np.einsum("ij,ij->j", nrm_t[:, s0:hi], nrm_t[:, s0:hi], out=s)
             np.maximum(s, 1e-30, out=s)
             np.sqrt(s, out=s)
             np.divide(1.0, s, out=s)
-            for c in range(3):
-                rows[:a, c] = src_t[c, :a]
-                np.multiply(src_t[c, a:], s, out=rows[a:, c])
-        else:
-            for c in range(3):
-                rows[:, c] = src_t[c]
+        for c in range(3):
+            if s0 > lo:
+                rows_n[lo:s0, c] = nrm_t[c, lo:s0]
+            if s0 < hi:
+                np.multiply(nrm_t[c, s0:hi], s, out=rows_n[s0:hi, c])
+
+    def _to_input_order(self, rows: NDArray[np.float32], dst: NDArray[np.float32]) -> None:
+        """Plan-order (n, 3) rows -> ``dst`` (n, 3), input order: whole blocks moved by one
+        ``take`` (48-byte blocks move 3-4 times as fast as 12-byte rows), the last
+        ``n % block`` rows in place."""
         r = self.block
         nb = self.n_vertices // r
-        np.take(rows[:nb * r].reshape(nb, 3 * r), w["gather"], axis=0,
+        np.take(rows[:nb * r].reshape(nb, 3 * r), self._scratch["gather"], axis=0,
                 out=dst[:nb * r].reshape(nb, 3 * r), mode="clip")
         dst[nb * r:] = rows[nb * r:]
 
@@ -1013,15 +1085,17 @@ def random_poses(rig, n_frames: int, seed: int = 0) -> NDArray[np.float64]:
 
 
 def benchmark_skinning(rig, *, n_vertices: int = 200_000, n_frames: int = 30,
-                       seed: int = 0) -> dict:
+                       rounds: int = 5, seed: int = 0) -> dict:
     """Time one frame of playback skinning on a real rig's skin tiled to ``n_vertices``.
 
-    The timed call is :meth:`SkinBinding.lbs` with preallocated outputs, i.e.
-    :meth:`SkinningPlan.apply`, the function the window's playback calls: positions and
-    normals, input vertex order.  Frames are the rig's skeleton in ``n_frames`` random
-    poses (each joint turned up to ~35 degrees, the root moved).  Each frame is timed by the
-    wall clock and by the process's CPU time (which other programs' load inflates less), on
-    the default threads (as playback runs) and on one.
+    The timed call is what the window's playback calls for LBS: :meth:`SkinningPlan.apply`
+    of the binding's plan, positions and normals into preallocated arrays, in the plan's
+    vertex order (``plan_order=True``; the window shows its mesh in that order).  Frames are
+    the rig's skeleton in ``n_frames`` random poses (each joint turned up to ~35 degrees, the
+    root moved), each posed ``rounds`` times; the variants (default threads, as playback
+    runs; one thread; input vertex order, as :meth:`SkinBinding.lbs` returns) take turns
+    frame by frame, so that other programs' load weighs on them alike.  Each frame is timed
+    by the wall clock and by the process's CPU time (which that load inflates less).
 
     Parameters
     ----------
@@ -1031,6 +1105,8 @@ def benchmark_skinning(rig, *, n_vertices: int = 200_000, n_frames: int = 30,
         Vertices of the tiled skin.
     n_frames : int
         Random poses timed.
+    rounds : int
+        Times each pose is timed.
     seed : int
         Seed of the poses.
 
@@ -1042,9 +1118,11 @@ def benchmark_skinning(rig, *, n_vertices: int = 200_000, n_frames: int = 30,
         ``mean_influences`` (non-zero weights per vertex), ``lbs_ms`` and ``dqs_ms``
         (median wall milliseconds per frame), ``lbs_vertices_per_s``,
         ``dqs_vertices_per_s``, ``lbs_cpu_ms`` and ``lbs_cpu_vertices_per_s`` (the same from
-        the median CPU time of the process, all its threads), ``threads`` (the default
-        thread count when the timing began), ``lbs_1thread_ms`` and ``lbs_1thread_cpu_ms``
-        (the same on one thread), ``bind_ms`` (building the binding once), ``lbs_oneshot_ms``
+        the median CPU time of the process, all its threads), ``lbs_best_ms`` (the fastest
+        frame), ``threads`` (the default thread count when the timing began),
+        ``lbs_1thread_ms`` and ``lbs_1thread_cpu_ms`` (the same on one thread),
+        ``lbs_input_order_ms`` and ``lbs_input_order_cpu_ms`` (default threads, input vertex
+        order), ``bind_ms`` (building the binding once), ``lbs_oneshot_ms``
         (:func:`skin_lbs`, binding included), ``load_average`` (the 1-minute load average
         before and after the timing, None where unknown) and ``function`` (what was timed).
     """
@@ -1053,7 +1131,8 @@ def benchmark_skinning(rig, *, n_vertices: int = 200_000, n_frames: int = 30,
     t0 = time.perf_counter()
     binding = SkinBinding.build(v, nrm, bones, weights)
     bind_ms = 1e3 * (time.perf_counter() - t0)
-    out = binding.plan.allocate()
+    plan = binding.plan
+    out = plan.allocate()
 
     def load() -> float | None:
         try:
@@ -1061,36 +1140,49 @@ def benchmark_skinning(rig, *, n_vertices: int = 200_000, n_frames: int = 30,
         except OSError:
             return None
 
-    def median_ms(fn) -> tuple[float, float]:
-        fn(mats[0])                                        # first use allocates scratch
-        wall, cpu = [], []
-        for f in range(n_frames):
-            t, c = time.perf_counter(), time.process_time()
-            fn(mats[f])
-            cpu.append(time.process_time() - c)
-            wall.append(time.perf_counter() - t)
-        return 1e3 * float(np.median(wall)), 1e3 * float(np.median(cpu))
-
     load_before = load()
     threads_used = _default_threads() if n_vertices >= _THREADED_MIN_VERTICES else 1
-    lbs_ms, lbs_cpu_ms = median_ms(lambda m: binding.lbs(m, out=out))
-    one_ms, one_cpu_ms = median_ms(lambda m: binding.plan.apply(m, out=out, threads=1))
+    variants = {"lbs": lambda m: plan.apply(m, out=out, plan_order=True),
+                "lbs_1thread": lambda m: plan.apply(m, out=out, threads=1, plan_order=True),
+                "lbs_input_order": lambda m: binding.lbs(m, out=out)}
+    wall: dict[str, list[float]] = {name: [] for name in variants}
+    cpu: dict[str, list[float]] = {name: [] for name in variants}
+    for fn in variants.values():
+        fn(mats[0])                                        # first use allocates scratch
+    for f in range(n_frames * max(1, int(rounds))):
+        for name, fn in variants.items():
+            t, c = time.perf_counter(), time.process_time()
+            fn(mats[f % n_frames])
+            cpu[name].append(time.process_time() - c)
+            wall[name].append(time.perf_counter() - t)
     load_after = load()
-    dqs_ms, _ = median_ms(binding.dqs)
+    ms = {name: 1e3 * float(np.median(x)) for name, x in wall.items()}
+    cpu_ms = {name: 1e3 * float(np.median(x)) for name, x in cpu.items()}
+    dqs = []
+    for f in range(n_frames):
+        t = time.perf_counter()
+        binding.dqs(mats[f])
+        dqs.append(time.perf_counter() - t)
+    dqs_ms = 1e3 * float(np.median(dqs))
     t0 = time.perf_counter()
     skin_lbs(v, nrm, bones, weights, mats[0])
     oneshot_ms = 1e3 * (time.perf_counter() - t0)
     n = len(v)
-    return {"n_vertices": int(n), "n_bone_sets": binding.plan.n_bone_sets,
-            "n_groups": binding.plan.n_groups, "block": binding.plan.block,
+    return {"n_vertices": int(n), "n_bone_sets": plan.n_bone_sets,
+            "n_groups": plan.n_groups, "block": plan.block,
             "mean_influences": float(np.mean(np.count_nonzero(np.asarray(weights) > 0, axis=1))),
-            "function": "scanrig.motion.skinning.SkinningPlan.apply (SkinBinding.lbs), positions "
-                        "and normals into preallocated arrays",
-            "lbs_ms": lbs_ms, "lbs_vertices_per_s": n / (lbs_ms / 1e3),
-            "lbs_cpu_ms": lbs_cpu_ms,
-            "lbs_cpu_vertices_per_s": n / (lbs_cpu_ms / 1e3) if lbs_cpu_ms > 0 else float("inf"),
+            "function": "scanrig.motion.skinning.SkinningPlan.apply(plan_order=True), "
+                        "positions and normals into preallocated arrays, as the window's "
+                        "playback calls it",
+            "lbs_ms": ms["lbs"], "lbs_vertices_per_s": n / (ms["lbs"] / 1e3),
+            "lbs_cpu_ms": cpu_ms["lbs"],
+            "lbs_cpu_vertices_per_s": n / (cpu_ms["lbs"] / 1e3) if cpu_ms["lbs"] > 0
+            else float("inf"),
+            "lbs_best_ms": 1e3 * float(np.min(wall["lbs"])),
             "threads": threads_used,
-            "lbs_1thread_ms": one_ms, "lbs_1thread_cpu_ms": one_cpu_ms,
+            "lbs_1thread_ms": ms["lbs_1thread"], "lbs_1thread_cpu_ms": cpu_ms["lbs_1thread"],
+            "lbs_input_order_ms": ms["lbs_input_order"],
+            "lbs_input_order_cpu_ms": cpu_ms["lbs_input_order"],
             "dqs_ms": dqs_ms, "dqs_vertices_per_s": n / (dqs_ms / 1e3),
             "bind_ms": bind_ms, "lbs_oneshot_ms": oneshot_ms,
             "load_average": [load_before, load_after]}

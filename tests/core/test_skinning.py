@@ -442,3 +442,41 @@ def test_shared_jobs_run_each_job_once_and_raise_the_first_error() -> None:
             raise SkinningError("job 7")
     with pytest.raises(SkinningError, match="job 7"):
         _run_jobs(fail, [(i,) for i in range(50)], 2)
+
+
+@pytest.mark.parametrize("n_vertices", [20000 + BLOCK - 1, 3001])
+def test_plan_order_frames_are_the_input_order_frames_permuted(n_vertices: int) -> None:
+    """What playback shows: rows in the plan's order (row r is input vertex order[r]),
+    the tail and a last partial block included, equal LBS from its definition after the
+    permutation, on one thread and two."""
+    rig = mannequin_rig()
+    v, nrm, bones, weights = tiled_skin(rig, n_vertices)
+    plan = SkinningPlan.from_skin(bones, weights, v, nrm)
+    assert plan.tail_start < n_vertices                      # a tail is blended too
+    np.testing.assert_array_equal(plan.order[plan.inverse], np.arange(n_vertices))
+    assert not plan.inverse.flags.writeable
+    rot = quat.normalize(np.concatenate([0.4 * np.random.default_rng(7).normal(size=(19, 3)),
+                                         np.ones((19, 1))], axis=1))
+    mats = global_transforms(rig.joints, JOINT_PARENT_INDEX, rot, rig.joints[0] + [0.1, 0, 0])
+    want_v, want_n = _previous_lbs(v, nrm, bones, weights, mats)
+    input_order = [a.copy() for a in plan.apply(mats)]
+    out = plan.allocate()
+    for threads in (1, 2):
+        got = plan.apply(mats, out=out, threads=threads, plan_order=True)
+        assert got[0] is out[0] and got[1] is out[1]
+        np.testing.assert_allclose(out[0][plan.inverse], want_v, atol=1e-5)
+        np.testing.assert_allclose(out[1][plan.inverse], want_n, atol=1e-5)
+        np.testing.assert_array_equal(out[0], input_order[0][plan.order])
+        np.testing.assert_array_equal(out[1], input_order[1][plan.order])
+
+
+def test_a_skin_left_all_to_the_tail_is_posed_by_its_union_of_bones() -> None:
+    """Bone sets too small for a product of their own (here every set) are blended together
+    as one group of their bones' union: the same frame as LBS from its definition."""
+    v, nrm, bones, weights, mats = _random_skin(TAIL_GROUP_SIZE - 1, 4, 8)
+    plan = SkinningPlan.from_skin(bones, weights, v, nrm)
+    assert plan.n_groups == 0 and plan.tail_start == 0
+    want_v, want_n = _previous_lbs(v, nrm, bones, weights, mats)
+    got_v, got_n = plan.apply(mats)
+    np.testing.assert_allclose(got_v, want_v, atol=2e-5)
+    np.testing.assert_allclose(got_n, want_n, atol=2e-5)

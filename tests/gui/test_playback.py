@@ -34,7 +34,7 @@ def test_play_a_walk_then_rest(qtbot, window, motion_path):
     qtbot.waitUntil(lambda: len(set(frames)) >= 3, timeout=10000)
     panel.pause()
     qtbot.waitUntil(lambda: not vp._timer.isActive(), timeout=5000)
-    skinned = np.array(vp.meshes["scan"].points)
+    skinned = vp.scan_points()                     # the scan's order, whatever the mesh's
     assert np.abs(skinned - rest).max() > 0.02, "the body moved"
     np.testing.assert_array_equal(window.session.rig.vertices, rig_vertices,
                                   err_msg="posing the view leaves the session's rig alone")
@@ -48,9 +48,10 @@ def test_play_a_walk_then_rest(qtbot, window, motion_path):
         "no landmark drag on a posed body"
 
     panel.method.setCurrentText("DQS")
-    assert np.abs(np.array(vp.meshes["scan"].points) - skinned).max() > 0
+    dqs = vp.scan_points()
+    assert 0 < np.abs(dqs - skinned).max() < 0.05, "DQS differs from LBS, by millimetres"
     panel.method.setCurrentText("CoR")
-    cor = np.array(vp.meshes["scan"].points)
+    cor = vp.scan_points()
     assert 0 < np.abs(cor - skinned).max() < 0.05, "CoR differs from LBS, by millimetres"
 
     panel.stop()
@@ -120,9 +121,10 @@ def test_playback_skins_into_the_scans_own_arrays(qtbot, window, motion_path):
     writes = []
     plan_apply = type(panel.motion.plan).apply
 
-    def spy(plan, matrices, *, out=None):
+    def spy(plan, matrices, **kw):
+        out = kw.get("out")
         writes.append(None if out is None else tuple(a.__array_interface__["data"][0] for a in out))
-        return plan_apply(plan, matrices, out=out)
+        return plan_apply(plan, matrices, **kw)
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(type(panel.motion.plan), "apply", spy)
         for frame in (1, 2, 3):
@@ -172,3 +174,48 @@ def test_a_joint_map_lets_the_motion_panel_play_unknown_names(qtbot, window, tmp
     bad = tmp_path / "bad.json"
     bad.write_text("[1, 2]")
     assert not panel.set_joint_map(bad) and panel.joint_map == map_file
+
+
+def _triangles(vp) -> np.ndarray:
+    """(m, 3, 3) the scan mesh's triangles as drawn: its points through its faces."""
+    scan = vp.meshes["scan"]
+    return np.asarray(scan.points)[np.asarray(scan.regular_faces)]
+
+
+def test_lbs_shows_the_skinned_mesh_in_the_plans_order(qtbot, window, motion_path):
+    """LBS writes its rows in the skinning plan's order, and the viewport renumbers the faces
+    and region colours to it: the triangles drawn, their colours and the points in scan
+    order are those of LBS in the scan's order; DQS and the rest pose are in the scan's
+    order again, with the faces and colours as they were."""
+    from scanrig.motion.skinning import skin_lbs
+    vp, panel = window.viewport, window.playback
+    scan = vp.meshes["scan"]
+    faces = np.array(scan.regular_faces)
+    regions = np.array(scan.point_data["region"])
+    assert panel.load(motion_path)
+    m = panel.motion
+    panel.slider.setValue(2)
+    qtbot.waitUntil(lambda: not vp._timer.isActive(), timeout=5000)
+    assert vp.vertex_order is m.plan.order
+    assert not np.array_equal(m.plan.order, np.arange(len(m.plan.order))), "a real reorder"
+    rig = window.session.rig
+    want_v, want_n = skin_lbs(rig.vertices, vp.rest_normals, rig.skin.bones, rig.skin.weights,
+                              m.matrices[2])
+    np.testing.assert_allclose(vp.scan_points(), want_v, atol=1e-5)
+    np.testing.assert_allclose(_triangles(vp), want_v[faces], atol=1e-5)
+    shown_n = np.asarray(scan.point_data["Normals"])
+    np.testing.assert_allclose(shown_n[m.plan.inverse], want_n, atol=1e-5)
+    np.testing.assert_array_equal(np.asarray(scan.point_data["region"])[m.plan.inverse],
+                                  regions)
+    panel.method.setCurrentText("DQS")
+    assert vp.vertex_order is None
+    np.testing.assert_array_equal(scan.regular_faces, faces)
+    dqs_v, _ = m.binding.dqs(m.matrices[2])
+    np.testing.assert_allclose(_triangles(vp), dqs_v[faces], atol=1e-6)
+    panel.method.setCurrentText("LBS")
+    assert vp.vertex_order is m.plan.order
+    panel.stop()
+    assert vp.vertex_order is None
+    np.testing.assert_array_equal(scan.regular_faces, faces)
+    np.testing.assert_array_equal(scan.point_data["region"], regions)
+    np.testing.assert_array_equal(np.asarray(scan.points), vp.rest_vertices)
