@@ -5,19 +5,20 @@ skinning (DQS, Kavan et al. 2007) blends unit dual quaternions, which keeps a tw
 volume where LBS collapses it ("candy wrapper").
 
 Speed comes from a plan built once per mesh (:class:`SkinningPlan`, libigl's
-precompute/solve split).  The mesh is cut into blocks of BLOCK consecutive vertices (a scan's
-vertex order is spatially coherent, so a block's union of non-zero influences is barely
-larger than its vertices' own: 2.26 against 2.08 bones on the tiled sample), and blocks are
-grouped by that union (a few dozen groups; rare unions join a containing one), each group
-storing, transposed, ``w_s * (x, y, z, 1)`` and ``w_s * (nx, ny, nz)`` per influence, so a
-frame is one ``(3, 4k) @ (4k, n_g)`` product for positions and one ``(3, 3k) @ (3k, n_g)``
-for normals per group into (3, n) plan-order rows, where the normals are renormalised (three
-contiguous rows) on their column copy to (n, 3) rows, and one ``take`` of whole blocks
-(48 bytes each) moves them back to the input vertex order, into the caller's arrays.  OpenBLAS
-multiplies the transposed form 2-3 times as fast as the row form ``(n_g, 4k) @ (4k, 3)``,
-whose 3-wide output its kernels handle badly, and numpy's ``take`` moves 48-byte blocks 3-4
-times as fast as 12-byte rows.  Normals of single-bone vertices need no renormalising when
-the frame's matrices are rigid.
+precompute/solve split).  Vertices (or blocks of ``block`` consecutive vertices, each taking
+the union of their non-zero influences) are grouped by their set of influences (a few dozen
+groups; rare sets join a containing one, the rarest are blended together as one group of
+their bones' union), each group storing, transposed, ``w_s * (x, y, z, 1)`` and
+``w_s * (nx, ny, nz)`` per influence, so a frame is one ``(3, 4k) @ (4k, n_g)`` product for
+positions and one ``(3, 3k) @ (3k, n_g)`` for normals per group into (3, n) plan-order rows.
+The frame goes in a few runs of whole groups (shared out between threads): a run's
+products, the renormalisation of its normals (three contiguous rows) and its column copy to
+(n, 3) rows into the caller's arrays follow each other while its rows are still in cache.
+Playback keeps its mesh in the plan's vertex order (``plan_order=True``); otherwise one
+``take`` moves the rows back to the input order.  OpenBLAS multiplies the transposed form
+2-3 times as fast as the row form ``(n_g, 4k) @ (4k, 3)``, whose 3-wide output its kernels
+handle badly.  Normals of single-bone vertices need no renormalising when the frame's
+matrices are rigid.
 :class:`SkinBinding` adds DQS, which blends the group's sign-fixed dual quaternions with one
 ``(8, k) @ (k, n_g)`` product per group.  The contract functions :func:`skin_lbs` /
 :func:`skin_dqs` build the binding and use it once.
@@ -160,13 +161,16 @@ def matrices_to_dual_quaternions(matrices: ArrayLike) -> NDArray[np.float64]:
 #: product: a product call costs a fixed ~5-10 us, about what blending 64 vertices one by one
 #: costs (timed with numpy 2.4 / OpenBLAS on the project machine)
 TAIL_GROUP_SIZE = 64
-#: vertices are planned in blocks of this many consecutive input vertices, each block taking
-#: the union of its vertices' bones: a scan's vertex order is spatially coherent, so a block
-#: of 4 has 2.26 bones where its vertices have 2.08 on average (the tiled sample), and moving
-#: a frame back to input order copies 48-byte blocks instead of 12-byte rows, 3-4 times as
-#: fast with numpy's ``take`` (0.18 against 0.57 ms for 200K vertices on the project
-#: machine).  Blocks of 2, 4, 8 and 16 time within 10 % of each other there; 4 was fastest
-BLOCK = 4
+#: vertices are planned in blocks of this many consecutive input vertices by default, each
+#: block taking the union of its vertices' bones.  Blocks pay only for frames moved back to
+#: the input order: numpy's ``take`` moves 48-byte blocks of 4 vertices 3-4 times as fast as
+#: 12-byte rows (0.18 against 0.57 ms for 200K vertices), but a block of 4 has 2.26 bones
+#: where its vertices have 2.08 (the tiled sample: 11 % more terms to stream).  Playback
+#: reads frames in the plan's order, where single vertices take 9-10 % less CPU a frame than
+#: blocks of 4 (3.17 against 3.49 ms, one thread, load 2.5-3.6 on the project machine,
+#: taking turns), and input-order frames 16 % more (4.20 against 3.55-3.62 ms): a caller
+#: that wants input-order frames fastest plans with ``block=4``
+BLOCK = 1
 #: a skin whose blocks would leave more than this share of its vertices to the one-by-one
 #: tail (a vertex order without spatial coherence: every block's bone union is rare) is
 #: planned vertex by vertex (blocks of 1) instead
@@ -348,11 +352,11 @@ def _block_sets(used: NDArray[np.bool_], block: int) -> tuple[NDArray[np.bool_],
 class SkinningPlan:
     """Linear blend skinning of one mesh, precomputed: build once, pose every frame.
 
-    The stored ("plan") order puts blocks of ``block`` consecutive input vertices with the
-    same union of non-zero influences next to each other, so a frame is two transposed
-    matrix products per group into (3, n) plan-order rows, the normals' renormalisation on
-    those rows, a column copy to (n, 3) rows and one block copy back to the input order,
-    written into the caller's arrays.
+    The stored ("plan") order puts blocks of ``block`` consecutive input vertices (single
+    vertices by default) with the same union of non-zero influences next to each other, so a
+    frame is two transposed matrix products per group into (3, n) plan-order rows, the
+    normals' renormalisation on those rows and a column copy to (n, 3) rows, written into
+    the caller's arrays, and for an input-order frame one block copy back to that order.
 
     Attributes
     ----------
@@ -385,7 +389,8 @@ class SkinningPlan:
     n_joints : int
         Skinning matrices per frame.
     block : int
-        Consecutive input vertices planned together (BLOCK, or 1, see BLOCK_TAIL_LIMIT).
+        Consecutive input vertices planned together (BLOCK by default; 1 instead of a
+        larger block that BLOCK_TAIL_LIMIT rules out).
 
     Notes
     -----
@@ -429,7 +434,7 @@ class SkinningPlan:
         n_joints : int
             J, the number of skinning matrices a frame has.
         block : int, optional
-            Consecutive vertices planned together; default BLOCK, or 1 when blocks would
+            Consecutive vertices planned together; default BLOCK; 1 when blocks would
             leave more than BLOCK_TAIL_LIMIT of the vertices to the one-by-one tail.
 
         Returns
@@ -459,16 +464,12 @@ class SkinningPlan:
         dense /= dense.sum(axis=1, keepdims=True)
         used = dense > 0
         n_bone_sets = len(_set_codes(used)[0])
-        if block is None:
-            block = BLOCK
-            sets, of_block, big = _block_sets(used, block)
-            if n - block * np.count_nonzero(big[of_block]) > BLOCK_TAIL_LIMIT * n:
-                block = 1
-                sets, of_block, big = _block_sets(used, block)
-        else:
-            if int(block) < 1:
-                raise SkinningError(f"skinning blocks need at least one vertex, got {block}")
-            block = int(block)
+        block = BLOCK if block is None else int(block)
+        if block < 1:
+            raise SkinningError(f"skinning blocks need at least one vertex, got {block}")
+        sets, of_block, big = _block_sets(used, block)
+        if block > 1 and n - block * np.count_nonzero(big[of_block]) > BLOCK_TAIL_LIMIT * n:
+            block = 1
             sets, of_block, big = _block_sets(used, block)
         nb = n // block
         k_of = sets.sum(axis=1)

@@ -9,7 +9,6 @@ import pytest
 
 from scanrig import quaternion as quat
 from scanrig.motion.skinning import (
-    BLOCK,
     TAIL_GROUP_SIZE,
     SkinBinding,
     SkinningError,
@@ -383,23 +382,25 @@ def test_plan_equals_a_float64_dense_lbs_on_a_real_rig() -> None:
 
 
 def test_blocks_of_a_real_rig_and_its_last_partial_block_match_the_previous_lbs() -> None:
-    """A real rig's vertex order is planned in blocks (their bone unions, some vertices with
-    zero weights for a block-mate's bones); a count that is no multiple of the block leaves
-    the last vertices to the tail; every block size gives the same frame."""
+    """A real rig's vertex order planned in blocks (of 4, as for input-order frames: their
+    bone unions, some vertices with zero weights for a block-mate's bones); a count that is
+    no multiple of the block leaves the last vertices to the tail; every block size gives
+    the same frame."""
     rig = mannequin_rig()
-    v, nrm, bones, weights = tiled_skin(rig, 20000 + BLOCK - 1)
-    plan = SkinningPlan.from_skin(bones, weights, v, nrm)
-    assert plan.block == BLOCK
+    block = 4
+    v, nrm, bones, weights = tiled_skin(rig, 20000 + block - 1)
+    plan = SkinningPlan.from_skin(bones, weights, v, nrm, block=block)
+    assert plan.block == block
     assert np.array_equal(np.sort(plan.order), np.arange(len(v)))
-    assert plan.order[-(BLOCK - 1):].tolist() == list(range(len(v) - (BLOCK - 1), len(v)))
+    assert plan.order[-(block - 1):].tolist() == list(range(len(v) - (block - 1), len(v)))
     sets = {tuple(sorted(b[w > 0])) for b, w in zip(bones, weights)}
     assert any(tuple(gb) not in sets for gb in plan.group_bones)      # a union, not a vertex's
     rot = quat.normalize(np.concatenate([0.4 * np.random.default_rng(2).normal(size=(19, 3)),
                                          np.ones((19, 1))], axis=1))
     mats = global_transforms(rig.joints, JOINT_PARENT_INDEX, rot, rig.joints[0])
     want_v, want_n = _previous_lbs(v, nrm, bones, weights, mats)
-    for block in (None, 1, 3, 32):
-        got_v, got_n = SkinningPlan.from_skin(bones, weights, v, nrm, block=block).apply(mats)
+    for other in (None, 1, 3, 32):
+        got_v, got_n = SkinningPlan.from_skin(bones, weights, v, nrm, block=other).apply(mats)
         np.testing.assert_allclose(got_v, want_v, atol=2e-5)
         np.testing.assert_allclose(got_n, want_n, atol=2e-5)
 
@@ -410,7 +411,8 @@ def test_a_vertex_order_without_coherence_is_planned_vertex_by_vertex() -> None:
     rig = mannequin_rig()
     v, nrm, bones, weights = tiled_skin(rig, 20000)
     p = np.random.default_rng(4).permutation(len(v))
-    plan = SkinningPlan.from_skin(bones[p], weights[p], v[p], nrm[p])
+    assert SkinningPlan.from_skin(bones, weights, v, nrm, block=4).block == 4
+    plan = SkinningPlan.from_skin(bones[p], weights[p], v[p], nrm[p], block=4)
     assert plan.block == 1
     assert plan.n_vertices - plan.tail_start < 0.1 * len(v)
     with pytest.raises(SkinningError, match="at least one vertex"):
@@ -444,15 +446,17 @@ def test_shared_jobs_run_each_job_once_and_raise_the_first_error() -> None:
         _run_jobs(fail, [(i,) for i in range(50)], 2)
 
 
-@pytest.mark.parametrize("n_vertices", [20000 + BLOCK - 1, 3001])
-def test_plan_order_frames_are_the_input_order_frames_permuted(n_vertices: int) -> None:
+@pytest.mark.parametrize("n_vertices, block", [(20003, None), (20003, 4), (3001, None)])
+def test_plan_order_frames_are_the_input_order_frames_permuted(n_vertices: int,
+                                                               block: int | None) -> None:
     """What playback shows: rows in the plan's order (row r is input vertex order[r]),
     the tail and a last partial block included, equal LBS from its definition after the
     permutation, on one thread and two."""
     rig = mannequin_rig()
     v, nrm, bones, weights = tiled_skin(rig, n_vertices)
-    plan = SkinningPlan.from_skin(bones, weights, v, nrm)
-    assert plan.tail_start < n_vertices                      # a tail is blended too
+    plan = SkinningPlan.from_skin(bones, weights, v, nrm, block=block)
+    if block:                       # the last partial block is blended with the tail
+        assert plan.tail_start < n_vertices
     np.testing.assert_array_equal(plan.order[plan.inverse], np.arange(n_vertices))
     assert not plan.inverse.flags.writeable
     rot = quat.normalize(np.concatenate([0.4 * np.random.default_rng(7).normal(size=(19, 3)),
