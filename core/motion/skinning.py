@@ -1093,10 +1093,13 @@ def benchmark_skinning(rig, *, n_vertices: int = 200_000, n_frames: int = 30,
     of the binding's plan, positions and normals into preallocated arrays, in the plan's
     vertex order (``plan_order=True``; the window shows its mesh in that order).  Frames are
     the rig's skeleton in ``n_frames`` random poses (each joint turned up to ~35 degrees, the
-    root moved), each posed ``rounds`` times; the variants (default threads, as playback
-    runs; one thread; input vertex order, as :meth:`SkinBinding.lbs` returns) take turns
-    frame by frame, so that other programs' load weighs on them alike.  Each frame is timed
-    by the wall clock and by the process's CPU time (which that load inflates less).
+    root moved), in ``rounds`` rounds; in each round the variants (default threads, as
+    playback runs; one thread; input vertex order, as :meth:`SkinBinding.lbs` returns) pose
+    all the frames in turn, so that other programs' load weighs on them alike while each
+    runs its frames back to back, as playback does (taking turns frame by frame, each
+    variant's frame would find the cache filled with the other variants' arrays).  Each
+    frame is timed by the wall clock and by the process's CPU time (which that load
+    inflates less).
 
     Parameters
     ----------
@@ -1107,7 +1110,7 @@ def benchmark_skinning(rig, *, n_vertices: int = 200_000, n_frames: int = 30,
     n_frames : int
         Random poses timed.
     rounds : int
-        Times each pose is timed.
+        Rounds of the variants; each pose is timed once a round.
     seed : int
         Seed of the poses.
 
@@ -1150,12 +1153,13 @@ def benchmark_skinning(rig, *, n_vertices: int = 200_000, n_frames: int = 30,
     cpu: dict[str, list[float]] = {name: [] for name in variants}
     for fn in variants.values():
         fn(mats[0])                                        # first use allocates scratch
-    for f in range(n_frames * max(1, int(rounds))):
+    for _ in range(max(1, int(rounds))):
         for name, fn in variants.items():
-            t, c = time.perf_counter(), time.process_time()
-            fn(mats[f % n_frames])
-            cpu[name].append(time.process_time() - c)
-            wall[name].append(time.perf_counter() - t)
+            for f in range(n_frames):
+                t, c = time.perf_counter(), time.process_time()
+                fn(mats[f])
+                cpu[name].append(time.process_time() - c)
+                wall[name].append(time.perf_counter() - t)
     load_after = load()
     ms = {name: 1e3 * float(np.median(x)) for name, x in wall.items()}
     cpu_ms = {name: 1e3 * float(np.median(x)) for name, x in cpu.items()}
