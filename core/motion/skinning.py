@@ -157,9 +157,10 @@ def matrices_to_dual_quaternions(matrices: ArrayLike) -> NDArray[np.float64]:
 
 
 # ============================================================================= plan
-#: bone-set groups smaller than this are blended vertex by vertex instead of by one matrix
-#: product: a product call costs a fixed ~5-10 us, about what blending 64 vertices one by one
-#: costs (timed with numpy 2.4 / OpenBLAS on the project machine)
+#: bone-set groups smaller than this go to the tail instead of a matrix product of their own:
+#: a product call costs a fixed ~5-10 us, about what blending 64 vertices one by one cost
+#: (timed with numpy 2.4 / OpenBLAS on the project machine); the tail is now blended by one
+#: product over its bones' union (none to a few hundred vertices on the tiled sample)
 TAIL_GROUP_SIZE = 64
 #: vertices are planned in blocks of this many consecutive input vertices by default, each
 #: block taking the union of its vertices' bones.  Blocks pay only for frames moved back to
@@ -171,8 +172,7 @@ TAIL_GROUP_SIZE = 64
 #: taking turns), and input-order frames 16 % more (4.20 against 3.55-3.62 ms): a caller
 #: that wants input-order frames fastest plans with ``block=4``
 BLOCK = 1
-#: a skin whose blocks would leave more than this share of its vertices to the one-by-one
-#: tail (a vertex order without spatial coherence: every block's bone union is rare) is
+#: a skin whose blocks would leave more than this share of its vertices to the tail (a vertex order without spatial coherence: every block's bone union is rare) is
 #: planned vertex by vertex (blocks of 1) instead
 BLOCK_TAIL_LIMIT = 0.1
 #: a set of bone-set blocks moves into a containing set with more bones when its vertices
@@ -204,6 +204,9 @@ _POOL_LOCK = threading.Lock()
 #: a frame's 3x3 parts count as rotations (single-bone normals stay unit length) when
 #: |R R^T - I| stays below this: float32 rounding of a rotation is ~1e-7
 _RIGID_TOLERANCE = 1e-5
+#: a frame is cut into this many runs of groups per thread (the caller and helpers pull
+#: them as they come): 2 timed best for one thread and two against 1 and 4 (within 5 %),
+#: and 8 was 10 % slower (200K tiled vertices, load 1-3.5 on the project machine)
 _RUNS_PER_THREAD = 2
 
 
@@ -374,7 +377,8 @@ class SkinningPlan:
     rigid_end : int
         Columns ``[0, rigid_end)`` have a single influence.
     tail_start : int
-        Columns ``[tail_start, n)`` are blended one vertex at a time: the blocks of bone sets
+        Columns ``[tail_start, n)`` are blended together, as one group of the union of their
+        bones (weight 0 for a vertex's other bones): the blocks of bone sets
         with fewer than TAIL_GROUP_SIZE vertices, then the last ``n % block`` vertices.
     tail_bones : NDArray[np.int64]
         (t, K) the tail's influences (unused slots: bone 0, weight 0).
@@ -435,7 +439,7 @@ class SkinningPlan:
             J, the number of skinning matrices a frame has.
         block : int, optional
             Consecutive vertices planned together; default BLOCK; 1 when blocks would
-            leave more than BLOCK_TAIL_LIMIT of the vertices to the one-by-one tail.
+            leave more than BLOCK_TAIL_LIMIT of the vertices to the tail.
 
         Returns
         -------
