@@ -772,7 +772,8 @@ def run_bench(*, json_out: bool = False, quick: bool = False, large: bool = Fals
     sk = report["skinning"]
     print(f"skinning the sample's rig tiled to {sk['n_vertices']} vertices "
           f"({sk['mean_influences']:.2f} influences per vertex), positions and normals in "
-          f"the plan's vertex order, as playback shows them: LBS {sk['lbs_ms']:.2f} ms/frame ({sk['lbs_vertices_per_s'] / 1e6:.1f} M vertices/s; CPU "
+          f"the plan's vertex order, as playback shows them: LBS {sk['lbs_ms']:.2f} ms/frame "
+          f"({sk['lbs_vertices_per_s'] / 1e6:.1f} M vertices/s; CPU "
           f"{sk['lbs_cpu_ms']:.2f} ms, {sk['lbs_cpu_vertices_per_s'] / 1e6:.1f} M vertices/s), "
           f"DQS {sk['dqs_ms']:.1f} ms/frame ({sk['dqs_vertices_per_s'] / 1e6:.1f} M vertices/s); "
           f"{sk['n_groups']} products per frame on {sk['threads']} thread(s) (one thread: "

@@ -172,7 +172,8 @@ TAIL_GROUP_SIZE = 64
 #: taking turns), and input-order frames 16 % more (4.20 against 3.55-3.62 ms): a caller
 #: that wants input-order frames fastest plans with ``block=4``
 BLOCK = 1
-#: a skin whose blocks would leave more than this share of its vertices to the tail (a vertex order without spatial coherence: every block's bone union is rare) is
+#: a skin whose blocks would leave more than this share of its vertices to the tail (a
+#: vertex order without spatial coherence: every block's bone union is rare) is
 #: planned vertex by vertex (blocks of 1) instead
 BLOCK_TAIL_LIMIT = 0.1
 #: a set of bone-set blocks moves into a containing set with more bones when its vertices
