@@ -62,7 +62,8 @@ __all__ = ["CODES", "JOINT_MARKS", "PAIRED_BONES", "QA_Z", "ANATOMY_ASYMMETRY_SD
            "QAWarning", "with_warnings", "check_landmarks", "check_rig", "CELL", "SPARSE",
            "CLUSTER", "winding_numbers", "arm_bends", "landmark_evidence",
            "error_probabilities", "doubted_landmarks", "CHEST_MIDLINE", "CHEST_BIN",
-           "CHEST_UPPER", "CHEST_UNIT", "CHEST_CAP", "chest_profile"]
+           "CHEST_UPPER", "CHEST_UNIT", "CHEST_CAP", "chest_profile", "NECK_REACH",
+           "NECK_BIN", "neck_above_narrowest"]
 
 #: every code check_rig and check_landmarks can return
 CODES: tuple[str, ...] = (
@@ -175,6 +176,18 @@ SHOULDER_JOINT_HEIGHT = 0.818 - 0.03  # D&C acromion, less the humeral head's ra
 HEAD_DEPTH = (0.06, 0.16)
 #: base of the neck below the vertex: D&C shoulder line 0.818 H, chin 0.870 H
 NECK_DEPTH = (0.10, 0.26)
+#: the neck joint marks the neck's base (the cervico-thoracic junction, at the height of the
+#: suprasternal notch), which is below the neck's narrowest section: neck circumference is
+#: measured just below the laryngeal prominence, at mid-neck (ISO 7250-1, ANSUR II), and
+#: the neck widens from there down into the trapezius and the shoulders.  A neck joint above
+#: the narrowest section sits up the throat.  The section: the kept vertices within
+#: NECK_REACH x the stature of the neck joint's vertical line, their left-right extent in
+#: slabs of NECK_BIN x the stature, from the acromions' mean height up to the head's widest
+#: slab in the upper half of acromions -> vertex.  (On the rigs of eval_qa.py, none fitted:
+#: the neck joints within 30 mm of the reference are 0.011 H or more below it, the one neck
+#: landmark moved up the throat, 65 mm off, 0.008 H above it.)
+NECK_REACH = 0.10
+NECK_BIN = 0.005
 #: the hip joint centres lie above the crotch (D&C trochanter 0.530 H, crotch 0.48 H): their
 #: height above it as a fraction of H, from level (0) to 2.4x the mean gap
 HIP_ABOVE_CROTCH = (0.0, 0.12)
@@ -875,7 +888,61 @@ def _check_heights(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
         out += _outside("joint_height", f"{joint} joint below the top of the head by",
                         (top - _y(rig, joint)) / H, band, JOINT_MARKS[joint],
                         of=" of the stature")
+    above = neck_above_narrowest(rig)
+    if above > 0.0:
+        names = JOINT_MARKS["neck"]
+        out.append(QAWarning(
+            "joint_height", f"neck joint {above * H * 1000:.0f} mm above the neck's narrowest "
+                            f"section (the neck's base is below it): check "
+                            f"{', '.join(names)}", names))
     return out
+
+
+def neck_above_narrowest(rig: Rig) -> float:
+    """How far the neck joint is above the neck's narrowest section, as a share of the stature.
+
+    The section (NECK_REACH, NECK_BIN): the left-right extent of the kept vertices near the
+    neck joint's vertical line in slabs from the acromions' mean height up to the head's
+    widest slab in the upper half of acromions -> head top; the narrowest slab below that.
+
+    Parameters
+    ----------
+    rig : Rig
+        A complete rig with head_top and both acromion landmarks.
+
+    Returns
+    -------
+    float
+        The neck joint's height less the narrowest slab's middle, over the stature
+        (negative: below it, as on a right rig); -inf when a landmark or the section is
+        missing.
+    """
+    lm = rig.landmarks
+    if any(n not in lm for n in ("head_top", "left_acromion", "right_acromion")):
+        return -np.inf
+    mesh = _mesh_products(rig)
+    H = mesh.stature
+    lo = 0.5 * float(lm["left_acromion"].position[1] + lm["right_acromion"].position[1])
+    hi = float(lm["head_top"].position[1])
+    neck = rig.joints[JOINT_INDEX["neck"]]
+    P = rig.vertices[mesh.sparse_index]
+    P = P[(P[:, 1] >= lo) & (P[:, 1] < hi)
+          & (np.hypot(P[:, 0] - neck[0], P[:, 2] - neck[2]) < NECK_REACH * H)]
+    if len(P) == 0:
+        return -np.inf
+    b = np.floor((P[:, 1] - lo) / (NECK_BIN * H)).astype(np.int64)
+    n = int(b.max()) + 1
+    left, right = np.full(n, np.inf), np.full(n, -np.inf)
+    np.minimum.at(left, b, P[:, 0])
+    np.maximum.at(right, b, P[:, 0])
+    width = right - left                                    # -inf where a slab is empty
+    half = n // 2
+    widest = half + int(np.argmax(width[half:]))
+    narrow = np.where(np.isfinite(width[:widest + 1]), width[:widest + 1], np.inf)
+    k = int(np.argmin(narrow))
+    if not np.isfinite(narrow[k]):
+        return -np.inf
+    return float((neck[1] - (lo + (k + 0.5) * NECK_BIN * H)) / H)
 
 
 def _check_spine(rig: Rig) -> list[QAWarning]:

@@ -482,3 +482,17 @@ def test_a_chest_above_the_chests_contour_is_doubted(reference_rig):
     # only the chest carries the evidence
     assert all(e[c] == 0.0 for n, e in qa.landmark_evidence(moved).items() if n != "chest")
 
+
+
+def test_a_neck_joint_up_the_throat_is_flagged_naming_the_neck(reference_rig):
+    # the reference neck joint (the neck's base) is below the neck's narrowest section; the
+    # same joint raised 8 cm is above it, and warned
+    H = float(np.ptp(reference_rig.vertices[:, 1]))
+    before = qa.neck_above_narrowest(reference_rig)
+    assert before < 0.0
+    assert not any("narrowest" in w.message for w in check_rig(reference_rig))
+    up = np.array([0.0, 0.08, 0.0])
+    rig = _moved(reference_rig, {"neck": up})
+    assert qa.neck_above_narrowest(rig) == pytest.approx(before + 0.08 / H, abs=1e-9)
+    got = [w for w in check_rig(rig) if "narrowest" in w.message]
+    assert [(w.code, w.landmarks) for w in got] == [("joint_height", ("neck",))]
