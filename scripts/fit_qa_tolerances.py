@@ -19,6 +19,12 @@ landmarks (``make_landmarks.py``), whose reference skeletons are mirror images:
 - ``HIP_LEVEL_SD``: the RMS of left hip joint height - right hip joint height on the
   operator's rigs alone (m).  Detection places both hips at one height by construction, so
   its rigs would only lower the figure; the operator's spread is the one to allow for.
+- ``WAIST_SHARE``: the mean share of the crotch landmark -> head_top landmark height at
+  which the reference waist (lowertrunk) joint is, on the same rigs (detection's and the
+  operator's); the calibrated confidences' ``waist_level`` evidence is how far a rig's waist
+  joint is from that height.  Printed with its sd, as a share and in 0.01 x the stature, on
+  the training and the held-out rigs, and the same for the share of crotch -> armpits (the
+  proportion detection places the waist by) for comparison.
 
 It prints the values to paste into ``core/rigging/qa.py``, then how many unbroken rigs each
 tolerance, so fitted, flags on the training part and on the held-out part (every other scan
@@ -49,6 +55,19 @@ def source_of(truth: dict, name: str) -> str:
             or truth.get("name") or name)
 
 
+def waist_shares(rig, truth: dict) -> dict[str, float]:
+    """The reference waist joint's height as shares of crotch -> head_top and of crotch ->
+    the armpits' mean (the rig's landmarks), and those spans over the stature."""
+    from scanrig.rigging import qa
+    lm = rig.landmarks
+    H = qa._mesh_products(rig).stature
+    ref = float(rig.frame.to_internal(np.asarray(truth["joints"]["lowertrunk"], float))[1])
+    crotch, top = float(lm["crotch"].position[1]), float(lm["head_top"].position[1])
+    pits = 0.5 * float(lm["left_armpit"].position[1] + lm["right_armpit"].position[1])
+    return {"waist_top": (ref - crotch) / (top - crotch), "span_top": (top - crotch) / H,
+            "waist_pits": (ref - crotch) / (pits - crotch), "span_pits": (pits - crotch) / H}
+
+
 def measures(rig) -> dict[str, float]:
     """Left - right, per paired bone (``bone``) and for the hip joints' height (``hip_dy``)."""
     from scanrig.rigging import qa
@@ -75,7 +94,7 @@ def load(folder: Path) -> list[dict]:
                 continue
             good = max(joint_errors(rig, kept["truth"]).values()) < GOOD_MM
             rows.append({"scan": kept["name"], "kind": kind, "split": split, "good": good,
-                         **measures(rig)})
+                         **measures(rig), **waist_shares(rig, kept["truth"])})
     return rows
 
 
@@ -105,6 +124,18 @@ def main(argv: list[str] | None = None) -> int:
     print("SPLIT_SD: dict[str, float] = {"
           + ", ".join(f'"{j}": {v}' for j, v in split_sd.items()) + "}")
     print(f"HIP_LEVEL_SD = {hip_sd}")
+    waist_share = round(float(np.mean([r["waist_top"] for r in train])), 4)
+    print(f"WAIST_SHARE = {waist_share}")
+    print("\nthe reference waist joint's height, as a share of the rig's crotch -> head_top "
+          "(WAIST_SHARE) and of crotch -> armpits: mean, sd, and the sd of the height it "
+          "predicts, in 0.01 x the stature (the training share's mean for both parts)")
+    for key, span in (("waist_top", "span_top"), ("waist_pits", "span_pits")):
+        mean = float(np.mean([r[key] for r in train]))
+        for part, sel in (("train", train), ("test", test)):
+            v = np.array([r[key] for r in sel])
+            res = np.array([(r[key] - mean) * r[span] for r in sel]) * 100
+            print(f"  {key:10s} {part:5s}: {len(sel)} rigs, mean {v.mean():.4f}, sd "
+                  f"{v.std():.4f}; residual RMS {rms(res):.2f}, largest {np.abs(res).max():.2f}")
 
     print(f"\nunbroken rigs flagged with those values, as 'flagged of rigs (of them right: "
           f"every joint < {GOOD_MM:.0f} mm, a false alarm)':")

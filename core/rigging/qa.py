@@ -63,6 +63,7 @@ __all__ = ["CODES", "JOINT_MARKS", "PAIRED_BONES", "QA_Z", "ANATOMY_ASYMMETRY_SD
            "CLUSTER", "winding_numbers", "arm_bends", "landmark_evidence",
            "error_probabilities", "doubted_landmarks", "CHEST_MIDLINE", "CHEST_BIN",
            "CHEST_UPPER", "CHEST_UNIT", "CHEST_CAP", "chest_profile", "NECK_REACH",
+           "WAIST_SHARE", "WAIST_UNIT", "WAIST_CAP",
            "NECK_BIN", "neck_above_narrowest"]
 
 #: every code check_rig and check_landmarks can return
@@ -385,20 +386,20 @@ ERROR_PROBABILITY = 0.30
 #: evidence @ shared + kind's bias + kind's slope x detector_logit.  Refit when detection
 #: changes: the detector's score is one of the inputs.
 CONFIDENCE_COEFFICIENTS: dict[str, tuple[float, ...]] = {
-    "shared": (-3.703, -0.234, 0.632, 0.349, 0.885),   # bias, detector_logit, proportion_z,
-    #                                                     bend_offset, chest_profile
-    "acromion": (-0.218, 0.115),
-    "ankle": (-0.395, 0.418),
-    "armpit": (-0.183, 0.153),
-    "chest": (0.333, -0.250),
-    "crotch": (0.027, -0.067),
-    "elbow": (-0.166, 0.086),
-    "head_top": (0.150, 0.330),
-    "hip": (0.498, 0.347),
-    "knee": (-0.150, -0.440),
-    "neck": (0.216, -0.231),
-    "waist": (0.292, -0.722),
-    "wrist": (-0.403, 0.028),
+    "shared": (-3.765, -0.187, 0.650, 0.357, 0.899, 0.786),
+    # bias, detector_logit, proportion_z, bend_offset, chest_profile, waist_level
+    "acromion": (-0.208, 0.111),
+    "ankle": (-0.380, 0.402),
+    "armpit": (-0.178, 0.141),
+    "chest": (0.347, -0.260),
+    "crotch": (0.024, -0.072),
+    "elbow": (-0.149, 0.075),
+    "head_top": (0.142, 0.311),
+    "hip": (0.519, 0.330),
+    "knee": (-0.129, -0.461),
+    "neck": (0.232, -0.248),
+    "waist": (0.175, -0.541),
+    "wrist": (-0.393, 0.025),
 }
 
 #: the joint each detected landmark places, whose error its calibrated confidence predicts
@@ -412,7 +413,7 @@ for _s in ("left", "right"):
 
 #: the evidence each calibrated confidence weighs (landmark_evidence's columns)
 EVIDENCE: tuple[str, ...] = ("bias", "detector_logit", "proportion_z", "bend_offset",
-                             "chest_profile")
+                             "chest_profile", "waist_level")
 #: the chest landmark marks the front of the sternum just below the armpits; the most
 #: forward point of the trunk's midline profile in its upper part is the chest's (pectoral
 #: or breast) contour, at or above the landmark on a right chest (on the training scans'
@@ -428,6 +429,16 @@ CHEST_BIN = 0.01
 CHEST_UPPER = 0.4
 CHEST_UNIT = 0.01
 CHEST_CAP = 6.0
+#: a second cue to the waist's height: detection places the waist at a share of crotch ->
+#: armpits; the reference waist joint is at WAIST_SHARE of the crotch -> head_top landmarks'
+#: heights, fitted and printed by scripts/fit_qa_tolerances.py on the rigs of its TRAIN
+#: scans (detection's and the operator's, not broken), where that share predicts the
+#: reference's height with an RMS residual of 0.50 x 0.01 H (held out: 0.65, against 1.36
+#: for crotch -> armpits).  ``waist_level`` is the waist joint's distance from that height in
+#: WAIST_UNIT x the stature, capped at WAIST_CAP.
+WAIST_SHARE = 0.2778
+WAIST_UNIT = 0.01
+WAIST_CAP = 4.0
 #: the elbow is where the arm bends.  Even a fully extended arm bends there: the forearm
 #: meets the upper arm at the carrying angle, about 10-15 degrees in adults (Paraskevas G et
 #: al. (2004) Surg Radiol Anat 26:19-23), and a hanging arm is flexed a little more.  The
@@ -1294,7 +1305,10 @@ def landmark_evidence(rig: Rig) -> dict[str, NDArray[np.float64]]:
           where the arm bends (arm_bends), in BEND_UNIT of the arm's chord, capped at BEND_CAP;
           0 for an arm too straight to show its bend;
         - ``chest_profile`` (the chest only, else 0): how far the chest landmark is above
-          the most forward point of the trunk's upper midline profile (chest_profile).
+          the most forward point of the trunk's upper midline profile (chest_profile);
+        - ``waist_level`` (the waist only, else 0): how far the waist (lowertrunk) joint is
+          from WAIST_SHARE of the crotch -> head_top landmarks' heights, in WAIST_UNIT of the
+          stature, capped at WAIST_CAP; 0 without those landmarks.
     """
     mesh = _mesh_products(rig)
     H, floor = mesh.stature, mesh.floor
@@ -1329,7 +1343,12 @@ def landmark_evidence(rig: Rig) -> dict[str, NDArray[np.float64]]:
             if angle >= BEND_MIN_ANGLE:
                 bend = min(abs(joint - knot) / BEND_UNIT, BEND_CAP)
         chest = chest_profile(rig) if base == "chest" else 0.0
-        out[name] = np.array([1.0, np.log(c / (1 - c)), z, bend, chest])
+        waist = 0.0
+        if base == "waist" and "crotch" in y and "head_top" in y:
+            level = y["crotch"] + WAIST_SHARE * (y["head_top"] - y["crotch"])
+            off = abs(float(rig.joints[JOINT_INDEX["lowertrunk"], 1]) - level)
+            waist = min(off / (WAIST_UNIT * H), WAIST_CAP)
+        out[name] = np.array([1.0, np.log(c / (1 - c)), z, bend, chest, waist])
     return out
 
 

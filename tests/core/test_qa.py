@@ -496,3 +496,24 @@ def test_a_neck_joint_up_the_throat_is_flagged_naming_the_neck(reference_rig):
     assert qa.neck_above_narrowest(rig) == pytest.approx(before + 0.08 / H, abs=1e-9)
     got = [w for w in check_rig(rig) if "narrowest" in w.message]
     assert [(w.code, w.landmarks) for w in got] == [("joint_height", ("neck",))]
+
+
+def test_a_waist_joint_off_the_level_the_crotch_and_head_predict_is_doubted(reference_rig):
+    # the sample's reference waist joint is within 0.01 H of WAIST_SHARE of crotch -> head
+    # top; the same joint 0.03 H lower (its landmark at a wrong share of crotch -> armpits)
+    # is 3 units off that level, and the same score is doubted more
+    H = float(np.ptp(reference_rig.vertices[:, 1]))
+    rig = _as_detected(reference_rig, {"waist": 0.5})
+    c = qa.EVIDENCE.index("waist_level")
+    before = qa.landmark_evidence(rig)["waist"][c]
+    assert before < 1.0
+    low = _moved(rig, {"lowertrunk": np.array([0.0, -0.03 * H, 0.0])})
+    after = qa.landmark_evidence(low)["waist"][c]
+    # |d - 3| for the reference's signed offset d, whose size is ``before``
+    assert min(abs(after - abs(before - 3.0)), abs(after - before - 3.0)) < 1e-6
+    assert after > 2.0
+    assert qa.error_probabilities(low)["waist"] > qa.error_probabilities(rig)["waist"]
+    # only the waist carries the evidence, and it is capped
+    assert all(e[c] == 0.0 for n, e in qa.landmark_evidence(low).items() if n != "waist")
+    far = _moved(rig, {"lowertrunk": np.array([0.0, -0.2 * H, 0.0])})
+    assert qa.landmark_evidence(far)["waist"][c] == qa.WAIST_CAP
