@@ -544,7 +544,8 @@ def check_landmarks(missing: Mapping[str, str]) -> tuple[QAWarning, ...]:
 def check_rig(rig: Rig) -> tuple[QAWarning, ...]:
     """Every plausibility check on a rig.
 
-    Bone symmetry and limb splits, heights against the stature, a straight spine, the pelvis
+    Bone symmetry and limb splits, heights against the stature (and the neck joint below the
+    neck's narrowest section), a straight spine, the pelvis
     level and its hip landmarks on its sides, joints inside the body,
     region sizes, limb chains on their limbs, detected landmarks likely misplaced
     (calibrated confidences).  The first call on a mesh builds its cached products (tens of
