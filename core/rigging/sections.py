@@ -132,13 +132,16 @@ def section_centre(points: ArrayLike, normal: ArrayLike
     """
     P = np.asarray(points, dtype=np.float64)
     n = np.asarray(normal, dtype=np.float64)
+    flat = n[0] == 0.0 and n[2] == 0.0 and n[1] == 1.0     # y = const: in-plane axes x, z
     if abs(n[1]) > 0.9:                       # horizontal plane: x and z
         u, v = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])
     else:
         u = np.cross(n, [0.0, 1.0, 0.0])
         u /= np.linalg.norm(u)
         v = np.cross(n, u)
-    uv = np.stack([P @ u, P @ v], axis=1)
+    # on a y = const plane the projections are the x and z columns themselves (the same
+    # numbers as the products with the unit axes, at a fraction of the cost)
+    uv = P[:, (0, 2)] if flat else np.stack([P @ u, P @ v], axis=1)
     lo, hi = uv.min(axis=0), uv.max(axis=0)
     c = 0.5 * (lo + hi)
     rel = uv - c
@@ -154,8 +157,11 @@ def section_centre(points: ArrayLike, normal: ArrayLike
         span = float(np.max(hi - lo))
         if 0.3 * span < r < 1.2 * span:
             c = cc
-    plane_off = float(P.mean(axis=0) @ n)
-    centre = c[0] * u + c[1] * v + plane_off * n
+    if flat:
+        centre = np.array([c[0], P.mean(axis=0)[1], c[1]])
+    else:
+        plane_off = float(P.mean(axis=0) @ n)
+        centre = c[0] * u + c[1] * v + plane_off * n
     return centre, float(hi[0] - lo[0]), float(hi[1] - lo[1]), float(coverage)
 
 
