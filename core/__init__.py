@@ -16,6 +16,42 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
+
+def _defer_numpy_extras() -> None:
+    """Make ``numpy.f2py`` and ``numpy.testing`` load on first use, not at scipy's import.
+
+    SciPy's array-API layer (``scipy._lib.array_api_compat.numpy``, imported by
+    ``scipy.sparse``) looks up every name in ``dir(numpy)``, which imports numpy's lazy
+    submodules; ``numpy.f2py`` (which imports ``charset_normalizer``) and ``numpy.testing``
+    (``unittest``, ``importlib.metadata``) are about 0.1 s of CPU that scanrig never uses.
+    They become :class:`importlib.util.LazyLoader` modules: the first attribute read
+    loads them whole, so any code that uses them gets the real module.  Nothing changes
+    when they are already imported or scipy already is.
+    """
+    import importlib.util
+    import sys
+    if "scipy" in sys.modules:
+        return
+    import numpy
+    for sub in ("f2py", "testing"):
+        name = f"numpy.{sub}"
+        if name in sys.modules or sub in vars(numpy):
+            continue
+        try:
+            spec = importlib.util.find_spec(name)
+        except (ImportError, ValueError):
+            continue
+        if spec is None or spec.loader is None or not hasattr(spec.loader, "exec_module"):
+            continue
+        spec.loader = importlib.util.LazyLoader(spec.loader)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+        setattr(numpy, sub, module)    # as the import system does (numpy's __getattr__ not hit)
+
+
+_defer_numpy_extras()
+
 from scanrig.errors import (ExportError, LandmarkError, MotionError, RigFileError, ScanError,
                             ScanFileNotFound, ScanRigError)
 from scanrig.jobs import open_scan, rig_scan

@@ -163,3 +163,18 @@ def test_no_module_imports_private_names():
            for m in sorted(known) for t, names, line in imports_of(m, known)
            for n in names if n.startswith("_") and n != "__version__"]
     assert not bad, "\n".join(bad)
+
+
+def test_import_leaves_numpys_unused_submodules_unloaded():
+    # scipy's array-API layer touches every name in dir(numpy); numpy.f2py and numpy.testing
+    # (0.1 s of CPU) are loaded on first use instead, and then work as always
+    code = ("import sys, scanrig, scipy.spatial\n"
+            "print(sorted(m for m in ('charset_normalizer', 'unittest', 'numpy.f2py.f2py2e',\n"
+            "                         'numpy.testing._private.utils') if m in sys.modules))\n"
+            "from numpy.testing import assert_array_equal\n"
+            "import numpy.f2py\n"
+            "print(callable(assert_array_equal), hasattr(numpy.f2py, 'crackfortran'),\n"
+            "      'unittest' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.split("\n")[:2] == ["[]", "True True True"]
