@@ -59,11 +59,19 @@ def save_outputs(rig: Rig, out_dir: str | Path, *, name: str,
         The paths written, by kind: ``rig``, ``skin``, ``glb``, ``bvh``, ``markups``.
     """
     out_dir = Path(out_dir)
-    paths = save_rig(rig, out_dir, name=name)
-    paths["glb"] = Path(write_glb(out_dir / f"{name}.glb", rig, lod_triangles=lod_triangles))
-    paths["bvh"] = Path(write_bvh(out_dir / f"{name}.bvh", rest_pose_bvh(rig)))
-    f = rig.frame
-    paths["markups"] = out_dir / f"{name}.mrk.json"
-    write_markups(paths["markups"], {n: f.to_source(l.position) for n, l in rig.landmarks.items()},
-                  units=f.units)
+    others: dict[str, Path] = {}
+
+    def write_others() -> None:
+        # while the skin is compressed on another thread (save_rig)
+        others["glb"] = Path(write_glb(out_dir / f"{name}.glb", rig,
+                                       lod_triangles=lod_triangles))
+        others["bvh"] = Path(write_bvh(out_dir / f"{name}.bvh", rest_pose_bvh(rig)))
+        f = rig.frame
+        others["markups"] = out_dir / f"{name}.mrk.json"
+        write_markups(others["markups"],
+                      {n: f.to_source(l.position) for n, l in rig.landmarks.items()},
+                      units=f.units)
+
+    paths = save_rig(rig, out_dir, name=name, meanwhile=write_others)
+    paths.update(others)
     return paths

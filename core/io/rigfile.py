@@ -9,9 +9,11 @@ from __future__ import annotations
 import io
 import json
 import math
+import threading
 import zipfile
+from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -160,10 +162,13 @@ def skin_bytes(skin: Skin) -> bytes:
     return buf.getvalue()
 
 
-def save_rig(rig: Rig, out_dir: str | Path, *, name: str | None = None) -> dict[str, Path]:
+def save_rig(rig: Rig, out_dir: str | Path, *, name: str | None = None,
+             meanwhile: Callable[[], object] | None = None) -> dict[str, Path]:
     """Write ``NAME.rig.json`` and ``NAME.skin.npz`` into a folder, each atomically.
 
-    The skin is written first, so a rig.json never names a skin that is not there.
+    The skin is written first, so a rig.json never names a skin that is not there.  It is
+    compressed and written on a thread of its own (zlib lets go of the GIL), while
+    ``meanwhile`` runs on the calling thread.
 
     Parameters
     ----------
@@ -174,6 +179,10 @@ def save_rig(rig: Rig, out_dir: str | Path, *, name: str | None = None) -> dict[
     name : str, optional
         The files' stem; by default the scan's (:func:`scan_stem` of ``rig.source_file``,
         ``"rig"`` without one).
+    meanwhile : callable, optional
+        Called with no argument once the folder exists, while the skin is being written
+        (``save_outputs`` writes the other files then).  The rig.json is written after both,
+        also when it raises; its exception is raised after the rig.json is written.
 
     Returns
     -------
@@ -183,7 +192,10 @@ def save_rig(rig: Rig, out_dir: str | Path, *, name: str | None = None) -> dict[
     Raises
     ------
     RigFileError
-        When a file to write would overwrite the input scan.
+        When a file to write would overwrite the input scan (then nothing is written and
+        ``meanwhile`` is not called).
+    OSError
+        When the skin cannot be written (then no rig.json is written).
     """
     out = Path(out_dir)
     name = name or scan_stem(rig.source_file or "rig")
@@ -192,9 +204,32 @@ def save_rig(rig: Rig, out_dir: str | Path, *, name: str | None = None) -> dict[
                                for p in paths.values()):
         raise RigFileError(f"refusing to overwrite the input scan {rig.source_file}")
     out.mkdir(parents=True, exist_ok=True)
-    atomic_write_bytes(paths["skin"], skin_bytes(rig.skin))
+    failed: list[BaseException] = []
+
+    def write_skin() -> None:
+        try:
+            atomic_write_bytes(paths["skin"], skin_bytes(rig.skin))
+        except BaseException as exc:  # noqa: BLE001 - raised on the calling thread, below
+            failed.append(exc)
+
+    error = None
+    if meanwhile is None:
+        write_skin()
+    else:
+        worker = threading.Thread(target=write_skin, name="scanrig-skin", daemon=True)
+        worker.start()
+        try:
+            meanwhile()
+        except BaseException as exc:  # noqa: BLE001 - raised once the rig.json is written
+            error = exc
+        finally:
+            worker.join()
+    if failed:
+        raise failed[0]
     doc = rig_to_dict(rig, skin_name=paths["skin"].name, out_dir=out)
     atomic_write_text(paths["rig"], json.dumps(doc, indent=1) + "\n")
+    if error is not None:
+        raise error
     return paths
 
 

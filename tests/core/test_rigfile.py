@@ -185,3 +185,27 @@ def test_killing_a_saving_process_never_leaves_a_broken_file(tmp_path):
     assert all(n.startswith(".out.bin.") and n.endswith(".tmp") for n in leftovers)
     sizes = sorted(p.stat().st_size for p in tmp_path.iterdir() if p != target)
     assert sizes == [0, 0, 1, size // 2, size - 1, size, size]
+
+
+def test_save_rig_runs_meanwhile_beside_the_skin_and_still_writes_the_rig(tmp_path, sample_rig):
+    seen = []
+
+    def meanwhile():
+        seen.append(sorted(p.name for p in tmp_path.iterdir() if not p.name.startswith(".")))
+        raise ValueError("the other files failed")
+
+    with pytest.raises(ValueError, match="the other files failed"):
+        save_rig(sample_rig, tmp_path, name="s", meanwhile=meanwhile)
+    # called once, before the rig.json exists; the rig.json and its skin are written after it
+    assert len(seen) == 1 and "s.rig.json" not in seen[0]
+    rig = load_rig(tmp_path / "s.rig.json")
+    np.testing.assert_array_equal(rig.skin.weights, sample_rig.skin.weights)
+
+
+def test_save_rig_with_meanwhile_raises_a_failed_skin_and_writes_no_rig(tmp_path, sample_rig):
+    (tmp_path / "s.skin.npz").mkdir()                  # the skin cannot replace a folder
+    called = []
+    with pytest.raises(OSError):
+        save_rig(sample_rig, tmp_path, name="s", meanwhile=lambda: called.append(1))
+    assert called == [1]
+    assert not (tmp_path / "s.rig.json").exists()
