@@ -451,8 +451,19 @@ def crossing_components(edge_ends: NDArray[np.int64], plane: NDArray[np.int64],
     if p == 0:
         return np.zeros(0, dtype=np.int64)
     sel = np.arange(p) if joins is None else np.flatnonzero(joins)
-    label_values, lab_id = np.unique(labels, return_inverse=True)
-    lab_id = lab_id.astype(np.int64).reshape(-1)
+    labels = np.asarray(labels).reshape(-1)
+    # labels that are a run of integers lo..hi, each used (a grid's cells, one per crossing,
+    # a grid's groups): lab - lo, as np.unique's inverse would give it, without its sort
+    lo = int(labels.min()) if labels.dtype.kind in "iu" else 0
+    used = np.bincount(labels - lo) if (labels.dtype.kind in "iu"
+                                        and int(labels.max()) - lo < 2 * p + 64) else None
+    if used is not None and used.all():
+        n_labels, label_values = used.size, None
+        lab_id = labels.astype(np.int64) - lo
+    else:
+        label_values, lab_id = np.unique(labels, return_inverse=True)
+        n_labels = label_values.size
+        lab_id = lab_id.astype(np.int64).reshape(-1)
     if sel.size == 0 and links is None:
         return lab_id
     # a graph of the labels: the crossings that share a (vertex, plane) key are consecutive
@@ -465,15 +476,18 @@ def crossing_components(edge_ends: NDArray[np.int64], plane: NDArray[np.int64],
     shared = keys[order][1:] == keys[order][:-1]
     rows, cols = [lab_id[crossing[:-1][shared]]], [lab_id[crossing[1:][shared]]]
     if links is not None:
-        linked = np.searchsorted(label_values, np.asarray(links).reshape(-1, 2))
+        links = np.asarray(links).reshape(-1, 2)
+        linked = links.astype(np.int64) - lo if label_values is None else \
+            np.searchsorted(label_values, links)
         rows.append(linked[:, 0])
         cols.append(linked[:, 1])
     rows, cols = np.concatenate(rows), np.concatenate(cols)
-    g = sp.csr_matrix((np.ones(rows.size), (rows, cols)), shape=(label_values.size,) * 2)
+    g = sp.csr_matrix((np.ones(rows.size), (rows, cols)), shape=(n_labels,) * 2)
     count, group = connected_components(g, directed=False)       # (float64 csr, as above)
     comp = group[lab_id]
-    # pieces numbered in the order of their first crossing
-    _, first = np.unique(comp, return_index=True)
+    # pieces numbered in the order of their first crossing (every piece has one)
+    first = np.full(count, p, dtype=np.int64)
+    np.minimum.at(first, comp, np.arange(p, dtype=np.int64))
     rank = np.empty(count, dtype=np.int64)
     rank[np.argsort(first)] = np.arange(count)
     return rank[comp]

@@ -127,3 +127,53 @@ def test_linked_labels_join_their_crossings():
     assert len(set(crossing_components(ends, plane, cells).tolist())) == 4
     piece = crossing_components(ends, plane, cells, links=np.array([[11, 13]]))
     assert piece.tolist() == [0, 1, 2, 1]    # numbered by first crossing
+
+
+def _pieces_by_union_find(ends, plane, labels, joins, links):
+    """The pieces crossing_components documents, one crossing at a time."""
+    p = len(plane)
+    parent = list(range(p))
+
+    def root(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    def join(i, j):
+        parent[root(i)] = root(j)
+
+    by_label, by_key = {}, {}
+    for i in range(p):
+        by_label.setdefault(int(labels[i]), []).append(i)
+        if joins is None or joins[i]:
+            for v in ends[i]:
+                by_key.setdefault((int(v), int(plane[i])), []).append(i)
+    for group in list(by_label.values()) + list(by_key.values()):
+        for i in group[1:]:
+            join(i, group[0])
+    for a, b in links if links is not None else ():
+        join(by_label[int(a)][0], by_label[int(b)][0])
+    number = {}
+    return np.array([number.setdefault(root(i), len(number)) for i in range(p)])
+
+
+def test_crossing_components_match_a_union_find_on_random_crossings():
+    rng = np.random.default_rng(7)
+    for t in range(400):
+        p, nv = int(rng.integers(1, 40)), int(rng.integers(2, 30))
+        ends, plane = rng.integers(0, nv, (p, 2)), rng.integers(0, 3, p)
+        # labels of every kind the callers pass: one per crossing, grid cells 0..c-1,
+        # groups numbered from 1 (int32), and scattered values
+        labels = [rng.permutation(p), rng.integers(0, max(1, p // 2), p),
+                  rng.integers(1, 2 + p // 3, p).astype(np.int32),
+                  rng.integers(-5, 500, p)][t % 4]
+        joins = rng.random(p) < 0.5 if t % 3 == 0 else None
+        if joins is not None:
+            joins[0] = True       # (with none, the labels' own ids come back as they are)
+        values = np.unique(labels)
+        links = values[rng.integers(0, len(values), (int(rng.integers(0, 4)), 2))] \
+            if t % 2 else None
+        got = crossing_components(ends, plane, labels, joins=joins, links=links)
+        want = _pieces_by_union_find(ends, plane, labels, joins, links)
+        assert got.tolist() == want.tolist(), t
