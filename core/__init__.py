@@ -26,7 +26,9 @@ def _defer_numpy_extras() -> None:
     (``unittest``, ``importlib.metadata``) are about 0.1 s of CPU that scanrig never uses.
     They become :class:`importlib.util.LazyLoader` modules: the first attribute read
     loads them whole, so any code that uses them gets the real module.  Nothing changes
-    when they are already imported or scipy already is.
+    when they are already imported or scipy already is.  (Python 3.11's LazyLoader takes no
+    lock: two threads reading one of them for the first time at once could both load it;
+    scanrig's own threads never use them.)
     """
     import importlib.util
     import sys
