@@ -482,15 +482,45 @@ def crossing_components(edge_ends: NDArray[np.int64], plane: NDArray[np.int64],
         rows.append(linked[:, 0])
         cols.append(linked[:, 1])
     rows, cols = np.concatenate(rows), np.concatenate(cols)
-    g = sp.csr_matrix((np.ones(rows.size), (rows, cols)), shape=(n_labels,) * 2)
-    count, group = connected_components(g, directed=False)       # (float64 csr, as above)
-    comp = group[lab_id]
-    # pieces numbered in the order of their first crossing (every piece has one)
-    first = np.full(count, p, dtype=np.int64)
+    root = _component_roots(n_labels, rows, cols)
+    if root is None:                 # (a graph that hooks slowly: scipy's, the same pieces)
+        g = sp.csr_matrix((np.ones(rows.size), (rows, cols)), shape=(n_labels,) * 2)
+        root = connected_components(g, directed=False)[1]       # (float64 csr, as above)
+    comp = root[lab_id]
+    # pieces numbered in the order of their first crossing (every label has one, so every
+    # piece does): whatever ids the pieces had, the same numbers
+    first = np.full(n_labels, p, dtype=np.int64)
     np.minimum.at(first, comp, np.arange(p, dtype=np.int64))
-    rank = np.empty(count, dtype=np.int64)
-    rank[np.argsort(first)] = np.arange(count)
+    piece = np.flatnonzero(first < p)
+    rank = np.empty(n_labels, dtype=np.int64)
+    rank[piece[np.argsort(first[piece])]] = np.arange(piece.size)
     return rank[comp]
+
+
+def _component_roots(n: int, rows: NDArray[np.int64], cols: NDArray[np.int64],
+                     max_rounds: int = 64) -> NDArray[np.int64] | None:
+    """(n,) int64: each node's component as its smallest node, for the graph of edges
+    (rows[i], cols[i]); None after ``max_rounds`` rounds of hooking.
+
+    Each round hooks every root to the smallest root across its edges and then jumps
+    pointers to the roots: a few numpy steps for a graph of some hundred nodes, where a
+    sparse matrix and ``connected_components`` cost a few times more (the limb trace
+    builds one per slice).
+    """
+    root = np.arange(n, dtype=np.int64)
+    for _ in range(max_rounds):
+        a, b = root[rows], root[cols]
+        apart = a != b
+        if not apart.any():
+            return root
+        a, b = a[apart], b[apart]
+        np.minimum.at(root, np.maximum(a, b), np.minimum(a, b))
+        while True:
+            up = root[root]
+            if np.array_equal(up, root):
+                break
+            root = up
+    return None
 
 
 def slice_mesh(vertices: NDArray[np.float64], edges: NDArray[np.int64], *,

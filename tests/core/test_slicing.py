@@ -2,6 +2,7 @@
 import numpy as np
 from helpers import cylinder
 
+from scanrig.rigging import slicing
 from scanrig.rigging.slicing import (
     crossing_components,
     edge_crossings,
@@ -158,8 +159,18 @@ def _pieces_by_union_find(ends, plane, labels, joins, links):
     return np.array([number.setdefault(root(i), len(number)) for i in range(p)])
 
 
-def test_crossing_components_match_a_union_find_on_random_crossings():
+def test_crossing_components_match_a_union_find_on_random_crossings(monkeypatch):
     rng = np.random.default_rng(7)
+    # long chains of crossings, their labels shuffled (many rounds of hooking)
+    for p in (2000, 5000):
+        ends = np.stack([np.arange(p), np.arange(1, p + 1)], axis=1)
+        ends[p // 2:] += p + 1                   # two chains
+        plane, labels = np.zeros(p, np.int64), rng.permutation(p)
+        want = _pieces_by_union_find(ends, plane, labels, None, None)
+        assert crossing_components(ends, plane, labels).tolist() == want.tolist()
+        assert sorted(set(want.tolist())) == [0, 1]
+    # and on small random ones, also through scipy's components (the fallback)
+    cases = []
     for t in range(400):
         p, nv = int(rng.integers(1, 40)), int(rng.integers(2, 30))
         ends, plane = rng.integers(0, nv, (p, 2)), rng.integers(0, 3, p)
@@ -177,3 +188,7 @@ def test_crossing_components_match_a_union_find_on_random_crossings():
         got = crossing_components(ends, plane, labels, joins=joins, links=links)
         want = _pieces_by_union_find(ends, plane, labels, joins, links)
         assert got.tolist() == want.tolist(), t
+        cases.append(((ends, plane, labels), {"joins": joins, "links": links}, want))
+    monkeypatch.setattr(slicing, "_component_roots", lambda *args, **kwargs: None)
+    for args, kwargs, want in cases:
+        assert crossing_components(*args, **kwargs).tolist() == want.tolist()
