@@ -39,6 +39,7 @@ from scanrig.rigging.segmentation import (
     find_arm_tips,
     find_legs,
     find_trunk,
+    longest_edges,
     notch_top,
     trace_limb,
 )
@@ -314,6 +315,8 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
     v_edges = sp.csr_matrix((np.ones(2 * ne, dtype=np.int8),
                              (e_local.ravel(), np.repeat(np.arange(ne), 2))),
                             shape=(len(Vk), ne))
+    # every vertex's longest edge: what each arm trace needs of the mesh, computed once
+    v_reach = longest_edges(Vk, e_local)
     s = slice_mesh(V, edges, spacing=0.005 * sc, min_points=5, crossings=crossings)
     lm: dict[str, Landmark] = {}
     missing: dict[str, str] = {}
@@ -372,17 +375,20 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
         found = None
         try:
             if side in hanging:
-                found = _hanging_arm(Vk, tree, s, trunk, hanging[side], sc, e_local, v_edges)
+                found = _hanging_arm(Vk, tree, s, trunk, hanging[side], sc, e_local, v_edges,
+                                     v_reach=v_reach)
             elif tpose:
-                found = _tpose_arm(Vk, tree, s, trunk, crotch_y, H, sign, e_local, v_edges)
+                found = _tpose_arm(Vk, tree, s, trunk, crotch_y, H, sign, e_local, v_edges,
+                                   v_reach=v_reach)
             elif other in hanging:
                 found = _hanging_arm(Vk, tree, s, trunk, hanging[other], sc, e_local,
-                                     v_edges, mirror_x=mid_x)
+                                     v_edges, mirror_x=mid_x, v_reach=v_reach)
         except _DETECTION_ERRORS:
             found = None
         if found is None and not tpose:
             try:
-                found = _geodesic_arm(Vk, tree, e_local, v_edges, lm, crotch_y, sign, mid_x, H)
+                found = _geodesic_arm(Vk, tree, e_local, v_edges, lm, crotch_y, sign, mid_x, H,
+                                      v_reach=v_reach)
             except _DETECTION_ERRORS:
                 found = None
         if found is None:
@@ -536,7 +542,7 @@ def _analysis(H, crotch_y, armpit_y, tpose, lm, missing, offsets, axis_depth, s,
                         segmentation=seg_obj, missing=dict(missing))
 
 
-def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None):
+def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None, v_reach=None):
     """(tip, trace, armpit height, armpit point, confidence) of an arm hanging beside the
     trunk: its slice track gives the tip, a trace across its axis the cross-sections.
 
@@ -560,7 +566,7 @@ def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None):
     d0 = (tr.centers[0] - tr.centers[-1]) * flip
     lt = trace_limb(Vk, tree, tip, d0, step=0.01 * sc, slab=0.006 * sc, reach=0.15 * sc,
                     merge_ratio=2.2, stop=lambda c, y=y_pit: c[1] >= y, edges=e_local,
-                    vertex_edges=v_edges)
+                    vertex_edges=v_edges, vertex_reach=v_reach)
     if lt.centers.shape[0] < 10:
         return None
     # armpit: the top of the gap, on the arm's inner side at the armpit
@@ -588,7 +594,7 @@ def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None):
             lt = trace_limb(Vk, tree, tip, d0, step=0.01 * sc, slab=0.006 * sc,
                             reach=0.15 * sc, merge_ratio=2.2,
                             stop=lambda c, y=y_pit: c[1] >= y, edges=e_local,
-                            vertex_edges=v_edges)
+                            vertex_edges=v_edges, vertex_reach=v_reach)
         return tip, lt, y_pit, pit, conf
     return tip, lt, y_pit, _snap(tree, Vk, pit), MIRROR_CONFIDENCE
 
@@ -600,7 +606,7 @@ GEODESIC_CONFIDENCE = 0.5
 HAND_LENGTH = 0.108
 
 
-def _geodesic_arm(Vk, tree, e_local, v_edges, lm, crotch_y, sign, mid_x, H):
+def _geodesic_arm(Vk, tree, e_local, v_edges, lm, crotch_y, sign, mid_x, H, v_reach=None):
     """An arm the horizontal slices never separate (lying against the trunk), found along
     the surface: the fingertip is the point of its side above the thighs farthest from
     the crotch along the mesh's edges (the path runs up the trunk, over the shoulder and
@@ -623,7 +629,7 @@ def _geodesic_arm(Vk, tree, e_local, v_edges, lm, crotch_y, sign, mid_x, H):
     tip = Vk[np.flatnonzero(cand)[int(np.argmax(dist[cand]))]]
     lt = trace_limb(Vk, tree, tip, np.array([0.0, 1.0, 0.0]), step=0.01 * sc, slab=0.006 * sc,
                     reach=0.15 * sc, cell=None, merge_ratio=2.2, edges=e_local,
-                    vertex_edges=v_edges,
+                    vertex_edges=v_edges, vertex_reach=v_reach,
                     min_steps_before_merge=int(HAND_LENGTH * 1.7 / 0.01))  # steps of 0.01 sc
     # an arm: long and hanging down from where it joins the trunk
     if lt.centers.shape[0] < 10 or lt.centers[-1, 1] - tip[1] < 0.15 * H:
@@ -640,7 +646,7 @@ def _geodesic_arm(Vk, tree, e_local, v_edges, lm, crotch_y, sign, mid_x, H):
     return tip, lt, y_top, pit, GEODESIC_CONFIDENCE
 
 
-def _tpose_arm(Vk, tree, s, trunk, crotch_y, H, sign, e_local, v_edges):
+def _tpose_arm(Vk, tree, s, trunk, crotch_y, H, sign, e_local, v_edges, v_reach=None):
     """An arm stretched sideways: traced from the body's lateral extreme inwards."""
     sc = H / 1.7
     upper = Vk[Vk[:, 1] > crotch_y + 0.2 * H]
@@ -649,7 +655,7 @@ def _tpose_arm(Vk, tree, s, trunk, crotch_y, H, sign, e_local, v_edges):
     lt = trace_limb(Vk, tree, tip, np.array([-sign, 0.0, 0.0]), step=0.01 * sc,
                     slab=0.006 * sc, reach=0.15 * sc, merge_ratio=4.0,
                     stop=lambda c, h=half, g=sign: g * c[0] < h + 0.06 * sc,
-                    edges=e_local, vertex_edges=v_edges)
+                    edges=e_local, vertex_edges=v_edges, vertex_reach=v_reach)
     if lt.centers.shape[0] < 10:
         return None
     q = lt.points[-1]

@@ -25,7 +25,7 @@ from scanrig.rigging.slicing import (Slices, crossing_components, grid_component
 __all__ = ["SIDES", "Track", "LimbTrace", "Segmentation", "find_legs", "NOTCH_DROP",
            "NOTCH_START", "NOTCH_PLATEAU", "NOTCH_BLEND", "NOTCH_END", "contour_notch",
            "notch_length", "notch_top",
-           "find_trunk", "find_arm_tips", "trace_limb"]
+           "find_trunk", "find_arm_tips", "trace_limb", "longest_edges"]
 
 #: the body's two sides, left (+X) first
 SIDES: tuple[str, ...] = ("left", "right")
@@ -598,13 +598,37 @@ def _dilated(occupied: NDArray[np.bool_]) -> NDArray[np.bool_]:
     return out
 
 
+def longest_edges(vertices: NDArray[np.float64], edges: NDArray[np.int64]
+                  ) -> NDArray[np.float64]:
+    """The length of each vertex's longest edge.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        The mesh's vertices.
+    edges : (e, 2) int64
+        Its edges.
+
+    Returns
+    -------
+    (n,) float64
+        0 at a vertex of no edge.
+    """
+    el = np.linalg.norm(vertices[edges[:, 0]] - vertices[edges[:, 1]], axis=1)
+    out = np.zeros(len(vertices))
+    np.maximum.at(out, edges[:, 0], el)
+    np.maximum.at(out, edges[:, 1], el)
+    return out
+
+
 def trace_limb(vertices: NDArray[np.float64], tree: cKDTree, tip: ArrayLike,
                direction: ArrayLike, *, step: float, slab: float, reach: float,
                cell: float | None = 0.012, max_steps: int = 400, merge_ratio: float = 2.2,
                min_steps_before_merge: int = 8,
                stop: Callable[[NDArray[np.float64]], bool] | None = None,
                edges: NDArray[np.int64] | None = None,
-               vertex_edges: sp.csr_matrix | None = None) -> LimbTrace:
+               vertex_edges: sp.csr_matrix | None = None,
+               vertex_reach: NDArray[np.float64] | None = None) -> LimbTrace:
     """Trace a limb from its tip with slices across its own, updated, axis.
 
     The trace stops when the cross-section grows to ``merge_ratio`` times the running
@@ -645,6 +669,9 @@ def trace_limb(vertices: NDArray[np.float64], tree: cKDTree, tip: ArrayLike,
         else the vertices of a slab.
     vertex_edges : (n, e) sparse, optional
         The vertex-edge incidence of ``edges``.
+    vertex_reach : (n,) float64, optional
+        :func:`longest_edges` of ``vertices`` and ``edges``, when the caller has it (a
+        trace of every arm over one mesh); computed otherwise.
 
     Returns
     -------
@@ -654,13 +681,10 @@ def trace_limb(vertices: NDArray[np.float64], tree: cKDTree, tip: ArrayLike,
     c = np.asarray(tip, dtype=np.float64)
     d = np.asarray(direction, dtype=np.float64)
     d = d / np.linalg.norm(d)
-    if edges is not None:
+    if edges is not None and vertex_reach is None:
         # a vertex farther from a plane than its longest edge has no edge crossing it:
         # only the band of vertices near each plane is looked at
-        el = np.linalg.norm(vertices[edges[:, 0]] - vertices[edges[:, 1]], axis=1)
-        vertex_reach = np.zeros(len(vertices))
-        np.maximum.at(vertex_reach, edges[:, 0], el)
-        np.maximum.at(vertex_reach, edges[:, 1], el)
+        vertex_reach = longest_edges(vertices, edges)
     centers, normals, sizes, pts_out = [], [], [], []
     merged_at = None
     for i in range(max_steps):
