@@ -278,11 +278,14 @@ class Growth:
     regrown : frozenset of str
         The regions grown from their seeds this time; the others were taken unchanged from
         the previous growth.
+    edges : ((e,) int64, (e,) int64) or None
+        The mesh's edges, each once (row < column), for the next growth on the same mesh.
     """
     labels: NDArray[np.int16]
     seeds: dict
     pieces: dict
     regrown: frozenset = frozenset()
+    edges: tuple | None = None
 
 
 def _upper_edges(adjacency: sp.csr_matrix) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
@@ -323,7 +326,9 @@ def _grow(V: NDArray[np.float64], adjacency: sp.csr_matrix, planes: Mapping[str,
           previous: Growth | None, tree: cKDTree | None = None) -> Growth:
     n = len(V)
     A = adjacency.tocsr()
-    edges: tuple[NDArray[np.int64], NDArray[np.int64]] | None = None
+    # the mesh's edges once (row < column), kept with the growth for the next one
+    edges = previous.edges if previous is not None and previous.edges is not None \
+        else _upper_edges(A)
     for r in todo:
         lab[lab == JOINT_INDEX[r]] = -1
     used: dict[str, tuple[int, ...]] = {}
@@ -361,8 +366,6 @@ def _grow(V: NDArray[np.float64], adjacency: sp.csr_matrix, planes: Mapping[str,
                 pieces[r] = (inside, around)
                 continue
         regrown.add(r)
-        if edges is None:
-            edges = _upper_edges(A)
         rows, cols = edges
         # the free vertices' pieces: the graph of the edges between free vertices, built
         # as CSR directly (the edges are in row order; no sub-matrix slicing or COO sort,
@@ -383,8 +386,8 @@ def _grow(V: NDArray[np.float64], adjacency: sp.csr_matrix, planes: Mapping[str,
         near[inside] = False
         pieces[r] = (inside, np.flatnonzero(near))
     _fill_loose(V, lab, tree)
-    return Growth(labels=lab, seeds=used, pieces=pieces,
-                  regrown=frozenset(regrown))
+    return Growth(labels=lab, seeds=used, pieces=pieces, regrown=frozenset(regrown),
+                  edges=edges)
 
 
 def grow(vertices: ArrayLike, adjacency: sp.csr_matrix, planes: Mapping[str, Plane],
@@ -393,10 +396,10 @@ def grow(vertices: ArrayLike, adjacency: sp.csr_matrix, planes: Mapping[str, Pla
          tree: cKDTree | None = None) -> Growth:
     """Every region grown in GROW_ORDER, reusing what a previous growth provably still gives.
 
-    The labels are those of :func:`grow_regions` over all regions.  A region is taken unchanged when it has the same seeds as before and the vertices it
-    grew to are all free of the earlier regions, its plane and its forbidden vertices, with
-    no other free vertex next to them: they are then again the free pieces holding its
-    seeds.  The result is always the growth from scratch; only its cost changes (an edit
+    The labels are those of :func:`grow_regions` over all regions.  A region is taken
+    unchanged when it has the same seeds as before and the vertices it grew to are all free
+    of the earlier regions, its plane and its forbidden vertices, with no other free vertex
+    next to them: they are then again the free pieces holding its seeds.  The result is always the growth from scratch; only its cost changes (an edit
     regrows the few regions around the moved landmark instead of all 19).
 
     Parameters

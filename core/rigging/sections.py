@@ -465,9 +465,10 @@ def plane_section(vertices: ArrayLike, faces: NDArray[np.int64], edges: NDArray[
     t = ha[keep] / (ha[keep] - hb[keep])
     a, b = V[edges[eid, 0]], V[edges[eid, 1]]
     pts = a + (b - a) * t[:, None]
-    rec = np.full(len(edges), -1, dtype=np.int64)
-    rec[eid] = np.arange(eid.size)
-    fr = rec[local_fe]
+    # each face's crossing points (-1: its edge does not cross), by a search in the few
+    # crossing edges (eid is ascending) rather than a lookup table over every edge
+    at = np.minimum(np.searchsorted(eid, local_fe), eid.size - 1)
+    fr = np.where(eid[at] == local_fe, at, -1)
     fr = fr[(fr >= 0).sum(axis=1) >= 2]
     src, dst = [], []
     for i, j in ((0, 1), (1, 2), (0, 2)):
