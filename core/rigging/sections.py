@@ -146,8 +146,10 @@ def section_centre(points: ArrayLike, normal: ArrayLike
     c = 0.5 * (lo + hi)
     rel = uv - c
     ang = np.sort(np.arctan2(rel[:, 1], rel[:, 0]))
-    gaps = np.diff(np.concatenate([ang, ang[:1] + 2 * np.pi]))
-    coverage = 1.0 - float(gaps.max()) / (2 * np.pi)
+    # the largest gap between neighbours, the last one round to the first included
+    widest = max(float((ang[1:] - ang[:-1]).max(initial=0.0)),
+                 float(ang[0] + 2 * np.pi - ang[-1]))
+    coverage = 1.0 - widest / (2 * np.pi)
     if coverage < OPEN_COVERAGE and len(uv) >= 6:
         A = np.column_stack([2 * uv, np.ones(len(uv))])
         rhs = (uv ** 2).sum(axis=1)
@@ -185,8 +187,12 @@ def _select(points: NDArray[np.float64], piece: NDArray[np.int64], near: NDArray
         inside = ok & (d <= max_radius)
         if not inside.any():
             return np.zeros(0, dtype=np.int64)
-        ids, counts = np.unique(piece[inside], return_counts=True)
-        return np.flatnonzero(inside & (piece == ids[np.argmax(counts)]))
+        held = piece[inside]
+        most = held[0]
+        if held.min() != held.max():             # more than one piece within reach
+            ids, counts = np.unique(held, return_counts=True)
+            most = ids[np.argmax(counts)]
+        return np.flatnonzero(inside & (piece == most))
     d_ok = np.where(ok, d, np.inf)
     first = int(np.argmin(d_ok))
     sel = ok & (piece == piece[first]) & (d <= max_radius)
