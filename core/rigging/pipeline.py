@@ -118,6 +118,8 @@ class ScanModel:
         Nearest simplified vertex of each source vertex (-1: dropped).
     vertex_tree : cKDTree
         A k-d tree over the kept vertices (``scan.vertices[kept_index]``).
+    simp_tree : cKDTree
+        A k-d tree over every simplified vertex (``simp_vertices``).
     kept_index : (j,) int64
         The kept (body) vertices' indices, ascending.
     vertex_faces : (n, f) scipy.sparse.csr_matrix
@@ -142,6 +144,7 @@ class ScanModel:
     adjacency: sp.csr_matrix = field(repr=False)
     full_to_simp: NDArray[np.int64] = field(repr=False)
     vertex_tree: cKDTree = field(repr=False)
+    simp_tree: cKDTree = field(repr=False)
     kept_index: NDArray[np.int64] = field(repr=False)
     vertex_faces: sp.csr_matrix = field(repr=False)
     body_faces: NDArray[np.int64] = field(repr=False)
@@ -162,11 +165,6 @@ class ScanModel:
         What the weights' seam limit works on.
         """
         return EdgeIncidence.of_edges(self.edges, len(self.scan.vertices))
-
-    @cached_property
-    def simp_tree(self) -> cKDTree:
-        """A k-d tree of every simplified vertex."""
-        return cKDTree(self.simp_vertices)
 
     @cached_property
     def seed_tree(self) -> cKDTree:
@@ -400,9 +398,9 @@ def build_scan_model(vertices: ArrayLike, faces: ArrayLike, *, units: str | None
     return ScanModel(scan=ns, edges=edges, body=body, auto_landmarks=found, missing=missing,
                      analysis=analysis, simp_vertices=readonly(sv),
                      simp_faces=readonly(sf), adjacency=adjacency, full_to_simp=full_to_simp,
-                     vertex_tree=vertex_tree, kept_index=kept_index, vertex_faces=vf,
-                     simp_main=simp_main, body_faces=body_faces, source_file=source_file,
-                     sha256=sha256, timings=t)
+                     vertex_tree=vertex_tree, simp_tree=simp_tree, kept_index=kept_index,
+                     vertex_faces=vf, simp_main=simp_main, body_faces=body_faces,
+                     source_file=source_file, sha256=sha256, timings=t)
 
 
 @dataclass(frozen=True)

@@ -133,15 +133,18 @@ def section_centre(points: ArrayLike, normal: ArrayLike
     P = np.asarray(points, dtype=np.float64)
     n = np.asarray(normal, dtype=np.float64)
     flat = n[0] == 0.0 and n[2] == 0.0 and n[1] == 1.0     # y = const: in-plane axes x, z
-    if abs(n[1]) > 0.9:                       # horizontal plane: x and z
-        u, v = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])
+    if flat:
+        # the projections on x and z are the columns themselves (the same numbers as the
+        # products with the unit axes, at a fraction of the cost)
+        uv = P[:, (0, 2)]
     else:
-        u = np.cross(n, [0.0, 1.0, 0.0])
-        u /= np.linalg.norm(u)
-        v = np.cross(n, u)
-    # on a y = const plane the projections are the x and z columns themselves (the same
-    # numbers as the products with the unit axes, at a fraction of the cost)
-    uv = P[:, (0, 2)] if flat else np.stack([P @ u, P @ v], axis=1)
+        if abs(n[1]) > 0.9:                   # horizontal plane: x and z
+            u, v = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])
+        else:
+            u = np.cross(n, [0.0, 1.0, 0.0])
+            u /= np.linalg.norm(u)
+            v = np.cross(n, u)
+        uv = np.stack([P @ u, P @ v], axis=1)
     lo, hi = uv.min(axis=0), uv.max(axis=0)
     c = 0.5 * (lo + hi)
     rel = uv - c
