@@ -131,12 +131,14 @@ def _rig_local(scans: Sequence[str], options: RigOptions, jobs: int,
                     res = _bug_result(scans[i], exc)
                 on_result(i, res)
         return
+    from scanrig.machine import has_free_core
     for i, s in enumerate(scans):
         if len(scans) > 1:
             _bar(i, len(scans), Path(s).name)
         progress = _stage_bar(Path(s).name) if len(scans) == 1 else None
         try:
-            res = rig_one(s, options, progress=progress)
+            # one scan at a time: its simplification runs on the other core if one is free
+            res = rig_one(s, options, progress=progress, parallel=has_free_core())
         except Exception as exc:            # a bug in one scan: report it, rig the others
             res = _bug_result(s, exc)
         on_result(i, res)

@@ -5,6 +5,7 @@ work on arrays only; the session, the survey and the CLI call them.
 """
 from __future__ import annotations
 
+from contextlib import nullcontext
 from pathlib import Path
 from typing import Mapping
 
@@ -24,6 +25,7 @@ from scanrig.rigging.pipeline import (
     report_progress,
     solve_rig,
 )
+from scanrig.workers import SimplifyProcess
 
 __all__ = ["rig_scan", "open_scan"]
 
@@ -31,7 +33,7 @@ __all__ = ["rig_scan", "open_scan"]
 def rig_scan(path: str | Path, *, units: str | None = None, up: str | None = None,
              landmarks: Mapping[str, ArrayLike] | str | Path | None = None,
              landmarks_frame: str = "source", progress: Progress = None,
-             target_triangles: int = DEFAULT_TRIANGLES) -> Rig:
+             target_triangles: int = DEFAULT_TRIANGLES, parallel: bool = False) -> Rig:
     """Rig a scan file end to end.
 
     Parameters
@@ -56,6 +58,10 @@ def rig_scan(path: str | Path, *, units: str | None = None, up: str | None = Non
         ``progress(fraction in [0, 1], text)``.
     target_triangles : int
         The simplified mesh's triangle count.
+    parallel : bool
+        Simplify in a child process on another core while the landmarks are detected
+        (:class:`scanrig.workers.SimplifyProcess`); the same model, sooner when a core is
+        free.
 
     Returns
     -------
@@ -74,7 +80,7 @@ def rig_scan(path: str | Path, *, units: str | None = None, up: str | None = Non
         For a malformed landmark file.
     """
     model = open_scan(path, units=units, up=up, progress=progress,
-                      target_triangles=target_triangles)
+                      target_triangles=target_triangles, parallel=parallel)
     given = None
     if isinstance(landmarks, (str, Path)):
         landmarks = read_landmark_file(landmarks, expect_units=model.frame.units)
@@ -88,7 +94,8 @@ def rig_scan(path: str | Path, *, units: str | None = None, up: str | None = Non
 
 
 def open_scan(path: str | Path, *, units: str | None = None, up: str | None = None,
-              progress: Progress = None, target_triangles: int = DEFAULT_TRIANGLES) -> ScanModel:
+              progress: Progress = None, target_triangles: int = DEFAULT_TRIANGLES,
+              parallel: bool = False) -> ScanModel:
     """Load a scan file and build its ScanModel (the once-per-scan precompute).
 
     Parameters
@@ -103,6 +110,10 @@ def open_scan(path: str | Path, *, units: str | None = None, up: str | None = No
         ``progress(fraction in [0, 1], text)``.
     target_triangles : int
         The simplified mesh's triangle count.
+    parallel : bool
+        Simplify in a child process on another core while the landmarks are detected
+        (:class:`scanrig.workers.SimplifyProcess`); the same model, sooner when a core is
+        free.
 
     Returns
     -------
@@ -119,6 +130,8 @@ def open_scan(path: str | Path, *, units: str | None = None, up: str | None = No
     """
     path = Path(path)
     report_progress(progress, 0.0, f"reading {path.name}")
-    v, f = load_mesh(path)
-    return build_scan_model(v, f, units=units, up=up, target_triangles=target_triangles,
-                            source_file=str(path), sha256=file_sha256(path), progress=progress)
+    with (SimplifyProcess() if parallel else nullcontext()) as simplify:
+        v, f = load_mesh(path)
+        return build_scan_model(v, f, units=units, up=up, target_triangles=target_triangles,
+                                source_file=str(path), sha256=file_sha256(path),
+                                progress=progress, simplify=simplify)

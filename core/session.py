@@ -114,7 +114,7 @@ class RigSession:
     @classmethod
     def open(cls, path: str | Path, *, units: str | None = None, up: str | None = None,
              landmarks: Mapping[str, ArrayLike] | None = None,
-             progress: Progress = None) -> "RigSession":
+             progress: Progress = None, parallel: bool = False) -> "RigSession":
         """Open a scan (auto-rig it) or a saved NAME.rig.json (exactly as it was saved).
 
         Any file that loads as one body opens, whatever detection finds: the landmarks it
@@ -133,6 +133,9 @@ class RigSession:
             Given landmarks (the manual fallback) in the scan's frame and units.
         progress : callable, optional
             ``progress(fraction in [0, 1], text)``.
+        parallel : bool
+            Simplify the scan on another core while its landmarks are detected (see
+            :func:`scanrig.jobs.open_scan`).
 
         Returns
         -------
@@ -155,12 +158,13 @@ class RigSession:
             doc = read_rig_document(path)
             scan = scan_path_of(path, doc)
             model = open_scan(scan, units=doc["units"],
-                              up=doc["source"].get("up") or None, progress=progress)
+                              up=doc["source"].get("up") or None, progress=progress,
+                              parallel=parallel)
             lms = dict(model.auto_landmarks)
             for n, (p, src, conf) in doc["landmarks"].items():
                 lms[n] = Landmark(model.frame.to_internal(p), src, conf)
             return cls(model, lms, scan_path=scan, rig_path=path)
-        model = open_scan(path, units=units, up=up, progress=progress)
+        model = open_scan(path, units=units, up=up, progress=progress, parallel=parallel)
         given = None
         if landmarks:
             given = {k: model.frame.to_internal(np.asarray(v, float)) for k, v in landmarks.items()}

@@ -445,7 +445,8 @@ def _notes(rig) -> list[str]:
     return notes
 
 
-def rig_one(scan: str, options: RigOptions, *, progress: Progress = None) -> ScanResult:
+def rig_one(scan: str, options: RigOptions, *, progress: Progress = None,
+            parallel: bool = False) -> ScanResult:
     """Rig one scan and write its outputs: what ``scanrig rig`` does for each scan.
 
     Bad input (a ScanRigError), a scan over ``options.max_memory``, running out of memory and
@@ -460,6 +461,9 @@ def rig_one(scan: str, options: RigOptions, *, progress: Progress = None) -> Sca
         How to rig it and where to write.
     progress : callable, optional
         ``progress(fraction in [0, 1], text)``.
+    parallel : bool
+        Simplify on another core while the landmarks are detected (see
+        :func:`scanrig.jobs.open_scan`): for one scan at a time on a machine with a free core.
 
     Returns
     -------
@@ -481,7 +485,7 @@ def rig_one(scan: str, options: RigOptions, *, progress: Progress = None) -> Sca
         # under -j N or a Dask worker); 0.1 s less CPU a scan, measured on adult_male
         with threadpool_limits(limits=1, user_api="blas"):
             rig = rig_scan(scan, units=options.units, up=options.up,
-                           landmarks=options.landmarks, progress=progress)
+                           landmarks=options.landmarks, progress=progress, parallel=parallel)
             sha = rig.source_sha256
             if progress:
                 progress(0.95, "writing")

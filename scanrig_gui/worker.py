@@ -16,10 +16,12 @@ from . import one_line
 
 
 def default_opener(path, *, progress=None):
-    """``RigSession.open`` (imported late: the window can start before a session is asked)."""
+    """``RigSession.open`` (imported late: the window can start before a session is asked),
+    simplifying on the other core when one is free."""
+    from scanrig.machine import has_free_core
     from scanrig.session import RigSession
 
-    return RigSession.open(path, progress=progress)
+    return RigSession.open(path, progress=progress, parallel=has_free_core())
 
 
 @dataclass(frozen=True)

@@ -49,7 +49,8 @@ from scanrig.skeleton_def import JOINT_INDEX, JOINT_NAMES, LANDMARK_NAMES
 
 __all__ = ["Progress", "DEFAULT_TRIANGLES", "SCAN_PRODUCTS", "LANDMARK_PRODUCTS", "BRIDGE_GAP",
            "report_progress", "ScanModel", "ray_surface_hit", "detect_landmarks",
-           "bridged_adjacency", "build_scan_model", "RigState", "missing_landmarks",
+           "bridged_adjacency", "SimplifyStart", "simplify_now", "build_scan_model",
+           "RigState", "missing_landmarks",
            "landmarks_from_model", "solve_rig", "refresh_weights", "carry_regions",
            "compute_skin", "planes_in_order", "make_rig"]
 
@@ -302,10 +303,38 @@ def bridged_adjacency(vertices: NDArray[np.float64], faces: NDArray[np.int64], g
     return (adjacency + bridge).tocsr()
 
 
+#: ``simplify(points, faces, target)`` -> a function giving the simplified (vertices, faces)
+SimplifyStart = Callable[[NDArray[np.float64], NDArray[np.int32], int],
+                         Callable[[], tuple[NDArray, NDArray]]]
+
+
+def simplify_now(points: NDArray[np.float64], faces: NDArray[np.int32], target: int
+                 ) -> Callable[[], tuple[NDArray, NDArray]]:
+    """Simplify a mesh here and now (``build_scan_model``'s default ``simplify``).
+
+    Parameters
+    ----------
+    points : (n, 3) float64
+        Vertex positions.
+    faces : (m, 3) int32
+        Triangles.
+    target : int
+        The triangle count asked of :func:`fast_simplification.simplify`.
+
+    Returns
+    -------
+    callable
+        Returns the simplified ``(vertices, faces)``.
+    """
+    sv, sf = fast_simplification.simplify(points, faces, target_count=int(target))
+    return lambda: (sv, sf)
+
+
 def build_scan_model(vertices: ArrayLike, faces: ArrayLike, *, units: str | None = None,
                      up: str | None = None, target_triangles: int = DEFAULT_TRIANGLES,
                      source_file: str = "", sha256: str = "",
-                     progress: Progress = None) -> ScanModel:
+                     progress: Progress = None,
+                     simplify: SimplifyStart | None = None) -> ScanModel:
     """The once-per-scan precompute.
 
     Normalise, cross-sections, simplification and adjacency (all from the mesh alone), and
@@ -327,6 +356,11 @@ def build_scan_model(vertices: ArrayLike, faces: ArrayLike, *, units: str | None
         Recorded in the model (and the rig) as where the scan came from.
     progress : callable, optional
         ``progress(fraction in [0, 1], text)``.
+    simplify : callable, optional
+        How the mesh is simplified: ``simplify(points, faces, target)`` starts it and
+        returns a function that gives ``(vertices, faces)``; it is started before the
+        landmarks are detected and waited for after, so that it may run elsewhere
+        (:class:`scanrig.workers.SimplifyProcess`).  :func:`simplify_now` by default.
 
     Returns
     -------
@@ -361,17 +395,22 @@ def build_scan_model(vertices: ArrayLike, faces: ArrayLike, *, units: str | None
         horizontal_crossings(V, edges, spacing=spacing, origin=lowest)
     body = BodySurface.build(V, body_faces, edges, ns.height, fe=fe, crossings=crossings)
     t["sections"] = time.perf_counter() - t1
+    kept_index = np.flatnonzero(ns.kept)
+    local_faces = kept_faces(body_faces, ns.kept)
+    simplified = None
+    t2 = time.perf_counter()
+    if len(local_faces) > target_triangles * 1.2:
+        simplified = (simplify or simplify_now)(V[kept_index], local_faces.astype(np.int32),
+                                                int(target_triangles))
+    started = time.perf_counter() - t2
     t1 = time.perf_counter()
     report_progress(progress, 0.25, "finding landmarks")
     analysis, found, missing = detect_landmarks(ns, edges, crossings=slice_crossings)
     t["landmarks"] = time.perf_counter() - t1
     t2 = time.perf_counter()
     report_progress(progress, 0.6, "simplifying")
-    kept_index = np.flatnonzero(ns.kept)
-    local_faces = kept_faces(body_faces, ns.kept)
-    if len(local_faces) > target_triangles * 1.2:
-        sv, sf = fast_simplification.simplify(V[kept_index], local_faces.astype(np.int32),
-                                              target_count=int(target_triangles))
+    if simplified is not None:
+        sv, sf = simplified()
     else:
         sv, sf = V[kept_index].copy(), local_faces
     sv = np.asarray(sv, dtype=np.float64)
@@ -394,7 +433,7 @@ def build_scan_model(vertices: ArrayLike, faces: ArrayLike, *, units: str | None
     nf = len(body_faces)
     vf = sp.csr_matrix((np.ones(3 * nf, dtype=np.int8),
                         (body_faces.ravel(), np.repeat(np.arange(nf), 3))), shape=(len(V), nf))
-    t["simplify"] = time.perf_counter() - t2
+    t["simplify"] = started + time.perf_counter() - t2      # what the landmarks waited for
     return ScanModel(scan=ns, edges=edges, body=body, auto_landmarks=found, missing=missing,
                      analysis=analysis, simp_vertices=readonly(sv),
                      simp_faces=readonly(sf), adjacency=adjacency, full_to_simp=full_to_simp,

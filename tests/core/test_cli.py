@@ -213,7 +213,7 @@ def test_a_bug_in_one_scan_does_not_stop_the_batch(monkeypatch, capsys, tmp_path
     if jobs == "2" and multiprocessing.get_start_method() != "fork":
         pytest.skip("the stand-in reaches the -j processes only when they are forked")
 
-    def rig_one(scan, options, *, progress=None):
+    def rig_one(scan, options, *, progress=None, parallel=False):
         if Path(scan).name == "b.ply":
             raise RuntimeError("a bug")
         return survey.ScanResult(scan, "rigged", f"{options.out_dir}/{Path(scan).stem}.rig.json")
@@ -233,7 +233,7 @@ def test_a_bug_in_one_scan_does_not_stop_the_batch(monkeypatch, capsys, tmp_path
 def test_strict_exit_3_on_qa_warnings_and_failures_first(monkeypatch, capsys, tmp_path):
     from scanrig import cli, survey
 
-    def rig_one(scan, options, *, progress=None):
+    def rig_one(scan, options, *, progress=None, parallel=False):
         name = Path(scan).stem
         if name == "bad":
             return survey.ScanResult(scan, "refused", "bad.ply: empty")

@@ -27,8 +27,8 @@ from test_import_contract import CORE, module_names
 #: modules (dotted, relative to scanrig) held to the whole standard; the others only to the
 #: first check until they are brought up to it
 CHECKED = (
-    "errors", "arrays", "frame", "geometry", "quaternion", "rig", "skeleton_def",
-    "jobs", "session", "commands", "survey", "cli",
+    "errors", "arrays", "frame", "geometry", "machine", "quaternion", "rig", "skeleton_def",
+    "jobs", "workers", "session", "commands", "survey", "cli",
     "io", "io.atomic", "io.mesh", "io.rigfile", "io.markups", "io.gltf", "io.lod", "io.bvh",
     "io.outputs",
     "motion.retarget", "motion.animation", "motion.cor", "motion.skinning",

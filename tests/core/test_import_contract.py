@@ -16,8 +16,8 @@ from pathlib import Path
 CORE = Path(__file__).resolve().parents[2] / "core"
 
 #: layer of each top-level module of scanrig; sub-packages are a layer each
-BASE = {"errors", "arrays", "frame", "geometry", "quaternion", "rig", "skeleton_def"}
-TOP = {"", "__main__", "session", "commands", "jobs", "survey", "cli", "bench"}
+BASE = {"errors", "arrays", "frame", "geometry", "machine", "quaternion", "rig", "skeleton_def"}
+TOP = {"", "__main__", "session", "commands", "jobs", "workers", "survey", "cli", "bench"}
 LAYERS = {"base": 0, "rigging": 1, "io": 2, "motion": 3, "top": 4}
 
 

@@ -1,0 +1,158 @@
+"""A scan's simplification on another core, while the landmarks are detected.
+
+Simplification (:func:`fast_simplification.simplify`, about 0.1 s on a 100K-triangle scan)
+depends on the normalised mesh alone, and so does landmark detection (0.3 s).  The
+simplifier holds the GIL, so a thread cannot overlap them; a child Python process can.
+:class:`SimplifyProcess` starts one that imports numpy and fast_simplification only (not
+scanrig: that would cost it the whole package's imports) while the parent reads and
+normalises the scan, then takes one mesh down a pipe and sends its simplification back.
+The child runs the very call :func:`scanrig.rigging.pipeline.simplify_now` makes, so the
+model is the same as in one process.  Anything that goes wrong with the child (it cannot
+start, dies, or answers nonsense) falls back to simplifying in this process.
+"""
+from __future__ import annotations
+
+import subprocess
+import sys
+import threading
+from typing import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from scanrig.rigging.pipeline import simplify_now
+
+__all__ = ["SimplifyProcess"]
+
+#: how an array crosses the pipe: a line "dtype dim0 dim1 ..." then its raw bytes (numpy's
+#: .npy writer and reader need a seekable file for real files, and pipes are not)
+_ARRAY_IO = """\
+def put(stream, a):
+    a = np.require(a, requirements="C")          # keeps a 0-d array 0-d
+    stream.write((" ".join([a.dtype.str] + [str(n) for n in a.shape]) + "\\n").encode())
+    stream.write(memoryview(a).cast("B"))
+
+def get(stream):
+    head = stream.readline().split()
+    if not head:
+        raise EOFError("the pipe closed before an array")
+    a = np.empty(tuple(int(n) for n in head[1:]), np.dtype(head[0].decode()))
+    view, got = memoryview(a).cast("B"), 0
+    while got < a.nbytes:
+        n = stream.readinto(view[got:])
+        if not n:
+            raise EOFError("the pipe closed inside an array")
+        got += n
+    return a
+"""
+#: the child's program: three arrays in (points, faces, target), two out, or nothing and a
+#: non-zero exit on any error
+_CHILD = """\
+import sys
+import numpy as np
+import fast_simplification
+""" + _ARRAY_IO + """
+i, o = sys.stdin.buffer, sys.stdout.buffer
+points, faces, target = get(i), get(i), int(get(i))
+sv, sf = fast_simplification.simplify(points, faces, target_count=target)
+put(o, sv)
+put(o, sf)
+o.flush()
+"""
+_io: dict = {"np": np}
+exec(compile(_ARRAY_IO, "<scanrig.workers array io>", "exec"), _io)
+_put, _get = _io["put"], _io["get"]
+
+
+class SimplifyProcess:
+    """One mesh simplified in a child process (see the module docstring).
+
+    Made before the scan is read, so that the child's start overlaps the parent's reading;
+    called once as the pipeline's ``simplify`` (:func:`~scanrig.rigging.pipeline.
+    build_scan_model`); closed when done (a context manager).
+
+    Parameters
+    ----------
+    python : str, optional
+        The interpreter to run; this one by default.
+    """
+
+    def __init__(self, python: str | None = None) -> None:
+        self._used = False
+        try:
+            self._proc: subprocess.Popen | None = subprocess.Popen(
+                [python or sys.executable, "-c", _CHILD], stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+        except OSError:
+            self._proc = None
+
+    def __enter__(self) -> "SimplifyProcess":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Stop the child if it still runs (it is waited for, leaving no zombie)."""
+        proc, self._proc = self._proc, None
+        if proc is None:
+            return
+        if proc.poll() is None:
+            proc.kill()
+        for stream in (proc.stdin, proc.stdout):
+            try:
+                stream.close()
+            except OSError:
+                pass
+        proc.wait()
+
+    def __call__(self, points: NDArray[np.float64], faces: NDArray[np.int32], target: int
+                 ) -> Callable[[], tuple[NDArray, NDArray]]:
+        """Start simplifying ``faces`` over ``points`` to ``target`` triangles.
+
+        Parameters
+        ----------
+        points : (n, 3) float64
+        faces : (m, 3) int32
+        target : int
+            The triangle count asked of fast_simplification.
+
+        Returns
+        -------
+        callable
+            Returns ``(vertices, faces)`` as :func:`~scanrig.rigging.pipeline.simplify_now`
+            does, waiting for the child (or simplifying here if the child failed).
+        """
+        proc = self._proc
+        if proc is None or self._used or proc.poll() is not None:
+            self.close()
+            return simplify_now(points, faces, target)
+        self._used = True
+        failed: list[BaseException] = []
+
+        def send() -> None:                 # the pipe holds 64 KB: the mesh goes on a thread
+            try:
+                for a in (points, faces, np.asarray(target, np.int64)):
+                    _put(proc.stdin, a)
+                proc.stdin.close()
+            except (OSError, ValueError) as exc:
+                failed.append(exc)
+
+        sender = threading.Thread(target=send, name="scanrig-simplify-send", daemon=True)
+        sender.start()
+
+        def result() -> tuple[NDArray, NDArray]:
+            try:
+                sv, sf = _get(proc.stdout), _get(proc.stdout)
+                sender.join()
+                ok = (not failed and proc.wait() == 0 and sv.ndim == 2 and sv.shape[1] == 3
+                      and sf.ndim == 2 and sf.shape[1] == 3)
+            except Exception:              # noqa: BLE001 - any failure: simplify here
+                ok = False
+            finally:
+                self.close()
+            if not ok:
+                return simplify_now(points, faces, target)()
+            return sv, sf
+
+        return result
