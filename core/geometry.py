@@ -5,6 +5,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
+    "same_points",
     "closest_points_on_triangles",
     "kept_faces",
     "local_index",
@@ -12,6 +13,28 @@ __all__ = [
     "ray_triangles_hit",
     "vertex_normals",
 ]
+
+
+def same_points(tree, points: ArrayLike) -> bool:
+    """Whether a k-d tree (:class:`scipy.spatial.cKDTree`) is over exactly these points.
+
+    A caller that shares a tree it built over the same points saves building another; the
+    check is a comparison of the arrays (a fraction of a millisecond for 100K points, where
+    a tree costs 10-20 ms).
+
+    Parameters
+    ----------
+    tree : cKDTree
+        The tree (its ``data``: the points it was built over, in their order).
+    points : (n, 3) array_like
+        The points it should be over.
+
+    Returns
+    -------
+    bool
+    """
+    p = np.asarray(points, dtype=np.float64)
+    return tree.data.shape == p.shape and np.array_equal(tree.data, p)
 
 
 def vertex_normals(vertices: NDArray[np.float64], faces: NDArray[np.int64]

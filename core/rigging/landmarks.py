@@ -20,7 +20,7 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 from scanrig.errors import LandmarkError, ScanRigError
-from scanrig.geometry import local_index
+from scanrig.geometry import local_index, same_points
 from scanrig.rig import Landmark, readonly
 from scanrig.rigging.medial_axis import (
     PARTS,
@@ -276,7 +276,8 @@ _DETECTION_ERRORS = (ScanRigError, ValueError, IndexError)
 
 def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
                  height: float, *, progress: Callable[[float, str], None] | None = None,
-                 crossings: PlaneCrossings | None = None) -> BodyAnalysis:
+                 crossings: PlaneCrossings | None = None,
+                 tree: cKDTree | None = None) -> BodyAnalysis:
     """Segment the body, build its medial axes and propose every landmark it can find.
 
     Never raises for a body: what it cannot find goes into ``missing`` (name -> reason) and
@@ -298,6 +299,9 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
         The edges' crossings with the horizontal planes 5 mm apart (scaled with stature)
         when already computed (the pipeline shares them with the skeleton's
         cross-sections), else computed here.
+    tree : cKDTree, optional
+        A k-d tree over ``vertices[kept]`` when the caller has one (the pipeline's
+        ``vertex_tree``); built here otherwise, and also when its points are not those.
 
     Returns
     -------
@@ -308,7 +312,8 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
     sc = H / 1.7
     V = np.asarray(vertices, dtype=np.float64)
     Vk = V[kept]
-    tree = cKDTree(Vk)
+    if tree is None or not same_points(tree, Vk):
+        tree = cKDTree(Vk)
     e_local = local_index(kept)[np.asarray(edges, dtype=np.int64)]
     e_local = e_local[(e_local >= 0).all(axis=1)]
     ne = len(e_local)

@@ -225,7 +225,8 @@ def ray_surface_hit(model: "ScanModel", origin: ArrayLike, direction: ArrayLike
 
 
 def detect_landmarks(scan: NormalizedScan, edges: NDArray[np.int64], *,
-                     progress: Progress = None, crossings: PlaneCrossings | None = None
+                     progress: Progress = None, crossings: PlaneCrossings | None = None,
+                     tree: cKDTree | None = None
                      ) -> tuple[BodyAnalysis | None, dict[str, Landmark], dict[str, str]]:
     """Run detection and split what it proposes from what it could not place.
 
@@ -243,6 +244,9 @@ def detect_landmarks(scan: NormalizedScan, edges: NDArray[np.int64], *,
     crossings : PlaneCrossings, optional
         The edges' crossings with the horizontal planes, when already computed (see
         :func:`build_scan_model`).
+    tree : cKDTree, optional
+        A k-d tree over the kept vertices, when already built (the model's
+        ``vertex_tree``).
 
     Returns
     -------
@@ -255,7 +259,7 @@ def detect_landmarks(scan: NormalizedScan, edges: NDArray[np.int64], *,
     """
     try:
         analysis = analyse_body(scan.vertices, edges, scan.kept, scan.height,
-                                crossings=crossings)
+                                crossings=crossings, tree=tree)
     except LandmarkError as e:
         reason = str(e)
         return None, {}, {n: reason for n in LANDMARK_NAMES}
@@ -405,7 +409,12 @@ def build_scan_model(vertices: ArrayLike, faces: ArrayLike, *, units: str | None
     started = time.perf_counter() - t2
     t1 = time.perf_counter()
     report_progress(progress, 0.25, "finding landmarks")
-    analysis, found, missing = detect_landmarks(ns, edges, crossings=slice_crossings)
+    # the body surface's tree is over the kept vertices when its faces use every one (but
+    # where normalisation kept a loose vertex): detection and the QA share it
+    vertex_tree = body.tree if np.array_equal(body.point_index, kept_index) else \
+        cKDTree(V[kept_index])
+    analysis, found, missing = detect_landmarks(ns, edges, crossings=slice_crossings,
+                                                tree=vertex_tree)
     t["landmarks"] = time.perf_counter() - t1
     t2 = time.perf_counter()
     report_progress(progress, 0.6, "simplifying")
@@ -426,10 +435,6 @@ def build_scan_model(vertices: ArrayLike, faces: ArrayLike, *, units: str | None
     _, nearest = simp_tree.query(V[kept_index])
     full_to_simp = np.full(len(V), -1, dtype=np.int64)
     full_to_simp[kept_index] = nearest
-    # the body's faces use every kept vertex (but where normalisation kept a loose one):
-    # then the body surface's tree is already this one
-    vertex_tree = body.tree if np.array_equal(body.point_index, kept_index) else \
-        cKDTree(V[kept_index])
     nf = len(body_faces)
     vf = sp.csr_matrix((np.ones(3 * nf, dtype=np.int8),
                         (body_faces.ravel(), np.repeat(np.arange(nf), 3))), shape=(len(V), nf))
@@ -819,4 +824,4 @@ def make_rig(model: ScanModel, state: RigState, *, qa: bool = True) -> Rig:
               landmarks=dict(state.landmarks), planes=planes, skin=state.skin,
               source_file=model.source_file, source_sha256=model.sha256,
               dropped=dict(model.scan.dropped))
-    return with_warnings(rig) if qa else rig
+    return with_warnings(rig, tree=model.vertex_tree) if qa else rig

@@ -41,6 +41,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
+from scanrig.geometry import same_points
 from scanrig.rig import Rig
 from scanrig.skeleton_def import JOINT_INDEX, JOINT_NAMES
 
@@ -504,20 +505,23 @@ class QAWarning:
         return {"code": self.code, "message": self.message, "landmarks": list(self.landmarks)}
 
 
-def with_warnings(rig: Rig) -> Rig:
+def with_warnings(rig: Rig, *, tree: cKDTree | None = None) -> Rig:
     """The rig with its QA findings attached.
 
     Parameters
     ----------
     rig : Rig
         A complete rig.
+    tree : cKDTree, optional
+        A k-d tree over the rig's kept vertices, when the caller has one (see
+        :func:`check_rig`).
 
     Returns
     -------
     Rig
         A copy whose ``warnings`` are :func:`check_rig`'s findings.
     """
-    return replace(rig, warnings=check_rig(rig))
+    return replace(rig, warnings=check_rig(rig, tree=tree))
 
 
 def check_landmarks(missing: Mapping[str, str]) -> tuple[QAWarning, ...]:
@@ -541,7 +545,7 @@ def check_landmarks(missing: Mapping[str, str]) -> tuple[QAWarning, ...]:
     return (QAWarning("missing_landmarks", f"landmarks not placed: {text}", names),)
 
 
-def check_rig(rig: Rig) -> tuple[QAWarning, ...]:
+def check_rig(rig: Rig, *, tree: cKDTree | None = None) -> tuple[QAWarning, ...]:
     """Every plausibility check on a rig.
 
     Bone symmetry and limb splits, heights against the stature (and the neck joint below the
@@ -555,13 +559,17 @@ def check_rig(rig: Rig) -> tuple[QAWarning, ...]:
     ----------
     rig : Rig
         A complete rig (joints (19, 3), tails (19, 3), landmarks, skin.region (n,)).
+    tree : cKDTree, optional
+        A k-d tree over ``rig.vertices[rig.kept]`` that the caller has built already (the
+        pipeline's ``vertex_tree``), for the cached products; one is built when it is not
+        given or is over other points.
 
     Returns
     -------
     tuple of QAWarning
         The findings in that order, () for a plausible rig.
     """
-    mesh = _mesh_products(rig)
+    mesh = _mesh_products(rig, tree)
     out: list[QAWarning] = []
     out += _check_symmetry(rig)
     out += _check_splits(rig)
@@ -630,21 +638,21 @@ def _fingerprint(rig: Rig) -> bytes:
     return h.digest()
 
 
-def _mesh_products(rig: Rig) -> _MeshProducts:
+def _mesh_products(rig: Rig, tree: cKDTree | None = None) -> _MeshProducts:
     key = _fingerprint(rig)
     got = _CACHE.get(key)
     if got is not None:
         _CACHE.move_to_end(key)
         return got
-    got = _build_mesh_products(rig.vertices, rig.faces, rig.kept)
+    got = _build_mesh_products(rig.vertices, rig.faces, rig.kept, tree=tree)
     _CACHE[key] = got
     while len(_CACHE) > _CACHE_SIZE:
         _CACHE.popitem(last=False)
     return got
 
 
-def _build_mesh_products(vertices: np.ndarray, faces: np.ndarray, kept: np.ndarray
-                         ) -> _MeshProducts:
+def _build_mesh_products(vertices: np.ndarray, faces: np.ndarray, kept: np.ndarray, *,
+                         tree: cKDTree | None = None) -> _MeshProducts:
     V = np.asarray(vertices, dtype=np.float64)
     F = np.asarray(faces, dtype=np.int64)
     K = np.asarray(kept, dtype=bool)
@@ -684,7 +692,8 @@ def _build_mesh_products(vertices: np.ndarray, faces: np.ndarray, kept: np.ndarr
         cell_radius = np.zeros(0)
     sparse = kept_index[::max(1, -(-len(kept_index) // SPARSE))]
     return _MeshProducts(floor=floor, stature=max(top - floor, 1e-9), vertex_area=vertex_area,
-                         kept_index=kept_index, tree=cKDTree(V[kept_index]),
+                         kept_index=kept_index, tree=tree if tree is not None and
+                         same_points(tree, V[kept_index]) else cKDTree(V[kept_index]),
                          sparse_index=sparse, sparse_tree=cKDTree(V[sparse]), tri=tri,
                          tri_order=order, cell_start=start, cell_normal=cell_normal,
                          cell_centre=cell_centre, cell_radius=cell_radius)

@@ -6,6 +6,7 @@ from scanrig.geometry import (
     local_index,
     outward_oriented,
     ray_triangles_hit,
+    same_points,
     vertex_normals,
 )
 
@@ -63,3 +64,17 @@ def test_outward_oriented_wants_consistent_outward_winding():
     flipped[5] = flipped[5, ::-1]
     assert not outward_oriented(v, flipped), "one triangle against its neighbours"
     assert not outward_oriented(v, f[:0])
+
+
+def test_same_points_tells_a_tree_over_these_points_from_any_other():
+    from scipy.spatial import cKDTree
+    p = np.random.default_rng(0).random((500, 3))
+    tree = cKDTree(p)
+    assert same_points(tree, p)
+    assert same_points(tree, p.astype(np.float32).astype(np.float64)) == bool(
+        np.array_equal(p, p.astype(np.float32)))
+    assert not same_points(tree, p[:-1])                       # fewer points
+    assert not same_points(tree, p[::-1])                      # another order
+    q = p.copy()
+    q[7, 1] += 1e-12
+    assert not same_points(tree, q)                            # one point moved

@@ -517,3 +517,16 @@ def test_a_waist_joint_off_the_level_the_crotch_and_head_predict_is_doubted(refe
     assert all(e[c] == 0.0 for n, e in qa.landmark_evidence(low).items() if n != "waist")
     far = _moved(rig, {"lowertrunk": np.array([0.0, -0.2 * H, 0.0])})
     assert qa.landmark_evidence(far)["waist"][c] == qa.WAIST_CAP
+
+
+def test_a_shared_tree_changes_no_finding_and_a_wrong_one_is_not_used(reference_rig):
+    from scipy.spatial import cKDTree
+    rig = _moved(reference_rig, {"left_lowerarm": np.array([0.0, 0.0, 0.3])})
+    kept = rig.vertices[np.asarray(rig.kept)]
+    found = []
+    for tree in (None, cKDTree(kept), cKDTree(kept[::2]), cKDTree(kept + 0.5)):
+        qa._CACHE.clear()                          # the products are built with this tree
+        found.append(check_rig(rig, tree=tree))
+    qa._CACHE.clear()
+    assert found[0], "the moved elbow should be flagged"
+    assert all(f == found[0] for f in found[1:])
