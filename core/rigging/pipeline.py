@@ -41,7 +41,9 @@ from scanrig.rigging.weights import (
     EdgeIncidence,
     SeamLimit,
     capped_influences,
+    LEG_REGIONS,
     dense_weights,
+    leg_contact_floor,
     limit_blend,
     regions_affected_by,
 )
@@ -763,11 +765,16 @@ def compute_skin(model: ScanModel, simp_regions: NDArray[np.int16],
     V = model.scan.vertices
     region = carry_regions(model, simp_regions)
     edges = model.edge_incidence
+    # below the legs' lowest contact the midline blend fades out (weights.leg_contact_floor)
+    floor = leg_contact_floor(V, region, edges.first, edges.second)
     if previous is None or affected is None or seams is None:
         u, r, theta = bone_coordinates(V, region, joints, tails)
-        seams, _ = limit_blend(dense_weights(V, region, joints, tails, planes=planes), edges)
+        seams, _ = limit_blend(dense_weights(V, region, joints, tails, planes=planes,
+                                             midline_floor=floor), edges, floor=floor)
         bones, weights = capped_influences(seams.limited.astype(np.float64))
         return Skin(region=region, bones=bones, weights=weights, u=u, r=r, theta=theta), seams
+    if floor != seams.floor:        # the contact moved: every leg's blend reads it
+        affected = frozenset(affected).union(*LEG_REGIONS.values())
     ids = [JOINT_INDEX[a] for a in affected]
     sel = np.flatnonzero(np.isin(region, ids) | np.isin(previous.region, ids))
     u, r, theta = (np.array(a, dtype=np.float32) for a in (previous.u, previous.r, previous.theta))
@@ -776,7 +783,8 @@ def compute_skin(model: ScanModel, simp_regions: NDArray[np.int16],
         su, sr, st = bone_coordinates(V[sel], region[sel], joints, tails)
         u[sel], r[sel], theta[sel] = su, sr, st
         seams, rows = limit_blend(dense_weights(V[sel], region[sel], joints, tails,
-                                                planes=planes), edges, previous=seams, rows=sel)
+                                                planes=planes, midline_floor=floor), edges,
+                                  previous=seams, rows=sel, floor=floor)
         bones[rows], weights[rows] = capped_influences(seams.limited[rows].astype(np.float64))
     return Skin(region=region, bones=bones, weights=weights, u=u, r=r, theta=theta), seams
 
