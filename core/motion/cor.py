@@ -42,13 +42,24 @@ from numpy.typing import ArrayLike, NDArray
 from scanrig import quaternion as quat
 from scanrig.arrays import readonly
 from scanrig.motion.skinning import SkinningError, checked_influences
-from scanrig.skeleton_def import JOINT_NAMES
+from scanrig.skeleton_def import JOINT_INDEX, JOINT_NAMES
 
-__all__ = ["SIMILARITY_SIGMA", "WEIGHT_BINS", "CorBinding", "benchmark_cor", "rotation_centers",
-           "skin_cor"]
+__all__ = ["APART_CHAINS", "SIMILARITY_SIGMA", "WEIGHT_BINS", "CorBinding", "benchmark_cor",
+           "rotation_centers", "skin_cor"]
 
 #: width of the weight-similarity kernel: Le & Hodgins 2016, section 4 (sigma = 0.1)
 SIMILARITY_SIGMA = 0.1
+#: bone chains that swing apart about joints of their own: a vertex that both chains weight
+#: (the legs' midline blend, where the mesh joins touching thighs) keeps its own position as
+#: its centre, so it moves as in LBS.  Le & Hodgins' centre is the joint two bones turn
+#: about; two legs have none.  The triangles that weigh like such a vertex lie along the
+#: front and the back of the contact, so their average sits inside the body, about 0.1 m
+#: from the vertex (heavy_female_thighs_touch: median 98 mm), and the legs' opposite swings
+#: blend into a rotation neither leg makes, turning the vertex about that far point: over the
+#: CMU walk that scan's thighs changed 41 % in volume with CoR against 36 % with LBS, and
+#: 37 % with these centres (README "Skinning with optimized centres of rotation").
+APART_CHAINS: tuple[tuple[int, ...], tuple[int, ...]] = tuple(
+    tuple(JOINT_INDEX[f"{s}_{p}"] for p in ("thigh", "calf", "foot")) for s in ("left", "right"))
 #: cells per weight axis in which one bone pair's triangles are gathered: 1/64 is a sixth of
 #: SIMILARITY_SIGMA, so a cell's triangles differ in the kernel's exponent by at most
 #: (1/64 / 0.1)^2 = 0.024 (a kernel value within 2.5 %), and their mean weights are used
@@ -88,6 +99,7 @@ def _key(*arrays: NDArray, extra: tuple) -> bytes:
 def rotation_centers(vertices: ArrayLike, faces: ArrayLike, bones: ArrayLike,
                      weights: ArrayLike, *, n_joints: int = len(JOINT_NAMES),
                      sigma: float = SIMILARITY_SIGMA, bins: int = WEIGHT_BINS,
+                     apart: tuple[tuple[int, ...], ...] = APART_CHAINS,
                      cache: bool = True) -> NDArray[np.float64]:
     """Every vertex's optimized centre of rotation in the rest pose (Le & Hodgins, eq. 4).
 
@@ -108,6 +120,9 @@ def rotation_centers(vertices: ArrayLike, faces: ArrayLike, bones: ArrayLike,
     bins : int
         Cells per weight axis in which a bone pair's triangles are gathered (module
         docstring); 0 sums over every triangle exactly (O(n m), for tests and checks).
+    apart : tuple of tuples of int
+        Bone chains with no common centre (:data:`APART_CHAINS`, the two legs): a vertex
+        weighted by bones of two of them keeps its own position. ``()``: none.
     cache : bool
         Keep the result for the same inputs (compared by their bytes) and return it again.
 
@@ -115,7 +130,8 @@ def rotation_centers(vertices: ArrayLike, faces: ArrayLike, bones: ArrayLike,
     -------
     (n, 3) float64
         Read-only centres. A vertex with one influence (or a blend that no triangle shares)
-        gets its own position, where the centre does not change the result.
+        gets its own position, where the centre does not change the result; so does a
+        vertex weighted by two of the ``apart`` chains.
 
     Raises
     ------
@@ -133,7 +149,7 @@ def rotation_centers(vertices: ArrayLike, faces: ArrayLike, bones: ArrayLike,
     key = None
     if cache:
         key = _key(v, f, np.asarray(bones), np.asarray(weights),
-                   extra=(n_joints, float(sigma), int(bins)))
+                   extra=(n_joints, float(sigma), int(bins), tuple(map(tuple, apart))))
         if key in _CACHE:
             _CACHE.move_to_end(key)
             return _CACHE[key]
@@ -176,6 +192,10 @@ def rotation_centers(vertices: ArrayLike, faces: ArrayLike, bones: ArrayLike,
                 num[r] += kern @ pc
                 den[r] += kern @ m_c
     ok = den > _MIN_SIMILARITY
+    chains = [np.asarray([j for j in c if 0 <= j < n_joints], dtype=np.int64) for c in apart]
+    on_chain = [W[:, c].sum(axis=1) > 0 for c in chains if c.size]
+    if len(on_chain) > 1:
+        ok &= np.add.reduce([o.astype(np.int64) for o in on_chain]) < 2
     centres = v.copy()
     centres[ok] = num[ok] / den[ok, None]
     out = readonly(centres, np.float64)

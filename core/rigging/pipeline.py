@@ -41,9 +41,9 @@ from scanrig.rigging.weights import (
     EdgeIncidence,
     SeamLimit,
     capped_influences,
-    LEG_REGIONS,
+    EVALUATED,
     dense_weights,
-    leg_contact_floor,
+    leg_contact,
     limit_blend,
     regions_affected_by,
 )
@@ -765,16 +765,16 @@ def compute_skin(model: ScanModel, simp_regions: NDArray[np.int16],
     V = model.scan.vertices
     region = carry_regions(model, simp_regions)
     edges = model.edge_incidence
-    # below the legs' lowest contact the midline blend fades out (weights.leg_contact_floor)
-    floor = leg_contact_floor(V, region, edges.first, edges.second)
+    # the midline blend's width and floor come from where the mesh joins the legs
+    contact = leg_contact(V, region, edges.first, edges.second, joints)
     if previous is None or affected is None or seams is None:
         u, r, theta = bone_coordinates(V, region, joints, tails)
         seams, _ = limit_blend(dense_weights(V, region, joints, tails, planes=planes,
-                                             midline_floor=floor), edges, floor=floor)
+                                             contact=contact), edges, contact=contact)
         bones, weights = capped_influences(seams.limited.astype(np.float64))
         return Skin(region=region, bones=bones, weights=weights, u=u, r=r, theta=theta), seams
-    if floor != seams.floor:        # the contact moved: every leg's blend reads it
-        affected = frozenset(affected).union(*LEG_REGIONS.values())
+    if contact != seams.contact:    # every region that evaluates the midline reads it
+        affected = frozenset(affected) | EVALUATED["left_leg"] | EVALUATED["right_leg"]
     ids = [JOINT_INDEX[a] for a in affected]
     sel = np.flatnonzero(np.isin(region, ids) | np.isin(previous.region, ids))
     u, r, theta = (np.array(a, dtype=np.float32) for a in (previous.u, previous.r, previous.theta))
@@ -783,8 +783,8 @@ def compute_skin(model: ScanModel, simp_regions: NDArray[np.int16],
         su, sr, st = bone_coordinates(V[sel], region[sel], joints, tails)
         u[sel], r[sel], theta[sel] = su, sr, st
         seams, rows = limit_blend(dense_weights(V[sel], region[sel], joints, tails,
-                                                planes=planes, midline_floor=floor), edges,
-                                  previous=seams, rows=sel, floor=floor)
+                                                planes=planes, contact=contact), edges,
+                                  previous=seams, rows=sel, contact=contact)
         bones[rows], weights[rows] = capped_influences(seams.limited[rows].astype(np.float64))
     return Skin(region=region, bones=bones, weights=weights, u=u, r=r, theta=theta), seams
 

@@ -86,7 +86,7 @@ TRUNK_BAND = 0.6
 #: 7.5-9 % (scripts/weight_continuity.py)
 MIDLINE_BAND = 0.15
 #: side -> the regions whose midline blend fades out below the legs' contact
-#: (:func:`leg_contact_floor`): each leg's thigh and calf (the feet take the legs' switches
+#: (:func:`leg_contact`): each leg's thigh and calf (the feet take the legs' switches
 #: fixed)
 LEG_REGIONS: dict[str, tuple[str, str]] = {s: (f"{s}_thigh", f"{s}_calf") for s in ("left", "right")}
 #: the arm's attachment is whole from u = ARM_ALONG[1] along the upper arm on, whatever
@@ -286,24 +286,44 @@ def _near_segment(points: np.ndarray, a: np.ndarray, b: np.ndarray, inner: float
     return np.clip((outer - r) / max(outer - inner, 1e-6), 0.0, 1.0)
 
 
-def leg_contact_floor(vertices: np.ndarray, region: np.ndarray, first: np.ndarray,
-                  second: np.ndarray) -> float:
-    """Height below which no mesh edge joins a leg to the other leg or to the trunk.
+@dataclass(frozen=True)
+class LegContact:
+    """Where the mesh joins the legs, as the midline blend needs it (:func:`leg_contact`).
 
-    The midline blend (:data:`MIDLINE_BAND`) shares a vertex near the midline plane between
-    the two legs, so that where the mesh joins the legs (touching thighs, the crotch) no edge
-    between them jumps.  Below the lowest such edge the legs are apart: an edge there joins
-    two vertices of one leg, and the blend only drags the inner thigh with the other leg in
-    motion.  :func:`dense_weights` fades the blend out below this height.
+    floor : the lowest height (Y) of an edge joining a leg to the other leg or to the trunk;
+            below it the thighs' and calves' midline blend fades out (``-inf``: nowhere)
+    half_width : the midline ramp's half-width (m) across the midline plane
+    """
+    floor: float
+    half_width: float
+
+
+def leg_contact(vertices: np.ndarray, region: np.ndarray, first: np.ndarray,
+                second: np.ndarray, joints: np.ndarray) -> LegContact:
+    """The legs' contact along the mesh: how low it reaches and how narrow a ramp it allows.
+
+    The midline blend shares a vertex near the midline plane between the two legs, so that
+    where the mesh joins the legs (touching thighs, the crotch) no edge between them jumps;
+    each inner thigh then moves partly with the other leg, and the walk swells or shrinks the
+    thighs by as much as the blend is wide and long.  Two things are measured on the mesh:
+
+    - the **floor**: below the lowest edge joining a leg's thigh or calf region to the other
+      leg's, the hips' or the lower trunk's, the legs are apart and need no blend at all;
+    - the **half-width**: the switch goes from 0 to 1 over twice the half-width, so an edge of
+      length l lying straight across it jumps by l / (2 half-width).  Twice the median length
+      of the edges joining the two legs keeps such an edge at or under 0.25 (the hard-seam
+      threshold of ../shared/tools/weight_seams.py) where the legs meet; the seam limit
+      (:func:`limit_jumps`) spreads the longer ones.  Without such edges the half-width is
+      MIDLINE_BAND of the hip joints' distance.
 
     vertices : (n, 3) float64 internal frame (+Y up)
     region   : (n,) int index into JOINT_NAMES (-1: dropped)
     first, second : (e,) int  the two ends of each mesh edge
-    Returns the lowest height (Y) of an end of an edge joining a leg's thigh or calf region to
-    a region that evaluates the legs' switches on the other side of the midline (the other
-    leg's, the hips, the lower trunk); ``-inf`` (blend everywhere) if there is none.
+    joints   : (19, 3) float64  (the hip joints' distance, for the half-width without contact)
+    Returns the LegContact.
     """
     region = np.asarray(region)
+    V = np.asarray(vertices, dtype=np.float64)
     a, b = np.asarray(first, dtype=np.int64), np.asarray(second, dtype=np.int64)
     ra, rb = region[a], region[b]
     side = np.full(len(JOINT_NAMES) + 1, -1, dtype=np.int8)     # index -1: dropped
@@ -313,26 +333,31 @@ def leg_contact_floor(vertices: np.ndarray, region: np.ndarray, first: np.ndarra
     trunk[[JOINT_INDEX[r] for r in EVALUATED["left_leg"] if not r.endswith(
         ("_thigh", "_calf"))]] = True
     sa, sb = side[ra], side[rb]
-    joins = (((sa >= 0) & (sb >= 0) & (sa != sb)) | ((sa >= 0) & trunk[rb]) |
-             ((sb >= 0) & trunk[ra]))
-    if not joins.any():
-        return float("-inf")
-    y = np.asarray(vertices, dtype=np.float64)[:, 1]
-    return float(min(y[a[joins]].min(), y[b[joins]].min()))
+    legs = (sa >= 0) & (sb >= 0) & (sa != sb)
+    joins = legs | ((sa >= 0) & trunk[rb]) | ((sb >= 0) & trunk[ra])
+    floor = (float(min(V[a[joins], 1].min(), V[b[joins], 1].min())) if joins.any()
+             else float("-inf"))
+    if legs.any():
+        half = 2.0 * float(np.median(np.linalg.norm(V[a[legs]] - V[b[legs]], axis=1)))
+    else:
+        half = MIDLINE_BAND * float(np.linalg.norm(joints[JOINT_INDEX["left_thigh"]] -
+                                                   joints[JOINT_INDEX["right_thigh"]]))
+    return LegContact(floor, half)
 
 
 class _Switches:
     """The switches at some points (n, 3), each computed when first asked for.
 
-    ``leg``: the side whose leg region (thigh or calf) the points are in, or None; there the
-    midline blend fades out below ``floor`` (:func:`leg_contact_floor`)."""
+    ``leg``: the side whose leg region (thigh or calf) the points are in, or None; ``contact``
+    (:func:`leg_contact`): the midline ramp's half-width, and the floor below which it fades
+    out in a leg's region (None: MIDLINE_BAND of the hip gap, no floor)."""
 
     def __init__(self, points: np.ndarray, planes: Mapping[str, Plane], joints: np.ndarray,
                  tails: np.ndarray, band: float, hinge: float, *, leg: str | None = None,
-                 floor: float = float("-inf")) -> None:
+                 contact: LegContact | None = None) -> None:
         self.P, self.planes, self.joints, self.tails = points, planes, joints, tails
         self.band, self.hinge = band, hinge
-        self.leg, self.floor = leg, floor
+        self.leg, self.contact = leg, contact
         length = np.linalg.norm(tails - joints, axis=1)
         self.L = {n: float(length[i]) for i, n in enumerate(JOINT_NAMES)}
         self._cache: dict[str, np.ndarray] = {}
@@ -356,17 +381,20 @@ class _Switches:
                     _near_segment(P, joints[JOINT_INDEX["neck"]], tails[JOINT_INDEX["neck"]],
                                   NECK_RADIUS[0] * half_width, NECK_RADIUS[1] * half_width))
         if key == "midline":
-            hip_gap = float(np.linalg.norm(joints[JOINT_INDEX["left_thigh"]] -
-                                           joints[JOINT_INDEX["right_thigh"]]))
-            half = MIDLINE_BAND * hip_gap
+            if self.contact is None:
+                half = MIDLINE_BAND * float(np.linalg.norm(joints[JOINT_INDEX["left_thigh"]] -
+                                                           joints[JOINT_INDEX["right_thigh"]]))
+                floor = float("-inf")
+            else:
+                half, floor = self.contact.half_width, self.contact.floor
             ramp = _ramp(P, planes["left_midline"], half, half)
-            if self.leg is None or not np.isfinite(self.floor):
+            if self.leg is None or not np.isfinite(floor):
                 return ramp
             # below the legs' lowest contact a leg's vertex is its own leg's: the blend
             # fades out over the ramp's own half-width, so the switch is nowhere steeper
             # than across the midline plane (and is the ramp itself wherever an edge joins
             # this leg to the other side, all of which lie at or above the floor)
-            keep = np.clip(1.0 - (self.floor - P[:, 1]) / max(half, 1e-6), 0.0, 1.0)
+            keep = np.clip(1.0 - (floor - P[:, 1]) / max(half, 1e-6), 0.0, 1.0)
             own = 1.0 if self.leg == "left" else 0.0
             return own + keep * (ramp - own)
         side, part = key.split("_", 1)
@@ -415,14 +443,15 @@ def dense_weights(vertices: np.ndarray, region: np.ndarray, joints: np.ndarray,
                   tails: np.ndarray, *, band: float = DEFAULT_BAND,
                   hinge_band: float = HINGE_BAND,
                   planes: Mapping[str, Plane] | None = None,
-                  midline_floor: float = float("-inf")) -> np.ndarray:
+                  contact: LegContact | None = None) -> np.ndarray:
     """The switches' blend (see the module docstring), every bone's weight per vertex.
 
-    Arguments as :func:`blend_weights`; ``midline_floor``: the height below which the legs
-    are apart (:func:`leg_contact_floor`), under which the thighs' and calves' midline blend
-    fades out (``-inf``: blended at every height).  Returns W (n, 19) float64, rows summing
-    to 1 (all zero for region -1); each row depends on its own vertex, region, the skeleton
-    and the floor only.
+    Arguments as :func:`blend_weights`; ``contact``: the legs' contact on the mesh
+    (:func:`leg_contact`), which sets the midline ramp's half-width and the floor under which
+    the thighs' and calves' midline blend fades out (None: MIDLINE_BAND of the hip joints'
+    distance, blended at every height).  Returns W (n, 19) float64, rows summing to 1 (all
+    zero for region -1); each row depends on its own vertex, region, the skeleton and the
+    contact only.
     """
     V = np.asarray(vertices, dtype=np.float64)
     region = np.asarray(region)
@@ -444,7 +473,7 @@ def dense_weights(vertices: np.ndarray, region: np.ndarray, joints: np.ndarray,
         name = JOINT_NAMES[r]
         leg = next((s for s in _SIDES if name in LEG_REGIONS[s]), None)
         values = _Switches(V[sel], planes, J, T, band, hinge_band, leg=leg,
-                           floor=midline_floor)
+                           contact=contact)
         for k, evaluated in EVALUATED.items():
             if name in evaluated:
                 # the upper arm's own region takes its switch without the near-the-bone gate
@@ -505,20 +534,20 @@ def blend_weights(vertices: np.ndarray, region: np.ndarray, u: np.ndarray, joint
                shoulder, three_fifths and the two ``*_midline`` planes); None: the planes
                :func:`skeleton_planes` builds from the skeleton alone
     graph    : (n, n) csr the mesh's vertex adjacency (:func:`vertex_graph`): the midline
-               blend then fades out below the legs' lowest contact along it
-               (:func:`leg_contact_floor`), and the blend is passed through
+               blend then takes its width and floor from the legs' contact along it
+               (:func:`leg_contact`), and the blend is passed through
                :func:`limit_jumps` (no edge's weights jump by more than SEAM_JUMP where
                SEAM_STEPS steps can spread it); None: the blend as it is, the midline
                blended at every height
     Returns bones (n, 4) int16 and weights (n, 4) float32, sorted by weight, zero-padded; a
     vertex with more than four non-zero influences keeps its four largest, renormalised.
     """
-    floor = float("-inf")
+    contact = None
     if graph is not None:
         edges = EdgeIncidence.of_graph(graph)
-        floor = leg_contact_floor(vertices, region, edges.first, edges.second)
+        contact = leg_contact(vertices, region, edges.first, edges.second, joints)
     W = dense_weights(vertices, region, joints, tails, band=band, hinge_band=hinge_band,
-                      planes=planes, midline_floor=floor)
+                      planes=planes, contact=contact)
     if graph is not None:
         W = limit_jumps(W, graph)
     return capped_influences(W)
@@ -625,15 +654,15 @@ class SeamLimit:
     limited : (n, J) float32  the blend after the limit
     groups : (n,) int32  of each moved row, its group of moved rows connected by edges
              (-1: not moved); an edit reruns only the groups it reaches
-    floor  : the legs' contact floor the blend was computed with (:func:`leg_contact_floor`),
-             so that an edit that moves it recomputes the legs' blend
+    contact : the legs' contact the blend was computed with (:func:`leg_contact`), so that an
+             edit that changes it recomputes the blend of every region the midline reaches
     """
     blend: np.ndarray
     jumps: np.ndarray
     moved: np.ndarray
     limited: np.ndarray
     groups: np.ndarray
-    floor: float = float("-inf")
+    contact: LegContact | None = None
 
 
 def limit_jumps(W: np.ndarray, graph: sp.csr_matrix, *, jump: float = SEAM_JUMP,
@@ -670,7 +699,7 @@ def limit_blend(W: np.ndarray, edges: EdgeIncidence, *, previous: SeamLimit | No
                 rows: np.ndarray | None = None, jump: float = SEAM_JUMP,
                 steps: int = SEAM_STEPS, relax: float = SEAM_RELAX,
                 target: float = SEAM_TARGET,
-                floor: float = float("-inf")) -> tuple[SeamLimit, np.ndarray]:
+                contact: LegContact | None = None) -> tuple[SeamLimit, np.ndarray]:
     """:func:`limit_jumps` on the edges of ``edges``, returning what an edit reuses.
 
     W        : (n, J) float64 the blend (:func:`dense_weights`); with ``previous`` and
@@ -679,7 +708,8 @@ def limit_blend(W: np.ndarray, edges: EdgeIncidence, *, previous: SeamLimit | No
     edges    : the graph's :class:`EdgeIncidence`
     previous : the SeamLimit of the same graph before an edit; rows : (k,) int the rows of
                the blend the edit recomputed (any order, no repeats)
-    floor    : the legs' contact floor ``W`` was computed with, kept in the result
+    contact  : the legs' contact ``W`` was computed with (:func:`leg_contact`), kept in the
+               result
     The steps are those of :func:`limit_jumps`, the same arithmetic on the same rows in the
     same order, so the result is bit-identical to it; but only the edges at the rows a
     step moved are measured again, and with ``previous`` only the edges at the rows whose
@@ -722,7 +752,7 @@ def limit_blend(W: np.ndarray, edges: EdgeIncidence, *, previous: SeamLimit | No
     moved = np.flatnonzero(moved_any)
     limit = SeamLimit(blend=_frozen(blend), jumps=_frozen(J), moved=_frozen(moved),
                       limited=_frozen(Wl), groups=_frozen(_groups(moved_any, edges)),
-                      floor=float(floor))
+                      contact=contact)
     if previous is None:
         return limit, np.arange(len(Wl), dtype=np.int64)
     # a row the limit moved neither time and whose blend is unchanged is as it was
