@@ -83,7 +83,8 @@ TRUNK_BAND = 0.6
 #: thighs touch (heavy_female_thighs_touch) the mesh joins them and a narrow blend is a seam;
 #: a wide one drags each inner thigh with the other leg: 0.25 gives 0.005 % hard edges there
 #: and thighs shrinking 13 % in the walk (sample), 0.12 0.025 % and 6.5-9 %, 0.15 0.009 % and
-#: 7.5-9 % (scripts/weight_continuity.py)
+#: 7.5-9 % (scripts/weight_continuity.py).  Now only for legs that no mesh edge joins:
+#: where edges join them the half-width comes from those edges' lengths (:func:`leg_contact`)
 MIDLINE_BAND = 0.15
 #: side -> the regions whose midline blend fades out below the legs' contact
 #: (:func:`leg_contact`): each leg's thigh and calf (the feet take the legs' switches
