@@ -8,7 +8,6 @@ from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import Callable, Mapping
 
-import fast_simplification
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
@@ -38,10 +37,10 @@ from scanrig.rigging.sections import BodySurface, section_spacing
 from scanrig.rigging.skeleton import bone_tails, joints_using, medial_axes, place_joints
 from scanrig.rigging.slicing import PlaneCrossings, horizontal_crossings, mesh_edges
 from scanrig.rigging.weights import (
+    EVALUATED,
     EdgeIncidence,
     SeamLimit,
     capped_influences,
-    EVALUATED,
     dense_weights,
     leg_contact,
     limit_blend,
@@ -332,6 +331,9 @@ def simplify_now(points: NDArray[np.float64], faces: NDArray[np.int32], target: 
     callable
         Returns the simplified ``(vertices, faces)``.
     """
+    # imported here: with the simplification in a child process (scanrig.workers) this
+    # process never needs it (its import is 15-20 ms, importlib.metadata with it)
+    import fast_simplification
     sv, sf = fast_simplification.simplify(points, faces, target_count=int(target))
     return lambda: (sv, sf)
 
