@@ -212,12 +212,24 @@ def _wrist_section(body: BodySurface, wrist: np.ndarray, elbow: np.ndarray
     centre moves forward 2 mm per mm of the landmark's height (measured on
     adult_male_dense), so a remeshing that moves the landmark 3 mm moved the joint 11.
     Square to the forearm the section holds the wrist alone, and its centre moves along
-    the forearm's axis with the landmark."""
-    s = body.across(wrist, _unit(wrist - elbow), wrist,
-                    max_radius=MAX_DIAMETER["wrist"] * body.height)
-    if s.empty or not np.all(np.isfinite(s.centre)):
-        return np.asarray(wrist, float).copy(), 0.0, 0.0
-    return np.array(s.centre), float(np.ptp(s.points[:, 0])), float(np.ptp(s.points[:, 2]))
+    the forearm's axis with the landmark.
+
+    It reads the wrist and elbow landmarks alone, so it is kept per pair on the surface
+    (``BodySurface.memo``): an edit of the acromion or the fingertip, which re-places the
+    hand joint only in case the arm's hanging or raised state changed, does not cut it
+    again (the cut is some 2-4 ms, the heaviest part of such an edit)."""
+    wrist, elbow = np.asarray(wrist, float), np.asarray(elbow, float)
+
+    def cut() -> tuple[np.ndarray, float, float]:
+        s = body.across(wrist, _unit(wrist - elbow), wrist,
+                        max_radius=MAX_DIAMETER["wrist"] * body.height)
+        if s.empty or not np.all(np.isfinite(s.centre)):
+            return wrist.copy(), 0.0, 0.0
+        return (np.array(s.centre), float(np.ptp(s.points[:, 0])),
+                float(np.ptp(s.points[:, 2])))
+
+    centre, width, depth = body.memo(("wrist_section", wrist.tobytes(), elbow.tobytes()), cut)
+    return centre.copy(), width, depth
 
 
 def _centre_or(s: Section, fallback: np.ndarray, y: float | None = None
