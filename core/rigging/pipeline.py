@@ -40,6 +40,7 @@ from scanrig.rigging.weights import (
     EVALUATED,
     EdgeIncidence,
     SeamLimit,
+    arm_contact,
     capped_influences,
     dense_weights,
     leg_contact,
@@ -769,14 +770,21 @@ def compute_skin(model: ScanModel, simp_regions: NDArray[np.int16],
     edges = model.edge_incidence
     # the midline blend's width and floor come from where the mesh joins the legs
     contact = leg_contact(V, region, edges.first, edges.second, joints)
+    # ... and the floor of the arms' attachment off their regions where it joins the trunk
+    arms = arm_contact(V, region, edges.first, edges.second, joints, tails)
     if previous is None or affected is None or seams is None:
         u, r, theta = bone_coordinates(V, region, joints, tails)
         seams, _ = limit_blend(dense_weights(V, region, joints, tails, planes=planes,
-                                             contact=contact), edges, contact=contact)
+                                             contact=contact, arms=arms), edges,
+                               contact=contact, arms=arms)
         bones, weights = capped_influences(seams.limited.astype(np.float64))
         return Skin(region=region, bones=bones, weights=weights, u=u, r=r, theta=theta), seams
     if contact != seams.contact:    # every region that evaluates the midline reads it
         affected = frozenset(affected) | EVALUATED["left_leg"] | EVALUATED["right_leg"]
+    for i, s in enumerate(("left", "right")):    # ... and an arm's floor its attachment
+        if seams.arms is None or (arms.floor[i], arms.fade[i]) != (seams.arms.floor[i],
+                                                                   seams.arms.fade[i]):
+            affected = frozenset(affected) | EVALUATED[f"{s}_upperarm"]
     ids = [JOINT_INDEX[a] for a in affected]
     sel = np.flatnonzero(np.isin(region, ids) | np.isin(previous.region, ids))
     u, r, theta = (np.array(a, dtype=np.float32) for a in (previous.u, previous.r, previous.theta))
@@ -785,8 +793,8 @@ def compute_skin(model: ScanModel, simp_regions: NDArray[np.int16],
         su, sr, st = bone_coordinates(V[sel], region[sel], joints, tails)
         u[sel], r[sel], theta[sel] = su, sr, st
         seams, rows = limit_blend(dense_weights(V[sel], region[sel], joints, tails,
-                                                planes=planes, contact=contact), edges,
-                                  previous=seams, rows=sel, contact=contact)
+                                                planes=planes, contact=contact, arms=arms),
+                                  edges, previous=seams, rows=sel, contact=contact, arms=arms)
         bones[rows], weights[rows] = capped_influences(seams.limited[rows].astype(np.float64))
     return Skin(region=region, bones=bones, weights=weights, u=u, r=r, theta=theta), seams
 

@@ -90,6 +90,9 @@ MIDLINE_BAND = 0.15
 #: (:func:`leg_contact`): each leg's thigh and calf (the feet take the legs' switches
 #: fixed)
 LEG_REGIONS: dict[str, tuple[str, str]] = {s: (f"{s}_thigh", f"{s}_calf") for s in ("left", "right")}
+#: the trunk's regions whose edges to an arm's regions make the arm's contact
+#: (:func:`arm_contact`)
+ARM_TRUNK = ("hips", "lowertrunk", "uppertrunk")
 #: the arm's attachment is whole from u = ARM_ALONG[1] along the upper arm on, whatever
 #: side of the shoulder plane, ramping from ARM_ALONG[0] (negative: above the shoulder
 #: joint): the later the ramp, the more of the inner upper arm stays partly on the trunk and
@@ -346,19 +349,88 @@ def leg_contact(vertices: np.ndarray, region: np.ndarray, first: np.ndarray,
     return LegContact(floor, half)
 
 
+@dataclass(frozen=True)
+class ArmContact:
+    """Where the mesh joins each arm to the trunk, as the arm's attachment off its own regions
+    needs it (:func:`arm_contact`).
+
+    floor : (left, right) the lowest height (Y) of an edge joining that arm's upper arm,
+            forearm or hand region to the hips, lower or upper trunk near the upper arm's bone
+            (within ARM_RADIUS[1] of it); below it the arm's attachment off the arm's own
+            regions fades out (``-inf``: nowhere)
+    fade : (left, right) the height (m) over which it fades: twice the ramp half-width of
+           the joining edges, i.e. four times their median length
+    """
+    floor: tuple[float, float]
+    fade: tuple[float, float]
+
+
+def arm_contact(vertices: np.ndarray, region: np.ndarray, first: np.ndarray,
+                second: np.ndarray, joints: np.ndarray, tails: np.ndarray) -> ArmContact:
+    """The arms' contact with the trunk along the mesh: how low it reaches.
+
+    Off the arm's own regions, the arm's attachment (the shoulder plane's ramp, and past
+    ARM_ALONG[1] of the upper arm the arm whole) holds within ARM_RADIUS of the upper arm's
+    bone, so that where the mesh joins the arm to the trunk no edge between them jumps.  But
+    the trunk's side lies within that radius all the way down the upper arm of a body whose
+    arms hang against it, and it then moves with the arm like a curtain from the armpit to
+    the hip.  Below the lowest edge joining the arm's regions to the trunk the two are apart
+    on the mesh (holes under the arm, or just separate surfaces), so a trunk vertex there
+    needs none of the arm: the attachment fades out below that **floor**, over four times
+    the median length of the joining edges (twice the half-width :func:`leg_contact` takes
+    for a ramp across a contact: an attachment of 1 then steps by at most 0.25 along such an
+    edge, the hard-seam threshold of ../shared/tools/weight_seams.py; the seam limit spreads
+    it further).  Only edges whose trunk end lies within ARM_RADIUS[1] upper-arm lengths of
+    the upper arm's bone count: a hand resting on the hip is joined to the trunk where the
+    attachment is 0 already.
+
+    vertices : (n, 3) float64 internal frame (+Y up)
+    region   : (n,) int index into JOINT_NAMES (-1: dropped)
+    first, second : (e,) int  the two ends of each mesh edge
+    joints, tails : (19, 3) float64
+    Returns the ArmContact (floor ``-inf``, fade 0 for an arm no such edge joins).
+    """
+    region = np.asarray(region)
+    V = np.asarray(vertices, dtype=np.float64)
+    a, b = np.asarray(first, dtype=np.int64), np.asarray(second, dtype=np.int64)
+    ra, rb = region[a], region[b]
+    trunk = np.zeros(len(JOINT_NAMES) + 1, dtype=bool)     # index -1: dropped
+    trunk[[JOINT_INDEX[r] for r in ARM_TRUNK]] = True
+    floors, fades = [], []
+    for s in _SIDES:
+        arm = np.zeros(len(JOINT_NAMES) + 1, dtype=bool)
+        arm[[JOINT_INDEX[r] for r in _side_regions(s, ("upperarm", "lowerarm", "hand"))]] = True
+        joins = np.flatnonzero((arm[ra] & trunk[rb]) | (arm[rb] & trunk[ra]))
+        t_end = np.where(trunk[ra[joins]], a[joins], b[joins])
+        k = JOINT_INDEX[f"{s}_upperarm"]
+        L = float(np.linalg.norm(tails[k] - joints[k]))
+        near = _near_segment(V[t_end], joints[k], tails[k], ARM_RADIUS[0] * L,
+                             ARM_RADIUS[1] * L) > 0
+        joins = joins[near]
+        if joins.size == 0:
+            floors.append(float("-inf"))
+            fades.append(0.0)
+            continue
+        floors.append(float(min(V[a[joins], 1].min(), V[b[joins], 1].min())))
+        fades.append(4.0 * float(np.median(np.linalg.norm(V[a[joins]] - V[b[joins]], axis=1))))
+    return ArmContact((floors[0], floors[1]), (fades[0], fades[1]))
+
+
 class _Switches:
     """The switches at some points (n, 3), each computed when first asked for.
 
     ``leg``: the side whose leg region (thigh or calf) the points are in, or None; ``contact``
     (:func:`leg_contact`): the midline ramp's half-width, and the floor below which it fades
-    out in a leg's region (None: MIDLINE_BAND of the hip gap, no floor)."""
+    out in a leg's region (None: MIDLINE_BAND of the hip gap, no floor); ``arms``
+    (:func:`arm_contact`): the floor below which an arm's attachment off its own regions
+    fades out (None: no floor)."""
 
     def __init__(self, points: np.ndarray, planes: Mapping[str, Plane], joints: np.ndarray,
                  tails: np.ndarray, band: float, hinge: float, *, leg: str | None = None,
-                 contact: LegContact | None = None) -> None:
+                 contact: LegContact | None = None, arms: ArmContact | None = None) -> None:
         self.P, self.planes, self.joints, self.tails = points, planes, joints, tails
         self.band, self.hinge = band, hinge
-        self.leg, self.contact = leg, contact
+        self.leg, self.contact, self.arms = leg, contact, arms
         length = np.linalg.norm(tails - joints, axis=1)
         self.L = {n: float(length[i]) for i, n in enumerate(JOINT_NAMES)}
         self._cache: dict[str, np.ndarray] = {}
@@ -434,9 +506,18 @@ class _Switches:
             # ... and off the upper arm's own region it holds only near the arm's bone
             # (ARM_RADIUS): the shoulder plane runs on down the side of the trunk
             k = JOINT_INDEX[ua]
-            return self[f"{ua}_own"] * _near_segment(P, joints[k], tails[k],
-                                                     ARM_RADIUS[0] * L[ua],
-                                                     ARM_RADIUS[1] * L[ua])
+            gated = self[f"{ua}_own"] * _near_segment(P, joints[k], tails[k],
+                                                      ARM_RADIUS[0] * L[ua],
+                                                      ARM_RADIUS[1] * L[ua])
+            if self.arms is None:
+                return gated
+            # below the arm's lowest contact with the trunk the trunk is apart from the arm
+            # on the mesh: the attachment fades out there (:func:`arm_contact`)
+            i = _SIDES.index(side)
+            floor, fade = self.arms.floor[i], self.arms.fade[i]
+            if not np.isfinite(floor):
+                return gated
+            return gated * np.clip(1.0 - (floor - P[:, 1]) / max(fade, 1e-6), 0.0, 1.0)
         raise KeyError(key)
 
 
@@ -444,15 +525,18 @@ def dense_weights(vertices: np.ndarray, region: np.ndarray, joints: np.ndarray,
                   tails: np.ndarray, *, band: float = DEFAULT_BAND,
                   hinge_band: float = HINGE_BAND,
                   planes: Mapping[str, Plane] | None = None,
-                  contact: LegContact | None = None) -> np.ndarray:
+                  contact: LegContact | None = None,
+                  arms: ArmContact | None = None) -> np.ndarray:
     """The switches' blend (see the module docstring), every bone's weight per vertex.
 
     Arguments as :func:`blend_weights`; ``contact``: the legs' contact on the mesh
     (:func:`leg_contact`), which sets the midline ramp's half-width and the floor under which
     the thighs' and calves' midline blend fades out (None: MIDLINE_BAND of the hip joints'
-    distance, blended at every height).  Returns W (n, 19) float64, rows summing to 1 (all
+    distance, blended at every height); ``arms``: the arms' contact with the trunk
+    (:func:`arm_contact`), the floor under which an arm's attachment off the arm's own
+    regions fades out (None: no floor).  Returns W (n, 19) float64, rows summing to 1 (all
     zero for region -1); each row depends on its own vertex, region, the skeleton and the
-    contact only.
+    contacts only.
     """
     V = np.asarray(vertices, dtype=np.float64)
     region = np.asarray(region)
@@ -474,7 +558,7 @@ def dense_weights(vertices: np.ndarray, region: np.ndarray, joints: np.ndarray,
         name = JOINT_NAMES[r]
         leg = next((s for s in _SIDES if name in LEG_REGIONS[s]), None)
         values = _Switches(V[sel], planes, J, T, band, hinge_band, leg=leg,
-                           contact=contact)
+                           contact=contact, arms=arms)
         for k, evaluated in EVALUATED.items():
             if name in evaluated:
                 # the upper arm's own region takes its switch without the near-the-bone gate
@@ -536,19 +620,21 @@ def blend_weights(vertices: np.ndarray, region: np.ndarray, u: np.ndarray, joint
                :func:`skeleton_planes` builds from the skeleton alone
     graph    : (n, n) csr the mesh's vertex adjacency (:func:`vertex_graph`): the midline
                blend then takes its width and floor from the legs' contact along it
-               (:func:`leg_contact`), and the blend is passed through
+               (:func:`leg_contact`), the arms' attachment off their regions its floor from
+               the arms' contact with the trunk (:func:`arm_contact`), and the blend is passed through
                :func:`limit_jumps` (no edge's weights jump by more than SEAM_JUMP where
                SEAM_STEPS steps can spread it); None: the blend as it is, the midline
                blended at every height
     Returns bones (n, 4) int16 and weights (n, 4) float32, sorted by weight, zero-padded; a
     vertex with more than four non-zero influences keeps its four largest, renormalised.
     """
-    contact = None
+    contact, arms = None, None
     if graph is not None:
         edges = EdgeIncidence.of_graph(graph)
         contact = leg_contact(vertices, region, edges.first, edges.second, joints)
+        arms = arm_contact(vertices, region, edges.first, edges.second, joints, tails)
     W = dense_weights(vertices, region, joints, tails, band=band, hinge_band=hinge_band,
-                      planes=planes, contact=contact)
+                      planes=planes, contact=contact, arms=arms)
     if graph is not None:
         W = limit_jumps(W, graph)
     return capped_influences(W)
@@ -657,6 +743,7 @@ class SeamLimit:
              (-1: not moved); an edit reruns only the groups it reaches
     contact : the legs' contact the blend was computed with (:func:`leg_contact`), so that an
              edit that changes it recomputes the blend of every region the midline reaches
+    arms : the same for the arms' contact with the trunk (:func:`arm_contact`)
     """
     blend: np.ndarray
     jumps: np.ndarray
@@ -664,6 +751,7 @@ class SeamLimit:
     limited: np.ndarray
     groups: np.ndarray
     contact: LegContact | None = None
+    arms: ArmContact | None = None
 
 
 def limit_jumps(W: np.ndarray, graph: sp.csr_matrix, *, jump: float = SEAM_JUMP,
@@ -700,7 +788,8 @@ def limit_blend(W: np.ndarray, edges: EdgeIncidence, *, previous: SeamLimit | No
                 rows: np.ndarray | None = None, jump: float = SEAM_JUMP,
                 steps: int = SEAM_STEPS, relax: float = SEAM_RELAX,
                 target: float = SEAM_TARGET,
-                contact: LegContact | None = None) -> tuple[SeamLimit, np.ndarray]:
+                contact: LegContact | None = None,
+                arms: ArmContact | None = None) -> tuple[SeamLimit, np.ndarray]:
     """:func:`limit_jumps` on the edges of ``edges``, returning what an edit reuses.
 
     W        : (n, J) float64 the blend (:func:`dense_weights`); with ``previous`` and
@@ -710,7 +799,7 @@ def limit_blend(W: np.ndarray, edges: EdgeIncidence, *, previous: SeamLimit | No
     previous : the SeamLimit of the same graph before an edit; rows : (k,) int the rows of
                the blend the edit recomputed (any order, no repeats)
     contact  : the legs' contact ``W`` was computed with (:func:`leg_contact`), kept in the
-               result
+               result; arms : the same for the arms' (:func:`arm_contact`)
     The steps are those of :func:`limit_jumps`, the same arithmetic on the same rows in the
     same order, so the result is bit-identical to it; but only the edges at the rows a
     step moved are measured again, and with ``previous`` only the edges at the rows whose
@@ -753,7 +842,7 @@ def limit_blend(W: np.ndarray, edges: EdgeIncidence, *, previous: SeamLimit | No
     moved = np.flatnonzero(moved_any)
     limit = SeamLimit(blend=_frozen(blend), jumps=_frozen(J), moved=_frozen(moved),
                       limited=_frozen(Wl), groups=_frozen(_groups(moved_any, edges)),
-                      contact=contact)
+                      contact=contact, arms=arms)
     if previous is None:
         return limit, np.arange(len(Wl), dtype=np.int64)
     # a row the limit moved neither time and whose blend is unchanged is as it was
