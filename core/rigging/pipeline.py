@@ -770,7 +770,7 @@ def compute_skin(model: ScanModel, simp_regions: NDArray[np.int16],
     edges = model.edge_incidence
     # the midline blend's width and floor come from where the mesh joins the legs
     contact = leg_contact(V, region, edges.first, edges.second, joints)
-    # ... and the floor of the arms' attachment off their regions where it joins the trunk
+    # ... and how far down the arms their attachment off their regions holds
     arms = arm_contact(V, region, edges.first, edges.second, joints, tails)
     if previous is None or affected is None or seams is None:
         u, r, theta = bone_coordinates(V, region, joints, tails)
@@ -781,8 +781,8 @@ def compute_skin(model: ScanModel, simp_regions: NDArray[np.int16],
         return Skin(region=region, bones=bones, weights=weights, u=u, r=r, theta=theta), seams
     if contact != seams.contact:    # every region that evaluates the midline reads it
         affected = frozenset(affected) | EVALUATED["left_leg"] | EVALUATED["right_leg"]
-    for i, s in enumerate(("left", "right")):    # ... and an arm's floor its attachment
-        if seams.arms is None or (arms.floor[i], arms.fade[i]) != (seams.arms.floor[i],
+    for i, s in enumerate(("left", "right")):    # ... and an arm's reach its attachment
+        if seams.arms is None or (arms.reach[i], arms.fade[i]) != (seams.arms.reach[i],
                                                                    seams.arms.fade[i]):
             affected = frozenset(affected) | EVALUATED[f"{s}_upperarm"]
     ids = [JOINT_INDEX[a] for a in affected]

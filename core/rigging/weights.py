@@ -351,44 +351,47 @@ def leg_contact(vertices: np.ndarray, region: np.ndarray, first: np.ndarray,
 
 @dataclass(frozen=True)
 class ArmContact:
-    """Where the mesh joins each arm to the trunk, as the arm's attachment off its own regions
-    needs it (:func:`arm_contact`).
+    """How far down each arm the mesh joins it to the trunk, as the arm's attachment off its
+    own regions needs it (:func:`arm_contact`).
 
-    floor : (left, right) the lowest height (Y) of an edge joining that arm's upper arm,
-            forearm or hand region to the hips, lower or upper trunk near the upper arm's bone
-            (within ARM_RADIUS[1] of it); below it the arm's attachment off the arm's own
-            regions fades out (``-inf``: nowhere)
-    fade : (left, right) the height (m) over which it fades: twice the ramp half-width of
-           the joining edges, i.e. four times their median length
+    reach : (left, right) the largest u along the upper arm (0 at the shoulder joint, 1 at
+            the elbow) of an edge joining that arm's upper arm, forearm or hand region to the
+            hips, lower or upper trunk near the upper arm's bone (within ARM_RADIUS[1] of
+            it); beyond it the arm's attachment off the arm's own regions fades out
+            (``inf``: nowhere)
+    fade : (left, right) the length in u over which it fades: four times the median length
+           of the joining edges, over the upper arm's length
     """
-    floor: tuple[float, float]
+    reach: tuple[float, float]
     fade: tuple[float, float]
 
 
 def arm_contact(vertices: np.ndarray, region: np.ndarray, first: np.ndarray,
                 second: np.ndarray, joints: np.ndarray, tails: np.ndarray) -> ArmContact:
-    """The arms' contact with the trunk along the mesh: how low it reaches.
+    """The arms' contact with the trunk along the mesh: how far down the arm it reaches.
 
     Off the arm's own regions, the arm's attachment (the shoulder plane's ramp, and past
     ARM_ALONG[1] of the upper arm the arm whole) holds within ARM_RADIUS of the upper arm's
     bone, so that where the mesh joins the arm to the trunk no edge between them jumps.  But
     the trunk's side lies within that radius all the way down the upper arm of a body whose
     arms hang against it, and it then moves with the arm like a curtain from the armpit to
-    the hip.  Below the lowest edge joining the arm's regions to the trunk the two are apart
-    on the mesh (holes under the arm, or just separate surfaces), so a trunk vertex there
-    needs none of the arm: the attachment fades out below that **floor**, over four times
-    the median length of the joining edges (twice the half-width :func:`leg_contact` takes
-    for a ramp across a contact: an attachment of 1 then steps by at most 0.25 along such an
-    edge, the hard-seam threshold of ../shared/tools/weight_seams.py; the seam limit spreads
-    it further).  Only edges whose trunk end lies within ARM_RADIUS[1] upper-arm lengths of
-    the upper arm's bone count: a hand resting on the hip is joined to the trunk where the
-    attachment is 0 already.
+    the hip.  Beyond the farthest edge down the arm that joins the arm's regions to the
+    trunk the two are apart on the mesh (holes under the arm, or separate surfaces), so a
+    trunk vertex there needs none of the arm: the attachment fades out past that **reach**
+    (u along the upper arm), over four times the median length of the joining edges (twice
+    the half-width :func:`leg_contact` takes for a ramp across a contact: an attachment of 1
+    then steps by at most 0.25 along such an edge, the hard-seam threshold of
+    ../shared/tools/weight_seams.py; the seam limit spreads it further).  An arm that hangs
+    free is joined only around its root, so the reach is the armpit's and the blend around
+    the shoulder is as before.  Only edges whose trunk end lies within ARM_RADIUS[1]
+    upper-arm lengths of the upper arm's bone count: a hand resting on the hip is joined to
+    the trunk where the attachment is 0 already.
 
     vertices : (n, 3) float64 internal frame (+Y up)
     region   : (n,) int index into JOINT_NAMES (-1: dropped)
     first, second : (e,) int  the two ends of each mesh edge
     joints, tails : (19, 3) float64
-    Returns the ArmContact (floor ``-inf``, fade 0 for an arm no such edge joins).
+    Returns the ArmContact (reach ``inf``, fade 0 for an arm no such edge joins).
     """
     region = np.asarray(region)
     V = np.asarray(vertices, dtype=np.float64)
@@ -396,24 +399,29 @@ def arm_contact(vertices: np.ndarray, region: np.ndarray, first: np.ndarray,
     ra, rb = region[a], region[b]
     trunk = np.zeros(len(JOINT_NAMES) + 1, dtype=bool)     # index -1: dropped
     trunk[[JOINT_INDEX[r] for r in ARM_TRUNK]] = True
-    floors, fades = [], []
+    reaches, fades = [], []
     for s in _SIDES:
         arm = np.zeros(len(JOINT_NAMES) + 1, dtype=bool)
         arm[[JOINT_INDEX[r] for r in _side_regions(s, ("upperarm", "lowerarm", "hand"))]] = True
         joins = np.flatnonzero((arm[ra] & trunk[rb]) | (arm[rb] & trunk[ra]))
         t_end = np.where(trunk[ra[joins]], a[joins], b[joins])
         k = JOINT_INDEX[f"{s}_upperarm"]
-        L = float(np.linalg.norm(tails[k] - joints[k]))
+        axis = tails[k] - joints[k]
+        L = float(np.linalg.norm(axis))
         near = _near_segment(V[t_end], joints[k], tails[k], ARM_RADIUS[0] * L,
                              ARM_RADIUS[1] * L) > 0
         joins = joins[near]
         if joins.size == 0:
-            floors.append(float("-inf"))
+            reaches.append(float("inf"))
             fades.append(0.0)
             continue
-        floors.append(float(min(V[a[joins], 1].min(), V[b[joins], 1].min())))
-        fades.append(4.0 * float(np.median(np.linalg.norm(V[a[joins]] - V[b[joins]], axis=1))))
-    return ArmContact((floors[0], floors[1]), (fades[0], fades[1]))
+        ends = np.concatenate([a[joins], b[joins]])
+        u = _dot(V[ends] - joints[k], axis) / max(L * L, 1e-12)
+        reach = float(u.max())
+        edge = 4.0 * float(np.median(np.linalg.norm(V[a[joins]] - V[b[joins]], axis=1)))
+        reaches.append(reach)
+        fades.append(max(edge / max(L, 1e-6), 1.0 - reach))
+    return ArmContact((reaches[0], reaches[1]), (fades[0], fades[1]))
 
 
 class _Switches:
@@ -422,8 +430,8 @@ class _Switches:
     ``leg``: the side whose leg region (thigh or calf) the points are in, or None; ``contact``
     (:func:`leg_contact`): the midline ramp's half-width, and the floor below which it fades
     out in a leg's region (None: MIDLINE_BAND of the hip gap, no floor); ``arms``
-    (:func:`arm_contact`): the floor below which an arm's attachment off its own regions
-    fades out (None: no floor)."""
+    (:func:`arm_contact`): how far down the upper arm an arm's attachment off its own
+    regions holds (None: all the way)."""
 
     def __init__(self, points: np.ndarray, planes: Mapping[str, Plane], joints: np.ndarray,
                  tails: np.ndarray, band: float, hinge: float, *, leg: str | None = None,
@@ -493,14 +501,16 @@ class _Switches:
             near_clavicle = _near_segment(P, joints[JOINT_INDEX[sh]], tails[JOINT_INDEX[sh]],
                                           CLAVICLE_RADIUS[0] * L[sh], CLAVICLE_RADIUS[1] * L[sh])
             return three_fifths * near_clavicle * (1.0 - self["neck"])
+        if part == "upperarm_u":
+            j_ua = joints[JOINT_INDEX[ua]]
+            axis = tails[JOINT_INDEX[ua]] - j_ua
+            return _dot(P - j_ua, axis) / max(float(axis @ axis), 1e-12)
         if part == "upperarm_own":
             # past ARM_ALONG[1] of the way down the upper arm the attachment is whole
             # whatever side of the shoulder plane (a heavy arm's inner elbow lies medial of it)
             shoulder = _ramp(P, planes[ua], tb * L[sh], band * L[ua])
-            j_ua = joints[JOINT_INDEX[ua]]
-            axis = tails[JOINT_INDEX[ua]] - j_ua
-            u_ua = _dot(P - j_ua, axis) / max(float(axis @ axis), 1e-12)
-            along = np.clip((u_ua - ARM_ALONG[0]) / (ARM_ALONG[1] - ARM_ALONG[0]), 0.0, 1.0)
+            along = np.clip((self[f"{ua}_u"] - ARM_ALONG[0]) / (ARM_ALONG[1] - ARM_ALONG[0]),
+                            0.0, 1.0)
             return 1.0 - (1.0 - shoulder) * (1.0 - along)
         if part == "upperarm":
             # ... and off the upper arm's own region it holds only near the arm's bone
@@ -509,15 +519,14 @@ class _Switches:
             gated = self[f"{ua}_own"] * _near_segment(P, joints[k], tails[k],
                                                       ARM_RADIUS[0] * L[ua],
                                                       ARM_RADIUS[1] * L[ua])
-            if self.arms is None:
-                return gated
-            # below the arm's lowest contact with the trunk the trunk is apart from the arm
-            # on the mesh: the attachment fades out there (:func:`arm_contact`)
             i = _SIDES.index(side)
-            floor, fade = self.arms.floor[i], self.arms.fade[i]
-            if not np.isfinite(floor):
+            if self.arms is None or not np.isfinite(self.arms.reach[i]):
                 return gated
-            return gated * np.clip(1.0 - (floor - P[:, 1]) / max(fade, 1e-6), 0.0, 1.0)
+            # ... and only as far down the arm as the mesh joins it to the trunk: past the
+            # contact's reach the trunk is apart from the arm, and the attachment fades out
+            # (:func:`arm_contact`)
+            reach, fade = self.arms.reach[i], self.arms.fade[i]
+            return gated * np.clip(1.0 - (self[f"{ua}_u"] - reach) / max(fade, 1e-6), 0.0, 1.0)
         raise KeyError(key)
 
 
@@ -533,8 +542,8 @@ def dense_weights(vertices: np.ndarray, region: np.ndarray, joints: np.ndarray,
     (:func:`leg_contact`), which sets the midline ramp's half-width and the floor under which
     the thighs' and calves' midline blend fades out (None: MIDLINE_BAND of the hip joints'
     distance, blended at every height); ``arms``: the arms' contact with the trunk
-    (:func:`arm_contact`), the floor under which an arm's attachment off the arm's own
-    regions fades out (None: no floor).  Returns W (n, 19) float64, rows summing to 1 (all
+    (:func:`arm_contact`), beyond whose reach down the upper arm the arm's attachment off
+    the arm's own regions fades out (None: it holds all the way).  Returns W (n, 19) float64, rows summing to 1 (all
     zero for region -1); each row depends on its own vertex, region, the skeleton and the
     contacts only.
     """
@@ -620,7 +629,7 @@ def blend_weights(vertices: np.ndarray, region: np.ndarray, u: np.ndarray, joint
                :func:`skeleton_planes` builds from the skeleton alone
     graph    : (n, n) csr the mesh's vertex adjacency (:func:`vertex_graph`): the midline
                blend then takes its width and floor from the legs' contact along it
-               (:func:`leg_contact`), the arms' attachment off their regions its floor from
+               (:func:`leg_contact`), the arms' attachment off their regions its reach from
                the arms' contact with the trunk (:func:`arm_contact`), and the blend is passed through
                :func:`limit_jumps` (no edge's weights jump by more than SEAM_JUMP where
                SEAM_STEPS steps can spread it); None: the blend as it is, the midline
