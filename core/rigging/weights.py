@@ -108,7 +108,9 @@ ARM_ALONG = (-0.2, 0.4)
 #: outside the upper arm's region the arm's attachment holds within ARM_RADIUS[0] upper-arm
 #: lengths of its bone and fades out by ARM_RADIUS[1]: the upper arm's radius is 0.2-0.3
 #: of its length on the reference scans (heavy bodies the most, whose trunk touches the arm
-#: there and must follow it), the side of the waist of a body whose arms hang free 0.6-0.7
+#: there and must follow it), the side of the waist of a body whose arms hang free 0.6-0.7;
+#: and only as far down the upper arm as the mesh joins the arm to the trunk
+#: (:func:`arm_contact`), or the trunk's side beside a hanging arm follows it to the elbow
 ARM_RADIUS = (0.3, 0.75)
 #: the same for the clavicle (through the 3/5 plane), in clavicle lengths: the top of the
 #: shoulder lies within 0.5 of the bone, the side of the chest below the armpit beyond 1

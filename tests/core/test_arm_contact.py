@@ -125,3 +125,31 @@ def test_the_rows_depend_on_their_own_vertex_only():
         dense_weights(v[sub], region[sub], JOINTS, TAILS, planes=planes, arms=c), W[sub])
     np.testing.assert_allclose(W.sum(1), 1.0, atol=1e-12)
     assert W.min() >= 0.0
+
+
+def test_an_edit_that_moves_the_contact_gives_the_full_solves_skin(sample_copy):
+    """Moving an elbow moves the upper arm's tail, so the contact's reach (u along the
+    upper arm) changes: the incremental skin equals a full solve bit for bit.  (These edits
+    move the arm's bones too, so they recompute the arm's regions anyway; the skin's own
+    check of the contact covers edits that change the contact's regions alone.)"""
+    from scanrig.rigging.pipeline import solve_rig
+    from scanrig.rigging.slicing import mesh_edges
+    from scanrig.session import RigSession
+
+    def reach(rig):
+        e = mesh_edges(rig.faces[rig.kept[rig.faces].all(1)])[0]
+        return arm_contact(rig.vertices, rig.skin.region, e[:, 0], e[:, 1], rig.joints,
+                           rig.tails).reach
+
+    s = RigSession.open(sample_copy)
+    reach0 = reach(s.rig)
+    changed = False
+    for name in ("left_elbow", "right_armpit"):
+        p = s.landmark_info[name].position
+        s.move_landmark(name, p + np.array([0.01, 0.04, 0.0]), internal=True)
+        full, _, _ = solve_rig(s.model, s.landmark_info)
+        skin = s.rig.skin
+        assert np.array_equal(full.skin.bones, skin.bones), name
+        assert np.array_equal(full.skin.weights, skin.weights), name
+        changed |= reach(s.rig) != reach0
+    assert changed
