@@ -26,9 +26,10 @@ matrices are rigid.
 from __future__ import annotations
 
 import os
+import queue
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
+from collections import deque
 from dataclasses import dataclass, field
 from itertools import pairwise
 from typing import Sequence
@@ -182,6 +183,9 @@ BLOCK_TAIL_LIMIT = 0.1
 #: stream at on the loaded project machine; two calls saved (positions and normals) pay for
 #: ~2000 vertex-bones (numpy 2.4 / OpenBLAS; 1000 to 4000 time alike there)
 MERGE_VERTEX_BONES = 2000
+#: also merge pairs of several-bone sets into their union (:func:`_merge_unions`)
+_MERGE_UNIONS = True
+_MERGE_CANDIDATES = 256
 #: OpenBLAS runs a matrix product on one thread when m * n * k <= 65536 *
 #: GEMM_MULTITHREAD_THRESHOLD (4 by default; OpenBLAS interface/gemm.c).  Groups are cut into
 #: chunks of that size: on a busy machine a threaded (3, 4k) @ (4k, n) product waits for its
@@ -200,15 +204,15 @@ _IDLE_MARGIN = 0.5
 #: locks cost tens of microseconds
 _THREADED_MIN_VERTICES = 20_000
 _LOAD_CHECK: list[float] = [-1.0, 0.0]         # (time, threads) of the last look at the load
-_POOL: list[ThreadPoolExecutor] = []
-_POOL_LOCK = threading.Lock()
 #: a frame's 3x3 parts count as rotations (single-bone normals stay unit length) when
 #: |R R^T - I| stays below this: float32 rounding of a rotation is ~1e-7
 _RIGID_TOLERANCE = 1e-5
-#: a frame is cut into this many runs of groups per thread (the caller and helpers pull
-#: them as they come): 2 timed best for one thread and two against 1 and 4 (within 5 %),
-#: and 8 was 10 % slower (200K tiled vertices, load 1-3.5 on the project machine)
-_RUNS_PER_THREAD = 2
+#: a frame on one thread runs in this many runs of groups (each run's products, then its
+#: renormalising and copy to rows, while its rows are still in cache)
+_RUNS_ONE_THREAD = 2
+#: a frame on several threads is cut into this many runs of groups, which the caller and
+#: the helpers take as they come
+_FRAME_JOBS = 8
 
 
 def _default_threads() -> int:
@@ -226,74 +230,111 @@ def _default_threads() -> int:
     return int(_LOAD_CHECK[1])
 
 
-def _helpers(n: int) -> ThreadPoolExecutor:
-    """The module's pool of ``n`` skinning helper threads (made on first use)."""
-    with _POOL_LOCK:
-        if not _POOL or _POOL[0]._max_workers < n:
-            _POOL[:] = [ThreadPoolExecutor(max_workers=n, thread_name_prefix="scanrig-skin")]
-        return _POOL[0]
+class _Helper:
+    """A persistent helper thread that runs ``fn(*job)`` for jobs it takes from the front of a
+    deque it shares with the caller, who takes them from the back.
 
-
-class _SharedJobs:
-    """Calls ``fn(*job)`` for every job, pulled one at a time by the caller and by helpers.
-
-    The caller runs jobs too, so a helper that starts late (a busy machine) costs nothing
-    but the job it has taken; :meth:`finish` waits for the jobs taken and re-raises the first
-    error.
+    ``deque.popleft`` and ``deque.pop`` run under the GIL without releasing it, so the
+    threads share the jobs with no lock of their own.  The helper is woken by a
+    ``SimpleQueue`` and reports the end of its work by releasing a lock, the cheapest
+    hand-offs the standard library has (a ``ThreadPoolExecutor`` future and a condition
+    cost tens of microseconds a frame more).
     """
 
-    def __init__(self, fn, jobs) -> None:
-        self._fn, self._jobs = fn, iter(jobs)
-        self._lock = threading.Lock()
-        self._idle = threading.Condition(self._lock)
-        self._running = 0
+    def __init__(self) -> None:
+        self._tasks: queue.SimpleQueue = queue.SimpleQueue()
+        self._done = threading.Lock()
+        self._done.acquire()
         self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._loop, name="scanrig-skin", daemon=True)
+        self._thread.start()
 
-    def run(self) -> None:
-        fn = self._fn
+    def alive(self) -> bool:
+        """Whether the thread runs (it does not in a forked child)."""
+        return self._thread.is_alive()
+
+    def _loop(self) -> None:
         while True:
-            with self._lock:
-                job = next(self._jobs, None) if self._error is None else None
-                if job is None:
-                    return
-                self._running += 1
+            fn, jobs = self._tasks.get()
             try:
-                fn(*job)
-            except BaseException as exc:  # noqa: BLE001 - re-raised by finish
-                with self._lock:
-                    self._error = self._error or exc
+                while True:
+                    try:
+                        job = jobs.popleft()
+                    except IndexError:
+                        break
+                    fn(*job)
+            except BaseException as exc:  # noqa: BLE001 - re-raised by the caller
+                self._error = exc
+                jobs.clear()            # the frame has failed: leave the rest undone
             finally:
-                with self._lock:
-                    self._running -= 1
-                    if not self._running:
-                        self._idle.notify_all()
+                self._done.release()
 
-    def finish(self) -> None:
-        with self._lock:
-            while self._running:
-                self._idle.wait()
-        if self._error is not None:
-            raise self._error
+    def start(self, fn, jobs: deque) -> None:
+        """Run ``fn(*job)`` for jobs taken from the front of ``jobs`` until it is empty."""
+        self._tasks.put((fn, jobs))
+
+    def wait(self) -> BaseException | None:
+        """Wait for the work given by :meth:`start`; its error, if it raised one."""
+        self._done.acquire()
+        error, self._error = self._error, None
+        return error
+
+
+_HELPERS: list[_Helper] = []
+#: held while a frame uses the helpers: a second frame posed at the same time (another
+#: thread's plan) runs on its own thread instead of waiting
+_HELPERS_BUSY = threading.Lock()
+
+
+def _forget_helpers() -> None:
+    """In a forked child the helper threads do not exist: make new ones on first use."""
+    global _HELPERS_BUSY
+    _HELPERS.clear()
+    _HELPERS_BUSY = threading.Lock()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_helpers)
 
 
 def _run_jobs(fn, jobs: list, threads: int) -> None:
-    """``fn(*job)`` for each job, on ``threads`` threads (the caller's one of them)."""
-    if threads <= 1 or len(jobs) <= 1:
+    """``fn(*job)`` for each job, on ``threads`` threads (the caller's one of them).
+
+    Helpers take jobs from the front of the list, the caller from the back, as they come (a
+    helper that starts late costs nothing but the jobs it has not taken).  Every job runs
+    once; the first error raised (the caller's before a helper's) is re-raised after all
+    the threads have stopped.
+    """
+    if threads <= 1 or len(jobs) <= 1 or not _HELPERS_BUSY.acquire(blocking=False):
         for job in jobs:
             fn(*job)
         return
-    shared = _SharedJobs(fn, jobs)
-    pool = _helpers(threads - 1)
-    for _ in range(min(threads, len(jobs)) - 1):
-        pool.submit(shared.run)
-    shared.run()
-    shared.finish()
-
-
-def _products(mp, pos_terms, pb, ml, normal_terms, nb) -> None:
-    """One group's positions and normals: two transposed products into (3, n_g) rows."""
-    np.matmul(mp, pos_terms, out=pb)
-    np.matmul(ml, normal_terms, out=nb)
+    try:
+        n = min(threads, len(jobs)) - 1
+        _HELPERS[:] = [h for h in _HELPERS if h.alive()]
+        while len(_HELPERS) < n:
+            _HELPERS.append(_Helper())
+        shared = deque(jobs)
+        for helper in _HELPERS[:n]:
+            helper.start(fn, shared)
+        error: BaseException | None = None
+        try:
+            while True:
+                try:
+                    job = shared.pop()
+                except IndexError:
+                    break
+                fn(*job)
+        except BaseException as exc:  # noqa: BLE001 - re-raised below
+            error = exc
+            shared.clear()
+        for helper in _HELPERS[:n]:
+            helper_error = helper.wait()
+            error = error or helper_error
+        if error is not None:
+            raise error
+    finally:
+        _HELPERS_BUSY.release()
 
 
 def _set_codes(used: NDArray[np.bool_]) -> tuple[NDArray[np.int64], NDArray[np.int64],
@@ -347,9 +388,60 @@ def _block_sets(used: NDArray[np.bool_], block: int) -> tuple[NDArray[np.bool_],
                                          (k[t] - k[s]) * size[s] < MERGE_VERTEX_BONES):
             into[s], alive[s] = t, False
             size[t] += size[s]
+    if _MERGE_UNIONS:
+        sets, k, size, alive, into = _merge_unions(sets, k, size, alive, into)
     while np.any(into[into] != into):                          # follow chains of moves
         into = into[into]
     return sets, into[of_block], alive & (size >= TAIL_GROUP_SIZE)
+
+
+def _merge_unions(sets: NDArray[np.bool_], k: NDArray[np.int64], size: NDArray[np.int64],
+                  alive: NDArray[np.bool_], into: NDArray[np.int64]) -> tuple:
+    """Merge pairs of several-bone sets, neither containing the other, into their union.
+
+    Only the _MERGE_CANDIDATES smallest sets that could pay are looked at, each round (a
+    real rig has a few dozen bone sets; a skin of thousands of small random sets would make
+    the pairs' table too big to remake at every merge).
+
+    The pair whose union adds the fewest vertex-bones (each set's vertices times the bones
+    the union adds to it) goes first, while that stays below MERGE_VERTEX_BONES, the cost of
+    the two product calls a merge saves; the union is a new set (or the alive set equal to
+    it).  Single-bone sets take no part (their normals need no renormalising).  Returns
+    (sets, k, size, alive, into) with the new sets appended.
+    """
+    sets, k, size = sets.copy(), k.copy(), size.copy()
+    alive, into = alive.copy(), into.copy()
+    while True:
+        # a merge adds at least each set's own vertices, so only sets below the limit can
+        # pay; sets too small for a product of their own stay for the tail
+        live = np.flatnonzero(alive & (k > 1) & (size >= TAIL_GROUP_SIZE) &
+                              (size < MERGE_VERTEX_BONES))
+        live = live[np.argsort(size[live], kind="stable")[:_MERGE_CANDIDATES]]
+        if len(live) < 2:
+            break
+        a = sets[live].astype(np.int64)
+        kl, nl = k[live], size[live]
+        ku = kl[:, None] + kl[None, :] - a @ a.T
+        extra = (ku - kl[:, None]) * nl[:, None] + (ku - kl[None, :]) * nl[None, :]
+        np.fill_diagonal(extra, np.iinfo(np.int64).max)
+        i, j = np.unravel_index(np.argmin(extra), extra.shape)
+        if extra[i, j] >= MERGE_VERTEX_BONES:
+            break
+        s, t = live[i], live[j]
+        u = sets[s] | sets[t]
+        same = np.flatnonzero(alive & np.all(sets == u, axis=1))
+        if len(same):
+            dst = same[0]
+        else:
+            dst = len(sets)
+            sets = np.vstack([sets, u[None]])
+            k, size = np.r_[k, u.sum()], np.r_[size, 0]
+            alive, into = np.r_[alive, True], np.r_[into, dst]
+        for x in (s, t):
+            if x != dst:
+                into[x], alive[x] = dst, False
+                size[dst] += size[x]
+    return sets, k, size, alive, into
 
 
 @dataclass(frozen=True, eq=False)
@@ -562,9 +654,8 @@ class SkinningPlan:
 
     def _work(self) -> dict:
         """The plan's scratch, allocated on first use and reused (one plan poses one frame at
-        a time): positions and normals as (3, n) plan-order rows (``pos_t``, ``nrm_t``), each
-        group's output columns of them (``blocks``, the tail's last), the squared normal
-        lengths (``sq``), every group's (3, 4k) and (3, 3k) matrices side by side in one
+        a time): positions and normals as (3, n) plan-order rows (``pos_t``, ``nrm_t``), the
+        squared normal lengths (``sq``), every group's (3, 4k) and (3, 3k) matrices side by side in one
         buffer (``mats``, filled by one ``take`` of ``mat_index`` from a frame's (J, 3, 4)
         matrices; the views ``mp``, ``ml``), the tail as one more group of the union of its
         bones (``tail_terms``: a vertex's unused bones get weight 0) and the (n, 3) plan-order
@@ -574,7 +665,6 @@ class SkinningPlan:
             n = self.n_vertices
             w.update(pos_t=np.empty((3, n), np.float32), nrm_t=np.empty((3, n), np.float32),
                      sq=np.empty(n, np.float32))
-            cols = list(zip(self.bounds[:-1].tolist(), self.bounds[1:].tolist()))
             group_bones = list(self.group_bones)
             t0 = self.tail_start
             if t0 < n:
@@ -589,8 +679,6 @@ class SkinningPlan:
                          for x in (vh, self.tail_normals)]
                 w["tail_terms"] = tuple(np.ascontiguousarray(t, np.float32) for t in terms)
                 group_bones.append(tail_bones)
-                cols.append((t0, n))
-            w["blocks"] = [(w["pos_t"][:, lo:hi], w["nrm_t"][:, lo:hi]) for lo, hi in cols]
             index, shapes = [], []
             for gb in group_bones:
                 k = len(gb)
@@ -605,24 +693,40 @@ class SkinningPlan:
             w["mp"], w["ml"] = views[0::2], views[1::2]
         return w
 
-    def _chunks(self, parts: int) -> list[tuple[int, int, int, int]]:
+    def _jobs(self, parts: int) -> list[tuple]:
         """The frame cut into ``parts`` runs of whole groups of about equal work: (first
-        group, end group, first column, end column); the last run takes the tail."""
-        key = ("chunks", parts)
+        column, end column, the run's products), ordered for :func:`_run_jobs` with the
+        costliest runs at both ends and the cheapest in the middle, where the threads meet
+        (so the last job each thread runs is a short one).  Each group is one product of
+        positions and one of normals however the frame is cut, so a frame has the same bits
+        on any number of threads."""
+        key = ("jobs", parts)
         if key not in self._scratch:
-            sizes = np.diff(self.bounds)
-            # a group's products stream its terms (7 k floats a vertex); every column is
-            # then copied to rows, positions and normals (about 6 floats' worth)
-            cost = np.array([7 * len(gb) + 6 for gb in self.group_bones]) * sizes
-            edges = np.searchsorted(np.cumsum(cost), np.sum(cost) * np.arange(1, parts) / parts)
-            edges = np.unique(np.r_[0, np.minimum(edges + 1, len(sizes)), len(sizes)])
-            runs = [(g0, g1, int(self.bounds[g0]), int(self.bounds[g1]))
-                    for g0, g1 in pairwise(edges.tolist()) if g1 > g0]
-            if not runs:
-                runs = [(0, 0, 0, 0)]
-            g0, g1, lo, _ = runs[-1]
-            runs[-1] = (g0, g1, lo, self.n_vertices)
-            self._scratch[key] = runs
+            w = self._work()
+            n = self.n_vertices
+            groups = list(zip(self.bounds[:-1].tolist(), self.bounds[1:].tolist(),
+                              self.pos_terms, self.normal_terms, w["mp"], w["ml"]))
+            if "tail_terms" in w:
+                groups.append((self.tail_start, n, *w["tail_terms"], w["mp"][-1],
+                               w["ml"][-1]))
+            # a column of a k-bone group streams 7 k floats of terms, then is copied to
+            # rows, positions and normals (about 6 floats' worth)
+            cost = np.array([(7 * (len(pt) // 4) + 6) * (hi - lo)
+                             for lo, hi, pt, *_ in groups], dtype=np.float64)
+            total = np.cumsum(cost)
+            edges = np.searchsorted(total, total[-1] * np.arange(1, parts) / parts) + 1 \
+                if len(groups) else np.zeros(0, np.int64)
+            edges = np.unique(np.r_[0, np.minimum(edges, len(groups)), len(groups)]).tolist()
+            pos_t, nrm_t = w["pos_t"], w["nrm_t"]
+            runs, run_cost = [], []
+            for g0, g1 in pairwise(edges):
+                prods = []
+                for lo, hi, pt, nt, mp, ml in groups[g0:g1]:
+                    prods += [(mp, pt, pos_t[:, lo:hi]), (ml, nt, nrm_t[:, lo:hi])]
+                runs.append((groups[g0][0], groups[g1 - 1][1], tuple(prods)))
+                run_cost.append(float(np.sum(cost[g0:g1])))
+            by_cost = np.argsort(-np.array(run_cost), kind="stable").tolist()
+            self._scratch[key] = [runs[i] for i in by_cost[0::2] + by_cost[1::2][::-1]]
         return self._scratch[key]
 
     def apply(self, matrices: ArrayLike, *,
@@ -687,45 +791,34 @@ class SkinningPlan:
                 w.update(pos=np.empty((self.n_vertices, 3), np.float32),
                          nrm=np.empty((self.n_vertices, 3), np.float32))
             rows_v, rows_n = w["pos"], w["nrm"]
-        jobs = [(g0, g1, lo, hi, a, rows_v, rows_n)
-                for g0, g1, lo, hi in self._chunks(_RUNS_PER_THREAD * max(1, threads))]
-        _run_jobs(self._pose_run, jobs, threads)
+        parts = _RUNS_ONE_THREAD if threads <= 1 else _FRAME_JOBS
+        jobs = [(lo, hi, prods, a, rows_v, rows_n) for lo, hi, prods in self._jobs(parts)]
+        _run_jobs(self._pose_job, jobs, threads)
         if not plan_order:
             _run_jobs(self._to_input_order, [(rows_v, out_v), (rows_n, out_n)], threads)
         return out_v, out_n
 
-    def _pose_run(self, g0: int, g1: int, lo: int, hi: int, a: int,
+    def _pose_job(self, lo: int, hi: int, prods: tuple, a: int,
                   rows_v: NDArray[np.float32], rows_n: NDArray[np.float32]) -> None:
-        """Columns ``[lo, hi)`` of a frame (groups ``g0..g1``, and the tail when ``hi`` is
-        the end): the groups' two transposed products into (3, n) rows, the normals from
-        column ``a`` on scaled to unit length, and both copied to (n, 3) plan-order rows,
-        a column at a time (numpy copies long strided runs fast)."""
+        """Columns ``[lo, hi)`` of a frame: their transposed products into (3, n) rows, the
+        normals from column ``a`` on scaled to unit length, and both written to (n, 3)
+        plan-order rows by one ufunc each (its loop runs along the columns, writing every
+        third float, as fast as a column-by-column copy in one call instead of three)."""
+        matmul = np.matmul
+        for mat, terms, dst in prods:
+            matmul(mat, terms, out=dst)
         w = self._scratch
-        mp, ml, blocks = w["mp"], w["ml"], w["blocks"]
-        pos_terms, normal_terms = self.pos_terms, self.normal_terms
-        for g in range(g0, g1):
-            pb, nb = blocks[g]
-            np.matmul(mp[g], pos_terms[g], out=pb)
-            np.matmul(ml[g], normal_terms[g], out=nb)
-        if hi == self.n_vertices and "tail_terms" in w:
-            pb, nb = blocks[-1]
-            np.matmul(mp[-1], w["tail_terms"][0], out=pb)
-            np.matmul(ml[-1], w["tail_terms"][1], out=nb)
         pos_t, nrm_t = w["pos_t"], w["nrm_t"]
-        for c in range(3):
-            rows_v[lo:hi, c] = pos_t[c, lo:hi]
+        np.positive(pos_t[:, lo:hi], out=rows_v[lo:hi].T)
         s0 = min(max(lo, a), hi)
+        if s0 > lo:
+            np.positive(nrm_t[:, lo:s0], out=rows_n[lo:s0].T)
         if s0 < hi:
             s = w["sq"][s0:hi]
             np.einsum("ij,ij->j", nrm_t[:, s0:hi], nrm_t[:, s0:hi], out=s)
             np.maximum(s, 1e-30, out=s)
             np.sqrt(s, out=s)
-            np.divide(1.0, s, out=s)
-        for c in range(3):
-            if s0 > lo:
-                rows_n[lo:s0, c] = nrm_t[c, lo:s0]
-            if s0 < hi:
-                np.multiply(nrm_t[c, s0:hi], s, out=rows_n[s0:hi, c])
+            np.divide(nrm_t[:, s0:hi], s, out=rows_n[s0:hi].T)
 
     def _to_input_order(self, rows: NDArray[np.float32], dst: NDArray[np.float32]) -> None:
         """Plan-order (n, 3) rows -> ``dst`` (n, 3), input order: whole blocks moved by one
