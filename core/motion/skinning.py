@@ -297,15 +297,18 @@ if hasattr(os, "register_at_fork"):
     os.register_at_fork(after_in_child=_forget_helpers)
 
 
-def _run_jobs(fn, jobs: list, threads: int) -> None:
+def _run_jobs(fn, jobs: list, threads: int, *, first=None) -> None:
     """``fn(*job)`` for each job, on ``threads`` threads (the caller's one of them).
 
     Helpers take jobs from the front of the list, the caller from the back, as they come (a
     helper that starts late costs nothing but the jobs it has not taken).  Every job runs
     once; the first error raised (the caller's before a helper's) is re-raised after all
-    the threads have stopped.
+    the threads have stopped.  ``first()``, when given, runs on the calling thread once the
+    helpers have been woken, before the caller's first job.
     """
     if threads <= 1 or len(jobs) <= 1 or not _HELPERS_BUSY.acquire(blocking=False):
+        if first is not None:
+            first()
         for job in jobs:
             fn(*job)
         return
@@ -319,6 +322,8 @@ def _run_jobs(fn, jobs: list, threads: int) -> None:
             helper.start(fn, shared)
         error: BaseException | None = None
         try:
+            if first is not None:
+                first()
             while True:
                 try:
                     job = shared.pop()
@@ -780,10 +785,20 @@ class SkinningPlan:
         np.take(full.reshape(-1), w["mat_index"], out=w["mats"], mode="clip")
         if threads is None:
             threads = _default_threads() if self.n_vertices >= _THREADED_MIN_VERTICES else 1
-        lin = m[:, :3, :3]
-        rigid = np.abs(lin @ lin.transpose(0, 2, 1) - np.eye(3)).max() < _RIGID_TOLERANCE \
-            if len(lin) else True
-        a = self.rigid_end if rigid else 0
+        # where the renormalising starts, known once the caller has checked the frame's
+        # rigidity (after the helpers have been woken: their wake-up overlaps the check)
+        start: list = [None, threading.Lock()]
+        start[1].acquire()
+
+        def renormalise_from() -> None:
+            try:
+                lin = m[:, :3, :3]
+                rigid = np.abs(lin @ lin.transpose(0, 2, 1) - np.eye(3)).max() \
+                    < _RIGID_TOLERANCE if len(lin) else True
+                start[0] = self.rigid_end if rigid else 0
+            finally:
+                start[1].release()          # on an error the jobs renormalise everything
+
         if plan_order:
             rows_v, rows_n = out_v, out_n
         else:
@@ -792,21 +807,26 @@ class SkinningPlan:
                          nrm=np.empty((self.n_vertices, 3), np.float32))
             rows_v, rows_n = w["pos"], w["nrm"]
         parts = _RUNS_ONE_THREAD if threads <= 1 else _FRAME_JOBS
-        jobs = [(lo, hi, prods, a, rows_v, rows_n) for lo, hi, prods in self._jobs(parts)]
-        _run_jobs(self._pose_job, jobs, threads)
+        jobs = [(lo, hi, prods, start, rows_v, rows_n) for lo, hi, prods in self._jobs(parts)]
+        _run_jobs(self._pose_job, jobs, threads, first=renormalise_from)
         if not plan_order:
             _run_jobs(self._to_input_order, [(rows_v, out_v), (rows_n, out_n)], threads)
         return out_v, out_n
 
-    def _pose_job(self, lo: int, hi: int, prods: tuple, a: int,
+    def _pose_job(self, lo: int, hi: int, prods: tuple, start: list,
                   rows_v: NDArray[np.float32], rows_n: NDArray[np.float32]) -> None:
         """Columns ``[lo, hi)`` of a frame: their transposed products into (3, n) rows, the
-        normals from column ``a`` on scaled to unit length, and both written to (n, 3)
-        plan-order rows by one ufunc each (its loop runs along the columns, writing every
-        third float, as fast as a column-by-column copy in one call instead of three)."""
+        normals from column ``start[0]`` on scaled to unit length (waiting on the lock
+        ``start[1]`` until the caller has set it), and both written to (n, 3) plan-order
+        rows by one ufunc each (its loop runs along the columns, writing every third float,
+        as fast as a column-by-column copy in one call instead of three)."""
         matmul = np.matmul
         for mat, terms, dst in prods:
             matmul(mat, terms, out=dst)
+        a = start[0]
+        if a is None:
+            with start[1]:
+                a = start[0] or 0
         w = self._scratch
         pos_t, nrm_t = w["pos_t"], w["nrm_t"]
         np.positive(pos_t[:, lo:hi], out=rows_v[lo:hi].T)

@@ -484,3 +484,56 @@ def test_a_skin_left_all_to_the_tail_is_posed_by_its_union_of_bones() -> None:
     got_v, got_n = plan.apply(mats)
     np.testing.assert_allclose(got_v, want_v, atol=2e-5)
     np.testing.assert_allclose(got_n, want_n, atol=2e-5)
+
+
+def test_two_overlapping_bone_sets_are_posed_as_one_group_of_their_union() -> None:
+    # 300 vertices on bones (1, 2) and 300 on (1, 3): neither set contains the other; one
+    # product of the union (1, 2, 3) adds 600 vertex-bones, less than two calls cost
+    rng = np.random.default_rng(8)
+    n = 600
+    v = rng.normal(size=(n, 3))
+    nrm = rng.normal(size=(n, 3))
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    bones = np.where(np.arange(n)[:, None] < 300, [1, 2], [1, 3])
+    weights = np.column_stack([rng.uniform(0.2, 0.8, n), np.zeros(n)])
+    weights[:, 1] = 1.0 - weights[:, 0]
+    plan = SkinningPlan.from_skin(bones, weights, v, nrm)
+    assert plan.n_groups == 1 and plan.group_bones[0].tolist() == [1, 2, 3]
+    rot = quat.normalize(rng.normal(size=(19, 4)))
+    mats = global_transforms(rng.normal(size=(19, 3)), JOINT_PARENT_INDEX, rot, np.zeros(3))
+    want_v, want_n = _previous_lbs(v, nrm, bones, weights, mats)
+    got_v, got_n = plan.apply(mats)
+    np.testing.assert_allclose(got_v, want_v, atol=2e-5)
+    np.testing.assert_allclose(got_n, want_n, atol=2e-5)
+
+
+def test_a_scaling_frame_on_two_threads_renormalises_as_on_one() -> None:
+    rig = mannequin_rig()
+    v, nrm, bones, weights = tiled_skin(rig, 30000)
+    plan = SkinningPlan.from_skin(bones, weights, v, nrm)
+    rot = quat.normalize(np.concatenate([0.4 * np.random.default_rng(4).normal(size=(19, 3)),
+                                         np.ones((19, 1))], axis=1))
+    mats = global_transforms(rig.joints, JOINT_PARENT_INDEX, rot, rig.joints[0])
+    mats[:, :3, :3] *= 1.5                         # not rigid: every normal is renormalised
+    one = [a.copy() for a in plan.apply(mats, threads=1)]
+    two = plan.apply(mats, threads=2)
+    np.testing.assert_array_equal(two[0], one[0])
+    np.testing.assert_array_equal(two[1], one[1])
+    np.testing.assert_allclose(np.linalg.norm(two[1], axis=1), 1.0, atol=1e-5)
+    want_v, want_n = _previous_lbs(v, nrm, bones, weights, mats)
+    np.testing.assert_allclose(two[0], want_v, atol=5e-5)
+    np.testing.assert_allclose(two[1], want_n, atol=2e-5)
+
+
+def test_helpers_still_pose_frames_after_a_failed_job() -> None:
+    from scanrig.motion.skinning import _run_jobs
+
+    def fail(i: int) -> None:
+        if i % 2:
+            raise SkinningError(f"job {i}")
+    for _ in range(3):
+        with pytest.raises(SkinningError, match="job"):
+            _run_jobs(fail, [(i,) for i in range(8)], 2)
+    done: list[int] = []
+    _run_jobs(done.append, [(i,) for i in range(100)], 2)
+    assert sorted(done) == list(range(100))
