@@ -183,9 +183,6 @@ BLOCK_TAIL_LIMIT = 0.1
 #: stream at on the loaded project machine; two calls saved (positions and normals) pay for
 #: ~2000 vertex-bones (numpy 2.4 / OpenBLAS; 1000 to 4000 time alike there)
 MERGE_VERTEX_BONES = 2000
-#: also merge pairs of several-bone sets into their union (:func:`_merge_unions`)
-_MERGE_UNIONS = True
-_MERGE_CANDIDATES = 256
 #: OpenBLAS runs a matrix product on one thread when m * n * k <= 65536 *
 #: GEMM_MULTITHREAD_THRESHOLD (4 by default; OpenBLAS interface/gemm.c).  Groups are cut into
 #: chunks of that size: on a busy machine a threaded (3, 4k) @ (4k, n) product waits for its
@@ -212,7 +209,7 @@ _RIGID_TOLERANCE = 1e-5
 _RUNS_ONE_THREAD = 2
 #: a frame on several threads is cut into this many runs of groups, which the caller and
 #: the helpers take as they come
-_FRAME_JOBS = 8
+_FRAME_JOBS = 4
 
 
 def _default_threads() -> int:
@@ -393,60 +390,9 @@ def _block_sets(used: NDArray[np.bool_], block: int) -> tuple[NDArray[np.bool_],
                                          (k[t] - k[s]) * size[s] < MERGE_VERTEX_BONES):
             into[s], alive[s] = t, False
             size[t] += size[s]
-    if _MERGE_UNIONS:
-        sets, k, size, alive, into = _merge_unions(sets, k, size, alive, into)
     while np.any(into[into] != into):                          # follow chains of moves
         into = into[into]
     return sets, into[of_block], alive & (size >= TAIL_GROUP_SIZE)
-
-
-def _merge_unions(sets: NDArray[np.bool_], k: NDArray[np.int64], size: NDArray[np.int64],
-                  alive: NDArray[np.bool_], into: NDArray[np.int64]) -> tuple:
-    """Merge pairs of several-bone sets, neither containing the other, into their union.
-
-    Only the _MERGE_CANDIDATES smallest sets that could pay are looked at, each round (a
-    real rig has a few dozen bone sets; a skin of thousands of small random sets would make
-    the pairs' table too big to remake at every merge).
-
-    The pair whose union adds the fewest vertex-bones (each set's vertices times the bones
-    the union adds to it) goes first, while that stays below MERGE_VERTEX_BONES, the cost of
-    the two product calls a merge saves; the union is a new set (or the alive set equal to
-    it).  Single-bone sets take no part (their normals need no renormalising).  Returns
-    (sets, k, size, alive, into) with the new sets appended.
-    """
-    sets, k, size = sets.copy(), k.copy(), size.copy()
-    alive, into = alive.copy(), into.copy()
-    while True:
-        # a merge adds at least each set's own vertices, so only sets below the limit can
-        # pay; sets too small for a product of their own stay for the tail
-        live = np.flatnonzero(alive & (k > 1) & (size >= TAIL_GROUP_SIZE) &
-                              (size < MERGE_VERTEX_BONES))
-        live = live[np.argsort(size[live], kind="stable")[:_MERGE_CANDIDATES]]
-        if len(live) < 2:
-            break
-        a = sets[live].astype(np.int64)
-        kl, nl = k[live], size[live]
-        ku = kl[:, None] + kl[None, :] - a @ a.T
-        extra = (ku - kl[:, None]) * nl[:, None] + (ku - kl[None, :]) * nl[None, :]
-        np.fill_diagonal(extra, np.iinfo(np.int64).max)
-        i, j = np.unravel_index(np.argmin(extra), extra.shape)
-        if extra[i, j] >= MERGE_VERTEX_BONES:
-            break
-        s, t = live[i], live[j]
-        u = sets[s] | sets[t]
-        same = np.flatnonzero(alive & np.all(sets == u, axis=1))
-        if len(same):
-            dst = same[0]
-        else:
-            dst = len(sets)
-            sets = np.vstack([sets, u[None]])
-            k, size = np.r_[k, u.sum()], np.r_[size, 0]
-            alive, into = np.r_[alive, True], np.r_[into, dst]
-        for x in (s, t):
-            if x != dst:
-                into[x], alive[x] = dst, False
-                size[dst] += size[x]
-    return sets, k, size, alive, into
 
 
 @dataclass(frozen=True, eq=False)
@@ -660,11 +606,12 @@ class SkinningPlan:
     def _work(self) -> dict:
         """The plan's scratch, allocated on first use and reused (one plan poses one frame at
         a time): positions and normals as (3, n) plan-order rows (``pos_t``, ``nrm_t``), the
-        squared normal lengths (``sq``), every group's (3, 4k) and (3, 3k) matrices side by side in one
-        buffer (``mats``, filled by one ``take`` of ``mat_index`` from a frame's (J, 3, 4)
-        matrices; the views ``mp``, ``ml``), the tail as one more group of the union of its
-        bones (``tail_terms``: a vertex's unused bones get weight 0) and the (n, 3) plan-order
-        rows (``pos``, ``nrm``) an input-order frame passes through (made on first use)."""
+        squared normal lengths (``sq``), every group's (3, 4k) and (3, 3k) matrices side by
+        side in one buffer (``mats``, filled by one ``take`` of ``mat_index`` from a frame's
+        (J, 3, 4) matrices; the views ``mp``, ``ml``), the tail as one more group of the
+        union of its bones (``tail_terms``: a vertex's unused bones get weight 0) and the
+        (n, 3) plan-order rows (``pos``, ``nrm``) an input-order frame passes through (made
+        on first use)."""
         w = self._scratch
         if "nrm_t" not in w:
             n = self.n_vertices

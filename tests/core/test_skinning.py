@@ -486,27 +486,6 @@ def test_a_skin_left_all_to_the_tail_is_posed_by_its_union_of_bones() -> None:
     np.testing.assert_allclose(got_n, want_n, atol=2e-5)
 
 
-def test_two_overlapping_bone_sets_are_posed_as_one_group_of_their_union() -> None:
-    # 300 vertices on bones (1, 2) and 300 on (1, 3): neither set contains the other; one
-    # product of the union (1, 2, 3) adds 600 vertex-bones, less than two calls cost
-    rng = np.random.default_rng(8)
-    n = 600
-    v = rng.normal(size=(n, 3))
-    nrm = rng.normal(size=(n, 3))
-    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
-    bones = np.where(np.arange(n)[:, None] < 300, [1, 2], [1, 3])
-    weights = np.column_stack([rng.uniform(0.2, 0.8, n), np.zeros(n)])
-    weights[:, 1] = 1.0 - weights[:, 0]
-    plan = SkinningPlan.from_skin(bones, weights, v, nrm)
-    assert plan.n_groups == 1 and plan.group_bones[0].tolist() == [1, 2, 3]
-    rot = quat.normalize(rng.normal(size=(19, 4)))
-    mats = global_transforms(rng.normal(size=(19, 3)), JOINT_PARENT_INDEX, rot, np.zeros(3))
-    want_v, want_n = _previous_lbs(v, nrm, bones, weights, mats)
-    got_v, got_n = plan.apply(mats)
-    np.testing.assert_allclose(got_v, want_v, atol=2e-5)
-    np.testing.assert_allclose(got_n, want_n, atol=2e-5)
-
-
 def test_a_scaling_frame_on_two_threads_renormalises_as_on_one() -> None:
     rig = mannequin_rig()
     v, nrm, bones, weights = tiled_skin(rig, 30000)
