@@ -264,6 +264,7 @@ class _Helper:
                 self._error = exc
                 jobs.clear()            # the frame has failed: leave the rest undone
             finally:
+                fn = jobs = job = None  # keep no plan alive between frames
                 self._done.release()
 
     def start(self, fn, jobs: deque) -> None:
