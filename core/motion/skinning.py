@@ -43,6 +43,7 @@ from scipy.spatial import ConvexHull, QhullError
 from scanrig import quaternion as quat
 from scanrig.arrays import readonly
 from scanrig.errors import ScanRigError
+from scanrig.machine import has_free_core, usable_cores
 from scanrig.skeleton_def import JOINT_NAMES, JOINT_PARENT_INDEX
 
 __all__ = ["BLOCK", "BLOCK_TAIL_LIMIT", "MERGE_VERTEX_BONES", "SKINNING_THREADS",
@@ -190,8 +191,7 @@ MERGE_VERTEX_BONES = 2000
 _BLAS_SINGLE_THREAD_MNK = 65536 * 4
 #: threads a frame of LBS may run on by default: the caller and helpers, up to the cores
 #: this process may use (2 on the project machine)
-SKINNING_THREADS = min(2, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
-                       else os.cpu_count() or 1)
+SKINNING_THREADS = min(2, usable_cores())
 #: a helper thread only pays when a core is free: by default a frame uses helpers while the
 #: 1-minute load average stays below the cores less this (the posing process itself counts
 #: about 1).  On the project machine at load 3-5, two threads cost 7-10 % more CPU than one
@@ -218,11 +218,7 @@ def _default_threads() -> int:
     now = time.monotonic()
     if now - _LOAD_CHECK[0] > 1.0:
         cores = SKINNING_THREADS
-        try:
-            free = os.getloadavg()[0] < len(os.sched_getaffinity(0)) - _IDLE_MARGIN \
-                if hasattr(os, "sched_getaffinity") else True
-        except OSError:
-            free = True
+        free = has_free_core(_IDLE_MARGIN)
         _LOAD_CHECK[:] = [now, float(cores if free else 1)]
     return int(_LOAD_CHECK[1])
 
