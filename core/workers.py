@@ -79,11 +79,15 @@ class SimplifyProcess:
 
     def __init__(self, python: str | None = None) -> None:
         self._used = False
+        self._proc: subprocess.Popen | None = None
+        interpreter = python or sys.executable        # empty in some embedded Pythons
+        if not interpreter:
+            return
         try:
-            self._proc: subprocess.Popen | None = subprocess.Popen(
-                [python or sys.executable, "-c", _CHILD], stdin=subprocess.PIPE,
+            self._proc = subprocess.Popen(
+                [interpreter, "-c", _CHILD], stdin=subprocess.PIPE,
                 stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
-        except OSError:
+        except (OSError, ValueError):
             self._proc = None
 
     def __enter__(self) -> "SimplifyProcess":

@@ -100,3 +100,14 @@ def test_the_machine_reports_its_cores():
     assert usable_cores() >= 1
     assert isinstance(has_free_core(), bool)
     assert has_free_core(margin=-1e9) == (usable_cores() >= 2)
+
+
+def test_no_interpreter_to_start_simplifies_here(sphere, monkeypatch):
+    v, f = sphere
+    want = simplify_now(v, f, 1200)()
+    monkeypatch.setattr(sys, "executable", "")          # as in some embedded Pythons
+    with SimplifyProcess() as worker:
+        assert worker._proc is None
+        got = worker(v, f, 1200)()
+    for a, b in zip(got, want):
+        np.testing.assert_array_equal(a, b)
