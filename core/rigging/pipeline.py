@@ -782,8 +782,7 @@ def compute_skin(model: ScanModel, simp_regions: NDArray[np.int16],
     if contact != seams.contact:    # every region that evaluates the midline reads it
         affected = frozenset(affected) | EVALUATED["left_leg"] | EVALUATED["right_leg"]
     for i, s in enumerate(("left", "right")):    # ... and an arm's reach its attachment
-        if seams.arms is None or (arms.reach[i], arms.fade[i]) != (seams.arms.reach[i],
-                                                                   seams.arms.fade[i]):
+        if seams.arms is None or not arms.same_side(seams.arms, i):
             affected = frozenset(affected) | EVALUATED[f"{s}_upperarm"]
     ids = [JOINT_INDEX[a] for a in affected]
     sel = np.flatnonzero(np.isin(region, ids) | np.isin(previous.region, ids))

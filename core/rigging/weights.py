@@ -44,12 +44,13 @@ for which regions an edit must recompute).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Iterable, Mapping
 
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components, dijkstra
+from scipy.spatial import cKDTree
 
 from scanrig.arrays import csr_rows
 from scanrig.rig import Plane
@@ -110,7 +111,8 @@ ARM_ALONG = (-0.2, 0.4)
 #: of its length on the reference scans (heavy bodies the most, whose trunk touches the arm
 #: there and must follow it), the side of the waist of a body whose arms hang free 0.6-0.7;
 #: and only as far down the upper arm as the mesh joins the arm to the trunk
-#: (:func:`arm_contact`), or the trunk's side beside a hanging arm follows it to the elbow
+#: (:func:`arm_contact`), or the trunk's side beside a hanging arm follows it to the elbow;
+#: past ARM_ALONG[1] a trunk vertex holds it only near the edges that join them
 ARM_RADIUS = (0.3, 0.75)
 #: the same for the clavicle (through the 3/5 plane), in clavicle lengths: the top of the
 #: shoulder lies within 0.5 of the bone, the side of the chest below the armpit beyond 1
@@ -351,10 +353,10 @@ def leg_contact(vertices: np.ndarray, region: np.ndarray, first: np.ndarray,
     return LegContact(floor, half)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ArmContact:
-    """How far down each arm the mesh joins it to the trunk, as the arm's attachment off its
-    own regions needs it (:func:`arm_contact`).
+    """How far down each arm the mesh joins it to the trunk, and where, as the arm's
+    attachment off its own regions needs it (:func:`arm_contact`).
 
     reach : (left, right) the largest u along the upper arm (0 at the shoulder joint, 1 at
             the elbow) of an edge joining that arm's upper arm, forearm or hand region to the
@@ -363,9 +365,41 @@ class ArmContact:
             (``inf``: nowhere)
     fade : (left, right) the length in u over which it fades: four times the median length
            of the joining edges, over the upper arm's length
+    ends : (left, right) (k, 3) float64 the trunk ends of those joining edges (empty: none).
+           Past ARM_ALONG[1] down the upper arm a trunk vertex keeps the arm's attachment
+           only within ``band`` of them
+    band : (left, right) four times the joining edges' median length (m; 0: none)
     """
     reach: tuple[float, float]
     fade: tuple[float, float]
+    ends: tuple[np.ndarray, np.ndarray] = (np.zeros((0, 3)), np.zeros((0, 3)))
+    band: tuple[float, float] = (0.0, 0.0)
+    _trees: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, ArmContact):
+            return NotImplemented
+        return (self.reach == other.reach and self.fade == other.fade
+                and self.band == other.band
+                and all(np.array_equal(x, y) for x, y in zip(self.ends, other.ends)))
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def same_side(self, other: ArmContact, side: int) -> bool:
+        """Whether ``other`` is this contact on arm ``side`` (0 left, 1 right)."""
+        return (self.reach[side] == other.reach[side] and self.fade[side] == other.fade[side]
+                and self.band[side] == other.band[side]
+                and np.array_equal(self.ends[side], other.ends[side]))
+
+    def distance(self, side: int, points: np.ndarray) -> np.ndarray:
+        """(n,) Euclidean distance of each point to the nearest trunk end of ``side``'s
+        joining edges (``inf`` without any); each value depends on its own point only."""
+        ends = self.ends[side]
+        if len(ends) == 0:
+            return np.full(len(points), np.inf)
+        if side not in self._trees:
+            self._trees[side] = cKDTree(ends)
+        return self._trees[side].query(np.asarray(points, dtype=np.float64), k=1)[0]
 
 
 def arm_contact(vertices: np.ndarray, region: np.ndarray, first: np.ndarray,
@@ -389,11 +423,21 @@ def arm_contact(vertices: np.ndarray, region: np.ndarray, first: np.ndarray,
     upper-arm lengths of the upper arm's bone count: a hand resting on the hip is joined to
     the trunk where the attachment is 0 already.
 
+    An arm that lies against the body may be joined past the elbow, and then the reach never
+    cuts in.  So the contact also keeps **where** it is: the joining edges' trunk ends, and
+    a band of the same four median edge lengths.  Past ARM_ALONG[1] down the upper arm (over
+    the same fade) a trunk vertex (hips, lower or upper trunk) keeps the attachment only
+    within that band of a trunk end, falling linearly to 0 at the band: the trunk's side at
+    the contact keeps the arm, so its edges do not jump, and the side farther from it
+    follows the trunk.  Above ARM_ALONG[1] (the root, where the 3/5 and shoulder planes
+    hand the trunk to the arm) nothing changes.
+
     vertices : (n, 3) float64 internal frame (+Y up)
     region   : (n,) int index into JOINT_NAMES (-1: dropped)
     first, second : (e,) int  the two ends of each mesh edge
     joints, tails : (19, 3) float64
-    Returns the ArmContact (reach ``inf``, fade 0 for an arm no such edge joins).
+    Returns the ArmContact (reach ``inf``, fade 0, no ends, band 0 for an arm no such edge
+    joins).
     """
     region = np.asarray(region)
     V = np.asarray(vertices, dtype=np.float64)
@@ -401,7 +445,7 @@ def arm_contact(vertices: np.ndarray, region: np.ndarray, first: np.ndarray,
     ra, rb = region[a], region[b]
     trunk = np.zeros(len(JOINT_NAMES) + 1, dtype=bool)     # index -1: dropped
     trunk[[JOINT_INDEX[r] for r in ARM_TRUNK]] = True
-    reaches, fades = [], []
+    reaches, fades, ends_, bands = [], [], [], []
     for s in _SIDES:
         arm = np.zeros(len(JOINT_NAMES) + 1, dtype=bool)
         arm[[JOINT_INDEX[r] for r in _side_regions(s, ("upperarm", "lowerarm", "hand"))]] = True
@@ -412,10 +456,12 @@ def arm_contact(vertices: np.ndarray, region: np.ndarray, first: np.ndarray,
         L = float(np.linalg.norm(axis))
         near = _near_segment(V[t_end], joints[k], tails[k], ARM_RADIUS[0] * L,
                              ARM_RADIUS[1] * L) > 0
-        joins = joins[near]
+        joins, t_end = joins[near], t_end[near]
         if joins.size == 0:
             reaches.append(float("inf"))
             fades.append(0.0)
+            ends_.append(np.zeros((0, 3)))
+            bands.append(0.0)
             continue
         ends = np.concatenate([a[joins], b[joins]])
         u = _dot(V[ends] - joints[k], axis) / max(L * L, 1e-12)
@@ -423,7 +469,10 @@ def arm_contact(vertices: np.ndarray, region: np.ndarray, first: np.ndarray,
         edge = 4.0 * float(np.median(np.linalg.norm(V[a[joins]] - V[b[joins]], axis=1)))
         reaches.append(reach)
         fades.append(max(edge / max(L, 1e-6), 1.0 - reach))
-    return ArmContact((reaches[0], reaches[1]), (fades[0], fades[1]))
+        ends_.append(np.array(V[np.unique(t_end)]))
+        bands.append(edge)
+    return ArmContact((reaches[0], reaches[1]), (fades[0], fades[1]),
+                      (ends_[0], ends_[1]), (bands[0], bands[1]))
 
 
 class _Switches:
@@ -433,14 +482,16 @@ class _Switches:
     (:func:`leg_contact`): the midline ramp's half-width, and the floor below which it fades
     out in a leg's region (None: MIDLINE_BAND of the hip gap, no floor); ``arms``
     (:func:`arm_contact`): how far down the upper arm an arm's attachment off its own
-    regions holds (None: all the way)."""
+    regions holds (None: all the way), and, with ``trunk`` (the points are in the hips,
+    lower or upper trunk), past ARM_ALONG[1] only near the contact's trunk ends."""
 
     def __init__(self, points: np.ndarray, planes: Mapping[str, Plane], joints: np.ndarray,
                  tails: np.ndarray, band: float, hinge: float, *, leg: str | None = None,
-                 contact: LegContact | None = None, arms: ArmContact | None = None) -> None:
+                 contact: LegContact | None = None, arms: ArmContact | None = None,
+                 trunk: bool = False) -> None:
         self.P, self.planes, self.joints, self.tails = points, planes, joints, tails
         self.band, self.hinge = band, hinge
-        self.leg, self.contact, self.arms = leg, contact, arms
+        self.leg, self.contact, self.arms, self.trunk = leg, contact, arms, trunk
         length = np.linalg.norm(tails - joints, axis=1)
         self.L = {n: float(length[i]) for i, n in enumerate(JOINT_NAMES)}
         self._cache: dict[str, np.ndarray] = {}
@@ -528,7 +579,16 @@ class _Switches:
             # contact's reach the trunk is apart from the arm, and the attachment fades out
             # (:func:`arm_contact`)
             reach, fade = self.arms.reach[i], self.arms.fade[i]
-            return gated * np.clip(1.0 - (self[f"{ua}_u"] - reach) / max(fade, 1e-6), 0.0, 1.0)
+            u = self[f"{ua}_u"]
+            keep = np.clip(1.0 - (u - reach) / max(fade, 1e-6), 0.0, 1.0)
+            band_ = self.arms.band[i]
+            if self.trunk and band_ > 0:
+                # ... and past ARM_ALONG[1] a trunk vertex keeps it only near where the mesh
+                # joins it to the arm: within ``band`` of a joining edge's trunk end
+                root = np.clip(1.0 - (u - ARM_ALONG[1]) / max(fade, 1e-6), 0.0, 1.0)
+                near = np.clip(1.0 - self.arms.distance(i, P) / band_, 0.0, 1.0)
+                keep = np.minimum(keep, np.maximum(root, near))
+            return gated * keep
         raise KeyError(key)
 
 
@@ -545,7 +605,8 @@ def dense_weights(vertices: np.ndarray, region: np.ndarray, joints: np.ndarray,
     the thighs' and calves' midline blend fades out (None: MIDLINE_BAND of the hip joints'
     distance, blended at every height); ``arms``: the arms' contact with the trunk
     (:func:`arm_contact`), beyond whose reach down the upper arm the arm's attachment off
-    the arm's own regions fades out (None: it holds all the way).  Returns W (n, 19) float64, rows summing to 1 (all
+    the arm's own regions fades out, and past ARM_ALONG[1] holds on the trunk's regions only
+    near the contact (None: it holds all the way).  Returns W (n, 19) float64, rows summing to 1 (all
     zero for region -1); each row depends on its own vertex, region, the skeleton and the
     contacts only.
     """
@@ -569,7 +630,7 @@ def dense_weights(vertices: np.ndarray, region: np.ndarray, joints: np.ndarray,
         name = JOINT_NAMES[r]
         leg = next((s for s in _SIDES if name in LEG_REGIONS[s]), None)
         values = _Switches(V[sel], planes, J, T, band, hinge_band, leg=leg,
-                           contact=contact, arms=arms)
+                           contact=contact, arms=arms, trunk=name in ARM_TRUNK)
         for k, evaluated in EVALUATED.items():
             if name in evaluated:
                 # the upper arm's own region takes its switch without the near-the-bone gate

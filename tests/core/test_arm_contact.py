@@ -153,3 +153,43 @@ def test_an_edit_that_moves_the_contact_gives_the_full_solves_skin(sample_copy):
         assert np.array_equal(full.skin.weights, skin.weights), name
         changed |= reach(s.rig) != reach0
     assert changed
+
+
+def test_past_the_root_a_trunk_vertex_keeps_the_arm_only_near_the_contact():
+    """An arm joined to the trunk down past the elbow (female_arms_touching): the reach
+    never cuts in, so the trunk's side within ARM_RADIUS of the bone followed the arm all
+    the way down.  Now past ARM_ALONG[1] a trunk vertex keeps the arm's attachment only
+    within the band (four joining-edge lengths) of a joining edge's trunk end."""
+    from scanrig.rigging.weights import ARM_ALONG
+    v, region, a, b = _arm_against_trunk(0.0)                # joined all the way down
+    c = arm_contact(v, region, a, b, JOINTS, TAILS)
+    n = len(v) // 2
+    assert c.reach[0] > 0.95
+    # the contact's trunk ends are the trunk column, the band four 0.02 m edges
+    np.testing.assert_array_equal(c.ends[0], v[n:])
+    assert c.band[0] == pytest.approx(0.08)
+    assert len(c.ends[1]) == 0 and c.band[1] == 0.0
+    # a column of trunk vertices in front of the bone, 0.09 m from it (near the bone, so
+    # the gate by the bone keeps most of the arm there), more than the band from the contact
+    axis = (T_UA - J_UA) / L_UA
+    t = np.arange(0.0, L_UA + 1e-9, 0.02)
+    front = J_UA + t[:, None] * axis + np.array([0.0, 0.0, 0.09])
+    f_region = np.where(front[:, 1] < JOINTS[I["uppertrunk"], 1], I["lowertrunk"],
+                        I["uppertrunk"])
+    assert np.all(c.distance(0, front) > c.band[0])
+    old = ArmContact(c.reach, c.fade)                        # no ends: the reach alone
+    before, after = _arm_weight(front, f_region, old), _arm_weight(front, f_region, c)
+    u = _u(front)
+    root = ARM_ALONG[1] + c.fade[0]
+    assert before[u > root].min() > 0.5                      # the curtain
+    assert np.all(after[u >= root] == 0.0)
+    np.testing.assert_array_equal(after[u <= ARM_ALONG[1]], before[u <= ARM_ALONG[1]])
+    # the trunk's side at the contact keeps the arm as before: its edges do not jump
+    np.testing.assert_array_equal(_arm_weight(v[n:], region[n:], c),
+                                  _arm_weight(v[n:], region[n:], old))
+    # the arm's own region is not gated
+    np.testing.assert_array_equal(_arm_weight(v[:n], region[:n], c),
+                                  _arm_weight(v[:n], region[:n], old))
+    # the contact compares by value
+    assert c == arm_contact(v, region, a, b, JOINTS, TAILS) and c != old
+    assert c.same_side(old, 1) and not c.same_side(old, 0)
