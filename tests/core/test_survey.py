@@ -378,10 +378,10 @@ def test_a_killed_client_rerun_finishes_the_set_rigging_none_twice(scheduler, tm
 @needs_shared
 def test_ctrl_c_leaves_a_valid_summary_and_exit_130(scheduler, tmp_path):
     # more scans than the workers can finish between the first row and the signal, even on
-    # a loaded machine (with four, all could be done before SIGINT landed: exit 0)
-    scans = [SHARED_SCANS / f"{n}.ply" for n in (
-        "male_coarse_25k_floor", "adult_male", "adult_female", "child", "adult_male_dense",
-        "heavy_female_thighs_touch", "tall_muscular_tpose", "older_heavy_female")]
+    # a loaded machine (with four, all could be done before SIGINT landed: exit 0; with
+    # eight, once at a load average of 2.5): every shared scan, some 30 s of work
+    scans = sorted(SHARED_SCANS.glob("*.ply"))
+    assert len(scans) >= 20
     out = tmp_path / "survey"
     proc = subprocess.Popen(rig_cmd(*scans, "-o", out, "--scheduler", scheduler),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
