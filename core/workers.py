@@ -5,13 +5,15 @@ depends on the normalised mesh alone, and so does landmark detection (0.3 s).  T
 simplifier holds the GIL, so a thread cannot overlap them; a child Python process can.
 :class:`SimplifyProcess` starts one that imports numpy and fast_simplification only (not
 scanrig: that would cost it the whole package's imports) while the parent reads and
-normalises the scan, then takes one mesh down a pipe and sends its simplification back.
+normalises the scan, then takes one mesh down a pipe (pickled) and sends its
+simplification back.
 The child runs the very call :func:`scanrig.rigging.pipeline.simplify_now` makes, so the
 model is the same as in one process.  Anything that goes wrong with the child (it cannot
 start, dies, or answers nonsense) falls back to simplifying in this process.
 """
 from __future__ import annotations
 
+import pickle
 import subprocess
 import sys
 import threading
@@ -24,44 +26,17 @@ from scanrig.rigging.pipeline import simplify_now
 
 __all__ = ["SimplifyProcess"]
 
-#: how an array crosses the pipe: a line "dtype dim0 dim1 ..." then its raw bytes (numpy's
-#: .npy writer and reader need a seekable file for real files, and pipes are not)
-_ARRAY_IO = """\
-def put(stream, a):
-    a = np.require(a, requirements="C")          # keeps a 0-d array 0-d
-    stream.write((" ".join([a.dtype.str] + [str(n) for n in a.shape]) + "\\n").encode())
-    stream.write(memoryview(a).cast("B"))
-
-def get(stream):
-    head = stream.readline().split()
-    if not head:
-        raise EOFError("the pipe closed before an array")
-    a = np.empty(tuple(int(n) for n in head[1:]), np.dtype(head[0].decode()))
-    view, got = memoryview(a).cast("B"), 0
-    while got < a.nbytes:
-        n = stream.readinto(view[got:])
-        if not n:
-            raise EOFError("the pipe closed inside an array")
-        got += n
-    return a
-"""
-#: the child's program: three arrays in (points, faces, target), two out, or nothing and a
-#: non-zero exit on any error
+#: the child's program: (points, faces, target) pickled in, fast_simplification's
+#: (vertices, faces) pickled out, or nothing and a non-zero exit on any error
 _CHILD = """\
+import pickle
 import sys
-import numpy as np
 import fast_simplification
-""" + _ARRAY_IO + """
-i, o = sys.stdin.buffer, sys.stdout.buffer
-points, faces, target = get(i), get(i), int(get(i))
-sv, sf = fast_simplification.simplify(points, faces, target_count=target)
-put(o, sv)
-put(o, sf)
-o.flush()
+points, faces, target = pickle.load(sys.stdin.buffer)
+out = fast_simplification.simplify(points, faces, target_count=target)
+pickle.dump(tuple(out), sys.stdout.buffer, protocol=pickle.HIGHEST_PROTOCOL)
+sys.stdout.buffer.flush()
 """
-_io: dict = {"np": np}
-exec(compile(_ARRAY_IO, "<scanrig.workers array io>", "exec"), _io)
-_put, _get = _io["put"], _io["get"]
 
 
 class SimplifyProcess:
@@ -136,8 +111,8 @@ class SimplifyProcess:
 
         def send() -> None:                 # the pipe holds 64 KB: the mesh goes on a thread
             try:
-                for a in (points, faces, np.asarray(target, np.int64)):
-                    _put(proc.stdin, a)
+                pickle.dump((points, faces, int(target)), proc.stdin,
+                            protocol=pickle.HIGHEST_PROTOCOL)
                 proc.stdin.close()
             except (OSError, ValueError) as exc:
                 failed.append(exc)
@@ -147,9 +122,10 @@ class SimplifyProcess:
 
         def result() -> tuple[NDArray, NDArray]:
             try:
-                sv, sf = _get(proc.stdout), _get(proc.stdout)
+                sv, sf = pickle.load(proc.stdout)
                 sender.join()
-                ok = (not failed and proc.wait() == 0 and sv.ndim == 2 and sv.shape[1] == 3
+                ok = (not failed and proc.wait() == 0 and isinstance(sv, np.ndarray)
+                      and isinstance(sf, np.ndarray) and sv.ndim == 2 and sv.shape[1] == 3
                       and sf.ndim == 2 and sf.shape[1] == 3)
             except Exception:              # noqa: BLE001 - any failure: simplify here
                 ok = False

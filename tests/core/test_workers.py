@@ -29,9 +29,14 @@ def _alive(pid: int) -> bool:
     return True
 
 
-def test_the_child_simplifies_exactly_as_this_process_does(sphere):
+def test_the_child_simplifies_exactly_as_this_process_does(sphere, monkeypatch):
+    import scanrig.workers
     v, f = sphere
     want_v, want_f = simplify_now(v, f, 2000)()
+
+    def no_fallback(*args):
+        raise AssertionError("the child did not answer: simplified in this process")
+    monkeypatch.setattr(scanrig.workers, "simplify_now", no_fallback)
     with SimplifyProcess() as worker:
         pid = worker._proc.pid
         got_v, got_f = worker(v, f, 2000)()
@@ -53,7 +58,7 @@ def test_a_child_that_cannot_start_falls_back(sphere, tmp_path):
 @pytest.mark.parametrize("program", [
     "#!/bin/sh\nexit 1\n",                                      # dies at once
     "#!/bin/sh\nread x\necho 'garbage here'\nexit 0\n",        # answers nonsense
-    "#!/bin/sh\ncat > /dev/null\nprintf '<f8 2 3\\n'\nexit 0\n",  # cut off mid-array
+    "#!/bin/sh\ncat > /dev/null\nprintf '\\200\\005\\225'\nexit 0\n",  # cut off mid-pickle
 ])
 def test_a_child_that_fails_falls_back_to_this_process(sphere, tmp_path, program):
     v, f = sphere
