@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from scanrig.errors import ScanFileNotFound
+from scanrig.machine import load_average
 from scanrig.skeleton_def import JOINT_NAMES
 
 if TYPE_CHECKING:                       # the pipeline is imported when a bench runs
@@ -316,12 +317,12 @@ def edit_latency(scan: Path, n: int = 12, seed: int = 0) -> dict:
                      "cpu_p95_ms": float(np.percentile(cpus, 95))}
     worst = max(per, key=lambda k: per[k]["p95_ms"])
     worst_cpu = max(per, key=lambda k: per[k]["cpu_p95_ms"])
+    load = load_average()
     return {"scan": scan.name, "n": n, "per_landmark": per,
             "p50_ms": float(np.percentile(every, 50)), "p95_ms": per[worst]["p95_ms"],
             "worst": worst, "cpu_p50_ms": float(np.percentile(cpu, 50)),
             "cpu_p95_ms": per[worst_cpu]["cpu_p95_ms"], "worst_cpu": worst_cpu,
-            "load_average": float(os.getloadavg()[0]) if hasattr(os, "getloadavg")
-            else float("nan"),
+            "load_average": float("nan") if load is None else load,
             "rig_after_edit_p50_ms": float(np.percentile(after, 50)),
             "rig_after_edit_p95_ms": float(np.percentile(after, 95))}
 

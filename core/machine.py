@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import os
 
-__all__ = ["usable_cores", "has_free_core"]
+__all__ = ["usable_cores", "load_average", "has_free_core"]
 
 
 def usable_cores() -> int:
@@ -17,6 +17,19 @@ def usable_cores() -> int:
     if hasattr(os, "sched_getaffinity"):
         return max(1, len(os.sched_getaffinity(0)))
     return max(1, os.cpu_count() or 1)
+
+
+def load_average() -> float | None:
+    """The 1-minute load average, or None where the OS gives none.
+
+    Returns
+    -------
+    float or None
+    """
+    try:
+        return float(os.getloadavg()[0])
+    except (OSError, AttributeError):
+        return None
 
 
 def has_free_core(margin: float = 0.5) -> bool:
@@ -36,7 +49,5 @@ def has_free_core(margin: float = 0.5) -> bool:
     cores = usable_cores()
     if cores < 2:
         return False
-    try:
-        return os.getloadavg()[0] < cores - margin
-    except (OSError, AttributeError):
-        return True
+    load = load_average()
+    return True if load is None else load < cores - margin

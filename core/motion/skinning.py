@@ -43,7 +43,7 @@ from scipy.spatial import ConvexHull, QhullError
 from scanrig import quaternion as quat
 from scanrig.arrays import readonly
 from scanrig.errors import ScanRigError
-from scanrig.machine import has_free_core, usable_cores
+from scanrig.machine import has_free_core, load_average, usable_cores
 from scanrig.skeleton_def import JOINT_NAMES, JOINT_PARENT_INDEX
 
 __all__ = ["BLOCK", "BLOCK_TAIL_LIMIT", "MERGE_VERTEX_BONES", "SKINNING_THREADS",
@@ -1200,13 +1200,7 @@ def benchmark_skinning(rig, *, n_vertices: int = 200_000, n_frames: int = 30,
     plan = binding.plan
     out = plan.allocate()
 
-    def load() -> float | None:
-        try:
-            return float(os.getloadavg()[0])
-        except OSError:
-            return None
-
-    load_before = load()
+    load_before = load_average()
     threads_used = _default_threads() if n_vertices >= _THREADED_MIN_VERTICES else 1
     variants = {"lbs": lambda m: plan.apply(m, out=out, plan_order=True),
                 "lbs_1thread": lambda m: plan.apply(m, out=out, threads=1, plan_order=True),
@@ -1222,7 +1216,7 @@ def benchmark_skinning(rig, *, n_vertices: int = 200_000, n_frames: int = 30,
                 fn(mats[f])
                 cpu[name].append(time.process_time() - c)
                 wall[name].append(time.perf_counter() - t)
-    load_after = load()
+    load_after = load_average()
     ms = {name: 1e3 * float(np.median(x)) for name, x in wall.items()}
     cpu_ms = {name: 1e3 * float(np.median(x)) for name, x in cpu.items()}
     dqs = []
