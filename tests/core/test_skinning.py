@@ -262,16 +262,22 @@ def _random_skin(n: int, k: int, seed: int, n_joints: int = 19):
     return v, nrm, bones, weights, global_transforms(rest, parents, rot, rng.normal(size=3))
 
 
+def _matches_previous_lbs(plan, v, nrm, bones, weights, mats):
+    """The plan's input-order frame against the reference LBS of the same skin."""
+    want_v, want_n = _previous_lbs(v, nrm, bones, weights, mats)
+    got_v, got_n = plan.apply(mats)
+    np.testing.assert_allclose(got_v, want_v, atol=2e-5)
+    np.testing.assert_allclose(got_n, want_n, atol=2e-5)
+    return got_v, got_n
+
+
 @pytest.mark.parametrize("n, k, seed", [(5000, 4, 0), (20000, 2, 1), (300, 3, 2)])
 def test_plan_gives_the_previous_lbs_output(n: int, k: int, seed: int) -> None:
     v, nrm, bones, weights, mats = _random_skin(n, k, seed)
     plan = SkinningPlan.from_skin(bones, weights, v, nrm)
     assert plan.tail_start < n or n >= 20000          # small groups are blended one by one
-    want_v, want_n = _previous_lbs(v, nrm, bones, weights, mats)
-    got_v, got_n = plan.apply(mats)
+    got_v, got_n = _matches_previous_lbs(plan, v, nrm, bones, weights, mats)
     assert got_v.dtype == np.float32 and got_n.dtype == np.float32
-    np.testing.assert_allclose(got_v, want_v, atol=2e-5)
-    np.testing.assert_allclose(got_n, want_n, atol=2e-5)
 
 
 def test_plan_on_a_real_rigs_skin_matches_the_previous_lbs_and_reuses_buffers() -> None:
@@ -344,10 +350,7 @@ def test_a_large_bone_set_is_cut_into_single_threaded_products() -> None:
     plan = SkinningPlan.from_skin(bones, weights, v, nrm, n_joints=2)
     assert plan.n_bone_sets == 2 and plan.n_groups > 2
     assert max(np.diff(plan.bounds)) * 3 * 4 <= 65536 * 4
-    want_v, want_n = _previous_lbs(v, nrm, bones, weights, mats)
-    got_v, got_n = plan.apply(mats)
-    np.testing.assert_allclose(got_v, want_v, atol=2e-5)
-    np.testing.assert_allclose(got_n, want_n, atol=2e-5)
+    _matches_previous_lbs(plan, v, nrm, bones, weights, mats)
 
 
 def test_plan_of_an_empty_skin_poses_nothing() -> None:
@@ -480,10 +483,7 @@ def test_a_skin_left_all_to_the_tail_is_posed_by_its_union_of_bones() -> None:
     v, nrm, bones, weights, mats = _random_skin(TAIL_GROUP_SIZE - 1, 4, 8)
     plan = SkinningPlan.from_skin(bones, weights, v, nrm)
     assert plan.n_groups == 0 and plan.tail_start == 0
-    want_v, want_n = _previous_lbs(v, nrm, bones, weights, mats)
-    got_v, got_n = plan.apply(mats)
-    np.testing.assert_allclose(got_v, want_v, atol=2e-5)
-    np.testing.assert_allclose(got_n, want_n, atol=2e-5)
+    _matches_previous_lbs(plan, v, nrm, bones, weights, mats)
 
 
 def test_a_scaling_frame_on_two_threads_renormalises_as_on_one() -> None:
