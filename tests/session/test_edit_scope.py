@@ -31,14 +31,18 @@ def test_every_edit_moves_only_the_joints_its_landmark_drives(sample_copy):
 
 
 def test_incremental_regions_and_weights_equal_a_full_recompute(sample_copy):
+    """Every landmark's edit in turn (each on top of the ones before): the regions, the
+    influences and the weights the session keeps are a full solve's.  All 23, so that an
+    edit that changes only what a stage derives (the legs' or the arms' contact, a region
+    boundary far from the landmark) is covered too."""
     from scanrig.rigging.pipeline import solve_rig
     s = RigSession.open(sample_copy)
-    for name in ("left_armpit", "right_acromion", "crotch", "left_hip", "right_wrist", "neck",
-                 "waist", "left_toe"):
+    for name in LANDMARK_NAMES:
         p = s.landmark_info[name].position
         s.move_landmark(name, p + np.array([0.006, 0.025, 0.004]), internal=True)
         full, _, _ = solve_rig(s.model, s.landmark_info)
         assert np.array_equal(full.skin.region, s.rig.skin.region), name
+        assert np.array_equal(full.skin.bones, s.rig.skin.bones), name
         np.testing.assert_allclose(full.skin.weights, s.rig.skin.weights, atol=1e-6,
                                    err_msg=name)
 
