@@ -364,7 +364,8 @@ class ArmContact:
             it); beyond it the arm's attachment off the arm's own regions fades out
             (``inf``: nowhere)
     fade : (left, right) the length in u over which it fades: four times the median length
-           of the joining edges, over the upper arm's length
+           of the joining edges, over the upper arm's length, or the rest of the upper arm
+           (1 - reach), whichever is longer
     ends : (left, right) (k, 3) float64 the trunk ends of those joining edges (empty: none).
            Past ARM_ALONG[1] down the upper arm a trunk vertex keeps the arm's attachment
            only within ``band`` of them
@@ -417,7 +418,12 @@ def arm_contact(vertices: np.ndarray, region: np.ndarray, first: np.ndarray,
     (u along the upper arm), over four times the median length of the joining edges (twice
     the half-width :func:`leg_contact` takes for a ramp across a contact: an attachment of 1
     then steps by at most 0.25 along such an edge, the hard-seam threshold of
-    ../shared/tools/weight_seams.py; the seam limit spreads it further).  An arm that hangs
+    ../shared/tools/weight_seams.py; the seam limit spreads it further) or over the rest of
+    the upper arm, whichever is longer: so the fade ends at the elbow for a reach short of
+    it (a fade of four edges instead lets the shoulder+upper arm of adult_female lose
+    16.7 % of its volume in the walk with CoR instead of 8.5 %, 21.8 instead of 15.0 % with
+    LBS, and adult_male's left 17.8 instead of 14.5 %), and the trunk's side beside a hanging
+    arm keeps part of the arm's attachment down to the elbow.  An arm that hangs
     free is joined only around its root, so the reach is the armpit's and the blend around
     the shoulder is as before.  Only edges whose trunk end lies within ARM_RADIUS[1]
     upper-arm lengths of the upper arm's bone count: a hand resting on the hip is joined to
