@@ -9,8 +9,11 @@ precompute/solve split).  Vertices (or blocks of ``block`` consecutive vertices,
 the union of their non-zero influences) are grouped by their set of influences (a few dozen
 groups; rare sets join a containing one, the rarest are blended together as one group of
 their bones' union), each group storing, transposed, ``w_s * (x, y, z, 1)`` and
-``w_s * (nx, ny, nz)`` per influence, so a frame is one ``(3, 4k) @ (4k, n_g)`` product for
-positions and one ``(3, 3k) @ (3k, n_g)`` for normals per group into (3, n) plan-order rows.
+``w_s * (nx, ny, nz)`` per influence, so a frame is one ``(3, 1, 4k) @ (4k, n_g)`` product
+for positions and one ``(3, 1, 3k) @ (3k, n_g)`` for normals per group into (3, n) plan-order
+rows: the matrix as a stack of three rows makes each product three vector-matrix products in
+one numpy call, which its matmul loop hands to BLAS gemv, 1.7-2 times as fast as the
+``(3, 4k) @ (4k, n_g)`` gemm (which packs the terms before multiplying) on the groups' sizes.
 The frame goes in a few runs of whole groups (shared out between threads): a run's
 products, the renormalisation of its normals (three contiguous rows) and its column copy to
 (n, 3) rows into the caller's arrays follow each other while its rows are still in cache.
@@ -603,9 +606,10 @@ class SkinningPlan:
     def _work(self) -> dict:
         """The plan's scratch, allocated on first use and reused (one plan poses one frame at
         a time): positions and normals as (3, n) plan-order rows (``pos_t``, ``nrm_t``), the
-        squared normal lengths (``sq``), every group's (3, 4k) and (3, 3k) matrices side by
-        side in one buffer (``mats``, filled by one ``take`` of ``mat_index`` from a frame's
-        (J, 3, 4) matrices; the views ``mp``, ``ml``), the tail as one more group of the
+        squared normal lengths (``sq``), every group's (3, 1, 4k) and (3, 1, 3k) matrices
+        (stacks of three rows, see the module's notes) side by side in one buffer (``mats``,
+        filled by one ``take`` of ``mat_index`` from a frame's (J, 3, 4) matrices; the views
+        ``mp``, ``ml``), the tail as one more group of the
         union of its bones (``tail_terms``: a vertex's unused bones get weight 0) and the
         (n, 3) plan-order rows (``pos``, ``nrm``) an input-order frame passes through (made
         on first use)."""
@@ -638,7 +642,7 @@ class SkinningPlan:
                 np.zeros(0, np.intp)
             w["mats"] = mats = np.empty(len(w["mat_index"]), np.float32)
             ends = np.cumsum([a * b for a, b in shapes]).tolist()
-            views = [mats[e - a * b:e].reshape(a, b) for (a, b), e in zip(shapes, ends)]
+            views = [mats[e - a * b:e].reshape(a, 1, b) for (a, b), e in zip(shapes, ends)]
             w["mp"], w["ml"] = views[0::2], views[1::2]
         return w
 
@@ -671,7 +675,7 @@ class SkinningPlan:
             for g0, g1 in pairwise(edges):
                 prods = []
                 for lo, hi, pt, nt, mp, ml in groups[g0:g1]:
-                    prods += [(mp, pt, pos_t[:, lo:hi]), (ml, nt, nrm_t[:, lo:hi])]
+                    prods += [(mp, pt, pos_t[:, None, lo:hi]), (ml, nt, nrm_t[:, None, lo:hi])]
                 runs.append((groups[g0][0], groups[g1 - 1][1], tuple(prods)))
                 run_cost.append(float(np.sum(cost[g0:g1])))
             by_cost = np.argsort(-np.array(run_cost), kind="stable").tolist()
@@ -759,7 +763,8 @@ class SkinningPlan:
 
     def _pose_job(self, lo: int, hi: int, prods: tuple, start: list,
                   rows_v: NDArray[np.float32], rows_n: NDArray[np.float32]) -> None:
-        """Columns ``[lo, hi)`` of a frame: their transposed products into (3, n) rows, the
+        """Columns ``[lo, hi)`` of a frame: their transposed products (stacks of three
+        vector-matrix products) into (3, n) rows, the
         normals from column ``start[0]`` on scaled to unit length (waiting on the lock
         ``start[1]`` until the caller has set it), and both written to (n, 3) plan-order
         rows by one ufunc each (its loop runs along the columns, writing every third float,
