@@ -207,6 +207,10 @@ _LOAD_CHECK: list[float] = [-1.0, 0.0]         # (time, threads) of the last loo
 #: a frame's 3x3 parts count as rotations (single-bone normals stay unit length) when
 #: |R R^T - I| stays below this: float32 rounding of a rotation is ~1e-7
 _RIGID_TOLERANCE = 1e-5
+#: a blended normal's length is taken as at least this (a normal blended to zero stays zero
+#: instead of NaN): added as a fourth row to the normals' squared lengths, where it changes
+#: no unit normal's float32 bits (its square, 1e-30, is below their rounding by 1e23)
+_NORMAL_FLOOR = 1e-15
 #: a frame on one thread runs in this many runs of groups (each run's products, then its
 #: renormalising and copy to rows, while its rows are still in cache)
 _RUNS_ONE_THREAD = 2
@@ -616,8 +620,12 @@ class SkinningPlan:
         w = self._scratch
         if "nrm_t" not in w:
             n = self.n_vertices
-            w.update(pos_t=np.empty((3, n), np.float32), nrm_t=np.empty((3, n), np.float32),
-                     sq=np.empty(n, np.float32))
+            # the normals' rows and a fourth of _NORMAL_FLOOR: its square in a squared length
+            # keeps the sqrt above 0 for a normal blended to zero, with no pass of its own
+            guarded = np.empty((4, n), np.float32)
+            guarded[3] = _NORMAL_FLOOR
+            w.update(pos_t=np.empty((3, n), np.float32), nrm_guarded=guarded,
+                     nrm_t=guarded[:3], sq=np.empty(n, np.float32))
             group_bones = list(self.group_bones)
             t0 = self.tail_start
             if t0 < n:
@@ -771,7 +779,7 @@ class SkinningPlan:
         as fast as a column-by-column copy in one call instead of three)."""
         matmul = np.matmul
         for mat, terms, dst in prods:
-            matmul(mat, terms, out=dst)
+            matmul(mat, terms, dst)
         a = start[0]
         if a is None:
             with start[1]:
@@ -784,8 +792,8 @@ class SkinningPlan:
             np.positive(nrm_t[:, lo:s0], out=rows_n[lo:s0].T)
         if s0 < hi:
             s = w["sq"][s0:hi]
-            np.einsum("ij,ij->j", nrm_t[:, s0:hi], nrm_t[:, s0:hi], out=s)
-            np.maximum(s, 1e-30, out=s)
+            guarded = w["nrm_guarded"][:, s0:hi]
+            np.einsum("ij,ij->j", guarded, guarded, out=s)
             np.sqrt(s, out=s)
             np.divide(nrm_t[:, s0:hi], s, out=rows_n[s0:hi].T)
 

@@ -309,6 +309,25 @@ def test_plan_renormalises_single_bone_normals_when_a_matrix_scales() -> None:
     np.testing.assert_allclose(got_n, want_n, atol=2e-5)
 
 
+@pytest.mark.parametrize("n", [10, 400])          # the tail, and a group of its own
+def test_a_normal_blended_to_zero_is_zero_not_nan(n: int) -> None:
+    """Two bones half a turn apart about x, equal weights: the normal (0, 0, 1) blends to
+    exactly nothing; LBS returns it as zeros, and the normals weighted 0.8 / 0.2 unit."""
+    v = np.random.default_rng(4).normal(size=(n, 3))
+    nrm = np.tile([0.0, 0.0, 1.0], (n, 1))
+    bones = np.tile([0, 1], (n, 1))
+    weights = np.tile([0.5, 0.5], (n, 1))
+    weights[n // 2:] = [0.8, 0.2]
+    mats = np.tile(np.eye(4), (2, 1, 1))
+    mats[1, :3, :3] = np.diag([1.0, -1.0, -1.0])
+    got_v, got_n = skin_lbs(v, nrm, bones, weights, mats)
+    assert np.all(np.isfinite(got_n))
+    np.testing.assert_array_equal(got_n[:n // 2], 0.0)
+    np.testing.assert_allclose(got_n[n // 2:], np.tile([0.0, 0.0, 1.0], (n - n // 2, 1)),
+                               atol=1e-6)
+    np.testing.assert_allclose(got_v[:n // 2, 0], v[:n // 2, 0], atol=1e-5)
+
+
 def test_plan_groups_by_non_zero_influences_whatever_their_order() -> None:
     v = np.zeros((TAIL_GROUP_SIZE * 2, 3))
     bones = np.tile([[3, 1, 7]], (len(v), 1))
