@@ -190,7 +190,12 @@ MERGE_VERTEX_BONES = 2000
 #: OpenBLAS runs a matrix product on one thread when m * n * k <= 65536 *
 #: GEMM_MULTITHREAD_THRESHOLD (4 by default; OpenBLAS interface/gemm.c).  Groups are cut into
 #: chunks of that size: on a busy machine a threaded (3, 4k) @ (4k, n) product waits for its
-#: threads and runs 3-4 times slower (measured on the project machine, load 8-10)
+#: threads and runs 3-4 times slower (measured on the project machine, load 8-10).  The
+#: products are now gemv (see the module's notes), at most 4k * n <= 87K terms each at this
+#: size: OpenBLAS ran gemv of up to 400K terms on one thread (CPU time equal to the wall
+#: clock), and one of 1.6M on two (0.78 ms on one thread, 15 ms threaded at load 2.5).  Four
+#: times this size (44 groups instead of 51) timed as this one did, sixteen times (gemv of
+#: 1.4M terms) took 24 ms a frame at load 2
 _BLAS_SINGLE_THREAD_MNK = 65536 * 4
 #: threads a frame of LBS may run on by default: the caller and helpers, up to the cores
 #: this process may use (2 on the project machine)
