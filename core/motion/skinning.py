@@ -12,7 +12,7 @@ their bones' union), each group storing, transposed, ``w_s * (x, y, z, 1)`` and
 ``w_s * (nx, ny, nz)`` per influence, so a frame is one ``(3, 1, 4k) @ (4k, n_g)`` product
 for positions and one ``(3, 1, 3k) @ (3k, n_g)`` for normals per group into (3, n) plan-order
 rows: the matrix as a stack of three rows makes each product three vector-matrix products in
-one numpy call, which its matmul loop hands to BLAS gemv, 1.7-2 times as fast as the
+one numpy call, which its matmul loop hands to BLAS gemv, about twice as fast as the
 ``(3, 4k) @ (4k, n_g)`` gemm (which packs the terms before multiplying) on the groups' sizes.
 The frame goes in a few runs of whole groups (shared out between threads): a run's
 products, the renormalisation of its normals (three contiguous rows) and its column copy to
