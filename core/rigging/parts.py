@@ -107,7 +107,8 @@ def vertex_parts(vertices: ArrayLike, joints: NDArray[np.float64],
     joints : (19, 3) float64
         In JOINT_NAMES order.
     landmarks : mapping of str to (3,) float64
-        Landmark positions; ``head_top`` and the fingertips and toes end the leaf segments.
+        Landmark positions; ``head_top`` and the fingertips and toes end the leaf segments,
+        the armpits bound the arms' contact with the trunk.
     radii : mapping of str to float
         From :func:`part_radii`.
 
@@ -115,7 +116,11 @@ def vertex_parts(vertices: ArrayLike, joints: NDArray[np.float64],
     -------
     (n,) int8
         Index into PARTS, -1 where it is not clear (the next part is less than
-        CLEAR_RATIO times farther).
+        CLEAR_RATIO times farther).  Below an armpit by more than the upper arm's radius
+        (``radii[side + "_upperarm"]``), a vertex whose two nearest parts are that arm and the
+        trunk and that is not clearly the arm's is the trunk's: no joint joins the two
+        there, and where the arm hangs against the trunk an undecided vertex would go to
+        the arm region, which is grown first.
     """
     V = np.asarray(vertices, dtype=np.float64)
     segs = sorted(_chain(joints, landmarks), key=lambda g: g[0])      # by part, stable
@@ -140,7 +145,18 @@ def vertex_parts(vertices: ArrayLike, joints: NDArray[np.float64],
     nearest = np.argmin(best, axis=1)
     first = best[rows, nearest]
     best[rows, nearest] = np.inf
-    second = best.min(axis=1)
+    runner = np.argmin(best, axis=1)
+    second = best[rows, runner]
     out = nearest.astype(np.int8)
     out[second < CLEAR_RATIO * first] = -1
+    # below an armpit by more than the upper arm's radius no joint joins that arm to the
+    # trunk, so the undecided band the planes need is not needed there: where an arm hangs
+    # against the trunk's side, what is not clearly the arm's is the trunk's
+    trunk = PARTS.index("trunk")
+    for side in ("left", "right"):
+        arm = PARTS.index(f"{side}_arm")
+        pair = ((nearest == trunk) & (runner == arm)) | ((nearest == arm) & (runner == trunk))
+        low = V[:, 1] < (np.asarray(landmarks[f"{side}_armpit"], float)[1]
+                         - radii[f"{side}_upperarm"])
+        out[(out == -1) & pair & low] = trunk
     return out

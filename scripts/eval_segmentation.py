@@ -1,0 +1,88 @@
+#!/usr/bin/env python3
+"""The rig's trunk/arm segmentation against the reference labels of ../shared/scans.
+
+Reads the outputs ``scanrig rig -o DIR`` wrote (``NAME.skin.npz``'s per-vertex ``region``)
+and compares them with ``NAME.labels.npy`` (an index into ``NAME.truth.json``'s
+``regions``).  Per scan it prints:
+
+- ``trunk->arm``: the share of truth-trunk vertices (torso_upper, torso_lower, pelvis) the
+  rig gives to an arm region (upper arm, lower arm, hand), in per cent;
+- ``arm->trunk``: the share of truth-arm vertices (upperarm, lowerarm, hand) the rig gives
+  to the trunk (hips, lowertrunk, uppertrunk, neck);
+- ``band``: truth-trunk vertices given to an arm region / all truth-trunk vertices, in the
+  band from the reference shoulder (upper arm) joints down 15 cm.
+
+The clavicle regions (``*_shoulder``) are left out on both sides: the reference's shoulder
+labels and the rig's clavicle regions are not the same thing.
+
+    python3 scripts/eval_segmentation.py DIR [--json OUT]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+SHARED = ROOT.parent / "shared"
+sys.path.insert(0, str(ROOT))
+
+from scanrig.io.mesh import load_mesh  # noqa: E402
+from scanrig.skeleton_def import JOINT_NAMES  # noqa: E402
+
+TRUTH_TRUNK = ("torso_upper", "torso_lower", "pelvis")
+TRUTH_ARM = tuple(f"{s}_{p}" for s in ("left", "right") for p in ("upperarm", "lowerarm", "hand"))
+RIG_TRUNK = ("hips", "lowertrunk", "uppertrunk", "neck")
+RIG_ARM = TRUTH_ARM
+UNIT_M = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
+AXIS = {"x": 0, "y": 1, "z": 2}
+
+
+def scan_figures(name: str, out_dir: Path) -> dict:
+    """Trunk->arm, arm->trunk and the shoulder band's counts of one scan's rig."""
+    truth = json.loads((SHARED / "scans" / f"{name}.truth.json").read_text())
+    labels = np.load(SHARED / "scans" / f"{name}.labels.npy")
+    region = np.load(out_dir / f"{name}.skin.npz")["region"]
+    names = truth["regions"]
+    t_trunk = np.isin(labels, [names.index(r) for r in TRUTH_TRUNK])
+    t_arm = np.isin(labels, [names.index(r) for r in TRUTH_ARM])
+    r_trunk = np.isin(region, [JOINT_NAMES.index(r) for r in RIG_TRUNK])
+    r_arm = np.isin(region, [JOINT_NAMES.index(r) for r in RIG_ARM])
+    # the band below the shoulders, in the scan's own frame and units
+    vertices, _ = load_mesh(SHARED / "scans" / f"{name}.ply")
+    up = truth["up"]
+    axis = AXIS[up.lstrip("-")]
+    sign = -1.0 if up.startswith("-") else 1.0
+    h = sign * vertices[:, axis]
+    shoulder = np.mean([sign * truth["joints"][f"{s}_upperarm"][axis] for s in ("left", "right")])
+    band = (h <= shoulder) & (h >= shoulder - 0.15 / UNIT_M[truth["units"]])
+    tb = t_trunk & band
+    return {"trunk_to_arm": 100.0 * float((t_trunk & r_arm).sum()) / max(int(t_trunk.sum()), 1),
+            "arm_to_trunk": 100.0 * float((t_arm & r_trunk).sum()) / max(int(t_arm.sum()), 1),
+            "band_arm": int((tb & r_arm).sum()), "band_trunk": int(tb.sum())}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("dir", type=Path, help="output folder of scanrig rig -o DIR")
+    ap.add_argument("--json", type=Path, help="write the figures here too")
+    a = ap.parse_args()
+    out = {}
+    print(f"{'scan':28s} {'trunk->arm %':>12s} {'arm->trunk %':>12s} {'band':>12s}")
+    for truth in sorted((SHARED / "scans").glob("*.truth.json")):
+        name = truth.name[:-len(".truth.json")]
+        if not (a.dir / f"{name}.skin.npz").exists():
+            print(f"{name:28s} (no rig)")
+            continue
+        f = out[name] = scan_figures(name, a.dir)
+        print(f"{name:28s} {f['trunk_to_arm']:12.2f} {f['arm_to_trunk']:12.2f} "
+              f"{f['band_arm']:6d}/{f['band_trunk']:<5d}")
+    if a.json:
+        a.json.write_text(json.dumps(out, indent=1))
+
+
+if __name__ == "__main__":
+    main()
