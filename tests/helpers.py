@@ -40,6 +40,22 @@ def truth_for(scan: Path) -> dict:
     return json.loads(scan.with_name(scan.stem + ".truth.json").read_text())
 
 
+def open_session_copy(tmp_path_factory, scan: Path):
+    """A RigSession on a copy of ``scan`` in a fresh temporary folder (its autosaves and
+    outputs land there, not beside the original)."""
+    from scanrig.session import RigSession
+    p = tmp_path_factory.mktemp("scan") / scan.name
+    p.write_bytes(scan.read_bytes())
+    return RigSession.open(p)
+
+
+def undo_all_after(session):
+    """Yield ``session``, then undo every edit made on it (a fixture's body)."""
+    yield session
+    while session.can_undo:
+        session.undo()
+
+
 def cylinder(radius: float, y0: float, y1: float, *, center=(0.0, 0.0), n_around: int = 32,
              n_along: int = 40, capped: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """A closed triangulated cylinder along +Y (metres)."""

@@ -3,7 +3,7 @@ import json
 
 import numpy as np
 import pytest
-from helpers import SAMPLE
+from helpers import SAMPLE, open_session_copy, undo_all_after
 
 from scanrig.errors import LandmarkError, ScanRigError
 from scanrig.session import RigSession
@@ -14,18 +14,13 @@ LEG_REGIONS = [JOINT_NAMES.index(n) for n in JOINT_NAMES if n.endswith(("thigh",
 
 @pytest.fixture(scope="module")
 def opened(tmp_path_factory):
-    d = tmp_path_factory.mktemp("scan")
-    p = d / SAMPLE.name
-    p.write_bytes(SAMPLE.read_bytes())
-    return RigSession.open(p)
+    return open_session_copy(tmp_path_factory, SAMPLE)
 
 
 @pytest.fixture
 def session(opened):
     """The module's session, with every edit undone afterwards."""
-    yield opened
-    while opened.can_undo:
-        opened.undo()
+    yield from undo_all_after(opened)
 
 
 def test_moving_the_left_elbow_recomputes_only_what_depends_on_it(session):
