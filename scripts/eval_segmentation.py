@@ -9,8 +9,10 @@ and compares them with ``NAME.labels.npy`` (an index into ``NAME.truth.json``'s
   rig gives to an arm region (upper arm, lower arm, hand), in per cent;
 - ``arm->trunk``: the share of truth-arm vertices (upperarm, lowerarm, hand) the rig gives
   to the trunk (hips, lowertrunk, uppertrunk, neck);
-- ``band``: truth-trunk vertices given to an arm region / all truth-trunk vertices, in the
-  band from the reference shoulder (upper arm) joints down 15 cm.
+- ``low``: of the truth-trunk vertices 15 cm or more below the reference shoulder (upper
+  arm) joints, how many the rig gives to an arm region, and their number; then the mean
+  weight of the arm's bones (clavicle, upper arm, forearm, hand) on them, and on those of
+  them the rig gives to its trunk regions.
 
 The clavicle regions (``*_shoulder``) are left out on both sides: the reference's shoulder
 labels and the rig's clavicle regions are not the same thing.
@@ -45,7 +47,8 @@ def scan_figures(name: str, out_dir: Path) -> dict:
     """Trunk->arm, arm->trunk and the shoulder band's counts of one scan's rig."""
     truth = json.loads((SHARED / "scans" / f"{name}.truth.json").read_text())
     labels = np.load(SHARED / "scans" / f"{name}.labels.npy")
-    region = np.load(out_dir / f"{name}.skin.npz")["region"]
+    skin = np.load(out_dir / f"{name}.skin.npz")
+    region = skin["region"]
     names = truth["regions"]
     t_trunk = np.isin(labels, [names.index(r) for r in TRUTH_TRUNK])
     t_arm = np.isin(labels, [names.index(r) for r in TRUTH_ARM])
@@ -58,11 +61,16 @@ def scan_figures(name: str, out_dir: Path) -> dict:
     sign = -1.0 if up.startswith("-") else 1.0
     h = sign * vertices[:, axis]
     shoulder = np.mean([sign * truth["joints"][f"{s}_upperarm"][axis] for s in ("left", "right")])
-    band = (h <= shoulder) & (h >= shoulder - 0.15 / UNIT_M[truth["units"]])
-    tb = t_trunk & band
+    low = t_trunk & (h <= shoulder - 0.15 / UNIT_M[truth["units"]])
+    arm_bones = [JOINT_NAMES.index(f"{s}_{p}") for s in ("left", "right")
+                 for p in ("shoulder", "upperarm", "lowerarm", "hand")]
+    w = (skin["weights"] * np.isin(skin["bones"], arm_bones)).sum(axis=1)
     return {"trunk_to_arm": 100.0 * float((t_trunk & r_arm).sum()) / max(int(t_trunk.sum()), 1),
             "arm_to_trunk": 100.0 * float((t_arm & r_trunk).sum()) / max(int(t_arm.sum()), 1),
-            "band_arm": int((tb & r_arm).sum()), "band_trunk": int(tb.sum())}
+            "low_in_arm": int((low & r_arm).sum()), "low": int(low.sum()),
+            "low_arm_weight": float(w[low].mean()) if low.any() else 0.0,
+            "low_trunk_arm_weight": float(w[low & r_trunk].mean()) if (low & r_trunk).any()
+            else 0.0}
 
 
 def main() -> None:
@@ -71,7 +79,8 @@ def main() -> None:
     ap.add_argument("--json", type=Path, help="write the figures here too")
     a = ap.parse_args()
     out = {}
-    print(f"{'scan':28s} {'trunk->arm %':>12s} {'arm->trunk %':>12s} {'band':>12s}")
+    print(f"{'scan':28s} {'trunk->arm %':>12s} {'arm->trunk %':>12s} {'low in arm':>12s} "
+          f"{'arm w':>6s} {'(trunk)':>7s}")
     for truth in sorted((SHARED / "scans").glob("*.truth.json")):
         name = truth.name[:-len(".truth.json")]
         if not (a.dir / f"{name}.skin.npz").exists():
@@ -79,7 +88,8 @@ def main() -> None:
             continue
         f = out[name] = scan_figures(name, a.dir)
         print(f"{name:28s} {f['trunk_to_arm']:12.2f} {f['arm_to_trunk']:12.2f} "
-              f"{f['band_arm']:6d}/{f['band_trunk']:<5d}")
+              f"{f['low_in_arm']:6d}/{f['low']:<5d} {f['low_arm_weight']:6.3f} "
+              f"{f['low_trunk_arm_weight']:7.3f}")
     if a.json:
         a.json.write_text(json.dumps(out, indent=1))
 
