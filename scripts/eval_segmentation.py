@@ -17,7 +17,7 @@ and compares them with ``NAME.labels.npy`` (an index into ``NAME.truth.json``'s
 The clavicle regions (``*_shoulder``) are left out on both sides: the reference's shoulder
 labels and the rig's clavicle regions are not the same thing.
 
-    python3 scripts/eval_segmentation.py DIR [--json OUT]
+    python3 scripts/eval_segmentation.py DIR [--scans SCANS] [--json OUT]
 """
 from __future__ import annotations
 
@@ -43,10 +43,10 @@ UNIT_M = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
 AXIS = {"x": 0, "y": 1, "z": 2}
 
 
-def scan_figures(name: str, out_dir: Path) -> dict:
-    """Trunk->arm, arm->trunk and the shoulder band's counts of one scan's rig."""
-    truth = json.loads((SHARED / "scans" / f"{name}.truth.json").read_text())
-    labels = np.load(SHARED / "scans" / f"{name}.labels.npy")
+def scan_figures(name: str, out_dir: Path, scans: Path = SHARED / "scans") -> dict:
+    """Trunk->arm, arm->trunk and the low trunk's figures of one scan's rig."""
+    truth = json.loads((scans / f"{name}.truth.json").read_text())
+    labels = np.load(scans / f"{name}.labels.npy")
     skin = np.load(out_dir / f"{name}.skin.npz")
     region = skin["region"]
     names = truth["regions"]
@@ -55,7 +55,7 @@ def scan_figures(name: str, out_dir: Path) -> dict:
     r_trunk = np.isin(region, [JOINT_NAMES.index(r) for r in RIG_TRUNK])
     r_arm = np.isin(region, [JOINT_NAMES.index(r) for r in RIG_ARM])
     # the band below the shoulders, in the scan's own frame and units
-    vertices, _ = load_mesh(SHARED / "scans" / f"{name}.ply")
+    vertices, _ = load_mesh(scans / f"{name}.ply")
     up = truth["up"]
     axis = AXIS[up.lstrip("-")]
     sign = -1.0 if up.startswith("-") else 1.0
@@ -77,16 +77,19 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("dir", type=Path, help="output folder of scanrig rig -o DIR")
     ap.add_argument("--json", type=Path, help="write the figures here too")
+    ap.add_argument("--scans", type=Path, default=SHARED / "scans",
+                    help="the scans with NAME.truth.json and NAME.labels.npy (default: "
+                         "../shared/scans; e.g. scripts/make_heldout.py's variants)")
     a = ap.parse_args()
     out = {}
     print(f"{'scan':28s} {'trunk->arm %':>12s} {'arm->trunk %':>12s} {'low in arm':>12s} "
           f"{'arm w':>6s} {'(trunk)':>7s}")
-    for truth in sorted((SHARED / "scans").glob("*.truth.json")):
+    for truth in sorted(a.scans.glob("*.truth.json")):
         name = truth.name[:-len(".truth.json")]
         if not (a.dir / f"{name}.skin.npz").exists():
             print(f"{name:28s} (no rig)")
             continue
-        f = out[name] = scan_figures(name, a.dir)
+        f = out[name] = scan_figures(name, a.dir, a.scans)
         print(f"{name:28s} {f['trunk_to_arm']:12.2f} {f['arm_to_trunk']:12.2f} "
               f"{f['low_in_arm']:6d}/{f['low']:<5d} {f['low_arm_weight']:6.3f} "
               f"{f['low_trunk_arm_weight']:7.3f}")
