@@ -80,6 +80,9 @@ def band_sections(body, landmarks: dict) -> dict:
 
 
 def main(argv: list[str]) -> None:
+    if {"-h", "--help"} & set(argv):
+        print(__doc__)
+        return
     auto = "--auto" in argv
     argv = [a for a in argv if a != "--auto"]
     scans = [Path(a) for a in argv] or sorted((SHARED / "scans").glob("*.ply")) + [
