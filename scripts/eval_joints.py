@@ -11,6 +11,7 @@ max over the evaluated joints, the scans left incomplete, and a per-joint summar
 """
 from __future__ import annotations
 
+import argparse
 import json
 import subprocess
 import sys
@@ -84,10 +85,17 @@ def evaluate_auto(scan: Path) -> dict[str, float]:
     return out
 
 
-def main(argv: list[str]) -> None:
-    auto = "--auto" in argv
-    argv = [a for a in argv if a != "--auto"]
-    scans = [Path(a) for a in argv] or sorted((SHARED / "scans").glob("*.ply")) + [
+def main(argv: list[str]) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--auto", action="store_true",
+                    help="landmarks from detection (the whole automatic pipeline) instead of "
+                         "where an operator clicks them")
+    ap.add_argument("scans", nargs="*", type=Path,
+                    help="scans with NAME.truth.json beside them (default: ../shared/scans "
+                         "and the sample)")
+    args = ap.parse_args(argv)
+    auto = args.auto
+    scans = args.scans or sorted((SHARED / "scans").glob("*.ply")) + [
         SHARED / "sample" / "sample_person.ply"]
     per_joint: dict[str, list[float]] = {}
     allev = []
@@ -106,13 +114,17 @@ def main(argv: list[str]) -> None:
               f"  trunk median {np.median(tr):6.1f}{warn}")
         for j, x in e.items():
             per_joint.setdefault(j, []).append(x)
+    if not allev:
+        print("no scan was evaluated", file=sys.stderr)
+        return 1
     print(f"\nall evaluated joints: median {np.median(allev):.1f} p95 "
           f"{np.percentile(allev, 95):.1f} max {max(allev):.1f} mm")
     for j in JOINT_NAMES:
         if j in per_joint:
             x = per_joint[j]
             print(f"  {j:15s} median {np.median(x):6.1f}  max {max(x):6.1f}")
+    return 0
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    sys.exit(main(sys.argv[1:]))
