@@ -14,6 +14,7 @@ NAME.ply, NAME.truth.json (joints in the variant's frame and units) and NAME.lab
 """
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
@@ -100,20 +101,27 @@ def variant(scan: Path, rng: np.random.Generator, out: Path, name: str) -> None:
     np.save(out / f"{name}.labels.npy", lab.astype(np.int8))
 
 
-def main(argv: list[str]) -> None:
-    args = [a for a in argv if not a.startswith("--")]
-    out = Path(args[0]) if args else Path("/tmp/scanrig_heldout")
-    count = int(argv[argv.index("--count") + 1]) if "--count" in argv else 28
-    seed = int(argv[argv.index("--seed") + 1]) if "--seed" in argv else 2026
-    out.mkdir(parents=True, exist_ok=True)
-    rng = np.random.default_rng(seed)
+def main(argv: list[str]) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("out", nargs="?", type=Path, default=Path("/tmp/scanrig_heldout"),
+                    help="folder to write the variants to (default /tmp/scanrig_heldout)")
+    ap.add_argument("--count", type=int, default=28, help="variants (default 28)")
+    ap.add_argument("--seed", type=int, default=2026, help="random seed (default 2026)")
+    args = ap.parse_args(argv)
     scans = sorted((SHARED / "scans").glob("*.ply"))
+    if not scans:
+        print(f"make_heldout: no reference scans in {SHARED / 'scans'}", file=sys.stderr)
+        return 1
+    out, count = args.out, args.count
+    out.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(args.seed)
     for i in range(count):
         scan = scans[i % len(scans)]
         name = f"heldout_{i:02d}_{scan.stem}"
         variant(scan, rng, out, name)
         print(name)
+    return 0
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    sys.exit(main(sys.argv[1:]))
