@@ -3,26 +3,26 @@
     python3 scripts/walk_creases.py [SCAN.ply] [--skin OTHER.skin.npz] [--out DIR]
                                     [--skinning lbs|dqs|cor ...]
 
-Rigs SCAN (default: the bundled sample), retargets ../shared/motion/cmu_131_01_walk.bvh (or
-the bundled clip) and poses the body by linear blend skinning (or each ``--skinning``:
-``dqs`` dual quaternions, ``cor`` optimized centres of rotation) at the frames where the upper
-arm swings farthest forward and where the thigh is raised highest.  For each it renders, with
-a plain off-screen pyvista plotter (no X server needed), the chest and shoulders from the
-front, the shoulder from the side and the waist from the side, and writes one PNG per frame:
-DIR/walk_<frame>.png (DIR/walk_<frame>_<skinning>.png for another skinning).  ``--skin``
+Rigs SCAN (default: the bundled sample), retargets ../shared/motion/cmu_131_01_walk.bvh (found
+as ``scanrig bench`` finds it, ``$SCANRIG_SHARED`` included; else the bundled clip, whose
+frames differ: the walk used is printed) and poses the body by linear blend skinning (or each
+``--skinning``: ``dqs`` dual quaternions, ``cor`` optimized centres of rotation) at the frames
+where the upper arm swings farthest forward and where the thigh is raised highest. For each it
+renders, with a plain off-screen pyvista plotter (no X server needed), the chest and shoulders
+from the front, the shoulder from the side and the waist from the side, and writes one PNG per
+frame: DIR/walk_<frame>.png (DIR/walk_<frame>_<skinning>.png for another skinning). ``--skin``
 poses the same rig with other weights (a NAME.skin.npz written by ``scanrig rig``, e.g. by an
 older version) and writes DIR/walk_<frame>_other.png.
 """
 from __future__ import annotations
 
 import argparse
-import os
+import sys
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-SHARED = Path(os.environ.get("SCANRIG_SHARED", ROOT.parent / "shared"))
 
 
 def posed_frames(rig, bones: np.ndarray, weights: np.ndarray, frames: list[int], motion: Path,
@@ -102,10 +102,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--frames", type=int, nargs="*", default=[-1, -2])
     ap.add_argument("--skinning", nargs="+", choices=("lbs", "dqs", "cor"), default=["lbs"])
     a = ap.parse_args(argv)
+    from scanrig.bench import walk_motion
     from scanrig.jobs import rig_scan
-    motion = SHARED / "motion" / "cmu_131_01_walk.bvh"
-    if not motion.exists():
-        motion = next((ROOT / "resources" / "motion").glob("*.bvh"))
+    motion = walk_motion()              # the shared CMU walk (../shared or $SCANRIG_SHARED)
+    if motion is None:
+        print("walk_creases: no walk found (../shared/motion or resources/motion)",
+              file=sys.stderr)
+        return 1
+    print(f"walk: {motion}", file=sys.stderr)     # the bundled clip has other frames
     rig = rig_scan(a.scan)
     a.out.mkdir(parents=True, exist_ok=True)
     sets = [("", rig.skin.bones, rig.skin.weights)]
