@@ -262,6 +262,15 @@ def _random_skin(n: int, k: int, seed: int, n_joints: int = 19):
     return v, nrm, bones, weights, global_transforms(rest, parents, rot, rng.normal(size=3))
 
 
+def _random_frame(rig, seed: int, root_shift=(0.0, 0.0, 0.0)) -> np.ndarray:
+    """(19, 4, 4) skinning matrices of ``rig`` with every joint turned at random (rotation
+    vectors of sd 0.4 as quaternion parts) and the root moved by ``root_shift``."""
+    rot = quat.normalize(np.concatenate([0.4 * np.random.default_rng(seed).normal(size=(19, 3)),
+                                         np.ones((19, 1))], axis=1))
+    return global_transforms(rig.joints, JOINT_PARENT_INDEX, rot,
+                             rig.joints[0] + np.asarray(root_shift, float))
+
+
 def _matches_previous_lbs(plan, v, nrm, bones, weights, mats):
     """The plan's input-order frame against the reference LBS of the same skin."""
     want_v, want_n = _previous_lbs(v, nrm, bones, weights, mats)
@@ -417,9 +426,7 @@ def test_blocks_of_a_real_rig_and_its_last_partial_block_match_the_previous_lbs(
     assert plan.order[-(block - 1):].tolist() == list(range(len(v) - (block - 1), len(v)))
     sets = {tuple(sorted(b[w > 0])) for b, w in zip(bones, weights)}
     assert any(tuple(gb) not in sets for gb in plan.group_bones)      # a union, not a vertex's
-    rot = quat.normalize(np.concatenate([0.4 * np.random.default_rng(2).normal(size=(19, 3)),
-                                         np.ones((19, 1))], axis=1))
-    mats = global_transforms(rig.joints, JOINT_PARENT_INDEX, rot, rig.joints[0])
+    mats = _random_frame(rig, 2)
     want_v, want_n = _previous_lbs(v, nrm, bones, weights, mats)
     for other in (None, 1, 3, 32):
         got_v, got_n = SkinningPlan.from_skin(bones, weights, v, nrm, block=other).apply(mats)
@@ -445,9 +452,7 @@ def test_a_frame_on_two_threads_is_the_frame_on_one() -> None:
     rig = mannequin_rig()
     v, nrm, bones, weights = tiled_skin(rig, 30000)
     plan = SkinningPlan.from_skin(bones, weights, v, nrm)
-    rot = quat.normalize(np.concatenate([0.4 * np.random.default_rng(3).normal(size=(19, 3)),
-                                         np.ones((19, 1))], axis=1))
-    mats = global_transforms(rig.joints, JOINT_PARENT_INDEX, rot, rig.joints[0])
+    mats = _random_frame(rig, 3)
     one = [a.copy() for a in plan.apply(mats, threads=1)]
     for _ in range(3):
         two = plan.apply(mats, threads=2)
@@ -481,9 +486,7 @@ def test_plan_order_frames_are_the_input_order_frames_permuted(n_vertices: int,
         assert plan.tail_start < n_vertices
     np.testing.assert_array_equal(plan.order[plan.inverse], np.arange(n_vertices))
     assert not plan.inverse.flags.writeable
-    rot = quat.normalize(np.concatenate([0.4 * np.random.default_rng(7).normal(size=(19, 3)),
-                                         np.ones((19, 1))], axis=1))
-    mats = global_transforms(rig.joints, JOINT_PARENT_INDEX, rot, rig.joints[0] + [0.1, 0, 0])
+    mats = _random_frame(rig, 7, root_shift=(0.1, 0.0, 0.0))
     want_v, want_n = _previous_lbs(v, nrm, bones, weights, mats)
     input_order = [a.copy() for a in plan.apply(mats)]
     out = plan.allocate()
@@ -509,9 +512,7 @@ def test_a_scaling_frame_on_two_threads_renormalises_as_on_one() -> None:
     rig = mannequin_rig()
     v, nrm, bones, weights = tiled_skin(rig, 30000)
     plan = SkinningPlan.from_skin(bones, weights, v, nrm)
-    rot = quat.normalize(np.concatenate([0.4 * np.random.default_rng(4).normal(size=(19, 3)),
-                                         np.ones((19, 1))], axis=1))
-    mats = global_transforms(rig.joints, JOINT_PARENT_INDEX, rot, rig.joints[0])
+    mats = _random_frame(rig, 4)
     mats[:, :3, :3] *= 1.5                         # not rigid: every normal is renormalised
     one = [a.copy() for a in plan.apply(mats, threads=1)]
     two = plan.apply(mats, threads=2)
