@@ -30,7 +30,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import scipy.sparse as sp
 
 ROOT = Path(__file__).resolve().parent.parent
 SHARED = Path(os.environ.get("SCANRIG_SHARED", ROOT.parent / "shared"))
@@ -40,28 +39,21 @@ BANDS = (0.0, 0.05, 0.10, 0.15, 0.20)
 HOPS = 16
 
 
-def arm_weight(bones: np.ndarray, weights: np.ndarray, side: str) -> np.ndarray:
-    """(n,) the summed weight of ``side``'s upper arm, forearm and hand bones per vertex."""
+def arm_bones(bones: np.ndarray, side: str) -> np.ndarray:
+    """(n, k) bool: which of ``bones`` are ``side``'s upper arm, forearm or hand."""
     from scanrig.skeleton_def import JOINT_INDEX
-    arm = [JOINT_INDEX[f"{side}_{p}"] for p in ("upperarm", "lowerarm", "hand")]
-    return np.where(np.isin(bones, arm), weights, 0.0).sum(axis=1)
+    return np.isin(bones, [JOINT_INDEX[f"{side}_{p}"] for p in ("upperarm", "lowerarm", "hand")])
 
 
-def hops_from(edges: np.ndarray, n: int, sources: np.ndarray, most: int) -> np.ndarray:
+def hops_from(faces: np.ndarray, n: int, sources: np.ndarray, most: int) -> np.ndarray:
     """(n,) int the number of mesh edges from each vertex to the nearest of ``sources``
     (bool (n,)), -1 beyond ``most`` or unreachable."""
-    g = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n)).tocsr()
-    g = (g + g.T).tocsr()
-    hop = np.full(n, -1, dtype=np.int64)
-    frontier = np.flatnonzero(sources)
-    hop[frontier] = 0
-    for k in range(1, most + 1):
-        if frontier.size == 0:
-            break
-        nb = np.unique(g[frontier].indices)
-        frontier = nb[hop[nb] < 0]
-        hop[frontier] = k
-    return hop
+    from scipy.sparse.csgraph import dijkstra
+
+    from scanrig.rigging.mapping import vertex_adjacency
+    d = dijkstra(vertex_adjacency(n, faces), unweighted=True, min_only=True,
+                 indices=np.flatnonzero(sources), limit=most + 0.5)
+    return np.where(d <= most, d, -1).astype(np.int64)
 
 
 def web_figures(rig, bones: np.ndarray, weights: np.ndarray, side: str, frame: int,
@@ -78,7 +70,6 @@ def web_figures(rig, bones: np.ndarray, weights: np.ndarray, side: str, frame: i
     """
     from walk_creases import posed_frames
 
-    from scanrig.rigging.slicing import unique_edges
     from scanrig.skeleton_def import JOINT_INDEX
     V = rig.vertices
     region = np.asarray(rig.skin.region)
@@ -87,18 +78,18 @@ def web_figures(rig, bones: np.ndarray, weights: np.ndarray, side: str, frame: i
     depth = (joint[1] - V[:, 1]) / scale
     trunk = np.isin(region, [JOINT_INDEX[r] for r in ("hips", "lowertrunk", "uppertrunk")])
     mine = trunk & (np.sign(V[:, 0]) == np.sign(joint[0]))
-    aw = arm_weight(bones, weights, side)
+    arm = arm_bones(bones, side)
+    aw = np.where(arm, weights, 0.0).sum(axis=1)
     bands = [mine & (depth >= lo) & (depth < lo + 0.05) for lo in BANDS]
     chain = np.isin(region, [JOINT_INDEX[f"{side}_{p}"]
                              for p in ("shoulder", "upperarm", "lowerarm", "hand")])
-    hop = hops_from(unique_edges(rig.faces[rig.kept[rig.faces].all(1)]), len(V), chain, HOPS)
+    hop = hops_from(rig.faces[rig.kept[rig.faces].all(1)], len(V), chain, HOPS)
     below = mine & (depth > 0.10)
     out = {"depth": list(BANDS),
            "weight": [float(aw[m].mean()) if m.any() else float("nan") for m in bands],
            "hops": [float(aw[below & (hop == k)].mean()) if (below & (hop == k)).any()
                     else float("nan") for k in range(1, HOPS + 1)],
            "drag": {}}
-    arm = np.isin(bones, [JOINT_INDEX[f"{side}_{p}"] for p in ("upperarm", "lowerarm", "hand")])
     trunk_bones = np.where(arm, JOINT_INDEX["uppertrunk"], bones).astype(bones.dtype)
     for skinning in ("lbs", "cor"):
         posed = posed_frames(rig, bones, weights, [frame], motion, skinning)[0][0]
