@@ -32,6 +32,7 @@ ROOT = Path(__file__).resolve().parent.parent
 SHARED = ROOT.parent / "shared"
 sys.path.insert(0, str(ROOT))
 
+from scanrig.frame import UNIT_METRES  # noqa: E402
 from scanrig.io.mesh import load_mesh  # noqa: E402
 from scanrig.skeleton_def import JOINT_NAMES  # noqa: E402
 
@@ -39,7 +40,6 @@ TRUTH_TRUNK = ("torso_upper", "torso_lower", "pelvis")
 TRUTH_ARM = tuple(f"{s}_{p}" for s in ("left", "right") for p in ("upperarm", "lowerarm", "hand"))
 RIG_TRUNK = ("hips", "lowertrunk", "uppertrunk", "neck")
 RIG_ARM = TRUTH_ARM
-UNIT_M = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
 AXIS = {"x": 0, "y": 1, "z": 2}
 
 
@@ -61,7 +61,7 @@ def scan_figures(name: str, out_dir: Path, scans: Path = SHARED / "scans") -> di
     sign = -1.0 if up.startswith("-") else 1.0
     h = sign * vertices[:, axis]
     shoulder = np.mean([sign * truth["joints"][f"{s}_upperarm"][axis] for s in ("left", "right")])
-    low = t_trunk & (h <= shoulder - 0.15 / UNIT_M[truth["units"]])
+    low = t_trunk & (h <= shoulder - 0.15 / UNIT_METRES[truth["units"]])
     arm_bones = [JOINT_NAMES.index(f"{s}_{p}") for s in ("left", "right")
                  for p in ("shoulder", "upperarm", "lowerarm", "hand")]
     w = (skin["weights"] * np.isin(skin["bones"], arm_bones)).sum(axis=1)
