@@ -25,6 +25,7 @@ Without scans: the 20 shared scans and the sample.  ``--auto``: detected landmar
 """
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
@@ -80,12 +81,14 @@ def band_sections(body, landmarks: dict) -> dict:
 
 
 def main(argv: list[str]) -> None:
-    if {"-h", "--help"} & set(argv):
-        print(__doc__)
-        return
-    auto = "--auto" in argv
-    argv = [a for a in argv if a != "--auto"]
-    scans = [Path(a) for a in argv] or sorted((SHARED / "scans").glob("*.ply")) + [
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--auto", action="store_true", help="landmarks from detection")
+    ap.add_argument("scans", nargs="*", type=Path,
+                    help="scans with NAME.truth.json (default: ../shared/scans and the sample)")
+    args = ap.parse_args(argv)
+    auto = args.auto
+    scans = args.scans or sorted((SHARED / "scans").glob("*.ply")) + [
         SHARED / "sample" / "sample_person.ply"]
     off = CONSTANTS.offset("uppertrunk")
     print(f"{'scan':28s} pieces | rig's piece: w     d     cov   err   dz  | band's arcs: w"
