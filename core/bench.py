@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from scanrig.errors import ScanFileNotFound
+from scanrig.frame import UNIT_METRES
 from scanrig.machine import load_average
 from scanrig.skeleton_def import JOINT_NAMES
 
@@ -210,7 +211,7 @@ def joint_errors(rig: Rig, truth: dict) -> dict[str, float]:
         Joint -> distance (mm) to the reference, measured in the scan's own frame, for the
         joints the truth has.
     """
-    scale_mm = {"mm": 1.0, "cm": 10.0, "m": 1000.0}[truth["units"]]
+    scale_mm = 1000.0 * UNIT_METRES[truth["units"]]
     out = {}
     for i, n in enumerate(JOINT_NAMES):
         if n in truth["joints"]:
@@ -431,7 +432,7 @@ def paper_snap_errors(model: ScanModel, rig: Rig, truth: dict) -> dict[str, floa
     from scanrig.rigging.medial_axis import closest_point_on_polyline
     from scanrig.rigging.skeleton import MAX_DIAMETER, thigh_axis
     f = model.frame
-    scale_mm = {"mm": 1.0, "cm": 10.0, "m": 1000.0}[truth["units"]]
+    scale_mm = 1000.0 * UNIT_METRES[truth["units"]]
     L = {n: l.position for n, l in rig.landmarks.items()}
     body, H = model.body, model.body.height
     out = {}

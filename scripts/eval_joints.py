@@ -24,6 +24,7 @@ ROOT = Path(__file__).resolve().parent.parent
 SHARED = ROOT.parent / "shared"
 sys.path.insert(0, str(ROOT))
 
+from scanrig.frame import UNIT_METRES  # noqa: E402
 from scanrig.io.mesh import load_mesh  # noqa: E402
 from scanrig.rigging.normalize import normalize_scan  # noqa: E402
 from scanrig.rigging.sections import BodySurface  # noqa: E402
@@ -77,7 +78,7 @@ def evaluate_auto(scan: Path) -> dict[str, float]:
         raise RuntimeError(f"incomplete: {', '.join(sorted(model.missing))}")
     state, _, _ = solve_rig(model, landmarks_from_model(model))
     rig = make_rig(model, state)
-    mm = {"mm": 1.0, "cm": 10.0, "m": 1000.0}[truth["units"]]
+    mm = 1000.0 * UNIT_METRES[truth["units"]]
     out = {n: float(np.linalg.norm(model.frame.to_source(rig.joints[i])
                                    - np.asarray(truth["joints"][n])) * mm)
            for i, n in enumerate(JOINT_NAMES) if n in truth["joints"]}
