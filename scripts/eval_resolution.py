@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """One body at several resolutions: do the automatic joints agree?
 
-Usage: scripts/eval_resolution.py [SCAN.ply] [--counts 15000,30000,100000] [--landmarks]
+    python3 scripts/eval_resolution.py [SCAN.ply] [--counts 15000,30000,100000] [--landmarks]
 
 Decimates the scan (default ../shared/scans/adult_male_dense.ply, 394K triangles) with
 fast_simplification to each count, rigs every version automatically (as ``scanrig rig``
@@ -13,6 +13,7 @@ a joint that moves: which landmark, and along which axis, in the scan's frame).
 """
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
@@ -24,12 +25,14 @@ ROOT = Path(__file__).resolve().parent.parent
 SHARED = ROOT.parent / "shared"
 sys.path.insert(0, str(ROOT))
 
+from scanrig.frame import UNIT_METRES  # noqa: E402
 from scanrig.io.mesh import load_mesh  # noqa: E402
 from scanrig.rigging.pipeline import (build_scan_model, landmarks_from_model, make_rig,  # noqa: E402
                                       solve_rig)
 from scanrig.skeleton_def import JOINT_NAMES  # noqa: E402
 
-MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
+#: millimetres per unit of a scan
+MM = {units: 1000.0 * metres for units, metres in UNIT_METRES.items()}
 
 
 def joints_at(v: np.ndarray, f: np.ndarray, units: str) -> tuple[np.ndarray, dict]:
@@ -45,14 +48,25 @@ def joints_at(v: np.ndarray, f: np.ndarray, units: str) -> tuple[np.ndarray, dic
 
 
 def main(argv: list[str]) -> None:
-    counts = [15000, 30000, 100000]
-    show_landmarks = "--landmarks" in argv
-    argv = [a for a in argv if a != "--landmarks"]
-    if "--counts" in argv:
-        i = argv.index("--counts")
-        counts = [int(c) for c in argv[i + 1].split(",")]
-        argv = argv[:i] + argv[i + 2:]
-    scan = Path(argv[0]) if argv else SHARED / "scans" / "adult_male_dense.ply"
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                     epilog="The joints are compared in the scan's own frame "
+                                            "and units, as mm.")
+    parser.add_argument("scan", nargs="?", type=Path,
+                        default=SHARED / "scans" / "adult_male_dense.ply",
+                        help="the body (default ../shared/scans/adult_male_dense.ply); its "
+                             "NAME.truth.json must be beside it")
+    parser.add_argument("--counts", default="15000,30000,100000",
+                        help="triangle counts to decimate to, comma-separated")
+    parser.add_argument("--landmarks", action="store_true",
+                        help="also print the detected landmarks that moved more than 5 mm")
+    args = parser.parse_args(argv)
+    try:
+        counts = [int(c) for c in args.counts.split(",")]
+    except ValueError:
+        parser.error(f"--counts: comma-separated whole numbers, got {args.counts!r}")
+    scan, show_landmarks = args.scan, args.landmarks
+    if not scan.with_name(scan.stem + ".truth.json").is_file():
+        parser.error(f"no reference joints beside {scan} ({scan.stem}.truth.json)")
     truth = json.loads(scan.with_name(scan.stem + ".truth.json").read_text())
     units = truth["units"]
     ref = np.array([truth["joints"][n] for n in JOINT_NAMES], float) * MM[units]
