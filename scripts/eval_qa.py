@@ -57,10 +57,14 @@ from scanrig.jobs import open_scan
 from scanrig.rig import Landmark
 from scanrig.rigging.pipeline import landmarks_from_model, make_rig, solve_rig
 from scanrig.rigging.qa import EVIDENCE, check_rig, landmark_evidence
-from scanrig.skeleton_def import LANDMARK_NAMES
+from scanrig.skeleton_def import BONE_TAIL, JOINT_INDEX, LANDMARK_NAMES
 
 BAD_MM = 50.0
 GOOD_MM = 25.0
+#: the leaf bones, whose tail is a landmark (the toe tip, fingertip, head top), not a joint:
+#: the truth's ``left_toe`` is the toe's base, so the tails are measured against where the
+#: operator clicks that landmark (make_landmarks.py), beside the 19 joints
+LEAF_TAILS: dict[str, str] = {j: t for j, t in BONE_TAIL.items() if t not in JOINT_INDEX}
 #: codes that come from detection's own doubts rather than from the rig's shape
 CONFIDENCE_CODES = {"low_confidence", "missing_landmarks"}
 UNITS = {"mm": 1000.0, "cm": 100.0, "m": 1.0}
@@ -83,10 +87,26 @@ class Outcome:
     errors: dict = field(default_factory=dict)
     warnings: tuple = ()
     evidence: dict = field(default_factory=dict)
+    tails: dict = field(default_factory=dict)
+
+    @property
+    def tail_max(self) -> float:
+        """The worst leaf bone tail's distance (mm) to the operator's click (0 if unknown)."""
+        return max(self.tails.values(), default=0.0)
 
     @property
     def bad(self) -> bool:
         return self.eval_max >= BAD_MM
+
+    @property
+    def bad_tails(self) -> bool:
+        """Bad with the tails counted: an evaluated joint or a leaf tail >= BAD_MM off."""
+        return self.bad or self.tail_max >= BAD_MM
+
+    @property
+    def good_tails(self) -> bool:
+        """Good with the tails counted: every joint and every leaf tail < GOOD_MM off."""
+        return self.good and self.tail_max < GOOD_MM
 
     @property
     def good(self) -> bool:
@@ -126,7 +146,45 @@ def landmark_file(scan: Path, work: Path) -> Path:
     return out
 
 
-def _outcome(rig, truth: dict, name: str, kind: str) -> Outcome:
+def read_clicks(path: Path) -> dict[str, np.ndarray]:
+    """A make_landmarks file's landmarks: name -> (3,) position, the scan's own frame."""
+    doc = json.loads(path.read_text())
+    return {k: np.asarray(v["position"], float) for k, v in doc["landmarks"].items()}
+
+
+def tail_errors(rig, truth: dict, clicks: dict) -> dict[str, float]:
+    """Each leaf bone's tail (LEAF_TAILS) -> its distance (mm) to the operator's click of
+    that landmark (``clicks``: name -> position in the scan's own frame and units)."""
+    scale_mm = {"mm": 1.0, "cm": 10.0, "m": 1000.0}[truth["units"]]
+    return {j: float(np.linalg.norm(rig.frame.to_source(rig.tails[JOINT_INDEX[j]])
+                                    - np.asarray(clicks[t], float)) * scale_mm)
+            for j, t in LEAF_TAILS.items() if t in clicks}
+
+
+def kept_clicks(kept: dict, work: Path) -> dict[str, np.ndarray]:
+    """The operator's clicks for the scan of a ``--keep-rigs`` pickle: those it holds, else
+    make_landmarks.py's on the scan, written again into ``work`` from the rig's vertices with
+    its truth and its source scan's labels where the scan's file is gone (a variant's)."""
+    if "clicks" in kept:
+        return {k: np.asarray(v, float) for k, v in kept["clicks"].items()}
+    rig = kept["rigs"][0][1]
+    scan = Path(rig.source_file)
+    if not all(scan.with_name(scan.stem + ext).exists()
+               for ext in (".ply", ".truth.json", ".labels.npy")):
+        name, truth = kept["name"], kept["truth"]
+        of = source_of(truth, name)
+        labels = [d / f"{of}.labels.npy" for d in (ROOT / "resources", SHARED / "scans")
+                  if (d / f"{of}.labels.npy").exists()]
+        if not labels:
+            return {}
+        scan = work / f"{name}.ply"
+        write_ply(scan, rig.frame.to_source(rig.vertices), rig.faces)
+        (work / f"{name}.truth.json").write_text(json.dumps(truth))
+        np.save(work / f"{name}.labels.npy", np.load(labels[0]))
+    return read_clicks(landmark_file(scan, work))
+
+
+def _outcome(rig, truth: dict, name: str, kind: str, clicks: dict | None = None) -> Outcome:
     errors = joint_errors(rig, truth)
     worst = max(EVAL_JOINTS, key=lambda j: errors.get(j, 0.0))
     warnings = check_rig(rig)
@@ -135,7 +193,8 @@ def _outcome(rig, truth: dict, name: str, kind: str) -> Outcome:
     evidence = {n: dict(zip(EVIDENCE, e.tolist())) for n, e in landmark_evidence(rig).items()}
     return Outcome(name, kind, errors.get(worst, 0.0), worst, max(errors.values()), codes,
                    source=source, split=split_of(source), errors=errors,
-                   warnings=tuple(w.to_json() for w in warnings), evidence=evidence)
+                   warnings=tuple(w.to_json() for w in warnings), evidence=evidence,
+                   tails=tail_errors(rig, truth, clicks or {}))
 
 
 # ---------------------------------------------------------------------------- variants
@@ -253,10 +312,11 @@ def _evaluate_model(scan: Path, model, work: Path, *, broken: int, rng: np.rando
     name = scan.stem
     out: list[Outcome] = []
     rigs: list = []
+    clicks = read_clicks(landmark_file(scan, work))
 
     def outcome(rig, truth: dict, name: str, kind: str) -> Outcome:
         rigs.append((kind, rig))
-        return _outcome(rig, truth, name, kind)
+        return _outcome(rig, truth, name, kind, clicks)
 
     try:
         return _rig_all(scan, model, work, truth, name, out, outcome, broken=broken, rng=rng,
@@ -265,7 +325,8 @@ def _evaluate_model(scan: Path, model, work: Path, *, broken: int, rng: np.rando
         if keep is not None and rigs:
             # one pickle per scan: its rigs share the scan's arrays, so it holds them once
             with open(keep / f"{name}.rigs.pkl", "wb") as fh:
-                pickle.dump({"name": name, "truth": truth, "rigs": rigs}, fh,
+                pickle.dump({"name": name, "truth": truth, "rigs": rigs,
+                             "clicks": {k: v.tolist() for k, v in clicks.items()}}, fh,
                             protocol=pickle.HIGHEST_PROTOCOL)
 
 
@@ -304,14 +365,19 @@ def _rig_all(scan: Path, model, work: Path, truth: dict, name: str, out: list, o
 def _line(o: Outcome) -> str:
     tag = "BAD " if o.bad else ("good" if o.good else ("ok  " if o.good_eval else "    "))
     miss = "  <- MISSED" if o.bad and not o.codes else ""
+    miss_t = "  <- MISSED (tail)" if o.bad_tails and not o.bad and not o.codes else ""
     return (f"{o.name:34s} {o.kind:28s} {tag} {o.worst:15s} {o.eval_max:6.0f} mm  "
-            f"all {o.all_max:5.0f}  {','.join(o.codes) or '-'}{miss}")
+            f"all {o.all_max:5.0f}  tails {o.tail_max:5.0f}  {','.join(o.codes) or '-'}"
+            f"{miss}{miss_t}")
 
 
 def summary(results: list[Outcome]) -> dict:
     bad = [o for o in results if o.bad]
     good = [o for o in results if o.good]
     good_eval = [o for o in results if o.good_eval]
+    bad_t = [o for o in results if o.bad_tails]
+    good_t = [o for o in results if o.good_tails]
+    given_t = [t for o in results if o.kind == "given" for t in o.tails.values()]
     codes: dict[str, int] = {}
     for o in results:
         for c in o.codes:
@@ -330,6 +396,13 @@ def summary(results: list[Outcome]) -> dict:
         "missed": [f"{o.name} ({o.kind}): {o.worst} {o.eval_max:.0f} mm" for o in bad
                    if not o.codes],
         "codes": dict(sorted(codes.items())),
+        # the same with the leaf bones' tails counted (LEAF_TAILS against the operator's click)
+        "bad_tails": len(bad_t), "bad_tails_warned": sum(bool(o.codes) for o in bad_t),
+        "good_tails": len(good_t), "good_tails_warned": sum(bool(o.codes) for o in good_t),
+        "missed_tails": [f"{o.name} ({o.kind}): {max(o.tails, key=o.tails.get)} "
+                         f"{o.tail_max:.0f} mm" for o in bad_t if not o.codes],
+        "given_tail_mm": {"median": float(np.median(given_t)) if given_t else 0.0,
+                          "max": max(given_t, default=0.0)},
     }
 
 
@@ -345,6 +418,12 @@ def print_summary(s: dict, title: str) -> None:
           f"bad warned {s['bad_warned_by_shape']} of {s['bad']}, good warned "
           f"{s['good_warned_by_shape']} of {s['good']}")
     print("  missed:", "; ".join(s["missed"]) or "none")
+    print(f"  with the leaf bones' tails counted (toe tips, fingertips, head top against the "
+          f"operator's click): bad {s['bad_tails']}, warned {s['bad_tails_warned']}; good "
+          f"{s['good_tails']}, warned {s['good_tails_warned']} "
+          f"({s['good_tails_warned'] / max(s['good_tails'], 1):.0%})")
+    print(f"    missed: {'; '.join(s['missed_tails']) or 'none'}; the operator rigs' tails: "
+          f"median {s['given_tail_mm']['median']:.1f} mm, max {s['given_tail_mm']['max']:.1f}")
     print("  rigs per warning code:", s["codes"])
 
 
@@ -392,8 +471,9 @@ def main(argv: list[str] | None = None) -> int:
             kept = pickle.load(fh)
         if only and kept["name"] not in only:
             continue
+        clicks = kept_clicks(kept, work)
         for kind, rig in kept["rigs"]:
-            results.append(_outcome(rig, kept["truth"], kept["name"], kind))
+            results.append(_outcome(rig, kept["truth"], kept["name"], kind, clicks))
             report(_line(results[-1]))
     for scan in ([] if args.recheck else base_scans(only, args.heldout)):
         got, frame = evaluate(scan, work, broken=args.broken, rng=rng, start=start,

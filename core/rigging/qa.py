@@ -49,6 +49,7 @@ __all__ = ["CODES", "JOINT_MARKS", "PAIRED_BONES", "QA_Z", "ANATOMY_ASYMMETRY_SD
            "HAND_ANATOMY_SD", "BONE_LENGTH_SD", "asymmetry_tolerance", "LIMB_SPLITS",
            "SPLIT_SD", "SPLIT_WHOLE", "split_tolerance", "LEG_LENGTH_INEQUALITY",
            "HIP_LEVEL_SD", "hip_level_tolerance", "HIP_SIDE_ARC", "HIP_SIDE_SLAB",
+           "HEAD_TOP_ARC", "FINGERTIP_SEGMENT", "TIP_PLAY",
            "HEIGHT_BAND", "CROTCH_HEIGHT",
            "ARMPIT_HEIGHT", "HIP_JOINT_HEIGHT", "KNEE_HEIGHT", "ANKLE_HEIGHT",
            "SHOULDER_JOINT_HEIGHT", "HEAD_DEPTH", "NECK_DEPTH", "HIP_ABOVE_CROTCH",
@@ -77,6 +78,7 @@ CODES: tuple[str, ...] = (
     "spine_length",         # the neck or the trunk too long or too short for the stature
     "pelvis_tilted",        # the two hip joints not mirror images across the midline
     "hip_off_side",         # a hip landmark not on the outside of the pelvis at its height
+    "tip_off_end",          # a head_top or fingertip landmark short of its part's end
     "limb_split",           # a knee, elbow or wrist splits its limb unlike its twin does
     "joint_off_landmark",   # a hinge or hip joint away from the level of its landmark
     "joint_off_axis",       # a hinge joint inside the body but far from its limb's axis
@@ -315,6 +317,23 @@ HIP_SIDE_ARC = 0.03
 HIP_SIDE_SLAB = 0.006
 _HIP_REGIONS = ("hips", "lowertrunk", "left_thigh", "right_thigh")
 
+#: head_top marks the top of the skull (LANDMARK_DESCRIPTIONS: "the highest point of the
+#: head"), the end of the head's bone.  The operator may click anywhere on the crown within
+#: HEAD_TOP_ARC x the stature (about 4 cm) of its highest point; on a crown whose radius is
+#: half the head's breadth (measured: the head region's left-right extent), an arc s from the
+#: top is s^2 / (2 rho) below it.  A head_top further below the head region's highest point is
+#: on the side, front or back of the head, and the head's bone points there.
+HEAD_TOP_ARC = 0.025
+#: the fingertip marks the hand's end, the tip of the middle finger (LANDMARK_DESCRIPTIONS),
+#: the end of the hand's bone: the hand's farthest point from the wrist joint, whatever the
+#: fingers' flexion.  The operator may click anywhere on the finger's distal segment: about a
+#: quarter of the middle finger, which is 0.43 of the hand's 0.108 H (Drillis & Contini), so
+#: FINGERTIP_SEGMENT x the stature; with TIP_PLAY (m) of the wrist joint's placement, a
+#: fingertip that much nearer the wrist joint than the hand region's farthest point is on the
+#: palm, the back of the hand or another finger's side, and the hand's bone is short.
+FINGERTIP_SEGMENT = 0.012
+TIP_PLAY = 0.010
+
 #: joints whose landmark marks their level (LANDMARK_DESCRIPTIONS: the knee "at the joint
 #: line", the elbow "at the joint", the wrist's narrowest point, the ankle bones, the hip
 #: "at the height of the hip joint"), measured along the limb (the hip: vertically).  The
@@ -550,7 +569,8 @@ def check_rig(rig: Rig, *, tree: cKDTree | None = None) -> tuple[QAWarning, ...]
 
     Bone symmetry and limb splits, heights against the stature (and the neck joint below the
     neck's narrowest section), a straight spine, the pelvis
-    level and its hip landmarks on its sides, joints inside the body,
+    level and its hip landmarks on its sides, head_top and fingertips at their part's end,
+    joints inside the body,
     region sizes, limb chains on their limbs, detected landmarks likely misplaced
     (calibrated confidences).  The first call on a mesh builds its cached products (tens of
     ms on 100K triangles); later calls take a few ms.
@@ -578,6 +598,7 @@ def check_rig(rig: Rig, *, tree: cKDTree | None = None) -> tuple[QAWarning, ...]
     out += _check_spine_lengths(rig, mesh)
     out += _check_pelvis(rig)
     out += _check_hip_sides(rig, mesh)
+    out += _check_tips(rig, mesh)
     out += _check_joint_levels(rig, mesh)
     outside = _check_inside(rig, mesh)
     out += _check_joint_axes(rig, mesh, skip={w.message.split()[0] for w in outside})
@@ -1047,6 +1068,42 @@ def _check_hip_sides(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
                                 f"of the hips at its height: it marks the outside of the "
                                 f"pelvis (allowed {allowed * 1000:.0f} mm, an arc of "
                                 f"{HIP_SIDE_ARC * H * 1000:.0f} mm): check {name}", (name,)))
+    return out
+
+
+def _check_tips(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
+    """head_top and fingertip landmarks short of their part's end (HEAD_TOP_ARC,
+    FINGERTIP_SEGMENT)."""
+    H = mesh.stature
+    V = rig.vertices[mesh.kept_index]
+    region = np.asarray(rig.skin.region)[mesh.kept_index]
+    lm = rig.landmarks
+    out = []
+    head = V[region == JOINT_INDEX["head"]]
+    if "head_top" in lm and len(head) >= 8 and np.ptp(head[:, 0]) > 0:
+        rho = 0.5 * float(np.ptp(head[:, 0]))
+        allowed = (HEAD_TOP_ARC * H) ** 2 / (2 * rho)
+        below = float(head[:, 1].max() - lm["head_top"].position[1])
+        if below > allowed:
+            out.append(QAWarning(
+                "tip_off_end", f"head_top is {below * 1000:.0f} mm below the top of the head: "
+                               f"it marks the top of the skull (allowed {allowed * 1000:.0f} "
+                               f"mm, an arc of {HEAD_TOP_ARC * H * 1000:.0f} mm): check "
+                               f"head_top", ("head_top",)))
+    for side in ("left", "right"):
+        name = f"{side}_fingertip"
+        hand = V[region == JOINT_INDEX[f"{side}_hand"]]
+        if name not in lm or len(hand) < 8:
+            continue
+        wrist = rig.joints[JOINT_INDEX[f"{side}_hand"]]
+        reach = float(np.linalg.norm(hand - wrist, axis=1).max())
+        short = reach - float(np.linalg.norm(np.asarray(lm[name].position) - wrist))
+        allowed = FINGERTIP_SEGMENT * H + TIP_PLAY
+        if short > allowed:
+            out.append(QAWarning(
+                "tip_off_end", f"{name} is {short * 1000:.0f} mm nearer the wrist joint than "
+                               f"the hand's farthest point: it marks the hand's end (allowed "
+                               f"{allowed * 1000:.0f} mm): check {name}", (name,)))
     return out
 
 

@@ -530,3 +530,46 @@ def test_a_shared_tree_changes_no_finding_and_a_wrong_one_is_not_used(reference_
     qa._CACHE.clear()
     assert found[0], "the moved elbow should be flagged"
     assert all(f == found[0] for f in found[1:])
+
+
+def _with_landmark(rig: Rig, name: str, position: np.ndarray) -> Rig:
+    """The rig with one landmark moved (manual) and the bone tails following it."""
+    lms = dict(rig.landmarks)
+    lms[name] = Landmark(np.asarray(position, float), "manual", 1.0)
+    return replace(rig, landmarks=lms, tails=_tails(rig.joints, lms))
+
+
+def test_a_head_top_moved_down_the_side_of_the_head_is_named(reference_rig):
+    # head_top slid some 8 cm along the surface from the crown to the side of the head: the
+    # joints do not move (the head joint is the neck's top), but the head's bone now points
+    # sideways; the landmark is 30+ mm below the head's highest point (allowed HEAD_TOP_ARC's
+    # drop on a crown of half the head's breadth, about 14 mm here)
+    p = reference_rig.landmarks["head_top"].position
+    moved = _surface_point(reference_rig, p + np.array([0.08, -0.04, 0.0]), level=p[1] - 0.04)
+    assert 0.06 < np.linalg.norm(moved - p) < 0.10
+    got = check_rig(_with_landmark(reference_rig, "head_top", moved))
+    assert [(w.code, w.landmarks) for w in got] == [("tip_off_end", ("head_top",))]
+    # 1 cm down the crown is a click on the top of the skull, not flagged
+    near_top = _surface_point(reference_rig, p + np.array([0.03, 0.0, 0.0]), level=p[1] - 0.005)
+    assert check_rig(_with_landmark(reference_rig, "head_top", near_top)) == ()
+
+
+def test_a_fingertip_moved_back_along_the_hand_is_named(reference_rig):
+    # the left fingertip moved 6 cm back towards the wrist along the hand's bone, onto the
+    # surface of the fingers: the hand's bone is 6 cm short of the hand's end (allowed
+    # FINGERTIP_SEGMENT x H + TIP_PLAY, about 30 mm)
+    J = reference_rig.joints
+    wrist = J[_IX["left_hand"]]
+    tip = reference_rig.landmarks["left_fingertip"].position
+    back = tip + 0.06 * (wrist - tip) / np.linalg.norm(wrist - tip)
+    moved = _surface_point(reference_rig, back, level=back[1])
+    got = check_rig(_with_landmark(reference_rig, "left_fingertip", moved))
+    tips = [w for w in got if w.code == "tip_off_end"]
+    assert [w.landmarks for w in tips] == [("left_fingertip",)]
+    # the hands' lengths differ too: the symmetry check names both sides, as it must
+    assert _codes(got) <= {"tip_off_end", "asymmetric_bones"}
+    # 1 cm back is still the finger's end segment: no tip_off_end
+    back = tip + 0.01 * (wrist - tip) / np.linalg.norm(wrist - tip)
+    close = _surface_point(reference_rig, back, level=back[1])
+    assert "tip_off_end" not in _codes(check_rig(_with_landmark(reference_rig,
+                                                                "left_fingertip", close)))
