@@ -18,7 +18,13 @@ rig and compares with the reference joints:
 
 A rig is *bad* when an evaluated joint (``scanrig.bench.EVAL_JOINTS``) is 50 mm or more off
 its reference, *good* when every joint with a reference is under 25 mm.  The targets: every
-bad rig warned, at most 10 % of the good ones.  Each rig belongs to the split of the scan it
+bad rig warned, at most 10 % of the good ones.  Beside that literal figure the summary gives
+the same with the leaf bones' tails counted (``LEAF_TAILS``: the toe tips, fingertips and the
+head top, which the 19 joints do not include; the truth's toes are the toes' bases, so each
+tail is measured against the operator's click of its landmark, make_landmarks.py): good only
+if the joints and the tails are under 25 mm, bad if a joint or a tail is 50 mm or more off;
+it also prints how far the operator's rigs' tails are from the clicks (0 when the measure is
+sound).  Each rig belongs to the split of the scan it
 was made from (``fit_qa_confidence.TRAIN_SOURCES``: the scans the calibrated confidences
 were fitted on); the summary is printed for all rigs, the training part and the held-out
 part.  ``--json`` keeps every rig's joint errors, warnings and landmark evidence, which
