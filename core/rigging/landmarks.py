@@ -16,7 +16,7 @@ from typing import Callable
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
-from scipy.sparse.csgraph import dijkstra
+from scipy.sparse.csgraph import connected_components, dijkstra
 from scipy.spatial import cKDTree
 
 from scanrig.errors import LandmarkError, ScanRigError
@@ -53,7 +53,8 @@ __all__ = ["HIP_ON_LEG", "KNEE_ON_LEG", "KNEE_ON_STATURE", "ANKLE_ON_LEG", "WAIS
            "WRIST_POSTERIOR", "ANKLE_POSTERIOR", "HANGING_DEG", "PELVIS_UP", "PELVIS_FORWARD",
            "BodyAnalysis", "ARM_LANDMARKS", "LEG_LANDMARKS", "CROTCH_FALLBACK", "TPOSE_SPAN",
            "MIRROR_CONFIDENCE", "analyse_body", "SEGMENT_PROPORTIONS", "SYMMETRY_TOLERANCE",
-           "ARM_CONFIDENCE", "GEODESIC_CONFIDENCE", "HAND_LENGTH", "ELBOW_BEND_RANGE",
+           "ARM_CONFIDENCE", "GEODESIC_CONFIDENCE", "HAND_LENGTH", "HAND_REACH",
+           "ELBOW_BEND_RANGE",
            "find_pelvis_contour", "plane_contour", "ray_contour_hit", "BONE_END_SOFTNESS"]
 
 #: heights of the landmarks without a sharp slice cue, as shares of segments measured on
@@ -709,8 +710,7 @@ def _arm_landmarks(Vk, tree, s, trunk, lt, armpit, armpit_y, sign, tpose, H, e_l
     # the operator clicks the surface nearest each joint (the joint sits behind the
     # section's centre: its back) and the fingertip farthest from the wrist
     wrist_c = lt.centers[iw]
-    hand_pts = np.concatenate(lt.points[:iw + 1]
-                              + [Vk[tree.query_ball_point(lt.centers[0], 0.03 * H / 1.7)]])
+    hand_pts = _hand_surface(Vk, tree, e_local, lt, iw, H)
     # (the hard extreme: a soft one lies between the fingers, and the surface nearest it
     # on the side of any of them)
     tip = hand_pts[int(np.argmax(np.linalg.norm(hand_pts - wrist_c, axis=1)))]
@@ -720,6 +720,47 @@ def _arm_landmarks(Vk, tree, s, trunk, lt, armpit, armpit_y, sign, tpose, H, e_l
     depth = np.array([np.ptp(q[:, 2]) if len(q) else np.nan for q in lt.points])
     depth = _running_median(np.nan_to_num(depth, nan=float(np.nanmedian(depth))))
     return lms, joint - acromion, arm[::-1].copy(), np.concatenate([depth[-1:], depth])[::-1].copy()
+
+
+#: how far from the wrist section's centre the hand's surface is looked for, in hand lengths
+#: (HAND_LENGTH): the fingers' ends are about one hand length from it
+HAND_REACH = 1.5
+
+
+def _hand_surface(Vk, tree, e_local, lt, iw, H):
+    """The hand's surface points: the trace's sections from the tip to the wrist (index
+    ``iw``), the points within 0.03 H / 1.7 of the trace's start, and the vertices joined
+    to them by the mesh's edges beyond the wrist's section and within HAND_REACH hand lengths
+    of its centre.  The sections are a slab every step, so on a hand whose fingers point
+    off the trace's axis (a T-pose's hand turned forwards) the fingers' ends lie between or
+    beside them, up to 70 mm from the trace's start; the edges reach them.  A thigh the hand
+    lies against shares no edge with it (as ``_geodesic_arm`` takes it); where a mesh joins
+    them, the tip found stays within HAND_REACH hand lengths of the wrist."""
+    slabs = np.concatenate(lt.points[:iw + 1])
+    pts = np.concatenate([slabs, Vk[tree.query_ball_point(lt.centers[0], 0.03 * H / 1.7)]])
+    if e_local is None or len(e_local) == 0:
+        return pts
+    wrist_c = lt.centers[iw]
+    toward = lt.centers[0] - wrist_c
+    norm = float(np.linalg.norm(toward))
+    if norm <= 0:
+        return pts
+    near = np.asarray(tree.query_ball_point(wrist_c, HAND_REACH * HAND_LENGTH * H), np.int64)
+    inside = np.zeros(len(Vk), dtype=bool)
+    inside[near[(Vk[near] - wrist_c) @ (toward / norm) > 0]] = True
+    # the flood starts from the sections' points (not the ball, which may touch a thigh); a
+    # sample of them, every 8th, holds every piece of a hand, which is one surface anyway
+    seeds = np.unique(tree.query(slabs[::8])[1])
+    seeds = seeds[inside[seeds]]
+    if seeds.size == 0:
+        return pts
+    local = local_index(inside)                     # the graph of the vertices inside only
+    e = local[e_local[inside[e_local[:, 0]] & inside[e_local[:, 1]]]]
+    n = int(np.count_nonzero(inside))
+    graph = sp.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n)).tocsr()
+    _, comp = connected_components(graph, directed=False)
+    joined = np.flatnonzero(inside)[np.isin(comp, comp[local[seeds]])]
+    return np.concatenate([pts, Vk[joined]])
 
 
 #: the elbow's bend is taken only in the middle of the wrist -> shoulder arc: each of the

@@ -164,13 +164,19 @@ def test_one_body_at_four_resolutions_gives_the_same_landmarks():
 HEIGHT_LIMITS = {"crotch": 0.045, "left_hip": 0.045, "right_hip": 0.045, "left_elbow": 0.040,
                  "right_elbow": 0.040, "left_ankle": 0.025, "right_ankle": 0.025,
                  "waist": 0.050}
+#: per landmark, the largest distance (m) to the click allowed on any of them: the fingertips
+#: (the hand's farthest point from the wrist) measured at most 3 mm since the hand's surface
+#: takes the mesh's edges beyond the trace's slabs (41-56 mm on four scans before, the
+#: T-poses' and male_coarse_25k_floor's)
+DISTANCE_LIMITS = {"left_fingertip": 0.010, "right_fingertip": 0.010}
 
 
 @pytest.mark.skipif(not SCANS.is_dir(), reason="../shared/scans is absent (a user's clone)")
 def test_every_shared_scan_detected_near_the_operators_clicks(capsys):
     """All shared scans and the sample: none refused, nothing missing; over every landmark
     the distance to make_landmarks.py's is a median <= 25 mm (measured 18) and p95 <= 80 mm
-    (measured 60), and the heights in HEIGHT_LIMITS hold on every scan."""
+    (measured 60), and the heights in HEIGHT_LIMITS and the distances in DISTANCE_LIMITS hold
+    on every scan."""
     import importlib.util
     spec = importlib.util.spec_from_file_location(
         "eval_landmarks", Path(__file__).resolve().parents[2] / "scripts" / "eval_landmarks.py")
@@ -184,6 +190,9 @@ def test_every_shared_scan_detected_near_the_operators_clicks(capsys):
     for name, limit in HEIGHT_LIMITS.items():
         worst = max(res["rows"][name], key=lambda r: abs(r[2]))
         assert abs(worst[2]) <= limit, (name, worst)
+    for name, limit in DISTANCE_LIMITS.items():
+        worst = max(res["rows"][name], key=lambda r: r[1])
+        assert worst[1] <= limit, (name, worst)
 
 
 def test_what_detection_cannot_find_is_missing_with_a_reason(monkeypatch):
