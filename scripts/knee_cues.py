@@ -80,13 +80,13 @@ def main(argv: list[str] | None = None) -> int:
                         if r["split"] == sp]) for sp in ("train", "test")}
     el = {sp: np.array([(r["leg_cue"] - r["click"]) * 1000 for r in rows
                         if r["split"] == sp]) for sp in ("train", "test")}
-    s, l = es["train"], el["train"]
-    w_iv = float(np.var(s) / (np.var(s) + np.var(l)))
-    d = l - s
+    s, g = es["train"], el["train"]                      # stature cue, leg cue
+    w_iv = float(np.var(s) / (np.var(s) + np.var(g)))
+    d = g - s
     w_ls = float(-(s @ d) / (d @ d))                         # argmin |s + w d|
     print(f"knee cues: {KNEE_ON_STATURE} H (stature) and {KNEE_ON_LEG} x crotch (leg); "
           f"weights from the training knees: inverse-variance {w_iv:.2f}, least-squares "
-          f"{w_ls:.2f} (correlation of the two errors {np.corrcoef(s, l)[0, 1]:.2f})")
+          f"{w_ls:.2f} (correlation of the two errors {np.corrcoef(s, g)[0, 1]:.2f})")
     for sp in ("train", "test"):
         print(f"{sp}: {len(es[sp])} knees; height error against the operator's knee")
         print(f"  stature cue (w = 0, detection)   {_stats(es[sp])}")
