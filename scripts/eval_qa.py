@@ -58,6 +58,7 @@ MAKE_LANDMARKS = SHARED / "tools" / "make_landmarks.py"
 from fit_qa_confidence import split_of
 from scanrig.bench import EVAL_JOINTS, joint_errors
 from scanrig.errors import ScanRigError
+from scanrig.frame import UNIT_METRES
 from scanrig.io.rigfile import read_landmark_file
 from scanrig.jobs import open_scan
 from scanrig.rig import Landmark
@@ -161,7 +162,7 @@ def read_clicks(path: Path) -> dict[str, np.ndarray]:
 def tail_errors(rig, truth: dict, clicks: dict) -> dict[str, float]:
     """Each leaf bone's tail (LEAF_TAILS) -> its distance (mm) to the operator's click of
     that landmark (``clicks``: name -> position in the scan's own frame and units)."""
-    scale_mm = {"mm": 1.0, "cm": 10.0, "m": 1000.0}[truth["units"]]
+    scale_mm = 1000.0 * UNIT_METRES[truth["units"]]
     return {j: float(np.linalg.norm(rig.frame.to_source(rig.tails[JOINT_INDEX[j]])
                                     - np.asarray(clicks[t], float)) * scale_mm)
             for j, t in LEAF_TAILS.items() if t in clicks}
