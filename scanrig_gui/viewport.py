@@ -22,7 +22,8 @@ drawn, and the skeleton and planes appear with the rig.
 Speed under software GL (Mesa llvmpipe): the view is a native GL window, not composed by
 Qt (``scanrig_gui.glview``); order-independent transparency is off (it costs more than the
 whole scene at 1600x1000) unless the scan itself is made translucent; the background is
-plain; a consistently wound scan's back faces are culled; one headlight.
+plain; a consistently wound scan's back faces are culled at rest (not in a posed frame,
+whose folds would show as holes); one headlight.
 """
 from __future__ import annotations
 
@@ -547,8 +548,11 @@ class Viewport(QWidget):
         self.scan_actor = self._add("scan", "scan", main, colours=None, smooth=True,
                                     ambient=0.25, diffuse=0.8, specular=0.1)
         # back faces face inwards on a consistently wound scan: culling them halves what
-        # the rasteriser draws (not on a scan whose winding would then lose visible faces)
-        self.scan_actor.prop.backface_culling = outward_oriented(vertices, faces)
+        # the rasteriser draws (not on a scan whose winding would then lose visible faces).
+        # Only at rest: a posed skin folds (the web of touching thighs as the legs part, an
+        # armpit), and culled folds are holes; show_pose draws back faces, lit two-sided
+        self._cull_at_rest = outward_oriented(vertices, faces)
+        self.scan_actor.prop.SetBackfaceCulling(self._cull_at_rest)
         mapper = self.scan_actor.mapper
         mapper.SetLookupTable(self._lut)
         mapper.SetScalarModeToUsePointFieldData()
@@ -831,6 +835,7 @@ class Viewport(QWidget):
         self.set_vertex_order(order)
         self._set_scan_geometry(vertices, normals)
         if first:
+            self.scan_actor.prop.SetBackfaceCulling(False)
             self._apply_visibility()
             cam = self.plotter.camera
             self._rest_camera = (np.asarray(cam.focal_point), np.asarray(cam.position))
@@ -860,6 +865,7 @@ class Viewport(QWidget):
         self._rest_camera = None
         self.set_vertex_order(None)
         self._set_scan_geometry(self.rest_vertices, self.rest_normals)
+        self.scan_actor.prop.SetBackfaceCulling(self._cull_at_rest)
         # _follow fitted the clipping range to the posed (travelled) body: fit it to the rest
         # body, or a walk that ended far away leaves the view blank until the camera moves
         self.plotter.renderer.ResetCameraClippingRange()

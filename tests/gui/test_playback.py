@@ -26,6 +26,8 @@ def test_play_a_walk_then_rest(qtbot, window, motion_path):
     rest = np.array(vp.meshes["scan"].points)
     rig_vertices = np.array(window.session.rig.vertices)
     name = grabbable_landmark(window)
+    # the sample is wound consistently: its back faces are culled at rest
+    assert vp.scan_actor.prop.GetBackfaceCulling()
     assert panel.load(motion_path)
     assert panel.motion.n_frames >= 3
     frames = []
@@ -46,6 +48,8 @@ def test_play_a_walk_then_rest(qtbot, window, motion_path):
     assert not any(a.visibility for a, _ in vp.actors["landmarks"])
     assert window.handles.landmark_at(*landmark_display(window, name)) is None, \
         "no landmark drag on a posed body"
+    assert not vp.scan_actor.prop.GetBackfaceCulling(), \
+        "a posed skin's folds show their back faces, not holes"
 
     panel.method.setCurrentText("DQS")
     dqs = vp.scan_points()
@@ -57,6 +61,7 @@ def test_play_a_walk_then_rest(qtbot, window, motion_path):
     panel.stop()
     qtbot.waitUntil(lambda: not vp._timer.isActive(), timeout=5000)
     np.testing.assert_allclose(np.array(vp.meshes["scan"].points), rest)
+    assert vp.scan_actor.prop.GetBackfaceCulling()
     assert all(a.visibility for a, _ in vp.actors["landmarks"])
     assert window.handles.landmark_at(*landmark_display(window, name)) == name
 
