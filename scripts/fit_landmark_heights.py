@@ -13,9 +13,17 @@ fixed share of a segment that detection measures on the body itself:
            the stature (measured better on these bodies: detection uses it, and the leg's
            share as a second cue whose disagreement lowers the knee's confidence)
 - ankle  : share of the crotch height
-- waist  : share of crotch -> armpit (the trunk below the arms)
-- chest  : share of crotch -> armpit
+- waist  : share of crotch -> armpit (the trunk below the arms); also printed: its share
+           of crotch -> acromion, which measures better but moved the lowertrunk joint
+           further off (see landmarks.CHEST_ON_TORSO), so detection does not use it
+- chest  : share of crotch -> acromion (the torso up to the shoulders' top), which
+           detection uses, and of crotch -> armpit, its fallback when no acromion is found
 - neck   : share of armpit -> head top
+
+The acromion (the top of the shoulder, found from the shoulder's own cap) is a sharper
+height than the armpit of an arm lying against the trunk, whose notch can fade over 10 cm
+(heavy_female_thighs_touch: the detected armpits 54-62 mm below the operator's, and the
+chest on crotch -> armpit 93 mm low).
 
 Fitted (least squares of the share) on the FIT scans, the first ten reference scans of
 ../shared/scans (the MakeHuman bodies with ordinary proportions), and evaluated on the
@@ -36,25 +44,32 @@ from eval_landmarks import _make_landmarks_module, default_scans, detect  # noqa
 FIT = ("adult_male", "adult_female", "child", "older_heavy_female", "tall_muscular_tpose",
        "thin_female_metres_yup", "male_floor_outliers_yaw30", "female_arms_close",
        "adult_male_dense", "male_hair_hole_seams")
-#: (landmark, segment start, segment end): "floor", "crotch", "armpit", "top" (the stature)
+#: (landmark, segment start, segment end): "floor", "crotch", "armpit", "acromion" (the
+#: detected acromions' mean height), "top" (the stature)
 SEGMENTS = [("hip", "floor", "crotch"), ("knee", "floor", "crotch"), ("knee", "floor", "top"),
-            ("ankle", "floor", "crotch"), ("waist", "crotch", "armpit"),
+            ("ankle", "floor", "crotch"), ("waist", "crotch", "acromion"),
+            ("waist", "crotch", "armpit"), ("chest", "crotch", "acromion"),
             ("chest", "crotch", "armpit"), ("neck", "armpit", "top")]
 
 
 def measure() -> dict:
-    """scan -> {"floor", "crotch", "armpit", "top", and each landmark's clicked height}."""
+    """scan -> {"floor", "crotch", "armpit", "acromion", "top", and each landmark's clicked
+    height}."""
     ml = _make_landmarks_module()
     out = {}
     for path in default_scans():
         ns, a, _ = detect(path)
-        if isinstance(a, Exception) or "crotch" not in a.landmarks or not a.armpit_y:
-            print(f"{path.stem}: skipped (crotch or armpits missing)")
+        acro = [a.landmarks[f"{sd}_acromion"].position[1] for sd in ("left", "right")
+                if not isinstance(a, Exception) and f"{sd}_acromion" in a.landmarks]
+        if isinstance(a, Exception) or "crotch" not in a.landmarks or not a.armpit_y \
+                or not acro:
+            print(f"{path.stem}: skipped (crotch, armpits or acromions missing)")
             continue
         ref = ml.landmarks(str(path))
         y = lambda n: float(ns.frame.to_internal(np.asarray(ref[n]["position"]))[1])  # noqa
         row = {"floor": 0.0, "crotch": a.crotch_y,
                "armpit": float(np.mean(list(a.armpit_y.values()))),
+               "acromion": float(np.mean(acro)),
                "top": float(ns.vertices[ns.kept][:, 1].max())}
         row.update({"hip": 0.5 * (y("left_hip") + y("right_hip")),
                     "knee": 0.5 * (y("left_knee") + y("right_knee")),

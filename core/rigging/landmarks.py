@@ -6,7 +6,8 @@ a point of the scan's surface with a confidence in [0, 1].
 
 Where the surface gives no sharp cue (knee, ankle, waist, chest, neck), the height is a
 share of a segment measured on the body itself (the leg from floor to crotch, the trunk from
-crotch to armpit), fitted by scripts/fit_landmark_heights.py; never a share of the stature.
+crotch to armpit, the torso from crotch to the acromions), fitted by
+scripts/fit_landmark_heights.py; never a share of the stature (but for the knee's second cue).
 """
 from __future__ import annotations
 
@@ -46,7 +47,8 @@ from scanrig.rigging.segmentation import (
 from scanrig.rigging.slicing import PlaneCrossings, Slices, slice_mesh
 
 __all__ = ["HIP_ON_LEG", "KNEE_ON_LEG", "KNEE_ON_STATURE", "ANKLE_ON_LEG", "WAIST_ON_TRUNK",
-           "CHEST_ON_TRUNK", "NECK_ABOVE_ARMPIT", "NECK_ON_TRUNK", "HEAD_ON_TRUNK",
+           "CHEST_ON_TRUNK", "CHEST_ON_TORSO", "NECK_ABOVE_ARMPIT", "NECK_ON_TRUNK",
+           "HEAD_ON_TRUNK",
            "SHOULDER_CAP_TOP", "SHOULDER_CAP_SIDE", "ACROMION_PROBE", "FRONT_SOFTNESS",
            "ABDUCTED_DEG", "HORIZONTAL_DEG", "RAISED_SIDE", "HIP_ABOVE_CROTCH", "HIP_LATERAL",
            "HIP_POSTERIOR", "NECK_POSTERIOR", "HEAD_POSTERIOR", "ELBOW_POSTERIOR",
@@ -60,8 +62,8 @@ __all__ = ["HIP_ON_LEG", "KNEE_ON_LEG", "KNEE_ON_STATURE", "ANKLE_ON_LEG", "WAIS
 #: heights of the landmarks without a sharp slice cue, as shares of segments measured on
 #: the body itself (scripts/fit_landmark_heights.py: the mean share on the first ten
 #: reference scans; held-out median height error 4-14 mm, the neck's 27 mm): knee and ankle
-#: on floor -> crotch (the leg's own length), waist and chest on crotch -> armpit, neck on
-#: armpit -> head top; the hip landmark (at the hip joint's height) on floor -> crotch too
+#: on floor -> crotch (the leg's own length), waist on crotch -> armpit, chest on crotch ->
+#: acromion (CHEST_ON_TORSO; on crotch -> armpit without acromions), neck on armpit -> head top; the hip landmark (at the hip joint's height) on floor -> crotch too
 HIP_ON_LEG = 1.079
 KNEE_ON_LEG = 0.653
 #: the knee also as a share of the stature (same script: held-out median 6.7 mm, max 42,
@@ -70,6 +72,12 @@ KNEE_ON_STATURE = 0.309
 ANKLE_ON_LEG = 0.089
 WAIST_ON_TRUNK = 0.453
 CHEST_ON_TRUNK = 0.989
+#: the chest as a share of crotch -> the acromions' mean height (the same script: held-out
+#: median height error 8.8 mm, max 25, against 14.3 and 78 on crotch -> armpit); detection
+#: uses it, and CHEST_ON_TRUNK when no acromion is found.  (The waist's share of it, 0.329,
+#: measured better too, 8.2 / 16 mm against 12.5 / 45, but moved the lowertrunk joint
+#: 2-3 mm further off in the median: the waist stays on crotch -> armpit.)
+CHEST_ON_TORSO = 0.720
 NECK_ABOVE_ARMPIT = 0.418
 # neck base and skull base along crotch -> head top (from the same tables: shoulder 0.818 H,
 # chin 0.870 H, crotch ~0.47 H; expressed on the trunk so that it follows the body's own
@@ -419,10 +427,6 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
         ap = neck_y - NECK_ABOVE_ARMPIT / (1 - NECK_ABOVE_ARMPIT) * (top_y - neck_y)
         tconf = 0.2
     lm["neck"] = Landmark(_trunk_front(s, trunk_axis, neck_y, sc, below=True), "auto", tconf)
-    for name, share in (("waist", WAIST_ON_TRUNK), ("chest", CHEST_ON_TRUNK)):
-        y = crotch_y + share * (ap - crotch_y)
-        lm[name] = Landmark(_trunk_front(s, trunk_axis, y, sc), "auto",
-                            tconf * (crotch_conf / 0.9))
     # ---- arms ----------------------------------------------------------------------------
     arm_axes: dict[str, np.ndarray] = {}
     for sign, side in ((1.0, "left"), (-1.0, "right")):
@@ -441,6 +445,17 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
         offsets[f"{side}_upperarm"] = joint_off
         arm_axes[side] = axis
         axis_depth[f"{side}_arm"] = depth
+    # ---- waist, chest ----------------------------------------------------------------------
+    # the waist: a share of crotch -> armpits; the chest: of crotch -> the acromions (the
+    # shoulders' top, a sharp height wherever the arms are), else of crotch -> armpits.  An
+    # arm lying against the trunk leaves a notch that can fade over 10 cm, and where in that
+    # fade the armpit is read moved the chest with it (heavy_female_thighs_touch: 93 mm low)
+    acro = [lm[f"{sd}_acromion"].position[1] for sd in SIDES if f"{sd}_acromion" in lm]
+    for name, y in (("waist", crotch_y + WAIST_ON_TRUNK * (ap - crotch_y)),
+                    ("chest", crotch_y + CHEST_ON_TORSO * (float(np.mean(acro)) - crotch_y)
+                     if acro else crotch_y + CHEST_ON_TRUNK * (ap - crotch_y))):
+        lm[name] = Landmark(_trunk_front(s, trunk_axis, y, sc), "auto",
+                            tconf * (crotch_conf / 0.9))
     # ---- legs ----------------------------------------------------------------------------
     leg_axes: dict[str, np.ndarray] = {}
     if legs is not None:
