@@ -160,10 +160,12 @@ def test_one_body_at_four_resolutions_gives_the_same_landmarks():
 
 #: per landmark, the largest height difference (m) to make_landmarks.py's click allowed on
 #: ANY of the 21 shared scans and the sample; measured: crotch 31, hips 30, elbows 25,
-#: ankles 16, waist 33 mm (scripts/eval_landmarks.py)
+#: ankles 16, waist 33 mm, chest 32 (scripts/eval_landmarks.py; the chest 93 mm low on
+#: heavy_female_thighs_touch and 68 high on tall_muscular_tpose when it was a share of
+#: crotch -> armpits instead of crotch -> acromions)
 HEIGHT_LIMITS = {"crotch": 0.045, "left_hip": 0.045, "right_hip": 0.045, "left_elbow": 0.040,
                  "right_elbow": 0.040, "left_ankle": 0.025, "right_ankle": 0.025,
-                 "waist": 0.050}
+                 "waist": 0.050, "chest": 0.045}
 #: per landmark, the largest distance (m) to the click allowed on any of them: the fingertips
 #: (the hand's farthest point from the wrist) measured at most 3 mm since the hand's surface
 #: takes the mesh's edges beyond the trace's slabs (41-56 mm on four scans before, the
