@@ -63,7 +63,8 @@ __all__ = ["HIP_ON_LEG", "KNEE_ON_LEG", "KNEE_ON_STATURE", "ANKLE_ON_LEG", "WAIS
 #: the body itself (scripts/fit_landmark_heights.py: the mean share on the first ten
 #: reference scans; held-out median height error 4-14 mm, the neck's 27 mm): knee and ankle
 #: on floor -> crotch (the leg's own length), waist on crotch -> armpit, chest on crotch ->
-#: acromion (CHEST_ON_TORSO; on crotch -> armpit without acromions), neck on armpit -> head top; the hip landmark (at the hip joint's height) on floor -> crotch too
+#: acromion (CHEST_ON_TORSO; on crotch -> armpit without acromions), neck on armpit -> head
+#: top; the hip landmark (at the hip joint's height) on floor -> crotch too
 HIP_ON_LEG = 1.079
 KNEE_ON_LEG = 0.653
 #: the knee also as a share of the stature (same script: held-out median 6.7 mm, max 42,
