@@ -17,7 +17,7 @@ from scipy.spatial import cKDTree
 from scanrig.errors import ScanError
 from scanrig.frame import UNIT_METRES, Frame
 from scanrig.rig import readonly
-from scanrig.rigging.slicing import grid_components
+from scanrig.rigging.slicing import coincident_vertices, grid_components
 
 __all__ = ["MIN_HEIGHT_M", "MAX_HEIGHT_M", "NormalizedScan", "mesh_components", "detect_up",
            "detect_units", "detect_forward", "PIECE_GAP", "ARM_SIDE_RATIO", "HEAD_COLUMN",
@@ -42,11 +42,14 @@ class NormalizedScan:
     vertices : (n, 3) float64
         Every source vertex, internal frame.
     faces : (m, 3) int64
-        The source's faces.
+        The source's faces, each corner at one of the vertices at its coordinates (the
+        lowest index: an unwelded triangle soup is joined up; see
+        :func:`~scanrig.rigging.slicing.coincident_vertices`).
     kept : (n,) bool
         Vertices of the body.
     component : (n,) int64
-        Connected-component index per vertex (0 = the largest).
+        Connected-component index per vertex (0 = the largest); a vertex that coincides
+        with another is in that one's component.
     height : float
         Body height in metres.
     dropped : dict of str to int
@@ -526,7 +529,18 @@ def normalize_scan(vertices: ArrayLike, faces: ArrayLike, *, units: str | None =
     """
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
+    # an unwelded export (STL-like soups, texture seams) repeats vertices: join the faces up
+    canon = coincident_vertices(v)
+    welded = not np.array_equal(canon, np.arange(len(v)))
+    if welded:
+        f = canon[f]
     comp = mesh_components(len(v), f)
+    if welded:                                # the repeats go with the vertex they repeat
+        comp = comp[canon]
+        counts = np.bincount(comp)
+        rank = np.empty_like(counts)
+        rank[np.argsort(-counts, kind="stable")] = np.arange(counts.size)
+        comp = rank[comp]
     main = comp == 0
     if main.sum() < 500:
         raise ScanError(f"largest connected piece of the scan has {int(main.sum())} vertices: "

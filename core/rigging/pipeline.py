@@ -35,7 +35,12 @@ from scanrig.rigging.parts import part_radii, vertex_parts
 from scanrig.rigging.qa import with_warnings
 from scanrig.rigging.sections import BodySurface, section_spacing
 from scanrig.rigging.skeleton import bone_tails, joints_using, medial_axes, place_joints
-from scanrig.rigging.slicing import PlaneCrossings, horizontal_crossings, mesh_edges
+from scanrig.rigging.slicing import (
+    PlaneCrossings,
+    horizontal_crossings,
+    mesh_edges,
+    orientation_flips,
+)
 from scanrig.rigging.weights import (
     EVALUATED,
     EdgeIncidence,
@@ -388,11 +393,22 @@ def build_scan_model(vertices: ArrayLike, faces: ArrayLike, *, units: str | None
     ns = normalize_scan(vertices, faces, units=units, up=up)
     t["normalise"] = time.perf_counter() - t0
     V = ns.vertices
-    body_faces = ns.faces[ns.kept[ns.faces].all(axis=1)]
+    in_body = ns.kept[ns.faces].all(axis=1)
+    body_faces = ns.faces[in_body]
     if len(body_faces) < 100:
         raise ScanError(f"body has only {len(body_faces)} triangles: not a body scan")
     t1 = time.perf_counter()
     edges, fe = mesh_edges(body_faces)
+    # one consistent, outward winding (a file's mixed windings break the QA's winding
+    # numbers, and a viewer's shading of the outputs)
+    flip = orientation_flips(V, body_faces, fe)
+    if flip.any():
+        body_faces, fe = body_faces.copy(), fe.copy()
+        body_faces[flip] = body_faces[flip][:, ::-1]
+        fe[flip] = fe[flip][:, [1, 0, 2]]
+        faces = ns.faces.copy()
+        faces[np.flatnonzero(in_body)[flip]] = body_faces[flip]
+        ns = replace(ns, faces=faces)
     # detection's slices and the skeleton's cross-sections cut the same horizontal planes,
     # from the body's lowest point: the edges' crossings with them are computed once, for
     # both.  Detection's planes start at the scan's lowest vertex, dropped pieces included

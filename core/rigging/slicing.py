@@ -17,9 +17,9 @@ from scipy.sparse.csgraph import connected_components
 
 from scanrig.rig import readonly
 
-__all__ = ["Slices", "mesh_edges", "unique_edges", "plane_basis", "edge_crossings",
-           "PlaneCrossings", "horizontal_crossings", "grid_neighbours", "grid_components",
-           "crossing_components", "slice_mesh"]
+__all__ = ["Slices", "mesh_edges", "unique_edges", "coincident_vertices", "orientation_flips",
+           "plane_basis", "edge_crossings", "PlaneCrossings", "horizontal_crossings",
+           "grid_neighbours", "grid_components", "crossing_components", "slice_mesh"]
 
 
 @dataclass(frozen=True)
@@ -152,6 +152,138 @@ def mesh_edges(faces: ArrayLike) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     key, inverse = np.unique(lo * n + hi, return_inverse=True)
     edges = np.stack([key // n, key % n], axis=1)
     return edges, inverse.reshape(3, -1).T.copy()
+
+
+#: odd 64-bit multipliers that mix a vertex's three coordinates' bits into one sort key
+_MIX = np.array([0x9E3779B97F4A7C15, 0xC2B2AE3D27D4EB4F, 0x165667B19E3779F9], dtype=np.uint64)
+
+
+def coincident_vertices(vertices: ArrayLike) -> NDArray[np.int64]:
+    """Each vertex's representative among the vertices at exactly its coordinates.
+
+    An unwelded triangle soup (every triangle its own three vertices, as STL and some PLY
+    exports are) or a mesh cut along its texture seams repeats a vertex once per triangle
+    or per patch; faces remapped through this share their corners again.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        Vertex coordinates.
+
+    Returns
+    -------
+    (n,) int64
+        The lowest index of a vertex at the same coordinates (itself when none is); equal
+        coordinates means bit for bit, with -0.0 and 0.0 one.
+    """
+    v = np.ascontiguousarray(vertices, dtype=np.float64).reshape(-1, 3) + 0.0
+    n = len(v)
+    if n == 0:
+        return np.zeros(0, dtype=np.int64)
+    bits = v.view(np.uint64)
+    key = bits[:, 0] * _MIX[0] ^ bits[:, 1] * _MIX[1] ^ bits[:, 2] * _MIX[2]
+    order = np.argsort(key, kind="stable")
+    ks = key[order]
+    new = np.empty(n, dtype=bool)
+    new[0] = True
+    new[1:] = ks[1:] != ks[:-1]
+    if new.all():                              # no two vertices share a key: none coincide
+        return np.arange(n, dtype=np.int64)
+    canon = np.empty(n, dtype=np.int64)
+    canon[order] = order[np.flatnonzero(new)][np.cumsum(new) - 1]
+    if not np.array_equal(v[canon], v):        # a key shared by different points: sort them
+        order = np.lexsort((v[:, 2], v[:, 1], v[:, 0]))
+        s = v[order]
+        new[1:] = np.any(s[1:] != s[:-1], axis=1)
+        canon[order] = order[np.flatnonzero(new)][np.cumsum(new) - 1]
+    return canon
+
+
+def orientation_flips(vertices: ArrayLike, faces: ArrayLike, fe: ArrayLike, *,
+                      min_share: float = 0.01) -> NDArray[np.bool_]:
+    """The faces whose winding to reverse for each piece to be consistent and face outwards.
+
+    Two faces across an edge that only they share agree when they run along it in opposite
+    directions.  Where some disagree (a file with mixed windings), each piece joined through
+    such edges is made consistent with the orientation of its face of lowest index.  A
+    piece holding at least ``min_share`` of the faces (the whole mesh, when every such edge
+    agrees) is then turned outwards if its signed volume about its centroid is negative;
+    smaller ones keep the file's winding.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        Vertex coordinates.
+    faces : (m, 3) int64
+        Triangle vertex indices.
+    fe : (m, 3) int64
+        Each face's edges v0v1, v1v2, v2v0 as indices into the unique edges
+        (:func:`mesh_edges`).
+    min_share : float
+        The share of the faces a piece needs to be turned outwards by its volume.
+
+    Returns
+    -------
+    (m,) bool
+        True for the faces to reverse; all False for a consistent, outward mesh.
+    """
+    V = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    m = len(f)
+    if m == 0:
+        return np.zeros(0, dtype=bool)
+    e = np.asarray(fe, dtype=np.int64).ravel()           # half-edges, face-major
+    n_e = int(e.max()) + 1
+    fwd = np.stack([f[:, 0] < f[:, 1], f[:, 1] < f[:, 2], f[:, 2] < f[:, 0]], axis=1).ravel()
+    count = np.bincount(e, minlength=n_e)
+    ahead = np.bincount(e[fwd], minlength=n_e)
+    two = count == 2
+    flip = np.zeros(m, dtype=bool)
+    if np.any(two & (ahead != 1)):
+        # the two faces of each two-face edge from the sums of their ids and squared ids
+        fid = np.repeat(np.arange(m, dtype=np.float64), 3)
+        s1 = np.bincount(e, weights=fid, minlength=n_e)[two]
+        s2 = np.bincount(e, weights=fid * fid, minlength=n_e)[two]
+        d = np.sqrt(np.maximum(2.0 * s2 - s1 * s1, 0.0))
+        fa, fb = np.rint((s1 - d) / 2).astype(np.int64), np.rint((s1 + d) / 2).astype(np.int64)
+        same = ahead[two] != 1                            # they disagree: one must turn
+        # face f unturned is node f, turned is node f + m; agreeing faces join like states
+        rows = np.concatenate([fa, fa + m])
+        cols = np.concatenate([np.where(same, fb + m, fb), np.where(same, fb, fb + m)])
+        g = sp.coo_matrix((np.ones(rows.size, dtype=np.int8), (rows, cols)),
+                          shape=(2 * m, 2 * m))
+        _, lab = connected_components(g, directed=False)
+        flip = lab[:m] > lab[m:]               # an unorientable piece (equal labels) stays
+        piece = np.minimum(lab[:m], lab[m:])
+    elif _signed_volume(V, f) < 0:             # consistent: the whole mesh is one piece
+        flip[:] = True
+        return flip
+    else:
+        return flip
+    # outwards: each large piece's signed volume about its centroid
+    F = np.where(flip[:, None], f[:, ::-1], f)
+    _, piece = np.unique(piece, return_inverse=True)
+    sizes = np.bincount(piece)
+    for k in np.flatnonzero(sizes >= min_share * m):
+        mine = piece == k
+        if _signed_volume(V, F if sizes[k] == m else F[mine]) < 0:
+            flip[mine] ^= True
+    return flip
+
+
+#: faces the outward test sums at most (every k-th: a body's volume is far from 0, so its
+#: sign does not need every face)
+VOLUME_SAMPLE = 50000
+
+
+def _signed_volume(V: np.ndarray, F: np.ndarray) -> float:
+    """Six times the signed volume the triangles enclose about their first corners' mean,
+    estimated from every k-th face (at most VOLUME_SAMPLE of them)."""
+    F = F[::max(1, len(F) // VOLUME_SAMPLE)]
+    x, y, z = np.ascontiguousarray((V - V[F[:, 0]].mean(axis=0)).T)
+    i, j, k = np.ascontiguousarray(F.T)
+    return float(np.sum(x[i] * (y[j] * z[k] - z[j] * y[k]) - y[i] * (x[j] * z[k] - z[j] * x[k])
+                        + z[i] * (x[j] * y[k] - y[j] * x[k])))
 
 
 def unique_edges(faces: ArrayLike) -> NDArray[np.int64]:

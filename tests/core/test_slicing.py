@@ -4,11 +4,14 @@ from helpers import cylinder
 
 from scanrig.rigging import slicing
 from scanrig.rigging.slicing import (
+    coincident_vertices,
     crossing_components,
     edge_crossings,
     grid_components,
     grid_neighbours,
     horizontal_crossings,
+    mesh_edges,
+    orientation_flips,
     plane_basis,
     slice_mesh,
     unique_edges,
@@ -192,3 +195,59 @@ def test_crossing_components_match_a_union_find_on_random_crossings(monkeypatch)
     monkeypatch.setattr(slicing, "_component_roots", lambda *args, **kwargs: None)
     for args, kwargs, want in cases:
         assert crossing_components(*args, **kwargs).tolist() == want.tolist()
+
+
+def _outward_cylinder():
+    V, F = cylinder(0.1, 0.0, 1.0, n_around=16, n_along=12)
+    return V, F[:, ::-1].copy()            # helpers.cylinder winds its faces inwards
+
+
+def test_coincident_vertices_join_a_triangle_soup_back_to_its_mesh():
+    V, F = _outward_cylinder()
+    soup = V[F].reshape(-1, 3)             # every triangle its own three vertices
+    canon = coincident_vertices(soup)
+    # each corner maps to the first corner at its point: one per mesh vertex
+    assert len(np.unique(canon)) == len(V)
+    assert np.array_equal(soup[canon], soup)
+    first = {}
+    for i, p in enumerate(map(tuple, soup)):
+        first.setdefault(p, i)
+    assert np.array_equal(canon, [first[tuple(p)] for p in soup])
+    # the welded soup has the mesh's edges
+    welded = canon[np.arange(len(soup)).reshape(-1, 3)]
+    assert len(mesh_edges(welded)[0]) == len(mesh_edges(F)[0])
+
+
+def test_coincident_vertices_keep_distinct_points_and_join_signed_zeros():
+    V = np.array([[0.0, 0.0, 0.0], [-0.0, 0.0, 0.0], [1e-12, 0.0, 0.0], [1.0, 2.0, 3.0],
+                  [1.0, 2.0, 3.0], [3.0, 2.0, 1.0]])
+    assert coincident_vertices(V).tolist() == [0, 0, 2, 3, 3, 5]
+    assert coincident_vertices(np.eye(3)).tolist() == [0, 1, 2]
+    assert coincident_vertices(np.zeros((0, 3))).shape == (0,)
+
+
+def test_orientation_flips_undo_random_flips_on_a_closed_mesh():
+    V, F = _outward_cylinder()
+    _, fe = mesh_edges(F)
+    assert not orientation_flips(V, F, fe).any()            # consistent and outward
+    assert orientation_flips(V, F[:, ::-1], fe[:, [1, 0, 2]]).all()   # all inwards
+    rng = np.random.default_rng(3)
+    for share in (0.1, 0.5, 0.9):
+        turned = rng.random(len(F)) < share
+        G, ge = F.copy(), fe.copy()
+        G[turned], ge[turned] = G[turned][:, ::-1], ge[turned][:, [1, 0, 2]]
+        assert np.array_equal(orientation_flips(V, G, ge), turned)
+
+
+def test_orientation_flips_turn_each_large_piece_outwards_on_its_own():
+    V, F = _outward_cylinder()
+    V2 = V + [0.5, 0.0, 0.0]                # a second, separate cylinder, wound inwards
+    VV = np.vstack([V, V2])
+    FF = np.vstack([F, F[:, ::-1] + len(V)])
+    turned = np.zeros(len(FF), bool)
+    turned[:len(F)][::7] = True             # and some of the first's faces reversed
+    FF[turned] = FF[turned][:, ::-1]
+    _, fe = mesh_edges(FF)
+    want = turned.copy()
+    want[len(F):] = True
+    assert np.array_equal(orientation_flips(VV, FF, fe), want)

@@ -1,0 +1,37 @@
+"""Traits of real scanner exports the reference scans lack, built from the bundled sample at
+test time: an unwelded triangle soup with mixed windings, a hand cut off by the scanner's
+volume.  Each must rig as the sample does."""
+import numpy as np
+from helpers import SAMPLE
+
+from scanrig.io.mesh import load_mesh
+from scanrig.rigging.pipeline import build_scan_model, landmarks_from_model, make_rig, solve_rig
+from scanrig.rigging.slicing import mesh_edges, orientation_flips
+
+
+def test_a_triangle_soup_with_mixed_windings_rigs_as_the_welded_scan(sample_model, sample_rig):
+    V, F = load_mesh(SAMPLE)
+    rng = np.random.default_rng(9)
+    soup = V[F].reshape(-1, 3)                      # every triangle its own three vertices
+    sf = np.arange(len(soup)).reshape(-1, 3)
+    turned = rng.random(len(sf)) < 0.3
+    sf[turned] = sf[turned][:, ::-1]
+    model = build_scan_model(soup, sf)
+    assert not model.missing
+    # the same body: one piece, the same stature and landmarks (the repeated corners stay
+    # the body's vertices, so that each gets skin weights: the head top, a weighted mean of
+    # the highest vertices, moves 5 mm; every other landmark under 0.1 mm)
+    assert abs(model.scan.height - sample_model.scan.height) < 1e-9
+    for name, lm in sample_model.auto_landmarks.items():
+        got = model.auto_landmarks[name]
+        assert np.linalg.norm(got.position - lm.position) < (0.01 if name == "head_top"
+                                                             else 1e-3), name
+    # one outward winding, so the QA's winding numbers (joints inside the body) hold
+    _, fe = mesh_edges(model.body_faces)
+    assert not orientation_flips(model.scan.vertices, model.body_faces, fe).any()
+    state, _, _ = solve_rig(model, landmarks_from_model(model))
+    rig = make_rig(model, state)
+    assert sorted(w.code for w in rig.warnings) == sorted(w.code for w in sample_rig.warnings)
+    assert np.abs(rig.joints - sample_rig.joints).max() < 2e-3
+    # every corner of the soup is skinned
+    assert rig.kept.all() and np.allclose(rig.skin.weights.sum(axis=1), 1.0, atol=1e-5)
