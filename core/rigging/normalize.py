@@ -20,7 +20,8 @@ from scanrig.rig import readonly
 from scanrig.rigging.slicing import coincident_vertices, grid_components
 
 __all__ = ["MIN_HEIGHT_M", "MAX_HEIGHT_M", "NormalizedScan", "mesh_components", "detect_up",
-           "detect_units", "detect_forward", "PIECE_GAP", "ARM_SIDE_RATIO", "HEAD_COLUMN",
+           "detect_units", "detect_forward", "PIECE_GAP", "ARM_SIDE_RATIO", "ARM_SLABS",
+           "side_reach_ratio", "arm_side_ratio", "HEAD_COLUMN",
            "BAND_GAP", "RAISED_ARM_REACH", "PIECE_MIN_SHARE", "body_pieces", "check_body",
            "normalize_scan"]
 
@@ -271,9 +272,17 @@ def _fused_floor_top(points: NDArray[np.float64], height: float) -> float | None
 PIECE_GAP = 0.05
 #: one side of the body (hips to shoulders) reaching less than this share of the other side's
 #: reach from the head's midline is a missing arm: an arm hanging at the side adds its width
-#: (~0.1 of the stature) to a trunk half-width of ~0.1; measured on the reference scans the
-#: ratio is 0.99-1.00, and 0.48 with one arm removed (tests/corpus.py one_arm.ply)
-ARM_SIDE_RATIO = 0.75
+#: (~0.1 of the stature) to a trunk half-width of ~0.1.  Measured as the median, over
+#: ARM_SLABS height slabs of the band, of each slab's shorter reach over its longer (so a
+#: hand cropped by the scanner's volume, which shortens the farthest reach, costs only the
+#: slabs it spans).  ``scripts/arm_side_ratio.py`` prints it: 0.98-1.00 on the 20 reference
+#: scans and 55 held-out variants (make_heldout.py seeds 7 and 11), 0.83 with a hand
+#: cropped, 0.74-0.80 tilted 3-6 degrees (make_stress.py), 0.48 with one arm removed
+#: (tests/corpus.py one_arm.ply); the 99th-percentile reach of the whole band used before
+#: gave 0.75 to a cropped hand, refused.  The threshold lies between 0.48 and 0.74.
+ARM_SIDE_RATIO = 0.6
+#: height slabs of the arm band (0.45-0.75 of the head's height) the ratio is a median over
+ARM_SLABS = 30
 #: the head's column: points within this share of the stature of the midline.  A head's
 #: half-width is about 0.045 of the stature (Drillis & Contini's head breadth, 0.09 H), so
 #: the column holds the head and a hand raised beside it falls outside.
@@ -412,6 +421,69 @@ def _side_reach(points: NDArray[np.float64], mid: float) -> tuple[float, float]:
             float(np.percentile(right, 99)) if len(right) else 0.0)
 
 
+def side_reach_ratio(points: ArrayLike, mid: float, y0: float, y1: float, *,
+                     slabs: int = ARM_SLABS) -> float:
+    """How far the body's two sides reach from its midline, the shorter over the longer.
+
+    Parameters
+    ----------
+    points : (n, 3) float64
+        Body points, internal frame.
+    mid : float
+        The midline's x.
+    y0, y1 : float
+        The height band measured, cut into ``slabs`` slabs.
+    slabs : int
+        The number of slabs.
+
+    Returns
+    -------
+    float
+        The median over the slabs holding points on both sides of each slab's shorter
+        farthest reach over its longer; 0 when no slab has points on both sides.
+    """
+    P = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    inside = (P[:, 1] >= y0) & (P[:, 1] < y1)
+    P = P[inside]
+    k = np.minimum(((P[:, 1] - y0) / max(y1 - y0, 1e-12) * slabs).astype(np.int64), slabs - 1)
+    d = P[:, 0] - mid
+    left = np.zeros(slabs)
+    right = np.zeros(slabs)
+    np.maximum.at(left, k, np.maximum(d, 0.0))
+    np.maximum.at(right, k, np.maximum(-d, 0.0))
+    both = (left > 0) & (right > 0)
+    if not both.any():
+        return 0.0
+    return float(np.median(np.minimum(left, right)[both] / np.maximum(left, right)[both]))
+
+
+def _head_top(P: NDArray[np.float64], mid: float, H: float) -> float:
+    """The head's top: the highest point of the midline's column (a raised hand is not)."""
+    column = P[np.abs(P[:, 0] - mid) < HEAD_COLUMN * H]
+    return float(column[:, 1].max()) if len(column) else H
+
+
+def arm_side_ratio(scan: NormalizedScan) -> float:
+    """:func:`side_reach_ratio` of the body between 0.45 and 0.75 of the head's height, the
+    band the arms hang beside (what :func:`check_body` holds to ARM_SIDE_RATIO).
+
+    Parameters
+    ----------
+    scan : NormalizedScan
+        The scan, in the internal frame.
+
+    Returns
+    -------
+    float
+        About 1 for a body with both arms, about 0.5 with one missing.
+    """
+    P = scan.vertices[scan.kept]
+    mid = _midline_x(P, scan.height)
+    top = _head_top(P, mid, scan.height)
+    band = P[(P[:, 1] > 0.45 * top) & (P[:, 1] < 0.75 * top)]
+    return side_reach_ratio(band[::max(1, len(band) // 50000)], mid, 0.45 * top, 0.75 * top)
+
+
 def check_body(scan: NormalizedScan) -> None:
     """Refuse what is not one standing person, with one line; accept every body.
 
@@ -440,8 +512,7 @@ def check_body(scan: NormalizedScan) -> None:
     P = scan.vertices[scan.kept]
     H = scan.height
     mid = _midline_x(P, H)
-    column = P[np.abs(P[:, 0] - mid) < HEAD_COLUMN * H]
-    top = float(column[:, 1].max()) if len(column) else H      # the head's top
+    top = _head_top(P, mid, H)
     # a cross-section parts where its crossings leave a gap wider than a few of the mesh's
     # own edges
     f = scan.faces[:: max(1, len(scan.faces) // 20000)]
@@ -476,7 +547,7 @@ def check_body(scan: NormalizedScan) -> None:
     band = P[(y > 0.45 * top) & (y < 0.75 * top)]
     band = band[::max(1, len(band) // 50000)]
     lw, rw = _side_reach(band, mid)
-    if min(lw, rw) < ARM_SIDE_RATIO * max(lw, rw):
+    if arm_side_ratio(scan) < ARM_SIDE_RATIO:
         short = 0 if lw < rw else 1
         above = P[y >= 0.75 * top]
         reach_above = _side_reach(above[::max(1, len(above) // 50000)], mid)

@@ -2,9 +2,18 @@
 test time: an unwelded triangle soup with mixed windings, a hand cut off by the scanner's
 volume.  Each must rig as the sample does."""
 import numpy as np
-from helpers import SAMPLE
+import pytest
+from corpus import remove_vertices
+from helpers import SAMPLE, truth_for
 
+from scanrig.errors import ScanError
 from scanrig.io.mesh import load_mesh
+from scanrig.rigging.normalize import (
+    ARM_SIDE_RATIO,
+    arm_side_ratio,
+    normalize_scan,
+    side_reach_ratio,
+)
 from scanrig.rigging.pipeline import build_scan_model, landmarks_from_model, make_rig, solve_rig
 from scanrig.rigging.slicing import mesh_edges, orientation_flips
 
@@ -35,3 +44,30 @@ def test_a_triangle_soup_with_mixed_windings_rigs_as_the_welded_scan(sample_mode
     assert np.abs(rig.joints - sample_rig.joints).max() < 2e-3
     # every corner of the soup is skinned
     assert rig.kept.all() and np.allclose(rig.skin.weights.sum(axis=1), 1.0, atol=1e-5)
+
+
+def test_side_reach_ratio_is_the_median_slab_ratio():
+    y = np.repeat(np.arange(10) + 0.5, 2)
+    both = np.column_stack([np.tile([1.0, -1.0], 10), y, np.zeros(20)])
+    assert side_reach_ratio(both, 0.0, 0.0, 10.0, slabs=10) == 1.0
+    half = np.column_stack([np.where(both[:, 0] < 0, -0.5, 1.0), y, np.zeros(20)])
+    assert side_reach_ratio(half, 0.0, 0.0, 10.0, slabs=10) == 0.5
+    # a hand reaching twice as far in three slabs of ten does not move the median
+    hand = np.column_stack([np.where((both[:, 0] > 0) & (y < 3), 2.0, both[:, 0]), y,
+                            np.zeros(20)])
+    assert side_reach_ratio(hand, 0.0, 0.0, 10.0, slabs=10) == 1.0
+    assert side_reach_ratio(both[both[:, 0] > 0], 0.0, 0.0, 10.0, slabs=10) == 0.0
+
+
+def test_a_hand_cropped_by_the_scanner_is_still_a_body():
+    V, F = load_mesh(SAMPLE)
+    regions = truth_for(SAMPLE)["regions"]
+    labels = np.load(SAMPLE.with_name("sample_person.labels.npy"))
+    V2, F2 = remove_vertices(V, F, labels == regions.index("left_hand"))
+    scan = normalize_scan(V2, F2)              # check_body does not refuse it
+    assert arm_side_ratio(scan) > ARM_SIDE_RATIO
+    # and one arm missing, hand to shoulder, still is refused
+    arm = np.isin(labels, [regions.index(r) for r in ("left_upperarm", "left_lowerarm",
+                                                      "left_hand")])
+    with pytest.raises(ScanError, match="no left arm"):
+        normalize_scan(*remove_vertices(V, F, arm))
