@@ -385,6 +385,8 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
     # ---- arm traces ----------------------------------------------------------------------
     arm_traces, armpit_y, arm_conf, armpit_pts = {}, {}, {}, {}
     mid_x = float(trunk.centers[:, 0].mean())
+    arms_found: dict[str, tuple] = {}
+    short_traces: dict[str, dict] = {}
     for sign, side in ((1.0, "left"), (-1.0, "right")):
         other = "right" if side == "left" else "left"
         found = None
@@ -401,11 +403,28 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
         except _DETECTION_ERRORS:
             found = None
         if found is None and not tpose:
+            short_traces[side] = {}
             try:
                 found = _geodesic_arm(Vk, tree, e_local, v_edges, lm, crotch_y, sign, mid_x, H,
-                                      v_reach=v_reach)
+                                      v_reach=v_reach, short=short_traces[side])
             except _DETECTION_ERRORS:
                 found = None
+        if found is not None:
+            arms_found[side] = found
+    for side, other in (("left", "right"), ("right", "left")):
+        short = short_traces.get(side)
+        if side not in arms_found and short and other in arms_found:
+            # its own trace stopped where the mesh joins it to the trunk: the other arm,
+            # mirrored, completes it above there
+            try:
+                done = _arm_completed_by_mirror(Vk, tree, short["tip"], short["trace"],
+                                                arms_found[other], mid_x, H)
+            except _DETECTION_ERRORS:
+                done = None
+            if done is not None:
+                arms_found[side] = done
+    for side in ("left", "right"):
+        found = arms_found.get(side)
         if found is None:
             why = (f"{side} arm touches the torso: the slices never separate it; place "
                    f"{side}_armpit and {side}_fingertip, then the other {side} arm landmarks")
@@ -628,13 +647,19 @@ GEODESIC_CONFIDENCE = 0.5
 HAND_LENGTH = 0.108
 
 
-def _geodesic_arm(Vk, tree, e_local, v_edges, lm, crotch_y, sign, mid_x, H, v_reach=None):
+def _geodesic_arm(Vk, tree, e_local, v_edges, lm, crotch_y, sign, mid_x, H, v_reach=None,
+                  short=None):
     """An arm the horizontal slices never separate (lying against the trunk), found along
     the surface: the fingertip is the point of its side above the thighs farthest from
     the crotch along the mesh's edges (the path runs up the trunk, over the shoulder and
     down the arm; a hand lying against the hip shares no edge with it), then the arm is
     traced up across its own axis with the mesh's connectivity alone, which keeps it apart
     from the trunk it touches, up to where they join (the armpit).
+
+    short : dict, optional
+        Where a trace that stops too low to be a whole arm (an elbow or forearm the mesh
+        joins to the trunk) is left, as ``short["tip"], short["trace"]``, for
+        :func:`_arm_completed_by_mirror`.
     """
     sc = H / 1.7
     start = lm.get("crotch")
@@ -655,6 +680,8 @@ def _geodesic_arm(Vk, tree, e_local, v_edges, lm, crotch_y, sign, mid_x, H, v_re
                     min_steps_before_merge=int(HAND_LENGTH * 1.7 / 0.01))  # steps of 0.01 sc
     # an arm: long and hanging down from where it joins the trunk
     if lt.centers.shape[0] < 10 or lt.centers[-1, 1] - tip[1] < 0.15 * H:
+        if short is not None:
+            short.update(tip=tip, trace=lt)
         return None
     # the last sections run over the shoulder into the trunk: the arm ends a few cm below
     # where the trace joined it, and the armpit is the arm's inner side lifted to there
@@ -666,6 +693,41 @@ def _geodesic_arm(Vk, tree, e_local, v_edges, lm, crotch_y, sign, mid_x, H, v_re
     inner = q[int(np.argmin(sign * (q[:, 0] - mid_x)))]
     pit = _snap(tree, Vk, np.array([inner[0], y_top, inner[2]]))
     return tip, lt, y_top, pit, GEODESIC_CONFIDENCE
+
+
+def _arm_completed_by_mirror(Vk, tree, tip, short, other, mid_x, H):
+    """An arm whose own trace from the fingertip stops where the mesh joins it to the trunk
+    (an elbow against the waist), completed above that point by the other arm's trace
+    mirrored about the trunk's midline: the hand and forearm are this arm's own sections,
+    the rest are planes where the other arm's are, mirrored (the landmarks are cut from
+    this side's surface on them).  The armpit is the other's mirrored and snapped.  The
+    pose's symmetry is an assumption, so the confidence is MIRROR_CONFIDENCE.
+
+    tip : (3,) float64 the fingertip; short : LimbTrace this arm's own trace (tip first);
+    other : the other arm as :func:`_geodesic_arm` returns it.  Returns the same, or None
+    when the other arm does not reach above where this trace stopped.
+    """
+    sc = H / 1.7
+    _, olt, o_ypit, o_pit, _ = other
+    flip = np.array([-1.0, 1.0, 1.0])
+
+    def mirror(P):
+        return (np.asarray(P, dtype=np.float64) - [mid_x, 0.0, 0.0]) * flip + [mid_x, 0.0, 0.0]
+
+    # the own sections well below where the trace joined the trunk
+    keep = short.centers[:, 1] < short.centers[-1, 1] - 0.04 * sc
+    k = int(np.count_nonzero(np.cumprod(keep)))
+    y_cut = float(short.centers[k - 1, 1]) if k else float(tip[1])
+    above = np.flatnonzero(olt.centers[:, 1] > y_cut)
+    if above.size < 5 or o_ypit <= y_cut:
+        return None
+    j0 = int(above[0])
+    lt = LimbTrace(centers=np.concatenate([short.centers[:k], mirror(olt.centers[j0:])]),
+                   normals=np.concatenate([short.normals[:k], olt.normals[j0:] * flip]),
+                   sizes=np.concatenate([short.sizes[:k], olt.sizes[j0:]]),
+                   points=list(short.points[:k]) + [mirror(q) for q in olt.points[j0:]],
+                   merged_at=k + len(olt.centers) - j0)
+    return tip, lt, o_ypit, _snap(tree, Vk, mirror(o_pit)), MIRROR_CONFIDENCE
 
 
 def _tpose_arm(Vk, tree, s, trunk, crotch_y, H, sign, e_local, v_edges, v_reach=None):
