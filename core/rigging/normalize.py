@@ -25,8 +25,10 @@ __all__ = ["MIN_HEIGHT_M", "MAX_HEIGHT_M", "NormalizedScan", "mesh_components", 
            "BAND_GAP", "RAISED_ARM_REACH", "PIECE_MIN_SHARE", "body_pieces", "check_body",
            "normalize_scan"]
 
-#: plausible standing heights of a person, metres
-MIN_HEIGHT_M, MAX_HEIGHT_M = 0.5, 2.6
+#: plausible standing heights of a person, metres: up to the tallest person measured
+#: (Robert Wadlow, 2.72 m).  The three units stay apart: a height in mm (500-2800), cm
+#: (50-280) or m (0.5-2.8) is read one way only
+MIN_HEIGHT_M, MAX_HEIGHT_M = 0.5, 2.8
 _AXES = "xyz"
 
 

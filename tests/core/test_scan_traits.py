@@ -12,6 +12,7 @@ from scanrig.io.mesh import load_mesh
 from scanrig.rigging.normalize import (
     ARM_SIDE_RATIO,
     arm_side_ratio,
+    detect_units,
     normalize_scan,
     side_reach_ratio,
 )
@@ -94,3 +95,12 @@ def test_an_arm_the_mesh_joins_to_the_waist_is_completed_from_the_other():
         ref = ns.frame.to_internal(np.asarray(truth["joints"][name], float)) * k
         got = model.frame.to_source(rig.joints[JOINT_NAMES.index(name)])
         assert np.linalg.norm(got - ref) < 0.03, name      # measured 14, 10, 6 mm
+
+
+def test_units_read_the_tallest_and_shortest_people_one_way():
+    # up to the tallest person measured (2.72 m) in each unit, and nothing between units
+    assert [detect_units(h) for h in (2720.0, 272.0, 2.72)] == ["mm", "cm", "m"]
+    assert [detect_units(h) for h in (500.0, 50.0, 0.5)] == ["mm", "cm", "m"]
+    for h in (3.0, 40.0, 300.0, 450.0, 3000.0):
+        with pytest.raises(ScanError, match="not a person"):
+            detect_units(h)
