@@ -7,13 +7,16 @@ and tabulate exit code, first error line, QA warnings and joint errors against t
 For each scan (with NAME.truth.json beside it, as make_heldout.py and make_stress.py write):
 the exit code, the first line on stderr, the rig's QA warning count, and the median / max
 over the evaluated joints (limb joints, hips, neck, head; as eval_joints.py) with the worst
-one.  ``--save`` keeps the per-joint errors; ``--compare`` lists every joint that moved by
-more than 5 mm against a saved run, and the exit codes that changed.
+one; and the joints 50 mm or more off that no QA warning names a landmark of (the
+landmarks each joint is placed from: docs/CONTRACTS.md).  ``--save`` keeps the per-joint
+errors; ``--compare`` lists every joint that moved by more than 5 mm against a saved run,
+and the exit codes that changed.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -38,7 +41,7 @@ def rig_one(scan: Path, out: Path) -> dict:
     err = [ln for ln in p.stderr.splitlines() if ln.strip()]
     first = next((ln for ln in err if "Error" in ln and not ln.startswith(" ")), err[0]
                  if err else "")
-    row = {"scan": scan.name, "rc": p.returncode, "error": first[:160], "joints": {},
+    row = {"scan": f"{scan.parent.name}/{scan.name}", "rc": p.returncode, "error": first[:160], "joints": {},
            "warnings": None}
     rig = out / f"{scan.stem}.rig.json"
     truth_path = scan.with_name(scan.stem + ".truth.json")
@@ -50,8 +53,25 @@ def rig_one(scan: Path, out: Path) -> dict:
                                                  - np.asarray(t["joints"][n])) * mm)
                          for n in r["joints"] if n in t["joints"]}
         row["warnings"] = len(r.get("warnings", []))
+        row["warned"] = sorted({n for w in r.get("warnings", []) for n in w.get("landmarks", [])})
         row["trait"] = t.get("stress", {}).get("trait", "heldout" if "heldout" in t else "")
     return row
+
+
+def joint_landmarks() -> dict[str, set[str]]:
+    """Joint -> the landmarks it is placed from (docs/CONTRACTS.md's table)."""
+    out: dict[str, set[str]] = {}
+    text = (ROOT / "docs" / "CONTRACTS.md").read_text()
+    for name, joints in re.findall(r"^\| `(\w+)` \| ([^|]*) \|$", text, flags=re.M):
+        for j in joints.split(","):
+            out.setdefault(j.strip(), set()).add(name)
+    return out
+
+
+def unnamed(row: dict, uses: dict[str, set[str]]) -> list[str]:
+    """The evaluated joints >= 50 mm off whose landmarks no QA warning names."""
+    warned = set(row.get("warned", []))
+    return [j for j in EVAL if row["joints"].get(j, 0) >= 50 and not uses.get(j, set()) & warned]
 
 
 def line(row: dict) -> str:
@@ -62,7 +82,7 @@ def line(row: dict) -> str:
                f"w{row['warnings']}")
     else:
         fig = f"{'-':>6} {'-':>6} {'-':15s}   "
-    return f"{row['scan']:48s} rc {row['rc']}  {fig}  {row['error']}"
+    return f"{row['scan']:56s} rc {row['rc']}  {fig}  {row['error']}"
 
 
 def main(argv: list[str]) -> int:
@@ -74,9 +94,9 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--compare", type=Path, help="a saved run to compare with")
     args = ap.parse_args(argv)
     rows = []
-    print(f"{'scan':48s} rc    median    max worst           QA  first error line")
+    print(f"{'scan':56s} rc    median    max worst           QA  first error line")
     for scan in args.scans:
-        row = rig_one(scan, args.out / scan.stem)
+        row = rig_one(scan, args.out / scan.parent.name / scan.stem)   # variants share names
         rows.append(row)
         print(line(row), flush=True)
     ev = [r["joints"][j] for r in rows for j in EVAL if j in r["joints"]]
@@ -88,9 +108,12 @@ def main(argv: list[str]) -> int:
         over = sum(any(r["joints"].get(j, 0) >= 50 for j in EVAL) for r in rows)
         silent = sum(any(r["joints"].get(j, 0) >= 50 for j in EVAL) and not r["warnings"]
                      for r in rows)
+        uses = joint_landmarks()
+        blind = [f"{r['scan']} {j}" for r in rows for j in unnamed(r, uses)]
         print(f"evaluated joints: median {np.median(ev):.1f} p95 {np.percentile(ev, 95):.1f} "
               f"max {max(ev):.1f} mm; {over} rigs with a joint >= 50 mm ({silent} without a "
-              "QA warning)")
+              f"QA warning; joints >= 50 mm no warning names a landmark of: "
+              f"{', '.join(blind) or 'none'})")
     if args.save:
         args.save.write_text(json.dumps(rows, indent=1))
     if args.compare:
