@@ -466,7 +466,9 @@ def _head_top(P: NDArray[np.float64], mid: float, H: float) -> float:
 
 
 def arm_side_ratio(scan: NormalizedScan) -> float:
-    """:func:`side_reach_ratio` of the body between 0.45 and 0.75 of the head's height, the
+    """The missing-arm measure of a scan: how evenly its two sides reach out.
+
+    :func:`side_reach_ratio` of the body between 0.45 and 0.75 of the head's height, the
     band the arms hang beside (what :func:`check_body` holds to ARM_SIDE_RATIO).
 
     Parameters
