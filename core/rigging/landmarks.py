@@ -57,7 +57,9 @@ __all__ = ["HIP_ON_LEG", "KNEE_ON_LEG", "KNEE_ON_STATURE", "ANKLE_ON_LEG", "WAIS
            "MIRROR_CONFIDENCE", "analyse_body", "SEGMENT_PROPORTIONS", "SYMMETRY_TOLERANCE",
            "ARM_CONFIDENCE", "GEODESIC_CONFIDENCE", "HAND_LENGTH", "HAND_REACH",
            "ELBOW_BEND_RANGE",
-           "find_pelvis_contour", "plane_contour", "ray_contour_hit", "BONE_END_SOFTNESS"]
+           "find_pelvis_contour", "plane_contour", "ray_contour_hit", "BONE_END_SOFTNESS",
+           "NECK_WALL_SLOPE", "SHOULDER_PROFILE_STEP", "SHOULDER_PROFILE_REACH",
+           "SHOULDER_PROFILE_DEPTH", "find_acromion"]
 
 #: heights of the landmarks without a sharp slice cue, as shares of segments measured on
 #: the body itself (scripts/fit_landmark_heights.py: the mean share on the first ten
@@ -772,12 +774,10 @@ def _arm_landmarks(Vk, tree, s, trunk, lt, armpit, armpit_y, sign, tpose, H, e_l
                                                      np.ones(3) / 3, mode="valid"), iw)
     joint, _ = _shoulder_joint(Vk, s, trunk, C, cum, L, sign, armpit_y, tpose, H)
     # the top of the shoulder as an operator takes it: the surface nearest a point well above
-    # the joint (make_landmarks.py's 0.08 H), among the points not medial of the joint by
-    # more than a neck's half width (not the neck's side)
-    probe = joint + np.array([0.0, ACROMION_PROBE * H, 0.0])
-    side_pts = Vk[(sign * (Vk[:, 0] - joint[0]) > -0.06 * sc) & (Vk[:, 1] > joint[1])]
-    acromion = (side_pts[int(np.argmin(np.linalg.norm(side_pts - probe, axis=1)))]
-                if len(side_pts) else _snap(tree, Vk, probe))
+    # the joint (make_landmarks.py's 0.08 H) on the arm's side of the neck-shoulder junction
+    acromion = find_acromion(Vk, joint, sign, H)
+    if acromion is None:
+        acromion = _snap(tree, Vk, joint + np.array([0.0, ACROMION_PROBE * H, 0.0]))
     # elbow: where the arm's axis bends between wrist and shoulder joint (the paper's
     # medial axis has its corner there); an arm too straight for its bend to stand out of
     # the sections' jitter: midway (by arc length) between them
@@ -798,6 +798,81 @@ def _arm_landmarks(Vk, tree, s, trunk, lt, armpit, armpit_y, sign, tpose, H, e_l
     depth = np.array([np.ptp(q[:, 2]) if len(q) else np.nan for q in lt.points])
     depth = _running_median(np.nan_to_num(depth, nan=float(np.nanmedian(depth))))
     return lms, joint - acromion, arm[::-1].copy(), np.concatenate([depth[-1:], depth])[::-1].copy()
+
+
+#: the neck's side begins where the top of the shoulder, followed from the shoulder joint
+#: towards the neck, first rises steeper than this (dy / dx, over two steps): 2 is 63
+#: degrees, steeper than any shoulder's top or trapezius (10-45 degrees), and far below the
+#: neck's side under the head, where the top jumps to the jaw or the ear (slopes 8-22 on
+#: the shoulders that put the acromion on the neck); a coarse mesh's vertex spacing and the
+#: round of the shoulder's cap rise at most 1.1 on the shared scans
+NECK_WALL_SLOPE = 2.0
+#: the top of the shoulder is followed in steps of this (fraction of stature / 1.7 m) ...
+SHOULDER_PROFILE_STEP = 0.005
+#: ... at most this far medial of the joint (a neck's half width beyond the joint's
+#: distance from it on the narrowest reference shoulders) ...
+SHOULDER_PROFILE_REACH = 0.06
+#: ... over the points within this of the joint front to back (a shoulder's half depth)
+SHOULDER_PROFILE_DEPTH = 0.06
+
+
+def find_acromion(vertices: ArrayLike, joint: ArrayLike, sign: float, height: float
+                  ) -> NDArray[np.float64] | None:
+    """The top of the shoulder above a shoulder joint, as an operator clicks it.
+
+    The surface point nearest a probe ``ACROMION_PROBE * height`` above the joint (as
+    make_landmarks.py's operator takes it), among the points above the joint on the arm's
+    side of the neck-shoulder junction.  The junction is where the shoulder's top profile
+    (the highest point in each step across the body, in a slab as deep as a shoulder around
+    the joint), followed from the joint towards the midline, first rises steeper than
+    NECK_WALL_SLOPE: the neck's side, which faces sideways, begins there.  The probe sits
+    high above the shoulder (0.08 H), so on a short or thick neck, or a long body, the
+    neck's side can be nearer it than the shoulder's top; the junction keeps the search on
+    the shoulder whatever the neck's width.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        The body's vertices, internal frame (metres, +Y up).
+    joint : (3,) float64
+        The shoulder joint's centre.
+    sign : float
+        +1 for the left shoulder (+X), -1 for the right.
+    height : float
+        The stature (metres).
+
+    Returns
+    -------
+    (3,) float64 or None
+        A vertex; None when no vertex lies above the joint within the search.
+    """
+    V = np.asarray(vertices, dtype=np.float64)
+    j = np.asarray(joint, dtype=np.float64)
+    sc = height / 1.7
+    step, reach = SHOULDER_PROFILE_STEP * sc, SHOULDER_PROFILE_REACH * sc
+    lateral = sign * (V[:, 0] - j[0])             # + towards the arm, - towards the neck
+    above = (V[:, 1] > j[1]) & (lateral > -reach)
+    slab = above & (np.abs(V[:, 2] - j[2]) < SHOULDER_PROFILE_DEPTH * sc) & (lateral <= 0)
+    junction = -reach
+    if np.count_nonzero(slab) >= 3:
+        n = int(np.ceil(reach / step))
+        k = np.minimum((-lateral[slab] / step).astype(np.int64), n - 1)
+        top = np.full(n, -np.inf)
+        np.maximum.at(top, k, V[slab, 1])
+        have = np.isfinite(top)
+        if np.count_nonzero(have) >= 3:
+            # the highest top so far from the joint on (a step a coarse mesh leaves empty or
+            # low is not a dip), its rise over two steps; the first steep rise is the neck
+            top = np.maximum.accumulate(np.where(have, top, top[have][0]))
+            rise = (top[2:] - top[:-2]) / (2.0 * step)
+            steep = np.flatnonzero(rise > NECK_WALL_SLOPE)
+            if steep.size:
+                junction = -float(steep[0] + 1) * step
+    cand = V[above & (lateral >= junction)]
+    if not len(cand):
+        return None
+    probe = j + np.array([0.0, ACROMION_PROBE * height, 0.0])
+    return cand[int(np.argmin(np.linalg.norm(cand - probe, axis=1)))].copy()
 
 
 #: how far from the wrist section's centre the hand's surface is looked for, in hand lengths

@@ -8,7 +8,7 @@ from helpers import cylinder
 
 from scanrig.errors import ScanError
 from scanrig.io.mesh import load_mesh
-from scanrig.rigging.landmarks import analyse_body
+from scanrig.rigging.landmarks import ACROMION_PROBE, analyse_body, find_acromion
 from scanrig.rigging.normalize import body_pieces, mesh_components, normalize_scan
 from scanrig.rigging.segmentation import contour_notch, trace_limb
 from scanrig.rigging.slicing import crossing_components, slice_mesh, unique_edges
@@ -311,3 +311,44 @@ def test_one_body_decimated_gives_the_same_joints():
         J = joints(np.asarray(sv, float), np.asarray(sf, np.int64))
         d = np.linalg.norm(J - full, axis=1)            # mm: the scan's own units
         assert d.max() <= 10.0, (n, d.round(1))
+
+
+def _shoulders_and_thick_neck(scale: float = 1.0) -> np.ndarray:
+    """(p, 3) surface points of a flat-topped trunk (top y = 1.5, |x| <= 0.2, |z| <= 0.1)
+    with a neck cylinder of radius 0.1 up to y = 1.75, all times ``scale`` (a 1.7 m body
+    at 1)."""
+    g = np.round(np.arange(-0.2, 0.2001, 0.01), 3)
+    x, z = np.meshgrid(g, g[(g >= -0.1) & (g <= 0.1)])
+    top = np.stack([x.ravel(), np.full(x.size, 1.5), z.ravel()], 1)
+    top = top[np.hypot(top[:, 0], top[:, 2]) > 0.1]
+    t = np.linspace(0, 2 * np.pi, 72, endpoint=False)
+    rings = [np.stack([0.1 * np.cos(t), np.full(72, y), 0.1 * np.sin(t)], 1)
+             for y in np.arange(1.5, 1.7501, 0.01)]
+    sides = [np.stack([np.full(21, sx), np.full(21, y), np.linspace(-0.1, 0.1, 21)], 1)
+             for sx in (-0.2, 0.2) for y in np.arange(1.3, 1.5, 0.01)]
+    return scale * np.concatenate([top, *rings, *sides])
+
+
+@pytest.mark.parametrize("scale", [1.0, 1.6, 0.6])
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_acromion_is_the_shoulder_top_not_a_thick_necks_side(sign, scale):
+    # the joint 6 cm under the shoulder's top, 5 cm medial of its side: the probe
+    # (0.08 H above it) is nearer the neck's side (5 cm, within the 6 cm of stature / 1.7
+    # the search used to allow medially) than the shoulder's top (7.6 cm below it)
+    V = _shoulders_and_thick_neck(scale)
+    H = 1.7 * scale
+    joint = scale * np.array([sign * 0.15, 1.44, 0.0])
+    probe = joint + np.array([0.0, ACROMION_PROBE * H, 0.0])
+    old = V[(sign * (V[:, 0] - joint[0]) > -0.06 * scale) & (V[:, 1] > joint[1])]
+    nearest = old[np.argmin(np.linalg.norm(old - probe, axis=1))]
+    assert np.hypot(nearest[0], nearest[2]) == pytest.approx(0.1 * scale)   # the neck
+    acromion = find_acromion(V, joint, sign, H)
+    assert acromion == pytest.approx(scale * np.array([sign * 0.15, 1.5, 0.0]), abs=1e-9)
+
+
+def test_acromion_without_a_neck_in_reach_is_the_surface_nearest_the_probe():
+    V = _shoulders_and_thick_neck()
+    V = V[np.hypot(V[:, 0], V[:, 2]) > 0.1 + 1e-6]              # no neck, no wall
+    acromion = find_acromion(V, [0.15, 1.44, 0.0], 1.0, 1.7)
+    assert acromion == pytest.approx([0.15, 1.5, 0.0], abs=1e-9)
+    assert find_acromion(V, [0.15, 1.8, 0.0], 1.0, 1.7) is None   # nothing above the joint
