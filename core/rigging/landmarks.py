@@ -861,9 +861,14 @@ def find_acromion(vertices: ArrayLike, joint: ArrayLike, sign: float, height: fl
         np.maximum.at(top, k, V[slab, 1])
         have = np.isfinite(top)
         if np.count_nonzero(have) >= 3:
-            # the highest top so far from the joint on (a step a coarse mesh leaves empty or
-            # low is not a dip), its rise over two steps; the first steep rise is the neck
-            top = np.maximum.accumulate(np.where(have, top, top[have][0]))
+            # each step's top is the highest of it and its two neighbours', and then the
+            # highest so far from the joint on: a step a coarse mesh leaves empty or low
+            # (the joint's own column holding a few vertices of the cap's round) is not a
+            # dip to rise from; the first rise steeper than NECK_WALL_SLOPE over two steps
+            # is the neck's side
+            pad = np.concatenate([[-np.inf], top, [-np.inf]])
+            top = np.maximum(np.maximum(pad[:-2], pad[1:-1]), pad[2:])
+            top = np.maximum.accumulate(np.where(np.isfinite(top), top, top[have][0]))
             rise = (top[2:] - top[:-2]) / (2.0 * step)
             steep = np.flatnonzero(rise > NECK_WALL_SLOPE)
             if steep.size:
