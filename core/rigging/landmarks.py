@@ -801,18 +801,21 @@ def _arm_landmarks(Vk, tree, s, trunk, lt, armpit, armpit_y, sign, tpose, H, e_l
 
 
 #: the neck's side begins where the top of the shoulder, followed from the shoulder joint
-#: towards the neck, first rises steeper than this (dy / dx, over two steps): 2 is 63
-#: degrees, steeper than any shoulder's top or trapezius (10-45 degrees), and far below the
-#: neck's side under the head, where the top jumps to the jaw or the ear (slopes 8-22 on
-#: the shoulders that put the acromion on the neck); a coarse mesh's vertex spacing and the
-#: round of the shoulder's cap rise at most 1.1 on the shared scans
-NECK_WALL_SLOPE = 2.0
+#: towards the neck, first rises steeper than this (dy / dx, over two steps; 76 degrees).
+#: Measured (the profile as find_acromion builds it): short of a wall the rise is at most
+#: 1.76 over the 106 shoulders of the shared scans, the sample, the 28 held-out scans and
+#: the four that put the acromion on the neck (a coarse mesh's vertex spacing, the cap's
+#: round, the trapezius); at the neck's side under the head, where the top jumps to the
+#: jaw or the ear, 14.1-16.2 (10 shoulders).  4 sits between them, a factor 2.3 above
+#: the one and 3.5 below the other
+NECK_WALL_SLOPE = 4.0
 #: the top of the shoulder is followed in steps of this (fraction of stature / 1.7 m) ...
 SHOULDER_PROFILE_STEP = 0.005
-#: ... at most this far medial of the joint (a neck's half width beyond the joint's
-#: distance from it on the narrowest reference shoulders) ...
+#: ... at most this far medial of the joint (the fixed bound the search had before the
+#: junction, kept where no wall is found) ...
 SHOULDER_PROFILE_REACH = 0.06
-#: ... over the points within this of the joint front to back (a shoulder's half depth)
+#: ... over the points within this of the joint front to back (about a shoulder's half
+#: depth; chosen, not fitted)
 SHOULDER_PROFILE_DEPTH = 0.06
 
 
