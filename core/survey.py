@@ -758,14 +758,18 @@ def _connect(address: str, timeout: float | None):
                            ) from None
 
 
-def _task_key(scan: str, fingerprint: str, force: bool) -> str:
+def _task_key(scan: str, fingerprint: str, force: bool, out_dir: str) -> str:
+    # the output folder is part of the task: Dask runs a key once, so two surveys of the
+    # same scans into two folders on one scheduler at once would otherwise share the tasks,
+    # and the second folder would get no files
     from scanrig.io.rigfile import scan_stem
     try:
         st = os.stat(scan)
         stamp = f"{st.st_size}:{st.st_mtime_ns}"
     except OSError:
         stamp = "missing"
-    digest = hashlib.sha256(f"{scan}|{stamp}|{fingerprint}|{force}".encode()).hexdigest()[:16]
+    digest = hashlib.sha256(f"{scan}|{stamp}|{fingerprint}|{force}|{out_dir}".encode()
+                            ).hexdigest()[:16]
     return f"scanrig-rig-{scan_stem(scan)}-{digest}"
 
 
@@ -817,7 +821,7 @@ def run_survey(scans: Sequence[str], options: RigOptions, *, scheduler: str,
     client = _connect(scheduler, connect_timeout)
     try:
         from distributed import as_completed
-        keys = [_task_key(s, fingerprint, force) for s in scans]
+        keys = [_task_key(s, fingerprint, force, out_dir) for s in scans]
         index = {k: i for i, k in enumerate(keys)}
         futures = client.map(survey_task, list(scans), options=options, fingerprint=fingerprint,
                              force=force, key=keys, retries=1, pure=False)

@@ -154,6 +154,19 @@ def test_oversized_scan_refused_before_reading(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+def test_a_scans_task_is_its_own_per_output_folder(tmp_path):
+    # Dask runs a key once: two surveys of one scan into two folders on one scheduler must
+    # not share the task, or the second folder gets no files
+    from scanrig import survey
+    scan = tmp_path / "a.ply"
+    scan.write_bytes(b"ply")
+    key = survey._task_key(str(scan), "f" * 16, False, str(tmp_path / "one"))
+    assert key == survey._task_key(str(scan), "f" * 16, False, str(tmp_path / "one"))
+    assert key != survey._task_key(str(scan), "f" * 16, False, str(tmp_path / "two"))
+    assert key != survey._task_key(str(scan), "e" * 16, False, str(tmp_path / "one"))
+    assert key.startswith("scanrig-rig-a-")
+
+
 def test_summary_rows_replace_and_keep_earlier_ones(tmp_path):
     path = tmp_path / "summary.csv"
     s = SurveySummary(path, ["/a.ply", "/b.ply"], min_interval=0.0)
