@@ -22,8 +22,8 @@ drawn, and the skeleton and planes appear with the rig.
 Speed under software GL (Mesa llvmpipe): the view is a native GL window, not composed by
 Qt (``scanrig_gui.glview``); order-independent transparency is off (it costs more than the
 whole scene at 1600x1000) unless the scan itself is made translucent; the background is
-plain; a consistently wound scan's back faces are culled at rest (not in a posed frame,
-whose folds would show as holes); one headlight.
+plain; a consistently wound scan's back faces are culled (not in a posed frame of a scan
+that fuses limbs that part, whose webs fold and would show as holes); one headlight.
 """
 from __future__ import annotations
 
@@ -37,6 +37,7 @@ from vtkmodules.vtkCommonDataModel import vtkStaticCellLocator
 from vtkmodules.vtkRenderingCore import vtkCellPicker, vtkRenderer
 
 from scanrig.geometry import outward_oriented, vertex_normals
+from scanrig.rigging.mapping import limbs_joined
 from scanrig.rigging.skeleton import bone_tails
 from scanrig.skeleton_def import BONE_TAIL, JOINT_NAMES, JOINT_PARENT_INDEX, LANDMARK_NAMES
 
@@ -549,8 +550,9 @@ class Viewport(QWidget):
                                     ambient=0.25, diffuse=0.8, specular=0.1)
         # back faces face inwards on a consistently wound scan: culling them halves what
         # the rasteriser draws (not on a scan whose winding would then lose visible faces).
-        # Only at rest: a posed skin folds (the web of touching thighs as the legs part, an
-        # armpit), and culled folds are holes; show_pose draws back faces, lit two-sided
+        # In a pose too, unless the scan joins limbs that part (touching thighs, a forearm
+        # against the trunk): there the posed skin stretches a web whose triangles turn
+        # over, and culled they are holes (show_pose then draws back faces, lit two-sided)
         self._cull_at_rest = outward_oriented(vertices, faces)
         self.scan_actor.prop.SetBackfaceCulling(self._cull_at_rest)
         mapper = self.scan_actor.mapper
@@ -835,7 +837,13 @@ class Viewport(QWidget):
         self.set_vertex_order(order)
         self._set_scan_geometry(vertices, normals)
         if first:
-            self.scan_actor.prop.SetBackfaceCulling(False)
+            rig = self.session.rig
+            joined = rig is not None and limbs_joined(
+                self.rest_vertices, self.session.vertex_regions,
+                self._scan_faces.reshape(-1, 3),
+                float(np.asarray(rig.landmarks["crotch"].position)[1]),
+                float(np.ptp(self.rest_vertices[np.asarray(rig.kept), 1])))
+            self.scan_actor.prop.SetBackfaceCulling(self._cull_at_rest and not joined)
             self._apply_visibility()
             cam = self.plotter.camera
             self._rest_camera = (np.asarray(cam.focal_point), np.asarray(cam.position))

@@ -30,7 +30,8 @@ from scanrig.skeleton_def import JOINT_INDEX, JOINT_NAMES, JOINT_PARENT
 
 __all__ = ["PLANE_JOINTS", "GROW_ORDER", "TRUNK_REGIONS", "plane_for",
            "midline_plane", "all_planes", "vertex_adjacency", "main_component", "region_seeds",
-           "forbidden_masks", "Growth", "grow", "grow_regions", "bone_coordinates"]
+           "forbidden_masks", "Growth", "grow", "grow_regions", "bone_coordinates",
+           "LEGS_JOINED_DEPTH", "limbs_joined"]
 
 #: the joints that carry a separating plane: every joint but the root.  The plane at a joint
 #: bounds that joint's own region (its bone) towards the parent region.
@@ -506,3 +507,61 @@ def bone_coordinates(vertices: NDArray[np.float64], region: NDArray[np.integer],
     none = region < 0
     u[none] = r[none] = theta[none] = 0.0
     return u, r, theta
+
+
+#: legs that the mesh joins more than this far below the crotch (fraction of the stature)
+#: touch: the shared scans and the sample with a thigh gap join them 0.001-0.027 H below it
+#: (the crotch's own bottom), male_legs_together and heavy_female_thighs_touch 0.116 and
+#: 0.157 H (their thighs and knees touch).  Chosen between the two, not fitted
+LEGS_JOINED_DEPTH = 0.06
+_LEFT_LEG = ("left_thigh", "left_calf", "left_foot")
+_RIGHT_LEG = ("right_thigh", "right_calf", "right_foot")
+_FOREARMS = ("left_lowerarm", "left_hand", "right_lowerarm", "right_hand")
+_TRUNK = ("hips", "lowertrunk", "uppertrunk")
+
+
+def limbs_joined(vertices: ArrayLike, regions: ArrayLike, faces: ArrayLike,
+                 crotch_height: float, stature: float) -> bool:
+    """Whether the scan fuses limbs that part in motion.
+
+    Its legs joined below the crotch, or a forearm or hand joined to the trunk: a posed
+    skin stretches a web where the scan joined two such surfaces, and the web's triangles
+    can turn over (culled, they are holes); a skin without such contacts shows only its
+    front faces from outside.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        Internal frame (+Y up).
+    regions : (n,) int
+        Each vertex's region (a JOINT_NAMES index; negative for none).
+    faces : (m, 3) int
+        Triangle vertex indices.
+    crotch_height : float
+        The crotch landmark's height.
+    stature : float
+        The body's height (metres).
+
+    Returns
+    -------
+    bool
+        True if a mesh edge joins the two legs' regions more than LEGS_JOINED_DEPTH of the
+        stature below the crotch, or a forearm's or hand's region to the hips' or trunk's.
+    """
+    V = np.asarray(vertices, dtype=np.float64)
+    lab = np.asarray(regions).astype(np.int64).ravel()
+    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    if not len(f):
+        return False
+    a, b = f.ravel(), f[:, [1, 2, 0]].ravel()
+    side = np.zeros(len(JOINT_NAMES) + 1, dtype=np.int8)       # the last slot: no region
+    side[[JOINT_INDEX[n] for n in _LEFT_LEG]] = 1
+    side[[JOINT_INDEX[n] for n in _RIGHT_LEG]] = 2
+    side[[JOINT_INDEX[n] for n in _FOREARMS]] = 4
+    side[[JOINT_INDEX[n] for n in _TRUNK]] = 8
+    pair = side[lab[a]] | side[lab[b]]
+    if np.any(pair == 12):
+        return True
+    legs = pair == 3
+    low = crotch_height - LEGS_JOINED_DEPTH * stature
+    return bool(np.any(np.minimum(V[a[legs], 1], V[b[legs], 1]) < low))

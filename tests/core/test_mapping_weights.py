@@ -7,9 +7,11 @@ from hypothesis import strategies as st
 from scanrig.rig import Plane
 from scanrig.rigging.mapping import (
     GROW_ORDER,
+    LEGS_JOINED_DEPTH,
     bone_coordinates,
     grow,
     grow_regions,
+    limbs_joined,
     vertex_adjacency,
 )
 from scanrig.rigging.weights import blend_weights
@@ -145,3 +147,22 @@ def test_weights_are_nonnegative_and_sum_to_one(rows, band):
     np.testing.assert_allclose(w[kept].sum(1), 1.0, atol=1e-5)
     assert np.all(w[~kept] == 0)
     assert np.all((bones >= 0) & (bones < 19))
+
+
+def test_limbs_joined_by_touching_legs_or_a_forearm_on_the_trunk():
+    from scanrig.skeleton_def import JOINT_INDEX
+    # one triangle whose first two corners carry the regions given, at height y; crotch at
+    # 1.0 m, stature 1.7 m: legs joined down to 1.0 - LEGS_JOINED_DEPTH x 1.7 are a crotch
+    def joined(r0, r1, y):
+        V = np.array([[0.0, y, 0.0], [0.01, y, 0.0], [0.0, y + 0.01, 0.0]])
+        regions = [JOINT_INDEX[r0], JOINT_INDEX[r1], JOINT_INDEX["hips"]]
+        return limbs_joined(V, regions, [[0, 1, 2]], 1.0, 1.7)
+    edge = 1.0 - LEGS_JOINED_DEPTH * 1.7
+    assert not joined("left_thigh", "right_thigh", edge + 0.01)      # the crotch's bottom
+    assert joined("left_thigh", "right_thigh", edge - 0.01)          # touching thighs
+    assert joined("right_calf", "left_calf", 0.4)                    # touching knees
+    assert not joined("left_thigh", "left_calf", 0.4)                # one leg's own joint
+    assert joined("left_hand", "hips", 0.9)                          # a hand on the hip
+    assert joined("right_lowerarm", "uppertrunk", 1.2)
+    assert not joined("left_upperarm", "uppertrunk", 1.3)            # an armpit
+    assert not limbs_joined(np.zeros((0, 3)), [], np.zeros((0, 3), int), 1.0, 1.7)

@@ -48,8 +48,8 @@ def test_play_a_walk_then_rest(qtbot, window, motion_path):
     assert not any(a.visibility for a, _ in vp.actors["landmarks"])
     assert window.handles.landmark_at(*landmark_display(window, name)) is None, \
         "no landmark drag on a posed body"
-    assert not vp.scan_actor.prop.GetBackfaceCulling(), \
-        "a posed skin's folds show their back faces, not holes"
+    # the sample's legs part below the crotch and its forearms hang free: no web to fold
+    assert vp.scan_actor.prop.GetBackfaceCulling()
 
     panel.method.setCurrentText("DQS")
     dqs = vp.scan_points()
@@ -224,3 +224,25 @@ def test_lbs_shows_the_skinned_mesh_in_the_plans_order(qtbot, window, motion_pat
     np.testing.assert_array_equal(scan.regular_faces, faces)
     np.testing.assert_array_equal(scan.point_data["region"], regions)
     np.testing.assert_array_equal(np.asarray(scan.points), vp.rest_vertices)
+
+
+def test_a_scan_that_fuses_limbs_draws_a_poses_back_faces(qtbot, window, motion_path,
+                                                          monkeypatch):
+    # touching thighs stretch a web as the legs part, and its triangles turn over: culled,
+    # they would be holes (scanrig.rigging.mapping.limbs_joined tells such a scan)
+    import scanrig_gui.viewport as viewport
+    seen = []
+
+    def joined(*args):
+        seen.append(args)
+        return True
+    monkeypatch.setattr(viewport, "limbs_joined", joined)
+    vp, panel = window.viewport, window.playback
+    assert vp.scan_actor.prop.GetBackfaceCulling()
+    assert panel.load(motion_path)
+    panel.slider.setValue(panel.motion.n_frames // 2)
+    qtbot.waitUntil(lambda: vp.pose is not None, timeout=5000)
+    assert seen and not vp.scan_actor.prop.GetBackfaceCulling()
+    panel.stop()
+    qtbot.waitUntil(lambda: vp.pose is None, timeout=5000)
+    assert vp.scan_actor.prop.GetBackfaceCulling()
