@@ -585,6 +585,17 @@ def _analysis(H, crotch_y, armpit_y, tpose, lm, missing, offsets, axis_depth, s,
                         segmentation=seg_obj, missing=dict(missing))
 
 
+#: the mirror about the trunk's midline plane x = mid_x, as it acts on a direction
+_MIRROR = np.array([-1.0, 1.0, 1.0])
+
+
+def _mirrored(points, mid_x: float) -> NDArray[np.float64]:
+    """Points mirrored about the trunk's midline plane x = ``mid_x`` (the other side's
+    landmarks and trace taken for this side's)."""
+    x0 = np.array([mid_x, 0.0, 0.0])
+    return (np.asarray(points, dtype=np.float64) - x0) * _MIRROR + x0
+
+
 def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None, v_reach=None):
     """(tip, trace, armpit height, armpit point, confidence) of an arm hanging beside the
     trunk: its slice track gives the tip, a trace across its axis the cross-sections.
@@ -596,17 +607,16 @@ def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None, 
     a weaker cue than the slices).
     """
     k, tr = hang
-    flip = np.array([1.0, 1.0, 1.0] if mirror_x is None else [-1.0, 1.0, 1.0])
-    x0 = np.array([0.0 if mirror_x is None else mirror_x, 0.0, 0.0])
     y_pit = float(s.origin + k * s.spacing)
     low = s.points[np.isin(s.piece, tr.pieces[-4:])]
-    tip = (low[int(np.argmin(low[:, 1]))] - x0) * flip + x0
+    tip = low[int(np.argmin(low[:, 1]))]
+    d0 = tr.centers[0] - tr.centers[-1]
     if mirror_x is not None:
+        tip, d0 = _mirrored(tip, mirror_x), d0 * _MIRROR
         snapped = _snap(tree, Vk, tip)
         if np.linalg.norm(snapped - tip) > 0.05 * sc:
             return None
         tip = snapped
-    d0 = (tr.centers[0] - tr.centers[-1]) * flip
     lt = trace_limb(Vk, tree, tip, d0, step=0.01 * sc, slab=0.006 * sc, reach=0.15 * sc,
                     merge_ratio=2.2, stop=lambda c, y=y_pit: c[1] >= y, edges=e_local,
                     vertex_edges=v_edges, vertex_reach=v_reach)
@@ -616,8 +626,10 @@ def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None, 
     piece_pts = s.points[s.piece == tr.pieces[0]]
     tp = s.points[s.piece == trunk.pieces[np.argmin(np.abs(trunk.planes - k))]]
     dd, _ = cKDTree(tp).query(piece_pts)
-    pit = (piece_pts[int(np.argmin(dd))] - x0) * flip + x0
-    if mirror_x is None:
+    pit = piece_pts[int(np.argmin(dd))]
+    if mirror_x is not None:
+        pit = _mirrored(pit, mirror_x)
+    else:
         # an upper arm lying against the trunk joins it below the armpit: the armpit is the
         # top of the notch between the arm's and the trunk's lobes in the joined contour
         x_arm = float(s.piece_center[tr.pieces[0], 0])
@@ -711,11 +723,6 @@ def _arm_completed_by_mirror(Vk, tree, tip, short, other, mid_x, H):
     """
     sc = H / 1.7
     _, olt, o_ypit, o_pit, _ = other
-    flip = np.array([-1.0, 1.0, 1.0])
-
-    def mirror(P):
-        return (np.asarray(P, dtype=np.float64) - [mid_x, 0.0, 0.0]) * flip + [mid_x, 0.0, 0.0]
-
     # the own sections well below where the trace joined the trunk
     keep = short.centers[:, 1] < short.centers[-1, 1] - 0.04 * sc
     k = int(np.count_nonzero(np.cumprod(keep)))
@@ -724,12 +731,12 @@ def _arm_completed_by_mirror(Vk, tree, tip, short, other, mid_x, H):
     if above.size < 5 or o_ypit <= y_cut:
         return None
     j0 = int(above[0])
-    lt = LimbTrace(centers=np.concatenate([short.centers[:k], mirror(olt.centers[j0:])]),
-                   normals=np.concatenate([short.normals[:k], olt.normals[j0:] * flip]),
+    lt = LimbTrace(centers=np.concatenate([short.centers[:k], _mirrored(olt.centers[j0:], mid_x)]),
+                   normals=np.concatenate([short.normals[:k], olt.normals[j0:] * _MIRROR]),
                    sizes=np.concatenate([short.sizes[:k], olt.sizes[j0:]]),
-                   points=list(short.points[:k]) + [mirror(q) for q in olt.points[j0:]],
+                   points=list(short.points[:k]) + [_mirrored(q, mid_x) for q in olt.points[j0:]],
                    merged_at=k + len(olt.centers) - j0)
-    return tip, lt, o_ypit, _snap(tree, Vk, mirror(o_pit)), MIRROR_CONFIDENCE
+    return tip, lt, o_ypit, _snap(tree, Vk, _mirrored(o_pit, mid_x)), MIRROR_CONFIDENCE
 
 
 def _tpose_arm(Vk, tree, s, trunk, crotch_y, H, sign, e_local, v_edges, v_reach=None):

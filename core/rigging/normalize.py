@@ -95,6 +95,11 @@ def mesh_components(n_vertices: int, faces: ArrayLike) -> NDArray[np.int64]:
     adj = sp.coo_matrix((np.ones(rows.size, dtype=np.int8), (rows, cols)),
                         shape=(n_vertices, n_vertices)).tocsr()
     _, labels = connected_components(adj, directed=False)
+    return _largest_first(labels)
+
+
+def _largest_first(labels: NDArray[np.integer]) -> NDArray[np.int64]:
+    """Component labels renumbered by size, 0 the largest (ties in label order)."""
     counts = np.bincount(labels)
     rank = np.empty_like(counts)
     rank[np.argsort(-counts, kind="stable")] = np.arange(counts.size)
@@ -484,8 +489,14 @@ def arm_side_ratio(scan: NormalizedScan) -> float:
     P = scan.vertices[scan.kept]
     mid = _midline_x(P, scan.height)
     top = _head_top(P, mid, scan.height)
+    return side_reach_ratio(_arm_band(P, top), mid, 0.45 * top, 0.75 * top)
+
+
+def _arm_band(P: NDArray[np.float64], top: float) -> NDArray[np.float64]:
+    """The body points beside which the arms hang, 0.45-0.75 of the head's height, at most
+    about 50,000 of them (every k-th)."""
     band = P[(P[:, 1] > 0.45 * top) & (P[:, 1] < 0.75 * top)]
-    return side_reach_ratio(band[::max(1, len(band) // 50000)], mid, 0.45 * top, 0.75 * top)
+    return band[::max(1, len(band) // 50000)]
 
 
 def check_body(scan: NormalizedScan) -> None:
@@ -548,10 +559,9 @@ def check_body(scan: NormalizedScan) -> None:
     # both arms: the surface beside the trunk between the hips and the shoulders, or, for an
     # arm raised to the side or overhead, above the shoulders
     y = P[:, 1]
-    band = P[(y > 0.45 * top) & (y < 0.75 * top)]
-    band = band[::max(1, len(band) // 50000)]
+    band = _arm_band(P, top)
     lw, rw = _side_reach(band, mid)
-    if arm_side_ratio(scan) < ARM_SIDE_RATIO:
+    if side_reach_ratio(band, mid, 0.45 * top, 0.75 * top) < ARM_SIDE_RATIO:
         short = 0 if lw < rw else 1
         above = P[y >= 0.75 * top]
         reach_above = _side_reach(above[::max(1, len(above) // 50000)], mid)
@@ -611,11 +621,7 @@ def normalize_scan(vertices: ArrayLike, faces: ArrayLike, *, units: str | None =
         f = canon[f]
     comp = mesh_components(len(v), f)
     if welded:                                # the repeats go with the vertex they repeat
-        comp = comp[canon]
-        counts = np.bincount(comp)
-        rank = np.empty_like(counts)
-        rank[np.argsort(-counts, kind="stable")] = np.arange(counts.size)
-        comp = rank[comp]
+        comp = _largest_first(comp[canon])
     main = comp == 0
     if main.sum() < 500:
         raise ScanError(f"largest connected piece of the scan has {int(main.sum())} vertices: "
