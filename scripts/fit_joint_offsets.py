@@ -8,6 +8,12 @@ the stature and the section's depth (see skeleton.place_joints).  The fitted val
 kind is the median over the TRAIN scans (both sides pooled, lateral mirrored); joints that
 depend on other joints (pelvis, spine, clavicles) are refitted until nothing changes.
 
+The hip joints' lateral place is a fraction of a frame half-breadth that mixes the hip
+landmarks' half-distance with the shoulder joints' (skeleton.hip_base): the shoulders' share
+(JointConstants.hip_frame_shoulders) is b / (a + b) of the least-squares fit, on the same
+scans and sides, of the reference hip joint's distance from the hip landmarks' midline as
+a * hips + b * shoulders (no intercept; the shoulder joints as the rules place them).
+
     python3 scripts/fit_joint_offsets.py          # fit on TRAIN, report TRAIN and TEST
 
 It prints the offsets as a Python literal for JointConstants.offsets, then the accuracy with
@@ -36,12 +42,31 @@ TRAIN = ("adult_male", "adult_female", "child", "older_heavy_female", "tall_musc
          "adult_male_dense", "male_hair_hole_seams")
 
 
+def hip_frame_share(data, constants) -> float:
+    """The shoulder joints' share of the hip joints' frame breadth (see the module
+    docstring)."""
+    rows, target = [], []
+    left, right = JOINT_NAMES.index("left_upperarm"), JOINT_NAMES.index("right_upperarm")
+    for ns, body, lm, ref in data:
+        J = place_joints(lm, body, constants=constants)
+        mid = 0.5 * (lm["left_hip"][0] + lm["right_hip"][0])
+        shoulders = 0.5 * abs(J[left][0] - J[right][0])
+        for side in ("left", "right"):
+            if f"{side}_thigh" in ref:
+                rows.append([abs(lm[f"{side}_hip"][0] - mid), shoulders])
+                target.append(abs(ref[f"{side}_thigh"][0] - mid))
+    (a, b), *_ = np.linalg.lstsq(np.array(rows), np.array(target), rcond=None)
+    return round(float(b / (a + b)), 3)
+
+
 def fit(data, constants):
     above = [(ref["neck"][1] - 0.5 * (lm["left_acromion"][1] + lm["right_acromion"][1]))
              / body.height for ns, body, lm, ref in data]
     constants = dataclasses.replace(constants,
                                     neck_above_acromion=round(float(np.median(above)), 4))
     for _ in range(4):
+        constants = dataclasses.replace(constants,
+                                        hip_frame_shoulders=hip_frame_share(data, constants))
         samples: dict[str, list[np.ndarray]] = {k: [] for k in OFFSET_KINDS}
         for ns, body, lm, ref in data:
             rec: dict = {}
@@ -82,6 +107,7 @@ def main() -> None:
     dtrain = [load(s) for s in train]
     constants = fit(dtrain, CONSTANTS)
     print(f"neck_above_acromion = {constants.neck_above_acromion}")
+    print(f"hip_frame_shoulders = {constants.hip_frame_shoulders}")
     print("offsets = (")
     for k, v in constants.offsets:
         print(f"    ({k!r}, {v}),")

@@ -75,13 +75,17 @@ class JointConstants:
     neck_above_acromion : float
         The lowest the neck joint goes, above the acromions' mean height (fraction of
         stature; fitted with the offsets).
+    hip_frame_shoulders : float
+        The shoulder joints' share of the frame breadth the hip joints' lateral place is a
+        fraction of (the hip landmarks' half-distance has the rest): see :func:`hip_base`.
+        Fitted by least squares with the offsets.
     """
     offsets: tuple[tuple[str, tuple[float, float, float]], ...] = (
         ("shoulder", (0.0003, -0.0012, 0.0009)),
         ("shoulder_raised", (-0.0061, 0.0047, 0.0094)),
         ("elbow", (0.0042, 0.0008, -0.1858)),
         ("wrist", (0.001, 0.0004, -0.0378)),
-        ("hip", (0.6298, 0.0131, -0.2399)),
+        ("hip", (0.5957, 0.0131, -0.2399)),
         ("knee", (0.0975, -0.0237, -0.0343)),
         ("ankle", (-0.0808, 0.0, -0.0832)),
         ("pelvis", (0.0, 0.0069, 0.0055)),
@@ -95,6 +99,7 @@ class JointConstants:
     shoulder_cap_side: float = 0.053
     head_on_neck_to_top: float = 0.393
     neck_above_acromion: float = 0.0168
+    hip_frame_shoulders: float = 0.838
 
     def offset(self, kind: str) -> NDArray[np.float64]:
         """The offset of one joint kind.
@@ -135,6 +140,10 @@ for _s in ("left", "right"):
         f"{_s}_calf": (f"{_s}_knee", "crotch"),
         f"{_s}_foot": (f"{_s}_ankle", "crotch"),
     })
+for _s in ("left", "right"):       # the hip rule's frame breadth reads both shoulder joints
+    JOINT_LANDMARKS[f"{_s}_thigh"] = tuple(sorted(set(
+        JOINT_LANDMARKS[f"{_s}_thigh"] + JOINT_LANDMARKS["left_upperarm"]
+        + JOINT_LANDMARKS["right_upperarm"])))
 JOINT_LANDMARKS["hips"] = tuple(sorted(set(JOINT_LANDMARKS["left_thigh"]
                                            + JOINT_LANDMARKS["right_thigh"])))
 JOINT_LANDMARKS["neck"] = ("neck", "left_acromion", "right_acromion")
@@ -385,13 +394,23 @@ def _measure_thigh_axis(body: BodySurface, crotch: NDArray[np.float64],
     return readonly(at), readonly(d), float(w), float(dep)
 
 
-def hip_base(body: BodySurface, landmarks: Mapping[str, ArrayLike], side: str
+def hip_base(body: BodySurface, landmarks: Mapping[str, ArrayLike], side: str,
+             shoulders: float, constants: JointConstants = CONSTANTS
              ) -> tuple[NDArray[np.float64], float, float]:
     """The base point and scales of the hip joint rule.
 
-    The fitted 'hip' offset then puts the joint a fraction of the pelvic width out from the
-    midline, as the hip-joint-centre regressions from pelvic width do (Bell 1990,
-    Harrington 2007), and behind the thigh's flesh.
+    The fitted 'hip' offset then puts the joint a fraction of the body's frame breadth out
+    from the midline, as the hip-joint-centre regressions put it a fraction of the pelvic
+    width (Bell 1990, Harrington 2007), and behind the thigh's flesh.  The pelvic width
+    those regressions take is the bony one (between the anterior superior iliac spines);
+    the hip landmarks' is the skin's at the greater trochanters, which the
+    gluteofemoral fat of women and heavy bodies widens well beyond the bones.  So the frame
+    half-breadth mixes it with the shoulder joints' half-distance (the humeral heads', a
+    skeletal breadth, which men's broader shoulders widen as their narrower hips do not):
+    ``(1 - s) * hips + s * shoulders``, s = ``constants.hip_frame_shoulders``.  The
+    shoulder joints, not the acromion landmarks: an acromion slides along the shoulder's
+    top (17 mm sideways on heavy_female_thighs_touch remeshed to 15K triangles), the
+    joint, measured from the shoulder's side, moves under 1 mm.
 
     Parameters
     ----------
@@ -401,6 +420,10 @@ def hip_base(body: BodySurface, landmarks: Mapping[str, ArrayLike], side: str
         Internal frame; the crotch and both hips are used.
     side : str
         ``"left"`` or ``"right"``.
+    shoulders : float
+        Half the distance across between the two shoulder (upper arm) joints, metres.
+    constants : JointConstants
+        The shoulders' share of the frame breadth.
 
     Returns
     -------
@@ -409,15 +432,16 @@ def hip_base(body: BodySurface, landmarks: Mapping[str, ArrayLike], side: str
         landmark's height, front-to-back at the thigh's axis just below the crotch
         (:func:`thigh_axis`).
     half_width : float
-        The half pelvic width: midline to this side's hip landmark, metres.
+        The frame half-breadth, metres.
     depth : float
         The thigh's depth, metres.
     """
     L = {k: np.asarray(v, float) for k, v in landmarks.items()}
     at, _, _, dep = thigh_axis(body, L, side)
     mid = 0.5 * (L["left_hip"][0] + L["right_hip"][0])
-    half = abs(L[f"{side}_hip"][0] - mid)
-    return np.array([mid, L[f"{side}_hip"][1], at[2]]), half, dep
+    hips = abs(L[f"{side}_hip"][0] - mid)
+    s = constants.hip_frame_shoulders
+    return np.array([mid, L[f"{side}_hip"][1], at[2]]), (1.0 - s) * hips + s * shoulders, dep
 
 
 def _trunk_band(L: Mapping[str, NDArray[np.float64]]) -> tuple[float, float]:
@@ -489,9 +513,14 @@ def place_joints(landmarks: Mapping[str, ArrayLike], body: BodySurface, *,
                 put(f"{side}_hand", "wrist", *_centre_or(s, wrist), sign)
             else:
                 put(f"{side}_hand", "wrist", *_wrist_section(body, wrist, elbow), sign)
+    # the legs after both arms: the hip rule's frame breadth reads both shoulder joints
+    shoulders = 0.5 * abs(out[JOINT_INDEX["left_upperarm"]][0]
+                          - out[JOINT_INDEX["right_upperarm"]][0])
+    for side in ("left", "right"):
+        sign = _sign(side)
         split = (sign, L["crotch"][0])
         if f"{side}_thigh" in todo:
-            put(f"{side}_thigh", "hip", *hip_base(body, L, side), sign)
+            put(f"{side}_thigh", "hip", *hip_base(body, L, side, shoulders, c), sign)
         if f"{side}_calf" in todo:
             knee = L[f"{side}_knee"]
             s = body.horizontal(knee[1], knee, max_radius=MAX_DIAMETER["knee"] * H, side=split)

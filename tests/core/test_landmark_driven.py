@@ -113,3 +113,27 @@ def test_the_cli_advice_to_give_landmarks_works(tmp_path):
     assert r.returncode in (0, 3), r.stderr          # 3 only under --strict; not given here
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "b" / "female_arms_touching.rig.json").is_file()
+
+
+def test_the_hip_joints_take_their_breadth_mostly_from_the_shoulders(opened_sample):
+    """The hip rule's frame half-breadth is (1 - s) of the hip landmarks' half-distance plus
+    s of the shoulder joints': hip landmarks moved 20 mm out each (fat over the
+    trochanters) move the hip joints out by the hip offset's lateral fraction of (1 - s) of
+    that, and nothing else changes their breadth."""
+    from scanrig.rigging.skeleton import CONSTANTS, place_joints
+    s = opened_sample
+    L = {k: np.array(v.position) for k, v in s.landmark_info.items()}
+    body = s.model.body
+    before = place_joints(L, body)
+    wider = dict(L)
+    wider["left_hip"] = L["left_hip"] + [0.02, 0.0, 0.0]
+    wider["right_hip"] = L["right_hip"] - [0.02, 0.0, 0.0]
+    after = place_joints(wider, body)
+    lat = CONSTANTS.offset("hip")[0] * (1.0 - CONSTANTS.hip_frame_shoulders) * 0.02
+    assert 0.0 < lat < 0.004
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        i = JOINT_NAMES.index(f"{side}_thigh")
+        assert sign * (after[i][0] - before[i][0]) == pytest.approx(lat, abs=1e-9)
+    # the arms' joints, which set the rest of the breadth, do not move
+    for j in ("left_upperarm", "right_upperarm"):
+        np.testing.assert_array_equal(after[JOINT_NAMES.index(j)], before[JOINT_NAMES.index(j)])
