@@ -128,12 +128,12 @@ HAND_ANATOMY_SD = 0.25 / 3
 #: heavy_female_thighs_touch, female_in_parts_30k, long_legs_short_torso,
 #: female_arms_touching, short_adult and their variants), by detection and from the
 #: operator's landmarks, whose reference skeletons are mirror images.  Fitted and printed by
-#: scripts/fit_qa_tolerances.py, which reports the held-out rigs' flags.  The forearm's is
+#: scripts/fit_qa_tolerances.py, which reports the held-out rigs' flags.  The arm's are
 #: the largest: the elbow and the wrist are placed on thin, soft sections; the legs' are
 #: small because detection places both legs by one rule.
 BONE_LENGTH_SD: dict[str, float] = {
-    "shoulder": 0.0059, "upperarm": 0.0109, "lowerarm": 0.0161, "hand": 0.0104,
-    "pelvis": 0.0005, "thigh": 0.0076, "calf": 0.0055, "foot": 0.0034,
+    "shoulder": 0.0044, "upperarm": 0.0096, "lowerarm": 0.0095, "hand": 0.004,
+    "pelvis": 0.0005, "thigh": 0.0076, "calf": 0.0055, "foot": 0.0033,
 }
 
 
@@ -238,7 +238,7 @@ LIMB_SPLITS: dict[str, tuple[str, str, str]] = {
 #: BONE_LENGTH_SD (fitted and printed by scripts/fit_qa_tolerances.py).  It is larger than
 #: the two bones' sds in quadrature: an error of the middle joint counts in both, with
 #: opposite signs
-SPLIT_SD: dict[str, float] = {"knee": 0.0108, "elbow": 0.0249, "wrist": 0.0249}
+SPLIT_SD: dict[str, float] = {"knee": 0.0108, "elbow": 0.0178, "wrist": 0.0117}
 #: a split is a middle joint's only when the whole limb's left - right difference is under
 #: this share of it: the two bones' differences of opposite signs, the smaller at least a
 #: third of the larger
@@ -396,7 +396,7 @@ LIMB_CHAIN_SHARE = 0.5                   # most of the nearest vertices off the 
 #: cut at which, with each training scan's P from a fit on the other nine, the confidence
 #: warnings warn at most 10 % of its good detected rigs (issue 9's false-alarm target;
 #: recall comes first, so the lowest such cut)
-ERROR_PROBABILITY = 0.30
+ERROR_PROBABILITY = 0.20
 #: the calibrated confidences' logistic model, fitted and printed by
 #: scripts/fit_qa_confidence.py on the detected rigs of its TRAIN scans (every other scan of
 #: each table of ../shared/scans/README.md: adult_male, child, tall_muscular_tpose,
@@ -406,20 +406,20 @@ ERROR_PROBABILITY = 0.30
 #: evidence @ shared + kind's bias + kind's slope x detector_logit.  Refit when detection
 #: changes: the detector's score is one of the inputs.
 CONFIDENCE_COEFFICIENTS: dict[str, tuple[float, ...]] = {
-    "shared": (-3.765, -0.187, 0.650, 0.357, 0.899, 0.786),
+    "shared": (-4.193, -0.244, 0.710, 0.412, 0.468, 0.825),
     # bias, detector_logit, proportion_z, bend_offset, chest_profile, waist_level
-    "acromion": (-0.208, 0.111),
-    "ankle": (-0.380, 0.402),
-    "armpit": (-0.178, 0.141),
-    "chest": (0.347, -0.260),
-    "crotch": (0.024, -0.072),
-    "elbow": (-0.149, 0.075),
-    "head_top": (0.142, 0.311),
-    "hip": (0.519, 0.330),
-    "knee": (-0.129, -0.461),
-    "neck": (0.232, -0.248),
-    "waist": (0.175, -0.541),
-    "wrist": (-0.393, 0.025),
+    "acromion": (-0.330, 0.014),
+    "ankle": (-0.324, 0.390),
+    "armpit": (-0.285, -0.047),
+    "chest": (0.058, 0.099),
+    "crotch": (0.078, -0.023),
+    "elbow": (-0.053, 0.040),
+    "head_top": (0.143, 0.314),
+    "hip": (0.640, 0.341),
+    "knee": (-0.046, -0.480),
+    "neck": (0.176, -0.344),
+    "waist": (0.254, -0.575),
+    "wrist": (-0.310, 0.026),
 }
 
 #: the joint each detected landmark places, whose error its calibrated confidence predicts

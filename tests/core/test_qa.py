@@ -202,14 +202,17 @@ def _as_detected(rig: Rig, scores: dict[str, float]) -> Rig:
 
 def test_calibrated_confidence_warns_exactly_where_an_error_is_likely(reference_rig):
     scores = {"left_knee": 0.02, "right_knee": 0.5, "left_elbow": 0.45, "chest": 0.02,
-              "waist": 0.3, "neck": 0.6}
+              "waist": 0.02, "neck": 0.6}
     rig = _as_detected(reference_rig, scores)
     p = qa.error_probabilities(rig)
     assert set(p) == set(scores)                  # manual landmarks are not doubted
     assert all(0.0 < v < 1.0 for v in p.values())
     got = [w for w in check_rig(rig) if w.code == "low_confidence"]
     assert [w.landmarks for w in got] == [(n,) for n in sorted(p) if p[n] > qa.ERROR_PROBABILITY]
-    assert ("chest",) in [w.landmarks for w in got]      # a chest scored 0.02 is likely wrong
+    # a waist scored 0.02 is likely wrong (P 0.56).  (A chest scored 0.02 was too, until the
+    # refit on the rigs of the chest on the acromions: its score weighs -0.15 per unit of
+    # log-odds, its profile cue half what it did, and its P here is 0.17, under the cut)
+    assert ("waist",) in [w.landmarks for w in got]
     for w in got:
         assert "likely misplaced" in w.message and "30 mm" in w.message
     # a manual landmark with the same position and score has no probability and no warning
