@@ -16,8 +16,10 @@ scans only, and the script prints:
 - the landmark-level calibration on the training rows and on the held-out rows (every
   other scan), separately: mean predicted against observed error rate per band;
 - the warning cut, to paste into ``scanrig.rigging.qa.ERROR_PROBABILITY``, chosen on the
-  training part alone by a stated rule (choose_cut: the lowest cut at which the confidence
-  warnings warn at most 10 % of the training good rigs), with the table it was chosen from;
+  training part alone by a stated rule (choose_cut: of the cuts at which the confidence
+  warnings warn at most 10 % of the training good rigs, the one whose training bad rigs are
+  warned most often, then the fewest false alarms, then the lowest), with the table it was
+  chosen from;
 - the rig-level recall and false alarms of the QA with those coefficients and that cut (a
   rig is warned when a shape check fires or one of its own detected landmarks' P(error)
   exceeds the cut), on the training part and the held-out part separately.
@@ -56,8 +58,10 @@ RIDGE = 1e-2
 #: issue 9's rig classes: bad when an evaluated joint is this far off (mm), good when every
 #: joint is under GOOD_MM
 BAD_MM, GOOD_MM = 50.0, 25.0
-#: the warning cut's rule: the lowest cut in CUTS at which the confidence warnings alone warn
-#: at most this share of the training part's good rigs (issue 9: at most 10 % of good rigs)
+#: the warning cut's rule: of the cuts in CUTS at which the confidence warnings alone warn at
+#: most this share of the training part's good rigs (issue 9: at most 10 % of good rigs),
+#: the one that warns the most training bad rigs (recall first), then the fewest good ones,
+#: then the lowest (choose_cut)
 MAX_FALSE_ALARM = 0.10
 CUTS = np.round(np.arange(0.05, 0.951, 0.05), 2)
 
@@ -198,12 +202,18 @@ def cross_validated(rigs: list[dict], X: np.ndarray, K: np.ndarray, y: np.ndarra
 
 def choose_cut(rigs: list[dict], probs: dict[int, dict[str, float]]
                ) -> tuple[float, list[tuple[float, float, float]]]:
-    """The lowest cut in CUTS at which, among the rigs in ``probs`` (the training rigs, with
-    their left-one-scan-out probabilities), the good ones (every joint under GOOD_MM) that
-    carry a confidence warning (a landmark's P above the cut) are at most MAX_FALSE_ALARM
-    of the good ones with detected landmarks (an operator's rig has none to warn about);
-    the highest cut when none is.  Returns the cut and, per cut, (cut, that false-alarm
-    rate, recall on those bad rigs with the shape checks' warnings counted)."""
+    """The warning cut, from the rigs in ``probs`` (the training rigs, with their
+    left-one-scan-out probabilities).
+
+    A cut is admissible when the good rigs (every joint under GOOD_MM) that carry a
+    confidence warning (a landmark's P above the cut) are at most MAX_FALSE_ALARM of the good
+    ones with detected landmarks (an operator's rig has none to warn about).  Of the
+    admissible cuts, the one whose bad rigs (an evaluated joint BAD_MM or more off) are
+    warned most often, with the shape checks' warnings counted (issue 9: every bad rig
+    warned comes first); of those, the one with the fewest such false alarms; of those, the
+    lowest.  A lower cut that warns no more bad rigs only adds false alarms.  The highest
+    cut when none is admissible.  Returns the cut and, per cut, (cut, that false-alarm
+    rate, that recall)."""
     good = [r for r in probs if rigs[r]["all_max"] < GOOD_MM and probs[r]]
     bad = [r for r in probs if rigs[r]["eval_max"] >= BAD_MM]
     table = []
@@ -212,8 +222,8 @@ def choose_cut(rigs: list[dict], probs: dict[int, dict[str, float]]
         rec = sum(_shape_warned(rigs[r]) or any(v > c for v in probs[r].values())
                   for r in bad) / max(len(bad), 1)
         table.append((float(c), fa, rec))
-    ok = [c for c, fa, _ in table if fa <= MAX_FALSE_ALARM]
-    return (min(ok) if ok else float(CUTS[-1])), table
+    ok = [(-rec, fa, c) for c, fa, rec in table if fa <= MAX_FALSE_ALARM]
+    return (min(ok)[2] if ok else float(CUTS[-1])), table
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -247,10 +257,11 @@ def main(argv: list[str] | None = None) -> int:
         params, o["evidence"], kinds))} for o in rigs]
     cv = cross_validated(rigs, X, K, y, split, rig, kinds)
     cut, table = choose_cut(rigs, cv)
-    print(f"\nthe warning cut, chosen on the training part alone: the lowest P (of "
+    print(f"\nthe warning cut, chosen on the training part alone: of the P (of "
           f"{CUTS[0]:.2f}-{CUTS[-1]:.2f} in steps of {CUTS[1] - CUTS[0]:.2f}) at which, with each "
           f"training scan's P from a fit on the other nine, the confidence warnings warn at "
-          f"most {MAX_FALSE_ALARM:.0%} of its good detected rigs:")
+          f"most {MAX_FALSE_ALARM:.0%} of its good detected rigs, the one that warns most of "
+          f"its bad rigs, then the fewest good ones, then the lowest:")
     for c, fa, rec in table:
         print(f"  P > {c:.2f}: confidence warnings on {fa:.0%} of those good rigs; "
               f"their bad rigs warned (with the shape checks) {rec:.0%}")

@@ -392,11 +392,13 @@ LIMB_CHAIN_NEIGHBOURS = 12
 LIMB_CHAIN_SHARE = 0.5                   # most of the nearest vertices off the limb
 
 #: a detected landmark whose calibrated P(joint error > 30 mm) is above this is warned about.
-#: Chosen and printed by scripts/fit_qa_confidence.py on its TRAIN scans alone: the lowest
-#: cut at which, with each training scan's P from a fit on the other nine, the confidence
-#: warnings warn at most 10 % of its good detected rigs (issue 9's false-alarm target;
-#: recall comes first, so the lowest such cut)
-ERROR_PROBABILITY = 0.20
+#: Chosen and printed by scripts/fit_qa_confidence.py on its TRAIN scans alone, with each
+#: training scan's P from a fit on the other nine: of the cuts at which the confidence
+#: warnings warn at most 10 % of its good detected rigs (issue 9's false-alarm target), the
+#: one that warns the most of its bad rigs (recall comes first), then the fewest good ones,
+#: then the lowest.  (On today's rigs the training bad rigs are warned as often from 0.20 to
+#: 0.45, and 2 % of the good ones at 0.20-0.25, none from 0.30)
+ERROR_PROBABILITY = 0.30
 #: the calibrated confidences' logistic model, fitted and printed by
 #: scripts/fit_qa_confidence.py on the detected rigs of its TRAIN scans (every other scan of
 #: each table of ../shared/scans/README.md: adult_male, child, tall_muscular_tpose,
@@ -406,20 +408,20 @@ ERROR_PROBABILITY = 0.20
 #: evidence @ shared + kind's bias + kind's slope x detector_logit.  Refit when detection
 #: changes: the detector's score is one of the inputs.
 CONFIDENCE_COEFFICIENTS: dict[str, tuple[float, ...]] = {
-    "shared": (-4.193, -0.244, 0.710, 0.412, 0.468, 0.825),
+    "shared": (-4.060, -0.244, 0.729, 0.487, 0.451, 0.802),
     # bias, detector_logit, proportion_z, bend_offset, chest_profile, waist_level
-    "acromion": (-0.330, 0.014),
-    "ankle": (-0.324, 0.390),
-    "armpit": (-0.285, -0.047),
-    "chest": (0.058, 0.099),
-    "crotch": (0.078, -0.023),
-    "elbow": (-0.053, 0.040),
-    "head_top": (0.143, 0.314),
-    "hip": (0.640, 0.341),
-    "knee": (-0.046, -0.480),
-    "neck": (0.176, -0.344),
-    "waist": (0.254, -0.575),
-    "wrist": (-0.310, 0.026),
+    "acromion": (-0.372, 0.016),
+    "ankle": (-0.357, 0.425),
+    "armpit": (-0.322, -0.051),
+    "chest": (0.031, 0.113),
+    "crotch": (0.052, -0.047),
+    "elbow": (0.157, -0.067),
+    "head_top": (0.125, 0.275),
+    "hip": (0.580, 0.378),
+    "knee": (-0.093, -0.432),
+    "neck": (0.139, -0.312),
+    "waist": (0.214, -0.546),
+    "wrist": (-0.154, 0.003),
 }
 
 #: the joint each detected landmark places, whose error its calibrated confidence predicts
@@ -488,9 +490,14 @@ BEND_CAP = 4.0
 SEGMENT_SHARE: dict[str, tuple[float, float]] = {"leg": (0.48, 0.015),
                                                  "trunk": (0.24, 0.015),
                                                  "head": (0.28, 0.015)}
+#: the segment each landmark kind's detected height is a share of.  The elbow and the wrist
+#: have none: detection finds them along the arm's own trace (the bend of its axis, the
+#: narrowest section), not at a share of a segment, so a long or short trunk says nothing
+#: about them (with the trunk's share as their evidence, every long-trunked body's elbows
+#: were doubted: short_legs_long_torso_v0's at P 0.23-0.25 with their joints 16 and 20 mm off)
 _SEGMENT_OF = {"crotch": "leg", "hip": "leg", "knee": "leg", "ankle": "leg",
                "waist": "trunk", "chest": "trunk", "armpit": "trunk", "acromion": "head",
-               "neck": "head", "head_top": "head", "elbow": "trunk", "wrist": "trunk"}
+               "neck": "head", "head_top": "head"}
 
 
 @dataclass(frozen=True, slots=True)
@@ -1367,7 +1374,8 @@ def landmark_evidence(rig: Rig) -> dict[str, NDArray[np.float64]]:
           clipped to 0.02-0.98;
         - ``proportion_z``: how far the body segment the landmark's height is a share of (leg:
           floor to crotch; trunk: crotch to armpits; head: armpits to vertex) is from the
-          population's share of the stature, in sds (SEGMENT_SHARE), capped at 6;
+          population's share of the stature, in sds (SEGMENT_SHARE), capped at 6; 0 for the
+          elbows and wrists, which detection finds along the arm, not at a share;
         - ``bend_offset`` (elbows only, else 0): how far along the arm the elbow joint is from
           where the arm bends (arm_bends), in BEND_UNIT of the arm's chord, capped at BEND_CAP;
           0 for an arm too straight to show its bend;
@@ -1399,7 +1407,7 @@ def landmark_evidence(rig: Rig) -> dict[str, NDArray[np.float64]]:
         if side not in ("left", "right"):
             base = name
         c = float(np.clip(l.confidence, 0.02, 0.98))
-        seg = _SEGMENT_OF[base]
+        seg = _SEGMENT_OF.get(base)
         z = 0.0
         if seg in shares:
             mean, sd = SEGMENT_SHARE[seg]

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -210,7 +211,7 @@ def test_calibrated_confidence_warns_exactly_where_an_error_is_likely(reference_
     got = [w for w in check_rig(rig) if w.code == "low_confidence"]
     assert [w.landmarks for w in got] == [(n,) for n in sorted(p) if p[n] > qa.ERROR_PROBABILITY]
     # a waist scored 0.02 is likely wrong (P 0.56).  (A chest scored 0.02 was too, until the
-    # refit on the rigs of the chest on the acromions: its score weighs -0.15 per unit of
+    # refit on the rigs of the chest on the acromions: its score weighs -0.13 per unit of
     # log-odds, its profile cue half what it did, and its P here is 0.17, under the cut)
     assert ("waist",) in [w.landmarks for w in got]
     for w in got:
@@ -576,3 +577,60 @@ def test_a_fingertip_moved_back_along_the_hand_is_named(reference_rig):
     close = _surface_point(reference_rig, back, level=back[1])
     assert "tip_off_end" not in _codes(check_rig(_with_landmark(reference_rig,
                                                                 "left_fingertip", close)))
+
+
+def test_elbows_and_wrists_are_not_doubted_for_the_trunks_proportions(reference_rig):
+    # detection finds the elbow and the wrist along the arm's own trace, not at a share of
+    # the trunk: armpits 0.05 H higher make the trunk's share of the stature 3.3 sds longer
+    # (the sample's is 1.1 sds long already), which is evidence about the chest and the
+    # waist (shares of it) but not about them
+    H = float(np.ptp(reference_rig.vertices[:, 1]))
+    names = ("left_elbow", "right_wrist", "chest", "waist")
+    rig = _as_detected(reference_rig, dict.fromkeys(names, 0.5))
+    lms = dict(rig.landmarks)
+    for side in ("left", "right"):
+        pit = lms[f"{side}_armpit"]
+        lms[f"{side}_armpit"] = Landmark(pit.position + [0.0, 0.05 * H, 0.0], "manual", 1.0)
+    z = qa.EVIDENCE.index("proportion_z")
+    before, after = qa.landmark_evidence(rig), qa.landmark_evidence(replace(rig, landmarks=lms))
+    for name in ("left_elbow", "right_wrist"):
+        assert before[name][z] == after[name][z] == 0.0
+    for name in ("chest", "waist"):
+        assert after[name][z] > before[name][z] + 3.0
+
+
+def _fit_script():
+    import importlib.util
+    import sys
+    path = Path(__file__).resolve().parents[2] / "scripts" / "fit_qa_confidence.py"
+    spec = importlib.util.spec_from_file_location("fit_qa_confidence", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault("fit_qa_confidence", module)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_warning_cut_puts_recall_first_then_the_fewest_false_alarms():
+    # scripts/fit_qa_confidence.choose_cut on 20 good rigs (two with a landmark at P 0.12,
+    # one at 0.22) and one bad rig warned only by a landmark at P 0.42: cuts 0.05-0.10 warn
+    # 3 of 20 good rigs (over 10 %), 0.15-0.20 one (5 %), 0.25-0.40 none, and every cut up to
+    # 0.40 warns the bad rig.  The rule takes 0.25: a lower cut warns no more bad rigs, only
+    # more good ones; a higher one (0.45) misses the bad rig
+    fit = _fit_script()
+    good = [{"all_max": 10.0, "eval_max": 10.0, "warnings": []} for _ in range(20)]
+    bad = {"all_max": 80.0, "eval_max": 80.0, "warnings": []}
+    rigs = good + [bad]
+    probs = {r: {"knee": 0.01} for r in range(20)}
+    probs[0] = {"knee": 0.12}
+    probs[1] = {"chest": 0.12}
+    probs[2] = {"waist": 0.22}
+    probs[20] = {"knee": 0.42}
+    cut, table = fit.choose_cut(rigs, probs)
+    assert cut == pytest.approx(0.25)
+    rates = {round(c, 2): (fa, rec) for c, fa, rec in table}
+    assert rates[0.10] == (pytest.approx(0.15), 1.0) and rates[0.20] == (0.05, 1.0)
+    assert rates[0.45] == (0.0, 0.0)
+    # the bad rig warned by a shape check: every admissible cut warns it, so the one with
+    # the fewest false alarms, and of those the lowest, 0.25 again
+    bad["warnings"] = [{"code": "asymmetric_bones"}]
+    assert fit.choose_cut(rigs, probs)[0] == pytest.approx(0.25)
