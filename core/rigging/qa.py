@@ -43,6 +43,7 @@ from scipy.spatial import cKDTree
 
 from scanrig.geometry import same_points
 from scanrig.rig import Rig
+from scanrig.rigging.boundary import boundary_loops, open_end
 from scanrig.skeleton_def import JOINT_INDEX, JOINT_NAMES
 
 __all__ = ["CODES", "JOINT_MARKS", "PAIRED_BONES", "QA_Z", "ANATOMY_ASYMMETRY_SD",
@@ -66,7 +67,8 @@ __all__ = ["CODES", "JOINT_MARKS", "PAIRED_BONES", "QA_Z", "ANATOMY_ASYMMETRY_SD
            "error_probabilities", "doubted_landmarks", "CHEST_MIDLINE", "CHEST_BIN",
            "CHEST_UPPER", "CHEST_UNIT", "CHEST_CAP", "chest_profile", "NECK_REACH",
            "WAIST_SHARE", "WAIST_UNIT", "WAIST_CAP",
-           "NECK_BIN", "neck_above_narrowest"]
+           "NECK_BIN", "neck_above_narrowest",
+           "HAND_OPENING"]
 
 #: every code check_rig and check_landmarks can return
 CODES: tuple[str, ...] = (
@@ -87,6 +89,7 @@ CODES: tuple[str, ...] = (
     "limb_chain",           # a limb joint whose nearest surface belongs to another part
     "low_confidence",       # a detected landmark likely misplaced (calibrated P above the cut)
     "missing_landmarks",    # landmarks detection could not place
+    "hand_cropped",         # a hand that ends in an opening: the scanner's volume cut it
 )
 
 #: landmarks an operator moves to move each joint (what a warning about the joint names)
@@ -613,6 +616,7 @@ def check_rig(rig: Rig, *, tree: cKDTree | None = None) -> tuple[QAWarning, ...]
     out += _check_regions(rig, mesh)
     out += _check_limb_chains(rig, mesh)
     out += _check_confidence(rig)
+    out += _check_open_hands(rig, mesh)
     return tuple(out)
 
 
@@ -1530,4 +1534,60 @@ def _check_confidence(rig: Rig) -> list[QAWarning]:
                                   f"{ERROR_PROBABILITY:.2f}) from the evidence (detection's "
                                   f"score {rig.landmarks[name].confidence:.2f}): check it",
                 (name,)))
+    return out
+
+
+#: a hand whose distal half holds an opening this wide (x the stature; the largest distance
+#: between two points of its rim) was cut across: the scanner's volume cropped it.  A cut
+#: across the palm opens the palm's breadth, about 0.048 of the stature (ANSUR II, Gordon
+#: et al. 2014: hand breadth 8.9 cm for men at 1.76 m, 7.8 cm for women at 1.63 m;
+#: make_stress.py's crops measure 0.050); the limit is 0.7 of it.  The openings scans leave
+#: at the fingertips and along sensor seams are narrower: at most 0.0255 of the stature on
+#: the 20 shared scans (the T-pose's fingertips; the seams' 0.012).  A cut across the
+#: fingers alone leaves one narrow opening per finger and is not flagged (the palm, and the
+#: wrist placed from it, are whole).  Where the palm was cut, detection places the wrist
+#: on the hand that is left (the cut's section is its widest, at the wrist) and the
+#: fingertip on the cut.
+HAND_OPENING = 0.034
+
+
+_OPENINGS: "OrderedDict[bytes, tuple]" = OrderedDict()
+
+
+def _openings(rig: Rig) -> tuple:
+    """The body's boundary_loops, cached per mesh as the other mesh products are."""
+    key = _fingerprint(rig)
+    got = _OPENINGS.get(key)
+    if got is None:
+        F = np.asarray(rig.faces, dtype=np.int64)
+        kept = np.asarray(rig.kept, dtype=bool)
+        body = F[kept[F].all(axis=1)] if len(F) else F.reshape(0, 3)
+        got = _OPENINGS[key] = boundary_loops(rig.vertices, body)
+    _OPENINGS.move_to_end(key)
+    while len(_OPENINGS) > _CACHE_SIZE:
+        _OPENINGS.popitem(last=False)
+    return got
+
+
+def _check_open_hands(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
+    """Hands whose far half holds an opening wider than HAND_OPENING x the stature."""
+    H = mesh.stature
+    region = np.asarray(rig.skin.region)
+    kept = np.asarray(rig.kept, dtype=bool)
+    loops = _openings(rig)
+    out = []
+    for side in ("left", "right"):
+        i = JOINT_INDEX[f"{side}_hand"]
+        hand = (region == i) & kept
+        if np.count_nonzero(hand) < 8:
+            continue
+        span, _ = open_end(rig.vertices, rig.faces, hand, rig.joints[i], loops=loops)
+        if span > HAND_OPENING * H:
+            out.append(QAWarning(
+                "hand_cropped", f"the {side} hand ends in an opening {span * 1000:.0f} mm "
+                                f"wide (wider than {HAND_OPENING * H * 1000:.0f} mm, 0.7 of "
+                                f"a palm): the scan cut it across, so the wrist and the "
+                                f"fingertip may be off: check {side}_wrist, "
+                                f"{side}_fingertip",
+                (f"{side}_wrist", f"{side}_fingertip")))
     return out

@@ -634,3 +634,18 @@ def test_the_warning_cut_puts_recall_first_then_the_fewest_false_alarms():
     # the fewest false alarms, and of those the lowest, 0.25 again
     bad["warnings"] = [{"code": "asymmetric_bones"}]
     assert fit.choose_cut(rigs, probs)[0] == pytest.approx(0.25)
+
+
+def test_a_hand_cut_across_its_palm_is_flagged_naming_that_hand(reference_rig):
+    # the scanner's volume cropping a hand: the left hand's faces beyond the middle of its
+    # palm (half way from the wrist joint to the fingertip) removed, its rim left open
+    rig = reference_rig
+    wrist = rig.joints[_IX["left_hand"]]
+    tip = rig.landmarks["left_fingertip"].position
+    axis = (tip - wrist) / np.linalg.norm(tip - wrist)
+    beyond = (rig.vertices - wrist) @ axis > 0.5 * np.linalg.norm(tip - wrist)
+    beyond &= np.linalg.norm(rig.vertices - wrist, axis=1) < 0.3
+    cut = replace(rig, faces=rig.faces[~beyond[rig.faces].any(axis=1)])
+    found = [w for w in check_rig(cut) if w.code == "hand_cropped"]
+    assert [w.landmarks for w in found] == [("left_wrist", "left_fingertip")]
+    assert "hand_cropped" not in _codes(check_rig(rig))

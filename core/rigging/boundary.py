@@ -1,0 +1,140 @@
+"""Open boundaries of a scan: where a hole, or the scanner's volume, leaves the surface open.
+
+A closed scan's every edge is shared by two triangles; an edge of one triangle only lies on
+an opening.  The openings group into loops (the edges joined end to end).  A part that the
+scanner's volume cropped (a hand held beyond it) ends in a loop as wide as the part is where
+it was cut, at the part's far end, where a scan's small holes (at a fingertip, between the
+fingers) are narrow.
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import ArrayLike, NDArray
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial.distance import pdist
+
+__all__ = ["SPAN_VERTICES", "boundary_edges", "boundary_loops", "open_end"]
+
+
+def boundary_edges(faces: ArrayLike) -> NDArray[np.int64]:
+    """The edges that only one triangle uses.
+
+    Parameters
+    ----------
+    faces : (m, 3) int
+        Triangles as vertex indices.  A repeated triangle (an export's duplicate faces)
+        counts once.
+
+    Returns
+    -------
+    (b, 2) int64
+        Each open edge once, its two vertex indices in increasing order; (0, 2) for a
+        closed mesh.
+    """
+    F = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    if len(F) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    F = np.sort(F, axis=1)
+    F = F[(F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2])]       # a corner twice: no triangle
+    n = int(F.max()) + 1 if len(F) else 1
+    if n < 2 ** 21:                                # one int64 key per triangle, per edge
+        F = F[np.unique((F[:, 0] * n + F[:, 1]) * n + F[:, 2], return_index=True)[1]]
+    else:
+        F = np.unique(F, axis=0)
+    e = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [0, 2]]])
+    key, count = np.unique(e[:, 0] * n + e[:, 1], return_counts=True)
+    key = key[count == 1]
+    return np.stack([key // n, key % n], axis=1)
+
+
+def boundary_loops(vertices: ArrayLike, faces: ArrayLike
+                   ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
+    """The open edges, grouped into the loops they join into, with each loop's length.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        Vertex coordinates.
+    faces : (m, 3) int
+        Triangles as vertex indices.
+
+    Returns
+    -------
+    edges : (b, 2) int64
+        The open edges (:func:`boundary_edges`).
+    loop : (b,) int64
+        Each edge's loop, 0 .. k - 1 (edges that share a vertex share a loop).
+    length : (k,) float64
+        Each loop's length (sum of its edges' lengths, in the vertices' units).
+    """
+    V = np.asarray(vertices, dtype=np.float64)
+    edges = boundary_edges(faces)
+    if len(edges) == 0:
+        return edges, np.zeros(0, dtype=np.int64), np.zeros(0)
+    used, local = np.unique(edges, return_inverse=True)
+    local = local.reshape(-1, 2)
+    n = len(used)
+    graph = sp.coo_matrix((np.ones(len(local)), (local[:, 0], local[:, 1])), shape=(n, n))
+    k, comp = connected_components(graph, directed=False)
+    loop = comp[local[:, 0]].astype(np.int64)
+    seg = np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1)
+    return edges, loop, np.bincount(loop, weights=seg, minlength=k)
+
+
+#: the most vertices of one loop whose span is measured pair by pair (a longer loop is
+#: sampled evenly, which shortens its span by under the sampled edges' length)
+SPAN_VERTICES = 2000
+
+
+def open_end(vertices: ArrayLike, faces: ArrayLike, part: ArrayLike, origin: ArrayLike, *,
+             loops: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]
+             | None = None) -> tuple[float, float]:
+    """How wide the widest opening in a part's far half is.
+
+    The part's reach is its farthest vertex from ``origin`` (a hand's from its wrist).  The
+    loops looked at are those with an edge inside the part (both ends in it) that reaches
+    farther from ``origin`` than half the reach: the part's distal half.  A loop's span is
+    the largest distance between two of its vertices: a part cut across there ends in a
+    loop as wide as the part is at the cut, where a scan's small holes are narrow.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        Vertex coordinates.
+    faces : (m, 3) int
+        Triangles as vertex indices.
+    part : (n,) bool
+        The part's vertices.
+    origin : (3,) float64
+        Where the part starts (its joint).
+    loops : tuple, optional
+        :func:`boundary_loops` of ``vertices`` and ``faces`` computed already (they depend
+        on the mesh alone); computed when not given.
+
+    Returns
+    -------
+    span : float
+        The widest of those loops' spans (the vertices' units); 0.0 when there is none.
+    reach : float
+        The part's farthest vertex from ``origin``; 0.0 for an empty part.
+    """
+    V = np.asarray(vertices, dtype=np.float64)
+    inside = np.asarray(part, dtype=bool)
+    o = np.asarray(origin, dtype=np.float64)
+    if not inside.any():
+        return 0.0, 0.0
+    reach = float(np.linalg.norm(V[inside] - o, axis=1).max())
+    edges, loop, _ = boundary_loops(V, faces) if loops is None else loops
+    own = inside[edges].all(axis=1)
+    if not own.any():
+        return 0.0, reach
+    far = np.linalg.norm(V[edges[own]] - o, axis=2).max(axis=1) > 0.5 * reach
+    distal = np.flatnonzero(own)[far]
+    span = 0.0
+    for k in np.unique(loop[distal]):
+        ring = np.unique(edges[loop == k])
+        ring = ring[::max(1, -(-len(ring) // SPAN_VERTICES))]
+        if len(ring) > 1:
+            span = max(span, float(pdist(V[ring]).max()))
+    return span, reach
