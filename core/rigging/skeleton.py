@@ -35,7 +35,7 @@ from scanrig.rigging.sections import BodySurface, Section
 from scanrig.skeleton_def import BONE_TAIL, JOINT_INDEX, JOINT_NAMES
 
 __all__ = ["OFFSET_KINDS", "STATURE_SCALED", "JointConstants", "CONSTANTS", "RAISED_DEG",
-           "MAX_DIAMETER", "JOINT_LANDMARKS", "joints_using", "arm_is_raised", "shoulder_joint",
+           "MAX_DIAMETER", "THIGH_SLIVER", "JOINT_LANDMARKS", "joints_using", "arm_is_raised", "shoulder_joint",
            "thigh_axis", "hip_base", "place_joints", "bone_tails", "medial_axes"]
 
 #: the joint kinds that carry a fitted offset, and what scales each offset component:
@@ -128,6 +128,12 @@ RAISED_DEG = 50.0
 MAX_DIAMETER: dict[str, float] = {"elbow": 0.075, "wrist": 0.055, "knee": 0.095,
                                   "ankle": 0.075, "thigh": 0.15, "neck": 0.11,
                                   "head": 0.14, "upperarm": 0.09, "trunk": 0.30}
+#: a slice of the upper thigh narrower than this share of the median of the slices the
+#: thigh's axis is fitted to is a sliver of its surface, not its section: over the quarter
+#: of the crotch's height below the crotch where they are taken the thigh tapers little
+#: (its width changes by under a fifth between them on the touching-thigh scans), so half
+#: is a generous bound (chosen, not fitted)
+THIGH_SLIVER = 0.5
 
 #: joint -> landmarks it is computed from (joints computed from other joints list those too)
 JOINT_LANDMARKS: dict[str, tuple[str, ...]] = {}
@@ -382,6 +388,14 @@ def _measure_thigh_axis(body: BodySurface, crotch: NDArray[np.float64],
         if not s.empty:
             centres.append(_centre_or(s, guess, y)[0])
             sizes.append((s.width, s.depth))
+    if len(centres) >= 3:
+        # a slice that meets only a sliver of the thigh (make_heldout.py seed 7's
+        # heldout_07, touching thighs: a strip of the thigh's outside 9 mm wide among
+        # 139-172 mm sections, its centre 10 cm out) is not its section, and its centre
+        # tilts the fit: dropped (THIGH_SLIVER)
+        keep = np.array(sizes)[:, 0] >= THIGH_SLIVER * np.median(np.array(sizes)[:, 0])
+        centres = [c for c, k in zip(centres, keep) if k]
+        sizes = [z for z, k in zip(sizes, keep) if k]
     if len(centres) < 3:
         return readonly(inside), readonly([0.0, 1.0, 0.0]), 0.1 * H, 0.1 * H
     C = np.array(centres)
