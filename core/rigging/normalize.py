@@ -21,7 +21,8 @@ from scanrig.rigging.slicing import coincident_vertices, grid_components
 
 __all__ = ["MIN_HEIGHT_M", "MAX_HEIGHT_M", "NormalizedScan", "mesh_components", "detect_up",
            "detect_units", "detect_forward", "PIECE_GAP", "ARM_SIDE_RATIO", "ARM_SLABS",
-           "side_reach_ratio", "arm_side_ratio", "HEAD_COLUMN",
+           "side_reach_ratio", "arm_side_ratio", "HEAD_COLUMN", "LEAN_BAND", "LEAN_SLAB",
+           "lean",
            "BAND_GAP", "RAISED_ARM_REACH", "PIECE_MIN_SHARE", "body_pieces", "check_body",
            "normalize_scan"]
 
@@ -282,11 +283,13 @@ PIECE_GAP = 0.05
 #: (~0.1 of the stature) to a trunk half-width of ~0.1.  Measured as the median, over
 #: ARM_SLABS height slabs of the band, of each slab's shorter reach over its longer (so a
 #: hand cropped by the scanner's volume, which shortens the farthest reach, costs only the
-#: slabs it spans).  ``scripts/arm_side_ratio.py`` prints it: 0.98-1.00 on the 20 reference
-#: scans and 55 held-out variants (make_heldout.py seeds 7 and 11), 0.83 with a hand
-#: cropped, 0.74-0.80 tilted 3-6 degrees (make_stress.py), 0.48 with one arm removed
+#: slabs it spans), on the body with its sideways lean (:func:`lean`) taken out.
+#: ``scripts/arm_side_ratio.py`` prints it: 0.96-1.00 on the 20 reference scans and 55
+#: held-out variants (make_heldout.py seeds 7 and 11), 0.67-0.83 with a hand cropped,
+#: 0.89-0.97 tilted 3-6 degrees (make_stress.py; 0.49-0.80 measured about the feet's
+#: vertical, which refused a tilted arms-touching body), 0.36 with one arm removed
 #: (tests/corpus.py one_arm.ply); the 99th-percentile reach of the whole band used before
-#: gave 0.75 to a cropped hand, refused.  The threshold lies between 0.48 and 0.74.
+#: gave 0.75 to a cropped hand, refused.  The threshold lies between 0.36 and 0.67.
 ARM_SIDE_RATIO = 0.6
 #: height slabs of the arm band (0.45-0.75 of the head's height) the ratio is a median over
 ARM_SLABS = 30
@@ -411,6 +414,58 @@ def _central_widths(vertices: NDArray[np.float64], faces: NDArray[np.int64], top
     return out
 
 
+#: the legs' band the body's lean is measured on, in shares of the stature: above the
+#: ankles (0.039 H, Drillis & Contini), so the feet, which point forwards and out and turn
+#: with any yaw the facing left, are not in it, and below the knee (0.285 H) and so below
+#: any hanging hand (the fingertips hang at about 0.38 H)
+LEAN_BAND = (0.06, 0.26)
+#: ... in slabs this share of the stature thick
+LEAN_SLAB = 0.02
+
+
+def lean(points: ArrayLike, height: float) -> float:
+    """How far the body leans sideways: dx / dy of its midline, fitted on the legs.
+
+    The middle of each slab of the shins (halfway between its leftmost and rightmost
+    points), over LEAN_BAND of the stature, fitted by a straight line over the height.  A standing body's legs are a mirror pair whatever its arms do, so their
+    middle is the midline; a scan tilted sideways (a scanner's turntable or a leaning
+    subject: 3-6 degrees) leans it by the tilt's tangent.
+
+    Parameters
+    ----------
+    points : (n, 3) float64
+        Body points, internal frame (feet on y = 0).
+    height : float
+        The stature (metres).
+
+    Returns
+    -------
+    float
+        dx / dy; 0.0 when fewer than three slabs hold points.
+    """
+    P = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    y0, y1 = LEAN_BAND[0] * height, LEAN_BAND[1] * height
+    n = round((LEAN_BAND[1] - LEAN_BAND[0]) / LEAN_SLAB)
+    low = P[(P[:, 1] >= y0) & (P[:, 1] < y1)]
+    k = np.clip(((low[:, 1] - y0) / (LEAN_SLAB * height)).astype(np.int64), 0, n - 1)
+    lo = np.full(n, np.inf)
+    hi = np.full(n, -np.inf)
+    np.minimum.at(lo, k, low[:, 0])
+    np.maximum.at(hi, k, low[:, 0])
+    have = np.isfinite(lo)
+    if np.count_nonzero(have) < 3:
+        return 0.0
+    y = y0 + (np.arange(n)[have] + 0.5) * LEAN_SLAB * height
+    return float(np.polyfit(y, 0.5 * (lo[have] + hi[have]), 1)[0])
+
+
+def _upright(points: NDArray[np.float64], slope: float) -> NDArray[np.float64]:
+    """``points`` with the lean ``slope`` (dx / dy) taken out: x less slope * y."""
+    out = np.array(points, dtype=np.float64)
+    out[:, 0] -= slope * out[:, 1]
+    return out
+
+
 def _midline_x(points: NDArray[np.float64], height: float) -> float:
     """The body's midline x: the middle of what stands on the floor (the feet), which no
     arm's pose moves; the median x of the body when nothing is near the floor."""
@@ -487,6 +542,7 @@ def arm_side_ratio(scan: NormalizedScan) -> float:
         About 1 for a body with both arms, about 0.5 with one missing.
     """
     P = scan.vertices[scan.kept]
+    P = _upright(P, lean(P, scan.height))
     mid = _midline_x(P, scan.height)
     top = _head_top(P, mid, scan.height)
     return side_reach_ratio(_arm_band(P, top), mid, 0.45 * top, 0.75 * top)
@@ -524,17 +580,20 @@ def check_body(scan: NormalizedScan) -> None:
         body's two sides differ as much as a missing arm makes them (the rig needs both
         arms).
     """
-    P = scan.vertices[scan.kept]
     H = scan.height
+    # measured on the body with its sideways lean taken out (a tilted scan's head and arms
+    # lie off the feet's vertical)
+    V = _upright(scan.vertices, lean(scan.vertices[scan.kept], H))
+    P = V[scan.kept]
     mid = _midline_x(P, H)
     top = _head_top(P, mid, H)
     # a cross-section parts where its crossings leave a gap wider than a few of the mesh's
     # own edges
     f = scan.faces[:: max(1, len(scan.faces) // 20000)]
-    edge = np.linalg.norm(scan.vertices[f[:, 0]] - scan.vertices[f[:, 1]], axis=1)
+    edge = np.linalg.norm(V[f[:, 0]] - V[f[:, 1]], axis=1)
     gap = max(BAND_GAP * top, 3.0 * float(np.percentile(edge, 90)) if len(edge) else 0.0)
-    up = (scan.vertices[:, 1] >= 0.7 * top - gap) & scan.kept
-    w = _central_widths(scan.vertices, scan.faces[up[scan.faces].all(axis=1)], top, mid, gap)
+    up = (V[:, 1] >= 0.7 * top - gap) & scan.kept
+    w = _central_widths(V, scan.faces[up[scan.faces].all(axis=1)], top, mid, gap)
     # the head: its widest band in the top 12 % over a neck band at least 15 % narrower
     # (a head is ~0.6 of the shoulders' width and the neck ~0.6 of the head's)
     head_w = np.nanmax(w[88:]) if np.isfinite(w[88:]).any() else np.nan

@@ -1,7 +1,7 @@
 """Traits of real scanner exports the reference scans lack, built at test time from the
 bundled sample or a shared scan (scripts/make_stress.py makes them for the stress table): an
 unwelded triangle soup with mixed windings, a hand cut off by the scanner's volume, an arm the
-mesh joins to the waist."""
+mesh joins to the waist, a body tilted sideways."""
 import numpy as np
 import pytest
 from corpus import remove_vertices
@@ -13,6 +13,7 @@ from scanrig.rigging.normalize import (
     ARM_SIDE_RATIO,
     arm_side_ratio,
     detect_units,
+    lean,
     normalize_scan,
     side_reach_ratio,
 )
@@ -104,3 +105,29 @@ def test_units_read_the_tallest_and_shortest_people_one_way():
     for h in (3.0, 40.0, 300.0, 450.0, 3000.0):
         with pytest.raises(ScanError, match="not a person"):
             detect_units(h)
+
+
+def test_lean_is_the_slope_of_the_legs_middle():
+    # two legs (x -0.1 .. -0.02 and 0.02 .. 0.1 at the floor) in every 0.02 H slab of the
+    # band, sheared by 0.07 (4 degrees); above the band an arm reaching far to one side
+    H = 1.6
+    y = (np.arange(12) + 0.5) * 0.02 * H
+    xs = np.array([-0.1, -0.02, 0.02, 0.1])
+    legs = np.array([[x + 0.07 * yy, yy, 0.0] for yy in y for x in xs])
+    arm = np.array([[0.5, 0.9, 0.0], [0.45, 0.6, 0.0]])
+    np.testing.assert_allclose(lean(np.vstack([legs, arm]), H), 0.07, atol=1e-12)
+    upright = legs - np.outer(legs[:, 1], [0.07, 0.0, 0.0])
+    np.testing.assert_allclose(lean(upright, H), 0.0, atol=1e-12)
+    assert lean(legs[:8], H) == 0.0                 # two slabs: no line
+
+
+@needs_shared
+def test_an_arms_touching_body_tilted_sideways_is_a_body():
+    """female_arms_touching tilted 5 degrees to its left (make_stress.py's tilt trait, which
+    it refused as 'no left arm' when the midline was the feet's vertical)."""
+    ns = normalize_scan(*load_mesh(SHARED_SCANS / "female_arms_touching.ply"))
+    a = np.radians(5.0)
+    R = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0, 0, 1.0]])
+    tilted = normalize_scan(ns.vertices @ R.T, ns.faces, units="m", up="y")
+    assert abs(lean(tilted.vertices[tilted.kept], tilted.height) + np.tan(a)) < 0.02
+    assert arm_side_ratio(tilted) > 0.8                  # measured 0.89 on the stress scan
