@@ -14,7 +14,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial.distance import pdist
 
-__all__ = ["SPAN_VERTICES", "boundary_edges", "boundary_loops", "open_end"]
+__all__ = ["SPAN_VERTICES", "boundary_edges", "boundary_loops", "edge_loops", "open_end"]
 
 
 def boundary_edges(faces: ArrayLike) -> NDArray[np.int64]:
@@ -70,16 +70,34 @@ def boundary_loops(vertices: ArrayLike, faces: ArrayLike
     """
     V = np.asarray(vertices, dtype=np.float64)
     edges = boundary_edges(faces)
-    if len(edges) == 0:
-        return edges, np.zeros(0, dtype=np.int64), np.zeros(0)
-    used, local = np.unique(edges, return_inverse=True)
+    loop = edge_loops(edges)
+    seg = np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1)
+    k = int(loop.max()) + 1 if len(loop) else 0
+    return edges, loop, np.bincount(loop, weights=seg, minlength=k)
+
+
+def edge_loops(edges: ArrayLike) -> NDArray[np.int64]:
+    """Which loop each edge is in: edges joined end to end share one.
+
+    Parameters
+    ----------
+    edges : (b, 2) int
+        Edges as vertex indices (open edges: :func:`boundary_edges`).
+
+    Returns
+    -------
+    (b,) int64
+        Each edge's loop, 0 .. k - 1 (the connected components of the edges' graph).
+    """
+    E = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    if len(E) == 0:
+        return np.zeros(0, dtype=np.int64)
+    used, local = np.unique(E, return_inverse=True)
     local = local.reshape(-1, 2)
     n = len(used)
     graph = sp.coo_matrix((np.ones(len(local)), (local[:, 0], local[:, 1])), shape=(n, n))
-    k, comp = connected_components(graph, directed=False)
-    loop = comp[local[:, 0]].astype(np.int64)
-    seg = np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1)
-    return edges, loop, np.bincount(loop, weights=seg, minlength=k)
+    _, comp = connected_components(graph, directed=False)
+    return comp[local[:, 0]].astype(np.int64)
 
 
 #: the most vertices of one loop whose span is measured pair by pair (a longer loop is

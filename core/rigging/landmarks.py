@@ -23,6 +23,7 @@ from scipy.spatial import cKDTree
 from scanrig.errors import LandmarkError, ScanRigError
 from scanrig.geometry import local_index, same_points
 from scanrig.rig import Landmark, readonly
+from scanrig.rigging.boundary import edge_loops
 from scanrig.rigging.medial_axis import (
     PARTS,
     MedialAxes,
@@ -59,7 +60,8 @@ __all__ = ["HIP_ON_LEG", "KNEE_ON_LEG", "KNEE_ON_STATURE", "ANKLE_ON_LEG", "WAIS
            "ELBOW_BEND_RANGE",
            "find_pelvis_contour", "plane_contour", "ray_contour_hit", "BONE_END_SOFTNESS",
            "NECK_WALL_SLOPE", "SHOULDER_PROFILE_STEP", "SHOULDER_PROFILE_REACH",
-           "SHOULDER_PROFILE_DEPTH", "find_acromion"]
+           "SHOULDER_PROFILE_DEPTH", "find_acromion", "ARMPIT_HOLE_REACH", "ARMPIT_HOLE_SIZE",
+           "HOLE_CONFIDENCE", "armpit_hole"]
 
 #: heights of the landmarks without a sharp slice cue, as shares of segments measured on
 #: the body itself (scripts/fit_landmark_heights.py: the mean share on the first ten
@@ -289,7 +291,8 @@ _DETECTION_ERRORS = (ScanRigError, ValueError, IndexError)
 def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
                  height: float, *, progress: Callable[[float, str], None] | None = None,
                  crossings: PlaneCrossings | None = None,
-                 tree: cKDTree | None = None) -> BodyAnalysis:
+                 tree: cKDTree | None = None,
+                 open_edges: ArrayLike | None = None) -> BodyAnalysis:
     """Segment the body, build its medial axes and propose every landmark it can find.
 
     Never raises for a body: what it cannot find goes into ``missing`` (name -> reason) and
@@ -314,6 +317,9 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
     tree : cKDTree, optional
         A k-d tree over ``vertices[kept]`` when the caller has one (the pipeline's
         ``vertex_tree``); built here otherwise, and also when its points are not those.
+    open_edges : (b, 2) int64, optional
+        The body's open edges (:func:`scanrig.rigging.boundary.boundary_edges` of its
+        faces): an armpit a hole hides is placed at the hole's middle (:func:`armpit_hole`).
 
     Returns
     -------
@@ -335,6 +341,11 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
     # every vertex's longest edge: what each arm trace needs of the mesh, computed once
     v_reach = longest_edges(Vk, e_local)
     s = slice_mesh(V, edges, spacing=0.005 * sc, min_points=5, crossings=crossings)
+    holes = None
+    if open_edges is not None and len(open_edges):
+        o_local = local_index(kept)[np.asarray(open_edges, dtype=np.int64).reshape(-1, 2)]
+        o_local = o_local[(o_local >= 0).all(axis=1)]
+        holes = (o_local, edge_loops(o_local))
     lm: dict[str, Landmark] = {}
     missing: dict[str, str] = {}
     offsets: dict[str, np.ndarray] = {}
@@ -395,7 +406,7 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
         try:
             if side in hanging:
                 found = _hanging_arm(Vk, tree, s, trunk, hanging[side], sc, e_local, v_edges,
-                                     v_reach=v_reach)
+                                     v_reach=v_reach, holes=holes)
             elif tpose:
                 found = _tpose_arm(Vk, tree, s, trunk, crotch_y, H, sign, e_local, v_edges,
                                    v_reach=v_reach)
@@ -596,7 +607,8 @@ def _mirrored(points, mid_x: float) -> NDArray[np.float64]:
     return (np.asarray(points, dtype=np.float64) - x0) * _MIRROR + x0
 
 
-def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None, v_reach=None):
+def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None, v_reach=None,
+                 holes=None):
     """(tip, trace, armpit height, armpit point, confidence) of an arm hanging beside the
     trunk: its slice track gives the tip, a trace across its axis the cross-sections.
 
@@ -605,6 +617,10 @@ def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None, 
     traced up across its own axis with the mesh's connectivity until it joins the trunk;
     the armpit is the other armpit mirrored, with confidence MIRROR_CONFIDENCE (symmetry is
     a weaker cue than the slices).
+
+    holes : (open edges over ``Vk``, their loops), optional: where the gap between the arm
+    and the trunk runs up into a hole (:func:`armpit_hole`), the armpit is at the hole's
+    middle height.
     """
     k, tr = hang
     y_pit = float(s.origin + k * s.spacing)
@@ -627,6 +643,19 @@ def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None, 
     tp = s.points[s.piece == trunk.pieces[np.argmin(np.abs(trunk.planes - k))]]
     dd, _ = cKDTree(tp).query(piece_pts)
     pit = piece_pts[int(np.argmin(dd))]
+    hole = None if holes is None or mirror_x is not None else armpit_hole(
+        Vk, holes[0], holes[1], pit, y_pit, 2.0 * s.spacing, ARMPIT_HOLE_REACH * sc,
+        ARMPIT_HOLE_SIZE * sc)
+    if hole is not None:
+        # the slices see the arm apart from the trunk up to the hole's top, where the mesh
+        # closes again: the junction is hidden in the hole, and put at its middle
+        y_hole = hole
+        held = trace_limb(Vk, tree, tip, d0, step=0.01 * sc, slab=0.006 * sc, reach=0.15 * sc,
+                          merge_ratio=2.2, stop=lambda c, y=y_hole: c[1] >= y, edges=e_local,
+                          vertex_edges=v_edges, vertex_reach=v_reach)
+        if held.centers.shape[0] >= 10:
+            pit = _snap(tree, Vk, np.array([pit[0], y_hole, pit[2]]))
+            return tip, held, y_hole, pit, HOLE_CONFIDENCE
     if mirror_x is not None:
         pit = _mirrored(pit, mirror_x)
     else:
@@ -652,6 +681,80 @@ def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None, 
                             vertex_edges=v_edges, vertex_reach=v_reach)
         return tip, lt, y_pit, pit, conf
     return tip, lt, y_pit, _snap(tree, Vk, pit), MIRROR_CONFIDENCE
+
+
+#: an open edge this close to the armpit the slices found (x stature / 1.7 m; about two
+#: edges of a 25K-triangle scan) is the rim of a hole the gap runs up into
+ARMPIT_HOLE_REACH = 0.02
+#: ... and its rim stays this close to the armpit (x stature / 1.7 m; 15 cm at 1.7 m):
+#: a hole of the armpit's hollow (make_stress.py's are balls 0.06 of the stature across,
+#: whose rims run up to 0.065 of it from the armpit the slices find); a sensor seam that
+#: runs down the body's side is longer and is not the armpit's hole (chosen, not fitted)
+ARMPIT_HOLE_SIZE = 0.15
+#: confidence of an armpit in a hole: the junction itself is not seen (as an arm
+#: found along the surface, GEODESIC_CONFIDENCE)
+HOLE_CONFIDENCE = 0.5
+
+
+def armpit_hole(vertices: ArrayLike, open_edges: ArrayLike, loops: ArrayLike,
+                armpit: ArrayLike, height: float, depth: float, reach: float, size: float
+                ) -> float | None:
+    """The middle height of a hole that hides an armpit, or None when none does.
+
+    The slices find the armpit where the arm's section last stands apart from the trunk's.
+    Where the scanner saw nothing of the armpit's hollow (a hole in the mesh, common in real
+    scans: the sensors do not see into it) the two sections stay apart up to the hole's top,
+    where the mesh closes again, and the armpit found is there.  The junction of the arm
+    and the trunk is hidden somewhere in the hole's height: the armpit is put at its
+    middle, at most half the hole's height off (at its top, the whole height).  On
+    make_stress.py's three armpit-hole scans the neck joint, which follows the armpits,
+    is 2-16 mm off with the armpit there, 6-123 mm with it at the top, 2-25 mm at the
+    bottom.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        The body's vertices, internal frame.
+    open_edges : (b, 2) int64
+        Its open edges (over ``vertices``).
+    loops : (b,) int64
+        Each open edge's loop (:func:`scanrig.rigging.boundary.edge_loops`).
+    armpit : (3,) float64
+        The armpit the slices found.
+    height : float
+        Its height (the slices' plane).
+    depth : float
+        How far below ``height`` a hole must reach to count (metres; less is the slices'
+        own step).
+    reach : float
+        How near the armpit the hole's rim must pass (metres).
+    size : float
+        How far from the armpit the rim may run (metres): a longer opening (a sensor seam
+        down the body's side) is not the armpit's hole.
+
+    Returns
+    -------
+    float or None
+        Halfway between the lowest and the highest point of the loops whose rim passes
+        within ``reach`` of ``armpit`` and stays within ``size`` of it, when they reach
+        more than ``depth`` below ``height`` and up to within ``depth`` of it; else None.
+    """
+    V = np.asarray(vertices, dtype=np.float64)
+    E = np.asarray(open_edges, dtype=np.int64).reshape(-1, 2)
+    if len(E) == 0:
+        return None
+    loop = np.asarray(loops, dtype=np.int64)
+    near = np.linalg.norm(V[E] - np.asarray(armpit, dtype=np.float64), axis=2).min(axis=1)
+    ids = np.unique(loop[near < reach])
+    if ids.size == 0:
+        return None
+    rim = V[E[np.isin(loop, ids)]]
+    if np.linalg.norm(rim - np.asarray(armpit, dtype=np.float64), axis=2).max() > size:
+        return None
+    lo, hi = float(rim[:, :, 1].min()), float(rim[:, :, 1].max())
+    if lo < height - depth and hi > height - depth:
+        return 0.5 * (lo + hi)
+    return None
 
 
 #: confidence of an arm found along the surface (geodesic tip, connectivity-only trace)

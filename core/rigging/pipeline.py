@@ -19,6 +19,7 @@ from scanrig.errors import LandmarkError, ScanError
 from scanrig.frame import Frame
 from scanrig.geometry import closest_points_on_triangles, kept_faces, ray_triangles_hit
 from scanrig.rig import Landmark, Rig, Skin, readonly
+from scanrig.rigging.boundary import boundary_edges
 from scanrig.rigging.landmarks import BodyAnalysis, analyse_body
 from scanrig.rigging.mapping import (
     Growth,
@@ -233,7 +234,7 @@ def ray_surface_hit(model: "ScanModel", origin: ArrayLike, direction: ArrayLike
 
 def detect_landmarks(scan: NormalizedScan, edges: NDArray[np.int64], *,
                      progress: Progress = None, crossings: PlaneCrossings | None = None,
-                     tree: cKDTree | None = None
+                     tree: cKDTree | None = None, open_edges: NDArray[np.int64] | None = None
                      ) -> tuple[BodyAnalysis | None, dict[str, Landmark], dict[str, str]]:
     """Run detection and split what it proposes from what it could not place.
 
@@ -254,6 +255,9 @@ def detect_landmarks(scan: NormalizedScan, edges: NDArray[np.int64], *,
     tree : cKDTree, optional
         A k-d tree over the kept vertices, when already built (the model's
         ``vertex_tree``).
+    open_edges : (b, 2) int64, optional
+        The body's edges that one face uses (holes' rims), when already known; found
+        from the scan's faces otherwise (:func:`scanrig.rigging.boundary.boundary_edges`).
 
     Returns
     -------
@@ -265,8 +269,10 @@ def detect_landmarks(scan: NormalizedScan, edges: NDArray[np.int64], *,
         Name -> reason, for the rest of LANDMARK_NAMES.
     """
     try:
+        if open_edges is None:
+            open_edges = boundary_edges(scan.faces[scan.kept[scan.faces].all(axis=1)])
         analysis = analyse_body(scan.vertices, edges, scan.kept, scan.height,
-                                crossings=crossings, tree=tree)
+                                crossings=crossings, tree=tree, open_edges=open_edges)
     except LandmarkError as e:
         reason = str(e)
         return None, {}, {n: reason for n in LANDMARK_NAMES}
@@ -434,8 +440,10 @@ def build_scan_model(vertices: ArrayLike, faces: ArrayLike, *, units: str | None
     # where normalisation kept a loose vertex): detection and the QA share it
     vertex_tree = body.tree if np.array_equal(body.point_index, kept_index) else \
         cKDTree(V[kept_index])
+    # the edges one face uses: the rims of the scan's holes
+    open_edges = edges[np.bincount(fe.ravel(), minlength=len(edges)) == 1]
     analysis, found, missing = detect_landmarks(ns, edges, crossings=slice_crossings,
-                                                tree=vertex_tree)
+                                                tree=vertex_tree, open_edges=open_edges)
     t["landmarks"] = time.perf_counter() - t1
     t2 = time.perf_counter()
     report_progress(progress, 0.6, "simplifying")

@@ -1,8 +1,10 @@
 """Open boundaries (scanrig.rigging.boundary): the edges one triangle uses, their loops, and
-the widest opening in a part's far half, on procedural cylinders with exact answers."""
+the widest opening in a part's far half, on procedural cylinders with exact answers; an
+armpit a hole hides, on a hole's rim."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from helpers import cylinder
 
 from scanrig.rigging.boundary import boundary_edges, boundary_loops, open_end
@@ -57,3 +59,23 @@ def test_open_end_is_the_opening_span_in_the_far_half_only():
     assert span == 0.0
     closed_V, closed_F = cylinder(0.02, 0.0, 0.1, n_around=N, n_along=11)
     assert open_end(closed_V, closed_F, np.ones(len(closed_V), bool), np.zeros(3))[0] == 0.0
+
+
+def test_an_armpit_hidden_in_a_hole_is_put_at_the_holes_middle():
+    from scanrig.rigging.landmarks import armpit_hole
+
+    # a hole's rim: a circle of radius 0.04 m in the x-y plane about (0, 1, 0), one loop;
+    # the slices found the armpit at its top, where the mesh closes again
+    t = np.linspace(0.0, 2 * np.pi, 16, endpoint=False)
+    V = np.column_stack([0.04 * np.sin(t), 1.0 + 0.04 * np.cos(t), np.zeros(16)])
+    E = np.column_stack([np.arange(16), (np.arange(16) + 1) % 16])
+    loops = np.zeros(16, dtype=np.int64)
+    top = V[0]
+    assert armpit_hole(V, E, loops, top, 1.04, 0.01, 0.02, 0.1) == pytest.approx(1.0, abs=1e-12)
+    # a rim that runs farther from the armpit than ``size`` (a seam) is not its hole
+    assert armpit_hole(V, E, loops, top, 1.04, 0.01, 0.02, 0.05) is None
+    # a hole whose rim does not pass near the armpit, or that ends below it
+    assert armpit_hole(V, E, loops, top + [0.1, 0.0, 0.0], 1.04, 0.01, 0.02, 0.3) is None
+    assert armpit_hole(V, E, loops, top, 1.1, 0.01, 0.07, 0.3) is None
+    assert armpit_hole(V, np.zeros((0, 2), np.int64), np.zeros(0, np.int64), top, 1.04,
+                       0.01, 0.02, 0.1) is None
