@@ -683,8 +683,9 @@ def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None, 
     return tip, lt, y_pit, _snap(tree, Vk, pit), MIRROR_CONFIDENCE
 
 
-#: an open edge this close to the armpit the slices found (x stature / 1.7 m; about two
-#: edges of a 25K-triangle scan) is the rim of a hole the gap runs up into
+#: an open edge this close to the armpit the slices found (x stature / 1.7 m; about one
+#: and a half edges of a 25K-triangle body, whose edges are some 13 mm) is the rim of a hole
+#: the gap runs up into (chosen, not fitted)
 ARMPIT_HOLE_REACH = 0.02
 #: ... and its rim stays this close to the armpit (x stature / 1.7 m; 15 cm at 1.7 m):
 #: a hole of the armpit's hollow (make_stress.py's are balls 0.06 of the stature across,
@@ -702,8 +703,8 @@ def armpit_hole(vertices: ArrayLike, open_edges: ArrayLike, loops: ArrayLike,
     """The middle height of a hole that hides an armpit, or None when none does.
 
     The slices find the armpit where the arm's section last stands apart from the trunk's.
-    Where the scanner saw nothing of the armpit's hollow (a hole in the mesh, common in real
-    scans: the sensors do not see into it) the two sections stay apart up to the hole's top,
+    Where the scanner saw nothing of the armpit's hollow (a hole in the mesh: the sensors
+    seldom see into it) the two sections stay apart up to the hole's top,
     where the mesh closes again, and the armpit found is there.  The junction of the arm
     and the trunk is hidden somewhere in the hole's height: the armpit is put at its
     middle, at most half the hole's height off (at its top, the whole height).  On

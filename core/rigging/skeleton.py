@@ -35,8 +35,8 @@ from scanrig.rigging.sections import BodySurface, Section
 from scanrig.skeleton_def import BONE_TAIL, JOINT_INDEX, JOINT_NAMES
 
 __all__ = ["OFFSET_KINDS", "STATURE_SCALED", "JointConstants", "CONSTANTS", "RAISED_DEG",
-           "MAX_DIAMETER", "THIGH_SLIVER", "JOINT_LANDMARKS", "joints_using", "arm_is_raised", "shoulder_joint",
-           "thigh_axis", "hip_base", "place_joints", "bone_tails", "medial_axes"]
+           "MAX_DIAMETER", "THIGH_SLIVER", "JOINT_LANDMARKS", "joints_using", "arm_is_raised",
+           "shoulder_joint", "thigh_axis", "hip_base", "place_joints", "bone_tails", "medial_axes"]
 
 #: the joint kinds that carry a fitted offset, and what scales each offset component:
 #: (lateral, up, forward) as fractions of (the section's width, the stature, the section's
@@ -131,8 +131,8 @@ MAX_DIAMETER: dict[str, float] = {"elbow": 0.075, "wrist": 0.055, "knee": 0.095,
 #: a slice of the upper thigh narrower than this share of the median of the slices the
 #: thigh's axis is fitted to is a sliver of its surface, not its section: over the quarter
 #: of the crotch's height below the crotch where they are taken the thigh tapers little
-#: (its width changes by under a fifth between them on the touching-thigh scans), so half
-#: is a generous bound (chosen, not fitted)
+#: (139-175 mm wide on make_heldout.py seed 7's heldout_07, both thighs), so half is a
+#: generous bound (chosen, not fitted)
 THIGH_SLIVER = 0.5
 
 #: joint -> landmarks it is computed from (joints computed from other joints list those too)

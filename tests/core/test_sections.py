@@ -89,3 +89,23 @@ def test_sections_from_given_crossings_equal_sections_cut_here():
     side = (own.plane > 0) & (own.plane * 0.013 < 0.6)
     assert all(len(np.unique(own.piece[side & (own.plane == k)])) == 1
                for k in np.unique(own.plane[side]))
+
+
+def test_a_sliver_of_the_thigh_does_not_tilt_its_axis():
+    # two thighs 0.16 m wide; at the highest of the axis's eight slices the left one has
+    # ended (as touching thighs' outer strip near the crotch does) and only a 1 cm sliver
+    # 0.1 m further out is cut: dropped, the axis stays the thigh's own
+    from scanrig.rigging.skeleton import thigh_axis
+
+    parts = [cylinder(0.08, 0.0, 0.74, center=(0.1, 0.0), n_around=24, n_along=30),
+             cylinder(0.08, 0.0, 0.80, center=(-0.1, 0.0), n_around=24, n_along=30),
+             cylinder(0.005, 0.744, 0.754, center=(0.2, 0.0), n_around=8, n_along=3)]
+    offsets = np.cumsum([0] + [len(p[0]) for p in parts])
+    V = np.concatenate([p[0] for p in parts])
+    F = np.concatenate([p[1] + o for p, o in zip(parts, offsets)])
+    marks = {"crotch": np.array([0.0, 0.8, 0.0]), "left_hip": np.array([0.2, 0.85, 0.0]),
+             "right_hip": np.array([-0.2, 0.85, 0.0])}
+    at, direction, width, depth = thigh_axis(_surface(V, F), marks, "left")
+    np.testing.assert_allclose(at, [0.1, 0.8, 0.0], atol=1e-9)     # with it: x 0.162
+    np.testing.assert_allclose(direction, [0.0, 1.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose([width, depth], [0.16, 0.16], atol=1e-9)
