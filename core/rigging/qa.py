@@ -399,9 +399,9 @@ LIMB_CHAIN_SHARE = 0.5                   # most of the nearest vertices off the 
 #: training scan's P from a fit on the other nine: of the cuts at which the confidence
 #: warnings warn at most 10 % of its good detected rigs (issue 9's false-alarm target), the
 #: one that warns the most of its bad rigs (recall comes first), then the fewest good ones,
-#: then the lowest.  (On today's rigs the training bad rigs are warned as often from 0.20 to
-#: 0.45, and 2 % of the good ones at 0.20-0.25, none from 0.30)
-ERROR_PROBABILITY = 0.30
+#: then the lowest.  (On the rigs since the hip joints' frame breadth the training bad rigs
+#: are all warned up to 0.20 and 97 % from 0.25, and 2 % of the good ones at 0.20)
+ERROR_PROBABILITY = 0.20
 #: the calibrated confidences' logistic model, fitted and printed by
 #: scripts/fit_qa_confidence.py on the detected rigs of its TRAIN scans (every other scan of
 #: each table of ../shared/scans/README.md: adult_male, child, tall_muscular_tpose,
@@ -411,20 +411,20 @@ ERROR_PROBABILITY = 0.30
 #: evidence @ shared + kind's bias + kind's slope x detector_logit.  Refit when detection
 #: changes: the detector's score is one of the inputs.
 CONFIDENCE_COEFFICIENTS: dict[str, tuple[float, ...]] = {
-    "shared": (-4.060, -0.244, 0.729, 0.487, 0.451, 0.802),
+    "shared": (-4.518, -0.372, 0.791, 0.513, 0.433, 0.830),
     # bias, detector_logit, proportion_z, bend_offset, chest_profile, waist_level
-    "acromion": (-0.372, 0.016),
-    "ankle": (-0.357, 0.425),
-    "armpit": (-0.322, -0.051),
-    "chest": (0.031, 0.113),
-    "crotch": (0.052, -0.047),
-    "elbow": (0.157, -0.067),
-    "head_top": (0.125, 0.275),
-    "hip": (0.580, 0.378),
-    "knee": (-0.093, -0.432),
-    "neck": (0.139, -0.312),
-    "waist": (0.214, -0.546),
-    "wrist": (-0.154, 0.003),
+    "acromion": (-0.291, 0.022),
+    "ankle": (-0.316, 0.436),
+    "armpit": (-0.244, -0.007),
+    "chest": (0.080, 0.069),
+    "crotch": (0.111, 0.010),
+    "elbow": (0.229, -0.093),
+    "head_top": (0.190, 0.417),
+    "hip": (-0.099, 0.078),
+    "knee": (-0.028, -0.425),
+    "neck": (0.190, -0.328),
+    "waist": (0.282, -0.556),
+    "wrist": (-0.103, 0.005),
 }
 
 #: the joint each detected landmark places, whose error its calibrated confidence predicts
