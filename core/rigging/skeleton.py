@@ -13,9 +13,9 @@ failed is rigged as soon as its landmarks are placed.
   Hinges sit a little behind that centre (fractions of the section's depth).
 - The shoulder (a ball joint) sits a cap depth under the shoulder's top and inside its side;
   a raised arm's, on the upper arm's axis through the armpit.
-- The hip joint sits at its landmark's height, a fraction of the pelvic width (between the
-  hip landmarks) out from the midline, and behind the thigh's axis by a fraction of its
-  depth.
+- The hip joint sits at its landmark's height, a fraction of the body's frame breadth out
+  from the midline between the hip landmarks (mostly the shoulder joints' breadth, partly the
+  hip landmarks': :func:`hip_base`), and behind the thigh's axis by a fraction of its depth.
 - The spine joints are the trunk's section centres at the waist and chest landmarks; the
   skull base lies between the neck joint and the head top.
 
