@@ -427,9 +427,10 @@ def lean(points: ArrayLike, height: float) -> float:
     """How far the body leans sideways: dx / dy of its midline, fitted on the legs.
 
     The middle of each slab of the shins (halfway between its leftmost and rightmost
-    points), over LEAN_BAND of the stature, fitted by a straight line over the height.  A standing body's legs are a mirror pair whatever its arms do, so their
-    middle is the midline; a scan tilted sideways (a scanner's turntable or a leaning
-    subject: 3-6 degrees) leans it by the tilt's tangent.
+    points), over LEAN_BAND of the stature, fitted by a straight line over the height.  A
+    standing body's legs are a mirror pair whatever its arms do, so their middle is the
+    midline; a scan tilted sideways (a scanner's turntable or a leaning subject: 3-6
+    degrees) leans it by the tilt's tangent.
 
     Parameters
     ----------

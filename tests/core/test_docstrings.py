@@ -34,7 +34,8 @@ CHECKED = (
     "motion.retarget", "motion.animation", "motion.cor", "motion.skinning",
     "rigging.mapping", "rigging.parts", "rigging.skeleton", "rigging.medial_axis",
     "rigging.slicing", "rigging.sections", "rigging.normalize", "bench",
-    "rigging.segmentation", "rigging.landmarks", "rigging.qa", "rigging.pipeline", "rigging.boundary",
+    "rigging.segmentation", "rigging.landmarks", "rigging.qa", "rigging.pipeline",
+    "rigging.boundary",
 )
 
 
