@@ -48,7 +48,7 @@ def boundary_edges(faces: ArrayLike) -> NDArray[np.int64]:
     return np.stack([key // n, key % n], axis=1)
 
 
-def boundary_loops(vertices: ArrayLike, faces: ArrayLike
+def boundary_loops(vertices: ArrayLike, faces: ArrayLike, *, edges: ArrayLike | None = None
                    ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
     """The open edges, grouped into the loops they join into, with each loop's length.
 
@@ -58,6 +58,9 @@ def boundary_loops(vertices: ArrayLike, faces: ArrayLike
         Vertex coordinates.
     faces : (m, 3) int
         Triangles as vertex indices.
+    edges : (b, 2) int, optional
+        Their open edges, when the caller has them (a mesh's edge-face table gives them
+        without the sorts :func:`boundary_edges` does); ``faces`` is then not read.
 
     Returns
     -------
@@ -69,7 +72,8 @@ def boundary_loops(vertices: ArrayLike, faces: ArrayLike
         Each loop's length (sum of its edges' lengths, in the vertices' units).
     """
     V = np.asarray(vertices, dtype=np.float64)
-    edges = boundary_edges(faces)
+    edges = boundary_edges(faces) if edges is None else \
+        np.asarray(edges, dtype=np.int64).reshape(-1, 2)
     loop = edge_loops(edges)
     seg = np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1)
     k = int(loop.max()) + 1 if len(loop) else 0

@@ -137,6 +137,9 @@ class ScanModel:
         The source faces whose three vertices are kept.
     simp_main : (k,) bool
         The simplified body's largest connected piece (where region seeds go).
+    open_edges : (b, 2) int64
+        The body's open edges (those one body face uses): the rims of the scan's holes, for
+        detection and the QA.
     source_file, sha256 : str
         The scan file and its SHA-256.
     timings : dict of str to float
@@ -158,6 +161,7 @@ class ScanModel:
     vertex_faces: sp.csr_matrix = field(repr=False)
     body_faces: NDArray[np.int64] = field(repr=False)
     simp_main: NDArray[np.bool_] | None = field(repr=False, default=None)
+    open_edges: NDArray[np.int64] | None = field(repr=False, default=None)
     source_file: str = ""
     sha256: str = ""
     timings: dict[str, float] = field(default_factory=dict)
@@ -473,6 +477,7 @@ def build_scan_model(vertices: ArrayLike, faces: ArrayLike, *, units: str | None
                      simp_faces=readonly(sf), adjacency=adjacency, full_to_simp=full_to_simp,
                      vertex_tree=vertex_tree, simp_tree=simp_tree, kept_index=kept_index,
                      vertex_faces=vf, simp_main=simp_main, body_faces=body_faces,
+                     open_edges=readonly(open_edges, np.int64),
                      source_file=source_file, sha256=sha256, timings=t)
 
 
@@ -865,4 +870,5 @@ def make_rig(model: ScanModel, state: RigState, *, qa: bool = True) -> Rig:
               landmarks=dict(state.landmarks), planes=planes, skin=state.skin,
               source_file=model.source_file, source_sha256=model.sha256,
               dropped=dict(model.scan.dropped))
-    return with_warnings(rig, tree=model.vertex_tree) if qa else rig
+    return with_warnings(rig, tree=model.vertex_tree, open_edges=model.open_edges) if qa \
+        else rig

@@ -534,7 +534,8 @@ class QAWarning:
         return {"code": self.code, "message": self.message, "landmarks": list(self.landmarks)}
 
 
-def with_warnings(rig: Rig, *, tree: cKDTree | None = None) -> Rig:
+def with_warnings(rig: Rig, *, tree: cKDTree | None = None,
+                  open_edges: NDArray[np.int64] | None = None) -> Rig:
     """The rig with its QA findings attached.
 
     Parameters
@@ -544,13 +545,15 @@ def with_warnings(rig: Rig, *, tree: cKDTree | None = None) -> Rig:
     tree : cKDTree, optional
         A k-d tree over the rig's kept vertices, when the caller has one (see
         :func:`check_rig`).
+    open_edges : (b, 2) int64, optional
+        The body's open edges, when the caller has them (see :func:`check_rig`).
 
     Returns
     -------
     Rig
         A copy whose ``warnings`` are :func:`check_rig`'s findings.
     """
-    return replace(rig, warnings=check_rig(rig, tree=tree))
+    return replace(rig, warnings=check_rig(rig, tree=tree, open_edges=open_edges))
 
 
 def check_landmarks(missing: Mapping[str, str]) -> tuple[QAWarning, ...]:
@@ -574,7 +577,8 @@ def check_landmarks(missing: Mapping[str, str]) -> tuple[QAWarning, ...]:
     return (QAWarning("missing_landmarks", f"landmarks not placed: {text}", names),)
 
 
-def check_rig(rig: Rig, *, tree: cKDTree | None = None) -> tuple[QAWarning, ...]:
+def check_rig(rig: Rig, *, tree: cKDTree | None = None,
+              open_edges: NDArray[np.int64] | None = None) -> tuple[QAWarning, ...]:
     """Every plausibility check on a rig.
 
     Bone symmetry and limb splits, heights against the stature (and the neck joint below the
@@ -593,6 +597,10 @@ def check_rig(rig: Rig, *, tree: cKDTree | None = None) -> tuple[QAWarning, ...]
         A k-d tree over ``rig.vertices[rig.kept]`` that the caller has built already (the
         pipeline's ``vertex_tree``), for the cached products; one is built when it is not
         given or is over other points.
+    open_edges : (b, 2) int64, optional
+        The body's open edges (the edges one body face uses), when the caller has them (the
+        scan model's); otherwise :func:`scanrig.rigging.boundary.boundary_edges` finds them
+        (some 40 ms on 100K triangles, once per mesh).
 
     Returns
     -------
@@ -616,7 +624,7 @@ def check_rig(rig: Rig, *, tree: cKDTree | None = None) -> tuple[QAWarning, ...]
     out += _check_regions(rig, mesh)
     out += _check_limb_chains(rig, mesh)
     out += _check_confidence(rig)
-    out += _check_open_hands(rig, mesh)
+    out += _check_open_hands(rig, mesh, open_edges)
     return tuple(out)
 
 
@@ -1554,27 +1562,29 @@ HAND_OPENING = 0.034
 _OPENINGS: "OrderedDict[bytes, tuple]" = OrderedDict()
 
 
-def _openings(rig: Rig) -> tuple:
-    """The body's boundary_loops, cached per mesh as the other mesh products are."""
+def _openings(rig: Rig, open_edges: NDArray[np.int64] | None = None) -> tuple:
+    """The body's boundary_loops (of ``open_edges`` when given), cached per mesh as the
+    other mesh products are."""
     key = _fingerprint(rig)
     got = _OPENINGS.get(key)
     if got is None:
         F = np.asarray(rig.faces, dtype=np.int64)
         kept = np.asarray(rig.kept, dtype=bool)
         body = F[kept[F].all(axis=1)] if len(F) else F.reshape(0, 3)
-        got = _OPENINGS[key] = boundary_loops(rig.vertices, body)
+        got = _OPENINGS[key] = boundary_loops(rig.vertices, body, edges=open_edges)
     _OPENINGS.move_to_end(key)
     while len(_OPENINGS) > _CACHE_SIZE:
         _OPENINGS.popitem(last=False)
     return got
 
 
-def _check_open_hands(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
+def _check_open_hands(rig: Rig, mesh: _MeshProducts,
+                      open_edges: NDArray[np.int64] | None = None) -> list[QAWarning]:
     """Hands whose far half holds an opening wider than HAND_OPENING x the stature."""
     H = mesh.stature
     region = np.asarray(rig.skin.region)
     kept = np.asarray(rig.kept, dtype=bool)
-    loops = _openings(rig)
+    loops = _openings(rig, open_edges)
     out = []
     for side in ("left", "right"):
         i = JOINT_INDEX[f"{side}_hand"]

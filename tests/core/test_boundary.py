@@ -79,3 +79,24 @@ def test_an_armpit_hidden_in_a_hole_is_put_at_the_holes_middle():
     assert armpit_hole(V, E, loops, top, 1.1, 0.01, 0.07, 0.3) is None
     assert armpit_hole(V, np.zeros((0, 2), np.int64), np.zeros(0, np.int64), top, 1.04,
                        0.01, 0.02, 0.1) is None
+
+
+def test_given_open_edges_give_the_same_loops_and_the_models_are_the_meshs():
+    """The pipeline hands its open edges (from the edge-face table it builds anyway) to the
+    QA: the loops of given edges are the computed ones', and on a scan with holes the
+    model's open edges are the edges boundary_edges finds."""
+    from helpers import SAMPLE
+
+    from scanrig.rigging.slicing import mesh_edges
+    V, F = _open_tube()
+    edges, fe = mesh_edges(F)
+    given = edges[np.bincount(fe.ravel(), minlength=len(edges)) == 1]
+    a, b = boundary_loops(V, F), boundary_loops(V, np.zeros((0, 3), np.int64), edges=given)
+    np.testing.assert_array_equal(np.sort(a[0], axis=0), np.sort(b[0], axis=0))
+    assert len(a[2]) == len(b[2]) == 1 and a[2][0] == pytest.approx(b[2][0])
+    from scanrig.jobs import open_scan
+    m = open_scan(SAMPLE)
+    F = np.asarray(m.scan.faces)
+    body = F[np.asarray(m.scan.kept)[F].all(axis=1)]
+    found = {tuple(e) for e in boundary_edges(body)}
+    assert found and found == {tuple(e) for e in np.sort(m.open_edges, axis=1)}
