@@ -396,8 +396,17 @@ def test_ctrl_c_leaves_a_valid_summary_and_exit_130(scheduler, tmp_path):
     scans = sorted(SHARED_SCANS.glob("*.ply"))
     assert len(scans) >= 20
     out = tmp_path / "survey"
-    proc = subprocess.Popen(rig_cmd(*scans, "-o", out, "--scheduler", scheduler),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # a test run in the background of a shell without job control (`cmd &` in a script, a CI
+    # runner's) ignores SIGINT, and a child inherits an ignored signal through exec, so its
+    # Python would never raise KeyboardInterrupt and the survey would run to its end (exit
+    # 0): the child starts with Ctrl-C's default, as it has under a terminal (a handled
+    # signal is reset to the default by exec)
+    ignored = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        proc = subprocess.Popen(rig_cmd(*scans, "-o", out, "--scheduler", scheduler),
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    finally:
+        signal.signal(signal.SIGINT, ignored)
     _wait_for(lambda: len(rows(out)) >= 1, proc, what="a row in summary.csv")
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=120)
