@@ -633,9 +633,14 @@ def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None, 
         if np.linalg.norm(snapped - tip) > 0.05 * sc:
             return None
         tip = snapped
-    lt = trace_limb(Vk, tree, tip, d0, step=0.01 * sc, slab=0.006 * sc, reach=0.15 * sc,
-                    merge_ratio=2.2, stop=lambda c, y=y_pit: c[1] >= y, edges=e_local,
-                    vertex_edges=v_edges, vertex_reach=v_reach)
+
+    def trace_to(y: float) -> LimbTrace:
+        """The arm's trace from the tip up to height ``y``."""
+        return trace_limb(Vk, tree, tip, d0, step=0.01 * sc, slab=0.006 * sc, reach=0.15 * sc,
+                          merge_ratio=2.2, stop=lambda c: c[1] >= y, edges=e_local,
+                          vertex_edges=v_edges, vertex_reach=v_reach)
+
+    lt = trace_to(y_pit)
     if lt.centers.shape[0] < 10:
         return None
     # armpit: the top of the gap, on the arm's inner side at the armpit
@@ -650,9 +655,7 @@ def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None, 
         # the slices see the arm apart from the trunk up to the hole's top, where the mesh
         # closes again: the junction is hidden in the hole, and put at its middle
         y_hole = hole
-        held = trace_limb(Vk, tree, tip, d0, step=0.01 * sc, slab=0.006 * sc, reach=0.15 * sc,
-                          merge_ratio=2.2, stop=lambda c, y=y_hole: c[1] >= y, edges=e_local,
-                          vertex_edges=v_edges, vertex_reach=v_reach)
+        held = trace_to(y_hole)
         if held.centers.shape[0] >= 10:
             pit = _snap(tree, Vk, np.array([pit[0], y_hole, pit[2]]))
             return tip, held, y_hole, pit, HOLE_CONFIDENCE
@@ -675,10 +678,7 @@ def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None, 
             # over the first plane, so the confidence follows the top continuously
             frac = float(np.clip(k_top - (k + 1), 0.0, 1.0))
             conf = 0.8 + frac * (float(np.clip(0.3 + contrast, 0.3, 0.8)) - 0.8)
-            lt = trace_limb(Vk, tree, tip, d0, step=0.01 * sc, slab=0.006 * sc,
-                            reach=0.15 * sc, merge_ratio=2.2,
-                            stop=lambda c, y=y_pit: c[1] >= y, edges=e_local,
-                            vertex_edges=v_edges, vertex_reach=v_reach)
+            lt = trace_to(y_pit)
         return tip, lt, y_pit, pit, conf
     return tip, lt, y_pit, _snap(tree, Vk, pit), MIRROR_CONFIDENCE
 
