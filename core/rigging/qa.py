@@ -607,7 +607,7 @@ def check_rig(rig: Rig, *, tree: cKDTree | None = None,
     tuple of QAWarning
         The findings in that order, () for a plausible rig.
     """
-    mesh = _mesh_products(rig, tree)
+    mesh = _mesh_products(rig, tree, open_edges)
     out: list[QAWarning] = []
     out += _check_symmetry(rig)
     out += _check_splits(rig)
@@ -624,7 +624,7 @@ def check_rig(rig: Rig, *, tree: cKDTree | None = None,
     out += _check_regions(rig, mesh)
     out += _check_limb_chains(rig, mesh)
     out += _check_confidence(rig)
-    out += _check_open_hands(rig, mesh, open_edges)
+    out += _check_open_hands(rig, mesh)
     return tuple(out)
 
 
@@ -643,6 +643,7 @@ class _MeshProducts:
     cell_start          : (c + 1,) int64 CSR ranges into ``tri_order``; tri_order : (m,) int64
     cell_normal, cell_centre : (c, 3) float64 summed area vector and area-weighted centre
     cell_radius         : (c,) float64 farthest triangle corner from the cell's centre
+    openings            : boundary_loops of the body's triangles (None where not asked for)
     """
     floor: float
     stature: float
@@ -657,6 +658,7 @@ class _MeshProducts:
     cell_normal: np.ndarray
     cell_centre: np.ndarray
     cell_radius: np.ndarray
+    openings: tuple | None = None
 
 
 #: winding-number cell edge (m): about a limb's radius, so a joint's own limb is summed
@@ -678,13 +680,15 @@ def _fingerprint(rig: Rig) -> bytes:
     return h.digest()
 
 
-def _mesh_products(rig: Rig, tree: cKDTree | None = None) -> _MeshProducts:
+def _mesh_products(rig: Rig, tree: cKDTree | None = None,
+                   open_edges: NDArray[np.int64] | None = None) -> _MeshProducts:
     key = _fingerprint(rig)
     got = _CACHE.get(key)
     if got is not None:
         _CACHE.move_to_end(key)
         return got
-    got = _build_mesh_products(rig.vertices, rig.faces, rig.kept, tree=tree)
+    got = _build_mesh_products(rig.vertices, rig.faces, rig.kept, tree=tree,
+                               open_edges=open_edges, openings=True)
     _CACHE[key] = got
     while len(_CACHE) > _CACHE_SIZE:
         _CACHE.popitem(last=False)
@@ -692,7 +696,9 @@ def _mesh_products(rig: Rig, tree: cKDTree | None = None) -> _MeshProducts:
 
 
 def _build_mesh_products(vertices: np.ndarray, faces: np.ndarray, kept: np.ndarray, *,
-                         tree: cKDTree | None = None) -> _MeshProducts:
+                         tree: cKDTree | None = None,
+                         open_edges: NDArray[np.int64] | None = None,
+                         openings: bool = False) -> _MeshProducts:
     V = np.asarray(vertices, dtype=np.float64)
     F = np.asarray(faces, dtype=np.int64)
     K = np.asarray(kept, dtype=bool)
@@ -736,7 +742,9 @@ def _build_mesh_products(vertices: np.ndarray, faces: np.ndarray, kept: np.ndarr
                          same_points(tree, V[kept_index]) else cKDTree(V[kept_index]),
                          sparse_index=sparse, sparse_tree=cKDTree(V[sparse]), tri=tri,
                          tri_order=order, cell_start=start, cell_normal=cell_normal,
-                         cell_centre=cell_centre, cell_radius=cell_radius)
+                         cell_centre=cell_centre, cell_radius=cell_radius,
+                         openings=boundary_loops(V, body, edges=open_edges) if openings
+                         else None)
 
 
 #: vertex clustering grid (m) for the winding-number surface: it moves the surface by under
@@ -1559,32 +1567,12 @@ def _check_confidence(rig: Rig) -> list[QAWarning]:
 HAND_OPENING = 0.034
 
 
-_OPENINGS: "OrderedDict[bytes, tuple]" = OrderedDict()
-
-
-def _openings(rig: Rig, open_edges: NDArray[np.int64] | None = None) -> tuple:
-    """The body's boundary_loops (of ``open_edges`` when given), cached per mesh as the
-    other mesh products are."""
-    key = _fingerprint(rig)
-    got = _OPENINGS.get(key)
-    if got is None:
-        F = np.asarray(rig.faces, dtype=np.int64)
-        kept = np.asarray(rig.kept, dtype=bool)
-        body = F[kept[F].all(axis=1)] if len(F) else F.reshape(0, 3)
-        got = _OPENINGS[key] = boundary_loops(rig.vertices, body, edges=open_edges)
-    _OPENINGS.move_to_end(key)
-    while len(_OPENINGS) > _CACHE_SIZE:
-        _OPENINGS.popitem(last=False)
-    return got
-
-
-def _check_open_hands(rig: Rig, mesh: _MeshProducts,
-                      open_edges: NDArray[np.int64] | None = None) -> list[QAWarning]:
+def _check_open_hands(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
     """Hands whose far half holds an opening wider than HAND_OPENING x the stature."""
     H = mesh.stature
     region = np.asarray(rig.skin.region)
     kept = np.asarray(rig.kept, dtype=bool)
-    loops = _openings(rig, open_edges)
+    loops = mesh.openings
     out = []
     for side in ("left", "right"):
         i = JOINT_INDEX[f"{side}_hand"]
