@@ -23,10 +23,12 @@ from scanrig.rigging.pipeline import (
     LANDMARK_PRODUCTS,
     SCAN_PRODUCTS,
     ScanModel,
+    hinted_arms,
     landmarks_from_model,
     make_rig,
     missing_landmarks,
     planes_in_order,
+    propose_landmarks,
     refresh_weights,
     solve_rig,
 )
@@ -448,8 +450,9 @@ class RigSession:
         new = Landmark(self._model.closest_surface_point(p), "manual", 1.0)
         old = self._landmarks.get(name)
         verb = "move" if old is not None else "place"
-        cmd = SetLandmarks(old=((name, old),), new=((name, new),), drag_id=drag_id,
-                           label=f"{verb} {name}")
+        pairs = self._proposed({name: new}) if old is None else {name: new}
+        cmd = SetLandmarks(old=tuple((n, self._landmarks.get(n)) for n in pairs),
+                           new=tuple(pairs.items()), drag_id=drag_id, label=f"{verb} {name}")
         return self._do(cmd)
 
     def reset_landmark(self, name: str) -> Change:
@@ -498,15 +501,16 @@ class RigSession:
         LandmarkError
             For an unknown name.
         """
-        new, old = [], []
+        new = {}
         for name, xyz in positions.items():
             self._check_name(name)
             p = np.asarray(xyz, dtype=np.float64)
             if not internal:
                 p = self._model.frame.to_internal(p)
-            new.append((name, Landmark(self._model.closest_surface_point(p), "manual", 1.0)))
-            old.append((name, self._landmarks.get(name)))
-        return self._do(SetLandmarks(old=tuple(old), new=tuple(new), label="set landmarks"))
+            new[name] = Landmark(self._model.closest_surface_point(p), "manual", 1.0)
+        pairs = self._proposed(new)
+        return self._do(SetLandmarks(old=tuple((n, self._landmarks.get(n)) for n in pairs),
+                                     new=tuple(pairs.items()), label="set landmarks"))
 
     def _do(self, cmd) -> Change:
         change = cmd.apply(self)            # raises before touching the state on failure
@@ -586,13 +590,14 @@ class RigSession:
                 return a is b
             return np.array_equal(a.position, b.position) and a.source == b.source
 
-        changed = frozenset(n for n, l in lms.items() if not same(l, cur.get(n)))
         merged = dict(cur)
         for n, l in lms.items():
             if l is None:
                 merged.pop(n, None)
             else:
                 merged[n] = l
+        changed = frozenset(n for n in set(merged) | set(cur)
+                            if not same(merged.get(n), cur.get(n)))
         old_state = self._state
         try:
             if missing_landmarks(merged):
@@ -616,6 +621,28 @@ class RigSession:
         self._rig = None                     # built (weights, QA) when first asked for
         return Change(recomputed=recomputed, landmarks=changed, joints=moved,
                       regions_changed=regions_changed, seconds=time.perf_counter() - t0)
+
+    def _proposed(self, new: dict[str, Landmark]) -> dict[str, Landmark]:
+        """Landmarks being placed, with what detection then proposes while there is no rig
+        yet (:func:`~scanrig.rigging.pipeline.propose_landmarks`: an arm it could not
+        find, from its placed armpit and fingertip): name -> the landmark for every name
+        that changes, the placed ones as given, the detected ones where detection with the
+        placed landmarks as hints moves or adds them.  Only ``new`` otherwise.  One command
+        holds them all, so that undo takes the proposals back with the placement."""
+        if self._state is not None:
+            return new
+        lms = {**self._landmarks, **new}
+        placed = {n: lm.position for n, lm in lms.items() if lm.source != "auto"}
+        if not hinted_arms(self._model, placed):
+            return new
+        out = dict(new)
+        for n, lm in propose_landmarks(self._model, placed).items():
+            cur = self._landmarks.get(n)
+            if n in new or (cur is not None and cur.source != "auto"):
+                continue
+            if cur is None or not np.array_equal(cur.position, lm.position):
+                out[n] = lm
+        return out
 
     # ------------------------------------------------------------------ autosave, save
     def edits(self) -> dict:

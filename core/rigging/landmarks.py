@@ -12,7 +12,7 @@ scripts/fit_landmark_heights.py; never a share of the stature (but for the knee'
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, Mapping
 
 import numpy as np
 import scipy.sparse as sp
@@ -61,7 +61,7 @@ __all__ = ["HIP_ON_LEG", "KNEE_ON_LEG", "KNEE_ON_STATURE", "ANKLE_ON_LEG", "WAIS
            "find_pelvis_contour", "plane_contour", "ray_contour_hit", "BONE_END_SOFTNESS",
            "NECK_WALL_SLOPE", "SHOULDER_PROFILE_STEP", "SHOULDER_PROFILE_REACH",
            "SHOULDER_PROFILE_DEPTH", "find_acromion", "ARMPIT_HOLE_REACH", "ARMPIT_HOLE_SIZE",
-           "HOLE_CONFIDENCE", "armpit_hole"]
+           "HOLE_CONFIDENCE", "armpit_hole", "GIVEN_ARM_HINTS", "GIVEN_ARM_CONFIDENCE"]
 
 #: heights of the landmarks without a sharp slice cue, as shares of segments measured on
 #: the body itself (scripts/fit_landmark_heights.py: the mean share on the first ten
@@ -292,11 +292,17 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
                  height: float, *, progress: Callable[[float, str], None] | None = None,
                  crossings: PlaneCrossings | None = None,
                  tree: cKDTree | None = None,
-                 open_edges: ArrayLike | None = None) -> BodyAnalysis:
+                 open_edges: ArrayLike | None = None,
+                 given: Mapping[str, ArrayLike] | None = None) -> BodyAnalysis:
     """Segment the body, build its medial axes and propose every landmark it can find.
 
     Never raises for a body: what it cannot find goes into ``missing`` (name -> reason) and
     the axes of parts not found are empty.
+
+    Landmarks an operator placed can be given as hints: an arm the slices and the surface
+    never separate from the trunk (its landmarks missing without hints) is found from its
+    given armpit and fingertip (:func:`_given_arm`), and everything that reads the arms
+    (the armpits' heights, the acromions) follows from it.
 
     Parameters
     ----------
@@ -320,6 +326,10 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
     open_edges : (b, 2) int64, optional
         The body's open edges (:func:`scanrig.rigging.boundary.boundary_edges` of its
         faces): an armpit a hole hides is placed at the hole's middle (:func:`armpit_hole`).
+    given : mapping of str to (3,) float64, optional
+        Placed landmarks (internal frame) detection may start from: ``SIDE_armpit`` and
+        ``SIDE_fingertip`` of an arm it cannot find itself (GIVEN_ARM_HINTS).  Without them
+        (or with others) the analysis is the same as without ``given``.
 
     Returns
     -------
@@ -436,11 +446,23 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
                 done = None
             if done is not None:
                 arms_found[side] = done
+    for sign, side in ((1.0, "left"), (-1.0, "right")):
+        hint = {a: given[f"{side}_{a}"] for a in GIVEN_ARM_HINTS
+                if given is not None and f"{side}_{a}" in given}
+        if side not in arms_found and len(hint) == len(GIVEN_ARM_HINTS):
+            try:
+                found = _given_arm(Vk, tree, e_local, v_edges, hint["fingertip"],
+                                   hint["armpit"], sign, H, v_reach=v_reach)
+            except _DETECTION_ERRORS:
+                found = None
+            if found is not None:
+                arms_found[side] = found
     for side in ("left", "right"):
         found = arms_found.get(side)
         if found is None:
             why = (f"{side} arm touches the torso: the slices never separate it; place "
-                   f"{side}_armpit and {side}_fingertip, then the other {side} arm landmarks")
+                   f"{side}_armpit and {side}_fingertip, and detection proposes the other "
+                   f"{side} arm landmarks from them")
             for a in ARM_LANDMARKS:
                 missing[f"{side}_{a}"] = why
             continue
@@ -841,6 +863,74 @@ def _arm_completed_by_mirror(Vk, tree, tip, short, other, mid_x, H):
                    points=list(short.points[:k]) + [_mirrored(q, mid_x) for q in olt.points[j0:]],
                    merged_at=k + len(olt.centers) - j0)
     return tip, lt, o_ypit, _snap(tree, Vk, _mirrored(o_pit, mid_x)), MIRROR_CONFIDENCE
+
+
+#: the landmarks of an arm an operator places for detection to find the rest of it from
+#: (analyse_body's ``given``)
+GIVEN_ARM_HINTS: tuple[str, ...] = ("armpit", "fingertip")
+#: confidence of an arm found from its placed armpit and fingertip: the part of it the mesh
+#: joins to the trunk is cut off at a boundary interpolated between them, not seen
+GIVEN_ARM_CONFIDENCE = 0.4
+
+
+def _given_arm(Vk, tree, e_local, v_edges, fingertip, armpit, sign, H, v_reach=None):
+    """An arm the slices and the surface never separate from the trunk, from its placed
+    fingertip and armpit: (tip, trace, armpit height, armpit, confidence) as
+    :func:`_hanging_arm` gives them.
+
+    From the fingertip the arm is traced up across its own axis with the mesh's
+    connectivity alone (as :func:`_geodesic_arm` does), which keeps the hand and forearm
+    apart from the hip they lie against, up to where the mesh joins them (or to the
+    armpit's height).  Above there, to the armpit, each horizontal plane's contour is cut
+    at a vertical plane between the arm and the trunk, interpolated from the inner side
+    of the last section traced (where the mesh joined them) to the placed armpit (where
+    the arm leaves the trunk), and the arm is the part of the contour on its side, near
+    the section below.  Returns None when the trace from the fingertip does not go up.
+    """
+    sc = H / 1.7
+    tip = _snap(tree, Vk, np.asarray(fingertip, dtype=np.float64))
+    pit = _snap(tree, Vk, np.asarray(armpit, dtype=np.float64))
+    y_pit = float(pit[1])
+    if y_pit <= tip[1] + 0.1 * H:
+        return None
+    lt = trace_limb(Vk, tree, tip, np.array([0.0, 1.0, 0.0]), step=0.01 * sc,
+                    slab=0.006 * sc, reach=0.15 * sc, cell=None, merge_ratio=2.2,
+                    edges=e_local, vertex_edges=v_edges, vertex_reach=v_reach,
+                    stop=lambda c: c[1] >= y_pit,
+                    min_steps_before_merge=int(HAND_LENGTH * 1.7 / 0.01))
+    if lt.centers.shape[0] < 5:
+        return None
+    centers, normals, sizes = list(lt.centers), list(lt.normals), list(lt.sizes)
+    points = list(lt.points)
+    if lt.merged_at < len(lt.centers) or lt.centers[-1, 1] < y_pit - 0.01 * sc:
+        # the trace ran into the trunk: its last sections already straddle the join
+        keep = lt.centers[:, 1] < lt.centers[-1, 1] - 0.04 * sc
+        k = max(int(np.count_nonzero(np.cumprod(keep))), 3)
+        centers, normals, sizes, points = centers[:k], normals[:k], sizes[:k], points[:k]
+        y0 = float(centers[-1][1])
+        q0 = points[-1]
+        x0 = float(q0[int(np.argmin(sign * q0[:, 0])), 0])      # its inner side
+        ref = float(np.median(sizes[-5:]))
+        up = np.array([0.0, 1.0, 0.0])
+        for y in np.arange(y0 + 0.01 * sc, y_pit, 0.01 * sc):
+            f = (y - y0) / max(y_pit - y0, 1e-9)
+            x_cut = (1.0 - f) * x0 + f * float(pit[0])
+            c = centers[-1]
+            pts = plane_contour(Vk, e_local, 1, float(y), near=np.array([c[0], y, c[2]]),
+                                radius=1.5 * ref)
+            pts = pts[sign * (pts[:, 0] - x_cut) > 0] if len(pts) else pts
+            if len(pts) < 3:
+                break
+            lo, hi = pts.min(axis=0), pts.max(axis=0)
+            centers.append(np.array([0.5 * (lo[0] + hi[0]), float(y), 0.5 * (lo[2] + hi[2])]))
+            normals.append(up)
+            sizes.append(float(0.5 * ((hi[0] - lo[0]) + (hi[2] - lo[2]))))
+            points.append(pts)
+        if centers[-1][1] < y_pit - 0.05 * sc:
+            return None
+    trace = LimbTrace(centers=np.array(centers), normals=np.array(normals),
+                      sizes=np.array(sizes), points=points, merged_at=len(centers))
+    return tip, trace, y_pit, pit, GIVEN_ARM_CONFIDENCE
 
 
 def _tpose_arm(Vk, tree, s, trunk, crotch_y, H, sign, e_local, v_edges, v_reach=None):

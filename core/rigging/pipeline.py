@@ -20,7 +20,7 @@ from scanrig.frame import Frame
 from scanrig.geometry import closest_points_on_triangles, kept_faces, ray_triangles_hit
 from scanrig.rig import Landmark, Rig, Skin, readonly
 from scanrig.rigging.boundary import boundary_edges
-from scanrig.rigging.landmarks import BodyAnalysis, analyse_body
+from scanrig.rigging.landmarks import GIVEN_ARM_HINTS, BodyAnalysis, analyse_body
 from scanrig.rigging.mapping import (
     Growth,
     all_planes,
@@ -35,6 +35,7 @@ from scanrig.rigging.normalize import NormalizedScan, normalize_scan
 from scanrig.rigging.parts import part_radii, vertex_parts
 from scanrig.rigging.qa import with_warnings
 from scanrig.rigging.sections import BodySurface, section_spacing
+from scanrig.rigging.segmentation import SIDES
 from scanrig.rigging.skeleton import bone_tails, joints_using, medial_axes, place_joints
 from scanrig.rigging.slicing import (
     PlaneCrossings,
@@ -59,7 +60,8 @@ __all__ = ["Progress", "DEFAULT_TRIANGLES", "SCAN_PRODUCTS", "LANDMARK_PRODUCTS"
            "report_progress", "ScanModel", "ray_surface_hit", "detect_landmarks",
            "bridged_adjacency", "SimplifyStart", "simplify_now", "build_scan_model",
            "RigState", "missing_landmarks",
-           "landmarks_from_model", "solve_rig", "refresh_weights", "carry_regions",
+           "landmarks_from_model", "hinted_arms", "propose_landmarks", "solve_rig",
+           "refresh_weights", "carry_regions",
            "compute_skin", "planes_in_order", "make_rig"]
 
 #: an optional ``progress(fraction in [0, 1], text)`` callback
@@ -180,6 +182,12 @@ class ScanModel:
         return EdgeIncidence.of_edges(self.edges, len(self.scan.vertices))
 
     @cached_property
+    def _proposals(self) -> dict:
+        """The last :func:`propose_landmarks` detection (hints -> landmarks found), made on
+        first use: a placement's proposal is asked for again by the session's next look."""
+        return {}
+
+    @cached_property
     def seed_tree(self) -> cKDTree:
         """A k-d tree of the simplified vertices a region's seed may be on.
 
@@ -238,7 +246,8 @@ def ray_surface_hit(model: "ScanModel", origin: ArrayLike, direction: ArrayLike
 
 def detect_landmarks(scan: NormalizedScan, edges: NDArray[np.int64], *,
                      progress: Progress = None, crossings: PlaneCrossings | None = None,
-                     tree: cKDTree | None = None, open_edges: NDArray[np.int64] | None = None
+                     tree: cKDTree | None = None, open_edges: NDArray[np.int64] | None = None,
+                     given: Mapping[str, ArrayLike] | None = None
                      ) -> tuple[BodyAnalysis | None, dict[str, Landmark], dict[str, str]]:
     """Run detection and split what it proposes from what it could not place.
 
@@ -262,6 +271,9 @@ def detect_landmarks(scan: NormalizedScan, edges: NDArray[np.int64], *,
     open_edges : (b, 2) int64, optional
         The body's edges that one face uses (holes' rims), when already known; found
         from the scan's faces otherwise (:func:`scanrig.rigging.boundary.boundary_edges`).
+    given : mapping of str to (3,) float64, optional
+        Placed landmarks (internal frame) detection may start from (see
+        :func:`scanrig.rigging.landmarks.analyse_body`).
 
     Returns
     -------
@@ -276,7 +288,8 @@ def detect_landmarks(scan: NormalizedScan, edges: NDArray[np.int64], *,
         if open_edges is None:
             open_edges = boundary_edges(scan.faces[scan.kept[scan.faces].all(axis=1)])
         analysis = analyse_body(scan.vertices, edges, scan.kept, scan.height,
-                                crossings=crossings, tree=tree, open_edges=open_edges)
+                                crossings=crossings, tree=tree, open_edges=open_edges,
+                                given=given)
     except LandmarkError as e:
         reason = str(e)
         return None, {}, {n: reason for n in LANDMARK_NAMES}
@@ -354,6 +367,19 @@ def simplify_now(points: NDArray[np.float64], faces: NDArray[np.int32], target: 
     return lambda: (sv, sf)
 
 
+def _slice_crossings(ns: NormalizedScan, edges: NDArray[np.int64],
+                     crossings: PlaneCrossings | None = None) -> PlaneCrossings:
+    """The crossings detection's slices cut: the skeleton's horizontal planes (``crossings``
+    when given) from the scan's lowest vertex, dropped pieces included (a floor plate below
+    the feet: there they are other planes, cut apart)."""
+    V = ns.vertices
+    spacing = section_spacing(ns.height)
+    lowest = float(V[:, 1].min())
+    if crossings is not None and lowest == crossings.origin:
+        return crossings
+    return horizontal_crossings(V, edges, spacing=spacing, origin=lowest)
+
+
 def build_scan_model(vertices: ArrayLike, faces: ArrayLike, *, units: str | None = None,
                      up: str | None = None, target_triangles: int = DEFAULT_TRIANGLES,
                      source_file: str = "", sha256: str = "",
@@ -423,11 +449,8 @@ def build_scan_model(vertices: ArrayLike, faces: ArrayLike, *, units: str | None
     # from the body's lowest point: the edges' crossings with them are computed once, for
     # both.  Detection's planes start at the scan's lowest vertex, dropped pieces included
     # (a floor plate below the feet): there they are other planes, cut apart
-    spacing = section_spacing(ns.height)
-    crossings = horizontal_crossings(V, edges, spacing=spacing)
-    lowest = float(V[:, 1].min())
-    slice_crossings = crossings if lowest == crossings.origin else \
-        horizontal_crossings(V, edges, spacing=spacing, origin=lowest)
+    crossings = horizontal_crossings(V, edges, spacing=section_spacing(ns.height))
+    slice_crossings = _slice_crossings(ns, edges, crossings)
     body = BodySurface.build(V, body_faces, edges, ns.height, fe=fe, crossings=crossings)
     t["sections"] = time.perf_counter() - t1
     kept_index = np.flatnonzero(ns.kept)
@@ -574,7 +597,7 @@ def landmarks_from_model(model: ScanModel, given: Mapping[str, ArrayLike] | None
     LandmarkError
         For a given name not in LANDMARK_NAMES, or a position that is not 3 finite numbers.
     """
-    out = dict(model.auto_landmarks)
+    placed = {}
     for name, pos in (given or {}).items():
         if name not in LANDMARK_NAMES:
             raise LandmarkError(f"unknown landmark {name!r}: expected one of "
@@ -582,8 +605,71 @@ def landmarks_from_model(model: ScanModel, given: Mapping[str, ArrayLike] | None
         p = np.asarray(pos, dtype=np.float64)
         if p.shape != (3,) or not np.all(np.isfinite(p)):
             raise LandmarkError(f"landmark {name!r} must be 3 finite numbers, got {pos!r}")
-        out[name] = Landmark(model.closest_surface_point(p), "manual", 1.0)
+        placed[name] = Landmark(model.closest_surface_point(p), "manual", 1.0)
+    out = propose_landmarks(model, {n: lm.position for n, lm in placed.items()})
+    out.update(placed)
     return out
+
+
+def hinted_arms(model: ScanModel, placed: Mapping[str, ArrayLike]) -> tuple[str, ...]:
+    """The sides whose arm detection missed and whose armpit and fingertip are placed.
+
+    Parameters
+    ----------
+    model : ScanModel
+        The scan.
+    placed : mapping of str to (3,) float64
+        Placed landmarks by name.
+
+    Returns
+    -------
+    tuple of str
+        ``"left"`` and/or ``"right"``: the arms :func:`propose_landmarks` finds from them.
+    """
+    return tuple(side for side in SIDES
+                 if f"{side}_elbow" in model.missing
+                 and all(f"{side}_{a}" in placed for a in GIVEN_ARM_HINTS))
+
+
+def propose_landmarks(model: ScanModel, placed: Mapping[str, ArrayLike]
+                      ) -> dict[str, Landmark]:
+    """What detection proposes once some landmarks are placed.
+
+    An arm detection could not separate from the trunk (its landmarks missing) is found
+    from its placed armpit and fingertip (:func:`hinted_arms`): detection runs again with
+    them, and proposes that arm's other landmarks and everything that reads the arms
+    (the neck, chest and waist heights).  Without such hints this is the model's own
+    detection, unchanged.
+
+    Parameters
+    ----------
+    model : ScanModel
+        The scan.
+    placed : mapping of str to (3,) float64
+        Placed landmarks, internal frame, on the surface.
+
+    Returns
+    -------
+    dict of str to Landmark
+        The detected landmarks (``"auto"``), a new dict; the placed ones are not in it
+        unless detection found them too.
+    """
+    sides = hinted_arms(model, placed)
+    if not sides:
+        return dict(model.auto_landmarks)
+    hints = {f"{s}_{a}": np.asarray(placed[f"{s}_{a}"], dtype=np.float64)
+             for s in sides for a in GIVEN_ARM_HINTS}
+    key = tuple((n, p.tobytes()) for n, p in sorted(hints.items()))
+    cache = model._proposals
+    if key not in cache:
+        ns = model.scan
+        _, found, _ = detect_landmarks(ns, model.edges,
+                                       crossings=_slice_crossings(ns, model.edges),
+                                       tree=model.vertex_tree, open_edges=model.open_edges,
+                                       given=hints)
+        cache.clear()                       # the last proposal only: one is made per click
+        cache[key] = found
+    return dict(cache[key])
 
 
 def solve_rig(model: ScanModel, landmarks: Mapping[str, Landmark], *,

@@ -131,3 +131,82 @@ def test_an_arms_touching_body_tilted_sideways_is_a_body():
     tilted = normalize_scan(ns.vertices @ R.T, ns.faces, units="m", up="y")
     assert abs(lean(tilted.vertices[tilted.kept], tilted.height) + np.tan(a)) < 0.02
     assert arm_side_ratio(tilted) > 0.8                  # measured 0.89 on the stress scan
+
+
+def _operator_clicks(scan) -> dict:
+    """The 23 landmarks where an operator clicks them (../shared/tools/make_landmarks.py),
+    in the scan's own frame."""
+    import json
+    import subprocess
+    import sys
+
+    from helpers import SHARED
+    out = subprocess.run([sys.executable, str(SHARED / "tools" / "make_landmarks.py"),
+                          str(scan)], check=True, capture_output=True, text=True).stdout
+    return {n: np.asarray(v["position"], float) for n, v in json.loads(out)["landmarks"].items()}
+
+
+@needs_shared
+def test_arms_the_mesh_joins_to_the_trunk_all_along_are_found_from_four_clicks():
+    """female_arms_touching made 13 % narrower, 7 % shorter and 17 % deeper (make_heldout.py's
+    seed 7 variant 25): both arms lie against the trunk from the armpit to the hand, and
+    neither the slices, the surface nor the other arm find them.  Placing the two armpits
+    and fingertips, detection proposes the rest of each arm from them (and the neck, chest
+    and waist that read the armpits): four clicks, not ten, rig it, and undoing a click
+    takes back what it proposed."""
+    from scanrig.rigging.landmarks import ARM_LANDMARKS
+    from scanrig.session import RigSession
+
+    scan = SHARED_SCANS / "female_arms_touching.ply"
+    truth = truth_for(scan)
+    ns = normalize_scan(*load_mesh(scan))
+    k = np.array([0.868, 0.925, 1.170])
+    model = build_scan_model(ns.vertices * k, ns.faces, units="m", up="y")
+    arm = {f"{s}_{a}" for s in ("left", "right") for a in ARM_LANDMARKS}
+    assert set(model.missing) == arm
+    clicks = {n: ns.frame.to_internal(p) * k for n, p in _operator_clicks(scan).items()}
+    s = RigSession(model, landmarks_from_model(model), scan_path=scan)
+    assert s.next_missing() == "left_armpit"
+    for n in ("left_armpit", "right_armpit", "left_fingertip"):
+        s.move_landmark(n, clicks[n], internal=True)
+    left = {f"left_{a}" for a in ("acromion", "elbow", "wrist")}
+    assert set(s.missing) == {f"right_{a}" for a in ARM_LANDMARKS if a != "armpit"}
+    assert all(s.landmark_info[n].source == "auto" for n in left)
+    s.move_landmark("right_fingertip", clicks["right_fingertip"], internal=True)
+    assert s.complete
+    for name in ("left_upperarm", "left_lowerarm", "left_hand", "right_upperarm",
+                 "right_lowerarm", "right_hand"):
+        ref = ns.frame.to_internal(np.asarray(truth["joints"][name], float)) * k
+        got = s.rig.joints[JOINT_NAMES.index(name)]
+        assert np.linalg.norm(got - ref) < 0.04, name      # measured 10, 17, 2, 9, 12, 25 mm
+    s.undo()
+    assert set(s.missing) == {f"right_{a}" for a in ARM_LANDMARKS if a != "armpit"}
+    s.redo()
+    assert s.complete
+
+
+@needs_shared
+def test_a_landmark_file_with_the_armpits_and_fingertips_rigs_such_a_scan():
+    """The same from the command line's side: rig_scan with a landmark file holding only
+    the four hints (and nothing else) completes the rig."""
+    from scanrig.rigging.pipeline import hinted_arms
+
+    scan = SHARED_SCANS / "female_arms_touching.ply"
+    ns = normalize_scan(*load_mesh(scan))
+    k = np.array([0.868, 0.925, 1.170])
+    model = build_scan_model(ns.vertices * k, ns.faces, units="m", up="y")
+    clicks = {n: ns.frame.to_internal(p) * k for n, p in _operator_clicks(scan).items()}
+    hints = {n: clicks[n] for n in ("left_armpit", "right_armpit", "left_fingertip",
+                                    "right_fingertip")}
+    assert hinted_arms(model, hints) == ("left", "right")
+    assert hinted_arms(model, {n: hints[n] for n in ("left_armpit", "left_fingertip")}) == \
+        ("left",)
+    lms = landmarks_from_model(model, hints)
+    assert all(lms[n].source == "manual" for n in hints)
+    assert {n for n, lm in lms.items() if lm.source == "auto"} >= \
+        {f"{s}_{a}" for s in ("left", "right") for a in ("acromion", "elbow", "wrist")}
+    rig = make_rig(model, solve_rig(model, lms)[0])
+    assert np.isfinite(rig.joints).all()
+    # a scan whose arms detection finds takes no hints: its landmarks are detection's
+    sample = build_scan_model(*load_mesh(SAMPLE))
+    assert hinted_arms(sample, hints) == ()
