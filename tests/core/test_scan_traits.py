@@ -164,7 +164,8 @@ def test_arms_the_mesh_joins_to_the_trunk_all_along_are_found_from_four_clicks()
     model = build_scan_model(ns.vertices * k, ns.faces, units="m", up="y")
     arm = {f"{s}_{a}" for s in ("left", "right") for a in ARM_LANDMARKS}
     assert set(model.missing) == arm
-    clicks = {n: ns.frame.to_internal(p) * k for n, p in _operator_clicks(scan).items()}
+    clicks = {n: model.frame.to_internal(ns.frame.to_internal(p) * k)
+              for n, p in _operator_clicks(scan).items()}
     s = RigSession(model, landmarks_from_model(model), scan_path=scan)
     assert s.next_missing() == "left_armpit"
     for n in ("left_armpit", "right_armpit", "left_fingertip"):
@@ -177,7 +178,7 @@ def test_arms_the_mesh_joins_to_the_trunk_all_along_are_found_from_four_clicks()
     for name in ("left_upperarm", "left_lowerarm", "left_hand", "right_upperarm",
                  "right_lowerarm", "right_hand"):
         ref = ns.frame.to_internal(np.asarray(truth["joints"][name], float)) * k
-        got = s.rig.joints[JOINT_NAMES.index(name)]
+        got = model.frame.to_source(s.rig.joints[JOINT_NAMES.index(name)])
         assert np.linalg.norm(got - ref) < 0.04, name      # measured 10, 17, 2, 9, 12, 25 mm
     s.undo()
     assert set(s.missing) == {f"right_{a}" for a in ARM_LANDMARKS if a != "armpit"}
@@ -195,7 +196,8 @@ def test_a_landmark_file_with_the_armpits_and_fingertips_rigs_such_a_scan():
     ns = normalize_scan(*load_mesh(scan))
     k = np.array([0.868, 0.925, 1.170])
     model = build_scan_model(ns.vertices * k, ns.faces, units="m", up="y")
-    clicks = {n: ns.frame.to_internal(p) * k for n, p in _operator_clicks(scan).items()}
+    clicks = {n: model.frame.to_internal(ns.frame.to_internal(p) * k)
+              for n, p in _operator_clicks(scan).items()}
     hints = {n: clicks[n] for n in ("left_armpit", "right_armpit", "left_fingertip",
                                     "right_fingertip")}
     assert hinted_arms(model, hints) == ("left", "right")

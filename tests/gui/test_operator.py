@@ -499,3 +499,63 @@ def test_hovering_a_landmark_names_it(qtbot, window):
     qtbot.waitUntil(lambda: window.statusBar().currentMessage().startswith(f"{name}: "),
                     timeout=3000)
     assert window.handles.hover_name == name
+
+
+#: female_arms_touching made 13 % narrower, 7 % shorter and 17 % deeper (make_heldout.py's
+#: seed 7 variant 25): both arms lie against the trunk to the hand and detection misses them
+ARMS_JOINED_SCALE = np.array([0.868, 0.925, 1.170])
+
+
+def test_an_arm_detection_misses_takes_two_clicks(qtbot, new_window, tmp_path):
+    """Place mode on a scan whose arms detection cannot find: after each arm's armpit and
+    fingertip the window shows detection's proposals for the rest of the arm, so four
+    clicks rig the scan; undo takes a click's proposals back."""
+    from scanrig.io.mesh import load_mesh
+    from scanrig.rigging.landmarks import ARM_LANDMARKS
+    from scanrig.rigging.normalize import normalize_scan
+    from scanrig.rigging.pipeline import build_scan_model, landmarks_from_model
+    from scanrig.session import RigSession
+
+    src = SHARED / "scans" / "female_arms_touching.ply"
+    if not src.exists():
+        pytest.skip(f"{src} is not there")
+    scan = tmp_path / src.name
+    shutil.copy(src, scan)
+    ns = normalize_scan(*load_mesh(scan))
+
+    def opener(path, *, progress=None):
+        model = build_scan_model(ns.vertices * ARMS_JOINED_SCALE, ns.faces, units="m", up="y")
+        return RigSession(model, landmarks_from_model(model), scan_path=path)
+
+    window = new_window()
+    window.loader.opener = opener
+    s = open_and_wait(qtbot, window, scan)
+    arm = {f"{side}_{a}" for side in ("left", "right") for a in ARM_LANDMARKS}
+    assert set(s.missing) == arm
+    reference = {n: s.frame.to_internal(ns.frame.to_internal(p) * ARMS_JOINED_SCALE)
+                 for n, p in reference_landmarks(src, tmp_path).items()}
+    focus(qtbot, window)
+    qtbot.keyClick(window, Qt.Key_P)
+    clicked = []
+    while window.placing is not None:
+        name = window.placing
+        at = visible_click(qtbot, window, reference[name])
+        assert at is not None, f"no view shows {name}'s surface"
+        click_display(qtbot, window, *at)
+        wait_drawn(qtbot, window)
+        assert s.landmark_info[name].source == "manual", (name, window.errors)
+        clicked.append(name)
+        assert len(clicked) <= 10
+        if name == "left_fingertip":
+            proposed = {f"left_{a}" for a in ("acromion", "elbow", "wrist")}
+            assert proposed.isdisjoint(s.missing)
+            assert all(window.landmark_panel.table.item(window.landmark_panel.rows[n], 1)
+                       .text() == "auto" for n in proposed)
+    assert sorted(clicked) == sorted(f"{side}_{a}" for side in ("left", "right")
+                                     for a in ("armpit", "fingertip"))
+    assert s.complete and s.rig is not None and window.playback.isEnabled()
+    window.undo_action.trigger()
+    wait_drawn(qtbot, window)
+    last = clicked[-1].split("_")[0]
+    assert set(s.missing) == {f"{last}_{a}" for a in ARM_LANDMARKS if a != "armpit"}
+    assert not window.errors
