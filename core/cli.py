@@ -2,7 +2,9 @@
 
 Exit status: 0 all good, 2 bad input (one line on stderr, nothing written for that scan),
 1 a bug (with its traceback, so it can be reported) or a survey scan that crashed its worker,
-3 with ``rig --strict`` when every scan rigged but some rig carries QA warnings.
+4 when no scan failed so but some are incomplete (a body whose landmarks detection could not
+all place: one line naming them, nothing written; the window opens it), 3 with ``rig
+--strict`` when every scan rigged but some rig carries QA warnings.
 """
 from __future__ import annotations
 
@@ -156,7 +158,9 @@ def cmd_rig(args: argparse.Namespace) -> int:
     -------
     int
         The exit status: 0 all rigged, 2 any refused, 1 any error (a bug or a crashed
-        worker), 3 with --strict when all rigged but some with QA warnings.
+        worker), 4 when none failed so but some are incomplete (landmarks detection could not
+        place: an operator finishes them), 3 with --strict when all rigged but some with QA
+        warnings.
 
     Raises
     ------
@@ -202,15 +206,21 @@ def cmd_rig(args: argparse.Namespace) -> int:
         sys.stderr.write("\n")
     got = [r for r in results if r is not None]
     failed = [r for r in got if r.status != "rigged"]
+    waiting = [r for r in failed if r.status == "incomplete"]
+    broken = [r for r in failed if r.status != "incomplete"]
     if len(scans) > 1:
         skipped = sum(r.skipped for r in got)
         print(f"{len(got) - len(failed)} of {len(scans)} scans rigged"
               + (f" ({skipped} up to date, not rigged again)" if skipped else "")
-              + (f"; failed: {', '.join(r.name for r in failed)}" if failed else ""))
+              + (f"; incomplete (landmarks to place, in scanrig-gui or with --landmarks): "
+                 f"{', '.join(r.name for r in waiting)}" if waiting else "")
+              + (f"; failed: {', '.join(r.name for r in broken)}" if broken else ""))
     if any(r.status == "error" for r in got):
         return 1
-    if failed or len(got) < len(scans):
+    if any(r.status == "refused" for r in got) or len(got) < len(scans):
         return 2
+    if failed:                              # incomplete: bodies that wait for an operator
+        return 4
     if args.strict and any(r.warning_count for r in got):
         return 3
     return 0

@@ -6,8 +6,8 @@ what came in, and what to do.
 """
 from __future__ import annotations
 
-__all__ = ["ScanRigError", "ScanError", "LandmarkError", "RigFileError", "MotionError",
-           "ExportError", "ScanFileNotFound"]
+__all__ = ["ScanRigError", "ScanError", "LandmarkError", "IncompleteRigError", "RigFileError",
+           "MotionError", "ExportError", "ScanFileNotFound"]
 
 
 class ScanRigError(Exception):
@@ -20,6 +20,23 @@ class ScanError(ScanRigError, ValueError):
 
 class LandmarkError(ScanRigError, ValueError):
     """A landmark cannot be found or a given landmark is unusable."""
+
+
+class IncompleteRigError(LandmarkError):
+    """A body whose landmarks are not all placed: no rig until an operator (or a landmark
+    file) places the missing ones.  Not bad input: the scan opens in the window.
+
+    Parameters
+    ----------
+    message : str
+        One line for the user.
+    missing : sequence of str
+        The landmarks still missing.
+    """
+
+    def __init__(self, message: str, missing=()) -> None:
+        super().__init__(message)
+        self.missing = tuple(missing)
 
 
 class RigFileError(ScanRigError, ValueError):

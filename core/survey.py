@@ -31,7 +31,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
-from scanrig.errors import ScanError, ScanFileNotFound, ScanRigError
+from scanrig.errors import IncompleteRigError, ScanError, ScanFileNotFound, ScanRigError
 from scanrig.io.atomic import atomic_write_text
 
 __all__ = [
@@ -55,7 +55,7 @@ TASK_BASE_BYTES = 25_000_000
 WORKER_BASE_BYTES = 150_000_000
 
 #: The states of a scan in ``summary.csv``.
-STATUSES = ("rigged", "refused", "error")
+STATUSES = ("rigged", "incomplete", "refused", "error")
 #: The columns of ``summary.csv``, in order.
 SUMMARY_COLUMNS = ("scan", "sha256", "status", "seconds", "warnings", "message")
 #: Suffixes of a text file that lists scans, one path a line.
@@ -124,7 +124,9 @@ class ScanResult:
     scan : str
         The scan's path as the batch was given it (folders and lists expanded).
     status : str
-        ``"rigged"``, ``"refused"`` (bad input or too large: nothing written for it) or
+        ``"rigged"``, ``"incomplete"`` (a body whose landmarks detection could not all
+        place: it waits for an operator, in the window or with a landmark file; nothing
+        written for it), ``"refused"`` (bad input or too large: nothing written for it) or
         ``"error"`` (a crash: an unexpected exception, or its worker killed twice);
         ValueError for anything else.
     message : str
@@ -450,8 +452,10 @@ def rig_one(scan: str, options: RigOptions, *, progress: Progress = None,
     """Rig one scan and write its outputs: what ``scanrig rig`` does for each scan.
 
     Bad input (a ScanRigError), a scan over ``options.max_memory``, running out of memory and
-    an output folder that cannot be written give a ``refused`` result with one line; nothing
-    is written for that scan.  Any other exception is a bug and propagates.
+    an output folder that cannot be written give a ``refused`` result with one line; a body
+    whose landmarks detection could not all place (IncompleteRigError) an ``incomplete``
+    one, naming them; nothing is written for either.  Any other exception is a bug and
+    propagates.
 
     Parameters
     ----------
@@ -468,13 +472,15 @@ def rig_one(scan: str, options: RigOptions, *, progress: Progress = None,
     Returns
     -------
     ScanResult
-        ``rigged`` (its rig.json and notes in the message, its QA warnings) or ``refused``.
+        ``rigged`` (its rig.json and notes in the message, its QA warnings), ``incomplete``
+        or ``refused``.
     """
+    from threadpoolctl import threadpool_limits
+
     from scanrig.io.mesh import file_sha256
     from scanrig.io.outputs import save_outputs
     from scanrig.io.rigfile import scan_stem
     from scanrig.jobs import rig_scan
-    from threadpoolctl import threadpool_limits
     t0 = time.perf_counter()
     name = Path(scan).name
     sha = ""
@@ -504,6 +510,9 @@ def rig_one(scan: str, options: RigOptions, *, progress: Progress = None,
                 sha = file_sha256(scan)
             except OSError:
                 sha = ""
+        if isinstance(exc, IncompleteRigError):
+            return ScanResult(scan, "incomplete", f"{name}: incomplete: {why}", sha256=sha,
+                              seconds=time.perf_counter() - t0)
         return ScanResult(scan, "refused", f"{name}: {why}", sha256=sha,
                           seconds=time.perf_counter() - t0)
     # QA warnings: objects with .code and .message (absent from rigs made before they existed)

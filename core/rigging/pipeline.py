@@ -15,12 +15,12 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from scanrig.arrays import csr_rows
-from scanrig.errors import LandmarkError, ScanError
+from scanrig.errors import IncompleteRigError, LandmarkError, ScanError
 from scanrig.frame import Frame
 from scanrig.geometry import closest_points_on_triangles, kept_faces, ray_triangles_hit
 from scanrig.rig import Landmark, Rig, Skin, readonly
 from scanrig.rigging.boundary import boundary_edges
-from scanrig.rigging.landmarks import GIVEN_ARM_HINTS, BodyAnalysis, analyse_body
+from scanrig.rigging.landmarks import ARM_LANDMARKS, GIVEN_ARM_HINTS, BodyAnalysis, analyse_body
 from scanrig.rigging.mapping import (
     Growth,
     all_planes,
@@ -708,14 +708,24 @@ def solve_rig(model: ScanModel, landmarks: Mapping[str, Landmark], *,
 
     Raises
     ------
-    LandmarkError
+    IncompleteRigError
         Naming the landmarks still missing.
     """
     lacking = missing_landmarks(landmarks)
     if lacking:
-        raise LandmarkError(
+        # an arm with every landmark missing needs only its armpit and fingertip placed
+        # (propose_landmarks finds the rest from them)
+        whole = [s for s in SIDES if all(f"{s}_{a}" in lacking for a in ARM_LANDMARKS)]
+        hint = ""
+        if len(whole) == 1:
+            hint = (f" (the {whole[0]} arm needs only its armpit and fingertip: detection "
+                    "proposes the rest of it from them)")
+        elif whole:
+            hint = (" (each arm needs only its armpit and fingertip: detection proposes the "
+                    "rest of it from them)")
+        raise IncompleteRigError(
             f"cannot rig without the landmarks {', '.join(lacking)}: place them in "
-            "scanrig-gui, or give them with --landmarks FILE")
+            f"scanrig-gui, or give them with --landmarks FILE{hint}", missing=lacking)
     pos = {k: v.position for k, v in landmarks.items()}
     H = model.scan.height
     full = previous is None or changed is None

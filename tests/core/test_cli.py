@@ -267,3 +267,45 @@ def test_a_rig_with_qa_warnings_says_so_in_its_line(sample_copy, tmp_path):
     assert warned and any("left_knee" in w["landmarks"] for w in warned)
     assert len(line) == 1 and f"{len(warned)} QA warning" in line[0] and "left_knee" in line[0]
     assert r.returncode == 3
+
+
+@needs_shared
+def test_a_body_detection_cannot_finish_is_incomplete_not_refused(sample_copy, tmp_path,
+                                                                  monkeypatch, capsys):
+    """With the arms' cues failing (as on a body whose arms lie against it to the hand) the
+    sample is `incomplete`: exit 4, one line naming the landmarks to place and that an arm
+    needs only its armpit and fingertip, nothing written.  Among other scans that rig, the
+    summary line lists it apart from the failures; a refused scan still makes the exit 2.
+    A landmark file with just the two armpits and fingertips then rigs it (exit 0)."""
+    import scanrig.rigging.landmarks as landmarks
+    from scanrig import cli
+    from scanrig.survey import RigOptions, rig_one
+
+    root = Path(__file__).resolve().parents[2]
+    clicks = subprocess.run([sys.executable, str(root.parent / "shared" / "tools" /
+                                                 "make_landmarks.py"),
+                             str(root / "resources" / sample_copy.name)],
+                            check=True, capture_output=True, text=True).stdout
+    monkeypatch.setattr(landmarks, "find_arm_tips", lambda *a, **k: {})
+    monkeypatch.setattr(landmarks, "_geodesic_arm", lambda *a, **k: None)
+    out = tmp_path / "out"
+    assert cli.main(["rig", str(sample_copy), "-o", str(out)]) == 4
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(err) == 1 and "incomplete" in err[0] and "left_elbow" in err[0], err
+    assert "each arm needs only its armpit and fingertip" in err[0]
+    assert not out.exists() or not any(out.iterdir())
+    res = rig_one(str(sample_copy), RigOptions(out_dir=str(out)))
+    assert res.status == "incomplete" and res.row()["status"] == "incomplete"
+    bad = tmp_path / "bad.ply"
+    bad.write_text("not a mesh")
+    assert cli.main(["rig", str(sample_copy), str(bad), "-o", str(tmp_path / "o2")]) == 2
+    summary = capsys.readouterr().out.splitlines()[-1]
+    assert "incomplete" in summary and "failed: bad.ply" in summary, summary
+    hints = {n: v for n, v in json.loads(clicks)["landmarks"].items()
+             if n in ("left_armpit", "right_armpit", "left_fingertip", "right_fingertip")}
+    lm = tmp_path / "hints.json"
+    lm.write_text(json.dumps({"landmarks": hints}))
+    assert cli.main(["rig", str(sample_copy), "-o", str(out), "--landmarks", str(lm)]) == 0
+    doc = json.loads((out / "sample_person.rig.json").read_text())
+    assert {n for n, v in doc["landmarks"].items() if v["source"] == "manual"} == set(hints)
+    assert doc["landmarks"]["left_elbow"]["source"] == "auto"
