@@ -23,8 +23,10 @@ class LandmarkError(ScanRigError, ValueError):
 
 
 class IncompleteRigError(LandmarkError):
-    """A body whose landmarks are not all placed: no rig until an operator (or a landmark
-    file) places the missing ones.  Not bad input: the scan opens in the window.
+    """A body whose landmarks are not all placed, so there is no rig yet.
+
+    An operator (or a landmark file) places the missing ones.  Not bad input: the scan opens
+    in the window.
 
     Parameters
     ----------
