@@ -23,6 +23,7 @@ from scanrig.rigging.pipeline import (
     LANDMARK_PRODUCTS,
     SCAN_PRODUCTS,
     ScanModel,
+    follow_placed,
     hinted_arms,
     landmarks_from_model,
     make_rig,
@@ -596,6 +597,8 @@ class RigSession:
                 merged.pop(n, None)
             else:
                 merged[n] = l
+        # the detected landmarks that read an edited one follow it (follow_placed)
+        merged = follow_placed(self._model, merged, frozenset(lms))
         changed = frozenset(n for n in set(merged) | set(cur)
                             if not same(merged.get(n), cur.get(n)))
         old_state = self._state

@@ -12,7 +12,8 @@ scripts/fit_landmark_heights.py; never a share of the stature (but for the knee'
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable, Mapping
+from functools import cached_property
+from typing import Callable, Iterable, Mapping
 
 import numpy as np
 import scipy.sparse as sp
@@ -61,7 +62,8 @@ __all__ = ["HIP_ON_LEG", "KNEE_ON_LEG", "KNEE_ON_STATURE", "ANKLE_ON_LEG", "WAIS
            "find_pelvis_contour", "plane_contour", "ray_contour_hit", "BONE_END_SOFTNESS",
            "NECK_WALL_SLOPE", "SHOULDER_PROFILE_STEP", "SHOULDER_PROFILE_REACH",
            "SHOULDER_PROFILE_DEPTH", "find_acromion", "ARMPIT_HOLE_REACH", "ARMPIT_HOLE_SIZE",
-           "HOLE_CONFIDENCE", "armpit_hole", "GIVEN_ARM_HINTS", "GIVEN_ARM_CONFIDENCE"]
+           "HOLE_CONFIDENCE", "armpit_hole", "GIVEN_ARM_HINTS", "GIVEN_ARM_CONFIDENCE",
+           "FOLLOWS", "followed_landmarks"]
 
 #: heights of the landmarks without a sharp slice cue, as shares of segments measured on
 #: the body itself (scripts/fit_landmark_heights.py: the mean share on the first ten
@@ -163,6 +165,10 @@ class BodyAnalysis:
     missing : dict of str to str
         Name -> reason, for each landmark detection could not place (the operator places
         it); those names are absent from ``landmarks``.
+    top : float
+        The body's highest point's height (what the neck's share is taken up to).
+    edge_length : float
+        The mesh's median edge length, metres (the pelvis contour's tolerance).
     """
     height: float
     crotch_y: float
@@ -179,6 +185,14 @@ class BodyAnalysis:
                                           default_factory=lambda: np.zeros(0, np.int8))
     segmentation: Segmentation | None = field(repr=False, default=None)
     missing: dict[str, str] = field(default_factory=dict)
+    top: float = float("nan")
+    edge_length: float = float("nan")
+
+    @cached_property
+    def slice_rows(self) -> tuple[NDArray[np.int64], NDArray[np.int64]] | None:
+        """The segmentation's slice points by plane (made on first use, for
+        :func:`followed_landmarks`); None without a segmentation."""
+        return None if self.segmentation is None else _slice_rows(self.segmentation.slices)
 
     def limb_depth_at(self, part: str, s: float) -> float:
         """Front-to-back size of a limb at an arc length along its medial axis.
@@ -535,8 +549,10 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
         axis_depth[f"{side}_leg"] = depth
     ap = float(np.mean(list(armpit_y.values()))) if armpit_y else np.nan
     lm = _weigh_evidence(lm, H, {"leg": crotch_y, "trunk": ap - crotch_y, "neck": top_y - ap})
+    edge_len = float(np.median(np.linalg.norm(Vk[e_local[:, 0]] - Vk[e_local[:, 1]], axis=1)))
     return _analysis(H, crotch_y, armpit_y, tpose, lm, missing, offsets, axis_depth, s, trunk,
-                     legs, arm_traces, arm_axes, leg_axes, trunk_axis, hanging)
+                     legs, arm_traces, arm_axes, leg_axes, trunk_axis, hanging, top=top_y,
+                     edge_length=edge_len)
 
 
 #: segments' shares of the stature on the fit set (scripts/fit_landmark_heights.py): mean, sd
@@ -582,8 +598,87 @@ def _weigh_evidence(lm: dict, H: float, segments: dict) -> dict:
 ARM_CONFIDENCE = {"armpit": 0.8, "acromion": 0.6, "elbow": 0.5, "wrist": 0.6, "fingertip": 0.9}
 
 
+#: the detected landmarks whose height detection takes as a share of a segment between
+#: others: name -> the landmarks that segment is read from.  The chest's is crotch ->
+#: acromions (CHEST_ON_TORSO); the hips' the floor -> crotch (HIP_ON_LEG).  (The knee's is a
+#: share of the stature, the ankle's 0.089 of the crotch's height: it moves under 1 cm.)
+FOLLOWS: dict[str, tuple[str, ...]] = {
+    "waist": ("crotch", "left_armpit", "right_armpit"),
+    "chest": ("crotch", "left_acromion", "right_acromion"),
+    "neck": ("left_armpit", "right_armpit"),
+    "left_hip": ("crotch",),
+    "right_hip": ("crotch",),
+}
+
+
+def followed_landmarks(analysis: BodyAnalysis, positions: Mapping[str, ArrayLike],
+                       names: Iterable[str]) -> dict[str, NDArray[np.float64]]:
+    """Detected landmarks placed again from the landmarks they read (FOLLOWS).
+
+    Detection puts the waist, chest, neck and hip landmarks at shares of segments between
+    the crotch, the armpits and the acromions it found.  When an operator moves one of
+    those, the same rules, on the same slices, give these landmarks from the moved one:
+    the waist at WAIST_ON_TRUNK of crotch -> the armpits' mean height, the chest at
+    CHEST_ON_TORSO of crotch -> the acromions', the neck at NECK_ABOVE_ARMPIT of the
+    armpits -> the body's top (each the trunk's most forward point there on its midline),
+    and each hip at the side of the pelvis at HIP_ON_LEG of the crotch's height.
+
+    Parameters
+    ----------
+    analysis : BodyAnalysis
+        The scan's detection (its slices, trunk and limb traces).
+    positions : mapping of str to (3,) float64
+        The current landmarks, internal frame (every landmark FOLLOWS reads for ``names``).
+    names : iterable of str
+        Which of FOLLOWS to place.
+
+    Returns
+    -------
+    dict of str to (3,) float64
+        Name -> its new position; names whose segment or slices are missing are left out.
+    """
+    seg = analysis.segmentation
+    if seg is None or seg.trunk.planes.size == 0 or len(analysis.axes.trunk) == 0:
+        return {}
+    s, trunk, H = seg.slices, seg.trunk, analysis.height
+    sc = H / 1.7
+    rows = analysis.slice_rows
+    y = {n: float(np.asarray(p, float)[1]) for n, p in positions.items()}
+    out: dict[str, NDArray[np.float64]] = {}
+    contour = None
+    for name in names:
+        if any(n not in y for n in FOLLOWS.get(name, ("?",))):
+            continue
+        if name == "waist":
+            ap = 0.5 * (y["left_armpit"] + y["right_armpit"])
+            h = y["crotch"] + WAIST_ON_TRUNK * (ap - y["crotch"])
+            out[name] = _trunk_front(s, analysis.axes.trunk, h, sc, rows=rows)
+        elif name == "chest":
+            ac = 0.5 * (y["left_acromion"] + y["right_acromion"])
+            h = y["crotch"] + CHEST_ON_TORSO * (ac - y["crotch"])
+            out[name] = _trunk_front(s, analysis.axes.trunk, h, sc, rows=rows)
+        elif name == "neck":
+            if not np.isfinite(analysis.top):
+                continue
+            ap = 0.5 * (y["left_armpit"] + y["right_armpit"])
+            h = ap + NECK_ABOVE_ARMPIT * (analysis.top - ap)
+            out[name] = _trunk_front(s, analysis.axes.trunk, h, sc, below=True, rows=rows)
+        elif name in ("left_hip", "right_hip"):
+            if not seg.legs or not np.isfinite(analysis.edge_length):
+                continue
+            if contour is None:                      # one contour for both sides
+                middle = 0.5 * (seg.legs["left"].centers[-1] + seg.legs["right"].centers[-1])
+                contour = find_pelvis_contour(s, trunk, HIP_ON_LEG * y["crotch"], seg.arms,
+                                              middle, edge_length=analysis.edge_length)
+            if len(contour):
+                sign = 1.0 if name == "left_hip" else -1.0
+                out[name] = _surface_extreme(contour, (sign, 0.0, 0.0))
+    return out
+
+
 def _analysis(H, crotch_y, armpit_y, tpose, lm, missing, offsets, axis_depth, s, trunk, legs,
-              arm_traces, arm_axes, leg_axes, trunk_axis, hanging) -> BodyAnalysis:
+              arm_traces, arm_axes, leg_axes, trunk_axis, hanging, *, top=float("nan"),
+              edge_length=float("nan")) -> BodyAnalysis:
     """Assemble a BodyAnalysis from what was found (empty arrays for parts not found)."""
     empty = np.zeros((0, 3))
     axes = MedialAxes(trunk=empty if trunk_axis is None else trunk_axis,
@@ -615,7 +710,8 @@ def _analysis(H, crotch_y, armpit_y, tpose, lm, missing, offsets, axis_depth, s,
                         limb_depth={k: readonly(v) for k, v in axis_depth.items()},
                         part_points=readonly(np.concatenate(pp) if pp else np.zeros((0, 3))),
                         part_labels=readonly(np.concatenate(pl) if pl else np.zeros(0, np.int8)),
-                        segmentation=seg_obj, missing=dict(missing))
+                        segmentation=seg_obj, missing=dict(missing), top=float(top),
+                        edge_length=float(edge_length))
 
 
 #: the mirror about the trunk's midline plane x = mid_x, as it acts on a direction
@@ -1455,16 +1551,33 @@ def ray_contour_hit(points: ArrayLike, origin: ArrayLike, direction: ArrayLike,
                                                - np.asarray(points[i], float))
 
 
-def _trunk_front(s, axis: np.ndarray, y: float, sc: float, *, below: bool = False
+def _slice_rows(s) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """The slices' points by plane: ``order[starts[k]:starts[k + 1]]`` are plane k's (in
+    their own order)."""
+    order = np.argsort(s.plane, kind="stable")
+    starts = np.searchsorted(s.plane[order], np.arange(int(s.plane.max(initial=-1)) + 2))
+    return order, starts
+
+
+def _trunk_front(s, axis: np.ndarray, y: float, sc: float, *, below: bool = False,
+                 rows: tuple[NDArray[np.int64], NDArray[np.int64]] | None = None
                  ) -> np.ndarray:
     """The most forward (+Z) point of the trunk's surface on its midline within 0.03 sc of
     height ``y`` (the sternum, not one of the two breasts or pectorals an operator might
     take: the most forward point within 0.03 H up or down, as make_landmarks.py's operator
     does); ``below``: the neck, not the chin above it.  Searched among the slices' contour
     points ``s`` (planes every few mm), which lie on the surface wherever the mesh's
-    vertices are: the most forward vertex of a band moves with the vertex spacing."""
+    vertices are: the most forward vertex of a band moves with the vertex spacing.
+    ``rows`` (:func:`_slice_rows`) looks at the planes within reach only: the same points,
+    in the same order, so the same point."""
     c = point_at_height(axis, y)
     P = s.points
+    if rows is not None:
+        order, starts = rows
+        k = (np.array([y - 0.03 * sc, y + 0.03 * sc]) - s.origin) / s.spacing
+        k0 = int(np.clip(np.floor(k[0]) - 1, 0, len(starts) - 1))
+        k1 = int(np.clip(np.ceil(k[1]) + 2, 0, len(starts) - 1))
+        P = P[np.sort(order[starts[k0]:starts[k1]])]
     m = np.abs(P[:, 1] - y) < 0.03 * sc
     if below:
         m &= P[:, 1] < y + 0.015 * sc

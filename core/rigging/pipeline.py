@@ -20,7 +20,14 @@ from scanrig.frame import Frame
 from scanrig.geometry import closest_points_on_triangles, kept_faces, ray_triangles_hit
 from scanrig.rig import Landmark, Rig, Skin, readonly
 from scanrig.rigging.boundary import boundary_edges
-from scanrig.rigging.landmarks import ARM_LANDMARKS, GIVEN_ARM_HINTS, BodyAnalysis, analyse_body
+from scanrig.rigging.landmarks import (
+    ARM_LANDMARKS,
+    FOLLOWS,
+    GIVEN_ARM_HINTS,
+    BodyAnalysis,
+    analyse_body,
+    followed_landmarks,
+)
 from scanrig.rigging.mapping import (
     Growth,
     all_planes,
@@ -60,7 +67,8 @@ __all__ = ["Progress", "DEFAULT_TRIANGLES", "SCAN_PRODUCTS", "LANDMARK_PRODUCTS"
            "report_progress", "ScanModel", "ray_surface_hit", "detect_landmarks",
            "bridged_adjacency", "SimplifyStart", "simplify_now", "build_scan_model",
            "RigState", "missing_landmarks",
-           "landmarks_from_model", "hinted_arms", "propose_landmarks", "solve_rig",
+           "landmarks_from_model", "hinted_arms", "propose_landmarks", "follow_placed",
+           "solve_rig",
            "refresh_weights", "carry_regions",
            "compute_skin", "planes_in_order", "make_rig"]
 
@@ -608,6 +616,57 @@ def landmarks_from_model(model: ScanModel, given: Mapping[str, ArrayLike] | None
         placed[name] = Landmark(model.closest_surface_point(p), "manual", 1.0)
     out = propose_landmarks(model, {n: lm.position for n, lm in placed.items()})
     out.update(placed)
+    return follow_placed(model, out, frozenset(placed))
+
+
+def follow_placed(model: ScanModel, landmarks: Mapping[str, Landmark],
+                  touched: frozenset[str] | set[str]) -> dict[str, Landmark]:
+    """The landmarks, with the detected ones that read a touched landmark placed again.
+
+    Detection puts the waist, chest, neck and hips at shares of segments between the crotch,
+    the armpits and the acromions (``landmarks.FOLLOWS``).  A placed landmark overrides
+    every stage that used the detected one, so where an edit touches one of those, each
+    detected landmark that reads it is placed again by the same rule
+    (:func:`scanrig.rigging.landmarks.followed_landmarks`) from the landmarks as they now
+    are when any of them is placed by hand, and is detection's own when none is (an edit
+    that resets them).  A landmark placed by hand is never moved.
+
+    Parameters
+    ----------
+    model : ScanModel
+        The scan and its detection.
+    landmarks : mapping of str to Landmark
+        The landmarks after the edit, internal frame.
+    touched : set of str
+        The landmarks the edit set or unset.
+
+    Returns
+    -------
+    dict of str to Landmark
+        A new dict: ``landmarks`` with the followers placed again (detected, with their
+        detected confidence).
+    """
+    out = dict(landmarks)
+    names = [d for d, reads in FOLLOWS.items() if touched & set(reads)]
+    if not names or model.analysis is None:
+        return out
+    placed = {n: lm.position for n, lm in out.items() if lm.source != "auto"}
+    detected = propose_landmarks(model, placed)
+    follow, reset = [], []
+    for d in names:
+        cur, det = out.get(d), detected.get(d)
+        if det is None or (cur is not None and cur.source != "auto"):
+            continue
+        reads = FOLLOWS[d]
+        if any(r not in out for r in reads):
+            continue
+        (follow if any(out[r].source != "auto" for r in reads) else reset).append(d)
+    for d in reset:
+        out[d] = detected[d]
+    moved = followed_landmarks(model.analysis, {n: lm.position for n, lm in out.items()},
+                               follow)
+    for d, p in moved.items():
+        out[d] = Landmark(readonly(p), "auto", detected[d].confidence)
     return out
 
 

@@ -7,8 +7,8 @@ import sys
 
 import numpy as np
 import pytest
-
 from helpers import SHARED, SHARED_SCANS, needs_shared, truth_for
+
 from scanrig.bench import EVAL_JOINTS, joint_errors
 from scanrig.session import RigSession
 from scanrig.skeleton_def import JOINT_NAMES
@@ -137,3 +137,62 @@ def test_the_hip_joints_take_their_breadth_mostly_from_the_shoulders(opened_samp
     # the arms' joints, which set the rest of the breadth, do not move
     for j in ("left_upperarm", "right_upperarm"):
         np.testing.assert_array_equal(after[JOINT_NAMES.index(j)], before[JOINT_NAMES.index(j)])
+
+
+def test_detected_landmarks_follow_the_landmark_they_read(sample_model):
+    """Detection puts the hips at a share of the crotch's height, the waist and neck at
+    shares of segments to the armpits, the chest to the acromions.  Moving the crotch by
+    hand moves the detected hips, waist and chest by those rules (the hip joints with
+    them), not the neck; a hip placed by hand stays; undo and reset give detection's own
+    landmarks back, bit for bit.  Moving an armpit moves the waist and the neck only."""
+    from helpers import SAMPLE
+
+    from scanrig.rigging.landmarks import HIP_ON_LEG, followed_landmarks
+    from scanrig.rigging.pipeline import landmarks_from_model
+
+    s = RigSession(sample_model, landmarks_from_model(sample_model), scan_path=SAMPLE)
+    det = {n: lm.position.copy() for n, lm in s.landmark_info.items()}
+    joints = s.rig.joints.copy()
+    c = det["crotch"]
+    # a surface point 2-3 cm above the crotch near the midline (what an operator drags to)
+    V = sample_model.scan.vertices[sample_model.scan.kept]
+    band = V[(np.abs(V[:, 0] - c[0]) < 0.01) & (V[:, 1] > c[1] + 0.02) & (V[:, 1] < c[1] + 0.03)]
+    up = band[np.argmin(np.linalg.norm(band - c, axis=1))]
+    ch = s.move_landmark("crotch", up, internal=True)
+    # the chest's 0.28 of the crotch's move may leave the same point most forward
+    assert {"crotch", "left_hip", "right_hip", "waist"} <= ch.landmarks <= \
+        {"crotch", "left_hip", "right_hip", "waist", "chest"}
+    dy = s.landmark_info["crotch"].position[1] - c[1]
+    assert dy > 0.015
+    spacing = s.model.analysis.segmentation.slices.spacing
+    # the rule from the crotch where it was (detection's own heights are the slices', a few
+    # mm from its landmarks': the hips 6-9 mm apart on the sample)
+    was = followed_landmarks(s.model.analysis, det, ("left_hip", "right_hip"))
+    for side in ("left", "right"):
+        hip = s.landmark_info[f"{side}_hip"]
+        assert hip.source == "auto"
+        assert abs(hip.position[1] - was[f"{side}_hip"][1] - HIP_ON_LEG * dy) <= spacing
+        i = JOINT_NAMES.index(f"{side}_thigh")
+        assert s.rig.joints[i][1] - joints[i][1] > 0.5 * HIP_ON_LEG * dy
+    assert np.array_equal(s.landmark_info["neck"].position, det["neck"])
+    s.undo()
+    assert all(np.array_equal(s.landmark_info[n].position, p) for n, p in det.items())
+    s.move_landmark("left_hip", det["left_hip"] + np.array([0.01, 0.0, 0.0]), internal=True)
+    placed = s.landmark_info["left_hip"].position.copy()
+    s.move_landmark("crotch", up, internal=True)
+    assert np.array_equal(s.landmark_info["left_hip"].position, placed)
+    assert not np.array_equal(s.landmark_info["right_hip"].position, det["right_hip"])
+    s.reset_landmark("crotch")
+    assert np.array_equal(s.landmark_info["right_hip"].position, det["right_hip"])
+    assert np.array_equal(s.landmark_info["waist"].position, det["waist"])
+    ch = s.move_landmark("left_armpit", det["left_armpit"] - np.array([0.0, 0.05, 0.0]),
+                         internal=True)                  # down the gap beside the trunk
+    assert det["left_armpit"][1] - s.landmark_info["left_armpit"].position[1] > 0.03
+    # (the waist, the most forward point 3 cm up or down, may stay on the same point)
+    assert {"left_armpit", "neck"} <= ch.landmarks <= {"left_armpit", "waist", "neck"}
+    # a landmark file (scanrig rig --landmarks) is the same: a given crotch moves the hips
+    given = landmarks_from_model(sample_model, {"crotch": up})
+    assert given["crotch"].source == "manual"
+    for side in ("left", "right"):
+        assert given[f"{side}_hip"].source == "auto"
+        assert given[f"{side}_hip"].position[1] > det[f"{side}_hip"][1] + 0.01
