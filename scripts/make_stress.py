@@ -121,6 +121,21 @@ def cut_beyond(V: np.ndarray, F: np.ndarray, labels: np.ndarray, point: np.ndarr
     return compact(V, F[keep], labels)
 
 
+def crop_hand(V: np.ndarray, F: np.ndarray, labels: np.ndarray, joints: dict, side: str,
+              height: float):
+    """One hand cut across its palm, as a scanner's volume crops it: the faces beyond the
+    plane across the forearm's axis (elbow -> wrist joint) 0.05 ``height`` past the wrist
+    joint, within 0.2 ``height`` of it, deleted (the rim left open).
+
+    V : (n, 3), F : (m, 3), labels : (n,) the scan; joints : name -> (3,) its truth joints
+    (``{side}_hand``, ``{side}_lowerarm``), in the scan's frame and units, as is ``height``.
+    Returns the cropped (V, F, labels), unreferenced vertices dropped."""
+    wrist = np.asarray(joints[f"{side}_hand"], float)
+    elbow = np.asarray(joints[f"{side}_lowerarm"], float)
+    axis = (wrist - elbow) / np.linalg.norm(wrist - elbow)
+    return cut_beyond(V, F, labels, wrist + axis * 0.05 * height, axis, wrist, 0.2 * height)
+
+
 def rotation(axis: np.ndarray, angle: float) -> np.ndarray:
     a = axis / np.linalg.norm(axis)
     K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
@@ -193,9 +208,7 @@ def apply(trait: str, s: Scan, rng: np.random.Generator, out: Path, name: str) -
         info["fragments"] = len(centres)
     elif trait == "crop_hand":
         side = str(rng.choice(["left", "right"]))
-        wrist, elbow = J[f"{side}_hand"], J[f"{side}_lowerarm"]
-        axis = (wrist - elbow) / np.linalg.norm(wrist - elbow)
-        V, F, lab = cut_beyond(V, F, lab, wrist + axis * 0.05 * H, axis, wrist, 0.2 * H)
+        V, F, lab = crop_hand(V, F, lab, J, side, H)
         info["side"] = side
     elif trait == "crop_toes":
         for side in ("left", "right"):

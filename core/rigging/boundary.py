@@ -14,7 +14,8 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial.distance import pdist
 
-__all__ = ["SPAN_VERTICES", "boundary_edges", "boundary_loops", "edge_loops", "open_end"]
+__all__ = ["SPAN_VERTICES", "HAND_OPENING", "boundary_edges", "boundary_loops", "edge_loops",
+           "open_end", "hand_cut_across"]
 
 
 def boundary_edges(faces: ArrayLike) -> NDArray[np.int64]:
@@ -109,7 +110,7 @@ def edge_loops(edges: ArrayLike) -> NDArray[np.int64]:
 SPAN_VERTICES = 2000
 
 
-def open_end(vertices: ArrayLike, faces: ArrayLike, part: ArrayLike, origin: ArrayLike, *,
+def open_end(vertices: ArrayLike, faces: ArrayLike | None, part: ArrayLike, origin: ArrayLike, *,
              loops: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]
              | None = None) -> tuple[float, float]:
     """How wide the widest opening in a part's far half is.
@@ -124,8 +125,8 @@ def open_end(vertices: ArrayLike, faces: ArrayLike, part: ArrayLike, origin: Arr
     ----------
     vertices : (n, 3) float64
         Vertex coordinates.
-    faces : (m, 3) int
-        Triangles as vertex indices.
+    faces : (m, 3) int or None
+        Triangles as vertex indices (not read when ``loops`` is given).
     part : (n,) bool
         The part's vertices.
     origin : (3,) float64
@@ -160,3 +161,49 @@ def open_end(vertices: ArrayLike, faces: ArrayLike, part: ArrayLike, origin: Arr
         if len(ring) > 1:
             span = max(span, float(pdist(V[ring]).max()))
     return span, reach
+
+
+#: a hand whose distal half holds an opening this wide (x the stature; the largest distance
+#: between two points of its rim) was cut across: the scanner's volume cropped it.  A cut
+#: across the palm opens the palm's breadth, about 0.048 of the stature (ANSUR II, Gordon
+#: et al. 2014: hand breadth 8.9 cm for men at 1.76 m, 7.8 cm for women at 1.63 m;
+#: make_stress.py's crops measure 0.050); the limit is 0.7 of it.  The openings scans leave
+#: at the fingertips and along sensor seams are narrower: at most 0.0255 of the stature on
+#: the 20 shared scans (the T-pose's fingertips; the seams' 0.012).  A cut across the
+#: fingers alone leaves one narrow opening per finger and is not flagged (the palm, and the
+#: wrist placed from it, are whole).
+HAND_OPENING = 0.034
+
+
+def hand_cut_across(vertices: ArrayLike, faces: ArrayLike | None, hand: ArrayLike,
+                    wrist: ArrayLike, stature: float, *,
+                    loops: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]
+                    | None = None) -> float | None:
+    """The opening that says a hand was cut across (the scanner's volume cropped it), if any.
+
+    The rule the QA's ``hand_cropped`` check and detection's wrist share: the widest opening
+    in the hand's distal half (:func:`open_end`, seen from the wrist) spans more than
+    HAND_OPENING times the stature.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        Vertex coordinates (metres).
+    faces : (m, 3) int or None
+        Triangles as vertex indices (not read when ``loops`` is given).
+    hand : (n,) bool
+        The hand's vertices.
+    wrist : (3,) float64
+        Where the hand starts (the wrist joint, or the wrist section's centre).
+    stature : float
+        The body's height (metres).
+    loops : tuple, optional
+        :func:`boundary_loops` of the mesh, computed already.
+
+    Returns
+    -------
+    float or None
+        The opening's span (metres) when wider than ``HAND_OPENING * stature``, else None.
+    """
+    span, _ = open_end(vertices, faces, hand, wrist, loops=loops)
+    return span if span > HAND_OPENING * float(stature) else None

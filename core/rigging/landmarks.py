@@ -24,7 +24,7 @@ from scipy.spatial import cKDTree
 from scanrig.errors import LandmarkError, ScanRigError
 from scanrig.geometry import local_index, same_points
 from scanrig.rig import Landmark, readonly
-from scanrig.rigging.boundary import edge_loops
+from scanrig.rigging.boundary import boundary_loops, hand_cut_across
 from scanrig.rigging.medial_axis import (
     PARTS,
     MedialAxes,
@@ -57,8 +57,8 @@ __all__ = ["HIP_ON_LEG", "KNEE_ON_LEG", "KNEE_ON_STATURE", "ANKLE_ON_LEG", "WAIS
            "WRIST_POSTERIOR", "ANKLE_POSTERIOR", "HANGING_DEG", "PELVIS_UP", "PELVIS_FORWARD",
            "BodyAnalysis", "ARM_LANDMARKS", "LEG_LANDMARKS", "CROTCH_FALLBACK", "TPOSE_SPAN",
            "MIRROR_CONFIDENCE", "analyse_body", "SEGMENT_PROPORTIONS", "SYMMETRY_TOLERANCE",
-           "ARM_CONFIDENCE", "GEODESIC_CONFIDENCE", "HAND_LENGTH", "HAND_REACH",
-           "ELBOW_BEND_RANGE",
+           "ARM_CONFIDENCE", "CROPPED_WRIST_CONFIDENCE", "GEODESIC_CONFIDENCE", "HAND_LENGTH",
+           "HAND_REACH", "ELBOW_BEND_RANGE",
            "find_pelvis_contour", "plane_contour", "ray_contour_hit", "BONE_END_SOFTNESS",
            "NECK_WALL_SLOPE", "SHOULDER_PROFILE_STEP", "SHOULDER_PROFILE_REACH",
            "SHOULDER_PROFILE_DEPTH", "find_acromion", "ARMPIT_HOLE_REACH", "ARMPIT_HOLE_SIZE",
@@ -369,7 +369,7 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
     if open_edges is not None and len(open_edges):
         o_local = local_index(kept)[np.asarray(open_edges, dtype=np.int64).reshape(-1, 2)]
         o_local = o_local[(o_local >= 0).all(axis=1)]
-        holes = (o_local, edge_loops(o_local))
+        holes = boundary_loops(Vk, None, edges=o_local)
     lm: dict[str, Landmark] = {}
     missing: dict[str, str] = {}
     offsets: dict[str, np.ndarray] = {}
@@ -503,14 +503,17 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
             continue
         try:
             found = _arm_landmarks(Vk, tree, s, trunk, arm_traces[side], armpit_pts[side],
-                                   armpit_y[side], sign, tpose, H, e_local)
+                                   armpit_y[side], sign, tpose, H, e_local, v_edges=v_edges,
+                                   v_reach=v_reach, holes=holes)
         except _DETECTION_ERRORS as exc:
             for a in ARM_LANDMARKS[1:]:
                 missing[f"{side}_{a}"] = f"{side} arm traced but its joints not found ({exc})"
             continue
-        arm_lms, joint_off, axis, depth = found
+        arm_lms, joint_off, axis, depth, cropped = found
         for a, p in arm_lms.items():
-            lm[f"{side}_{a}"] = Landmark(p, "auto", ARM_CONFIDENCE[a] * arm_conf[side] / 0.8)
+            c = ARM_CONFIDENCE[a] * arm_conf[side] / 0.8
+            lm[f"{side}_{a}"] = Landmark(p, "auto", c * CROPPED_WRIST_CONFIDENCE
+                                         if cropped and a == "wrist" else c)
         offsets[f"{side}_upperarm"] = joint_off
         arm_axes[side] = axis
         axis_depth[f"{side}_arm"] = depth
@@ -596,6 +599,10 @@ def _weigh_evidence(lm: dict, H: float, segments: dict) -> dict:
 #: confidence of each arm landmark when the arm is found by the slices (scaled down with
 #: the arm's own confidence)
 ARM_CONFIDENCE = {"armpit": 0.8, "acromion": 0.6, "elbow": 0.5, "wrist": 0.6, "fingertip": 0.9}
+#: the wrist's confidence is scaled by this where the scan cut its hand across (placed on
+#: the forearm traced again, without the hand's widest section above it; a weaker cue, as
+#: an armpit hidden in a hole: HOLE_CONFIDENCE.  Chosen, not fitted)
+CROPPED_WRIST_CONFIDENCE = 0.5
 
 
 #: the detected landmarks whose height detection takes as a share of a segment between
@@ -736,9 +743,10 @@ def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None, 
     the armpit is the other armpit mirrored, with confidence MIRROR_CONFIDENCE (symmetry is
     a weaker cue than the slices).
 
-    holes : (open edges over ``Vk``, their loops), optional: where the gap between the arm
-    and the trunk runs up into a hole (:func:`armpit_hole`), the armpit is at the hole's
-    middle height.
+    holes : (open edges over ``Vk``, their loops, the loops' lengths), optional
+    (:func:`scanrig.rigging.boundary.boundary_loops`): where the gap between the arm and the
+    trunk runs up into a hole (:func:`armpit_hole`), the armpit is at the hole's middle
+    height.
     """
     k, tr = hang
     y_pit = float(s.origin + k * s.spacing)
@@ -1045,30 +1053,31 @@ def _tpose_arm(Vk, tree, s, trunk, crotch_y, H, sign, e_local, v_edges, v_reach=
     return tip, lt, float(lt.centers[-1, 1]), q[int(np.argmin(q[:, 1]))], 0.8
 
 
-def _arm_landmarks(Vk, tree, s, trunk, lt, armpit, armpit_y, sign, tpose, H, e_local):
+def _arm_landmarks(Vk, tree, s, trunk, lt, armpit, armpit_y, sign, tpose, H, e_local, *,
+                   v_edges=None, v_reach=None, holes=None):
     """Armpit, acromion, elbow, wrist of one traced arm, the shoulder joint's offset from
-    the acromion, the arm's medial axis (shoulder -> tip) and its depth along the axis.
-    e_local : (e, 2) int64 the mesh's edges over ``Vk`` (the contours are cut from them)."""
+    the acromion, the arm's medial axis (shoulder -> tip), its depth along the axis, and
+    whether the scan cut its hand across.
+    e_local : (e, 2) int64 the mesh's edges over ``Vk`` (the contours are cut from them);
+    v_edges, v_reach : their vertex-edge incidence and longest edges (for a trace again);
+    holes : the mesh's open edges over ``Vk`` as boundary_loops gives them.  A hand whose
+    far half holds an opening wider than a palm (the scanner's volume cropped it:
+    boundary.hand_cut_across) starts the trace at the cut, where the sections tilt; the
+    trace's hand end is then traced again from the forearm (:func:`_hand_retraced`), the
+    wrist found on it as on any arm."""
     sc = H / 1.7
-    C = smooth_polyline(lt.centers, 3)
-    seg = np.linalg.norm(np.diff(C, axis=0), axis=1)
-    cum = np.concatenate([[0.0], np.cumsum(seg)])
-    L = cum[-1]
-    sizes = _running_median(lt.sizes)
-    # wrist: the narrowest cross-section just above the hand's widest one (the hand is
-    # wider, the forearm thicker); a median filter drops one-slice dips at scan holes
-    hand = cum < 0.32 * L
-    peak = np.where(hand, sizes, -np.inf)
-    # the hand's widest section nearest the wrist (palm and thumb base can both be wide)
-    ip = int(np.flatnonzero(peak >= 0.9 * peak.max())[-1])
-    win = (cum > cum[ip]) & (cum <= cum[ip] + 0.25 * L) & (cum < 0.55 * L)
-    iw = int(np.flatnonzero(win)[np.argmin(sizes[win])]) if win.any() else int(0.33 * len(C))
-    # between sections: the vertex of the parabola through the narrowest one and its two
-    # neighbours (of the sizes smoothed over three sections, as the median's plateaus have
-    # no vertex), so the wrist does not move a whole step when the trace's steps shift
-    # (they start at the fingertip, which a coarser mesh shortens)
-    w_pos = float(iw) + _parabola_vertex(np.convolve(np.pad(sizes, 1, mode="edge"),
-                                                     np.ones(3) / 3, mode="valid"), iw)
+    C, cum, L, sizes = _trace_profile(lt)
+    iw, w_pos = _wrist_on_trace(cum, L, sizes)
+    cropped = False
+    if holes is not None and len(holes[0]) and v_edges is not None:
+        hand = np.zeros(len(Vk), dtype=bool)
+        hand[_hand_vertices(Vk, tree, e_local, lt, iw, H)] = True
+        if hand_cut_across(Vk, None, hand, lt.centers[iw], H, loops=holes) is not None:
+            again = _hand_retraced(Vk, tree, e_local, v_edges, v_reach, lt, cum, H)
+            if again is not None:
+                lt, cropped = again, True
+                C, cum, L, sizes = _trace_profile(lt)
+                iw, w_pos = _wrist_on_trace(cum, L, sizes)
     joint, _ = _shoulder_joint(Vk, s, trunk, C, cum, L, sign, armpit_y, tpose, H)
     # the top of the shoulder as an operator takes it: the surface nearest a point well above
     # the joint (make_landmarks.py's 0.08 H) on the arm's side of the neck-shoulder junction
@@ -1094,7 +1103,78 @@ def _arm_landmarks(Vk, tree, s, trunk, lt, armpit, armpit_y, sign, tpose, H, e_l
            "elbow": _section_point(Vk, e_local, lt, e_pos, ELBOW_POSTERIOR, sc)}
     depth = np.array([np.ptp(q[:, 2]) if len(q) else np.nan for q in lt.points])
     depth = _running_median(np.nan_to_num(depth, nan=float(np.nanmedian(depth))))
-    return lms, joint - acromion, arm[::-1].copy(), np.concatenate([depth[-1:], depth])[::-1].copy()
+    return (lms, joint - acromion, arm[::-1].copy(),
+            np.concatenate([depth[-1:], depth])[::-1].copy(), cropped)
+
+
+def _trace_profile(lt: LimbTrace):
+    """A trace's smoothed centres (k, 3), their arc lengths from the tip (k,), the whole
+    length and the sections' sizes (k,) with one-slice dips at scan holes filtered out."""
+    C = smooth_polyline(lt.centers, 3)
+    seg = np.linalg.norm(np.diff(C, axis=0), axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    return C, cum, float(cum[-1]), _running_median(lt.sizes)
+
+
+def _wrist_on_trace(cum: np.ndarray, L: float, sizes: np.ndarray) -> tuple[int, float]:
+    """The wrist's section ``iw`` on an arm's trace (tip first; arc lengths ``cum``, length
+    ``L``, filtered section sizes) and its fractional index: the narrowest cross-section
+    just above the hand's widest one (the hand is wider, the forearm thicker)."""
+    hand = cum < 0.32 * L
+    peak = np.where(hand, sizes, -np.inf)
+    # the hand's widest section nearest the wrist (palm and thumb base can both be wide)
+    ip = int(np.flatnonzero(peak >= 0.9 * peak.max())[-1])
+    win = (cum > cum[ip]) & (cum <= cum[ip] + 0.25 * L) & (cum < 0.55 * L)
+    iw = int(np.flatnonzero(win)[np.argmin(sizes[win])]) if win.any() else int(0.33 * len(cum))
+    # between sections: the vertex of the parabola through the narrowest one and its two
+    # neighbours (of the sizes smoothed over three sections, as the median's plateaus have
+    # no vertex), so the wrist does not move a whole step when the trace's steps shift
+    # (they start at the fingertip, which a coarser mesh shortens)
+    w_pos = float(iw) + _parabola_vertex(np.convolve(np.pad(sizes, 1, mode="edge"),
+                                                     np.ones(3) / 3, mode="valid"), iw)
+    return iw, w_pos
+
+
+def _hand_retraced(Vk, tree, e_local, v_edges, v_reach, lt: LimbTrace, cum: np.ndarray,
+                   H: float) -> LimbTrace | None:
+    """An arm's trace whose hand the scan cut across, its hand end traced again from the
+    forearm.
+
+    The first trace starts on the cut's rim, and its sections across the half palm that is
+    left tilt its axis (by 45-50 degrees on make_stress.py's crops) and skip the wrist: the
+    sections past it are oblique and wider than the forearm's, so its narrowest is read up
+    the forearm.  The forearm's own sections stand square to it.  From the section
+    HAND_LENGTH of the stature up the trace from its start (beyond the wrist, which a cut
+    across the palm leaves under a palm's length, some 0.06 H, from the cut; short of the
+    elbow, a forearm's 0.146 H further: Drillis & Contini) the arm is traced back down its
+    own axis to the cut (where the sections end), with the mesh's connectivity alone (a
+    hand beside the thigh or the trunk stays apart from it); those sections, tip first,
+    replace the first trace's below that section.
+
+    lt : the arm's trace, tip first, with arc lengths ``cum`` of its smoothed centres.
+    Returns the trace, or None where the first trace is too short or the second finds less
+    than three sections.
+    """
+    sc = H / 1.7
+    step = 0.01 * sc
+    j0 = int(np.searchsorted(cum, HAND_LENGTH * H))
+    if j0 < 3 or j0 >= len(cum) - 3:
+        return None
+    down = -lt.normals[j0]
+    ahead = float((lt.centers[0] - lt.centers[j0]) @ down)
+    rt = trace_limb(Vk, tree, lt.centers[j0], down, step=step, slab=0.006 * sc,
+                    reach=0.15 * sc, cell=None, merge_ratio=2.2, edges=e_local,
+                    vertex_edges=v_edges, vertex_reach=v_reach,
+                    max_steps=int(max(ahead, 0.0) / step) + 10)
+    k = len(rt.centers)
+    if k < 3:
+        return None
+    # the second trace's normals point to the hand: turned, they point to the body
+    return LimbTrace(centers=np.concatenate([rt.centers[::-1], lt.centers[j0 + 1:]]),
+                     normals=np.concatenate([-rt.normals[::-1], lt.normals[j0 + 1:]]),
+                     sizes=np.concatenate([rt.sizes[::-1], lt.sizes[j0 + 1:]]),
+                     points=list(rt.points[::-1]) + list(lt.points[j0 + 1:]),
+                     merged_at=k + max(lt.merged_at - j0 - 1, 0))
 
 
 #: the neck's side begins where the top of the shoulder, followed from the shoulder joint
@@ -1189,36 +1269,46 @@ def _hand_surface(Vk, tree, e_local, lt, iw, H):
     """The hand's surface points: the trace's sections from the tip to the wrist (index
     ``iw``), the points within 0.03 H / 1.7 of the trace's start, and the vertices joined
     to them by the mesh's edges beyond the wrist's section and within HAND_REACH hand lengths
-    of its centre.  The sections are a slab every step, so on a hand whose fingers point
-    off the trace's axis (a T-pose's hand turned forwards) the fingers' ends lie between or
-    beside them, up to 70 mm from the trace's start; the edges reach them.  A thigh the hand
-    lies against shares no edge with it (as ``_geodesic_arm`` takes it); where a mesh joins
-    them, the tip found stays within HAND_REACH hand lengths of the wrist."""
+    of its centre (:func:`_hand_vertices`).  The sections are a slab every step, so on a hand
+    whose fingers point off the trace's axis (a T-pose's hand turned forwards) the fingers'
+    ends lie between or beside them, up to 70 mm from the trace's start; the edges reach
+    them."""
     slabs = np.concatenate(lt.points[:iw + 1])
     pts = np.concatenate([slabs, Vk[tree.query_ball_point(lt.centers[0], 0.03 * H / 1.7)]])
+    return np.concatenate([pts, Vk[_hand_vertices(Vk, tree, e_local, lt, iw, H)]])
+
+
+def _hand_vertices(Vk, tree, e_local, lt, iw, H) -> NDArray[np.int64]:
+    """The hand's vertices (indices into ``Vk``, ascending): those beyond the wrist's section
+    (index ``iw`` of the trace ``lt``, tip first) and within HAND_REACH hand lengths of its
+    centre that the mesh's edges join to the trace's sections from the tip to the wrist.  A
+    thigh the hand lies against shares no edge with it (as ``_geodesic_arm`` takes it);
+    where a mesh joins them, they stay within HAND_REACH hand lengths of the wrist.  Empty
+    without edges."""
+    none = np.zeros(0, dtype=np.int64)
     if e_local is None or len(e_local) == 0:
-        return pts
+        return none
     wrist_c = lt.centers[iw]
     toward = lt.centers[0] - wrist_c
     norm = float(np.linalg.norm(toward))
     if norm <= 0:
-        return pts
+        return none
     near = np.asarray(tree.query_ball_point(wrist_c, HAND_REACH * HAND_LENGTH * H), np.int64)
     inside = np.zeros(len(Vk), dtype=bool)
     inside[near[(Vk[near] - wrist_c) @ (toward / norm) > 0]] = True
     # the flood starts from the sections' points (not the ball, which may touch a thigh); a
     # sample of them, every 8th, holds every piece of a hand, which is one surface anyway
+    slabs = np.concatenate(lt.points[:iw + 1])
     seeds = np.unique(tree.query(slabs[::8])[1])
     seeds = seeds[inside[seeds]]
     if seeds.size == 0:
-        return pts
+        return none
     local = local_index(inside)                     # the graph of the vertices inside only
     e = local[e_local[inside[e_local[:, 0]] & inside[e_local[:, 1]]]]
     n = int(np.count_nonzero(inside))
     graph = sp.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n)).tocsr()
     _, comp = connected_components(graph, directed=False)
-    joined = np.flatnonzero(inside)[np.isin(comp, comp[local[seeds]])]
-    return np.concatenate([pts, Vk[joined]])
+    return np.flatnonzero(inside)[np.isin(comp, comp[local[seeds]])]
 
 
 #: the elbow's bend is taken only in the middle of the wrist -> shoulder arc: each of the

@@ -43,7 +43,7 @@ from scipy.spatial import cKDTree
 
 from scanrig.geometry import same_points
 from scanrig.rig import Rig
-from scanrig.rigging.boundary import boundary_loops, open_end
+from scanrig.rigging.boundary import HAND_OPENING, boundary_loops, hand_cut_across
 from scanrig.skeleton_def import JOINT_INDEX, JOINT_NAMES
 
 __all__ = ["CODES", "JOINT_MARKS", "PAIRED_BONES", "QA_Z", "ANATOMY_ASYMMETRY_SD",
@@ -1553,22 +1553,12 @@ def _check_confidence(rig: Rig) -> list[QAWarning]:
     return out
 
 
-#: a hand whose distal half holds an opening this wide (x the stature; the largest distance
-#: between two points of its rim) was cut across: the scanner's volume cropped it.  A cut
-#: across the palm opens the palm's breadth, about 0.048 of the stature (ANSUR II, Gordon
-#: et al. 2014: hand breadth 8.9 cm for men at 1.76 m, 7.8 cm for women at 1.63 m;
-#: make_stress.py's crops measure 0.050); the limit is 0.7 of it.  The openings scans leave
-#: at the fingertips and along sensor seams are narrower: at most 0.0255 of the stature on
-#: the 20 shared scans (the T-pose's fingertips; the seams' 0.012).  A cut across the
-#: fingers alone leaves one narrow opening per finger and is not flagged (the palm, and the
-#: wrist placed from it, are whole).  Where the palm was cut, detection places the wrist
-#: on the hand that is left (the cut's section is its widest, at the wrist) and the
-#: fingertip on the cut.
-HAND_OPENING = 0.034
-
-
 def _check_open_hands(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
-    """Hands whose far half holds an opening wider than HAND_OPENING x the stature."""
+    """Hands whose far half holds an opening wider than HAND_OPENING x the stature
+    (:func:`scanrig.rigging.boundary.hand_cut_across`, the rule detection applies to the
+    hand it finds: where it holds, detection traces the forearm again from above the wrist
+    and lowers the wrist's confidence; the warning names the wrist and the fingertip, which
+    stays on the cut, either way)."""
     H = mesh.stature
     region = np.asarray(rig.skin.region)
     kept = np.asarray(rig.kept, dtype=bool)
@@ -1579,8 +1569,8 @@ def _check_open_hands(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
         hand = (region == i) & kept
         if np.count_nonzero(hand) < 8:
             continue
-        span, _ = open_end(rig.vertices, rig.faces, hand, rig.joints[i], loops=loops)
-        if span > HAND_OPENING * H:
+        span = hand_cut_across(rig.vertices, rig.faces, hand, rig.joints[i], H, loops=loops)
+        if span is not None:
             out.append(QAWarning(
                 "hand_cropped", f"the {side} hand ends in an opening {span * 1000:.0f} mm "
                                 f"wide (wider than {HAND_OPENING * H * 1000:.0f} mm, 0.7 of "
