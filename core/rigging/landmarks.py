@@ -57,8 +57,8 @@ __all__ = ["HIP_ON_LEG", "KNEE_ON_LEG", "KNEE_ON_STATURE", "ANKLE_ON_LEG", "WAIS
            "WRIST_POSTERIOR", "ANKLE_POSTERIOR", "HANGING_DEG", "PELVIS_UP", "PELVIS_FORWARD",
            "BodyAnalysis", "ARM_LANDMARKS", "LEG_LANDMARKS", "CROTCH_FALLBACK", "TPOSE_SPAN",
            "MIRROR_CONFIDENCE", "analyse_body", "SEGMENT_PROPORTIONS", "SYMMETRY_TOLERANCE",
-           "ARM_CONFIDENCE", "CROPPED_WRIST_CONFIDENCE", "GEODESIC_CONFIDENCE", "HAND_LENGTH",
-           "HAND_REACH", "ELBOW_BEND_RANGE",
+           "ARM_CONFIDENCE", "CROPPED_WRIST_CONFIDENCE", "RETRACE_JUMP", "GEODESIC_CONFIDENCE",
+           "HAND_LENGTH", "HAND_REACH", "ELBOW_BEND_RANGE",
            "find_pelvis_contour", "plane_contour", "ray_contour_hit", "BONE_END_SOFTNESS",
            "NECK_WALL_SLOPE", "SHOULDER_PROFILE_STEP", "SHOULDER_PROFILE_REACH",
            "SHOULDER_PROFILE_DEPTH", "find_acromion", "ARMPIT_HOLE_REACH", "ARMPIT_HOLE_SIZE",
@@ -603,6 +603,11 @@ ARM_CONFIDENCE = {"armpit": 0.8, "acromion": 0.6, "elbow": 0.5, "wrist": 0.6, "f
 #: the forearm traced again, without the hand's widest section above it; a weaker cue, as
 #: an armpit hidden in a hole: HOLE_CONFIDENCE.  Chosen, not fitted)
 CROPPED_WRIST_CONFIDENCE = 0.5
+#: the forearm traced again towards a cut hand has left it where a section's centre lies
+#: more than this many steps from the one before (its sections follow one another a step
+#: apart; past the cut the planes meet a thigh or the trunk, 10 and more steps off on
+#: make_stress.py's crop of heldout_25's arm touching the hip.  Chosen, not fitted)
+RETRACE_JUMP = 2.0
 
 
 #: the detected landmarks whose height detection takes as a share of a segment between
@@ -1147,9 +1152,9 @@ def _hand_retraced(Vk, tree, e_local, v_edges, v_reach, lt: LimbTrace, cum: np.n
     HAND_LENGTH of the stature up the trace from its start (beyond the wrist, which a cut
     across the palm leaves under a palm's length, some 0.06 H, from the cut; short of the
     elbow, a forearm's 0.146 H further: Drillis & Contini) the arm is traced back down its
-    own axis to the cut (where the sections end), with the mesh's connectivity alone (a
-    hand beside the thigh or the trunk stays apart from it); those sections, tip first,
-    replace the first trace's below that section.
+    own axis to the cut (where the sections end, or jump off the arm: RETRACE_JUMP), with
+    the mesh's connectivity alone (a hand beside the thigh or the trunk stays apart from
+    it); those sections, tip first, replace the first trace's below that section.
 
     lt : the arm's trace, tip first, with arc lengths ``cum`` of its smoothed centres.
     Returns the trace, or None where the first trace is too short or the second finds less
@@ -1166,14 +1171,18 @@ def _hand_retraced(Vk, tree, e_local, v_edges, v_reach, lt: LimbTrace, cum: np.n
                     reach=0.15 * sc, cell=None, merge_ratio=2.2, edges=e_local,
                     vertex_edges=v_edges, vertex_reach=v_reach,
                     max_steps=int(max(ahead, 0.0) / step) + 10)
-    k = len(rt.centers)
+    # past the cut the planes may meet a thigh or the trunk within the trace's reach: the
+    # trace ends before the first section whose centre jumps from the one before
+    gap = np.linalg.norm(np.diff(rt.centers, axis=0), axis=1)
+    jump = np.flatnonzero(gap > RETRACE_JUMP * step)
+    k = int(jump[0]) + 1 if jump.size else len(rt.centers)
     if k < 3:
         return None
     # the second trace's normals point to the hand: turned, they point to the body
-    return LimbTrace(centers=np.concatenate([rt.centers[::-1], lt.centers[j0 + 1:]]),
-                     normals=np.concatenate([-rt.normals[::-1], lt.normals[j0 + 1:]]),
-                     sizes=np.concatenate([rt.sizes[::-1], lt.sizes[j0 + 1:]]),
-                     points=list(rt.points[::-1]) + list(lt.points[j0 + 1:]),
+    return LimbTrace(centers=np.concatenate([rt.centers[k - 1::-1], lt.centers[j0 + 1:]]),
+                     normals=np.concatenate([-rt.normals[k - 1::-1], lt.normals[j0 + 1:]]),
+                     sizes=np.concatenate([rt.sizes[k - 1::-1], lt.sizes[j0 + 1:]]),
+                     points=list(rt.points[k - 1::-1]) + list(lt.points[j0 + 1:]),
                      merged_at=k + max(lt.merged_at - j0 - 1, 0))
 
 

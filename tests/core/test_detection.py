@@ -352,3 +352,77 @@ def test_acromion_without_a_neck_in_reach_is_the_surface_nearest_the_probe():
     acromion = find_acromion(V, [0.15, 1.44, 0.0], 1.0, 1.7)
     assert acromion == pytest.approx([0.15, 1.5, 0.0], abs=1e-9)
     assert find_acromion(V, [0.15, 1.8, 0.0], 1.0, 1.7) is None   # nothing above the joint
+
+
+def _tube(ys: np.ndarray, radii: np.ndarray, n_around: int = 32
+          ) -> tuple[np.ndarray, np.ndarray]:
+    """A tube about the Y axis through rings at heights ``ys`` of radii ``radii``, open at
+    both ends."""
+    t = np.linspace(0.0, 2 * np.pi, n_around, endpoint=False)
+    V = np.concatenate([np.column_stack([r * np.cos(t), np.full(n_around, y), r * np.sin(t)])
+                        for y, r in zip(ys, radii)])
+    a = np.arange(len(ys) - 1)[:, None] * n_around + np.arange(n_around)[None]
+    b = np.arange(len(ys) - 1)[:, None] * n_around + (np.arange(n_around)[None] + 1) % n_around
+    F = np.concatenate([np.stack([a, a + n_around, b], -1).reshape(-1, 3),
+                        np.stack([b, a + n_around, b + n_around], -1).reshape(-1, 3)])
+    return V, F.astype(np.int64)
+
+
+def test_a_hand_cut_across_is_traced_again_square_to_the_forearm():
+    """A hanging forearm (radius 40 mm at y = 0 narrowing to 25 mm at the wrist, y = -0.252)
+    and a palm widening to 35 mm over 30 mm below it, cut open 80 mm below the wrist (the
+    scanner's volume).  The cut is the palm's breadth wide; a first trace starts on its rim
+    tilted 45 degrees (as the half palm tilts it on a scan); the hand end traced again from
+    the forearm has sections square to it, as wide as the tube, and the wrist is found on
+    them within one step of the narrowing."""
+    import scipy.sparse as sp
+    from scipy.spatial import cKDTree
+
+    from scanrig.rigging.boundary import HAND_OPENING, boundary_loops, hand_cut_across
+    from scanrig.rigging.landmarks import _hand_retraced, _trace_profile, _wrist_on_trace
+    from scanrig.rigging.segmentation import longest_edges
+
+    H, yw = 1.4, -0.252
+    ys = np.round(np.arange(0.0, -0.332 - 1e-9, -0.004), 12)
+    radius = np.where(ys >= yw, 0.025 + 0.015 * (ys - yw) / -yw,
+                      0.025 + 0.010 * np.minimum((yw - ys) / 0.03, 1.0))
+    V, F = _tube(ys, radius)
+    e = unique_edges(F)
+    ve = sp.csr_matrix((np.ones(2 * len(e), np.int8), (e.ravel(), np.repeat(np.arange(len(e)), 2))),
+                       shape=(len(V), len(e)))
+    tree, reach, sc = cKDTree(V), longest_edges(V, e), H / 1.7
+    tip = V[np.argmin(V[:, 1] + 1e-3 * V[:, 0])]           # on the cut's rim
+    tilted = np.array([np.sin(np.radians(45.0)), np.cos(np.radians(45.0)), 0.0])
+    first = trace_limb(V, tree, tip, tilted, step=0.01 * sc, slab=0.006 * sc, reach=0.15 * sc,
+                       edges=e, vertex_edges=ve, vertex_reach=reach)
+    _, cum, L, sizes = _trace_profile(first)
+    iw, _ = _wrist_on_trace(cum, L, sizes)
+    # the cut: the palm's whole breadth, 70 mm (the 32-gon's opposite vertices), seen from
+    # the wrist; closed, no opening
+    hand = V[:, 1] < first.centers[iw][1]
+    span = hand_cut_across(V, F, hand, first.centers[iw], H, loops=boundary_loops(V, F))
+    assert span == pytest.approx(0.070, rel=1e-12) and span > HAND_OPENING * H
+    capped = np.concatenate([V, [[0.0, ys[-1], 0.0]]])
+    ring = (len(ys) - 1) * 32 + np.arange(32)
+    cap = np.column_stack([ring, np.full(32, len(V)), np.roll(ring, -1)])
+    assert hand_cut_across(capped, np.concatenate([F, cap]), np.append(hand, True),
+                           first.centers[iw], H) is None
+    again = _hand_retraced(V, tree, e, ve, reach, first, cum, H)
+    assert again is not None
+    n = int(np.count_nonzero(again.centers[:, 1] < first.centers[np.searchsorted(
+        cum, 0.108 * H)][1] - 1e-9))                       # the sections traced again
+    below = slice(0, n)
+    # square to the forearm: within 2 degrees of +Y (it starts along the first trace's
+    # axis there, 1.6 degrees off, and turns to the centres'), centres on the axis, sizes
+    # the diameter (the 32-gon's extents in the section's basis, vertex to vertex)
+    assert np.all(again.normals[below] @ [0.0, 1.0, 0.0] > np.cos(np.radians(2.0)))
+    np.testing.assert_allclose(again.centers[below][:, [0, 2]], 0.0, atol=1e-4)
+    diameter = 2.0 * np.interp(again.centers[below][:, 1], ys[::-1], radius[::-1])
+    np.testing.assert_allclose(again.sizes[below], diameter, rtol=1e-3)
+    _, cum2, L2, sizes2 = _trace_profile(again)
+    iw2, w_pos = _wrist_on_trace(cum2, L2, sizes2)
+    i0 = int(np.floor(w_pos))
+    wrist = again.centers[i0] + (w_pos - i0) * (again.centers[i0 + 1] - again.centers[i0])
+    assert abs(wrist[1] - yw) < 0.01 * sc                 # within one step of the trace
+    # (the first trace's, read on its oblique sections, is up the forearm: 16 mm)
+    assert first.centers[iw][1] - yw > 0.01 * sc

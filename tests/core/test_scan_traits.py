@@ -77,6 +77,47 @@ def test_a_hand_cropped_by_the_scanner_is_still_a_body():
         normalize_scan(*remove_vertices(V, F, arm))
 
 
+def _make_stress():
+    """scripts/make_stress.py as a module (its crop_hand makes the stress table's crops)."""
+    import importlib.util
+    from pathlib import Path
+    path = Path(__file__).resolve().parents[2] / "scripts" / "make_stress.py"
+    spec = importlib.util.spec_from_file_location("make_stress", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@needs_shared
+@pytest.mark.parametrize("name, side", [("tall_muscular_tpose", "right"), ("adult_male", "left")])
+def test_a_hand_cropped_across_its_palm_has_its_wrist_at_the_wrist(name, side):
+    """make_stress.py's crop_hand (the palm cut across 0.05 H past the wrist joint): the
+    wrist joint was read up the forearm (147 and 42 mm off); traced again from the forearm
+    it is at the wrist (measured 17.3 and 4.8 mm), with a lower confidence, the fingertip
+    on the cut, and the QA's hand_cropped warning naming both."""
+    from scanrig.bench import joint_errors
+    from scanrig.rigging.landmarks import ARM_CONFIDENCE, CROPPED_WRIST_CONFIDENCE
+
+    ms = _make_stress()
+    s = ms.Scan(SHARED_SCANS / f"{name}.ply")
+    V, F, _ = ms.crop_hand(s.V, s.F, s.labels, s.J, side, s.H)
+    model = build_scan_model(V, F)
+    assert not model.missing
+    state, _, _ = solve_rig(model, landmarks_from_model(model))
+    rig = make_rig(model, state)
+    assert joint_errors(rig, s.truth)[f"{side}_hand"] < 30.0
+    assert [w.landmarks for w in rig.warnings if w.code == "hand_cropped"] == \
+        [(f"{side}_wrist", f"{side}_fingertip")]
+    wrist = model.auto_landmarks[f"{side}_wrist"]
+    assert wrist.confidence <= CROPPED_WRIST_CONFIDENCE * ARM_CONFIDENCE["wrist"]
+    # the fingertip is the end of what was scanned: on the cut, within an edge of its plane
+    axis = s.J[f"{side}_hand"] - s.J[f"{side}_lowerarm"]
+    axis /= np.linalg.norm(axis)
+    cut = s.J[f"{side}_hand"] + axis * 0.05 * s.H
+    tip = model.frame.to_source(model.auto_landmarks[f"{side}_fingertip"].position)
+    assert -5.0 * s.mm < (tip - cut) @ axis <= 1e-9
+
+
 @needs_shared
 def test_an_arm_the_mesh_joins_to_the_waist_is_completed_from_the_other():
     """female_arms_touching made 8 % narrower and 9 % taller (as make_heldout.py's seed 7
