@@ -1,11 +1,12 @@
 #!/usr/bin/env python3
 """Hands the scanner's volume cropped: how far off are their wrists?
 
-    python3 scripts/eval_cropped_hands.py [SCAN.ply ...] [--sides left,right] [--json OUT]
+    python3 scripts/eval_cropped_hands.py [SCAN.ply ...] [--sides left,right] [--past 0.05]
+                                          [--json OUT]
 
 Crops each hand of each scan given (default ../shared/scans/*.ply) as make_stress.py's
-``crop_hand`` does (across the palm, 0.05 H past the wrist joint), rigs the cropped scan
-automatically (as ``scanrig rig`` does) and prints, per hand: the wrist (``*_hand``) and
+``crop_hand`` does (across the palm, 0.05 H past the wrist joint, or ``--past`` H), rigs the
+cropped scan automatically (as ``scanrig rig`` does) and prints, per hand: the wrist (``*_hand``) and
 elbow (``*_lowerarm``) joints' distance to the truth (mm, the scan's frame), the wrist
 landmark's confidence, whether the QA warned ``hand_cropped``, and the largest move of any
 other joint (but that arm's elbow) from the uncropped scan's rig.  It also prints where a
@@ -76,6 +77,8 @@ def main(argv: list[str]) -> int:
                     default=sorted((SHARED / "scans").glob("*.ply")),
                     help="scans with NAME.truth.json beside them (default the shared scans)")
     ap.add_argument("--sides", default="left,right", help="hands to crop (default both)")
+    ap.add_argument("--past", type=float, default=0.05,
+                    help="where the cut is, past the wrist joint (x stature; default 0.05)")
     ap.add_argument("--json", type=Path, help="write the rows to this file too")
     args = ap.parse_args(argv)
     rows = []
@@ -90,7 +93,7 @@ def main(argv: list[str]) -> int:
             continue
         e_whole = joint_errors(whole, s.truth)
         for side in args.sides.split(","):
-            V, F, _ = crop_hand(s.V, s.F, s.labels, s.J, side, s.H)
+            V, F, _ = crop_hand(s.V, s.F, s.labels, s.J, side, s.H, args.past)
             try:
                 rig, lms = rig_of(V, F)
             except ScanRigError as exc:

@@ -122,10 +122,11 @@ def cut_beyond(V: np.ndarray, F: np.ndarray, labels: np.ndarray, point: np.ndarr
 
 
 def crop_hand(V: np.ndarray, F: np.ndarray, labels: np.ndarray, joints: dict, side: str,
-              height: float):
+              height: float, past: float = 0.05):
     """One hand cut across its palm, as a scanner's volume crops it: the faces beyond the
-    plane across the forearm's axis (elbow -> wrist joint) 0.05 ``height`` past the wrist
-    joint, within 0.2 ``height`` of it, deleted (the rim left open).
+    plane across the forearm's axis (elbow -> wrist joint) ``past`` x ``height`` past the
+    wrist joint (the middle of the palm), within 0.2 ``height`` of it, deleted (the rim left
+    open).
 
     V : (n, 3), F : (m, 3), labels : (n,) the scan; joints : name -> (3,) its truth joints
     (``{side}_hand``, ``{side}_lowerarm``), in the scan's frame and units, as is ``height``.
@@ -133,7 +134,7 @@ def crop_hand(V: np.ndarray, F: np.ndarray, labels: np.ndarray, joints: dict, si
     wrist = np.asarray(joints[f"{side}_hand"], float)
     elbow = np.asarray(joints[f"{side}_lowerarm"], float)
     axis = (wrist - elbow) / np.linalg.norm(wrist - elbow)
-    return cut_beyond(V, F, labels, wrist + axis * 0.05 * height, axis, wrist, 0.2 * height)
+    return cut_beyond(V, F, labels, wrist + axis * past * height, axis, wrist, 0.2 * height)
 
 
 def rotation(axis: np.ndarray, angle: float) -> np.ndarray:

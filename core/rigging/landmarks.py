@@ -1068,11 +1068,14 @@ def _arm_landmarks(Vk, tree, s, trunk, lt, armpit, armpit_y, sign, tpose, H, e_l
     holes : the mesh's open edges over ``Vk`` as boundary_loops gives them.  A hand whose
     far half holds an opening wider than a palm (the scanner's volume cropped it:
     boundary.hand_cut_across) starts the trace at the cut, where the sections tilt; the
-    trace's hand end is then traced again from the forearm (:func:`_hand_retraced`), the
-    wrist found on it as on any arm."""
+    trace's hand end is then traced again from the forearm (:func:`_hand_retraced`) and the
+    wrist found on those sections (:func:`_cut_wrist_on_trace`)."""
     sc = H / 1.7
     C, cum, L, sizes = _trace_profile(lt)
     iw, w_pos = _wrist_on_trace(cum, L, sizes)
+    # the shoulder joint from the arm's own trace (a hand traced again changes the trace's
+    # length, and with it the share taken for the upper arm's axis)
+    joint, _ = _shoulder_joint(Vk, s, trunk, C, cum, L, sign, armpit_y, tpose, H)
     cropped = False
     if holes is not None and len(holes[0]) and v_edges is not None:
         hand = np.zeros(len(Vk), dtype=bool)
@@ -1080,10 +1083,9 @@ def _arm_landmarks(Vk, tree, s, trunk, lt, armpit, armpit_y, sign, tpose, H, e_l
         if hand_cut_across(Vk, None, hand, lt.centers[iw], H, loops=holes) is not None:
             again = _hand_retraced(Vk, tree, e_local, v_edges, v_reach, lt, cum, H)
             if again is not None:
-                lt, cropped = again, True
+                (lt, k), cropped = again, True
                 C, cum, L, sizes = _trace_profile(lt)
-                iw, w_pos = _wrist_on_trace(cum, L, sizes)
-    joint, _ = _shoulder_joint(Vk, s, trunk, C, cum, L, sign, armpit_y, tpose, H)
+                iw, w_pos = _cut_wrist_on_trace(cum, sizes, k)
     # the top of the shoulder as an operator takes it: the surface nearest a point well above
     # the joint (make_landmarks.py's 0.08 H) on the arm's side of the neck-shoulder junction
     acromion = find_acromion(Vk, joint, sign, H)
@@ -1140,8 +1142,23 @@ def _wrist_on_trace(cum: np.ndarray, L: float, sizes: np.ndarray) -> tuple[int, 
     return iw, w_pos
 
 
+def _cut_wrist_on_trace(cum: np.ndarray, sizes: np.ndarray, k: int) -> tuple[int, float]:
+    """The wrist's section and fractional index on an arm's trace whose first ``k``
+    sections (tip first; arc lengths ``cum``, filtered sizes) were traced again from the
+    forearm to a cut hand (:func:`_hand_retraced`): the narrowest of them above the widest
+    in their distal half (what is left of the palm, at the cut).  Not the arm's rule
+    (:func:`_wrist_on_trace`): what the cut leaves of a palm can be narrower than the
+    forearm below the elbow, which that rule would take for the hand's widest section."""
+    distal = np.flatnonzero(cum[:k] <= 0.5 * cum[k - 1])
+    ip = int(distal[np.argmax(sizes[distal])])
+    iw = ip + 1 + int(np.argmin(sizes[ip + 1:k])) if ip + 1 < k else ip
+    w_pos = float(iw) + _parabola_vertex(np.convolve(np.pad(sizes, 1, mode="edge"),
+                                                     np.ones(3) / 3, mode="valid"), iw)
+    return iw, w_pos
+
+
 def _hand_retraced(Vk, tree, e_local, v_edges, v_reach, lt: LimbTrace, cum: np.ndarray,
-                   H: float) -> LimbTrace | None:
+                   H: float) -> tuple[LimbTrace, int] | None:
     """An arm's trace whose hand the scan cut across, its hand end traced again from the
     forearm.
 
@@ -1157,8 +1174,8 @@ def _hand_retraced(Vk, tree, e_local, v_edges, v_reach, lt: LimbTrace, cum: np.n
     it); those sections, tip first, replace the first trace's below that section.
 
     lt : the arm's trace, tip first, with arc lengths ``cum`` of its smoothed centres.
-    Returns the trace, or None where the first trace is too short or the second finds less
-    than three sections.
+    Returns the trace and how many of its sections (the first) were traced again, or None
+    where the first trace is too short or the second finds less than three sections.
     """
     sc = H / 1.7
     step = 0.01 * sc
@@ -1183,7 +1200,7 @@ def _hand_retraced(Vk, tree, e_local, v_edges, v_reach, lt: LimbTrace, cum: np.n
                      normals=np.concatenate([-rt.normals[k - 1::-1], lt.normals[j0 + 1:]]),
                      sizes=np.concatenate([rt.sizes[k - 1::-1], lt.sizes[j0 + 1:]]),
                      points=list(rt.points[k - 1::-1]) + list(lt.points[j0 + 1:]),
-                     merged_at=k + max(lt.merged_at - j0 - 1, 0))
+                     merged_at=k + max(lt.merged_at - j0 - 1, 0)), k
 
 
 #: the neck's side begins where the top of the shoulder, followed from the shoulder joint

@@ -379,7 +379,12 @@ def test_a_hand_cut_across_is_traced_again_square_to_the_forearm():
     from scipy.spatial import cKDTree
 
     from scanrig.rigging.boundary import HAND_OPENING, boundary_loops, hand_cut_across
-    from scanrig.rigging.landmarks import _hand_retraced, _trace_profile, _wrist_on_trace
+    from scanrig.rigging.landmarks import (
+        _cut_wrist_on_trace,
+        _hand_retraced,
+        _trace_profile,
+        _wrist_on_trace,
+    )
     from scanrig.rigging.segmentation import longest_edges
 
     H, yw = 1.4, -0.252
@@ -407,10 +412,10 @@ def test_a_hand_cut_across_is_traced_again_square_to_the_forearm():
     cap = np.column_stack([ring, np.full(32, len(V)), np.roll(ring, -1)])
     assert hand_cut_across(capped, np.concatenate([F, cap]), np.append(hand, True),
                            first.centers[iw], H) is None
-    again = _hand_retraced(V, tree, e, ve, reach, first, cum, H)
-    assert again is not None
-    n = int(np.count_nonzero(again.centers[:, 1] < first.centers[np.searchsorted(
-        cum, 0.108 * H)][1] - 1e-9))                       # the sections traced again
+    found = _hand_retraced(V, tree, e, ve, reach, first, cum, H)
+    assert found is not None
+    again, n = found                                   # its first n sections traced again
+    assert again.centers[n - 1][1] > yw > again.centers[0][1]
     below = slice(0, n)
     # square to the forearm: within 2 degrees of +Y (it starts along the first trace's
     # axis there, 1.6 degrees off, and turns to the centres'), centres on the axis, sizes
@@ -419,8 +424,8 @@ def test_a_hand_cut_across_is_traced_again_square_to_the_forearm():
     np.testing.assert_allclose(again.centers[below][:, [0, 2]], 0.0, atol=1e-4)
     diameter = 2.0 * np.interp(again.centers[below][:, 1], ys[::-1], radius[::-1])
     np.testing.assert_allclose(again.sizes[below], diameter, rtol=1e-3)
-    _, cum2, L2, sizes2 = _trace_profile(again)
-    iw2, w_pos = _wrist_on_trace(cum2, L2, sizes2)
+    _, cum2, _, sizes2 = _trace_profile(again)
+    _, w_pos = _cut_wrist_on_trace(cum2, sizes2, n)
     i0 = int(np.floor(w_pos))
     wrist = again.centers[i0] + (w_pos - i0) * (again.centers[i0 + 1] - again.centers[i0])
     assert abs(wrist[1] - yw) < 0.01 * sc                 # within one step of the trace
