@@ -6,13 +6,13 @@
 
 Crops each hand of each scan given (default ../shared/scans/*.ply) as make_stress.py's
 ``crop_hand`` does (across the palm, 0.05 H past the wrist joint, or ``--past`` H), rigs the
-cropped scan automatically (as ``scanrig rig`` does) and prints, per hand: the wrist (``*_hand``) and
-elbow (``*_lowerarm``) joints' distance to the truth (mm, the scan's frame), the wrist
-landmark's confidence, whether the QA warned ``hand_cropped``, and the largest move of any
-other joint (but that arm's elbow) from the uncropped scan's rig.  It also prints where a
-second cue would put the wrist: the rig's elbow joint plus the upper arm's length (shoulder
--> elbow joint) times FOREARM_ON_UPPER_ARM, towards the rig's wrist joint.  Then the median,
-p90 and max of each over the hands.  Nothing is fitted here.
+cropped scan automatically (as ``scanrig rig`` does) and prints, per hand: the wrist
+(``*_hand``) and elbow (``*_lowerarm``) joints' distance to the truth (mm, the scan's
+frame), the wrist landmark's confidence, whether the QA warned ``hand_cropped``, and the
+largest move of any other joint (but that arm's elbow) from the uncropped scan's rig.  It
+also prints where a second cue would put the wrist: the rig's elbow joint plus the upper
+arm's length (shoulder -> elbow joint) times FOREARM_ON_UPPER_ARM, towards the rig's wrist
+joint.  Then the median, p90 and max of each over the hands.  Nothing is fitted here.
 """
 from __future__ import annotations
 
