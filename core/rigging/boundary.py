@@ -171,7 +171,8 @@ def open_end(vertices: ArrayLike, faces: ArrayLike | None, part: ArrayLike, orig
 #: at the fingertips and along sensor seams are narrower: at most 0.0255 of the stature on
 #: the 20 shared scans (the T-pose's fingertips; the seams' 0.012).  A cut across the
 #: fingers alone leaves one narrow opening per finger and is not flagged (the palm, and the
-#: wrist placed from it, are whole).
+#: wrist placed from it, are whole).  Detection applies the rule (:func:`hand_cut_across`)
+#: to the hand it finds, and places a cut hand's wrist on the forearm traced again.
 HAND_OPENING = 0.034
 
 

@@ -1076,16 +1076,18 @@ def _arm_landmarks(Vk, tree, s, trunk, lt, armpit, armpit_y, sign, tpose, H, e_l
     # the shoulder joint from the arm's own trace (a hand traced again changes the trace's
     # length, and with it the share taken for the upper arm's axis)
     joint, _ = _shoulder_joint(Vk, s, trunk, C, cum, L, sign, armpit_y, tpose, H)
+    hand_index = _hand_vertices(Vk, tree, e_local, lt, iw, H)
     cropped = False
     if holes is not None and len(holes[0]) and v_edges is not None:
         hand = np.zeros(len(Vk), dtype=bool)
-        hand[_hand_vertices(Vk, tree, e_local, lt, iw, H)] = True
+        hand[hand_index] = True
         if hand_cut_across(Vk, None, hand, lt.centers[iw], H, loops=holes) is not None:
             again = _hand_retraced(Vk, tree, e_local, v_edges, v_reach, lt, cum, H)
             if again is not None:
                 (lt, k), cropped = again, True
                 C, cum, L, sizes = _trace_profile(lt)
                 iw, w_pos = _cut_wrist_on_trace(cum, sizes, k)
+                hand_index = _hand_vertices(Vk, tree, e_local, lt, iw, H)
     # the top of the shoulder as an operator takes it: the surface nearest a point well above
     # the joint (make_landmarks.py's 0.08 H) on the arm's side of the neck-shoulder junction
     acromion = find_acromion(Vk, joint, sign, H)
@@ -1101,7 +1103,7 @@ def _arm_landmarks(Vk, tree, s, trunk, lt, armpit, armpit_y, sign, tpose, H, e_l
     # the operator clicks the surface nearest each joint (the joint sits behind the
     # section's centre: its back) and the fingertip farthest from the wrist
     wrist_c = lt.centers[iw]
-    hand_pts = _hand_surface(Vk, tree, e_local, lt, iw, H)
+    hand_pts = _hand_surface(Vk, tree, lt, iw, H, hand_index)
     # (the hard extreme: a soft one lies between the fingers, and the surface nearest it
     # on the side of any of them)
     tip = hand_pts[int(np.argmax(np.linalg.norm(hand_pts - wrist_c, axis=1)))]
@@ -1291,17 +1293,17 @@ def find_acromion(vertices: ArrayLike, joint: ArrayLike, sign: float, height: fl
 HAND_REACH = 1.5
 
 
-def _hand_surface(Vk, tree, e_local, lt, iw, H):
+def _hand_surface(Vk, tree, lt, iw, H, hand_index):
     """The hand's surface points: the trace's sections from the tip to the wrist (index
     ``iw``), the points within 0.03 H / 1.7 of the trace's start, and the vertices joined
     to them by the mesh's edges beyond the wrist's section and within HAND_REACH hand lengths
-    of its centre (:func:`_hand_vertices`).  The sections are a slab every step, so on a hand
-    whose fingers point off the trace's axis (a T-pose's hand turned forwards) the fingers'
-    ends lie between or beside them, up to 70 mm from the trace's start; the edges reach
-    them."""
+    of its centre (``hand_index``: :func:`_hand_vertices`).  The sections are a slab every
+    step, so on a hand whose fingers point off the trace's axis (a T-pose's hand turned
+    forwards) the fingers' ends lie between or beside them, up to 70 mm from the trace's
+    start; the edges reach them."""
     slabs = np.concatenate(lt.points[:iw + 1])
     pts = np.concatenate([slabs, Vk[tree.query_ball_point(lt.centers[0], 0.03 * H / 1.7)]])
-    return np.concatenate([pts, Vk[_hand_vertices(Vk, tree, e_local, lt, iw, H)]])
+    return np.concatenate([pts, Vk[hand_index]])
 
 
 def _hand_vertices(Vk, tree, e_local, lt, iw, H) -> NDArray[np.int64]:
