@@ -190,8 +190,10 @@ class BodyAnalysis:
 
     @cached_property
     def slice_rows(self) -> tuple[NDArray[np.int64], NDArray[np.int64]] | None:
-        """The segmentation's slice points by plane (made on first use, for
-        :func:`followed_landmarks`); None without a segmentation."""
+        """The segmentation's slice points by plane, or None without a segmentation.
+
+        Made on first use, for :func:`followed_landmarks`.
+        """
         return None if self.segmentation is None else _slice_rows(self.segmentation.slices)
 
     def limb_depth_at(self, part: str, s: float) -> float:
