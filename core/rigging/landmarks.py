@@ -196,6 +196,14 @@ class BodyAnalysis:
         """
         return None if self.segmentation is None else _slice_rows(self.segmentation.slices)
 
+    @cached_property
+    def pelvis_contours(self) -> dict[int, NDArray[np.float64]]:
+        """Slice plane -> the pelvis's contour there (:func:`find_pelvis_contour`).
+
+        Filled by :func:`followed_landmarks` as the hips follow a crotch being moved.
+        """
+        return {}
+
     def limb_depth_at(self, part: str, s: float) -> float:
         """Front-to-back size of a limb at an arc length along its medial axis.
 
@@ -681,9 +689,16 @@ def followed_landmarks(analysis: BodyAnalysis, positions: Mapping[str, ArrayLike
             if not seg.legs or not np.isfinite(analysis.edge_length):
                 continue
             if contour is None:                      # one contour for both sides
-                middle = 0.5 * (seg.legs["left"].centers[-1] + seg.legs["right"].centers[-1])
-                contour = find_pelvis_contour(s, trunk, HIP_ON_LEG * y["crotch"], seg.arms,
-                                              middle, edge_length=analysis.edge_length)
+                h = HIP_ON_LEG * y["crotch"]
+                # the contour is the nearest trunk plane's, a scan product: kept per plane
+                # (a crotch drag crosses a plane every few mm)
+                k = int(trunk.planes[int(np.argmin(np.abs(trunk.centers[:, 1] - h)))])
+                contours = analysis.pelvis_contours
+                if k not in contours:
+                    middle = 0.5 * (seg.legs["left"].centers[-1] + seg.legs["right"].centers[-1])
+                    contours[k] = readonly(find_pelvis_contour(
+                        s, trunk, h, seg.arms, middle, edge_length=analysis.edge_length))
+                contour = contours[k]
             if len(contour):
                 sign = 1.0 if name == "left_hip" else -1.0
                 out[name] = _surface_extreme(contour, (sign, 0.0, 0.0))
