@@ -462,7 +462,8 @@ class RigSession:
         Parameters
         ----------
         name : str
-            A name in LANDMARK_NAMES; a landmark detection never found goes back to missing.
+            A name in LANDMARK_NAMES; a landmark detection never found goes back to what
+            it proposes from the placed landmarks, or to missing.
 
         Returns
         -------
@@ -475,7 +476,11 @@ class RigSession:
             For an unknown name.
         """
         self._check_name(name)
-        auto = self._model.auto_landmarks.get(name)
+        # detection's own position, or what it proposes from the placed landmarks (an arm
+        # found from its placed armpit and fingertip: propose_landmarks)
+        placed = {n: lm.position for n, lm in self._landmarks.items()
+                  if lm.source != "auto" and n != name}
+        auto = propose_landmarks(self._model, placed).get(name)
         cmd = SetLandmarks(old=((name, self._landmarks.get(name)),), new=((name, auto),),
                            label=f"reset {name}")
         return self._do(cmd)

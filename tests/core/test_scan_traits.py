@@ -221,6 +221,14 @@ def test_arms_the_mesh_joins_to_the_trunk_all_along_are_found_from_four_clicks()
         ref = ns.frame.to_internal(np.asarray(truth["joints"][name], float)) * k
         got = model.frame.to_source(s.rig.joints[JOINT_NAMES.index(name)])
         assert np.linalg.norm(got - ref) < 0.04, name      # measured 10, 17, 2, 9, 12, 25 mm
+    # a proposed elbow dragged, then reset, goes back to the proposal, not to missing
+    proposed = s.landmark_info["left_elbow"].position.copy()
+    s.move_landmark("left_elbow", proposed + np.array([0.0, 0.02, 0.0]), internal=True)
+    s.reset_landmark("left_elbow")
+    assert s.complete and s.landmark_info["left_elbow"].source == "auto"
+    np.testing.assert_array_equal(s.landmark_info["left_elbow"].position, proposed)
+    s.undo()
+    s.undo()
     s.undo()
     assert set(s.missing) == {f"right_{a}" for a in ARM_LANDMARKS if a != "armpit"}
     s.redo()
