@@ -650,23 +650,29 @@ def follow_placed(model: ScanModel, landmarks: Mapping[str, Landmark],
     names = [d for d, reads in FOLLOWS.items() if touched & set(reads)]
     if not names or model.analysis is None:
         return out
-    placed = {n: lm.position for n, lm in out.items() if lm.source != "auto"}
-    detected = propose_landmarks(model, placed)
     follow, reset = [], []
     for d in names:
-        cur, det = out.get(d), detected.get(d)
-        if det is None or (cur is not None and cur.source != "auto"):
+        cur = out.get(d)
+        if (cur is None and d not in model.auto_landmarks) or \
+                (cur is not None and cur.source != "auto"):
             continue
         reads = FOLLOWS[d]
         if any(r not in out for r in reads):
             continue
         (follow if any(out[r].source != "auto" for r in reads) else reset).append(d)
-    for d in reset:
-        out[d] = detected[d]
+    if reset:
+        # detection's own (or what it proposes from the placed hints): asked for only here,
+        # so that a drag of a hint does not run detection again at every step
+        placed = {n: lm.position for n, lm in out.items() if lm.source != "auto"}
+        detected = propose_landmarks(model, placed)
+        for d in reset:
+            if d in detected:
+                out[d] = detected[d]
     moved = followed_landmarks(model.analysis, {n: lm.position for n, lm in out.items()},
                                follow)
     for d, p in moved.items():
-        out[d] = Landmark(readonly(p), "auto", detected[d].confidence)
+        conf = (out[d] if d in out else model.auto_landmarks[d]).confidence
+        out[d] = Landmark(readonly(p), "auto", conf)
     return out
 
 

@@ -221,6 +221,18 @@ def test_arms_the_mesh_joins_to_the_trunk_all_along_are_found_from_four_clicks()
         ref = ns.frame.to_internal(np.asarray(truth["joints"][name], float)) * k
         got = model.frame.to_source(s.rig.joints[JOINT_NAMES.index(name)])
         assert np.linalg.norm(got - ref) < 0.04, name      # measured 10, 17, 2, 9, 12, 25 mm
+    # moving a hint once the rig exists moves what reads it, without detecting again
+    import scanrig.rigging.pipeline as pipeline
+    calls = []
+    real = pipeline.detect_landmarks
+    pipeline.detect_landmarks = lambda *a, **k: calls.append(1) or real(*a, **k)
+    try:
+        pit = s.landmark_info["left_armpit"].position
+        s.move_landmark("left_armpit", pit - np.array([0.0, 0.01, 0.0]), internal=True)
+        s.undo()
+    finally:
+        pipeline.detect_landmarks = real
+    assert calls == []
     # a proposed elbow dragged, then reset, goes back to the proposal, not to missing
     proposed = s.landmark_info["left_elbow"].position.copy()
     s.move_landmark("left_elbow", proposed + np.array([0.0, 0.02, 0.0]), internal=True)
