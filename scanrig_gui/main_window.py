@@ -629,19 +629,24 @@ class MainWindow(QMainWindow):
         if s is None or name is None:
             return False
         was_complete = self.has_rig
+        before = set(session_missing(s))
         if self._call(s.move_landmark, name, np.asarray(point, float), internal=True) is None:
             return False
         missing = session_missing(s)
+        # what detection proposed from this placement (an arm from its armpit and fingertip)
+        found = sorted(before - set(missing) - {name})
+        placed = f"Placed {name}" + (f"; detection proposed {', '.join(found)} from it"
+                                     if found else "")
         if missing:
             self._aim(self._proposed())
             self.statusBar().showMessage(
-                f"Placed {name}; {len(missing)} to go. {self.statusBar().currentMessage()}")
+                f"{placed}; {len(missing)} to go. {self.statusBar().currentMessage()}")
         else:
             self.set_place_mode(False)
             done = (": every landmark is placed and the rig is built"
                     if self.has_rig and not was_complete else "")
             self.landmark_panel.select(name)
-            self.statusBar().showMessage(f"Placed {name}{done}", 10000)
+            self.statusBar().showMessage(f"{placed}{done}", 10000)
         return True
 
     def _on_hovered(self, name: str) -> None:

@@ -549,6 +549,8 @@ def test_an_arm_detection_misses_takes_two_clicks(qtbot, new_window, tmp_path):
         if name == "left_fingertip":
             proposed = {f"left_{a}" for a in ("acromion", "elbow", "wrist")}
             assert proposed.isdisjoint(s.missing)
+            said = window.statusBar().currentMessage()
+            assert "detection proposed" in said and all(n in said for n in proposed), said
             assert all(window.landmark_panel.table.item(window.landmark_panel.rows[n], 1)
                        .text() == "auto" for n in proposed)
     assert sorted(clicked) == sorted(f"{side}_{a}" for side in ("left", "right")
