@@ -86,6 +86,28 @@ CHEST_ON_TRUNK = 0.989
 #: 2-3 mm further off in the median: the waist stays on crotch -> armpit.)
 CHEST_ON_TORSO = 0.720
 NECK_ABOVE_ARMPIT = 0.418
+
+
+def _waist_height(crotch: float, armpits: float) -> float:
+    """The waist's height: WAIST_ON_TRUNK of crotch -> the armpits' mean height."""
+    return crotch + WAIST_ON_TRUNK * (armpits - crotch)
+
+
+def _chest_height(crotch: float, acromions: float) -> float:
+    """The chest's height: CHEST_ON_TORSO of crotch -> the acromions' mean height."""
+    return crotch + CHEST_ON_TORSO * (acromions - crotch)
+
+
+def _neck_height(armpits: float, top: float) -> float:
+    """The neck's height: NECK_ABOVE_ARMPIT of the armpits' mean height -> the body's top."""
+    return armpits + NECK_ABOVE_ARMPIT * (top - armpits)
+
+
+def _pelvis_middle(legs) -> NDArray[np.float64]:
+    """A point inside the pelvis: between the two thighs' highest sections."""
+    return 0.5 * (legs["left"].centers[-1] + legs["right"].centers[-1])
+
+
 # neck base and skull base along crotch -> head top (from the same tables: shoulder 0.818 H,
 # chin 0.870 H, crotch ~0.47 H; expressed on the trunk so that it follows the body's own
 # crotch and head top)
@@ -498,7 +520,7 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
     trunk_axis = smooth_polyline(trunk.centers, 5)
     if armpit_y:
         ap = float(np.mean(list(armpit_y.values())))
-        neck_y = ap + NECK_ABOVE_ARMPIT * (top_y - ap)
+        neck_y = _neck_height(ap, top_y)
         tconf = 0.6 * min(arm_conf.values()) / 0.8
     else:
         # no armpit: the trunk's share from Drillis & Contini's tables (a weak cue)
@@ -533,16 +555,16 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
     # arm lying against the trunk leaves a notch that can fade over 10 cm, and where in that
     # fade the armpit is read moved the chest with it (heavy_female_thighs_touch: 93 mm low)
     acro = [lm[f"{sd}_acromion"].position[1] for sd in SIDES if f"{sd}_acromion" in lm]
-    for name, y in (("waist", crotch_y + WAIST_ON_TRUNK * (ap - crotch_y)),
-                    ("chest", crotch_y + CHEST_ON_TORSO * (float(np.mean(acro)) - crotch_y)
+    for name, y in (("waist", _waist_height(crotch_y, ap)),
+                    ("chest", _chest_height(crotch_y, float(np.mean(acro)))
                      if acro else crotch_y + CHEST_ON_TRUNK * (ap - crotch_y))):
         lm[name] = Landmark(_trunk_front(s, trunk_axis, y, sc), "auto",
                             tconf * (crotch_conf / 0.9))
     # ---- legs ----------------------------------------------------------------------------
     leg_axes: dict[str, np.ndarray] = {}
+    edge_len = float(np.median(np.linalg.norm(Vk[e_local[:, 0]] - Vk[e_local[:, 1]], axis=1)))
     if legs is not None:
-        pelvis_middle = 0.5 * (legs["left"].centers[-1] + legs["right"].centers[-1])
-        edge_len = float(np.median(np.linalg.norm(Vk[e_local[:, 0]] - Vk[e_local[:, 1]], axis=1)))
+        pelvis_middle = _pelvis_middle(legs)
     for sign, side in ((1.0, "left"), (-1.0, "right")):
         if legs is None:
             continue
@@ -562,7 +584,6 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
         axis_depth[f"{side}_leg"] = depth
     ap = float(np.mean(list(armpit_y.values()))) if armpit_y else np.nan
     lm = _weigh_evidence(lm, H, {"leg": crotch_y, "trunk": ap - crotch_y, "neck": top_y - ap})
-    edge_len = float(np.median(np.linalg.norm(Vk[e_local[:, 0]] - Vk[e_local[:, 1]], axis=1)))
     return _analysis(H, crotch_y, armpit_y, tpose, lm, missing, offsets, axis_depth, s, trunk,
                      legs, arm_traces, arm_axes, leg_axes, trunk_axis, hanging, top=top_y,
                      edge_length=edge_len)
@@ -672,18 +693,15 @@ def followed_landmarks(analysis: BodyAnalysis, positions: Mapping[str, ArrayLike
         if any(n not in y for n in FOLLOWS.get(name, ("?",))):
             continue
         if name == "waist":
-            ap = 0.5 * (y["left_armpit"] + y["right_armpit"])
-            h = y["crotch"] + WAIST_ON_TRUNK * (ap - y["crotch"])
+            h = _waist_height(y["crotch"], 0.5 * (y["left_armpit"] + y["right_armpit"]))
             out[name] = _trunk_front(s, analysis.axes.trunk, h, sc, rows=rows)
         elif name == "chest":
-            ac = 0.5 * (y["left_acromion"] + y["right_acromion"])
-            h = y["crotch"] + CHEST_ON_TORSO * (ac - y["crotch"])
+            h = _chest_height(y["crotch"], 0.5 * (y["left_acromion"] + y["right_acromion"]))
             out[name] = _trunk_front(s, analysis.axes.trunk, h, sc, rows=rows)
         elif name == "neck":
             if not np.isfinite(analysis.top):
                 continue
-            ap = 0.5 * (y["left_armpit"] + y["right_armpit"])
-            h = ap + NECK_ABOVE_ARMPIT * (analysis.top - ap)
+            h = _neck_height(0.5 * (y["left_armpit"] + y["right_armpit"]), analysis.top)
             out[name] = _trunk_front(s, analysis.axes.trunk, h, sc, below=True, rows=rows)
         elif name in ("left_hip", "right_hip"):
             if not seg.legs or not np.isfinite(analysis.edge_length):
@@ -695,9 +713,9 @@ def followed_landmarks(analysis: BodyAnalysis, positions: Mapping[str, ArrayLike
                 k = int(trunk.planes[int(np.argmin(np.abs(trunk.centers[:, 1] - h)))])
                 contours = analysis.pelvis_contours
                 if k not in contours:
-                    middle = 0.5 * (seg.legs["left"].centers[-1] + seg.legs["right"].centers[-1])
                     contours[k] = readonly(find_pelvis_contour(
-                        s, trunk, h, seg.arms, middle, edge_length=analysis.edge_length))
+                        s, trunk, h, seg.arms, _pelvis_middle(seg.legs),
+                        edge_length=analysis.edge_length))
                 contour = contours[k]
             if len(contour):
                 sign = 1.0 if name == "left_hip" else -1.0
@@ -1152,13 +1170,16 @@ def _wrist_on_trace(cum: np.ndarray, L: float, sizes: np.ndarray) -> tuple[int, 
     ip = int(np.flatnonzero(peak >= 0.9 * peak.max())[-1])
     win = (cum > cum[ip]) & (cum <= cum[ip] + 0.25 * L) & (cum < 0.55 * L)
     iw = int(np.flatnonzero(win)[np.argmin(sizes[win])]) if win.any() else int(0.33 * len(cum))
-    # between sections: the vertex of the parabola through the narrowest one and its two
-    # neighbours (of the sizes smoothed over three sections, as the median's plateaus have
-    # no vertex), so the wrist does not move a whole step when the trace's steps shift
-    # (they start at the fingertip, which a coarser mesh shortens)
-    w_pos = float(iw) + _parabola_vertex(np.convolve(np.pad(sizes, 1, mode="edge"),
-                                                     np.ones(3) / 3, mode="valid"), iw)
-    return iw, w_pos
+    return iw, float(iw) + _narrowest_offset(sizes, iw)
+
+
+def _narrowest_offset(sizes: np.ndarray, iw: int) -> float:
+    """Where between sections the narrowest one (index ``iw``) narrows most: the vertex of the
+    parabola through it and its two neighbours, of the sizes smoothed over three sections
+    (the median's plateaus have no vertex), so the wrist does not move a whole step when the
+    trace's steps shift (they start at the fingertip, which a coarser mesh shortens)."""
+    return _parabola_vertex(np.convolve(np.pad(sizes, 1, mode="edge"), np.ones(3) / 3,
+                                        mode="valid"), iw)
 
 
 def _cut_wrist_on_trace(cum: np.ndarray, sizes: np.ndarray, k: int) -> tuple[int, float]:
@@ -1171,9 +1192,7 @@ def _cut_wrist_on_trace(cum: np.ndarray, sizes: np.ndarray, k: int) -> tuple[int
     distal = np.flatnonzero(cum[:k] <= 0.5 * cum[k - 1])
     ip = int(distal[np.argmax(sizes[distal])])
     iw = ip + 1 + int(np.argmin(sizes[ip + 1:k])) if ip + 1 < k else ip
-    w_pos = float(iw) + _parabola_vertex(np.convolve(np.pad(sizes, 1, mode="edge"),
-                                                     np.ones(3) / 3, mode="valid"), iw)
-    return iw, w_pos
+    return iw, float(iw) + _narrowest_offset(sizes, iw)
 
 
 def _hand_retraced(Vk, tree, e_local, v_edges, v_reach, lt: LimbTrace, cum: np.ndarray,
