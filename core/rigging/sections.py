@@ -154,20 +154,27 @@ def section_centre(points: ArrayLike, normal: ArrayLike
                  float(ang[0] + 2 * np.pi - ang[-1]))
     coverage = 1.0 - widest / (2 * np.pi)
     if coverage < OPEN_COVERAGE and len(uv) >= 6:
-        A = np.column_stack([2 * uv, np.ones(len(uv))])
-        rhs = (uv ** 2).sum(axis=1)
-        sol, *_ = np.linalg.lstsq(A, rhs, rcond=None)
-        cc = sol[:2]
-        r = np.sqrt(max(sol[2] + cc @ cc, 0.0))
-        span = float(np.max(hi - lo))
-        if 0.3 * span < r < 1.2 * span:
-            c = cc
+        c = _circle_centre(uv, lo, hi, c)
     if flat:
         centre = np.array([c[0], P.mean(axis=0)[1], c[1]])
     else:
         plane_off = float(P.mean(axis=0) @ n)
         centre = c[0] * u + c[1] * v + plane_off * n
     return centre, float(hi[0] - lo[0]), float(hi[1] - lo[1]), float(coverage)
+
+
+def _circle_centre(uv: NDArray[np.float64], lo: NDArray[np.float64], hi: NDArray[np.float64],
+                   box: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The centre of an open contour's in-plane points ``uv``: the least-squares circle's
+    (Kasa's fit) where its radius is between 0.3 and 1.2 times the larger side of the
+    points' box (``lo``, ``hi``), else the box's centre ``box``."""
+    A = np.column_stack([2 * uv, np.ones(len(uv))])
+    rhs = (uv ** 2).sum(axis=1)
+    sol, *_ = np.linalg.lstsq(A, rhs, rcond=None)
+    cc = sol[:2]
+    r = np.sqrt(max(sol[2] + cc @ cc, 0.0))
+    span = float(np.max(hi - lo))
+    return cc if 0.3 * span < r < 1.2 * span else box
 
 
 def _select(points: NDArray[np.float64], piece: NDArray[np.int64], near: NDArray[np.float64],
@@ -329,6 +336,106 @@ class HorizontalSections:
         return Section(q, readonly(c), (1.0 - t) * a.width + t * b.width,
                        (1.0 - t) * a.depth + t * b.depth,
                        (1.0 - t) * a.coverage + t * b.coverage)
+
+    def sections_around(self, ys: ArrayLike, nears: ArrayLike, *, max_radius: float,
+                        side: tuple[float, float]
+                        ) -> tuple[NDArray[np.float64], NDArray[np.float64],
+                                   NDArray[np.bool_]]:
+        """Many :meth:`section` queries with ``around`` at once: their centres and sizes.
+
+        Each query's result is what ``section(y, near, max_radius=max_radius, side=side,
+        around=True)`` gives, bit for bit, but for the centre's height (the planes' own,
+        which the caller replaces by its query height anyway); the planes of every query are
+        cut in one pass of array operations instead of a call each (a thigh's axis reads
+        eight heights at every crotch edit).
+
+        Parameters
+        ----------
+        ys : (m,) float64
+            The heights.
+        nears : (m, 3) float64
+            Each query's point inside the part.
+        max_radius : float
+            As for :meth:`section`.
+        side : (float, float)
+            As for :meth:`section`.
+
+        Returns
+        -------
+        xz : (m, 2) float64
+            Each section's centre, x and z (NaN where nothing was cut).
+        sizes : (m, 2) float64
+            Its width and depth (0 where nothing was cut).
+        found : (m,) bool
+            Whether a section was cut.
+        """
+        ys = np.asarray(ys, dtype=np.float64).reshape(-1)
+        nears = np.asarray(nears, dtype=np.float64).reshape(-1, 3)
+        m, n = len(ys), self.n_planes
+        # each query's one or two planes, as section() takes them
+        f = (ys - self.origin) / self.spacing
+        k0 = np.clip(np.floor(f), 0, max(n - 1, 0)).astype(np.int64)
+        k1 = np.minimum(k0 + 1, n - 1)
+        t = np.where(k1 > k0, np.clip(f - k0, 0.0, 1.0), 0.0)
+        two = (t > 0.0) & (t < 1.0)
+        q_of = np.concatenate([np.arange(m), np.flatnonzero(two)])    # each slot's query
+        k_of = np.concatenate([np.where(two | (t == 0.0), k0, k1), k1[two]])
+        # every slot's plane's points, slot after slot
+        a, b = self.starts[k_of], self.starts[k_of + 1]
+        cnt = b - a
+        slot = np.repeat(np.arange(len(k_of)), cnt)
+        idx = np.repeat(a - (np.cumsum(cnt) - cnt), cnt) + np.arange(slot.size)
+        pts, pc = self.points[idx], self.piece[idx]
+        # _select's around: the piece with most points within reach, on the side
+        ok = side[0] * (pts[:, 0] - side[1]) > 0
+        d = np.linalg.norm(pts - nears[q_of][slot], axis=1)
+        inside = ok & (d <= max_radius)
+        span = int(pc.max(initial=0)) + 1
+        keys, counts = np.unique(slot[inside] * span + pc[inside], return_counts=True)
+        ks, kp = keys // span, keys % span
+        best = np.lexsort((kp, -counts, ks))            # most points, then the lowest piece
+        first = best[np.unique(ks[best], return_index=True)[1]]
+        most = np.full(len(k_of), -1, dtype=np.int64)
+        most[ks[first]] = kp[first]
+        sel = inside & (pc == most[slot])
+        n_sel = np.bincount(slot[sel], minlength=len(k_of))
+        sel &= (n_sel >= 3)[slot]                       # fewer than 3 points: nothing cut
+        good = np.flatnonzero(n_sel >= 3)
+        xz_s = np.full((len(k_of), 2), np.nan)
+        size_s = np.zeros((len(k_of), 2))
+        if good.size:
+            # section_centre of each slot's points, its box and angular coverage
+            uv, s_of = pts[sel][:, (0, 2)], slot[sel]
+            bnd = np.searchsorted(s_of, good)
+            lo, hi = np.minimum.reduceat(uv, bnd), np.maximum.reduceat(uv, bnd)
+            c = 0.5 * (lo + hi)
+            rel = uv - np.repeat(c, n_sel[good], axis=0)
+            ang = np.arctan2(rel[:, 1], rel[:, 0])
+            ang = ang[np.lexsort((ang, s_of))]
+            gaps = np.zeros(len(ang))
+            gaps[:-1] = ang[1:] - ang[:-1]
+            ends = np.append(bnd[1:], len(ang)) - 1
+            gaps[ends] = 0.0                            # no gap across two slots
+            widest = np.maximum(np.maximum.reduceat(gaps, bnd), ang[bnd] + 2 * np.pi - ang[ends])
+            coverage = 1.0 - widest / (2 * np.pi)
+            for j in np.flatnonzero((coverage < OPEN_COVERAGE) & (n_sel[good] >= 6)):
+                c[j] = _circle_centre(uv[bnd[j]:ends[j] + 1], lo[j], hi[j], c[j])
+            xz_s[good], size_s[good] = c, hi - lo
+        # blend the two planes' sections by the height, as section() does
+        xz, sizes = xz_s[:m].copy(), size_s[:m].copy()
+        found = n_sel[:m] >= 3
+        w = np.flatnonzero(two)
+        if w.size:
+            sb = m + np.arange(w.size)
+            fa, fb = found[w], n_sel[sb] >= 3
+            both = fa & fb
+            tw = t[w][both][:, None]
+            xz[w[both]] = (1.0 - tw) * xz_s[w[both]] + tw * xz_s[sb[both]]
+            sizes[w[both]] = (1.0 - tw) * size_s[w[both]] + tw * size_s[sb[both]]
+            only_b = ~fa & fb
+            xz[w[only_b]], sizes[w[only_b]] = xz_s[sb[only_b]], size_s[sb[only_b]]
+            found[w] = fa | fb
+        return xz, sizes, found
 
     def _plane_section(self, k: int, near: NDArray[np.float64], max_radius: float,
                        side: tuple[float, float] | None, xband: tuple[float, float] | None,

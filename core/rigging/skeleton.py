@@ -379,15 +379,13 @@ def _measure_thigh_axis(body: BodySurface, crotch: NDArray[np.float64],
     y_lo = 0.75 * crotch[1]
     y_hi = crotch[1] - 0.03 * H
     ys = np.linspace(y_lo, max(y_hi, y_lo + 1e-3), 8)
-    centres, sizes = [], []
     inside = np.array([0.5 * (crotch[0] + hip[0]), crotch[1], crotch[2]])
-    for y in ys:
-        guess = np.array([inside[0], y, inside[2]])
-        s = body.horizontal(y, guess, max_radius=0.5 * MAX_DIAMETER["thigh"] * H,
-                            side=(sign, crotch[0]), around=True)
-        if not s.empty:
-            centres.append(_centre_or(s, guess, y)[0])
-            sizes.append((s.width, s.depth))
+    guesses = np.column_stack([np.full(len(ys), inside[0]), ys, np.full(len(ys), inside[2])])
+    # the eight sections at once (body.horizontal's, each centre put at its query height)
+    xz, wd, found = body.sections.sections_around(
+        ys, guesses, max_radius=0.5 * MAX_DIAMETER["thigh"] * H, side=(sign, crotch[0]))
+    centres = [np.array([x, y, z]) for (x, z), y in zip(xz[found], ys[found])]
+    sizes = [(float(w), float(d)) for w, d in wd[found]]
     if len(centres) >= 3:
         # a slice that meets only a sliver of the thigh (make_heldout.py seed 7's
         # heldout_07, touching thighs: a strip of the thigh's outside 9 mm wide among

@@ -109,3 +109,37 @@ def test_a_sliver_of_the_thigh_does_not_tilt_its_axis():
     np.testing.assert_allclose(at, [0.1, 0.8, 0.0], atol=1e-9)     # with it: x 0.162
     np.testing.assert_allclose(direction, [0.0, 1.0, 0.0], atol=1e-9)
     np.testing.assert_allclose([width, depth], [0.16, 0.16], atol=1e-9)
+
+
+def test_sections_around_equal_one_section_at_a_time():
+    # two legs side by side, one of them seen only on its outer half (an open contour, whose
+    # centre is a circle fit), and queries between planes, on planes, off the body and on a
+    # side with nothing: the batch gives what section(around=True) gives, query by query
+    a = cylinder(0.06, 0.0, 0.8, center=(-0.07, 0.0), n_around=24, n_along=30, capped=False)
+    b = cylinder(0.06, 0.0, 0.8, center=(0.07, 0.01), n_around=24, n_along=30, capped=False)
+    keep = (b[0][b[1]][:, :, 0] > 0.065).all(axis=1)          # the outer half of the right leg
+    V = np.concatenate([a[0], b[0]])
+    F = np.concatenate([a[1], b[1][keep] + len(a[0])])
+    body = _surface(V, F, height=1.0)
+    hs = body.sections
+    rng = np.random.default_rng(3)
+    opened = 0
+    for trial in range(40):
+        side = (float(rng.choice([-1.0, 1.0])), float(rng.normal(0.0, 0.02)))
+        ys = rng.uniform(-0.05, 0.85, 8)
+        if trial % 4 == 0:
+            ys = hs.origin + hs.spacing * rng.integers(0, hs.n_planes, 8)   # exactly on planes
+        nears = np.column_stack([side[0] * rng.uniform(0.0, 0.12, 8), ys,
+                                 rng.normal(0.0, 0.03, 8)])
+        radius = float(rng.uniform(0.03, 0.2))
+        xz, sizes, found = hs.sections_around(ys, nears, max_radius=radius, side=side)
+        for i in range(8):
+            s = hs.section(ys[i], nears[i], max_radius=radius, side=side, around=True)
+            assert found[i] == (not s.empty)
+            if found[i]:
+                assert (xz[i] == s.centre[[0, 2]]).all()
+                assert (sizes[i] == [s.width, s.depth]).all()
+                opened += s.coverage < OPEN_COVERAGE
+            else:
+                assert np.isnan(xz[i]).all() and (sizes[i] == 0).all()
+    assert opened > 0                                 # the circle fit was exercised
