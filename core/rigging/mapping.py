@@ -281,12 +281,16 @@ class Growth:
         the previous growth.
     edges : ((e,) int64, (e,) int64) or None
         The mesh's edges, each once (row < column), for the next growth on the same mesh.
+    loose : NearestVertices or None
+        The nearest vertices of the vertices no region reached (the loose pieces'),
+        kept for the next growth on the same mesh (:func:`_fill_loose`).
     """
     labels: NDArray[np.int16]
     seeds: dict
     pieces: dict
     regrown: frozenset = frozenset()
     edges: tuple | None = None
+    loose: "NearestVertices | None" = None
 
 
 def _upper_edges(adjacency: sp.csr_matrix) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
@@ -299,26 +303,78 @@ def _upper_edges(adjacency: sp.csr_matrix) -> tuple[NDArray[np.int64], NDArray[n
     return row[up], col[up]
 
 
-def _fill_loose(V: NDArray[np.float64], lab: NDArray[np.int16], tree: cKDTree | None) -> None:
+#: the nearest vertices a loose vertex looks at first (then 4 times as many, and so on)
+LOOSE_NEAREST = 16
+
+
+class NearestVertices:
+    """Each vertex's 4 * LOOSE_NEAREST nearest vertices on one mesh, searched the first
+    time they are asked for and kept: a memo of the mesh alone, which the growths of one
+    scan share (the loose vertices are much the same from one edit to the next).
+
+    Parameters
+    ----------
+    tree : cKDTree
+        A k-d tree of the mesh's vertices.
+    """
+
+    def __init__(self, tree: cKDTree) -> None:
+        self.tree = tree
+        self.k = min(4 * LOOSE_NEAREST, tree.n)
+        self._rows = np.zeros((tree.n, self.k), dtype=np.int64)
+        self._have = np.zeros(tree.n, dtype=bool)
+
+    def of(self, vertices: NDArray[np.float64], index: NDArray[np.int64]) -> NDArray[np.int64]:
+        """(len(index), k) int64: the nearest vertices of ``vertices[index]``, nearest
+        first (``vertices`` are the tree's points)."""
+        new = index[~self._have[index]]
+        if new.size:
+            _, nb = self.tree.query(vertices[new], k=self.k)
+            self._rows[new] = nb.reshape(len(new), self.k)
+            self._have[new] = True
+        return self._rows[index]
+
+
+def _fill_loose(V: NDArray[np.float64], lab: NDArray[np.int16], tree: cKDTree | None,
+                nearest: NearestVertices | None = None) -> NearestVertices | None:
     """Give each unlabelled vertex (on a loose piece) the label of the nearest labelled one,
-    in place.  With a k-d tree of every vertex, its 16 nearest are looked at first."""
+    in place.
+
+    With a k-d tree of every vertex, its LOOSE_NEAREST nearest are looked at first; those
+    with none labelled among them (a loose piece of more vertices) take the nearest vertex
+    labelled by then among 4 times as many, and so on: what a tree over the labelled
+    vertices gives, without building one at every edit (it was 1 ms of a crotch edit's
+    15).  ``nearest`` (the last call's result) keeps the vertices' nearest between calls.
+    Returns the :class:`NearestVertices` used, for the next call (None without a tree)."""
     rest = np.flatnonzero(lab < 0)
+    if tree is not None and (nearest is None or nearest.tree is not tree):
+        nearest = NearestVertices(tree)
     if rest.size == 0 or rest.size == len(V):
-        return
-    todo = rest
-    if tree is not None:
-        k = min(16, len(V))
-        _, nb = tree.query(V[rest], k=k)
-        nb = nb.reshape(len(rest), k)
-        ok = lab[nb] >= 0
+        return nearest
+    if tree is None:
+        have = np.flatnonzero(lab >= 0)
+        _, i = cKDTree(V[have]).query(V[rest])
+        lab[rest] = lab[have[i]]
+        return None
+    nb = nearest.of(V, rest)
+    first = nb[:, :LOOSE_NEAREST]
+    ok = lab[first] >= 0
+    found = ok.any(axis=1)
+    lab[rest[found]] = lab[first[found, np.argmax(ok[found], axis=1)]]
+    todo, near = rest[~found], nb[~found]
+    snapshot = lab.copy()
+    k = nearest.k
+    while todo.size:
+        ok = snapshot[near] >= 0
         found = ok.any(axis=1)
-        lab[rest[found]] = lab[nb[found, np.argmax(ok[found], axis=1)]]
-        todo = rest[~found]
-        if todo.size == 0:
-            return
-    known = np.flatnonzero(lab >= 0)
-    _, i = cKDTree(V[known]).query(V[todo])
-    lab[todo] = lab[known[i]]
+        lab[todo[found]] = snapshot[near[found, np.argmax(ok[found], axis=1)]]
+        todo = todo[~found]
+        if todo.size == 0 or k >= len(V):
+            break
+        k = min(4 * k, len(V))
+        _, near = tree.query(V[todo], k=k)
+        near = near.reshape(len(todo), k)
+    return nearest
 
 
 def _grow(V: NDArray[np.float64], adjacency: sp.csr_matrix, planes: Mapping[str, Plane],
@@ -386,9 +442,9 @@ def _grow(V: NDArray[np.float64], adjacency: sp.csr_matrix, planes: Mapping[str,
         near[csr_rows(A.indptr, A.indices, inside)] = True
         near[inside] = False
         pieces[r] = (inside, np.flatnonzero(near))
-    _fill_loose(V, lab, tree)
+    loose = _fill_loose(V, lab, tree, None if previous is None else previous.loose)
     return Growth(labels=lab, seeds=used, pieces=pieces, regrown=frozenset(regrown),
-                  edges=edges)
+                  edges=edges, loose=loose)
 
 
 def grow(vertices: ArrayLike, adjacency: sp.csr_matrix, planes: Mapping[str, Plane],

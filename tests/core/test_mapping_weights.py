@@ -46,6 +46,45 @@ def test_unreachable_fragment_gets_the_nearest_region():
     assert np.all(lab[-3:] == I["hips"])            # nearest labelled vertices are above 0.5
 
 
+def test_a_loose_piece_larger_than_the_nearest_looked_at_takes_the_nearest_label():
+    # a loose patch of 121 vertices beside a labelled cylinder: most of its vertices have
+    # only patch vertices among their 16 (and 64) nearest.  Each takes the label of the
+    # nearest labelled vertex among its 16 nearest, else of the nearest vertex labelled by
+    # then: a search over every vertex gives the same, with or without the nearest vertices
+    # kept from the last call
+    from scipy.spatial import cKDTree
+
+    from scanrig.rigging.mapping import LOOSE_NEAREST, _fill_loose
+    rng = np.random.default_rng(5)
+    v, _ = cylinder(0.05, 0.0, 1.0, n_along=41, capped=False)
+    gx, gy = np.meshgrid(np.linspace(0.0, 0.1, 11), np.linspace(0.3, 0.7, 11))
+    patch = np.column_stack([0.09 + gx.ravel(), gy.ravel(), np.zeros(gx.size)])
+    V = np.concatenate([v, patch + rng.normal(0.0, 1e-4, patch.shape)])   # no ties
+    tree = cKDTree(V)
+    d = np.linalg.norm(V[:, None] - V[None], axis=2)
+    kept = None
+    for cut in (0.45, 0.5, 0.55, 0.5):
+        lab = np.where(V[:, 1] < cut, I["left_hand"], I["hips"]).astype(np.int16)
+        lab[len(v):] = -1
+        if cut == 0.55:
+            lab[len(v) + 60] = I["neck"]               # one labelled in the patch
+        want = lab.copy()
+        order = np.argsort(d, axis=1)
+        rest = np.flatnonzero(lab < 0)
+        for i in rest:                                 # the 16 nearest
+            near = order[i, :LOOSE_NEAREST]
+            hit = near[lab[near] >= 0]
+            if hit.size:
+                want[i] = lab[hit[0]]
+        then = want.copy()
+        for i in rest[want[rest] < 0]:                 # the nearest labelled by then
+            near = order[i][then[order[i]] >= 0]
+            want[i] = then[near[0]]
+        kept = _fill_loose(V, lab, tree, kept)
+        assert np.array_equal(lab, want)
+        assert (want[len(v):] != I["hips"]).any() and (want[len(v):] == I["hips"]).any()
+
+
 def _arm_on_a_cylinder(cuts):
     """A cylinder along y cut by the left arm's planes at the heights ``cuts`` (hand lowest,
     then lower arm, upper arm, shoulder), every other plane out of the way; seeds at the
