@@ -24,8 +24,9 @@ if TYPE_CHECKING:                       # the pipeline is imported when a bench 
 
 __all__ = ["EVAL_JOINTS", "MANUAL_CHECK", "SAMPLE_NAME", "SHARED_WALK", "BUNDLED_WALK",
            "repo_root", "resource_dirs", "shared_dir", "bench_scans", "walk_motion",
-           "truth_of", "time_process", "joint_errors", "stage_times", "edit_latency",
-           "TRUNK_JOINTS", "operator_accuracy", "manual_accuracy", "paper_snap_errors",
+           "truth_of", "PROCESS_REPEATS", "compile_bytecode", "time_process", "joint_errors",
+           "stage_times", "edit_latency", "TRUNK_JOINTS", "operator_accuracy",
+           "manual_accuracy", "paper_snap_errors",
            "LIMB_REGIONS", "SHOULDER_UNIONS", "WALK_SKINNINGS", "walk_volume_change",
            "make_large_scan", "gui_figures", "run_bench"]
 
@@ -160,7 +161,30 @@ sys.exit(rc)
 """
 
 
-def time_process(cli_args: list[str]) -> tuple[float, float, int]:
+#: each scan is rigged this many times as a process, the fastest reported (the issue's
+#: "best of 3")
+PROCESS_REPEATS = 3
+
+
+def compile_bytecode() -> bool:
+    """Compile scanrig's modules to bytecode where it is installed (``compileall``).
+
+    Python writes a module's bytecode the first time it imports it, and pip compiles a
+    package it installs, so a user's ``scanrig rig`` loads bytecode.  Under
+    ``PYTHONDONTWRITEBYTECODE`` (set on this project's build machine) nothing is written,
+    and every process of an editable install compiled all of scanrig again: 0.1-0.5 s of
+    its ``rig``.  The benchmark's process times are a user's, so it compiles first.
+
+    Returns
+    -------
+    bool
+        Whether every module compiled (False where the directory is not writable).
+    """
+    import compileall
+    return bool(compileall.compile_dir(str(Path(__file__).resolve().parent), quiet=2))
+
+
+def time_process(cli_args: list[str], repeats: int = 1) -> tuple[float, float, int]:
     """Run ``scanrig CLI_ARGS`` as a new process and measure it.
 
     The peak is the process's own high-water mark (VmHWM), which, unlike the rusage of a
@@ -170,28 +194,33 @@ def time_process(cli_args: list[str]) -> tuple[float, float, int]:
     ----------
     cli_args : list of str
         The command line after ``scanrig``.
+    repeats : int
+        Runs; the fastest is reported (the others' extra time is the machine's other
+        work, or a first run's reading of files into the page cache).
 
     Returns
     -------
     wall : float
-        Wall seconds.
+        Wall seconds, the fastest run's.
     peak : float
-        Peak RSS, MB (NaN when it could not be read).
+        Peak RSS, MB, the largest (NaN when it could not be read).
     status : int
-        The exit status.
+        The exit status, the last run's.
     """
-    with tempfile.NamedTemporaryFile(suffix=".hwm", delete=False) as fh:
-        hwm = fh.name
-    try:
-        t0 = time.perf_counter()
-        proc = subprocess.run([sys.executable, "-c", _LAUNCH, hwm, *cli_args],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        wall = time.perf_counter() - t0
-        text = Path(hwm).read_text().strip()
-        peak = float(text) / 1024.0 if text else float("nan")
-    finally:
-        os.unlink(hwm)
-    return wall, peak, proc.returncode
+    walls, peaks = [], []
+    for _ in range(max(1, repeats)):
+        with tempfile.NamedTemporaryFile(suffix=".hwm", delete=False) as fh:
+            hwm = fh.name
+        try:
+            t0 = time.perf_counter()
+            proc = subprocess.run([sys.executable, "-c", _LAUNCH, hwm, *cli_args],
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+            walls.append(time.perf_counter() - t0)
+            text = Path(hwm).read_text().strip()
+            peaks.append(float(text) / 1024.0 if text else float("nan"))
+        finally:
+            os.unlink(hwm)
+    return min(walls), max(peaks), proc.returncode
 
 
 def joint_errors(rig: Rig, truth: dict) -> dict[str, float]:
@@ -649,9 +678,11 @@ def run_bench(*, json_out: bool = False, quick: bool = False, large: bool = Fals
     manual_err: list[float] = []
     operator_err: list[float] = []
     operator_trunk: list[float] = []
+    report["machine"]["bytecode"] = compile_bytecode()
     with tempfile.TemporaryDirectory() as tmp:
         for scan in scans:
-            wall, rss, status = time_process(["rig", str(scan), "-o", tmp])
+            wall, rss, status = time_process(["rig", str(scan), "-o", tmp],
+                                             repeats=PROCESS_REPEATS)
             stages, model, rig = stage_times(scan)
             if scan == scans[0]:
                 first_rig = rig                 # the sample, reused for the walk below
@@ -737,6 +768,8 @@ def run_bench(*, json_out: bool = False, quick: bool = False, large: bool = Fals
                      f"{r.get('manual_median_mm', float('nan')):.1f}",
                      f"{r.get('operator_median_mm', float('nan')):.1f}",
                      str(len(r["missing"])) if r["missing"] else ""])
+    print(f"process s: the fastest of {PROCESS_REPEATS} runs of scanrig rig, bytecode "
+          f"compiled ({'yes' if report['machine'].get('bytecode') else 'not everywhere'})")
     print(_fmt_table(rows, ["scan", "triangles", "process s", "peak MB", "load", "normalise",
                             "sections", "landmarks", "simplify", "solve", "median mm",
                             "max mm", "manual median mm", "operator median mm", "missing"]))
