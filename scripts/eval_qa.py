@@ -14,7 +14,9 @@ rig and compares with the reference joints:
 - the held-out scans of ``scripts/make_heldout.py`` in ``--heldout`` (default /tmp/heldout,
   28 variants, some re-meshed to 18-40K triangles), rigged the same two ways;
 - broken rigs: from each rig of the first kind, one landmark moved 8-15 cm along the surface
-  (a geodesic distance on the simplified mesh) to a wrong place, and the rig solved again.
+  (a geodesic distance on the simplified mesh) to a wrong place, the detected landmarks
+  that read it following it (``pipeline.follow_placed``, as in the window and with
+  ``--landmarks``), and the rig solved again.
 
 A rig is *bad* when an evaluated joint (``scanrig.bench.EVAL_JOINTS``) is 50 mm or more off
 its reference, *good* when every joint with a reference is under 25 mm.  The targets: every
@@ -56,13 +58,14 @@ SHARED = ROOT.parent / "shared"
 MAKE_LANDMARKS = SHARED / "tools" / "make_landmarks.py"
 
 from fit_qa_confidence import split_of
+
 from scanrig.bench import EVAL_JOINTS, joint_errors
 from scanrig.errors import ScanRigError
 from scanrig.frame import UNIT_METRES
 from scanrig.io.rigfile import read_landmark_file
 from scanrig.jobs import open_scan
 from scanrig.rig import Landmark
-from scanrig.rigging.pipeline import landmarks_from_model, make_rig, solve_rig
+from scanrig.rigging.pipeline import follow_placed, landmarks_from_model, make_rig, solve_rig
 from scanrig.rigging.qa import EVIDENCE, check_rig, landmark_evidence
 from scanrig.skeleton_def import BONE_TAIL, JOINT_INDEX, LANDMARK_NAMES
 
@@ -294,6 +297,9 @@ def broken_rigs(model, state, n: int, rng: np.random.Generator, start: int):
         to = int(rng.choice(cand))
         lms = dict(state.landmarks)
         lms[name] = Landmark(model.closest_surface_point(V[to]), "manual", 1.0)
+        # as the window and --landmarks take a placed landmark: the detected ones that
+        # read it (the hips, waist, chest and neck) follow it
+        lms = follow_placed(model, lms, frozenset({name}))
         try:
             new, _, _ = solve_rig(model, lms)
         except ScanRigError:
