@@ -57,7 +57,7 @@ SIMILARITY_SIGMA = 0.1
 #: from the vertex (heavy_female_thighs_touch: median 98 mm), and the legs' opposite swings
 #: blend into a rotation neither leg makes, turning the vertex about that far point: over the
 #: CMU walk that scan's thighs changed 41 % in volume with CoR against 36 % with LBS, and
-#: 37 % with these centres (README "Skinning with optimized centres of rotation").
+#: 37 % with these centres (docs/measurements.md, "Skinning with optimized centres of rotation").
 APART_CHAINS: tuple[tuple[int, ...], tuple[int, ...]] = tuple(
     tuple(JOINT_INDEX[f"{s}_{p}"] for p in ("thigh", "calf", "foot")) for s in ("left", "right"))
 #: cells per weight axis in which one bone pair's triangles are gathered: 1/64 is a sixth of

@@ -62,8 +62,8 @@ N_INFLUENCES = 4
 #: 12-35 mm on the limbs and trunk, so a ramp must be wide to keep each edge's jump small,
 #: and the wider it is the more LBS shrinks the limb in motion: on the sample over the CMU
 #: walk, 0.4 gives p99.9 jumps of 0.11-0.14 and forearms shrinking by 12-23 %, 0.2 gives
-#: 0.14-0.18 and 6-11 %; 0.3 is between (scripts/weight_continuity.py, README "Continuous
-#: weights").
+#: 0.14-0.18 and 6-11 %; 0.3 is between (scripts/weight_continuity.py, docs/measurements.md,
+#: "Continuous weights").
 DEFAULT_BAND = 0.3
 #: the same at the knees and elbows: the paper's 0.2.  The hinges bend the most in a walk,
 #: and there a ramp of 0.3 shrinks the calf by 11.5 % instead of 8 % for a 99.9th-percentile
@@ -129,9 +129,9 @@ NECK_RADIUS = (0.4, 1.2)
 #: (shared between a vertex's steep edges; below 2 every update is a convex combination of
 #: the vertex's and its neighbours' weights, so they stay non-negative and sum to 1).  Only
 #: the steep edges' ramps widen, by a few edges each: the walk's limb volumes change by at
-#: most 2 points (README "Continuous weights").  The steps bound how far an edit reaches: it
-#: recomputes the weights within SEAM_STEPS edges of the vertices it changed.  Chosen by
-#: ``scripts/weight_continuity.py --fit-seams`` on adult_male and adult_female (the lowest
+#: most 2 points (docs/measurements.md, "Continuous weights").  The steps bound how far an
+#: edit reaches: it recomputes the weights within SEAM_STEPS edges of the vertices it changed.
+#: Chosen by ``scripts/weight_continuity.py --fit-seams`` on adult_male and adult_female (the lowest
 #: worst 99.9th-percentile jump of eight candidates: 0.085 / 0.085, from 0.135 / 0.135);
 #: left out, heavy_female_thighs_touch 0.101 (from 0.179) and tall_muscular_tpose 0.084
 #: (from 0.129); 16 steps instead of 32 leave 0.10-0.12.  SEAM_STEPS is a budget, not a
