@@ -62,6 +62,7 @@ __all__ = ["HIP_ON_LEG", "KNEE_ON_LEG", "KNEE_ON_STATURE", "ANKLE_ON_LEG", "WAIS
            "find_pelvis_contour", "plane_contour", "ray_contour_hit", "BONE_END_SOFTNESS",
            "NECK_WALL_SLOPE", "SHOULDER_PROFILE_STEP", "SHOULDER_PROFILE_REACH",
            "SHOULDER_PROFILE_DEPTH", "find_acromion", "ARMPIT_HOLE_REACH", "ARMPIT_HOLE_SIZE",
+           "HANGING_TRACE_COVER",
            "HOLE_CONFIDENCE", "armpit_hole", "GIVEN_ARM_HINTS", "GIVEN_ARM_CONFIDENCE",
            "FOLLOWS", "followed_landmarks"]
 
@@ -807,7 +808,10 @@ def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None, 
                           vertex_edges=v_edges, vertex_reach=v_reach)
 
     lt = trace_to(y_pit)
-    if lt.centers.shape[0] < 10:
+    if lt.centers.shape[0] < 10 or \
+            lt.centers[-1, 1] - tip[1] < HANGING_TRACE_COVER * (y_pit - tip[1]):
+        # the trace ended far below the armpit the slices found: it lost the arm (a hole
+        # across the hand broke its sections), and what it measured is not this arm
         return None
     # armpit: the top of the gap, on the arm's inner side at the armpit
     piece_pts = s.points[s.piece == tr.pieces[0]]
@@ -849,6 +853,13 @@ def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None, 
     return tip, lt, y_pit, _snap(tree, Vk, pit), MIRROR_CONFIDENCE
 
 
+#: a hanging arm's trace from its tip must rise at least this share of the way to the
+#: armpit the slices found, else it lost the arm and the arm is traced another way
+#: (_geodesic_arm).  On the 20 shared scans, the sample, 28 held-out and 110 stress scans
+#: every trace that found its arm rose 0.95-1.02 of the way; the one that did not (a 12 cm
+#: hole across make_stress.py's hole_random__heldout_18's left hand) 0.24 (chosen between
+#: them, not fitted)
+HANGING_TRACE_COVER = 0.5
 #: an open edge this close to the armpit the slices found (x stature / 1.7 m; about one
 #: and a half edges of a 25K-triangle body, whose edges are some 13 mm) is the rim of a hole
 #: the gap runs up into (chosen, not fitted)

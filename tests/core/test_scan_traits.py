@@ -89,6 +89,28 @@ def _make_stress():
 
 
 @needs_shared
+def test_a_hole_across_the_hand_does_not_lose_the_arm():
+    """A hole 0.03 H across (make_stress.py's delete_balls, as its hole_random makes them) in
+    the middle of tall_thin_male's left hand: the arm's trace from the fingertip lost the
+    arm at the hole and stopped 11 sections up, a quarter of the way to the armpit, and the
+    elbow and wrist were read on the hand (joints 496 and 191 mm off).  A trace that rises
+    less than half way to the armpit is not taken; the arm is traced by the mesh's
+    connectivity instead (measured 8 and 6 mm)."""
+    from scanrig.bench import joint_errors
+    from scanrig.skeleton_def import JOINT_INDEX
+
+    ms = _make_stress()
+    s = ms.Scan(SHARED_SCANS / "tall_thin_male.ply")
+    centre = s.V[s.labels == JOINT_INDEX["left_hand"]].mean(axis=0)
+    V, F, _ = ms.delete_balls(s, [centre], 0.015 * s.H)
+    model = build_scan_model(V, F)
+    assert not model.missing
+    state, _, _ = solve_rig(model, landmarks_from_model(model))
+    errors = joint_errors(make_rig(model, state), s.truth)
+    assert max(errors[j] for j in ("left_upperarm", "left_lowerarm", "left_hand")) < 25.0
+
+
+@needs_shared
 @pytest.mark.parametrize("name, side", [("tall_muscular_tpose", "right"), ("adult_male", "left")])
 def test_a_hand_cropped_across_its_palm_has_its_wrist_at_the_wrist(name, side):
     """make_stress.py's crop_hand (the palm cut across 0.05 H past the wrist joint): the
