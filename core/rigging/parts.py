@@ -13,6 +13,7 @@ armpit, crotch or fingertip rescues a scan whose slices never separated the arm 
 """
 from __future__ import annotations
 
+from collections import OrderedDict
 from typing import Mapping
 
 import numpy as np
@@ -20,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from scanrig.skeleton_def import JOINT_INDEX
 
-__all__ = ["PARTS", "CLEAR_RATIO", "part_radii", "vertex_parts"]
+__all__ = ["PARTS", "CLEAR_RATIO", "part_radii", "SegmentRatios", "vertex_parts"]
 
 #: the body parts, in the order :func:`vertex_parts` numbers them
 PARTS: tuple[str, ...] = ("trunk", "left_arm", "right_arm", "left_leg", "right_leg")
@@ -95,9 +96,59 @@ def part_radii(record: Mapping[str, tuple], height: float) -> dict[str, float]:
     return out
 
 
+def _segment_ratio(V: NDArray[np.float64], vv: NDArray[np.float64], a: NDArray[np.float64],
+                   b: NDArray[np.float64], ra: float, rb: float) -> NDArray[np.float64]:
+    """Each vertex's distance to the segment a -> b over the segment's radius there (ra at
+    a, rb at b, linear between), by (n, 3) @ (3,) products: along the axis s = (v - a) . ab,
+    t its clipped fraction, and |v - a - t ab|^2 expanded (``vv``: each vertex's v . v)."""
+    ab = b - a
+    ll = max(float(ab @ ab), 1e-12)
+    s = V @ ab - float(a @ ab)
+    t = np.clip(s / ll, 0.0, 1.0)
+    d2 = vv - 2.0 * (V @ a) + float(a @ a) - 2.0 * t * s + t * t * ll
+    return np.sqrt(np.maximum(d2, 0.0)) / np.maximum(ra + t * (rb - ra), 1e-6)
+
+
+class SegmentRatios:
+    """The columns of :func:`vertex_parts` over one mesh's vertices, kept by segment.
+
+    An edit moves a few joints, so most bone segments and their radii are as they were:
+    their columns are taken from here, and only the moved segments' are computed (the last
+    ``size`` segments are kept).
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        The mesh's vertices, internal frame.
+    size : int
+        Segments kept.
+    """
+
+    def __init__(self, vertices: ArrayLike, size: int = 256) -> None:
+        self.vertices = np.asarray(vertices, dtype=np.float64)
+        self.vv = np.einsum("nk,nk->n", self.vertices, self.vertices)
+        self.size = size
+        self._columns: OrderedDict = OrderedDict()
+
+    def column(self, a: NDArray[np.float64], b: NDArray[np.float64], ra: float,
+               rb: float) -> NDArray[np.float64]:
+        """(n,) float64: each vertex's distance to the segment a -> b in its radii (ra at a,
+        rb at b)."""
+        key = (a.tobytes(), b.tobytes(), float(ra), float(rb))
+        got = self._columns.get(key)
+        if got is None:
+            got = _segment_ratio(self.vertices, self.vv, a, b, ra, rb)
+            self._columns[key] = got
+            if len(self._columns) > self.size:
+                self._columns.popitem(last=False)
+        else:
+            self._columns.move_to_end(key)
+        return got
+
+
 def vertex_parts(vertices: ArrayLike, joints: NDArray[np.float64],
-                 landmarks: Mapping[str, ArrayLike], radii: Mapping[str, float]
-                 ) -> NDArray[np.int8]:
+                 landmarks: Mapping[str, ArrayLike], radii: Mapping[str, float], *,
+                 ratios: SegmentRatios | None = None) -> NDArray[np.int8]:
     """The body part of each vertex: the part it is nearest to in units of its radius.
 
     Parameters
@@ -111,6 +162,9 @@ def vertex_parts(vertices: ArrayLike, joints: NDArray[np.float64],
         the armpits bound the arms' contact with the trunk.
     radii : mapping of str to float
         From :func:`part_radii`.
+    ratios : SegmentRatios, optional
+        Kept columns over these same vertices (an edit reuses the unmoved segments'); the
+        result is the same without.
 
     Returns
     -------
@@ -122,22 +176,16 @@ def vertex_parts(vertices: ArrayLike, joints: NDArray[np.float64],
         there, and where the arm hangs against the trunk an undecided vertex would go to
         the arm region, which is grown first.
     """
-    V = np.asarray(vertices, dtype=np.float64)
+    if ratios is None:
+        ratios = SegmentRatios(vertices, size=0)
+    elif len(ratios.vertices) != len(vertices):
+        raise ValueError("vertex_parts: ratios kept for another mesh")
+    V = ratios.vertices
     segs = sorted(_chain(joints, landmarks), key=lambda g: g[0])      # by part, stable
     part = np.array([g[0] for g in segs])
-    A = np.array([g[1] for g in segs], dtype=np.float64)
-    AB = np.array([g[2] for g in segs], dtype=np.float64) - A
-    ra = np.array([radii[g[3]] for g in segs])
-    rb = np.array([radii[g[4]] for g in segs])
-    ll = np.maximum(np.einsum("sk,sk->s", AB, AB), 1e-12)
-    # every segment at once, by (n, 3) @ (3, segments) products: along the axis
-    # s = (v - a) . ab, t its clipped fraction, and |v - a - t ab|^2 expanded
-    VA = V @ A.T
-    s = V @ AB.T - np.einsum("sk,sk->s", A, AB)
-    t = np.clip(s / ll, 0.0, 1.0)
-    d2 = (np.einsum("nk,nk->n", V, V)[:, None] - 2.0 * VA + np.einsum("sk,sk->s", A, A)
-          - 2.0 * t * s + t * t * ll)
-    ratio = np.sqrt(np.maximum(d2, 0.0)) / np.maximum(ra + t * (rb - ra), 1e-6)
+    ratio = np.column_stack([ratios.column(np.asarray(g[1], np.float64),
+                                           np.asarray(g[2], np.float64),
+                                           radii[g[3]], radii[g[4]]) for g in segs])
     best = np.full((len(V), len(PARTS)), np.inf)
     present, first_seg = np.unique(part, return_index=True)
     best[:, present] = np.minimum.reduceat(ratio, first_seg, axis=1)

@@ -39,7 +39,7 @@ from scanrig.rigging.mapping import (
     vertex_adjacency,
 )
 from scanrig.rigging.normalize import NormalizedScan, normalize_scan
-from scanrig.rigging.parts import part_radii, vertex_parts
+from scanrig.rigging.parts import SegmentRatios, part_radii, vertex_parts
 from scanrig.rigging.qa import with_warnings
 from scanrig.rigging.sections import BodySurface, section_spacing
 from scanrig.rigging.segmentation import SIDES
@@ -194,6 +194,12 @@ class ScanModel:
         """The last :func:`propose_landmarks` detection (hints -> landmarks found), made on
         first use: a placement's proposal is asked for again by the session's next look."""
         return {}
+
+    @cached_property
+    def segment_ratios(self) -> SegmentRatios:
+        """The body parts' segment columns over the simplified vertices, kept between
+        solves (:class:`parts.SegmentRatios`: an edit recomputes only its moved segments')."""
+        return SegmentRatios(self.simp_vertices)
 
     @cached_property
     def seed_tree(self) -> cKDTree:
@@ -813,7 +819,8 @@ def solve_rig(model: ScanModel, landmarks: Mapping[str, Landmark], *,
         sections.update(record)
     tails = bone_tails(joints, pos)
     new_planes = all_planes(joints, tails, pos)
-    parts = vertex_parts(model.simp_vertices, joints, pos, part_radii(sections, H))
+    parts = vertex_parts(model.simp_vertices, joints, pos, part_radii(sections, H),
+                         ratios=model.segment_ratios)
     forbidden = forbidden_masks(parts)
     if full:
         planes = new_planes

@@ -73,3 +73,24 @@ def test_the_rule_is_per_side():
     L["left_armpit"] = np.array([0.14, 1.02, 0.0])
     p = np.array([[0.14, 1.0, 0.0], [-0.14, 1.0, 0.0]])
     assert vertex_parts(p, joints, L, RADII).tolist() == [-1, TRUNK]
+
+
+def test_kept_segment_columns_give_the_parts_computed_afresh():
+    # an elbow moving step by step, as in a drag: with the columns kept between calls only
+    # the two moved segments' are new, and every call gives exactly the fresh answer
+    from scanrig.rigging.parts import SegmentRatios
+    rng = np.random.default_rng(2)
+    pts = rng.uniform([-0.4, 0.0, -0.2], [0.4, 1.8, 0.2], (3000, 3))
+    joints, L = stick_figure()
+    kept = SegmentRatios(pts)
+    elbow = JOINT_NAMES.index("left_lowerarm")
+    for step in range(6):
+        moved = joints.copy()
+        moved[elbow] += [0.01 * step, -0.02 * step, 0.015 * step]
+        before = len(kept._columns)
+        got = vertex_parts(pts, moved, L, RADII, ratios=kept)
+        assert np.array_equal(got, vertex_parts(pts, moved, L, RADII))
+        if step:
+            assert len(kept._columns) == before + 2     # upper arm and forearm only
+    with pytest.raises(ValueError):
+        vertex_parts(pts[:10], joints, L, RADII, ratios=kept)
