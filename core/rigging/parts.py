@@ -132,12 +132,26 @@ class SegmentRatios:
 
     def column(self, a: NDArray[np.float64], b: NDArray[np.float64], ra: float,
                rb: float) -> NDArray[np.float64]:
-        """(n,) float64: each vertex's distance to the segment a -> b in its radii (ra at a,
-        rb at b)."""
+        """Each vertex's distance to a segment, in the segment's radii there.
+
+        Parameters
+        ----------
+        a, b : (3,) float64
+            The segment's ends.
+        ra, rb : float
+            Its radius at ``a`` and at ``b`` (linear between).
+
+        Returns
+        -------
+        (n,) float64
+            The distances over the radii, read-only: kept for the next call with the
+            same segment.
+        """
         key = (a.tobytes(), b.tobytes(), float(ra), float(rb))
         got = self._columns.get(key)
         if got is None:
             got = _segment_ratio(self.vertices, self.vv, a, b, ra, rb)
+            got.flags.writeable = False
             self._columns[key] = got
             if len(self._columns) > self.size:
                 self._columns.popitem(last=False)

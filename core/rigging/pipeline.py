@@ -197,8 +197,11 @@ class ScanModel:
 
     @cached_property
     def segment_ratios(self) -> SegmentRatios:
-        """The body parts' segment columns over the simplified vertices, kept between
-        solves (:class:`parts.SegmentRatios`: an edit recomputes only its moved segments')."""
+        """The body parts' segment columns over the simplified vertices.
+
+        Kept between solves (:class:`parts.SegmentRatios`): an edit recomputes only the
+        columns of the segments it moved.
+        """
         return SegmentRatios(self.simp_vertices)
 
     @cached_property
