@@ -30,8 +30,8 @@ from scanrig.skeleton_def import JOINT_INDEX, JOINT_NAMES, JOINT_PARENT
 
 __all__ = ["PLANE_JOINTS", "GROW_ORDER", "TRUNK_REGIONS", "plane_for",
            "midline_plane", "all_planes", "vertex_adjacency", "main_component", "region_seeds",
-           "forbidden_masks", "Growth", "grow", "grow_regions", "bone_coordinates",
-           "LEGS_JOINED_DEPTH", "limbs_joined"]
+           "forbidden_masks", "Growth", "LOOSE_NEAREST", "NearestVertices", "grow",
+           "grow_regions", "bone_coordinates", "LEGS_JOINED_DEPTH", "limbs_joined"]
 
 #: the joints that carry a separating plane: every joint but the root.  The plane at a joint
 #: bounds that joint's own region (its bone) towards the parent region.
@@ -281,16 +281,12 @@ class Growth:
         the previous growth.
     edges : ((e,) int64, (e,) int64) or None
         The mesh's edges, each once (row < column), for the next growth on the same mesh.
-    loose : NearestVertices or None
-        The nearest vertices of the vertices no region reached (the loose pieces'),
-        kept for the next growth on the same mesh (:func:`_fill_loose`).
     """
     labels: NDArray[np.int16]
     seeds: dict
     pieces: dict
     regrown: frozenset = frozenset()
     edges: tuple | None = None
-    loose: "NearestVertices | None" = None
 
 
 def _upper_edges(adjacency: sp.csr_matrix) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
@@ -308,9 +304,11 @@ LOOSE_NEAREST = 16
 
 
 class NearestVertices:
-    """Each vertex's 4 * LOOSE_NEAREST nearest vertices on one mesh, searched the first
-    time they are asked for and kept: a memo of the mesh alone, which the growths of one
-    scan share (the loose vertices are much the same from one edit to the next).
+    """Each vertex's 4 * LOOSE_NEAREST nearest vertices on one mesh, kept once searched.
+
+    A memo of the mesh alone, searched the first time a vertex is asked for, which the
+    caller keeps for the growths of one scan (the loose vertices are much the same from one
+    edit to the next; ``ScanModel.simp_nearest``).
 
     Parameters
     ----------
@@ -325,8 +323,20 @@ class NearestVertices:
         self._have = np.zeros(tree.n, dtype=bool)
 
     def of(self, vertices: NDArray[np.float64], index: NDArray[np.int64]) -> NDArray[np.int64]:
-        """(len(index), k) int64: the nearest vertices of ``vertices[index]``, nearest
-        first (``vertices`` are the tree's points)."""
+        """The nearest vertices of some vertices, nearest first.
+
+        Parameters
+        ----------
+        vertices : (n, 3) float64
+            The tree's points.
+        index : (j,) int64
+            The vertices asked for.
+
+        Returns
+        -------
+        (j, k) int64
+            The ``k`` nearest vertices of each, nearest first.
+        """
         new = index[~self._have[index]]
         if new.size:
             _, nb = self.tree.query(vertices[new], k=self.k)
@@ -335,27 +345,24 @@ class NearestVertices:
         return self._rows[index]
 
 
-def _fill_loose(V: NDArray[np.float64], lab: NDArray[np.int16], tree: cKDTree | None,
-                nearest: NearestVertices | None = None) -> NearestVertices | None:
+def _fill_loose(V: NDArray[np.float64], lab: NDArray[np.int16],
+                nearest: NearestVertices | None = None) -> None:
     """Give each unlabelled vertex (on a loose piece) the label of the nearest labelled one,
     in place.
 
-    With a k-d tree of every vertex, its LOOSE_NEAREST nearest are looked at first; those
-    with none labelled among them (a loose piece of more vertices) take the nearest vertex
-    labelled by then among 4 times as many, and so on: what a tree over the labelled
-    vertices gives, without building one at every edit (it was 1 ms of a crotch edit's
-    15).  ``nearest`` (the last call's result) keeps the vertices' nearest between calls.
-    Returns the :class:`NearestVertices` used, for the next call (None without a tree)."""
+    With the mesh's nearest vertices (``nearest``), its LOOSE_NEAREST nearest are looked at
+    first; those with none labelled among them (a loose piece of more vertices) take the
+    nearest vertex labelled by then among 4 times as many, and so on: what a tree over the
+    labelled vertices gives, without building one at every edit (it was 1 ms of a crotch
+    edit's 15).  Without them, such a tree is built."""
     rest = np.flatnonzero(lab < 0)
-    if tree is not None and (nearest is None or nearest.tree is not tree):
-        nearest = NearestVertices(tree)
     if rest.size == 0 or rest.size == len(V):
-        return nearest
-    if tree is None:
+        return
+    if nearest is None:
         have = np.flatnonzero(lab >= 0)
         _, i = cKDTree(V[have]).query(V[rest])
         lab[rest] = lab[have[i]]
-        return None
+        return
     nb = nearest.of(V, rest)
     first = nb[:, :LOOSE_NEAREST]
     ok = lab[first] >= 0
@@ -372,15 +379,14 @@ def _fill_loose(V: NDArray[np.float64], lab: NDArray[np.int16], tree: cKDTree | 
         if todo.size == 0 or k >= len(V):
             break
         k = min(4 * k, len(V))
-        _, near = tree.query(V[todo], k=k)
+        _, near = nearest.tree.query(V[todo], k=k)
         near = near.reshape(len(todo), k)
-    return nearest
 
 
 def _grow(V: NDArray[np.float64], adjacency: sp.csr_matrix, planes: Mapping[str, Plane],
           seeds: NDArray[np.int64], todo: list[str], lab: NDArray[np.int16],
           forbidden: Mapping[str, NDArray[np.bool_]] | None, main: NDArray[np.bool_] | None,
-          previous: Growth | None, tree: cKDTree | None = None) -> Growth:
+          previous: Growth | None, nearest: NearestVertices | None = None) -> Growth:
     n = len(V)
     A = adjacency.tocsr()
     # the mesh's edges once (row < column), kept with the growth for the next one
@@ -442,15 +448,15 @@ def _grow(V: NDArray[np.float64], adjacency: sp.csr_matrix, planes: Mapping[str,
         near[csr_rows(A.indptr, A.indices, inside)] = True
         near[inside] = False
         pieces[r] = (inside, np.flatnonzero(near))
-    loose = _fill_loose(V, lab, tree, None if previous is None else previous.loose)
+    _fill_loose(V, lab, nearest)
     return Growth(labels=lab, seeds=used, pieces=pieces, regrown=frozenset(regrown),
-                  edges=edges, loose=loose)
+                  edges=edges)
 
 
 def grow(vertices: ArrayLike, adjacency: sp.csr_matrix, planes: Mapping[str, Plane],
          seeds: NDArray[np.int64], *, forbidden: Mapping[str, NDArray[np.bool_]] | None = None,
          main: NDArray[np.bool_] | None = None, previous: Growth | None = None,
-         tree: cKDTree | None = None) -> Growth:
+         nearest: NearestVertices | None = None) -> Growth:
     """Every region grown in GROW_ORDER, reusing what a previous growth provably still gives.
 
     The labels are those of :func:`grow_regions` over all regions.  A region is taken
@@ -465,9 +471,9 @@ def grow(vertices: ArrayLike, adjacency: sp.csr_matrix, planes: Mapping[str, Pla
         As for :func:`grow_regions`.
     previous : Growth, optional
         The growth before the edit, on the same mesh.
-    tree : cKDTree, optional
-        A k-d tree of every vertex, which the caller keeps: the loose pieces' vertices
-        find their nearest labelled vertex in it.
+    nearest : NearestVertices, optional
+        The mesh's nearest vertices, which the caller keeps: the loose pieces' vertices
+        find their nearest labelled vertex among them.
 
     Returns
     -------
@@ -477,7 +483,7 @@ def grow(vertices: ArrayLike, adjacency: sp.csr_matrix, planes: Mapping[str, Pla
     V = np.asarray(vertices, dtype=np.float64)
     lab = np.full(len(V), -1, dtype=np.int16)
     return _grow(V, adjacency, planes, seeds, list(GROW_ORDER), lab, forbidden, main,
-                 previous, tree)
+                 previous, nearest)
 
 
 def grow_regions(vertices: ArrayLike, adjacency: sp.csr_matrix, planes: Mapping[str, Plane],

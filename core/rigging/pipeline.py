@@ -30,6 +30,7 @@ from scanrig.rigging.landmarks import (
 )
 from scanrig.rigging.mapping import (
     Growth,
+    NearestVertices,
     all_planes,
     bone_coordinates,
     forbidden_masks,
@@ -194,6 +195,15 @@ class ScanModel:
         """The last :func:`propose_landmarks` detection (hints -> landmarks found), made on
         first use: a placement's proposal is asked for again by the session's next look."""
         return {}
+
+    @cached_property
+    def simp_nearest(self) -> NearestVertices:
+        """The simplified vertices' nearest vertices, searched as asked for and kept.
+
+        The loose pieces' vertices of every growth on this scan find their nearest
+        labelled vertex among them (:class:`mapping.NearestVertices`).
+        """
+        return NearestVertices(self.simp_tree)
 
     @cached_property
     def segment_ratios(self) -> SegmentRatios:
@@ -844,7 +854,7 @@ def solve_rig(model: ScanModel, landmarks: Mapping[str, Landmark], *,
     # previous growth (mapping.grow): exactly the growth from scratch
     growth = grow(model.simp_vertices, model.adjacency, planes, seeds, forbidden=forbidden,
                   main=model.simp_main, previous=None if full else previous.growth,
-                  tree=model.simp_tree)
+                  nearest=model.simp_nearest)
     simp = growth.labels
     if full or growth.regrown:
         recomputed |= {"planes", "regions"}

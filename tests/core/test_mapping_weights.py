@@ -54,15 +54,14 @@ def test_a_loose_piece_larger_than_the_nearest_looked_at_takes_the_nearest_label
     # kept from the last call
     from scipy.spatial import cKDTree
 
-    from scanrig.rigging.mapping import LOOSE_NEAREST, _fill_loose
+    from scanrig.rigging.mapping import LOOSE_NEAREST, NearestVertices, _fill_loose
     rng = np.random.default_rng(5)
     v, _ = cylinder(0.05, 0.0, 1.0, n_along=41, capped=False)
     gx, gy = np.meshgrid(np.linspace(0.0, 0.1, 11), np.linspace(0.3, 0.7, 11))
     patch = np.column_stack([0.09 + gx.ravel(), gy.ravel(), np.zeros(gx.size)])
     V = np.concatenate([v, patch + rng.normal(0.0, 1e-4, patch.shape)])   # no ties
-    tree = cKDTree(V)
+    kept = NearestVertices(cKDTree(V))       # searched on the first call, then kept
     d = np.linalg.norm(V[:, None] - V[None], axis=2)
-    kept = None
     for cut in (0.45, 0.5, 0.55, 0.5):
         lab = np.where(V[:, 1] < cut, I["left_hand"], I["hips"]).astype(np.int16)
         lab[len(v):] = -1
@@ -80,7 +79,7 @@ def test_a_loose_piece_larger_than_the_nearest_looked_at_takes_the_nearest_label
         for i in rest[want[rest] < 0]:                 # the nearest labelled by then
             near = order[i][then[order[i]] >= 0]
             want[i] = then[near[0]]
-        kept = _fill_loose(V, lab, tree, kept)
+        _fill_loose(V, lab, kept)
         assert np.array_equal(lab, want)
         assert (want[len(v):] != I["hips"]).any() and (want[len(v):] == I["hips"]).any()
 
