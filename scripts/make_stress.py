@@ -21,6 +21,8 @@ the ``--sources`` given (e.g. make_heldout.py's variants).  The traits:
   scan's box (noise);
 - ``crop_hand``, ``crop_toes``: one hand cut across its middle, or both feet's toes cut off in
   front of the balls of the feet (the scanner's volume);
+- ``band_gap``: a band 0.015-0.025 of the stature wide lost right round one forearm or upper
+  arm (where two sensors' fields meet): the hand, or the arm below, is a piece of its own;
 - ``remesh15k``: decimated to about 15K triangles (fast_simplification's edge collapses,
   dense where curved, coarse on the flats);
 - ``stature_1m``, ``stature_2m3``: scaled uniformly to 1.0 m and 2.3 m tall;
@@ -51,7 +53,9 @@ from scanrig.io.mesh import load_mesh, write_obj, write_ply, write_stl  # noqa: 
 TRAITS = ("noise", "hole_scalp", "hole_soles", "hole_armpits", "hole_crotch", "hole_random",
           "soup_ply", "soup_stl", "stl_ascii", "obj", "ply_ascii", "flip_all", "flip_random",
           "dup_faces", "fragments", "crop_hand", "crop_toes", "remesh15k", "stature_1m",
-          "stature_2m3", "tilt")
+          "stature_2m3", "tilt", "band_gap")
+#: (band_gap last: the traits draw from one random sequence, so the sets made before it was
+#: added come out the same)
 
 
 class Scan:
@@ -137,6 +141,25 @@ def crop_hand(V: np.ndarray, F: np.ndarray, labels: np.ndarray, joints: dict, si
     return cut_beyond(V, F, labels, wrist + axis * past * height, axis, wrist, 0.2 * height)
 
 
+def band_gap(V: np.ndarray, F: np.ndarray, labels: np.ndarray, joints: dict, bone: str,
+             fraction: float, width: float, height: float):
+    """A band lost right round a limb: the faces with a vertex within ``width`` / 2 of the
+    plane across the bone ``bone`` -> its child joint at ``fraction`` of its length, and
+    within 0.08 ``height`` of the bone's line (so only this limb is cut), deleted.  For an
+    arm's ``{side}_lowerarm`` or ``{side}_upperarm``; ``width`` and ``height`` in the scan's
+    units.  Returns (V, F, labels), unreferenced vertices dropped."""
+    child = {"lowerarm": "hand", "upperarm": "lowerarm"}[bone.split("_", 1)[1]]
+    a = np.asarray(joints[bone], float)
+    b = np.asarray(joints[f"{bone.split('_', 1)[0]}_{child}"], float)
+    axis = (b - a) / np.linalg.norm(b - a)
+    c = a + fraction * (b - a)
+    h = (V - c) @ axis
+    off = np.linalg.norm((V - c) - np.outer(h, axis), axis=1)
+    gone = (np.abs(h) < 0.5 * width) & (off < 0.08 * height)
+    keep = ~gone[F].any(axis=1)
+    return compact(V, F[keep], labels)
+
+
 def rotation(axis: np.ndarray, angle: float) -> np.ndarray:
     a = axis / np.linalg.norm(axis)
     K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
@@ -211,6 +234,12 @@ def apply(trait: str, s: Scan, rng: np.random.Generator, out: Path, name: str) -
         side = str(rng.choice(["left", "right"]))
         V, F, lab = crop_hand(V, F, lab, J, side, H)
         info["side"] = side
+    elif trait == "band_gap":
+        side = str(rng.choice(["left", "right"]))
+        bone = f"{side}_{rng.choice(['lowerarm', 'upperarm'])}"
+        frac, width = float(rng.uniform(0.3, 0.7)), float(rng.uniform(0.015, 0.025))
+        V, F, lab = band_gap(V, F, lab, J, bone, frac, width * H, H)
+        info.update(bone=bone, fraction=round(frac, 3), width=round(width, 4))
     elif trait == "crop_toes":
         for side in ("left", "right"):
             V, F, lab = cut_beyond(V, F, lab, J[f"{side}_toe"] + s.fwd * 5 * mm, s.fwd,

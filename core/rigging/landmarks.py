@@ -34,6 +34,7 @@ from scanrig.rigging.medial_axis import (
     polyline_corner,
     smooth_polyline,
 )
+from scanrig.rigging.normalize import SPECK_GAP
 from scanrig.rigging.segmentation import (
     SIDES,
     LimbTrace,
@@ -801,17 +802,28 @@ def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None, 
             return None
         tip = snapped
 
+    bridge = 0.0
+
     def trace_to(y: float) -> LimbTrace:
         """The arm's trace from the tip up to height ``y``."""
         return trace_limb(Vk, tree, tip, d0, step=0.01 * sc, slab=0.006 * sc, reach=0.15 * sc,
                           merge_ratio=2.2, stop=lambda c: c[1] >= y, edges=e_local,
-                          vertex_edges=v_edges, vertex_reach=v_reach)
+                          vertex_edges=v_edges, vertex_reach=v_reach, bridge=bridge)
+
+    def covers(lt: LimbTrace) -> bool:
+        return lt.centers.shape[0] >= 10 and \
+            lt.centers[-1, 1] - tip[1] >= HANGING_TRACE_COVER * (y_pit - tip[1])
 
     lt = trace_to(y_pit)
-    if lt.centers.shape[0] < 10 or \
-            lt.centers[-1, 1] - tip[1] < HANGING_TRACE_COVER * (y_pit - tip[1]):
-        # the trace ended far below the armpit the slices found: it lost the arm (a hole
-        # across the hand broke its sections), and what it measured is not this arm
+    if not covers(lt):
+        # the trace ended far below the armpit the slices found: a band lost right round
+        # the forearm leaves the hand a piece of its own, which a trace that steps across
+        # the gap (SPECK_GAP, the farthest normalisation keeps a piece) follows on
+        bridge = SPECK_GAP
+        lt = trace_to(y_pit)
+    if not covers(lt):
+        # it lost the arm (a hole across the hand broke its sections), and what it
+        # measured is not this arm
         return None
     # armpit: the top of the gap, on the arm's inner side at the armpit
     piece_pts = s.points[s.piece == tr.pieces[0]]
@@ -951,6 +963,10 @@ def _geodesic_arm(Vk, tree, e_local, v_edges, lm, crotch_y, sign, mid_x, H, v_re
     traced up across its own axis with the mesh's connectivity alone, which keeps it apart
     from the trunk it touches, up to where they join (the armpit).
 
+    A hand that is a piece of its own (a band lost right round the forearm), lower than
+    that farthest point, gives the fingertip instead (:func:`_piece_apart_tip`), and the
+    trace from it steps across the gap (``trace_limb``'s bridge).
+
     short : dict, optional
         Where a trace that stops too low to be a whole arm (an elbow or forearm the mesh
         joins to the trunk) is left, as ``short["tip"], short["trace"]``, for
@@ -964,15 +980,31 @@ def _geodesic_arm(Vk, tree, e_local, v_edges, lm, crotch_y, sign, mid_x, H, v_re
     w = np.linalg.norm(Vk[e_local[:, 0]] - Vk[e_local[:, 1]], axis=1)
     g = sp.coo_matrix((w, (e_local[:, 0], e_local[:, 1])), shape=(len(Vk),) * 2).tocsr()
     dist = dijkstra(g, directed=False, indices=i0)
-    cand = (np.isfinite(dist) & (sign * (Vk[:, 0] - mid_x) > 0.05 * sc)
-            & (Vk[:, 1] > crotch_y - 0.2 * H))
-    if not cand.any():
+    side = (sign * (Vk[:, 0] - mid_x) > 0.05 * sc) & (Vk[:, 1] > crotch_y - 0.2 * H)
+    cand = np.isfinite(dist) & side
+    tips = [Vk[np.flatnonzero(cand)[int(np.argmax(dist[cand]))]]] if cand.any() else []
+    # a hand the scanner delivered apart (a band lost right round the forearm), or a whole
+    # arm exported as a piece of its own, is a piece the surface does not reach: the arm's
+    # end is that piece's far end when it lies lower than the farthest point reached
+    apart = _piece_apart_tip(Vk, g, i0, side)
+    if apart is not None and (not tips or apart[1] < tips[0][1]):
+        tips.insert(0, apart)
+
+    def trace_from(start: np.ndarray, bridge: float) -> LimbTrace:
+        return trace_limb(Vk, tree, start, np.array([0.0, 1.0, 0.0]), step=0.01 * sc,
+                          slab=0.006 * sc, reach=0.15 * sc, cell=None, merge_ratio=2.2,
+                          edges=e_local, vertex_edges=v_edges, vertex_reach=v_reach,
+                          min_steps_before_merge=int(HAND_LENGTH * 1.7 / 0.01),  # 0.01 sc
+                          bridge=bridge)
+
+    lt = None
+    for tip in tips:
+        # from a piece apart the trace steps across the gap to the arm it was cut from
+        lt = trace_from(tip, SPECK_GAP if tip is apart else 0.0)
+        if lt.centers.shape[0] >= 10 and lt.centers[-1, 1] - tip[1] >= 0.15 * H:
+            break
+    if lt is None:
         return None
-    tip = Vk[np.flatnonzero(cand)[int(np.argmax(dist[cand]))]]
-    lt = trace_limb(Vk, tree, tip, np.array([0.0, 1.0, 0.0]), step=0.01 * sc, slab=0.006 * sc,
-                    reach=0.15 * sc, cell=None, merge_ratio=2.2, edges=e_local,
-                    vertex_edges=v_edges, vertex_reach=v_reach,
-                    min_steps_before_merge=int(HAND_LENGTH * 1.7 / 0.01))  # steps of 0.01 sc
     # an arm: long and hanging down from where it joins the trunk
     if lt.centers.shape[0] < 10 or lt.centers[-1, 1] - tip[1] < 0.15 * H:
         if short is not None:
@@ -988,6 +1020,37 @@ def _geodesic_arm(Vk, tree, e_local, v_edges, lm, crotch_y, sign, mid_x, H, v_re
     inner = q[int(np.argmin(sign * (q[:, 0] - mid_x)))]
     pit = _snap(tree, Vk, np.array([inner[0], y_top, inner[2]]))
     return tip, lt, y_top, pit, GEODESIC_CONFIDENCE
+
+
+#: a piece of its own counts as an arm's hand, or as the arm, when it has at least this many
+#: vertices (fewer are specks the scan kept near the body; chosen, not fitted)
+PIECE_APART_MIN = 50
+
+
+def _piece_apart_tip(Vk, g, i0, side) -> NDArray[np.float64] | None:
+    """The far end of the lowest-reaching piece the surface does not reach from vertex
+    ``i0`` (the crotch; ``g`` the mesh's edge graph, weighted by length) that lies wholly
+    in ``side`` (an arm's side above the thighs) and has at least PIECE_APART_MIN vertices:
+    its point farthest along its surface from its top (the fingertip of a hand hanging
+    from its cut, or of an arm hanging from its shoulder).  None when there is none.
+
+    Normalisation keeps such a piece only when it lies within SPECK_GAP of the body: a hand
+    the scanner cut off by losing a band of forearm, or an arm exported apart.
+    """
+    n_pieces, piece = connected_components(g, directed=False)
+    if n_pieces < 2:
+        return None
+    counts = np.bincount(piece, minlength=n_pieces)
+    outside = np.bincount(piece[~side], minlength=n_pieces)
+    ok = (counts >= PIECE_APART_MIN) & (outside == 0)
+    ok[piece[i0]] = False
+    if not ok.any():
+        return None
+    idx = np.flatnonzero(ok[piece])
+    members = np.flatnonzero(piece == piece[idx[int(np.argmin(Vk[idx, 1]))]])
+    top = members[int(np.argmax(Vk[members, 1]))]
+    dist = dijkstra(g, directed=False, indices=int(top))[members]
+    return Vk[members[int(np.argmax(np.where(np.isfinite(dist), dist, -1.0)))]].copy()
 
 
 def _arm_completed_by_mirror(Vk, tree, tip, short, other, mid_x, H):
@@ -1048,11 +1111,22 @@ def _given_arm(Vk, tree, e_local, v_edges, fingertip, armpit, sign, H, v_reach=N
     y_pit = float(pit[1])
     if y_pit <= tip[1] + 0.1 * H:
         return None
-    lt = trace_limb(Vk, tree, tip, np.array([0.0, 1.0, 0.0]), step=0.01 * sc,
-                    slab=0.006 * sc, reach=0.15 * sc, cell=None, merge_ratio=2.2,
-                    edges=e_local, vertex_edges=v_edges, vertex_reach=v_reach,
-                    stop=lambda c: c[1] >= y_pit,
-                    min_steps_before_merge=int(HAND_LENGTH * 1.7 / 0.01))
+
+    def trace(bridge: float) -> LimbTrace:
+        return trace_limb(Vk, tree, tip, np.array([0.0, 1.0, 0.0]), step=0.01 * sc,
+                          slab=0.006 * sc, reach=0.15 * sc, cell=None, merge_ratio=2.2,
+                          edges=e_local, vertex_edges=v_edges, vertex_reach=v_reach,
+                          stop=lambda c: c[1] >= y_pit,
+                          min_steps_before_merge=int(HAND_LENGTH * 1.7 / 0.01), bridge=bridge)
+
+    lt = trace(0.0)
+    if lt.merged_at == len(lt.centers) and lt.centers.shape[0] and \
+            lt.centers[-1, 1] < y_pit - 0.05 * sc:
+        # it found nothing well below the armpit: across a band lost round the forearm
+        # (the fingertip on a hand that is a piece of its own) it goes on
+        again = trace(SPECK_GAP)
+        if again.centers.shape[0] and again.centers[-1, 1] > lt.centers[-1, 1]:
+            lt = again
     if lt.centers.shape[0] < 5:
         return None
     centers, normals, sizes = list(lt.centers), list(lt.normals), list(lt.sizes)
@@ -1094,10 +1168,22 @@ def _tpose_arm(Vk, tree, s, trunk, crotch_y, H, sign, e_local, v_edges, v_reach=
     upper = Vk[Vk[:, 1] > crotch_y + 0.2 * H]
     tip = _surface_extreme(upper, (sign, 0.0, 0.0))
     half = _trunk_half_width(s, trunk, tip[1] - 0.2 * sc, sign)
-    lt = trace_limb(Vk, tree, tip, np.array([-sign, 0.0, 0.0]), step=0.01 * sc,
-                    slab=0.006 * sc, reach=0.15 * sc, merge_ratio=4.0,
-                    stop=lambda c, h=half, g=sign: g * c[0] < h + 0.06 * sc,
-                    edges=e_local, vertex_edges=v_edges, vertex_reach=v_reach)
+    def reached(c: np.ndarray) -> bool:
+        return sign * c[0] < half + 0.06 * sc
+
+    def trace(bridge: float) -> LimbTrace:
+        return trace_limb(Vk, tree, tip, np.array([-sign, 0.0, 0.0]), step=0.01 * sc,
+                          slab=0.006 * sc, reach=0.15 * sc, merge_ratio=4.0, stop=reached,
+                          edges=e_local, vertex_edges=v_edges, vertex_reach=v_reach,
+                          bridge=bridge)
+
+    lt = trace(0.0)
+    if lt.merged_at == len(lt.centers) and lt.centers.shape[0] and \
+            not reached(lt.centers[-1]):
+        # it found nothing short of the trunk: across a band lost round the arm it goes on
+        again = trace(SPECK_GAP)
+        if again.centers.shape[0] > lt.centers.shape[0]:
+            lt = again
     if lt.centers.shape[0] < 10:
         return None
     q = lt.points[-1]

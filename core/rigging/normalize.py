@@ -23,8 +23,8 @@ __all__ = ["MIN_HEIGHT_M", "MAX_HEIGHT_M", "NormalizedScan", "mesh_components", 
            "detect_units", "detect_forward", "PIECE_GAP", "ARM_SIDE_RATIO", "ARM_SLABS",
            "side_reach_ratio", "arm_side_ratio", "HEAD_COLUMN", "LEAN_BAND", "LEAN_SLAB",
            "lean",
-           "BAND_GAP", "RAISED_ARM_REACH", "PIECE_MIN_SHARE", "body_pieces", "check_body",
-           "normalize_scan"]
+           "BAND_GAP", "RAISED_ARM_REACH", "PIECE_MIN_SHARE", "SPECK_GAP", "body_pieces",
+           "check_body", "normalize_scan"]
 
 #: plausible standing heights of a person, metres: up to the tallest person measured
 #: (Robert Wadlow, 2.72 m).  The three units stay apart: a height in mm (500-2800), cm
@@ -308,6 +308,9 @@ BAND_GAP = 0.01
 RAISED_ARM_REACH = 0.05
 #: pieces smaller than this share of the largest do not count towards the stature
 PIECE_MIN_SHARE = 0.01
+#: a piece with no point this close to the body (metres) is a stray speck and dropped; a
+#: nearer one is kept as part of the body (a hand the scanner lost a band of forearm above)
+SPECK_GAP = 0.05
 
 
 def body_pieces(vertices: NDArray[np.float64], component: NDArray[np.int64], axis: int
@@ -741,7 +744,7 @@ def normalize_scan(vertices: ArrayLike, faces: ArrayLike, *, units: str | None =
                     q[:, 1].mean() < y0 + 0.03 * height:
                 dropped["floor"] += len(idx)
                 continue
-            dist, _ = tree.query(q, k=1, distance_upper_bound=0.05)
+            dist, _ = tree.query(q, k=1, distance_upper_bound=SPECK_GAP)
             if np.all(np.isinf(dist)):
                 dropped["specks"] += len(idx)
             else:

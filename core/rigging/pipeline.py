@@ -39,7 +39,7 @@ from scanrig.rigging.mapping import (
     region_seeds,
     vertex_adjacency,
 )
-from scanrig.rigging.normalize import NormalizedScan, normalize_scan
+from scanrig.rigging.normalize import SPECK_GAP, NormalizedScan, normalize_scan
 from scanrig.rigging.parts import SegmentRatios, part_radii, vertex_parts
 from scanrig.rigging.qa import with_warnings
 from scanrig.rigging.sections import BodySurface, section_spacing
@@ -329,11 +329,12 @@ def detect_landmarks(scan: NormalizedScan, edges: NDArray[np.int64], *,
     return analysis, found, missing
 
 
-def bridged_adjacency(vertices: NDArray[np.float64], faces: NDArray[np.int64], gap: float
-                      ) -> sp.csr_matrix:
+def bridged_adjacency(vertices: NDArray[np.float64], faces: NDArray[np.int64], gap: float,
+                      reach: float = 0.0) -> sp.csr_matrix:
     """The vertex adjacency of a mesh, with its separate pieces joined where they come close.
 
-    A scan delivered as several part meshes is one body.
+    A scan delivered as several part meshes is one body, and so is a hand the scanner cut
+    off by losing a band of forearm.
 
     Parameters
     ----------
@@ -343,6 +344,13 @@ def bridged_adjacency(vertices: NDArray[np.float64], faces: NDArray[np.int64], g
         Its faces.
     gap : float
         Vertices of different pieces within this distance are joined.
+    reach : float
+        A piece still apart from the largest after those joins, and longer than ``reach``
+        (a body part, not a speck), is joined to the rest at the closest pair of their
+        rims' vertices (the open edges a lost band leaves on both sides), when within
+        ``reach`` (repeatedly, so a piece may join through another).  A hand lying
+        against the hip joins the forearm it was cut from, not the hip.  0 (the default):
+        no such joins.
 
     Returns
     -------
@@ -355,13 +363,58 @@ def bridged_adjacency(vertices: NDArray[np.float64], faces: NDArray[np.int64], g
         return adjacency
     pairs = cKDTree(vertices).query_pairs(gap, output_type="ndarray")
     pairs = pairs[comp[pairs[:, 0]] != comp[pairs[:, 1]]]
+    if reach > gap:
+        joined = adjacency
+        if len(pairs):
+            joined = adjacency + _pair_matrix(pairs, adjacency.shape)
+        rim = np.zeros(len(vertices), dtype=bool)
+        rim[boundary_edges(faces).ravel()] = True
+        pairs = [pairs] + _far_joins(vertices, joined, reach, rim)
+        pairs = np.concatenate(pairs)
     if not len(pairs):
         return adjacency
-    bridge = sp.coo_matrix((np.ones(2 * len(pairs), dtype=bool),
-                            (np.concatenate([pairs[:, 0], pairs[:, 1]]),
-                             np.concatenate([pairs[:, 1], pairs[:, 0]]))),
-                           shape=adjacency.shape).tocsr()
-    return (adjacency + bridge).tocsr()
+    return (adjacency + _pair_matrix(pairs, adjacency.shape)).tocsr()
+
+
+def _pair_matrix(pairs: NDArray[np.int64], shape: tuple[int, int]) -> sp.csr_matrix:
+    """(k, k) symmetric bool: True at each pair of vertices (both ways)."""
+    return sp.coo_matrix((np.ones(2 * len(pairs), dtype=bool),
+                          (np.concatenate([pairs[:, 0], pairs[:, 1]]),
+                           np.concatenate([pairs[:, 1], pairs[:, 0]]))), shape=shape).tocsr()
+
+
+def _far_joins(vertices: NDArray[np.float64], adjacency: sp.csr_matrix, reach: float,
+               rim: NDArray[np.bool_]) -> list[NDArray[np.int64]]:
+    """The closest pair of rim vertices (``rim``) joining each piece longer than ``reach``
+    that is apart from the largest to the rest, where within ``reach``; pieces joined one
+    after another, nearest first."""
+    _, comp = connected_components(adjacency, directed=False)
+    counts = np.bincount(comp)
+    main = comp == int(np.argmax(counts))
+    out: list[NDArray[np.int64]] = []
+    order = np.argsort(comp, kind="stable")
+    splits = np.searchsorted(comp[order], np.arange(counts.size + 1))
+    apart = [order[splits[c]:splits[c + 1]] for c in range(counts.size)]
+    apart = [idx for idx in apart if not main[idx[0]] and rim[idx].any()
+             and float(np.linalg.norm(np.ptp(vertices[idx], axis=0))) > reach]
+    while apart:
+        to = np.flatnonzero(main & rim)
+        if not to.size:
+            break
+        tree = cKDTree(vertices[to])
+        best = None
+        for j, idx in enumerate(apart):
+            own = idx[rim[idx]]
+            d, i = tree.query(vertices[own], distance_upper_bound=reach)
+            k = int(np.argmin(d))
+            if np.isfinite(d[k]) and (best is None or d[k] < best[0]):
+                best = (float(d[k]), j, int(own[k]), int(to[i[k]]))
+        if best is None:
+            break
+        _, j, a, b = best
+        out.append(np.array([[a, b]], dtype=np.int64))
+        main[apart.pop(j)] = True
+    return out
 
 
 #: ``simplify(points, faces, target)`` -> a function giving the simplified (vertices, faces)
@@ -512,7 +565,11 @@ def build_scan_model(vertices: ArrayLike, faces: ArrayLike, *, units: str | None
         m = np.full(len(sv), -1, dtype=np.int64)
         m[used] = np.arange(used.size)
         sv, sf = sv[used], m[sf]
-    adjacency = bridged_adjacency(sv, sf, BRIDGE_GAP * ns.height)
+    # normalisation kept every piece within SPECK_GAP of the body; simplified, each rim
+    # moves by up to about an edge
+    se = np.linalg.norm(sv[sf[:, 0]] - sv[sf[:, 1]], axis=1)
+    adjacency = bridged_adjacency(sv, sf, BRIDGE_GAP * ns.height,
+                                  SPECK_GAP + 2.0 * float(np.median(se)) if len(se) else 0.0)
     simp_main = main_component(adjacency)
     simp_tree = cKDTree(sv)
     _, nearest = simp_tree.query(V[kept_index])

@@ -621,6 +621,17 @@ def longest_edges(vertices: NDArray[np.float64], edges: NDArray[np.int64]
     return out
 
 
+def _around(uv: NDArray[np.float64]) -> bool:
+    """Whether points (k, 2) in a plane go round its origin: no angle between two
+    neighbouring points, seen from the origin, reaches half a turn (the origin is inside
+    their convex hull)."""
+    if len(uv) < 3:
+        return False
+    a = np.sort(np.arctan2(uv[:, 1], uv[:, 0]))
+    gaps = np.diff(a, append=a[0] + 2.0 * np.pi)
+    return bool(gaps.max() < np.pi)
+
+
 def trace_limb(vertices: NDArray[np.float64], tree: cKDTree, tip: ArrayLike,
                direction: ArrayLike, *, step: float, slab: float, reach: float,
                cell: float | None = 0.012, max_steps: int = 400, merge_ratio: float = 2.2,
@@ -628,12 +639,13 @@ def trace_limb(vertices: NDArray[np.float64], tree: cKDTree, tip: ArrayLike,
                stop: Callable[[NDArray[np.float64]], bool] | None = None,
                edges: NDArray[np.int64] | None = None,
                vertex_edges: sp.csr_matrix | None = None,
-               vertex_reach: NDArray[np.float64] | None = None) -> LimbTrace:
+               vertex_reach: NDArray[np.float64] | None = None,
+               bridge: float = 0.0) -> LimbTrace:
     """Trace a limb from its tip with slices across its own, updated, axis.
 
     The trace stops when the cross-section grows to ``merge_ratio`` times the running
     median size (it has reached the trunk: the armpit), when ``stop(center)`` is true (the
-    centre is kept), or when it finds nothing.
+    centre is kept), or when it finds nothing (past a gap of up to ``bridge``).
 
     Parameters
     ----------
@@ -672,11 +684,21 @@ def trace_limb(vertices: NDArray[np.float64], tree: cKDTree, tip: ArrayLike,
     vertex_reach : (n,) float64, optional
         :func:`longest_edges` of ``vertices`` and ``edges``, when the caller has it (a
         trace of every arm over one mesh); computed otherwise.
+    bridge : float
+        The longest gap along the axis the trace steps across: a band the scanner lost
+        right round the limb (a hand or forearm delivered as a piece of its own).  In the
+        gap a plane finds nothing, or nothing of this limb: the piece nearest the running
+        centre neither goes round it nor is centred within half the limb's running size of
+        it (what the plane cuts there is a thigh or the trunk beside the limb).  Gaps are
+        looked for once the trace holds ``min_steps_before_merge`` sections (a fingertip's
+        sections are not the limb's).  One gap is crossed, the first: past it the trace ends
+        as it would without a bridge.  0 (the default): the trace ends at the first plane
+        that finds nothing.
 
     Returns
     -------
     LimbTrace
-        The limb's cross-sections, tip first.
+        The limb's cross-sections, tip first; a gap bridged leaves no section in it.
     """
     c = np.asarray(tip, dtype=np.float64)
     d = np.asarray(direction, dtype=np.float64)
@@ -687,6 +709,7 @@ def trace_limb(vertices: NDArray[np.float64], tree: cKDTree, tip: ArrayLike,
         vertex_reach = longest_edges(vertices, edges)
     centers, normals, sizes, pts_out = [], [], [], []
     merged_at = None
+    crossed = 0.0                       # how far the trace has stepped since its last section
     for i in range(max_steps):
         idx = tree.query_ball_point(c, reach)
         if not idx:
@@ -708,8 +731,15 @@ def trace_limb(vertices: NDArray[np.float64], tree: cKDTree, tip: ArrayLike,
             q = vertices[idx]
             h = (q - c) @ d
             q = q[np.abs(h) <= slab]
+        # gaps are bridged once the trace holds the limb (past the fingers' sections, whose
+        # size is not the limb's)
+        bridging = bridge > 0.0 and len(sizes) >= max(min_steps_before_merge, 1)
         if len(q) < 4:
             if i < 3:
+                c = c + step * d
+                continue
+            if bridging and crossed < bridge:
+                crossed += step
                 c = c + step * d
                 continue
             break
@@ -740,6 +770,17 @@ def trace_limb(vertices: NDArray[np.float64], tree: cKDTree, tip: ArrayLike,
         mine = pl == pl[np.argmin(dist)]
         qm, uvm = q[mine], uv[mine]
         lo, hi = uvm.min(axis=0), uvm.max(axis=0)
+        if bridging and not _around(uvm) and \
+                float(np.linalg.norm(0.5 * (lo + hi))) > 0.5 * float(np.median(sizes[-12:])):
+            # the piece nearest the running centre neither goes round it nor is centred
+            # near it (as the part of a section a rim leaves is): the limb is not in this
+            # plane (a band of it lost), only what lies beside it (a thigh, the hip).  Step
+            # on, as far as ``bridge``, for the limb's own section beyond
+            if crossed < bridge:
+                crossed += step
+                c = c + step * d
+                continue
+            break
         size = float(np.mean(hi - lo))
         center = c + (0.5 * (lo + hi)) @ basis
         if len(sizes) >= min_steps_before_merge:
@@ -747,6 +788,9 @@ def trace_limb(vertices: NDArray[np.float64], tree: cKDTree, tip: ArrayLike,
             if size > merge_ratio * ref or np.max(hi - lo) > 1.8 * merge_ratio * ref:
                 merged_at = len(centers)
                 break
+        if crossed > 0.0:
+            bridge = 0.0                # one gap crossed: the limb's far end is as without
+        crossed = 0.0
         centers.append(center)
         normals.append(d.copy())
         sizes.append(size)

@@ -78,6 +78,89 @@ def test_trace_limb_keeps_a_coarse_limb_whole():
     np.testing.assert_allclose(lt.sizes, 0.5 * (0.1 + 0.1 * np.sqrt(3) / 2), atol=1e-6)
 
 
+def _limb_with_a_gap(gap: float, beside: bool = False):
+    """Two open tubes of radius 40 mm along +Y, 0-0.30 m and (0.30 + gap)-0.70 m: a limb a
+    band ``gap`` wide was lost round; with ``beside``, a wide tube (radius 0.12 m, centre
+    0.18 m away, its surface 20 mm from the limb's) standing beside it from below its foot
+    to 0.65 m, as a thigh or the trunk beside a hand."""
+    import scipy.sparse as sp
+
+    parts = [_tube(np.linspace(0.0, 0.30, 31), np.full(31, 0.04)),
+             _tube(np.linspace(0.30 + gap, 0.70, 41), np.full(41, 0.04))]
+    if beside:
+        v, f = _tube(np.linspace(-0.05, 0.65, 71), np.full(71, 0.12), n_around=96)
+        parts.append((v + [0.18, 0.0, 0.0], f))
+    V, F = _merge(*parts)
+    e = unique_edges(F)
+    ve = sp.csr_matrix((np.ones(2 * len(e), np.int8), (e.ravel(), np.repeat(np.arange(len(e)), 2))),
+                       shape=(len(V), len(e)))
+    return V, e, ve
+
+
+@pytest.mark.parametrize("beside", [False, True])
+def test_trace_limb_bridges_a_lost_band_as_wide_as_it_may(beside):
+    """A trace of 10 mm steps from the limb's foot: without a bridge it ends at the gap (its
+    last section at 0.29-0.30 m); with a bridge of 50 mm it steps across a 40 mm gap and on
+    to the top, whether the gap's planes cut nothing or only a tube beside the limb; a gap
+    of 70 mm is wider than the bridge and ends the trace at its foot.  Past the gap it is
+    the trace without a bridge: a second gap ends it."""
+    import scipy.sparse as sp
+    from scipy.spatial import cKDTree
+
+    def trace(gap, bridge):
+        V, e, ve = _limb_with_a_gap(gap, beside)
+        return trace_limb(V, cKDTree(V), np.array([0.0, 0.005, 0.0]), np.array([0.0, 1.0, 0.0]),
+                          step=0.01, slab=0.006, reach=0.15, cell=None, edges=e,
+                          vertex_edges=ve, bridge=bridge)
+
+    plain = trace(0.04, 0.0)
+    on_limb = np.linalg.norm(plain.centers[:, [0, 2]], axis=1) < 2e-3
+    assert 0.29 <= plain.centers[on_limb, 1].max() <= 0.30
+    crossed = trace(0.04, 0.05)
+    assert crossed.centers[-1, 1] > 0.68
+    # every section is the limb's (radius 40 mm about the Y axis), none in the gap
+    np.testing.assert_allclose(crossed.sizes, 0.08, atol=2e-3)
+    np.testing.assert_allclose(crossed.centers[:, [0, 2]], 0.0, atol=2e-3)
+    assert not ((crossed.centers[:, 1] > 0.305) & (crossed.centers[:, 1] < 0.335)).any()
+    too_wide = trace(0.07, 0.05)
+    assert too_wide.centers[-1, 1] < 0.30
+    # a second band lost, 0.50-0.54 m: the trace crosses the first and ends at the second
+    V, e, ve = _limb_with_a_gap(0.04, beside)
+    keep = ~((V[:, 1] > 0.495) & (V[:, 1] < 0.545) & (np.linalg.norm(V[:, [0, 2]], axis=1) < 0.05))
+    e = e[keep[e].all(axis=1)]
+    ve = sp.csr_matrix((np.ones(2 * len(e), np.int8), (e.ravel(), np.repeat(np.arange(len(e)), 2))),
+                       shape=(len(V), len(e)))
+    twice = trace_limb(V, cKDTree(V), np.array([0.0, 0.005, 0.0]), np.array([0.0, 1.0, 0.0]),
+                       step=0.01, slab=0.006, reach=0.15, cell=None, edges=e, vertex_edges=ve,
+                       bridge=0.05)
+    on_limb = np.linalg.norm(twice.centers[:, [0, 2]], axis=1) < 2e-3
+    assert 0.48 <= twice.centers[on_limb, 1].max() <= 0.50
+
+
+def test_bridged_adjacency_joins_a_piece_apart_at_its_closest_pair():
+    """Pieces nearer than ``gap`` join at every close pair; a piece apart farther than that,
+    but within ``reach``, joins at its one closest pair; a speck shorter than ``reach``
+    does not."""
+    from scipy.sparse.csgraph import connected_components
+
+    from scanrig.rigging.pipeline import bridged_adjacency
+
+    limb = _tube(np.linspace(0.0, 0.30, 31), np.full(31, 0.04))
+    hand = _tube(np.linspace(0.34, 0.50, 17), np.full(17, 0.04))      # 40 mm above
+    speck = _tube(np.array([0.60, 0.61]), np.full(2, 0.005), n_around=6)
+    V, F = _merge(limb, hand, speck)
+    plain = bridged_adjacency(V, F, 0.02)
+    assert connected_components(plain, directed=False)[0] == 3
+    joined = bridged_adjacency(V, F, 0.02, 0.05)
+    n, comp = connected_components(joined, directed=False)
+    assert n == 2 and comp[0] == comp[len(limb[0])]
+    assert (joined - plain).nnz == 2                 # one pair, both ways
+    # within ``gap`` a piece joins as before, at every close pair
+    near = _tube(np.linspace(0.31, 0.50, 20), np.full(20, 0.04))      # 10 mm above
+    V2, F2 = _merge(limb, near)
+    assert (bridged_adjacency(V2, F2, 0.02, 0.05) != bridged_adjacency(V2, F2, 0.02)).nnz == 0
+
+
 def test_scan_in_parts_is_one_body():
     trunk = cylinder(0.15, 0.8, 1.6)
     # one leg 5 mm below the trunk, the other 20 cm below (within its footprint)
