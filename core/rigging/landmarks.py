@@ -815,12 +815,16 @@ def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None, 
             lt.centers[-1, 1] - tip[1] >= HANGING_TRACE_COVER * (y_pit - tip[1])
 
     lt = trace_to(y_pit)
-    if not covers(lt):
-        # the trace ended far below the armpit the slices found: a band lost right round
-        # the forearm leaves the hand a piece of its own, which a trace that steps across
-        # the gap (SPECK_GAP, the farthest normalisation keeps a piece) follows on
+    if lt.merged_at == len(lt.centers) and lt.centers[-1, 1] < y_pit:
+        # the trace found nothing below the armpit the slices found: where a band lost
+        # right round the arm leaves the hand a piece of its own, a trace that steps across
+        # the gap (SPECK_GAP, the farthest normalisation keeps a piece) goes on
         bridge = SPECK_GAP
-        lt = trace_to(y_pit)
+        again = trace_to(y_pit)
+        if again.centers[-1, 1] > lt.centers[-1, 1]:
+            lt = again
+        else:
+            bridge = 0.0
     if not covers(lt):
         # it lost the arm (a hole across the hand broke its sections), and what it
         # measured is not this arm

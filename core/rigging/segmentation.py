@@ -685,11 +685,13 @@ def trace_limb(vertices: NDArray[np.float64], tree: cKDTree, tip: ArrayLike,
         :func:`longest_edges` of ``vertices`` and ``edges``, when the caller has it (a
         trace of every arm over one mesh); computed otherwise.
     bridge : float
-        The longest gap along the axis the trace steps across: a band the scanner lost
-        right round the limb (a hand or forearm delivered as a piece of its own).  In the
-        gap a plane finds nothing, or nothing of this limb: the piece nearest the running
-        centre neither goes round it nor is centred within half the limb's running size of
-        it (what the plane cuts there is a thigh or the trunk beside the limb).  Gaps are
+        The widest gap the trace steps across: a band the scanner lost right round the
+        limb (a hand or forearm delivered as a piece of its own).  Along the trace's axis
+        it steps up to ``bridge`` plus the limb's running size (a plane tilted across the
+        band's cut meets the two rims up to a limb's width apart along it).  In the
+        gap a plane finds nothing, or not the whole limb: the piece nearest the running
+        centre does not go round it (what the plane cuts there is a rim's part of the
+        limb, or a thigh or the trunk beside it).  Gaps are
         looked for once the trace holds ``min_steps_before_merge`` sections (a fingertip's
         sections are not the limb's).  One gap is crossed, the first: past it the trace ends
         as it would without a bridge.  0 (the default): the trace ends at the first plane
@@ -738,7 +740,7 @@ def trace_limb(vertices: NDArray[np.float64], tree: cKDTree, tip: ArrayLike,
             if i < 3:
                 c = c + step * d
                 continue
-            if bridging and crossed < bridge:
+            if bridging and crossed < bridge + float(np.median(sizes[-12:])):
                 crossed += step
                 c = c + step * d
                 continue
@@ -770,13 +772,12 @@ def trace_limb(vertices: NDArray[np.float64], tree: cKDTree, tip: ArrayLike,
         mine = pl == pl[np.argmin(dist)]
         qm, uvm = q[mine], uv[mine]
         lo, hi = uvm.min(axis=0), uvm.max(axis=0)
-        if bridging and not _around(uvm) and \
-                float(np.linalg.norm(0.5 * (lo + hi))) > 0.5 * float(np.median(sizes[-12:])):
-            # the piece nearest the running centre neither goes round it nor is centred
-            # near it (as the part of a section a rim leaves is): the limb is not in this
-            # plane (a band of it lost), only what lies beside it (a thigh, the hip).  Step
-            # on, as far as ``bridge``, for the limb's own section beyond
-            if crossed < bridge:
+        if bridging and not _around(uvm):
+            # the piece nearest the running centre does not go round it: the limb is not
+            # whole in this plane (a band of it lost, or the part of a section a rim
+            # leaves), only what lies beside it (a thigh, the hip).  Step on for the limb's
+            # own section beyond
+            if crossed < bridge + float(np.median(sizes[-12:])):
                 crossed += step
                 c = c + step * d
                 continue

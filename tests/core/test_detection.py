@@ -102,7 +102,8 @@ def test_trace_limb_bridges_a_lost_band_as_wide_as_it_may(beside):
     """A trace of 10 mm steps from the limb's foot: without a bridge it ends at the gap (its
     last section at 0.29-0.30 m); with a bridge of 50 mm it steps across a 40 mm gap and on
     to the top, whether the gap's planes cut nothing or only a tube beside the limb; a gap
-    of 70 mm is wider than the bridge and ends the trace at its foot.  Past the gap it is
+    of 160 mm is more than the bridge and the limb's width (80 mm) along the axis, and
+    ends the trace at its foot.  Past the gap it is
     the trace without a bridge: a second gap ends it."""
     import scipy.sparse as sp
     from scipy.spatial import cKDTree
@@ -122,7 +123,7 @@ def test_trace_limb_bridges_a_lost_band_as_wide_as_it_may(beside):
     np.testing.assert_allclose(crossed.sizes, 0.08, atol=2e-3)
     np.testing.assert_allclose(crossed.centers[:, [0, 2]], 0.0, atol=2e-3)
     assert not ((crossed.centers[:, 1] > 0.305) & (crossed.centers[:, 1] < 0.335)).any()
-    too_wide = trace(0.07, 0.05)
+    too_wide = trace(0.16, 0.05)
     assert too_wide.centers[-1, 1] < 0.30
     # a second band lost, 0.50-0.54 m: the trace crosses the first and ends at the second
     V, e, ve = _limb_with_a_gap(0.04, beside)

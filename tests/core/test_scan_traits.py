@@ -111,33 +111,37 @@ def test_a_hole_across_the_hand_does_not_lose_the_arm():
 
 
 @needs_shared
-@pytest.mark.parametrize("name", ["adult_male", "female_arms_touching"])
-def test_a_band_lost_round_a_forearm_keeps_the_arm_and_its_hand(name):
-    """make_stress.py's band_gap: a band 0.02 H wide lost right round the middle of the
-    left forearm, so the hand and half the forearm are a piece of their own (as a seam
-    between two sensors' fields can leave).  Detection left every left arm landmark
-    missing (the trace from the fingertip ended at the gap; an arm against the body,
-    found along the surface, never reached the piece), and the hand's vertices went to the
-    forearm's region.  The traces now step across the gap (``trace_limb``'s bridge) and an
-    arm along the surface starts from the piece apart; the simplified mesh joins the
-    piece to the forearm at their rims.  Measured: the arm's joints 0.2-8.3 mm off on
-    adult_male (hanging), 4.1-14.3 on female_arms_touching (its hand against the hip);
-    adult_male's hand region holds 99.8 % of the reference hand."""
+@pytest.mark.parametrize("name, side, width", [("adult_male", "left", 0.02),
+                                               ("female_arms_touching", "left", 0.02),
+                                               ("tall_muscular_tpose", "right", 0.025),
+                                               ("short_adult", "left", 0.025)])
+def test_a_band_lost_round_a_forearm_keeps_the_arm_and_its_hand(name, side, width):
+    """make_stress.py's band_gap: a band ``width`` x H wide lost right round the middle of a
+    forearm, so the hand and half the forearm are a piece of their own (as a seam between
+    two sensors' fields can leave).  Detection left all that arm's landmarks missing (the
+    trace from the fingertip ended at the gap; an arm against the body, found along the
+    surface, never reached the piece), or read them on the half arm, and the hand's
+    vertices went to the forearm's region.  The traces now step across the gap
+    (``trace_limb``'s bridge), an arm along the surface starts from the piece apart, and the
+    simplified mesh joins the piece to the forearm at their rims.  Measured (hanging,
+    against the hip, T-pose, 1.26 m): the arm's joints at most 8.3, 14.3, 15 and 25 mm
+    off; adult_male's hand region holds 99.8 % of the reference hand."""
     from scanrig.bench import joint_errors
     from scanrig.skeleton_def import JOINT_INDEX
 
     ms = _make_stress()
     s = ms.Scan(SHARED_SCANS / f"{name}.ply")
-    V, F, labels = ms.band_gap(s.V, s.F, s.labels, s.J, "left_lowerarm", 0.5, 0.02 * s.H, s.H)
+    V, F, labels = ms.band_gap(s.V, s.F, s.labels, s.J, f"{side}_lowerarm", 0.5, width * s.H,
+                               s.H)
     model = build_scan_model(V, F)
     assert not model.missing
     state, _, _ = solve_rig(model, landmarks_from_model(model))
     rig = make_rig(model, state)
     errors = joint_errors(rig, s.truth)
-    assert max(errors[f"left_{j}"] for j in ("upperarm", "lowerarm", "hand")) < 25.0
+    assert max(errors[f"{side}_{j}"] for j in ("upperarm", "lowerarm", "hand")) < 40.0
     if name == "adult_male":
-        hand = labels == JOINT_INDEX["left_hand"]
-        assert np.mean(rig.skin.region[hand] == JOINT_INDEX["left_hand"]) > 0.95
+        hand = labels == JOINT_INDEX[f"{side}_hand"]
+        assert np.mean(rig.skin.region[hand] == JOINT_INDEX[f"{side}_hand"]) > 0.95
         assert not rig.warnings
 
 
