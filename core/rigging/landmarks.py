@@ -815,8 +815,8 @@ def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None, 
             lt.centers[-1, 1] - tip[1] >= HANGING_TRACE_COVER * (y_pit - tip[1])
 
     lt = trace_to(y_pit)
-    if lt.merged_at == len(lt.centers) and lt.centers[-1, 1] < y_pit:
-        # the trace found nothing below the armpit the slices found: where a band lost
+    if lt.centers[-1, 1] < y_pit:
+        # the trace ended below the armpit the slices found: where a band lost
         # right round the arm leaves the hand a piece of its own, a trace that steps across
         # the gap (SPECK_GAP, the farthest normalisation keeps a piece) goes on
         bridge = SPECK_GAP
@@ -1124,9 +1124,8 @@ def _given_arm(Vk, tree, e_local, v_edges, fingertip, armpit, sign, H, v_reach=N
                           min_steps_before_merge=int(HAND_LENGTH * 1.7 / 0.01), bridge=bridge)
 
     lt = trace(0.0)
-    if lt.merged_at == len(lt.centers) and lt.centers.shape[0] and \
-            lt.centers[-1, 1] < y_pit - 0.05 * sc:
-        # it found nothing well below the armpit: across a band lost round the forearm
+    if lt.centers.shape[0] and lt.centers[-1, 1] < y_pit - 0.05 * sc:
+        # it ended well below the armpit: across a band lost round the forearm
         # (the fingertip on a hand that is a piece of its own) it goes on
         again = trace(SPECK_GAP)
         if again.centers.shape[0] and again.centers[-1, 1] > lt.centers[-1, 1]:
@@ -1182,9 +1181,8 @@ def _tpose_arm(Vk, tree, s, trunk, crotch_y, H, sign, e_local, v_edges, v_reach=
                           bridge=bridge)
 
     lt = trace(0.0)
-    if lt.merged_at == len(lt.centers) and lt.centers.shape[0] and \
-            not reached(lt.centers[-1]):
-        # it found nothing short of the trunk: across a band lost round the arm it goes on
+    if lt.centers.shape[0] and not reached(lt.centers[-1]):
+        # it ended short of the trunk: across a band lost round the arm it goes on
         again = trace(SPECK_GAP)
         if again.centers.shape[0] > lt.centers.shape[0]:
             lt = again
