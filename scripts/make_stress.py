@@ -147,8 +147,10 @@ def band_gap(V: np.ndarray, F: np.ndarray, labels: np.ndarray, joints: dict, bon
     plane across the bone ``bone`` -> its child joint at ``fraction`` of its length, and
     within 0.08 ``height`` of the bone's line (so only this limb is cut), deleted.  For an
     arm's ``{side}_lowerarm`` or ``{side}_upperarm``; ``width`` and ``height`` in the scan's
-    units.  Returns (V, F, labels), unreferenced vertices dropped."""
-    child = {"lowerarm": "hand", "upperarm": "lowerarm"}[bone.split("_", 1)[1]]
+    units.  Also ``{side}_thigh`` and ``{side}_calf`` (a leg).  Returns (V, F, labels),
+    unreferenced vertices dropped."""
+    child = {"lowerarm": "hand", "upperarm": "lowerarm", "thigh": "calf",
+             "calf": "foot"}[bone.split("_", 1)[1]]
     a = np.asarray(joints[bone], float)
     b = np.asarray(joints[f"{bone.split('_', 1)[0]}_{child}"], float)
     axis = (b - a) / np.linalg.norm(b - a)

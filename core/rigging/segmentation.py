@@ -19,6 +19,7 @@ from scipy.spatial import cKDTree
 
 from scanrig.arrays import csr_rows
 from scanrig.errors import ScanError
+from scanrig.rigging.normalize import SPECK_GAP
 from scanrig.rigging.slicing import (Slices, crossing_components, grid_components,
                                      grid_neighbours, plane_basis)
 
@@ -218,6 +219,16 @@ def find_legs(s: Slices, height: float) -> tuple[dict[str, Track], float, float]
                         "legs and feet together")
     a, b = big[np.argsort(-s.piece_center[big, 0])]        # left (+x) first
     top = max(by_plane)
+
+    def max_gap(side: str) -> int:
+        """The most planes in a row a leg may have no piece in: a band the scanner lost
+        right round a shin or a thigh, as wide as normalisation keeps a piece apart
+        (SPECK_GAP), plus the leg's width (a band square to a slanted shin spans that much
+        more of the height)."""
+        recent = [r[0] for r in rows[side][-10:]]
+        width = float(np.median(s.piece_extent[recent].max(axis=1))) if recent else 0.0
+        return int(np.ceil((SPECK_GAP + width) / s.spacing))
+
     radius = 0.12 * height / 1.7
     centers = {"left": s.piece_center[a].copy(), "right": s.piece_center[b].copy()}
     rows: dict = {"left": [], "right": []}
@@ -248,7 +259,7 @@ def find_legs(s: Slices, height: float) -> tuple[dict[str, Track], float, float]
                 gaps[side] = 0
             else:
                 gaps[side] += 1
-        if max(gaps.values()) > 8:
+        if any(gaps[side] > max_gap(side) for side in SIDES):
             break
     if crotch_k is None:
         raise ScanError("the two legs never join: no crotch found; is this one person?")

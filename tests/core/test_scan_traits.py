@@ -146,6 +146,27 @@ def test_a_band_lost_round_a_forearm_keeps_the_arm_and_its_hand(name, side, widt
 
 
 @needs_shared
+@pytest.mark.parametrize("name", ["adult_male", "male_legs_together"])
+def test_a_band_lost_round_a_shin_keeps_the_legs(name):
+    """make_stress.py's band_gap round the middle of the left shin, 0.03 H wide.  Square to
+    the slanted shin it spans more of the slices' planes than its width (13 planes, 6.5 cm,
+    at 0.025 H on adult_male): the leg walk from the floor ended after 8 planes without the
+    leg, and every leg landmark and the crotch were missing ("the two legs never join").
+    The walk now steps over as many planes as SPECK_GAP and the leg's width span.
+    Measured: the left leg's joints at most 16.7 and 15.0 mm off."""
+    from scanrig.bench import joint_errors
+
+    ms = _make_stress()
+    s = ms.Scan(SHARED_SCANS / f"{name}.ply")
+    V, F, _ = ms.band_gap(s.V, s.F, s.labels, s.J, "left_calf", 0.5, 0.03 * s.H, s.H)
+    model = build_scan_model(V, F)
+    assert not model.missing
+    state, _, _ = solve_rig(model, landmarks_from_model(model))
+    errors = joint_errors(make_rig(model, state), s.truth)
+    assert max(errors[f"left_{j}"] for j in ("thigh", "calf", "foot")) < 40.0
+
+
+@needs_shared
 @pytest.mark.parametrize("name, side", [("tall_muscular_tpose", "right"), ("adult_male", "left")])
 def test_a_hand_cropped_across_its_palm_has_its_wrist_at_the_wrist(name, side):
     """make_stress.py's crop_hand (the palm cut across 0.05 H past the wrist joint): the
