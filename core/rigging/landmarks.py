@@ -1171,6 +1171,7 @@ def _tpose_arm(Vk, tree, s, trunk, crotch_y, H, sign, e_local, v_edges, v_reach=
     upper = Vk[Vk[:, 1] > crotch_y + 0.2 * H]
     tip = _surface_extreme(upper, (sign, 0.0, 0.0))
     half = _trunk_half_width(s, trunk, tip[1] - 0.2 * sc, sign)
+
     def reached(c: np.ndarray) -> bool:
         return sign * c[0] < half + 0.06 * sc
 

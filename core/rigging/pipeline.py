@@ -369,8 +369,7 @@ def bridged_adjacency(vertices: NDArray[np.float64], faces: NDArray[np.int64], g
             joined = adjacency + _pair_matrix(pairs, adjacency.shape)
         rim = np.zeros(len(vertices), dtype=bool)
         rim[boundary_edges(faces).ravel()] = True
-        pairs = [pairs] + _far_joins(vertices, joined, reach, rim)
-        pairs = np.concatenate(pairs)
+        pairs = np.concatenate([pairs, _far_joins(vertices, joined, reach, rim)])
     if not len(pairs):
         return adjacency
     return (adjacency + _pair_matrix(pairs, adjacency.shape)).tocsr()
@@ -384,14 +383,14 @@ def _pair_matrix(pairs: NDArray[np.int64], shape: tuple[int, int]) -> sp.csr_mat
 
 
 def _far_joins(vertices: NDArray[np.float64], adjacency: sp.csr_matrix, reach: float,
-               rim: NDArray[np.bool_]) -> list[NDArray[np.int64]]:
-    """The closest pair of rim vertices (``rim``) joining each piece longer than ``reach``
-    that is apart from the largest to the rest, where within ``reach``; pieces joined one
-    after another, nearest first."""
+               rim: NDArray[np.bool_]) -> NDArray[np.int64]:
+    """(k, 2) int64: the closest pair of rim vertices (``rim``) joining each piece longer
+    than ``reach`` that is apart from the largest to the rest, where within ``reach``;
+    pieces joined one after another, nearest first."""
     _, comp = connected_components(adjacency, directed=False)
     counts = np.bincount(comp)
     main = comp == int(np.argmax(counts))
-    out: list[NDArray[np.int64]] = []
+    out: list[tuple[int, int]] = []
     order = np.argsort(comp, kind="stable")
     splits = np.searchsorted(comp[order], np.arange(counts.size + 1))
     apart = [order[splits[c]:splits[c + 1]] for c in range(counts.size)]
@@ -412,9 +411,9 @@ def _far_joins(vertices: NDArray[np.float64], adjacency: sp.csr_matrix, reach: f
         if best is None:
             break
         _, j, a, b = best
-        out.append(np.array([[a, b]], dtype=np.int64))
+        out.append((a, b))
         main[apart.pop(j)] = True
-    return out
+    return np.array(out, dtype=np.int64).reshape(-1, 2)
 
 
 #: ``simplify(points, faces, target)`` -> a function giving the simplified (vertices, faces)

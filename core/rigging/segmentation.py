@@ -259,7 +259,8 @@ def find_legs(s: Slices, height: float) -> tuple[dict[str, Track], float, float]
                 gaps[side] = 0
             else:
                 gaps[side] += 1
-        if any(gaps[side] > max_gap(side) for side in SIDES):
+        # (the limit only where a gap is open: measuring it at every plane cost 13 ms a scan)
+        if any(gaps[side] and gaps[side] > max_gap(side) for side in SIDES):
             break
     if crotch_k is None:
         raise ScanError("the two legs never join: no crotch found; is this one person?")
@@ -745,13 +746,14 @@ def trace_limb(vertices: NDArray[np.float64], tree: cKDTree, tip: ArrayLike,
             h = (q - c) @ d
             q = q[np.abs(h) <= slab]
         # gaps are bridged once the trace holds the limb (past the fingers' sections, whose
-        # size is not the limb's)
+        # size is not the limb's), as far as the bridge and the limb's running size
         bridging = bridge > 0.0 and len(sizes) >= max(min_steps_before_merge, 1)
+        can_cross = bridging and crossed < bridge + float(np.median(sizes[-12:]))
         if len(q) < 4:
             if i < 3:
                 c = c + step * d
                 continue
-            if bridging and crossed < bridge + float(np.median(sizes[-12:])):
+            if can_cross:
                 crossed += step
                 c = c + step * d
                 continue
@@ -788,7 +790,7 @@ def trace_limb(vertices: NDArray[np.float64], tree: cKDTree, tip: ArrayLike,
             # whole in this plane (a band of it lost, or the part of a section a rim
             # leaves), only what lies beside it (a thigh, the hip).  Step on for the limb's
             # own section beyond
-            if crossed < bridge + float(np.median(sizes[-12:])):
+            if can_cross:
                 crossed += step
                 c = c + step * d
                 continue
