@@ -15,7 +15,7 @@ import numpy as np
 
 from scanrig.errors import ScanFileNotFound
 from scanrig.frame import UNIT_METRES
-from scanrig.machine import load_average
+from scanrig.machine import cpu_model, load_average, matmul_probe_s
 from scanrig.skeleton_def import JOINT_NAMES
 
 if TYPE_CHECKING:                       # the pipeline is imported when a bench runs
@@ -462,7 +462,7 @@ def paper_snap_errors(model: ScanModel, rig: Rig, truth: dict) -> dict[str, floa
     from scanrig.rigging.skeleton import MAX_DIAMETER, thigh_axis
     f = model.frame
     scale_mm = 1000.0 * UNIT_METRES[truth["units"]]
-    L = {n: l.position for n, l in rig.landmarks.items()}
+    L = {n: lm.position for n, lm in rig.landmarks.items()}
     body, H = model.body, model.body.height
     out = {}
     for side in ("left", "right"):
@@ -606,7 +606,9 @@ def make_large_scan(path: Path, source: Path, target_triangles: int = 2_000_000)
 def _fmt_table(rows: list[list], header: list[str]) -> str:
     cols = [header] + [[str(c) for c in r] for r in rows]
     w = [max(len(r[i]) for r in cols) for i in range(len(header))]
-    line = lambda r: "| " + " | ".join(c.ljust(w[i]) for i, c in enumerate(r)) + " |"
+
+    def line(r):
+        return "| " + " | ".join(c.ljust(w[i]) for i, c in enumerate(r)) + " |"
     return "\n".join([line(header), "|" + "|".join("-" * (x + 2) for x in w) + "|"] +
                      [line(r) for r in cols[1:]])
 
@@ -672,7 +674,9 @@ def run_bench(*, json_out: bool = False, quick: bool = False, large: bool = Fals
     scans = bench_scans()
     if quick:
         scans = scans[:1]
-    report: dict = {"scans": [], "machine": {"cpus": os.cpu_count()}}
+    report: dict = {"scans": [], "machine": {"cpus": os.cpu_count(), "cpu_model": cpu_model(),
+                                             "matmul_2000_s": matmul_probe_s(),
+                                             "load_average": load_average()}}
     all_err: list[float] = []
     trunk_err: list[float] = []
     manual_err: list[float] = []
@@ -768,6 +772,11 @@ def run_bench(*, json_out: bool = False, quick: bool = False, large: bool = Fals
                      f"{r.get('manual_median_mm', float('nan')):.1f}",
                      f"{r.get('operator_median_mm', float('nan')):.1f}",
                      str(len(r["missing"])) if r["missing"] else ""])
+    m = report["machine"]
+    load = m.get("load_average")
+    print(f"machine: {m.get('cpus')} CPUs, {m.get('cpu_model') or 'model unknown'}; a 2000x2000 "
+          f"matrix product {m.get('matmul_2000_s', float('nan')):.3f} s; load average "
+          f"{'n/a' if load is None else f'{load:.2f}'} at the start")
     print(f"process s: the fastest of {PROCESS_REPEATS} runs of scanrig rig, bytecode "
           f"compiled ({'yes' if report['machine'].get('bytecode') else 'not everywhere'})")
     print(_fmt_table(rows, ["scan", "triangles", "process s", "peak MB", "load", "normalise",
@@ -777,7 +786,8 @@ def run_bench(*, json_out: bool = False, quick: bool = False, large: bool = Fals
         a = report["accuracy"]
         print(f"\njoint accuracy over {a['n']} joints ({', '.join(EVAL_JOINTS)}): median "
               f"{a['median_mm']:.1f} mm, p95 {a['p95_mm']:.1f} mm, max {a['max_mm']:.1f} mm; "
-              f"with elbows/wrists/knees/ankles given by hand: median {a['manual_median_mm']:.1f} mm; "
+              f"with elbows/wrists/knees/ankles given by hand: median "
+              f"{a['manual_median_mm']:.1f} mm; "
               f"trunk joints ({', '.join(TRUNK_JOINTS)}) median {a['trunk_median_mm']:.1f} mm")
         per = {j: [r["joint_error_mm"][j] for r in report["scans"] if "joint_error_mm" in r]
                for j in JOINT_NAMES}

@@ -10,7 +10,7 @@ from corpus import icosphere
 from helpers import SAMPLE
 
 from scanrig.jobs import open_scan
-from scanrig.machine import has_free_core, usable_cores
+from scanrig.machine import cpu_model, has_free_core, matmul_probe_s, usable_cores
 from scanrig.rigging.pipeline import simplify_now
 from scanrig.workers import SimplifyProcess
 
@@ -105,6 +105,12 @@ def test_the_machine_reports_its_cores():
     assert usable_cores() >= 1
     assert isinstance(has_free_core(), bool)
     assert has_free_core(margin=-1e9) == (usable_cores() >= 2)
+
+
+def test_the_machine_reports_its_cpu_and_speed():
+    assert isinstance(cpu_model(), str)
+    t = matmul_probe_s(n=200, repeats=2)
+    assert 0.0 < t < 5.0
 
 
 def test_no_interpreter_to_start_simplifies_here(sphere, monkeypatch):
