@@ -115,13 +115,19 @@ class Segmentation:
 
 def _track(s: Slices, start_plane: int, start_center: NDArray[np.float64], step: int,
            stop_plane: int, radius: float, *, max_gap: int = 4, exclude=None,
-           steady: bool = False) -> Track:
+           steady: bool = False, bridge: float = 0.0) -> Track:
     """Follow the piece nearest to the running centre from ``start_plane`` towards
     ``stop_plane`` (inclusive), stepping ``step`` (+1 up, -1 down).  Planes with no piece
     within ``radius`` are gaps (seams); after ``max_gap`` of them in a row the track ends.
 
     steady : a piece much wider than the recent ones (the trunk where horizontal arms join
     it) does not move the running centre, and the track records the running centre there.
+    bridge : metres; when > 0, a gap may also span as many planes as ``bridge`` plus the
+    width of the track's recent pieces (a band the scanner lost right round a limb: a band
+    square to a slanted limb spans its width more of the height), once the track holds five
+    pieces; and across a gap the piece may lie as much farther than ``radius`` as the gap
+    is high (a limb slanted up to 45 degrees from the planes' normal: a forearm bent forward
+    below a band at the elbow).
     """
     by_plane = _pieces_by_plane(s)
     c = np.asarray(start_center, dtype=np.float64)
@@ -130,12 +136,15 @@ def _track(s: Slices, start_plane: int, start_center: NDArray[np.float64], step:
     gap = 0
     for k in range(start_plane, stop_plane + step, step):
         cand = by_plane.get(k)
+        every = cand
         best = -1
         if cand is not None and cand.size:
             if exclude is not None:
                 cand = cand[~np.isin(cand, exclude)]
             if cand.size:
                 d = np.linalg.norm((s.piece_center[cand] - c)[:, [0, 2]], axis=1)
+                bridging = bridge > 0.0 and gap and len(rows) >= 5
+                reach = radius + (gap + 1) * s.spacing if bridging else radius
                 if steady:
                     # a piece whose box holds the running centre is the trunk, even when
                     # an arm joined to it pulls its centre aside; one that does not must be
@@ -144,12 +153,20 @@ def _track(s: Slices, start_plane: int, start_center: NDArray[np.float64], step:
                     inside = np.all(np.abs((s.piece_center[cand] - c)[:, [0, 2]]) <= half, 1)
                     d = np.where(inside, 0.0, np.where(d <= 0.5 * radius, d, np.inf))
                 j = int(np.argmin(d))
-                if d[j] <= radius:
+                if d[j] <= reach:
                     best = int(cand[j])
         if best < 0:
             gap += 1
+            if bridge > 0.0 and exclude is not None and every is not None and _covers(
+                    s, every[np.isin(every, exclude)], c):
+                break                   # the limb joined to the trunk or a leg: no band
             if gap > max_gap:
-                break
+                if not (bridge > 0.0 and len(rows) >= 5):
+                    break
+                recent = [r[0] for r in rows[-10:]]
+                width = float(np.median(s.piece_extent[recent].max(axis=1)))
+                if gap > np.ceil((bridge + width) / s.spacing):
+                    break
             continue
         gap = 0
         w = float(s.piece_extent[best].max())
@@ -169,6 +186,14 @@ def _track(s: Slices, start_plane: int, start_center: NDArray[np.float64], step:
     return Track(pieces=p, planes=np.array([r[1] for r in rows]),
                  centers=np.array([r[2] for r in rows]),
                  extents=s.piece_extent[p], counts=s.piece_count[p])
+
+
+def _covers(s: Slices, pieces: NDArray[np.int64], c: NDArray[np.float64]) -> bool:
+    """Whether the box of any of ``pieces`` holds the point ``c`` (x and z)."""
+    if not pieces.size:
+        return False
+    half = 0.5 * _extent3(s, pieces)[:, [0, 2]]
+    return bool(np.any(np.all(np.abs((s.piece_center[pieces] - c)[:, [0, 2]]) <= half, 1)))
 
 
 def _pieces_by_plane(s: Slices) -> dict[int, NDArray[np.int64]]:
@@ -585,15 +610,24 @@ def find_arm_tips(s: Slices, trunk: Track, crotch_y: float, height: float,
             if s.origin + k * s.spacing < crotch_y + 0.15 * height:
                 break
             excl = [trunk.pieces] + ([t.pieces for t in legs.values()] if legs else [])
-            tr = _track(s, k, s.piece_center[p], -1, 0, 0.08 * height / 1.7,
-                        exclude=np.concatenate(excl))
-            reach = float(np.linalg.norm(tr.centers[-1] - tr.centers[0])) \
-                if tr.planes.size > 1 else 0.0
-            drop = (tr.planes[0] - tr.planes[-1]) * s.spacing if tr.planes.size else 0.0
-            # as long as an arm (the straight distance: a jittery track's path is longer
-            # than it reaches), and going down at up to 70 degrees from vertical (not a
-            # T-pose arm's underside wandering sideways)
-            if reach > 0.18 * height and drop > max(0.1 * height, 0.34 * reach):
+            excl = np.concatenate(excl)
+
+            def arm_long(tr: Track) -> bool:
+                """As long as an arm (the straight distance: a jittery track's path is
+                longer than it reaches), and going down at up to 70 degrees from vertical
+                (not a T-pose arm's underside wandering sideways)."""
+                reach = float(np.linalg.norm(tr.centers[-1] - tr.centers[0])) \
+                    if tr.planes.size > 1 else 0.0
+                drop = (tr.planes[0] - tr.planes[-1]) * s.spacing if tr.planes.size else 0.0
+                return reach > 0.18 * height and drop > max(0.1 * height, 0.34 * reach)
+
+            radius = 0.08 * height / 1.7
+            tr = _track(s, k, s.piece_center[p], -1, 0, radius, exclude=excl)
+            if not arm_long(tr):
+                # a band lost round the arm ends the track early; across it, the arm below
+                tr = _track(s, k, s.piece_center[p], -1, 0, radius, exclude=excl,
+                            bridge=SPECK_GAP)
+            if arm_long(tr):
                 out[side] = (k, tr)
                 break
     return out

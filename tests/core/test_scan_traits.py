@@ -146,6 +146,38 @@ def test_a_band_lost_round_a_forearm_keeps_the_arm_and_its_hand(name, side, widt
 
 
 @needs_shared
+@pytest.mark.parametrize("name, side, fraction, width",
+                         [("adult_male", "left", 0.3, 0.025),
+                          ("male_coarse_25k_floor", "right", 0.3, 0.025),
+                          ("male_hair_hole_seams", "left", 0.2, 0.025),
+                          ("female_arms_touching", "left", 0.3, 0.015)])
+def test_a_band_lost_round_a_forearm_near_the_elbow_keeps_the_armpit(name, side, fraction,
+                                                                     width):
+    """make_stress.py's band_gap, ``width`` x H wide, ``fraction`` of the way from elbow to
+    wrist.
+    The forearm slants forward there, so the horizontal planes meet the two rims side by
+    side, 8 cm apart, with no plane empty between them; the hanging arm's walk down from the
+    armpit ended at the band, and the piece below it, long enough to pass for an arm, was
+    taken for the whole arm: the armpit at the band, the arm's joints 108-229 mm off.  A
+    walk too short for an arm is tried again across one band (``_track``'s bridge: a gap
+    as high as SPECK_GAP plus the arm's width, the piece up to 45 degrees aside, never where
+    the trunk covers the arm: female_arms_touching's forearm, against the hip below the
+    band, would otherwise be walked across the hip for an arm of its own, 208 mm off).
+    Measured: the arm's joints at most 5.6, 3.6, 8.0 and 9.7 mm off."""
+    from scanrig.bench import joint_errors
+
+    ms = _make_stress()
+    s = ms.Scan(SHARED_SCANS / f"{name}.ply")
+    V, F, _ = ms.band_gap(s.V, s.F, s.labels, s.J, f"{side}_lowerarm", fraction, width * s.H,
+                          s.H)
+    model = build_scan_model(V, F)
+    assert not model.missing
+    state, _, _ = solve_rig(model, landmarks_from_model(model))
+    errors = joint_errors(make_rig(model, state), s.truth)
+    assert max(errors[f"{side}_{j}"] for j in ("upperarm", "lowerarm", "hand")) < 25.0
+
+
+@needs_shared
 @pytest.mark.parametrize("name", ["adult_male", "male_legs_together"])
 def test_a_band_lost_round_a_shin_keeps_the_legs(name):
     """make_stress.py's band_gap round the middle of the left shin, 0.03 H wide.  Square to
