@@ -864,7 +864,12 @@ def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None, 
             # over the first plane, so the confidence follows the top continuously
             frac = float(np.clip(k_top - (k + 1), 0.0, 1.0))
             conf = 0.8 + frac * (float(np.clip(0.3 + contrast, 0.3, 0.8)) - 0.8)
-            lt = trace_to(y_pit)
+            higher = trace_to(y_pit)
+            # it retraces the trace up to the split and goes on; one that ends lower than
+            # that turned down past it (off the arm, down the trunk's side: a band lost
+            # round the arm at the shoulder), so the trace up to the split stands
+            if higher.centers[-1, 1] >= lt.centers[-1, 1]:
+                lt = higher
         return tip, lt, y_pit, pit, conf
     return tip, lt, y_pit, _snap(tree, Vk, pit), MIRROR_CONFIDENCE
 

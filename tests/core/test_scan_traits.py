@@ -88,6 +88,20 @@ def _make_stress():
     return module
 
 
+def _banded_rig_errors(name: str, bone: str, fraction: float, width: float) -> dict:
+    """The automatic rig's joint errors (mm) on shared scan ``name`` with make_stress.py's
+    band_gap round ``bone``, ``width`` x H wide at ``fraction`` along it."""
+    from scanrig.bench import joint_errors
+
+    ms = _make_stress()
+    s = ms.Scan(SHARED_SCANS / f"{name}.ply")
+    V, F, _ = ms.band_gap(s.V, s.F, s.labels, s.J, bone, fraction, width * s.H, s.H)
+    model = build_scan_model(V, F)
+    assert not model.missing
+    state, _, _ = solve_rig(model, landmarks_from_model(model))
+    return joint_errors(make_rig(model, state), s.truth)
+
+
 @needs_shared
 def test_a_hole_across_the_hand_does_not_lose_the_arm():
     """A hole 0.03 H across (make_stress.py's delete_balls, as its hole_random makes them) in
@@ -164,17 +178,22 @@ def test_a_band_lost_round_a_forearm_near_the_elbow_keeps_the_armpit(name, side,
     the trunk covers the arm: female_arms_touching's forearm, against the hip below the
     band, would otherwise be walked across the hip for an arm of its own, 208 mm off).
     Measured: the arm's joints at most 5.6, 3.6, 8.0 and 9.7 mm off."""
-    from scanrig.bench import joint_errors
-
-    ms = _make_stress()
-    s = ms.Scan(SHARED_SCANS / f"{name}.ply")
-    V, F, _ = ms.band_gap(s.V, s.F, s.labels, s.J, f"{side}_lowerarm", fraction, width * s.H,
-                          s.H)
-    model = build_scan_model(V, F)
-    assert not model.missing
-    state, _, _ = solve_rig(model, landmarks_from_model(model))
-    errors = joint_errors(make_rig(model, state), s.truth)
+    errors = _banded_rig_errors(name, f"{side}_lowerarm", fraction, width)
     assert max(errors[f"{side}_{j}"] for j in ("upperarm", "lowerarm", "hand")) < 25.0
+
+
+@needs_shared
+@pytest.mark.parametrize("name", ["short_adult", "male_legs_together"])
+def test_a_band_lost_round_an_upper_arm_at_the_shoulder_keeps_the_arm_on_its_arm(name):
+    """make_stress.py's band_gap, 0.025 H wide, 0.2 of the way down the left upper arm: the
+    whole arm below is a piece of its own.  The hanging arm's trace from the fingertip up to
+    the armpit the slices found is run again up to the top of the notch above it; past the
+    band that second trace turned down the trunk's side, to the other foot, and the elbow,
+    wrist and acromion were read on it (the shoulder joint 1.0-1.4 m off).  A second trace
+    that ends lower than the first is not taken.  Measured: the arm's joints at most 16.9
+    and 12.7 mm off."""
+    errors = _banded_rig_errors(name, "left_upperarm", 0.2, 0.025)
+    assert max(errors[f"left_{j}"] for j in ("upperarm", "lowerarm", "hand")) < 30.0
 
 
 @needs_shared
@@ -186,15 +205,7 @@ def test_a_band_lost_round_a_shin_keeps_the_legs(name):
     leg, and every leg landmark and the crotch were missing ("the two legs never join").
     The walk now steps over as many planes as SPECK_GAP and the leg's width span.
     Measured: the left leg's joints at most 16.7 and 15.0 mm off."""
-    from scanrig.bench import joint_errors
-
-    ms = _make_stress()
-    s = ms.Scan(SHARED_SCANS / f"{name}.ply")
-    V, F, _ = ms.band_gap(s.V, s.F, s.labels, s.J, "left_calf", 0.5, 0.03 * s.H, s.H)
-    model = build_scan_model(V, F)
-    assert not model.missing
-    state, _, _ = solve_rig(model, landmarks_from_model(model))
-    errors = joint_errors(make_rig(model, state), s.truth)
+    errors = _banded_rig_errors(name, "left_calf", 0.5, 0.03)
     assert max(errors[f"left_{j}"] for j in ("thigh", "calf", "foot")) < 40.0
 
 
