@@ -48,6 +48,29 @@ LIMB_JOINTS = {"lowerarm": ("upperarm", "lowerarm", "hand"),
                "thigh": ("thigh", "calf", "foot"), "calf": ("thigh", "calf", "foot")}
 
 
+def rig_banded(V: np.ndarray, F: np.ndarray, truth: dict) -> dict:
+    """Rig a scan automatically (as ``scanrig rig`` does) and measure it.
+
+    Returns ``missing`` (the landmarks detection left out); when none is, ``errors`` (joint
+    -> mm against ``truth``), ``worst_joint`` and ``worst`` (the worst evaluated joint) and
+    ``warnings`` (the QA's codes); ``error`` (its first line) when the scan is refused.
+    """
+    row: dict = {}
+    try:
+        model = build_scan_model(V, F)
+        row["missing"] = sorted(model.missing)
+        if not model.missing:
+            state, _, _ = solve_rig(model, landmarks_from_model(model))
+            rig = make_rig(model, state)
+            e = joint_errors(rig, truth)
+            worst = max(EVAL_JOINTS, key=lambda j: e[j])
+            row.update(errors=e, worst_joint=worst, worst=e[worst],
+                       warnings=sorted({w.code for w in rig.warnings}))
+    except ScanRigError as exc:
+        row["error"] = str(exc).splitlines()[0]
+    return row
+
+
 def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("scans", nargs="*", type=Path,
@@ -71,20 +94,11 @@ def main(argv: list[str]) -> int:
             for width in widths:
                 V, F, _ = band_gap(s.V, s.F, s.labels, s.J, bone, args.fraction, width * s.H,
                                    s.H)
-                row = {"scan": path.stem, "bone": bone, "width": width}
-                try:
-                    model = build_scan_model(V, F)
-                    row["missing"] = sorted(model.missing)
-                    if not model.missing:
-                        state, _, _ = solve_rig(model, landmarks_from_model(model))
-                        rig = make_rig(model, state)
-                        e = joint_errors(rig, s.truth)
-                        worst = max(EVAL_JOINTS, key=lambda j: e[j])
-                        row.update(arm=max(e[f"{side}_{j}"] for j in LIMB_JOINTS[kind]),
-                                   worst_joint=worst, worst=e[worst],
-                                   warnings=sorted({w.code for w in rig.warnings}))
-                except ScanRigError as exc:
-                    row["error"] = str(exc)
+                row = {"scan": path.stem, "bone": bone, "width": width,
+                       **rig_banded(V, F, s.truth)}
+                e = row.pop("errors", None)
+                if e is not None:
+                    row["arm"] = max(e[f"{side}_{j}"] for j in LIMB_JOINTS[kind])
                 rows.append(row)
                 tag = f"{path.stem:32s} {bone:15s} {width:.3f}"
                 if "error" in row:

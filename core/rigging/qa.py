@@ -68,7 +68,7 @@ __all__ = ["CODES", "JOINT_MARKS", "PAIRED_BONES", "QA_Z", "ANATOMY_ASYMMETRY_SD
            "CHEST_UPPER", "CHEST_UNIT", "CHEST_CAP", "chest_profile", "NECK_REACH",
            "WAIST_SHARE", "WAIST_UNIT", "WAIST_CAP",
            "NECK_BIN", "neck_above_narrowest",
-           "HAND_OPENING"]
+           "HAND_OPENING", "CUT_REACH", "CUT_RADIUS", "cut_rims"]
 
 #: every code check_rig and check_landmarks can return
 CODES: tuple[str, ...] = (
@@ -90,6 +90,7 @@ CODES: tuple[str, ...] = (
     "low_confidence",       # a detected landmark likely misplaced (calibrated P above the cut)
     "missing_landmarks",    # landmarks detection could not place
     "hand_cropped",         # a hand that ends in an opening: the scanner's volume cut it
+    "limb_cut",             # an elbow beside a band the scanner lost right round its arm
 )
 
 #: landmarks an operator moves to move each joint (what a warning about the joint names)
@@ -625,6 +626,7 @@ def check_rig(rig: Rig, *, tree: cKDTree | None = None,
     out += _check_limb_chains(rig, mesh)
     out += _check_confidence(rig)
     out += _check_open_hands(rig, mesh)
+    out += _check_cut_limbs(rig, mesh)
     return tuple(out)
 
 
@@ -1578,4 +1580,109 @@ def _check_open_hands(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
                                 f"fingertip may be off: check {side}_wrist, "
                                 f"{side}_fingertip",
                 (f"{side}_wrist", f"{side}_fingertip")))
+    return out
+
+
+#: an opening whose rim goes right round a limb (a band the scanner lost round it: a seam
+#: between two sensors' fields) this close to an elbow joint along the limb (x the
+#: stature; 2 cm at 1.7 m) has the joint on the band's edge: detection reads an elbow at
+#: the bend of the arm's section centres, and the sections the band cuts bend them there.
+#: Measured (scripts/eval_seam_bands.py, a horizontal band 0.01 H high at 0.65 H; and
+#: make_stress.py's band_gap 0.02 H wide 0.3 along the left forearm): the elbow joints 37-69
+#: mm off lay 0-13 mm from the rim, those 2-24 mm off 32-44 mm from it.  Chosen between
+#: the two, not fitted
+CUT_REACH = 0.012
+#: ... and whose rim stays within this distance of the limb's axis (x the stature; 10 cm
+#: at 1.7 m, more than a heavy arm's radius at the elbow): an opening of the limb itself,
+#: not of the trunk beside it
+CUT_RADIUS = 0.06
+#: the joints checked: joint -> (the joint above it, the joint below it, the landmark that
+#: places it).  The elbows only: detection reads an elbow at the bend of the arm's
+#: cross-sections' centres, and the sections a band cuts bend them; a knee is read at a
+#: share of the stature, which a band does not move (horizontal bands 0.01 H wide at 0.25
+#: and 0.35 H on the 20 shared scans left every knee joint under 25 mm)
+_CUT_JOINTS: dict[str, tuple[str, str, str]] = {
+    f"{s}_lowerarm": (f"{s}_upperarm", f"{s}_hand", f"{s}_elbow") for s in ("left", "right")}
+
+
+def cut_rims(vertices: ArrayLike, loops: tuple, joint: ArrayLike, axis: ArrayLike,
+             reach: float, radius: float) -> float | None:
+    """The distance along a limb from ``joint`` to the nearest rim right round the limb.
+
+    A rim right round it is an opening's loop that goes round ``axis`` (a band the scanner
+    lost round the limb); only those within ``reach`` of ``joint`` count.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        The mesh's vertices.
+    loops : tuple
+        :func:`scanrig.rigging.boundary.boundary_loops` of the mesh: open edges, each edge's
+        loop, the loops' lengths.
+    joint : (3,) float64
+        A point on the limb's axis.
+    axis : (3,) float64
+        The limb's direction there.
+    reach : float
+        The farthest the rim's middle may lie from ``joint`` along ``axis``.
+    radius : float
+        The farthest any point of the rim may lie from the axis.
+
+    Returns
+    -------
+    float or None
+        The distance along the axis (m) to the nearest such rim's middle; None when no
+        rim is within ``reach`` or goes right round the axis (no angle between two
+        neighbouring rim points, seen from the axis, as wide as a quarter turn).
+    """
+    E, loop, _ = loops
+    if len(E) == 0:
+        return None
+    V = np.asarray(vertices, dtype=np.float64)
+    a = np.asarray(axis, dtype=np.float64)
+    a = a / np.linalg.norm(a)
+    d = V[E[:, 0]] - np.asarray(joint, dtype=np.float64)
+    t = d @ a
+    perp = d - np.outer(t, a)
+    rho = np.linalg.norm(perp, axis=1)
+    near = (np.abs(t) < reach + radius) & (rho < radius)
+    best = None
+    u = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    w = np.cross(a, u)
+    for k in np.unique(loop[near]):
+        mine = loop == k
+        if not np.all(near[mine]) or np.count_nonzero(mine) < 8:
+            continue                    # part of the rim strays off the limb
+        mid = float(np.mean(t[mine]))
+        if abs(mid) > reach:
+            continue
+        ang = np.sort(np.arctan2(perp[mine] @ w, perp[mine] @ u))
+        if np.diff(ang, append=ang[0] + 2.0 * np.pi).max() >= 0.5 * np.pi:
+            continue                    # not right round the limb: a hole in its side
+        if best is None or abs(mid) < best:
+            best = abs(mid)
+    return best
+
+
+def _check_cut_limbs(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
+    """Elbows within CUT_REACH of an opening whose rim goes right round their arm
+    (:func:`cut_rims`): the warning names the elbow landmark."""
+    if mesh.openings is None:
+        return []
+    H = mesh.stature
+    out = []
+    for joint, (above, below, landmark) in _CUT_JOINTS.items():
+        j = rig.joints[JOINT_INDEX[joint]]
+        axis = rig.joints[JOINT_INDEX[below]] - rig.joints[JOINT_INDEX[above]]
+        if not np.linalg.norm(axis) > 0:
+            continue
+        far = cut_rims(rig.vertices, mesh.openings, j, axis, CUT_REACH * H, CUT_RADIUS * H)
+        if far is not None:
+            side = joint.split("_", 1)[0]
+            out.append(QAWarning(
+                "limb_cut", f"the scan lost a band right round the {side} arm "
+                            f"{far * 1000:.0f} mm from the elbow joint (a seam between two "
+                            f"sensors' fields): the elbow is read where the surface is "
+                            f"missing, so it may be off: check {landmark}", (landmark,)))
     return out

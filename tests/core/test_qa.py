@@ -649,3 +649,45 @@ def test_a_hand_cut_across_its_palm_is_flagged_naming_that_hand(reference_rig):
     found = [w for w in check_rig(cut) if w.code == "hand_cropped"]
     assert [w.landmarks for w in found] == [("left_wrist", "left_fingertip")]
     assert "hand_cropped" not in _codes(check_rig(rig))
+
+
+def test_a_rim_right_round_a_tube_is_found_at_its_distance_and_a_side_hole_is_not():
+    from scanrig.rigging.boundary import boundary_loops
+
+    V, F = cylinder(0.04, 0.0, 0.4, n_along=41)            # rings every 10 mm
+    y = V[F].mean(axis=1)[:, 1]
+    band = F[~((y > 0.25) & (y < 0.27))]                   # a band lost right round it
+    loops = boundary_loops(V, band)
+    far = qa.cut_rims(V, loops, [0.0, 0.20, 0.0], [0.0, 1.0, 0.0], 0.1, 0.06)
+    assert far == pytest.approx(0.05)                      # rims at 0.25 and 0.27
+    assert qa.cut_rims(V, loops, [0.0, 0.28, 0.0], [0.0, 1.0, 0.0], 0.1, 0.06) == \
+        pytest.approx(0.01)
+    assert qa.cut_rims(V, loops, [0.0, 0.20, 0.0], [0.0, 1.0, 0.0], 0.04, 0.06) is None
+    assert qa.cut_rims(V, loops, [0.0, 0.20, 0.0], [0.0, 1.0, 0.0], 0.1, 0.03) is None
+    # a hole in the tube's side: its rim does not go round the axis
+    c = V[F].mean(axis=1)
+    side = F[~((np.abs(c[:, 1] - 0.26) < 0.03) & (c[:, 0] > 0.02))]
+    assert qa.cut_rims(V, boundary_loops(V, side), [0.0, 0.20, 0.0], [0.0, 1.0, 0.0],
+                       0.1, 0.06) is None
+
+
+def test_an_elbow_beside_a_band_lost_round_its_arm_is_flagged(reference_rig):
+    # a band 15 mm wide lost right round the left arm, square to it, 10 mm below the elbow
+    # joint (a seam between two sensors' fields); a hole of the same size in the arm's side
+    # is not such a band
+    rig = reference_rig
+    elbow = rig.joints[_IX["left_lowerarm"]]
+    axis = rig.joints[_IX["left_hand"]] - rig.joints[_IX["left_upperarm"]]
+    axis /= np.linalg.norm(axis)
+    d = rig.vertices - elbow
+    t = d @ axis
+    off = np.linalg.norm(d - np.outer(t, axis), axis=1)
+    gone = (np.abs(t - 0.01) < 0.0075) & (off < 0.1)
+    cut = replace(rig, faces=rig.faces[~gone[rig.faces].any(axis=1)])
+    found = [w for w in check_rig(cut) if w.code == "limb_cut"]
+    assert [w.landmarks for w in found] == [("left_elbow",)]
+    assert "limb_cut" not in _codes(check_rig(rig))
+    outer = np.flatnonzero(gone)[np.argmax(off[gone])]       # the arm's outer side
+    hole = np.linalg.norm(rig.vertices - rig.vertices[outer], axis=1) < 0.015
+    holed = replace(rig, faces=rig.faces[~hole[rig.faces].any(axis=1)])
+    assert "limb_cut" not in _codes(check_rig(holed))

@@ -394,3 +394,27 @@ def test_a_landmark_file_with_the_armpits_and_fingertips_rigs_such_a_scan():
     # a scan whose arms detection finds takes no hints: its landmarks are detection's
     sample = build_scan_model(*load_mesh(SAMPLE))
     assert hinted_arms(sample, hints) == ()
+
+
+@needs_shared
+def test_a_seam_band_round_the_whole_body_at_the_elbows_is_warned():
+    """scripts/eval_seam_bands.py's band: the faces within 0.005 H of the level 0.65 H above
+    the floor deleted, right round the whole body (a ring scanner's seam between two sensors'
+    fields), on adult_male: at the elbows.  The band cuts the arms' cross-sections, their
+    centres bend there, and both elbow joints come out 68 mm off, below the band; before
+    the QA's limb_cut no check said so.  Now each elbow is warned by name."""
+    from scanrig.bench import joint_errors
+
+    ms = _make_stress()
+    s = ms.Scan(SHARED_SCANS / "adult_male.ply")
+    h = s.height_of(s.V)
+    gone = np.abs(h - (h.min() + 0.65 * s.H)) < 0.005 * s.H
+    V, F, _ = ms.compact(s.V, s.F[~gone[s.F].any(axis=1)], s.labels)
+    model = build_scan_model(V, F)
+    assert not model.missing
+    state, _, _ = solve_rig(model, landmarks_from_model(model))
+    rig = make_rig(model, state)
+    cut = sorted(w.landmarks for w in rig.warnings if w.code == "limb_cut")
+    assert cut == [("left_elbow",), ("right_elbow",)]
+    errors = joint_errors(rig, s.truth)
+    assert max(errors["left_lowerarm"], errors["right_lowerarm"]) < 100.0
