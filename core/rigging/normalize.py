@@ -275,8 +275,9 @@ def _fused_floor_top(points: NDArray[np.float64], height: float) -> float | None
     return None
 
 
-#: a piece this close to the body (fraction of the largest piece's height) is part of it:
-#: scanner software that exports a body in parts leaves gaps of a few mm between them
+#: a piece this close to the body (fraction of the largest piece's longest extent, its
+#: height when it holds the body's length) is part of it: scanner software that exports a
+#: body in parts leaves gaps of a few mm between them
 PIECE_GAP = 0.05
 #: one side of the body (hips to shoulders) reaching less than this share of the other side's
 #: reach from the head's midline is a missing arm: an arm hanging at the side adds its width
@@ -318,8 +319,9 @@ def body_pieces(vertices: NDArray[np.float64], component: NDArray[np.int64], axi
     """The components that make up the body.
 
     The largest, every sizeable piece whose middle lies within its footprint (above or
-    below it), and every sizeable piece within ``PIECE_GAP`` of the largest's height of
-    those (repeatedly, so an arm beside a trunk counts), except flat plates (a floor).
+    below it), and every sizeable piece within ``PIECE_GAP`` of the largest's longest
+    extent of those (repeatedly, so an arm beside a trunk counts), except flat plates (a
+    floor).
 
     Parameters
     ----------
@@ -339,7 +341,11 @@ def body_pieces(vertices: NDArray[np.float64], component: NDArray[np.int64], axi
     order = np.argsort(component, kind="stable")
     splits = np.searchsorted(component[order], np.arange(counts.size + 1))
     main = vertices[order[splits[0]:splits[1]]]
-    h_main = float(np.ptp(main[:, axis]))
+    # the largest piece's longest extent: its height when it holds the body's length, and
+    # still its size when it does not (a band lost right round the body at the shoulders
+    # leaves the head and shoulders the largest piece, wider than tall, whose up axis is
+    # not yet known)
+    h_main = float(np.ptp(main, axis=0).max())
     gap = PIECE_GAP * h_main
     lateral = [a for a in range(3) if a != axis]
     cand = []
@@ -701,7 +707,15 @@ def normalize_scan(vertices: ArrayLike, faces: ArrayLike, *, units: str | None =
     in_body = np.isin(comp, body_set)
     body = v[in_body]
     if up is None and body_set.size > 1:
+        first = axis
         axis, sign = detect_up(body)          # the head and feet of the whole body
+        if axis != first:
+            # the largest piece alone misled the first guess: the pieces again, with the
+            # up axis of the whole
+            body_set = body_pieces(v, comp, axis)
+            in_body = np.isin(comp, body_set)
+            body = v[in_body]
+            axis, sign = detect_up(body)
     h_src = float(np.ptp(body[:, axis]))
     if units is None:
         units = detect_units(h_src)

@@ -418,3 +418,31 @@ def test_a_seam_band_round_the_whole_body_at_the_elbows_is_warned():
     assert cut == [("left_elbow",), ("right_elbow",)]
     errors = joint_errors(rig, s.truth)
     assert max(errors["left_lowerarm"], errors["right_lowerarm"]) < 100.0
+
+
+@needs_shared
+def test_a_seam_band_at_the_shoulders_does_not_refuse_the_scan():
+    """A band 0.01 H high lost right round the whole body at 0.75 H cuts
+    male_floor_outliers_yaw30 into four pieces: the head and shoulders (the largest, wider
+    than tall), the trunk with the legs, and each arm.  The up axis was read on the largest
+    piece alone (its depth axis), the pieces near it were measured by that piece's height
+    along it (306 mm: 15 mm, nearer than the band), and the scan was refused as "305.8 units
+    tall: not a person".  The pieces are now measured by the largest piece's longest extent,
+    and read again once the whole body gives another up axis.  Measured: every evaluated
+    joint within 28 mm (the neck's); the chest's joint, under the band, 95 mm off, and
+    the QA says so (spine_bent)."""
+    from scanrig.bench import EVAL_JOINTS, joint_errors
+
+    ms = _make_stress()
+    s = ms.Scan(SHARED_SCANS / "male_floor_outliers_yaw30.ply")
+    h = s.height_of(s.V)
+    gone = np.abs(h - (h.min() + 0.75 * s.H)) < 0.005 * s.H
+    V, F, _ = ms.compact(s.V, s.F[~gone[s.F].any(axis=1)], s.labels)
+    model = build_scan_model(V, F)
+    assert model.body.height == pytest.approx(s.H / 1000.0, rel=0.02)
+    assert not model.missing
+    state, _, _ = solve_rig(model, landmarks_from_model(model))
+    rig = make_rig(model, state)
+    errors = joint_errors(rig, s.truth)
+    assert max(errors[j] for j in EVAL_JOINTS) < 40.0
+    assert "spine_bent" in {w.code for w in rig.warnings}
