@@ -88,6 +88,17 @@ def _make_stress():
     return module
 
 
+def _seam_banded(name: str, fraction: float):
+    """(Scan, V, F) of shared scan ``name`` with the faces within 0.005 H of the level
+    ``fraction`` x H above its lowest point deleted (scripts/eval_seam_bands.py's band)."""
+    ms = _make_stress()
+    s = ms.Scan(SHARED_SCANS / f"{name}.ply")
+    h = s.height_of(s.V)
+    gone = np.abs(h - (h.min() + fraction * s.H)) < 0.005 * s.H
+    V, F, _ = ms.compact(s.V, s.F[~gone[s.F].any(axis=1)], s.labels)
+    return s, V, F
+
+
 def _banded_rig_errors(name: str, bone: str, fraction: float, width: float) -> dict:
     """The automatic rig's joint errors (mm) on shared scan ``name`` with make_stress.py's
     band_gap round ``bone``, ``width`` x H wide at ``fraction`` along it."""
@@ -405,11 +416,7 @@ def test_a_seam_band_round_the_whole_body_at_the_elbows_is_warned():
     the QA's limb_cut no check said so.  Now each elbow is warned by name."""
     from scanrig.bench import joint_errors
 
-    ms = _make_stress()
-    s = ms.Scan(SHARED_SCANS / "adult_male.ply")
-    h = s.height_of(s.V)
-    gone = np.abs(h - (h.min() + 0.65 * s.H)) < 0.005 * s.H
-    V, F, _ = ms.compact(s.V, s.F[~gone[s.F].any(axis=1)], s.labels)
+    s, V, F = _seam_banded("adult_male", 0.65)
     model = build_scan_model(V, F)
     assert not model.missing
     state, _, _ = solve_rig(model, landmarks_from_model(model))
@@ -433,11 +440,7 @@ def test_a_seam_band_at_the_shoulders_does_not_refuse_the_scan():
     the QA says so (spine_bent)."""
     from scanrig.bench import EVAL_JOINTS, joint_errors
 
-    ms = _make_stress()
-    s = ms.Scan(SHARED_SCANS / "male_floor_outliers_yaw30.ply")
-    h = s.height_of(s.V)
-    gone = np.abs(h - (h.min() + 0.75 * s.H)) < 0.005 * s.H
-    V, F, _ = ms.compact(s.V, s.F[~gone[s.F].any(axis=1)], s.labels)
+    s, V, F = _seam_banded("male_floor_outliers_yaw30", 0.75)
     model = build_scan_model(V, F)
     assert model.body.height == pytest.approx(s.H / 1000.0, rel=0.02)
     assert not model.missing
