@@ -320,8 +320,9 @@ def body_pieces(vertices: NDArray[np.float64], component: NDArray[np.int64], axi
 
     The largest, every sizeable piece whose middle lies within its footprint (above or
     below it), and every sizeable piece within ``PIECE_GAP`` of the largest's longest
-    extent of those (repeatedly, so an arm beside a trunk counts), except flat plates (a
-    floor).
+    extent of those, or within ``SPECK_GAP`` where that is wider (in the units the sizeable
+    pieces' whole extent suggests), repeatedly, so an arm beside a trunk counts; except
+    flat plates (a floor).
 
     Parameters
     ----------
@@ -347,9 +348,21 @@ def body_pieces(vertices: NDArray[np.float64], component: NDArray[np.int64], axi
     # not yet known)
     h_main = float(np.ptp(main, axis=0).max())
     gap = PIECE_GAP * h_main
+    sizeable = np.flatnonzero(counts >= max(PIECE_MIN_SHARE * counts[0], 20))
+    if sizeable.size > 1:
+        # and at least SPECK_GAP, the distance at which a piece is kept as the body's, in
+        # the units the sizeable pieces' whole extent suggests: a band lost right round the
+        # body leaves a largest piece smaller than the body, and gaps as wide as the band
+        whole = vertices[np.isin(component, sizeable)]
+        try:
+            units = detect_units(float(np.ptp(whole, axis=0).max()))
+        except ScanError:
+            units = None
+        if units is not None:
+            gap = max(gap, SPECK_GAP / UNIT_METRES[units])
     lateral = [a for a in range(3) if a != axis]
     cand = []
-    for c in np.flatnonzero(counts >= max(PIECE_MIN_SHARE * counts[0], 20))[1:]:
+    for c in sizeable[1:]:
         q = vertices[order[splits[c]:splits[c + 1]]]
         ext = np.ptp(q, axis=0)
         if ext[axis] < gap and ext[lateral].max() > 3.0 * gap:

@@ -88,13 +88,14 @@ def _make_stress():
     return module
 
 
-def _seam_banded(name: str, fraction: float):
-    """(Scan, V, F) of shared scan ``name`` with the faces within 0.005 H of the level
-    ``fraction`` x H above its lowest point deleted (scripts/eval_seam_bands.py's band)."""
+def _seam_banded(name: str, fraction: float, width: float = 0.01):
+    """(Scan, V, F) of shared scan ``name`` with the faces within ``width`` / 2 x H of the
+    level ``fraction`` x H above its lowest point deleted (scripts/eval_seam_bands.py's
+    band)."""
     ms = _make_stress()
     s = ms.Scan(SHARED_SCANS / f"{name}.ply")
     h = s.height_of(s.V)
-    gone = np.abs(h - (h.min() + fraction * s.H)) < 0.005 * s.H
+    gone = np.abs(h - (h.min() + fraction * s.H)) < 0.5 * width * s.H
     V, F, _ = ms.compact(s.V, s.F[~gone[s.F].any(axis=1)], s.labels)
     return s, V, F
 
@@ -449,3 +450,18 @@ def test_a_seam_band_at_the_shoulders_does_not_refuse_the_scan():
     errors = joint_errors(rig, s.truth)
     assert max(errors[j] for j in EVAL_JOINTS) < 40.0
     assert "spine_bent" in {w.code for w in rig.warnings}
+
+
+@needs_shared
+def test_a_wider_seam_band_at_the_shoulders_still_opens():
+    """The same band 0.02 H high (34 mm): wider than 5 % of the head-and-shoulders piece
+    (22 mm), so that measure alone left the trunk apart and the scan refused as "302 units
+    tall".  A piece within SPECK_GAP (in the units the pieces' whole extent suggests) is the
+    body's, as normalisation keeps it.  The scan opens with the whole body's stature; its
+    rig is far off (the arms read through the band) and says so."""
+    s, V, F = _seam_banded("male_floor_outliers_yaw30", 0.75, 0.02)
+    model = build_scan_model(V, F)
+    assert model.body.height == pytest.approx(s.H / 1000.0, rel=0.02)
+    assert not model.missing
+    state, _, _ = solve_rig(model, landmarks_from_model(model))
+    assert len(make_rig(model, state).warnings) >= 3
