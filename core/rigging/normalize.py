@@ -21,7 +21,7 @@ from scanrig.rigging.slicing import coincident_vertices, grid_components
 
 __all__ = ["MIN_HEIGHT_M", "MAX_HEIGHT_M", "NormalizedScan", "mesh_components", "detect_up",
            "detect_units", "detect_forward", "PIECE_GAP", "ARM_SIDE_RATIO", "ARM_SLABS",
-           "side_reach_ratio", "arm_side_ratio", "HEAD_COLUMN", "LEAN_BAND", "LEAN_SLAB",
+           "side_reach_ratio", "arm_side_ratio", "HEAD_COLUMN", "LEAN_BAND", "LEAN_SLAB", "LEAN_SLAB_SHARE",
            "lean",
            "BAND_GAP", "RAISED_ARM_REACH", "PIECE_MIN_SHARE", "SPECK_GAP", "body_pieces",
            "check_body", "normalize_scan"]
@@ -443,6 +443,12 @@ def _central_widths(vertices: NDArray[np.float64], faces: NDArray[np.int64], top
 LEAN_BAND = (0.06, 0.26)
 #: ... in slabs this share of the stature thick
 LEAN_SLAB = 0.02
+#: a slab of the lean's band counts when it holds at least this share of the median slab's
+#: points: fewer are a rim's last vertices, of one leg (a seam band 0.02 H high at 0.25 H cut
+#: the top slab of a 2.3 m body down to one vertex, which leant the body 14 degrees and
+#: refused it as a missing arm; on the 159 scans at hand, shared, sample, held-out and
+#: stress, every slab holds at least 0.46 of the median: chosen between, not fitted)
+LEAN_SLAB_SHARE = 0.2
 
 
 def lean(points: ArrayLike, height: float) -> float:
@@ -475,7 +481,11 @@ def lean(points: ArrayLike, height: float) -> float:
     hi = np.full(n, -np.inf)
     np.minimum.at(lo, k, low[:, 0])
     np.maximum.at(hi, k, low[:, 0])
-    have = np.isfinite(lo)
+    # a slab holding a small share of the points a slab holds (the rim of a band the
+    # scanner lost right round the legs, a few vertices of one leg) does not span both legs
+    count = np.bincount(k, minlength=n)
+    have = np.isfinite(lo) & (count >= LEAN_SLAB_SHARE * np.median(count[count > 0])) \
+        if len(k) else np.isfinite(lo)
     if np.count_nonzero(have) < 3:
         return 0.0
     y = y0 + (np.arange(n)[have] + 0.5) * LEAN_SLAB * height

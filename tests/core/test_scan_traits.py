@@ -293,6 +293,12 @@ def test_lean_is_the_slope_of_the_legs_middle():
     upright = legs - np.outer(legs[:, 1], [0.07, 0.0, 0.0])
     np.testing.assert_allclose(lean(upright, H), 0.0, atol=1e-12)
     assert lean(legs[:8], H) == 0.0                 # two slabs: no line
+    # a band lost right round the legs at the top of the band leaves a slab with one
+    # vertex of one leg: it does not span the legs, and the line goes on without it
+    dense = np.array([[x + 0.07 * yy, yy, 0.0] for yy in y[y < 0.24 * H]
+                      for x in np.r_[np.linspace(-0.1, -0.02, 10), np.linspace(0.02, 0.1, 10)]])
+    rim = np.array([[0.1 + 0.07 * 0.245 * H, 0.245 * H, 0.0]])
+    np.testing.assert_allclose(lean(np.vstack([dense, rim]), H), 0.07, atol=1e-12)
 
 
 @needs_shared
