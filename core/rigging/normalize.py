@@ -21,7 +21,8 @@ from scanrig.rigging.slicing import coincident_vertices, grid_components
 
 __all__ = ["MIN_HEIGHT_M", "MAX_HEIGHT_M", "NormalizedScan", "mesh_components", "detect_up",
            "detect_units", "detect_forward", "PIECE_GAP", "ARM_SIDE_RATIO", "ARM_SLABS",
-           "side_reach_ratio", "arm_side_ratio", "HEAD_COLUMN", "LEAN_BAND", "LEAN_SLAB", "LEAN_SLAB_SHARE",
+           "side_reach_ratio", "arm_side_ratio", "HEAD_COLUMN", "LEAN_BAND", "LEAN_SLAB",
+           "LEAN_SLAB_SHARE",
            "lean",
            "BAND_GAP", "RAISED_ARM_REACH", "PIECE_MIN_SHARE", "SPECK_GAP", "body_pieces",
            "check_body", "normalize_scan"]
