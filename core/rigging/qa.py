@@ -1666,13 +1666,17 @@ def cut_rims(vertices: ArrayLike, loops: tuple, joint: ArrayLike, axis: ArrayLik
 
 
 def _check_cut_limbs(rig: Rig, mesh: _MeshProducts) -> list[QAWarning]:
-    """Elbows within CUT_REACH of an opening whose rim goes right round their arm
-    (:func:`cut_rims`): the warning names the elbow landmark."""
+    """Detected elbows within CUT_REACH of an opening whose rim goes right round their arm
+    (:func:`cut_rims`): the warning names the elbow landmark.  An elbow the operator placed
+    is theirs: it was not read on the band's cut sections."""
     if mesh.openings is None:
         return []
     H = mesh.stature
     out = []
     for joint, (above, below, landmark) in _CUT_JOINTS.items():
+        lm = rig.landmarks.get(landmark)
+        if lm is None or lm.source != "auto":
+            continue
         j = rig.joints[JOINT_INDEX[joint]]
         axis = rig.joints[JOINT_INDEX[below]] - rig.joints[JOINT_INDEX[above]]
         if not np.linalg.norm(axis) > 0:

@@ -683,7 +683,12 @@ def test_an_elbow_beside_a_band_lost_round_its_arm_is_flagged(reference_rig):
     t = d @ axis
     off = np.linalg.norm(d - np.outer(t, axis), axis=1)
     gone = (np.abs(t - 0.01) < 0.0075) & (off < 0.1)
-    cut = replace(rig, faces=rig.faces[~gone[rig.faces].any(axis=1)])
+    manual = replace(rig, faces=rig.faces[~gone[rig.faces].any(axis=1)])
+    # the operator's elbows are theirs; a detected one is read on the band's cut sections
+    assert "limb_cut" not in _codes(check_rig(manual))
+    detected = {n: replace(lm, source="auto") for n, lm in rig.landmarks.items()}
+    rig = replace(rig, landmarks=detected)
+    cut = replace(manual, landmarks=detected)
     found = [w for w in check_rig(cut) if w.code == "limb_cut"]
     assert [w.landmarks for w in found] == [("left_elbow",)]
     assert "limb_cut" not in _codes(check_rig(rig))
