@@ -12,6 +12,7 @@ __all__ = [
     "outward_oriented",
     "ray_triangles_hit",
     "vertex_normals",
+    "goes_round",
 ]
 
 
@@ -224,3 +225,27 @@ def outward_oriented(vertices: ArrayLike, faces: ArrayLike) -> bool:
         return False                         # two triangles traverse an edge the same way
     v0, v1, v2 = (v[f[:, i]] for i in range(3))
     return bool(np.einsum("ij,ij->", v0, np.cross(v1 - v0, v2 - v0)) > 0.0)   # 6x volume
+
+
+def goes_round(uv: ArrayLike, widest: float = np.pi) -> bool:
+    """Whether points in a plane go round its origin.
+
+    Parameters
+    ----------
+    uv : (k, 2) float64
+        The points, in the plane's coordinates about the origin.
+    widest : float
+        The angle (radians) no two neighbouring points, seen from the origin, may span:
+        pi, the origin inside their convex hull; less, the points close round it.
+
+    Returns
+    -------
+    bool
+        False for fewer than three points.
+    """
+    uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
+    if len(uv) < 3:
+        return False
+    a = np.sort(np.arctan2(uv[:, 1], uv[:, 0]))
+    gaps = np.diff(a, append=a[0] + 2.0 * np.pi)
+    return bool(gaps.max() < widest)

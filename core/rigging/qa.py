@@ -41,7 +41,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
-from scanrig.geometry import same_points
+from scanrig.geometry import goes_round, same_points
 from scanrig.rig import Rig
 from scanrig.rigging.boundary import HAND_OPENING, boundary_loops, hand_cut_across
 from scanrig.skeleton_def import JOINT_INDEX, JOINT_NAMES
@@ -1657,8 +1657,7 @@ def cut_rims(vertices: ArrayLike, loops: tuple, joint: ArrayLike, axis: ArrayLik
         mid = float(np.mean(t[mine]))
         if abs(mid) > reach:
             continue
-        ang = np.sort(np.arctan2(perp[mine] @ w, perp[mine] @ u))
-        if np.diff(ang, append=ang[0] + 2.0 * np.pi).max() >= 0.5 * np.pi:
+        if not goes_round(np.stack([perp[mine] @ u, perp[mine] @ w], axis=1), 0.5 * np.pi):
             continue                    # not right round the limb: a hole in its side
         if best is None or abs(mid) < best:
             best = abs(mid)

@@ -19,6 +19,7 @@ from scipy.spatial import cKDTree
 
 from scanrig.arrays import csr_rows
 from scanrig.errors import ScanError
+from scanrig.geometry import goes_round
 from scanrig.rigging.normalize import SPECK_GAP
 from scanrig.rigging.slicing import (Slices, crossing_components, grid_components,
                                      grid_neighbours, plane_basis)
@@ -149,23 +150,20 @@ def _track(s: Slices, start_plane: int, start_center: NDArray[np.float64], step:
                     # a piece whose box holds the running centre is the trunk, even when
                     # an arm joined to it pulls its centre aside; one that does not must be
                     # close (no jumping sideways onto an arm)
-                    half = 0.5 * _extent3(s, cand)[:, [0, 2]]
-                    inside = np.all(np.abs((s.piece_center[cand] - c)[:, [0, 2]]) <= half, 1)
+                    inside = _boxes_hold(s, cand, c)
                     d = np.where(inside, 0.0, np.where(d <= 0.5 * radius, d, np.inf))
                 j = int(np.argmin(d))
                 if d[j] <= reach:
                     best = int(cand[j])
         if best < 0:
             gap += 1
-            if bridge > 0.0 and exclude is not None and every is not None and _covers(
-                    s, every[np.isin(every, exclude)], c):
+            if bridge > 0.0 and exclude is not None and every is not None and _boxes_hold(
+                    s, every[np.isin(every, exclude)], c).any():
                 break                   # the limb joined to the trunk or a leg: no band
             if gap > max_gap:
                 if not (bridge > 0.0 and len(rows) >= 5):
                     break
-                recent = [r[0] for r in rows[-10:]]
-                width = float(np.median(s.piece_extent[recent].max(axis=1)))
-                if gap > np.ceil((bridge + width) / s.spacing):
+                if gap > _band_planes(s, [r[0] for r in rows], bridge):
                     break
             continue
         gap = 0
@@ -188,12 +186,22 @@ def _track(s: Slices, start_plane: int, start_center: NDArray[np.float64], step:
                  extents=s.piece_extent[p], counts=s.piece_count[p])
 
 
-def _covers(s: Slices, pieces: NDArray[np.int64], c: NDArray[np.float64]) -> bool:
-    """Whether the box of any of ``pieces`` holds the point ``c`` (x and z)."""
-    if not pieces.size:
-        return False
+def _boxes_hold(s: Slices, pieces: NDArray[np.int64], c: NDArray[np.float64]
+                ) -> NDArray[np.bool_]:
+    """(j,) bool: whether each piece's box holds the point ``c`` (x and z)."""
+    if not len(pieces):
+        return np.zeros(0, dtype=bool)
     half = 0.5 * _extent3(s, pieces)[:, [0, 2]]
-    return bool(np.any(np.all(np.abs((s.piece_center[pieces] - c)[:, [0, 2]]) <= half, 1)))
+    return np.all(np.abs((s.piece_center[pieces] - c)[:, [0, 2]]) <= half, axis=1)
+
+
+def _band_planes(s: Slices, pieces: list[int], bridge: float) -> int:
+    """The most planes in a row a limb's walk may find nothing of it: a band the scanner
+    lost right round it, ``bridge`` wide, plus the limb's width (a band square to a slanted
+    limb spans that much more of the height), the median of its last ten ``pieces``'."""
+    recent = pieces[-10:]
+    width = float(np.median(s.piece_extent[recent].max(axis=1))) if recent else 0.0
+    return int(np.ceil((bridge + width) / s.spacing))
 
 
 def _pieces_by_plane(s: Slices) -> dict[int, NDArray[np.int64]]:
@@ -248,11 +256,8 @@ def find_legs(s: Slices, height: float) -> tuple[dict[str, Track], float, float]
     def max_gap(side: str) -> int:
         """The most planes in a row a leg may have no piece in: a band the scanner lost
         right round a shin or a thigh, as wide as normalisation keeps a piece apart
-        (SPECK_GAP), plus the leg's width (a band square to a slanted shin spans that much
-        more of the height)."""
-        recent = [r[0] for r in rows[side][-10:]]
-        width = float(np.median(s.piece_extent[recent].max(axis=1))) if recent else 0.0
-        return int(np.ceil((SPECK_GAP + width) / s.spacing))
+        (SPECK_GAP)."""
+        return _band_planes(s, [r[0] for r in rows[side]], SPECK_GAP)
 
     radius = 0.12 * height / 1.7
     centers = {"left": s.piece_center[a].copy(), "right": s.piece_center[b].copy()}
@@ -588,6 +593,18 @@ def find_arm_tips(s: Slices, trunk: Track, crotch_y: float, height: float,
     kc = int(round((crotch_y - s.origin) / s.spacing))
     out = {}
     trunk_at = dict(zip(trunk.planes.tolist(), trunk.pieces.tolist()))
+    excl = np.concatenate([trunk.pieces] + ([t.pieces for t in legs.values()] if legs else []))
+    radius = 0.08 * height / 1.7
+
+    def arm_long(tr: Track) -> bool:
+        """As long as an arm (the straight distance: a jittery track's path is longer than
+        it reaches), and going down at up to 70 degrees from vertical (not a T-pose arm's
+        underside wandering sideways)."""
+        reach = float(np.linalg.norm(tr.centers[-1] - tr.centers[0])) \
+            if tr.planes.size > 1 else 0.0
+        drop = (tr.planes[0] - tr.planes[-1]) * s.spacing if tr.planes.size else 0.0
+        return reach > 0.18 * height and drop > max(0.1 * height, 0.34 * reach)
+
     for sign, side in ((1, "left"), (-1, "right")):
         # walk down the trunk; the first plane with a piece beside the trunk piece on this
         # side that then continues down for a while is the armpit
@@ -609,19 +626,6 @@ def find_arm_tips(s: Slices, trunk: Track, crotch_y: float, height: float,
             p = cand[np.argmin(np.abs(s.piece_center[cand, 0] - t_c[0]))]
             if s.origin + k * s.spacing < crotch_y + 0.15 * height:
                 break
-            excl = [trunk.pieces] + ([t.pieces for t in legs.values()] if legs else [])
-            excl = np.concatenate(excl)
-
-            def arm_long(tr: Track) -> bool:
-                """As long as an arm (the straight distance: a jittery track's path is
-                longer than it reaches), and going down at up to 70 degrees from vertical
-                (not a T-pose arm's underside wandering sideways)."""
-                reach = float(np.linalg.norm(tr.centers[-1] - tr.centers[0])) \
-                    if tr.planes.size > 1 else 0.0
-                drop = (tr.planes[0] - tr.planes[-1]) * s.spacing if tr.planes.size else 0.0
-                return reach > 0.18 * height and drop > max(0.1 * height, 0.34 * reach)
-
-            radius = 0.08 * height / 1.7
             tr = _track(s, k, s.piece_center[p], -1, 0, radius, exclude=excl)
             if not arm_long(tr):
                 # a band lost round the arm ends the track early; across it, the arm below
@@ -665,17 +669,6 @@ def longest_edges(vertices: NDArray[np.float64], edges: NDArray[np.int64]
     np.maximum.at(out, edges[:, 0], el)
     np.maximum.at(out, edges[:, 1], el)
     return out
-
-
-def _around(uv: NDArray[np.float64]) -> bool:
-    """Whether points (k, 2) in a plane go round its origin: no angle between two
-    neighbouring points, seen from the origin, reaches half a turn (the origin is inside
-    their convex hull)."""
-    if len(uv) < 3:
-        return False
-    a = np.sort(np.arctan2(uv[:, 1], uv[:, 0]))
-    gaps = np.diff(a, append=a[0] + 2.0 * np.pi)
-    return bool(gaps.max() < np.pi)
 
 
 def trace_limb(vertices: NDArray[np.float64], tree: cKDTree, tip: ArrayLike,
@@ -819,7 +812,7 @@ def trace_limb(vertices: NDArray[np.float64], tree: cKDTree, tip: ArrayLike,
         mine = pl == pl[np.argmin(dist)]
         qm, uvm = q[mine], uv[mine]
         lo, hi = uvm.min(axis=0), uvm.max(axis=0)
-        if bridging and not _around(uvm):
+        if bridging and not goes_round(uvm):
             # the piece nearest the running centre does not go round it: the limb is not
             # whole in this plane (a band of it lost, or the part of a section a rim
             # leaves), only what lies beside it (a thigh, the hip).  Step on for the limb's

@@ -2,6 +2,7 @@ import numpy as np
 
 from scanrig.geometry import (
     closest_points_on_triangles,
+    goes_round,
     kept_faces,
     local_index,
     outward_oriented,
@@ -78,3 +79,13 @@ def test_same_points_tells_a_tree_over_these_points_from_any_other():
     q = p.copy()
     q[7, 1] += 1e-12
     assert not same_points(tree, q)                            # one point moved
+
+
+def test_points_go_round_the_origin_or_leave_a_gap():
+    t = np.linspace(0.0, 2.0 * np.pi, 12, endpoint=False)
+    ring = np.stack([np.cos(t), np.sin(t)], axis=1)
+    assert goes_round(ring) and goes_round(ring, 0.5 * np.pi)
+    arc = ring[t < 1.2 * np.pi]                       # 0 .. 210 degrees: a 150-degree gap
+    assert goes_round(arc) and not goes_round(arc, 0.5 * np.pi)
+    assert not goes_round(ring[t < 0.9 * np.pi])      # 0 .. 150 degrees: a 210-degree gap
+    assert not goes_round(ring[:2])
