@@ -341,7 +341,8 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
                  crossings: PlaneCrossings | None = None,
                  tree: cKDTree | None = None,
                  open_edges: ArrayLike | None = None,
-                 given: Mapping[str, ArrayLike] | None = None) -> BodyAnalysis:
+                 given: Mapping[str, ArrayLike] | None = None,
+                 pieces: ArrayLike | None = None) -> BodyAnalysis:
     """Segment the body, build its medial axes and propose every landmark it can find.
 
     Never raises for a body: what it cannot find goes into ``missing`` (name -> reason) and
@@ -378,6 +379,13 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
         Placed landmarks (internal frame) detection may start from: ``SIDE_armpit`` and
         ``SIDE_fingertip`` of an arm it cannot find itself (GIVEN_ARM_HINTS).  Without them
         (or with others) the analysis is the same as without ``given``.
+    pieces : (n,) int, optional
+        The mesh piece (connected component) of each vertex, when the caller has them
+        (the normalised scan's ``component``); computed here otherwise.  The trace of an
+        arm the slices see apart from the trunk (hanging, or held out) keeps to the arm's
+        piece but across the gap it bridges (``trace_limb``'s ``vertex_piece``); an arm
+        found along the surface is traced up to where it meets the trunk, which may be
+        another piece.
 
     Returns
     -------
@@ -393,6 +401,12 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
     e_local = local_index(kept)[np.asarray(edges, dtype=np.int64)]
     e_local = e_local[(e_local >= 0).all(axis=1)]
     ne = len(e_local)
+    if pieces is None:
+        _, v_piece = connected_components(sp.coo_matrix(
+            (np.ones(ne, dtype=np.int8), (e_local[:, 0], e_local[:, 1])),
+            shape=(len(Vk),) * 2), directed=False)
+    else:
+        v_piece = np.asarray(pieces, dtype=np.int64)[kept]
     v_edges = sp.csr_matrix((np.ones(2 * ne, dtype=np.int8),
                              (e_local.ravel(), np.repeat(np.arange(ne), 2))),
                             shape=(len(Vk), ne))
@@ -464,13 +478,13 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
         try:
             if side in hanging:
                 found = _hanging_arm(Vk, tree, s, trunk, hanging[side], sc, e_local, v_edges,
-                                     v_reach=v_reach, holes=holes)
+                                     v_reach=v_reach, holes=holes, v_piece=v_piece)
             elif tpose:
                 found = _tpose_arm(Vk, tree, s, trunk, crotch_y, H, sign, e_local, v_edges,
-                                   v_reach=v_reach)
+                                   v_reach=v_reach, v_piece=v_piece)
             elif other in hanging:
                 found = _hanging_arm(Vk, tree, s, trunk, hanging[other], sc, e_local,
-                                     v_edges, mirror_x=mid_x, v_reach=v_reach)
+                                     v_edges, mirror_x=mid_x, v_reach=v_reach, v_piece=v_piece)
         except _DETECTION_ERRORS:
             found = None
         if found is None and not tpose:
@@ -775,7 +789,7 @@ def _mirrored(points, mid_x: float) -> NDArray[np.float64]:
 
 
 def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None, v_reach=None,
-                 holes=None):
+                 holes=None, v_piece=None):
     """(tip, trace, armpit height, armpit point, confidence) of an arm hanging beside the
     trunk: its slice track gives the tip, a trace across its axis the cross-sections.
 
@@ -789,6 +803,11 @@ def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None, 
     (:func:`scanrig.rigging.boundary.boundary_loops`): where the gap between the arm and the
     trunk runs up into a hole (:func:`armpit_hole`), the armpit is at the hole's middle
     height.
+
+    v_piece : (len(Vk),) int, optional
+        Each vertex's mesh piece: the trace keeps to the arm's (``trace_limb``'s
+        ``vertex_piece``), so past a band lost round the arm at the armpit it does not step
+        onto the trunk's side, a piece of its own there.
     """
     k, tr = hang
     y_pit = float(s.origin + k * s.spacing)
@@ -803,28 +822,42 @@ def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None, 
         tip = snapped
 
     bridge = 0.0
+    pieces = v_piece
 
     def trace_to(y: float) -> LimbTrace:
         """The arm's trace from the tip up to height ``y``."""
         return trace_limb(Vk, tree, tip, d0, step=0.01 * sc, slab=0.006 * sc, reach=0.15 * sc,
                           merge_ratio=2.2, stop=lambda c: c[1] >= y, edges=e_local,
-                          vertex_edges=v_edges, vertex_reach=v_reach, bridge=bridge)
+                          vertex_edges=v_edges, vertex_reach=v_reach, bridge=bridge,
+                          vertex_piece=pieces, piece_after=HAND_STEPS)
 
     def covers(lt: LimbTrace) -> bool:
         return lt.centers.shape[0] >= 10 and \
             lt.centers[-1, 1] - tip[1] >= HANGING_TRACE_COVER * (y_pit - tip[1])
 
-    lt = trace_to(y_pit)
-    if lt.centers[-1, 1] < y_pit:
-        # the trace ended below the armpit the slices found: where a band lost
-        # right round the arm leaves the hand a piece of its own, a trace that steps across
-        # the gap (SPECK_GAP, the farthest normalisation keeps a piece) goes on
-        bridge = SPECK_GAP
-        again = trace_to(y_pit)
-        if again.centers[-1, 1] > lt.centers[-1, 1]:
-            lt = again
-        else:
-            bridge = 0.0
+    def first_trace() -> LimbTrace:
+        nonlocal bridge
+        bridge = 0.0
+        lt = trace_to(y_pit)
+        if lt.centers[-1, 1] < y_pit:
+            # the trace ended below the armpit the slices found: where a band lost
+            # right round the arm leaves the hand a piece of its own, a trace that steps
+            # across the gap (SPECK_GAP, the farthest normalisation keeps a piece) goes on
+            bridge = SPECK_GAP
+            again = trace_to(y_pit)
+            if again.centers[-1, 1] > lt.centers[-1, 1]:
+                lt = again
+            else:
+                bridge = 0.0
+        return lt
+
+    lt = first_trace()
+    if pieces is not None and lt.centers[-1, 1] < y_pit - PIECE_KEPT_REACH * sc:
+        # kept to the arm's piece, the trace stopped well short of the armpit: the arm goes
+        # on on another piece its trace could not step to (a band lost round it lower
+        # down, crossed by sections oblique to it), and the trace over every piece stands
+        pieces = None
+        lt = first_trace()
     if not covers(lt):
         # it lost the arm (a hole across the hand broke its sections), and what it
         # measured is not this arm
@@ -874,6 +907,11 @@ def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None, 
     return tip, lt, y_pit, _snap(tree, Vk, pit), MIRROR_CONFIDENCE
 
 
+#: a hanging arm's trace kept to the arm's mesh piece that ends more than this (x stature /
+#: 1.7 m) below the armpit the slices found is not taken; the trace over every piece is
+#: (chosen, not fitted: a band lost round the arm at the armpit leaves the piece's top
+#: 1-2 cm below it, one at the elbow some 30 cm)
+PIECE_KEPT_REACH = 0.05
 #: a hanging arm's trace from its tip must rise at least this share of the way to the
 #: armpit the slices found, else it lost the arm and the arm is traced another way
 #: (_geodesic_arm).  On the 20 shared scans, the sample, 28 held-out and 110 stress scans
@@ -961,6 +999,8 @@ GEODESIC_CONFIDENCE = 0.5
 #: hand length, fraction of stature (Drillis & Contini: 0.108 H): a trace from the fingertip
 #: widens over the hand without having reached the trunk
 HAND_LENGTH = 0.108
+#: the sections of 0.01 x stature / 1.7 m an arm's trace from the fingertip takes over the hand
+HAND_STEPS = int(HAND_LENGTH * 1.7 / 0.01)
 
 
 def _geodesic_arm(Vk, tree, e_local, v_edges, lm, crotch_y, sign, mid_x, H, v_reach=None,
@@ -1003,7 +1043,7 @@ def _geodesic_arm(Vk, tree, e_local, v_edges, lm, crotch_y, sign, mid_x, H, v_re
         return trace_limb(Vk, tree, start, np.array([0.0, 1.0, 0.0]), step=0.01 * sc,
                           slab=0.006 * sc, reach=0.15 * sc, cell=None, merge_ratio=2.2,
                           edges=e_local, vertex_edges=v_edges, vertex_reach=v_reach,
-                          min_steps_before_merge=int(HAND_LENGTH * 1.7 / 0.01),  # 0.01 sc
+                          min_steps_before_merge=HAND_STEPS,
                           bridge=bridge)
 
     lt = None
@@ -1126,7 +1166,7 @@ def _given_arm(Vk, tree, e_local, v_edges, fingertip, armpit, sign, H, v_reach=N
                           slab=0.006 * sc, reach=0.15 * sc, cell=None, merge_ratio=2.2,
                           edges=e_local, vertex_edges=v_edges, vertex_reach=v_reach,
                           stop=lambda c: c[1] >= y_pit,
-                          min_steps_before_merge=int(HAND_LENGTH * 1.7 / 0.01), bridge=bridge)
+                          min_steps_before_merge=HAND_STEPS, bridge=bridge)
 
     lt = trace(0.0)
     if lt.centers.shape[0] and lt.centers[-1, 1] < y_pit - 0.05 * sc:
@@ -1170,8 +1210,11 @@ def _given_arm(Vk, tree, e_local, v_edges, fingertip, armpit, sign, H, v_reach=N
     return tip, trace, y_pit, pit, GIVEN_ARM_CONFIDENCE
 
 
-def _tpose_arm(Vk, tree, s, trunk, crotch_y, H, sign, e_local, v_edges, v_reach=None):
-    """An arm stretched sideways: traced from the body's lateral extreme inwards."""
+def _tpose_arm(Vk, tree, s, trunk, crotch_y, H, sign, e_local, v_edges, v_reach=None,
+               v_piece=None):
+    """An arm stretched sideways: traced from the body's lateral extreme inwards
+    (``v_piece``: each vertex's mesh piece, which the trace keeps to, as in
+    :func:`_hanging_arm`)."""
     sc = H / 1.7
     upper = Vk[Vk[:, 1] > crotch_y + 0.2 * H]
     tip = _surface_extreme(upper, (sign, 0.0, 0.0))
@@ -1180,18 +1223,26 @@ def _tpose_arm(Vk, tree, s, trunk, crotch_y, H, sign, e_local, v_edges, v_reach=
     def reached(c: np.ndarray) -> bool:
         return sign * c[0] < half + 0.06 * sc
 
-    def trace(bridge: float) -> LimbTrace:
+    def trace(bridge: float, pieces) -> LimbTrace:
         return trace_limb(Vk, tree, tip, np.array([-sign, 0.0, 0.0]), step=0.01 * sc,
                           slab=0.006 * sc, reach=0.15 * sc, merge_ratio=4.0, stop=reached,
                           edges=e_local, vertex_edges=v_edges, vertex_reach=v_reach,
-                          bridge=bridge)
+                          bridge=bridge, vertex_piece=pieces, piece_after=HAND_STEPS)
 
-    lt = trace(0.0)
-    if lt.centers.shape[0] and not reached(lt.centers[-1]):
-        # it ended short of the trunk: across a band lost round the arm it goes on
-        again = trace(SPECK_GAP)
-        if again.centers.shape[0] > lt.centers.shape[0]:
-            lt = again
+    def first_trace(pieces) -> LimbTrace:
+        lt = trace(0.0, pieces)
+        if lt.centers.shape[0] and not reached(lt.centers[-1]):
+            # it ended short of the trunk: across a band lost round the arm it goes on
+            again = trace(SPECK_GAP, pieces)
+            if again.centers.shape[0] > lt.centers.shape[0]:
+                lt = again
+        return lt
+
+    lt = first_trace(v_piece)
+    if v_piece is not None and lt.centers.shape[0] and not reached(lt.centers[-1]):
+        # kept to the arm's mesh piece it stopped short of the trunk: the trace over every
+        # piece stands (as a hanging arm's, _hanging_arm)
+        lt = first_trace(None)
     if lt.centers.shape[0] < 10:
         return None
     q = lt.points[-1]

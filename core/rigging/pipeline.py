@@ -316,7 +316,7 @@ def detect_landmarks(scan: NormalizedScan, edges: NDArray[np.int64], *,
             open_edges = boundary_edges(scan.faces[scan.kept[scan.faces].all(axis=1)])
         analysis = analyse_body(scan.vertices, edges, scan.kept, scan.height,
                                 crossings=crossings, tree=tree, open_edges=open_edges,
-                                given=given)
+                                given=given, pieces=scan.component)
     except LandmarkError as e:
         reason = str(e)
         return None, {}, {n: reason for n in LANDMARK_NAMES}

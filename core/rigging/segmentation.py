@@ -679,7 +679,9 @@ def trace_limb(vertices: NDArray[np.float64], tree: cKDTree, tip: ArrayLike,
                edges: NDArray[np.int64] | None = None,
                vertex_edges: sp.csr_matrix | None = None,
                vertex_reach: NDArray[np.float64] | None = None,
-               bridge: float = 0.0) -> LimbTrace:
+               bridge: float = 0.0,
+               vertex_piece: NDArray[np.int64] | None = None,
+               piece_after: int | None = None) -> LimbTrace:
     """Trace a limb from its tip with slices across its own, updated, axis.
 
     The trace stops when the cross-section grows to ``merge_ratio`` times the running
@@ -735,6 +737,19 @@ def trace_limb(vertices: NDArray[np.float64], tree: cKDTree, tip: ArrayLike,
         sections are not the limb's).  One gap is crossed, the first: past it the trace ends
         as it would without a bridge.  0 (the default): the trace ends at the first plane
         that finds nothing.
+    vertex_piece : (n,) int64, optional
+        The mesh piece (connected component) of each vertex.  Given, once the trace holds
+        ``piece_after`` sections it keeps to the piece of its sections, and past the gap it
+        bridges to the piece found beyond: a plane tilted across a band lost round an arm
+        at the armpit also cuts the trunk's side beside it (a piece of its own there),
+        which without it the trace steps onto and follows.  Where another piece lies
+        within ``reach``, a section of the limb's piece that does not go round the trace's
+        centre is the rim where that piece ends: the trace ends there (or bridges it, as a
+        gap).  On a mesh of one piece the trace is the same with or without it.
+    piece_after : int, optional
+        Sections traced before the trace keeps to its piece (default
+        ``min_steps_before_merge``): a fingertip may be a speck of its own, and a hand's
+        sections lie oblique to the forearm.
 
     Returns
     -------
@@ -751,14 +766,24 @@ def trace_limb(vertices: NDArray[np.float64], tree: cKDTree, tip: ArrayLike,
     centers, normals, sizes, pts_out = [], [], [], []
     merged_at = None
     crossed = 0.0                       # how far the trace has stepped since its last section
+    # the piece the trace keeps to, from when it holds the limb (None: every piece; in a
+    # gap being bridged, too)
+    own = None
+    if piece_after is None:
+        piece_after = min_steps_before_merge
     for i in range(max_steps):
         idx = tree.query_ball_point(c, reach)
         if not idx:
             break
+        idx = np.fromiter(idx, dtype=np.int64, count=len(idx))       # (asarray: slower)
+        beside = False                  # another piece than the limb's within reach
+        if own is not None and crossed == 0.0:
+            on_own = vertex_piece[idx] == own
+            beside = not on_own.all()
+            idx = idx[on_own]
         if edges is not None:
             # edges at the ball's vertices (an edge met from both ends is listed twice: its
             # crossing twice, which changes no box and no piece)
-            idx = np.fromiter(idx, dtype=np.int64, count=len(idx))   # (asarray: slower)
             band = idx[np.abs((vertices[idx] - c) @ d) <= vertex_reach[idx]]
             # the rows' entries, as vertex_edges[band].indices gives them (row by row)
             eid = csr_rows(vertex_edges.indptr, vertex_edges.indices, band)
@@ -769,9 +794,8 @@ def trace_limb(vertices: NDArray[np.float64], tree: cKDTree, tip: ArrayLike,
             q = a[x] + (b[x] - a[x]) * t[:, None]
             ends = edges[eid[x]]
         else:
-            q = vertices[idx]
-            h = (q - c) @ d
-            q = q[np.abs(h) <= slab]
+            in_slab = idx[np.abs((vertices[idx] - c) @ d) <= slab]
+            q = vertices[in_slab]
         # gaps are bridged once the trace holds the limb (past the fingers' sections, whose
         # size is not the limb's), as far as the bridge and the limb's running size
         bridging = bridge > 0.0 and len(sizes) >= max(min_steps_before_merge, 1)
@@ -812,11 +836,12 @@ def trace_limb(vertices: NDArray[np.float64], tree: cKDTree, tip: ArrayLike,
         mine = pl == pl[np.argmin(dist)]
         qm, uvm = q[mine], uv[mine]
         lo, hi = uvm.min(axis=0), uvm.max(axis=0)
-        if bridging and not goes_round(uvm):
+        if (bridging or beside) and not goes_round(uvm):
             # the piece nearest the running centre does not go round it: the limb is not
             # whole in this plane (a band of it lost, or the part of a section a rim
-            # leaves), only what lies beside it (a thigh, the hip).  Step on for the limb's
-            # own section beyond
+            # leaves), only what lies beside it (a thigh, the hip), or (another piece
+            # beside the limb's) only the rim where the limb's piece ends.  Step on for the
+            # limb's own section beyond
             if can_cross:
                 crossed += step
                 c = c + step * d
@@ -829,6 +854,11 @@ def trace_limb(vertices: NDArray[np.float64], tree: cKDTree, tip: ArrayLike,
             if size > merge_ratio * ref or np.max(hi - lo) > 1.8 * merge_ratio * ref:
                 merged_at = len(centers)
                 break
+        if vertex_piece is not None and (
+                crossed > 0.0 or (own is None and len(sizes) + 1 >= piece_after)):
+            # the piece of the limb's section (past a gap, the one found beyond it)
+            at = ends[mine][:, 0] if edges is not None else in_slab[mine]
+            own = int(np.bincount(vertex_piece[at]).argmax())
         if crossed > 0.0:
             bridge = 0.0                # one gap crossed: the limb's far end is as without
         crossed = 0.0

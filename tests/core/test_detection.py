@@ -138,6 +138,45 @@ def test_trace_limb_bridges_a_lost_band_as_wide_as_it_may(beside):
     assert 0.48 <= twice.centers[on_limb, 1].max() <= 0.50
 
 
+def test_trace_limb_keeps_to_the_limbs_piece():
+    """A limb (tube of radius 40 mm along +Y, 0-0.30 m) and, a piece of its own, a wider tube
+    (50 mm) slanting away from 15 mm above the limb's end, as the trunk's side beyond a band
+    lost round an upper arm at the armpit.  Without the pieces the trace steps onto the
+    other tube and follows it; kept to the limb's piece it ends at the limb's end, every
+    section on its axis.  Across a 40 mm gap to the limb's far part (another piece, a wider
+    tube beside both) the bridged trace still goes on to the top, on the piece beyond."""
+    import scipy.sparse as sp
+    from scipy.spatial import cKDTree
+
+    c, s = np.cos(-1.2), np.sin(-1.2)
+    v, f = _tube(np.linspace(0.0, 0.40, 41), np.full(41, 0.05))
+    V, F = _merge(_tube(np.linspace(0.0, 0.30, 31), np.full(31, 0.04)),
+                  (v @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]).T
+                   + [0.0, 0.315, 0.0], f))
+    e = unique_edges(F)
+    ve = sp.csr_matrix((np.ones(2 * len(e), np.int8), (e.ravel(), np.repeat(np.arange(len(e)), 2))),
+                       shape=(len(V), len(e)))
+
+    def trace(V, e, ve, pieces, bridge=0.0):
+        return trace_limb(V, cKDTree(V), np.array([0.0, 0.005, 0.0]), np.array([0.0, 1.0, 0.0]),
+                          step=0.01, slab=0.006, reach=0.15, cell=None, edges=e,
+                          vertex_edges=ve, bridge=bridge, vertex_piece=pieces)
+
+    astray = trace(V, e, ve, None)
+    assert np.abs(astray.centers[:, 0]).max() > 0.2
+    kept = trace(V, e, ve, mesh_components(len(V), F))
+    assert 0.29 <= kept.centers[-1, 1] <= 0.30
+    np.testing.assert_allclose(kept.centers[:, [0, 2]], 0.0, atol=2e-3)
+    V, e, ve = _limb_with_a_gap(0.04, beside=True)
+    n_limb = 31 * 32                        # the vertices of the limb's first tube
+    pieces = np.zeros(len(V), np.int64)
+    pieces[n_limb:n_limb + 41 * 32] = 1
+    pieces[n_limb + 41 * 32:] = 2
+    crossed = trace(V, e, ve, pieces, bridge=0.05)
+    assert crossed.centers[-1, 1] > 0.68
+    np.testing.assert_allclose(crossed.centers[:, [0, 2]], 0.0, atol=2e-3)
+
+
 def test_bridged_adjacency_joins_a_piece_apart_at_its_closest_pair():
     """Pieces nearer than ``gap`` join at every close pair; a piece apart farther than that,
     but within ``reach``, joins at its one closest pair; a speck shorter than ``reach``

@@ -209,6 +209,22 @@ def test_a_band_lost_round_an_upper_arm_at_the_shoulder_keeps_the_arm_on_its_arm
 
 
 @needs_shared
+@pytest.mark.parametrize("name, width", [("adult_male", 0.015), ("male_legs_together", 0.025),
+                                         ("older_heavy_female", 0.015)])
+def test_a_band_lost_round_an_upper_arm_at_the_armpit_keeps_the_trace_off_the_trunk(name,
+                                                                                     width):
+    """band_gap 0.2 of the way down the right upper arm (the left on older_heavy_female):
+    its cylinder also takes the trunk's side beside the armpit, and a plane tilted across
+    the band cuts what is left of that side, a piece of its own.  The arm's trace stepped
+    onto it and walked round the back of the trunk (the elbow 306, 306 and 128 mm off).  Kept
+    to the arm's mesh piece it ends at the band, just under the armpit.  Measured: the arm's
+    joints at most 10, 11 and 15 mm off."""
+    side = "left" if name == "older_heavy_female" else "right"
+    errors = _banded_rig_errors(name, f"{side}_upperarm", 0.2, width)
+    assert max(errors[f"{side}_{j}"] for j in ("upperarm", "lowerarm", "hand")) < 30.0
+
+
+@needs_shared
 @pytest.mark.parametrize("name", ["adult_male", "male_legs_together"])
 def test_a_band_lost_round_a_shin_keeps_the_legs(name):
     """make_stress.py's band_gap round the middle of the left shin, 0.03 H wide.  Square to
@@ -412,6 +428,25 @@ def test_a_landmark_file_with_the_armpits_and_fingertips_rigs_such_a_scan():
     # a scan whose arms detection finds takes no hints: its landmarks are detection's
     sample = build_scan_model(*load_mesh(SAMPLE))
     assert hinted_arms(sample, hints) == ()
+
+
+@needs_shared
+def test_an_arm_whose_own_piece_ends_well_below_the_armpit_is_traced_over_every_piece():
+    """eval_seam_bands.py's band at 0.65 H on tall_thin_male: right round the arms, above
+    the elbows.  Kept to the forearm's mesh piece, each arm's trace (its sections oblique to
+    the arm there) cannot step across the band and stops 30 cm under the armpit; that trace
+    is not taken (PIECE_KEPT_REACH) and the trace over every piece stands, as before the
+    pieces were looked at.  Measured: the arms' joints at most 41 mm off (825 mm when the
+    kept trace stood)."""
+    from scanrig.bench import joint_errors
+
+    s, V, F = _seam_banded("tall_thin_male", 0.65)
+    model = build_scan_model(V, F)
+    assert not model.missing
+    errors = joint_errors(make_rig(model, solve_rig(model, landmarks_from_model(model))[0]),
+                          s.truth)
+    assert max(errors[f"{side}_{j}"] for side in ("left", "right")
+               for j in ("upperarm", "lowerarm", "hand")) < 60.0
 
 
 @needs_shared
