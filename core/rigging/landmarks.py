@@ -805,9 +805,10 @@ def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None, 
     height.
 
     v_piece : (len(Vk),) int, optional
-        Each vertex's mesh piece: the trace keeps to the arm's (``trace_limb``'s
-        ``vertex_piece``), so past a band lost round the arm at the armpit it does not step
-        onto the trunk's side, a piece of its own there.
+        Each vertex's mesh piece: the trace kept to the arm's (``trace_limb``'s
+        ``vertex_piece``, no gap bridged) is taken when it ends within PIECE_KEPT_REACH of
+        the armpit, so past a band lost round the arm at the armpit it does not step onto
+        the trunk's side, a piece of its own there; else the trace over every piece.
     """
     k, tr = hang
     y_pit = float(s.origin + k * s.spacing)
@@ -851,11 +852,12 @@ def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None, 
                 bridge = 0.0
         return lt
 
-    lt = first_trace()
-    if pieces is not None and lt.centers[-1, 1] < y_pit - PIECE_KEPT_REACH * sc:
+    lt = trace_to(y_pit) if pieces is not None else None
+    if lt is None or lt.centers[-1, 1] < y_pit - PIECE_KEPT_REACH * sc:
         # kept to the arm's piece, the trace stopped well short of the armpit: the arm goes
-        # on on another piece its trace could not step to (a band lost round it lower
-        # down, crossed by sections oblique to it), and the trace over every piece stands
+        # on on another piece (a band lost round it lower down, whose partial sections the
+        # trace over every piece walks through, and the elbow's bend is read on them), and
+        # the trace over every piece stands
         pieces = None
         lt = first_trace()
     if not covers(lt):
@@ -907,10 +909,10 @@ def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None, 
     return tip, lt, y_pit, _snap(tree, Vk, pit), MIRROR_CONFIDENCE
 
 
-#: a hanging arm's trace kept to the arm's mesh piece that ends more than this (x stature /
-#: 1.7 m) below the armpit the slices found is not taken; the trace over every piece is
-#: (chosen, not fitted: a band lost round the arm at the armpit leaves the piece's top
-#: 1-2 cm below it, one at the elbow some 30 cm)
+#: a hanging arm's trace kept to the arm's mesh piece (with no gap bridged) that ends more
+#: than this (x stature / 1.7 m) below the armpit the slices found is not taken; the trace
+#: over every piece is (chosen, not fitted: a band lost round the arm at the armpit leaves
+#: the piece's top 1-2 cm below it, one at the elbow some 30 cm)
 PIECE_KEPT_REACH = 0.05
 #: a hanging arm's trace from its tip must rise at least this share of the way to the
 #: armpit the slices found, else it lost the arm and the arm is traced another way
@@ -1213,8 +1215,8 @@ def _given_arm(Vk, tree, e_local, v_edges, fingertip, armpit, sign, H, v_reach=N
 def _tpose_arm(Vk, tree, s, trunk, crotch_y, H, sign, e_local, v_edges, v_reach=None,
                v_piece=None):
     """An arm stretched sideways: traced from the body's lateral extreme inwards
-    (``v_piece``: each vertex's mesh piece, which the trace keeps to, as in
-    :func:`_hanging_arm`)."""
+    (``v_piece``: each vertex's mesh piece, which the trace keeps to when it reaches the
+    trunk so, as in :func:`_hanging_arm`)."""
     sc = H / 1.7
     upper = Vk[Vk[:, 1] > crotch_y + 0.2 * H]
     tip = _surface_extreme(upper, (sign, 0.0, 0.0))
@@ -1229,20 +1231,16 @@ def _tpose_arm(Vk, tree, s, trunk, crotch_y, H, sign, e_local, v_edges, v_reach=
                           edges=e_local, vertex_edges=v_edges, vertex_reach=v_reach,
                           bridge=bridge, vertex_piece=pieces, piece_after=HAND_STEPS)
 
-    def first_trace(pieces) -> LimbTrace:
-        lt = trace(0.0, pieces)
+    # kept to the arm's mesh piece, with no gap bridged, the trace is taken when it reaches
+    # the trunk; else the trace over every piece stands (as a hanging arm's, _hanging_arm)
+    lt = trace(0.0, v_piece) if v_piece is not None else None
+    if lt is None or not (lt.centers.shape[0] and reached(lt.centers[-1])):
+        lt = trace(0.0, None)
         if lt.centers.shape[0] and not reached(lt.centers[-1]):
             # it ended short of the trunk: across a band lost round the arm it goes on
-            again = trace(SPECK_GAP, pieces)
+            again = trace(SPECK_GAP, None)
             if again.centers.shape[0] > lt.centers.shape[0]:
                 lt = again
-        return lt
-
-    lt = first_trace(v_piece)
-    if v_piece is not None and lt.centers.shape[0] and not reached(lt.centers[-1]):
-        # kept to the arm's mesh piece it stopped short of the trunk: the trace over every
-        # piece stands (as a hanging arm's, _hanging_arm)
-        lt = first_trace(None)
     if lt.centers.shape[0] < 10:
         return None
     q = lt.points[-1]

@@ -218,7 +218,7 @@ def test_a_band_lost_round_an_upper_arm_at_the_armpit_keeps_the_trace_off_the_tr
     the band cuts what is left of that side, a piece of its own.  The arm's trace stepped
     onto it and walked round the back of the trunk (the elbow 306, 306 and 128 mm off).  Kept
     to the arm's mesh piece it ends at the band, just under the armpit.  Measured: the arm's
-    joints at most 10, 11 and 15 mm off."""
+    joints at most 6.5, 11 and 15 mm off."""
     side = "left" if name == "older_heavy_female" else "right"
     errors = _banded_rig_errors(name, f"{side}_upperarm", 0.2, width)
     assert max(errors[f"{side}_{j}"] for j in ("upperarm", "lowerarm", "hand")) < 30.0
@@ -434,9 +434,9 @@ def test_a_landmark_file_with_the_armpits_and_fingertips_rigs_such_a_scan():
 def test_an_arm_whose_own_piece_ends_well_below_the_armpit_is_traced_over_every_piece():
     """eval_seam_bands.py's band at 0.65 H on tall_thin_male: right round the arms, above
     the elbows.  Kept to the forearm's mesh piece, each arm's trace (its sections oblique to
-    the arm there) cannot step across the band and stops 30 cm under the armpit; that trace
-    is not taken (PIECE_KEPT_REACH) and the trace over every piece stands, as before the
-    pieces were looked at.  Measured: the arms' joints at most 41 mm off (825 mm when the
+    the arm there) stops at the band, 30 cm under the armpit; that trace is not taken
+    (PIECE_KEPT_REACH) and the trace over every piece stands, as before the pieces were
+    looked at.  Measured: the arms' joints at most 41 mm off (825 mm when the
     kept trace stood)."""
     from scanrig.bench import joint_errors
 
