@@ -4,10 +4,12 @@ Primary: head_top, neck, armpits, crotch, fingertips (ends of the arms), toes (e
 legs).  Secondary: acromion, elbow, wrist, chest, waist, hip, knee, ankle.  Every landmark is
 a point of the scan's surface with a confidence in [0, 1].
 
-Where the surface gives no sharp cue (knee, ankle, waist, chest, neck), the height is a
-share of a segment measured on the body itself (the leg from floor to crotch, the trunk from
-crotch to armpit, the torso from crotch to the acromions), fitted by
-scripts/fit_landmark_heights.py; never a share of the stature (but for the knee's second cue).
+Where the surface gives no sharp cue (ankle, waist, chest, neck), the height is a share of a
+segment measured on the body itself (the leg from floor to crotch, the trunk from crotch to
+armpit, the torso from crotch to the acromions), fitted by scripts/fit_landmark_heights.py.
+The knee is the exception: its height is KNEE_ON_STATURE of the stature, which measured better
+on the held-out scans than the leg's share; the leg's share is its second cue, whose
+disagreement lowers its confidence.
 """
 from __future__ import annotations
 
