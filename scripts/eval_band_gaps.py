@@ -71,6 +71,17 @@ def rig_banded(V: np.ndarray, F: np.ndarray, truth: dict) -> dict:
     return row
 
 
+def row_text(row: dict, lead: str = "") -> str:
+    """A rig_banded row as the eval scripts print it after its tag: refused, the landmarks
+    missing, or ``lead`` then the worst evaluated joint and the QA's warning codes."""
+    if "error" in row:
+        return f"refused: {row['error']}"
+    if row["missing"]:
+        return f"missing {', '.join(row['missing'])}"
+    return (f"{lead}worst {row['worst_joint']} {row['worst']:.1f} mm  warned "
+            f"{', '.join(row['warnings']) or '-'}")
+
+
 def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("scans", nargs="*", type=Path,
@@ -100,15 +111,9 @@ def main(argv: list[str]) -> int:
                 if e is not None:
                     row["arm"] = max(e[f"{side}_{j}"] for j in LIMB_JOINTS[kind])
                 rows.append(row)
-                tag = f"{path.stem:32s} {bone:15s} {width:.3f}"
-                if "error" in row:
-                    print(f"{tag}  refused: {row['error']}", flush=True)
-                elif row["missing"]:
-                    print(f"{tag}  missing {', '.join(row['missing'])}", flush=True)
-                else:
-                    print(f"{tag}  arm {row['arm']:6.1f}  worst {row['worst_joint']} "
-                          f"{row['worst']:.1f} mm  warned {', '.join(row['warnings']) or '-'}",
-                          flush=True)
+                lead = f"arm {row['arm']:6.1f}  " if "arm" in row else ""
+                print(f"{path.stem:32s} {bone:15s} {width:.3f}  {row_text(row, lead)}",
+                      flush=True)
     for kind in LIMB_JOINTS:
         rr = [r for r in rows if r["bone"].endswith(kind)]
         if not rr:

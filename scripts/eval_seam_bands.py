@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parent.parent
 SHARED = ROOT.parent / "shared"
 sys.path.insert(0, str(ROOT / "scripts"))
 
-from eval_band_gaps import rig_banded  # noqa: E402
+from eval_band_gaps import rig_banded, row_text  # noqa: E402
 from make_stress import Scan, compact  # noqa: E402
 
 
@@ -56,14 +56,7 @@ def main(argv: list[str]) -> int:
             row = {"scan": path.stem, "fraction": f, **rig_banded(V, F, s.truth)}
             row.pop("errors", None)
             rows.append(row)
-            tag = f"{path.stem:32s} {f:.2f}"
-            if "error" in row:
-                print(f"{tag}  refused: {row['error']}", flush=True)
-            elif row["missing"]:
-                print(f"{tag}  missing {', '.join(row['missing'])}", flush=True)
-            else:
-                print(f"{tag}  worst {row['worst_joint']} {row['worst']:.1f} mm  warned "
-                      f"{', '.join(row['warnings']) or '-'}", flush=True)
+            print(f"{path.stem:32s} {f:.2f}  {row_text(row)}", flush=True)
     done = [r for r in rows if "worst" in r]
     bad = [r for r in done if r["worst"] >= 50.0]
     good = [r for r in done if r["worst"] < 25.0]
