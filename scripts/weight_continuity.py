@@ -1,7 +1,7 @@
 """Seams and walk deformation of scanrig's weights against Blender's bone heat.
 
     python3 scripts/weight_continuity.py [SCAN.ply ...] [--landmarks-from-truth] [--no-blender]
-                                         [--json OUT.json]
+                                         [--json OUT.json] [--skin-out DIR]
 
 For each scan (default: adult_male, adult_female, heavy_female_thighs_touch and
 tall_muscular_tpose from ../shared/scans): rig it with scanrig, then give Blender the same
@@ -18,6 +18,12 @@ sets of weights it prints
 The shared folder is $SCANRIG_SHARED, or ../shared beside the checkout.
 ``--landmarks-from-truth`` rigs with every landmark given, placed by
 ../shared/tools/make_landmarks.py (for scans whose automatic detection fails).
+
+``--skin-out DIR`` also writes Blender's weights as skin files of the rig (the body piece's
+vertices take them, any other vertex keeps scanrig's): DIR/NAME.blender.skin.npz as Blender
+gave them, and DIR/NAME.blender_limited.skin.npz after scanrig's seam limit
+(:func:`scanrig.rigging.weights.limit_jumps`, then four influences).  ``scripts/arm_web.py
+--skin`` and ``scripts/walk_creases.py --skin`` pose the same rig with them.
 
 ``--fit-arm-along`` chooses :data:`scanrig.rigging.weights.ARM_ALONG` instead: for each candidate
 ramp it reweights adult_male and adult_female (the fit set) and prints their seams and walk
@@ -116,6 +122,22 @@ def bone_heat(V: np.ndarray, faces: np.ndarray, rig) -> np.ndarray:
             if line.startswith("bone heat") or "Heat" in line:
                 print("   ", line.strip())
         return np.load(dst)["weights"].astype(np.float64)
+
+
+def write_skins(rig, kept: np.ndarray, W: np.ndarray, out: Path, stem: str) -> None:
+    """Write ``W`` (the body piece's (k, 19) weights, at the rig's vertices ``kept``) as two
+    skin files of ``rig`` (see the module docstring): as given, and seam-limited."""
+    from scanrig.rigging.weights import capped_influences, limit_jumps
+    full = dense(rig.skin.bones, rig.skin.weights)
+    full[kept] = W
+    full[~np.asarray(rig.kept)] = 0.0
+    out.mkdir(parents=True, exist_ok=True)
+    limited = limit_jumps(full, body_graph(rig))
+    for tag, weights in (("blender", full), ("blender_limited", limited)):
+        bones, w = capped_influences(weights)
+        np.savez(out / f"{stem}.{tag}.skin.npz", bones=bones, weights=w,
+                 region=np.asarray(rig.skin.region))
+        print(f"    wrote {out / f'{stem}.{tag}.skin.npz'}")
 
 
 def body_piece(rig) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -299,6 +321,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--landmarks-from-truth", action="store_true")
     ap.add_argument("--no-blender", action="store_true")
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--skin-out", type=Path, metavar="DIR",
+                    help="also write Blender's weights as skin files of the rig")
     ap.add_argument("--fit-arm-along", action="store_true")
     ap.add_argument("--fit-seams", action="store_true")
     ap.add_argument("--steps", type=int, nargs="+", metavar="N",
@@ -319,6 +343,8 @@ def main(argv: list[str] | None = None) -> int:
         kinds = {"scanrig": dense(rig.skin.bones[kept], rig.skin.weights[kept])}
         if not a.no_blender:
             kinds["blender bone heat"] = bone_heat(V, faces, rig)
+            if a.skin_out:
+                write_skins(rig, kept, kinds["blender bone heat"], a.skin_out, scan.stem)
         report[scan.name] = {}
         for kind, W in kinds.items():
             s = seams(faces, W)
