@@ -10,7 +10,7 @@ armpit are found.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, Iterable
 
 import numpy as np
 import scipy.sparse as sp
@@ -26,7 +26,7 @@ from scanrig.rigging.slicing import (Slices, crossing_components, grid_component
 
 __all__ = ["SIDES", "Track", "LimbTrace", "Segmentation", "find_legs", "NOTCH_DROP",
            "NOTCH_START", "NOTCH_PLATEAU", "NOTCH_BLEND", "NOTCH_END", "contour_notch",
-           "notch_length", "notch_top",
+           "notch_length", "notch_top", "pieces_across",
            "find_trunk", "find_arm_tips", "trace_limb", "longest_edges"]
 
 #: the body's two sides, left (+X) first
@@ -365,6 +365,37 @@ def contour_notch(points: NDArray[np.float64], left_x: float, right_x: float) ->
     return float((front + back) / max(depth, 1e-9))
 
 
+def pieces_across(points: NDArray[np.float64], pieces: NDArray[np.int64],
+                  xs: Iterable[float]) -> NDArray[np.bool_]:
+    """(p,) bool: the points whose piece reaches across one of the x positions ``xs``.
+
+    The crotch's notch is read on the legs' own pieces and the one joining them, each of
+    which reaches across a thigh's centre or the midline; a hand hanging beside the thigh
+    is a piece of its own that does neither, and its edge entering a lobe's band would
+    otherwise stand in for the lobe's front or back (:func:`contour_notch`).
+
+    Parameters
+    ----------
+    points : (p, 3) float64
+        Contour points (any number of planes).
+    pieces : (p,) int
+        Each point's piece.
+    xs : iterable of float
+        The x positions.
+    """
+    if len(points) == 0:
+        return np.zeros(0, bool)
+    _, inv = np.unique(pieces, return_inverse=True)
+    lo = np.full(inv.max() + 1, np.inf)
+    hi = np.full(inv.max() + 1, -np.inf)
+    np.minimum.at(lo, inv, points[:, 0])
+    np.maximum.at(hi, inv, points[:, 0])
+    keep = np.zeros(len(lo), bool)
+    for x in xs:
+        keep |= (lo <= x) & (hi >= x)
+    return keep[inv]
+
+
 def notch_top(s: Slices, start_plane: int, left_x: float, right_x: float, height: float,
               *, decide_a_plateau_up: bool = True) -> tuple[float, float]:
     """Walk up while the slices' contours keep a notch between the thighs.
@@ -402,6 +433,13 @@ def notch_top(s: Slices, start_plane: int, left_x: float, right_x: float, height
     order = np.argsort(s.plane, kind="stable")
     planes = s.plane[order]
     top = start_plane + int(round(0.3 * height / s.spacing))
+    if decide_a_plateau_up:
+        # the crotch's lobes are the legs' own pieces and the one joining them (the
+        # armpit's, an arm against the trunk, read every piece, as measured)
+        span = order[(planes >= start_plane) & (planes <= top)]
+        order = span[pieces_across(s.points[span], s.piece[span],
+                                   (left_x, right_x, 0.5 * (left_x + right_x)))]
+        planes = s.plane[order]
     bounds = np.searchsorted(planes, np.arange(start_plane, top + 2))
     notch = np.array([contour_notch(s.points[order[a:b]], left_x, right_x) if b > a else np.inf
                       for a, b in zip(bounds[:-1], bounds[1:])])

@@ -10,7 +10,7 @@ from scanrig.errors import ScanError
 from scanrig.io.mesh import load_mesh
 from scanrig.rigging.landmarks import ACROMION_PROBE, analyse_body, find_acromion
 from scanrig.rigging.normalize import body_pieces, mesh_components, normalize_scan
-from scanrig.rigging.segmentation import contour_notch, trace_limb
+from scanrig.rigging.segmentation import contour_notch, pieces_across, trace_limb
 from scanrig.rigging.slicing import crossing_components, slice_mesh, unique_edges
 from scanrig.skeleton_def import LANDMARK_NAMES
 
@@ -35,6 +35,23 @@ def test_two_lobed_contour_notch_is_exact():
     # inner arcs at x = +-0.16 d: z = sqrt(r^2 - (0.84 d)^2)
     expected = (r - np.sqrt(r * r - (0.84 * d) ** 2)) / r
     assert notch == pytest.approx(expected, abs=2e-3)
+
+
+def test_hands_beside_the_lobes_are_not_their_fronts_on_the_pieces_across_them():
+    # both hands hanging in front of the thighs, pieces of their own whose edges enter the
+    # lobes' bands (within a quarter of the lobe spacing of their centres) but not the centres
+    r, d = 0.08, 0.05
+    body = _two_circles(r, d)
+    t = np.linspace(0, 2 * np.pi, 400, endpoint=False)
+    hands = [np.stack([c + 0.012 * np.cos(t), np.zeros_like(t), 0.12 + 0.012 * np.sin(t)], 1)
+             for c in (d + 0.035, -d - 0.035)]
+    points = np.concatenate([body] + hands)
+    pieces = np.repeat([0, 1, 2], [len(body), len(t), len(t)])
+    exact = contour_notch(body, d, -d)
+    assert contour_notch(points, d, -d) > 2.0 * exact        # the hands read as the fronts
+    own = pieces_across(points, pieces, (d, -d, 0.0))
+    assert np.array_equal(own, pieces == 0)
+    assert contour_notch(points[own], d, -d) == exact
 
 
 def test_separate_lobes_have_an_infinite_notch_and_one_circle_none():
