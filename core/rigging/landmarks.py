@@ -1063,6 +1063,10 @@ def _geodesic_arm(Vk, tree, e_local, v_edges, lm, crotch_y, sign, mid_x, H, v_re
         if short is not None:
             short.update(tip=tip, trace=lt)
         return None
+    # a trace that reaches the arm's side's inner edge (where no arm's fingertip is looked
+    # for) has left the arm: over the shoulder to the neck, its sections as wide as the
+    # arm's.  It joined the trunk where its section grew most against the sections below
+    lt = _cut_at_join(lt, sign * (lt.centers[:, 0] - mid_x) <= 0.05 * sc)
     # the last sections run over the shoulder into the trunk: the arm ends a few cm below
     # where the trace joined it, and the armpit is the arm's inner side lifted to there
     y_top = float(lt.centers[-1, 1])
@@ -1073,6 +1077,33 @@ def _geodesic_arm(Vk, tree, e_local, v_edges, lm, crotch_y, sign, mid_x, H, v_re
     inner = q[int(np.argmin(sign * (q[:, 0] - mid_x)))]
     pit = _snap(tree, Vk, np.array([inner[0], y_top, inner[2]]))
     return tip, lt, y_top, pit, GEODESIC_CONFIDENCE
+
+
+#: the sections below a trace's section that its growth is measured against (_cut_at_join)
+JOIN_WINDOW = 5
+
+
+def _cut_at_join(lt: LimbTrace, off_arm: NDArray[np.bool_]) -> LimbTrace:
+    """``lt`` (an arm's trace, tip first) up to where it joined the trunk, when it runs on
+    past that into sections ``off_arm`` marks (True: not on the arm); else ``lt`` itself.
+
+    The join is the section before the first one off the arm that is largest against the
+    median of the JOIN_WINDOW sections below it, those sections all past the hand
+    (HAND_STEPS); the trace is cut just below it (that section's ``merged_at``).
+    """
+    off = np.flatnonzero(off_arm)
+    if off.size == 0:
+        return lt
+    stop = int(off[0])
+    first = HAND_STEPS + JOIN_WINDOW
+    if stop <= first:
+        return lt
+    sizes = np.asarray(lt.sizes, dtype=np.float64)
+    growth = [sizes[k] / max(float(np.median(sizes[k - JOIN_WINDOW:k])), 1e-9)
+              for k in range(first, stop)]
+    j = first + int(np.argmax(growth))
+    return LimbTrace(centers=lt.centers[:j], normals=lt.normals[:j], sizes=lt.sizes[:j],
+                     points=lt.points[:j], merged_at=j)
 
 
 #: a piece of its own counts as an arm's hand, or as the arm, when it has at least this many

@@ -382,6 +382,11 @@ def pieces_across(points: NDArray[np.float64], pieces: NDArray[np.int64],
         Each point's piece.
     xs : iterable of float
         The x positions.
+
+    Returns
+    -------
+    (p,) bool
+        True for the points of a piece whose x range holds one of ``xs``.
     """
     if len(points) == 0:
         return np.zeros(0, bool)

@@ -8,9 +8,15 @@ from helpers import cylinder
 
 from scanrig.errors import ScanError
 from scanrig.io.mesh import load_mesh
-from scanrig.rigging.landmarks import ACROMION_PROBE, analyse_body, find_acromion
+from scanrig.rigging.landmarks import (
+    ACROMION_PROBE,
+    HAND_STEPS,
+    _cut_at_join,
+    analyse_body,
+    find_acromion,
+)
 from scanrig.rigging.normalize import body_pieces, mesh_components, normalize_scan
-from scanrig.rigging.segmentation import contour_notch, pieces_across, trace_limb
+from scanrig.rigging.segmentation import LimbTrace, contour_notch, pieces_across, trace_limb
 from scanrig.rigging.slicing import crossing_components, slice_mesh, unique_edges
 from scanrig.skeleton_def import LANDMARK_NAMES
 
@@ -153,6 +159,29 @@ def test_trace_limb_bridges_a_lost_band_as_wide_as_it_may(beside):
                        bridge=0.05)
     on_limb = np.linalg.norm(twice.centers[:, [0, 2]], axis=1) < 2e-3
     assert 0.48 <= twice.centers[on_limb, 1].max() <= 0.50
+
+
+def _trace(sizes, xs) -> LimbTrace:
+    k = len(sizes)
+    centers = np.stack([np.asarray(xs, float), np.linspace(0.7, 1.4, k), np.zeros(k)], 1)
+    return LimbTrace(centers=centers, normals=np.tile([0.0, 1.0, 0.0], (k, 1)),
+                     sizes=np.asarray(sizes, float), points=[np.zeros((1, 3))] * k,
+                     merged_at=k)
+
+
+def test_an_arm_trace_that_runs_on_to_the_midline_is_cut_where_it_joined_the_trunk():
+    # an arm's sections (0.09-0.10) up to where the trace joins the trunk (0.19 at `join`),
+    # then on over the shoulder (still 0.17-0.19) to the neck at the midline
+    n_arm, join = HAND_STEPS + 30, HAND_STEPS + 30
+    sizes = ([0.02] * HAND_STEPS + [0.09 + 0.01 * (k % 2) for k in range(30)]
+             + [0.19, 0.18, 0.17, 0.18, 0.19])
+    xs = [0.2] * (n_arm + 2) + [0.12, 0.04, 0.0]
+    cut = _cut_at_join(_trace(sizes, xs), np.abs(np.asarray(xs)) <= 0.05)
+    assert len(cut.centers) == join and cut.merged_at == join
+    assert np.array_equal(cut.sizes, np.asarray(sizes[:join]))
+    # a trace that stays on its side is left as it is
+    whole = _trace(sizes[:join + 2], xs[:join + 2])
+    assert _cut_at_join(whole, np.zeros(join + 2, bool)) is whole
 
 
 def test_trace_limb_keeps_to_the_limbs_piece():
