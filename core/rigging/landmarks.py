@@ -1085,22 +1085,24 @@ JOIN_WINDOW = 5
 
 def _cut_at_join(lt: LimbTrace, off_arm: NDArray[np.bool_]) -> LimbTrace:
     """``lt`` (an arm's trace, tip first) up to where it joined the trunk, when it runs on
-    past that into sections ``off_arm`` marks (True: not on the arm); else ``lt`` itself.
+    past that for JOIN_WINDOW sections or more beyond the first one ``off_arm`` marks
+    (True: not on the arm); else ``lt`` itself (a trace whose last sections turn into the
+    trunk as they join it ends there already).
 
-    The join is the section before the first one off the arm that is largest against the
+    The join is the section, up to that first one off the arm, that is largest against the
     median of the JOIN_WINDOW sections below it, those sections all past the hand
     (HAND_STEPS); the trace is cut just below it (that section's ``merged_at``).
     """
     off = np.flatnonzero(off_arm)
-    if off.size == 0:
+    if off.size == 0 or len(lt.centers) - int(off[0]) <= JOIN_WINDOW:
         return lt
     stop = int(off[0])
     first = HAND_STEPS + JOIN_WINDOW
-    if stop <= first:
+    if stop < first:
         return lt
     sizes = np.asarray(lt.sizes, dtype=np.float64)
     growth = [sizes[k] / max(float(np.median(sizes[k - JOIN_WINDOW:k])), 1e-9)
-              for k in range(first, stop)]
+              for k in range(first, stop + 1)]
     j = first + int(np.argmax(growth))
     return LimbTrace(centers=lt.centers[:j], normals=lt.normals[:j], sizes=lt.sizes[:j],
                      points=lt.points[:j], merged_at=j)

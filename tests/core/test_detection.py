@@ -171,17 +171,20 @@ def _trace(sizes, xs) -> LimbTrace:
 
 def test_an_arm_trace_that_runs_on_to_the_midline_is_cut_where_it_joined_the_trunk():
     # an arm's sections (0.09-0.10) up to where the trace joins the trunk (0.19 at `join`),
-    # then on over the shoulder (still 0.17-0.19) to the neck at the midline
-    n_arm, join = HAND_STEPS + 30, HAND_STEPS + 30
+    # then on over the shoulder (0.17-0.19) to the neck at the midline and up it
+    join = HAND_STEPS + 30
     sizes = ([0.02] * HAND_STEPS + [0.09 + 0.01 * (k % 2) for k in range(30)]
-             + [0.19, 0.18, 0.17, 0.18, 0.19])
-    xs = [0.2] * (n_arm + 2) + [0.12, 0.04, 0.0]
+             + [0.19, 0.18, 0.17, 0.18, 0.19] + [0.12] * 8)
+    xs = [0.2] * (join + 2) + [0.12, 0.04, 0.0] + [0.0] * 8
     cut = _cut_at_join(_trace(sizes, xs), np.abs(np.asarray(xs)) <= 0.05)
     assert len(cut.centers) == join and cut.merged_at == join
     assert np.array_equal(cut.sizes, np.asarray(sizes[:join]))
-    # a trace that stays on its side is left as it is
+    # a trace that stays on its side, or whose last section turns into the trunk as it
+    # joins it, is left as it is
     whole = _trace(sizes[:join + 2], xs[:join + 2])
     assert _cut_at_join(whole, np.zeros(join + 2, bool)) is whole
+    turning = _trace(sizes[:join + 1], xs[:join] + [0.04])
+    assert _cut_at_join(turning, np.asarray(xs[:join] + [0.04]) <= 0.05) is turning
 
 
 def test_trace_limb_keeps_to_the_limbs_piece():
