@@ -907,8 +907,20 @@ def _hanging_arm(Vk, tree, s, trunk, hang, sc, e_local, v_edges, mirror_x=None, 
             # round the arm at the shoulder), so the trace up to the split stands
             if higher.centers[-1, 1] >= lt.centers[-1, 1]:
                 lt = higher
-        return tip, lt, y_pit, pit, conf
-    return tip, lt, y_pit, _snap(tree, Vk, pit), MIRROR_CONFIDENCE
+        return tip, _up_to_highest(lt), y_pit, pit, conf
+    return tip, _up_to_highest(lt), y_pit, _snap(tree, Vk, pit), MIRROR_CONFIDENCE
+
+
+def _up_to_highest(lt: LimbTrace) -> LimbTrace:
+    """A hanging arm's trace (tip first) up to its highest section: it is traced up to the
+    armpit's height, and sections after the highest that lie lower have turned into the
+    trunk where the arm joins it (a section twice the arm's, its centre on the trunk's side)."""
+    top = int(np.argmax(lt.centers[:, 1]))
+    if top == len(lt.centers) - 1:
+        return lt
+    j = top + 1
+    return LimbTrace(centers=lt.centers[:j], normals=lt.normals[:j], sizes=lt.sizes[:j],
+                     points=lt.points[:j], merged_at=min(lt.merged_at, j))
 
 
 #: a hanging arm's trace kept to the arm's mesh piece (with no gap bridged) that ends more

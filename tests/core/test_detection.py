@@ -12,6 +12,7 @@ from scanrig.rigging.landmarks import (
     ACROMION_PROBE,
     HAND_STEPS,
     _cut_at_join,
+    _up_to_highest,
     analyse_body,
     find_acromion,
 )
@@ -185,6 +186,21 @@ def test_an_arm_trace_that_runs_on_to_the_midline_is_cut_where_it_joined_the_tru
     assert _cut_at_join(whole, np.zeros(join + 2, bool)) is whole
     turning = _trace(sizes[:join + 1], xs[:join] + [0.04])
     assert _cut_at_join(turning, np.asarray(xs[:join] + [0.04]) <= 0.05) is turning
+
+
+def test_a_hanging_arms_trace_ends_at_its_highest_section():
+    # up the arm to the armpit's height, then two sections that turned into the trunk:
+    # twice the arm's size, their centres lower and on the trunk's side
+    k = 40
+    sizes = [0.08] * k + [0.165, 0.138]
+    xs = [-0.2] * k + [-0.15, -0.09]
+    lt = _trace(sizes, xs)
+    lt.centers[k:, 1] = lt.centers[k - 1, 1] - np.array([0.006, 0.034])
+    up = _up_to_highest(lt)
+    assert len(up.centers) == k and up.merged_at == k
+    assert np.array_equal(up.centers, lt.centers[:k])
+    rising = _trace(sizes[:k], xs[:k])
+    assert _up_to_highest(rising) is rising
 
 
 def test_trace_limb_keeps_to_the_limbs_piece():
