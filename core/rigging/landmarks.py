@@ -916,11 +916,7 @@ def _up_to_highest(lt: LimbTrace) -> LimbTrace:
     armpit's height, and sections after the highest that lie lower have turned into the
     trunk where the arm joins it (a section twice the arm's, its centre on the trunk's side)."""
     top = int(np.argmax(lt.centers[:, 1]))
-    if top == len(lt.centers) - 1:
-        return lt
-    j = top + 1
-    return LimbTrace(centers=lt.centers[:j], normals=lt.normals[:j], sizes=lt.sizes[:j],
-                     points=lt.points[:j], merged_at=min(lt.merged_at, j))
+    return lt if top == len(lt.centers) - 1 else lt.head(top + 1)
 
 
 #: a hanging arm's trace kept to the arm's mesh piece (with no gap bridged) that ends more
@@ -1045,7 +1041,8 @@ def _geodesic_arm(Vk, tree, e_local, v_edges, lm, crotch_y, sign, mid_x, H, v_re
     w = np.linalg.norm(Vk[e_local[:, 0]] - Vk[e_local[:, 1]], axis=1)
     g = sp.coo_matrix((w, (e_local[:, 0], e_local[:, 1])), shape=(len(Vk),) * 2).tocsr()
     dist = dijkstra(g, directed=False, indices=i0)
-    side = (sign * (Vk[:, 0] - mid_x) > 0.05 * sc) & (Vk[:, 1] > crotch_y - 0.2 * H)
+    inner_edge = 0.05 * sc                  # the arm's side begins this far from the midline
+    side = (sign * (Vk[:, 0] - mid_x) > inner_edge) & (Vk[:, 1] > crotch_y - 0.2 * H)
     cand = np.isfinite(dist) & side
     tips = [Vk[np.flatnonzero(cand)[int(np.argmax(dist[cand]))]]] if cand.any() else []
     # a hand the scanner delivered apart (a band lost right round the forearm), or a whole
@@ -1078,13 +1075,12 @@ def _geodesic_arm(Vk, tree, e_local, v_edges, lm, crotch_y, sign, mid_x, H, v_re
     # a trace that reaches the arm's side's inner edge (where no arm's fingertip is looked
     # for) has left the arm: over the shoulder to the neck, its sections as wide as the
     # arm's.  It joined the trunk where its section grew most against the sections below
-    lt = _cut_at_join(lt, sign * (lt.centers[:, 0] - mid_x) <= 0.05 * sc)
+    lt = _cut_at_join(lt, sign * (lt.centers[:, 0] - mid_x) <= inner_edge)
     # the last sections run over the shoulder into the trunk: the arm ends a few cm below
     # where the trace joined it, and the armpit is the arm's inner side lifted to there
     y_top = float(lt.centers[-1, 1])
     i = int(np.flatnonzero(lt.centers[:, 1] < y_top - 0.04 * sc)[-1])
-    lt = LimbTrace(centers=lt.centers[:i + 1], normals=lt.normals[:i + 1],
-                   sizes=lt.sizes[:i + 1], points=lt.points[:i + 1], merged_at=i + 1)
+    lt = lt.head(i + 1)
     q = lt.points[-1]
     inner = q[int(np.argmin(sign * (q[:, 0] - mid_x)))]
     pit = _snap(tree, Vk, np.array([inner[0], y_top, inner[2]]))
@@ -1115,9 +1111,7 @@ def _cut_at_join(lt: LimbTrace, off_arm: NDArray[np.bool_]) -> LimbTrace:
     sizes = np.asarray(lt.sizes, dtype=np.float64)
     growth = [sizes[k] / max(float(np.median(sizes[k - JOIN_WINDOW:k])), 1e-9)
               for k in range(first, stop + 1)]
-    j = first + int(np.argmax(growth))
-    return LimbTrace(centers=lt.centers[:j], normals=lt.normals[:j], sizes=lt.sizes[:j],
-                     points=lt.points[:j], merged_at=j)
+    return lt.head(first + int(np.argmax(growth)))
 
 
 #: a piece of its own counts as an arm's hand, or as the arm, when it has at least this many

@@ -80,6 +80,23 @@ class LimbTrace:
     points: list[NDArray[np.float64]] = field(repr=False)
     merged_at: int
 
+    def head(self, k: int) -> LimbTrace:
+        """The trace's first ``k`` sections (tip first), joined to the trunk by ``k``.
+
+        Parameters
+        ----------
+        k : int
+            How many sections to keep.
+
+        Returns
+        -------
+        LimbTrace
+            Its sections ``[:k]``, ``merged_at`` at most ``k``.
+        """
+        return LimbTrace(centers=self.centers[:k], normals=self.normals[:k],
+                         sizes=self.sizes[:k], points=self.points[:k],
+                         merged_at=min(self.merged_at, k))
+
 
 @dataclass(frozen=True)
 class Segmentation:
