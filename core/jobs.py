@@ -36,6 +36,12 @@ def rig_scan(path: str | Path, *, units: str | None = None, up: str | None = Non
              target_triangles: int = DEFAULT_TRIANGLES, parallel: bool = False) -> Rig:
     """Rig a scan file end to end.
 
+    With no operator to place them, an arm that nothing sees leave the trunk (the mesh
+    joins it to the trunk from the forearm up, and the other arm does not complete it) is
+    proposed at low confidence from its armpit at the trunk's share, and the rig's QA warns
+    on it (``landmarks_from_model``'s ``propose_unseen_arms``); the window leaves such an
+    arm missing for the operator to place instead.
+
     Parameters
     ----------
     path : str or Path
@@ -88,7 +94,7 @@ def rig_scan(path: str | Path, *, units: str | None = None, up: str | None = Non
         given = {k: (model.frame.to_internal(np.asarray(v, float)) if landmarks_frame == "source"
                      else np.asarray(v, float)) for k, v in landmarks.items()}
     report_progress(progress, 0.8, "joints, regions, weights")
-    state, _, _ = solve_rig(model, landmarks_from_model(model, given))
+    state, _, _ = solve_rig(model, landmarks_from_model(model, given, propose_unseen_arms=True))
     report_progress(progress, 0.9, "rigged")
     return make_rig(model, state)
 

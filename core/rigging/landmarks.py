@@ -107,6 +107,14 @@ def _neck_height(armpits: float, top: float) -> float:
     return armpits + NECK_ABOVE_ARMPIT * (top - armpits)
 
 
+def _armpit_on_trunk(crotch: float, top: float) -> float:
+    """The armpits' height from the trunk's share alone (no arm seen): the neck at
+    NECK_ON_TRUNK of crotch -> the body's top, and the armpits below it as
+    :func:`_neck_height` puts the neck above them."""
+    neck = crotch + NECK_ON_TRUNK * (top - crotch)
+    return neck - NECK_ABOVE_ARMPIT / (1.0 - NECK_ABOVE_ARMPIT) * (top - neck)
+
+
 def _pelvis_middle(legs) -> NDArray[np.float64]:
     """A point inside the pelvis: between the two thighs' highest sections."""
     return 0.5 * (legs["left"].centers[-1] + legs["right"].centers[-1])
@@ -344,7 +352,8 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
                  tree: cKDTree | None = None,
                  open_edges: ArrayLike | None = None,
                  given: Mapping[str, ArrayLike] | None = None,
-                 pieces: ArrayLike | None = None) -> BodyAnalysis:
+                 pieces: ArrayLike | None = None,
+                 propose_arms: bool = False) -> BodyAnalysis:
     """Segment the body, build its medial axes and propose every landmark it can find.
 
     Never raises for a body: what it cannot find goes into ``missing`` (name -> reason) and
@@ -388,6 +397,13 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
         piece but across the gap it bridges (``trace_limb``'s ``vertex_piece``); an arm
         found along the surface is traced up to where it meets the trunk, which may be
         another piece.
+    propose_arms : bool
+        Also propose an arm that nothing here sees leave the trunk (its trace from the
+        fingertip stops where the mesh joins its forearm or elbow to the trunk, and the
+        other arm does not complete it): its armpit at the trunk's share
+        (:func:`_armpit_proposed`), the arm found from it and the fingertip as from given
+        hints, at PROPOSED_ARM_CONFIDENCE.  Off (the default), such an arm is missing for
+        the operator to place.
 
     Returns
     -------
@@ -521,6 +537,25 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
                 found = None
             if found is not None:
                 arms_found[side] = found
+    for sign, side in ((1.0, "left"), (-1.0, "right")):
+        short = short_traces.get(side)
+        if (propose_arms and side not in arms_found and short
+                and short["trace"].centers[-1, 1] - short["tip"][1] >= HAND_LENGTH * H):
+            # neither the slices, the surface nor the other arm see where this arm leaves
+            # the trunk (an upper arm the mesh joins to it from the forearm up): its armpit
+            # is proposed at the trunk's share, and the arm found from it and the fingertip
+            # as from placed ones, at PROPOSED_ARM_CONFIDENCE for the operator to check.
+            # Only for a trace that rose past the hand (one that turned down a thigh the
+            # hand lies against measured a leg, not this arm)
+            try:
+                found = _given_arm(Vk, tree, e_local, v_edges, short["tip"],
+                                   _armpit_proposed(s, short["trace"], sign, mid_x,
+                                                    _armpit_on_trunk(crotch_y, top_y)),
+                                   sign, H, v_reach=v_reach)
+            except _DETECTION_ERRORS:
+                found = None
+            if found is not None:
+                arms_found[side] = found[:4] + (PROPOSED_ARM_CONFIDENCE,)
     for side in ("left", "right"):
         found = arms_found.get(side)
         if found is None:
@@ -543,7 +578,7 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
     else:
         # no armpit: the trunk's share from Drillis & Contini's tables (a weak cue)
         neck_y = crotch_y + NECK_ON_TRUNK * (top_y - crotch_y)
-        ap = neck_y - NECK_ABOVE_ARMPIT / (1 - NECK_ABOVE_ARMPIT) * (top_y - neck_y)
+        ap = _armpit_on_trunk(crotch_y, top_y)
         tconf = 0.2
     lm["neck"] = Landmark(_trunk_front(s, trunk_axis, neck_y, sc, below=True), "auto", tconf)
     # ---- arms ----------------------------------------------------------------------------
@@ -1181,6 +1216,36 @@ GIVEN_ARM_HINTS: tuple[str, ...] = ("armpit", "fingertip")
 #: confidence of an arm found from its placed armpit and fingertip: the part of it the mesh
 #: joins to the trunk is cut off at a boundary interpolated between them, not seen
 GIVEN_ARM_CONFIDENCE = 0.4
+
+
+#: confidence of an arm whose armpit is proposed at the trunk's share (:func:`_armpit_proposed`;
+#: chosen, not fitted: below every other method's, and the QA names such an arm whatever
+#: it is): on the 20 shared scans that height lies 6-63 mm from the operator's armpit
+#: (median 33 above it), where the slices' armpits lie a median 14.5 mm off
+PROPOSED_ARM_CONFIDENCE = 0.1
+
+
+def _armpit_proposed(s: Slices, short: LimbTrace, sign: float, mid_x: float,
+                     y_pit: float) -> NDArray[np.float64]:
+    """An armpit at height ``y_pit`` for an arm whose trace from the fingertip (``short``,
+    tip first) stopped where the mesh joins it to the trunk: on the slice nearest that
+    height, one arm's width (the median of the trace's last five sections) in from the
+    body's side, halfway between the slice's front and back there (:func:`_given_arm`
+    snaps it)."""
+    k = int(round((y_pit - s.origin) / s.spacing))
+    pts = s.points[s.plane == k]
+    pts = pts[sign * (pts[:, 0] - mid_x) > 0]
+    width = float(np.median(short.sizes[-5:]))
+    c = short.centers[-1]
+    if len(pts) == 0:
+        return np.array([c[0], y_pit, c[2]])
+    outer = float(pts[int(np.argmax(sign * pts[:, 0])), 0])
+    x = outer - sign * width
+    if sign * (x - mid_x) <= 0:
+        x = 0.5 * (outer + mid_x)
+    near = pts[np.abs(pts[:, 0] - x) < 0.5 * width, 2]
+    z = 0.5 * (float(near.min()) + float(near.max())) if near.size else float(c[2])
+    return np.array([x, y_pit, z])
 
 
 def _given_arm(Vk, tree, e_local, v_edges, fingertip, armpit, sign, H, v_reach=None):

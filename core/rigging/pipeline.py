@@ -41,7 +41,7 @@ from scanrig.rigging.mapping import (
 )
 from scanrig.rigging.normalize import SPECK_GAP, NormalizedScan, normalize_scan
 from scanrig.rigging.parts import SegmentRatios, part_radii, vertex_parts
-from scanrig.rigging.qa import with_warnings
+from scanrig.rigging.qa import check_proposed, with_warnings
 from scanrig.rigging.sections import BodySurface, section_spacing
 from scanrig.rigging.segmentation import SIDES
 from scanrig.rigging.skeleton import bone_tails, joints_using, medial_axes, place_joints
@@ -274,7 +274,8 @@ def ray_surface_hit(model: "ScanModel", origin: ArrayLike, direction: ArrayLike
 def detect_landmarks(scan: NormalizedScan, edges: NDArray[np.int64], *,
                      progress: Progress = None, crossings: PlaneCrossings | None = None,
                      tree: cKDTree | None = None, open_edges: NDArray[np.int64] | None = None,
-                     given: Mapping[str, ArrayLike] | None = None
+                     given: Mapping[str, ArrayLike] | None = None,
+                     propose_arms: bool = False
                      ) -> tuple[BodyAnalysis | None, dict[str, Landmark], dict[str, str]]:
     """Run detection and split what it proposes from what it could not place.
 
@@ -301,6 +302,9 @@ def detect_landmarks(scan: NormalizedScan, edges: NDArray[np.int64], *,
     given : mapping of str to (3,) float64, optional
         Placed landmarks (internal frame) detection may start from (see
         :func:`scanrig.rigging.landmarks.analyse_body`).
+    propose_arms : bool
+        Also propose the arms nothing sees leave the trunk (``analyse_body``'s
+        ``propose_arms``).
 
     Returns
     -------
@@ -316,7 +320,8 @@ def detect_landmarks(scan: NormalizedScan, edges: NDArray[np.int64], *,
             open_edges = boundary_edges(scan.faces[scan.kept[scan.faces].all(axis=1)])
         analysis = analyse_body(scan.vertices, edges, scan.kept, scan.height,
                                 crossings=crossings, tree=tree, open_edges=open_edges,
-                                given=given, pieces=scan.component)
+                                given=given, pieces=scan.component,
+                                propose_arms=propose_arms)
     except LandmarkError as e:
         reason = str(e)
         return None, {}, {n: reason for n in LANDMARK_NAMES}
@@ -658,8 +663,8 @@ def missing_landmarks(landmarks: Mapping[str, Landmark]) -> tuple[str, ...]:
     return tuple(n for n in LANDMARK_NAMES if n not in landmarks)
 
 
-def landmarks_from_model(model: ScanModel, given: Mapping[str, ArrayLike] | None = None
-                         ) -> dict[str, Landmark]:
+def landmarks_from_model(model: ScanModel, given: Mapping[str, ArrayLike] | None = None,
+                         *, propose_unseen_arms: bool = False) -> dict[str, Landmark]:
     """The automatic landmarks, with given ones snapped onto the surface and marked manual.
 
     Parameters
@@ -668,6 +673,11 @@ def landmarks_from_model(model: ScanModel, given: Mapping[str, ArrayLike] | None
         The scan, with the landmarks detection proposed.
     given : mapping of str to (3,) float64, optional
         Landmark positions, internal frame; a given landmark overrides the detected one.
+    propose_unseen_arms : bool
+        Where an arm is missing (nothing sees it leave the trunk) and no armpit and
+        fingertip are given for it, let detection propose it at low confidence
+        (:func:`propose_landmarks`' ``unseen_arms``), as a rig made with no operator
+        needs; the window leaves such an arm for the operator to place instead.
 
     Returns
     -------
@@ -689,13 +699,15 @@ def landmarks_from_model(model: ScanModel, given: Mapping[str, ArrayLike] | None
         if p.shape != (3,) or not np.all(np.isfinite(p)):
             raise LandmarkError(f"landmark {name!r} must be 3 finite numbers, got {pos!r}")
         placed[name] = Landmark(model.closest_surface_point(p), "manual", 1.0)
-    out = propose_landmarks(model, {n: lm.position for n, lm in placed.items()})
+    out = propose_landmarks(model, {n: lm.position for n, lm in placed.items()},
+                            unseen_arms=propose_unseen_arms)
     out.update(placed)
-    return follow_placed(model, out, frozenset(placed))
+    return follow_placed(model, out, frozenset(placed), unseen_arms=propose_unseen_arms)
 
 
 def follow_placed(model: ScanModel, landmarks: Mapping[str, Landmark],
-                  touched: frozenset[str] | set[str]) -> dict[str, Landmark]:
+                  touched: frozenset[str] | set[str], *,
+                  unseen_arms: bool = False) -> dict[str, Landmark]:
     """The landmarks, with the detected ones that read a touched landmark placed again.
 
     Detection puts the waist, chest, neck and hips at shares of segments between the crotch,
@@ -714,6 +726,9 @@ def follow_placed(model: ScanModel, landmarks: Mapping[str, Landmark],
         The landmarks after the edit, internal frame.
     touched : set of str
         The landmarks the edit set or unset.
+    unseen_arms : bool
+        Detection's own is the one that proposes the arms nothing sees
+        (:func:`propose_landmarks`).
 
     Returns
     -------
@@ -739,7 +754,7 @@ def follow_placed(model: ScanModel, landmarks: Mapping[str, Landmark],
         # detection's own (or what it proposes from the placed hints): asked for only here,
         # so that a drag of a hint does not run detection again at every step
         placed = {n: lm.position for n, lm in out.items() if lm.source != "auto"}
-        detected = propose_landmarks(model, placed)
+        detected = propose_landmarks(model, placed, unseen_arms=unseen_arms)
         for d in reset:
             if d in detected:
                 out[d] = detected[d]
@@ -771,8 +786,8 @@ def hinted_arms(model: ScanModel, placed: Mapping[str, ArrayLike]) -> tuple[str,
                  and all(f"{side}_{a}" in placed for a in GIVEN_ARM_HINTS))
 
 
-def propose_landmarks(model: ScanModel, placed: Mapping[str, ArrayLike]
-                      ) -> dict[str, Landmark]:
+def propose_landmarks(model: ScanModel, placed: Mapping[str, ArrayLike], *,
+                      unseen_arms: bool = False) -> dict[str, Landmark]:
     """What detection proposes once some landmarks are placed.
 
     An arm detection could not separate from the trunk (its landmarks missing) is found
@@ -787,6 +802,10 @@ def propose_landmarks(model: ScanModel, placed: Mapping[str, ArrayLike]
         The scan.
     placed : mapping of str to (3,) float64
         Placed landmarks, internal frame, on the surface.
+    unseen_arms : bool
+        Also propose an arm that is missing and not hinted, whose trace from the fingertip
+        stops where the mesh joins it to the trunk: its armpit at the trunk's share, at
+        low confidence (``analyse_body``'s ``propose_arms``; the QA warns on it).
 
     Returns
     -------
@@ -795,18 +814,20 @@ def propose_landmarks(model: ScanModel, placed: Mapping[str, ArrayLike]
         unless detection found them too.
     """
     sides = hinted_arms(model, placed)
-    if not sides:
+    unseen = unseen_arms and model.analysis is not None and any(
+        f"{s}_elbow" in model.missing and s not in sides for s in SIDES)
+    if not sides and not unseen:
         return dict(model.auto_landmarks)
     hints = {f"{s}_{a}": np.asarray(placed[f"{s}_{a}"], dtype=np.float64)
              for s in sides for a in GIVEN_ARM_HINTS}
-    key = tuple((n, p.tobytes()) for n, p in sorted(hints.items()))
+    key = (unseen,) + tuple((n, p.tobytes()) for n, p in sorted(hints.items()))
     cache = model._proposals
     if key not in cache:
         ns = model.scan
         _, found, _ = detect_landmarks(ns, model.edges,
                                        crossings=_slice_crossings(ns, model.edges),
                                        tree=model.vertex_tree, open_edges=model.open_edges,
-                                       given=hints)
+                                       given=hints, propose_arms=unseen)
         cache.clear()                       # the last proposal only: one is made per click
         cache[key] = found
     return dict(cache[key])
@@ -1093,7 +1114,8 @@ def make_rig(model: ScanModel, state: RigState, *, qa: bool = True) -> Rig:
     state : RigState
         The landmarks' products.
     qa : bool
-        Attach the QA warnings (:func:`scanrig.rigging.qa.with_warnings`).
+        Attach the QA warnings (:func:`scanrig.rigging.qa.with_warnings`, and
+        :func:`scanrig.rigging.qa.check_proposed` for an arm proposed unseen).
 
     Returns
     -------
@@ -1107,5 +1129,9 @@ def make_rig(model: ScanModel, state: RigState, *, qa: bool = True) -> Rig:
               landmarks=dict(state.landmarks), planes=planes, skin=state.skin,
               source_file=model.source_file, source_sha256=model.sha256,
               dropped=dict(model.scan.dropped))
-    return with_warnings(rig, tree=model.vertex_tree, open_edges=model.open_edges) if qa \
-        else rig
+    if not qa:
+        return rig
+    rig = with_warnings(rig, tree=model.vertex_tree, open_edges=model.open_edges)
+    # an arm detection proposed without seeing it (propose_unseen_arms) says so
+    proposed = check_proposed(model.missing, rig.landmarks)
+    return replace(rig, warnings=rig.warnings + proposed) if proposed else rig

@@ -42,7 +42,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
 from scanrig.geometry import goes_round, same_points
-from scanrig.rig import Rig
+from scanrig.rig import Landmark, Rig
 from scanrig.rigging.boundary import HAND_OPENING, boundary_loops, hand_cut_across
 from scanrig.skeleton_def import JOINT_INDEX, JOINT_NAMES
 
@@ -62,15 +62,15 @@ __all__ = ["CODES", "JOINT_MARKS", "PAIRED_BONES", "QA_Z", "ANATOMY_ASYMMETRY_SD
            "LIMB_CHAIN_SHARE", "ERROR_PROBABILITY", "CONFIDENCE_COEFFICIENTS",
            "LANDMARK_JOINT", "EVIDENCE", "BEND_STEP", "BEND_SEARCH", "BEND_MIN_ANGLE",
            "BEND_REACH", "BEND_VERTICES", "BEND_UNIT", "BEND_CAP", "SEGMENT_SHARE",
-           "QAWarning", "with_warnings", "check_landmarks", "check_rig", "CELL", "SPARSE",
-           "CLUSTER", "winding_numbers", "arm_bends", "landmark_evidence",
+           "QAWarning", "with_warnings", "check_landmarks", "check_proposed", "check_rig",
+           "CELL", "SPARSE", "CLUSTER", "winding_numbers", "arm_bends", "landmark_evidence",
            "error_probabilities", "doubted_landmarks", "CHEST_MIDLINE", "CHEST_BIN",
            "CHEST_UPPER", "CHEST_UNIT", "CHEST_CAP", "chest_profile", "NECK_REACH",
            "WAIST_SHARE", "WAIST_UNIT", "WAIST_CAP",
            "NECK_BIN", "neck_above_narrowest",
            "HAND_OPENING", "CUT_REACH", "CUT_RADIUS", "cut_rims"]
 
-#: every code check_rig and check_landmarks can return
+#: every code check_rig, check_landmarks and check_proposed can return
 CODES: tuple[str, ...] = (
     "asymmetric_bones",     # a left bone and its right twin differ in length
     "crotch_height",        # the crotch outside the human range, or above the hip joints
@@ -576,6 +576,44 @@ def check_landmarks(missing: Mapping[str, str]) -> tuple[QAWarning, ...]:
     names = tuple(sorted(missing))
     text = "; ".join(f"{n} ({missing[n]})" for n in names)
     return (QAWarning("missing_landmarks", f"landmarks not placed: {text}", names),)
+
+
+def check_proposed(missing: Mapping[str, str],
+                   landmarks: Mapping[str, Landmark]) -> tuple[QAWarning, ...]:
+    """A warning for each arm detection proposed without seeing it.
+
+    Detection misses an arm that nothing sees leave the trunk (``missing`` names its
+    landmarks); a rig made with no operator has it proposed from an armpit at the trunk's
+    share (``landmarks_from_model``'s ``propose_unseen_arms``).  Those landmarks are still
+    detection's (``"auto"``) in ``landmarks``.
+
+    Parameters
+    ----------
+    missing : mapping of str to str
+        Landmark name -> why detection missed it (the scan model's ``missing``).
+    landmarks : mapping of str to Landmark
+        The rig's landmarks.
+
+    Returns
+    -------
+    tuple of QAWarning
+        One ``low_confidence`` warning per such arm, naming its proposed landmarks; ()
+        when there is none.
+    """
+    out = []
+    for side in ("left", "right"):
+        names = tuple(n for n in (f"{side}_{a}" for a in
+                                  ("armpit", "acromion", "elbow", "wrist", "fingertip"))
+                      if n in missing and n in landmarks and landmarks[n].source == "auto")
+        if f"{side}_armpit" in names:
+            out.append(QAWarning(
+                "low_confidence",
+                f"{side}_armpit is proposed, not seen: the mesh joins the {side} arm to the "
+                f"trunk from the forearm up, so the armpit is put at the trunk's share of "
+                f"the body and the arm found from it: check {', '.join(names)}, or place "
+                f"{side}_armpit and {side}_fingertip for detection to find the rest from them",
+                names))
+    return tuple(out)
 
 
 def check_rig(rig: Rig, *, tree: cKDTree | None = None,

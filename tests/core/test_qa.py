@@ -20,7 +20,14 @@ from scanrig.io.mesh import load_mesh
 from scanrig.io.rigfile import load_rig, save_rig
 from scanrig.rig import Landmark, Rig, Skin
 from scanrig.rigging import qa
-from scanrig.rigging.qa import QAWarning, check_landmarks, check_rig, winding_numbers, with_warnings
+from scanrig.rigging.qa import (
+    QAWarning,
+    check_landmarks,
+    check_proposed,
+    check_rig,
+    winding_numbers,
+    with_warnings,
+)
 from scanrig.skeleton_def import BONE_TAIL, JOINT_NAMES, LANDMARK_NAMES
 
 #: the sample's truth regions -> scanrig's bone regions
@@ -696,3 +703,20 @@ def test_an_elbow_beside_a_band_lost_round_its_arm_is_flagged(reference_rig):
     hole = np.linalg.norm(rig.vertices - rig.vertices[outer], axis=1) < 0.015
     holed = replace(rig, faces=rig.faces[~hole[rig.faces].any(axis=1)])
     assert "limb_cut" not in _codes(check_rig(holed))
+
+
+def test_an_arm_proposed_unseen_is_named_and_one_placed_is_not():
+    arm = ("armpit", "acromion", "elbow", "wrist", "fingertip")
+    missing = {f"left_{a}": "left arm touches the torso" for a in arm}
+    at = np.zeros(3)
+    lms = {f"left_{a}": Landmark(at, "auto", 0.1) for a in arm}
+    lms["right_armpit"] = Landmark(at, "auto", 0.05)          # seen: its cues disagree
+    (w,) = check_proposed(missing, lms)
+    assert w.code == "low_confidence" and w.landmarks == tuple(f"left_{a}" for a in arm)
+    assert "left_armpit is proposed, not seen" in w.message
+    # the operator placed the armpit (the arm found from hints): no warning; the elbow
+    # they placed is not named
+    assert check_proposed(missing, {**lms, "left_armpit": Landmark(at, "manual", 1.0)}) == ()
+    (w,) = check_proposed(missing, {**lms, "left_elbow": Landmark(at, "manual", 1.0)})
+    assert "left_elbow" not in w.landmarks
+    assert check_proposed({}, lms) == ()

@@ -288,6 +288,50 @@ def test_an_arm_the_mesh_joins_to_the_waist_is_completed_from_the_other():
         assert np.linalg.norm(got - ref) < 0.03, name      # measured 14, 10, 6 mm
 
 
+@needs_shared
+def test_arms_nothing_sees_leave_the_trunk_are_proposed_for_a_rig_made_with_no_operator():
+    """female_arms_touching made 15 % narrower (make_heldout.py's seed 5 variant 05): the
+    mesh joins each arm to the trunk from the forearm up, so each trace from a fingertip
+    stops at the hip and neither the slices, the surface nor the other arm see an armpit.
+    The window leaves both arms for the operator (missing); a rig made with no operator
+    (``propose_unseen_arms``, as ``rig_scan`` makes) has them proposed from armpits at the
+    trunk's share, and its QA says so for each arm.  And where such a proposal is wrong
+    (seed 7's variant 25, its left arm 214 mm off), the rig says so too."""
+    from scanrig.rigging.landmarks import ARM_LANDMARKS, PROPOSED_ARM_CONFIDENCE
+
+    scan = SHARED_SCANS / "female_arms_touching.ply"
+    truth = truth_for(scan)
+    ns = normalize_scan(*load_mesh(scan))
+    arm = {f"{s}_{a}" for s in ("left", "right") for a in ARM_LANDMARKS}
+    k = np.array([0.850, 1.026, 1.003])
+    model = build_scan_model(ns.vertices * k, ns.faces, units="m", up="y")
+    assert set(model.missing) == arm
+    assert not arm & set(landmarks_from_model(model))
+    lms = landmarks_from_model(model, propose_unseen_arms=True)
+    assert arm <= set(lms) and all(lms[n].source == "auto" for n in arm)
+    assert all(lms[f"{s}_armpit"].confidence <= PROPOSED_ARM_CONFIDENCE for s in ("left", "right"))
+    state, _, _ = solve_rig(model, lms)
+    rig = make_rig(model, state)
+    proposed = [w for w in rig.warnings if w.code == "low_confidence" and "proposed" in w.message]
+    assert [w.landmarks[0] for w in proposed] == ["left_armpit", "right_armpit"]
+    assert set(proposed[0].landmarks) == {f"left_{a}" for a in ARM_LANDMARKS}
+    for name in ("left_shoulder", "left_upperarm", "left_lowerarm", "left_hand",
+                 "right_shoulder", "right_upperarm", "right_lowerarm", "right_hand"):
+        ref = ns.frame.to_internal(np.asarray(truth["joints"][name], float)) * k
+        got = model.frame.to_source(rig.joints[JOINT_NAMES.index(name)])
+        assert np.linalg.norm(got - ref) < 0.03, name   # measured 12, 13, 10, 7, 12, 12, 11, 6 mm
+    # the same on seed 7's variant 25, whose left armpit proposal is wrong: warned
+    k = np.array([0.868, 0.925, 1.170])
+    model = build_scan_model(ns.vertices * k, ns.faces, units="m", up="y")
+    state, _, _ = solve_rig(model, landmarks_from_model(model, propose_unseen_arms=True))
+    rig = make_rig(model, state)
+    ref = ns.frame.to_internal(np.asarray(truth["joints"]["left_upperarm"], float)) * k
+    got = model.frame.to_source(rig.joints[JOINT_NAMES.index("left_upperarm")])
+    assert np.linalg.norm(got - ref) > 0.1                  # measured 214 mm
+    assert any(w.code == "low_confidence" and "left_armpit" in w.landmarks and
+               "proposed" in w.message for w in rig.warnings)
+
+
 def test_units_read_the_tallest_and_shortest_people_one_way():
     # up to the tallest person measured (2.72 m) in each unit, and nothing between units
     assert [detect_units(h) for h in (2720.0, 272.0, 2.72)] == ["mm", "cm", "m"]
