@@ -1094,10 +1094,20 @@ def _geodesic_arm(Vk, tree, e_local, v_edges, lm, crotch_y, sign, mid_x, H, v_re
                           min_steps_before_merge=HAND_STEPS,
                           bridge=bridge)
 
+    def off_arm(lt: LimbTrace) -> NDArray[np.bool_]:
+        return sign * (lt.centers[:, 0] - mid_x) <= inner_edge
+
     lt = None
     for tip in tips:
         # from a piece apart the trace steps across the gap to the arm it was cut from
         lt = trace_from(tip, SPECK_GAP if tip is apart else 0.0)
+        if lt.centers.shape[0] and lt.centers[-1, 1] - tip[1] < 0.15 * H:
+            # up the arm and on where the mesh joins it to the trunk (under the merge
+            # ratio), across it and down the other side to a foot: cut where it joined,
+            # it may have risen as an arm does
+            cut = _cut_at_join(lt, off_arm(lt))
+            if cut is not lt and cut.centers[-1, 1] - tip[1] >= 0.15 * H:
+                lt = cut
         if lt.centers.shape[0] >= 10 and lt.centers[-1, 1] - tip[1] >= 0.15 * H:
             break
     if lt is None:
@@ -1110,7 +1120,7 @@ def _geodesic_arm(Vk, tree, e_local, v_edges, lm, crotch_y, sign, mid_x, H, v_re
     # a trace that reaches the arm's side's inner edge (where no arm's fingertip is looked
     # for) has left the arm: over the shoulder to the neck, its sections as wide as the
     # arm's.  It joined the trunk where its section grew most against the sections below
-    lt = _cut_at_join(lt, sign * (lt.centers[:, 0] - mid_x) <= inner_edge)
+    lt = _cut_at_join(lt, off_arm(lt))
     # the last sections run over the shoulder into the trunk: the arm ends a few cm below
     # where the trace joined it, and the armpit is the arm's inner side lifted to there
     y_top = float(lt.centers[-1, 1])

@@ -267,25 +267,58 @@ def test_a_hand_cropped_across_its_palm_has_its_wrist_at_the_wrist(name, side):
     assert -5.0 * s.mm < (tip - cut) @ axis <= 1e-9
 
 
+#: the arms' joints, clavicle to hand
+_ARM_JOINTS = tuple(f"{s}_{p}" for s in ("left", "right")
+                    for p in ("shoulder", "upperarm", "lowerarm", "hand"))
+
+
+def _arms_touching(k):
+    """female_arms_touching scaled by ``k`` along the internal frame's axes (as
+    make_heldout.py's variants are): its normalised scan, truth and scan model."""
+    scan = SHARED_SCANS / "female_arms_touching.ply"
+    ns = normalize_scan(*load_mesh(scan))
+    model = build_scan_model(ns.vertices * np.asarray(k), ns.faces, units="m", up="y")
+    return ns, truth_for(scan), model
+
+
+def _joint_error(ns, truth, k, model, rig, name) -> float:
+    """How far (m) ``rig``'s joint ``name`` is from the scaled scan's truth."""
+    ref = ns.frame.to_internal(np.asarray(truth["joints"][name], float)) * np.asarray(k)
+    return float(np.linalg.norm(model.frame.to_source(rig.joints[JOINT_NAMES.index(name)])
+                                - ref))
+
+
 @needs_shared
 def test_an_arm_the_mesh_joins_to_the_waist_is_completed_from_the_other():
     """female_arms_touching made 8 % narrower and 9 % taller (as make_heldout.py's seed 7
     variant 05): the right arm's own trace stops at the elbow, which the mesh joins to the
     waist; the left arm, found along the surface, mirrored, completes it above there."""
-    scan = SHARED_SCANS / "female_arms_touching.ply"
-    truth = truth_for(scan)
-    ns = normalize_scan(*load_mesh(scan))
-    k = np.array([0.917, 1.092, 0.920])
-    model = build_scan_model(ns.vertices * k, ns.faces, units="m", up="y")
+    k = (0.917, 1.092, 0.920)
+    ns, truth, model = _arms_touching(k)
     assert not model.missing
     assert model.auto_landmarks["right_fingertip"].confidence < \
         model.auto_landmarks["left_fingertip"].confidence      # the mirror is a weaker cue
     state, _, _ = solve_rig(model, landmarks_from_model(model))
     rig = make_rig(model, state)
     for name in ("right_upperarm", "right_lowerarm", "right_hand"):
-        ref = ns.frame.to_internal(np.asarray(truth["joints"][name], float)) * k
-        got = model.frame.to_source(rig.joints[JOINT_NAMES.index(name)])
-        assert np.linalg.norm(got - ref) < 0.03, name      # measured 14, 10, 6 mm
+        assert _joint_error(ns, truth, k, model, rig, name) < 0.03, name   # 14, 10, 6 mm
+
+
+@needs_shared
+def test_an_arm_trace_that_ran_on_across_the_trunk_and_down_a_leg_is_cut_where_it_joined():
+    """female_arms_touching made 3 % wider, 11 % shorter and 7 % deeper (make_heldout.py's
+    seed 1 variant 05): each arm's trace from the fingertip climbs the forearm and upper arm
+    (sections 0.05-0.09 m) to the armpit, where the section doubles under the merge ratio;
+    it ran on across the trunk, down the other side and a leg to the floor, and, ending
+    lower than it started, was taken for no arm (both arms missing).  Cut where it joined
+    the trunk it rose as an arm does, and both arms are found along the surface."""
+    k = (1.031, 0.891, 1.068)
+    ns, truth, model = _arms_touching(k)
+    assert not model.missing
+    state, _, _ = solve_rig(model, landmarks_from_model(model))
+    rig = make_rig(model, state)
+    for name in _ARM_JOINTS:                        # measured 4, 11, 10, 2, 4, 12, 10, 2 mm
+        assert _joint_error(ns, truth, k, model, rig, name) < 0.03, name
 
 
 @needs_shared
@@ -299,12 +332,9 @@ def test_arms_nothing_sees_leave_the_trunk_are_proposed_for_a_rig_made_with_no_o
     (seed 7's variant 25, its left arm 214 mm off), the rig says so too."""
     from scanrig.rigging.landmarks import ARM_LANDMARKS, PROPOSED_ARM_CONFIDENCE
 
-    scan = SHARED_SCANS / "female_arms_touching.ply"
-    truth = truth_for(scan)
-    ns = normalize_scan(*load_mesh(scan))
     arm = {f"{s}_{a}" for s in ("left", "right") for a in ARM_LANDMARKS}
-    k = np.array([0.850, 1.026, 1.003])
-    model = build_scan_model(ns.vertices * k, ns.faces, units="m", up="y")
+    k = (0.850, 1.026, 1.003)
+    ns, truth, model = _arms_touching(k)
     assert set(model.missing) == arm
     assert not arm & set(landmarks_from_model(model))
     lms = landmarks_from_model(model, propose_unseen_arms=True)
@@ -315,19 +345,14 @@ def test_arms_nothing_sees_leave_the_trunk_are_proposed_for_a_rig_made_with_no_o
     proposed = [w for w in rig.warnings if w.code == "low_confidence" and "proposed" in w.message]
     assert [w.landmarks[0] for w in proposed] == ["left_armpit", "right_armpit"]
     assert set(proposed[0].landmarks) == {f"left_{a}" for a in ARM_LANDMARKS}
-    for name in ("left_shoulder", "left_upperarm", "left_lowerarm", "left_hand",
-                 "right_shoulder", "right_upperarm", "right_lowerarm", "right_hand"):
-        ref = ns.frame.to_internal(np.asarray(truth["joints"][name], float)) * k
-        got = model.frame.to_source(rig.joints[JOINT_NAMES.index(name)])
-        assert np.linalg.norm(got - ref) < 0.03, name   # measured 12, 13, 10, 7, 12, 12, 11, 6 mm
+    for name in _ARM_JOINTS:                        # measured 12, 13, 10, 7, 12, 12, 11, 6 mm
+        assert _joint_error(ns, truth, k, model, rig, name) < 0.03, name
     # the same on seed 7's variant 25, whose left armpit proposal is wrong: warned
-    k = np.array([0.868, 0.925, 1.170])
-    model = build_scan_model(ns.vertices * k, ns.faces, units="m", up="y")
+    k = (0.868, 0.925, 1.170)
+    ns, truth, model = _arms_touching(k)
     state, _, _ = solve_rig(model, landmarks_from_model(model, propose_unseen_arms=True))
     rig = make_rig(model, state)
-    ref = ns.frame.to_internal(np.asarray(truth["joints"]["left_upperarm"], float)) * k
-    got = model.frame.to_source(rig.joints[JOINT_NAMES.index("left_upperarm")])
-    assert np.linalg.norm(got - ref) > 0.1                  # measured 214 mm
+    assert _joint_error(ns, truth, k, model, rig, "left_upperarm") > 0.1    # 214 mm
     assert any(w.code == "low_confidence" and "left_armpit" in w.landmarks and
                "proposed" in w.message for w in rig.warnings)
 
