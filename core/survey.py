@@ -435,11 +435,17 @@ def output_paths(out_dir: str | os.PathLike, name: str) -> list[Path]:
 
 
 def _notes(rig) -> list[str]:
-    """What the scan's ``rigged`` line adds: dropped vertices, and the QA's findings with
-    the landmarks they name (the same warnings the window shows, and rig.json keeps)."""
+    """What the scan's ``rigged`` line adds: dropped vertices, the arms proposed unseen
+    (``arm_proposed``), and the QA's findings with the landmarks they name (the same
+    warnings the window shows, and rig.json keeps)."""
     what = {"floor": "floor-plate", "specks": "stray-speck"}
     notes = [f"dropped {v} {what.get(k, k)} vertices" for k, v in rig.dropped.items() if v]
     warnings = tuple(getattr(rig, "warnings", ()))
+    proposed = [w.landmarks[0].split("_")[0] for w in warnings
+                if getattr(w, "code", "") == "arm_proposed" and w.landmarks]
+    if proposed:
+        notes.append(f"{' and '.join(proposed)} arm{'s' if len(proposed) > 1 else ''} "
+                     f"proposed, not seen")
     if warnings:
         named = dict.fromkeys(n for w in warnings for n in getattr(w, "landmarks", ()))
         notes.append(f"{len(warnings)} QA warning{'s' if len(warnings) > 1 else ''}"

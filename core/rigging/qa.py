@@ -89,6 +89,7 @@ CODES: tuple[str, ...] = (
     "limb_chain",           # a limb joint whose nearest surface belongs to another part
     "low_confidence",       # a detected landmark likely misplaced (calibrated P above the cut)
     "missing_landmarks",    # landmarks detection could not place
+    "arm_proposed",         # an arm detection proposed without seeing it leave the trunk
     "hand_cropped",         # a hand that ends in an opening: the scanner's volume cut it
     "limb_cut",             # an elbow beside a band the scanner lost right round its arm
 )
@@ -597,8 +598,8 @@ def check_proposed(missing: Mapping[str, str],
     Returns
     -------
     tuple of QAWarning
-        One ``low_confidence`` warning per such arm, naming its proposed landmarks; ()
-        when there is none.
+        One ``arm_proposed`` warning per such arm, naming its proposed landmarks; () when
+        there is none.
     """
     out = []
     for side in ("left", "right"):
@@ -607,7 +608,7 @@ def check_proposed(missing: Mapping[str, str],
                       if n in missing and n in landmarks and landmarks[n].source == "auto")
         if f"{side}_armpit" in names:
             out.append(QAWarning(
-                "low_confidence",
+                "arm_proposed",
                 f"{side}_armpit is proposed, not seen: the mesh joins the {side} arm to the "
                 f"trunk from the forearm up, so the armpit is put at the trunk's share of "
                 f"the body and the arm found from it: check {', '.join(names)}, or place "
@@ -1573,9 +1574,10 @@ def doubted_landmarks(warnings: Iterable[QAWarning]) -> frozenset[str]:
     -------
     frozenset of str
         The landmarks named by its calibrated-confidence warnings (code
-        ``low_confidence``).
+        ``low_confidence``) and by those of an arm proposed unseen (``arm_proposed``).
     """
-    return frozenset(n for w in warnings if w.code == "low_confidence" for n in w.landmarks)
+    return frozenset(n for w in warnings if w.code in ("low_confidence", "arm_proposed")
+                     for n in w.landmarks)
 
 
 def _check_confidence(rig: Rig) -> list[QAWarning]:

@@ -712,7 +712,8 @@ def test_an_arm_proposed_unseen_is_named_and_one_placed_is_not():
     lms = {f"left_{a}": Landmark(at, "auto", 0.1) for a in arm}
     lms["right_armpit"] = Landmark(at, "auto", 0.05)          # seen: its cues disagree
     (w,) = check_proposed(missing, lms)
-    assert w.code == "low_confidence" and w.landmarks == tuple(f"left_{a}" for a in arm)
+    assert w.code == "arm_proposed" and w.landmarks == tuple(f"left_{a}" for a in arm)
+    assert qa.doubted_landmarks([w]) == frozenset(w.landmarks)      # drawn red
     assert "left_armpit is proposed, not seen" in w.message
     # the operator placed the armpit (the arm found from hints): no warning; the elbow
     # they placed is not named

@@ -342,7 +342,7 @@ def test_arms_nothing_sees_leave_the_trunk_are_proposed_for_a_rig_made_with_no_o
     assert all(lms[f"{s}_armpit"].confidence <= PROPOSED_ARM_CONFIDENCE for s in ("left", "right"))
     state, _, _ = solve_rig(model, lms)
     rig = make_rig(model, state)
-    proposed = [w for w in rig.warnings if w.code == "low_confidence" and "proposed" in w.message]
+    proposed = [w for w in rig.warnings if w.code == "arm_proposed"]
     assert [w.landmarks[0] for w in proposed] == ["left_armpit", "right_armpit"]
     assert set(proposed[0].landmarks) == {f"left_{a}" for a in ARM_LANDMARKS}
     for name in _ARM_JOINTS:                        # measured 12, 13, 10, 7, 12, 12, 11, 6 mm
@@ -353,8 +353,8 @@ def test_arms_nothing_sees_leave_the_trunk_are_proposed_for_a_rig_made_with_no_o
     state, _, _ = solve_rig(model, landmarks_from_model(model, propose_unseen_arms=True))
     rig = make_rig(model, state)
     assert _joint_error(ns, truth, k, model, rig, "left_upperarm") > 0.1    # 214 mm
-    assert any(w.code == "low_confidence" and "left_armpit" in w.landmarks and
-               "proposed" in w.message for w in rig.warnings)
+    assert any(w.code == "arm_proposed" and "left_armpit" in w.landmarks
+               for w in rig.warnings)
 
 
 def test_units_read_the_tallest_and_shortest_people_one_way():

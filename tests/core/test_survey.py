@@ -476,3 +476,18 @@ def _one_line(r) -> str:
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
     return lines[0]
+
+
+def test_a_rigged_line_names_the_arms_proposed_unseen():
+    from types import SimpleNamespace
+
+    from scanrig.rigging.qa import QAWarning
+    from scanrig.survey import _notes
+    arm = tuple(f"right_{a}" for a in ("armpit", "acromion", "elbow", "wrist", "fingertip"))
+    rig = SimpleNamespace(dropped={"floor": 12}, warnings=(
+        QAWarning("low_confidence", "waist is likely misplaced", ("waist",)),
+        QAWarning("arm_proposed", "right_armpit is proposed, not seen", arm)))
+    assert _notes(rig) == ["dropped 12 floor-plate vertices", "right arm proposed, not seen",
+                           "2 QA warnings: check waist, " + ", ".join(arm)]
+    rig.warnings = rig.warnings[:1]
+    assert _notes(rig)[1:] == ["1 QA warning: check waist"]
