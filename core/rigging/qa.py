@@ -611,8 +611,10 @@ def check_proposed(missing: Mapping[str, str],
                 "arm_proposed",
                 f"{side}_armpit is proposed, not seen: the mesh joins the {side} arm to the "
                 f"trunk from the forearm up, so the armpit is put at the trunk's share of "
-                f"the body and the arm found from it: check {', '.join(names)}, or place "
-                f"{side}_armpit and {side}_fingertip for detection to find the rest from them",
+                f"the body and the arm found from it: check {', '.join(names)}; or give "
+                f"{side}_armpit and {side}_fingertip (the window on the scan itself, where "
+                f"this arm is missing, or scanrig rig --landmarks FILE) for detection to find "
+                f"the rest from them",
                 names))
     return tuple(out)
 
