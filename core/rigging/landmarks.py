@@ -136,6 +136,12 @@ ACROMION_PROBE = 0.08
 #: the trunk's most forward point in a band is a soft maximum over this depth (metres for
 #: a 1.7 m body: a few mm, the size of the differences a remeshing makes at the front)
 FRONT_SOFTNESS = 0.003
+#: the chin's underside: going down the band the neck's landmark is looked for in, the front
+#: steps back by more than this (metres per plane of the slices, for a 1.7 m body) from one
+#: plane to the next.  Chosen between what was measured at the detected neck landmarks of
+#: the 111 rigs of make_heldout.py seeds 5150, 6061, 70 and 71 over 0.5 cm bins: at most
+#: 0.9 cm below a throat, 2.6-3.6 cm below the five landmarks that sat on a chin
+CHIN_STEP = 0.015
 #: beyond this elevation of the upper arm from vertical, the shoulder's side is the arm
 ABDUCTED_DEG = 45.0
 #: an arm this far from vertical or more is a T-pose arm for the shoulder's placement
@@ -1989,7 +1995,9 @@ def _trunk_front(s, axis: np.ndarray, y: float, sc: float, *, below: bool = Fals
     """The most forward (+Z) point of the trunk's surface on its midline within 0.03 sc of
     height ``y`` (the sternum, not one of the two breasts or pectorals an operator might
     take: the most forward point within 0.03 H up or down, as make_landmarks.py's operator
-    does); ``below``: the neck, not the chin above it.  Searched among the slices' contour
+    does); ``below``: the neck, not the chin above it (the band reaches only 0.015 sc
+    up, and not above where the front steps back by CHIN_STEP from one plane to the next:
+    the chin's underside).  Searched among the slices' contour
     points ``s`` (planes every few mm), which lie on the surface wherever the mesh's
     vertices are: the most forward vertex of a band moves with the vertex spacing.
     ``rows`` (:func:`_slice_rows`) looks at the planes within reach only: the same points,
@@ -2010,6 +2018,13 @@ def _trunk_front(s, axis: np.ndarray, y: float, sc: float, *, below: bool = Fals
     q = P[m]
     if len(q) == 0:
         return c
+    if below:
+        # the band reaches above the chin's underside: the neck is below it
+        levels = np.unique(q[:, 1])[::-1]               # planes, top first
+        front = np.array([q[q[:, 1] == v, 2].max() for v in levels])
+        step = np.flatnonzero(front[:-1] - front[1:] > CHIN_STEP * sc)
+        if step.size:
+            q = q[q[:, 1] <= levels[int(step[-1]) + 1]]
     # the height of the most forward point as a soft maximum (weights falling by e every
     # FRONT_SOFTNESS behind the front): two bulges within a band (pectorals and sternum,
     # belly and ribs) as far forward as each other share the height instead of one

@@ -619,3 +619,26 @@ def test_a_hand_cut_across_is_traced_again_square_to_the_forearm():
     assert abs(wrist[1] - yw) < 0.01 * sc                 # within one step of the trace
     # (the first trace's, read on its oblique sections, is up the forearm: 16 mm)
     assert first.centers[iw][1] - yw > 0.01 * sc
+
+
+def test_the_necks_landmark_is_below_the_chins_underside():
+    """Planes every 5 mm: a throat whose front is 0.10 m ahead of the axis up to 1.725 m and
+    a chin 0.19 m ahead from 1.730 m up.  The neck's band (0.03 down, 0.015 up of 1.739 m)
+    reaches the chin, whose front is the most forward: the landmark is the throat's."""
+    from types import SimpleNamespace
+
+    from scanrig.rigging.landmarks import CHIN_STEP, _trunk_front
+    ys = np.round(np.arange(1.60, 1.80, 0.005), 6)
+    front = np.where(ys >= 1.7299, 0.19, 0.10)
+    pts = np.array([p for y, f in zip(ys, front) for p in ([0.0, y, f], [0.0, y, -0.05],
+                                                           [0.01, y, f - 0.01])])
+    s = SimpleNamespace(points=pts)
+    axis = np.array([[0.0, 1.5, 0.0], [0.0, 1.9, 0.0]])
+    got = _trunk_front(s, axis, 1.739, 1.0, below=True)
+    assert got[2] == 0.10 and got[1] < 1.73
+    # a throat whose front moves less than CHIN_STEP a plane is left as it is: the most
+    # forward point of the band
+    gentle = np.where(ys >= 1.7299, 0.10 + 0.5 * CHIN_STEP, 0.10)
+    pts = np.array([[0.0, y, f] for y, f in zip(ys, gentle)])
+    got = _trunk_front(SimpleNamespace(points=pts), axis, 1.739, 1.0, below=True)
+    assert got[2] == 0.10 + 0.5 * CHIN_STEP
