@@ -107,11 +107,16 @@ def _neck_height(armpits: float, top: float) -> float:
     return armpits + NECK_ABOVE_ARMPIT * (top - armpits)
 
 
+def _neck_on_trunk(crotch: float, top: float) -> float:
+    """The neck's height from the trunk's share alone (no armpit seen): NECK_ON_TRUNK of
+    crotch -> the body's top."""
+    return crotch + NECK_ON_TRUNK * (top - crotch)
+
+
 def _armpit_on_trunk(crotch: float, top: float) -> float:
-    """The armpits' height from the trunk's share alone (no arm seen): the neck at
-    NECK_ON_TRUNK of crotch -> the body's top, and the armpits below it as
-    :func:`_neck_height` puts the neck above them."""
-    neck = crotch + NECK_ON_TRUNK * (top - crotch)
+    """The armpits' height from the trunk's share alone (no arm seen): below
+    :func:`_neck_on_trunk` as :func:`_neck_height` puts the neck above them."""
+    neck = _neck_on_trunk(crotch, top)
     return neck - NECK_ABOVE_ARMPIT / (1.0 - NECK_ABOVE_ARMPIT) * (top - neck)
 
 
@@ -583,7 +588,7 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
         tconf = 0.6 * min(arm_conf.values()) / 0.8
     else:
         # no armpit: the trunk's share from Drillis & Contini's tables (a weak cue)
-        neck_y = crotch_y + NECK_ON_TRUNK * (top_y - crotch_y)
+        neck_y = _neck_on_trunk(crotch_y, top_y)
         ap = _armpit_on_trunk(crotch_y, top_y)
         tconf = 0.2
     lm["neck"] = Landmark(_trunk_front(s, trunk_axis, neck_y, sc, below=True), "auto", tconf)
@@ -1103,23 +1108,28 @@ def _geodesic_arm(Vk, tree, e_local, v_edges, lm, crotch_y, sign, mid_x, H, v_re
     def off_arm(lt: LimbTrace) -> NDArray[np.bool_]:
         return sign * (lt.centers[:, 0] - mid_x) <= inner_edge
 
+    def rose(lt: LimbTrace, tip: np.ndarray) -> bool:
+        # an arm hangs down from where it joins the trunk: its trace (with a section)
+        # ends 0.15 H or more above the fingertip
+        return bool(lt.centers[-1, 1] - tip[1] >= 0.15 * H)
+
     lt = None
     for tip in tips:
         # from a piece apart the trace steps across the gap to the arm it was cut from
         lt = trace_from(tip, SPECK_GAP if tip is apart else 0.0)
-        if lt.centers.shape[0] and lt.centers[-1, 1] - tip[1] < 0.15 * H:
+        if lt.centers.shape[0] and not rose(lt, tip):
             # up the arm and on where the mesh joins it to the trunk (under the merge
             # ratio), across it and down the other side to a foot: cut where it joined,
             # it may have risen as an arm does
             cut = _cut_at_join(lt, off_arm(lt))
-            if cut is not lt and cut.centers[-1, 1] - tip[1] >= 0.15 * H:
+            if cut is not lt and rose(cut, tip):
                 lt = cut
-        if lt.centers.shape[0] >= 10 and lt.centers[-1, 1] - tip[1] >= 0.15 * H:
+        if lt.centers.shape[0] >= 10 and rose(lt, tip):
             break
     if lt is None:
         return None
     # an arm: long and hanging down from where it joins the trunk
-    if lt.centers.shape[0] < 10 or lt.centers[-1, 1] - tip[1] < 0.15 * H:
+    if lt.centers.shape[0] < 10 or not rose(lt, tip):
         if short is not None:
             short.update(tip=tip, trace=lt)
         return None
