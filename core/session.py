@@ -19,6 +19,7 @@ from scanrig.frame import Frame
 from scanrig.io.rigfile import read_rig_document, scan_path_of, scan_stem
 from scanrig.jobs import open_scan
 from scanrig.rig import Landmark, Plane, Rig
+from scanrig.rigging.landmarks import ARM_LANDMARKS
 from scanrig.rigging.pipeline import (
     LANDMARK_PRODUCTS,
     SCAN_PRODUCTS,
@@ -455,6 +456,42 @@ class RigSession:
         cmd = SetLandmarks(old=tuple((n, self._landmarks.get(n)) for n in pairs),
                            new=tuple(pairs.items()), drag_id=drag_id, label=f"{verb} {name}")
         return self._do(cmd)
+
+    def propose_arms(self) -> Change | None:
+        """Propose again the arms detection missed, from their armpits and fingertips placed.
+
+        One undo step.  Placing the armpit and fingertip of an arm detection could not find
+        proposes the rest of that arm (:meth:`move_landmark`).  Once the rig exists, moving
+        them moves only what reads them, so that a drag's steps detect nothing; the window
+        calls this when such a drag ends.  It is also how an arm proposed with no operator
+        (a ``rig.json`` whose QA says ``arm_proposed``) is mended: the armpit and fingertip
+        placed, the arm's detected landmarks follow them.
+
+        Returns
+        -------
+        Change or None
+            What the edit recomputed; None where no arm detection missed has both its
+            armpit and fingertip placed, or where its proposal is what is there already.
+            Landmarks placed by hand are never moved.
+        """
+        placed = {n: lm.position for n, lm in self._landmarks.items() if lm.source != "auto"}
+        sides = hinted_arms(self._model, placed)
+        if not sides:
+            return None
+        proposal = propose_landmarks(self._model, placed)
+        pairs = {}
+        for n in (f"{s}_{a}" for s in sides for a in ARM_LANDMARKS):
+            cur, lm = self._landmarks.get(n), proposal.get(n)
+            if lm is None or (cur is not None and cur.source != "auto"):
+                continue
+            if cur is None or not np.array_equal(cur.position, lm.position):
+                pairs[n] = lm
+        if not pairs:
+            return None
+        return self._do(SetLandmarks(old=tuple((n, self._landmarks.get(n)) for n in pairs),
+                                     new=tuple(pairs.items()),
+                                     label=f"propose the {' and '.join(sides)} arm"
+                                           f"{'s' if len(sides) > 1 else ''}"))
 
     def reset_landmark(self, name: str) -> Change:
         """Put a landmark back at its automatic position (one undo step).

@@ -632,6 +632,7 @@ class MainWindow(QMainWindow):
         before = set(session_missing(s))
         if self._call(s.move_landmark, name, np.asarray(point, float), internal=True) is None:
             return False
+        self._propose_arms_after(name)
         missing = session_missing(s)
         # what detection proposed from this placement (an arm from its armpit and fingertip)
         found = sorted(before - set(missing) - {name})
@@ -656,8 +657,23 @@ class MainWindow(QMainWindow):
             self.statusBar().showMessage(f"{name}: {LANDMARK_DESCRIPTIONS.get(name, '')}", 4000)
 
     def _on_drag_finished(self, name: str) -> None:
-        if self.session is not None and name in self.session.landmark_info:
-            self.statusBar().showMessage(f"Moved {name}", 5000)
+        if self.session is None or name not in self.session.landmark_info:
+            return
+        label = self._propose_arms_after(name)
+        self.statusBar().showMessage(
+            f"Moved {name}" + (f", and {label} again from the armpit and fingertip placed"
+                               if label else ""), 5000)
+
+    def _propose_arms_after(self, name: str) -> str | None:
+        """After ``name`` was placed or dragged: an arm detection missed follows its armpit
+        and fingertip (session.propose_arms, one undo step of its own; a drag's steps detect
+        nothing).  What was done ("proposed the left arm"), or None."""
+        propose = getattr(self.session, "propose_arms", None)
+        if propose is None or not name.endswith(("_armpit", "_fingertip")):
+            return None
+        if self._call(propose) is None:
+            return None
+        return (self.session.undo_label or "propose the arm").replace("propose", "proposed", 1)
 
     def write_autosave(self) -> None:
         self._autosave_timer.stop()

@@ -586,7 +586,9 @@ def check_proposed(missing: Mapping[str, str],
     Detection misses an arm that nothing sees leave the trunk (``missing`` names its
     landmarks); a rig made with no operator has it proposed from an armpit at the trunk's
     share (``landmarks_from_model``'s ``propose_unseen_arms``).  Those landmarks are still
-    detection's (``"auto"``) in ``landmarks``.
+    detection's (``"auto"``) in ``landmarks``.  The arm is the operator's once its armpit
+    and fingertip are both placed (detection then finds the rest from them:
+    ``RigSession.propose_arms``); until then it is warned, naming its landmarks not placed.
 
     Parameters
     ----------
@@ -612,9 +614,18 @@ def check_proposed(missing: Mapping[str, str],
                 f"{side}_armpit is proposed, not seen: the mesh joins the {side} arm to the "
                 f"trunk from the forearm up, so the armpit is put at the trunk's share of "
                 f"the body and the arm found from it: check {', '.join(names)}; or give "
-                f"{side}_armpit and {side}_fingertip (the window on the scan itself, where "
-                f"this arm is missing, or scanrig rig --landmarks FILE) for detection to find "
-                f"the rest from them",
+                f"{side}_armpit and {side}_fingertip (in the window, or scanrig rig "
+                f"--landmarks FILE) for detection to find the rest from them",
+                names))
+        elif f"{side}_fingertip" in names:
+            # the armpit placed, the fingertip not: the arm is still the proposal's until
+            # both are placed and detection finds the rest from them
+            out.append(QAWarning(
+                "arm_proposed",
+                f"the {side} arm is proposed, not seen: its landmarks not placed were found "
+                f"from an armpit at the trunk's share: check {', '.join(names)}; or place "
+                f"{side}_fingertip too, for detection to find the rest from the armpit and "
+                f"fingertip placed",
                 names))
     return tuple(out)
 

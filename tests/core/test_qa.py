@@ -715,9 +715,15 @@ def test_an_arm_proposed_unseen_is_named_and_one_placed_is_not():
     assert w.code == "arm_proposed" and w.landmarks == tuple(f"left_{a}" for a in arm)
     assert qa.doubted_landmarks([w]) == frozenset(w.landmarks)      # drawn red
     assert "left_armpit is proposed, not seen" in w.message
-    # the operator placed the armpit (the arm found from hints): no warning; the elbow
-    # they placed is not named
-    assert check_proposed(missing, {**lms, "left_armpit": Landmark(at, "manual", 1.0)}) == ()
+    # the operator placed the armpit and the fingertip (the arm found from those hints): no
+    # warning; the armpit alone, the rest is still the proposal's, named; the elbow they
+    # placed is not named
+    placed = Landmark(at, "manual", 1.0)
+    assert check_proposed(missing, {**lms, "left_armpit": placed,
+                                    "left_fingertip": placed}) == ()
+    (w,) = check_proposed(missing, {**lms, "left_armpit": placed})
+    assert w.landmarks == tuple(f"left_{a}" for a in arm[1:])
+    assert "place left_fingertip too" in w.message
     (w,) = check_proposed(missing, {**lms, "left_elbow": Landmark(at, "manual", 1.0)})
     assert "left_elbow" not in w.landmarks
     assert check_proposed({}, lms) == ()

@@ -472,6 +472,48 @@ def test_arms_the_mesh_joins_to_the_trunk_all_along_are_found_from_four_clicks()
 
 
 @needs_shared
+def test_an_arm_proposed_with_no_operator_follows_its_armpit_and_fingertip_once_both_are_placed():
+    """Seed 7's variant 25 (as above), rigged with no operator: its left arm is proposed
+    214 mm off, and said so.  Opened in the window on those landmarks (as its rig.json
+    opens), the operator places that arm's armpit and fingertip where they are.  Moving
+    them detects nothing (a drag's steps stay fast), and the arm is still warned until both
+    are placed; then ``propose_arms`` (the window calls it when such a drag ends) finds the
+    rest of the arm from them, one undo step, and the arm is right and no longer warned."""
+    from scanrig.session import RigSession
+
+    k = np.array([0.868, 0.925, 1.170])
+    ns, truth, model = _arms_touching(k)
+    scan = SHARED_SCANS / "female_arms_touching.ply"
+    clicks = {n: model.frame.to_internal(ns.frame.to_internal(p) * k)
+              for n, p in _operator_clicks(scan).items()}
+    s = RigSession(model, landmarks_from_model(model, propose_unseen_arms=True),
+                   scan_path=scan)
+
+    def left_proposed():
+        return [w for w in s.warnings if w.code == "arm_proposed" and
+                w.landmarks[0].startswith("left_")]
+
+    assert s.complete and left_proposed()
+    assert _joint_error(ns, truth, k, model, s.rig, "left_upperarm") > 0.1     # 214 mm
+    assert s.propose_arms() is None                       # nothing placed: nothing to do
+    s.move_landmark("left_armpit", clicks["left_armpit"], internal=True)
+    assert s.propose_arms() is None                       # the fingertip not placed yet
+    assert "left_fingertip" in left_proposed()[0].landmarks
+    s.move_landmark("left_fingertip", clicks["left_fingertip"], internal=True)
+    stale = {n: s.landmark_info[n].position.copy()
+             for n in ("left_acromion", "left_elbow", "left_wrist")}
+    assert s.propose_arms() is not None and s.undo_label == "propose the left arm"   # 0.35 s
+    assert not left_proposed()
+    assert all(s.landmark_info[n].source == "auto" for n in stale)
+    for name in ("left_upperarm", "left_lowerarm", "left_hand"):  # 214, 61, 2 -> 10, 17, 2 mm
+        assert _joint_error(ns, truth, k, model, s.rig, name) < 0.04, name
+    assert s.propose_arms() is None                       # proposed already
+    s.undo()
+    for n, p in stale.items():
+        np.testing.assert_array_equal(s.landmark_info[n].position, p)
+
+
+@needs_shared
 def test_a_landmark_file_with_the_armpits_and_fingertips_rigs_such_a_scan():
     """The same from the command line's side: rig_scan with a landmark file holding only
     the four hints (and nothing else) completes the rig."""

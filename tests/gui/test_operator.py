@@ -506,12 +506,11 @@ def test_hovering_a_landmark_names_it(qtbot, window):
 ARMS_JOINED_SCALE = np.array([0.868, 0.925, 1.170])
 
 
-def test_an_arm_detection_misses_takes_two_clicks(qtbot, new_window, tmp_path):
-    """Place mode on a scan whose arms detection cannot find: after each arm's armpit and
-    fingertip the window shows detection's proposals for the rest of the arm, so four
-    clicks rig the scan; undo takes a click's proposals back."""
+def arms_joined_window(qtbot, new_window, tmp_path, *, propose_unseen_arms=False):
+    """A window on a copy of female_arms_touching scaled by ARMS_JOINED_SCALE, its landmarks
+    as detection gives them (with ``propose_unseen_arms``, as a rig made with no operator
+    has them): (window, session, the operator's 23 landmarks in the session's frame)."""
     from scanrig.io.mesh import load_mesh
-    from scanrig.rigging.landmarks import ARM_LANDMARKS
     from scanrig.rigging.normalize import normalize_scan
     from scanrig.rigging.pipeline import build_scan_model, landmarks_from_model
     from scanrig.session import RigSession
@@ -525,15 +524,26 @@ def test_an_arm_detection_misses_takes_two_clicks(qtbot, new_window, tmp_path):
 
     def opener(path, *, progress=None):
         model = build_scan_model(ns.vertices * ARMS_JOINED_SCALE, ns.faces, units="m", up="y")
-        return RigSession(model, landmarks_from_model(model), scan_path=path)
+        return RigSession(model, landmarks_from_model(
+            model, propose_unseen_arms=propose_unseen_arms), scan_path=path)
 
     window = new_window()
     window.loader.opener = opener
     s = open_and_wait(qtbot, window, scan)
-    arm = {f"{side}_{a}" for side in ("left", "right") for a in ARM_LANDMARKS}
-    assert set(s.missing) == arm
     reference = {n: s.frame.to_internal(ns.frame.to_internal(p) * ARMS_JOINED_SCALE)
                  for n, p in reference_landmarks(src, tmp_path).items()}
+    return window, s, reference
+
+
+def test_an_arm_detection_misses_takes_two_clicks(qtbot, new_window, tmp_path):
+    """Place mode on a scan whose arms detection cannot find: after each arm's armpit and
+    fingertip the window shows detection's proposals for the rest of the arm, so four
+    clicks rig the scan; undo takes a click's proposals back."""
+    from scanrig.rigging.landmarks import ARM_LANDMARKS
+
+    window, s, reference = arms_joined_window(qtbot, new_window, tmp_path)
+    arm = {f"{side}_{a}" for side in ("left", "right") for a in ARM_LANDMARKS}
+    assert set(s.missing) == arm
     focus(qtbot, window)
     qtbot.keyClick(window, Qt.Key_P)
     clicked = []
@@ -560,4 +570,33 @@ def test_an_arm_detection_misses_takes_two_clicks(qtbot, new_window, tmp_path):
     wait_drawn(qtbot, window)
     last = clicked[-1].split("_")[0]
     assert set(s.missing) == {f"{last}_{a}" for a in ARM_LANDMARKS if a != "armpit"}
+    assert not window.errors
+
+
+def test_a_proposed_arm_follows_its_armpit_and_fingertip_when_their_drags_end(qtbot, new_window,
+                                                                               tmp_path):
+    """A rig made with no operator proposed both arms of seed 7's variant 25 (its left one
+    214 mm off, warned), and is opened as such.  Dragging the left armpit, then the left
+    fingertip, to where they are: when the second drag ends the window has the rest of the
+    left arm proposed again from them, says so, and one undo takes that back."""
+    window, s, reference = arms_joined_window(qtbot, new_window, tmp_path,
+                                              propose_unseen_arms=True)
+    assert s.complete
+    rest = ("left_acromion", "left_elbow", "left_wrist")
+    stale = {n: s.landmark_info[n].position.copy() for n in rest}
+    for name in ("left_armpit", "left_fingertip"):
+        window.handles.begin_drag(name)
+        window.handles.drag_to(reference[name])
+        window.handles.end_drag()
+        wait_drawn(qtbot, window)
+        assert s.landmark_info[name].source == "manual", (name, window.errors)
+    said = window.statusBar().currentMessage()
+    assert "proposed the left arm again" in said, said
+    assert s.undo_label == "propose the left arm"
+    assert all(not np.array_equal(s.landmark_info[n].position, stale[n]) for n in rest)
+    assert not any(w.code == "arm_proposed" and w.landmarks[0].startswith("left_")
+                   for w in s.warnings)
+    window.undo_action.trigger()
+    wait_drawn(qtbot, window)
+    assert all(np.array_equal(s.landmark_info[n].position, stale[n]) for n in rest)
     assert not window.errors
