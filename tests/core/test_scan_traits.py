@@ -357,6 +357,27 @@ def test_arms_nothing_sees_leave_the_trunk_are_proposed_for_a_rig_made_with_no_o
                for w in rig.warnings)
 
 
+@needs_shared
+@pytest.mark.parametrize("k", [(0.926, 1.153, 1.106), (0.886, 1.024, 1.186)],
+                         ids=["seed123_05", "seed5150_25"])
+def test_an_arm_trace_that_joins_the_trunk_far_below_the_armpits_is_an_elbows_contact(k):
+    """female_arms_touching re-proportioned as make_heldout.py's seed 123 variant 05 and seed
+    5150 variant 25: the left arm's surface trace rises past the hand and joins the trunk at
+    the elbow, 0.11 H below the trunk's share of the armpits (every other arm found along the
+    surface joins within 0.036 H of it).  Taken for the armpit, it put the left forearm 119
+    and 116 mm off (and the right one, mirrored from it, 117 on the second).  As a trace
+    that stopped at a contact, both arms are proposed (a rig with no operator) and every arm
+    joint is within 30 mm (measured 8-17 and 2-17 mm), each arm named as proposed."""
+    ns, truth, model = _arms_touching(k)
+    assert {"left_armpit", "right_armpit"} <= set(model.missing)    # the window: two clicks
+    state, _, _ = solve_rig(model, landmarks_from_model(model, propose_unseen_arms=True))
+    rig = make_rig(model, state)
+    for name in _ARM_JOINTS:
+        assert _joint_error(ns, truth, k, model, rig, name) < 0.03, name
+    assert sorted(w.landmarks[0] for w in rig.warnings if w.code == "arm_proposed") == \
+        ["left_armpit", "right_armpit"]
+
+
 def test_units_read_the_tallest_and_shortest_people_one_way():
     # up to the tallest person measured (2.72 m) in each unit, and nothing between units
     assert [detect_units(h) for h in (2720.0, 272.0, 2.72)] == ["mm", "cm", "m"]
