@@ -5,7 +5,8 @@
 writes DIR/window.png (the bundled sample rigged: regions, landmarks, skeleton, planes),
 DIR/after_drag.png (the same after a landmark was dragged through the VTK interactor's mouse
 events, as a user would) and, when ../shared/motion is there, DIR/playback.png (the rig
-walking the CMU walk).  DIR defaults to docs/screenshots.  Needs an X server (Xvfb).
+walking the CMU walk).  A scan whose rig is incomplete (landmarks missing) gives
+DIR/window.png alone.  DIR defaults to docs/screenshots.  Needs an X server (Xvfb).
 """
 from __future__ import annotations
 
@@ -68,14 +69,18 @@ def drag_a_landmark(app, window, lift: float = 0.08) -> str:
 
 
 def render_screenshots(app, window, out_dir: Path) -> dict[str, Path]:
-    """Save ``window.png`` and ``after_drag.png`` of ``window`` (a rig already shown)."""
+    """Save ``window.png`` and ``after_drag.png`` of ``window`` (a scan already shown);
+    ``window.png`` only when its rig is incomplete (landmarks missing: nothing to drag)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     window.resize(*WINDOW_SIZE)
     window.viewport.reset_camera()
     _wait(app, window, 0.5)
-    paths = {"window": out_dir / "window.png", "after_drag": out_dir / "after_drag.png"}
+    paths = {"window": out_dir / "window.png"}
     window.viewport.render()
     window.snapshot().save(str(paths["window"]))
+    if window.session is None or window.session.rig is None:
+        return paths
+    paths["after_drag"] = out_dir / "after_drag.png"
     name = drag_a_landmark(app, window)
     window.landmark_panel.select(name)               # its row, with its description
     window.viewport.select_landmark(None)            # the sphere in its "manual" colour
