@@ -523,13 +523,14 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
                                       v_reach=v_reach, short=short_traces[side])
             except _DETECTION_ERRORS:
                 found = None
-            if found is not None and \
-                    found[2] < _armpit_on_trunk(crotch_y, top_y) - JOIN_BELOW_SHARE * H:
-                # it joined the trunk far below any armpit: at an elbow or forearm the mesh
-                # joins to the waist, a trace too short for the whole arm (completed by the
-                # other arm, or proposed, as one that stopped lower)
-                short_traces[side].update(tip=found[0], trace=found[1])
-                found = None
+            if found is not None:
+                tip, trace, y_join = found[:3]
+                if y_join < _armpit_on_trunk(crotch_y, top_y) - JOIN_BELOW_SHARE * H:
+                    # it joined the trunk far below any armpit: at an elbow or forearm the
+                    # mesh joins to the waist, a trace too short for the whole arm (completed
+                    # by the other arm, or proposed, as one that stopped lower)
+                    short_traces[side].update(tip=tip, trace=trace)
+                    found = None
         if found is not None:
             arms_found[side] = found
     for side, other in (("left", "right"), ("right", "left")):
