@@ -1092,6 +1092,13 @@ def _geodesic_arm(Vk, tree, e_local, v_edges, lm, crotch_y, sign, mid_x, H, v_re
     if start is None:
         return None
     i0 = int(tree.query(start.position)[1])
+    meshed = np.zeros(len(Vk), dtype=bool)
+    meshed[e_local.ravel()] = True
+    if not meshed[i0]:
+        # a repeat of a welded vertex (an unwelded soup's faces use the first of its copies;
+        # the others stay, on no edge): the walk starts from the nearest vertex on an edge
+        on = np.flatnonzero(meshed)
+        i0 = int(on[np.argmin(np.linalg.norm(Vk[on] - start.position, axis=1))])
     w = np.linalg.norm(Vk[e_local[:, 0]] - Vk[e_local[:, 1]], axis=1)
     g = sp.coo_matrix((w, (e_local[:, 0], e_local[:, 1])), shape=(len(Vk),) * 2).tocsr()
     dist = dijkstra(g, directed=False, indices=i0)

@@ -50,6 +50,27 @@ def test_a_triangle_soup_with_mixed_windings_rigs_as_the_welded_scan(sample_mode
     assert rig.kept.all() and np.allclose(rig.skin.weights.sum(axis=1), 1.0, atol=1e-5)
 
 
+@needs_shared
+def test_a_triangle_soup_of_arms_against_the_trunk_finds_them_as_the_welded_scan():
+    """The arms of female_arms_touching are found along the surface, by a walk over the
+    mesh's edges from the crotch.  Exported as a triangle soup (make_stress.py's soup_ply of
+    seed 31337's heldout_25 was refused, both arms missing) the walk had started from a
+    repeat of the crotch's vertex, which the welded faces leave on no edge.  It starts on an
+    edge now, and the soup's arm landmarks are the welded scan's."""
+    ns = normalize_scan(*load_mesh(SHARED_SCANS / "female_arms_touching.ply"))
+    faces = ns.faces[ns.kept[ns.faces].all(axis=1)]
+    welded = build_scan_model(ns.vertices, faces, units="m", up="y")
+    soup = ns.vertices[faces].reshape(-1, 3)[::-1]       # the copies first, in reverse
+    model = build_scan_model(soup, np.arange(len(soup))[::-1].reshape(-1, 3), units="m",
+                             up="y")
+    assert not welded.missing and not model.missing
+    for side in ("left", "right"):
+        for a in ("armpit", "elbow", "wrist", "fingertip"):
+            name = f"{side}_{a}"
+            assert np.linalg.norm(model.auto_landmarks[name].position
+                                  - welded.auto_landmarks[name].position) < 1e-3, name
+
+
 def test_side_reach_ratio_is_the_median_slab_ratio():
     y = np.repeat(np.arange(10) + 0.5, 2)
     both = np.column_stack([np.tile([1.0, -1.0], 10), y, np.zeros(20)])
