@@ -424,6 +424,13 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
     H = float(height)
     sc = H / 1.7
     V = np.asarray(vertices, dtype=np.float64)
+    # detection reads the mesh the edges make: a kept vertex on no edge (the repeats an
+    # unwelded soup's faces leave once welded onto the first copy, or a loose vertex) is
+    # left out, so that no walk over the edges starts from one and no slab holds a point
+    # twice.  Every landmark is a position, so the body's vertices are the same to it
+    on_edge = np.zeros(len(V), dtype=bool)
+    on_edge[np.asarray(edges, dtype=np.int64).ravel()] = True
+    kept = np.asarray(kept, dtype=bool) & on_edge
     Vk = V[kept]
     if tree is None or not same_points(tree, Vk):
         tree = cKDTree(Vk)
@@ -1092,13 +1099,6 @@ def _geodesic_arm(Vk, tree, e_local, v_edges, lm, crotch_y, sign, mid_x, H, v_re
     if start is None:
         return None
     i0 = int(tree.query(start.position)[1])
-    meshed = np.zeros(len(Vk), dtype=bool)
-    meshed[e_local.ravel()] = True
-    if not meshed[i0]:
-        # a repeat of a welded vertex (an unwelded soup's faces use the first of its copies;
-        # the others stay, on no edge): the walk starts from the nearest vertex on an edge
-        on = np.flatnonzero(meshed)
-        i0 = int(on[np.argmin(np.linalg.norm(Vk[on] - start.position, axis=1))])
     w = np.linalg.norm(Vk[e_local[:, 0]] - Vk[e_local[:, 1]], axis=1)
     g = sp.coo_matrix((w, (e_local[:, 0], e_local[:, 1])), shape=(len(Vk),) * 2).tocsr()
     dist = dijkstra(g, directed=False, indices=i0)

@@ -32,13 +32,13 @@ def test_a_triangle_soup_with_mixed_windings_rigs_as_the_welded_scan(sample_mode
     model = build_scan_model(soup, sf)
     assert not model.missing
     # the same body: one piece, the same stature and landmarks (the repeated corners stay
-    # the body's vertices, so that each gets skin weights: the head top, a weighted mean of
-    # the highest vertices, moves 5 mm; every other landmark under 0.1 mm)
+    # the body's vertices, so that each gets skin weights; detection leaves them out, as on
+    # no edge: the head top, a weighted mean of the highest vertices, moved 5 mm when it
+    # counted each corner's copies; every landmark now under 0.1 mm)
     assert abs(model.scan.height - sample_model.scan.height) < 1e-9
     for name, lm in sample_model.auto_landmarks.items():
         got = model.auto_landmarks[name]
-        assert np.linalg.norm(got.position - lm.position) < (0.01 if name == "head_top"
-                                                             else 1e-3), name
+        assert np.linalg.norm(got.position - lm.position) < 1e-3, name
     # one outward winding, so the QA's winding numbers (joints inside the body) hold
     _, fe = mesh_edges(model.body_faces)
     assert not orientation_flips(model.scan.vertices, model.body_faces, fe).any()
@@ -55,8 +55,8 @@ def test_a_triangle_soup_of_arms_against_the_trunk_finds_them_as_the_welded_scan
     """The arms of female_arms_touching are found along the surface, by a walk over the
     mesh's edges from the crotch.  Exported as a triangle soup (make_stress.py's soup_ply of
     seed 31337's heldout_25 was refused, both arms missing) the walk had started from a
-    repeat of the crotch's vertex, which the welded faces leave on no edge.  It starts on an
-    edge now, and the soup's arm landmarks are the welded scan's."""
+    repeat of the crotch's vertex, which the welded faces leave on no edge.  Detection now
+    leaves such vertices out, and the soup's arm landmarks are the welded scan's."""
     ns = normalize_scan(*load_mesh(SHARED_SCANS / "female_arms_touching.ply"))
     faces = ns.faces[ns.kept[ns.faces].all(axis=1)]
     welded = build_scan_model(ns.vertices, faces, units="m", up="y")
