@@ -508,6 +508,9 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
     mid_x = float(trunk.centers[:, 0].mean())
     arms_found: dict[str, tuple] = {}
     short_traces: dict[str, dict] = {}
+    # the armpits' height from the trunk's share alone: where a proposed arm leaves the
+    # trunk, and the lowest an arm found along the surface may join it
+    pit_share = _armpit_on_trunk(crotch_y, top_y)
     for sign, side in ((1.0, "left"), (-1.0, "right")):
         other = "right" if side == "left" else "left"
         found = None
@@ -527,17 +530,10 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
             short_traces[side] = {}
             try:
                 found = _geodesic_arm(Vk, tree, e_local, v_edges, lm, crotch_y, sign, mid_x, H,
-                                      v_reach=v_reach, short=short_traces[side])
+                                      v_reach=v_reach, short=short_traces[side],
+                                      lowest_join=pit_share - JOIN_BELOW_SHARE * H)
             except _DETECTION_ERRORS:
                 found = None
-            if found is not None:
-                tip, trace, y_join = found[:3]
-                if y_join < _armpit_on_trunk(crotch_y, top_y) - JOIN_BELOW_SHARE * H:
-                    # it joined the trunk far below any armpit: at an elbow or forearm the
-                    # mesh joins to the waist, a trace too short for the whole arm (completed
-                    # by the other arm, or proposed, as one that stopped lower)
-                    short_traces[side].update(tip=tip, trace=trace)
-                    found = None
         if found is not None:
             arms_found[side] = found
     for side, other in (("left", "right"), ("right", "left")):
@@ -576,7 +572,7 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
             try:
                 found = _given_arm(Vk, tree, e_local, v_edges, short["tip"],
                                    _armpit_proposed(s, short["trace"], sign, mid_x,
-                                                    _armpit_on_trunk(crotch_y, top_y)),
+                                                    pit_share),
                                    sign, H, v_reach=v_reach)
             except _DETECTION_ERRORS:
                 found = None
@@ -604,7 +600,7 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
     else:
         # no armpit: the trunk's share from Drillis & Contini's tables (a weak cue)
         neck_y = _neck_on_trunk(crotch_y, top_y)
-        ap = _armpit_on_trunk(crotch_y, top_y)
+        ap = pit_share
         tconf = 0.2
     lm["neck"] = Landmark(_trunk_front(s, trunk_axis, neck_y, sc, below=True), "auto", tconf)
     # ---- arms ----------------------------------------------------------------------------
@@ -1077,7 +1073,7 @@ HAND_STEPS = int(HAND_LENGTH * 1.7 / 0.01)
 
 
 def _geodesic_arm(Vk, tree, e_local, v_edges, lm, crotch_y, sign, mid_x, H, v_reach=None,
-                  short=None):
+                  short=None, lowest_join=-np.inf):
     """An arm the horizontal slices never separate (lying against the trunk), found along
     the surface: the fingertip is the point of its side above the thighs farthest from
     the crotch along the mesh's edges (the path runs up the trunk, over the shoulder and
@@ -1093,6 +1089,9 @@ def _geodesic_arm(Vk, tree, e_local, v_edges, lm, crotch_y, sign, mid_x, H, v_re
         Where a trace that stops too low to be a whole arm (an elbow or forearm the mesh
         joins to the trunk) is left, as ``short["tip"], short["trace"]``, for
         :func:`_arm_completed_by_mirror`.
+    lowest_join : float
+        A trace that joins the trunk below this height met it at a contact below the armpit
+        (an elbow against the waist: JOIN_BELOW_SHARE) and is left in ``short`` too.
     """
     sc = H / 1.7
     start = lm.get("crotch")
@@ -1157,6 +1156,12 @@ def _geodesic_arm(Vk, tree, e_local, v_edges, lm, crotch_y, sign, mid_x, H, v_re
     y_top = float(lt.centers[-1, 1])
     i = int(np.flatnonzero(lt.centers[:, 1] < y_top - 0.04 * sc)[-1])
     lt = lt.head(i + 1)
+    if y_top < lowest_join:
+        # it joined the trunk far below any armpit: at an elbow or forearm the mesh joins
+        # to the waist, a trace too short for the whole arm (as one that stopped lower)
+        if short is not None:
+            short.update(tip=tip, trace=lt)
+        return None
     q = lt.points[-1]
     inner = q[int(np.argmin(sign * (q[:, 0] - mid_x)))]
     pit = _snap(tree, Vk, np.array([inner[0], y_top, inner[2]]))
