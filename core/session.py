@@ -478,14 +478,8 @@ class RigSession:
         sides = hinted_arms(self._model, placed)
         if not sides:
             return None
-        proposal = propose_landmarks(self._model, placed)
-        pairs = {}
-        for n in (f"{s}_{a}" for s in sides for a in ARM_LANDMARKS):
-            cur, lm = self._landmarks.get(n), proposal.get(n)
-            if lm is None or (cur is not None and cur.source != "auto"):
-                continue
-            if cur is None or not np.array_equal(cur.position, lm.position):
-                pairs[n] = lm
+        pairs = self._proposal_changes(
+            placed, only=frozenset(f"{s}_{a}" for s in sides for a in ARM_LANDMARKS))
         if not pairs:
             return None
         return self._do(SetLandmarks(old=tuple((n, self._landmarks.get(n)) for n in pairs),
@@ -680,10 +674,20 @@ class RigSession:
         placed = {n: lm.position for n, lm in lms.items() if lm.source != "auto"}
         if not hinted_arms(self._model, placed):
             return new
-        out = dict(new)
+        return {**new, **self._proposal_changes(placed, skip=frozenset(new))}
+
+    def _proposal_changes(self, placed: Mapping[str, NDArray[np.float64]], *,
+                          skip: frozenset = frozenset(), only: frozenset | None = None
+                          ) -> dict[str, Landmark]:
+        """What detection proposes from the ``placed`` positions where that differs from
+        the session's landmarks: name -> the proposed landmark, for the names not in
+        ``skip`` (and in ``only``, when given) that are detection's or not there yet; a
+        landmark placed by hand is never among them."""
+        out = {}
         for n, lm in propose_landmarks(self._model, placed).items():
             cur = self._landmarks.get(n)
-            if n in new or (cur is not None and cur.source != "auto"):
+            if n in skip or (only is not None and n not in only) or \
+                    (cur is not None and cur.source != "auto"):
                 continue
             if cur is None or not np.array_equal(cur.position, lm.position):
                 out[n] = lm
