@@ -105,6 +105,10 @@ class RigSession:
         self._state = None
         self._rig: Rig | None = None
         self._doubted: frozenset = frozenset()   # the last built rig's doubted landmarks
+        # detected landmarks given for names detection alone misses: an arm proposed with
+        # no operator (the CLI's rig, and its rig.json); a reset proposes such an arm again
+        self._unseen_arms = any(lm is not None and lm.source == "auto" and n in model.missing
+                                for n, lm in self._landmarks.items())
         if not missing_landmarks(self._landmarks):
             self._state, _, _ = solve_rig(model, self._landmarks)
         self.scan_path = Path(scan_path)
@@ -494,7 +498,10 @@ class RigSession:
         ----------
         name : str
             A name in LANDMARK_NAMES; a landmark detection never found goes back to what
-            it proposes from the placed landmarks, or to missing.
+            it proposes from the placed landmarks, or to missing.  In a session on a rig
+            whose arm was proposed with no operator (a ``rig.json`` made by ``scanrig
+            rig``), that arm's landmarks go back to its proposal, made again from the
+            landmarks placed since.
 
         Returns
         -------
@@ -508,10 +515,11 @@ class RigSession:
         """
         self._check_name(name)
         # detection's own position, or what it proposes from the placed landmarks (an arm
-        # found from its placed armpit and fingertip: propose_landmarks)
+        # found from its placed armpit and fingertip: propose_landmarks), or, in a session
+        # on a rig made with no operator, the arm it proposed unseen (as it was made)
         placed = {n: lm.position for n, lm in self._landmarks.items()
                   if lm.source != "auto" and n != name}
-        auto = propose_landmarks(self._model, placed).get(name)
+        auto = propose_landmarks(self._model, placed, unseen_arms=self._unseen_arms).get(name)
         cmd = SetLandmarks(old=((name, self._landmarks.get(name)),), new=((name, auto),),
                            label=f"reset {name}")
         return self._do(cmd)

@@ -556,6 +556,38 @@ def test_an_arm_proposed_with_no_operator_follows_its_armpit_and_fingertip_once_
 
 
 @needs_shared
+def test_a_reset_in_a_rig_made_with_no_operator_goes_back_to_its_proposed_arm():
+    """The same rig, opened as its rig.json opens (the landmarks ``scanrig rig`` saved, its
+    left arm proposed unseen).  An operator moves that arm's elbow, then resets it: the
+    elbow goes back to the proposal, and the rig stays whole and warned.  (A reset used to
+    ask detection alone, which misses that arm: the elbow went missing and the rig with it.)
+    In a session on the scan itself, as the window opens one, the arm stays the
+    operator's: its landmarks are missing, and a reset of one placed there leaves it so."""
+    from scanrig.session import RigSession
+
+    k = np.array([0.868, 0.925, 1.170])
+    ns, truth, model = _arms_touching(k)
+    scan = SHARED_SCANS / "female_arms_touching.ply"
+    proposed = landmarks_from_model(model, propose_unseen_arms=True)
+    s = RigSession(model, proposed, scan_path=scan)
+    elbow = proposed["left_elbow"].position
+    s.move_landmark("left_elbow", elbow + np.array([0.0, 0.05, 0.0]), internal=True)
+    assert s.landmark_info["left_elbow"].source == "manual"
+    s.reset_landmark("left_elbow")
+    assert s.complete and s.landmark_info["left_elbow"].source == "auto"
+    np.testing.assert_array_equal(s.landmark_info["left_elbow"].position, elbow)
+    assert any(w.code == "arm_proposed" and "left_elbow" in w.landmarks for w in s.warnings)
+    s.undo()
+    assert s.landmark_info["left_elbow"].source == "manual"
+
+    window = RigSession(model, landmarks_from_model(model), scan_path=scan)
+    assert "left_elbow" in window.missing
+    window.move_landmark("left_elbow", elbow, internal=True)
+    window.reset_landmark("left_elbow")
+    assert "left_elbow" in window.missing
+
+
+@needs_shared
 def test_a_landmark_file_with_the_armpits_and_fingertips_rigs_such_a_scan():
     """The same from the command line's side: rig_scan with a landmark file holding only
     the four hints (and nothing else) completes the rig."""
