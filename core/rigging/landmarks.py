@@ -1340,9 +1340,15 @@ def _given_arm(Vk, tree, e_local, v_edges, fingertip, armpit, sign, H, v_reach=N
             lt = again
     if lt.centers.shape[0] < 5:
         return None
+    # a section whose centre steps off the trace's axis has met the trunk beside the arm
+    # (a plane under the armpit cutting the shoulder's side): the arm ends before it, and
+    # joins the trunk there
+    off = _off_axis_section(lt, RETRACE_JUMP * 0.01 * sc)
+    joined = off < len(lt.centers) or lt.merged_at < len(lt.centers)
+    lt = lt.head(off)
     centers, normals, sizes = list(lt.centers), list(lt.normals), list(lt.sizes)
     points = list(lt.points)
-    if lt.merged_at < len(lt.centers) or lt.centers[-1, 1] < y_pit - 0.01 * sc:
+    if joined or lt.centers[-1, 1] < y_pit - 0.01 * sc:
         # the trace ran into the trunk: its last sections already straddle the join
         keep = lt.centers[:, 1] < lt.centers[-1, 1] - 0.04 * sc
         k = max(int(np.count_nonzero(np.cumprod(keep))), 3)
@@ -1371,6 +1377,18 @@ def _given_arm(Vk, tree, e_local, v_edges, fingertip, armpit, sign, H, v_reach=N
     trace = LimbTrace(centers=np.array(centers), normals=np.array(normals),
                       sizes=np.array(sizes), points=points, merged_at=len(centers))
     return tip, trace, y_pit, pit, GIVEN_ARM_CONFIDENCE
+
+
+def _off_axis_section(lt: LimbTrace, limit: float) -> int:
+    """The first section of a trace (past its hand's HAND_STEPS) whose centre lies more than
+    ``limit`` across the trace's axis from the centre before (the part of the step square
+    to the section before's normal: a step along the axis, however long, as across a band
+    the trace bridged, is not off it); the trace's length where none is."""
+    step = np.diff(lt.centers, axis=0)
+    n = lt.normals[:-1] / np.linalg.norm(lt.normals[:-1], axis=1, keepdims=True)
+    across = np.linalg.norm(step - np.sum(step * n, axis=1, keepdims=True) * n, axis=1)
+    off = np.flatnonzero(across[HAND_STEPS:] > limit)
+    return int(off[0]) + HAND_STEPS + 1 if off.size else len(lt.centers)
 
 
 def _tpose_arm(Vk, tree, s, trunk, crotch_y, H, sign, e_local, v_edges, v_reach=None,

@@ -12,6 +12,7 @@ from scanrig.rigging.landmarks import (
     ACROMION_PROBE,
     HAND_STEPS,
     _cut_at_join,
+    _off_axis_section,
     _up_to_highest,
     analyse_body,
     find_acromion,
@@ -201,6 +202,22 @@ def test_a_hanging_arms_trace_ends_at_its_highest_section():
     assert np.array_equal(up.centers, lt.centers[:k])
     rising = _trace(sizes[:k], xs[:k])
     assert _up_to_highest(rising) is rising
+
+
+def test_an_arm_trace_ends_before_a_section_that_steps_off_its_axis():
+    # a hanging arm's sections a step apart up its axis, then one whose centre lies 0.088
+    # across the axis from the one before (the plane under the armpit met the trunk's side)
+    k = HAND_STEPS + 30
+    xs = [-0.2] * k + [-0.112, -0.06, -0.04]
+    lt = _trace([0.09] * len(xs), xs)
+    assert _off_axis_section(lt, 0.02) == k
+    # the step across a band the trace bridged is along the axis, however long: kept
+    bridged = _trace([0.09] * k, [-0.2] * k)
+    bridged.centers[k // 2:, 1] += 0.05
+    assert _off_axis_section(bridged, 0.02) == k
+    # the hand's sections (the fingers') are not looked at
+    fingers = _trace([0.02] * k, [-0.2 + 0.03 * (i % 2) * (i < HAND_STEPS) for i in range(k)])
+    assert _off_axis_section(fingers, 0.02) == k
 
 
 def test_trace_limb_keeps_to_the_limbs_piece():

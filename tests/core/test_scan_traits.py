@@ -349,8 +349,11 @@ def test_arms_nothing_sees_leave_the_trunk_are_proposed_for_a_rig_made_with_no_o
     stops at the hip and neither the slices, the surface nor the other arm see an armpit.
     The window leaves both arms for the operator (missing); a rig made with no operator
     (``propose_unseen_arms``, as ``rig_scan`` makes) has them proposed from armpits at the
-    trunk's share, and its QA says so for each arm.  And where such a proposal is wrong
-    (seed 7's variant 25, its left arm 214 mm off), the rig says so too."""
+    trunk's share, and its QA says so for each arm.  On seed 7's variant 25 the left arm's
+    trace from the fingertip stepped, under the armpit, from the arm onto the trunk's side
+    (its centre 88 mm across the arm's axis in one 10 mm step) and went on to the chest: the
+    arm was proposed 214 mm off.  The arm ends before that section, and the proposal is
+    within 25 mm (measured 10, 13 and 3 mm), still named as proposed."""
     from scanrig.rigging.landmarks import ARM_LANDMARKS, PROPOSED_ARM_CONFIDENCE
 
     arm = {f"{s}_{a}" for s in ("left", "right") for a in ARM_LANDMARKS}
@@ -368,12 +371,13 @@ def test_arms_nothing_sees_leave_the_trunk_are_proposed_for_a_rig_made_with_no_o
     assert set(proposed[0].landmarks) == {f"left_{a}" for a in ARM_LANDMARKS}
     for name in _ARM_JOINTS:                        # measured 12, 13, 10, 7, 12, 12, 11, 6 mm
         assert _joint_error(ns, truth, k, model, rig, name) < 0.03, name
-    # the same on seed 7's variant 25, whose left armpit proposal is wrong: warned
+    # seed 7's variant 25: the trace that stepped onto the trunk's side ends before it
     k = (0.868, 0.925, 1.170)
     ns, truth, model = _arms_touching(k)
     state, _, _ = solve_rig(model, landmarks_from_model(model, propose_unseen_arms=True))
     rig = make_rig(model, state)
-    assert _joint_error(ns, truth, k, model, rig, "left_upperarm") > 0.1    # 214 mm
+    for name in ("left_upperarm", "left_lowerarm", "left_hand"):     # were 214, 61, 2 mm
+        assert _joint_error(ns, truth, k, model, rig, name) < 0.025, name
     assert any(w.code == "arm_proposed" and "left_armpit" in w.landmarks
                for w in rig.warnings)
 
@@ -515,8 +519,8 @@ def test_arms_the_mesh_joins_to_the_trunk_all_along_are_found_from_four_clicks()
 
 @needs_shared
 def test_an_arm_proposed_with_no_operator_follows_its_armpit_and_fingertip_once_both_are_placed():
-    """Seed 7's variant 25 (as above), rigged with no operator: its left arm is proposed
-    214 mm off, and said so.  Opened in the window on those landmarks (as its rig.json
+    """Seed 7's variant 25 (as above), rigged with no operator: its left arm is proposed,
+    and said so.  Opened in the window on those landmarks (as its rig.json
     opens), the operator places that arm's armpit and fingertip where they are.  Moving
     them detects nothing (a drag's steps stay fast), and the arm is still warned until both
     are placed; then ``propose_arms`` (the window calls it when such a drag ends) finds the
@@ -536,7 +540,6 @@ def test_an_arm_proposed_with_no_operator_follows_its_armpit_and_fingertip_once_
                 w.landmarks[0].startswith("left_")]
 
     assert s.complete and left_proposed()
-    assert _joint_error(ns, truth, k, model, s.rig, "left_upperarm") > 0.1     # 214 mm
     assert s.propose_arms() is None                       # nothing placed: nothing to do
     s.move_landmark("left_armpit", clicks["left_armpit"], internal=True)
     assert s.propose_arms() is None                       # the fingertip not placed yet
@@ -547,7 +550,7 @@ def test_an_arm_proposed_with_no_operator_follows_its_armpit_and_fingertip_once_
     assert s.propose_arms() is not None and s.undo_label == "propose the left arm"   # 0.35 s
     assert not left_proposed()
     assert all(s.landmark_info[n].source == "auto" for n in stale)
-    for name in ("left_upperarm", "left_lowerarm", "left_hand"):  # 214, 61, 2 -> 10, 17, 2 mm
+    for name in ("left_upperarm", "left_lowerarm", "left_hand"):
         assert _joint_error(ns, truth, k, model, s.rig, name) < 0.04, name
     assert s.propose_arms() is None                       # proposed already
     s.undo()

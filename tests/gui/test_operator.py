@@ -575,10 +575,10 @@ def test_an_arm_detection_misses_takes_two_clicks(qtbot, new_window, tmp_path):
 
 def test_a_proposed_arm_follows_its_armpit_and_fingertip_when_their_drags_end(qtbot, new_window,
                                                                                tmp_path):
-    """A rig made with no operator proposed both arms of seed 7's variant 25 (its left one
-    214 mm off, warned), and is opened as such.  Dragging the left armpit, then the left
-    fingertip, to where they are: when the second drag ends the window has the rest of the
-    left arm proposed again from them, says so, and one undo takes that back."""
+    """A rig made with no operator proposed both arms of seed 7's variant 25 (warned), and
+    is opened as such.  Dragging the left armpit, then the left fingertip, to where they
+    are: when the second drag ends the window has the rest of the left arm proposed again
+    from them, says so, and one undo takes that back."""
     window, s, reference = arms_joined_window(qtbot, new_window, tmp_path,
                                               propose_unseen_arms=True)
     assert s.complete
@@ -593,7 +593,8 @@ def test_a_proposed_arm_follows_its_armpit_and_fingertip_when_their_drags_end(qt
     said = window.statusBar().currentMessage()
     assert "proposed the left arm again" in said, said
     assert s.undo_label == "propose the left arm"
-    assert all(not np.array_equal(s.landmark_info[n].position, stale[n]) for n in rest)
+    assert all(s.landmark_info[n].source == "auto" for n in rest)
+    assert any(not np.array_equal(s.landmark_info[n].position, stale[n]) for n in rest)
     assert not any(w.code == "arm_proposed" and w.landmarks[0].startswith("left_")
                    for w in s.warnings)
     window.undo_action.trigger()
