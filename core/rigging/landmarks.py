@@ -166,6 +166,10 @@ HEAD_POSTERIOR = 0.12
 #: (mean measured over the reference scans; the knee's is about zero)
 ELBOW_POSTERIOR = 0.20
 WRIST_POSTERIOR = 0.17
+#: the wrist is where an arm's smoothed section sizes have risen this share above the
+#: forearm's narrowest, on the hand's side (:func:`_wrist_on_trace`; fitted by
+#: scripts/fit_wrist_rise.py on the ten plain reference scans)
+WRIST_RISE = 0.06
 ANKLE_POSTERIOR = 0.10
 #: a limb section whose axis is within this of vertical belongs to a hanging limb, which
 #: the skeleton cuts with horizontal planes (skeleton.RAISED_DEG is 50 for the upper arm)
@@ -1494,16 +1498,37 @@ def _trace_profile(lt: LimbTrace):
 
 
 def _wrist_on_trace(cum: np.ndarray, L: float, sizes: np.ndarray) -> tuple[int, float]:
-    """The wrist's section ``iw`` on an arm's trace (tip first; arc lengths ``cum``, length
-    ``L``, filtered section sizes) and its fractional index: the narrowest cross-section
-    just above the hand's widest one (the hand is wider, the forearm thicker)."""
+    """On an arm's trace (tip first; arc lengths ``cum``, length ``L``, filtered section
+    sizes): the forearm's narrowest section ``iw`` just above the hand's widest one (the
+    hand is wider, the forearm thicker), where the hand's vertices begin and the elbow's
+    search starts, and the wrist's fractional index, where that narrowest part ends
+    towards the hand.
+
+    On the sizes smoothed over three sections, the wrist is where they first rise, from
+    the narrowest, WRIST_RISE above it on the hand's side, interpolated between the two
+    sections that straddle that level.  The narrowest section itself is ill-defined where
+    the forearm is as narrow over several sections (a plateau within a millimetre), and a
+    shift of the trace's steps (they start at the fingertip) moved it a whole section or
+    more; the level's crossing, on the steep rise into the hand, moves with them only as
+    far as they do."""
     hand = cum < 0.32 * L
     peak = np.where(hand, sizes, -np.inf)
     # the hand's widest section nearest the wrist (palm and thumb base can both be wide)
     ip = int(np.flatnonzero(peak >= 0.9 * peak.max())[-1])
     win = (cum > cum[ip]) & (cum <= cum[ip] + 0.25 * L) & (cum < 0.55 * L)
-    iw = int(np.flatnonzero(win)[np.argmin(sizes[win])]) if win.any() else int(0.33 * len(cum))
-    return iw, float(iw) + _narrowest_offset(sizes, iw)
+    if not win.any():
+        iw = int(0.33 * len(cum))
+        return iw, float(iw)
+    inside = np.flatnonzero(win)
+    iw = int(inside[np.argmin(sizes[inside])])
+    smooth = np.convolve(np.pad(sizes, 1, mode="edge"), np.ones(3) / 3, mode="valid")
+    i = int(inside[np.argmin(smooth[inside])])
+    level = (1.0 + WRIST_RISE) * smooth[i]
+    while i > ip + 1 and smooth[i - 1] <= level:     # along the flat towards the hand
+        i -= 1
+    if smooth[i - 1] <= level:                         # flat up to the hand's widest
+        return iw, float(i)
+    return iw, float(i - 1 + (smooth[i - 1] - level) / (smooth[i - 1] - smooth[i]))
 
 
 def _narrowest_offset(sizes: np.ndarray, iw: int) -> float:

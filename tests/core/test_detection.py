@@ -14,6 +14,7 @@ from scanrig.rigging.landmarks import (
     _cut_at_join,
     _off_axis_section,
     _up_to_highest,
+    _wrist_on_trace,
     analyse_body,
     find_acromion,
 )
@@ -218,6 +219,26 @@ def test_an_arm_trace_ends_before_a_section_that_steps_off_its_axis():
     # the hand's sections (the fingers') are not looked at
     fingers = _trace([0.02] * k, [-0.2 + 0.03 * (i % 2) * (i < HAND_STEPS) for i in range(k)])
     assert _off_axis_section(fingers, 0.02) == k
+
+
+def test_the_wrist_is_where_the_forearms_narrowest_part_ends_however_the_steps_fall():
+    # an arm's section sizes along its trace from the fingertip (m): the fingers, the hand's
+    # widest at 0.06, down to a forearm as narrow over 4 cm (0.14-0.18), then wider up to
+    # the elbow.  Where the trace's steps fall (they start at the fingertip) must not move
+    # the wrist: it is where the sizes have risen WRIST_RISE above the narrowest on the
+    # hand's side, 0.1352 on the profile itself (0.08 - 0.5 (x - 0.06) = 1.06 x 0.04), a
+    # little nearer the forearm on sizes smoothed over three sections
+    knots = [0.0, 0.04, 0.06, 0.14, 0.18, 0.35, 0.60]
+    sizes = [0.01, 0.02, 0.08, 0.04, 0.04, 0.06, 0.07]
+    wrists = []
+    for start in (0.0, 0.0025, 0.005, 0.0075):
+        x = start + 0.01 * np.arange(60)
+        cum = x - x[0]
+        iw, pos = _wrist_on_trace(cum, float(cum[-1]), np.interp(x, knots, sizes))
+        assert 0.14 <= cum[iw] + start <= 0.18          # the narrowest section: the forearm's
+        wrists.append(start + np.interp(pos, np.arange(60), cum))
+    assert np.all(np.abs(np.array(wrists) - 0.1352) < 0.004), wrists
+    assert np.ptp(wrists) < 0.0015, wrists
 
 
 def test_trace_limb_keeps_to_the_limbs_piece():
