@@ -105,10 +105,12 @@ class RigSession:
         self._state = None
         self._rig: Rig | None = None
         self._doubted: frozenset = frozenset()   # the last built rig's doubted landmarks
-        # detected landmarks given for names detection alone misses: an arm proposed with
-        # no operator (the CLI's rig, and its rig.json); a reset proposes such an arm again
-        self._unseen_arms = any(lm is not None and lm.source == "auto" and n in model.missing
-                                for n, lm in self._landmarks.items())
+        # a detected armpit given where detection alone misses it: an arm proposed unseen,
+        # with no operator (the CLI's rig, and its rig.json; an arm found from two clicks
+        # has its armpit placed); a reset proposes such an arm again
+        self._unseen_arms = any(
+            n in model.missing and self._landmarks.get(n) is not None
+            and self._landmarks[n].source == "auto" for n in ("left_armpit", "right_armpit"))
         if not missing_landmarks(self._landmarks):
             self._state, _, _ = solve_rig(model, self._landmarks)
         self.scan_path = Path(scan_path)

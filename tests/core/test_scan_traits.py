@@ -565,7 +565,9 @@ def test_a_reset_in_a_rig_made_with_no_operator_goes_back_to_its_proposed_arm():
     elbow goes back to the proposal, and the rig stays whole and warned.  (A reset used to
     ask detection alone, which misses that arm: the elbow went missing and the rig with it.)
     In a session on the scan itself, as the window opens one, the arm stays the
-    operator's: its landmarks are missing, and a reset of one placed there leaves it so."""
+    operator's: its landmarks are missing, and a reset of one placed there leaves it so; and
+    in a rig whose arms were found from two clicks, a reset of a clicked armpit leaves it
+    missing."""
     from scanrig.session import RigSession
 
     k = np.array([0.868, 0.925, 1.170])
@@ -588,6 +590,15 @@ def test_a_reset_in_a_rig_made_with_no_operator_goes_back_to_its_proposed_arm():
     window.move_landmark("left_elbow", elbow, internal=True)
     window.reset_landmark("left_elbow")
     assert "left_elbow" in window.missing
+    # nor in a rig whose arms were found from two clicks (its rig.json): those armpits are
+    # the operator's, and a reset of one leaves it missing, not proposed at the trunk's share
+    clicks = {n: model.frame.to_internal(ns.frame.to_internal(p) * k)
+              for n, p in _operator_clicks(scan).items()}
+    hints = {n: clicks[n] for s_ in ("left", "right") for n in (f"{s_}_armpit", f"{s_}_fingertip")}
+    clicked = RigSession(model, landmarks_from_model(model, hints), scan_path=scan)
+    assert clicked.complete and clicked.landmark_info["left_elbow"].source == "auto"
+    clicked.reset_landmark("left_armpit")
+    assert "left_armpit" in clicked.missing and not clicked.complete
 
 
 @needs_shared
