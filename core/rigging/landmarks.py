@@ -1521,7 +1521,7 @@ def _wrist_on_trace(cum: np.ndarray, L: float, sizes: np.ndarray) -> tuple[int, 
         return iw, float(iw)
     inside = np.flatnonzero(win)
     iw = int(inside[np.argmin(sizes[inside])])
-    smooth = np.convolve(np.pad(sizes, 1, mode="edge"), np.ones(3) / 3, mode="valid")
+    smooth = _smoothed_over_three(sizes)
     i = int(inside[np.argmin(smooth[inside])])
     level = (1.0 + WRIST_RISE) * smooth[i]
     while i > ip + 1 and smooth[i - 1] <= level:     # along the flat towards the hand
@@ -1536,8 +1536,13 @@ def _narrowest_offset(sizes: np.ndarray, iw: int) -> float:
     parabola through it and its two neighbours, of the sizes smoothed over three sections
     (the median's plateaus have no vertex), so the wrist does not move a whole step when the
     trace's steps shift (they start at the fingertip, which a coarser mesh shortens)."""
-    return _parabola_vertex(np.convolve(np.pad(sizes, 1, mode="edge"), np.ones(3) / 3,
-                                        mode="valid"), iw)
+    return _parabola_vertex(_smoothed_over_three(sizes), iw)
+
+
+def _smoothed_over_three(sizes: np.ndarray) -> np.ndarray:
+    """A trace's section sizes, each the mean of itself and its two neighbours (the end
+    ones repeated past the ends): the wrist's rules read them so."""
+    return np.convolve(np.pad(sizes, 1, mode="edge"), np.ones(3) / 3, mode="valid")
 
 
 def _cut_wrist_on_trace(cum: np.ndarray, sizes: np.ndarray, k: int) -> tuple[int, float]:
