@@ -43,23 +43,28 @@ def along_forearm_errors(scan: Path, rises) -> dict[float, list[float]]:
     truth = json.loads(scan.with_name(scan.stem + ".truth.json").read_text())
     v, f = load_mesh(scan)
     out: dict[float, list[float]] = {}
-    for rise in rises:
-        landmarks.WRIST_RISE = rise
-        model = build_scan_model(v, f)
-        lms = landmarks_from_model(model, propose_unseen_arms=True)
-        if any(n not in lms for n in ("left_wrist", "right_wrist")):
-            out[rise] = []
-            continue
-        state, _, _ = solve_rig(model, lms, weights=False)
-        errs = []
-        for side in ("left", "right"):
-            hand = model.frame.to_internal(np.asarray(truth["joints"][f"{side}_hand"], float))
-            elbow = model.frame.to_internal(
-                np.asarray(truth["joints"][f"{side}_lowerarm"], float))
-            d = (elbow - hand) / np.linalg.norm(elbow - hand)
-            got = state.joints[JOINT_NAMES.index(f"{side}_hand")]
-            errs.append(1e3 * float((got - hand) @ d))      # the internal frame is in m
-        out[rise] = errs
+    committed = landmarks.WRIST_RISE
+    try:
+        for rise in rises:
+            landmarks.WRIST_RISE = rise
+            model = build_scan_model(v, f)
+            lms = landmarks_from_model(model, propose_unseen_arms=True)
+            if any(n not in lms for n in ("left_wrist", "right_wrist")):
+                out[rise] = []
+                continue
+            state, _, _ = solve_rig(model, lms, weights=False)
+            errs = []
+            for side in ("left", "right"):
+                hand = model.frame.to_internal(
+                    np.asarray(truth["joints"][f"{side}_hand"], float))
+                elbow = model.frame.to_internal(
+                    np.asarray(truth["joints"][f"{side}_lowerarm"], float))
+                d = (elbow - hand) / np.linalg.norm(elbow - hand)
+                got = state.joints[JOINT_NAMES.index(f"{side}_hand")]
+                errs.append(1e3 * float((got - hand) @ d))      # the internal frame is in m
+            out[rise] = errs
+    finally:
+        landmarks.WRIST_RISE = committed           # the module as committed, for callers
     return out
 
 
