@@ -1275,6 +1275,15 @@ GIVEN_ARM_HINTS: tuple[str, ...] = ("armpit", "fingertip")
 #: confidence of an arm found from its placed armpit and fingertip: the part of it the mesh
 #: joins to the trunk is cut off at a boundary interpolated between them, not seen
 GIVEN_ARM_CONFIDENCE = 0.4
+#: the hand's breadth, fraction of stature (Drillis & Contini: 0.055 H)
+HAND_BREADTH = 0.055
+#: a plane through a placed fingertip cuts the finger's end, narrower than this share of the
+#: stature (half the hand's breadth: two fingers side by side); a wider section holds what
+#: the mesh joins to the tip (the thigh it touches)
+TIP_SECTION = 0.5 * HAND_BREADTH
+#: steps of 0.01 x stature / 1.7 m above such a fingertip where a two-click arm's trace may
+#: start instead, for a plane that cuts the finger alone
+TIP_RESTARTS = 2
 
 
 #: confidence of an arm whose armpit is proposed at the trunk's share (:func:`_armpit_proposed`;
@@ -1328,18 +1337,30 @@ def _given_arm(Vk, tree, e_local, v_edges, fingertip, armpit, sign, H, v_reach=N
     if y_pit <= tip[1] + 0.1 * H:
         return None
 
-    def trace(bridge: float) -> LimbTrace:
-        return trace_limb(Vk, tree, tip, np.array([0.0, 1.0, 0.0]), step=0.01 * sc,
+    up = np.array([0.0, 1.0, 0.0])
+
+    def trace(bridge: float, start: NDArray[np.float64] = tip) -> LimbTrace:
+        return trace_limb(Vk, tree, start, up, step=0.01 * sc,
                           slab=0.006 * sc, reach=0.15 * sc, cell=None, merge_ratio=2.2,
                           edges=e_local, vertex_edges=v_edges, vertex_reach=v_reach,
                           stop=lambda c: c[1] >= y_pit,
                           min_steps_before_merge=HAND_STEPS, bridge=bridge)
 
+    start = tip
     lt = trace(0.0)
+    for k in range(1, TIP_RESTARTS + 1):
+        if not (lt.sizes.size and lt.sizes[0] > TIP_SECTION * H):
+            break
+        # the plane through the fingertip cut more than a finger: the mesh joins the tip
+        # to the thigh it touches, and the trace would follow the thigh.  It starts a step
+        # higher, where the plane cuts the finger alone, if there is such a step
+        again = trace(0.0, tip + k * 0.01 * sc * up)
+        if again.sizes.size and again.sizes[0] <= TIP_SECTION * H:
+            start, lt = tip + k * 0.01 * sc * up, again
     if lt.centers.shape[0] and lt.centers[-1, 1] < y_pit - 0.05 * sc:
         # it ended well below the armpit: across a band lost round the forearm
         # (the fingertip on a hand that is a piece of its own) it goes on
-        again = trace(SPECK_GAP)
+        again = trace(SPECK_GAP, start)
         if again.centers.shape[0] and again.centers[-1, 1] > lt.centers[-1, 1]:
             lt = again
     if lt.centers.shape[0] < 5:
@@ -1361,7 +1382,6 @@ def _given_arm(Vk, tree, e_local, v_edges, fingertip, armpit, sign, H, v_reach=N
         q0 = points[-1]
         x0 = float(q0[int(np.argmin(sign * q0[:, 0])), 0])      # its inner side
         ref = float(np.median(sizes[-5:]))
-        up = np.array([0.0, 1.0, 0.0])
         for y in np.arange(y0 + 0.01 * sc, y_pit, 0.01 * sc):
             f = (y - y0) / max(y_pit - y0, 1e-9)
             x_cut = (1.0 - f) * x0 + f * float(pit[0])

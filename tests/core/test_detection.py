@@ -221,6 +221,51 @@ def test_an_arm_trace_ends_before_a_section_that_steps_off_its_axis():
     assert _off_axis_section(fingers, 0.02) == k
 
 
+def test_a_placed_fingertip_the_mesh_joins_to_the_thigh_starts_the_arm_a_step_higher(
+        monkeypatch):
+    """A hanging arm (a tube of radius 15 mm at x = 0.2, its tip a point at y = 0.785) beside
+    a thigh (80 mm, its surface 2 mm from the arm's), and one triangle joining the
+    fingertip to the thigh, as a scan's mesh fuses a fingertip to the thigh it touches.  The
+    plane through the placed fingertip cuts the thigh's ring with it; the two-click arm
+    starts a step higher, where the plane cuts the arm alone, and every section is the
+    arm's.  Started at the tip itself (no restarts), the trace takes the thigh instead."""
+    import scipy.sparse as sp
+    from scipy.spatial import cKDTree
+
+    from scanrig.rigging import landmarks
+    from scanrig.rigging.segmentation import longest_edges
+
+    H = 1.7
+    arm_v, arm_f = _tube(0.79 + 0.01 * np.arange(51), np.full(51, 0.015))
+    arm_v = arm_v + [0.2, 0.0, 0.0]
+    tip = len(arm_v)                                     # a cone's point closes the bottom
+    a = np.arange(32)
+    arm_v = np.concatenate([arm_v, [[0.2, 0.785, 0.0]]])
+    arm_f = np.concatenate([arm_f, np.stack([(a + 1) % 32, a, np.full(32, tip)], 1)])
+    thigh_v, thigh_f = _tube(0.303 + 0.01 * np.arange(71), np.full(71, 0.08))
+    thigh_v = thigh_v + [0.2 - 0.015 - 0.002 - 0.08, 0.0, 0.0]
+    V, F = _merge((arm_v, arm_f), (thigh_v, thigh_f))
+    on_thigh = len(arm_v) + 32 * np.array([48, 49])      # the rings at 0.783 and 0.793
+    F = np.concatenate([F, [[tip, on_thigh[0], on_thigh[1]]]])
+    e = unique_edges(F)
+    ve = sp.csr_matrix((np.ones(2 * len(e), np.int8), (e.ravel(), np.repeat(np.arange(len(e)), 2))),
+                       shape=(len(V), len(e)))
+    tree, reach = cKDTree(V), longest_edges(V, e)
+
+    def arm():
+        found = landmarks._given_arm(V, tree, e, ve, V[tip], [0.2, 1.2, 0.0], 1.0, H,
+                                     v_reach=reach)
+        assert found is not None
+        return found[1]
+
+    lt = arm()
+    assert len(lt.centers) >= 30 and lt.centers[-1, 1] >= 1.19
+    assert np.abs(lt.centers[:, [0, 2]] - [0.2, 0.0]).max() < 1e-9
+    assert lt.sizes.max() < landmarks.TIP_SECTION * H
+    monkeypatch.setattr(landmarks, "TIP_RESTARTS", 0)
+    assert np.abs(arm().centers[:, 0] - 0.2).max() > 0.05
+
+
 def test_the_wrist_is_where_the_forearms_narrowest_part_ends_however_the_steps_fall():
     # an arm's section sizes along its trace from the fingertip (m): the fingers, the hand's
     # widest at 0.06, down to a forearm as narrow over 4 cm (0.14-0.18), then wider up to
