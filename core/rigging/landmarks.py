@@ -585,9 +585,10 @@ def analyse_body(vertices: ArrayLike, edges: ArrayLike, kept: NDArray[np.bool_],
     for side in ("left", "right"):
         found = arms_found.get(side)
         if found is None:
-            why = (f"{side} arm touches the torso: the slices never separate it; place "
-                   f"{side}_armpit and {side}_fingertip, and detection proposes the other "
-                   f"{side} arm landmarks from them")
+            seen = (f"{side} arm stretched sideways was not traced to the trunk" if tpose
+                    else f"{side} arm touches the torso: the slices never separate it")
+            why = (f"{seen}; place {side}_armpit and {side}_fingertip, and detection "
+                   f"proposes the other {side} arm landmarks from them")
             for a in ARM_LANDMARKS:
                 missing[f"{side}_{a}"] = why
             continue
@@ -1329,13 +1330,17 @@ def _given_arm(Vk, tree, e_local, v_edges, fingertip, armpit, sign, H, v_reach=N
     of the last section traced (where the mesh joined them) to the placed armpit (where
     the arm leaves the trunk), and the arm is the part of the contour on its side, near
     the section below.  Returns None when the trace from the fingertip does not go up.
+
+    An arm stretched sideways (its fingertip less than 0.1 H below the armpit) is traced
+    from the fingertip towards the armpit, to 0.06 H / 1.7 m short of it across the body,
+    as :func:`_tpose_arm` traces one from the body's side to the trunk's.
     """
     sc = H / 1.7
     tip = _snap(tree, Vk, np.asarray(fingertip, dtype=np.float64))
     pit = _snap(tree, Vk, np.asarray(armpit, dtype=np.float64))
     y_pit = float(pit[1])
     if y_pit <= tip[1] + 0.1 * H:
-        return None
+        return _given_sideways_arm(Vk, tree, e_local, v_edges, tip, pit, sign, H, v_reach)
 
     up = np.array([0.0, 1.0, 0.0])
 
@@ -1401,6 +1406,32 @@ def _given_arm(Vk, tree, e_local, v_edges, fingertip, armpit, sign, H, v_reach=N
     trace = LimbTrace(centers=np.array(centers), normals=np.array(normals),
                       sizes=np.array(sizes), points=points, merged_at=len(centers))
     return tip, trace, y_pit, pit, GIVEN_ARM_CONFIDENCE
+
+
+def _given_sideways_arm(Vk, tree, e_local, v_edges, tip, pit, sign, H, v_reach=None):
+    """:func:`_given_arm` of an arm stretched sideways, from its placed fingertip and
+    armpit (snapped to the mesh): traced from the fingertip towards the armpit until the
+    centre is within 0.06 H / 1.7 m of it across the body (where :func:`_tpose_arm` stops
+    outside the trunk's side), or until the section grows four times its running size.
+    Returns None for a trace of fewer than ten sections or one that ends short of that
+    place by more than a tenth of the arm."""
+    sc = H / 1.7
+    toward = pit - tip
+    toward[1] = 0.0
+    if not np.any(toward):
+        return None
+    limit = sign * float(pit[0]) + 0.06 * sc
+
+    def reached(c: np.ndarray) -> bool:
+        return sign * c[0] < limit
+
+    lt = trace_limb(Vk, tree, tip, toward, step=0.01 * sc, slab=0.006 * sc,
+                    reach=0.15 * sc, merge_ratio=4.0, stop=reached, edges=e_local,
+                    vertex_edges=v_edges, vertex_reach=v_reach)
+    if lt.centers.shape[0] < 10 or \
+            sign * lt.centers[-1, 0] - limit > 0.1 * (sign * float(tip[0]) - limit):
+        return None
+    return tip, lt, float(lt.centers[-1, 1]), pit, GIVEN_ARM_CONFIDENCE
 
 
 def _off_axis_section(lt: LimbTrace, limit: float) -> int:

@@ -266,6 +266,45 @@ def test_a_placed_fingertip_the_mesh_joins_to_the_thigh_starts_the_arm_a_step_hi
     assert np.abs(arm().centers[:, 0] - 0.2).max() > 0.05
 
 
+def test_a_placed_fingertip_and_armpit_of_an_arm_stretched_sideways_trace_it_to_the_trunk():
+    """A horizontal arm (a tube of radius 30 mm along +X at y = 1.4, from x = 0.15 to its
+    tip, a point at 0.86), its fingertip and armpit placed (the armpit 30 mm below the arm,
+    not 0.1 H: the hanging arm's rule does not apply).  The arm is traced from the fingertip
+    along its axis to 0.06 H / 1.7 short of the armpit across the body, every section on
+    the axis, and the armpit's height is the arm's centre there, as detection takes a
+    T-pose arm's."""
+    import scipy.sparse as sp
+    from scipy.spatial import cKDTree
+
+    from scanrig.rigging import landmarks
+    from scanrig.rigging.segmentation import longest_edges
+
+    H = 1.7
+    v, f = _tube(0.15 + 0.01 * np.arange(71), np.full(71, 0.03))
+    V = np.column_stack([v[:, 1], 1.4 + v[:, 0], v[:, 2]])     # the tube's axis along +X
+    tip = len(V)
+    a = np.arange(32) + 70 * 32
+    V = np.concatenate([V, [[0.86, 1.4, 0.0]]])
+    F = np.concatenate([f, np.stack([a, 70 * 32 + (np.arange(32) + 1) % 32,
+                                     np.full(32, tip)], 1)])
+    e = unique_edges(F)
+    ve = sp.csr_matrix((np.ones(2 * len(e), np.int8), (e.ravel(), np.repeat(np.arange(len(e)), 2))),
+                       shape=(len(V), len(e)))
+    tree = cKDTree(V)
+    armpit = np.array([0.15, 1.37, 0.0])
+    assert armpit[1] <= V[tip, 1] + 0.1 * H
+    found = landmarks._given_arm(V, tree, e, ve, V[tip], armpit, 1.0, H,
+                                 v_reach=longest_edges(V, e))
+    assert found is not None
+    t, lt, pit_y, pit, conf = found
+    assert np.array_equal(t, V[tip]) and np.allclose(pit, armpit, rtol=0.0, atol=1e-12)
+    assert conf == landmarks.GIVEN_ARM_CONFIDENCE
+    assert len(lt.centers) >= 60
+    assert np.abs(lt.centers[:, 1:] - [1.4, 0.0]).max() < 1e-9
+    assert np.all(np.diff(lt.centers[:, 0]) < 0)
+    assert 0.21 - 0.01 < lt.centers[-1, 0] < 0.21 and pit_y == pytest.approx(1.4, abs=1e-9)
+
+
 def test_the_wrist_is_where_the_forearms_narrowest_part_ends_however_the_steps_fall():
     # an arm's section sizes along its trace from the fingertip (m): the fingers, the hand's
     # widest at 0.06, down to a forearm as narrow over 4 cm (0.14-0.18), then wider up to
