@@ -246,6 +246,18 @@ class RigSession:
         return next((n for n in PLACE_ORDER if n in m), None)
 
     @property
+    def unproposed_arms(self) -> tuple[str, ...]:
+        """The arms :meth:`propose_unseen_arms` may propose, as a tuple of sides.
+
+        ``"left"`` and/or ``"right"``: each an arm detection missed (nothing saw it leave the
+        trunk) whose landmarks are all missing now (none placed, none proposed).  Whether
+        detection has a proposal for it is known only when asked (its trace from the
+        fingertip must rise past the hand)."""
+        return tuple(side for side in ("left", "right")
+                     if f"{side}_elbow" in self._model.missing
+                     and not any(f"{side}_{a}" in self._landmarks for a in ARM_LANDMARKS))
+
+    @property
     def mesh(self) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.bool_]]:
         """The scan as loaded: vertices, faces and which vertices are the body.
 
@@ -493,6 +505,42 @@ class RigSession:
                                      label=f"propose the {' and '.join(sides)} arm"
                                            f"{'s' if len(sides) > 1 else ''}"))
 
+    def propose_unseen_arms(self) -> Change | None:
+        """Propose the missing arms as a rig made with no operator has them (one undo step).
+
+        The arms are :attr:`unproposed_arms`.  ``scanrig rig`` proposes an arm that nothing sees leave the trunk from an armpit at
+        the trunk's share, at low confidence, and its QA warns on it
+        (:func:`~scanrig.rigging.pipeline.propose_landmarks`' ``unseen_arms``).  The window
+        leaves such an arm missing for two clicks; this gives the operator that proposal
+        instead, to check and mend (dragging its armpit and fingertip finds the rest of the
+        arm from them again: :meth:`propose_arms`).  The landmarks that read the armpits
+        (neck, waist) follow, where detection placed them.  From then on in this session a
+        reset of such an arm's landmark goes back to the proposal, as in a session opened on
+        ``scanrig rig``'s rig.json.
+
+        Returns
+        -------
+        Change or None
+            What the edit recomputed; None where no arm is missing whole
+            (:attr:`unproposed_arms`), or detection has no proposal for it.  Landmarks
+            placed by hand are never moved.
+        """
+        sides = self.unproposed_arms
+        if not sides:
+            return None
+        placed = {n: lm.position for n, lm in self._landmarks.items() if lm.source != "auto"}
+        pairs = self._proposal_changes(placed, unseen_arms=True)
+        if not any(n.startswith(f"{s}_") for s in sides for n in pairs):
+            return None
+        was, self._unseen_arms = self._unseen_arms, True
+        try:
+            return self._do(SetLandmarks(
+                old=tuple((n, self._landmarks.get(n)) for n in pairs), new=tuple(pairs.items()),
+                label=f"propose the {' and '.join(sides)} arm{'s' if len(sides) > 1 else ''}"))
+        except ScanRigError:
+            self._unseen_arms = was
+            raise
+
     def reset_landmark(self, name: str) -> Change:
         """Put a landmark back at its automatic position (one undo step).
 
@@ -644,7 +692,8 @@ class RigSession:
             else:
                 merged[n] = l
         # the detected landmarks that read an edited one follow it (follow_placed)
-        merged = follow_placed(self._model, merged, frozenset(lms))
+        merged = follow_placed(self._model, merged, frozenset(lms),
+                               unseen_arms=self._unseen_arms)
         changed = frozenset(n for n in set(merged) | set(cur)
                             if not same(merged.get(n), cur.get(n)))
         old_state = self._state
@@ -687,14 +736,15 @@ class RigSession:
         return {**new, **self._proposal_changes(placed, skip=frozenset(new))}
 
     def _proposal_changes(self, placed: Mapping[str, NDArray[np.float64]], *,
-                          skip: frozenset = frozenset(), only: frozenset | None = None
-                          ) -> dict[str, Landmark]:
-        """What detection proposes from the ``placed`` positions where that differs from
+                          skip: frozenset = frozenset(), only: frozenset | None = None,
+                          unseen_arms: bool = False) -> dict[str, Landmark]:
+        """What detection proposes from the ``placed`` positions (and, with
+        ``unseen_arms``, for the arms nothing sees leave the trunk) where that differs from
         the session's landmarks: name -> the proposed landmark, for the names not in
         ``skip`` (and in ``only``, when given) that are detection's or not there yet; a
         landmark placed by hand is never among them."""
         out = {}
-        for n, lm in propose_landmarks(self._model, placed).items():
+        for n, lm in propose_landmarks(self._model, placed, unseen_arms=unseen_arms).items():
             cur = self._landmarks.get(n)
             if n in skip or (only is not None and n not in only) or \
                     (cur is not None and cur.source != "auto"):

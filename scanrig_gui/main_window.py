@@ -150,6 +150,7 @@ class MainWindow(QMainWindow):
         self.landmark_panel.landmark_selected.connect(self._on_landmark_selected)
         self.landmark_panel.reset_requested.connect(self.reset_landmark)
         self.landmark_panel.place_requested.connect(self.set_place_mode)
+        self.landmark_panel.propose_requested.connect(self.propose_unseen_arms)
         self.handles.drag_started.connect(self.landmark_panel.select)
         self.qa_panel = QAPanel(self)
         self.qa_panel.landmarks_selected.connect(self.select_landmarks)
@@ -231,6 +232,11 @@ class MainWindow(QMainWindow):
                                          checkable=True)
         self._action(edit_menu, "Stop placing", lambda: self.set_place_mode(False),
                      QKeySequence("Esc"))
+        self.propose_action = self._action(edit_menu, "Propose missing &arms",
+                                           self.propose_unseen_arms)
+        self.propose_action.setToolTip(
+            "Propose the arms detection could not separate from the trunk, as `scanrig rig` "
+            "does (armpit at the trunk's share, low confidence, warned), to check and mend")
         view_menu = bar.addMenu("&View")
         self.layer_actions = {}
         for layer in LAYERS:
@@ -366,6 +372,9 @@ class MainWindow(QMainWindow):
                 (self.undo_action, "&Undo", getattr(s, "undo_label", None)),
                 (self.redo_action, "&Redo", getattr(s, "redo_label", None))):
             action.setText(f"{text} {label}" if label else text)
+        proposable = bool(getattr(s, "unproposed_arms", ()))
+        self.propose_action.setEnabled(proposable)
+        self.landmark_panel.propose_button.setVisible(proposable)
         rigged = s is not None and self.has_rig
         self.playback.setEnabled(rigged)
         for action in (self.motion_action, self.play_action, self.rest_action):
@@ -528,10 +537,12 @@ class MainWindow(QMainWindow):
         missing = session_missing(self.session)
         if missing:
             first = self._proposed()
+            offer = (" Or Edit > Propose missing arms." if getattr(session, "unproposed_arms",
+                                                                   ()) else "")
             self.statusBar().showMessage(
                 f"The automatic rig is incomplete: {len(missing)} landmark(s) missing. "
                 f"Press P and click the surface to place {first} (the "
-                f"{LANDMARK_DESCRIPTIONS.get(first, first)}).", 20000)
+                f"{LANDMARK_DESCRIPTIONS.get(first, first)}).{offer}", 20000)
 
     def _offer_restore(self) -> None:
         if self.autosave is None:
@@ -674,6 +685,30 @@ class MainWindow(QMainWindow):
         if self._call(propose) is None:
             return None
         return (self.session.undo_label or "propose the arm").replace("propose", "proposed", 1)
+
+    def propose_unseen_arms(self) -> bool:
+        """Edit > Propose missing arms: the arms detection missed, proposed as a rig made
+        with no operator has them (session.propose_unseen_arms, one undo step); the status
+        bar says what was proposed, or that there is no proposal (then two clicks, armpit
+        and fingertip, find the arm).  True when something was proposed."""
+        s = self.session
+        sides = tuple(getattr(s, "unproposed_arms", ())) if s is not None else ()
+        if not sides:
+            self.statusBar().showMessage("No arm to propose: no arm is missing whole", 5000)
+            return False
+        before = set(session_missing(s))
+        if self._call(s.propose_unseen_arms) is None:
+            self.statusBar().showMessage(
+                f"Detection has no proposal for the {' and '.join(sides)} arm"
+                f"{'s' if len(sides) > 1 else ''}: place the armpit and fingertip, and it "
+                "finds the rest of the arm from them", 10000)
+            return False
+        found = sorted(before - set(session_missing(s)))
+        self.set_place_mode(False)
+        self.statusBar().showMessage(
+            f"Proposed {', '.join(found)} (low confidence, warned): check them, and drag the "
+            "armpit and fingertip where they are to find the arm again from them", 15000)
+        return True
 
     def write_autosave(self) -> None:
         self._autosave_timer.stop()

@@ -58,6 +58,7 @@ class LandmarkPanel(QWidget):
     landmark_selected = Signal(str)
     reset_requested = Signal(str)
     place_requested = Signal(bool)       # the Place button toggled
+    propose_requested = Signal()         # the Propose arms button clicked
 
     def __init__(self, parent: QWidget | None = None) -> None:
         super().__init__(parent)
@@ -69,6 +70,12 @@ class LandmarkPanel(QWidget):
         self.place_button.setToolTip("Place mode (P): click the surface to put the selected "
                                      "landmark there (or the next missing one)")
         self.place_button.toggled.connect(self.place_requested)
+        self.propose_button = QPushButton("Propose arms", self)
+        self.propose_button.setToolTip(
+            "Propose the missing arms as `scanrig rig` does (Edit > Propose missing arms): "
+            "low confidence and warned, to check and mend")
+        self.propose_button.clicked.connect(self.propose_requested)
+        self.propose_button.setVisible(False)
         self.table = QTableWidget(0, len(COLUMNS), self)
         self.table.setHorizontalHeaderLabels(COLUMNS)
         self.table.setSelectionBehavior(QAbstractItemView.SelectRows)
@@ -84,6 +91,7 @@ class LandmarkPanel(QWidget):
         self.description.setWordWrap(True)
         top = QHBoxLayout()
         top.addWidget(self.summary, 1)
+        top.addWidget(self.propose_button)
         top.addWidget(self.place_button)
         layout = QVBoxLayout(self)
         layout.setContentsMargins(2, 2, 2, 2)

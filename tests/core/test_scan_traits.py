@@ -602,6 +602,47 @@ def test_a_reset_in_a_rig_made_with_no_operator_goes_back_to_its_proposed_arm():
 
 
 @needs_shared
+def test_the_window_proposes_on_request_the_arms_a_rig_made_with_no_operator_proposes():
+    """Seed 5's variant 05 (both arms joined to the trunk from the forearm up), opened as
+    the window opens a scan: both arms missing.  ``propose_unseen_arms`` (the window's
+    Edit > Propose missing arms) puts in one undo step the landmarks ``scanrig rig``'s rig
+    has (``landmarks_from_model(..., propose_unseen_arms=True)``), bit for bit, warned as
+    proposed; then nothing is left to propose.  A proposed elbow moved and reset goes back
+    to the proposal; undo takes the proposal back whole.  A scan whose arms detection finds
+    has nothing to propose."""
+    from scanrig.rigging.landmarks import ARM_LANDMARKS
+    from scanrig.session import RigSession
+
+    k = (0.850, 1.026, 1.003)
+    ns, truth, model = _arms_touching(k)
+    scan = SHARED_SCANS / "female_arms_touching.ply"
+    s = RigSession(model, landmarks_from_model(model), scan_path=scan)
+    assert not s.complete and s.unproposed_arms == ("left", "right")
+    change = s.propose_unseen_arms()
+    assert change is not None and s.undo_label == "propose the left and right arms"
+    cli = landmarks_from_model(model, propose_unseen_arms=True)
+    assert s.complete and set(s.landmark_info) == set(cli)
+    for n, lm in cli.items():
+        np.testing.assert_array_equal(s.landmark_info[n].position, lm.position, err_msg=n)
+        assert s.landmark_info[n].source == lm.source == "auto"
+    assert [w.landmarks[0] for w in s.warnings if w.code == "arm_proposed"] == \
+        ["left_armpit", "right_armpit"]
+    assert s.unproposed_arms == () and s.propose_unseen_arms() is None
+    elbow = cli["left_elbow"].position
+    s.move_landmark("left_elbow", elbow + np.array([0.0, 0.05, 0.0]), internal=True)
+    s.reset_landmark("left_elbow")
+    assert s.complete
+    np.testing.assert_array_equal(s.landmark_info["left_elbow"].position, elbow)
+    for _ in range(3):
+        s.undo()
+    assert not s.complete and s.unproposed_arms == ("left", "right")
+    assert not {f"{sd}_{a}" for sd in ("left", "right") for a in ARM_LANDMARKS} & \
+        set(s.landmark_info)
+    sample = RigSession.open(SAMPLE)
+    assert sample.unproposed_arms == () and sample.propose_unseen_arms() is None
+
+
+@needs_shared
 def test_a_landmark_file_with_the_armpits_and_fingertips_rigs_such_a_scan():
     """The same from the command line's side: rig_scan with a landmark file holding only
     the four hints (and nothing else) completes the rig."""

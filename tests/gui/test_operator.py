@@ -601,3 +601,33 @@ def test_a_proposed_arm_follows_its_armpit_and_fingertip_when_their_drags_end(qt
     wait_drawn(qtbot, window)
     assert all(np.array_equal(s.landmark_info[n].position, stale[n]) for n in rest)
     assert not window.errors
+
+
+def test_the_missing_arms_are_proposed_on_request_as_a_rig_made_with_no_operator_has_them(
+        qtbot, new_window, tmp_path):
+    """The same scan opened as the window opens it: both arms missing, and the landmark
+    panel offers "Propose arms" (Edit > Propose missing arms).  Clicking it gives the rig
+    ``scanrig rig`` makes (the arms proposed, warned), says what was proposed, and hides the
+    button; one undo takes the proposal back and offers it again."""
+    from scanrig.rigging.landmarks import ARM_LANDMARKS
+
+    window, s, _ = arms_joined_window(qtbot, new_window, tmp_path)
+    arm = {f"{side}_{a}" for side in ("left", "right") for a in ARM_LANDMARKS}
+    button = window.landmark_panel.propose_button
+    assert set(s.missing) == arm and not s.complete
+    assert window.propose_action.isEnabled() and not button.isHidden()
+    qtbot.mouseClick(button, Qt.LeftButton)
+    wait_drawn(qtbot, window)
+    assert s.complete and s.rig is not None and not s.missing, window.errors
+    assert s.undo_label == "propose the left and right arms"
+    said = window.statusBar().currentMessage()
+    assert said.startswith("Proposed ") and all(n in said for n in arm), said
+    assert {w.landmarks[0] for w in s.warnings if w.code == "arm_proposed"} == \
+        {"left_armpit", "right_armpit"}
+    assert button.isHidden() and not window.propose_action.isEnabled()
+    assert all(window.landmark_panel.table.item(window.landmark_panel.rows[n], 1).text()
+               == "auto" for n in arm)
+    window.undo_action.trigger()
+    wait_drawn(qtbot, window)
+    assert set(s.missing) == arm and window.propose_action.isEnabled() and not button.isHidden()
+    assert not window.errors
