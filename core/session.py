@@ -111,6 +111,9 @@ class RigSession:
         self._unseen_arms = any(
             n in model.missing and self._landmarks.get(n) is not None
             and self._landmarks[n].source == "auto" for n in ("left_armpit", "right_armpit"))
+        # the operator asked for such proposals in this session (propose_unseen_arms): an
+        # autosave says so, for a restore to make them again
+        self._asked_arms = False
         if not missing_landmarks(self._landmarks):
             self._state, _, _ = solve_rig(model, self._landmarks)
         self.scan_path = Path(scan_path)
@@ -253,9 +256,7 @@ class RigSession:
         trunk) whose landmarks are all missing now (none placed, none proposed).  Whether
         detection has a proposal for it is known only when asked (its trace from the
         fingertip must rise past the hand)."""
-        return tuple(side for side in ("left", "right")
-                     if f"{side}_elbow" in self._model.missing
-                     and not any(f"{side}_{a}" in self._landmarks for a in ARM_LANDMARKS))
+        return self._unproposed_in(self._landmarks)
 
     @property
     def mesh(self) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.bool_]]:
@@ -508,15 +509,16 @@ class RigSession:
     def propose_unseen_arms(self) -> Change | None:
         """Propose the missing arms as a rig made with no operator has them (one undo step).
 
-        The arms are :attr:`unproposed_arms`.  ``scanrig rig`` proposes an arm that nothing sees leave the trunk from an armpit at
-        the trunk's share, at low confidence, and its QA warns on it
-        (:func:`~scanrig.rigging.pipeline.propose_landmarks`' ``unseen_arms``).  The window
-        leaves such an arm missing for two clicks; this gives the operator that proposal
-        instead, to check and mend (dragging its armpit and fingertip finds the rest of the
-        arm from them again: :meth:`propose_arms`).  The landmarks that read the armpits
-        (neck, waist) follow, where detection placed them.  From then on in this session a
-        reset of such an arm's landmark goes back to the proposal, as in a session opened on
-        ``scanrig rig``'s rig.json.
+        The arms are :attr:`unproposed_arms`.  ``scanrig rig`` proposes an arm that nothing
+        sees leave the trunk from an armpit at the trunk's share, at low confidence, and its
+        QA warns on it (:func:`~scanrig.rigging.pipeline.propose_landmarks`'
+        ``unseen_arms``).  The window leaves such an arm missing for two clicks; this gives
+        the operator that proposal instead, to check and mend (dragging its armpit and
+        fingertip finds the rest of the arm from them again: :meth:`propose_arms`).  The
+        landmarks that read the armpits (neck, waist) follow, where detection placed them.
+        From then on in this session a reset of such an arm's landmark goes back to the
+        proposal, as in a session opened on ``scanrig rig``'s rig.json, and :meth:`edits`
+        says the arm was proposed (a restore proposes it again).
 
         Returns
         -------
@@ -532,14 +534,9 @@ class RigSession:
         pairs = self._proposal_changes(placed, unseen_arms=True)
         if not any(n.startswith(f"{s}_") for s in sides for n in pairs):
             return None
-        was, self._unseen_arms = self._unseen_arms, True
-        try:
-            return self._do(SetLandmarks(
-                old=tuple((n, self._landmarks.get(n)) for n in pairs), new=tuple(pairs.items()),
-                label=f"propose the {' and '.join(sides)} arm{'s' if len(sides) > 1 else ''}"))
-        except ScanRigError:
-            self._unseen_arms = was
-            raise
+        return self._asking_arms(True, lambda: self._do(SetLandmarks(
+            old=tuple((n, self._landmarks.get(n)) for n in pairs), new=tuple(pairs.items()),
+            label=f"propose the {' and '.join(sides)} arm{'s' if len(sides) > 1 else ''}")))
 
     def reset_landmark(self, name: str) -> Change:
         """Put a landmark back at its automatic position (one undo step).
@@ -574,8 +571,8 @@ class RigSession:
                            label=f"reset {name}")
         return self._do(cmd)
 
-    def set_landmarks(self, positions: Mapping[str, ArrayLike], *, internal: bool = False
-                      ) -> Change:
+    def set_landmarks(self, positions: Mapping[str, ArrayLike], *, internal: bool = False,
+                      propose_arms: tuple[str, ...] = ()) -> Change:
         """Set several landmarks as manual, in one undo step (e.g. imported from a file).
 
         Parameters
@@ -585,6 +582,10 @@ class RigSession:
             internal frame with ``internal``.
         internal : bool
             Whether the positions are in the internal frame.
+        propose_arms : tuple of str
+            Sides whose arm, where it is then still missing whole, is proposed in the same
+            step as :meth:`propose_unseen_arms` proposes it (an autosave's
+            ``proposed_arms``).
 
         Returns
         -------
@@ -604,8 +605,37 @@ class RigSession:
                 p = self._model.frame.to_internal(p)
             new[name] = Landmark(self._model.closest_surface_point(p), "manual", 1.0)
         pairs = self._proposed(new)
-        return self._do(SetLandmarks(old=tuple((n, self._landmarks.get(n)) for n in pairs),
-                                     new=tuple(pairs.items()), label="set landmarks"))
+        after = {**self._landmarks, **pairs}
+        sides = [side for side in self._unproposed_in(after) if side in propose_arms]
+        if sides:
+            placed = {n: lm.position for n, lm in after.items() if lm.source != "auto"}
+            other = {f"{sd}_{a}" for sd in ("left", "right") if sd not in sides
+                     for a in ARM_LANDMARKS}
+            pairs.update(self._proposal_changes(placed, skip=frozenset(pairs) | other,
+                                                unseen_arms=True))
+        return self._asking_arms(bool(sides), lambda: self._do(SetLandmarks(
+            old=tuple((n, self._landmarks.get(n)) for n in pairs), new=tuple(pairs.items()),
+            label="set landmarks")))
+
+    def _unproposed_in(self, landmarks: Mapping[str, Landmark]) -> tuple[str, ...]:
+        """:attr:`unproposed_arms` of the given landmarks."""
+        return tuple(side for side in ("left", "right")
+                     if f"{side}_elbow" in self._model.missing
+                     and not any(f"{side}_{a}" in landmarks for a in ARM_LANDMARKS))
+
+    def _asking_arms(self, asked: bool, do: Callable[[], Change]) -> Change:
+        """``do()``, with the session proposing the arms nothing sees from then on when
+        ``asked`` (a reset goes back to such a proposal, and an autosave says so); as it
+        was if ``do`` fails."""
+        if not asked:
+            return do()
+        was = (self._unseen_arms, self._asked_arms)
+        self._unseen_arms = self._asked_arms = True
+        try:
+            return do()
+        except ScanRigError:
+            self._unseen_arms, self._asked_arms = was
+            raise
 
     def _do(self, cmd) -> Change:
         change = cmd.apply(self)            # raises before touching the state on failure
@@ -761,12 +791,21 @@ class RigSession:
         -------
         dict
             ``{"scan": path, "sha256": ..., "landmarks": {name: {"position": [x, y, z]}}}``,
-            positions in the scan's frame and units.
+            positions in the scan's frame and units; with ``"proposed_arms": [side, ...]``
+            for the arms :meth:`propose_unseen_arms` proposed in this session (their
+            landmarks are detection's, made again on restore).
         """
         f = self._model.frame
-        return {"scan": str(self.scan_path), "sha256": self._model.sha256,
-                "landmarks": {n: {"position": [float(x) for x in f.to_source(l.position)]}
-                              for n, l in self._landmarks.items() if l.source == "manual"}}
+        out = {"scan": str(self.scan_path), "sha256": self._model.sha256,
+               "landmarks": {n: {"position": [float(x) for x in f.to_source(l.position)]}
+                             for n, l in self._landmarks.items() if l.source == "manual"}}
+        proposed = [side for side in ("left", "right") if self._asked_arms and
+                    self._landmarks.get(f"{side}_armpit") is not None and
+                    self._landmarks[f"{side}_armpit"].source == "auto" and
+                    f"{side}_armpit" in self._model.missing]
+        if proposed:
+            out["proposed_arms"] = proposed
+        return out
 
     def apply_edits(self, edits: Mapping) -> Change:
         """Restore an autosave made by :meth:`edits` (one undo step).
@@ -794,7 +833,10 @@ class RigSession:
             if not (isinstance(p, (list, tuple)) and len(p) == 3):
                 raise LandmarkError(f"autosave landmark {n!r} has no position")
             pos[n] = np.asarray(p, dtype=np.float64)
-        return self.set_landmarks(pos)
+        asked = edits.get("proposed_arms", ()) if isinstance(edits, Mapping) else ()
+        sides = tuple(side for side in ("left", "right")
+                      if isinstance(asked, (list, tuple)) and side in asked)
+        return self.set_landmarks(pos, propose_arms=sides)
 
     def save(self, out_dir: str | Path | None = None, *, name: str | None = None
              ) -> dict[str, Path]:

@@ -100,9 +100,11 @@ def is_bundled(path) -> bool:
 
 
 def edit_count(edits: dict) -> int:
-    """How many landmarks an autosave (``RigSession.edits()``) holds."""
+    """How many landmarks an autosave (``RigSession.edits()``) holds, and arms it proposed."""
     landmarks = edits.get("landmarks", edits) if isinstance(edits, dict) else ()
-    return len(landmarks) if isinstance(landmarks, dict) else 0
+    arms = edits.get("proposed_arms", ()) if isinstance(edits, dict) else ()
+    return (len(landmarks) if isinstance(landmarks, dict) else 0) + \
+        (len(arms) if isinstance(arms, list) else 0)
 
 
 def merged_change(changes: list) -> object:

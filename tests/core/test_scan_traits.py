@@ -628,6 +628,15 @@ def test_the_window_proposes_on_request_the_arms_a_rig_made_with_no_operator_pro
     assert [w.landmarks[0] for w in s.warnings if w.code == "arm_proposed"] == \
         ["left_armpit", "right_armpit"]
     assert s.unproposed_arms == () and s.propose_unseen_arms() is None
+    # an autosave says so (its landmarks are detection's), and a restore proposes again
+    edits = s.edits()
+    assert edits["landmarks"] == {} and edits["proposed_arms"] == ["left", "right"]
+    restored = RigSession(model, landmarks_from_model(model), scan_path=scan)
+    restored.apply_edits(edits)
+    assert restored.complete and restored.undo_label == "set landmarks"
+    for n, lm in cli.items():
+        np.testing.assert_array_equal(restored.landmark_info[n].position, lm.position)
+    assert "proposed_arms" not in RigSession(model, cli, scan_path=scan).edits()
     elbow = cli["left_elbow"].position
     s.move_landmark("left_elbow", elbow + np.array([0.0, 0.05, 0.0]), internal=True)
     s.reset_landmark("left_elbow")

@@ -608,8 +608,10 @@ def test_the_missing_arms_are_proposed_on_request_as_a_rig_made_with_no_operator
     """The same scan opened as the window opens it: both arms missing, and the landmark
     panel offers "Propose arms" (Edit > Propose missing arms).  Clicking it gives the rig
     ``scanrig rig`` makes (the arms proposed, warned), says what was proposed, and hides the
-    button; one undo takes the proposal back and offers it again."""
+    button; the autosave counts the proposal as edits; one undo takes the proposal back and
+    offers it again."""
     from scanrig.rigging.landmarks import ARM_LANDMARKS
+    from scanrig_gui.main_window import edit_count
 
     window, s, _ = arms_joined_window(qtbot, new_window, tmp_path)
     arm = {f"{side}_{a}" for side in ("left", "right") for a in ARM_LANDMARKS}
@@ -627,6 +629,7 @@ def test_the_missing_arms_are_proposed_on_request_as_a_rig_made_with_no_operator
     assert button.isHidden() and not window.propose_action.isEnabled()
     assert all(window.landmark_panel.table.item(window.landmark_panel.rows[n], 1).text()
                == "auto" for n in arm)
+    assert edit_count(s.edits()) == 2           # its autosave is offered: two arms proposed
     window.undo_action.trigger()
     wait_drawn(qtbot, window)
     assert set(s.missing) == arm and window.propose_action.isEnabled() and not button.isHidden()
