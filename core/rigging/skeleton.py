@@ -35,6 +35,7 @@ from scanrig.rigging.sections import BodySurface, Section
 from scanrig.skeleton_def import BONE_TAIL, JOINT_INDEX, JOINT_NAMES
 
 __all__ = ["OFFSET_KINDS", "STATURE_SCALED", "JointConstants", "CONSTANTS", "RAISED_DEG",
+           "upper_arm_elevation",
            "MAX_DIAMETER", "THIGH_SLIVER", "JOINT_LANDMARKS", "joints_using", "arm_is_raised",
            "shoulder_joint", "thigh_axis", "hip_base", "place_joints", "bone_tails", "medial_axes"]
 
@@ -69,6 +70,13 @@ class JointConstants:
         Metres for a 1.7 m body (scaled with stature to the power 0.3): the humeral head's
         radius plus the deltoid's thickness, under the top and inside the side of the
         shoulder (Veeger 2000: humeral head radius about 23 mm; deltoid 20-35 mm).
+    shoulder_cap_elevation : float
+        Degrees: the upper arm's elevation from hanging (acromion -> elbow) the side cap
+        holds at, the median of the ten plain reference scans' (make_landmarks.py's
+        landmarks; ``scripts/shoulder_elevation.py`` prints it).  An arm raised further
+        than that, up to RAISED_DEG, has its side cap over the cosine ratio: the deltoid
+        is a thickness square to the arm, and a cylinder tilted by the elevation has its
+        surface at the axis point's height that much farther out.
     head_on_neck_to_top : float
         The skull base's place between the neck joint and the head top (Drillis & Contini:
         chin 0.870 H, shoulder 0.818 H, head top 1.0 H).
@@ -97,6 +105,7 @@ class JointConstants:
     )
     shoulder_cap_top: float = 0.060
     shoulder_cap_side: float = 0.053
+    shoulder_cap_elevation: float = 25.8
     head_on_neck_to_top: float = 0.393
     neck_above_acromion: float = 0.0168
     hip_frame_shoulders: float = 0.838
@@ -187,6 +196,32 @@ def _sign(side: str) -> float:
     return 1.0 if side == "left" else -1.0
 
 
+def _tilt(landmarks: Mapping[str, ArrayLike], side: str, c: JointConstants) -> float:
+    """The side cap's factor for a hanging arm (1 up to ``shoulder_cap_elevation``)."""
+    return max(1.0, float(np.cos(np.radians(c.shoulder_cap_elevation)))
+               / max(float(np.cos(np.radians(upper_arm_elevation(landmarks, side)))), 0.1))
+
+
+def upper_arm_elevation(landmarks: Mapping[str, ArrayLike], side: str) -> float:
+    """The upper arm's angle from hanging straight down (acromion -> elbow), in degrees.
+
+    Parameters
+    ----------
+    landmarks : mapping of str to (3,) float64
+        Internal frame; that side's acromion and elbow are used.
+    side : str
+        ``"left"`` or ``"right"``.
+
+    Returns
+    -------
+    float
+        0 for an arm hanging straight down, 90 for one stretched sideways.
+    """
+    d = _unit(np.asarray(landmarks[f"{side}_elbow"], float)
+              - np.asarray(landmarks[f"{side}_acromion"], float))
+    return float(np.degrees(np.arccos(np.clip(-d[1], -1.0, 1.0))))
+
+
 def arm_is_raised(landmarks: Mapping[str, ArrayLike], side: str) -> bool:
     """Whether an upper arm (acromion -> elbow) is farther than RAISED_DEG from hanging down.
 
@@ -202,9 +237,7 @@ def arm_is_raised(landmarks: Mapping[str, ArrayLike], side: str) -> bool:
     bool
         True for a raised arm.
     """
-    d = _unit(np.asarray(landmarks[f"{side}_elbow"], float)
-              - np.asarray(landmarks[f"{side}_acromion"], float))
-    return float(np.degrees(np.arccos(np.clip(-d[1], -1.0, 1.0)))) > RAISED_DEG
+    return upper_arm_elevation(landmarks, side) > RAISED_DEG
 
 
 def _limb_section(body: BodySurface, point: np.ndarray, axis: np.ndarray, raised: bool,
@@ -262,7 +295,8 @@ def _centre_or(s: Section, fallback: np.ndarray, y: float | None = None
 
 
 def shoulder_joint(body: BodySurface, landmarks: Mapping[str, ArrayLike], side: str,
-                   c: JointConstants = CONSTANTS) -> NDArray[np.float64]:
+                   c: JointConstants = CONSTANTS, *, tilted: bool = True
+                   ) -> NDArray[np.float64]:
     """The gleno-humeral joint centre from the acromion, the armpit and the elbow.
 
     A hanging arm: a cap depth under the top of the shoulder above the acromion and a cap
@@ -280,6 +314,10 @@ def shoulder_joint(body: BodySurface, landmarks: Mapping[str, ArrayLike], side: 
         ``"left"`` or ``"right"``.
     c : JointConstants
         The cap depths (``shoulder_cap_top``, ``shoulder_cap_side``).
+    tilted : bool
+        Whether a hanging arm raised past ``shoulder_cap_elevation`` has its side cap over
+        the cosine ratio; False gives the cap as at that elevation (what the hip rule's
+        frame breadth reads, so that an arm's pose does not move the hips).
 
     Returns
     -------
@@ -298,6 +336,10 @@ def shoulder_joint(body: BodySurface, landmarks: Mapping[str, ArrayLike], side: 
     # highest or outermost vertex of a thin column or band moves with the vertex spacing)
     P = body.sections.points_near(acro, 0.25 * sc)
     if not arm_is_raised(L, side):
+        # an arm raised beyond the cap's own elevation: its outermost point at the joint's
+        # height is on the upper arm's top, a tilted cylinder's side (shoulder_cap_elevation)
+        if tilted:
+            side_cap *= _tilt(L, side, c)
         jx, jz = acro[0], acro[2]
         top = acro[1]
         jy = top - top_cap
@@ -404,6 +446,21 @@ def _measure_thigh_axis(body: BodySurface, crotch: NDArray[np.float64],
     d = _unit(np.array([fit[0, 0], 1.0, fit[0, 1]]))
     w, dep = np.median(np.array(sizes), axis=0)
     return readonly(at), readonly(d), float(w), float(dep)
+
+
+def _frame_shoulder_x(body: BodySurface, L: Mapping[str, NDArray[np.float64]], side: str,
+                      c: JointConstants, joints: NDArray[np.float64]) -> float:
+    """The shoulder joint's x for the hip rule's frame breadth: the placed joint's, or for
+    a hanging arm raised past ``shoulder_cap_elevation`` the one the cap gives at that
+    elevation (kept by :meth:`BodySurface.memo` for the same acromion and armpit, which
+    alone it reads: an elbow edit does not measure it again)."""
+    placed = float(joints[JOINT_INDEX[f"{side}_upperarm"]][0])
+    if arm_is_raised(L, side) or _tilt(L, side, c) == 1.0:
+        return placed
+    acro, pit = (np.asarray(L[f"{side}_{n}"], np.float64) for n in ("acromion", "armpit"))
+    base = body.memo(("shoulder_at_cap", side, acro.tobytes(), pit.tobytes(), c),
+                     lambda: readonly(shoulder_joint(body, L, side, c, tilted=False)))
+    return float(base[0]) + float(c.offset("shoulder")[0]) * body.height * _sign(side)
 
 
 def hip_base(body: BodySurface, landmarks: Mapping[str, ArrayLike], side: str,
@@ -525,9 +582,10 @@ def place_joints(landmarks: Mapping[str, ArrayLike], body: BodySurface, *,
                 put(f"{side}_hand", "wrist", *_centre_or(s, wrist), sign)
             else:
                 put(f"{side}_hand", "wrist", *_wrist_section(body, wrist, elbow), sign)
-    # the legs after both arms: the hip rule's frame breadth reads both shoulder joints
-    shoulders = 0.5 * abs(out[JOINT_INDEX["left_upperarm"]][0]
-                          - out[JOINT_INDEX["right_upperarm"]][0])
+    # the legs after both arms: the hip rule's frame breadth reads both shoulder joints, as
+    # the cap places them at its own elevation (an arm raised further does not move a hip)
+    shoulders = 0.5 * abs(_frame_shoulder_x(body, L, "left", c, out)
+                          - _frame_shoulder_x(body, L, "right", c, out))
     for side in ("left", "right"):
         sign = _sign(side)
         split = (sign, L["crotch"][0])

@@ -755,3 +755,36 @@ def test_a_wider_seam_band_at_the_shoulders_still_opens():
     assert not model.missing
     state, _, _ = solve_rig(model, landmarks_from_model(model))
     assert len(make_rig(model, state).warnings) >= 3
+
+
+@needs_shared
+def test_an_arm_raised_past_the_side_caps_elevation_has_the_cap_over_the_cosine_ratio():
+    """thin_female_metres_yup's upper arms are 36-40 degrees from hanging (make_landmarks.py's
+    acromion -> elbow), past ``shoulder_cap_elevation`` (25.8, the plain scans' median): the
+    outermost point at the joint's height is the upper arm's top, a tilted cylinder's side.
+    With the side cap over the cosine ratio both shoulder joints are within 13 mm (measured
+    8 and 11); with the cap as it was, neither (14 and 19).  adult_male's arms, at the cap's own
+    elevation, move by under half a millimetre."""
+    from dataclasses import replace
+
+    from scanrig.rigging import skeleton
+
+    before = replace(skeleton.CONSTANTS, shoulder_cap_elevation=90.0)
+    for name, lo, hi in (("thin_female_metres_yup", 30.0, 45.0), ("adult_male", 24.0, 28.0)):
+        scan = SHARED_SCANS / f"{name}.ply"
+        model = build_scan_model(*load_mesh(scan))
+        truth = truth_for(scan)
+        lms = landmarks_from_model(model, {n: model.frame.to_internal(p)
+                                           for n, p in _operator_clicks(scan).items()})
+        L = {n: lm.position for n, lm in lms.items()}
+        now = skeleton.place_joints(L, model.body)
+        old = skeleton.place_joints(L, model.body, constants=before)
+        for side in ("left", "right"):
+            assert lo < skeleton.upper_arm_elevation(L, side) < hi
+            i = JOINT_NAMES.index(f"{side}_upperarm")
+            ref = model.frame.to_internal(np.asarray(truth["joints"][f"{side}_upperarm"], float))
+            if name == "adult_male":
+                assert np.linalg.norm(now[i] - old[i]) < 5e-4
+            else:
+                assert np.linalg.norm(now[i] - ref) < 0.013, side
+                assert np.linalg.norm(old[i] - ref) > 0.013, side
