@@ -208,14 +208,15 @@ def upper_arm_elevation(landmarks: Mapping[str, ArrayLike], side: str) -> float:
     Parameters
     ----------
     landmarks : mapping of str to (3,) float64
-        Internal frame; that side's acromion and elbow are used.
+        Positions by name in the internal frame (+Y up), holding the arm's acromion and
+        elbow.
     side : str
-        ``"left"`` or ``"right"``.
+        Which arm: ``"left"`` or ``"right"``.
 
     Returns
     -------
     float
-        0 for an arm hanging straight down, 90 for one stretched sideways.
+        0 for an arm hanging straight down, 90 for one stretched sideways, 180 straight up.
     """
     d = _unit(np.asarray(landmarks[f"{side}_elbow"], float)
               - np.asarray(landmarks[f"{side}_acromion"], float))
