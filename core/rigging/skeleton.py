@@ -584,9 +584,11 @@ def place_joints(landmarks: Mapping[str, ArrayLike], body: BodySurface, *,
             else:
                 put(f"{side}_hand", "wrist", *_wrist_section(body, wrist, elbow), sign)
     # the legs after both arms: the hip rule's frame breadth reads both shoulder joints, as
-    # the cap places them at its own elevation (an arm raised further does not move a hip)
+    # the cap places them at its own elevation (an arm raised further does not move a hip);
+    # measured only for an edit that places a hip joint again
     shoulders = 0.5 * abs(_frame_shoulder_x(body, L, "left", c, out)
-                          - _frame_shoulder_x(body, L, "right", c, out))
+                          - _frame_shoulder_x(body, L, "right", c, out)) \
+        if todo & {"left_thigh", "right_thigh"} else 0.0
     for side in ("left", "right"):
         sign = _sign(side)
         split = (sign, L["crotch"][0])
