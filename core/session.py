@@ -77,6 +77,11 @@ PLACE_ORDER: tuple[str, ...] = (
 assert set(PLACE_ORDER) == set(LANDMARK_NAMES)
 
 
+def _placed(landmarks: Mapping[str, Landmark]) -> dict[str, NDArray[np.float64]]:
+    """Name -> position of the landmarks placed by hand (not detection's)."""
+    return {n: lm.position for n, lm in landmarks.items() if lm.source != "auto"}
+
+
 class RigSession:
     """A scan being rigged: its model, its landmarks, its rig and the undo stack.
 
@@ -493,7 +498,7 @@ class RigSession:
             armpit and fingertip placed, or where its proposal is what is there already.
             Landmarks placed by hand are never moved.
         """
-        placed = {n: lm.position for n, lm in self._landmarks.items() if lm.source != "auto"}
+        placed = _placed(self._landmarks)
         sides = hinted_arms(self._model, placed)
         if not sides:
             return None
@@ -530,8 +535,7 @@ class RigSession:
         sides = self.unproposed_arms
         if not sides:
             return None
-        placed = {n: lm.position for n, lm in self._landmarks.items() if lm.source != "auto"}
-        pairs = self._proposal_changes(placed, unseen_arms=True)
+        pairs = self._unseen_arm_changes(self._landmarks, sides)
         if not any(n.startswith(f"{s}_") for s in sides for n in pairs):
             return None
         return self._asking_arms(True, lambda: self._do(SetLandmarks(
@@ -564,8 +568,7 @@ class RigSession:
         # detection's own position, or what it proposes from the placed landmarks (an arm
         # found from its placed armpit and fingertip: propose_landmarks), or, in a session
         # on a rig made with no operator, the arm it proposed unseen (as it was made)
-        placed = {n: lm.position for n, lm in self._landmarks.items()
-                  if lm.source != "auto" and n != name}
+        placed = _placed({n: lm for n, lm in self._landmarks.items() if n != name})
         auto = propose_landmarks(self._model, placed, unseen_arms=self._unseen_arms).get(name)
         cmd = SetLandmarks(old=((name, self._landmarks.get(name)),), new=((name, auto),),
                            label=f"reset {name}")
@@ -606,13 +609,9 @@ class RigSession:
             new[name] = Landmark(self._model.closest_surface_point(p), "manual", 1.0)
         pairs = self._proposed(new)
         after = {**self._landmarks, **pairs}
-        sides = [side for side in self._unproposed_in(after) if side in propose_arms]
+        sides = tuple(side for side in self._unproposed_in(after) if side in propose_arms)
         if sides:
-            placed = {n: lm.position for n, lm in after.items() if lm.source != "auto"}
-            other = {f"{sd}_{a}" for sd in ("left", "right") if sd not in sides
-                     for a in ARM_LANDMARKS}
-            pairs.update(self._proposal_changes(placed, skip=frozenset(pairs) | other,
-                                                unseen_arms=True))
+            pairs.update(self._unseen_arm_changes(after, sides, skip=frozenset(pairs)))
         return self._asking_arms(bool(sides), lambda: self._do(SetLandmarks(
             old=tuple((n, self._landmarks.get(n)) for n in pairs), new=tuple(pairs.items()),
             label="set landmarks")))
@@ -622,6 +621,16 @@ class RigSession:
         return tuple(side for side in ("left", "right")
                      if f"{side}_elbow" in self._model.missing
                      and not any(f"{side}_{a}" in landmarks for a in ARM_LANDMARKS))
+
+    def _unseen_arm_changes(self, landmarks: Mapping[str, Landmark], sides: tuple[str, ...],
+                            *, skip: frozenset = frozenset()) -> dict[str, Landmark]:
+        """What detection proposes, from the landmarks placed in ``landmarks``, for the
+        arms of ``sides`` that nothing sees leave the trunk (and what reads their armpits):
+        :meth:`_proposal_changes` with ``unseen_arms``, less the names in ``skip`` and the
+        landmarks of the other arms still missing whole (proposed only when asked)."""
+        other = frozenset(f"{sd}_{a}" for sd in self._unproposed_in(landmarks)
+                          if sd not in sides for a in ARM_LANDMARKS)
+        return self._proposal_changes(_placed(landmarks), skip=skip | other, unseen_arms=True)
 
     def _asking_arms(self, asked: bool, do: Callable[[], Change]) -> Change:
         """``do()``, with the session proposing the arms nothing sees from then on when
@@ -759,8 +768,7 @@ class RigSession:
         holds them all, so that undo takes the proposals back with the placement."""
         if self._state is not None:
             return new
-        lms = {**self._landmarks, **new}
-        placed = {n: lm.position for n, lm in lms.items() if lm.source != "auto"}
+        placed = _placed({**self._landmarks, **new})
         if not hinted_arms(self._model, placed):
             return new
         return {**new, **self._proposal_changes(placed, skip=frozenset(new))}
