@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -30,6 +29,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from eval_joints import operator_landmarks  # noqa: E402
 from fit_joint_offsets import SHARED, TRAIN  # noqa: E402
 
 from scanrig.io.mesh import load_mesh  # noqa: E402
@@ -37,7 +37,6 @@ from scanrig.rigging import skeleton  # noqa: E402
 from scanrig.rigging.pipeline import build_scan_model, landmarks_from_model  # noqa: E402
 from scanrig.skeleton_def import JOINT_NAMES  # noqa: E402
 
-TOOLS = SHARED / "tools"
 BINS = (0, 25, 30, 35, 40, 45, 50)
 
 
@@ -46,11 +45,7 @@ def operator_arms(scan: Path) -> list[tuple[float, float, float]]:
     arm below RAISED_DEG, from make_landmarks.py's landmarks."""
     truth = json.loads(scan.with_name(scan.stem + ".truth.json").read_text())
     model = build_scan_model(*load_mesh(scan))
-    out = json.loads(subprocess.run([sys.executable, str(TOOLS / "make_landmarks.py"),
-                                     str(scan)], capture_output=True, text=True,
-                                    check=True).stdout)["landmarks"]
-    given = {n: model.frame.to_internal(np.asarray(d["position"], float))
-             for n, d in out.items()}
+    given = {n: model.frame.to_internal(p) for n, p in operator_landmarks(scan).items()}
     lms = landmarks_from_model(model, given)
     L = {n: lm.position for n, lm in lms.items()}
     joints = {key: skeleton.place_joints(L, model.body, constants=c) for key, c in (

@@ -1359,9 +1359,10 @@ def _given_arm(Vk, tree, e_local, v_edges, fingertip, armpit, sign, H, v_reach=N
         # the plane through the fingertip cut more than a finger: the mesh joins the tip
         # to the thigh it touches, and the trace would follow the thigh.  It starts a step
         # higher, where the plane cuts the finger alone, if there is such a step
-        again = trace(0.0, tip + k * 0.01 * sc * up)
+        higher = tip + k * 0.01 * sc * up
+        again = trace(0.0, higher)
         if again.sizes.size and again.sizes[0] <= TIP_SECTION * H:
-            start, lt = tip + k * 0.01 * sc * up, again
+            start, lt = higher, again
     if lt.centers.shape[0] and lt.centers[-1, 1] < y_pit - 0.05 * sc:
         # it ended well below the armpit: across a band lost round the forearm
         # (the fingertip on a hand that is a piece of its own) it goes on
