@@ -821,9 +821,10 @@ def run_bench(*, json_out: bool = False, quick: bool = False, large: bool = Fals
           f"({sk['lbs_vertices_per_s'] / 1e6:.1f} M vertices/s; CPU "
           f"{sk['lbs_cpu_ms']:.2f} ms, {sk['lbs_cpu_vertices_per_s'] / 1e6:.1f} M vertices/s), "
           f"DQS {sk['dqs_ms']:.1f} ms/frame ({sk['dqs_vertices_per_s'] / 1e6:.1f} M vertices/s); "
-          f"{sk['n_groups']} products per frame on {sk['threads']} thread(s) (one thread: "
-          f"{sk['lbs_1thread_ms']:.2f} ms, CPU {sk['lbs_1thread_cpu_ms']:.2f} ms; in input "
-          f"vertex order {sk['lbs_input_order_ms']:.2f} ms), load average "
+          f"{sk['n_bone_sets']} bone sets in {sk['n_chunks']} chunks, one thread (in input "
+          f"vertex order {sk['lbs_input_order_ms']:.2f} ms; the process's first frame, the "
+          f"kernel's compilation or its load from the cache included, "
+          f"{sk['lbs_first_frame_ms']:.0f} ms), load average "
           + "/".join("?" if x is None else f"{x:.1f}" for x in sk["load_average"]))
     if "skinning_cor" in report:
         sc = report["skinning_cor"]

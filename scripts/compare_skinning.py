@@ -6,12 +6,12 @@ Loads ``core/motion/skinning.py`` as it is at git revision REV (``git show``) as
 its own beside this tree's ``scanrig.motion.skinning``, rigs SCAN (default: the bundled
 sample, as ``scanrig bench`` does), tiles its skin to 200K vertices
 (``skinning.tiled_skin``) and poses the benchmark's 30 random frames with each module's
-``SkinningPlan.apply(plan_order=True)`` into preallocated arrays, as playback does.  In each
-round both pose the 30 frames on one thread, then on two, the order of the two reversed
-every other round, so that the machine's other load weighs on them alike.  Prints the
-largest difference between their frames, then per module and thread count the median, 10th
-percentile and fastest wall time of a frame and the median and 10th percentile CPU time
-(all threads), and the load average.  With ``--bench N``, also runs each module's
+``SkinningPlan.apply(plan_order=True)`` into preallocated arrays, as playback does (each
+with its own default threads).  In each round both pose the 30 frames, the order of the two
+reversed every other round, so that the machine's other load weighs on them alike.  Prints
+the largest difference between their frames (input order), then per module the median, 10th percentile
+and fastest wall time of a frame and the median and 10th percentile CPU time (all threads),
+and the load average.  With ``--bench N``, also runs each module's
 ``benchmark_skinning`` (what ``scanrig bench`` reports) N times in turn.
 """
 from __future__ import annotations
@@ -61,39 +61,36 @@ def main() -> int:
     outs = {k: p.allocate() for k, p in plans.items()}
     (rev_v, rev_n), (new_v, new_n) = outs.values()
     diff = 0.0
-    for m in mats:
+    for m in mats:                       # in the input order: the plans' orders may differ
         for k, p in plans.items():
-            p.apply(m, out=outs[k], plan_order=True)
+            p.apply(m, out=outs[k])
         diff = max(diff, float(np.abs(rev_v - new_v).max()), float(np.abs(rev_n - new_n).max()))
-    wall = {(k, t): [] for k in plans for t in (1, 2)}
-    cpu = {(k, t): [] for k in plans for t in (1, 2)}
+    wall = {k: [] for k in plans}
+    cpu = {k: [] for k in plans}
     load = [os.getloadavg()[0]]
     for i in range(args.rounds):
-        order = list(plans) if i % 2 else list(plans)[::-1]
-        for threads in (1, 2):
-            for k in order:
-                for m in mats:
-                    t, c = time.perf_counter(), time.process_time()
-                    plans[k].apply(m, out=outs[k], plan_order=True, threads=threads)
-                    cpu[k, threads].append(time.process_time() - c)
-                    wall[k, threads].append(time.perf_counter() - t)
+        for k in (list(plans) if i % 2 else list(plans)[::-1]):
+            for m in mats:
+                t, c = time.perf_counter(), time.process_time()
+                plans[k].apply(m, out=outs[k], plan_order=True)
+                cpu[k].append(time.process_time() - c)
+                wall[k].append(time.perf_counter() - t)
     load.append(os.getloadavg()[0])
     print(f"{len(v)} vertices; frames differ by at most {diff:.2g}; load average "
           f"{load[0]:.2f} -> {load[1]:.2f}; {args.rounds} rounds of {len(mats)} frames")
-    print("| skinning.py | threads | wall median ms | wall p10 ms | fastest ms | "
+    print("| skinning.py | wall median ms | wall p10 ms | fastest ms | "
           "CPU median ms | CPU p10 ms |")
-    print("|---|---|---|---|---|---|---|")
-    for (k, threads), x in sorted(wall.items(), key=lambda kv: kv[0][1]):
-        x, c = 1e3 * np.array(x), 1e3 * np.array(cpu[k, threads])
-        print(f"| {k} | {threads} | {np.median(x):.3f} | {np.percentile(x, 10):.3f} | "
+    print("|---|---|---|---|---|---|")
+    for k, x in wall.items():
+        x, c = 1e3 * np.array(x), 1e3 * np.array(cpu[k])
+        print(f"| {k} | {np.median(x):.3f} | {np.percentile(x, 10):.3f} | "
               f"{x.min():.3f} | {np.median(c):.3f} | {np.percentile(c, 10):.3f} |")
     for i in range(args.bench):
         for k in (list(modules) if i % 2 == 0 else list(modules)[::-1]):
             r = modules[k].benchmark_skinning(rig)
             print(f"benchmark_skinning, {k}: lbs_ms {r['lbs_ms']:.3f} "
                   f"({r['lbs_vertices_per_s'] / 1e6:.1f} M vertices/s), CPU {r['lbs_cpu_ms']:.3f}, "
-                  f"{r['threads']} thread(s); one thread {r['lbs_1thread_ms']:.3f} (CPU "
-                  f"{r['lbs_1thread_cpu_ms']:.3f}); load {r['load_average']}")
+                  f"best frame {r['lbs_best_ms']:.3f}; load {r['load_average']}")
     return 0
 
 

@@ -5,36 +5,20 @@ skinning (DQS, Kavan et al. 2007) blends unit dual quaternions, which keeps a tw
 volume where LBS collapses it ("candy wrapper").
 
 Speed comes from a plan built once per mesh (:class:`SkinningPlan`, libigl's
-precompute/solve split).  Vertices (or blocks of ``block`` consecutive vertices, each taking
-the union of their non-zero influences) are grouped by their set of influences (a few dozen
-groups; rare sets join a containing one, the rarest are blended together as one group of
-their bones' union), each group storing, transposed, ``w_s * (x, y, z, 1)`` and
-``w_s * (nx, ny, nz)`` per influence, so a frame is one ``(3, 1, 4k) @ (4k, n_g)`` product
-for positions and one ``(3, 1, 3k) @ (3k, n_g)`` for normals per group into (3, n) plan-order
-rows: the matrix as a stack of three rows makes each product three vector-matrix products in
-one numpy call, which its matmul loop hands to BLAS gemv, about twice as fast as the
-``(3, 4k) @ (4k, n_g)`` gemm (which packs the terms before multiplying) on the groups' sizes.
-The frame goes in a few runs of whole groups (shared out between threads): a run's
-products, the renormalisation of its normals (three contiguous rows) and its column copy to
-(n, 3) rows into the caller's arrays follow each other while its rows are still in cache.
-Playback keeps its mesh in the plan's vertex order (``plan_order=True``); otherwise one
-``take`` moves the rows back to the input order.  OpenBLAS multiplies the transposed form
-2-3 times as fast as the row form ``(n_g, 4k) @ (4k, 3)``, whose 3-wide output its kernels
-handle badly.  Normals of single-bone vertices need no renormalising when the frame's
-matrices are rigid.
+precompute/solve split): vertices grouped by their set of non-zero influences, their rest
+positions, normals and weights stored as rows in that order, and a frame posed by one call of
+a compiled kernel (:mod:`scanrig.motion.lbs_kernel`, numba), whose loops run along each
+group's vertices with the group's matrices held fixed, so that they vectorise.  Playback keeps
+its mesh in the plan's vertex order (``plan_order=True``); otherwise one more compiled loop
+moves the rows back to the input order.
 :class:`SkinBinding` adds DQS, which blends the group's sign-fixed dual quaternions with one
 ``(8, k) @ (k, n_g)`` product per group.  The contract functions :func:`skin_lbs` /
 :func:`skin_dqs` build the binding and use it once.
 """
 from __future__ import annotations
 
-import os
-import queue
-import threading
 import time
-from collections import deque
 from dataclasses import dataclass, field
-from itertools import pairwise
 from typing import Sequence
 
 import numpy as np
@@ -46,11 +30,10 @@ from scipy.spatial import ConvexHull, QhullError
 from scanrig import quaternion as quat
 from scanrig.arrays import readonly
 from scanrig.errors import ScanRigError
-from scanrig.machine import has_free_core, load_average, usable_cores
+from scanrig.machine import load_average
 from scanrig.skeleton_def import JOINT_NAMES, JOINT_PARENT_INDEX
 
-__all__ = ["BLOCK", "BLOCK_TAIL_LIMIT", "MERGE_VERTEX_BONES", "SKINNING_THREADS",
-           "TAIL_GROUP_SIZE", "SkinBinding", "SkinningError", "SkinningPlan",
+__all__ = ["CHUNK", "SkinBinding", "SkinningError", "SkinningPlan",
            "animation_transforms", "benchmark_skinning", "checked_influences", "closed_volume",
            "global_transforms", "limb_volume_change", "matrices_to_dual_quaternions",
            "random_poses", "skin_dqs", "skin_lbs", "tiled_skin"]
@@ -162,190 +145,10 @@ def matrices_to_dual_quaternions(matrices: ArrayLike) -> NDArray[np.float64]:
 
 
 # ============================================================================= plan
-#: bone-set groups smaller than this go to the tail instead of a matrix product of their own:
-#: a product call costs a fixed ~5-10 us, about what blending 64 vertices one by one cost
-#: (timed with numpy 2.4 / OpenBLAS on the project machine); the tail is now blended by one
-#: product over its bones' union (none to a few hundred vertices on the tiled sample)
-TAIL_GROUP_SIZE = 64
-#: vertices are planned in blocks of this many consecutive input vertices by default, each
-#: block taking the union of its vertices' bones.  Blocks pay only for frames moved back to
-#: the input order: numpy's ``take`` moves 48-byte blocks of 4 vertices 3-4 times as fast as
-#: 12-byte rows (0.18 against 0.57 ms for 200K vertices), but a block of 4 has 2.26 bones
-#: where its vertices have 2.08 (the tiled sample: 11 % more terms to stream).  Playback
-#: reads frames in the plan's order, where single vertices take 9-10 % less CPU a frame than
-#: blocks of 4 (3.17 against 3.49 ms, one thread, load 2.5-3.6 on the project machine,
-#: taking turns), and input-order frames 16 % more (4.20 against 3.55-3.62 ms): a caller
-#: that wants input-order frames fastest plans with ``block=4``
-BLOCK = 1
-#: a skin whose blocks would leave more than this share of its vertices to the tail (a
-#: vertex order without spatial coherence: every block's bone union is rare) is
-#: planned vertex by vertex (blocks of 1) instead
-BLOCK_TAIL_LIMIT = 0.1
-#: a set of bone-set blocks moves into a containing set with more bones when its vertices
-#: times the extra bones stay below this: each product call costs ~3 us, and an extra bone
-#: adds 7 float32 terms (28 bytes) a vertex, ~2.8 ns at the ~10 GB/s a frame's products
-#: stream at on the loaded project machine; two calls saved (positions and normals) pay for
-#: ~2000 vertex-bones (numpy 2.4 / OpenBLAS; 1000 to 4000 time alike there)
-MERGE_VERTEX_BONES = 2000
-#: OpenBLAS runs a matrix product on one thread when m * n * k <= 65536 *
-#: GEMM_MULTITHREAD_THRESHOLD (4 by default; OpenBLAS interface/gemm.c).  Groups are cut into
-#: chunks of that size: on a busy machine a threaded (3, 4k) @ (4k, n) product waits for its
-#: threads and runs 3-4 times slower (measured on the project machine, load 8-10).  The
-#: products are now gemv (see the module's notes), at most 4k * n <= 87K terms each at this
-#: size: OpenBLAS ran gemv of up to 400K terms on one thread (CPU time equal to the wall
-#: clock), and one of 1.6M on two (0.78 ms on one thread, 15 ms threaded at load 2.5).  Four
-#: times this size (44 groups instead of 51) timed as this one did, sixteen times (gemv of
-#: 1.4M terms) took 24 ms a frame at load 2
-_BLAS_SINGLE_THREAD_MNK = 65536 * 4
-#: threads a frame of LBS may run on by default: the caller and helpers, up to the cores
-#: this process may use (2 on the project machine)
-SKINNING_THREADS = min(2, usable_cores())
-#: a helper thread only pays when a core is free: by default a frame uses helpers while the
-#: 1-minute load average stays below the cores less this (the posing process itself counts
-#: about 1).  On the project machine at load 3-5, two threads cost 7-10 % more CPU than one
-#: and no less wall time
-_IDLE_MARGIN = 0.5
-#: frames of fewer vertices stay on the calling thread: a helper's wake-up and the jobs'
-#: locks cost tens of microseconds
-_THREADED_MIN_VERTICES = 20_000
-_LOAD_CHECK: list[float] = [-1.0, 0.0]         # (time, threads) of the last look at the load
-#: a frame's 3x3 parts count as rotations (single-bone normals stay unit length) when
-#: |R R^T - I| stays below this: float32 rounding of a rotation is ~1e-7
-_RIGID_TOLERANCE = 1e-5
-#: a blended normal's length is taken as at least this (a normal blended to zero stays zero
-#: instead of NaN): added as a fourth row to the normals' squared lengths, where it changes
-#: no unit normal's float32 bits (its square, 1e-30, is below their rounding by 1e23)
-_NORMAL_FLOOR = 1e-15
-#: a frame on one thread runs in this many runs of groups (each run's products, then its
-#: renormalising and copy to rows, while its rows are still in cache)
-_RUNS_ONE_THREAD = 2
-#: a frame on several threads is cut into this many runs of groups, which the caller and
-#: the helpers take as they come
-_FRAME_JOBS = 4
-
-
-def _default_threads() -> int:
-    """SKINNING_THREADS while the machine has a free core (see _IDLE_MARGIN), else 1; the
-    load average is read at most once a second."""
-    now = time.monotonic()
-    if now - _LOAD_CHECK[0] > 1.0:
-        cores = SKINNING_THREADS
-        free = has_free_core(_IDLE_MARGIN)
-        _LOAD_CHECK[:] = [now, float(cores if free else 1)]
-    return int(_LOAD_CHECK[1])
-
-
-class _Helper:
-    """A persistent helper thread that runs ``fn(*job)`` for jobs it takes from the front of a
-    deque it shares with the caller, who takes them from the back.
-
-    ``deque.popleft`` and ``deque.pop`` run under the GIL without releasing it, so the
-    threads share the jobs with no lock of their own.  The helper is woken by a
-    ``SimpleQueue`` and reports the end of its work by releasing a lock, the cheapest
-    hand-offs the standard library has (a ``ThreadPoolExecutor`` future and a condition
-    cost tens of microseconds a frame more).
-    """
-
-    def __init__(self) -> None:
-        self._tasks: queue.SimpleQueue = queue.SimpleQueue()
-        self._done = threading.Lock()
-        self._done.acquire()
-        self._error: BaseException | None = None
-        self._thread = threading.Thread(target=self._loop, name="scanrig-skin", daemon=True)
-        self._thread.start()
-
-    def alive(self) -> bool:
-        """Whether the thread runs (it does not in a forked child)."""
-        return self._thread.is_alive()
-
-    def _loop(self) -> None:
-        while True:
-            fn, jobs = self._tasks.get()
-            try:
-                while True:
-                    try:
-                        job = jobs.popleft()
-                    except IndexError:
-                        break
-                    fn(*job)
-            except BaseException as exc:  # noqa: BLE001 - re-raised by the caller
-                self._error = exc
-                jobs.clear()            # the frame has failed: leave the rest undone
-            finally:
-                fn = jobs = job = None  # keep no plan alive between frames
-                self._done.release()
-
-    def start(self, fn, jobs: deque) -> None:
-        """Run ``fn(*job)`` for jobs taken from the front of ``jobs`` until it is empty."""
-        self._tasks.put((fn, jobs))
-
-    def wait(self) -> BaseException | None:
-        """Wait for the work given by :meth:`start`; its error, if it raised one."""
-        self._done.acquire()
-        error, self._error = self._error, None
-        return error
-
-
-_HELPERS: list[_Helper] = []
-#: held while a frame uses the helpers: a second frame posed at the same time (another
-#: thread's plan) runs on its own thread instead of waiting
-_HELPERS_BUSY = threading.Lock()
-
-
-def _forget_helpers() -> None:
-    """In a forked child the helper threads do not exist: make new ones on first use."""
-    global _HELPERS_BUSY
-    _HELPERS.clear()
-    _HELPERS_BUSY = threading.Lock()
-
-
-if hasattr(os, "register_at_fork"):
-    os.register_at_fork(after_in_child=_forget_helpers)
-
-
-def _run_jobs(fn, jobs: list, threads: int, *, first=None) -> None:
-    """``fn(*job)`` for each job, on ``threads`` threads (the caller's one of them).
-
-    Helpers take jobs from the front of the list, the caller from the back, as they come (a
-    helper that starts late costs nothing but the jobs it has not taken).  Every job runs
-    once; the first error raised (the caller's before a helper's) is re-raised after all
-    the threads have stopped.  ``first()``, when given, runs on the calling thread once the
-    helpers have been woken, before the caller's first job.
-    """
-    if threads <= 1 or len(jobs) <= 1 or not _HELPERS_BUSY.acquire(blocking=False):
-        if first is not None:
-            first()
-        for job in jobs:
-            fn(*job)
-        return
-    try:
-        n = min(threads, len(jobs)) - 1
-        _HELPERS[:] = [h for h in _HELPERS if h.alive()]
-        while len(_HELPERS) < n:
-            _HELPERS.append(_Helper())
-        shared = deque(jobs)
-        for helper in _HELPERS[:n]:
-            helper.start(fn, shared)
-        error: BaseException | None = None
-        try:
-            if first is not None:
-                first()
-            while True:
-                try:
-                    job = shared.pop()
-                except IndexError:
-                    break
-                fn(*job)
-        except BaseException as exc:  # noqa: BLE001 - re-raised below
-            error = exc
-            shared.clear()
-        for helper in _HELPERS[:n]:
-            helper_error = helper.wait()
-            error = error or helper_error
-        if error is not None:
-            raise error
-    finally:
-        _HELPERS_BUSY.release()
+#: the most vertices of one bone set the compiled kernel poses at a time: a blended chunk sums
+#: its bones' matrices per vertex into twelve float32 rows of this length (48 KB), which stay
+#: in the core's cache between its passes (``lbs_kernel``)
+CHUNK = 1024
 
 
 def _set_codes(used: NDArray[np.bool_]) -> tuple[NDArray[np.int64], NDArray[np.int64],
@@ -365,116 +168,65 @@ def _set_codes(used: NDArray[np.bool_]) -> tuple[NDArray[np.int64], NDArray[np.i
     return first.astype(np.int64), group.reshape(-1).astype(np.int64), counts.astype(np.int64)
 
 
-def _block_sets(used: NDArray[np.bool_], block: int) -> tuple[NDArray[np.bool_],
-                                                               NDArray[np.int64],
-                                                               NDArray[np.bool_]]:
-    """Group the whole blocks of ``block`` consecutive vertices by the union of their bones.
-
-    Returns (sets (U, J) bool, block -> set (nb,), big (U,) bool).  From the smallest set
-    up, a set moves into the set with the fewest extra bones among those that contain it
-    (its vertices get zero weights for the extra bones) when it is small (fewer than
-    TAIL_GROUP_SIZE vertices) or, for a set of several bones, when the extra terms cost less
-    than the product calls the move saves (MERGE_VERTEX_BONES); sets left small are not big.
-    """
-    nb = len(used) // block
-    union = used[:nb * block].reshape(nb, block, used.shape[1]).any(axis=1)
-    first, of_block, counts = _set_codes(union)
-    sets = union[first]
-    if len(sets) < 2:
-        return sets, of_block, counts * block >= TAIL_GROUP_SIZE
-    k = sets.sum(axis=1)
-    # contains[s, t]: set s has no bone outside set t
-    contains = (sets.astype(np.int64) @ (~sets).astype(np.int64).T) == 0
-    np.fill_diagonal(contains, False)
-    size = counts * block
-    into = np.arange(len(sets))
-    alive = np.ones(len(sets), bool)
-    for s in np.argsort(size, kind="stable"):
-        cand = np.flatnonzero(contains[s] & alive)
-        if not len(cand):
-            continue
-        t = cand[np.lexsort((-size[cand], k[cand]))[0]]        # fewest bones, then largest
-        # single-bone sets stay (their normals need no renormalising) unless small
-        if size[s] < TAIL_GROUP_SIZE or (k[s] > 1 and
-                                         (k[t] - k[s]) * size[s] < MERGE_VERTEX_BONES):
-            into[s], alive[s] = t, False
-            size[t] += size[s]
-    while np.any(into[into] != into):                          # follow chains of moves
-        into = into[into]
-    return sets, into[of_block], alive & (size >= TAIL_GROUP_SIZE)
+def _kernels():
+    """The compiled frame and the move back to the input order (imported on first use:
+    numba's import and its on-disk cache cost a few tenths of a second, which only posing
+    should pay)."""
+    from scanrig.motion.lbs_kernel import lbs_frame, rows_to
+    return lbs_frame, rows_to
 
 
 @dataclass(frozen=True, eq=False)
 class SkinningPlan:
     """Linear blend skinning of one mesh, precomputed: build once, pose every frame.
 
-    The stored ("plan") order puts blocks of ``block`` consecutive input vertices (single
-    vertices by default) with the same union of non-zero influences next to each other, so a
-    frame is two transposed matrix products per group into (3, n) plan-order rows, the
-    normals' renormalisation on those rows and a column copy to (n, 3) rows, written into
-    the caller's arrays, and for an input-order frame one block copy back to that order.
+    The stored ("plan") order groups the vertices by their set of non-zero influences
+    (single-bone sets first, then by influence count), and keeps the rest positions and
+    normals as six float32 rows and one weight row per influence slot in that order.  A
+    frame is one call of the compiled kernel (:func:`scanrig.motion.lbs_kernel.lbs_frame`),
+    which poses the groups chunk by chunk and writes (n, 3) rows in plan order straight into
+    the caller's arrays; for an input-order frame one more compiled loop moves them back.
 
     Attributes
     ----------
     order : NDArray[np.int64]
-        (n,) plan column -> input vertex.
+        (n,) plan row -> input vertex.
     bounds : NDArray[np.int64]
-        (G + 1,) columns ``[bounds[g], bounds[g+1])`` form group g; groups with 1 influence
-        first, then 2, 3, ...; a bone set with many vertices is cut into several groups.
+        (G + 1,) rows ``[bounds[g], bounds[g+1])`` form group g, one per bone set, groups of
+        one influence first, then two, three, ...
     group_bones : tuple of NDArray[np.int64]
         G (k_g,) arrays, each group's bones in index order.
-    pos_terms : tuple of NDArray[np.float32]
-        G (4 k_g, n_g) arrays: rows 4s..4s+3 hold ``w_s * (x, y, z, 1)`` of influence s.
-    normal_terms : tuple of NDArray[np.float32]
-        G (3 k_g, n_g) arrays: ``w_s * (nx, ny, nz)``.
-    rigid_end : int
-        Columns ``[0, rigid_end)`` have a single influence.
-    tail_start : int
-        Columns ``[tail_start, n)`` are blended together, as one group of the union of their
-        bones (weight 0 for a vertex's other bones): the blocks of bone sets
-        with fewer than TAIL_GROUP_SIZE vertices, then the last ``n % block`` vertices.
-    tail_bones : NDArray[np.int64]
-        (t, K) the tail's influences (unused slots: bone 0, weight 0).
-    tail_weights : NDArray[np.float32]
-        (t, K) their weights.
-    tail_points : NDArray[np.float32]
-        (t, 3) their rest positions.
-    tail_normals : NDArray[np.float32]
-        (t, 3) their rest unit normals.
+    chunks : NDArray[np.int64]
+        (C, 3 + K) per chunk of at most CHUNK rows of one group: first and end row, the
+        group's influence count k, its k bones (the rest of the row 0).
+    rest : NDArray[np.float32]
+        (6, n) rest x, y, z and unit normal x, y, z, plan order.
+    weights : NDArray[np.float32]
+        (K, n) weight of each vertex's influence slot s (its group's bone s), plan order;
+        K is the largest influence count (at least 1).
     n_bone_sets : int
-        Distinct sets of non-zero influences of single vertices in the skin.
+        Distinct sets of non-zero influences in the skin (= G).
     n_joints : int
         Skinning matrices per frame.
-    block : int
-        Consecutive input vertices planned together (BLOCK by default; 1 instead of a
-        larger block that BLOCK_TAIL_LIMIT rules out).
 
     Notes
     -----
-    Scratch buffers (and the gather index, kept writable: numpy's ``take`` runs twice as
-    fast with a writable index) live in a private dict, so a plan poses one frame at a time
-    (one plan per thread).
+    The kernel's scratch (and the rows an input-order frame passes through) live in a
+    private dict, so a plan poses one frame at a time (one plan per thread).
     """
     order: NDArray[np.int64]
     bounds: NDArray[np.int64]
     group_bones: tuple
-    pos_terms: tuple
-    normal_terms: tuple
-    rigid_end: int
-    tail_start: int
-    tail_bones: NDArray[np.int64]
-    tail_weights: NDArray[np.float32]
-    tail_points: NDArray[np.float32]
-    tail_normals: NDArray[np.float32]
+    chunks: NDArray[np.int64]
+    rest: NDArray[np.float32]
+    weights: NDArray[np.float32]
     n_bone_sets: int
     n_joints: int
-    block: int = 1
     _scratch: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @classmethod
     def from_skin(cls, bones: ArrayLike, weights: ArrayLike, vertices: ArrayLike,
-                  normals: ArrayLike, *, n_joints: int = len(JOINT_NAMES),
-                  block: int | None = None) -> "SkinningPlan":
+                  normals: ArrayLike, *, n_joints: int = len(JOINT_NAMES)) -> "SkinningPlan":
         """Plan LBS of a skinned mesh.
 
         Parameters
@@ -490,9 +242,6 @@ class SkinningPlan:
             (n, 3) float rest normals (normalised here).
         n_joints : int
             J, the number of skinning matrices a frame has.
-        block : int, optional
-            Consecutive vertices planned together; default BLOCK; 1 when blocks would
-            leave more than BLOCK_TAIL_LIMIT of the vertices to the tail.
 
         Returns
         -------
@@ -520,63 +269,32 @@ class SkinningPlan:
         dense[total == 0, 0] = 1.0
         dense /= dense.sum(axis=1, keepdims=True)
         used = dense > 0
-        n_bone_sets = len(_set_codes(used)[0])
-        block = BLOCK if block is None else int(block)
-        if block < 1:
-            raise SkinningError(f"skinning blocks need at least one vertex, got {block}")
-        sets, of_block, big = _block_sets(used, block)
-        if block > 1 and n - block * np.count_nonzero(big[of_block]) > BLOCK_TAIL_LIMIT * n:
-            block = 1
-            sets, of_block, big = _block_sets(used, block)
-        nb = n // block
-        k_of = sets.sum(axis=1)
-        # big sets by influence count, then first appearance; the tail's blocks last
-        rank = np.full(len(sets), len(sets), dtype=np.int64)
-        big_sets = np.flatnonzero(big)
-        rank[big_sets[np.argsort(k_of[big_sets], kind="stable")]] = np.arange(len(big_sets))
-        block_order = np.argsort(rank[of_block], kind="stable").astype(np.int64)
-        order = np.concatenate([(block_order[:, None] * block + np.arange(block)).reshape(-1),
-                                np.arange(nb * block, n)]).astype(np.int64)
-        in_groups = int(np.count_nonzero(big[of_block]))         # blocks in matrix groups
-        set_of = of_block[block_order[:in_groups]]
-        runs = np.flatnonzero(np.r_[True, set_of[1:] != set_of[:-1]]) if in_groups else []
-        ends = np.r_[runs[1:], in_groups] if in_groups else []
-        group_bones, pos_terms, normal_terms, starts = [], [], [], []
-        for r0, r1 in zip(runs, ends):
-            gb = np.flatnonzero(sets[set_of[r0]])
-            cap = max(1, _BLAS_SINGLE_THREAD_MNK // (3 * 4 * len(gb)) // block) * block
-            for lo in range(int(r0) * block, int(r1) * block, cap):
-                hi = min(lo + cap, int(r1) * block)
-                rows = order[lo:hi]
-                gw = dense[rows][:, gb]                                       # (n_c, k)
-                vh = np.concatenate([v[rows], np.ones((hi - lo, 1))], axis=1)  # (n_c, 4)
-                pos = (gw[:, :, None] * vh[:, None, :]).reshape(hi - lo, -1)
-                nor = (gw[:, :, None] * nrm[rows][:, None, :]).reshape(hi - lo, -1)
-                group_bones.append(readonly(gb, np.int64))
-                pos_terms.append(readonly(np.ascontiguousarray(pos.T, np.float32)))
-                normal_terms.append(readonly(np.ascontiguousarray(nor.T, np.float32)))
-                starts.append(lo)
-        tail_start = in_groups * block
-        multi = [lo for lo, gb in zip(starts, group_bones) if len(gb) > 1]
-        rigid_end = int(multi[0] if multi else tail_start)
-        tail_rows = order[tail_start:]
-        tail_used = used[tail_rows]
-        k_tail = max(int(tail_used.sum(axis=1).max()) if len(tail_rows) else 1, 1)
-        slot = np.argsort(~tail_used, axis=1, kind="stable")[:, :k_tail]
-        tail_bones = np.where(np.take_along_axis(tail_used, slot, axis=1), slot, 0)
-        tail_weights = np.take_along_axis(dense[tail_rows], slot, axis=1)
-        gather = np.argsort(block_order).astype(np.intp)       # input block -> plan block
-        bounds = np.array(starts + [tail_start], dtype=np.int64)
-        plan = cls(order=readonly(order, np.int64), bounds=readonly(bounds, np.int64),
-                   group_bones=tuple(group_bones), pos_terms=tuple(pos_terms),
-                   normal_terms=tuple(normal_terms), rigid_end=rigid_end,
-                   tail_start=tail_start, tail_bones=readonly(tail_bones, np.int64),
-                   tail_weights=readonly(tail_weights, np.float32),
-                   tail_points=readonly(v[tail_rows], np.float32),
-                   tail_normals=readonly(nrm[tail_rows], np.float32),
-                   n_bone_sets=n_bone_sets, n_joints=int(n_joints), block=block)
-        plan._scratch["gather"] = gather
-        return plan
+        first, of_vertex, _ = _set_codes(used)
+        k_of_set = used[first].sum(axis=1) if len(first) else np.zeros(0, np.int64)
+        # sets by influence count, then by first appearance in the input
+        set_rank = np.empty(len(first), np.int64)
+        set_rank[np.lexsort((first, k_of_set))] = np.arange(len(first))
+        order = np.argsort(set_rank[of_vertex], kind="stable").astype(np.int64)
+        sets_in_order = np.argsort(set_rank)
+        bounds = np.searchsorted(set_rank[of_vertex][order],
+                                 np.arange(len(first) + 1)).astype(np.int64)
+        k_max = max(int(k_of_set.max()) if len(first) else 1, 1)
+        group_bones = tuple(readonly(np.flatnonzero(used[first[s]]), np.int64)
+                            for s in sets_in_order)
+        slot_weights = np.zeros((k_max, n), np.float32)
+        chunks = []
+        for g, gb in enumerate(group_bones):
+            lo, hi = int(bounds[g]), int(bounds[g + 1])
+            slot_weights[:len(gb), lo:hi] = dense[order[lo:hi]][:, gb].T
+            chunks += [[c, min(c + CHUNK, hi), len(gb), *gb, *[0] * (k_max - len(gb))]
+                       for c in range(lo, hi, CHUNK)]
+        rest = np.ascontiguousarray(np.concatenate([v[order].T, nrm[order].T]), np.float32)
+        return cls(order=readonly(order, np.int64), bounds=readonly(bounds, np.int64),
+                   group_bones=group_bones,
+                   chunks=readonly(np.array(chunks, np.int64).reshape(-1, 3 + k_max),
+                                   np.int64),
+                   rest=readonly(rest, np.float32), weights=readonly(slot_weights, np.float32),
+                   n_bone_sets=len(first), n_joints=int(n_joints))
 
     @property
     def n_vertices(self) -> int:
@@ -585,7 +303,7 @@ class SkinningPlan:
 
     @property
     def n_groups(self) -> int:
-        """Matrix-product groups per frame (the vertices of the tail not counted)."""
+        """Groups of vertices sharing a bone set."""
         return len(self.bounds) - 1
 
     def allocate(self) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
@@ -612,92 +330,8 @@ class SkinningPlan:
             self._scratch["inverse"] = readonly(inverse, np.int64)
         return self._scratch["inverse"]
 
-    def _work(self) -> dict:
-        """The plan's scratch, allocated on first use and reused (one plan poses one frame at
-        a time): positions and normals as (3, n) plan-order rows (``pos_t``, ``nrm_t``), the
-        squared normal lengths (``sq``), every group's (3, 1, 4k) and (3, 1, 3k) matrices
-        (stacks of three rows, see the module's notes) side by side in one buffer (``mats``,
-        filled by one ``take`` of ``mat_index`` from a frame's (J, 3, 4) matrices; the views
-        ``mp``, ``ml``), the tail as one more group of the
-        union of its bones (``tail_terms``: a vertex's unused bones get weight 0) and the
-        (n, 3) plan-order rows (``pos``, ``nrm``) an input-order frame passes through (made
-        on first use)."""
-        w = self._scratch
-        if "nrm_t" not in w:
-            n = self.n_vertices
-            # the normals' rows and a fourth of _NORMAL_FLOOR: its square in a squared length
-            # keeps the sqrt above 0 for a normal blended to zero, with no pass of its own
-            guarded = np.empty((4, n), np.float32)
-            guarded[3] = _NORMAL_FLOOR
-            w.update(pos_t=np.empty((3, n), np.float32), nrm_guarded=guarded,
-                     nrm_t=guarded[:3], sq=np.empty(n, np.float32))
-            group_bones = list(self.group_bones)
-            t0 = self.tail_start
-            if t0 < n:
-                tail_bones = np.unique(self.tail_bones)
-                dense = np.zeros((n - t0, len(tail_bones)), np.float32)
-                np.add.at(dense, (np.arange(n - t0)[:, None],
-                                  np.searchsorted(tail_bones, self.tail_bones)),
-                          self.tail_weights)
-                vh = np.concatenate([self.tail_points, np.ones((n - t0, 1), np.float32)],
-                                    axis=1)
-                terms = [(dense[:, :, None] * x[:, None, :]).reshape(n - t0, -1).T
-                         for x in (vh, self.tail_normals)]
-                w["tail_terms"] = tuple(np.ascontiguousarray(t, np.float32) for t in terms)
-                group_bones.append(tail_bones)
-            index, shapes = [], []
-            for gb in group_bones:
-                k = len(gb)
-                base = gb[None, :, None] * 12 + 4 * np.arange(3)[:, None, None]  # (3, k, 1)
-                index += [(base + np.arange(4)).reshape(-1), (base + np.arange(3)).reshape(-1)]
-                shapes += [(3, 4 * k), (3, 3 * k)]
-            w["mat_index"] = np.concatenate(index).astype(np.intp) if index else \
-                np.zeros(0, np.intp)
-            w["mats"] = mats = np.empty(len(w["mat_index"]), np.float32)
-            ends = np.cumsum([a * b for a, b in shapes]).tolist()
-            views = [mats[e - a * b:e].reshape(a, 1, b) for (a, b), e in zip(shapes, ends)]
-            w["mp"], w["ml"] = views[0::2], views[1::2]
-        return w
-
-    def _jobs(self, parts: int) -> list[tuple]:
-        """The frame cut into ``parts`` runs of whole groups of about equal work: (first
-        column, end column, the run's products), ordered for :func:`_run_jobs` with the
-        costliest runs at both ends and the cheapest in the middle, where the threads meet
-        (so the last job each thread runs is a short one).  Each group is one product of
-        positions and one of normals however the frame is cut, so a frame has the same bits
-        on any number of threads."""
-        key = ("jobs", parts)
-        if key not in self._scratch:
-            w = self._work()
-            n = self.n_vertices
-            groups = list(zip(self.bounds[:-1].tolist(), self.bounds[1:].tolist(),
-                              self.pos_terms, self.normal_terms, w["mp"], w["ml"]))
-            if "tail_terms" in w:
-                groups.append((self.tail_start, n, *w["tail_terms"], w["mp"][-1],
-                               w["ml"][-1]))
-            # a column of a k-bone group streams 7 k floats of terms, then is copied to
-            # rows, positions and normals (about 6 floats' worth)
-            cost = np.array([(7 * (len(pt) // 4) + 6) * (hi - lo)
-                             for lo, hi, pt, *_ in groups], dtype=np.float64)
-            total = np.cumsum(cost)
-            edges = np.searchsorted(total, total[-1] * np.arange(1, parts) / parts) + 1 \
-                if len(groups) else np.zeros(0, np.int64)
-            edges = np.unique(np.r_[0, np.minimum(edges, len(groups)), len(groups)]).tolist()
-            pos_t, nrm_t = w["pos_t"], w["nrm_t"]
-            runs, run_cost = [], []
-            for g0, g1 in pairwise(edges):
-                prods = []
-                for lo, hi, pt, nt, mp, ml in groups[g0:g1]:
-                    prods += [(mp, pt, pos_t[:, None, lo:hi]), (ml, nt, nrm_t[:, None, lo:hi])]
-                runs.append((groups[g0][0], groups[g1 - 1][1], tuple(prods)))
-                run_cost.append(float(np.sum(cost[g0:g1])))
-            by_cost = np.argsort(-np.array(run_cost), kind="stable").tolist()
-            self._scratch[key] = [runs[i] for i in by_cost[0::2] + by_cost[1::2][::-1]]
-        return self._scratch[key]
-
     def apply(self, matrices: ArrayLike, *,
               out: tuple[NDArray[np.float32], NDArray[np.float32]] | None = None,
-              threads: int | None = None,
               plan_order: bool = False) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
         """Pose the mesh by one frame of LBS.
 
@@ -708,11 +342,6 @@ class SkinningPlan:
         out : tuple of NDArray[np.float32], optional
             (vertices, normals), each a writable C-contiguous (n, 3) float32 array
             (:meth:`allocate`), written in place: playback reuses them every frame.
-        threads : int, optional
-            Threads the frame runs on, the caller's included (runs of groups, each with its
-            products, renormalisation and copy to rows, are shared out as they come);
-            default SKINNING_THREADS while the load average leaves a core free, else 1, and
-            1 below 20,000 vertices.
         plan_order : bool
             Write the rows in the plan's order (row r is input vertex ``order[r]``;
             :attr:`inverse` maps back) instead of the input order: it saves moving the frame
@@ -724,7 +353,7 @@ class SkinningPlan:
         vertices, normals : NDArray[np.float32]
             (n, 3) each (the ``out`` arrays when given), input vertex order unless
             ``plan_order``: ``sum_s w_s M[b_s] @ (v, 1)`` and the normalised
-            ``sum_s w_s R[b_s] @ n``.
+            ``sum_s w_s R[b_s] @ n`` (a normal blended to zero stays zero).
 
         Raises
         ------
@@ -741,25 +370,10 @@ class SkinningPlan:
                     not a.flags.c_contiguous or not a.flags.writeable:
                 raise SkinningError(f"skinning output arrays must be writable C-contiguous "
                                     f"({self.n_vertices}, 3) float32, got {a.shape} {a.dtype}")
-        full = m[:, :3, :].astype(np.float32)                                # (J, 3, 4)
-        w = self._work()
-        np.take(full.reshape(-1), w["mat_index"], out=w["mats"], mode="clip")
-        if threads is None:
-            threads = _default_threads() if self.n_vertices >= _THREADED_MIN_VERTICES else 1
-        # where the renormalising starts, known once the caller has checked the frame's
-        # rigidity (after the helpers have been woken: their wake-up overlaps the check)
-        start: list = [None, threading.Lock()]
-        start[1].acquire()
-
-        def renormalise_from() -> None:
-            try:
-                lin = m[:, :3, :3]
-                rigid = np.abs(lin @ lin.transpose(0, 2, 1) - np.eye(3)).max() \
-                    < _RIGID_TOLERANCE if len(lin) else True
-                start[0] = self.rigid_end if rigid else 0
-            finally:
-                start[1].release()          # on an error the jobs renormalise everything
-
+        w = self._scratch
+        if "kernel" not in w:
+            frame, move = _kernels()
+            w.update(kernel=frame, move=move, work=np.empty((12, CHUNK), np.float32))
         if plan_order:
             rows_v, rows_n = out_v, out_n
         else:
@@ -767,51 +381,13 @@ class SkinningPlan:
                 w.update(pos=np.empty((self.n_vertices, 3), np.float32),
                          nrm=np.empty((self.n_vertices, 3), np.float32))
             rows_v, rows_n = w["pos"], w["nrm"]
-        parts = _RUNS_ONE_THREAD if threads <= 1 else _FRAME_JOBS
-        jobs = [(lo, hi, prods, start, rows_v, rows_n) for lo, hi, prods in self._jobs(parts)]
-        _run_jobs(self._pose_job, jobs, threads, first=renormalise_from)
+        mats = np.ascontiguousarray(m[:, :3, :], dtype=np.float32).reshape(self.n_joints, 12)
+        w["kernel"](mats, self.chunks, self.rest, self.weights, rows_v.reshape(-1),
+                    rows_n.reshape(-1), w["work"])
         if not plan_order:
-            _run_jobs(self._to_input_order, [(rows_v, out_v), (rows_n, out_n)], threads)
+            w["move"](rows_v, self.order, out_v)
+            w["move"](rows_n, self.order, out_n)
         return out_v, out_n
-
-    def _pose_job(self, lo: int, hi: int, prods: tuple, start: list,
-                  rows_v: NDArray[np.float32], rows_n: NDArray[np.float32]) -> None:
-        """Columns ``[lo, hi)`` of a frame: their transposed products (stacks of three
-        vector-matrix products) into (3, n) rows, the
-        normals from column ``start[0]`` on scaled to unit length (waiting on the lock
-        ``start[1]`` until the caller has set it), and both written to (n, 3) plan-order
-        rows by one ufunc each (its loop runs along the columns, writing every third float,
-        as fast as a column-by-column copy in one call instead of three)."""
-        matmul = np.matmul
-        for mat, terms, dst in prods:
-            matmul(mat, terms, dst)
-        a = start[0]
-        if a is None:
-            with start[1]:
-                a = start[0] or 0
-        w = self._scratch
-        pos_t, nrm_t = w["pos_t"], w["nrm_t"]
-        np.positive(pos_t[:, lo:hi], out=rows_v[lo:hi].T)
-        s0 = min(max(lo, a), hi)
-        if s0 > lo:
-            np.positive(nrm_t[:, lo:s0], out=rows_n[lo:s0].T)
-        if s0 < hi:
-            s = w["sq"][s0:hi]
-            guarded = w["nrm_guarded"][:, s0:hi]
-            np.einsum("ij,ij->j", guarded, guarded, out=s)
-            np.sqrt(s, out=s)
-            np.divide(nrm_t[:, s0:hi], s, out=rows_n[s0:hi].T)
-
-    def _to_input_order(self, rows: NDArray[np.float32], dst: NDArray[np.float32]) -> None:
-        """Plan-order (n, 3) rows -> ``dst`` (n, 3), input order: whole blocks moved by one
-        ``take`` (48-byte blocks move 3-4 times as fast as 12-byte rows), the last
-        ``n % block`` rows in place."""
-        r = self.block
-        nb = self.n_vertices // r
-        np.take(rows[:nb * r].reshape(nb, 3 * r), self._scratch["gather"], axis=0,
-                out=dst[:nb * r].reshape(nb, 3 * r), mode="clip")
-        dst[nb * r:] = rows[nb * r:]
-
 
 def checked_influences(bones: ArrayLike, weights: ArrayLike, n_joints: int
                        ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
@@ -1173,13 +749,12 @@ def benchmark_skinning(rig, *, n_vertices: int = 200_000, n_frames: int = 30,
     of the binding's plan, positions and normals into preallocated arrays, in the plan's
     vertex order (``plan_order=True``; the window shows its mesh in that order).  Frames are
     the rig's skeleton in ``n_frames`` random poses (each joint turned up to ~35 degrees, the
-    root moved), in ``rounds`` rounds; in each round the variants (default threads, as
-    playback runs; one thread; input vertex order, as :meth:`SkinBinding.lbs` returns) pose
-    all the frames in turn, so that other programs' load weighs on them alike while each
-    runs its frames back to back, as playback does (taking turns frame by frame, each
-    variant's frame would find the cache filled with the other variants' arrays).  Each
-    frame is timed by the wall clock and by the process's CPU time (which that load
-    inflates less).
+    root moved), in ``rounds`` rounds; in each round the variants (plan order, as playback
+    runs; input vertex order, as :meth:`SkinBinding.lbs` returns) pose all the frames in
+    turn, so that other programs' load weighs on them alike while each runs its frames back
+    to back, as playback does.  Each frame is timed by the wall clock and by the process's
+    CPU time (which that load inflates less).  The kernel is compiled (or loaded from its
+    cache) before the timing, and that first frame is reported apart.
 
     Parameters
     ----------
@@ -1197,16 +772,15 @@ def benchmark_skinning(rig, *, n_vertices: int = 200_000, n_frames: int = 30,
     Returns
     -------
     dict
-        ``n_vertices``, ``n_bone_sets`` (distinct sets of non-zero influences),
-        ``n_groups`` (matrix products per frame), ``block`` (vertices planned together),
-        ``mean_influences`` (non-zero weights per vertex), ``lbs_ms`` and ``dqs_ms``
-        (median wall milliseconds per frame), ``lbs_vertices_per_s``,
-        ``dqs_vertices_per_s``, ``lbs_cpu_ms`` and ``lbs_cpu_vertices_per_s`` (the same from
-        the median CPU time of the process, all its threads), ``lbs_best_ms`` (the fastest
-        frame), ``threads`` (the default thread count when the timing began),
-        ``lbs_1thread_ms`` and ``lbs_1thread_cpu_ms`` (the same on one thread),
-        ``lbs_input_order_ms`` and ``lbs_input_order_cpu_ms`` (default threads, input vertex
-        order), ``bind_ms`` (building the binding once), ``lbs_oneshot_ms``
+        ``n_vertices``, ``n_bone_sets`` (distinct sets of non-zero influences, the plan's
+        groups), ``n_chunks`` (the kernel's chunks), ``mean_influences`` (non-zero weights
+        per vertex), ``lbs_ms`` and ``dqs_ms`` (median wall milliseconds per frame),
+        ``lbs_vertices_per_s``, ``dqs_vertices_per_s``, ``lbs_cpu_ms`` and
+        ``lbs_cpu_vertices_per_s`` (the same from the median CPU time of the process),
+        ``lbs_best_ms`` (the fastest frame), ``lbs_input_order_ms`` and
+        ``lbs_input_order_cpu_ms`` (input vertex order), ``lbs_first_frame_ms`` (the first
+        frame the process poses, the kernel's compilation or its load from the cache
+        included), ``bind_ms`` (building the binding once), ``lbs_oneshot_ms``
         (:func:`skin_lbs`, binding included), ``load_average`` (the 1-minute load average
         before and after the timing, None where unknown) and ``function`` (what was timed).
     """
@@ -1219,12 +793,13 @@ def benchmark_skinning(rig, *, n_vertices: int = 200_000, n_frames: int = 30,
     out = plan.allocate()
 
     load_before = load_average()
-    threads_used = _default_threads() if n_vertices >= _THREADED_MIN_VERTICES else 1
     variants = {"lbs": lambda m: plan.apply(m, out=out, plan_order=True),
-                "lbs_1thread": lambda m: plan.apply(m, out=out, threads=1, plan_order=True),
                 "lbs_input_order": lambda m: binding.lbs(m, out=out)}
     wall: dict[str, list[float]] = {name: [] for name in variants}
     cpu: dict[str, list[float]] = {name: [] for name in variants}
+    t0 = time.perf_counter()
+    variants["lbs"](mats[0])                             # compiles or loads the kernel
+    first_ms = 1e3 * (time.perf_counter() - t0)
     for fn in variants.values():
         fn(mats[0])                                        # first use allocates scratch
     for _ in range(max(1, int(rounds))):
@@ -1248,7 +823,7 @@ def benchmark_skinning(rig, *, n_vertices: int = 200_000, n_frames: int = 30,
     oneshot_ms = 1e3 * (time.perf_counter() - t0)
     n = len(v)
     return {"n_vertices": int(n), "n_bone_sets": plan.n_bone_sets,
-            "n_groups": plan.n_groups, "block": plan.block,
+            "n_chunks": int(len(plan.chunks)),
             "mean_influences": float(np.mean(np.count_nonzero(np.asarray(weights) > 0, axis=1))),
             "function": "scanrig.motion.skinning.SkinningPlan.apply(plan_order=True), "
                         "positions and normals into preallocated arrays, as the window's "
@@ -1258,10 +833,9 @@ def benchmark_skinning(rig, *, n_vertices: int = 200_000, n_frames: int = 30,
             "lbs_cpu_vertices_per_s": n / (cpu_ms["lbs"] / 1e3) if cpu_ms["lbs"] > 0
             else float("inf"),
             "lbs_best_ms": 1e3 * float(np.min(wall["lbs"])),
-            "threads": threads_used,
-            "lbs_1thread_ms": ms["lbs_1thread"], "lbs_1thread_cpu_ms": cpu_ms["lbs_1thread"],
             "lbs_input_order_ms": ms["lbs_input_order"],
             "lbs_input_order_cpu_ms": cpu_ms["lbs_input_order"],
+            "lbs_first_frame_ms": first_ms,
             "dqs_ms": dqs_ms, "dqs_vertices_per_s": n / (dqs_ms / 1e3),
             "bind_ms": bind_ms, "lbs_oneshot_ms": oneshot_ms,
             "load_average": [load_before, load_after]}

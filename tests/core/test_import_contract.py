@@ -178,3 +178,17 @@ def test_import_leaves_numpys_unused_submodules_unloaded():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.split("\n")[:2] == ["[]", "True True True"]
+
+
+def test_numba_is_loaded_by_the_first_skinning_frame_not_before():
+    # the compiled LBS kernel costs numba's import (~0.4 s): rigging and planning never pay it
+    code = ("import sys, numpy as np, scanrig.cli, scanrig.jobs, scanrig.bench\n"
+            "from scanrig.motion.skinning import SkinningPlan\n"
+            "plan = SkinningPlan.from_skin(np.zeros((3, 1), int), np.ones((3, 1)),\n"
+            "                              np.zeros((3, 3)), np.ones((3, 3)))\n"
+            "print('numba' in sys.modules)\n"
+            "v, n = plan.apply(np.tile(np.eye(4), (19, 1, 1)))\n"
+            "print('numba' in sys.modules, np.allclose(n, 3 ** -0.5))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.split("\n")[:2] == ["False", "True True"]

@@ -9,7 +9,7 @@ import pytest
 
 from scanrig import quaternion as quat
 from scanrig.motion.skinning import (
-    TAIL_GROUP_SIZE,
+    CHUNK,
     SkinBinding,
     SkinningError,
     SkinningPlan,
@@ -201,10 +201,10 @@ def test_benchmark_times_the_playback_plan_on_the_rigs_own_skin() -> None:
     assert r["mean_influences"] == pytest.approx(expected.mean())
     sets = {tuple(sorted(b[w > 0])) for b, w in zip(rig.skin.bones[kept], rig.skin.weights[kept])}
     assert r["n_bone_sets"] == len(sets)       # the real skin's bone sets
-    assert 0 < r["n_groups"] <= len(sets)      # small sets are blended one vertex at a time
+    assert len(sets) <= r["n_chunks"] <= len(sets) + 3000 // CHUNK
     assert "SkinningPlan.apply" in r["function"]
-    for key in ("lbs_ms", "lbs_cpu_ms", "lbs_1thread_ms", "dqs_ms", "bind_ms",
-                "lbs_oneshot_ms"):
+    for key in ("lbs_ms", "lbs_cpu_ms", "lbs_input_order_ms", "lbs_first_frame_ms", "dqs_ms",
+                "bind_ms", "lbs_oneshot_ms"):
         assert np.isfinite(r[key]) and r[key] > 0
 
 
@@ -284,7 +284,6 @@ def _matches_previous_lbs(plan, v, nrm, bones, weights, mats):
 def test_plan_gives_the_previous_lbs_output(n: int, k: int, seed: int) -> None:
     v, nrm, bones, weights, mats = _random_skin(n, k, seed)
     plan = SkinningPlan.from_skin(bones, weights, v, nrm)
-    assert plan.tail_start < n or n >= 20000          # small groups are blended one by one
     got_v, got_n = _matches_previous_lbs(plan, v, nrm, bones, weights, mats)
     assert got_v.dtype == np.float32 and got_n.dtype == np.float32
 
@@ -293,7 +292,8 @@ def test_plan_on_a_real_rigs_skin_matches_the_previous_lbs_and_reuses_buffers() 
     rig = mannequin_rig()
     v, nrm, bones, weights = tiled_skin(rig, 20000)
     plan = SkinningPlan.from_skin(bones, weights, v, nrm)
-    assert plan.rigid_end > 0 and plan.n_groups > 5
+    k = [len(gb) for gb in plan.group_bones]
+    assert plan.n_groups > 5 and k[0] == 1 and k == sorted(k)    # single bones first
     out = plan.allocate()
     rng = np.random.default_rng(5)
     for _ in range(3):
@@ -318,7 +318,7 @@ def test_plan_renormalises_single_bone_normals_when_a_matrix_scales() -> None:
     np.testing.assert_allclose(got_n, want_n, atol=2e-5)
 
 
-@pytest.mark.parametrize("n", [10, 400])          # the tail, and a group of its own
+@pytest.mark.parametrize("n", [10, 3 * CHUNK + 5])  # one chunk, several
 def test_a_normal_blended_to_zero_is_zero_not_nan(n: int) -> None:
     """Two bones half a turn apart about x, equal weights: the normal (0, 0, 1) blends to
     exactly nothing; LBS returns it as zeros, and the normals weighted 0.8 / 0.2 unit."""
@@ -338,14 +338,15 @@ def test_a_normal_blended_to_zero_is_zero_not_nan(n: int) -> None:
 
 
 def test_plan_groups_by_non_zero_influences_whatever_their_order() -> None:
-    v = np.zeros((TAIL_GROUP_SIZE * 2, 3))
+    v = np.zeros((128, 3))
     bones = np.tile([[3, 1, 7]], (len(v), 1))
     bones[1::2] = [1, 3, 0]                        # same set {1, 3}, other order, bone 0 unused
     weights = np.tile([[0.5, 0.5, 0.0]], (len(v), 1))
     plan = SkinningPlan.from_skin(bones, weights, v, v + [0, 1, 0])
     assert plan.n_groups == 1 and plan.n_bone_sets == 1
     assert plan.group_bones[0].tolist() == [1, 3]
-    assert plan.rigid_end == 0 and plan.tail_start == len(v)
+    assert plan.chunks.tolist() == [[0, 128, 2, 1, 3]]
+    np.testing.assert_array_equal(plan.weights, 0.5)
 
 
 def test_plan_refuses_bad_input_and_outputs() -> None:
@@ -373,11 +374,13 @@ def test_limb_volume_change_is_nan_for_a_region_without_volume() -> None:
     assert ch["body"][0] == pytest.approx(1.1 ** 3 - 1, rel=0.05)
 
 
-def test_a_large_bone_set_is_cut_into_single_threaded_products() -> None:
+def test_a_large_bone_set_is_posed_in_chunks_of_at_most_chunk_vertices() -> None:
     v, nrm, bones, weights, mats = _random_skin(60000, 1, 6, n_joints=2)
     plan = SkinningPlan.from_skin(bones, weights, v, nrm, n_joints=2)
-    assert plan.n_bone_sets == 2 and plan.n_groups > 2
-    assert max(np.diff(plan.bounds)) * 3 * 4 <= 65536 * 4
+    assert plan.n_bone_sets == 2 and plan.n_groups == 2
+    lengths = plan.chunks[:, 1] - plan.chunks[:, 0]
+    assert lengths.max() <= CHUNK and lengths.sum() == len(v)
+    assert plan.chunks[1:, 0].tolist() == plan.chunks[:-1, 1].tolist()   # contiguous
     _matches_previous_lbs(plan, v, nrm, bones, weights, mats)
 
 
@@ -412,127 +415,29 @@ def test_plan_equals_a_float64_dense_lbs_on_a_real_rig() -> None:
         np.testing.assert_allclose(got_n, want_n, atol=1e-5)
 
 
-def test_blocks_of_a_real_rig_and_its_last_partial_block_match_the_previous_lbs() -> None:
-    """A real rig's vertex order planned in blocks (of 4, as for input-order frames: their
-    bone unions, some vertices with zero weights for a block-mate's bones); a count that is
-    no multiple of the block leaves the last vertices to the tail; every block size gives
-    the same frame."""
-    rig = mannequin_rig()
-    block = 4
-    v, nrm, bones, weights = tiled_skin(rig, 20000 + block - 1)
-    plan = SkinningPlan.from_skin(bones, weights, v, nrm, block=block)
-    assert plan.block == block
-    assert np.array_equal(np.sort(plan.order), np.arange(len(v)))
-    assert plan.order[-(block - 1):].tolist() == list(range(len(v) - (block - 1), len(v)))
-    sets = {tuple(sorted(b[w > 0])) for b, w in zip(bones, weights)}
-    assert any(tuple(gb) not in sets for gb in plan.group_bones)      # a union, not a vertex's
-    mats = _random_frame(rig, 2)
-    want_v, want_n = _previous_lbs(v, nrm, bones, weights, mats)
-    for other in (None, 1, 3, 32):
-        got_v, got_n = SkinningPlan.from_skin(bones, weights, v, nrm, block=other).apply(mats)
-        np.testing.assert_allclose(got_v, want_v, atol=2e-5)
-        np.testing.assert_allclose(got_n, want_n, atol=2e-5)
-
-
-def test_a_vertex_order_without_coherence_is_planned_vertex_by_vertex() -> None:
-    """Shuffled vertices make every block's bone union rare: the plan falls back to blocks of
-    one vertex (exact bone sets) instead of blending most of the mesh one by one."""
-    rig = mannequin_rig()
-    v, nrm, bones, weights = tiled_skin(rig, 20000)
-    p = np.random.default_rng(4).permutation(len(v))
-    assert SkinningPlan.from_skin(bones, weights, v, nrm, block=4).block == 4
-    plan = SkinningPlan.from_skin(bones[p], weights[p], v[p], nrm[p], block=4)
-    assert plan.block == 1
-    assert plan.n_vertices - plan.tail_start < 0.1 * len(v)
-    with pytest.raises(SkinningError, match="at least one vertex"):
-        SkinningPlan.from_skin(bones, weights, v, nrm, block=0)
-
-
-def test_a_frame_on_two_threads_is_the_frame_on_one() -> None:
-    rig = mannequin_rig()
-    v, nrm, bones, weights = tiled_skin(rig, 30000)
-    plan = SkinningPlan.from_skin(bones, weights, v, nrm)
-    mats = _random_frame(rig, 3)
-    one = [a.copy() for a in plan.apply(mats, threads=1)]
-    for _ in range(3):
-        two = plan.apply(mats, threads=2)
-        np.testing.assert_array_equal(two[0], one[0])
-        np.testing.assert_array_equal(two[1], one[1])
-
-
-def test_shared_jobs_run_each_job_once_and_raise_the_first_error() -> None:
-    from scanrig.motion.skinning import _run_jobs
-    done: list[int] = []
-    _run_jobs(done.append, [(i,) for i in range(200)], 2)
-    assert sorted(done) == list(range(200))
-
-    def fail(i: int) -> None:
-        if i == 7:
-            raise SkinningError("job 7")
-    with pytest.raises(SkinningError, match="job 7"):
-        _run_jobs(fail, [(i,) for i in range(50)], 2)
-
-
-@pytest.mark.parametrize("n_vertices, block", [(20003, None), (20003, 4), (3001, None)])
-def test_plan_order_frames_are_the_input_order_frames_permuted(n_vertices: int,
-                                                               block: int | None) -> None:
+@pytest.mark.parametrize("n_vertices", [20003, 3001])
+def test_plan_order_frames_are_the_input_order_frames_permuted(n_vertices: int) -> None:
     """What playback shows: rows in the plan's order (row r is input vertex order[r]),
-    the tail and a last partial block included, equal LBS from its definition after the
-    permutation, on one thread and two."""
+    equal to LBS from its definition after the permutation."""
     rig = mannequin_rig()
     v, nrm, bones, weights = tiled_skin(rig, n_vertices)
-    plan = SkinningPlan.from_skin(bones, weights, v, nrm, block=block)
-    if block:                       # the last partial block is blended with the tail
-        assert plan.tail_start < n_vertices
+    plan = SkinningPlan.from_skin(bones, weights, v, nrm)
     np.testing.assert_array_equal(plan.order[plan.inverse], np.arange(n_vertices))
     assert not plan.inverse.flags.writeable
     mats = _random_frame(rig, 7, root_shift=(0.1, 0.0, 0.0))
     want_v, want_n = _previous_lbs(v, nrm, bones, weights, mats)
     input_order = [a.copy() for a in plan.apply(mats)]
     out = plan.allocate()
-    for threads in (1, 2):
-        got = plan.apply(mats, out=out, threads=threads, plan_order=True)
-        assert got[0] is out[0] and got[1] is out[1]
-        np.testing.assert_allclose(out[0][plan.inverse], want_v, atol=1e-5)
-        np.testing.assert_allclose(out[1][plan.inverse], want_n, atol=1e-5)
-        np.testing.assert_array_equal(out[0], input_order[0][plan.order])
-        np.testing.assert_array_equal(out[1], input_order[1][plan.order])
+    got = plan.apply(mats, out=out, plan_order=True)
+    assert got[0] is out[0] and got[1] is out[1]
+    np.testing.assert_allclose(out[0][plan.inverse], want_v, atol=1e-5)
+    np.testing.assert_allclose(out[1][plan.inverse], want_n, atol=1e-5)
+    np.testing.assert_array_equal(out[0], input_order[0][plan.order])
+    np.testing.assert_array_equal(out[1], input_order[1][plan.order])
 
 
-def test_a_skin_left_all_to_the_tail_is_posed_by_its_union_of_bones() -> None:
-    """Bone sets too small for a product of their own (here every set) are blended together
-    as one group of their bones' union: the same frame as LBS from its definition."""
-    v, nrm, bones, weights, mats = _random_skin(TAIL_GROUP_SIZE - 1, 4, 8)
+def test_vertices_of_more_than_four_influences_blend_them_all() -> None:
+    v, nrm, bones, weights, mats = _random_skin(3000, 7, 8)
     plan = SkinningPlan.from_skin(bones, weights, v, nrm)
-    assert plan.n_groups == 0 and plan.tail_start == 0
+    assert max(len(gb) for gb in plan.group_bones) > 4
     _matches_previous_lbs(plan, v, nrm, bones, weights, mats)
-
-
-def test_a_scaling_frame_on_two_threads_renormalises_as_on_one() -> None:
-    rig = mannequin_rig()
-    v, nrm, bones, weights = tiled_skin(rig, 30000)
-    plan = SkinningPlan.from_skin(bones, weights, v, nrm)
-    mats = _random_frame(rig, 4)
-    mats[:, :3, :3] *= 1.5                         # not rigid: every normal is renormalised
-    one = [a.copy() for a in plan.apply(mats, threads=1)]
-    two = plan.apply(mats, threads=2)
-    np.testing.assert_array_equal(two[0], one[0])
-    np.testing.assert_array_equal(two[1], one[1])
-    np.testing.assert_allclose(np.linalg.norm(two[1], axis=1), 1.0, atol=1e-5)
-    want_v, want_n = _previous_lbs(v, nrm, bones, weights, mats)
-    np.testing.assert_allclose(two[0], want_v, atol=5e-5)
-    np.testing.assert_allclose(two[1], want_n, atol=2e-5)
-
-
-def test_helpers_still_pose_frames_after_a_failed_job() -> None:
-    from scanrig.motion.skinning import _run_jobs
-
-    def fail(i: int) -> None:
-        if i % 2:
-            raise SkinningError(f"job {i}")
-    for _ in range(3):
-        with pytest.raises(SkinningError, match="job"):
-            _run_jobs(fail, [(i,) for i in range(8)], 2)
-    done: list[int] = []
-    _run_jobs(done.append, [(i,) for i in range(100)], 2)
-    assert sorted(done) == list(range(100))
