@@ -1,18 +1,20 @@
-"""Compiled linear blend skinning of one frame (numba), for :class:`~scanrig.motion.skinning.SkinningPlan`.
+"""Compiled linear blend skinning of one frame (numba), for ``skinning.SkinningPlan``.
 
 The plan stores its vertices grouped by their set of non-zero influences, as six float32
 rows (x, y, z, nx, ny, nz) and one weight row per influence slot, all in the plan's vertex
-order; a group is cut into chunks of at most ``SkinningPlan.CHUNK`` vertices.  :func:`lbs_frame` poses a
-chunk at a time: a single-bone chunk moves by its bone's 3x4 matrix directly, a blended
-chunk first sums its bones' matrices weighted per vertex into twelve scratch rows (one pass
-per bone, the bone's twelve numbers held in registers), then moves its vertices and normals
-by those matrices.  Every inner loop runs along the vertices over contiguous rows with
-loop-invariant matrices, which LLVM vectorises; the outputs are written straight as (n, 3)
-rows.  The normals are renormalised (a normal blended to zero stays zero).
+order; a group is cut into chunks of at most ``skinning.CHUNK`` vertices.
+:func:`lbs_frame` poses a chunk at a time: a single-bone chunk moves by its bone's 3x4
+matrix directly, a blended chunk first sums its bones' matrices weighted per vertex into
+twelve scratch rows (one pass per bone, the bone's twelve numbers held in registers), then
+moves its vertices and normals by those matrices.  Every inner loop runs along the vertices
+over contiguous rows with loop-invariant matrices, which LLVM vectorises; the outputs are
+written straight as (n, 3) rows.  The normals are renormalised (a normal blended to zero
+stays zero).
 
 numba is imported only when a plan first poses a frame (``scanrig rig`` never pays for it),
-and the compiled code is cached on disk (``cache=True``), so only the very first frame on a
-machine waits for the compiler (a few seconds).
+and the compiled code is cached on disk, so only the very first frame on a machine waits
+for the compiler (2-3 s; a later process about 0.3 s to load it).  Where numba finds no
+writable place for its cache, each process compiles instead.
 
 Options: ``error_model="numpy"`` (a float division by zero gives inf instead of raising,
 which is what lets the loops vectorise), ``fastmath`` (reassociation, so the sums of a blend
@@ -26,10 +28,21 @@ from numba import njit
 
 __all__ = ["lbs_frame", "rows_to"]
 
-_OPTIONS = dict(nogil=True, cache=True, fastmath=True, boundscheck=False, error_model="numpy")
+_OPTIONS = dict(nogil=True, fastmath=True, boundscheck=False, error_model="numpy")
 
 
-@njit(**_OPTIONS)
+def _compiled(fn):
+    """``fn`` compiled with _OPTIONS, its machine code cached on disk where numba finds a
+    writable place for it (beside this file, else the user's cache folder); where it finds
+    none (a read-only install and home) numba refuses ``cache=True`` outright, and the code
+    is compiled in each process instead."""
+    try:
+        return njit(cache=True, **_OPTIONS)(fn)
+    except RuntimeError:
+        return njit(cache=False, **_OPTIONS)(fn)
+
+
+@_compiled
 def _move(a, x, y, z, nx, ny, nz, ov, on):            # pragma: no cover - compiled
     """Rows ``ov``, ``on`` (3 n_c,) = the per-vertex 3x4 matrices ``a`` (12, >= n_c) applied to
     the positions (x, y, z) and, linear part only, renormalised, to the normals."""
@@ -52,7 +65,7 @@ def _move(a, x, y, z, nx, ny, nz, ov, on):            # pragma: no cover - compi
         on[3 * i + 2] = w * s
 
 
-@njit(**_OPTIONS)
+@_compiled
 def _rigid(m, x, y, z, nx, ny, nz, ov, on):            # pragma: no cover - compiled
     """As :func:`_move` for one 3x4 matrix ``m`` (12,) shared by every vertex."""
     m0, m1, m2, m3 = m[0], m[1], m[2], m[3]
@@ -77,10 +90,10 @@ def _rigid(m, x, y, z, nx, ny, nz, ov, on):            # pragma: no cover - comp
         on[3 * i + 2] = w * s
 
 
-@njit(**_OPTIONS)
+@_compiled
 def _blend_into(a, m, w, first):                        # pragma: no cover - compiled
-    """Scratch rows ``a[:, :n_c]`` (of (12, >= n_c)) += (or, when ``first``, =) weight row ``w`` times one
-    bone's matrix ``m`` (12,)."""
+    """Scratch rows ``a[:, :n_c]`` (of (12, >= n_c)) += (or, when ``first``, =) weight row
+    ``w`` (n_c,) times one bone's matrix ``m`` (12,)."""
     n = w.shape[0]
     for e in range(12):
         c = m[e]
@@ -93,7 +106,7 @@ def _blend_into(a, m, w, first):                        # pragma: no cover - com
                 row[i] += w[i] * c
 
 
-@njit(**_OPTIONS)
+@_compiled
 def lbs_frame(m, chunks, rest, weights, out_v, out_n, scratch):  # pragma: no cover
     """Pose every chunk of a plan by one frame.
 
@@ -129,7 +142,7 @@ def lbs_frame(m, chunks, rest, weights, out_v, out_n, scratch):  # pragma: no co
             _move(scratch, x, y, z, nx, ny, nz, ov, on)
 
 
-@njit(**_OPTIONS)
+@_compiled
 def rows_to(rows, order, out):                          # pragma: no cover - compiled
     """``out[order[r]] = rows[r]`` for (n, 3) rows: a plan-order frame moved back to the
     input order."""

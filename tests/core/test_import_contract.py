@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import ast
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -192,3 +193,18 @@ def test_numba_is_loaded_by_the_first_skinning_frame_not_before():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.split("\n")[:2] == ["False", "True True"]
+
+
+def test_skinning_works_where_numba_finds_no_place_for_its_cache():
+    # a read-only install and home: numba refuses cache=True, and the kernel compiles instead
+    code = ("import numpy as np\n"
+            "from scanrig.motion.skinning import SkinningPlan\n"
+            "plan = SkinningPlan.from_skin(np.zeros((3, 1), int), np.ones((3, 1)),\n"
+            "                              np.zeros((3, 3)), np.ones((3, 3)))\n"
+            "v, n = plan.apply(np.tile(np.eye(4), (19, 1, 1)))\n"
+            "from scanrig.motion import lbs_kernel\n"
+            "print(np.allclose(n, 3 ** -0.5), type(lbs_kernel.lbs_frame._cache).__name__)\n")
+    env = dict(os.environ, NUMBA_CACHE_LOCATOR_CLASSES="_IPythonCacheLocator")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, env=env)
+    assert out.stdout.split("\n")[0] == "True NullCache"
