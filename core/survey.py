@@ -26,6 +26,8 @@ import json
 import math
 import os
 import re
+import signal
+import threading
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -788,6 +790,28 @@ def _task_key(scan: str, fingerprint: str, force: bool, out_dir: str) -> str:
     return f"scanrig-rig-{scan_stem(scan)}-{digest}"
 
 
+class _Interrupted(Exception):
+    """Ctrl-C during a survey on a scheduler (see :func:`_interruptible`)."""
+
+
+def _raise_interrupted(signum, frame) -> None:
+    raise _Interrupted
+
+
+def _interruptible():
+    """Ctrl-C as :class:`_Interrupted` instead of KeyboardInterrupt while a survey waits on
+    Dask, restoring the handler after: a KeyboardInterrupt that reaches Dask's ``sync`` before
+    its coroutine has started makes the cancel it schedules raise NameError in the event
+    loop's thread (``future`` not yet assigned), which tornado logs with a traceback on
+    stderr, after the survey's own one line.  Only from the main thread, and only where
+    Ctrl-C has Python's default handler (a survey started with SIGINT ignored keeps it so).
+    Returns the handler to restore, or None."""
+    if threading.current_thread() is not threading.main_thread() or \
+            signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        return None
+    return signal.signal(signal.SIGINT, _raise_interrupted)
+
+
 def run_survey(scans: Sequence[str], options: RigOptions, *, scheduler: str,
                force: bool = False, on_result: Callable[[int, ScanResult], None] | None = None,
                connect_timeout: float | None = None) -> list[ScanResult]:
@@ -834,6 +858,7 @@ def run_survey(scans: Sequence[str], options: RigOptions, *, scheduler: str,
     summary = SurveySummary(Path(out_dir) / "summary.csv", scans)
     results: list[ScanResult | None] = [None] * len(scans)
     client = _connect(scheduler, connect_timeout)
+    previous = _interruptible()
     try:
         from distributed import as_completed
         keys = [_task_key(s, fingerprint, force, out_dir) for s in scans]
@@ -853,7 +878,11 @@ def run_survey(scans: Sequence[str], options: RigOptions, *, scheduler: str,
             summary.record(res)
             if on_result is not None:
                 on_result(i, res)
+    except _Interrupted:
+        raise KeyboardInterrupt from None
     finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
         summary.flush()
         client.close()
     return [r for r in results if r is not None]

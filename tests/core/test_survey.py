@@ -491,3 +491,24 @@ def test_a_rigged_line_names_the_arms_proposed_unseen():
                            "2 QA warnings: check waist, " + ", ".join(arm)]
     rig.warnings = rig.warnings[:1]
     assert _notes(rig)[1:] == ["1 QA warning: check waist"]
+
+
+def test_ctrl_c_while_a_survey_waits_on_dask_is_taken_before_dask_sees_it():
+    # a KeyboardInterrupt inside Dask's sync() before its coroutine starts made Dask's own
+    # cancel raise NameError in the loop's thread, logged with a traceback after the survey's
+    # one line (once in a CI run of test_ctrl_c_leaves_a_valid_summary_and_exit_130)
+    from scanrig import survey
+    before = signal.getsignal(signal.SIGINT)
+    try:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        previous = survey._interruptible()
+        assert previous is signal.default_int_handler
+        with pytest.raises(survey._Interrupted):
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1.0)
+        signal.signal(signal.SIGINT, previous)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)      # a survey run with Ctrl-C ignored
+        assert survey._interruptible() is None
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, before)
