@@ -790,8 +790,9 @@ def _task_key(scan: str, fingerprint: str, force: bool, out_dir: str) -> str:
     return f"scanrig-rig-{scan_stem(scan)}-{digest}"
 
 
-class _Interrupted(Exception):
-    """Ctrl-C during a survey on a scheduler (see :func:`_interruptible`)."""
+class _Interrupted(BaseException):
+    """Ctrl-C during a survey on a scheduler (see :func:`_interruptible`): a BaseException,
+    as KeyboardInterrupt is, so that no ``except Exception`` takes it for a task's error."""
 
 
 def _raise_interrupted(signum, frame) -> None:

@@ -504,8 +504,11 @@ def test_ctrl_c_while_a_survey_waits_on_dask_is_taken_before_dask_sees_it():
         previous = survey._interruptible()
         assert previous is signal.default_int_handler
         with pytest.raises(survey._Interrupted):
-            os.kill(os.getpid(), signal.SIGINT)
-            time.sleep(1.0)
+            try:                       # as the survey's loop takes a task's errors
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(1.0)
+            except Exception:
+                pytest.fail("Ctrl-C was taken for a task's error")
         signal.signal(signal.SIGINT, previous)
         signal.signal(signal.SIGINT, signal.SIG_IGN)      # a survey run with Ctrl-C ignored
         assert survey._interruptible() is None
