@@ -5,10 +5,11 @@ exported in other units and up axes, with their truth and labels carried along.
     python3 scripts/make_heldout.py [OUT_DIR] [--count N] [--seed S]
 
 Each variant scales the body independently in width, height and depth (0.85-1.2, in the
-body's own frame from its truth joints), turns it about the vertical, optionally decimates
-it to 18-40K triangles (coarse scanner meshes), and writes it as binary PLY in mm, cm or m
-with Z or Y up.  It keeps the scan's traits (touching thighs, arms against the body, parts,
-holes), so the variants are scans of the same kinds that nothing was fitted on.  Writes
+body's own frame from its truth joints; its stature kept within STATURE_M, 1.0-2.4 m), turns
+it about the vertical, optionally decimates it to 18-40K triangles (coarse scanner meshes),
+and writes it as binary PLY in mm, cm or m with Z or Y up.  It keeps the scan's traits
+(touching thighs, arms against the body, parts, holes), so the variants are scans of the
+same kinds that nothing was fitted on.  Writes
 NAME.ply, NAME.truth.json (joints in the variant's frame and units) and NAME.labels.npy
 (by nearest source vertex when re-meshed).  Nothing here is committed data: regenerate.
 """
@@ -25,6 +26,8 @@ from scipy.spatial import cKDTree
 ROOT = Path(__file__).resolve().parent.parent
 SHARED = ROOT.parent / "shared"
 UNITS = {"mm": 1000.0, "cm": 100.0, "m": 1.0}
+#: the statures a variant may have (m): issue 9's range of bodies
+STATURE_M = (1.0, 2.4)
 
 
 def read_ply(path: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -68,6 +71,10 @@ def variant(scan: Path, rng: np.random.Generator, out: Path, name: str) -> None:
         return (np.asarray(P, float) - origin) @ R.T * m_per_unit
 
     scale = rng.uniform(0.85, 1.2, 3)
+    # the stature kept within issue 9's range of bodies, 1.0-2.4 m (a 2.36 m scan scaled by
+    # 1.2 is no person: the scan's units check refuses it, as it should)
+    stature = float(truth["height"]) * m_per_unit
+    scale[1] = np.clip(scale[1], STATURE_M[0] / stature, STATURE_M[1] / stature)
     yaw = rng.uniform(-np.pi, np.pi)
     c, s = np.cos(yaw), np.sin(yaw)
     turn = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
