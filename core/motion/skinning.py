@@ -269,15 +269,14 @@ class SkinningPlan:
         dense[total == 0, 0] = 1.0
         dense /= dense.sum(axis=1, keepdims=True)
         used = dense > 0
-        first, of_vertex, _ = _set_codes(used)
+        first, of_vertex, counts = _set_codes(used)
         k_of_set = used[first].sum(axis=1) if len(first) else np.zeros(0, np.int64)
         # sets by influence count, then by first appearance in the input
+        sets_in_order = np.lexsort((first, k_of_set))
         set_rank = np.empty(len(first), np.int64)
-        set_rank[np.lexsort((first, k_of_set))] = np.arange(len(first))
+        set_rank[sets_in_order] = np.arange(len(first))
         order = np.argsort(set_rank[of_vertex], kind="stable").astype(np.int64)
-        sets_in_order = np.argsort(set_rank)
-        bounds = np.searchsorted(set_rank[of_vertex][order],
-                                 np.arange(len(first) + 1)).astype(np.int64)
+        bounds = np.concatenate([[0], np.cumsum(counts[sets_in_order])]).astype(np.int64)
         k_max = max(int(k_of_set.max()) if len(first) else 1, 1)
         group_bones = tuple(readonly(np.flatnonzero(used[first[s]]), np.int64)
                             for s in sets_in_order)

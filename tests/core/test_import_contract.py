@@ -86,6 +86,22 @@ def import_graph() -> dict[str, set[str]]:
     return {m: {t for t, _, _ in imports_of(m, known) if t != m} for m in known}
 
 
+def python_lines(code: str, **env: str) -> list[str]:
+    """The stdout lines of ``code`` run by a fresh interpreter (``env`` added to this one's
+    environment); a failure raises."""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, env=dict(os.environ, **env))
+    return out.stdout.split("\n")
+
+
+#: a three-vertex skin's plan, as playback makes it, and one frame of it posed
+TINY_PLAN = ("import numpy as np\n"
+             "from scanrig.motion.skinning import SkinningPlan\n"
+             "plan = SkinningPlan.from_skin(np.zeros((3, 1), int), np.ones((3, 1)),\n"
+             "                              np.zeros((3, 3)), np.ones((3, 3)))\n")
+POSE_ONCE = "v, n = plan.apply(np.tile(np.eye(4), (19, 1, 1)))\n"
+
+
 def test_core_imports_no_gui_toolkit():
     mods = [m for m in module_names() if m not in ("", "__main__")]
     code = ("import sys, importlib\n"
@@ -93,8 +109,8 @@ def test_core_imports_no_gui_toolkit():
             "bad = sorted(m for m in sys.modules if m.split('.')[0] in "
             "('PySide6', 'PyQt5', 'PyQt6', 'pyvista', 'pyvistaqt', 'vtk', 'vtkmodules', 'qtpy'))\n"
             "print(','.join(bad))\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "", f"core pulled in GUI modules: {out.stdout.strip()}"
+    bad = "\n".join(python_lines(code)).strip()
+    assert bad == "", f"core pulled in GUI modules: {bad}"
     assert len(mods) >= 30
 
 
@@ -176,35 +192,20 @@ def test_import_leaves_numpys_unused_submodules_unloaded():
             "import numpy.f2py\n"
             "print(callable(assert_array_equal), hasattr(numpy.f2py, 'crackfortran'),\n"
             "      'unittest' in sys.modules)\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True)
-    assert out.stdout.split("\n")[:2] == ["[]", "True True True"]
+    assert python_lines(code)[:2] == ["[]", "True True True"]
 
 
 def test_numba_is_loaded_by_the_first_skinning_frame_not_before():
     # the compiled LBS kernel costs numba's import (~0.4 s): rigging and planning never pay it
-    code = ("import sys, numpy as np, scanrig.cli, scanrig.jobs, scanrig.bench\n"
-            "from scanrig.motion.skinning import SkinningPlan\n"
-            "plan = SkinningPlan.from_skin(np.zeros((3, 1), int), np.ones((3, 1)),\n"
-            "                              np.zeros((3, 3)), np.ones((3, 3)))\n"
-            "print('numba' in sys.modules)\n"
-            "v, n = plan.apply(np.tile(np.eye(4), (19, 1, 1)))\n"
-            "print('numba' in sys.modules, np.allclose(n, 3 ** -0.5))\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True)
-    assert out.stdout.split("\n")[:2] == ["False", "True True"]
+    code = ("import sys, scanrig.cli, scanrig.jobs, scanrig.bench\n" + TINY_PLAN
+            + "print('numba' in sys.modules)\n" + POSE_ONCE
+            + "print('numba' in sys.modules, np.allclose(n, 3 ** -0.5))\n")
+    assert python_lines(code)[:2] == ["False", "True True"]
 
 
 def test_skinning_works_where_numba_finds_no_place_for_its_cache():
     # a read-only install and home: numba refuses cache=True, and the kernel compiles instead
-    code = ("import numpy as np\n"
-            "from scanrig.motion.skinning import SkinningPlan\n"
-            "plan = SkinningPlan.from_skin(np.zeros((3, 1), int), np.ones((3, 1)),\n"
-            "                              np.zeros((3, 3)), np.ones((3, 3)))\n"
-            "v, n = plan.apply(np.tile(np.eye(4), (19, 1, 1)))\n"
-            "from scanrig.motion import lbs_kernel\n"
+    code = (TINY_PLAN + POSE_ONCE + "from scanrig.motion import lbs_kernel\n"
             "print(np.allclose(n, 3 ** -0.5), type(lbs_kernel.lbs_frame._cache).__name__)\n")
-    env = dict(os.environ, NUMBA_CACHE_LOCATOR_CLASSES="_IPythonCacheLocator")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True, env=env)
-    assert out.stdout.split("\n")[0] == "True NullCache"
+    lines = python_lines(code, NUMBA_CACHE_LOCATOR_CLASSES="_IPythonCacheLocator")
+    assert lines[0] == "True NullCache"
