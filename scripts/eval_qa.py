@@ -22,11 +22,12 @@ A rig is *bad* when an evaluated joint (``scanrig.bench.EVAL_JOINTS``) is 50 mm 
 its reference, *good* when every joint with a reference is under 25 mm.  The targets: every
 bad rig warned, at most 10 % of the good ones.  Beside that literal figure the summary gives
 the same with the leaf bones' tails counted (``LEAF_TAILS``: the toe tips, fingertips and the
-head top, which the 19 joints do not include; the truth's toes are the toes' bases, so each
-tail is measured against the operator's click of its landmark, make_landmarks.py): good only
-if the joints and the tails are under 25 mm, bad if a joint or a tail is 50 mm or more off;
-it also prints how far the operator's rigs' tails are from the clicks (0 when the measure is
-sound).  Each rig belongs to the split of the scan it
+head top, which the 19 joints do not include; the head's against the truth's own
+``head_top``, the head bone's end; the truth's toes are the toes' bases and it has no
+fingertips, so those tails are measured against the operator's click of their landmark,
+make_landmarks.py): good only if the joints and the tails are under 25 mm, bad if a joint or
+a tail is 50 mm or more off; it also prints how far the operator's rigs' clicked tails are
+from the clicks (0 when the measure is sound).  Each rig belongs to the split of the scan it
 was made from (``fit_qa_confidence.TRAIN_SOURCES``: the scans the calibrated confidences
 were fitted on); the summary is printed for all rigs, the training part and the held-out
 part.  ``--json`` keeps every rig's joint errors, warnings and landmark evidence, which
@@ -75,6 +76,9 @@ GOOD_MM = 25.0
 #: the truth's ``left_toe`` is the toe's base, so the tails are measured against where the
 #: operator clicks that landmark (make_landmarks.py), beside the 19 joints
 LEAF_TAILS: dict[str, str] = {j: t for j, t in BONE_TAIL.items() if t not in JOINT_INDEX}
+#: the leaf bones whose end the truth holds itself (its ``head_top`` is the head bone's end,
+#: where a clicked head top on an open crown lies on the hole's rim): measured against it
+TRUTH_TAILS: dict[str, str] = {"head": "head_top"}
 #: codes that come from detection's own doubts rather than from the rig's shape
 CONFIDENCE_CODES = {"low_confidence", "missing_landmarks"}
 UNITS = {"mm": 1000.0, "cm": 100.0, "m": 1.0}
@@ -163,12 +167,18 @@ def read_clicks(path: Path) -> dict[str, np.ndarray]:
 
 
 def tail_errors(rig, truth: dict, clicks: dict) -> dict[str, float]:
-    """Each leaf bone's tail (LEAF_TAILS) -> its distance (mm) to the operator's click of
-    that landmark (``clicks``: name -> position in the scan's own frame and units)."""
+    """Each leaf bone's tail (LEAF_TAILS) -> its distance (mm) to the truth's own end of it
+    (TRUTH_TAILS) or else to the operator's click of that landmark (``clicks``: name ->
+    position in the scan's own frame and units)."""
     scale_mm = 1000.0 * UNIT_METRES[truth["units"]]
-    return {j: float(np.linalg.norm(rig.frame.to_source(rig.tails[JOINT_INDEX[j]])
-                                    - np.asarray(clicks[t], float)) * scale_mm)
-            for j, t in LEAF_TAILS.items() if t in clicks}
+    out = {}
+    for j, t in LEAF_TAILS.items():
+        ref = truth["joints"].get(TRUTH_TAILS[j]) if j in TRUTH_TAILS else None
+        ref = clicks.get(t) if ref is None else ref
+        if ref is not None:
+            out[j] = float(np.linalg.norm(rig.frame.to_source(rig.tails[JOINT_INDEX[j]])
+                                          - np.asarray(ref, float)) * scale_mm)
+    return out
 
 
 def kept_clicks(kept: dict, work: Path) -> dict[str, np.ndarray]:
@@ -390,7 +400,8 @@ def summary(results: list[Outcome]) -> dict:
     good_eval = [o for o in results if o.good_eval]
     bad_t = [o for o in results if o.bad_tails]
     good_t = [o for o in results if o.good_tails]
-    given_t = [t for o in results if o.kind == "given" for t in o.tails.values()]
+    given_t = [t for o in results if o.kind == "given" for j, t in o.tails.items()
+               if j not in TRUTH_TAILS]
     codes: dict[str, int] = {}
     for o in results:
         for c in o.codes:
@@ -431,12 +442,13 @@ def print_summary(s: dict, title: str) -> None:
           f"bad warned {s['bad_warned_by_shape']} of {s['bad']}, good warned "
           f"{s['good_warned_by_shape']} of {s['good']}")
     print("  missed:", "; ".join(s["missed"]) or "none")
-    print(f"  with the leaf bones' tails counted (toe tips, fingertips, head top against the "
-          f"operator's click): bad {s['bad_tails']}, warned {s['bad_tails_warned']}; good "
-          f"{s['good_tails']}, warned {s['good_tails_warned']} "
-          f"({s['good_tails_warned'] / max(s['good_tails'], 1):.0%})")
-    print(f"    missed: {'; '.join(s['missed_tails']) or 'none'}; the operator rigs' tails: "
-          f"median {s['given_tail_mm']['median']:.1f} mm, max {s['given_tail_mm']['max']:.1f}")
+    print(f"  with the leaf bones' tails counted (toe tips and fingertips against the "
+          f"operator's click, the head top against the truth's): bad {s['bad_tails']}, "
+          f"warned {s['bad_tails_warned']}; good {s['good_tails']}, warned "
+          f"{s['good_tails_warned']} ({s['good_tails_warned'] / max(s['good_tails'], 1):.1%})")
+    print(f"    missed: {'; '.join(s['missed_tails']) or 'none'}; the operator rigs' clicked "
+          f"tails: median {s['given_tail_mm']['median']:.1f} mm, "
+          f"max {s['given_tail_mm']['max']:.1f}")
     print("  rigs per warning code:", s["codes"])
 
 

@@ -646,12 +646,19 @@ def bone_tails(joints: NDArray[np.float64], landmarks: Mapping[str, ArrayLike]
                ) -> NDArray[np.float64]:
     """The end of each bone: its child joint (BONE_TAIL), or the leaf landmark.
 
+    The head's bone ends on the head's axis, not on head_top itself: at head_top's height,
+    straight above the head joint (the medial-axis point nearest the landmark, for the
+    upright head whose horizontal section places the head joint).  On a closed crown the
+    two are within 1-2 cm; on an open one (a scanner's hole at the crown) the highest point
+    lies on the hole's rim, up to 6 cm to a side, and the bone would lean 9-23 degrees.  A
+    head_top not above the head joint (a misplaced landmark) is its tail as it is.
+
     Parameters
     ----------
     joints : (19, 3) float64
         Joint positions in JOINT_NAMES order.
     landmarks : mapping of str to (3,) float64
-        At least head_top and the fingertips and toes, in the joints' frame.
+        At least head_top and the fingertips and toes, in the joints' frame (internal: y up).
 
     Returns
     -------
@@ -661,6 +668,9 @@ def bone_tails(joints: NDArray[np.float64], landmarks: Mapping[str, ArrayLike]
     tails = np.zeros_like(joints)
     for n, t in BONE_TAIL.items():
         tails[JOINT_INDEX[n]] = joints[JOINT_INDEX[t]] if t in JOINT_INDEX else np.asarray(landmarks[t], float)
+    h = JOINT_INDEX["head"]
+    if tails[h, 1] > joints[h, 1]:
+        tails[h, 0], tails[h, 2] = joints[h, 0], joints[h, 2]
     return tails
 
 

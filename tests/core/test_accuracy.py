@@ -15,12 +15,17 @@ import pytest
 from helpers import ROOT, SHARED, needs_shared, shared_scan_paths, truth_for
 
 from scanrig.bench import EVAL_JOINTS, joint_errors
+from scanrig.frame import UNIT_METRES
 from scanrig.jobs import open_scan, rig_scan
 from scanrig.rigging.pipeline import landmarks_from_model, make_rig, solve_rig
+from scanrig.skeleton_def import JOINT_INDEX
 
 BASELINE = json.loads((ROOT / "tests" / "data" / "accuracy_baseline.json").read_text())
 TRUNK = ("lowertrunk", "uppertrunk", "left_shoulder", "right_shoulder")
 GOAL_MAX_MM = 50.0
+#: the head bone's end against the truth's head_top: 3-38 mm measured on the 20 scans
+#: (median 9), 51-77 on the four open crowns when the tail was head_top itself
+HEAD_TAIL_MAX_MM = 45.0
 
 
 def _check(errs, base):
@@ -52,6 +57,10 @@ def test_the_automatic_rig_holds_its_measured_accuracy(scan):
     assert np.all(rig.skin.region[kept] >= 0)
     assert np.all(np.bincount(rig.skin.region[kept], minlength=19) > 0)
     _check(joint_errors(rig, truth), base)
+    scale_mm = 1000.0 * UNIT_METRES[truth["units"]]
+    head_tail = rig.frame.to_source(rig.tails[JOINT_INDEX["head"]])
+    head_mm = np.linalg.norm(head_tail - np.asarray(truth["joints"]["head_top"])) * scale_mm
+    assert head_mm <= HEAD_TAIL_MAX_MM, head_mm
 
 
 @needs_shared

@@ -71,3 +71,24 @@ def test_polyline_corner_moves_with_the_limb_not_with_its_sampling():
     assert np.linalg.norm(split[0] - split[1]) > 0.003
     for c in found:
         np.testing.assert_allclose(c, corner, atol=1e-3)
+
+
+def test_the_head_bone_ends_above_the_head_joint_at_the_head_tops_height():
+    """bone_tails: the head's tail is the point of the head's (upright) axis at head_top's
+    height, so a head_top on an open crown's rim, 5 cm to a side, does not tilt the bone;
+    the other leaf bones end on their landmarks, and a head_top below the head joint (a
+    misplaced landmark) is kept as it is."""
+    from scanrig.rigging.skeleton import bone_tails
+    from scanrig.skeleton_def import JOINT_INDEX, JOINT_NAMES
+    joints = np.zeros((len(JOINT_NAMES), 3))
+    joints[JOINT_INDEX["head"]] = [0.01, 1.55, 0.02]
+    lms = {"head_top": np.array([0.05, 1.71, -0.03]), "left_fingertip": np.array([0.8, 1.4, 0]),
+           "right_fingertip": np.array([-0.8, 1.4, 0]), "left_toe": np.array([0.1, 0, 0.2]),
+           "right_toe": np.array([-0.1, 0, 0.2])}
+    tails = bone_tails(joints, lms)
+    np.testing.assert_allclose(tails[JOINT_INDEX["head"]], [0.01, 1.71, 0.02])
+    for bone, lm in (("left_hand", "left_fingertip"), ("right_foot", "right_toe")):
+        np.testing.assert_array_equal(tails[JOINT_INDEX[bone]], lms[lm])
+    np.testing.assert_array_equal(tails[JOINT_INDEX["neck"]], joints[JOINT_INDEX["head"]])
+    lms["head_top"] = np.array([0.05, 1.50, -0.03])
+    np.testing.assert_array_equal(bone_tails(joints, lms)[JOINT_INDEX["head"]], lms["head_top"])
