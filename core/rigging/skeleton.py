@@ -689,12 +689,13 @@ def medial_axes(joints: NDArray[np.float64], landmarks: Mapping[str, ArrayLike]
     -------
     dict of str to (k, 3) float64
         Part (``trunk``, ``left_arm``, ``right_arm``, ``left_leg``, ``right_leg``) -> its
-        polyline: head top -> crotch for the trunk (7 points), body -> tip for the limbs
-        (4 points).
+        polyline: the head bone's end (:func:`bone_tails`) -> crotch for the trunk (7
+        points), body -> tip for the limbs (4 points).
     """
     J = {n: joints[i] for n, i in JOINT_INDEX.items()}
     L = {k: np.asarray(v, float) for k, v in landmarks.items()}
-    out = {"trunk": np.stack([L["head_top"], J["head"], J["neck"], J["uppertrunk"],
+    top = bone_tails(joints, L)[JOINT_INDEX["head"]]
+    out = {"trunk": np.stack([top, J["head"], J["neck"], J["uppertrunk"],
                               J["lowertrunk"], J["hips"], L["crotch"]])}
     for s in ("left", "right"):
         out[f"{s}_arm"] = np.stack([J[f"{s}_upperarm"], J[f"{s}_lowerarm"], J[f"{s}_hand"],

@@ -76,9 +76,9 @@ def test_polyline_corner_moves_with_the_limb_not_with_its_sampling():
 def test_the_head_bone_ends_above_the_head_joint_at_the_head_tops_height():
     """bone_tails: the head's tail is the point of the head's (upright) axis at head_top's
     height, so a head_top on an open crown's rim, 5 cm to a side, does not tilt the bone;
-    the other leaf bones end on their landmarks, and a head_top below the head joint (a
-    misplaced landmark) is kept as it is."""
-    from scanrig.rigging.skeleton import bone_tails
+    the window's drawn axis starts there too; the other leaf bones end on their landmarks,
+    and a head_top below the head joint (a misplaced landmark) is kept as it is."""
+    from scanrig.rigging.skeleton import bone_tails, medial_axes
     from scanrig.skeleton_def import JOINT_INDEX, JOINT_NAMES
     joints = np.zeros((len(JOINT_NAMES), 3))
     joints[JOINT_INDEX["head"]] = [0.01, 1.55, 0.02]
@@ -87,6 +87,8 @@ def test_the_head_bone_ends_above_the_head_joint_at_the_head_tops_height():
            "right_toe": np.array([-0.1, 0, 0.2])}
     tails = bone_tails(joints, lms)
     np.testing.assert_allclose(tails[JOINT_INDEX["head"]], [0.01, 1.71, 0.02])
+    axes = medial_axes(joints, {**lms, "crotch": np.array([0.0, 0.9, 0.0])})
+    np.testing.assert_allclose(axes["trunk"][0], [0.01, 1.71, 0.02])   # the drawn axis too
     for bone, lm in (("left_hand", "left_fingertip"), ("right_foot", "right_toe")):
         np.testing.assert_array_equal(tails[JOINT_INDEX[bone]], lms[lm])
     np.testing.assert_array_equal(tails[JOINT_INDEX["neck"]], joints[JOINT_INDEX["head"]])
