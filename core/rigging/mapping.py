@@ -62,7 +62,8 @@ def plane_for(joint: str, joints: NDArray[np.float64], tails: NDArray[np.float64
     joints, tails : (19, 3) float64
         Joint positions and bone tails in JOINT_NAMES order, internal frame.
     landmarks : mapping of str to (3,) float64
-        Internal frame; the upper arm's plane uses that side's armpit and acromion.
+        Internal frame; the upper arm's plane uses that side's armpit and acromion, the
+        head's head_top.
 
     Returns
     -------
@@ -72,6 +73,13 @@ def plane_for(joint: str, joints: NDArray[np.float64], tails: NDArray[np.float64
     j = JOINT_INDEX[joint]
     p = joints[j]
     child_dir = _unit(tails[j] - p)
+    if joint == "head" and "head_top" in landmarks:
+        # the head's plane bisects the neck and the direction to head_top itself, not the
+        # head bone (which stands on the head's axis: skeleton.bone_tails): the crown's
+        # highest point lies forward of the axis, and a plane square to the axis would give
+        # the jaw to the neck (adult_male: the reference head's vertices in the head region
+        # 0.889 -> 0.843)
+        child_dir = _unit(np.asarray(landmarks["head_top"], float) - p)
     if joint.endswith("_upperarm"):
         side = joint.split("_")[0]
         armpit = np.asarray(landmarks[f"{side}_armpit"], float)

@@ -204,3 +204,22 @@ def test_limbs_joined_by_touching_legs_or_a_forearm_on_the_trunk():
     assert joined("right_lowerarm", "uppertrunk", 1.2)
     assert not joined("left_upperarm", "uppertrunk", 1.3)            # an armpit
     assert not limbs_joined(np.zeros((0, 3)), [], np.zeros((0, 3), int), 1.0, 1.7)
+
+
+def test_the_heads_plane_bisects_the_neck_and_the_direction_to_head_top():
+    """plane_for("head"): the neck bone and the direction to head_top itself (forward of the
+    head's axis on a crown), not the head bone, which stands on the axis (bone_tails)."""
+    from scanrig.rigging.mapping import plane_for
+    from scanrig.rigging.skeleton import bone_tails
+    joints = np.zeros((len(JOINT_NAMES), 3))
+    joints[I["neck"]] = [0.0, 1.40, -0.05]
+    joints[I["head"]] = [0.0, 1.55, 0.0]
+    lms = {"head_top": np.array([0.0, 1.70, 0.03]), "left_fingertip": np.array([0.8, 1.4, 0]),
+           "right_fingertip": np.array([-0.8, 1.4, 0]), "left_toe": np.array([0.1, 0, 0.2]),
+           "right_toe": np.array([-0.1, 0, 0.2])}
+    plane = plane_for("head", joints, bone_tails(joints, lms), lms)
+    neck = joints[I["head"]] - joints[I["neck"]]
+    top = lms["head_top"] - joints[I["head"]]
+    want = neck / np.linalg.norm(neck) + top / np.linalg.norm(top)
+    np.testing.assert_allclose(plane.normal, want / np.linalg.norm(want), atol=1e-12)
+    np.testing.assert_allclose(plane.origin, joints[I["head"]])
