@@ -489,15 +489,18 @@ class _Switches:
     out in a leg's region (None: MIDLINE_BAND of the hip gap, no floor); ``arms``
     (:func:`arm_contact`): how far down the upper arm an arm's attachment off its own
     regions holds (None: all the way), and, with ``trunk`` (the points are in the hips,
-    lower or upper trunk), past ARM_ALONG[1] only near the contact's trunk ends."""
+    lower or upper trunk), past ARM_ALONG[1] only near the contact's trunk ends; ``head``:
+    the points are in the neck's or the head's own region (those that evaluate the head's
+    switch), where the neck's near-the-bone gate gives way to the head's switch."""
 
     def __init__(self, points: np.ndarray, planes: Mapping[str, Plane], joints: np.ndarray,
                  tails: np.ndarray, band: float, hinge: float, *, leg: str | None = None,
                  contact: LegContact | None = None, arms: ArmContact | None = None,
-                 trunk: bool = False) -> None:
+                 trunk: bool = False, head: bool = False) -> None:
         self.P, self.planes, self.joints, self.tails = points, planes, joints, tails
         self.band, self.hinge = band, hinge
         self.leg, self.contact, self.arms, self.trunk = leg, contact, arms, trunk
+        self.head = head
         length = np.linalg.norm(tails - joints, axis=1)
         self.L = {n: float(length[i]) for i, n in enumerate(JOINT_NAMES)}
         self._cache: dict[str, np.ndarray] = {}
@@ -514,12 +517,17 @@ class _Switches:
             return _ramp(P, planes[key], tb * L[JOINT_PARENT[key]], tb * L[key])
         if key == "neck":
             # the neck's plane, level with the shoulders, would take a T-posed arm: it hands
-            # over to the neck only near the neck's bone (NECK_RADIUS)
+            # over to the neck only near the neck's bone (NECK_RADIUS) ...
             half_width = 0.5 * float(np.linalg.norm(joints[JOINT_INDEX["left_upperarm"]] -
                                                     joints[JOINT_INDEX["right_upperarm"]]))
-            return (_ramp(P, planes["neck"], tb * L["uppertrunk"], tb * L["neck"]) *
-                    _near_segment(P, joints[JOINT_INDEX["neck"]], tails[JOINT_INDEX["neck"]],
-                                  NECK_RADIUS[0] * half_width, NECK_RADIUS[1] * half_width))
+            near = _near_segment(P, joints[JOINT_INDEX["neck"]], tails[JOINT_INDEX["neck"]],
+                                 NECK_RADIUS[0] * half_width, NECK_RADIUS[1] * half_width)
+            if self.head:
+                # ... but the head lies past the bone's end: there the gate gives way to the
+                # head's own switch (evaluated by the neck's and the head's regions, 0 off
+                # them), or the crown went half back to the upper trunk
+                near = near + (1.0 - near) * self["head"]
+            return _ramp(P, planes["neck"], tb * L["uppertrunk"], tb * L["neck"]) * near
         if key == "midline":
             if self.contact is None:
                 half = MIDLINE_BAND * float(np.linalg.norm(joints[JOINT_INDEX["left_thigh"]] -
@@ -636,7 +644,8 @@ def dense_weights(vertices: np.ndarray, region: np.ndarray, joints: np.ndarray,
         name = JOINT_NAMES[r]
         leg = next((s for s in _SIDES if name in LEG_REGIONS[s]), None)
         values = _Switches(V[sel], planes, J, T, band, hinge_band, leg=leg,
-                           contact=contact, arms=arms, trunk=name in ARM_TRUNK)
+                           contact=contact, arms=arms, trunk=name in ARM_TRUNK,
+                           head=name in EVALUATED["head"])
         for k, evaluated in EVALUATED.items():
             if name in evaluated:
                 # the upper arm's own region takes its switch without the near-the-bone gate

@@ -165,6 +165,20 @@ def test_a_hand_by_the_thigh_stays_on_the_arm():
     assert np.all(w[:, [I["left_hand"], I["left_lowerarm"]]].sum(1) == pytest.approx(1.0))
 
 
+def test_the_crown_follows_the_head():
+    """The neck's near-the-bone gate (NECK_RADIUS, for a T-posed arm) gives way to the head's
+    switch: past the neck bone's end it had handed the crown back to the upper trunk (head
+    0.65-0.74 at the top of this 15 cm head, the rest the upper trunk's)."""
+    crown = np.array([[0.0, 1.70, 0.0], [0.0, 1.68, -0.06], [0.07, 1.66, 0.02]])
+    w = _weights(crown, I["head"])
+    np.testing.assert_allclose(w[:, I["head"]], 1.0, atol=1e-9)
+    # the face in front of the bones, 1-3 cm above the head's plane: head and neck 0.81-0.85
+    # before, 0.93-0.94 now (the gate holds until the head's switch takes over)
+    face = np.array([[0.0, 1.60, 0.10], [0.04, 1.58, 0.09]])
+    w = _weights(face, I["head"])
+    assert np.all(w[:, [I["head"], I["neck"]]].sum(1) >= 0.92)
+
+
 def test_midbone_is_whole():
     pts = np.array([(JOINTS[I[b]] + TAILS[I[b]]) / 2 for b in ("left_lowerarm", "left_calf")])
     w = _weights(pts, [I["left_lowerarm"], I["left_calf"]])
