@@ -643,8 +643,8 @@ class RigState:
     @property
     def medial_axes(self) -> dict[str, NDArray[np.float64]]:
         """Per body part, the medial axis through the joints (skeleton.medial_axes)."""
-        pos = {k: v.position for k, v in self.landmarks.items()}
-        return medial_axes(self.joints, pos)
+        return medial_axes(self.joints, self.tails,
+                           {"crotch": self.landmarks["crotch"].position})
 
 
 def missing_landmarks(landmarks: Mapping[str, Landmark]) -> tuple[str, ...]:

@@ -674,32 +674,32 @@ def bone_tails(joints: NDArray[np.float64], landmarks: Mapping[str, ArrayLike]
     return tails
 
 
-def medial_axes(joints: NDArray[np.float64], landmarks: Mapping[str, ArrayLike]
-                ) -> dict[str, NDArray[np.float64]]:
+def medial_axes(joints: NDArray[np.float64], tails: NDArray[np.float64],
+                landmarks: Mapping[str, ArrayLike]) -> dict[str, NDArray[np.float64]]:
     """A polyline through the joints of each body part, for display.
 
     Parameters
     ----------
-    joints : (19, 3) float64
-        Joint positions in JOINT_NAMES order.
+    joints, tails : (19, 3) float64
+        Joint positions and bone tails (:func:`bone_tails`) in JOINT_NAMES order.
     landmarks : mapping of str to (3,) float64
-        head_top, crotch, and the fingertips and toes are used.
+        The crotch is used.
 
     Returns
     -------
     dict of str to (k, 3) float64
         Part (``trunk``, ``left_arm``, ``right_arm``, ``left_leg``, ``right_leg``) -> its
-        polyline: the head bone's end (:func:`bone_tails`) -> crotch for the trunk (7
-        points), body -> tip for the limbs (4 points).
+        polyline: the head bone's end -> crotch for the trunk (7 points), body -> the hand's
+        or foot's bone end for the limbs (4 points).
     """
     J = {n: joints[i] for n, i in JOINT_INDEX.items()}
-    L = {k: np.asarray(v, float) for k, v in landmarks.items()}
-    top = bone_tails(joints, L)[JOINT_INDEX["head"]]
-    out = {"trunk": np.stack([top, J["head"], J["neck"], J["uppertrunk"],
-                              J["lowertrunk"], J["hips"], L["crotch"]])}
+    T = {n: tails[i] for n, i in JOINT_INDEX.items()}
+    out = {"trunk": np.stack([T["head"], J["head"], J["neck"], J["uppertrunk"],
+                              J["lowertrunk"], J["hips"],
+                              np.asarray(landmarks["crotch"], float)])}
     for s in ("left", "right"):
         out[f"{s}_arm"] = np.stack([J[f"{s}_upperarm"], J[f"{s}_lowerarm"], J[f"{s}_hand"],
-                                    L[f"{s}_fingertip"]])
+                                    T[f"{s}_hand"]])
         out[f"{s}_leg"] = np.stack([J[f"{s}_thigh"], J[f"{s}_calf"], J[f"{s}_foot"],
-                                    L[f"{s}_toe"]])
+                                    T[f"{s}_foot"]])
     return out

@@ -87,7 +87,7 @@ def test_the_head_bone_ends_above_the_head_joint_at_the_head_tops_height():
            "right_toe": np.array([-0.1, 0, 0.2])}
     tails = bone_tails(joints, lms)
     np.testing.assert_allclose(tails[JOINT_INDEX["head"]], [0.01, 1.71, 0.02])
-    axes = medial_axes(joints, {**lms, "crotch": np.array([0.0, 0.9, 0.0])})
+    axes = medial_axes(joints, tails, {"crotch": np.array([0.0, 0.9, 0.0])})
     np.testing.assert_allclose(axes["trunk"][0], [0.01, 1.71, 0.02])   # the drawn axis too
     for bone, lm in (("left_hand", "left_fingertip"), ("right_foot", "right_toe")):
         np.testing.assert_array_equal(tails[JOINT_INDEX[bone]], lms[lm])
