@@ -9,6 +9,7 @@ __all__ = [
     "closest_points_on_triangles",
     "kept_faces",
     "local_index",
+    "locality_order",
     "outward_oriented",
     "ray_triangles_hit",
     "vertex_normals",
@@ -225,6 +226,61 @@ def outward_oriented(vertices: ArrayLike, faces: ArrayLike) -> bool:
         return False                         # two triangles traverse an edge the same way
     v0, v1, v2 = (v[f[:, i]] for i in range(3))
     return bool(np.einsum("ij,ij->", v0, np.cross(v1 - v0, v2 - v0)) > 0.0)   # 6x volume
+
+
+#: bits per axis of the grid whose Morton (Z-order) curve orders the triangles: 1024 cells
+#: along the mesh's longest side, 1.7 mm on a standing adult, finer than a scan's edges, so
+#: that the curve, not the file's order, decides the order of neighbouring triangles (at 8
+#: bits the sample's FIFO-32 vertex-cache misses are 0.88 per triangle, at 10 bits 0.79)
+LOCALITY_BITS = 10
+
+
+def _spread_bits(q: NDArray[np.uint64]) -> NDArray[np.uint64]:
+    """Put the low 10 bits of each ``q`` three apart (bit i to bit 3i), for a Morton code."""
+    q = q & np.uint64(0x3FF)
+    q = (q | (q << np.uint64(16))) & np.uint64(0x030000FF)
+    q = (q | (q << np.uint64(8))) & np.uint64(0x0300F00F)
+    q = (q | (q << np.uint64(4))) & np.uint64(0x030C30C3)
+    return (q | (q << np.uint64(2))) & np.uint64(0x09249249)
+
+
+def locality_order(vertices: ArrayLike, faces: ArrayLike) -> NDArray[np.int64]:
+    """An order of the triangles in which neighbours follow each other, for drawing.
+
+    A rasteriser shades each vertex once per batch of triangles that uses it, and keeps the
+    vertices it has shaded in a small cache: drawn in a scanner file's order (or any order
+    that hops over the body) the same vertex is shaded again and again.  Sorting the
+    triangles along the Morton curve of their centres (on a grid of ``2**LOCALITY_BITS``
+    cells along the longest side) keeps each run of triangles on one patch of surface: on
+    the bundled sample the misses of a 32-vertex FIFO cache fall from 1.33 to 0.79 per
+    triangle (a shuffled mesh's: about 2.9), and a frame under Mesa's llvmpipe, which shades
+    vertices on one thread, is drawn 2-4 ms sooner (``docs/measurements.md``).
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+        Vertex positions.
+    faces : (m, 3) int
+        Triangle vertex indices.
+
+    Returns
+    -------
+    (m,) int64
+        A permutation of ``range(m)``: draw ``faces[order]``.  Ties keep the given order.
+    """
+    v = np.asarray(vertices, np.float64)
+    f = np.asarray(faces, np.int64).reshape(-1, 3)
+    if len(f) == 0:
+        return np.zeros(0, np.int64)
+    centres = v[f].mean(axis=1)
+    low = centres.min(axis=0)
+    span = float(np.ptp(centres, axis=0).max())
+    cells = (1 << LOCALITY_BITS) - 1
+    scale = cells / span if span > 0.0 and np.isfinite(span) else 0.0
+    grid = np.clip(np.nan_to_num((centres - low) * scale), 0, cells).astype(np.uint64)
+    code = (_spread_bits(grid[:, 0]) | (_spread_bits(grid[:, 1]) << np.uint64(1))
+            | (_spread_bits(grid[:, 2]) << np.uint64(2)))
+    return np.argsort(code, kind="stable").astype(np.int64)
 
 
 def goes_round(uv: ArrayLike, widest: float = np.pi) -> bool:

@@ -36,7 +36,7 @@ from vtkmodules.vtkCommonCore import vtkLookupTable
 from vtkmodules.vtkCommonDataModel import vtkStaticCellLocator
 from vtkmodules.vtkRenderingCore import vtkCellPicker, vtkRenderer
 
-from scanrig.geometry import outward_oriented, vertex_normals
+from scanrig.geometry import locality_order, outward_oriented, vertex_normals
 from scanrig.rigging.mapping import limbs_joined
 from scanrig.rigging.skeleton import bone_tails
 from scanrig.skeleton_def import BONE_TAIL, JOINT_NAMES, JOINT_PARENT_INDEX, LANDMARK_NAMES
@@ -531,8 +531,12 @@ class Viewport(QWidget):
         self.rest_vertices = np.array(vertices, np.float32)
         self.rest_normals = vertex_normals(np.asarray(vertices, np.float64),
                                            np.asarray(faces, np.int64)).astype(np.float32)
+        # the triangles in an order that keeps neighbours together (each cell is still one
+        # of the scan's triangles; nothing reads the cells' order): the rasteriser's vertex
+        # cache then holds, whatever order the scan's file had
+        faces = np.asarray(faces, np.int64)
         scan = pv.PolyData.from_regular_faces(self.rest_vertices.copy(),
-                                              np.asarray(faces, np.int64))
+                                              faces[locality_order(vertices, faces)])
         scan.point_data["Normals"] = self.rest_normals.copy()
         scan.GetPointData().SetActiveNormals("Normals")
         scan.point_data["region"] = np.array(session.vertex_regions, np.int16)

@@ -5,6 +5,7 @@ from scanrig.geometry import (
     goes_round,
     kept_faces,
     local_index,
+    locality_order,
     outward_oriented,
     ray_triangles_hit,
     same_points,
@@ -89,3 +90,48 @@ def test_points_go_round_the_origin_or_leave_a_gap():
     assert goes_round(arc) and not goes_round(arc, 0.5 * np.pi)
     assert not goes_round(ring[t < 0.9 * np.pi])      # 0 .. 150 degrees: a 210-degree gap
     assert not goes_round(ring[:2])
+
+
+def _fifo_misses(faces: np.ndarray, size: int = 16) -> float:
+    """Vertex-cache misses per triangle of a FIFO cache of ``size`` vertices."""
+    cache: list[int] = []
+    misses = 0
+    for v in faces.ravel().tolist():
+        if v not in cache:
+            misses += 1
+            cache.append(v)
+            if len(cache) > size:
+                cache.pop(0)
+    return misses / len(faces)
+
+
+def _grid(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """An n x n grid of unit squares in the plane z = 0, two triangles each."""
+    ij = np.arange((n + 1) * (n + 1)).reshape(n + 1, n + 1)
+    a, b, c, d = ij[:-1, :-1].ravel(), ij[:-1, 1:].ravel(), ij[1:, :-1].ravel(), ij[1:, 1:].ravel()
+    faces = np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)])
+    y, x = np.divmod(np.arange((n + 1) * (n + 1)), n + 1)
+    return np.stack([x, y, np.zeros_like(x)], 1).astype(float), faces
+
+
+def test_locality_order_puts_neighbouring_triangles_together():
+    vertices, faces = _grid(40)
+    shuffled = faces[np.random.default_rng(3).permutation(len(faces))]
+    order = locality_order(vertices, shuffled)
+    assert order.dtype == np.int64
+    np.testing.assert_array_equal(np.sort(order), np.arange(len(faces)))
+    assert _fifo_misses(shuffled) > 2.5                     # nearly every vertex anew
+    assert _fifo_misses(shuffled[order]) < 1.0              # an ideal order: about 0.5
+    # the order depends on where the triangles are, not on the order they came in
+    again = locality_order(vertices, shuffled[::-1])
+    np.testing.assert_array_equal(shuffled[::-1][again], shuffled[order])
+
+
+def test_locality_order_of_a_two_square_strip_follows_the_curve():
+    # the triangles' centres, on the grid of 1023 cells along the longest side (x, 4/3):
+    # faces 1, 2, 3, 0 at cells (256, 0), (0, 256), (767, 0), (1023, 256), whose Z-order
+    # codes (x's bits at 3i, y's at 3i + 1) are 2**24, 2**25, then two above 2**27
+    vertices = np.array([[0.0, 0, 0], [1, 0, 0], [2, 0, 0], [0, 1, 0], [1, 1, 0], [2, 1, 0]])
+    faces = np.array([[4, 2, 5], [0, 1, 4], [0, 4, 3], [1, 2, 4]])
+    np.testing.assert_array_equal(locality_order(vertices, faces), [1, 2, 3, 0])
+    assert locality_order(vertices, np.zeros((0, 3), int)).shape == (0,)

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from PySide6.QtWidgets import QToolTip
 
+from scanrig.geometry import locality_order
 from scanrig_gui.viewport import CAMERA_PRESETS, scan_arrays, skeleton_points
 
 from gui_helpers import drag_target, grabbable_landmark, landmark_display, mouse
@@ -100,6 +101,31 @@ def test_a_burst_of_events_in_one_turn_is_one_render(qtbot, window):
     assert vp.renders - renders == 1
     mouse(window, "LeftButtonReleaseEvent", x, y)
     _settle(qtbot, window)
+
+
+def test_the_scan_is_drawn_in_an_order_that_keeps_neighbours_together(window):
+    vp = window.viewport
+    vertices, faces, _ = scan_arrays(window.session)
+    drawn = np.asarray(vp.meshes["scan"].regular_faces)
+    # every one of the scan's triangles, each once and wound as in the scan
+    np.testing.assert_array_equal(np.sort(_rows(drawn), axis=None), np.sort(_rows(faces), axis=None))
+    np.testing.assert_array_equal(np.asarray(vp.meshes["scan"].points), vertices.astype(np.float32))
+    # in locality_order's order: consecutive triangles lie close together (the sample's own
+    # order hops a mean 3.4 median edges from one triangle's centre to the next's)
+    np.testing.assert_array_equal(drawn, faces[locality_order(vertices, faces)])
+    centres = vertices[drawn].mean(axis=1)
+    step = np.linalg.norm(np.diff(centres, axis=0), axis=1)
+    edge = np.median(np.linalg.norm(vertices[faces[:, 0]] - vertices[faces[:, 1]], axis=1))
+    assert step.mean() < 2.0 * edge
+
+
+def _rows(faces: np.ndarray) -> np.ndarray:
+    """Each triangle as one number, rotated to start at its lowest vertex (winding kept)."""
+    f = np.asarray(faces, np.int64)
+    k = f.argmin(axis=1)
+    rot = np.stack([f[np.arange(len(f)), (k + i) % 3] for i in range(3)], axis=1)
+    n = int(f.max()) + 1
+    return (rot[:, 0] * n + rot[:, 1]) * n + rot[:, 2]
 
 
 def _projected_inside(vp, points) -> float:
