@@ -49,8 +49,9 @@ class Plane:
         The joint it separates at (a name in JOINT_NAMES).
     kind : str
         ``"bisector"`` (two-link joints), ``"shoulder"`` (through the armpit landmarks),
-        ``"three_fifths"`` (3/5 of chest-to-shoulder) or ``"midline"`` (the body's
-        mid-sagittal plane that keeps each thigh region on its own side).
+        ``"three_fifths"`` (3/5 of chest-to-shoulder), ``"midline"`` (the body's
+        mid-sagittal plane that keeps each thigh region on its own side) or ``"jaw"`` (the
+        head's, under the jaw: :func:`scanrig.rigging.mapping.head_plane`).
     origin : (3,) float64
         A point of the plane, internal frame (stored read-only).
     normal : (3,) float64

@@ -66,7 +66,8 @@ DROPPED_COLOUR = np.array((150, 150, 150), np.uint8)
 BACKGROUND = (0.24, 0.25, 0.29)
 
 PLANE_COLOURS: dict[str, tuple[int, int, int]] = {
-    "bisector": (40, 90, 255), "shoulder": (255, 0, 200), "three_fifths": (255, 150, 0)}
+    "bisector": (40, 90, 255), "shoulder": (255, 0, 200), "three_fifths": (255, 150, 0),
+    "jaw": (40, 200, 90)}
 OTHER_PLANE_COLOUR = (235, 235, 235)     # any other kind (e.g. the legs' midline)
 PLANE_OPACITY = 0.45
 AXIS_COLOUR = (0.47, 1.0, 0.0)
@@ -429,7 +430,7 @@ class Viewport(QWidget):
         self._timer.setInterval(self.REDRAW_MS)
         self._timer.timeout.connect(self.redraw)
         self._legend = self.plotter.add_text(
-            "planes: blue bisector, magenta shoulder, orange 3/5, white other\n"
+            "planes: blue bisector, magenta shoulder, orange 3/5, green jaw, white other\n"
             "landmarks: white auto, cyan manual, red doubted by the QA; skeleton black",
             position="lower_left", font_size=9, color="white")
 

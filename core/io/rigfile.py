@@ -35,7 +35,7 @@ FORMAT = "scanrig.rig"
 #: the newest rig.json version this scanrig writes and reads
 VERSION = 1
 #: the plane kinds a rig.json may hold
-PLANE_KINDS = ("bisector", "shoulder", "three_fifths", "midline")
+PLANE_KINDS = ("bisector", "shoulder", "three_fifths", "midline", "jaw")
 
 
 def rig_paths(out_dir: str | Path, name: str) -> dict[str, Path]:

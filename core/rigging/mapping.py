@@ -8,7 +8,10 @@ Planes (the paper's section 6):
 - ``three_fifths``: between the chest and each shoulder, at 3/5 of the way from the chest
   (upper trunk joint) to the shoulder joint, normal along that line;
 - ``midline``: the body's mid-sagittal plane through the hips joint, which keeps each thigh
-  region on its own side.
+  region on its own side;
+- ``jaw``: the head's plane, where the scan's profile shows the jaw (:func:`head_plane`):
+  through the corner under the chin and the nape at the head joint's height, square to the
+  mid-sagittal plane, so that the jaw is the head's; else the head's ``bisector``.
 
 Regions are grown over the simplified mesh's connectivity from the hands and feet upward;
 a region never crosses the plane that bounds it towards its parent.
@@ -28,10 +31,11 @@ from scanrig.arrays import csr_rows
 from scanrig.rig import Plane
 from scanrig.skeleton_def import JOINT_INDEX, JOINT_NAMES, JOINT_PARENT
 
-__all__ = ["PLANE_JOINTS", "GROW_ORDER", "TRUNK_REGIONS", "plane_for",
-           "midline_plane", "all_planes", "vertex_adjacency", "main_component", "region_seeds",
-           "forbidden_masks", "Growth", "LOOSE_NEAREST", "NearestVertices", "grow",
-           "grow_regions", "bone_coordinates", "LEGS_JOINED_DEPTH", "limbs_joined"]
+__all__ = ["PLANE_JOINTS", "GROW_ORDER", "TRUNK_REGIONS", "plane_for", "midline_plane",
+           "ProfileEdges", "profile_edges", "head_plane", "all_planes", "vertex_adjacency",
+           "main_component", "region_seeds", "forbidden_masks", "Growth", "LOOSE_NEAREST",
+           "NearestVertices", "grow", "grow_regions", "bone_coordinates", "LEGS_JOINED_DEPTH",
+           "limbs_joined"]
 
 #: the joints that carry a separating plane: every joint but the root.  The plane at a joint
 #: bounds that joint's own region (its bone) towards the parent region.
@@ -126,8 +130,153 @@ def midline_plane(side: str, joints: NDArray[np.float64]) -> Plane:
     return Plane(f"{side}_thigh", "midline", joints[JOINT_INDEX["hips"]], np.array([sign, 0.0, 0.0]))
 
 
+@dataclass(frozen=True)
+class ProfileEdges:
+    """The scan's edges above mid-height, where :func:`head_plane` reads the head's profile.
+
+    Built once per scan by :func:`profile_edges`; the section in the mid-sagittal plane is
+    then cut from them at every solve.
+
+    Parameters
+    ----------
+    start, end : (k, 3) float64
+        Each edge's two ends, internal frame.
+    start_x, end_x : (k,) float64
+        Their X coordinates, contiguous (the section's crossing test reads only these).
+    spacing : float
+        The median length of those edges: the profile's resolution.
+    """
+    start: NDArray[np.float64]
+    end: NDArray[np.float64]
+    start_x: NDArray[np.float64]
+    end_x: NDArray[np.float64]
+    spacing: float
+
+
+def profile_edges(vertices: ArrayLike, edges: ArrayLike) -> ProfileEdges:
+    """The edges :func:`head_plane` reads: those with an end above the body's mid-height.
+
+    A standing body's neck and head lie far above its mid-height; the edges below it are
+    left out, so that a section costs less.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        The scan's vertices, internal frame (+Y up).
+    edges : (e, 2) int64
+        The body's edges.
+
+    Returns
+    -------
+    ProfileEdges
+    """
+    V = np.asarray(vertices, np.float64)
+    e = np.asarray(edges, np.int64).reshape(-1, 2)
+    if len(e) == 0:
+        empty = np.zeros((0, 3))
+        return ProfileEdges(empty, empty, np.zeros(0), np.zeros(0), 0.0)
+    top = np.maximum(V[e[:, 0], 1], V[e[:, 1], 1])
+    middle = 0.5 * (float(np.minimum(V[e[:, 0], 1], V[e[:, 1], 1]).min()) + float(top.max()))
+    e = e[top >= middle]
+    start, end = V[e[:, 0]], V[e[:, 1]]
+    spacing = float(np.median(np.linalg.norm(end - start, axis=1))) if len(e) else 0.0
+    return ProfileEdges(start, end, np.ascontiguousarray(start[:, 0]),
+                        np.ascontiguousarray(end[:, 0]), spacing)
+
+
+def _sagittal_section(profile: ProfileEdges, x: float) -> NDArray[np.float64]:
+    """(k, 2) (y, z) where the profile's edges cross the plane X = x."""
+    crossing = np.flatnonzero((profile.start_x < x) != (profile.end_x < x))
+    a, b = profile.start[crossing], profile.end[crossing]
+    da, db = a[:, 0] - x, b[:, 0] - x
+    t = (da / (da - db))[:, None]
+    return (a + t * (b - a))[:, 1:]
+
+
+def head_plane(profile: ProfileEdges, joints: NDArray[np.float64],
+               tails: NDArray[np.float64]) -> Plane | None:
+    """The head's plane under the jaw, from the scan's mid-sagittal profile.
+
+    The skull and the jaw turn together on the neck, about the head joint (the skull base,
+    behind the upper lip's height). A plane through that joint runs through the mouth, and
+    the neck then took the jaw (on adult_male half the reference head's lower face, and a
+    neck region 2.6 times the reference's). The skin's own boundary between head and neck
+    runs under the jaw: at the front in the corner between the chin's underside and the
+    throat, at the back at the skull base. So in the mid-sagittal section through the head
+    joint (the scan's edges crossing X = the joint's x):
+
+    - the front profile is the front-most point (in front of the head joint) of each height
+      bin one profile edge high, from the neck joint's height to the head joint's;
+    - the chin's underside is where that profile turns forwards faster than it rises (the
+      surface between two profile points faces more down than forwards): of the runs of
+      such steps, the one that comes forwards the most (the lips' undersides come a few
+      millimetres, the chin's several centimetres; a hole under the chin is one step);
+    - the corner under the chin (the cervico-mental angle) is that run's lowest point;
+    - the nape is the back-most point at the head joint's height.
+
+    The plane holds the corner and the nape and is square to the mid-sagittal plane.
+
+    Parameters
+    ----------
+    profile : ProfileEdges
+        The scan's upper edges (:func:`profile_edges`).
+    joints, tails : (19, 3) float64
+        Joint positions and bone tails in JOINT_NAMES order, internal frame (+Y up, facing
+        +Z).
+
+    Returns
+    -------
+    Plane or None
+        Kind ``jaw`` at the head joint, its normal towards the head, its origin the head
+        joint's foot on it. None where the section does not show the jaw: no run of
+        downward-facing steps that comes forwards at least two profile edges (the mesh's own
+        resolution, ``profile.spacing``), no nape, or a plane that does not pass between the
+        neck and head joints.
+    """
+    head, neck = joints[JOINT_INDEX["head"]], joints[JOINT_INDEX["neck"]]
+    step = profile.spacing
+    if len(profile.start) == 0 or not step > 0 or not head[1] > neck[1]:
+        return None
+    yz = _sagittal_section(profile, float(head[0]))
+    y, z = yz[:, 0], yz[:, 1]
+    front = (y >= neck[1]) & (y <= head[1]) & (z > head[2])
+    if not front.any():
+        return None
+    # the front profile: the front-most point in each height bin one profile edge high
+    fy, fz = y[front], z[front]
+    cell = np.floor((fy - neck[1]) / step).astype(np.int64)
+    order = np.lexsort((-fz, cell))
+    first = np.r_[True, cell[order][1:] != cell[order][:-1]]
+    py, pz = fy[order][first], fz[order][first]
+    if len(py) < 2:
+        return None
+    down = np.diff(pz) > np.diff(py)                   # a step facing more down than forwards
+    if not down.any():
+        return None
+    flips = np.diff(np.r_[0, down.astype(np.int8), 0])
+    starts, ends = np.flatnonzero(flips == 1), np.flatnonzero(flips == -1)
+    rise = pz[ends] - pz[starts]                       # each run's forward rise
+    best = int(np.argmax(rise))
+    if rise[best] < 2.0 * step:
+        return None
+    corner = int(starts[best])
+    back = (np.abs(y - head[1]) <= step) & (z < head[2])
+    if not back.any():
+        return None
+    under_chin = np.array([head[0], py[corner], pz[corner]])
+    nape = np.array([head[0], head[1], float(z[back].min())])
+    normal = _unit(np.cross(np.array([1.0, 0.0, 0.0]), under_chin - nape))
+    if normal @ (tails[JOINT_INDEX["head"]] - neck) < 0:
+        normal = -normal
+    above = float((head - nape) @ normal)
+    if not (above > 0.0 and float((neck - nape) @ normal) < 0.0):
+        return None
+    return Plane("head", "jaw", head - above * normal, normal)
+
+
 def all_planes(joints: NDArray[np.float64], tails: NDArray[np.float64],
-               landmarks: Mapping[str, ArrayLike]) -> dict[str, Plane]:
+               landmarks: Mapping[str, ArrayLike], *,
+               profile: ProfileEdges | None = None) -> dict[str, Plane]:
     """Every separating plane of a skeleton.
 
     Parameters
@@ -136,6 +285,9 @@ def all_planes(joints: NDArray[np.float64], tails: NDArray[np.float64],
         Joint positions and bone tails in JOINT_NAMES order, internal frame.
     landmarks : mapping of str to (3,) float64
         Internal frame (see :func:`plane_for`).
+    profile : ProfileEdges, optional
+        The scan's upper edges: the head's plane is then :func:`head_plane` where the
+        profile shows the jaw (else, and without a profile, the head's bisector).
 
     Returns
     -------
@@ -144,6 +296,8 @@ def all_planes(joints: NDArray[np.float64], tails: NDArray[np.float64],
         ``"left_midline"`` and ``"right_midline"`` that keep each thigh on its own side.
     """
     out = {j: plane_for(j, joints, tails, landmarks) for j in PLANE_JOINTS}
+    if profile is not None:
+        out["head"] = head_plane(profile, joints, tails) or out["head"]
     for side in ("left", "right"):
         out[f"{side}_midline"] = midline_plane(side, joints)
     return out

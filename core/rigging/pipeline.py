@@ -31,11 +31,13 @@ from scanrig.rigging.landmarks import (
 from scanrig.rigging.mapping import (
     Growth,
     NearestVertices,
+    ProfileEdges,
     all_planes,
     bone_coordinates,
     forbidden_masks,
     grow,
     main_component,
+    profile_edges,
     region_seeds,
     vertex_adjacency,
 )
@@ -81,7 +83,7 @@ DEFAULT_TRIANGLES = 5000
 #: products computed once per scan: they depend on the mesh only, never on detection
 SCAN_PRODUCTS: frozenset[str] = frozenset({
     "mesh", "frame", "body", "sections", "auto_landmarks", "simplified", "adjacency",
-    "surface_index"})
+    "surface_index", "profile"})
 #: products that depend on landmarks, in dependency order
 LANDMARK_PRODUCTS: tuple[str, ...] = ("landmarks", "joints", "parts", "planes", "regions",
                                       "weights")
@@ -151,6 +153,9 @@ class ScanModel:
     open_edges : (b, 2) int64
         The body's open edges (those one body face uses): the rims of the scan's holes, for
         detection and the QA.
+    profile : ProfileEdges or None
+        The body's edges above mid-height, from which the head's plane reads the jaw
+        (:func:`scanrig.rigging.mapping.head_plane`); None: the head's bisector.
     source_file, sha256 : str
         The scan file and its SHA-256.
     timings : dict of str to float
@@ -173,6 +178,7 @@ class ScanModel:
     body_faces: NDArray[np.int64] = field(repr=False)
     simp_main: NDArray[np.bool_] | None = field(repr=False, default=None)
     open_edges: NDArray[np.int64] | None = field(repr=False, default=None)
+    profile: ProfileEdges | None = field(repr=False, default=None)
     source_file: str = ""
     sha256: str = ""
     timings: dict[str, float] = field(default_factory=dict)
@@ -589,7 +595,8 @@ def build_scan_model(vertices: ArrayLike, faces: ArrayLike, *, units: str | None
                      vertex_tree=vertex_tree, simp_tree=simp_tree, kept_index=kept_index,
                      vertex_faces=vf, simp_main=simp_main, body_faces=body_faces,
                      open_edges=readonly(open_edges, np.int64),
-                     source_file=source_file, sha256=sha256, timings=t)
+                     profile=profile_edges(V, edges), source_file=source_file, sha256=sha256,
+                     timings=t)
 
 
 @dataclass(frozen=True)
@@ -908,7 +915,15 @@ def solve_rig(model: ScanModel, landmarks: Mapping[str, Landmark], *,
         sections = dict(previous.sections)
         sections.update(record)
     tails = bone_tails(joints, pos)
-    new_planes = all_planes(joints, tails, pos)
+    # the head's plane reads the scan's section at the head joint: only again when the
+    # head or the neck joint, or the head's end, moved
+    head_kept = not full and all(
+        np.array_equal(a[JOINT_INDEX[n]], b[JOINT_INDEX[n]])
+        for a, b, n in ((joints, previous.joints, "head"), (joints, previous.joints, "neck"),
+                        (tails, previous.tails, "head")))
+    new_planes = all_planes(joints, tails, pos, profile=None if head_kept else model.profile)
+    if head_kept:
+        new_planes["head"] = previous.planes["head"]
     parts = vertex_parts(model.simp_vertices, joints, pos, part_radii(sections, H),
                          ratios=model.segment_ratios)
     forbidden = forbidden_masks(parts)

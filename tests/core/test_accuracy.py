@@ -26,6 +26,13 @@ GOAL_MAX_MM = 50.0
 #: the head bone's end against the truth's head_top: 3-38 mm measured on the 20 scans
 #: (median 9), 51-77 on the four open crowns when the tail was head_top itself
 HEAD_TAIL_MAX_MM = 45.0
+#: the head's region against the reference labels, since the head's plane runs under the jaw
+#: (mapping.head_plane): of the reference head's vertices 0.989-0.998 in ours on the 20
+#: scans, 0.990-0.999 on 28 held-out variants (the plane through the head joint: 0.775-0.929,
+#: the jaw in the neck); of our neck region's vertices 0.78-0.93 in the reference neck
+#: (0.19-0.46: a neck 2-4 times the reference's)
+HEAD_RECALL_MIN = 0.97
+NECK_PRECISION_MIN = 0.70
 
 
 def _check(errs, base):
@@ -61,6 +68,14 @@ def test_the_automatic_rig_holds_its_measured_accuracy(scan):
     head_tail = rig.frame.to_source(rig.tails[JOINT_INDEX["head"]])
     head_mm = np.linalg.norm(head_tail - np.asarray(truth["joints"]["head_top"])) * scale_mm
     assert head_mm <= HEAD_TAIL_MAX_MM, head_mm
+    assert state.planes["head"].kind == "jaw"
+    labels = np.load(scan.with_name(scan.stem + ".labels.npy"))
+    reference = np.array(truth["regions"] + [""])[np.where(labels >= 0, labels, -1)]
+    ours = rig.skin.region
+    head_recall = np.mean(ours[reference == "head"] == JOINT_INDEX["head"])
+    neck_precision = np.mean(reference[ours == JOINT_INDEX["neck"]] == "neck")
+    assert head_recall >= HEAD_RECALL_MIN, head_recall
+    assert neck_precision >= NECK_PRECISION_MIN, neck_precision
 
 
 @needs_shared

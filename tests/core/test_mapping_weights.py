@@ -223,3 +223,94 @@ def test_the_heads_plane_bisects_the_neck_and_the_direction_to_head_top():
     want = neck / np.linalg.norm(neck) + top / np.linalg.norm(top)
     np.testing.assert_allclose(plane.normal, want / np.linalg.norm(want), atol=1e-12)
     np.testing.assert_allclose(plane.origin, joints[I["head"]])
+
+
+def _extruded(profile_yz: np.ndarray, half_width: float = 0.003) -> tuple[np.ndarray, np.ndarray]:
+    """A closed (y, z) polygon extruded along X from -half_width to +half_width: vertices and
+    the edges of its side wall (each polygon vertex joined across, each piece on both
+    sides, and one diagonal per quad). Every edge crossing X = 0 crosses on the polygon."""
+    n = len(profile_yz)
+    left = np.column_stack([np.full(n, -half_width), profile_yz])
+    right = np.column_stack([np.full(n, half_width), profile_yz])
+    vertices = np.vstack([left, right])
+    i = np.arange(n)
+    j = (i + 1) % n
+    edges = np.vstack([np.column_stack([i, i + n]), np.column_stack([i, j]),
+                       np.column_stack([i + n, j + n]), np.column_stack([i, j + n])])
+    return vertices, edges
+
+
+def _polygon(points: list[tuple[float, float]], piece: float = 0.005) -> np.ndarray:
+    """The closed polygon through ``points`` ((y, z) each), cut into pieces of at most
+    ``piece``."""
+    out = []
+    for a, b in zip(points, points[1:] + points[:1]):
+        a, b = np.asarray(a, float), np.asarray(b, float)
+        k = max(1, int(np.ceil(np.linalg.norm(b - a) / piece)))
+        out += [a + (b - a) * t for t in np.arange(k) / k]
+    return np.array(out)
+
+
+def _head_joints() -> tuple[np.ndarray, np.ndarray]:
+    joints = np.zeros((len(JOINT_NAMES), 3))
+    tails = np.zeros((len(JOINT_NAMES), 3))
+    joints[I["neck"]] = [0.0, 1.45, -0.02]
+    joints[I["head"]] = [0.0, 1.55, 0.0]
+    tails[I["head"]] = [0.0, 1.72, 0.0]
+    tails[I["neck"]] = joints[I["head"]]
+    return joints, tails
+
+
+#: the landmarks all_planes reads besides the joints (the shoulders' planes)
+SHOULDERS = {"left_armpit": np.array([0.15, 1.25, 0.0]),
+             "right_armpit": np.array([-0.15, 1.25, 0.0]),
+             "left_acromion": np.array([0.18, 1.42, 0.0]),
+             "right_acromion": np.array([-0.18, 1.42, 0.0])}
+
+
+def test_the_heads_plane_runs_under_the_chin_and_through_the_nape():
+    """head_plane on a body extruded from a sagittal profile (from 1.5 m below the head joint,
+    so that the head and neck lie above its mid-height): a throat at z 0.04 up to 0.07 m
+    below the head joint, a horizontal underside of the chin out to z 0.09, the
+    face, and the back of the head at z -0.09 from below the joint up. The plane goes
+    through the nape at the joint's height and the corner under the chin (to the profile's
+    resolution: it is read in bins one profile edge high)."""
+    from scanrig.rigging.mapping import all_planes, head_plane, profile_edges
+    y0 = 1.55
+    section = _polygon([(y0 - 1.50, 0.04), (y0 - 0.07, 0.04), (y0 - 0.07, 0.09),
+                        (y0 + 0.08, 0.10), (y0 + 0.17, 0.0), (y0 + 0.08, -0.09),
+                        (y0 - 0.03, -0.09), (y0 - 1.50, -0.06)])
+    vertices, edges = _extruded(section)
+    profile = profile_edges(vertices, edges)
+    joints, tails = _head_joints()
+    plane = head_plane(profile, joints, tails)
+    assert plane is not None and plane.kind == "jaw" and plane.joint == "head"
+    n, o = plane.normal, plane.origin
+    assert n[0] == 0.0 and n[1] > 0.0 and n[2] > 0.0      # square to the midline, tilted forward
+    np.testing.assert_allclose(n @ ([0.0, y0, -0.09] - o), 0.0, atol=1e-12)       # the nape
+    # the plane's height at the throat's front: the corner, within one profile edge below it
+    at_throat = o[1] - n[2] * (0.04 - o[2]) / n[1]
+    assert y0 - 0.07 - profile.spacing - 1e-9 <= at_throat <= y0 - 0.07 + 1e-9
+    np.testing.assert_allclose(o + n * (n @ (joints[I["head"]] - o)), joints[I["head"]],
+                               atol=1e-12)
+    got = all_planes(joints, tails, SHOULDERS, profile=profile)["head"]
+    assert got.kind == "jaw"
+    np.testing.assert_array_equal(got.normal, n)
+    np.testing.assert_array_equal(got.origin, o)
+
+
+def test_a_neck_with_no_chin_keeps_the_heads_bisector():
+    """No jaw in the section (a straight front from the neck to the face): no head_plane, and
+    all_planes gives the head's bisector."""
+    from scanrig.rigging.mapping import all_planes, head_plane, plane_for, profile_edges
+    y0 = 1.55
+    section = _polygon([(y0 - 1.50, 0.05), (y0 + 0.08, 0.07), (y0 + 0.17, 0.0),
+                        (y0 + 0.08, -0.09), (y0 - 1.50, -0.06)])
+    vertices, edges = _extruded(section)
+    profile = profile_edges(vertices, edges)
+    joints, tails = _head_joints()
+    assert head_plane(profile, joints, tails) is None
+    got = all_planes(joints, tails, SHOULDERS, profile=profile)["head"]
+    want = plane_for("head", joints, tails, {})
+    assert got.kind == "bisector"
+    np.testing.assert_array_equal(got.normal, want.normal)

@@ -108,7 +108,8 @@ def test_the_scan_is_drawn_in_an_order_that_keeps_neighbours_together(window):
     vertices, faces, _ = scan_arrays(window.session)
     drawn = np.asarray(vp.meshes["scan"].regular_faces)
     # every one of the scan's triangles, each once and wound as in the scan
-    np.testing.assert_array_equal(np.sort(_rows(drawn), axis=None), np.sort(_rows(faces), axis=None))
+    np.testing.assert_array_equal(np.sort(_rows(drawn), axis=None),
+                                  np.sort(_rows(faces), axis=None))
     np.testing.assert_array_equal(np.asarray(vp.meshes["scan"].points), vertices.astype(np.float32))
     # in locality_order's order: consecutive triangles lie close together (the sample's own
     # order hops a mean 3.4 median edges from one triangle's centre to the next's)
