@@ -529,13 +529,13 @@ class Viewport(QWidget):
         self._has_rig = session_has_rig(session)
         # own float32 copies: the scan is posed in place during playback, and the session's
         # arrays must stay as they are
+        faces = np.asarray(faces, np.int64)
         self.rest_vertices = np.array(vertices, np.float32)
         self.rest_normals = vertex_normals(np.asarray(vertices, np.float64),
-                                           np.asarray(faces, np.int64)).astype(np.float32)
+                                           faces).astype(np.float32)
         # the triangles in an order that keeps neighbours together (each cell is still one
         # of the scan's triangles; nothing reads the cells' order): the rasteriser's vertex
         # cache then holds, whatever order the scan's file had
-        faces = np.asarray(faces, np.int64)
         scan = pv.PolyData.from_regular_faces(self.rest_vertices.copy(),
                                               faces[locality_order(vertices, faces)])
         scan.point_data["Normals"] = self.rest_normals.copy()

@@ -141,15 +141,11 @@ class ProfileEdges:
     ----------
     start, end : (k, 3) float64
         Each edge's two ends, internal frame.
-    start_x, end_x : (k,) float64
-        Their X coordinates, contiguous (the section's crossing test reads only these).
     spacing : float
         The median length of those edges: the profile's resolution.
     """
     start: NDArray[np.float64]
     end: NDArray[np.float64]
-    start_x: NDArray[np.float64]
-    end_x: NDArray[np.float64]
     spacing: float
 
 
@@ -173,20 +169,18 @@ def profile_edges(vertices: ArrayLike, edges: ArrayLike) -> ProfileEdges:
     V = np.asarray(vertices, np.float64)
     e = np.asarray(edges, np.int64).reshape(-1, 2)
     if len(e) == 0:
-        empty = np.zeros((0, 3))
-        return ProfileEdges(empty, empty, np.zeros(0), np.zeros(0), 0.0)
-    top = np.maximum(V[e[:, 0], 1], V[e[:, 1], 1])
-    middle = 0.5 * (float(np.minimum(V[e[:, 0], 1], V[e[:, 1], 1]).min()) + float(top.max()))
-    e = e[top >= middle]
+        return ProfileEdges(np.zeros((0, 3)), np.zeros((0, 3)), 0.0)
+    ya, yb = V[e[:, 0], 1], V[e[:, 1], 1]
+    top = np.maximum(ya, yb)
+    e = e[top >= 0.5 * (float(np.minimum(ya, yb).min()) + float(top.max()))]
     start, end = V[e[:, 0]], V[e[:, 1]]
     spacing = float(np.median(np.linalg.norm(end - start, axis=1))) if len(e) else 0.0
-    return ProfileEdges(start, end, np.ascontiguousarray(start[:, 0]),
-                        np.ascontiguousarray(end[:, 0]), spacing)
+    return ProfileEdges(start, end, spacing)
 
 
 def _sagittal_section(profile: ProfileEdges, x: float) -> NDArray[np.float64]:
     """(k, 2) (y, z) where the profile's edges cross the plane X = x."""
-    crossing = np.flatnonzero((profile.start_x < x) != (profile.end_x < x))
+    crossing = np.flatnonzero((profile.start[:, 0] < x) != (profile.end[:, 0] < x))
     a, b = profile.start[crossing], profile.end[crossing]
     da, db = a[:, 0] - x, b[:, 0] - x
     t = (da / (da - db))[:, None]
