@@ -282,7 +282,8 @@ class HorizontalSections:
         k1 = int(np.clip(np.ceil((p[1] + radius - self.origin) / self.spacing) + 1, 0,
                          self.n_planes))
         q = self.points[self.starts[k0]:self.starts[k1]]
-        return q[np.linalg.norm(q - p, axis=1) <= radius]
+        d = q - p
+        return q[np.einsum("ij,ij->i", d, d) <= radius * radius]
 
     def section(self, y: float, near: ArrayLike, *, max_radius: float,
                 side: tuple[float, float] | None = None,
@@ -662,6 +663,8 @@ class BodySurface:
     #: results of landmark-dependent measurements keyed by the landmarks they read
     #: (:meth:`memo`): an edit of one landmark re-measures only what reads it
     _memo: dict = field(repr=False, compare=False, default_factory=dict, init=False)
+    #: slot -> (key, result) of :meth:`latest`
+    _latest: dict = field(repr=False, compare=False, default_factory=dict, init=False)
 
     def memo(self, key: tuple, compute: Callable[[], T]) -> T:
         """A measurement of this surface, computed once per key.
@@ -685,6 +688,34 @@ class BodySurface:
         if len(self._memo) >= 256:
             self._memo.pop(next(iter(self._memo)))
         value = self._memo[key] = compute()
+        return value
+
+    def latest(self, slot: str, key: tuple, compute: Callable[[], T]) -> T:
+        """A large measurement of this surface, kept for its latest key only.
+
+        As :meth:`memo`, for results too large to keep 256 of: each step of a drag has a
+        new key, and the memo would hold every step's result.
+
+        Parameters
+        ----------
+        slot : str
+            The measurement's name; one result is kept per slot.
+        key : tuple
+            Hashable, naming every input the measurement reads; the same key must always
+            give the same result.
+        compute : callable
+            Computes it.
+
+        Returns
+        -------
+        object
+            ``compute()``'s result, or the slot's kept one when its key is ``key``.
+        """
+        kept = self._latest.get(slot)
+        if kept is not None and kept[0] == key:
+            return kept[1]
+        value = compute()
+        self._latest[slot] = (key, value)
         return value
 
     @classmethod

@@ -332,11 +332,8 @@ def shoulder_joint(body: BodySurface, landmarks: Mapping[str, ArrayLike], side: 
     top_cap = c.shoulder_cap_top * sc ** 0.3
     side_cap = c.shoulder_cap_side * sc ** 0.3
     acro, pit, elbow = L[f"{side}_acromion"], L[f"{side}_armpit"], L[f"{side}_elbow"]
-    # the shoulder's surface: everything the cap search below can reach, as the horizontal
-    # sections' contour points (on the surface wherever the mesh's vertices are: the
-    # highest or outermost vertex of a thin column or band moves with the vertex spacing)
-    P = body.sections.points_near(acro, 0.25 * sc)
     if not arm_is_raised(L, side):
+        P = _shoulder_surface(body, side, acro, sc)
         # an arm raised beyond the cap's own elevation: its outermost point at the joint's
         # height is on the upper arm's top, a tilted cylinder's side (shoulder_cap_elevation)
         if tilted:
@@ -375,6 +372,24 @@ def shoulder_joint(body: BodySurface, landmarks: Mapping[str, ArrayLike], side: 
     mid = C.mean(axis=0)
     d = np.linalg.svd(C - mid)[2][0] if len(C) > 2 else _unit(C[-1] - C[0])
     return mid + d * float((acro - mid) @ d)
+
+
+def _shoulder_surface(body: BodySurface, side: str, acro: NDArray[np.float64], sc: float
+                      ) -> NDArray[np.float64]:
+    """Everything the hanging arm's cap search in :func:`shoulder_joint` can reach: the
+    horizontal sections' contour points within 0.25 ``sc`` of the acromion (on the surface
+    wherever the mesh's vertices are: the highest or outermost vertex of a thin column or
+    band moves with the vertex spacing) and within 0.13 ``sc`` of its depth.
+
+    The search reads points within 0.08 ``sc`` of the acromion's depth, or within 0.04 of
+    a depth it takes between those, so the depth window drops only points it never reads.
+    Kept on the surface for the latest acromion (:meth:`BodySurface.latest`): an armpit
+    edit places the joint twice (as placed, and at the cap's own elevation for the hips)
+    and an elbow edit once, and neither moves the acromion."""
+    def measure() -> NDArray[np.float64]:
+        P = body.sections.points_near(acro, 0.25 * sc)
+        return readonly(P[np.abs(P[:, 2] - acro[2]) < 0.13 * sc])
+    return body.latest(f"shoulder_surface_{side}", (acro.tobytes(), float(sc)), measure)
 
 
 def thigh_axis(body: BodySurface, landmarks: Mapping[str, ArrayLike], side: str

@@ -143,3 +143,33 @@ def test_sections_around_equal_one_section_at_a_time():
             else:
                 assert np.isnan(xz[i]).all() and (sizes[i] == 0).all()
     assert opened > 0                                 # the circle fit was exercised
+
+
+def test_points_near_is_the_ball_of_contour_points():
+    V, F = cylinder(0.05, 0.0, 0.6, n_around=16, n_along=12)
+    body = _surface(V, F)
+    hs = body.sections
+    centre = np.array([0.03, 0.3, 0.01])
+    got = hs.points_near(centre, 0.12)
+    every = hs.points
+    want = every[np.linalg.norm(every - centre, axis=1) <= 0.12]
+    assert len(got) > 0
+    assert sorted(map(tuple, got)) == sorted(map(tuple, want))
+
+
+def test_latest_keeps_one_result_per_slot():
+    V, F = cylinder(0.05, 0.0, 0.5, n_around=8, n_along=4)
+    body = _surface(V, F)
+    calls = []
+
+    def compute(value):
+        def run():
+            calls.append(value)
+            return value
+        return run
+    assert body.latest("a", (1,), compute("a1")) == "a1"
+    assert body.latest("a", (1,), compute("again")) == "a1"     # the same key: kept
+    assert body.latest("b", (1,), compute("b1")) == "b1"        # another slot: its own
+    assert body.latest("a", (2,), compute("a2")) == "a2"        # a new key replaces it
+    assert body.latest("a", (1,), compute("a1 again")) == "a1 again"
+    assert calls == ["a1", "b1", "a2", "a1 again"]

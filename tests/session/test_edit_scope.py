@@ -86,3 +86,34 @@ def test_weights_left_by_a_drag_are_those_of_a_full_recompute(sample_copy):
     np.testing.assert_allclose(full.skin.weights, s.rig.skin.weights, atol=1e-6)
     np.testing.assert_allclose(full.skin.u, s.rig.skin.u, atol=1e-6)
     assert not s.pending_weights
+
+
+def test_the_shoulder_is_cut_again_only_when_its_acromion_moves(sample_copy, monkeypatch):
+    """The hanging arm's cap search reads the shoulder's contour points near the acromion:
+    an armpit or elbow edit, which places the shoulder joint again, reuses them, and each
+    acromion edit cuts them once (it places the joint as placed and at the cap's own
+    elevation), giving the joint a fresh session gives."""
+    from scanrig.rigging import sections
+    s = RigSession.open(sample_copy)
+    cuts = []
+    plain = sections.HorizontalSections.points_near
+
+    def counted(self, point, radius):
+        cuts.append(np.array(point, float))
+        return plain(self, point, radius)
+    monkeypatch.setattr(sections.HorizontalSections, "points_near", counted)
+    for name in ("left_armpit", "left_elbow", "left_armpit"):
+        p = s.landmark_info[name].position
+        s.move_landmark(name, p + np.array([0.004, -0.006, 0.003]), internal=True)
+    assert cuts == []
+    p = s.landmark_info["left_acromion"].position
+    s.move_landmark("left_acromion", p + np.array([0.003, -0.004, 0.002]), internal=True)
+    assert len(cuts) == 1
+    # a surface that remembers nothing places the same joints
+    from scanrig.rigging.skeleton import place_joints
+    body = s.model.body
+    body._latest.clear()
+    body._memo.clear()
+    state = s._state
+    L = {n: lm.position for n, lm in state.landmarks.items()}
+    np.testing.assert_array_equal(place_joints(L, body), state.joints)
